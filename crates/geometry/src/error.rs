@@ -1,0 +1,45 @@
+use thiserror::Error;
+
+/// Errors of the geometric algorithms. Degenerate input is an error value,
+/// never a panic.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum GeometryError {
+    /// Fewer points than the algorithm needs.
+    #[error("too few points: {n} given, at least {min} needed")]
+    TooFewPoints {
+        /// points given
+        n: usize,
+        /// points needed
+        min: usize,
+    },
+    /// The points do not determine the shape (collinear, coincident, ...).
+    #[error("degenerate point set: {reason}")]
+    Degenerate {
+        /// what is degenerate
+        reason: String,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("point {index} has a non-finite coordinate")]
+    NonFinite {
+        /// index of the offending point
+        index: usize,
+    },
+    /// An iterative fit did not converge.
+    #[error("fit did not converge after {iterations} iterations ({reason})")]
+    NoConvergence {
+        /// iterations done
+        iterations: usize,
+        /// why it stopped
+        reason: String,
+    },
+    /// A parameter is outside its valid range.
+    #[error("invalid parameter {name} = {value}: {expected}")]
+    InvalidParameter {
+        /// parameter name
+        name: &'static str,
+        /// value given
+        value: f64,
+        /// what is expected
+        expected: &'static str,
+    },
+}

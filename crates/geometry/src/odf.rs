@@ -1,0 +1,289 @@
+//! Orthogonal-distance least-squares ellipse fit.
+//!
+//! Minimises `sum_i w_i d_i^2`, `d_i` the Euclidean distance of point i to
+//! the ellipse (the paper's MSE, eq. 3), over centre, semi-axes and rotation.
+//!
+//! # Algorithm
+//! S. J. Ahn, W. Rauh, H.-J. Warnecke, "Least-squares orthogonal distances
+//! fitting of circle, sphere, ellipse, hyperbola, and parabola", Pattern
+//! Recognition 34 (2001) 2283-2303, doi:10.1016/S0031-3203(00)00152-7:
+//! Gauss-Newton on the orthogonal distances with the foot points computed
+//! exactly (here by Eberly's method, [`crate::distance`]). At the foot point
+//! the derivative of the distance with respect to the foot's curve parameter
+//! vanishes, so the Jacobian row of point i is `-n_i . dX_e/dparam`, `n_i`
+//! the outward normal. A Levenberg-Marquardt damping keeps the steps safe
+//! when the start is poor or a ~ b makes the rotation weakly determined.
+
+use crate::distance::foot_point;
+use crate::linalg::{inverse_spd, solve_spd};
+use crate::{Ellipse, GeometryError, P2};
+
+/// Parameters of [`fit`].
+#[derive(Debug, Clone, Copy)]
+pub struct OdfParams {
+    /// maximum Levenberg-Marquardt iterations (default 100)
+    pub max_iterations: usize,
+    /// stop when the largest parameter step is below this (m or rad; default 1e-10)
+    pub step_tolerance: f64,
+}
+
+impl Default for OdfParams {
+    fn default() -> Self {
+        OdfParams {
+            max_iterations: 100,
+            step_tolerance: 1e-10,
+        }
+    }
+}
+
+/// Result of an orthogonal-distance fit.
+#[derive(Debug, Clone, Copy)]
+pub struct OdfFit {
+    /// the fitted ellipse (SPEC.md convention)
+    pub ellipse: Ellipse,
+    /// weighted mean squared orthogonal distance (m^2)
+    pub mse_m2: f64,
+    /// iterations used
+    pub iterations: usize,
+    /// standard deviations of `[x0, y0, a, b, phi]` from the Gauss-Newton
+    /// covariance `sigma^2 (J^T W J)^-1` (m, m, m, m, rad); NaN when singular
+    pub std: [f64; 5],
+}
+
+fn normal_equations(
+    e: &Ellipse,
+    points: &[P2],
+    weights: Option<&[f64]>,
+) -> ([[f64; 5]; 5], [f64; 5], f64, f64) {
+    let mut jtj = [[0.0; 5]; 5];
+    let mut jtr = [0.0; 5];
+    let (mut cost, mut wsum) = (0.0, 0.0);
+    let (sphi, cphi) = e.phi_rad.sin_cos();
+    for (i, &p) in points.iter().enumerate() {
+        let w = weights.map_or(1.0, |w| w[i]);
+        if w == 0.0 {
+            continue;
+        }
+        let f = foot_point(e, p);
+        let d = f.signed_distance_m;
+        let [fu, fv] = f.local;
+        // normal in the local frame
+        let nl = [
+            cphi * f.normal[0] + sphi * f.normal[1],
+            -sphi * f.normal[0] + cphi * f.normal[1],
+        ];
+        let j = [
+            -f.normal[0],
+            -f.normal[1],
+            -nl[0] * fu / e.a_m,
+            -nl[1] * fv / e.b_m,
+            -(nl[0] * -fv + nl[1] * fu),
+        ];
+        for r in 0..5 {
+            jtr[r] += w * j[r] * d;
+            for c in 0..=r {
+                jtj[r][c] += w * j[r] * j[c];
+            }
+        }
+        cost += w * d * d;
+        wsum += w;
+    }
+    for r in 0..5 {
+        for c in r + 1..5 {
+            jtj[r][c] = jtj[c][r];
+        }
+    }
+    (jtj, jtr, cost, wsum)
+}
+
+/// Weighted mean squared orthogonal distance of the points to `e`.
+pub fn mse(e: &Ellipse, points: &[P2], weights: Option<&[f64]>) -> f64 {
+    let (mut c, mut ws) = (0.0, 0.0);
+    for (i, &p) in points.iter().enumerate() {
+        let w = weights.map_or(1.0, |w| w[i]);
+        c += w * foot_point(e, p).signed_distance_m.powi(2);
+        ws += w;
+    }
+    c / ws
+}
+
+/// Orthogonal-distance fit from a starting ellipse.
+///
+/// # Errors
+/// Fewer than 5 points (or weighted points), a start that collapses the
+/// ellipse, or no convergence within `max_iterations`.
+pub fn fit(
+    points: &[P2],
+    weights: Option<&[f64]>,
+    start: Ellipse,
+    params: &OdfParams,
+) -> Result<OdfFit, GeometryError> {
+    let n_eff = match weights {
+        Some(w) => w.iter().filter(|&&x| x > 0.0).count(),
+        None => points.len(),
+    };
+    if n_eff < 5 {
+        return Err(GeometryError::TooFewPoints { n: n_eff, min: 5 });
+    }
+    let mut e = start;
+    let mut lambda = 1e-3;
+    let (mut jtj, mut jtr, mut cost, wsum) = normal_equations(&e, points, weights);
+    for it in 1..=params.max_iterations {
+        let mut a = jtj;
+        for k in 0..5 {
+            a[k][k] += lambda * jtj[k][k].max(1e-12);
+        }
+        let rhs = jtr.map(|v| -v);
+        let step = match solve_spd(&a, &rhs) {
+            Some(s) => s,
+            None => {
+                lambda *= 10.0;
+                if lambda > 1e12 {
+                    return Err(GeometryError::Degenerate {
+                        reason: "normal equations are singular".into(),
+                    });
+                }
+                continue;
+            }
+        };
+        let cand = Ellipse {
+            x0_m: e.x0_m + step[0],
+            y0_m: e.y0_m + step[1],
+            a_m: e.a_m + step[2],
+            b_m: e.b_m + step[3],
+            phi_rad: e.phi_rad + step[4],
+        };
+        let max_step = step.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+        if cand.a_m > 0.0 && cand.b_m > 0.0 && cand.a_m.is_finite() && cand.b_m.is_finite() {
+            let (cj, cr, cc, _) = normal_equations(&cand, points, weights);
+            if cc <= cost {
+                let improvement = cost - cc;
+                e = cand;
+                jtj = cj;
+                jtr = cr;
+                cost = cc;
+                lambda = (lambda * 0.1).max(1e-12);
+                if max_step < params.step_tolerance || improvement <= 1e-15 * cost.max(1e-300) {
+                    return Ok(finish(e, jtj, cost, wsum, n_eff, it));
+                }
+                continue;
+            }
+        }
+        if max_step < params.step_tolerance {
+            return Ok(finish(e, jtj, cost, wsum, n_eff, it));
+        }
+        lambda *= 10.0;
+        if lambda > 1e12 {
+            return Ok(finish(e, jtj, cost, wsum, n_eff, it));
+        }
+    }
+    Err(GeometryError::NoConvergence {
+        iterations: params.max_iterations,
+        reason: "Levenberg-Marquardt step still large".into(),
+    })
+}
+
+fn finish(
+    e: Ellipse,
+    jtj: [[f64; 5]; 5],
+    cost: f64,
+    wsum: f64,
+    n_eff: usize,
+    iterations: usize,
+) -> OdfFit {
+    let dof = (n_eff as f64 - 5.0).max(1.0);
+    let sigma2 = cost / wsum * n_eff as f64 / dof;
+    let std = match inverse_spd(&jtj) {
+        Some(inv) => {
+            // J^T W J with weights summing to wsum; rescale to unit mean weight
+            let k = wsum / n_eff as f64;
+            [0, 1, 2, 3, 4].map(|i| (sigma2 * inv[i][i] * k).sqrt())
+        }
+        None => [f64::NAN; 5],
+    };
+    let (n, swapped) = e.normalized_with_swap();
+    let mut std = std;
+    if swapped {
+        std.swap(2, 3);
+    }
+    OdfFit {
+        ellipse: n,
+        mse_m2: cost / wsum,
+        iterations,
+        std,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::halir_flusser;
+
+    /// W. Gander, G. H. Golub, R. Strebel, "Least-squares fitting of circles
+    /// and ellipses", BIT 34 (1994) 558-578, doi:10.1007/BF01934268; the
+    /// same eight points and orthogonal-distance solution are Ahn et al.
+    /// (2001), Table 2: centre (2.6996, 3.8160), a 6.5187, b 3.0319,
+    /// rotation 0.3596 rad.
+    #[test]
+    fn gander_golub_strebel_eight_points() {
+        let pts: Vec<P2> = [
+            (1.0, 7.0),
+            (2.0, 6.0),
+            (5.0, 8.0),
+            (7.0, 7.0),
+            (9.0, 5.0),
+            (3.0, 7.0),
+            (6.0, 2.0),
+            (8.0, 4.0),
+        ]
+        .iter()
+        .map(|&(x, y)| [x, y])
+        .collect();
+        let start = halir_flusser::fit(&pts).unwrap();
+        let f = fit(&pts, None, start, &OdfParams::default()).unwrap();
+        let e = f.ellipse;
+        // our convention reports the axis nearest horizontal as `a`
+        let (major, minor) = (e.a_m.max(e.b_m), e.a_m.min(e.b_m));
+        let rot = if e.a_m >= e.b_m {
+            e.phi_rad
+        } else {
+            e.phi_rad + std::f64::consts::FRAC_PI_2
+        };
+        assert!((e.x0_m - 2.6996).abs() < 1e-3, "x0 {}", e.x0_m);
+        assert!((e.y0_m - 3.8160).abs() < 1e-3, "y0 {}", e.y0_m);
+        assert!((major - 6.5187).abs() < 1e-3, "major {major}");
+        assert!((minor - 3.0319).abs() < 1e-3, "minor {minor}");
+        assert!((rot - 0.3596).abs() < 1e-3, "rot {rot}");
+    }
+
+    #[test]
+    fn recovers_truth_from_noisy_partial_arc() {
+        let truth = Ellipse::new(0.2, 1.1, 5.113, 5.168, -0.001).unwrap();
+        let mut rng = crate::rng::Rng::new(1);
+        let pts: Vec<P2> = (0..5000)
+            .map(|_| {
+                let t = rng.uniform(-0.6, std::f64::consts::PI + 0.6);
+                let p = truth.point_at(t);
+                let n = truth.normal_at(t);
+                let d = rng.gauss(0.0, 0.004);
+                [p[0] + d * n[0], p[1] + d * n[1]]
+            })
+            .collect();
+        let start = Ellipse::circle(0.0, 0.0, 4.0).unwrap();
+        let f = fit(&pts, None, start, &OdfParams::default()).unwrap();
+        let e = f.ellipse;
+        for (got, want, s) in [
+            (e.a_m, truth.a_m, f.std[2]),
+            (e.b_m, truth.b_m, f.std[3]),
+            (e.x0_m, truth.x0_m, f.std[0]),
+            (e.y0_m, truth.y0_m, f.std[1]),
+        ] {
+            assert!((got - want).abs() < 0.001, "{got} vs {want}");
+            assert!(
+                (got - want).abs() < 5.0 * s,
+                "error beyond 5 sigma: {got} {want} {s}"
+            );
+        }
+        assert!((f.mse_m2.sqrt() - 0.004).abs() < 0.0003);
+    }
+}

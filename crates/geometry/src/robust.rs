@@ -1,0 +1,292 @@
+//! Robust ellipse fit of a tunnel cross-section, with no manual cleaning.
+//!
+//! A slice of an MLS cloud holds the lining and much that is not lining: the
+//! road (a long straight segment), kerbs, a cable tray on a wall, lamps and
+//! signs hanging from the vault, people, noise. A plain least-squares fit is
+//! pulled toward them; the paper cleaned its cloud by hand. Here:
+//!
+//! # Algorithm
+//! 1. **RANSAC start** (M. A. Fischler, R. C. Bolles, "Random sample
+//!    consensus", Comm. ACM 24(6), 1981, doi:10.1145/358669.358692): seeded
+//!    samples of 6 points are fitted with Halir-Flusser
+//!    ([`crate::halir_flusser`]); each candidate within the plausible size
+//!    range is scored by the number of points whose Sampson (first-order
+//!    geometric) distance is below `ransac_threshold_m`; the best wins.
+//! 2. **Orthogonal-distance fit** ([`crate::odf`]) on the consensus set.
+//! 3. **Iteratively reweighted least squares** with Tukey's biweight on the
+//!    orthogonal residuals, the scale re-estimated each round by the MAD of
+//!    the residuals of the points near the curve, until the parameters stop
+//!    moving. The final inliers (the lining) are the points within
+//!    `inlier_sigmas` scale units; rms, MSE and radial error are over them.
+//!
+//! An optional angular sector (degrees, about the RANSAC centre, counter-
+//! clockwise from +x) restricts the points before steps 2-3.
+
+use crate::distance::signed_distance;
+use crate::odf::{self, OdfParams};
+use crate::rng::{Rng, DEFAULT_SEED};
+use crate::{halir_flusser, stats, Ellipse, GeometryError, P2};
+
+/// Parameters of [`fit`]; the defaults suit road and rail tunnels of 3-30 m span.
+#[derive(Debug, Clone, Copy)]
+pub struct RobustParams {
+    /// RANSAC samples (default 400)
+    pub ransac_iterations: usize,
+    /// consensus threshold on the Sampson distance (default 0.05 m)
+    pub ransac_threshold_m: f64,
+    /// points scored per RANSAC candidate, a fixed subsample (default 2000)
+    pub ransac_score_points: usize,
+    /// seed of the sampler (default [`DEFAULT_SEED`])
+    pub seed: u64,
+    /// smallest plausible semi-axis (default 1 m)
+    pub min_semi_axis_m: f64,
+    /// largest plausible semi-axis (default 30 m)
+    pub max_semi_axis_m: f64,
+    /// Tukey biweight constant in scale units (default 4.685)
+    pub tukey_c: f64,
+    /// inliers are within this many scale units (default 3)
+    pub inlier_sigmas: f64,
+    /// floor of the residual scale, the sensor's best noise (default 0.5 mm)
+    pub min_scale_m: f64,
+    /// maximum reweighting rounds (default 30)
+    pub max_rounds: usize,
+    /// optional sector `[from, to]` in degrees
+    pub sector_deg: Option<[f64; 2]>,
+    /// fewest inliers accepted (default 30)
+    pub min_inliers: usize,
+}
+
+impl Default for RobustParams {
+    fn default() -> Self {
+        RobustParams {
+            ransac_iterations: 400,
+            ransac_threshold_m: 0.05,
+            ransac_score_points: 2000,
+            seed: DEFAULT_SEED,
+            min_semi_axis_m: 1.0,
+            max_semi_axis_m: 30.0,
+            tukey_c: 4.685,
+            inlier_sigmas: 3.0,
+            min_scale_m: 0.0005,
+            max_rounds: 30,
+            sector_deg: None,
+            min_inliers: 30,
+        }
+    }
+}
+
+/// A robust section fit with the paper's Table 1 quality figures.
+#[derive(Debug, Clone)]
+pub struct RobustFit {
+    /// the fitted ellipse
+    pub ellipse: Ellipse,
+    /// rms orthogonal distance of the inliers (m)
+    pub rms_m: f64,
+    /// mean squared orthogonal distance of the inliers (m^2)
+    pub mse_m2: f64,
+    /// the paper's radial error over the inliers (percent)
+    pub radial_error_pct: f64,
+    /// points given
+    pub n_points: usize,
+    /// points kept as lining
+    pub n_inliers: usize,
+    /// robust residual scale (m)
+    pub scale_m: f64,
+    /// inlier flags, one per input point
+    pub inlier: Vec<bool>,
+    /// signed orthogonal residuals, one per input point (m)
+    pub residuals_m: Vec<f64>,
+    /// standard deviations of `[x0, y0, a, b, phi]`
+    pub std: [f64; 5],
+    /// reweighting rounds used
+    pub rounds: usize,
+}
+
+fn sampson(k: &[f64; 6], p: P2) -> f64 {
+    let [a, b, c, d, e, f] = *k;
+    let (x, y) = (p[0], p[1]);
+    let q = a * x * x + b * x * y + c * y * y + d * x + e * y + f;
+    let gx = 2.0 * a * x + b * y + d;
+    let gy = b * x + 2.0 * c * y + e;
+    q.abs() / (gx * gx + gy * gy).sqrt().max(1e-300)
+}
+
+fn plausible(e: &Ellipse, p: &RobustParams) -> bool {
+    let lo = e.a_m.min(e.b_m);
+    let hi = e.a_m.max(e.b_m);
+    lo >= p.min_semi_axis_m && hi <= p.max_semi_axis_m && hi / lo < 3.0
+}
+
+/// RANSAC start (step 1 above).
+pub fn ransac(points: &[P2], params: &RobustParams) -> Result<Ellipse, GeometryError> {
+    let n = points.len();
+    if n < 6 {
+        return Err(GeometryError::TooFewPoints { n, min: 6 });
+    }
+    let stride = (n / params.ransac_score_points.max(1)).max(1);
+    let scored: Vec<P2> = points.iter().step_by(stride).copied().collect();
+    let mut rng = Rng::new(params.seed);
+    let mut best: Option<(usize, Ellipse)> = None;
+    let mut sample = [[0.0; 2]; 6];
+    for _ in 0..params.ransac_iterations {
+        for s in sample.iter_mut() {
+            *s = points[rng.below(n)];
+        }
+        let Ok(e) = halir_flusser::fit(&sample) else {
+            continue;
+        };
+        if !plausible(&e, params) {
+            continue;
+        }
+        let k = e.to_conic();
+        let score = scored
+            .iter()
+            .filter(|&&p| sampson(&k, p) < params.ransac_threshold_m)
+            .count();
+        if best.as_ref().is_none_or(|(s, _)| score > *s) {
+            best = Some((score, e));
+        }
+    }
+    match best {
+        Some((score, e)) if score >= 6 => Ok(e),
+        _ => Err(GeometryError::Degenerate {
+            reason: format!(
+                "no plausible ellipse among {} samples",
+                params.ransac_iterations
+            ),
+        }),
+    }
+}
+
+/// Robust fit (steps 1-3 above).
+///
+/// # Errors
+/// Too few points or inliers, non-finite input, degenerate geometry, or a
+/// fit that does not converge.
+pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryError> {
+    if let Some(i) = points
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(GeometryError::NonFinite { index: i });
+    }
+    let min = params.min_inliers.max(6);
+    if points.len() < min {
+        return Err(GeometryError::TooFewPoints {
+            n: points.len(),
+            min,
+        });
+    }
+    let start = ransac(points, params)?;
+    let in_sector: Vec<bool> = match params.sector_deg {
+        None => vec![true; points.len()],
+        Some([from, to]) => points
+            .iter()
+            .map(|p| {
+                let ang = (p[1] - start.y0_m).atan2(p[0] - start.x0_m).to_degrees();
+                let span = (to - from).rem_euclid(360.0);
+                (ang - from).rem_euclid(360.0) <= span
+            })
+            .collect(),
+    };
+    let odf_params = OdfParams::default();
+    let mut weights: Vec<f64> = points
+        .iter()
+        .zip(&in_sector)
+        .map(|(&p, &s)| {
+            if s && signed_distance(&start, p).abs() < params.ransac_threshold_m {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let mut fit = odf::fit(points, Some(&weights), start, &odf_params)?;
+    let mut scale = params.ransac_threshold_m / 3.0;
+    let mut rounds = 0;
+    for round in 1..=params.max_rounds {
+        rounds = round;
+        let residuals: Vec<f64> = points
+            .iter()
+            .map(|&p| signed_distance(&fit.ellipse, p))
+            .collect();
+        let near: Vec<f64> = residuals
+            .iter()
+            .zip(&in_sector)
+            .filter(|(r, s)| {
+                **s && r.abs() < (params.tukey_c * scale).max(3.0 * params.min_scale_m)
+            })
+            .map(|(r, _)| *r)
+            .collect();
+        if near.len() < min {
+            return Err(GeometryError::TooFewPoints { n: near.len(), min });
+        }
+        scale = stats::mad_sigma(&near)
+            .unwrap_or(scale)
+            .max(params.min_scale_m);
+        let c = params.tukey_c * scale;
+        for ((w, r), s) in weights.iter_mut().zip(&residuals).zip(&in_sector) {
+            let u = r / c;
+            *w = if *s && u.abs() < 1.0 {
+                (1.0 - u * u).powi(2)
+            } else {
+                0.0
+            };
+        }
+        let prev = fit.ellipse;
+        fit = odf::fit(points, Some(&weights), prev, &odf_params)?;
+        let moved = [
+            fit.ellipse.x0_m - prev.x0_m,
+            fit.ellipse.y0_m - prev.y0_m,
+            fit.ellipse.a_m - prev.a_m,
+            fit.ellipse.b_m - prev.b_m,
+            (fit.ellipse.phi_rad - prev.phi_rad) * prev.a_m,
+        ]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+        if moved < 1e-7 {
+            break;
+        }
+        if round == params.max_rounds {
+            return Err(GeometryError::NoConvergence {
+                iterations: round,
+                reason: format!("reweighting still moves the ellipse by {moved:.2e} m"),
+            });
+        }
+    }
+    let residuals: Vec<f64> = points
+        .iter()
+        .map(|&p| signed_distance(&fit.ellipse, p))
+        .collect();
+    let cut = params.inlier_sigmas * scale;
+    let inlier: Vec<bool> = residuals
+        .iter()
+        .zip(&in_sector)
+        .map(|(r, s)| *s && r.abs() <= cut)
+        .collect();
+    let n_inliers = inlier.iter().filter(|&&b| b).count();
+    if n_inliers < min {
+        return Err(GeometryError::TooFewPoints { n: n_inliers, min });
+    }
+    let (mut sq, mut rad) = (0.0, 0.0);
+    for ((p, r), &ok) in points.iter().zip(&residuals).zip(&inlier) {
+        if ok {
+            sq += r * r;
+            rad += fit.ellipse.radial_error_pct(*p);
+        }
+    }
+    let mse = sq / n_inliers as f64;
+    Ok(RobustFit {
+        ellipse: fit.ellipse,
+        rms_m: mse.sqrt(),
+        mse_m2: mse,
+        radial_error_pct: rad / n_inliers as f64,
+        n_points: points.len(),
+        n_inliers,
+        scale_m: scale,
+        inlier,
+        residuals_m: residuals,
+        std: fit.std,
+        rounds,
+    })
+}
