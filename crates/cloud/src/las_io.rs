@@ -1,0 +1,272 @@
+//! LAS/LAZ through the `las` crate (LASzip via `laz`, decoded in parallel).
+
+use crate::writer::{encode_extra, CloudWriter, WriteOptions};
+use crate::{AtomicFile, CloudError, CloudReader, PointChunk};
+use las::{Builder, PointData, PointDataBuilder, Reader, Transform, Vector, Version, Vlr, Writer};
+use rayon::prelude::*;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+pub(crate) struct LasReader {
+    path: PathBuf,
+    reader: Reader,
+    total: u64,
+    done: u64,
+    buf: PointData,
+}
+
+fn las_err(path: &Path, e: las::Error) -> CloudError {
+    match e {
+        las::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            CloudError::invalid(
+                path,
+                None,
+                "unexpected end of file: the LAS/LAZ file is truncated or corrupt",
+            )
+        }
+        las::Error::Io(io) => CloudError::io(path, io),
+        other => CloudError::invalid(path, None, format!("not a valid LAS/LAZ file: {other}")),
+    }
+}
+
+impl LasReader {
+    pub(crate) fn open(path: &Path) -> Result<Self, CloudError> {
+        let len = std::fs::metadata(path)
+            .map_err(|e| CloudError::io(path, e))?
+            .len();
+        if len < 227 {
+            return Err(CloudError::invalid(path, None, format!("{len} bytes is shorter than a LAS header (227 bytes): not a LAS/LAZ file, or truncated")));
+        }
+        let reader = Reader::from_path(path).map_err(|e| las_err(path, e))?;
+        let h = reader.header();
+        let total = h.number_of_points();
+        if !h.point_format().is_compressed {
+            // an uncompressed file must hold every announced record
+            let raw = h.clone().into_raw().map_err(|e| las_err(path, e))?;
+            let rec = raw.point_data_record_length as u64;
+            let start = raw.offset_to_point_data as u64;
+            let found = len.saturating_sub(start) / rec.max(1);
+            if found < total {
+                return Err(CloudError::Truncated {
+                    path: path.to_path_buf(),
+                    expected: total,
+                    found,
+                });
+            }
+        }
+        let buf = PointDataBuilder::new().for_header(reader.header()).build();
+        Ok(LasReader {
+            path: path.to_path_buf(),
+            reader,
+            total,
+            done: 0,
+            buf,
+        })
+    }
+}
+
+impl CloudReader for LasReader {
+    fn path(&self) -> &Path {
+        &self.path
+    }
+    fn len_hint(&self) -> Option<u64> {
+        Some(self.total)
+    }
+    fn read_chunk(&mut self, chunk: &mut PointChunk, max: usize) -> Result<usize, CloudError> {
+        chunk.clear();
+        let want = (self.total - self.done).min(max as u64);
+        if want == 0 {
+            return Ok(0);
+        }
+        let n = self
+            .reader
+            .fill_points(want, &mut self.buf)
+            .map_err(|e| las_err(&self.path, e))?;
+        if n < want {
+            return Err(CloudError::Truncated {
+                path: self.path.clone(),
+                expected: self.total,
+                found: self.done + n,
+            });
+        }
+        chunk.x.extend(self.buf.x());
+        chunk.y.extend(self.buf.y());
+        chunk.z.extend(self.buf.z());
+        chunk.intensity.extend(self.buf.intensity());
+        self.done += n;
+        Ok(n as usize)
+    }
+}
+
+/// The LAS 1.4 Extra Bytes VLR (LASF_Spec, record 4): 192 bytes per dimension.
+fn extra_bytes_vlr(opts: &WriteOptions) -> Vlr {
+    let mut data = Vec::with_capacity(192 * opts.extras.len());
+    for d in &opts.extras {
+        let mut rec = [0u8; 192];
+        rec[2] = d.ty.las_code();
+        // options: 0 (no no_data/min/max/scale/offset)
+        let name = d.name.as_bytes();
+        rec[4..4 + name.len().min(32)].copy_from_slice(&name[..name.len().min(32)]);
+        let desc = d.description.as_bytes();
+        rec[160..160 + desc.len().min(32)].copy_from_slice(&desc[..desc.len().min(32)]);
+        data.extend_from_slice(&rec);
+    }
+    Vlr {
+        user_id: "LASF_Spec".into(),
+        record_id: 4,
+        description: "Extra Bytes Record".into(),
+        data,
+    }
+}
+
+pub(crate) struct LasWriter {
+    file: Option<AtomicFile>,
+    compress: bool,
+    opts: WriteOptions,
+    writer: Option<Writer<BufWriter<File>>>,
+    transforms: Option<Vector<Transform>>,
+    format: Option<las::point::Format>,
+    written: u64,
+}
+
+impl LasWriter {
+    pub(crate) fn create(
+        path: &Path,
+        compress: bool,
+        opts: WriteOptions,
+    ) -> Result<Self, CloudError> {
+        Ok(LasWriter {
+            file: Some(AtomicFile::create(path)?),
+            compress,
+            opts,
+            writer: None,
+            transforms: None,
+            format: None,
+            written: 0,
+        })
+    }
+
+    fn target(&self) -> PathBuf {
+        self.file
+            .as_ref()
+            .map(|f| f.target().to_path_buf())
+            .unwrap_or_default()
+    }
+
+    fn start(&mut self, first: [f64; 3]) -> Result<(), CloudError> {
+        let offset =
+            self.opts
+                .offset
+                .unwrap_or([first[0].round(), first[1].round(), first[2].round()]);
+        let s = self.opts.scale_m;
+        let transforms = Vector {
+            x: Transform {
+                scale: s,
+                offset: offset[0],
+            },
+            y: Transform {
+                scale: s,
+                offset: offset[1],
+            },
+            z: Transform {
+                scale: s,
+                offset: offset[2],
+            },
+        };
+        let mut format = las::point::Format::new(6).map_err(|e| las_err(&self.target(), e))?;
+        format.extra_bytes = self.opts.extras.iter().map(|d| d.ty.size() as u16).sum();
+        format.is_compressed = self.compress;
+        let mut b = Builder::from(Version::new(1, 4));
+        b.point_format = format;
+        b.transforms = transforms;
+        b.generating_software = format!("tunnelrecon {}", env!("CARGO_PKG_VERSION"));
+        b.system_identifier = "tunnelrecon".into();
+        if !self.opts.extras.is_empty() {
+            b.vlrs.push(extra_bytes_vlr(&self.opts));
+        }
+        let header = b.into_header().map_err(|e| las_err(&self.target(), e))?;
+        let file = self.file.as_mut().expect("writer already finished").take();
+        let w = Writer::new(file, header).map_err(|e| las_err(&self.target(), e))?;
+        self.writer = Some(w);
+        self.transforms = Some(transforms);
+        self.format = Some(format);
+        Ok(())
+    }
+}
+
+impl CloudWriter for LasWriter {
+    fn write(&mut self, chunk: &PointChunk, extras: &[&[f64]]) -> Result<(), CloudError> {
+        if chunk.is_empty() {
+            return Ok(());
+        }
+        if self.writer.is_none() {
+            self.start(chunk.point(0))?;
+        }
+        let t = self.transforms.expect("started");
+        let format = self.format.expect("started");
+        let extra_len: usize = self.opts.extras.iter().map(|d| d.ty.size()).sum();
+        let rec = 30 + extra_len;
+        let mut bytes = vec![0u8; rec * chunk.len()];
+        let target = self.target();
+        let types: Vec<_> = self.opts.extras.iter().map(|d| d.ty).collect();
+        let bad = bytes
+            .par_chunks_mut(rec)
+            .enumerate()
+            .map(|(i, out)| -> Result<(), String> {
+                let q = |v: f64, tr: &Transform| -> Result<i32, String> {
+                    let r = ((v - tr.offset) / tr.scale).round();
+                    if r.is_finite() && r >= i32::MIN as f64 && r <= i32::MAX as f64 {
+                        Ok(r as i32)
+                    } else {
+                        Err(format!(
+                            "point {i}: coordinate {v} does not fit the LAS scale/offset"
+                        ))
+                    }
+                };
+                out[0..4].copy_from_slice(&q(chunk.x[i], &t.x)?.to_le_bytes());
+                out[4..8].copy_from_slice(&q(chunk.y[i], &t.y)?.to_le_bytes());
+                out[8..12].copy_from_slice(&q(chunk.z[i], &t.z)?.to_le_bytes());
+                out[12..14].copy_from_slice(&chunk.intensity[i].to_le_bytes());
+                out[14] = 0x11; // return 1 of 1
+                let mut off = 30;
+                for (col, ty) in extras.iter().zip(&types) {
+                    off += encode_extra(*ty, col[i], &mut out[off..]);
+                }
+                Ok(())
+            })
+            .find_any(|r| r.is_err());
+        if let Some(Err(msg)) = bad {
+            return Err(CloudError::invalid(&target, None, msg));
+        }
+        let pd = PointDataBuilder::new()
+            .with_format(format)
+            .with_transforms(t)
+            .build_from_bytes(bytes)
+            .map_err(|e| las_err(&target, e))?;
+        self.writer
+            .as_mut()
+            .expect("started")
+            .write_points(&pd)
+            .map_err(|e| las_err(&target, e))?;
+        self.written += chunk.len() as u64;
+        Ok(())
+    }
+
+    fn finish(mut self: Box<Self>) -> Result<u64, CloudError> {
+        let target = self.target();
+        if self.writer.is_none() {
+            self.start([0.0; 3])?;
+        }
+        let mut w = self.writer.take().expect("started");
+        w.close().map_err(|e| las_err(&target, e))?;
+        let inner = w.into_inner().map_err(|e| las_err(&target, e))?;
+        let f = inner
+            .into_inner()
+            .map_err(|e| CloudError::io(&target, e.into_error()))?;
+        f.sync_all().map_err(|e| CloudError::io(&target, e))?;
+        drop(f);
+        self.file.take().expect("file").commit_path()?;
+        Ok(self.written)
+    }
+}
