@@ -23,7 +23,8 @@ use crate::{Ellipse, GeometryError, P2};
 pub struct OdfParams {
     /// maximum Levenberg-Marquardt iterations (default 100)
     pub max_iterations: usize,
-    /// stop when the largest parameter step is below this (m or rad; default 1e-10)
+    /// stop when the largest parameter step is below this (m; the rotation
+    /// counts as its displacement at the lining; default 1e-10)
     pub step_tolerance: f64,
 }
 
@@ -153,7 +154,16 @@ pub fn fit(
             b_m: e.b_m + step[3],
             phi_rad: e.phi_rad + step[4],
         };
-        let max_step = step.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+        // metres at the lining, the rotation scaled by the semi-axis
+        let max_step = [
+            step[0],
+            step[1],
+            step[2],
+            step[3],
+            step[4] * e.a_m.max(e.b_m),
+        ]
+        .iter()
+        .fold(0.0f64, |m, s| m.max(s.abs()));
         if cand.a_m > 0.0 && cand.b_m > 0.0 && cand.a_m.is_finite() && cand.b_m.is_finite() {
             let (cj, cr, cc, _) = normal_equations(&cand, points, weights);
             if cc <= cost {
@@ -163,7 +173,9 @@ pub fn fit(
                 jtr = cr;
                 cost = cc;
                 lambda = (lambda * 0.1).max(1e-12);
-                if max_step < params.step_tolerance || improvement <= 1e-15 * cost.max(1e-300) {
+                // converged: the step is negligible, or the cost no longer
+                // changes in its 10th digit (steps of ~1e-5 standard deviations)
+                if max_step < params.step_tolerance || improvement <= 1e-10 * cost.max(1e-300) {
                     return Ok(finish(e, jtj, cost, wsum, n_eff, it));
                 }
                 continue;

@@ -290,3 +290,70 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
         rounds,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// A section with a road, a cable tray and outliers: the robust fit
+    /// recovers the lining, a plain orthogonal fit of all points does not.
+    #[test]
+    fn clutter_does_not_bias_the_fit() {
+        let truth = Ellipse::new(0.05, -0.02, 5.113, 5.168, 0.0).unwrap();
+        let mut rng = Rng::new(3);
+        let mut pts = Vec::new();
+        for _ in 0..6000 {
+            let t = rng.uniform(-0.3, PI + 0.3);
+            let (p, n) = (truth.point_at(t), truth.normal_at(t));
+            let d = rng.gauss(0.0, 0.004);
+            pts.push([p[0] + d * n[0], p[1] + d * n[1]]);
+        }
+        for _ in 0..1500 {
+            pts.push([rng.uniform(-4.5, 4.5), -1.6 + rng.gauss(0.0, 0.004)]); // road
+        }
+        for _ in 0..300 {
+            pts.push([-4.8 + rng.uniform(0.0, 0.35), 1.0 + rng.gauss(0.0, 0.004)]);
+            // tray
+        }
+        for _ in 0..30 {
+            pts.push([rng.uniform(-5.0, 5.0), rng.uniform(-1.5, 5.0)]); // outliers
+        }
+        let f = fit(&pts, &RobustParams::default()).unwrap();
+        let e = f.ellipse;
+        assert!(
+            (e.a_m - truth.a_m).abs() < 0.001 && (e.b_m - truth.b_m).abs() < 0.001,
+            "{e:?}"
+        );
+        assert!(
+            (e.x0_m - truth.x0_m).abs() < 0.001 && (e.y0_m - truth.y0_m).abs() < 0.001,
+            "{e:?}"
+        );
+        assert!(f.n_inliers > 5900 && f.n_inliers < 6100, "{}", f.n_inliers);
+        let plain = odf::fit(&pts, None, truth, &OdfParams::default())
+            .unwrap()
+            .ellipse;
+        assert!(
+            (plain.b_m - truth.b_m).abs() > 0.01 || (plain.y0_m - truth.y0_m).abs() > 0.01,
+            "clutter should bias a plain fit: {plain:?}"
+        );
+    }
+
+    #[test]
+    fn a_straight_line_is_degenerate() {
+        let pts: Vec<P2> = (0..500)
+            .map(|i| [i as f64 * 0.01, 0.5 * i as f64 * 0.01])
+            .collect();
+        assert!(fit(&pts, &RobustParams::default()).is_err());
+        assert!(matches!(
+            fit(&pts[..10], &RobustParams::default()),
+            Err(GeometryError::TooFewPoints { .. })
+        ));
+        let mut nan = pts.clone();
+        nan[3][1] = f64::NAN;
+        assert_eq!(
+            fit(&nan, &RobustParams::default()).unwrap_err(),
+            GeometryError::NonFinite { index: 3 }
+        );
+    }
+}

@@ -1,1 +1,30 @@
-//! placeholder
+//! Tunnel profiles from a point cloud (the paper's sections 2.1 and 4.1):
+//! the tunnel axis, cross-section slices, robust orthogonal-distance ellipse
+//! fits, block means and representative sections, and the continuity of the
+//! profile along the whole tunnel (the paper's Fig. 13).
+//!
+//! # Algorithm
+//! 1. One streaming pass over the cloud collects a deterministic subsample
+//!    (every k-th point) and the point count.
+//! 2. A first axis: `[axis] start`/`end` when given, else the principal
+//!    horizontal direction of the subsample (a tunnel is long), pointed so
+//!    that its east component is non-negative (north if it has none).
+//! 3. Chainage 0 is `[axis] start` when given, else the lowest extent of the
+//!    cloud along the axis. Blocks of `block_length_m` follow; each has
+//!    `sections_per_block` sections at `j * 0.95 L / (n-1)` (0, 3.8, ...,
+//!    19.0 m for L = 20 m and n = 6, as the paper).
+//! 4. A streaming pass cuts the slices (`slice_width_m` thick) and each is
+//!    fitted with [`tunnelrecon_geometry::robust::fit`].
+//! 5. The axis of each block becomes the least-squares line through its
+//!    section centres (the whole tunnel's through all of them); steps 3-5
+//!    repeat until the axes stop moving, so axis and sections agree.
+
+mod error;
+mod pipeline;
+mod source;
+mod summary;
+
+pub use error::ProfileError;
+pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress, SectionFit, SectionPoints};
+pub use source::{FileSource, MemorySource, PointSource};
+pub use summary::{BlockSummary, Continuity, DistributionFit, ProfileResult};

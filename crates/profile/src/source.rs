@@ -1,0 +1,76 @@
+use crate::ProfileError;
+use std::path::PathBuf;
+use tunnelrecon_cloud::{open, PointChunk, DEFAULT_CHUNK};
+
+/// A cloud that can be streamed more than once (the profile stage makes a
+/// few passes; nothing but the slices is held in memory).
+pub trait PointSource {
+    /// Total number of points if known without reading.
+    fn len_hint(&self) -> Option<u64>;
+    /// Stream every point once, chunk by chunk.
+    ///
+    /// # Errors
+    /// Read errors, or what `f` returns.
+    fn pass(
+        &mut self,
+        f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>,
+    ) -> Result<(), ProfileError>;
+}
+
+/// Points already in memory.
+pub struct MemorySource(pub PointChunk);
+
+impl PointSource for MemorySource {
+    fn len_hint(&self) -> Option<u64> {
+        Some(self.0.len() as u64)
+    }
+    fn pass(
+        &mut self,
+        f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>,
+    ) -> Result<(), ProfileError> {
+        f(&self.0)
+    }
+}
+
+/// One or more cloud files, reopened for each pass.
+pub struct FileSource {
+    files: Vec<PathBuf>,
+    total: Option<u64>,
+}
+
+impl FileSource {
+    /// Open (and check) every file once.
+    ///
+    /// # Errors
+    /// A missing, unreadable or unsupported file.
+    pub fn new(files: Vec<PathBuf>) -> Result<Self, ProfileError> {
+        let mut total = Some(0u64);
+        for f in &files {
+            let r = open(f)?;
+            total = match (total, r.len_hint()) {
+                (Some(t), Some(n)) => Some(t + n),
+                _ => None,
+            };
+        }
+        Ok(FileSource { files, total })
+    }
+}
+
+impl PointSource for FileSource {
+    fn len_hint(&self) -> Option<u64> {
+        self.total
+    }
+    fn pass(
+        &mut self,
+        f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>,
+    ) -> Result<(), ProfileError> {
+        let mut chunk = PointChunk::with_capacity(DEFAULT_CHUNK * 4);
+        for path in &self.files {
+            let mut r = open(path)?;
+            while r.read_chunk(&mut chunk, DEFAULT_CHUNK * 4)? > 0 {
+                f(&chunk)?;
+            }
+        }
+        Ok(())
+    }
+}

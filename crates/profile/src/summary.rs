@@ -1,0 +1,270 @@
+use crate::pipeline::{ProfileParams, SectionFit};
+use serde::Serialize;
+use tunnelrecon_geometry::stats::{Gaussian, Quartiles};
+use tunnelrecon_geometry::{BlockFrame, Ellipse};
+
+/// The mean ellipse of a block (the paper's "mean value" row of Table 1).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct MeanEllipse {
+    /// mean a (m)
+    pub a_m: f64,
+    /// mean b (m)
+    pub b_m: f64,
+    /// mean phi (rad)
+    pub phi_rad: f64,
+    /// mean x0 (m)
+    pub x0_m: f64,
+    /// mean y0 (m)
+    pub y0_m: f64,
+}
+
+/// A block: its frame, its mean ellipse and its representative section.
+#[derive(Debug, Clone, Serialize)]
+pub struct BlockSummary {
+    /// block index
+    pub block: usize,
+    /// first chainage (m)
+    pub chainage_start_m: f64,
+    /// last chainage (m)
+    pub chainage_end_m: f64,
+    /// the block frame
+    pub frame: FrameJson,
+    /// mean of the block's sections
+    pub mean: MeanEllipse,
+    /// index (within the block) of the section closest to the mean
+    pub representative_section: usize,
+    /// sections fitted
+    pub n_sections: usize,
+}
+
+/// A block frame as SPEC.md writes it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct FrameJson {
+    /// axis point at the block's start chainage
+    pub origin_world: [f64; 3],
+    /// unit axis
+    pub axis: [f64; 3],
+    /// unit right
+    pub right: [f64; 3],
+    /// unit up
+    pub up: [f64; 3],
+    /// chainage of `origin_world` (m)
+    pub chainage_at_origin_m: f64,
+}
+
+impl From<&BlockFrame> for FrameJson {
+    fn from(f: &BlockFrame) -> Self {
+        FrameJson {
+            origin_world: f.origin_world,
+            axis: f.axis,
+            right: f.right,
+            up: f.up,
+            chainage_at_origin_m: f.chainage_at_origin_m,
+        }
+    }
+}
+
+impl From<&FrameJson> for BlockFrame {
+    fn from(f: &FrameJson) -> Self {
+        BlockFrame {
+            origin_world: f.origin_world,
+            axis: f.axis,
+            right: f.right,
+            up: f.up,
+            chainage_at_origin_m: f.chainage_at_origin_m,
+        }
+    }
+}
+
+/// A Gaussian fitted to a distribution (the paper's Fig. 13 curves).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DistributionFit {
+    /// mean (m)
+    pub mean_m: f64,
+    /// standard deviation (m)
+    pub sigma_m: f64,
+    /// values
+    pub n: usize,
+}
+
+/// The continuity of the profile along the tunnel (the paper's Fig. 13).
+#[derive(Debug, Clone, Serialize)]
+pub struct Continuity {
+    /// |delta a| of block means across consecutive block boundaries; null with one block
+    pub delta_a_m: Option<Quartiles>,
+    /// |delta b| likewise
+    pub delta_b_m: Option<Quartiles>,
+    /// the |delta a| values, boundary by boundary
+    pub delta_a_values_m: Vec<f64>,
+    /// the |delta b| values
+    pub delta_b_values_m: Vec<f64>,
+    /// Gaussian fit of all sections' a
+    pub sections_a: Option<DistributionFit>,
+    /// Gaussian fit of all sections' b
+    pub sections_b: Option<DistributionFit>,
+}
+
+/// Timings of the profile stage.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Timings {
+    /// reading/decoding and slicing (s)
+    pub decode_s: f64,
+    /// fitting (s)
+    pub fit_s: f64,
+    /// total (s)
+    pub total_s: f64,
+}
+
+/// Everything the profile stage found.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProfileResult {
+    /// the whole tunnel's axis (line through all section centres), chainage 0 at its origin
+    pub axis: FrameJson,
+    /// fitted sections, by block then section
+    pub sections: Vec<SectionFit>,
+    /// blocks
+    pub blocks: Vec<BlockSummary>,
+    /// continuity statistics
+    pub continuity: Continuity,
+    /// cloud length along the axis (m)
+    pub length_m: f64,
+    /// points in the cloud
+    pub n_points: u64,
+    /// axis iterations
+    pub iterations: usize,
+    /// passes over the cloud
+    pub passes: usize,
+    /// timings
+    pub timings: Timings,
+    /// parameters used
+    pub params: ParamsJson,
+}
+
+/// The parameters, as written to profile.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct ParamsJson {
+    /// block length (m)
+    pub block_length_m: f64,
+    /// slice width (m)
+    pub slice_width_m: f64,
+    /// sections per block
+    pub sections_per_block: usize,
+    /// RANSAC threshold (m)
+    pub ransac_threshold_m: f64,
+    /// inlier cut in scale units
+    pub inlier_sigmas: f64,
+    /// sector, if any (deg)
+    pub sector_deg: Option<[f64; 2]>,
+    /// seed
+    pub seed: u64,
+}
+
+impl ProfileResult {
+    /// The block's representative ellipse (its representative section's fit).
+    pub fn representative(&self, block: usize) -> Option<Ellipse> {
+        let b = self.blocks.get(block)?;
+        self.sections
+            .iter()
+            .find(|s| s.block == block && s.section == b.representative_section)
+            .map(|s| s.ellipse())
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn summarize(
+    sections: Vec<SectionFit>,
+    frames: Vec<BlockFrame>,
+    global: BlockFrame,
+    n_blocks: usize,
+    length_m: f64,
+    params: &ProfileParams,
+    n_points: u64,
+    iterations: usize,
+    passes: usize,
+    decode_s: f64,
+    fit_s: f64,
+    total_s: f64,
+) -> ProfileResult {
+    let mut blocks = Vec::new();
+    for k in 0..n_blocks {
+        let own: Vec<&SectionFit> = sections.iter().filter(|s| s.block == k).collect();
+        if own.is_empty() {
+            continue;
+        }
+        let n = own.len() as f64;
+        let mean = MeanEllipse {
+            a_m: own.iter().map(|s| s.a_m).sum::<f64>() / n,
+            b_m: own.iter().map(|s| s.b_m).sum::<f64>() / n,
+            phi_rad: own.iter().map(|s| s.phi_rad).sum::<f64>() / n,
+            x0_m: own.iter().map(|s| s.x0_m).sum::<f64>() / n,
+            y0_m: own.iter().map(|s| s.y0_m).sum::<f64>() / n,
+        };
+        let mid = k as f64 * params.block_length_m + 0.5 * params.block_length_m;
+        let rep = own
+            .iter()
+            .min_by(|x, y| {
+                let dx = (x.a_m - mean.a_m).hypot(x.b_m - mean.b_m);
+                let dy = (y.a_m - mean.a_m).hypot(y.b_m - mean.b_m);
+                dx.total_cmp(&dy)
+                    .then(((x.chainage_m - mid).abs()).total_cmp(&(y.chainage_m - mid).abs()))
+            })
+            .map(|s| s.section)
+            .unwrap_or(0);
+        blocks.push(BlockSummary {
+            block: k,
+            chainage_start_m: k as f64 * params.block_length_m,
+            chainage_end_m: ((k + 1) as f64 * params.block_length_m).min(length_m),
+            frame: FrameJson::from(&frames[k]),
+            mean,
+            representative_section: rep,
+            n_sections: own.len(),
+        });
+    }
+    let da: Vec<f64> = blocks
+        .windows(2)
+        .map(|w| (w[1].mean.a_m - w[0].mean.a_m).abs())
+        .collect();
+    let db: Vec<f64> = blocks
+        .windows(2)
+        .map(|w| (w[1].mean.b_m - w[0].mean.b_m).abs())
+        .collect();
+    let fit = |v: Vec<f64>| {
+        Gaussian::fit(&v).map(|g| DistributionFit {
+            mean_m: g.mean,
+            sigma_m: g.sigma,
+            n: g.n,
+        })
+    };
+    let continuity = Continuity {
+        delta_a_m: Quartiles::of(&da),
+        delta_b_m: Quartiles::of(&db),
+        delta_a_values_m: da,
+        delta_b_values_m: db,
+        sections_a: fit(sections.iter().map(|s| s.a_m).collect()),
+        sections_b: fit(sections.iter().map(|s| s.b_m).collect()),
+    };
+    ProfileResult {
+        axis: FrameJson::from(&global),
+        sections,
+        blocks,
+        continuity,
+        length_m,
+        n_points,
+        iterations,
+        passes,
+        timings: Timings {
+            decode_s,
+            fit_s,
+            total_s,
+        },
+        params: ParamsJson {
+            block_length_m: params.block_length_m,
+            slice_width_m: params.slice_width_m,
+            sections_per_block: params.sections_per_block,
+            ransac_threshold_m: params.robust.ransac_threshold_m,
+            inlier_sigmas: params.robust.inlier_sigmas,
+            sector_deg: params.robust.sector_deg,
+            seed: params.robust.seed,
+        },
+    }
+}
