@@ -1,1 +1,73 @@
-fn main() {}
+//! `tunnelrecon`: metric, georeferenced 3D of tunnel linings from a mobile
+//! survey. The binary parses arguments and glues the library crates; it
+//! computes nothing itself.
+
+mod commands;
+mod exit;
+mod progress;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+const EXAMPLES: &str = "\
+Examples:
+  tunnelrecon profile survey.toml --out run/          fit the tunnel's cross-sections
+  tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
+  tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
+
+Exit codes: 0 success, 2 bad input (the message names the file and key or line),
+1 internal error (please report it).";
+
+#[derive(Parser)]
+#[command(name = "tunnelrecon", version, about = "Metric, georeferenced 3D reconstruction of tunnel linings from MLS clouds and line-scan images", after_help = EXAMPLES)]
+struct Cli {
+    /// more log output (-v info, -vv debug); RUST_LOG overrides
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// only errors
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Profile(commands::profile::Args),
+    FitEllipse(commands::fit_ellipse::Args),
+    Sor(commands::sor::Args),
+}
+
+fn main() -> ExitCode {
+    exit::install_panic_hook();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let level = if cli.quiet {
+        "error"
+    } else {
+        match cli.verbose {
+            0 => "warn",
+            1 => "info",
+            _ => "debug",
+        }
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).init();
+    let quiet = cli.quiet;
+    let result = match cli.command {
+        Command::Profile(a) => commands::profile::run(a, quiet),
+        Command::FitEllipse(a) => commands::fit_ellipse::run(a),
+        Command::Sor(a) => commands::sor::run(a, quiet),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => exit::report(&e),
+    }
+}

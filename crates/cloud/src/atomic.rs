@@ -19,17 +19,10 @@ impl AtomicFile {
     /// # Errors
     /// The folder is missing or not writable.
     pub fn create(target: &Path) -> Result<Self, CloudError> {
-        let name = target
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
+        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
         let temp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
         let file = File::create(&temp).map_err(|e| CloudError::io(target, e))?;
-        Ok(AtomicFile {
-            target: target.to_path_buf(),
-            temp,
-            file: Some(BufWriter::with_capacity(1 << 20, file)),
-        })
+        Ok(AtomicFile { target: target.to_path_buf(), temp, file: Some(BufWriter::with_capacity(1 << 20, file)) })
     }
     /// The writer.
     pub fn writer(&mut self) -> &mut BufWriter<File> {
@@ -50,9 +43,7 @@ impl AtomicFile {
     /// The disk is full or the rename fails.
     pub fn commit(mut self) -> Result<(), CloudError> {
         if let Some(f) = self.file.take() {
-            let f = f
-                .into_inner()
-                .map_err(|e| CloudError::io(&self.target, e.into_error()))?;
+            let f = f.into_inner().map_err(|e| CloudError::io(&self.target, e.into_error()))?;
             f.sync_all().map_err(|e| CloudError::io(&self.target, e))?;
         }
         self.commit_path()

@@ -44,19 +44,14 @@ impl E57Reader {
         self.current += 1;
         self.buffered.clear();
         self.served = 0;
-        let mut iter = self
-            .reader
-            .pointcloud_simple(&pc)
-            .map_err(|e| e57_err(&self.path, e))?;
+        let mut iter = self.reader.pointcloud_simple(&pc).map_err(|e| e57_err(&self.path, e))?;
         iter.apply_pose(true);
         iter.spherical_to_cartesian(true);
         iter.normalize_intensity(true);
         for p in iter {
             let p = p.map_err(|e| e57_err(&self.path, e))?;
             if let e57::CartesianCoordinate::Valid { x, y, z } = p.cartesian {
-                let i = p
-                    .intensity
-                    .map_or(0, |v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16);
+                let i = p.intensity.map_or(0, |v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16);
                 self.buffered.push([x, y, z], i);
             }
         }
@@ -86,9 +81,7 @@ impl CloudReader for E57Reader {
             chunk.x.extend_from_slice(&self.buffered.x[r.clone()]);
             chunk.y.extend_from_slice(&self.buffered.y[r.clone()]);
             chunk.z.extend_from_slice(&self.buffered.z[r.clone()]);
-            chunk
-                .intensity
-                .extend_from_slice(&self.buffered.intensity[r]);
+            chunk.intensity.extend_from_slice(&self.buffered.intensity[r]);
             self.served += take;
         }
         Ok(chunk.len())

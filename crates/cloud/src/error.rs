@@ -66,20 +66,9 @@ pub enum CloudError {
 
 impl CloudError {
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
-        CloudError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        CloudError::Io { path: path.to_path_buf(), source }
     }
-    pub(crate) fn invalid(
-        path: &std::path::Path,
-        line: Option<u64>,
-        message: impl Into<String>,
-    ) -> Self {
-        CloudError::Invalid {
-            path: path.to_path_buf(),
-            line,
-            message: message.into(),
-        }
+    pub(crate) fn invalid(path: &std::path::Path, line: Option<u64>, message: impl Into<String>) -> Self {
+        CloudError::Invalid { path: path.to_path_buf(), line, message: message.into() }
     }
 }

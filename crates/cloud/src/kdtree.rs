@@ -26,16 +26,10 @@ impl KdTree {
     /// Build over `points` (at least one).
     pub fn new(points: &[[f64; 3]]) -> Option<Self> {
         let origin = *points.first()?;
-        let local: Vec<[f64; 3]> = points
-            .iter()
-            .map(|p| [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]])
-            .collect();
+        let local: Vec<[f64; 3]> =
+            points.iter().map(|p| [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]]).collect();
         let tree = ImmutableKdTree::new_from_slice(&local).ok()?;
-        Some(KdTree {
-            tree,
-            origin,
-            n: points.len(),
-        })
+        Some(KdTree { tree, origin, n: points.len() })
     }
 
     /// Number of indexed points.
@@ -49,24 +43,13 @@ impl KdTree {
     }
 
     fn local(&self, p: [f64; 3]) -> [f64; 3] {
-        [
-            p[0] - self.origin[0],
-            p[1] - self.origin[1],
-            p[2] - self.origin[2],
-        ]
+        [p[0] - self.origin[0], p[1] - self.origin[1], p[2] - self.origin[2]]
     }
 
     /// The nearest indexed point.
     pub fn nearest(&self, p: [f64; 3]) -> Neighbour {
-        let r = self
-            .tree
-            .query(&self.local(p))
-            .nearest_one::<SquaredEuclidean<f64>>()
-            .execute();
-        Neighbour {
-            index: r.item as usize,
-            distance_m: r.distance.sqrt(),
-        }
+        let r = self.tree.query(&self.local(p)).nearest_one::<SquaredEuclidean<f64>>().execute();
+        Neighbour { index: r.item as usize, distance_m: r.distance.sqrt() }
     }
 
     /// The `k` nearest indexed points, closest first.
@@ -79,10 +62,7 @@ impl KdTree {
             .nearest_n::<SquaredEuclidean<f64>>(k)
             .execute()
             .into_iter()
-            .map(|r| Neighbour {
-                index: r.item as usize,
-                distance_m: r.distance.sqrt(),
-            })
+            .map(|r| Neighbour { index: r.item as usize, distance_m: r.distance.sqrt() })
             .collect()
     }
 
@@ -94,10 +74,7 @@ impl KdTree {
             .unsorted()
             .execute()
             .into_iter()
-            .map(|r| Neighbour {
-                index: r.item as usize,
-                distance_m: r.distance.sqrt(),
-            })
+            .map(|r| Neighbour { index: r.item as usize, distance_m: r.distance.sqrt() })
             .collect()
     }
 }
@@ -121,11 +98,7 @@ mod tests {
         let mut pts = Vec::new();
         for line in 0..40 {
             for k in 0..100 {
-                pts.push([
-                    350_000.0 + line as f64 * 0.02,
-                    4_800_000.0 + k as f64 * 0.01,
-                    500.0 + (k % 7) as f64 * 0.5,
-                ]);
+                pts.push([350_000.0 + line as f64 * 0.02, 4_800_000.0 + k as f64 * 0.01, 500.0 + (k % 7) as f64 * 0.5]);
             }
         }
         let tree = KdTree::new(&pts).unwrap();

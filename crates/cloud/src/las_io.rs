@@ -19,11 +19,7 @@ pub(crate) struct LasReader {
 fn las_err(path: &Path, e: las::Error) -> CloudError {
     match e {
         las::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
-            CloudError::invalid(
-                path,
-                None,
-                "unexpected end of file: the LAS/LAZ file is truncated or corrupt",
-            )
+            CloudError::invalid(path, None, "unexpected end of file: the LAS/LAZ file is truncated or corrupt")
         }
         las::Error::Io(io) => CloudError::io(path, io),
         other => CloudError::invalid(path, None, format!("not a valid LAS/LAZ file: {other}")),
@@ -32,11 +28,13 @@ fn las_err(path: &Path, e: las::Error) -> CloudError {
 
 impl LasReader {
     pub(crate) fn open(path: &Path) -> Result<Self, CloudError> {
-        let len = std::fs::metadata(path)
-            .map_err(|e| CloudError::io(path, e))?
-            .len();
+        let len = std::fs::metadata(path).map_err(|e| CloudError::io(path, e))?.len();
         if len < 227 {
-            return Err(CloudError::invalid(path, None, format!("{len} bytes is shorter than a LAS header (227 bytes): not a LAS/LAZ file, or truncated")));
+            return Err(CloudError::invalid(
+                path,
+                None,
+                format!("{len} bytes is shorter than a LAS header (227 bytes): not a LAS/LAZ file, or truncated"),
+            ));
         }
         let reader = Reader::from_path(path).map_err(|e| las_err(path, e))?;
         let h = reader.header();
@@ -48,21 +46,11 @@ impl LasReader {
             let start = raw.offset_to_point_data as u64;
             let found = len.saturating_sub(start) / rec.max(1);
             if found < total {
-                return Err(CloudError::Truncated {
-                    path: path.to_path_buf(),
-                    expected: total,
-                    found,
-                });
+                return Err(CloudError::Truncated { path: path.to_path_buf(), expected: total, found });
             }
         }
         let buf = PointDataBuilder::new().for_header(reader.header()).build();
-        Ok(LasReader {
-            path: path.to_path_buf(),
-            reader,
-            total,
-            done: 0,
-            buf,
-        })
+        Ok(LasReader { path: path.to_path_buf(), reader, total, done: 0, buf })
     }
 }
 
@@ -79,16 +67,9 @@ impl CloudReader for LasReader {
         if want == 0 {
             return Ok(0);
         }
-        let n = self
-            .reader
-            .fill_points(want, &mut self.buf)
-            .map_err(|e| las_err(&self.path, e))?;
+        let n = self.reader.fill_points(want, &mut self.buf).map_err(|e| las_err(&self.path, e))?;
         if n < want {
-            return Err(CloudError::Truncated {
-                path: self.path.clone(),
-                expected: self.total,
-                found: self.done + n,
-            });
+            return Err(CloudError::Truncated { path: self.path.clone(), expected: self.total, found: self.done + n });
         }
         chunk.x.extend(self.buf.x());
         chunk.y.extend(self.buf.y());
@@ -112,12 +93,7 @@ fn extra_bytes_vlr(opts: &WriteOptions) -> Vlr {
         rec[160..160 + desc.len().min(32)].copy_from_slice(&desc[..desc.len().min(32)]);
         data.extend_from_slice(&rec);
     }
-    Vlr {
-        user_id: "LASF_Spec".into(),
-        record_id: 4,
-        description: "Extra Bytes Record".into(),
-        data,
-    }
+    Vlr { user_id: "LASF_Spec".into(), record_id: 4, description: "Extra Bytes Record".into(), data }
 }
 
 pub(crate) struct LasWriter {
@@ -131,11 +107,7 @@ pub(crate) struct LasWriter {
 }
 
 impl LasWriter {
-    pub(crate) fn create(
-        path: &Path,
-        compress: bool,
-        opts: WriteOptions,
-    ) -> Result<Self, CloudError> {
+    pub(crate) fn create(path: &Path, compress: bool, opts: WriteOptions) -> Result<Self, CloudError> {
         Ok(LasWriter {
             file: Some(AtomicFile::create(path)?),
             compress,
@@ -148,31 +120,16 @@ impl LasWriter {
     }
 
     fn target(&self) -> PathBuf {
-        self.file
-            .as_ref()
-            .map(|f| f.target().to_path_buf())
-            .unwrap_or_default()
+        self.file.as_ref().map(|f| f.target().to_path_buf()).unwrap_or_default()
     }
 
     fn start(&mut self, first: [f64; 3]) -> Result<(), CloudError> {
-        let offset =
-            self.opts
-                .offset
-                .unwrap_or([first[0].round(), first[1].round(), first[2].round()]);
+        let offset = self.opts.offset.unwrap_or([first[0].round(), first[1].round(), first[2].round()]);
         let s = self.opts.scale_m;
         let transforms = Vector {
-            x: Transform {
-                scale: s,
-                offset: offset[0],
-            },
-            y: Transform {
-                scale: s,
-                offset: offset[1],
-            },
-            z: Transform {
-                scale: s,
-                offset: offset[2],
-            },
+            x: Transform { scale: s, offset: offset[0] },
+            y: Transform { scale: s, offset: offset[1] },
+            z: Transform { scale: s, offset: offset[2] },
         };
         let mut format = las::point::Format::new(6).map_err(|e| las_err(&self.target(), e))?;
         format.extra_bytes = self.opts.extras.iter().map(|d| d.ty.size() as u16).sum();
@@ -219,9 +176,7 @@ impl CloudWriter for LasWriter {
                     if r.is_finite() && r >= i32::MIN as f64 && r <= i32::MAX as f64 {
                         Ok(r as i32)
                     } else {
-                        Err(format!(
-                            "point {i}: coordinate {v} does not fit the LAS scale/offset"
-                        ))
+                        Err(format!("point {i}: coordinate {v} does not fit the LAS scale/offset"))
                     }
                 };
                 out[0..4].copy_from_slice(&q(chunk.x[i], &t.x)?.to_le_bytes());
@@ -244,11 +199,7 @@ impl CloudWriter for LasWriter {
             .with_transforms(t)
             .build_from_bytes(bytes)
             .map_err(|e| las_err(&target, e))?;
-        self.writer
-            .as_mut()
-            .expect("started")
-            .write_points(&pd)
-            .map_err(|e| las_err(&target, e))?;
+        self.writer.as_mut().expect("started").write_points(&pd).map_err(|e| las_err(&target, e))?;
         self.written += chunk.len() as u64;
         Ok(())
     }
@@ -261,9 +212,7 @@ impl CloudWriter for LasWriter {
         let mut w = self.writer.take().expect("started");
         w.close().map_err(|e| las_err(&target, e))?;
         let inner = w.into_inner().map_err(|e| las_err(&target, e))?;
-        let f = inner
-            .into_inner()
-            .map_err(|e| CloudError::io(&target, e.into_error()))?;
+        let f = inner.into_inner().map_err(|e| CloudError::io(&target, e.into_error()))?;
         f.sync_all().map_err(|e| CloudError::io(&target, e))?;
         drop(f);
         self.file.take().expect("file").commit_path()?;

@@ -55,11 +55,7 @@ impl Ty {
         macro_rules! rd {
             ($t:ty, $n:expr) => {{
                 let a: [u8; $n] = b[..$n].try_into().expect("sized");
-                (if enc == Enc::Be {
-                    <$t>::from_be_bytes(a)
-                } else {
-                    <$t>::from_le_bytes(a)
-                }) as f64
+                (if enc == Enc::Be { <$t>::from_be_bytes(a) } else { <$t>::from_le_bytes(a) }) as f64
             }};
         }
         match self {
@@ -97,15 +93,10 @@ impl PlyReader {
         let mut line = 0u64;
         let mut next_line = |input: &mut BufReader<File>| -> Result<String, CloudError> {
             let mut s = Vec::new();
-            let n = input
-                .read_until(b'\n', &mut s)
-                .map_err(|e| CloudError::io(path, e))?;
+            let n = input.read_until(b'\n', &mut s).map_err(|e| CloudError::io(path, e))?;
             line += 1;
             if n == 0 {
-                return Err(bad(
-                    line,
-                    "unexpected end of file in the PLY header (no end_header)".into(),
-                ));
+                return Err(bad(line, "unexpected end of file in the PLY header (no end_header)".into()));
             }
             if s.len() > 4096 {
                 return Err(bad(line, "PLY header line longer than 4096 bytes".into()));
@@ -113,10 +104,7 @@ impl PlyReader {
             Ok(String::from_utf8_lossy(&s).trim().to_string())
         };
         if next_line(&mut input)? != "ply" {
-            return Err(bad(
-                1,
-                "not a PLY file: the first line must be \"ply\"".into(),
-            ));
+            return Err(bad(1, "not a PLY file: the first line must be \"ply\"".into()));
         }
         let mut enc = None;
         let mut in_vertex = false;
@@ -134,7 +122,14 @@ impl PlyReader {
                         Some("ascii") => Enc::Ascii,
                         Some("binary_little_endian") => Enc::Le,
                         Some("binary_big_endian") => Enc::Be,
-                        other => return Err(bad(header_lines, format!("unknown PLY format {other:?}; expected ascii, binary_little_endian or binary_big_endian"))),
+                        other => {
+                            return Err(bad(
+                                header_lines,
+                                format!(
+                            "unknown PLY format {other:?}; expected ascii, binary_little_endian or binary_big_endian"
+                        ),
+                            ))
+                        }
                     })
                 }
                 Some("element") => {
@@ -147,16 +142,25 @@ impl PlyReader {
                             return Err(bad(header_lines, "two vertex elements".into()));
                         }
                         seen_vertex = true;
-                        total = f.get(2).and_then(|s| s.parse().ok()).ok_or_else(|| bad(header_lines, format!("element vertex needs a count, got {l:?}")))?;
+                        total = f
+                            .get(2)
+                            .and_then(|s| s.parse().ok())
+                            .ok_or_else(|| bad(header_lines, format!("element vertex needs a count, got {l:?}")))?;
                     } else if !seen_vertex {
                         return Err(bad(header_lines, "elements before \"element vertex\" are not supported".into()));
                     }
                 }
                 Some("property") if in_vertex => {
                     if f.get(1) == Some(&"list") {
-                        return Err(bad(header_lines, "list properties in the vertex element are not supported".into()));
+                        return Err(bad(
+                            header_lines,
+                            "list properties in the vertex element are not supported".into(),
+                        ));
                     }
-                    let ty = f.get(1).and_then(|t| Ty::parse(t)).ok_or_else(|| bad(header_lines, format!("unknown property type in {l:?}")))?;
+                    let ty = f
+                        .get(1)
+                        .and_then(|t| Ty::parse(t))
+                        .ok_or_else(|| bad(header_lines, format!("unknown property type in {l:?}")))?;
                     let name = f.get(2).ok_or_else(|| bad(header_lines, format!("property without a name: {l:?}")))?;
                     props.push((name.to_string(), ty));
                 }
@@ -172,12 +176,7 @@ impl PlyReader {
         let idx = |n: &str| props.iter().position(|(p, _)| p == n);
         let xyz = match (idx("x"), idx("y"), idx("z")) {
             (Some(x), Some(y), Some(z)) => [x, y, z],
-            _ => {
-                return Err(bad(
-                    header_lines,
-                    "the vertex element needs x, y and z properties".into(),
-                ))
-            }
+            _ => return Err(bad(header_lines, "the vertex element needs x, y and z properties".into())),
         };
         let intensity = idx("intensity").or_else(|| idx("scalar_intensity"));
         let record = props.iter().map(|(_, t)| t.size()).sum();
@@ -216,9 +215,10 @@ impl CloudReader for PlyReader {
             for k in 0..want {
                 s.clear();
                 self.line += 1;
-                let n = self.input.read_line(&mut s).map_err(|e| {
-                    CloudError::invalid(&self.path, Some(self.line), format!("not text: {e}"))
-                })?;
+                let n = self
+                    .input
+                    .read_line(&mut s)
+                    .map_err(|e| CloudError::invalid(&self.path, Some(self.line), format!("not text: {e}")))?;
                 if n == 0 {
                     return Err(CloudError::Truncated {
                         path: self.path.clone(),
@@ -236,11 +236,7 @@ impl CloudReader for PlyReader {
                 }
                 for (v, t) in vals.iter_mut().zip(&f) {
                     *v = t.parse().map_err(|_| {
-                        CloudError::invalid(
-                            &self.path,
-                            Some(self.line),
-                            format!("{t:?} is not a number"),
-                        )
+                        CloudError::invalid(&self.path, Some(self.line), format!("{t:?} is not a number"))
                     })?;
                 }
                 self.push(&vals, chunk);
@@ -249,10 +245,7 @@ impl CloudReader for PlyReader {
             self.buf.resize(want * self.record, 0);
             let mut got = 0;
             while got < self.buf.len() {
-                let n = self
-                    .input
-                    .read(&mut self.buf[got..])
-                    .map_err(|e| CloudError::io(&self.path, e))?;
+                let n = self.input.read(&mut self.buf[got..]).map_err(|e| CloudError::io(&self.path, e))?;
                 if n == 0 {
                     return Err(CloudError::Truncated {
                         path: self.path.clone(),
@@ -278,9 +271,7 @@ impl CloudReader for PlyReader {
 
 impl PlyReader {
     fn push(&self, vals: &[f64], chunk: &mut PointChunk) {
-        let i = self
-            .intensity
-            .map_or(0, |c| vals[c].round().clamp(0.0, 65535.0) as u16);
+        let i = self.intensity.map_or(0, |c| vals[c].round().clamp(0.0, 65535.0) as u16);
         chunk.push([vals[self.xyz[0]], vals[self.xyz[1]], vals[self.xyz[2]]], i);
     }
 }
@@ -300,9 +291,8 @@ const COUNT_WIDTH: usize = 20;
 impl PlyWriter {
     pub(crate) fn create(path: &Path, opts: WriteOptions) -> Result<Self, CloudError> {
         let mut file = AtomicFile::create(path)?;
-        let mut head = String::from(
-            "ply\nformat binary_little_endian 1.0\ncomment written by tunnelrecon\nelement vertex ",
-        );
+        let mut head =
+            String::from("ply\nformat binary_little_endian 1.0\ncomment written by tunnelrecon\nelement vertex ");
         let count_at = head.len() as u64;
         head.push_str(&" ".repeat(COUNT_WIDTH));
         head.push_str("\nproperty double x\nproperty double y\nproperty double z\nproperty ushort intensity\n");
@@ -310,15 +300,8 @@ impl PlyWriter {
             head.push_str(&format!("property {} {}\n", d.ty.ply_name(), d.name));
         }
         head.push_str("end_header\n");
-        file.writer()
-            .write_all(head.as_bytes())
-            .map_err(|e| CloudError::io(path, e))?;
-        Ok(PlyWriter {
-            file,
-            opts,
-            written: 0,
-            count_at,
-        })
+        file.writer().write_all(head.as_bytes()).map_err(|e| CloudError::io(path, e))?;
+        Ok(PlyWriter { file, opts, written: 0, count_at })
     }
 }
 
@@ -337,10 +320,7 @@ impl CloudWriter for PlyWriter {
             }
         }
         let target = self.file.target().to_path_buf();
-        self.file
-            .writer()
-            .write_all(&buf)
-            .map_err(|e| CloudError::io(&target, e))?;
+        self.file.writer().write_all(&buf).map_err(|e| CloudError::io(&target, e))?;
         self.written += chunk.len() as u64;
         Ok(())
     }
@@ -351,12 +331,9 @@ impl CloudWriter for PlyWriter {
         let w = self.file.writer();
         w.flush().map_err(|e| CloudError::io(&target, e))?;
         let f = w.get_mut();
-        f.seek(SeekFrom::Start(self.count_at))
-            .map_err(|e| CloudError::io(&target, e))?;
-        f.write_all(count.as_bytes())
-            .map_err(|e| CloudError::io(&target, e))?;
-        f.seek(SeekFrom::End(0))
-            .map_err(|e| CloudError::io(&target, e))?;
+        f.seek(SeekFrom::Start(self.count_at)).map_err(|e| CloudError::io(&target, e))?;
+        f.write_all(count.as_bytes()).map_err(|e| CloudError::io(&target, e))?;
+        f.seek(SeekFrom::End(0)).map_err(|e| CloudError::io(&target, e))?;
         let n = self.written;
         self.file.commit()?;
         Ok(n)

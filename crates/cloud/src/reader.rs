@@ -25,23 +25,14 @@ impl Format {
     /// # Errors
     /// An unknown extension.
     pub fn of(path: &Path) -> Result<Format, CloudError> {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         Ok(match ext.as_str() {
             "las" => Format::Las,
             "laz" => Format::Laz,
             "e57" => Format::E57,
             "ply" => Format::Ply,
             "xyz" | "txt" | "csv" | "asc" | "pts" => Format::Xyz,
-            _ => {
-                return Err(CloudError::UnsupportedFormat {
-                    path: path.to_path_buf(),
-                    ext,
-                })
-            }
+            _ => return Err(CloudError::UnsupportedFormat { path: path.to_path_buf(), ext }),
         })
     }
 }
@@ -90,9 +81,7 @@ impl CloudReader for Validated {
             }
         }
         if n == 0 && self.read == 0 {
-            return Err(CloudError::Empty {
-                path: self.path().to_path_buf(),
-            });
+            return Err(CloudError::Empty { path: self.path().to_path_buf() });
         }
         self.read += n as u64;
         Ok(n)
@@ -106,11 +95,7 @@ impl CloudReader for Validated {
 pub fn open(path: &Path) -> Result<Box<dyn CloudReader>, CloudError> {
     let meta = std::fs::metadata(path).map_err(|e| CloudError::io(path, e))?;
     if meta.is_dir() {
-        return Err(CloudError::invalid(
-            path,
-            None,
-            "is a folder; expected a point-cloud file",
-        ));
+        return Err(CloudError::invalid(path, None, "is a folder; expected a point-cloud file"));
     }
     let inner: Box<dyn CloudReader> = match Format::of(path)? {
         Format::Las | Format::Laz => Box::new(crate::las_io::LasReader::open(path)?),

@@ -57,15 +57,11 @@ impl ExtraType {
 pub(crate) fn encode_extra(ty: ExtraType, v: f64, out: &mut [u8]) -> usize {
     match ty {
         ExtraType::U8 => out[0] = v.round().clamp(0.0, u8::MAX as f64) as u8,
-        ExtraType::U16 => {
-            out[..2].copy_from_slice(&(v.round().clamp(0.0, u16::MAX as f64) as u16).to_le_bytes())
+        ExtraType::U16 => out[..2].copy_from_slice(&(v.round().clamp(0.0, u16::MAX as f64) as u16).to_le_bytes()),
+        ExtraType::U32 => out[..4].copy_from_slice(&(v.round().clamp(0.0, u32::MAX as f64) as u32).to_le_bytes()),
+        ExtraType::I32 => {
+            out[..4].copy_from_slice(&(v.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32).to_le_bytes())
         }
-        ExtraType::U32 => {
-            out[..4].copy_from_slice(&(v.round().clamp(0.0, u32::MAX as f64) as u32).to_le_bytes())
-        }
-        ExtraType::I32 => out[..4].copy_from_slice(
-            &(v.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32).to_le_bytes(),
-        ),
         ExtraType::F32 => out[..4].copy_from_slice(&(v as f32).to_le_bytes()),
         ExtraType::F64 => out[..8].copy_from_slice(&v.to_le_bytes()),
     }
@@ -87,11 +83,7 @@ pub struct ExtraDim {
 impl ExtraDim {
     /// A new extra dimension.
     pub fn new(name: &str, ty: ExtraType, description: &str) -> Self {
-        ExtraDim {
-            name: name.into(),
-            ty,
-            description: description.into(),
-        }
+        ExtraDim { name: name.into(), ty, description: description.into() }
     }
 }
 
@@ -108,11 +100,7 @@ pub struct WriteOptions {
 
 impl Default for WriteOptions {
     fn default() -> Self {
-        WriteOptions {
-            extras: Vec::new(),
-            scale_m: 1e-4,
-            offset: None,
-        }
+        WriteOptions { extras: Vec::new(), scale_m: 1e-4, offset: None }
     }
 }
 

@@ -2,6 +2,8 @@
 //! commas or semicolons; `#` and `//` start comments. A first line of names
 //! (e.g. `x,y,z,intensity` or `//X Y Z`) selects the columns; otherwise the
 //! first three columns are x, y, z and a fourth, if any, is intensity.
+//! Files of two columns (or a header naming x and y but no z) are 2D
+//! polylines: z is 0.
 
 use crate::writer::{CloudWriter, WriteOptions};
 use crate::{AtomicFile, CloudError, CloudReader, PointChunk};
@@ -13,15 +15,15 @@ pub(crate) struct XyzReader {
     path: PathBuf,
     lines: std::io::Lines<BufReader<File>>,
     line_no: u64,
-    cols: [usize; 3],
+    cols: [usize; 2],
+    z_col: Option<usize>,
     intensity_col: Option<usize>,
     pending: Option<(u64, String)>,
     index: u64,
 }
 
 fn split(line: &str) -> impl Iterator<Item = &str> {
-    line.split(|c: char| c.is_whitespace() || c == ',' || c == ';')
-        .filter(|s| !s.is_empty())
+    line.split(|c: char| c.is_whitespace() || c == ',' || c == ';').filter(|s| !s.is_empty())
 }
 
 impl XyzReader {
@@ -29,50 +31,49 @@ impl XyzReader {
         let f = File::open(path).map_err(|e| CloudError::io(path, e))?;
         let mut lines = BufReader::new(f).lines();
         let mut line_no = 0;
-        let mut cols = [0, 1, 2];
+        let mut cols = [0, 1];
+        let mut z_col = Some(2);
         let mut intensity_col = Some(3);
         let mut pending = None;
         // find the first non-empty line: names or data
         for l in lines.by_ref() {
             line_no += 1;
-            let l =
-                l.map_err(|e| CloudError::invalid(path, Some(line_no), format!("not text: {e}")))?;
-            let t = l
-                .trim()
-                .trim_start_matches("//")
-                .trim_start_matches('#')
-                .trim();
+            let l = l.map_err(|e| CloudError::invalid(path, Some(line_no), format!("not text: {e}")))?;
+            let t = l.trim().trim_start_matches("//").trim_start_matches('#').trim();
             if t.is_empty() {
                 continue;
             }
             let fields: Vec<&str> = split(t).collect();
             if fields[0].parse::<f64>().is_ok() && !l.trim_start().starts_with('#') {
+                if fields.len() == 2 {
+                    z_col = None;
+                    intensity_col = None;
+                }
                 pending = Some((line_no, l));
                 break;
             }
             let names: Vec<String> = fields.iter().map(|s| s.to_ascii_lowercase()).collect();
             let find = |n: &[&str]| names.iter().position(|x| n.contains(&x.as_str()));
-            match (find(&["x", "//x"]), find(&["y"]), find(&["z"])) {
-                (Some(x), Some(y), Some(z)) => {
-                    cols = [x, y, z];
+            match (find(&["x", "//x"]), find(&["y"])) {
+                (Some(x), Some(y)) => {
+                    cols = [x, y];
+                    z_col = find(&["z"]);
                     intensity_col = find(&["intensity", "i", "scalar_intensity"]);
                 }
                 _ if l.trim_start().starts_with('#') => continue,
                 _ => {
-                    return Err(CloudError::invalid(path, Some(line_no), format!("header {t:?} does not name x, y and z columns; expected e.g. \"x,y,z,intensity\" or numbers")));
+                    return Err(CloudError::invalid(
+                        path,
+                        Some(line_no),
+                        format!(
+                            "header {t:?} does not name x and y columns; expected e.g. \"x,y,z,intensity\" or numbers"
+                        ),
+                    ));
                 }
             }
             break;
         }
-        Ok(XyzReader {
-            path: path.to_path_buf(),
-            lines,
-            line_no,
-            cols,
-            intensity_col,
-            pending,
-            index: 0,
-        })
+        Ok(XyzReader { path: path.to_path_buf(), lines, line_no, cols, z_col, intensity_col, pending, index: 0 })
     }
 
     fn parse(&self, line_no: u64, l: &str, chunk: &mut PointChunk) -> Result<bool, CloudError> {
@@ -89,19 +90,14 @@ impl XyzReader {
                     format!("{} columns, but {what} is column {}", f.len(), c + 1),
                 )
             })?;
-            s.parse::<f64>().map_err(|_| {
-                CloudError::invalid(
-                    &self.path,
-                    Some(line_no),
-                    format!("{what} {s:?} is not a number"),
-                )
-            })
+            s.parse::<f64>()
+                .map_err(|_| CloudError::invalid(&self.path, Some(line_no), format!("{what} {s:?} is not a number")))
         };
-        let (x, y, z) = (
-            get(self.cols[0], "x")?,
-            get(self.cols[1], "y")?,
-            get(self.cols[2], "z")?,
-        );
+        let (x, y) = (get(self.cols[0], "x")?, get(self.cols[1], "y")?);
+        let z = match self.z_col {
+            Some(c) => get(c, "z")?,
+            None => 0.0,
+        };
         if !(x.is_finite() && y.is_finite() && z.is_finite()) {
             return Err(CloudError::NonFinite {
                 path: self.path.clone(),
@@ -136,9 +132,7 @@ impl CloudReader for XyzReader {
         while chunk.len() < max {
             let Some(l) = self.lines.next() else { break };
             self.line_no += 1;
-            let l = l.map_err(|e| {
-                CloudError::invalid(&self.path, Some(self.line_no), format!("not text: {e}"))
-            })?;
+            let l = l.map_err(|e| CloudError::invalid(&self.path, Some(self.line_no), format!("not text: {e}")))?;
             self.parse(self.line_no, &l, chunk)?;
         }
         self.index += chunk.len() as u64;
@@ -170,11 +164,7 @@ impl CloudWriter for XyzWriter {
         let w = self.file.writer();
         for i in 0..chunk.len() {
             let r = (|| {
-                write!(
-                    w,
-                    "{:.4},{:.4},{:.4},{}",
-                    chunk.x[i], chunk.y[i], chunk.z[i], chunk.intensity[i]
-                )?;
+                write!(w, "{:.4},{:.4},{:.4},{}", chunk.x[i], chunk.y[i], chunk.z[i], chunk.intensity[i])?;
                 for col in extras {
                     write!(w, ",{}", col[i])?;
                 }

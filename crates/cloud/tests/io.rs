@@ -1,15 +1,10 @@
-use tunnelrecon_cloud::{
-    create, open, read_all, CloudError, ExtraDim, ExtraType, PointChunk, WriteOptions,
-};
+use tunnelrecon_cloud::{create, open, read_all, CloudError, ExtraDim, ExtraType, PointChunk, WriteOptions};
 
 fn sample(n: usize) -> PointChunk {
     let mut c = PointChunk::default();
     for i in 0..n {
         let t = i as f64 * 0.001;
-        c.push(
-            [350_000.123_4 + t, 4_800_000.5 + 2.0 * t, 512.25 - t],
-            (i % 65535) as u16,
-        );
+        c.push([350_000.123_4 + t, 4_800_000.5 + 2.0 * t, 512.25 - t], (i % 65535) as u16);
     }
     c
 }
@@ -38,10 +33,8 @@ fn write(path: &std::path::Path, c: &PointChunk, extras: bool) {
         intensity: c.intensity[a..b].to_vec(),
     };
     if extras {
-        w.write(&split(0, half), &[&rows[..half], &dist[..half]])
-            .unwrap();
-        w.write(&split(half, c.len()), &[&rows[half..], &dist[half..]])
-            .unwrap();
+        w.write(&split(0, half), &[&rows[..half], &dist[..half]]).unwrap();
+        w.write(&split(half, c.len()), &[&rows[half..], &dist[half..]]).unwrap();
     } else {
         w.write(&split(0, half), &[]).unwrap();
         w.write(&split(half, c.len()), &[]).unwrap();
@@ -60,11 +53,7 @@ fn round_trip_every_writable_format() {
         assert_eq!(back.len(), c.len(), "{ext}");
         let tol = if ext == "ply" { 0.0 } else { 0.000_05 + 1e-9 };
         for i in (0..c.len()).step_by(97) {
-            for (a, b) in [
-                (c.x[i], back.x[i]),
-                (c.y[i], back.y[i]),
-                (c.z[i], back.z[i]),
-            ] {
+            for (a, b) in [(c.x[i], back.x[i]), (c.y[i], back.y[i]), (c.z[i], back.z[i])] {
                 assert!((a - b).abs() <= tol, "{ext} point {i}: {a} vs {b}");
             }
             assert_eq!(c.intensity[i], back.intensity[i], "{ext}");
@@ -88,10 +77,7 @@ fn las_extra_bytes_are_described() {
     let h = r.header();
     assert_eq!(h.point_format().extra_bytes, 10);
     assert_eq!((h.version().major, h.version().minor), (1, 4));
-    let vlr = h
-        .all_vlrs()
-        .find(|v| v.user_id == "LASF_Spec" && v.record_id == 4)
-        .expect("extra bytes vlr");
+    let vlr = h.all_vlrs().find(|v| v.user_id == "LASF_Spec" && v.record_id == 4).expect("extra bytes vlr");
     assert_eq!(vlr.data.len(), 2 * 192);
     assert_eq!(&vlr.data[4..13], b"image_row");
     assert_eq!(vlr.data[2], 3);
@@ -116,9 +102,7 @@ fn truncated_las_is_reported_with_counts() {
     let bytes = std::fs::read(&p).unwrap();
     std::fs::write(&p, &bytes[..bytes.len() - 30 * 10]).unwrap();
     match open(&p) {
-        Err(CloudError::Truncated {
-            expected, found, ..
-        }) => assert_eq!((expected, found), (1000, 990)),
+        Err(CloudError::Truncated { expected, found, .. }) => assert_eq!((expected, found), (1000, 990)),
         Err(e) => panic!("wrong error {e}"),
         Ok(_) => panic!("truncated file accepted"),
     }
@@ -137,10 +121,7 @@ fn truncated_las_is_reported_with_counts() {
     let ps = dir.path().join("s.las");
     std::fs::write(&ps, b"LASF").unwrap();
     let msg = open(&ps).err().unwrap().to_string();
-    assert!(
-        msg.contains("s.las") && msg.contains("shorter than a LAS header"),
-        "{msg}"
-    );
+    assert!(msg.contains("s.las") && msg.contains("shorter than a LAS header"), "{msg}");
 }
 
 #[test]
@@ -149,10 +130,7 @@ fn text_formats_name_the_line() {
     let p = dir.path().join("a.xyz");
     std::fs::write(&p, "x y z intensity\n1 2 3 4\n1 nan 3 4\n").unwrap();
     let e = read_all(&p).unwrap_err();
-    assert!(
-        matches!(e, CloudError::NonFinite { line: Some(3), .. }),
-        "{e}"
-    );
+    assert!(matches!(e, CloudError::NonFinite { line: Some(3), .. }), "{e}");
     std::fs::write(&p, "1,2,3\n4,5\n").unwrap();
     let msg = read_all(&p).unwrap_err().to_string();
     assert!(msg.contains("line 2"), "{msg}");
@@ -165,18 +143,8 @@ fn text_formats_name_the_line() {
     assert_eq!(c.to_rows(), vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
     assert_eq!(c.intensity, vec![10, 20]);
     std::fs::write(&q, "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty double x\nproperty double y\nproperty double z\nend_header\n").unwrap();
-    assert!(matches!(
-        read_all(&q),
-        Err(CloudError::Truncated {
-            expected: 5,
-            found: 0,
-            ..
-        })
-    ));
-    assert!(matches!(
-        open(&dir.path().join("missing.laz")),
-        Err(CloudError::Io { .. })
-    ));
+    assert!(matches!(read_all(&q), Err(CloudError::Truncated { expected: 5, found: 0, .. })));
+    assert!(matches!(open(&dir.path().join("missing.laz")), Err(CloudError::Io { .. })));
     assert!(matches!(
         open(&dir.path().join("a.obj")),
         Err(CloudError::Io { .. }) | Err(CloudError::UnsupportedFormat { .. })
@@ -192,24 +160,15 @@ fn e57_written_by_the_e57_crate_is_read() {
         let proto = vec![
             e57::Record {
                 name: e57::RecordName::CartesianX,
-                data_type: e57::RecordDataType::Double {
-                    min: None,
-                    max: None,
-                },
+                data_type: e57::RecordDataType::Double { min: None, max: None },
             },
             e57::Record {
                 name: e57::RecordName::CartesianY,
-                data_type: e57::RecordDataType::Double {
-                    min: None,
-                    max: None,
-                },
+                data_type: e57::RecordDataType::Double { min: None, max: None },
             },
             e57::Record {
                 name: e57::RecordName::CartesianZ,
-                data_type: e57::RecordDataType::Double {
-                    min: None,
-                    max: None,
-                },
+                data_type: e57::RecordDataType::Double { min: None, max: None },
             },
         ];
         let mut pc = w.add_pointcloud("guid-pc", proto).unwrap();

@@ -32,11 +32,7 @@ pub fn foot_point(e: &Ellipse, p: P2) -> Foot {
     let (a, b) = (e.a_m, e.b_m);
     // longer axis first
     let swapped = b > a;
-    let (e0, e1, y0, y1) = if swapped {
-        (b, a, q[1].abs(), q[0].abs())
-    } else {
-        (a, b, q[0].abs(), q[1].abs())
-    };
+    let (e0, e1, y0, y1) = if swapped { (b, a, q[1].abs(), q[0].abs()) } else { (a, b, q[0].abs(), q[1].abs()) };
     let (x0, x1) = first_quadrant(e0, e1, y0, y1);
     let (mut fu, mut fv) = if swapped { (x1, x0) } else { (x0, x1) };
     fu = fu.copysign(q[0]);
@@ -122,13 +118,8 @@ fn root(r0: f64, z0: f64, z1: f64, g: f64) -> (f64, f64) {
             t1 = t;
         }
         let newton = t - gv / dg;
-        let next = if newton > t0 && newton < t1 && dg < 0.0 {
-            newton
-        } else {
-            0.5 * (t0 + t1)
-        };
-        let done = (next - t).abs() <= 4.0 * f64::EPSILON * t.abs()
-            || t1 - t0 <= 4.0 * f64::EPSILON * t.abs();
+        let next = if newton > t0 && newton < t1 && dg < 0.0 { newton } else { 0.5 * (t0 + t1) };
+        let done = (next - t).abs() <= 4.0 * f64::EPSILON * t.abs() || t1 - t0 <= 4.0 * f64::EPSILON * t.abs();
         t = next;
         if done {
             break;
@@ -181,56 +172,33 @@ mod tests {
         for i in 0..3000 {
             let a = rng.uniform(0.5, 8.0);
             let b = rng.uniform(0.5, 8.0);
-            let e = Ellipse::new(
-                rng.uniform(-3.0, 3.0),
-                rng.uniform(-3.0, 3.0),
-                a,
-                b,
-                rng.uniform(-3.0, 3.0),
-            )
-            .unwrap();
+            let e = Ellipse::new(rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), a, b, rng.uniform(-3.0, 3.0)).unwrap();
             let p = match i % 5 {
                 // near the centre
                 0 => {
                     let c = e.centre();
-                    [
-                        c[0] + rng.uniform(-1e-3, 1e-3),
-                        c[1] + rng.uniform(-1e-3, 1e-3),
-                    ]
+                    [c[0] + rng.uniform(-1e-3, 1e-3), c[1] + rng.uniform(-1e-3, 1e-3)]
                 }
                 // on an axis (inside and outside)
                 1 => {
                     let r = rng.uniform(0.0, 2.0 * a.max(b));
-                    let ax = if rng.uniform(0.0, 1.0) < 0.5 {
-                        0.0
-                    } else {
-                        PI / 2.0
-                    };
+                    let ax = if rng.uniform(0.0, 1.0) < 0.5 { 0.0 } else { PI / 2.0 };
                     let v = e.rotate_from_local([r * ax.cos(), r * ax.sin()]);
                     [e.x0_m + v[0], e.y0_m + v[1]]
                 }
                 // a hair off the major axis, inside (the hard case)
                 3 => {
-                    let (major, minor) = if a >= b {
-                        (0.0, PI / 2.0)
-                    } else {
-                        (PI / 2.0, 0.0)
-                    };
+                    let (major, minor) = if a >= b { (0.0, PI / 2.0) } else { (PI / 2.0, 0.0) };
                     let r = rng.uniform(0.0, a.max(b));
                     let off = 10f64.powf(rng.uniform(-14.0, -4.0));
-                    let v = e.rotate_from_local([
-                        r * major.cos() + off * minor.cos(),
-                        r * major.sin() + off * minor.sin(),
-                    ]);
+                    let v =
+                        e.rotate_from_local([r * major.cos() + off * minor.cos(), r * major.sin() + off * minor.sin()]);
                     [e.x0_m + v[0], e.y0_m + v[1]]
                 }
                 // close to the curve
                 2 => {
                     let q = e.point_at(rng.uniform(0.0, 2.0 * PI));
-                    [
-                        q[0] + rng.uniform(-0.01, 0.01),
-                        q[1] + rng.uniform(-0.01, 0.01),
-                    ]
+                    [q[0] + rng.uniform(-0.01, 0.01), q[1] + rng.uniform(-0.01, 0.01)]
                 }
                 _ => [rng.uniform(-12.0, 12.0), rng.uniform(-12.0, 12.0)],
             };
@@ -238,16 +206,9 @@ mod tests {
             let bf = brute(&e, p);
             let err = (f.signed_distance_m.abs() - bf).abs();
             worst = worst.max(err);
-            assert!(
-                err < 1e-9,
-                "case {i}: eberly {} brute {bf} for {e:?} {p:?}",
-                f.signed_distance_m
-            );
+            assert!(err < 1e-9, "case {i}: eberly {} brute {bf} for {e:?} {p:?}", f.signed_distance_m);
             assert!(e.implicit(f.point).abs() < 1e-9, "foot not on the curve");
-            assert_eq!(
-                f.signed_distance_m < 0.0,
-                e.implicit(p) < 0.0 && f.signed_distance_m != 0.0
-            );
+            assert_eq!(f.signed_distance_m < 0.0, e.implicit(p) < 0.0 && f.signed_distance_m != 0.0);
         }
         assert!(worst < 1e-9);
     }

@@ -34,13 +34,7 @@ impl Ellipse {
     ///
     /// # Errors
     /// Non-positive or non-finite semi-axes.
-    pub fn new(
-        x0_m: f64,
-        y0_m: f64,
-        a_m: f64,
-        b_m: f64,
-        phi_rad: f64,
-    ) -> Result<Self, GeometryError> {
+    pub fn new(x0_m: f64, y0_m: f64, a_m: f64, b_m: f64, phi_rad: f64) -> Result<Self, GeometryError> {
         for (name, v) in [("a_m", a_m), ("b_m", b_m)] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(GeometryError::InvalidParameter {
@@ -57,14 +51,7 @@ impl Ellipse {
                 expected: "finite values",
             });
         }
-        Ok(Ellipse {
-            x0_m,
-            y0_m,
-            a_m,
-            b_m,
-            phi_rad,
-        }
-        .normalized())
+        Ok(Ellipse { x0_m, y0_m, a_m, b_m, phi_rad }.normalized())
     }
 
     /// A circle.
@@ -90,16 +77,7 @@ impl Ellipse {
         } else if phi > 3.0 * FRAC_PI_4 {
             phi -= PI;
         }
-        (
-            Ellipse {
-                x0_m: self.x0_m,
-                y0_m: self.y0_m,
-                a_m: a,
-                b_m: b,
-                phi_rad: phi,
-            },
-            swapped,
-        )
+        (Ellipse { x0_m: self.x0_m, y0_m: self.y0_m, a_m: a, b_m: b, phi_rad: phi }, swapped)
     }
 
     /// Centre (m).
@@ -172,9 +150,7 @@ impl Ellipse {
         let det = 4.0 * a * c - b * b;
         let scale = a.abs().max(b.abs()).max(c.abs());
         if !(det > 1e-14 * scale * scale) || !det.is_finite() {
-            return Err(GeometryError::Degenerate {
-                reason: "the conic is not an ellipse".into(),
-            });
+            return Err(GeometryError::Degenerate { reason: "the conic is not an ellipse".into() });
         }
         let x0 = (b * e - 2.0 * c * d) / det;
         let y0 = (b * d - 2.0 * a * e) / det;
@@ -186,9 +162,7 @@ impl Ellipse {
         let l2 = a * s * s - b * co * s + c * co * co;
         let (r1, r2) = (-f0 / l1, -f0 / l2);
         if !(r1 > 0.0 && r2 > 0.0) || !r1.is_finite() || !r2.is_finite() {
-            return Err(GeometryError::Degenerate {
-                reason: "the conic is an imaginary ellipse".into(),
-            });
+            return Err(GeometryError::Degenerate { reason: "the conic is an imaginary ellipse".into() });
         }
         Ellipse::new(x0, y0, r1.sqrt(), r2.sqrt(), phi)
     }
@@ -214,13 +188,8 @@ impl Ellipse {
             return -self.arc_length(t1, t0);
         }
         // 5-point Gauss-Legendre on pieces of at most pi/32.
-        const X: [f64; 5] = [
-            0.0,
-            -0.538_469_310_105_683_1,
-            0.538_469_310_105_683_1,
-            -0.906_179_845_938_664,
-            0.906_179_845_938_664,
-        ];
+        const X: [f64; 5] =
+            [0.0, -0.538_469_310_105_683_1, 0.538_469_310_105_683_1, -0.906_179_845_938_664, 0.906_179_845_938_664];
         const W: [f64; 5] = [
             0.568_888_888_888_888_9,
             0.478_628_670_499_366_5,
@@ -280,11 +249,7 @@ impl Ellipse {
         let sq = disc.sqrt();
         // numerically stable roots
         let q = -0.5 * (qb + qb.signum() * sq);
-        let (mut s0, mut s1) = if q != 0.0 {
-            (q / qa, qc / q)
-        } else {
-            (-qb / (2.0 * qa), -qb / (2.0 * qa))
-        };
+        let (mut s0, mut s1) = if q != 0.0 { (q / qa, qc / q) } else { (-qb / (2.0 * qa), -qb / (2.0 * qa)) };
         if s0 > s1 {
             std::mem::swap(&mut s0, &mut s1);
         }
@@ -309,13 +274,7 @@ mod tests {
         assert!((e.a_m - 5.0).abs() < 1e-15 && (e.b_m - 3.0).abs() < 1e-15);
         assert!((e.phi_rad - (1.2 - FRAC_PI_2)).abs() < 1e-12);
         // the curve is unchanged: a point of the original lies on the normalized one
-        let orig = Ellipse {
-            x0_m: 1.0,
-            y0_m: 2.0,
-            a_m: 3.0,
-            b_m: 5.0,
-            phi_rad: 1.2,
-        };
+        let orig = Ellipse { x0_m: 1.0, y0_m: 2.0, a_m: 3.0, b_m: 5.0, phi_rad: 1.2 };
         for k in 0..16 {
             let p = orig.point_at(k as f64 * 0.4);
             assert!(e.implicit(p).abs() < 1e-12);
@@ -326,13 +285,9 @@ mod tests {
     fn conic_round_trip() {
         let e = Ellipse::new(350_000.0 - 349_990.0, 3.0, 5.113, 5.168, -0.2).unwrap();
         let back = Ellipse::from_conic(e.to_conic()).unwrap();
-        for (x, y) in [
-            (e.x0_m, back.x0_m),
-            (e.y0_m, back.y0_m),
-            (e.a_m, back.a_m),
-            (e.b_m, back.b_m),
-            (e.phi_rad, back.phi_rad),
-        ] {
+        for (x, y) in
+            [(e.x0_m, back.x0_m), (e.y0_m, back.y0_m), (e.a_m, back.a_m), (e.b_m, back.b_m), (e.phi_rad, back.phi_rad)]
+        {
             assert!((x - y).abs() < 1e-9, "{x} vs {y}");
         }
         assert!(Ellipse::from_conic([1.0, 0.0, -1.0, 0.0, 0.0, -1.0]).is_err());

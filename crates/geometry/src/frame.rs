@@ -34,39 +34,22 @@ impl BlockFrame {
     ///
     /// # Errors
     /// A zero or vertical axis direction.
-    pub fn new(
-        origin_world: P3,
-        axis_dir: P3,
-        chainage_at_origin_m: f64,
-    ) -> Result<Self, GeometryError> {
-        let axis = normalize(axis_dir).ok_or_else(|| GeometryError::Degenerate {
-            reason: "zero axis direction".into(),
-        })?;
+    pub fn new(origin_world: P3, axis_dir: P3, chainage_at_origin_m: f64) -> Result<Self, GeometryError> {
+        let axis =
+            normalize(axis_dir).ok_or_else(|| GeometryError::Degenerate { reason: "zero axis direction".into() })?;
         let z = [0.0, 0.0, 1.0];
         let up_raw = sub(z, scale(axis, dot(z, axis)));
         let up = normalize(up_raw)
             .filter(|_| dot(z, axis).abs() < 0.999)
-            .ok_or_else(|| GeometryError::Degenerate {
-                reason: "tunnel axis is (nearly) vertical".into(),
-            })?;
+            .ok_or_else(|| GeometryError::Degenerate { reason: "tunnel axis is (nearly) vertical".into() })?;
         let right = cross(axis, up);
-        Ok(BlockFrame {
-            origin_world,
-            axis,
-            right,
-            up,
-            chainage_at_origin_m,
-        })
+        Ok(BlockFrame { origin_world, axis, right, up, chainage_at_origin_m })
     }
 
     /// World point to `(x, c, y)`: right, chainage, up.
     pub fn world_to_local(&self, p: P3) -> P3 {
         let d = sub(p, self.origin_world);
-        [
-            dot(d, self.right),
-            self.chainage_at_origin_m + dot(d, self.axis),
-            dot(d, self.up),
-        ]
+        [dot(d, self.right), self.chainage_at_origin_m + dot(d, self.axis), dot(d, self.up)]
     }
 
     /// `(x, c, y)` to world.
@@ -83,11 +66,7 @@ impl BlockFrame {
 
     /// The same axis with the origin moved to chainage `c` (on the axis).
     pub fn with_origin_at(&self, c: f64) -> Self {
-        BlockFrame {
-            origin_world: self.local_to_world([0.0, c, 0.0]),
-            chainage_at_origin_m: c,
-            ..*self
-        }
+        BlockFrame { origin_world: self.local_to_world([0.0, c, 0.0]), chainage_at_origin_m: c, ..*self }
     }
 }
 

@@ -30,15 +30,9 @@ pub fn fit(points: &[P2]) -> Result<Ellipse, GeometryError> {
 /// [`fit`] with per-point weights.
 pub fn fit_weighted(points: &[P2], weights: Option<&[f64]>) -> Result<Ellipse, GeometryError> {
     if points.len() < 5 {
-        return Err(GeometryError::TooFewPoints {
-            n: points.len(),
-            min: 5,
-        });
+        return Err(GeometryError::TooFewPoints { n: points.len(), min: 5 });
     }
-    if let Some(i) = points
-        .iter()
-        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-    {
+    if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
         return Err(GeometryError::NonFinite { index: i });
     }
     let w = |i: usize| weights.map_or(1.0, |w| w[i]);
@@ -56,9 +50,7 @@ pub fn fit_weighted(points: &[P2], weights: Option<&[f64]>) -> Result<Ellipse, G
     }
     let scale = (scale / wsum).sqrt();
     if !(scale > 0.0) {
-        return Err(GeometryError::Degenerate {
-            reason: "all points coincide".into(),
-        });
+        return Err(GeometryError::Degenerate { reason: "all points coincide".into() });
     }
     let (mut s1, mut s2, mut s3) = ([[0.0; 3]; 3], [[0.0; 3]; 3], [[0.0; 3]; 3]);
     for (i, p) in points.iter().enumerate() {
@@ -74,9 +66,7 @@ pub fn fit_weighted(points: &[P2], weights: Option<&[f64]>) -> Result<Ellipse, G
             }
         }
     }
-    let s3i = inverse3(&s3).ok_or_else(|| GeometryError::Degenerate {
-        reason: "points are collinear".into(),
-    })?;
+    let s3i = inverse3(&s3).ok_or_else(|| GeometryError::Degenerate { reason: "points are collinear".into() })?;
     // T = -S3^-1 S2^T
     let mut t = [[0.0; 3]; 3];
     for r in 0..3 {
@@ -100,23 +90,11 @@ pub fn fit_weighted(points: &[P2], weights: Option<&[f64]>) -> Result<Ellipse, G
         .into_iter()
         .map(|(_, v)| v)
         .filter(|v| 4.0 * v[0] * v[2] - v[1] * v[1] > 0.0)
-        .max_by(|x, y| {
-            (4.0 * x[0] * x[2] - x[1] * x[1]).total_cmp(&(4.0 * y[0] * y[2] - y[1] * y[1]))
-        })
-        .ok_or_else(|| GeometryError::Degenerate {
-            reason: "no ellipse fits these points".into(),
-        })?;
-    let a2: Vec<f64> = (0..3)
-        .map(|r| (0..3).map(|k| t[r][k] * a1[k]).sum())
-        .collect();
+        .max_by(|x, y| (4.0 * x[0] * x[2] - x[1] * x[1]).total_cmp(&(4.0 * y[0] * y[2] - y[1] * y[1])))
+        .ok_or_else(|| GeometryError::Degenerate { reason: "no ellipse fits these points".into() })?;
+    let a2: Vec<f64> = (0..3).map(|r| (0..3).map(|k| t[r][k] * a1[k]).sum()).collect();
     let local = Ellipse::from_conic([a1[0], a1[1], a1[2], a2[0], a2[1], a2[2]])?;
-    Ellipse::new(
-        local.x0_m * scale + mx,
-        local.y0_m * scale + my,
-        local.a_m * scale,
-        local.b_m * scale,
-        local.phi_rad,
-    )
+    Ellipse::new(local.x0_m * scale + mx, local.y0_m * scale + my, local.a_m * scale, local.b_m * scale, local.phi_rad)
 }
 
 #[cfg(test)]
@@ -125,9 +103,7 @@ mod tests {
     #[test]
     fn exact_points_give_exact_ellipse() {
         let truth = Ellipse::new(350.0, -12.0, 5.113, 5.168, 0.05).unwrap();
-        let pts: Vec<P2> = (0..40)
-            .map(|k| truth.point_at(0.3 + k as f64 * 0.1))
-            .collect();
+        let pts: Vec<P2> = (0..40).map(|k| truth.point_at(0.3 + k as f64 * 0.1)).collect();
         let e = fit(&pts).unwrap();
         assert!((e.a_m - truth.a_m).abs() < 1e-8 && (e.b_m - truth.b_m).abs() < 1e-8);
         assert!((e.x0_m - truth.x0_m).abs() < 1e-8 && (e.phi_rad - truth.phi_rad).abs() < 1e-6);
@@ -136,9 +112,6 @@ mod tests {
     fn collinear_points_are_an_error() {
         let pts: Vec<P2> = (0..10).map(|k| [k as f64, 2.0 * k as f64]).collect();
         assert!(fit(&pts).is_err());
-        assert!(matches!(
-            fit(&pts[..3]),
-            Err(GeometryError::TooFewPoints { .. })
-        ));
+        assert!(matches!(fit(&pts[..3]), Err(GeometryError::TooFewPoints { .. })));
     }
 }

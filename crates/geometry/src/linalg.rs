@@ -55,8 +55,7 @@ pub fn inverse_spd<const N: usize>(a: &[[f64; N]; N]) -> Option<[[f64; N]; N]> {
 
 /// Inverse of a 3x3 matrix, `None` if singular.
 pub fn inverse3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
-    let c =
-        |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
     let cof = [
         [c(1, 1, 2, 2), -c(1, 0, 2, 2), c(1, 0, 2, 1)],
         [-c(0, 1, 2, 2), c(0, 0, 2, 2), -c(0, 0, 2, 1)],
@@ -84,11 +83,9 @@ pub fn inverse3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
 pub fn real_eigen3(m: &[[f64; 3]; 3]) -> Vec<(f64, [f64; 3])> {
     // characteristic polynomial: l^3 - tr l^2 + c2 l - det
     let tr = m[0][0] + m[1][1] + m[2][2];
-    let c2 = m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0]
-        + m[1][1] * m[2][2]
+    let c2 = m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0] + m[1][1] * m[2][2]
         - m[1][2] * m[2][1];
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
     let mut roots = cubic_real_roots(-tr, c2, -det);
     for r in roots.iter_mut() {
@@ -103,15 +100,9 @@ pub fn real_eigen3(m: &[[f64; 3]; 3]) -> Vec<(f64, [f64; 3])> {
     roots
         .into_iter()
         .filter_map(|l| {
-            let a = [
-                [m[0][0] - l, m[0][1], m[0][2]],
-                [m[1][0], m[1][1] - l, m[1][2]],
-                [m[2][0], m[2][1], m[2][2] - l],
-            ];
+            let a = [[m[0][0] - l, m[0][1], m[0][2]], [m[1][0], m[1][1] - l, m[1][2]], [m[2][0], m[2][1], m[2][2] - l]];
             let cands = [cross(a[0], a[1]), cross(a[0], a[2]), cross(a[1], a[2])];
-            let best = cands
-                .into_iter()
-                .max_by(|x, y| norm2(*x).total_cmp(&norm2(*y)))?;
+            let best = cands.into_iter().max_by(|x, y| norm2(*x).total_cmp(&norm2(*y)))?;
             let n = norm2(best).sqrt();
             (n > 0.0).then(|| (l, [best[0] / n, best[1] / n, best[2] / n]))
         })
@@ -119,11 +110,7 @@ pub fn real_eigen3(m: &[[f64; 3]; 3]) -> Vec<(f64, [f64; 3])> {
 }
 
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 fn norm2(a: [f64; 3]) -> f64 {
     a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
@@ -137,9 +124,7 @@ fn cubic_real_roots(a: f64, b: f64, c: f64) -> Vec<f64> {
     if r * r < q3 {
         let th = (r / q3.sqrt()).clamp(-1.0, 1.0).acos();
         let sq = -2.0 * q.sqrt();
-        (0..3)
-            .map(|k| sq * ((th + 2.0 * std::f64::consts::PI * k as f64) / 3.0).cos() - a / 3.0)
-            .collect()
+        (0..3).map(|k| sq * ((th + 2.0 * std::f64::consts::PI * k as f64) / 3.0).cos() - a / 3.0).collect()
     } else {
         let aa = -r.signum() * (r.abs() + (r * r - q3).sqrt()).cbrt();
         let bb = if aa != 0.0 { q / aa } else { 0.0 };
@@ -227,11 +212,7 @@ mod tests {
         }
         let s = [[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 5.0]];
         let e = sym_eigen3(&s);
-        assert!(
-            (e[0].0 - 5.0).abs() < 1e-12
-                && (e[1].0 - 3.0).abs() < 1e-12
-                && (e[2].0 - 1.0).abs() < 1e-12
-        );
+        assert!((e[0].0 - 5.0).abs() < 1e-12 && (e[1].0 - 3.0).abs() < 1e-12 && (e[2].0 - 1.0).abs() < 1e-12);
         assert!((e[1].1[0].abs() - 0.5f64.sqrt()).abs() < 1e-12);
     }
 }

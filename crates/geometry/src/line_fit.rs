@@ -25,10 +25,7 @@ pub struct Line3 {
 /// Fewer than 2 points or all points coincident.
 pub fn fit_line(points: &[P3]) -> Result<Line3, GeometryError> {
     if points.len() < 2 {
-        return Err(GeometryError::TooFewPoints {
-            n: points.len(),
-            min: 2,
-        });
+        return Err(GeometryError::TooFewPoints { n: points.len(), min: 2 });
     }
     let o = points[0];
     let n = points.len() as f64;
@@ -50,9 +47,7 @@ pub fn fit_line(points: &[P3]) -> Result<Line3, GeometryError> {
     }
     let e = sym_eigen3(&s);
     if !(e[0].0 > 0.0) {
-        return Err(GeometryError::Degenerate {
-            reason: "all points coincide".into(),
-        });
+        return Err(GeometryError::Degenerate { reason: "all points coincide".into() });
     }
     Ok(Line3 {
         point: [o[0] + m[0], o[1] + m[1], o[2] + m[2]],
@@ -70,11 +65,7 @@ mod tests {
         let pts: Vec<P3> = (0..20)
             .map(|k| {
                 let t = k as f64;
-                [
-                    350_000.0 + t * d[0] + 1e-3 * (k % 3) as f64,
-                    4_800_000.0 + t * d[1],
-                    500.0 + t * d[2],
-                ]
+                [350_000.0 + t * d[0] + 1e-3 * (k % 3) as f64, 4_800_000.0 + t * d[1], 500.0 + t * d[2]]
             })
             .collect();
         let l = fit_line(&pts).unwrap();

@@ -23,11 +23,7 @@ pub struct NelderMeadParams {
 
 impl Default for NelderMeadParams {
     fn default() -> Self {
-        NelderMeadParams {
-            tol_x: 1e-4,
-            tol_f: 1e-4,
-            max_evaluations: None,
-        }
+        NelderMeadParams { tol_x: 1e-4, tol_f: 1e-4, max_evaluations: None }
     }
 }
 
@@ -43,11 +39,7 @@ pub struct NelderMeadResult {
 }
 
 /// Minimise `f` from `x0`.
-pub fn minimize(
-    mut f: impl FnMut(&[f64]) -> f64,
-    x0: &[f64],
-    params: &NelderMeadParams,
-) -> NelderMeadResult {
+pub fn minimize(mut f: impl FnMut(&[f64]) -> f64, x0: &[f64], params: &NelderMeadParams) -> NelderMeadResult {
     let n = x0.len();
     let max_eval = params.max_evaluations.unwrap_or(200 * n);
     let mut simplex: Vec<Vec<f64>> = vec![x0.to_vec()];
@@ -66,23 +58,15 @@ pub fn minimize(
         fv = idx.iter().map(|&i| fv[i]).collect();
         let size = simplex[1..]
             .iter()
-            .map(|v| {
-                v.iter()
-                    .zip(&simplex[0])
-                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
-            })
+            .map(|v| v.iter().zip(&simplex[0]).fold(0.0f64, |m, (a, b)| m.max((a - b).abs())))
             .fold(0.0, f64::max);
         let spread = fv[1..].iter().fold(0.0f64, |m, v| m.max((v - fv[0]).abs()));
         if (size <= params.tol_x && spread <= params.tol_f) || evals >= max_eval {
             break;
         }
-        let centroid: Vec<f64> = (0..n)
-            .map(|j| simplex[..n].iter().map(|v| v[j]).sum::<f64>() / n as f64)
-            .collect();
+        let centroid: Vec<f64> = (0..n).map(|j| simplex[..n].iter().map(|v| v[j]).sum::<f64>() / n as f64).collect();
         let along = |t: f64, worst: &[f64]| -> Vec<f64> {
-            (0..n)
-                .map(|j| centroid[j] + t * (centroid[j] - worst[j]))
-                .collect()
+            (0..n).map(|j| centroid[j] + t * (centroid[j] - worst[j])).collect()
         };
         let xr = along(rho, &simplex[n]);
         let fr = f(&xr);
@@ -117,9 +101,7 @@ pub fn minimize(
                 fv[n] = fc;
             } else {
                 for i in 1..=n {
-                    let v: Vec<f64> = (0..n)
-                        .map(|j| simplex[0][j] + sigma * (simplex[i][j] - simplex[0][j]))
-                        .collect();
+                    let v: Vec<f64> = (0..n).map(|j| simplex[0][j] + sigma * (simplex[i][j] - simplex[0][j])).collect();
                     fv[i] = f(&v);
                     simplex[i] = v;
                 }
@@ -127,14 +109,8 @@ pub fn minimize(
             }
         }
     }
-    let best = (0..=n)
-        .min_by(|&a, &b| fv[a].total_cmp(&fv[b]))
-        .unwrap_or(0);
-    NelderMeadResult {
-        x: simplex[best].clone(),
-        f: fv[best],
-        evaluations: evals,
-    }
+    let best = (0..=n).min_by(|&a, &b| fv[a].total_cmp(&fv[b])).unwrap_or(0);
+    NelderMeadResult { x: simplex[best].clone(), f: fv[best], evaluations: evals }
 }
 
 #[cfg(test)]
@@ -145,16 +121,8 @@ mod tests {
         let r = minimize(
             |x| 100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2),
             &[-1.2, 1.0],
-            &NelderMeadParams {
-                tol_x: 1e-10,
-                tol_f: 1e-12,
-                max_evaluations: Some(5000),
-            },
+            &NelderMeadParams { tol_x: 1e-10, tol_f: 1e-12, max_evaluations: Some(5000) },
         );
-        assert!(
-            (r.x[0] - 1.0).abs() < 1e-5 && (r.x[1] - 1.0).abs() < 1e-5,
-            "{:?}",
-            r.x
-        );
+        assert!((r.x[0] - 1.0).abs() < 1e-5 && (r.x[1] - 1.0).abs() < 1e-5, "{:?}", r.x);
     }
 }

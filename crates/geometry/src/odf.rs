@@ -30,10 +30,7 @@ pub struct OdfParams {
 
 impl Default for OdfParams {
     fn default() -> Self {
-        OdfParams {
-            max_iterations: 100,
-            step_tolerance: 1e-10,
-        }
+        OdfParams { max_iterations: 100, step_tolerance: 1e-10 }
     }
 }
 
@@ -51,11 +48,7 @@ pub struct OdfFit {
     pub std: [f64; 5],
 }
 
-fn normal_equations(
-    e: &Ellipse,
-    points: &[P2],
-    weights: Option<&[f64]>,
-) -> ([[f64; 5]; 5], [f64; 5], f64, f64) {
+fn normal_equations(e: &Ellipse, points: &[P2], weights: Option<&[f64]>) -> ([[f64; 5]; 5], [f64; 5], f64, f64) {
     let mut jtj = [[0.0; 5]; 5];
     let mut jtr = [0.0; 5];
     let (mut cost, mut wsum) = (0.0, 0.0);
@@ -69,17 +62,8 @@ fn normal_equations(
         let d = f.signed_distance_m;
         let [fu, fv] = f.local;
         // normal in the local frame
-        let nl = [
-            cphi * f.normal[0] + sphi * f.normal[1],
-            -sphi * f.normal[0] + cphi * f.normal[1],
-        ];
-        let j = [
-            -f.normal[0],
-            -f.normal[1],
-            -nl[0] * fu / e.a_m,
-            -nl[1] * fv / e.b_m,
-            -(nl[0] * -fv + nl[1] * fu),
-        ];
+        let nl = [cphi * f.normal[0] + sphi * f.normal[1], -sphi * f.normal[0] + cphi * f.normal[1]];
+        let j = [-f.normal[0], -f.normal[1], -nl[0] * fu / e.a_m, -nl[1] * fv / e.b_m, -(nl[0] * -fv + nl[1] * fu)];
         for r in 0..5 {
             jtr[r] += w * j[r] * d;
             for c in 0..=r {
@@ -140,9 +124,7 @@ pub fn fit(
             None => {
                 lambda *= 10.0;
                 if lambda > 1e12 {
-                    return Err(GeometryError::Degenerate {
-                        reason: "normal equations are singular".into(),
-                    });
+                    return Err(GeometryError::Degenerate { reason: "normal equations are singular".into() });
                 }
                 continue;
             }
@@ -155,15 +137,8 @@ pub fn fit(
             phi_rad: e.phi_rad + step[4],
         };
         // metres at the lining, the rotation scaled by the semi-axis
-        let max_step = [
-            step[0],
-            step[1],
-            step[2],
-            step[3],
-            step[4] * e.a_m.max(e.b_m),
-        ]
-        .iter()
-        .fold(0.0f64, |m, s| m.max(s.abs()));
+        let max_step =
+            [step[0], step[1], step[2], step[3], step[4] * e.a_m.max(e.b_m)].iter().fold(0.0f64, |m, s| m.max(s.abs()));
         if cand.a_m > 0.0 && cand.b_m > 0.0 && cand.a_m.is_finite() && cand.b_m.is_finite() {
             let (cj, cr, cc, _) = normal_equations(&cand, points, weights);
             if cc <= cost {
@@ -195,14 +170,7 @@ pub fn fit(
     })
 }
 
-fn finish(
-    e: Ellipse,
-    jtj: [[f64; 5]; 5],
-    cost: f64,
-    wsum: f64,
-    n_eff: usize,
-    iterations: usize,
-) -> OdfFit {
+fn finish(e: Ellipse, jtj: [[f64; 5]; 5], cost: f64, wsum: f64, n_eff: usize, iterations: usize) -> OdfFit {
     let dof = (n_eff as f64 - 5.0).max(1.0);
     let sigma2 = cost / wsum * n_eff as f64 / dof;
     let std = match inverse_spd(&jtj) {
@@ -218,12 +186,7 @@ fn finish(
     if swapped {
         std.swap(2, 3);
     }
-    OdfFit {
-        ellipse: n,
-        mse_m2: cost / wsum,
-        iterations,
-        std,
-    }
+    OdfFit { ellipse: n, mse_m2: cost / wsum, iterations, std }
 }
 
 #[cfg(test)]
@@ -238,29 +201,17 @@ mod tests {
     /// rotation 0.3596 rad.
     #[test]
     fn gander_golub_strebel_eight_points() {
-        let pts: Vec<P2> = [
-            (1.0, 7.0),
-            (2.0, 6.0),
-            (5.0, 8.0),
-            (7.0, 7.0),
-            (9.0, 5.0),
-            (3.0, 7.0),
-            (6.0, 2.0),
-            (8.0, 4.0),
-        ]
-        .iter()
-        .map(|&(x, y)| [x, y])
-        .collect();
+        let pts: Vec<P2> =
+            [(1.0, 7.0), (2.0, 6.0), (5.0, 8.0), (7.0, 7.0), (9.0, 5.0), (3.0, 7.0), (6.0, 2.0), (8.0, 4.0)]
+                .iter()
+                .map(|&(x, y)| [x, y])
+                .collect();
         let start = halir_flusser::fit(&pts).unwrap();
         let f = fit(&pts, None, start, &OdfParams::default()).unwrap();
         let e = f.ellipse;
         // our convention reports the axis nearest horizontal as `a`
         let (major, minor) = (e.a_m.max(e.b_m), e.a_m.min(e.b_m));
-        let rot = if e.a_m >= e.b_m {
-            e.phi_rad
-        } else {
-            e.phi_rad + std::f64::consts::FRAC_PI_2
-        };
+        let rot = if e.a_m >= e.b_m { e.phi_rad } else { e.phi_rad + std::f64::consts::FRAC_PI_2 };
         assert!((e.x0_m - 2.6996).abs() < 1e-3, "x0 {}", e.x0_m);
         assert!((e.y0_m - 3.8160).abs() < 1e-3, "y0 {}", e.y0_m);
         assert!((major - 6.5187).abs() < 1e-3, "major {major}");
@@ -291,10 +242,7 @@ mod tests {
             (e.y0_m, truth.y0_m, f.std[1]),
         ] {
             assert!((got - want).abs() < 0.001, "{got} vs {want}");
-            assert!(
-                (got - want).abs() < 5.0 * s,
-                "error beyond 5 sigma: {got} {want} {s}"
-            );
+            assert!((got - want).abs() < 5.0 * s, "error beyond 5 sigma: {got} {want} {s}");
         }
         assert!((f.mse_m2.sqrt() - 0.004).abs() < 0.0003);
     }

@@ -139,10 +139,7 @@ pub fn ransac(points: &[P2], params: &RobustParams) -> Result<Ellipse, GeometryE
             continue;
         }
         let k = e.to_conic();
-        let score = scored
-            .iter()
-            .filter(|&&p| sampson(&k, p) < params.ransac_threshold_m)
-            .count();
+        let score = scored.iter().filter(|&&p| sampson(&k, p) < params.ransac_threshold_m).count();
         if best.as_ref().is_none_or(|(s, _)| score > *s) {
             best = Some((score, e));
         }
@@ -150,10 +147,7 @@ pub fn ransac(points: &[P2], params: &RobustParams) -> Result<Ellipse, GeometryE
     match best {
         Some((score, e)) if score >= 6 => Ok(e),
         _ => Err(GeometryError::Degenerate {
-            reason: format!(
-                "no plausible ellipse among {} samples",
-                params.ransac_iterations
-            ),
+            reason: format!("no plausible ellipse among {} samples", params.ransac_iterations),
         }),
     }
 }
@@ -164,18 +158,12 @@ pub fn ransac(points: &[P2], params: &RobustParams) -> Result<Ellipse, GeometryE
 /// Too few points or inliers, non-finite input, degenerate geometry, or a
 /// fit that does not converge.
 pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryError> {
-    if let Some(i) = points
-        .iter()
-        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-    {
+    if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
         return Err(GeometryError::NonFinite { index: i });
     }
     let min = params.min_inliers.max(6);
     if points.len() < min {
-        return Err(GeometryError::TooFewPoints {
-            n: points.len(),
-            min,
-        });
+        return Err(GeometryError::TooFewPoints { n: points.len(), min });
     }
     let start = ransac(points, params)?;
     let in_sector: Vec<bool> = match params.sector_deg {
@@ -193,45 +181,28 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
     let mut weights: Vec<f64> = points
         .iter()
         .zip(&in_sector)
-        .map(|(&p, &s)| {
-            if s && signed_distance(&start, p).abs() < params.ransac_threshold_m {
-                1.0
-            } else {
-                0.0
-            }
-        })
+        .map(|(&p, &s)| if s && signed_distance(&start, p).abs() < params.ransac_threshold_m { 1.0 } else { 0.0 })
         .collect();
     let mut fit = odf::fit(points, Some(&weights), start, &odf_params)?;
     let mut scale = params.ransac_threshold_m / 3.0;
     let mut rounds = 0;
     for round in 1..=params.max_rounds {
         rounds = round;
-        let residuals: Vec<f64> = points
-            .iter()
-            .map(|&p| signed_distance(&fit.ellipse, p))
-            .collect();
+        let residuals: Vec<f64> = points.iter().map(|&p| signed_distance(&fit.ellipse, p)).collect();
         let near: Vec<f64> = residuals
             .iter()
             .zip(&in_sector)
-            .filter(|(r, s)| {
-                **s && r.abs() < (params.tukey_c * scale).max(3.0 * params.min_scale_m)
-            })
+            .filter(|(r, s)| **s && r.abs() < (params.tukey_c * scale).max(3.0 * params.min_scale_m))
             .map(|(r, _)| *r)
             .collect();
         if near.len() < min {
             return Err(GeometryError::TooFewPoints { n: near.len(), min });
         }
-        scale = stats::mad_sigma(&near)
-            .unwrap_or(scale)
-            .max(params.min_scale_m);
+        scale = stats::mad_sigma(&near).unwrap_or(scale).max(params.min_scale_m);
         let c = params.tukey_c * scale;
         for ((w, r), s) in weights.iter_mut().zip(&residuals).zip(&in_sector) {
             let u = r / c;
-            *w = if *s && u.abs() < 1.0 {
-                (1.0 - u * u).powi(2)
-            } else {
-                0.0
-            };
+            *w = if *s && u.abs() < 1.0 { (1.0 - u * u).powi(2) } else { 0.0 };
         }
         let prev = fit.ellipse;
         fit = odf::fit(points, Some(&weights), prev, &odf_params)?;
@@ -254,16 +225,9 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
             });
         }
     }
-    let residuals: Vec<f64> = points
-        .iter()
-        .map(|&p| signed_distance(&fit.ellipse, p))
-        .collect();
+    let residuals: Vec<f64> = points.iter().map(|&p| signed_distance(&fit.ellipse, p)).collect();
     let cut = params.inlier_sigmas * scale;
-    let inlier: Vec<bool> = residuals
-        .iter()
-        .zip(&in_sector)
-        .map(|(r, s)| *s && r.abs() <= cut)
-        .collect();
+    let inlier: Vec<bool> = residuals.iter().zip(&in_sector).map(|(r, s)| *s && r.abs() <= cut).collect();
     let n_inliers = inlier.iter().filter(|&&b| b).count();
     if n_inliers < min {
         return Err(GeometryError::TooFewPoints { n: n_inliers, min });
@@ -321,18 +285,10 @@ mod tests {
         }
         let f = fit(&pts, &RobustParams::default()).unwrap();
         let e = f.ellipse;
-        assert!(
-            (e.a_m - truth.a_m).abs() < 0.001 && (e.b_m - truth.b_m).abs() < 0.001,
-            "{e:?}"
-        );
-        assert!(
-            (e.x0_m - truth.x0_m).abs() < 0.001 && (e.y0_m - truth.y0_m).abs() < 0.001,
-            "{e:?}"
-        );
+        assert!((e.a_m - truth.a_m).abs() < 0.001 && (e.b_m - truth.b_m).abs() < 0.001, "{e:?}");
+        assert!((e.x0_m - truth.x0_m).abs() < 0.001 && (e.y0_m - truth.y0_m).abs() < 0.001, "{e:?}");
         assert!(f.n_inliers > 5900 && f.n_inliers < 6100, "{}", f.n_inliers);
-        let plain = odf::fit(&pts, None, truth, &OdfParams::default())
-            .unwrap()
-            .ellipse;
+        let plain = odf::fit(&pts, None, truth, &OdfParams::default()).unwrap().ellipse;
         assert!(
             (plain.b_m - truth.b_m).abs() > 0.01 || (plain.y0_m - truth.y0_m).abs() > 0.01,
             "clutter should bias a plain fit: {plain:?}"
@@ -341,19 +297,11 @@ mod tests {
 
     #[test]
     fn a_straight_line_is_degenerate() {
-        let pts: Vec<P2> = (0..500)
-            .map(|i| [i as f64 * 0.01, 0.5 * i as f64 * 0.01])
-            .collect();
+        let pts: Vec<P2> = (0..500).map(|i| [i as f64 * 0.01, 0.5 * i as f64 * 0.01]).collect();
         assert!(fit(&pts, &RobustParams::default()).is_err());
-        assert!(matches!(
-            fit(&pts[..10], &RobustParams::default()),
-            Err(GeometryError::TooFewPoints { .. })
-        ));
+        assert!(matches!(fit(&pts[..10], &RobustParams::default()), Err(GeometryError::TooFewPoints { .. })));
         let mut nan = pts.clone();
         nan[3][1] = f64::NAN;
-        assert_eq!(
-            fit(&nan, &RobustParams::default()).unwrap_err(),
-            GeometryError::NonFinite { index: 3 }
-        );
+        assert_eq!(fit(&nan, &RobustParams::default()).unwrap_err(), GeometryError::NonFinite { index: 3 });
     }
 }

@@ -69,11 +69,7 @@ impl Gaussian {
         let n = v.len() as f64;
         let mean = v.iter().sum::<f64>() / n;
         let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-        Some(Gaussian {
-            mean,
-            sigma: var.sqrt(),
-            n: v.len(),
-        })
+        Some(Gaussian { mean, sigma: var.sqrt(), n: v.len() })
     }
 
     /// Probability density at x.

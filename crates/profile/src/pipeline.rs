@@ -39,6 +39,8 @@ pub struct ProfileParams {
     pub plot_points: usize,
     /// margin around each slice cached between iterations (default 0.25 m)
     pub band_margin_m: f64,
+    /// fit only this block (its axis then comes from its own sections)
+    pub only_block: Option<usize>,
 }
 
 impl Default for ProfileParams {
@@ -53,6 +55,7 @@ impl Default for ProfileParams {
             axis: None,
             plot_points: 3000,
             band_margin_m: 0.25,
+            only_block: None,
         }
     }
 }
@@ -151,13 +154,7 @@ pub struct SectionStd {
 impl SectionFit {
     /// The fitted ellipse.
     pub fn ellipse(&self) -> Ellipse {
-        Ellipse {
-            x0_m: self.x0_m,
-            y0_m: self.y0_m,
-            a_m: self.a_m,
-            b_m: self.b_m,
-            phi_rad: self.phi_rad,
-        }
+        Ellipse { x0_m: self.x0_m, y0_m: self.y0_m, a_m: self.a_m, b_m: self.b_m, phi_rad: self.phi_rad }
     }
 }
 
@@ -184,6 +181,9 @@ fn plan_slices(length_m: f64, p: &ProfileParams) -> (usize, Vec<Slice>) {
     let n_blocks = (((length_m - 0.05 * l) / l).ceil() as usize).max(1);
     let mut slices = Vec::new();
     for k in 0..n_blocks {
+        if p.only_block.is_some_and(|b| b != k) {
+            continue;
+        }
         let start = k as f64 * l;
         let end = ((k + 1) as f64 * l).min(length_m.max(start + w));
         for j in 0..p.sections_per_block {
@@ -205,13 +205,7 @@ fn plan_slices(length_m: f64, p: &ProfileParams) -> (usize, Vec<Slice>) {
                 hi = end;
                 lo = end - w;
             }
-            slices.push(Slice {
-                block: k,
-                section: j,
-                chainage_m: c,
-                from_m: lo,
-                to_m: hi,
-            });
+            slices.push(Slice { block: k, section: j, chainage_m: c, from_m: lo, to_m: hi });
         }
     }
     (n_blocks, slices)
@@ -271,18 +265,12 @@ pub fn fit_profiles(
             });
             stride *= 2;
         }
-        progress(Progress::Reading {
-            pass: 1,
-            points: seen,
-            total: hint,
-        });
+        progress(Progress::Reading { pass: 1, points: seen, total: hint });
         Ok(())
     })?;
     decode_s += t.elapsed().as_secs_f64();
     if sub.len() < 10 {
-        return Err(ProfileError::Axis {
-            reason: format!("the cloud holds {seen} points; a tunnel needs thousands"),
-        });
+        return Err(ProfileError::Axis { reason: format!("the cloud holds {seen} points; a tunnel needs thousands") });
     }
 
     // first axis
@@ -290,17 +278,13 @@ pub fn fit_profiles(
         Some(h) => {
             let d = sub3(h.end, h.start);
             if tunnelrecon_geometry::v3::norm(d) < 1e-6 {
-                return Err(ProfileError::Axis {
-                    reason: "[axis] start and end are the same point".into(),
-                });
+                return Err(ProfileError::Axis { reason: "[axis] start and end are the same point".into() });
             }
             (h.start, d)
         }
         None => first_axis(&sub)?,
     };
-    let mut global = BlockFrame::new(origin, dir, 0.0).map_err(|e| ProfileError::Axis {
-        reason: e.to_string(),
-    })?;
+    let mut global = BlockFrame::new(origin, dir, 0.0).map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
     let rmax = params.robust.max_semi_axis_m;
     let mut bands: Vec<Band> = Vec::new();
     let mut band_frame: Option<BlockFrame> = None;
@@ -314,12 +298,10 @@ pub fn fit_profiles(
     for iteration in 1..=params.max_axis_iterations {
         iterations = iteration;
         // chainage origin and length along the current axis
-        let (cmin, cmax) = sub
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &p| {
-                let c = global.chainage(p);
-                (lo.min(c), hi.max(c))
-            });
+        let (cmin, cmax) = sub.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &p| {
+            let c = global.chainage(p);
+            (lo.min(c), hi.max(c))
+        });
         if params.axis.is_none() {
             global = global.with_origin_at(cmin);
             global.chainage_at_origin_m = 0.0;
@@ -336,10 +318,17 @@ pub fn fit_profiles(
             });
         }
         let (nb, sl) = plan_slices(length_m, params);
+        if let Some(b) = params.only_block {
+            if b >= nb {
+                return Err(ProfileError::Parameter {
+                    name: "block",
+                    value: b as f64,
+                    expected: "a block the cloud covers (see the block count in profile.json)",
+                });
+            }
+        }
         if nb != n_blocks {
-            block_frames = (0..nb)
-                .map(|k| global.with_origin_at(k as f64 * params.block_length_m))
-                .collect();
+            block_frames = (0..nb).map(|k| global.with_origin_at(k as f64 * params.block_length_m)).collect();
         }
         n_blocks = nb;
         let slices = sl;
@@ -348,22 +337,13 @@ pub fn fit_profiles(
         let need_pass = match &band_frame {
             None => true,
             Some(bf) => {
-                axis_shift_m(bf, &global, rmax, length_m) > 0.5 * params.band_margin_m
-                    || bands.len() != slices.len()
+                axis_shift_m(bf, &global, rmax, length_m) > 0.5 * params.band_margin_m || bands.len() != slices.len()
             }
         };
         if need_pass {
             passes += 1;
             let t = Instant::now();
-            bands = cut_bands(
-                src,
-                &global,
-                &slices,
-                params.band_margin_m,
-                passes,
-                hint,
-                progress,
-            )?;
+            bands = cut_bands(src, &global, &slices, params.band_margin_m, passes, hint, progress)?;
             decode_s += t.elapsed().as_secs_f64();
             band_frame = Some(global);
         }
@@ -391,62 +371,40 @@ pub fn fit_profiles(
         let centres: Vec<P3> = fits.iter().map(|f| f.center_world).collect();
         let mut moved = 0.0f64;
         if centres.len() >= 2 && spread_along(&centres, global.axis) > 0.5 {
-            let line = fit_line(&centres).map_err(|e| ProfileError::Axis {
-                reason: e.to_string(),
-            })?;
+            let line = fit_line(&centres).map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
             let d = orient(line.direction, global.axis);
             let new_origin = match params.axis {
                 Some(h) => project_on_line(h.start, line.point, d),
                 None => line.point,
             };
             let new_global =
-                BlockFrame::new(new_origin, d, 0.0).map_err(|e| ProfileError::Axis {
-                    reason: e.to_string(),
-                })?;
-            let new_global = if params.axis.is_some() {
-                new_global
-            } else {
-                rebase(&new_global, &sub)
-            };
+                BlockFrame::new(new_origin, d, 0.0).map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
+            let new_global = if params.axis.is_some() { new_global } else { rebase(&new_global, &sub) };
             moved = moved.max(axis_shift_m(&global, &new_global, rmax, length_m));
             global = new_global;
         }
         for (k, bf) in block_frames.iter_mut().enumerate() {
-            let own: Vec<P3> = fits
-                .iter()
-                .filter(|f| f.block == k)
-                .map(|f| f.center_world)
-                .collect();
+            let own: Vec<P3> = fits.iter().filter(|f| f.block == k).map(|f| f.center_world).collect();
             let start_point = global.local_to_world([0.0, k as f64 * params.block_length_m, 0.0]);
             let (p0, d) = if own.len() >= 2 && spread_along(&own, global.axis) > 0.5 {
-                let line = fit_line(&own).map_err(|e| ProfileError::Axis {
-                    reason: e.to_string(),
-                })?;
+                let line = fit_line(&own).map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
                 let d = orient(line.direction, global.axis);
                 (project_on_line(start_point, line.point, d), d)
             } else {
                 (start_point, global.axis)
             };
-            let nf = BlockFrame::new(p0, d, k as f64 * params.block_length_m).map_err(|e| {
-                ProfileError::Axis {
-                    reason: e.to_string(),
-                }
-            })?;
+            let nf = BlockFrame::new(p0, d, k as f64 * params.block_length_m)
+                .map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
             moved = moved.max(axis_shift_m(bf, &nf, rmax, params.block_length_m));
             *bf = nf;
         }
-        progress(Progress::Fitted {
-            iteration,
-            axis_moved_m: moved,
-        });
+        progress(Progress::Fitted { iteration, axis_moved_m: moved });
         if moved < 1e-6 && iteration >= 2 && !partial {
             break;
         }
         if iteration == params.max_axis_iterations && partial {
             // the last round must fit every section: one more try with the final axes
-            return Err(ProfileError::Axis {
-                reason: "sections still fail after the axis iterations".into(),
-            });
+            return Err(ProfileError::Axis { reason: "sections still fail after the axis iterations".into() });
         }
     }
     let total_s = t_start.elapsed().as_secs_f64();
@@ -467,26 +425,12 @@ pub fn fit_profiles(
 }
 
 fn check_params(p: &ProfileParams) -> Result<(), ProfileError> {
-    let bad = |name, value, expected| {
-        Err(ProfileError::Parameter {
-            name,
-            value,
-            expected,
-        })
-    };
+    let bad = |name, value, expected| Err(ProfileError::Parameter { name, value, expected });
     if !(p.block_length_m > 0.0 && p.block_length_m.is_finite()) {
-        return bad(
-            "block_length_m",
-            p.block_length_m,
-            "a positive length in metres",
-        );
+        return bad("block_length_m", p.block_length_m, "a positive length in metres");
     }
     if !(p.slice_width_m > 0.0 && p.slice_width_m < p.block_length_m) {
-        return bad(
-            "slice_width_m",
-            p.slice_width_m,
-            "positive and shorter than the block",
-        );
+        return bad("slice_width_m", p.slice_width_m, "positive and shorter than the block");
     }
     if p.sections_per_block == 0 {
         return bad("sections_per_block", 0.0, "at least 1");
@@ -500,25 +444,17 @@ fn sub3(a: P3, b: P3) -> P3 {
 
 fn project_on_line(p: P3, point: P3, d: P3) -> P3 {
     let t = dot(sub(p, point), d);
-    [
-        point[0] + t * d[0],
-        point[1] + t * d[1],
-        point[2] + t * d[2],
-    ]
+    [point[0] + t * d[0], point[1] + t * d[1], point[2] + t * d[2]]
 }
 
 fn spread_along(points: &[P3], d: P3) -> f64 {
     let cs: Vec<f64> = points.iter().map(|p| dot(sub(*p, points[0]), d)).collect();
-    cs.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-        - cs.iter().cloned().fold(f64::INFINITY, f64::min)
+    cs.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - cs.iter().cloned().fold(f64::INFINITY, f64::min)
 }
 
 /// Move a frame's origin to the lowest chainage of the subsample, chainage 0 there.
 fn rebase(f: &BlockFrame, sub: &[P3]) -> BlockFrame {
-    let cmin = sub
-        .iter()
-        .map(|&p| f.chainage(p))
-        .fold(f64::INFINITY, f64::min);
+    let cmin = sub.iter().map(|&p| f.chainage(p)).fold(f64::INFINITY, f64::min);
     let mut g = f.with_origin_at(cmin);
     g.chainage_at_origin_m = 0.0;
     g
@@ -529,20 +465,11 @@ fn rebase(f: &BlockFrame, sub: &[P3]) -> BlockFrame {
 fn axis_shift_m(a: &BlockFrame, b: &BlockFrame, radius: f64, length: f64) -> f64 {
     let mut worst = 0.0f64;
     for c in [0.0, length] {
-        for (x, y) in [
-            (0.0, 0.0),
-            (radius, 0.0),
-            (-radius, 0.0),
-            (0.0, radius),
-            (0.0, -radius),
-        ] {
+        for (x, y) in [(0.0, 0.0), (radius, 0.0), (-radius, 0.0), (0.0, radius), (0.0, -radius)] {
             let w = a.local_to_world([x, a.chainage_at_origin_m + c, y]);
             let l = b.world_to_local(w);
             let back = a.world_to_local(w);
-            worst = worst
-                .max((l[0] - back[0]).abs())
-                .max((l[2] - back[2]).abs())
-                .max((l[1] - back[1]).abs());
+            worst = worst.max((l[0] - back[0]).abs()).max((l[2] - back[2]).abs()).max((l[1] - back[1]).abs());
         }
     }
     worst
@@ -602,10 +529,7 @@ fn cut_bands(
 ) -> Result<Vec<Band>, ProfileError> {
     let mut bands: Vec<Band> = slices
         .iter()
-        .map(|s| Band {
-            reference: global.local_to_world([0.0, 0.5 * (s.from_m + s.to_m), 0.0]),
-            offsets: Vec::new(),
-        })
+        .map(|s| Band { reference: global.local_to_world([0.0, 0.5 * (s.from_m + s.to_m), 0.0]), offsets: Vec::new() })
         .collect();
     // slices are in chainage order; binary search by band start
     let lo: Vec<f64> = slices.iter().map(|s| s.from_m - margin).collect();
@@ -622,31 +546,18 @@ fn cut_bands(
                 }
                 if ch <= s.to_m + margin {
                     let r = bands[k].reference;
-                    bands[k].offsets.push([
-                        (p[0] - r[0]) as f32,
-                        (p[1] - r[1]) as f32,
-                        (p[2] - r[2]) as f32,
-                    ]);
+                    bands[k].offsets.push([(p[0] - r[0]) as f32, (p[1] - r[1]) as f32, (p[2] - r[2]) as f32]);
                 }
             }
         }
         seen += c.len() as u64;
-        progress(Progress::Reading {
-            pass,
-            points: seen,
-            total,
-        });
+        progress(Progress::Reading { pass, points: seen, total });
         Ok(())
     })?;
     Ok(bands)
 }
 
-fn fit_slice(
-    s: &Slice,
-    band: &Band,
-    frame: &BlockFrame,
-    params: &ProfileParams,
-) -> Result<SectionFit, ProfileError> {
+fn fit_slice(s: &Slice, band: &Band, frame: &BlockFrame, params: &ProfileParams) -> Result<SectionFit, ProfileError> {
     let r = band.reference;
     let mut xy: Vec<P2> = Vec::with_capacity(band.offsets.len() / 4);
     for o in &band.offsets {
@@ -667,13 +578,9 @@ fn fit_slice(
         });
     }
     let fit = robust::fit(&xy, &params.robust).map_err(|source| match source {
-        GeometryError::TooFewPoints { n, min } => ProfileError::EmptySlice {
-            block: s.block,
-            section: s.section,
-            chainage_m: s.chainage_m,
-            n_points: n,
-            min,
-        },
+        GeometryError::TooFewPoints { n, min } => {
+            ProfileError::EmptySlice { block: s.block, section: s.section, chainage_m: s.chainage_m, n_points: n, min }
+        }
         source => ProfileError::Fit {
             block: s.block,
             section: s.section,
@@ -688,13 +595,7 @@ fn fit_slice(
     let points = SectionPoints {
         xy: xy.iter().step_by(stride).copied().collect(),
         inlier: fit.inlier.iter().step_by(stride).copied().collect(),
-        inlier_residuals_m: fit
-            .residuals_m
-            .iter()
-            .zip(&fit.inlier)
-            .filter(|(_, &k)| k)
-            .map(|(r, _)| *r)
-            .collect(),
+        inlier_residuals_m: fit.residuals_m.iter().zip(&fit.inlier).filter(|(_, &k)| k).map(|(r, _)| *r).collect(),
     };
     Ok(SectionFit {
         block: s.block,
@@ -713,13 +614,7 @@ fn fit_slice(
         n_points: fit.n_points,
         n_inliers: fit.n_inliers,
         center_world: frame.local_to_world([e.x0_m, c_mid, e.y0_m]),
-        std: SectionStd {
-            x0_m: fit.std[0],
-            y0_m: fit.std[1],
-            a_m: fit.std[2],
-            b_m: fit.std[3],
-            phi_rad: fit.std[4],
-        },
+        std: SectionStd { x0_m: fit.std[0], y0_m: fit.std[1], a_m: fit.std[2], b_m: fit.std[3], phi_rad: fit.std[4] },
         scale_m: fit.scale_m,
         points,
     })

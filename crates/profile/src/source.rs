@@ -11,10 +11,7 @@ pub trait PointSource {
     ///
     /// # Errors
     /// Read errors, or what `f` returns.
-    fn pass(
-        &mut self,
-        f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>,
-    ) -> Result<(), ProfileError>;
+    fn pass(&mut self, f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>) -> Result<(), ProfileError>;
 }
 
 /// Points already in memory.
@@ -24,10 +21,7 @@ impl PointSource for MemorySource {
     fn len_hint(&self) -> Option<u64> {
         Some(self.0.len() as u64)
     }
-    fn pass(
-        &mut self,
-        f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>,
-    ) -> Result<(), ProfileError> {
+    fn pass(&mut self, f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>) -> Result<(), ProfileError> {
         f(&self.0)
     }
 }
@@ -60,10 +54,7 @@ impl PointSource for FileSource {
     fn len_hint(&self) -> Option<u64> {
         self.total
     }
-    fn pass(
-        &mut self,
-        f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>,
-    ) -> Result<(), ProfileError> {
+    fn pass(&mut self, f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>) -> Result<(), ProfileError> {
         let mut chunk = PointChunk::with_capacity(DEFAULT_CHUNK * 4);
         for path in &self.files {
             let mut r = open(path)?;

@@ -163,10 +163,7 @@ impl ProfileResult {
     /// The block's representative ellipse (its representative section's fit).
     pub fn representative(&self, block: usize) -> Option<Ellipse> {
         let b = self.blocks.get(block)?;
-        self.sections
-            .iter()
-            .find(|s| s.block == block && s.section == b.representative_section)
-            .map(|s| s.ellipse())
+        self.sections.iter().find(|s| s.block == block && s.section == b.representative_section).map(|s| s.ellipse())
     }
 }
 
@@ -205,8 +202,7 @@ pub(crate) fn summarize(
             .min_by(|x, y| {
                 let dx = (x.a_m - mean.a_m).hypot(x.b_m - mean.b_m);
                 let dy = (y.a_m - mean.a_m).hypot(y.b_m - mean.b_m);
-                dx.total_cmp(&dy)
-                    .then(((x.chainage_m - mid).abs()).total_cmp(&(y.chainage_m - mid).abs()))
+                dx.total_cmp(&dy).then(((x.chainage_m - mid).abs()).total_cmp(&(y.chainage_m - mid).abs()))
             })
             .map(|s| s.section)
             .unwrap_or(0);
@@ -220,21 +216,9 @@ pub(crate) fn summarize(
             n_sections: own.len(),
         });
     }
-    let da: Vec<f64> = blocks
-        .windows(2)
-        .map(|w| (w[1].mean.a_m - w[0].mean.a_m).abs())
-        .collect();
-    let db: Vec<f64> = blocks
-        .windows(2)
-        .map(|w| (w[1].mean.b_m - w[0].mean.b_m).abs())
-        .collect();
-    let fit = |v: Vec<f64>| {
-        Gaussian::fit(&v).map(|g| DistributionFit {
-            mean_m: g.mean,
-            sigma_m: g.sigma,
-            n: g.n,
-        })
-    };
+    let da: Vec<f64> = blocks.windows(2).map(|w| (w[1].mean.a_m - w[0].mean.a_m).abs()).collect();
+    let db: Vec<f64> = blocks.windows(2).map(|w| (w[1].mean.b_m - w[0].mean.b_m).abs()).collect();
+    let fit = |v: Vec<f64>| Gaussian::fit(&v).map(|g| DistributionFit { mean_m: g.mean, sigma_m: g.sigma, n: g.n });
     let continuity = Continuity {
         delta_a_m: Quartiles::of(&da),
         delta_b_m: Quartiles::of(&db),
@@ -252,11 +236,7 @@ pub(crate) fn summarize(
         n_points,
         iterations,
         passes,
-        timings: Timings {
-            decode_s,
-            fit_s,
-            total_s,
-        },
+        timings: Timings { decode_s, fit_s, total_s },
         params: ParamsJson {
             block_length_m: params.block_length_m,
             slice_width_m: params.slice_width_m,

@@ -27,12 +27,7 @@ fn tunnel(azimuth_rad: f64, slope_rad: f64, length_m: f64) -> TrueTunnel {
 fn cloud(t: &TrueTunnel, params: &ProfileParams, blocks: usize) -> PointChunk {
     let mut all = PointChunk::default();
     let mut add = |from: f64, to: f64, seed: u64| {
-        let p = MlsParams {
-            from_m: from,
-            to_m: to,
-            seed,
-            ..Default::default()
-        };
+        let p = MlsParams { from_m: from, to_m: to, seed, ..Default::default() };
         simulate_mls(t, &p, |c, _| -> Result<(), ()> {
             all.extend_from(c);
             Ok(())
@@ -43,20 +38,11 @@ fn cloud(t: &TrueTunnel, params: &ProfileParams, blocks: usize) -> PointChunk {
     for k in 0..blocks {
         let start = k as f64 * params.block_length_m;
         for j in 0..params.sections_per_block {
-            let c = start
-                + j as f64 * 0.95 * params.block_length_m / (params.sections_per_block - 1) as f64;
-            add(
-                (c - 0.3).max(0.0),
-                (c + 0.3).min(t.length_m),
-                100 * k as u64 + j as u64,
-            );
+            let c = start + j as f64 * 0.95 * params.block_length_m / (params.sections_per_block - 1) as f64;
+            add((c - 0.3).max(0.0), (c + 0.3).min(t.length_m), 100 * k as u64 + j as u64);
             // and from the other end, for axes that the east-positive rule reverses
             let r = t.length_m - c;
-            add(
-                (r - 0.3).max(0.0),
-                (r + 0.3).min(t.length_m),
-                10_000 + 100 * k as u64 + j as u64,
-            );
+            add((r - 0.3).max(0.0), (r + 0.3).min(t.length_m), 10_000 + 100 * k as u64 + j as u64);
         }
     }
     // the cloud must reach both ends exactly
@@ -81,31 +67,18 @@ fn check(t: &TrueTunnel, params: &ProfileParams, blocks: usize) {
         ];
         let c_true = d[0] * ax[0] + d[1] * ax[1] + d[2] * ax[2];
         let truth = t.section(c_true);
-        let centre_err = ((0..3)
-            .map(|k| (s.center_world[k] - truth.center_world[k]).powi(2))
-            .sum::<f64>())
-        .sqrt();
+        let centre_err = ((0..3).map(|k| (s.center_world[k] - truth.center_world[k]).powi(2)).sum::<f64>()).sqrt();
         worst[0] = worst[0].max((s.a_m - truth.a_m).abs());
         worst[1] = worst[1].max((s.b_m - truth.b_m).abs());
         worst[2] = worst[2].max(centre_err);
         let c_ours = 0.5 * (s.slice_from_m + s.slice_to_m);
         // chainage runs east-positive: reversed when the true axis heads west
-        let c_expected = if ax[0] < 0.0 {
-            t.length_m - c_true
-        } else {
-            c_true
-        };
+        let c_expected = if ax[0] < 0.0 { t.length_m - c_true } else { c_true };
         worst[3] = worst[3].max((c_expected - c_ours).abs());
         assert!(s.n_inliers < s.n_points, "clutter must be rejected");
-        assert!(
-            (s.rms_m - 0.004).abs() < 0.0008,
-            "rms {} of the lining",
-            s.rms_m
-        );
+        assert!((s.rms_m - 0.004).abs() < 0.0008, "rms {} of the lining", s.rms_m);
         assert!(s.radial_error_pct < 0.2);
-        assert!(
-            s.phi_rad > -std::f64::consts::FRAC_PI_4 && s.phi_rad <= std::f64::consts::FRAC_PI_4
-        );
+        assert!(s.phi_rad > -std::f64::consts::FRAC_PI_4 && s.phi_rad <= std::f64::consts::FRAC_PI_4);
     }
     assert!(worst[0] < 0.001, "a off by {} m", worst[0]);
     assert!(worst[1] < 0.001, "b off by {} m", worst[1]);
@@ -148,18 +121,10 @@ fn axis_hint_fixes_chainage_zero_and_direction() {
     let mut src = MemorySource(cloud(&t, &params, 1));
     let r = fit_profiles(&mut src, &params, &|_| {}).unwrap();
     let s = &r.sections[2];
-    let d = [
-        s.center_world[0] - start[0],
-        s.center_world[1] - start[1],
-        s.center_world[2] - start[2],
-    ];
+    let d = [s.center_world[0] - start[0], s.center_world[1] - start[1], s.center_world[2] - start[2]];
     let (ax, _, _) = t.basis();
     let c = d[0] * ax[0] + d[1] * ax[1] + d[2] * ax[2];
-    assert!(
-        (c - 0.5 * (s.slice_from_m + s.slice_to_m)).abs() < 0.002,
-        "{c} vs {}",
-        s.chainage_m
-    );
+    assert!((c - 0.5 * (s.slice_from_m + s.slice_to_m)).abs() < 0.002, "{c} vs {}", s.chainage_m);
 }
 
 #[test]
@@ -171,11 +136,7 @@ fn a_slice_without_points_is_named() {
     let (ax, _, _) = t.basis();
     let keep: Vec<bool> = (0..c.len())
         .map(|i| {
-            let d = [
-                c.x[i] - t.origin_world[0],
-                c.y[i] - t.origin_world[1],
-                c.z[i] - t.origin_world[2],
-            ];
+            let d = [c.x[i] - t.origin_world[0], c.y[i] - t.origin_world[1], c.z[i] - t.origin_world[2]];
             let ch = d[0] * ax[0] + d[1] * ax[1] + d[2] * ax[2];
             !(7.0..8.2).contains(&ch)
         })
@@ -183,17 +144,10 @@ fn a_slice_without_points_is_named() {
     c.retain_mask(&keep);
     let err = fit_profiles(&mut MemorySource(c), &params, &|_| {}).unwrap_err();
     match &err {
-        ProfileError::EmptySlice {
-            block: 0,
-            section: 2,
-            ..
-        } => {}
+        ProfileError::EmptySlice { block: 0, section: 2, .. } => {}
         other => panic!("wrong error: {other}"),
     }
-    assert!(
-        err.to_string().contains("section 2") && err.to_string().contains("7.600"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("section 2") && err.to_string().contains("7.600"), "{err}");
 }
 
 #[test]
@@ -207,10 +161,7 @@ fn collinear_slice_is_degenerate_not_a_panic() {
     }
     let err = fit_profiles(&mut MemorySource(c), &ProfileParams::default(), &|_| {}).unwrap_err();
     assert!(
-        matches!(
-            err,
-            ProfileError::Fit { .. } | ProfileError::EmptySlice { .. } | ProfileError::Axis { .. }
-        ),
+        matches!(err, ProfileError::Fit { .. } | ProfileError::EmptySlice { .. } | ProfileError::Axis { .. }),
         "{err}"
     );
 }

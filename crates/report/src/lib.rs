@@ -1,1 +1,8 @@
-//! placeholder
+//! Figures and tables of the inspection report, as self-contained SVG
+//! (no fonts, no scripts, no network): the section figure of the paper's
+//! Fig. 7 and the continuity figure of its Fig. 13.
+
+mod figures;
+pub mod svg;
+
+pub use figures::{continuity_figure, section_figure};

@@ -84,13 +84,7 @@ const LAMP_LENGTH_M: f64 = 1.2;
 const SIGN_FROM_M: f64 = 2.5;
 const SIGN_TO_M: f64 = 4.0;
 
-fn one_line(
-    t: &TrueTunnel,
-    p: &MlsParams,
-    k: u64,
-    c: f64,
-    out: &mut Vec<([f64; 3], u16, PointKind)>,
-) {
+fn one_line(t: &TrueTunnel, p: &MlsParams, k: u64, c: f64, out: &mut Vec<([f64; 3], u16, PointKind)>) {
     let mut rng = Rng::derive(p.seed, k);
     let s = t.section(c);
     let road = t.road_y_m;
@@ -129,11 +123,7 @@ fn one_line(
             let mut u = 0.0;
             while u < KERB_WIDTH_M {
                 let x = side * (hw - u);
-                out.push((
-                    t.to_world(x, c, road + KERB_HEIGHT_M + jitter(&mut rng)),
-                    15000,
-                    PointKind::Kerb,
-                ));
+                out.push((t.to_world(x, c, road + KERB_HEIGHT_M + jitter(&mut rng)), 15000, PointKind::Kerb));
                 u += p.point_spacing_m;
             }
             let mut h = 0.0;
@@ -147,11 +137,7 @@ fn one_line(
         let wall_x = -t.half_width_at(c, TRAY_Y_M);
         let mut u = 0.0;
         while u < TRAY_DEPTH_M {
-            out.push((
-                t.to_world(wall_x + u, c, TRAY_Y_M + jitter(&mut rng)),
-                12000,
-                PointKind::CableTray,
-            ));
+            out.push((t.to_world(wall_x + u, c, TRAY_Y_M + jitter(&mut rng)), 12000, PointKind::CableTray));
             u += p.point_spacing_m;
         }
         let mut h = 0.0;
@@ -169,11 +155,7 @@ fn one_line(
             let ly = s.b_m * (1.0 - (lx / s.a_m).powi(2)).sqrt() - 0.25;
             let mut u = -0.15;
             while u < 0.15 {
-                out.push((
-                    t.to_world(lx + u, c, ly + jitter(&mut rng)),
-                    40000,
-                    PointKind::Lamp,
-                ));
+                out.push((t.to_world(lx + u, c, ly + jitter(&mut rng)), 40000, PointKind::Lamp));
                 u += p.point_spacing_m;
             }
         }
@@ -182,11 +164,7 @@ fn one_line(
             let mut h = 2.5;
             while h < 3.5 {
                 let wx = t.half_width_at(c, h) - 0.2;
-                out.push((
-                    t.to_world(wx + jitter(&mut rng), c, h),
-                    50000,
-                    PointKind::Sign,
-                ));
+                out.push((t.to_world(wx + jitter(&mut rng), c, h), 50000, PointKind::Sign));
                 h += p.point_spacing_m;
             }
         }
@@ -197,11 +175,7 @@ fn one_line(
     for _ in 0..n_out {
         let x = rng.uniform(-s.a_m * 1.1, s.a_m * 1.1);
         let y = rng.uniform(road - 0.5, s.b_m * 1.1);
-        out.push((
-            t.to_world(x, c + rng.uniform(-0.01, 0.01), y),
-            rng.below(65535) as u16,
-            PointKind::Outlier,
-        ));
+        out.push((t.to_world(x, c + rng.uniform(-0.01, 0.01), y), rng.below(65535) as u16, PointKind::Outlier));
     }
 }
 
@@ -215,9 +189,7 @@ pub fn simulate_mls<E>(
     params: &MlsParams,
     mut sink: impl FnMut(&PointChunk, &[PointKind]) -> Result<(), E>,
 ) -> Result<(), E> {
-    let n_lines = ((params.to_m - params.from_m) / params.line_spacing_m)
-        .floor()
-        .max(0.0) as u64;
+    let n_lines = ((params.to_m - params.from_m) / params.line_spacing_m).floor().max(0.0) as u64;
     let mut start = 0u64;
     let mut chunk = PointChunk::default();
     let mut kinds = Vec::new();
@@ -268,10 +240,7 @@ mod tests {
     #[test]
     fn lining_points_lie_on_the_truth_within_noise_and_density_is_paper_like() {
         let t = tunnel();
-        let p = MlsParams {
-            to_m: 1.0,
-            ..Default::default()
-        };
+        let p = MlsParams { to_m: 1.0, ..Default::default() };
         let (ax, r, u) = t.basis();
         let mut n_lining = 0;
         let mut sq = 0.0;
@@ -282,11 +251,7 @@ mod tests {
                 if k[i] != PointKind::Lining {
                     continue;
                 }
-                let d = [
-                    c.x[i] - t.origin_world[0],
-                    c.y[i] - t.origin_world[1],
-                    c.z[i] - t.origin_world[2],
-                ];
+                let d = [c.x[i] - t.origin_world[0], c.y[i] - t.origin_world[1], c.z[i] - t.origin_world[2]];
                 let dot = |v: [f64; 3]| d[0] * v[0] + d[1] * v[1] + d[2] * v[2];
                 let (x, ch, y) = (dot(r), dot(ax), dot(u));
                 let s = t.section(ch);
@@ -315,11 +280,7 @@ mod tests {
             let mut all = PointChunk::default();
             simulate_mls(
                 &t,
-                &MlsParams {
-                    to_m: 0.5,
-                    batch_lines: batch,
-                    ..Default::default()
-                },
+                &MlsParams { to_m: 0.5, batch_lines: batch, ..Default::default() },
                 |c, _| -> Result<(), ()> {
                     all.extend_from(c);
                     Ok(())

@@ -57,11 +57,8 @@ impl TrueTunnel {
         // up: +Z made orthogonal to the axis, i.e. tilted back by the slope
         let up = [-ca * ss, -sa * ss, cs];
         // right = axis x up
-        let right = [
-            axis[1] * up[2] - axis[2] * up[1],
-            axis[2] * up[0] - axis[0] * up[2],
-            axis[0] * up[1] - axis[1] * up[0],
-        ];
+        let right =
+            [axis[1] * up[2] - axis[2] * up[1], axis[2] * up[0] - axis[0] * up[2], axis[0] * up[1] - axis[1] * up[0]];
         (axis, right, up)
     }
 
@@ -96,10 +93,7 @@ impl TrueTunnel {
         let p = [s.x0_m + u * cp - v * sp, s.y0_m + u * sp + v * cp];
         let (nu, nv) = (t.cos() / s.a_m, t.sin() / s.b_m);
         let l = nu.hypot(nv);
-        (
-            [p[0], p[1]],
-            [(nu * cp - nv * sp) / l, (nu * sp + nv * cp) / l],
-        )
+        ([p[0], p[1]], [(nu * cp - nv * sp) / l, (nu * sp + nv * cp) / l])
     }
 
     /// Half-width of the lining at height `y` (section coordinates), by

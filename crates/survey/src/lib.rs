@@ -1,1 +1,12 @@
-//! placeholder
+//! The survey: `survey.toml`, checked once into types that cannot be wrong,
+//! the output folder, and the stages that read and write it.
+//!
+//! This is the only crate that knows every stage.
+
+pub mod config;
+mod error;
+pub mod output;
+pub mod profile_stage;
+
+pub use config::{Camera, Image, Output, Survey};
+pub use error::SurveyError;

@@ -1,0 +1,3 @@
+pub mod fit_ellipse;
+pub mod profile;
+pub mod sor;

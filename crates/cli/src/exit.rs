@@ -1,0 +1,48 @@
+//! Exit codes: 2 for bad input (every typed error of the libraries is the
+//! user's to fix), 1 for internal errors (a panic is a bug).
+
+use std::process::ExitCode;
+
+/// A bad-input error raised by the CLI itself (arguments that parse but
+/// make no sense).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+fn is_bad_input(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.is::<BadInput>()
+            || c.is::<tunnelrecon_survey::SurveyError>()
+            || c.is::<tunnelrecon_cloud::CloudError>()
+            || c.is::<tunnelrecon_profile::ProfileError>()
+            || c.is::<tunnelrecon_geometry::GeometryError>()
+    })
+}
+
+/// Print the error chain on one line and pick the exit code.
+pub fn report(e: &anyhow::Error) -> ExitCode {
+    let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+    let mut line = String::new();
+    for m in msg {
+        if !line.contains(&m) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&m);
+        }
+    }
+    eprintln!("error: {line}");
+    if is_bad_input(e) {
+        ExitCode::from(2)
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// A panic is an internal error: say so, exit 1.
+pub fn install_panic_hook() {
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("internal error (a bug in tunnelrecon, please report it): {info}");
+        std::process::exit(1);
+    }));
+}

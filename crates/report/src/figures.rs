@@ -1,0 +1,134 @@
+use crate::svg::{histogram, Panel, Svg};
+use tunnelrecon_geometry::stats::Gaussian;
+use tunnelrecon_profile::{ProfileResult, SectionFit};
+
+/// The section figure (the paper's Fig. 7b/c): the slice's points, lining
+/// and rejected, the fitted ellipse and its centre; the histogram of the
+/// lining's orthogonal residuals in millimetres with a Gaussian fit.
+pub fn section_figure(s: &SectionFit) -> String {
+    let mut svg = Svg::new(960.0, 520.0);
+    let e = s.ellipse();
+    let pts = &s.points;
+    let (mut xlo, mut xhi, mut ylo, mut yhi) = (e.x0_m - e.a_m, e.x0_m + e.a_m, e.y0_m - e.b_m, e.y0_m + e.b_m);
+    for q in &pts.xy {
+        xlo = xlo.min(q[0]);
+        xhi = xhi.max(q[0]);
+        ylo = ylo.min(q[1]);
+        yhi = yhi.max(q[1]);
+    }
+    let pad = 0.05 * (xhi - xlo).max(yhi - ylo);
+    let panel = Panel {
+        left: 70.0,
+        top: 40.0,
+        width: 420.0,
+        height: 420.0,
+        x: (xlo - pad, xhi + pad),
+        y: (ylo - pad, yhi + pad),
+    }
+    .equal_aspect();
+    svg.axes(
+        &panel,
+        "x (m, right)",
+        "y (m, up)",
+        &format!("Block {} section {} at chainage {:.2} m", s.block, s.section, s.chainage_m),
+    );
+    let (inl, out): (Vec<_>, Vec<_>) = pts.xy.iter().zip(&pts.inlier).partition(|(_, &k)| k);
+    let inl: Vec<[f64; 2]> = inl.into_iter().map(|(p, _)| *p).collect();
+    let out: Vec<[f64; 2]> = out.into_iter().map(|(p, _)| *p).collect();
+    svg.points(&panel, &inl, 1.2, "#7a8fa6");
+    svg.points(&panel, &out, 1.6, "#d9534f");
+    let curve: Vec<[f64; 2]> = (0..=360).map(|k| e.point_at(k as f64 * std::f64::consts::PI / 180.0)).collect();
+    svg.polyline(&panel, &curve, 1.5, "#1f4e79");
+    svg.points(&panel, &[[e.x0_m, e.y0_m]], 3.0, "#1f4e79");
+    svg.legend(80.0, 500.0, "#7a8fa6", &format!("lining ({} points)", s.n_inliers));
+    svg.legend(230.0, 500.0, "#d9534f", &format!("not lining ({})", s.n_points - s.n_inliers));
+    svg.legend(350.0, 500.0, "#1f4e79", &format!("ellipse a {:.4} m, b {:.4} m", s.a_m, s.b_m));
+
+    // residual histogram (mm)
+    let res_mm: Vec<f64> = pts.inlier_residuals_m.iter().map(|r| r * 1000.0).collect();
+    let (edges, counts) = histogram(&res_mm, 40);
+    let cmax = counts.iter().copied().fold(1.0, f64::max);
+    let hp = Panel {
+        left: 590.0,
+        top: 40.0,
+        width: 340.0,
+        height: 420.0,
+        x: (edges[0], *edges.last().unwrap_or(&1.0)),
+        y: (0.0, cmax * 1.1),
+    };
+    svg.axes(
+        &hp,
+        "orthogonal residual (mm)",
+        "points",
+        &format!("rms {:.1} mm, radial error {:.3} %", s.rms_m * 1000.0, s.radial_error_pct),
+    );
+    svg.bars(&hp, &edges, &counts, "#9db4cc");
+    if let Some(g) = Gaussian::fit(&res_mm) {
+        let w = edges[1] - edges[0];
+        let n = res_mm.len() as f64;
+        let curve: Vec<[f64; 2]> = (0..=100)
+            .map(|k| {
+                let x = hp.x.0 + (hp.x.1 - hp.x.0) * k as f64 / 100.0;
+                [x, g.pdf(x) * n * w]
+            })
+            .collect();
+        svg.polyline(&hp, &curve, 1.5, "#c0392b");
+    }
+    svg.finish()
+}
+
+/// The continuity figure (the paper's Fig. 13): a and b of every section
+/// along the chainage with the block means, and the distributions of all
+/// sections' a and b with their Gaussian fits.
+pub fn continuity_figure(r: &ProfileResult) -> String {
+    let mut svg = Svg::new(960.0, 520.0);
+    let cs: Vec<f64> = r.sections.iter().map(|s| s.chainage_m).collect();
+    let vals: Vec<f64> = r.sections.iter().flat_map(|s| [s.a_m, s.b_m]).collect();
+    let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+    let pad = ((hi - lo) * 0.1).max(0.002);
+    let cmax = cs.iter().copied().fold(1.0, f64::max);
+    let p =
+        Panel { left: 70.0, top: 40.0, width: 420.0, height: 420.0, x: (0.0, cmax * 1.02), y: (lo - pad, hi + pad) };
+    let title = match (&r.continuity.delta_a_m, &r.continuity.delta_b_m) {
+        (Some(a), Some(b)) => format!("median |Δa| {:.1} mm, |Δb| {:.1} mm", a.median * 1000.0, b.median * 1000.0),
+        _ => "one block: no block boundary".to_string(),
+    };
+    svg.axes(&p, "chainage (m)", "semi-axis (m)", &title);
+    let a: Vec<[f64; 2]> = r.sections.iter().map(|s| [s.chainage_m, s.a_m]).collect();
+    let b: Vec<[f64; 2]> = r.sections.iter().map(|s| [s.chainage_m, s.b_m]).collect();
+    svg.polyline(&p, &a, 1.0, "#1f77b4");
+    svg.points(&p, &a, 2.5, "#1f77b4");
+    svg.polyline(&p, &b, 1.0, "#d62728");
+    svg.points(&p, &b, 2.5, "#d62728");
+    for blk in &r.blocks {
+        svg.polyline(&p, &[[blk.chainage_start_m, blk.mean.a_m], [blk.chainage_end_m, blk.mean.a_m]], 2.0, "#1f77b4");
+        svg.polyline(&p, &[[blk.chainage_start_m, blk.mean.b_m], [blk.chainage_end_m, blk.mean.b_m]], 2.0, "#d62728");
+    }
+    svg.legend(80.0, 500.0, "#1f77b4", "a (horizontal)");
+    svg.legend(200.0, 500.0, "#d62728", "b (vertical); bars: block means");
+
+    let h = Panel { left: 590.0, top: 40.0, width: 340.0, height: 420.0, x: (lo - pad, hi + pad), y: (0.0, 1.0) };
+    let (ea, ca) = histogram(&r.sections.iter().map(|s| s.a_m).collect::<Vec<_>>(), 20);
+    let (eb, cb) = histogram(&r.sections.iter().map(|s| s.b_m).collect::<Vec<_>>(), 20);
+    let top = ca.iter().chain(&cb).copied().fold(1.0, f64::max) * 1.2;
+    let h = Panel { y: (0.0, top), ..h };
+    svg.axes(&h, "semi-axis (m)", "sections", "all sections, Gaussian fits");
+    svg.bars(&h, &ea, &ca, "#1f77b4aa");
+    svg.bars(&h, &eb, &cb, "#d62728aa");
+    for (fit, e, color) in [(&r.continuity.sections_a, &ea, "#1f77b4"), (&r.continuity.sections_b, &eb, "#d62728")] {
+        if let Some(g) = fit {
+            if g.sigma_m > 0.0 {
+                let gs = Gaussian { mean: g.mean_m, sigma: g.sigma_m, n: g.n };
+                let w = e[1] - e[0];
+                let curve: Vec<[f64; 2]> = (0..=100)
+                    .map(|k| {
+                        let x = h.x.0 + (h.x.1 - h.x.0) * k as f64 / 100.0;
+                        [x, (gs.pdf(x) * g.n as f64 * w).min(top)]
+                    })
+                    .collect();
+                svg.polyline(&h, &curve, 1.5, color);
+            }
+        }
+    }
+    svg.finish()
+}

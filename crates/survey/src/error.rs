@@ -1,0 +1,69 @@
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Errors of the survey layer. All are the user's to fix (bad input, exit
+/// code 2), and each names the file and the key or line.
+#[derive(Debug, Error)]
+pub enum SurveyError {
+    /// survey.toml cannot be read.
+    #[error("{}: {source}", path.display())]
+    Read {
+        /// the file
+        path: PathBuf,
+        /// the cause
+        source: std::io::Error,
+    },
+    /// survey.toml is not valid TOML or a value has the wrong type.
+    #[error("{}: {message}", path.display())]
+    Syntax {
+        /// the file
+        path: PathBuf,
+        /// the parser's message (with line and column)
+        message: String,
+    },
+    /// A key that survey.toml does not know.
+    #[error("{}{}: unknown key `{key}` in {table}{}; expected one of: {expected}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default(), suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default())]
+    UnknownKey {
+        /// the file
+        path: PathBuf,
+        /// the line, when found
+        line: Option<usize>,
+        /// the key
+        key: String,
+        /// where (e.g. `[profile]`)
+        table: String,
+        /// the closest known key
+        suggestion: Option<String>,
+        /// the known keys
+        expected: String,
+    },
+    /// A value is out of range, missing or inconsistent.
+    #[error("{}: `{key}`: {message}", path.display())]
+    Value {
+        /// the file
+        path: PathBuf,
+        /// the key (dotted path)
+        key: String,
+        /// what is wrong and what is expected
+        message: String,
+    },
+    /// Writing an output failed.
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        /// the file
+        path: PathBuf,
+        /// the cause
+        source: std::io::Error,
+    },
+    /// A cloud could not be read or written.
+    #[error(transparent)]
+    Cloud(#[from] tunnelrecon_cloud::CloudError),
+    /// The profile stage failed.
+    #[error("{}: {source}", survey.display())]
+    Profile {
+        /// the survey
+        survey: PathBuf,
+        /// the cause
+        source: tunnelrecon_profile::ProfileError,
+    },
+}

@@ -1,0 +1,118 @@
+//! The `profile` stage: DIR/profile.json, sections.csv, blocks.csv and the
+//! figures (one per section, the paper's Fig. 7; continuity, Fig. 13).
+
+use crate::output::{ensure_dir, write_atomic};
+use crate::{Survey, SurveyError};
+use std::fmt::Write;
+use std::path::Path;
+use tunnelrecon_profile::{fit_profiles, FileSource, ProfileResult, Progress};
+
+/// Run the profile stage of a survey into `out_dir`.
+///
+/// # Errors
+/// Unreadable clouds, slices that cannot be fitted, unwritable outputs.
+pub fn run(
+    survey: &Survey,
+    out_dir: &Path,
+    only_block: Option<usize>,
+    progress: &dyn Fn(Progress),
+) -> Result<ProfileResult, SurveyError> {
+    let mut params = survey.profile.clone();
+    params.only_block = only_block;
+    let wrap = |source| SurveyError::Profile { survey: survey.path.clone(), source };
+    let mut src = FileSource::new(survey.cloud_files.clone()).map_err(wrap)?;
+    let result = fit_profiles(&mut src, &params, progress).map_err(wrap)?;
+    write_outputs(&result, &survey.name, out_dir)?;
+    Ok(result)
+}
+
+/// Write profile.json, sections.csv, blocks.csv and the figures.
+///
+/// # Errors
+/// Unwritable outputs.
+pub fn write_outputs(r: &ProfileResult, name: &str, out_dir: &Path) -> Result<(), SurveyError> {
+    ensure_dir(out_dir)?;
+    let json = serde_json::json!({
+        "survey": name,
+        "tool_version": env!("CARGO_PKG_VERSION"),
+        "model": "ellipse",
+        "axis": r.axis,
+        "length_m": r.length_m,
+        "n_points": r.n_points,
+        "iterations": r.iterations,
+        "passes": r.passes,
+        "params": r.params,
+        "sections": r.sections,
+        "blocks": r.blocks,
+        "continuity": r.continuity,
+    });
+    let text = serde_json::to_string_pretty(&json).expect("serializable");
+    write_atomic(&out_dir.join("profile.json"), text.as_bytes())?;
+    write_atomic(&out_dir.join("sections.csv"), sections_csv(r).as_bytes())?;
+    write_atomic(&out_dir.join("blocks.csv"), blocks_csv(r).as_bytes())?;
+    let figs = out_dir.join("figures");
+    for s in &r.sections {
+        let f = figs.join(format!("section-b{:02}-s{:02}.svg", s.block, s.section));
+        write_atomic(&f, tunnelrecon_report::section_figure(s).as_bytes())?;
+    }
+    write_atomic(&figs.join("continuity.svg"), tunnelrecon_report::continuity_figure(r).as_bytes())?;
+    Ok(())
+}
+
+/// sections.csv: the SPEC.md columns, then mse and the world centre.
+pub fn sections_csv(r: &ProfileResult) -> String {
+    let mut s = String::from("block,section,chainage_m,a_m,b_m,phi_rad,x0_m,y0_m,rms_m,radial_error_pct,n_points,n_inliers,mse_m2,center_x,center_y,center_z\n");
+    for f in &r.sections {
+        let _ = writeln!(
+            s,
+            "{},{},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{},{},{:.9},{:.4},{:.4},{:.4}",
+            f.block,
+            f.section,
+            f.chainage_m,
+            f.a_m,
+            f.b_m,
+            f.phi_rad,
+            f.x0_m,
+            f.y0_m,
+            f.rms_m,
+            f.radial_error_pct,
+            f.n_points,
+            f.n_inliers,
+            f.mse_m2,
+            f.center_world[0],
+            f.center_world[1],
+            f.center_world[2]
+        );
+    }
+    s
+}
+
+/// blocks.csv: one row per block with its mean ellipse and frame.
+pub fn blocks_csv(r: &ProfileResult) -> String {
+    let mut s = String::from("block,chainage_start_m,chainage_end_m,a_m,b_m,phi_rad,x0_m,y0_m,representative_section,n_sections,origin_x,origin_y,origin_z,axis_x,axis_y,axis_z\n");
+    for b in &r.blocks {
+        let o = b.frame.origin_world;
+        let a = b.frame.axis;
+        let _ = writeln!(
+            s,
+            "{},{:.4},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.4},{:.4},{:.4},{:.9},{:.9},{:.9}",
+            b.block,
+            b.chainage_start_m,
+            b.chainage_end_m,
+            b.mean.a_m,
+            b.mean.b_m,
+            b.mean.phi_rad,
+            b.mean.x0_m,
+            b.mean.y0_m,
+            b.representative_section,
+            b.n_sections,
+            o[0],
+            o[1],
+            o[2],
+            a[0],
+            a[1],
+            a[2]
+        );
+    }
+    s
+}
