@@ -1,3 +1,5 @@
+//! Round trips and bad files for every format tunnelrecon reads and writes.
+
 use tunnelrecon_cloud::{create, open, read_all, CloudError, ExtraDim, ExtraType, PointChunk, WriteOptions};
 
 fn sample(n: usize) -> PointChunk {

@@ -28,29 +28,105 @@ pub struct Foot {
 
 /// Foot point of `e` closest to `p` and the signed distance.
 pub fn foot_point(e: &Ellipse, p: P2) -> Foot {
-    let q = e.to_local(p);
-    let (a, b) = (e.a_m, e.b_m);
-    // longer axis first
-    let swapped = b > a;
-    let (e0, e1, y0, y1) = if swapped { (b, a, q[1].abs(), q[0].abs()) } else { (a, b, q[0].abs(), q[1].abs()) };
-    let (x0, x1) = first_quadrant(e0, e1, y0, y1);
-    let (mut fu, mut fv) = if swapped { (x1, x0) } else { (x0, x1) };
-    fu = fu.copysign(q[0]);
-    fv = fv.copysign(q[1]);
-    let dist = (q[0] - fu).hypot(q[1] - fv);
-    let inside = (q[0] / a).powi(2) + (q[1] / b).powi(2) < 1.0;
-    let n_local = {
-        let n = [fu / (a * a), fv / (b * b)];
-        let l = n[0].hypot(n[1]);
-        [n[0] / l, n[1] / l]
-    };
-    let d = e.rotate_from_local([fu, fv]);
-    Foot {
-        signed_distance_m: if inside { -dist } else { dist },
-        point: [e.x0_m + d[0], e.y0_m + d[1]],
-        local: [fu, fv],
-        normal: e.rotate_from_local(n_local),
+    FootSolver::new(e).foot(p)
+}
+
+/// Foot points of many query points against one ellipse: the rotation and
+/// the evolute bound are computed once.
+#[derive(Debug, Clone, Copy)]
+pub struct FootSolver {
+    e: Ellipse,
+    sphi: f64,
+    cphi: f64,
+    /// Newton fast path allowed (semi-axis ratio below 1.5)
+    fast: bool,
+    /// squared radius of a circle holding the evolute
+    evolute_r2: f64,
+    /// `|a^2 - b^2|^(2/3)`, the evolute's astroid constant
+    evolute_k: f64,
+}
+
+impl FootSolver {
+    /// Prepare for ellipse `e`.
+    pub fn new(e: &Ellipse) -> Self {
+        let (sphi, cphi) = e.phi_rad.sin_cos();
+        let (a, b) = (e.a_m, e.b_m);
+        let fast = a.max(b) <= 1.5 * a.min(b);
+        let c2 = (a * a - b * b).abs();
+        let r = 1.1 * c2 / a.min(b) + 1e-12 * a.max(b);
+        FootSolver { e: *e, sphi, cphi, fast, evolute_r2: r * r, evolute_k: 1.1 * c2.powf(2.0 / 3.0) + 1e-12 * a * a }
     }
+
+    /// The foot point of `p`.
+    pub fn foot(&self, p: P2) -> Foot {
+        let e = &self.e;
+        let (s, c) = (self.sphi, self.cphi);
+        let (dx, dy) = (p[0] - e.x0_m, p[1] - e.y0_m);
+        let q = [dx * c + dy * s, -dx * s + dy * c];
+        let (a, b) = (e.a_m, e.b_m);
+        let f = (q[0] / a).powi(2) + (q[1] / b).powi(2) - 1.0;
+        let fast = self.fast && self.outside_evolute(q);
+        let (fu, fv) = match fast.then(|| newton(a, b, q)).flatten() {
+            Some(x) => x,
+            None => {
+                // longer axis first
+                let swapped = b > a;
+                let (e0, e1, y0, y1) =
+                    if swapped { (b, a, q[1].abs(), q[0].abs()) } else { (a, b, q[0].abs(), q[1].abs()) };
+                let (x0, x1) = first_quadrant(e0, e1, y0, y1);
+                let (fu, fv) = if swapped { (x1, x0) } else { (x0, x1) };
+                (fu.copysign(q[0]), fv.copysign(q[1]))
+            }
+        };
+        let dist = ((q[0] - fu).powi(2) + (q[1] - fv).powi(2)).sqrt();
+        let n = [fu / (a * a), fv / (b * b)];
+        let l = (n[0] * n[0] + n[1] * n[1]).sqrt();
+        let nl = [n[0] / l, n[1] / l];
+        Foot {
+            signed_distance_m: if f < 0.0 { -dist } else { dist },
+            point: [e.x0_m + fu * c - fv * s, e.y0_m + fu * s + fv * c],
+            local: [fu, fv],
+            normal: [nl[0] * c - nl[1] * s, nl[0] * s + nl[1] * c],
+        }
+    }
+
+    fn outside_evolute(&self, q: P2) -> bool {
+        if q[0] * q[0] + q[1] * q[1] > self.evolute_r2 {
+            return true;
+        }
+        let (a, b) = (self.e.a_m, self.e.b_m);
+        (a * q[0].abs()).powf(2.0 / 3.0) + (b * q[1].abs()).powf(2.0 / 3.0) > self.evolute_k
+    }
+}
+
+/// Fast path for the common case of a tunnel slice: a mildly eccentric
+/// ellipse (semi-axis ratio below 1.5) and a point outside its evolute (the
+/// astroid `(a|u|)^(2/3) + (b|v|)^(2/3) = |a^2 - b^2|^(2/3)`). Outside the
+/// evolute exactly two normals of the ellipse pass through the point, so the
+/// squared distance along the curve has one minimum and one maximum: the
+/// minimum that Newton's method finds from the radial projection (checked by
+/// the second derivative) is the global one. It converges in 2-4 steps.
+/// Points inside the evolute, or a step that does not settle, go to Eberly's
+/// bracketed root.
+fn newton(a: f64, b: f64, q: P2) -> Option<(f64, f64)> {
+    let (u, v) = (q[0], q[1]);
+    let d = b * b - a * a;
+    let mut t = (v / b).atan2(u / a);
+    for _ in 0..12 {
+        let (s, c) = t.sin_cos();
+        let g = d * s * c + a * u * s - b * v * c;
+        let gp = d * (c * c - s * s) + a * u * c + b * v * s;
+        if !(gp > 0.0) {
+            return None;
+        }
+        let step = g / gp;
+        t -= step;
+        if step.abs() < 1e-14 {
+            let (s, c) = t.sin_cos();
+            return Some((a * c, b * s));
+        }
+    }
+    None
 }
 
 /// Signed orthogonal distance (m), positive outside.
@@ -211,6 +287,31 @@ mod tests {
             assert_eq!(f.signed_distance_m < 0.0, e.implicit(p) < 0.0 && f.signed_distance_m != 0.0);
         }
         assert!(worst < 1e-9);
+    }
+
+    #[test]
+    fn tunnel_sized_ellipses_match_brute_force_everywhere() {
+        // the Newton fast path: near-circular ellipses, points near the lining,
+        // anywhere inside (road, clutter, near the evolute) and outside
+        let mut rng = Rng::new(99);
+        for i in 0..6000 {
+            let a = rng.uniform(3.0, 8.0);
+            let b = a * rng.uniform(0.7, 1.45);
+            let e = Ellipse::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), a, b, rng.uniform(-0.7, 0.7)).unwrap();
+            let q = e.point_at(rng.uniform(0.0, 2.0 * PI));
+            let r = a.max(b);
+            let p = match i % 3 {
+                0 => [q[0] + rng.uniform(-1.5, 1.5), q[1] + rng.uniform(-1.5, 1.5)],
+                1 => [e.x0_m + rng.uniform(-r, r), e.y0_m + rng.uniform(-r, r)],
+                _ => {
+                    let s = 1.2 * (a * a - b * b).abs() / a.min(b);
+                    [e.x0_m + rng.uniform(-s, s), e.y0_m + rng.uniform(-s, s)]
+                }
+            };
+            let f = foot_point(&e, p);
+            assert!((f.signed_distance_m.abs() - brute(&e, p)).abs() < 1e-9, "{e:?} {p:?}");
+            assert!(e.implicit(f.point).abs() < 1e-12);
+        }
     }
 
     #[test]

@@ -14,9 +14,10 @@
 //! the outward normal. A Levenberg-Marquardt damping keeps the steps safe
 //! when the start is poor or a ~ b makes the rotation weakly determined.
 
-use crate::distance::foot_point;
+use crate::distance::FootSolver;
 use crate::linalg::{inverse_spd, solve_spd};
 use crate::{Ellipse, GeometryError, P2};
+use rayon::prelude::*;
 
 /// Parameters of [`fit`].
 #[derive(Debug, Clone, Copy)]
@@ -48,48 +49,166 @@ pub struct OdfFit {
     pub std: [f64; 5],
 }
 
-fn normal_equations(e: &Ellipse, points: &[P2], weights: Option<&[f64]>) -> ([[f64; 5]; 5], [f64; 5], f64, f64) {
-    let mut jtj = [[0.0; 5]; 5];
-    let mut jtr = [0.0; 5];
-    let (mut cost, mut wsum) = (0.0, 0.0);
-    let (sphi, cphi) = e.phi_rad.sin_cos();
-    for (i, &p) in points.iter().enumerate() {
-        let w = weights.map_or(1.0, |w| w[i]);
-        if w == 0.0 {
-            continue;
+/// Normal equations `(J^T W J, J^T W d, sum w d^2, sum w)`.
+pub type Normal = ([[f64; 5]; 5], [f64; 5], f64, f64);
+
+/// Points per parallel work unit. Partial sums are added in chunk order, so
+/// the result is the same whatever the number of threads.
+const CHUNK: usize = 1024;
+
+/// Signed distance of `p` and its Jacobian row with respect to
+/// `[x0, y0, a, b, phi]`.
+fn row(e: &Ellipse, solver: &FootSolver, sphi: f64, cphi: f64, p: P2) -> (f64, [f64; 5]) {
+    let f = solver.foot(p);
+    let [fu, fv] = f.local;
+    let nl = [cphi * f.normal[0] + sphi * f.normal[1], -sphi * f.normal[0] + cphi * f.normal[1]];
+    (
+        f.signed_distance_m,
+        [-f.normal[0], -f.normal[1], -nl[0] * fu / e.a_m, -nl[1] * fv / e.b_m, -(nl[0] * -fv + nl[1] * fu)],
+    )
+}
+
+fn add_row(n: &mut Normal, w: f64, d: f64, j: &[f64; 5]) {
+    for r in 0..5 {
+        n.1[r] += w * j[r] * d;
+        for c in 0..=r {
+            n.0[r][c] += w * j[r] * j[c];
         }
-        let f = foot_point(e, p);
-        let d = f.signed_distance_m;
-        let [fu, fv] = f.local;
-        // normal in the local frame
-        let nl = [cphi * f.normal[0] + sphi * f.normal[1], -sphi * f.normal[0] + cphi * f.normal[1]];
-        let j = [-f.normal[0], -f.normal[1], -nl[0] * fu / e.a_m, -nl[1] * fv / e.b_m, -(nl[0] * -fv + nl[1] * fu)];
+    }
+    n.2 += w * d * d;
+    n.3 += w;
+}
+
+fn sum_parts(parts: Vec<Normal>) -> Normal {
+    let mut n: Normal = ([[0.0; 5]; 5], [0.0; 5], 0.0, 0.0);
+    for (pj, pr, pc, pw) in parts {
         for r in 0..5 {
-            jtr[r] += w * j[r] * d;
+            n.1[r] += pr[r];
             for c in 0..=r {
-                jtj[r][c] += w * j[r] * j[c];
+                n.0[r][c] += pj[r][c];
             }
         }
-        cost += w * d * d;
-        wsum += w;
+        n.2 += pc;
+        n.3 += pw;
     }
     for r in 0..5 {
         for c in r + 1..5 {
-            jtj[r][c] = jtj[c][r];
+            n.0[r][c] = n.0[c][r];
         }
     }
-    (jtj, jtr, cost, wsum)
+    n
+}
+
+fn normal_equations(e: &Ellipse, points: &[P2], weights: Option<&[f64]>) -> Normal {
+    let (sphi, cphi) = e.phi_rad.sin_cos();
+    let solver = FootSolver::new(e);
+    let parts: Vec<Normal> = points
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(k, pts)| {
+            let mut n: Normal = ([[0.0; 5]; 5], [0.0; 5], 0.0, 0.0);
+            for (i, &p) in pts.iter().enumerate() {
+                let w = weights.map_or(1.0, |w| w[k * CHUNK + i]);
+                if w != 0.0 {
+                    let (d, j) = row(e, &solver, sphi, cphi, p);
+                    add_row(&mut n, w, d, &j);
+                }
+            }
+            n
+        })
+        .collect();
+    sum_parts(parts)
+}
+
+/// Distances and Jacobian rows of every point at one ellipse, so that
+/// reweighting schemes can recompute weights and normal equations without
+/// another pass over the foot points.
+pub struct Evaluation {
+    /// signed orthogonal distances (m)
+    pub distances_m: Vec<f64>,
+    rows: Vec<[f64; 5]>,
+}
+
+/// Evaluate every point at `e` (in parallel, in order).
+pub fn evaluate(e: &Ellipse, points: &[P2]) -> Evaluation {
+    let (sphi, cphi) = e.phi_rad.sin_cos();
+    let solver = FootSolver::new(e);
+    let (distances_m, rows): (Vec<f64>, Vec<[f64; 5]>) =
+        points.par_iter().map(|&p| row(e, &solver, sphi, cphi, p)).unzip();
+    Evaluation { distances_m, rows }
+}
+
+/// Normal equations of an evaluation under weights.
+pub fn accumulate(ev: &Evaluation, weights: &[f64]) -> Normal {
+    let parts: Vec<Normal> = ev
+        .rows
+        .par_chunks(CHUNK)
+        .zip(ev.distances_m.par_chunks(CHUNK))
+        .zip(weights.par_chunks(CHUNK))
+        .map(|((rows, ds), ws)| {
+            let mut n: Normal = ([[0.0; 5]; 5], [0.0; 5], 0.0, 0.0);
+            for ((j, d), w) in rows.iter().zip(ds).zip(ws) {
+                if *w != 0.0 {
+                    add_row(&mut n, *w, *d, j);
+                }
+            }
+            n
+        })
+        .collect();
+    sum_parts(parts)
+}
+
+/// Solve the damped normal equations for a step.
+pub fn damped_step(n: &Normal, lambda: f64) -> Option<[f64; 5]> {
+    let mut a = n.0;
+    for k in 0..5 {
+        a[k][k] += lambda * n.0[k][k].max(1e-12);
+    }
+    solve_spd(&a, &n.1.map(|v| -v))
+}
+
+/// An ellipse moved by a parameter step `[dx0, dy0, da, db, dphi]`, if still valid.
+pub fn apply_step(e: &Ellipse, s: &[f64; 5]) -> Option<Ellipse> {
+    let c = Ellipse {
+        x0_m: e.x0_m + s[0],
+        y0_m: e.y0_m + s[1],
+        a_m: e.a_m + s[2],
+        b_m: e.b_m + s[3],
+        phi_rad: e.phi_rad + s[4],
+    };
+    (c.a_m > 0.0 && c.b_m > 0.0 && c.a_m.is_finite() && c.b_m.is_finite() && c.x0_m.is_finite() && c.y0_m.is_finite())
+        .then_some(c)
+}
+
+/// Largest displacement of a step at the lining (m): the rotation counts
+/// as its arc at the longer semi-axis.
+pub fn step_size_m(e: &Ellipse, s: &[f64; 5]) -> f64 {
+    [s[0], s[1], s[2], s[3], s[4] * e.a_m.max(e.b_m)].iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// Standard deviations of `[x0, y0, a, b, phi]` from normal equations.
+pub fn std_from(n: &Normal, n_eff: usize) -> [f64; 5] {
+    let dof = (n_eff as f64 - 5.0).max(1.0);
+    let sigma2 = n.2 / n.3 * n_eff as f64 / dof;
+    match inverse_spd(&n.0) {
+        Some(inv) => {
+            let k = n.3 / n_eff as f64;
+            [0, 1, 2, 3, 4].map(|i| (sigma2 * inv[i][i] * k).sqrt())
+        }
+        None => [f64::NAN; 5],
+    }
+}
+
+/// Signed orthogonal distances of all points (in parallel, in order).
+pub fn residuals(e: &Ellipse, points: &[P2]) -> Vec<f64> {
+    let solver = FootSolver::new(e);
+    points.par_iter().map(|&p| solver.foot(p).signed_distance_m).collect()
 }
 
 /// Weighted mean squared orthogonal distance of the points to `e`.
 pub fn mse(e: &Ellipse, points: &[P2], weights: Option<&[f64]>) -> f64 {
-    let (mut c, mut ws) = (0.0, 0.0);
-    for (i, &p) in points.iter().enumerate() {
-        let w = weights.map_or(1.0, |w| w[i]);
-        c += w * foot_point(e, p).signed_distance_m.powi(2);
-        ws += w;
-    }
-    c / ws
+    let (_, _, cost, wsum) = normal_equations(e, points, weights);
+    cost / wsum
 }
 
 /// Orthogonal-distance fit from a starting ellipse.
@@ -112,56 +231,37 @@ pub fn fit(
     }
     let mut e = start;
     let mut lambda = 1e-3;
-    let (mut jtj, mut jtr, mut cost, wsum) = normal_equations(&e, points, weights);
+    let mut n = normal_equations(&e, points, weights);
     for it in 1..=params.max_iterations {
-        let mut a = jtj;
-        for k in 0..5 {
-            a[k][k] += lambda * jtj[k][k].max(1e-12);
-        }
-        let rhs = jtr.map(|v| -v);
-        let step = match solve_spd(&a, &rhs) {
-            Some(s) => s,
-            None => {
-                lambda *= 10.0;
-                if lambda > 1e12 {
-                    return Err(GeometryError::Degenerate { reason: "normal equations are singular".into() });
-                }
-                continue;
+        let Some(step) = damped_step(&n, lambda) else {
+            lambda *= 10.0;
+            if lambda > 1e12 {
+                return Err(GeometryError::Degenerate { reason: "normal equations are singular".into() });
             }
+            continue;
         };
-        let cand = Ellipse {
-            x0_m: e.x0_m + step[0],
-            y0_m: e.y0_m + step[1],
-            a_m: e.a_m + step[2],
-            b_m: e.b_m + step[3],
-            phi_rad: e.phi_rad + step[4],
-        };
-        // metres at the lining, the rotation scaled by the semi-axis
-        let max_step =
-            [step[0], step[1], step[2], step[3], step[4] * e.a_m.max(e.b_m)].iter().fold(0.0f64, |m, s| m.max(s.abs()));
-        if cand.a_m > 0.0 && cand.b_m > 0.0 && cand.a_m.is_finite() && cand.b_m.is_finite() {
-            let (cj, cr, cc, _) = normal_equations(&cand, points, weights);
-            if cc <= cost {
-                let improvement = cost - cc;
+        let max_step = step_size_m(&e, &step);
+        if let Some(cand) = apply_step(&e, &step) {
+            let nc = normal_equations(&cand, points, weights);
+            if nc.2 <= n.2 {
+                let improvement = n.2 - nc.2;
                 e = cand;
-                jtj = cj;
-                jtr = cr;
-                cost = cc;
+                n = nc;
                 lambda = (lambda * 0.1).max(1e-12);
                 // converged: the step is negligible, or the cost no longer
                 // changes in its 10th digit (steps of ~1e-5 standard deviations)
-                if max_step < params.step_tolerance || improvement <= 1e-10 * cost.max(1e-300) {
-                    return Ok(finish(e, jtj, cost, wsum, n_eff, it));
+                if max_step < params.step_tolerance || improvement <= 1e-10 * n.2.max(1e-300) {
+                    return Ok(finish(e, &n, n_eff, it));
                 }
                 continue;
             }
         }
         if max_step < params.step_tolerance {
-            return Ok(finish(e, jtj, cost, wsum, n_eff, it));
+            return Ok(finish(e, &n, n_eff, it));
         }
         lambda *= 10.0;
         if lambda > 1e12 {
-            return Ok(finish(e, jtj, cost, wsum, n_eff, it));
+            return Ok(finish(e, &n, n_eff, it));
         }
     }
     Err(GeometryError::NoConvergence {
@@ -170,23 +270,13 @@ pub fn fit(
     })
 }
 
-fn finish(e: Ellipse, jtj: [[f64; 5]; 5], cost: f64, wsum: f64, n_eff: usize, iterations: usize) -> OdfFit {
-    let dof = (n_eff as f64 - 5.0).max(1.0);
-    let sigma2 = cost / wsum * n_eff as f64 / dof;
-    let std = match inverse_spd(&jtj) {
-        Some(inv) => {
-            // J^T W J with weights summing to wsum; rescale to unit mean weight
-            let k = wsum / n_eff as f64;
-            [0, 1, 2, 3, 4].map(|i| (sigma2 * inv[i][i] * k).sqrt())
-        }
-        None => [f64::NAN; 5],
-    };
-    let (n, swapped) = e.normalized_with_swap();
-    let mut std = std;
+fn finish(e: Ellipse, n: &Normal, n_eff: usize, iterations: usize) -> OdfFit {
+    let mut std = std_from(n, n_eff);
+    let (e, swapped) = e.normalized_with_swap();
     if swapped {
         std.swap(2, 3);
     }
-    OdfFit { ellipse: n, mse_m2: cost / wsum, iterations, std }
+    OdfFit { ellipse: e, mse_m2: n.2 / n.3, iterations, std }
 }
 
 #[cfg(test)]

@@ -8,30 +8,35 @@
 //! # Algorithm
 //! 1. **RANSAC start** (M. A. Fischler, R. C. Bolles, "Random sample
 //!    consensus", Comm. ACM 24(6), 1981, doi:10.1145/358669.358692): seeded
-//!    samples of 6 points are fitted with Halir-Flusser
+//!    samples of 6 points (as many as make an all-lining sample 99.99 %
+//!    likely, 50 to 400) are fitted with Halir-Flusser
 //!    ([`crate::halir_flusser`]); each candidate within the plausible size
 //!    range is scored by the number of points whose Sampson (first-order
 //!    geometric) distance is below `ransac_threshold_m`; the best wins.
 //! 2. **Orthogonal-distance fit** ([`crate::odf`]) on the consensus set.
 //! 3. **Iteratively reweighted least squares** with Tukey's biweight on the
 //!    orthogonal residuals, the scale re-estimated each round by the MAD of
-//!    the residuals of the points near the curve, until the parameters stop
-//!    moving. The final inliers (the lining) are the points within
-//!    `inlier_sigmas` scale units; rms, MSE and radial error are over them.
+//!    the residuals of the points near the curve, one Gauss-Newton step per
+//!    round, until the ellipse moves less than 1 um. The inliers (the lining)
+//!    are the points within `inlier_sigmas` scale units.
+//! 4. **Final least squares**: the ellipse minimising the plain MSE of the
+//!    inliers (the paper's objective, on a cloud cleaned automatically);
+//!    rms, MSE and radial error are over the inliers.
 //!
 //! An optional angular sector (degrees, about the RANSAC centre, counter-
 //! clockwise from +x) restricts the points before steps 2-3.
 
-use crate::distance::signed_distance;
-use crate::odf::{self, OdfParams};
+use crate::odf;
 use crate::rng::{Rng, DEFAULT_SEED};
 use crate::{halir_flusser, stats, Ellipse, GeometryError, P2};
 
 /// Parameters of [`fit`]; the defaults suit road and rail tunnels of 3-30 m span.
 #[derive(Debug, Clone, Copy)]
 pub struct RobustParams {
-    /// RANSAC samples (default 400)
+    /// most RANSAC samples (default 400)
     pub ransac_iterations: usize,
+    /// fewest RANSAC samples before the adaptive stop (default 50)
+    pub ransac_min_iterations: usize,
     /// consensus threshold on the Sampson distance (default 0.05 m)
     pub ransac_threshold_m: f64,
     /// points scored per RANSAC candidate, a fixed subsample (default 2000)
@@ -48,7 +53,7 @@ pub struct RobustParams {
     pub inlier_sigmas: f64,
     /// floor of the residual scale, the sensor's best noise (default 0.5 mm)
     pub min_scale_m: f64,
-    /// maximum reweighting rounds (default 30)
+    /// maximum reweighting rounds, one Gauss-Newton step each (default 200)
     pub max_rounds: usize,
     /// optional sector `[from, to]` in degrees
     pub sector_deg: Option<[f64; 2]>,
@@ -60,6 +65,7 @@ impl Default for RobustParams {
     fn default() -> Self {
         RobustParams {
             ransac_iterations: 400,
+            ransac_min_iterations: 50,
             ransac_threshold_m: 0.05,
             ransac_score_points: 2000,
             seed: DEFAULT_SEED,
@@ -68,7 +74,7 @@ impl Default for RobustParams {
             tukey_c: 4.685,
             inlier_sigmas: 3.0,
             min_scale_m: 0.0005,
-            max_rounds: 30,
+            max_rounds: 200,
             sector_deg: None,
             min_inliers: 30,
         }
@@ -128,7 +134,14 @@ pub fn ransac(points: &[P2], params: &RobustParams) -> Result<Ellipse, GeometryE
     let mut rng = Rng::new(params.seed);
     let mut best: Option<(usize, Ellipse)> = None;
     let mut sample = [[0.0; 2]; 6];
-    for _ in 0..params.ransac_iterations {
+    // adaptive stop (Hartley & Zisserman, Multiple View Geometry, 4.7.1):
+    // after N samples with N >= log(1 - 0.9999) / log(1 - w^6), w the best
+    // inlier fraction so far, an all-lining sample was drawn with 99.99 %
+    // probability; never fewer than `ransac_min_iterations`
+    let mut needed = params.ransac_iterations;
+    let mut drawn = 0;
+    while drawn < needed.max(params.ransac_min_iterations).min(params.ransac_iterations) {
+        drawn += 1;
         for s in sample.iter_mut() {
             *s = points[rng.below(n)];
         }
@@ -142,6 +155,13 @@ pub fn ransac(points: &[P2], params: &RobustParams) -> Result<Ellipse, GeometryE
         let score = scored.iter().filter(|&&p| sampson(&k, p) < params.ransac_threshold_m).count();
         if best.as_ref().is_none_or(|(s, _)| score > *s) {
             best = Some((score, e));
+            let w = score as f64 / scored.len() as f64;
+            let miss = 1.0 - w.powi(6);
+            if miss <= 0.0 {
+                needed = 0;
+            } else if miss < 1.0 {
+                needed = ((1e-4f64).ln() / miss.ln()).ceil() as usize;
+            }
         }
     }
     match best {
@@ -177,57 +197,83 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
             })
             .collect(),
     };
-    let odf_params = OdfParams::default();
-    let mut weights: Vec<f64> = points
+    // Reweighting and Gauss-Newton interleaved: each round evaluates the
+    // foot points once, derives the weights from those residuals and takes
+    // one damped step, accepted when it lowers the weighted cost.
+    let mut e = start;
+    let mut ev = odf::evaluate(&e, points);
+    let mut weights: Vec<f64> = ev
+        .distances_m
         .iter()
         .zip(&in_sector)
-        .map(|(&p, &s)| if s && signed_distance(&start, p).abs() < params.ransac_threshold_m { 1.0 } else { 0.0 })
+        .map(|(d, &s)| if s && d.abs() < params.ransac_threshold_m { 1.0 } else { 0.0 })
         .collect();
-    let mut fit = odf::fit(points, Some(&weights), start, &odf_params)?;
     let mut scale = params.ransac_threshold_m / 3.0;
+    let mut lambda = 1e-3;
     let mut rounds = 0;
     for round in 1..=params.max_rounds {
         rounds = round;
-        let residuals: Vec<f64> = points.iter().map(|&p| signed_distance(&fit.ellipse, p)).collect();
-        let near: Vec<f64> = residuals
-            .iter()
-            .zip(&in_sector)
-            .filter(|(r, s)| **s && r.abs() < (params.tukey_c * scale).max(3.0 * params.min_scale_m))
-            .map(|(r, _)| *r)
-            .collect();
-        if near.len() < min {
-            return Err(GeometryError::TooFewPoints { n: near.len(), min });
+        if round > 1 {
+            let near: Vec<f64> = ev
+                .distances_m
+                .iter()
+                .zip(&in_sector)
+                .filter(|(r, s)| **s && r.abs() < (params.tukey_c * scale).max(3.0 * params.min_scale_m))
+                .map(|(r, _)| *r)
+                .collect();
+            if near.len() < min {
+                return Err(GeometryError::TooFewPoints { n: near.len(), min });
+            }
+            scale = stats::mad_sigma(&near).unwrap_or(scale).max(params.min_scale_m);
+            let c = params.tukey_c * scale;
+            for ((w, r), s) in weights.iter_mut().zip(&ev.distances_m).zip(&in_sector) {
+                let u = r / c;
+                *w = if *s && u.abs() < 1.0 { (1.0 - u * u).powi(2) } else { 0.0 };
+            }
         }
-        scale = stats::mad_sigma(&near).unwrap_or(scale).max(params.min_scale_m);
-        let c = params.tukey_c * scale;
-        for ((w, r), s) in weights.iter_mut().zip(&residuals).zip(&in_sector) {
-            let u = r / c;
-            *w = if *s && u.abs() < 1.0 { (1.0 - u * u).powi(2) } else { 0.0 };
-        }
-        let prev = fit.ellipse;
-        fit = odf::fit(points, Some(&weights), prev, &odf_params)?;
-        let moved = [
-            fit.ellipse.x0_m - prev.x0_m,
-            fit.ellipse.y0_m - prev.y0_m,
-            fit.ellipse.a_m - prev.a_m,
-            fit.ellipse.b_m - prev.b_m,
-            (fit.ellipse.phi_rad - prev.phi_rad) * prev.a_m,
-        ]
-        .iter()
-        .fold(0.0f64, |m, v| m.max(v.abs()));
-        if moved < 1e-7 {
-            break;
-        }
-        if round == params.max_rounds {
-            return Err(GeometryError::NoConvergence {
-                iterations: round,
-                reason: format!("reweighting still moves the ellipse by {moved:.2e} m"),
-            });
+        let n = odf::accumulate(&ev, &weights);
+        let moved = lm_step(points, &e, &n, &weights, &mut lambda).map(|(cand, ev_c, m, _)| {
+            e = cand;
+            ev = ev_c;
+            m
+        });
+        match moved {
+            // no step lowers the cost: at the minimum
+            None => break,
+            Some(m) if m < 1e-6 && round > 2 => break,
+            Some(m) if round == params.max_rounds => {
+                return Err(GeometryError::NoConvergence {
+                    iterations: round,
+                    reason: format!("reweighting still moves the ellipse by {m:.2e} m"),
+                });
+            }
+            _ => {}
         }
     }
-    let residuals: Vec<f64> = points.iter().map(|&p| signed_distance(&fit.ellipse, p)).collect();
+    // the lining: points within `inlier_sigmas` scale units; then the
+    // ellipse that minimises their plain MSE (the paper's objective on its
+    // hand-cleaned cloud)
     let cut = params.inlier_sigmas * scale;
-    let inlier: Vec<bool> = residuals.iter().zip(&in_sector).map(|(r, s)| *s && r.abs() <= cut).collect();
+    let hard: Vec<f64> =
+        ev.distances_m.iter().zip(&in_sector).map(|(r, s)| if *s && r.abs() <= cut { 1.0 } else { 0.0 }).collect();
+    let mut n = odf::accumulate(&ev, &hard);
+    for _ in 0..50 {
+        let Some((cand, ev_c, moved, cost)) = lm_step(points, &e, &n, &hard, &mut lambda) else { break };
+        let improvement = n.2 - cost;
+        e = cand;
+        ev = ev_c;
+        n = odf::accumulate(&ev, &hard);
+        if moved < 1e-8 || improvement <= 1e-10 * n.2 {
+            break;
+        }
+    }
+    let inlier: Vec<bool> = hard.iter().map(|w| *w > 0.0).collect();
+    let mut std = odf::std_from(&n, inlier.iter().filter(|&&b| b).count());
+    let (ellipse, swapped) = e.normalized_with_swap();
+    if swapped {
+        std.swap(2, 3);
+    }
+    let residuals = ev.distances_m;
     let n_inliers = inlier.iter().filter(|&&b| b).count();
     if n_inliers < min {
         return Err(GeometryError::TooFewPoints { n: n_inliers, min });
@@ -236,12 +282,12 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
     for ((p, r), &ok) in points.iter().zip(&residuals).zip(&inlier) {
         if ok {
             sq += r * r;
-            rad += fit.ellipse.radial_error_pct(*p);
+            rad += ellipse.radial_error_pct(*p);
         }
     }
     let mse = sq / n_inliers as f64;
     Ok(RobustFit {
-        ellipse: fit.ellipse,
+        ellipse,
         rms_m: mse.sqrt(),
         mse_m2: mse,
         radial_error_pct: rad / n_inliers as f64,
@@ -250,14 +296,46 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
         scale_m: scale,
         inlier,
         residuals_m: residuals,
-        std: fit.std,
+        std,
         rounds,
     })
+}
+
+/// One damped Gauss-Newton step under fixed weights, accepted when it
+/// lowers the weighted cost: the new ellipse, its evaluation, the step size
+/// at the lining (m) and the new cost. `None` when no damping helps (the
+/// minimum).
+fn lm_step(
+    points: &[P2],
+    e: &Ellipse,
+    n: &odf::Normal,
+    weights: &[f64],
+    lambda: &mut f64,
+) -> Option<(Ellipse, odf::Evaluation, f64, f64)> {
+    while *lambda <= 1e10 {
+        let Some(step) = odf::damped_step(n, *lambda) else {
+            *lambda *= 10.0;
+            continue;
+        };
+        let Some(cand) = odf::apply_step(e, &step) else {
+            *lambda *= 10.0;
+            continue;
+        };
+        let ev = odf::evaluate(&cand, points);
+        let cost: f64 = ev.distances_m.iter().zip(weights).map(|(d, w)| w * d * d).sum();
+        if cost <= n.2 {
+            *lambda = (*lambda * 0.1).max(1e-12);
+            return Some((cand, ev, odf::step_size_m(e, &step), cost));
+        }
+        *lambda *= 10.0;
+    }
+    None
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::odf::OdfParams;
     use std::f64::consts::PI;
 
     /// A section with a road, a cable tray and outliers: the robust fit

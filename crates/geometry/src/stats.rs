@@ -79,11 +79,31 @@ impl Gaussian {
     }
 }
 
-/// Median absolute deviation scaled to a Gaussian sigma (1.4826 * MAD).
+/// Median absolute deviation scaled to a Gaussian sigma (1.4826 * MAD),
+/// by linear-time selection (the values must be finite).
 pub fn mad_sigma(values: &[f64]) -> Option<f64> {
-    let m = median(values)?;
-    let dev: Vec<f64> = values.iter().map(|x| (x - m).abs()).collect();
-    Some(1.4826 * median(&dev)?)
+    let mut v = values.to_vec();
+    let m = select_median(&mut v)?;
+    for x in v.iter_mut() {
+        *x = (*x - m).abs();
+    }
+    Some(1.4826 * select_median(&mut v)?)
+}
+
+/// Median by selection, reordering `v` (mean of the two middle values for
+/// an even count, as [`median`]).
+pub fn select_median(v: &mut [f64]) -> Option<f64> {
+    let n = v.len();
+    if n == 0 {
+        return None;
+    }
+    let (_, hi, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let hi = *hi;
+    if n % 2 == 1 {
+        return Some(hi);
+    }
+    let lo = v[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Some(0.5 * (lo + hi))
 }
 
 #[cfg(test)]
@@ -96,6 +116,9 @@ mod tests {
         let q = Quartiles::of(&v).unwrap();
         assert_eq!((q.p25, q.median, q.p75), (1.75, 3.5, 5.25));
         assert!(median(&[]).is_none());
+        for v in [vec![3.0, 1.0, 2.0], vec![4.0, 1.0, 3.0, 2.0], vec![5.0]] {
+            assert_eq!(select_median(&mut v.clone()), median(&v));
+        }
         let g = Gaussian::fit(&[1.0, 3.0]).unwrap();
         assert_eq!((g.mean, g.sigma), (2.0, 1.0));
     }

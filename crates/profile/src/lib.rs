@@ -26,5 +26,5 @@ mod summary;
 
 pub use error::ProfileError;
 pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress, SectionFit, SectionPoints};
-pub use source::{FileSource, MemorySource, PointSource};
+pub use source::{FileSource, MemorySource, PointSource, DEFAULT_CACHE_POINTS};
 pub use summary::{BlockSummary, Continuity, DistributionFit, ProfileResult};

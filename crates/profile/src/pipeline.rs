@@ -41,6 +41,11 @@ pub struct ProfileParams {
     pub band_margin_m: f64,
     /// fit only this block (its axis then comes from its own sections)
     pub only_block: Option<usize>,
+    /// the axes have converged when no section coordinate within
+    /// `max_semi_axis_m` of them moves more than this (default 0.01 mm;
+    /// slices gain and lose points as the axis moves, so the fixed point is
+    /// only defined to about a micrometre)
+    pub axis_tolerance_m: f64,
 }
 
 impl Default for ProfileParams {
@@ -56,6 +61,7 @@ impl Default for ProfileParams {
             plot_points: 3000,
             band_margin_m: 0.25,
             only_block: None,
+            axis_tolerance_m: 1e-5,
         }
     }
 }
@@ -399,7 +405,7 @@ pub fn fit_profiles(
             *bf = nf;
         }
         progress(Progress::Fitted { iteration, axis_moved_m: moved });
-        if moved < 1e-6 && iteration >= 2 && !partial {
+        if moved < params.axis_tolerance_m && iteration >= 2 && !partial {
             break;
         }
         if iteration == params.max_axis_iterations && partial {

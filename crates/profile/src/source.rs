@@ -26,11 +26,18 @@ impl PointSource for MemorySource {
     }
 }
 
-/// One or more cloud files, reopened for each pass.
+/// One or more cloud files. A cloud of at most `cache_points` points is
+/// kept in memory after the first pass (decoding LAZ costs more than the
+/// fit); a bigger one is decoded again for each pass, in bounded memory.
 pub struct FileSource {
     files: Vec<PathBuf>,
     total: Option<u64>,
+    cache_points: u64,
+    cache: Option<Vec<PointChunk>>,
 }
+
+/// Default in-memory limit of [`FileSource`]: 20 million points (~520 MB).
+pub const DEFAULT_CACHE_POINTS: u64 = 20_000_000;
 
 impl FileSource {
     /// Open (and check) every file once.
@@ -46,7 +53,13 @@ impl FileSource {
                 _ => None,
             };
         }
-        Ok(FileSource { files, total })
+        Ok(FileSource { files, total, cache_points: DEFAULT_CACHE_POINTS, cache: None })
+    }
+
+    /// Change the in-memory limit (0: always stream from the files).
+    pub fn with_cache_points(mut self, n: u64) -> Self {
+        self.cache_points = n;
+        self
     }
 }
 
@@ -55,12 +68,26 @@ impl PointSource for FileSource {
         self.total
     }
     fn pass(&mut self, f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>) -> Result<(), ProfileError> {
+        if let Some(chunks) = &self.cache {
+            for c in chunks {
+                f(c)?;
+            }
+            return Ok(());
+        }
+        let keep = self.total.is_some_and(|t| t <= self.cache_points);
+        let mut kept = Vec::new();
         let mut chunk = PointChunk::with_capacity(DEFAULT_CHUNK * 4);
         for path in &self.files {
             let mut r = open(path)?;
             while r.read_chunk(&mut chunk, DEFAULT_CHUNK * 4)? > 0 {
                 f(&chunk)?;
+                if keep {
+                    kept.push(chunk.clone());
+                }
             }
+        }
+        if keep {
+            self.cache = Some(kept);
         }
         Ok(())
     }

@@ -160,7 +160,7 @@ fn one_line(t: &TrueTunnel, p: &MlsParams, k: u64, c: f64, out: &mut Vec<([f64; 
             }
         }
         // a sign panel standing off the right wall
-        if c >= SIGN_FROM_M && c < SIGN_TO_M {
+        if (SIGN_FROM_M..SIGN_TO_M).contains(&c) {
             let mut h = 2.5;
             while h < 3.5 {
                 let wx = t.half_width_at(c, h) - 0.2;
