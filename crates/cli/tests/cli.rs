@@ -147,11 +147,25 @@ fn bad_inputs_exit_2_with_the_culprit_named_and_nothing_written() {
     let bad = tmp.path().join("nan.toml");
     std::fs::write(&bad, "name = \"x\"\n[cloud]\nfiles = [\"mls/nan.xyz\"]\n").unwrap();
     assert_bad(&["profile", bad.to_str().unwrap(), "--out", o], &["nan.xyz", "line 2", "non-finite"]);
-    // an empty slice: sections every 1 m of a cloud with a gap
+    // an empty file in the cloud list
+    let bad = tmp.path().join("empty.toml");
+    std::fs::write(&bad, "name = \"x\"\n[cloud]\nfiles = [\"mls/block-00.laz\", \"mls/empty.xyz\"]\n").unwrap();
+    std::fs::write(tmp.path().join("mls/empty.xyz"), "").unwrap();
+    assert_bad(&["profile", bad.to_str().unwrap(), "--out", o], &["empty.xyz", "no points"]);
+    // an empty slice: the cloud has a gap around section 2 (chainage 7.6 m)
+    for (name, from, to) in [("gap-a.laz", 0.0, 7.0), ("gap-b.laz", 8.2, 20.0)] {
+        let mut w = create(&tmp.path().join("mls").join(name), WriteOptions::default()).unwrap();
+        let p =
+            MlsParams { from_m: from, to_m: to, line_spacing_m: 0.04, point_spacing_m: 0.035, ..Default::default() };
+        simulate_mls(&tunnel(), &p, |c: &PointChunk, _| w.write(c, &[])).unwrap();
+        w.finish().unwrap();
+    }
     let bad = tmp.path().join("gap.toml");
-    std::fs::write(&bad, "name = \"x\"\nblock_length_m = 20.0\n[cloud]\nfiles = [\"mls/block-00.laz\", \"mls/gap.xyz\"]\n[profile]\nslice_width_m = 0.1\n").unwrap();
-    std::fs::write(tmp.path().join("mls/gap.xyz"), "").unwrap();
-    assert_bad(&["profile", bad.to_str().unwrap(), "--out", o], &["gap.xyz", "no points"]);
+    std::fs::write(&bad, "name = \"x\"\n[cloud]\nfiles = [\"mls/gap-a.laz\", \"mls/gap-b.laz\"]\n").unwrap();
+    assert_bad(
+        &["profile", bad.to_str().unwrap(), "--out", o],
+        &["gap.toml", "block 0, section 2", "7.600 m", "0 points"],
+    );
     // degenerate (flat) cloud
     let mut flat = String::new();
     for i in 0..4000 {

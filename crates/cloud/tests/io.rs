@@ -190,3 +190,47 @@ fn e57_written_by_the_e57_crate_is_read() {
     assert_eq!(c.len(), 1000);
     assert_eq!(c.point(999), [350_999.0, 4_799_001.0, 499.5]);
 }
+
+#[test]
+fn las_1_2_point_formats_written_by_the_las_crate_are_read() {
+    let dir = tempfile::tempdir().unwrap();
+    for (minor, fmt) in [(2u8, 0u8), (2, 1), (2, 3), (3, 2), (4, 6), (4, 7), (4, 8)] {
+        let p = dir.path().join(format!("v1{minor}-f{fmt}.las"));
+        let mut b = las::Builder::from((1, minor));
+        b.point_format = las::point::Format::new(fmt).unwrap();
+        b.transforms = las::Vector {
+            x: las::Transform { scale: 0.001, offset: 350_000.0 },
+            y: las::Transform { scale: 0.001, offset: 4_800_000.0 },
+            z: las::Transform { scale: 0.001, offset: 0.0 },
+        };
+        let mut w = las::Writer::from_path(&p, b.into_header().unwrap()).unwrap();
+        for i in 0..500 {
+            let mut pt = las::Point {
+                x: 350_000.5 + i as f64 * 0.01,
+                y: 4_800_000.25,
+                z: 500.0 + i as f64 * 0.001,
+                intensity: i as u16,
+                ..Default::default()
+            };
+            if b_has_gps(fmt) {
+                pt.gps_time = Some(i as f64);
+            }
+            if matches!(fmt, 2 | 3 | 5 | 7 | 8 | 10) {
+                pt.color = Some(las::Color { red: 1, green: 2, blue: 3 });
+            }
+            if matches!(fmt, 8 | 10) {
+                pt.nir = Some(4);
+            }
+            w.write_point(pt).unwrap();
+        }
+        w.close().unwrap();
+        drop(w);
+        let c = read_all(&p).unwrap_or_else(|e| panic!("1.{minor} format {fmt}: {e}"));
+        assert_eq!(c.len(), 500);
+        assert!((c.x[499] - (350_000.5 + 4.99)).abs() < 1e-6 && c.intensity[7] == 7);
+    }
+}
+
+fn b_has_gps(fmt: u8) -> bool {
+    matches!(fmt, 1 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10)
+}

@@ -374,6 +374,21 @@ mod tests {
     }
 
     #[test]
+    fn a_fit_that_does_not_settle_is_an_error() {
+        let truth = Ellipse::new(0.3, -0.2, 5.0, 5.2, 0.0).unwrap();
+        let mut rng = Rng::new(8);
+        let pts: Vec<P2> = (0..2000)
+            .map(|_| {
+                let p = truth.point_at(rng.uniform(0.0, 2.0 * PI));
+                [p[0] + rng.gauss(0.0, 0.01), p[1] + rng.gauss(0.0, 0.01)]
+            })
+            .collect();
+        let e = fit(&pts, &RobustParams { max_rounds: 1, ..Default::default() }).unwrap_err();
+        assert!(matches!(e, GeometryError::NoConvergence { iterations: 1, .. }), "{e}");
+        assert!(fit(&pts, &RobustParams::default()).is_ok());
+    }
+
+    #[test]
     fn a_straight_line_is_degenerate() {
         let pts: Vec<P2> = (0..500).map(|i| [i as f64 * 0.01, 0.5 * i as f64 * 0.01]).collect();
         assert!(fit(&pts, &RobustParams::default()).is_err());
