@@ -574,7 +574,9 @@ mod tests {
 
     #[test]
     fn wrong_types_and_values_are_named() {
-        let e = survey("block_length_m = \"twenty\"\n").unwrap_err();
+        let dir = std::env::temp_dir();
+        let e = Survey::parse(&dir.join("s.toml"), "name = \"t\"\nblock_length_m = \"twenty\"\n[cloud]\nfiles = []\n")
+            .unwrap_err();
         assert!(matches!(e, SurveyError::Syntax { .. }) && e.to_string().contains("block_length_m"), "{e}");
         let e = survey("[profile]\nslice_width_m = -1\n").unwrap_err();
         assert!(e.to_string().contains("profile.slice_width_m"), "{e}");

@@ -1,0 +1,137 @@
+use crate::RasterError;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+use tiff::decoder::{Decoder, DecodingResult};
+use tiff::ColorType;
+
+/// A grayscale raster in memory, row-major, samples as u16 (8-bit data
+/// keeps its 0-255 values).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Raster {
+    /// width (TIFF columns; for a line-scan image, scan lines)
+    pub width: u32,
+    /// height (TIFF rows; for a line-scan image, sensor pixels)
+    pub height: u32,
+    /// 8 or 16
+    pub bits: u8,
+    /// samples, `height` rows of `width`
+    pub data: Vec<u16>,
+}
+
+impl Raster {
+    /// Sample at (row, col).
+    pub fn get(&self, row: u32, col: u32) -> u16 {
+        self.data[row as usize * self.width as usize + col as usize]
+    }
+}
+
+/// Size and depth of a TIFF.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TiffInfo {
+    /// width
+    pub width: u32,
+    /// height
+    pub height: u32,
+    /// 8 or 16
+    pub bits: u8,
+}
+
+fn open(path: &Path) -> Result<Decoder<BufReader<File>>, RasterError> {
+    let f = File::open(path).map_err(|source| RasterError::Io { path: path.into(), source })?;
+    Decoder::new(BufReader::new(f))
+        .map_err(|e| RasterError::Unsupported { path: path.into(), message: format!("not a readable TIFF: {e}") })
+}
+
+/// Width, height and bit depth, checking for one grayscale band of 8 or 16 bit.
+///
+/// # Errors
+/// Missing file, not a TIFF, colour, other bit depths.
+pub fn tiff_info(path: &Path) -> Result<TiffInfo, RasterError> {
+    let mut d = open(path)?;
+    info(path, &mut d)
+}
+
+fn info(path: &Path, d: &mut Decoder<BufReader<File>>) -> Result<TiffInfo, RasterError> {
+    let bad = |m: String| RasterError::Unsupported { path: path.into(), message: m };
+    let (width, height) = d.dimensions().map_err(|e| bad(format!("unreadable TIFF header: {e}")))?;
+    let bits = match d.colortype().map_err(|e| bad(format!("unreadable TIFF header: {e}")))? {
+        ColorType::Gray(8) => 8,
+        ColorType::Gray(16) => 16,
+        other => return Err(bad(format!("{other:?} image; expected one grayscale band of 8 or 16 bit"))),
+    };
+    Ok(TiffInfo { width, height, bits })
+}
+
+/// Read a whole grayscale TIFF.
+///
+/// # Errors
+/// As [`tiff_info`], and truncated or corrupt data.
+pub fn read_tiff(path: &Path) -> Result<Raster, RasterError> {
+    let mut d = open(path)?;
+    let i = info(path, &mut d)?;
+    let data = match d.read_image().map_err(|e| RasterError::Unsupported {
+        path: path.into(),
+        message: format!("cannot decode the image data (truncated or corrupt?): {e}"),
+    })? {
+        DecodingResult::U8(v) => v.into_iter().map(u16::from).collect(),
+        DecodingResult::U16(v) => v,
+        _ => return Err(RasterError::Unsupported { path: path.into(), message: "unexpected sample type".into() }),
+    };
+    Ok(Raster { width: i.width, height: i.height, bits: i.bits, data })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{BitDepth, TiledTiffWriter};
+
+    #[test]
+    fn tiles_written_out_of_order_read_back_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        for depth in [BitDepth::U8, BitDepth::U16] {
+            let p = dir.path().join(format!("t{}.tif", depth.bytes()));
+            let (w, h, t) = (300u32, 70u32, 32u32);
+            let value = |r: u32, c: u32| ((r * 7 + c * 3) % if depth == BitDepth::U8 { 256 } else { 65536 }) as u16;
+            let mut tw = TiledTiffWriter::create(&p, w, h, t, depth, "{\"test\":1}").unwrap();
+            let (nx, ny) = tw.tiles();
+            // column bands first, as a line-scan renderer does
+            for tx in (0..nx).rev() {
+                for ty in 0..ny {
+                    let mut s = vec![0u16; (t * t) as usize];
+                    for r in 0..t {
+                        for c in 0..t {
+                            let (rr, cc) = (ty * t + r, tx * t + c);
+                            if rr < h && cc < w {
+                                s[(r * t + c) as usize] = value(rr, cc);
+                            }
+                        }
+                    }
+                    tw.write_tile_u16(tx, ty, &s).unwrap();
+                }
+            }
+            assert!(tw.write_tile_u16(0, 0, &vec![0; (t * t) as usize]).is_err(), "a tile twice");
+            tw.finish().unwrap();
+            let r = read_tiff(&p).unwrap();
+            assert_eq!((r.width, r.height, r.bits as usize), (w, h, 8 * depth.bytes()));
+            for row in 0..h {
+                for col in 0..w {
+                    assert_eq!(r.get(row, col), value(row, col));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unfinished_writer_leaves_nothing_and_bad_files_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.tif");
+        {
+            let _w = TiledTiffWriter::create(&p, 64, 64, 32, BitDepth::U8, "").unwrap();
+        }
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        std::fs::write(&p, b"not a tiff").unwrap();
+        let e = read_tiff(&p).unwrap_err().to_string();
+        assert!(e.contains("x.tif") && e.contains("not a readable TIFF"), "{e}");
+    }
+}
