@@ -14,6 +14,7 @@ Examples:
   tunnelrecon profile survey.toml --out run/          fit the tunnel's cross-sections
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
+  tunnelrecon simulate --preset small --out sim/        a survey with its ground truth
 
 Exit codes: 0 success, 2 bad input (the message names the file and key or line),
 1 internal error (please report it).";
@@ -36,6 +37,7 @@ enum Command {
     Profile(commands::profile::Args),
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
+    Simulate(commands::simulate::Args),
 }
 
 fn main() -> ExitCode {
@@ -65,6 +67,7 @@ fn main() -> ExitCode {
         Command::Profile(a) => commands::profile::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),
+        Command::Simulate(a) => commands::simulate::run(a, quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -21,6 +21,7 @@ fn tunnel() -> TrueTunnel {
         drift_wavelength_m: 100.0,
         length_m: 20.0,
         road_y_m: -1.6,
+        horseshoe: None,
     }
 }
 

@@ -11,9 +11,21 @@
 //!   few millimetres along the tunnel.
 //! - [`mls`]: a mobile-laser-scanning cloud of it: scan lines, noise, road,
 //!   kerbs, a cable tray, lamps, signs and outliers.
+//! - [`camera`]: the line-scan camera model of SPEC.md, the simulator's own.
+//! - [`texture`], [`features`]: the concrete, joints, cracks, targets, the
+//!   square and the thickness gauge, in surface coordinates.
+//! - [`render`]: line-scan images ray-cast into the true lining.
+//! - [`survey`]: the presets and the survey folder with its truth.
 
+pub mod camera;
+pub mod features;
 pub mod mls;
+pub mod render;
+pub mod survey;
+pub mod texture;
 pub mod tunnel;
 
+pub use camera::{TrueCamera, TruePose};
 pub use mls::{simulate_mls, MlsParams, PointKind};
-pub use tunnel::{TrueSection, TrueTunnel};
+pub use survey::{simulate, Lining, Preset, Scenario, SimError, SimProgress, SimSummary};
+pub use tunnel::{Shape, TrueSection, TrueTunnel};

@@ -1,17 +1,66 @@
-//! The true tunnel geometry.
+//! The true tunnel geometry, written apart from `tunnelrecon-geometry`.
+//!
+//! A straight axis at any azimuth and slope (UTM-sized coordinates), and a
+//! lining that is either an ellipse or a three-centre horseshoe (a crown
+//! arc and two wider side arcs, tangent where they meet — the paper's
+//! tunnels are horseshoes, so the ellipse model's own error shows). The
+//! lining's size drifts a few millimetres along the tunnel.
+//!
+//! Surface coordinates: chainage `c` and arc length `sigma` (m) counter-
+//! clockwise along the *mean* (undrifted) profile from its point at polar
+//! angle 0 (the right wall at centre height). Features are placed in
+//! `(sigma, c)`; the drift (<= a few mm on a 5 m radius) changes their
+//! metric size by less than 0.1 %.
 
 use serde::Serialize;
 use std::f64::consts::PI;
 
-/// The true cross-section at one chainage: an ellipse in section
-/// coordinates (x right, y up, origin on the true axis).
+/// The lining's shape.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Shape {
+    /// ellipse with semi-axes `a_m` (horizontal) and `b_m` (vertical)
+    Ellipse {
+        /// horizontal semi-axis (m)
+        a_m: f64,
+        /// vertical semi-axis (m)
+        b_m: f64,
+    },
+    /// three-centre horseshoe: crown arc of radius `crown_radius_m` about
+    /// the centre above polar angle `junction_deg` (both sides), side arcs of
+    /// radius `side_radius_m` below, tangent to the crown at the junctions
+    Horseshoe {
+        /// crown radius (m)
+        crown_radius_m: f64,
+        /// side-wall radius (m), larger than the crown's
+        side_radius_m: f64,
+        /// polar angle of the junctions above horizontal (deg)
+        junction_deg: f64,
+    },
+}
+
+/// A ray's first hit on the lining.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// distance along the (unit) ray (m)
+    pub range_m: f64,
+    /// section coordinates of the hit
+    pub point: [f64; 2],
+    /// outward unit normal there
+    pub normal: [f64; 2],
+    /// arc coordinate (m)
+    pub sigma_m: f64,
+}
+
+/// The true cross-section at one chainage: its best description as an
+/// ellipse (exact for the elliptical lining) in section coordinates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TrueSection {
     /// chainage (m)
     pub chainage_m: f64,
-    /// horizontal semi-axis (m)
+    /// horizontal semi-axis (m); for the horseshoe, its half-width at centre height
     pub a_m: f64,
-    /// vertical semi-axis (m)
+    /// vertical semi-axis (m); for the horseshoe, its crown height
     pub b_m: f64,
     /// rotation (rad)
     pub phi_rad: f64,
@@ -23,22 +72,22 @@ pub struct TrueSection {
     pub center_world: [f64; 3],
 }
 
-/// A straight tunnel with an elliptical lining.
+/// A straight tunnel.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrueTunnel {
-    /// world position of chainage 0 on the axis
+    /// world position of chainage 0 on the axis (the lining's centre)
     pub origin_world: [f64; 3],
     /// azimuth of the axis, counter-clockwise from east (rad)
     pub azimuth_rad: f64,
     /// slope of the axis (rad, positive climbing)
     pub slope_rad: f64,
-    /// mean horizontal semi-axis (m)
+    /// mean horizontal semi-axis of the ellipse (m); ignored by the horseshoe
     pub a_m: f64,
-    /// mean vertical semi-axis (m)
+    /// mean vertical semi-axis of the ellipse (m); ignored by the horseshoe
     pub b_m: f64,
     /// rotation of the ellipse (rad)
     pub phi_rad: f64,
-    /// amplitude of the drift of a and b along the tunnel (m)
+    /// amplitude of the drift of the lining's size along the tunnel (m)
     pub drift_m: f64,
     /// wavelength of the drift (m)
     pub drift_wavelength_m: f64,
@@ -46,6 +95,48 @@ pub struct TrueTunnel {
     pub length_m: f64,
     /// road level, section y (m)
     pub road_y_m: f64,
+    /// a horseshoe lining instead of the ellipse
+    pub horseshoe: Option<Shape>,
+}
+
+/// Arc-length table of the mean ellipse: sigma at evenly spaced parametric angles.
+#[derive(Debug, Clone)]
+pub struct ArcTable {
+    t0: f64,
+    dt: f64,
+    sigma: Vec<f64>,
+}
+
+impl ArcTable {
+    fn ellipse(a: f64, b: f64) -> Self {
+        // sigma(t) from t = -pi to pi (t = 0 is polar angle 0), trapezoid on a fine grid
+        let n = 1 << 15;
+        let dt = 2.0 * PI / n as f64;
+        let speed = |t: f64| ((a * t.sin()).powi(2) + (b * t.cos()).powi(2)).sqrt();
+        let mut sigma = vec![0.0; n + 1];
+        for k in 1..=n {
+            let (t1, t2) = (-PI + (k - 1) as f64 * dt, -PI + k as f64 * dt);
+            // Simpson on each cell
+            sigma[k] = sigma[k - 1] + dt / 6.0 * (speed(t1) + 4.0 * speed(0.5 * (t1 + t2)) + speed(t2));
+        }
+        let zero = sigma[n / 2];
+        for s in sigma.iter_mut() {
+            *s -= zero;
+        }
+        ArcTable { t0: -PI, dt, sigma }
+    }
+    fn sigma_of(&self, t: f64) -> f64 {
+        let t = (t + PI).rem_euclid(2.0 * PI) - PI;
+        let x = (t - self.t0) / self.dt;
+        let k = (x.floor() as usize).min(self.sigma.len() - 2);
+        let f = x - k as f64;
+        self.sigma[k] + f * (self.sigma[k + 1] - self.sigma[k])
+    }
+    fn t_of(&self, sigma: f64) -> f64 {
+        let k = self.sigma.partition_point(|&s| s < sigma).clamp(1, self.sigma.len() - 1);
+        let (s0, s1) = (self.sigma[k - 1], self.sigma[k]);
+        self.t0 + (k as f64 - 1.0 + (sigma - s0) / (s1 - s0)) * self.dt
+    }
 }
 
 impl TrueTunnel {
@@ -68,11 +159,36 @@ impl TrueTunnel {
         [0, 1, 2].map(|k| self.origin_world[k] + a[k] * c + r[k] * x + u[k] * y)
     }
 
+    /// World to section coordinates `(x, c, y)`.
+    pub fn to_section(&self, p: [f64; 3]) -> [f64; 3] {
+        let (a, r, u) = self.basis();
+        let d = [p[0] - self.origin_world[0], p[1] - self.origin_world[1], p[2] - self.origin_world[2]];
+        let dot = |v: [f64; 3]| d[0] * v[0] + d[1] * v[1] + d[2] * v[2];
+        [dot(r), dot(a), dot(u)]
+    }
+
+    /// Relative size change of the lining at chainage `c` (a and b drift by
+    /// `drift_m` with incommensurate phases).
+    fn drift(&self, c: f64) -> (f64, f64) {
+        let w = 2.0 * PI * c / self.drift_wavelength_m;
+        (self.drift_m * w.sin(), self.drift_m * (0.7 * w).cos())
+    }
+
+    /// The ellipse at chainage `c` (semi-axes with drift).
+    fn ellipse_at(&self, c: f64) -> (f64, f64) {
+        let (da, db) = self.drift(c);
+        (self.a_m + da, self.b_m + db)
+    }
+
     /// The true section at chainage `c`.
     pub fn section(&self, c: f64) -> TrueSection {
-        let w = 2.0 * PI * c / self.drift_wavelength_m;
-        let a = self.a_m + self.drift_m * w.sin();
-        let b = self.b_m + self.drift_m * (0.7 * w).cos();
+        let (a, b) = match self.horseshoe {
+            None => self.ellipse_at(c),
+            Some(_) => {
+                let w = self.horseshoe_at(c);
+                (w.half_width(), w.crown)
+            }
+        };
         TrueSection {
             chainage_m: c,
             a_m: a,
@@ -84,23 +200,208 @@ impl TrueTunnel {
         }
     }
 
-    /// Point of the lining at parametric angle `t` and chainage `c`, and the
-    /// outward unit normal there, in section coordinates.
-    pub fn lining_point(&self, c: f64, t: f64) -> ([f64; 2], [f64; 2]) {
-        let s = self.section(c);
-        let (sp, cp) = s.phi_rad.sin_cos();
-        let (u, v) = (s.a_m * t.cos(), s.b_m * t.sin());
-        let p = [s.x0_m + u * cp - v * sp, s.y0_m + u * sp + v * cp];
-        let (nu, nv) = (t.cos() / s.a_m, t.sin() / s.b_m);
-        let l = nu.hypot(nv);
-        ([p[0], p[1]], [(nu * cp - nv * sp) / l, (nu * sp + nv * cp) / l])
+    /// An arc-length table for [`TrueTunnel::lining_at_sigma`] and [`TrueTunnel::cast`].
+    pub fn arc_table(&self) -> ArcTable {
+        ArcTable::ellipse(self.a_m, self.b_m)
     }
 
-    /// Half-width of the lining at height `y` (section coordinates), by
-    /// solving the unrotated ellipse; used to place the road and kerbs.
+    fn horseshoe_at(&self, c: f64) -> Horseshoe {
+        let Some(Shape::Horseshoe { crown_radius_m, side_radius_m, junction_deg }) = self.horseshoe else {
+            unreachable!("horseshoe_at on an ellipse")
+        };
+        let (d, _) = self.drift(c);
+        Horseshoe { crown: crown_radius_m + d, side: side_radius_m + d, junction: junction_deg.to_radians() }
+    }
+
+    /// Point of the lining at parametric angle `t` and chainage `c`, and the
+    /// outward unit normal there, in section coordinates (the elliptical
+    /// lining; for the horseshoe `t` is the polar angle about the crown centre).
+    pub fn lining_point(&self, c: f64, t: f64) -> ([f64; 2], [f64; 2]) {
+        if self.horseshoe.is_some() {
+            let h = self.horseshoe_at(c);
+            return h.point_at_angle(t);
+        }
+        let (a, b) = self.ellipse_at(c);
+        let (sp, cp) = self.phi_rad.sin_cos();
+        let (u, v) = (a * t.cos(), b * t.sin());
+        let p = [u * cp - v * sp, u * sp + v * cp];
+        let (nu, nv) = (t.cos() / a, t.sin() / b);
+        let l = nu.hypot(nv);
+        (p, [(nu * cp - nv * sp) / l, (nu * sp + nv * cp) / l])
+    }
+
+    /// Point and normal of the lining at arc coordinate `sigma` (m).
+    pub fn lining_at_sigma(&self, table: &ArcTable, c: f64, sigma: f64) -> ([f64; 2], [f64; 2]) {
+        match self.horseshoe {
+            None => self.lining_point(c, table.t_of(sigma)),
+            Some(_) => {
+                let mean = self.horseshoe_at_mean();
+                self.horseshoe_at(c).point_at_angle(mean.angle_of_sigma(sigma))
+            }
+        }
+    }
+
+    fn horseshoe_at_mean(&self) -> Horseshoe {
+        let Some(Shape::Horseshoe { crown_radius_m, side_radius_m, junction_deg }) = self.horseshoe else {
+            unreachable!("horseshoe_at_mean on an ellipse")
+        };
+        Horseshoe { crown: crown_radius_m, side: side_radius_m, junction: junction_deg.to_radians() }
+    }
+
+    /// Half-width of the lining at height `y` (section coordinates), for the
+    /// road and kerbs.
     pub fn half_width_at(&self, c: f64, y: f64) -> f64 {
-        let s = self.section(c);
-        let q = 1.0 - ((y - s.y0_m) / s.b_m).powi(2);
-        s.a_m * q.max(0.0).sqrt()
+        match self.horseshoe {
+            None => {
+                let (a, b) = self.ellipse_at(c);
+                let q = 1.0 - (y / b).powi(2);
+                a * q.max(0.0).sqrt()
+            }
+            Some(_) => {
+                let h = self.horseshoe_at(c);
+                let o = [0.0, y];
+                h.cast(o, [1.0, 0.0]).map_or(0.0, |(s, _, _)| s)
+            }
+        }
+    }
+
+    /// First hit of the ray `origin + s dir` (s > 0, `dir` unit) on the
+    /// lining at chainage `c`.
+    pub fn cast(&self, table: &ArcTable, c: f64, origin: [f64; 2], dir: [f64; 2]) -> Option<Hit> {
+        match self.horseshoe {
+            None => {
+                let (a, b) = self.ellipse_at(c);
+                let (sp, cp) = self.phi_rad.sin_cos();
+                let o = [origin[0] * cp + origin[1] * sp, -origin[0] * sp + origin[1] * cp];
+                let d = [dir[0] * cp + dir[1] * sp, -dir[0] * sp + dir[1] * cp];
+                let (ou, ov, du, dv) = (o[0] / a, o[1] / b, d[0] / a, d[1] / b);
+                let qa = du * du + dv * dv;
+                let qb = 2.0 * (ou * du + ov * dv);
+                let qc = ou * ou + ov * ov - 1.0;
+                let disc = qb * qb - 4.0 * qa * qc;
+                if disc < 0.0 {
+                    return None;
+                }
+                let sq = disc.sqrt();
+                let (s0, s1) = ((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa));
+                let s = if s0 > 1e-9 {
+                    s0
+                } else if s1 > 1e-9 {
+                    s1
+                } else {
+                    return None;
+                };
+                let p = [origin[0] + s * dir[0], origin[1] + s * dir[1]];
+                let pl = [o[0] + s * d[0], o[1] + s * d[1]];
+                let t = (pl[1] / b).atan2(pl[0] / a);
+                let (_, n) = self.lining_point(c, t);
+                Some(Hit { range_m: s, point: p, normal: n, sigma_m: table.sigma_of(t) })
+            }
+            Some(_) => {
+                let h = self.horseshoe_at(c);
+                let (s, p, ang) = h.cast(origin, dir)?;
+                let (_, n) = h.point_at_angle(ang);
+                Some(Hit { range_m: s, point: p, normal: n, sigma_m: self.horseshoe_at_mean().sigma_of_angle(ang) })
+            }
+        }
+    }
+}
+
+/// A horseshoe at one chainage. Angles are polar angles about the crown
+/// centre; the side arcs' centres lie on the lines through the junctions.
+#[derive(Debug, Clone, Copy)]
+struct Horseshoe {
+    crown: f64,
+    side: f64,
+    junction: f64,
+}
+
+impl Horseshoe {
+    /// Centre of the right (side = +1) or left (-1) wall arc.
+    fn side_centre(&self, side: f64) -> [f64; 2] {
+        let k = self.crown - self.side;
+        [side * k * self.junction.cos(), k * self.junction.sin()]
+    }
+    fn half_width(&self) -> f64 {
+        // at centre height (y = 0), on the right side arc
+        let c = self.side_centre(1.0);
+        c[0] + (self.side * self.side - c[1] * c[1]).sqrt()
+    }
+    /// Which arc a polar direction (angle about the crown centre) belongs to.
+    fn arc_of(&self, ang: f64) -> i32 {
+        let a = (ang + PI).rem_euclid(2.0 * PI) - PI; // (-pi, pi]
+        if a >= self.junction && a <= PI - self.junction {
+            0
+        } else if a.abs() < PI / 2.0 {
+            1
+        } else {
+            -1
+        }
+    }
+    /// Point and outward normal at the lining point seen from the crown
+    /// centre in direction `ang`... for the side arcs, `ang` is the angle of
+    /// the point about the side centre (continuous with the crown's at the
+    /// junctions).
+    fn point_at_angle(&self, ang: f64) -> ([f64; 2], [f64; 2]) {
+        let (s, c) = ang.sin_cos();
+        match self.arc_of(ang) {
+            0 => ([self.crown * c, self.crown * s], [c, s]),
+            side => {
+                let o = self.side_centre(side as f64);
+                ([o[0] + self.side * c, o[1] + self.side * s], [c, s])
+            }
+        }
+    }
+    /// Arc length from angle 0 of the right wall arc, counter-clockwise.
+    fn sigma_of_angle(&self, ang: f64) -> f64 {
+        let a = (ang + PI).rem_euclid(2.0 * PI) - PI;
+        let j = self.junction;
+        let right_side = self.side * j;
+        match self.arc_of(a) {
+            1 => self.side * a,
+            0 => right_side + self.crown * (a - j),
+            _ => right_side + self.crown * (PI - 2.0 * j) + self.side * (a - (PI - j)).rem_euclid(2.0 * PI),
+        }
+    }
+    fn angle_of_sigma(&self, sigma: f64) -> f64 {
+        let j = self.junction;
+        let right_side = self.side * j;
+        let crown_len = self.crown * (PI - 2.0 * j);
+        if sigma < right_side {
+            sigma / self.side
+        } else if sigma <= right_side + crown_len {
+            j + (sigma - right_side) / self.crown
+        } else {
+            PI - j + (sigma - right_side - crown_len) / self.side
+        }
+    }
+    /// First hit: (range, point, angle).
+    fn cast(&self, o: [f64; 2], d: [f64; 2]) -> Option<(f64, [f64; 2], f64)> {
+        let mut best: Option<(f64, [f64; 2], f64)> = None;
+        for (arc, centre, r) in [
+            (0, [0.0, 0.0], self.crown),
+            (1, self.side_centre(1.0), self.side),
+            (-1, self.side_centre(-1.0), self.side),
+        ] {
+            let oc = [o[0] - centre[0], o[1] - centre[1]];
+            let b = oc[0] * d[0] + oc[1] * d[1];
+            let c = oc[0] * oc[0] + oc[1] * oc[1] - r * r;
+            let disc = b * b - c;
+            if disc < 0.0 {
+                continue;
+            }
+            let sq = disc.sqrt();
+            for s in [-b - sq, -b + sq] {
+                if s <= 1e-9 {
+                    continue;
+                }
+                let p = [o[0] + s * d[0], o[1] + s * d[1]];
+                let ang = (p[1] - centre[1]).atan2(p[0] - centre[0]);
+                if self.arc_of(ang) == arc && best.is_none_or(|(bs, _, _)| s < bs) {
+                    best = Some((s, p, ang));
+                }
+            }
+        }
+        best
     }
 }

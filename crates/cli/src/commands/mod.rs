@@ -1,3 +1,4 @@
 pub mod fit_ellipse;
 pub mod profile;
+pub mod simulate;
 pub mod sor;
