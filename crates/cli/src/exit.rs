@@ -16,6 +16,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
             || c.is::<tunnelrecon_cloud::CloudError>()
             || c.is::<tunnelrecon_profile::ProfileError>()
             || c.is::<tunnelrecon_geometry::GeometryError>()
+            || c.is::<tunnelrecon_sim::SimError>()
     })
 }
 

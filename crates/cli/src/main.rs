@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 const EXAMPLES: &str = "\
 Examples:
+  tunnelrecon demo                                     simulate a survey, run it, print the accuracy
   tunnelrecon profile survey.toml --out run/          fit the tunnel's cross-sections
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
@@ -38,6 +39,7 @@ enum Command {
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
     Simulate(commands::simulate::Args),
+    Demo(commands::demo::Args),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +70,7 @@ fn main() -> ExitCode {
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),
         Command::Simulate(a) => commands::simulate::run(a, quiet),
+        Command::Demo(a) => commands::demo::run(a, quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

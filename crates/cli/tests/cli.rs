@@ -247,3 +247,43 @@ fn sor_removes_isolated_points() {
     assert!(c.x.iter().all(|x| *x < 1.0 && *x >= 0.0));
     assert_bad(&["sor", "missing.laz", o.to_str().unwrap()], &["missing.laz"]);
 }
+
+#[test]
+fn demo_simulates_runs_and_reports_accuracy_against_the_truth() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("demo");
+    let (code, stdout, stderr) = run(&["demo", "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("max |a - a_true|") && stdout.contains("sections fitted (2 blocks)"), "{stdout}");
+    let acc =
+        tunnelrecon_survey::accuracy::profile_accuracy(&out.join("run"), &out.join("sim/truth/truth.json")).unwrap();
+    assert_eq!(acc.sections, 12);
+    // at the small preset's density (~550 points/m^2) the standard deviations are
+    // ~0.2 mm (a) and ~0.75 mm (b): the errors must be consistent with them
+    assert!(acc.max_da_sigmas < 3.5 && acc.max_db_sigmas < 3.5 && acc.max_centre_sigmas < 3.5, "{acc:?}");
+    assert!(acc.max_abs_da_m < 0.002 && acc.max_abs_db_m < 0.003, "{acc:?}");
+    // the survey folder is complete
+    for f in [
+        "survey.toml",
+        "cloud/block-00.laz",
+        "cloud/block-01.laz",
+        "images/lw-cam01-b00.tif",
+        "targets/rw-cam02-b00.csv",
+        "truth/truth.json",
+    ] {
+        assert!(out.join("sim").join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(out.join("sim/targets/lw-cam01-b00.csv")).unwrap();
+    assert!(
+        csv.starts_with("id,image_row,image_col,x,y,z,role\n")
+            && csv.contains(",control\n")
+            && csv.contains(",check\n")
+    );
+}
+
+#[test]
+fn simulate_rejects_an_unwritable_folder() {
+    let (code, _, stderr) = run(&["simulate", "--preset", "small", "--out", "/proc/tunnelrecon-cannot-write-here"]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("/proc/tunnelrecon-cannot-write-here"), "{stderr}");
+}

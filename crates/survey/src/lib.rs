@@ -3,6 +3,7 @@
 //!
 //! This is the only crate that knows every stage.
 
+pub mod accuracy;
 pub mod config;
 mod error;
 pub mod output;

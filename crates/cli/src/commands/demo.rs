@@ -1,0 +1,120 @@
+use crate::progress::bar;
+use anyhow::Result;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use tunnelrecon_profile::Progress;
+use tunnelrecon_sim::{simulate, Lining, Preset, Scenario, SimProgress};
+use tunnelrecon_survey::accuracy::profile_accuracy;
+use tunnelrecon_survey::{profile_stage, Survey};
+
+/// Simulate the small preset, run every stage that exists, print the accuracy against the truth
+///
+/// Writes DIR/sim (the simulated survey with truth/truth.json) and DIR/run
+/// (the outputs of the stages).
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  tunnelrecon demo\n  tunnelrecon demo --out /tmp/demo --seed 3 --lining horseshoe")]
+pub struct Args {
+    /// output folder
+    #[arg(long, default_value = "demo-out")]
+    out: PathBuf,
+    /// random seed of the simulation
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// true lining shape (horseshoe shows the ellipse model's own error)
+    #[arg(long, value_enum, default_value = "ellipse")]
+    lining: LiningArg,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum LiningArg {
+    Ellipse,
+    Horseshoe,
+}
+
+pub fn run(a: Args, quiet: bool) -> Result<()> {
+    let lining = match a.lining {
+        LiningArg::Ellipse => Lining::Ellipse,
+        LiningArg::Horseshoe => Lining::Horseshoe,
+    };
+    let sim_dir = a.out.join("sim");
+    let run_dir = a.out.join("run");
+    let t0 = std::time::Instant::now();
+    let scenario = Scenario::preset(Preset::Small, lining, a.seed);
+    {
+        let pb = Mutex::new(bar(quiet, None, "simulate"));
+        simulate(&scenario, &sim_dir, &|p| {
+            let pb = pb.lock().expect("progress lock");
+            match p {
+                SimProgress::Cloud { points } => pb.set_message(format!("cloud: {points} points")),
+                SimProgress::Image { id, lines, total } => {
+                    pb.set_length(total as u64);
+                    pb.set_position(lines as u64);
+                    pb.set_message(format!("image {id}"));
+                }
+            }
+        })?;
+        pb.lock().expect("progress lock").finish_and_clear();
+    }
+    let t_sim = t0.elapsed().as_secs_f64();
+    let survey = Survey::load(&sim_dir.join("survey.toml"))?;
+    let pb = bar(quiet, None, "profile");
+    let r = profile_stage::run(&survey, &run_dir, None, &|p| {
+        if let Progress::Reading { points, total, .. } = p {
+            if let Some(t) = total {
+                pb.set_length(t);
+            }
+            pb.set_position(points);
+        }
+    })?;
+    pb.finish_and_clear();
+    let acc = profile_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
+    let mm = |m: f64| format!("{:.2} mm", m * 1e3);
+    println!(
+        "tunnelrecon demo: the small preset, seed {}, {} lining ({:.1} s simulating, {:.1} s profile)",
+        a.seed, acc.lining, t_sim, r.timings.total_s
+    );
+    println!("  survey: {}   outputs: {}", sim_dir.join("survey.toml").display(), run_dir.display());
+    println!();
+    println!("{:<12} {:<40} {:>14} {:>20}", "stage", "accuracy against the truth", "result", "error / its std dev");
+    let ell = acc.lining == "ellipse";
+    let sig = |z: f64| if ell { format!("{z:.1} sigma, <= 3") } else { "ellipse model error".into() };
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "profile",
+        format!("sections fitted ({} blocks)", r.blocks.len()),
+        acc.sections,
+        ""
+    );
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "profile",
+        "max |a - a_true|",
+        mm(acc.max_abs_da_m),
+        sig(acc.max_da_sigmas)
+    );
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "profile",
+        "max |b - b_true|",
+        mm(acc.max_abs_db_m),
+        sig(acc.max_db_sigmas)
+    );
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "profile",
+        "max centre distance from the true axis",
+        mm(acc.max_centre_error_m),
+        sig(acc.max_centre_sigmas)
+    );
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "profile",
+        "lining rms of the fit (noise 4 mm)",
+        mm(r.sections.iter().map(|s| s.rms_m).sum::<f64>() / r.sections.len().max(1) as f64),
+        "~4 mm"
+    );
+    for stage in ["calibrate", "reconstruct", "ortho", "compare", "measure"] {
+        println!("{:<12} {:<40} {:>14} {:>20}", stage, "not built yet (see the open issues)", "-", "");
+    }
+    Ok(())
+}

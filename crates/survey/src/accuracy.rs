@@ -1,0 +1,110 @@
+//! Accuracy of a run against a simulated survey's truth (truth/truth.json),
+//! for `tunnelrecon demo` and the end-to-end tests. Compares in world
+//! coordinates, so the run's own frames (fitted axes) do not matter.
+
+use crate::SurveyError;
+use serde::Serialize;
+use std::path::Path;
+
+/// Profile accuracy over all fitted sections.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProfileAccuracy {
+    /// sections compared
+    pub sections: usize,
+    /// largest |a - a_true| (m)
+    pub max_abs_da_m: f64,
+    /// largest |b - b_true| (m)
+    pub max_abs_db_m: f64,
+    /// largest distance of a fitted centre from the true axis (m)
+    pub max_centre_error_m: f64,
+    /// mean |a - a_true| (m)
+    pub mean_abs_da_m: f64,
+    /// mean |b - b_true| (m)
+    pub mean_abs_db_m: f64,
+    /// largest |a - a_true| in the fit's standard deviations
+    pub max_da_sigmas: f64,
+    /// largest |b - b_true| in standard deviations
+    pub max_db_sigmas: f64,
+    /// largest centre error in standard deviations (of the 2D centre)
+    pub max_centre_sigmas: f64,
+    /// the true lining (ellipse or horseshoe)
+    pub lining: String,
+}
+
+fn read_json(path: &Path) -> Result<serde_json::Value, SurveyError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|source| SurveyError::Read { path: path.to_path_buf(), source })?;
+    serde_json::from_str(&text).map_err(|e| SurveyError::Syntax { path: path.to_path_buf(), message: e.to_string() })
+}
+
+fn v3(v: &serde_json::Value) -> Option<[f64; 3]> {
+    Some([v.get(0)?.as_f64()?, v.get(1)?.as_f64()?, v.get(2)?.as_f64()?])
+}
+
+/// Compare `run_dir/profile.json` with `truth.json`.
+///
+/// # Errors
+/// Missing or malformed files.
+pub fn profile_accuracy(run_dir: &Path, truth: &Path) -> Result<ProfileAccuracy, SurveyError> {
+    let p = read_json(&run_dir.join("profile.json"))?;
+    let t = read_json(truth)?;
+    let bad = |key: &str| SurveyError::Value {
+        path: truth.to_path_buf(),
+        key: key.into(),
+        message: "missing or malformed".into(),
+    };
+    let origin = v3(&t["frame"]["origin_world"]).ok_or_else(|| bad("frame.origin_world"))?;
+    let axis = v3(&t["frame"]["axis"]).ok_or_else(|| bad("frame.axis"))?;
+    let secs = t["sections"].as_array().ok_or_else(|| bad("sections"))?;
+    let truth_at = |c: f64| -> Option<(f64, f64)> {
+        // linear interpolation of the true sections (every 0.5 m)
+        let pts: Vec<(f64, f64, f64)> = secs
+            .iter()
+            .filter_map(|s| Some((s["chainage_m"].as_f64()?, s["a_m"].as_f64()?, s["b_m"].as_f64()?)))
+            .collect();
+        let k = pts.partition_point(|q| q.0 <= c).clamp(1, pts.len() - 1);
+        let (p0, p1) = (pts[k - 1], pts[k]);
+        let f = ((c - p0.0) / (p1.0 - p0.0)).clamp(0.0, 1.0);
+        Some((p0.1 + f * (p1.1 - p0.1), p0.2 + f * (p1.2 - p0.2)))
+    };
+    let fitted = p["sections"].as_array().ok_or_else(|| SurveyError::Value {
+        path: run_dir.join("profile.json"),
+        key: "sections".into(),
+        message: "missing".into(),
+    })?;
+    let (mut n, mut mda, mut mdb, mut mc, mut sda, mut sdb) = (0, 0.0f64, 0.0f64, 0.0f64, 0.0, 0.0);
+    let (mut za, mut zb, mut zc) = (0.0f64, 0.0f64, 0.0f64);
+    for s in fitted {
+        let (Some(cw), Some(a), Some(b)) = (v3(&s["center_world"]), s["a_m"].as_f64(), s["b_m"].as_f64()) else {
+            continue;
+        };
+        let d = [cw[0] - origin[0], cw[1] - origin[1], cw[2] - origin[2]];
+        let c = d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2];
+        let Some((ta, tb)) = truth_at(c) else { continue };
+        let on_axis = [origin[0] + c * axis[0], origin[1] + c * axis[1], origin[2] + c * axis[2]];
+        let ce = ((0..3).map(|k| (cw[k] - on_axis[k]).powi(2)).sum::<f64>()).sqrt();
+        let sd = |k: &str| s["std"][k].as_f64().unwrap_or(f64::NAN);
+        za = za.max((a - ta).abs() / sd("a_m"));
+        zb = zb.max((b - tb).abs() / sd("b_m"));
+        zc = zc.max(ce / sd("x0_m").hypot(sd("y0_m")));
+        mda = mda.max((a - ta).abs());
+        mdb = mdb.max((b - tb).abs());
+        mc = mc.max(ce);
+        sda += (a - ta).abs();
+        sdb += (b - tb).abs();
+        n += 1;
+    }
+    let lining = if t["tunnel"]["horseshoe"].is_null() { "ellipse" } else { "horseshoe" };
+    Ok(ProfileAccuracy {
+        sections: n,
+        max_abs_da_m: mda,
+        max_abs_db_m: mdb,
+        max_centre_error_m: mc,
+        mean_abs_da_m: sda / n.max(1) as f64,
+        mean_abs_db_m: sdb / n.max(1) as f64,
+        max_da_sigmas: za,
+        max_db_sigmas: zb,
+        max_centre_sigmas: zc,
+        lining: lining.into(),
+    })
+}
