@@ -75,7 +75,7 @@ impl TiledTiffWriter {
         depth: BitDepth,
         description: &str,
     ) -> Result<Self, RasterError> {
-        if width == 0 || height == 0 || tile == 0 || tile % 16 != 0 {
+        if width == 0 || height == 0 || tile == 0 || !tile.is_multiple_of(16) {
             return Err(RasterError::Usage {
                 path: path.into(),
                 message: format!(
@@ -187,7 +187,7 @@ impl TiledTiffWriter {
                 *o = zero_at;
             }
         }
-        if self.pos % 2 == 1 {
+        if !self.pos.is_multiple_of(2) {
             self.put(&[0])?;
         }
         let mut desc = self.description.clone().into_bytes();
@@ -198,7 +198,7 @@ impl TiledTiffWriter {
         self.put(&desc)?;
         let soft_at = self.pos;
         self.put(&software)?;
-        if self.pos % 2 == 1 {
+        if !self.pos.is_multiple_of(2) {
             self.put(&[0])?;
         }
         let n = self.offsets.len();

@@ -1,0 +1,24 @@
+//! Line-scan cameras: the model of SPEC.md, pixel rays onto the profile,
+//! and sensor calibration from a few targets (the paper's sections 2.2,
+//! 4.2, Table 2).
+//!
+//! # Modules
+//! - [`model`]: intrinsics, the pinhole (default) and the paper's linear
+//!   angle models, pixel <-> ray both ways, rays onto a [`Profile`].
+//! - [`resection`]: the closed-form 2D resection (Snellius-Pothenot, by
+//!   Tienstra's formula) from three targets.
+//! - [`calibrate`]: the calibration: global stage, Levenberg-Marquardt,
+//!   honest standard deviations, check and leave-one-out RMSE, warnings.
+//! - [`ga`]: the paper's genetic algorithm, as a baseline.
+//!
+//! [`Profile`]: tunnelrecon_geometry::Profile
+
+pub mod calibrate;
+mod error;
+pub mod ga;
+pub mod model;
+pub mod resection;
+
+pub use calibrate::{calibrate, CalibrationParams, CalibrationResult, Target, TargetRole};
+pub use error::CameraError;
+pub use model::{AngleModel, Direction, Intrinsics, Pose};
