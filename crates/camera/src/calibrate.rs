@@ -125,6 +125,8 @@ pub struct Residual {
     pub along_track_m: f64,
     /// where the ray meets the profile (section, m)
     pub hit: P2,
+    /// the target's section position (m)
+    pub target: P2,
 }
 
 /// Standard deviations of the calibrated parameters.
@@ -466,6 +468,7 @@ pub fn calibrate(
             residual_m: r,
             along_track_m: t.chainage_m - (c0 + step * t.line),
             hit,
+            target: t.section,
         });
     }
     let checks: Vec<f64> = residuals.iter().filter(|r| r.role == TargetRole::Check).map(|r| r.residual_m).collect();
@@ -559,7 +562,7 @@ pub fn calibrate(
     // warnings
     if n == 3 {
         warnings.push(format!(
-            "exactly determined: 3 control targets for 3 unknowns (x_s, y_s, theta); the control RMSE ({:.1} mm) is ~0 by construction and says nothing about accuracy: read check_rmse_m, or add controls",
+            "exactly determined: 3 control targets for 3 unknowns (x_s, y_s, theta); the fit along the profile is exact by construction, so the control RMSE ({:.1} mm, the targets' distance from the profile) says nothing about the mapping: read check_rmse_m, or add controls",
             rmse * 1e3
         ));
     }

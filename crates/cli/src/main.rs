@@ -13,6 +13,7 @@ const EXAMPLES: &str = "\
 Examples:
   tunnelrecon demo                                     simulate a survey, run it, print the accuracy
   tunnelrecon profile survey.toml --out run/          fit the tunnel's cross-sections
+  tunnelrecon calibrate survey.toml --out run/        calibrate every camera from its targets
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
   tunnelrecon simulate --preset small --out sim/        a survey with its ground truth
@@ -36,6 +37,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     Profile(commands::profile::Args),
+    Calibrate(commands::calibrate::Args),
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
     Simulate(commands::simulate::Args),
@@ -67,6 +69,7 @@ fn main() -> ExitCode {
     let quiet = cli.quiet;
     let result = match cli.command {
         Command::Profile(a) => commands::profile::run(a, quiet),
+        Command::Calibrate(a) => commands::calibrate::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),
         Command::Simulate(a) => commands::simulate::run(a, quiet),

@@ -132,3 +132,52 @@ pub fn continuity_figure(r: &ProfileResult) -> String {
     }
     svg.finish()
 }
+
+/// What the calibration figure shows, in sensor section coordinates (m).
+pub struct CalibrationFigure {
+    /// title
+    pub title: String,
+    /// the profile, as a closed polyline
+    pub profile: Vec<[f64; 2]>,
+    /// the sensor
+    pub sensor: [f64; 2],
+    /// where the rays of pixel 0 and pixel n meet the profile
+    pub fov: [[f64; 2]; 2],
+    /// targets: id, control?, target position, where its pixel's ray meets the profile
+    pub targets: Vec<(String, bool, [f64; 2], [f64; 2])>,
+}
+
+/// The calibration figure: the section, the sensor and its field of view,
+/// every target's ray, and residual vectors magnified x50.
+pub fn calibration_figure(f: &CalibrationFigure) -> String {
+    let mut svg = Svg::new(760.0, 640.0);
+    let (mut xl, mut xh, mut yl, mut yh) = (f.sensor[0], f.sensor[0], f.sensor[1], f.sensor[1]);
+    for p in f.profile.iter().chain(f.targets.iter().map(|t| &t.2)) {
+        xl = xl.min(p[0]);
+        xh = xh.max(p[0]);
+        yl = yl.min(p[1]);
+        yh = yh.max(p[1]);
+    }
+    let panel =
+        Panel { left: 70.0, top: 40.0, width: 540.0, height: 540.0, x: (xl - 0.3, xh + 0.3), y: (yl - 0.3, yh + 0.3) }
+            .equal_aspect();
+    svg.axes(&panel, "x (m, right)", "y (m, up)", &f.title);
+    svg.polyline(&panel, &f.profile, 1.5, "#1f4e79");
+    // field of view
+    svg.polyline(&panel, &[f.fov[0], f.sensor, f.fov[1]], 1.0, "#999999");
+    for (_, control, t, h) in &f.targets {
+        let color = if *control { "#2e8b57" } else { "#e67e22" };
+        svg.polyline(&panel, &[f.sensor, *h], 0.6, color);
+        // residual magnified x50 from the hit point
+        let r = [h[0] + 50.0 * (t[0] - h[0]), h[1] + 50.0 * (t[1] - h[1])];
+        svg.polyline(&panel, &[*h, r], 2.0, "#c0392b");
+        svg.points(&panel, &[*t], 3.0, color);
+    }
+    svg.points(&panel, &[f.sensor], 5.0, "#111111");
+    svg.legend(630.0, 80.0, "#2e8b57", "control target");
+    svg.legend(630.0, 100.0, "#e67e22", "check target");
+    svg.legend(630.0, 120.0, "#c0392b", "residual x50");
+    svg.legend(630.0, 140.0, "#999999", "field of view");
+    svg.legend(630.0, 160.0, "#1f4e79", "profile");
+    svg.finish()
+}

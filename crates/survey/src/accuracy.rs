@@ -108,3 +108,75 @@ pub fn profile_accuracy(run_dir: &Path, truth: &Path) -> Result<ProfileAccuracy,
         lining: lining.into(),
     })
 }
+
+/// Calibration and mapping accuracy of one image against the truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct ImageAccuracy {
+    /// image id
+    pub image: String,
+    /// check RMSE as reported (against the picked, noisy check targets) (m)
+    pub check_rmse_m: Option<f64>,
+    /// median error of the truth's check pixels mapped to world (m)
+    pub map_median_m: f64,
+    /// 95th percentile of the same (m)
+    pub map_p95_m: f64,
+    /// distance of the sensor at line 0 from the true one (m)
+    pub sensor_error_m: f64,
+    /// the reported standard deviation of the sensor position (m)
+    pub sensor_std_m: f64,
+    /// axis angle error (deg)
+    pub theta_error_deg: f64,
+    /// the reported standard deviation of theta (deg)
+    pub theta_std_deg: f64,
+}
+
+/// Compare every `run_dir/sensors/<id>.json` with the truth: the mapping at
+/// the truth's check pixels and the sensor pose.
+///
+/// # Errors
+/// Missing or malformed files.
+pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAccuracy>, SurveyError> {
+    let t = read_json(truth)?;
+    let sensors = t["sensors"].as_object().cloned().unwrap_or_default();
+    let mut out = Vec::new();
+    for (id, ts) in sensors {
+        let Ok(model) = crate::mapping::SensorModel::load(run_dir, &id) else { continue };
+        let reported = read_json(&run_dir.join("sensors").join(format!("{id}.json")))?;
+        let mut errs = Vec::new();
+        for c in t["check_pixels"].as_array().into_iter().flatten().filter(|c| c["image"] == id.as_str()) {
+            let (Some(i), Some(k), Some(w)) = (c["image_row"].as_f64(), c["image_col"].as_f64(), v3(&c["world"]))
+            else {
+                continue;
+            };
+            if let Ok(p) = model.pixel_to_world(i, k) {
+                errs.push(((0..3).map(|j| (p[j] - w[j]).powi(2)).sum::<f64>()).sqrt());
+            }
+        }
+        let tw = v3(&ts["sensor_world_first_line"]).unwrap_or([f64::NAN; 3]);
+        let rw = v3(&reported["sensor_world_first_line"]).unwrap_or([f64::NAN; 3]);
+        // the sensor's position in the section (the along-track offset is c0's, not the pose's)
+        let axis = model.frame.axis;
+        let d = [rw[0] - tw[0], rw[1] - tw[1], rw[2] - tw[2]];
+        let along = d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2];
+        let across = ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) - along * along).max(0.0).sqrt();
+        let pi = std::f64::consts::PI;
+        let te = ((model.pose.theta_rad - ts["theta_deg"].as_f64().unwrap_or(f64::NAN).to_radians() + pi)
+            .rem_euclid(2.0 * pi)
+            - pi)
+            .to_degrees();
+        out.push(ImageAccuracy {
+            image: id.clone(),
+            check_rmse_m: reported["check_rmse_m"].as_f64(),
+            map_median_m: tunnelrecon_geometry::stats::percentile(&errs, 50.0).unwrap_or(f64::NAN),
+            map_p95_m: tunnelrecon_geometry::stats::percentile(&errs, 95.0).unwrap_or(f64::NAN),
+            sensor_error_m: across,
+            sensor_std_m: reported["std"]["x_s_m"]
+                .as_f64()
+                .unwrap_or(f64::NAN)
+                .hypot(reported["std"]["y_s_m"].as_f64().unwrap_or(f64::NAN)),
+            theta_error_deg: te,
+            theta_std_deg: reported["std"]["theta_deg"].as_f64().unwrap_or(f64::NAN),
+        });
+    }
+    Ok(out)
+}

@@ -58,6 +58,17 @@ pub enum SurveyError {
     /// A cloud could not be read or written.
     #[error(transparent)]
     Cloud(#[from] tunnelrecon_cloud::CloudError),
+    /// An image could not be read.
+    #[error(transparent)]
+    Raster(#[from] tunnelrecon_raster::RasterError),
+    /// A calibration failed.
+    #[error("image {image}: {source}")]
+    Calibration {
+        /// the image (and its targets file)
+        image: String,
+        /// the cause
+        source: tunnelrecon_camera::CameraError,
+    },
     /// The profile stage failed.
     #[error("{}: {source}", survey.display())]
     Profile {

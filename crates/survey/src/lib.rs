@@ -4,10 +4,14 @@
 //! This is the only crate that knows every stage.
 
 pub mod accuracy;
+pub mod calibrate_stage;
 pub mod config;
 mod error;
+pub mod mapping;
 pub mod output;
 pub mod profile_stage;
+pub mod rundir;
+pub mod targets;
 
 pub use config::{Camera, Image, Output, Survey};
 pub use error::SurveyError;

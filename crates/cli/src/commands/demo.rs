@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use tunnelrecon_profile::Progress;
 use tunnelrecon_sim::{simulate, Lining, Preset, Scenario, SimProgress};
-use tunnelrecon_survey::accuracy::profile_accuracy;
-use tunnelrecon_survey::{profile_stage, Survey};
+use tunnelrecon_survey::accuracy::{calibration_accuracy, profile_accuracy};
+use tunnelrecon_survey::{calibrate_stage, profile_stage, Survey};
 
 /// Simulate the small preset, run every stage that exists, print the accuracy against the truth
 ///
@@ -68,6 +68,10 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     })?;
     pb.finish_and_clear();
     let acc = profile_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
+    let t_cal = std::time::Instant::now();
+    calibrate_stage::run(&survey, &run_dir, None, &|_| {})?;
+    let t_cal = t_cal.elapsed().as_secs_f64();
+    let cal = calibration_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
     let mm = |m: f64| format!("{:.2} mm", m * 1e3);
     println!(
         "tunnelrecon demo: the small preset, seed {}, {} lining ({:.1} s simulating, {:.1} s profile)",
@@ -113,7 +117,30 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         mm(r.sections.iter().map(|s| s.rms_m).sum::<f64>() / r.sections.len().max(1) as f64),
         "~4 mm"
     );
-    for stage in ["calibrate", "reconstruct", "ortho", "compare", "measure"] {
+    for c in &cal {
+        println!(
+            "{:<12} {:<40} {:>14} {:>20}",
+            "calibrate",
+            format!("{}: check pixels vs truth, median/p95", c.image),
+            format!("{:.1}/{:.1} mm", c.map_median_m * 1e3, c.map_p95_m * 1e3),
+            "paper: 37/111 mm"
+        );
+        println!(
+            "{:<12} {:<40} {:>14} {:>20}",
+            "",
+            "  sensor position error (its 1 sigma)",
+            mm(c.sensor_error_m),
+            format!("{:.1} sigma", c.sensor_error_m / c.sensor_std_m)
+        );
+    }
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "calibrate",
+        format!("time for {} images", cal.len()),
+        format!("{:.0} ms", t_cal * 1e3),
+        ""
+    );
+    for stage in ["reconstruct", "ortho", "compare", "measure"] {
         println!("{:<12} {:<40} {:>14} {:>20}", stage, "not built yet (see the open issues)", "-", "");
     }
     Ok(())

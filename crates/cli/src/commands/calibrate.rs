@@ -1,0 +1,54 @@
+use anyhow::Result;
+use std::path::PathBuf;
+use tunnelrecon_survey::{calibrate_stage, Survey};
+
+/// Calibrate each line-scan camera from its targets (paper 2.2, 4.2, Table 2)
+///
+/// Needs DIR/profile.json (run `profile` first). Writes
+/// DIR/sensors/<image>.json, DIR/calibration.csv and
+/// DIR/figures/calibration-<image>.svg. Read check_rmse_m, not the control
+/// RMSE: with three controls for three unknowns the fit is exact by
+/// construction.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Examples:\n  tunnelrecon calibrate survey.toml --out run/\n  tunnelrecon calibrate survey.toml --out run/ --image lw-cam01-b00"
+)]
+pub struct Args {
+    /// the survey.toml
+    survey: PathBuf,
+    /// output folder (the one `profile` wrote)
+    #[arg(long)]
+    out: PathBuf,
+    /// calibrate only this image
+    #[arg(long)]
+    image: Option<String>,
+}
+
+pub fn run(a: Args, quiet: bool) -> Result<()> {
+    let survey = Survey::load(&a.survey)?;
+    let res = calibrate_stage::run(&survey, &a.out, a.image.as_deref(), &|id| tracing::info!("calibrating {id}"))?;
+    if !quiet {
+        println!(
+            "{:<16} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8}",
+            "image", "x_s_m", "y_s_m", "beta0_deg", "rmse_mm", "check_mm", "sigma_mm", "time_ms"
+        );
+        for (id, r) in &res {
+            println!(
+                "{:<16} {:>9.4} {:>9.4} {:>10.2} {:>10.2} {:>10} {:>9.1} {:>8.2}",
+                id,
+                r.pose.x_s_m,
+                r.pose.y_s_m,
+                r.camera.beta(&r.pose, 0.0).to_degrees(),
+                r.rmse_m * 1e3,
+                r.check_rmse_m.map_or("-".into(), |c| format!("{:.2}", c * 1e3)),
+                r.std.x_s_m.hypot(r.std.y_s_m) * 1e3,
+                r.time_ms
+            );
+            for w in &r.warnings {
+                println!("  warning: {w}");
+            }
+        }
+        println!("wrote {} and {}", a.out.join("sensors").display(), a.out.join("calibration.csv").display());
+    }
+    Ok(())
+}

@@ -1,0 +1,213 @@
+//! The `calibrate` stage: DIR/sensors/<image>.json, DIR/calibration.csv and
+//! one figure per image, from each image's targets and the block profile.
+
+use crate::config::{AngleModel as CfgModel, PixelDirection};
+use crate::output::{ensure_dir, write_atomic};
+use crate::rundir::{load_blocks, BlockGeometry};
+use crate::targets::read_targets;
+use crate::{Camera, Image, Survey, SurveyError};
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::Path;
+use tunnelrecon_camera::model::pixel_on_profile;
+use tunnelrecon_camera::{
+    calibrate, AngleModel, CalibrationParams, CalibrationResult, Direction, Intrinsics, Target, TargetRole,
+};
+use tunnelrecon_raster::tiff_info;
+
+/// The camera model of a survey camera.
+pub fn intrinsics(c: &Camera) -> Intrinsics {
+    let direction = match c.pixel_direction {
+        PixelDirection::Ccw => Direction::Ccw,
+        PixelDirection::Cw => Direction::Cw,
+    };
+    let base = Intrinsics {
+        pixels: c.pixels,
+        pixel_pitch_um: c.pixel_pitch_um,
+        focal_length_mm: c.focal_length_mm,
+        principal_point_px: c.principal_point_px,
+        k1: c.k1,
+        k2: c.k2,
+        direction,
+        model: AngleModel::Pinhole,
+    };
+    match c.angle_model {
+        CfgModel::Pinhole => base,
+        CfgModel::Linear => match c.view_angle_deg {
+            Some(v) => Intrinsics { model: AngleModel::Linear { view_rad: v.to_radians() }, ..base },
+            None => base.linearized(),
+        },
+    }
+}
+
+/// The image's size, checked against its camera: `(pixels, lines)`.
+///
+/// # Errors
+/// Unreadable or unsupported TIFF, a height that is not the camera's pixel count, a wrong bit depth.
+pub fn image_size(survey: &Survey, im: &Image) -> Result<(u32, u32), SurveyError> {
+    let cam = &survey.cameras[&im.camera];
+    let info = tiff_info(&im.file)?;
+    if info.height != cam.pixels {
+        return Err(SurveyError::Value {
+            path: im.file.clone(),
+            key: format!("cameras.{}.pixels", cam.name),
+            message: format!("the image is {} pixels high but camera {} has {} pixels; the image must be `lines` wide and `pixels` high", info.height, cam.name, cam.pixels),
+        });
+    }
+    if let Some(b) = cam.bit_depth {
+        if b != info.bits {
+            return Err(SurveyError::Value {
+                path: im.file.clone(),
+                key: format!("cameras.{}.bit_depth", cam.name),
+                message: format!("the image has {} bits per sample, the camera says {b}", info.bits),
+            });
+        }
+    }
+    Ok((info.height, info.width))
+}
+
+/// Calibrate every image (or one) of the survey into `out_dir`.
+///
+/// # Errors
+/// A missing profile stage, images, targets, or calibrations that fail, each named.
+pub fn run(
+    survey: &Survey,
+    out_dir: &Path,
+    only_image: Option<&str>,
+    progress: &dyn Fn(&str),
+) -> Result<Vec<(String, CalibrationResult)>, SurveyError> {
+    let blocks = load_blocks(out_dir)?;
+    let images: Vec<&Image> = match only_image {
+        Some(id) => vec![survey.images.iter().find(|i| i.id == id).ok_or_else(|| SurveyError::Value {
+            path: survey.path.clone(),
+            key: "--image".into(),
+            message: format!(
+                "image {id:?} is not in survey.toml (images: {})",
+                survey.images.iter().map(|i| i.id.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        })?],
+        None => survey.images.iter().collect(),
+    };
+    ensure_dir(&out_dir.join("sensors"))?;
+    let mut results = Vec::new();
+    for im in images {
+        progress(&im.id);
+        let geom = *blocks.iter().find(|b| b.block == im.block).ok_or_else(|| SurveyError::Value {
+            path: survey.path.clone(),
+            key: format!("images.{}.block", im.id),
+            message: format!("block {} is not in profile.json (blocks 0..{})", im.block, blocks.len()),
+        })?;
+        let r = calibrate_image(survey, im, &geom)?;
+        write_sensor(out_dir, im, &geom, &r)?;
+        results.push((im.id.clone(), r));
+    }
+    // calibration.csv covers every image calibrated so far into this folder
+    let mut csv =
+        String::from("image,camera,block,n_targets,x_s_m,y_s_m,beta0_deg,rmse_m,check_rmse_m,evaluations,time_ms\n");
+    for im in &survey.images {
+        let p = out_dir.join("sensors").join(format!("{}.json", im.id));
+        let Ok(text) = std::fs::read_to_string(&p) else { continue };
+        let Ok(j) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:.4},{:.4},{:.3},{:.5},{},{},{:.2}",
+            im.id,
+            im.camera,
+            im.block,
+            j["residuals"].as_array().map_or(0, |a| a.len()),
+            j["x_s_m"].as_f64().unwrap_or(f64::NAN),
+            j["y_s_m"].as_f64().unwrap_or(f64::NAN),
+            j["beta0_deg"].as_f64().unwrap_or(f64::NAN),
+            j["rmse_m"].as_f64().unwrap_or(f64::NAN),
+            j["check_rmse_m"].as_f64().map_or(String::new(), |v| format!("{v:.5}")),
+            j["evaluations"].as_u64().unwrap_or(0),
+            j["time_ms"].as_f64().unwrap_or(0.0)
+        );
+    }
+    write_atomic(&out_dir.join("calibration.csv"), csv.as_bytes())?;
+    Ok(results)
+}
+
+fn calibrate_image(survey: &Survey, im: &Image, geom: &BlockGeometry) -> Result<CalibrationResult, SurveyError> {
+    let cam = intrinsics(&survey.cameras[&im.camera]);
+    cam.validate().map_err(|source| SurveyError::Calibration { image: im.id.clone(), source })?;
+    let (pixels, lines) = image_size(survey, im)?;
+    let tpath = im.targets.as_ref().ok_or_else(|| SurveyError::Value {
+        path: survey.path.clone(),
+        key: format!("images.{}.targets", im.id),
+        message: "missing: calibration needs a targets CSV".into(),
+    })?;
+    let rows = read_targets(tpath, pixels, lines)?;
+    let targets: Vec<Target> = rows
+        .iter()
+        .map(|t| {
+            let (section, c) = geom.to_sensor(t.world);
+            Target {
+                id: t.id.clone(),
+                pixel: t.image_row,
+                line: t.image_col,
+                section,
+                chainage_m: c,
+                role: if t.control { TargetRole::Control } else { TargetRole::Check },
+            }
+        })
+        .collect();
+    let params = CalibrationParams {
+        lines,
+        chainage_start_m: im.chainage_start_m.unwrap_or(0.0),
+        line_step_m: im.line_step_m,
+        ..Default::default()
+    };
+    calibrate(&geom.centred(), &cam, &targets, &params).map_err(|source| SurveyError::Calibration {
+        image: format!("{} (targets {})", im.id, tpath.display()),
+        source,
+    })
+}
+
+fn write_sensor(out_dir: &Path, im: &Image, geom: &BlockGeometry, r: &CalibrationResult) -> Result<(), SurveyError> {
+    let cam = &r.camera;
+    let b0 = cam.beta(&r.pose, 0.0).to_degrees();
+    let b1 = cam.beta(&r.pose, cam.pixels as f64).to_degrees();
+    let first = geom.to_world([r.pose.x_s_m, r.pose.y_s_m], r.chainage_start_m);
+    let j = json!({
+        "image": im.id, "camera": im.camera, "block": im.block,
+        "x_s_m": r.pose.x_s_m, "y_s_m": r.pose.y_s_m, "theta_deg": r.pose.theta_rad.to_degrees(),
+        "beta0_deg": b0, "beta1_deg": b1,
+        "chainage_start_m": r.chainage_start_m, "line_step_m": r.line_step_m, "step_estimated": r.step_estimated,
+        "rmse_m": r.rmse_m, "check_rmse_m": r.check_rmse_m, "loo_rmse_m": r.loo_rmse_m,
+        "residuals": r.residuals.iter().map(|x| json!({"id": x.id, "role": x.role, "residual_m": x.residual_m, "along_track_m": x.along_track_m})).collect::<Vec<_>>(),
+        "std": r.std,
+        "warnings": r.warnings,
+        "sensor_world_first_line": first,
+        "linear_model_gap_m": r.linear_model_gap_m,
+        "evaluations": r.evaluations, "time_ms": r.time_ms,
+        "intrinsics": cam,
+        "profile": {"a_m": geom.ellipse.a_m, "b_m": geom.ellipse.b_m, "phi_rad": geom.ellipse.phi_rad, "x0_m": geom.ellipse.x0_m, "y0_m": geom.ellipse.y0_m},
+        "frame": {"origin_world": geom.frame.origin_world, "axis": geom.frame.axis, "right": geom.frame.right, "up": geom.frame.up, "chainage_at_origin_m": geom.frame.chainage_at_origin_m},
+    });
+    let text = serde_json::to_string_pretty(&j).expect("serializable");
+    write_atomic(&out_dir.join("sensors").join(format!("{}.json", im.id)), text.as_bytes())?;
+    // the figure
+    let e = geom.centred();
+    let profile: Vec<[f64; 2]> = (0..=360).map(|k| e.point_at((k as f64).to_radians())).collect();
+    let hit = |i: f64| pixel_on_profile(&e, cam, &r.pose, i).unwrap_or([r.pose.x_s_m, r.pose.y_s_m]);
+    let fig = tunnelrecon_report::CalibrationFigure {
+        title: format!(
+            "{}: sensor ({:.3}, {:.3}) m, control RMSE {:.1} mm{}",
+            im.id,
+            r.pose.x_s_m,
+            r.pose.y_s_m,
+            r.rmse_m * 1e3,
+            r.check_rmse_m.map_or(String::new(), |c| format!(", check {:.1} mm", c * 1e3))
+        ),
+        profile,
+        sensor: [r.pose.x_s_m, r.pose.y_s_m],
+        fov: [hit(0.0), hit(cam.pixels as f64)],
+        targets: r.residuals.iter().map(|x| (x.id.clone(), x.role == TargetRole::Control, x.target, x.hit)).collect(),
+    };
+    write_atomic(
+        &out_dir.join("figures").join(format!("calibration-{}.svg", im.id)),
+        tunnelrecon_report::calibration_figure(&fig).as_bytes(),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,109 @@
+//! Reading what earlier stages wrote into the run folder.
+
+use crate::SurveyError;
+use serde::Deserialize;
+use std::path::Path;
+use tunnelrecon_geometry::{BlockFrame, Ellipse};
+
+#[derive(Deserialize)]
+struct RawFrame {
+    origin_world: [f64; 3],
+    axis: [f64; 3],
+    right: [f64; 3],
+    up: [f64; 3],
+    chainage_at_origin_m: f64,
+}
+
+#[derive(Deserialize)]
+struct RawBlock {
+    block: usize,
+    frame: RawFrame,
+    representative_section: usize,
+}
+
+#[derive(Deserialize)]
+struct RawSection {
+    block: usize,
+    section: usize,
+    a_m: f64,
+    b_m: f64,
+    phi_rad: f64,
+    x0_m: f64,
+    y0_m: f64,
+}
+
+#[derive(Deserialize)]
+struct RawProfile {
+    blocks: Vec<RawBlock>,
+    sections: Vec<RawSection>,
+}
+
+/// A block as the later stages need it: its frame and representative
+/// ellipse (in the block frame's section coordinates).
+#[derive(Debug, Clone, Copy)]
+pub struct BlockGeometry {
+    /// block index
+    pub block: usize,
+    /// the block frame
+    pub frame: BlockFrame,
+    /// the representative ellipse
+    pub ellipse: Ellipse,
+}
+
+impl BlockGeometry {
+    /// The ellipse centred at the origin: the profile in sensor
+    /// coordinates (relative to the representative centre, as SPEC.md).
+    pub fn centred(&self) -> Ellipse {
+        Ellipse { x0_m: 0.0, y0_m: 0.0, ..self.ellipse }
+    }
+    /// World point to sensor section coordinates `(x, y)` and chainage.
+    pub fn to_sensor(&self, w: [f64; 3]) -> ([f64; 2], f64) {
+        let l = self.frame.world_to_local(w);
+        ([l[0] - self.ellipse.x0_m, l[2] - self.ellipse.y0_m], l[1])
+    }
+    /// Sensor section coordinates and chainage to world.
+    pub fn to_world(&self, p: [f64; 2], c: f64) -> [f64; 3] {
+        self.frame.local_to_world([p[0] + self.ellipse.x0_m, c, p[1] + self.ellipse.y0_m])
+    }
+}
+
+/// Load `DIR/profile.json` into block geometries.
+///
+/// # Errors
+/// The file is missing (the profile stage has not run) or malformed.
+pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
+    let path = run_dir.join("profile.json");
+    let text = std::fs::read_to_string(&path).map_err(|_| SurveyError::Value {
+        path: path.clone(),
+        key: "profile.json".into(),
+        message: "missing: the profile stage has not run into this folder; run `tunnelrecon profile SURVEY.toml --out DIR` first".into(),
+    })?;
+    let raw: RawProfile = serde_json::from_str(&text).map_err(|e| SurveyError::Syntax {
+        path: path.clone(),
+        message: format!("not a profile.json written by tunnelrecon: {e}"),
+    })?;
+    raw.blocks
+        .iter()
+        .map(|b| {
+            let s =
+                raw.sections.iter().find(|s| s.block == b.block && s.section == b.representative_section).ok_or_else(
+                    || SurveyError::Value {
+                        path: path.clone(),
+                        key: format!("blocks[{}].representative_section", b.block),
+                        message: "names a section that is not in sections[]".into(),
+                    },
+                )?;
+            Ok(BlockGeometry {
+                block: b.block,
+                frame: BlockFrame {
+                    origin_world: b.frame.origin_world,
+                    axis: b.frame.axis,
+                    right: b.frame.right,
+                    up: b.frame.up,
+                    chainage_at_origin_m: b.frame.chainage_at_origin_m,
+                },
+                ellipse: Ellipse { x0_m: s.x0_m, y0_m: s.y0_m, a_m: s.a_m, b_m: s.b_m, phi_rad: s.phi_rad },
+            })
+        })
+        .collect()
+}
