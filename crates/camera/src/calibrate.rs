@@ -13,11 +13,14 @@
 //!
 //! # Algorithm
 //! 1. **Global stage** that cannot miss the basin: every control triple
-//!    (up to 20) is resected in closed form ([`crate::resection`]); a
-//!    deterministic grid of positions inside the profile (with the best axis
-//!    angle for each in closed form) covers the rest. The best candidates go
-//!    to step 2.
-//! 2. **Levenberg-Marquardt** on the 2D residuals (hit point minus target).
+//!    (up to 20, widest first) is resected in closed form
+//!    ([`crate::resection`]): with known intrinsics three rays fix the
+//!    sensor with no search. When no resection reaches the noise level (a
+//!    triple near the danger circle, a bad target), a deterministic grid of
+//!    positions inside the profile (with the best axis angle for each in
+//!    closed form) supplies more starts.
+//! 2. **Levenberg-Marquardt** on the 2D residuals (hit point minus target),
+//!    with the analytic Jacobian of the ray-profile hits.
 //! 3. **Uncertainty**: the covariance of the least-squares estimate under the
 //!    a-priori errors of the data, `(J^T J)^-1 J^T S J (J^T J)^-1` with `S`
 //!    per target `s_T^2 I + s_px^2 g g^T` (target coordinates with `s_T`,
@@ -92,6 +95,9 @@ pub struct CalibrationParams {
     /// estimate the step when the targets spread over at least this
     /// fraction of the lines (default 0.25; 2.0 never estimates)
     pub step_min_spread: f64,
+    /// also compute the diagnostics: leave-one-out RMSE and the linear
+    /// model's gap (default true)
+    pub diagnostics: bool,
 }
 
 impl Default for CalibrationParams {
@@ -108,6 +114,7 @@ impl Default for CalibrationParams {
             chainage_start_m: 0.0,
             line_step_m: 0.001,
             step_min_spread: 0.25,
+            diagnostics: true,
         }
     }
 }
@@ -220,33 +227,45 @@ impl Problem<'_> {
         }
         s.atan2(c)
     }
+    /// Residuals and their analytic Jacobian: a hit `h = S + t d(beta)` on
+    /// the profile moves with a parameter `q` by `dh = dS + t dd + dt d`, and
+    /// staying on the curve (`n . dh = 0`, `n` its normal) gives `dt`.
     fn jacobian(&self, p: &Pose) -> (Vec<f64>, Vec<[f64; 3]>) {
-        let r0 = self.residuals(p);
-        let mut j = vec![[0.0; 3]; r0.len()];
-        for k in 0..3 {
-            let h = if k == 2 { 1e-7 } else { 1e-6 };
-            let mut a = *p;
-            let mut b = *p;
-            match k {
-                0 => {
-                    a.x_s_m += h;
-                    b.x_s_m -= h;
+        self.evaluations.set(self.evaluations.get() + 1);
+        let mut r = Vec::with_capacity(2 * self.controls.len());
+        let mut j = Vec::with_capacity(2 * self.controls.len());
+        for t in &self.controls {
+            let b = self.cam.beta(p, t.pixel);
+            let d = [b.cos(), b.sin()];
+            let o = [p.x_s_m, p.y_s_m];
+            match self.profile.intersect_ray(o, d) {
+                Some(s) => {
+                    let h = [o[0] + s * d[0], o[1] + s * d[1]];
+                    let n = self.profile.normal_at(h);
+                    let nd = n[0] * d[0] + n[1] * d[1];
+                    let dd = [-d[1], d[0]]; // d(d)/d(theta)
+                    let mut cols = [[0.0; 2]; 3];
+                    for (k, (ds, ddir)) in
+                        [([1.0, 0.0], [0.0, 0.0]), ([0.0, 1.0], [0.0, 0.0]), ([0.0, 0.0], dd)].iter().enumerate()
+                    {
+                        let w = [ds[0] + s * ddir[0], ds[1] + s * ddir[1]];
+                        let dt = -(n[0] * w[0] + n[1] * w[1]) / nd;
+                        cols[k] = [w[0] + dt * d[0], w[1] + dt * d[1]];
+                    }
+                    r.push(h[0] - t.section[0]);
+                    r.push(h[1] - t.section[1]);
+                    j.push([cols[0][0], cols[1][0], cols[2][0]]);
+                    j.push([cols[0][1], cols[1][1], cols[2][1]]);
                 }
-                1 => {
-                    a.y_s_m += h;
-                    b.y_s_m -= h;
+                None => {
+                    r.push(MISS_PENALTY_M);
+                    r.push(MISS_PENALTY_M);
+                    j.push([0.0; 3]);
+                    j.push([0.0; 3]);
                 }
-                _ => {
-                    a.theta_rad += h;
-                    b.theta_rad -= h;
-                }
-            }
-            let (ra, rb) = (self.residuals(&a), self.residuals(&b));
-            for q in 0..r0.len() {
-                j[q][k] = (ra[q] - rb[q]) / (2.0 * h);
             }
         }
-        (r0, j)
+        (r, j)
     }
     fn lm(&self, start: Pose) -> Pose {
         let mut p = start;
@@ -384,41 +403,38 @@ pub fn calibrate(
             }
         }
     }
-    let bx = params.bounds.unwrap_or_else(|| profile_box(profile, params.min_clearance_m));
-    let g = params.grid.max(2);
-    let mut scored: Vec<(f64, Pose)> = Vec::new();
-    for ix in 0..g {
-        for iy in 0..g {
-            let x = bx[0][0] + (bx[0][1] - bx[0][0]) * (ix as f64 + 0.5) / g as f64;
-            let y = bx[1][0] + (bx[1][1] - bx[1][0]) * (iy as f64 + 0.5) / g as f64;
-            if profile.signed_distance([x, y]) > -params.min_clearance_m {
-                continue;
-            }
-            let p = Pose { x_s_m: x, y_s_m: y, theta_rad: prob.theta_for(x, y) };
-            scored.push((prob.fitness(&p), p));
-        }
-    }
-    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-    cands.extend(scored.iter().take(4).map(|s| s.1));
-    // local stage from every candidate; the best wins
+    // local stage from every resection; the grid joins when no resection
+    // reaches the noise level (a resection on the danger circle, outliers)
     let mut best: Option<(f64, Pose)> = None;
-    for c in cands {
-        let p = prob.lm(c);
-        let f = prob.fitness(&p);
-        if profile.signed_distance([p.x_s_m, p.y_s_m]) < 0.0 && best.as_ref().is_none_or(|b| f < b.0) {
-            best = Some((f, p));
+    let local = |cands: Vec<Pose>, best: &mut Option<(f64, Pose)>| {
+        for c in cands {
+            let p = prob.lm(c);
+            let f = prob.fitness(&p);
+            if profile.signed_distance([p.x_s_m, p.y_s_m]) < 0.0 && best.as_ref().is_none_or(|b| f < b.0) {
+                *best = Some((f, p));
+            }
         }
+    };
+    local(cands, &mut best);
+    let noise = 3.0 * params.target_sigma_m.hypot(params.target_sigma_m) + 0.005;
+    if best.as_ref().is_none_or(|b| b.0 > noise) {
+        let bx = params.bounds.unwrap_or_else(|| profile_box(profile, params.min_clearance_m));
+        let g = params.grid.max(2);
+        let mut scored: Vec<(f64, Pose)> = Vec::new();
+        for ix in 0..g {
+            for iy in 0..g {
+                let x = bx[0][0] + (bx[0][1] - bx[0][0]) * (ix as f64 + 0.5) / g as f64;
+                let y = bx[1][0] + (bx[1][1] - bx[1][0]) * (iy as f64 + 0.5) / g as f64;
+                if profile.signed_distance([x, y]) > -params.min_clearance_m {
+                    continue;
+                }
+                let p = Pose { x_s_m: x, y_s_m: y, theta_rad: prob.theta_for(x, y) };
+                scored.push((prob.fitness(&p), p));
+            }
+        }
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+        local(scored.iter().take(4).map(|s| s.1).collect(), &mut best);
     }
-    let best = best.map(|(f, p)| {
-        (
-            f,
-            Pose {
-                theta_rad: (p.theta_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-                    - std::f64::consts::PI,
-                ..p
-            },
-        )
-    });
     let Some((rmse, pose)) = best else {
         return Err(CameraError::SensorOutside { x_m: f64::NAN, y_m: f64::NAN, hint: "no solution inside the profile: check pixel_direction, the targets' pixels and the image they belong to" });
     };
@@ -522,7 +538,7 @@ pub fn calibrate(
     };
 
     // leave-one-out
-    let loo_rmse_m = (n > 3).then(|| {
+    let loo_rmse_m = (n > 3 && params.diagnostics).then(|| {
         let mut d = Vec::new();
         for skip in 0..n {
             let sub = Problem {
@@ -541,7 +557,7 @@ pub fn calibrate(
     });
 
     // the paper's linear model on the same controls, and its gap to the pinhole
-    let linear_model_gap_m = if matches!(cam.model, AngleModel::Pinhole) {
+    let linear_model_gap_m = if matches!(cam.model, AngleModel::Pinhole) && params.diagnostics {
         let lin_cam = cam.linearized();
         let lp = Problem { profile, cam: lin_cam, controls: controls.clone(), evaluations: std::cell::Cell::new(0) };
         let lpose = lp.lm(pose);
@@ -626,4 +642,47 @@ pub fn calibrate(
 /// The pixel of a section point for a calibrated pose (for ortho inverse mapping).
 pub fn pixel_of(cam: &Intrinsics, pose: &Pose, p: P2) -> Option<f64> {
     pixel_of_point(cam, pose, p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Direction;
+    use tunnelrecon_geometry::Ellipse;
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let e = Ellipse::new(0.0, 0.0, 5.113, 5.168, 0.02).unwrap();
+        let cam = Intrinsics { k1: 0.02, ..Intrinsics::pinhole(6144, 7.0, 35.0, Direction::Cw) };
+        let pose = Pose { x_s_m: -1.5, y_s_m: 0.9, theta_rad: 2.6 };
+        let ts: Vec<Target> = [100.0, 2500.0, 6000.0]
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| Target {
+                id: format!("t{k}"),
+                pixel: i,
+                line: 0.0,
+                section: [-4.0, 2.0],
+                chainage_m: 0.0,
+                role: TargetRole::Control,
+            })
+            .collect();
+        let prob = Problem { profile: &e, cam, controls: ts.iter().collect(), evaluations: std::cell::Cell::new(0) };
+        let (r0, j) = prob.jacobian(&pose);
+        for k in 0..3 {
+            let h = 1e-6;
+            let mut a = pose;
+            let mut b = pose;
+            match k {
+                0 => (a.x_s_m, b.x_s_m) = (a.x_s_m + h, b.x_s_m - h),
+                1 => (a.y_s_m, b.y_s_m) = (a.y_s_m + h, b.y_s_m - h),
+                _ => (a.theta_rad, b.theta_rad) = (a.theta_rad + h, b.theta_rad - h),
+            }
+            let (ra, rb) = (prob.residuals(&a), prob.residuals(&b));
+            for q in 0..r0.len() {
+                let fd = (ra[q] - rb[q]) / (2.0 * h);
+                assert!((fd - j[q][k]).abs() < 1e-6 * (1.0 + fd.abs()), "param {k} row {q}: {fd} vs {}", j[q][k]);
+            }
+        }
+    }
 }

@@ -21,6 +21,9 @@ pub trait Profile: Send + Sync {
     }
     /// First intersection `origin + s*dir`, `s > 0`, with the curve.
     fn intersect_ray(&self, origin: P2, dir: P2) -> Option<f64>;
+    /// Outward unit normal at a point of the curve (the gradient direction
+    /// of its implicit function there), for analytic derivatives of ray hits.
+    fn normal_at(&self, p: P2) -> P2;
     /// Curve parameter of the point of the curve closest to `p`.
     fn param_of(&self, p: P2) -> f64;
     /// The curve point at parameter `u`.
@@ -37,6 +40,12 @@ impl Profile for Ellipse {
     }
     fn intersect_ray(&self, origin: P2, dir: P2) -> Option<f64> {
         Ellipse::intersect_ray(self, origin, dir)
+    }
+    fn normal_at(&self, p: P2) -> P2 {
+        let [u, v] = self.to_local(p);
+        let n = [u / (self.a_m * self.a_m), v / (self.b_m * self.b_m)];
+        let l = n[0].hypot(n[1]);
+        self.rotate_from_local([n[0] / l, n[1] / l])
     }
     fn param_of(&self, p: P2) -> f64 {
         let f = foot_point(self, p);
