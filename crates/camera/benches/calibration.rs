@@ -6,6 +6,7 @@
 //! Run: `cargo bench -p tunnelrecon-camera --bench calibration`
 
 #[path = "../tests/common/mod.rs"]
+#[allow(dead_code)]
 mod common;
 
 use std::time::Instant;
@@ -49,6 +50,7 @@ fn main() {
         let full = calibrate(&c.profile, &c.cam, &c.targets, &params).expect("calibrates");
         let t_full = t.elapsed().as_secs_f64();
         full_times.push(t_full * 1e3);
+        assert!(full.loo_rmse_m.is_some(), "four controls give a leave-one-out RMSE");
         // the paper's bounds: the sensor inside the section's half, beta0 anywhere
         let b = [[-3.0, 3.0], [-1.0, 3.0], [-std::f64::consts::PI, std::f64::consts::PI]];
         let t = Instant::now();
