@@ -14,6 +14,8 @@ Examples:
   tunnelrecon demo                                     simulate a survey, run it, print the accuracy
   tunnelrecon profile survey.toml --out run/          fit the tunnel's cross-sections
   tunnelrecon calibrate survey.toml --out run/        calibrate every camera from its targets
+  tunnelrecon reconstruct survey.toml --out run/      every pixel to 3D, stitched block clouds
+  tunnelrecon ortho survey.toml --out run/            developed orthophotos at 1 mm/px
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
   tunnelrecon simulate --preset small --out sim/        a survey with its ground truth
@@ -38,6 +40,8 @@ struct Cli {
 enum Command {
     Profile(commands::profile::Args),
     Calibrate(commands::calibrate::Args),
+    Reconstruct(commands::reconstruct::Args),
+    Ortho(commands::ortho::Args),
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
     Simulate(commands::simulate::Args),
@@ -70,6 +74,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Profile(a) => commands::profile::run(a, quiet),
         Command::Calibrate(a) => commands::calibrate::run(a, quiet),
+        Command::Reconstruct(a) => commands::reconstruct::run(a, quiet),
+        Command::Ortho(a) => commands::ortho::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),
         Command::Simulate(a) => commands::simulate::run(a, quiet),

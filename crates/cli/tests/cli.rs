@@ -430,3 +430,120 @@ fn calibrate_writes_sensors_with_the_spec_keys_and_bad_targets_are_named() {
         &["nope", "lw-cam01-b00"],
     );
 }
+
+#[test]
+fn reconstruct_and_ortho_are_metric_stitched_and_readable() {
+    use tunnelrecon_recon::ortho::OrthoGeometry;
+    let tmp = tempfile::tempdir().unwrap();
+    let (sim, out) = simulated_run(tmp.path());
+    let toml = sim.join("survey.toml");
+    let t = toml.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    // before calibration: the stage names what is missing
+    assert_bad(&["reconstruct", t, "--out", o], &["sensors", "tunnelrecon calibrate"]);
+    let (code, _, err) = run(&["-q", "calibrate", t, "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    let (code, stdout, err) = run(&["reconstruct", t, "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("block 0:") && stdout.contains("3 seams"), "{stdout}");
+    // every pixel of an image, with its extra bytes
+    let c = tunnelrecon_cloud::read_all(&out.join("clouds/lw-cam01-b00.laz")).unwrap();
+    assert_eq!(c.len(), 2048 * 3000);
+    let r = las::Reader::from_path(out.join("clouds/lw-cam01-b00.laz")).unwrap();
+    assert_eq!(r.header().point_format().extra_bytes, 6);
+    // the block cloud: every arc position from one image only
+    let seams: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("clouds/block-00-seams.json")).unwrap()).unwrap();
+    let iv = seams["intervals"].as_array().unwrap();
+    assert_eq!(iv.len(), 4);
+    for w in iv.windows(2) {
+        assert!(
+            (w[0]["arc_to_m"].as_f64().unwrap() - w[1]["arc_from_m"].as_f64().unwrap()).abs() < 1e-9,
+            "intervals must abut without overlap"
+        );
+    }
+    let block = las::Reader::from_path(out.join("clouds/block-00.laz")).unwrap();
+    let n_block = block.header().number_of_points();
+    assert_eq!(n_block, seams["points"].as_u64().unwrap());
+    assert!(n_block < 4 * 2048 * 3000 && n_block > 2 * 2048 * 3000, "{n_block}");
+    // the ortho
+    let (code, _, err) = run(&["-q", "ortho", t, "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ortho/block-00.json")).unwrap()).unwrap();
+    for k in ["resolution_m", "chainage_origin_m", "arc_origin_m"] {
+        assert!(side[k].is_f64(), "{k}");
+    }
+    assert!(out.join("ortho/block-00-preview.png").is_file());
+    let g: OrthoGeometry = serde_json::from_value(serde_json::json!({
+        "resolution_m": side["resolution_m"], "chainage_origin_m": side["chainage_origin_m"], "arc_origin_m": side["arc_origin_m"],
+        "profile": side["profile"], "frame": side["frame"]})).unwrap();
+    let img = tunnelrecon_raster::read_tiff(&out.join("ortho/block-00.tif")).unwrap();
+    assert_eq!(
+        (img.width, img.height),
+        (side["width_px"].as_u64().unwrap() as u32, side["height_px"].as_u64().unwrap() as u32)
+    );
+    // the 20 cm square, measured in the ortho along both axes
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sim.join("truth/truth.json")).unwrap()).unwrap();
+    let corners: Vec<[f64; 3]> = truth["squares"][0]["corners_world"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| [c[0].as_f64().unwrap(), c[1].as_f64().unwrap(), c[2].as_f64().unwrap()])
+        .collect();
+    let px: Vec<(f64, f64)> = corners.iter().map(|w| g.world_to_pixel(*w)).collect();
+    let (rc, cc) = (px.iter().map(|p| p.0).sum::<f64>() / 4.0, px.iter().map(|p| p.1).sum::<f64>() / 4.0);
+    let run_length = |vals: Vec<f64>| -> f64 {
+        // dark run around the middle, edges at half-way between the plate and the square
+        let mid = vals.len() / 2;
+        let dark = vals[mid];
+        let white = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let thr = 0.5 * (dark + white);
+        let mut a = mid;
+        while a > 0 && vals[a - 1] < thr {
+            a -= 1;
+        }
+        let mut b = mid;
+        while b + 1 < vals.len() && vals[b + 1] < thr {
+            b += 1;
+        }
+        let fa = (thr - vals[a]) / (vals[a - 1] - vals[a]);
+        let fb = (thr - vals[b]) / (vals[b + 1] - vals[b]);
+        (b - a) as f64 + fa + fb
+    };
+    let res = g.resolution_m;
+    let half = (0.14 / res) as i64;
+    let along_c: Vec<f64> =
+        (-half..=half).map(|d| img.get(rc.round() as u32, (cc.round() as i64 + d) as u32) as f64).collect();
+    let along_s: Vec<f64> =
+        (-half..=half).map(|d| img.get((rc.round() as i64 + d) as u32, cc.round() as u32) as f64).collect();
+    let (side_c, side_s) = (run_length(along_c) * res, run_length(along_s) * res);
+    eprintln!(
+        "square in the ortho: {:.2} mm along the chainage, {:.2} mm along the lining",
+        side_c * 1e3,
+        side_s * 1e3
+    );
+    assert!((side_c - 0.2).abs() < 0.002, "square along the chainage {:.2} mm", side_c * 1e3);
+    assert!((side_s - 0.2).abs() < 0.002, "square along the lining {:.2} mm", side_s * 1e3);
+    // texture continuity across every seam: both images, resampled on the same
+    // ortho row just below the seam, agree (correlation along the chainage)
+    for seam in side["seams"].as_array().unwrap() {
+        let row = seam["row"].as_f64().unwrap();
+        let a: Vec<f64> = (0..img.width).step_by(3).map(|c| img.get((row - 12.0) as u32, c) as f64).collect();
+        let b: Vec<f64> = (0..img.width).step_by(3).map(|c| img.get((row + 12.0) as u32, c) as f64).collect();
+        let corr = pearson(&a, &b);
+        eprintln!("seam at row {row:.0}: texture correlation across it {corr:.3}");
+        // 24 mm apart on the lining, the texture (octaves down to 6 mm) still correlates
+        assert!(corr > 0.5, "seam at row {row}: correlation {corr}");
+    }
+}
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}

@@ -12,6 +12,8 @@ mod error;
 mod read;
 mod write;
 
+pub use write::write_png_gray8;
+
 pub use error::RasterError;
 pub use read::{read_tiff, tiff_info, Raster, TiffInfo};
 pub use write::{BitDepth, TiledTiffWriter};

@@ -306,3 +306,34 @@ impl Drop for TiledTiffWriter {
         }
     }
 }
+
+/// Write an 8-bit grayscale PNG (for previews), atomically.
+///
+/// # Errors
+/// I/O, or a data length that is not `width * height`.
+pub fn write_png_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<(), RasterError> {
+    if data.len() != (width as usize) * (height as usize) {
+        return Err(RasterError::Usage {
+            path: path.into(),
+            message: format!("{} samples for {width} x {height}", data.len()),
+        });
+    }
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let temp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let io = |source| RasterError::Io { path: path.into(), source };
+    let result = (|| -> Result<(), RasterError> {
+        let f = File::create(&temp).map_err(io)?;
+        let mut enc = png::Encoder::new(BufWriter::new(f), width, height);
+        enc.set_color(png::ColorType::Grayscale);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
+        w.write_image_data(data).map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
+        w.finish().map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
+        Ok(())
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&temp);
+        return Err(e);
+    }
+    std::fs::rename(&temp, path).map_err(io)
+}

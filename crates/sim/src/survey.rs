@@ -218,8 +218,18 @@ impl Scenario {
         let cameras = vec![("cam01".to_string(), cam01, BitDepth::U16), ("cam02".to_string(), cam02, depth02)];
         let rows: Vec<(&str, &str, f64, f64, f64)> = match preset {
             Preset::Paper => PAPER_TABLE_2.to_vec(),
-            // one image per sector, alternating cameras
-            Preset::Small => vec![PAPER_TABLE_2[0], PAPER_TABLE_2[3], PAPER_TABLE_2[4], PAPER_TABLE_2[7]],
+            // one image per sector, turned a few degrees from Table 2 so that
+            // neighbours overlap: the lining from the left wall over the crown
+            // to the right wall
+            Preset::Small => {
+                let turn = |r: (&'static str, &'static str, f64, f64, f64), d: f64| (r.0, r.1, r.2, r.3, r.4 + d);
+                vec![
+                    turn(PAPER_TABLE_2[0], 0.0),
+                    turn(PAPER_TABLE_2[2], -5.0),
+                    turn(PAPER_TABLE_2[5], 4.0),
+                    turn(PAPER_TABLE_2[7], 0.0),
+                ]
+            }
         };
         let images: Vec<ImageSpec> = rows
             .iter()

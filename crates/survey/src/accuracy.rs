@@ -140,7 +140,7 @@ pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAcc
     let sensors = t["sensors"].as_object().cloned().unwrap_or_default();
     let mut out = Vec::new();
     for (id, ts) in sensors {
-        let Ok(model) = crate::mapping::SensorModel::load(run_dir, &id) else { continue };
+        let Ok(model) = crate::mapping::load_sensor(run_dir, &id) else { continue };
         let reported = read_json(&run_dir.join("sensors").join(format!("{id}.json")))?;
         let mut errs = Vec::new();
         for c in t["check_pixels"].as_array().into_iter().flatten().filter(|c| c["image"] == id.as_str()) {
@@ -149,6 +149,7 @@ pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAcc
                 continue;
             };
             if let Ok(p) = model.pixel_to_world(i, k) {
+                let p: [f64; 3] = p;
                 errs.push(((0..3).map(|j| (p[j] - w[j]).powi(2)).sum::<f64>()).sqrt());
             }
         }

@@ -69,6 +69,9 @@ pub enum SurveyError {
         /// the cause
         source: tunnelrecon_camera::CameraError,
     },
+    /// The reconstruction failed.
+    #[error(transparent)]
+    Recon(#[from] tunnelrecon_recon::ReconError),
     /// The profile stage failed.
     #[error("{}: {source}", survey.display())]
     Profile {

@@ -10,6 +10,7 @@ mod error;
 pub mod mapping;
 pub mod output;
 pub mod profile_stage;
+pub mod recon_stage;
 pub mod rundir;
 pub mod targets;
 

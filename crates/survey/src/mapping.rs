@@ -4,9 +4,9 @@
 use crate::SurveyError;
 use serde::Deserialize;
 use std::path::Path;
-use tunnelrecon_camera::model::pixel_on_profile;
 use tunnelrecon_camera::{Intrinsics, Pose};
 use tunnelrecon_geometry::{BlockFrame, Ellipse};
+use tunnelrecon_recon::Sensor;
 
 #[derive(Deserialize)]
 struct RawSensor {
@@ -38,31 +38,18 @@ struct RawModel {
     view_rad: Option<f64>,
 }
 
-/// A calibrated image: camera, pose, along-track model, profile and frame.
-#[derive(Debug, Clone)]
-pub struct SensorModel {
-    /// the image id
-    pub image: String,
-    /// intrinsics
-    pub camera: Intrinsics,
-    /// pose relative to the representative ellipse centre
-    pub pose: Pose,
-    /// chainage of scan line 0 (m)
-    pub chainage_start_m: f64,
-    /// along-track step (m)
-    pub line_step_m: f64,
-    /// the representative ellipse (block-frame section coordinates)
-    pub profile: Ellipse,
-    /// the block frame
-    pub frame: BlockFrame,
+/// Load DIR/sensors/<id>.json into a calibrated image.
+///
+/// # Errors
+/// Missing (the calibrate stage has not run) or malformed.
+pub fn load_sensor(run_dir: &Path, id: &str) -> Result<Sensor, SurveyError> {
+    SensorFile::load(run_dir, id)
 }
 
-impl SensorModel {
-    /// Load DIR/sensors/<id>.json.
-    ///
-    /// # Errors
-    /// Missing (the calibrate stage has not run) or malformed.
-    pub fn load(run_dir: &Path, id: &str) -> Result<Self, SurveyError> {
+struct SensorFile;
+
+impl SensorFile {
+    fn load(run_dir: &Path, id: &str) -> Result<Sensor, SurveyError> {
         let path = run_dir.join("sensors").join(format!("{id}.json"));
         let text = std::fs::read_to_string(&path).map_err(|_| SurveyError::Value {
             path: path.clone(),
@@ -82,7 +69,7 @@ impl SensorModel {
             ("linear", Some(v)) => tunnelrecon_camera::AngleModel::Linear { view_rad: v },
             _ => tunnelrecon_camera::AngleModel::Pinhole,
         };
-        Ok(SensorModel {
+        Ok(Sensor {
             image: id.to_string(),
             camera: Intrinsics {
                 pixels: r.intrinsics.pixels,
@@ -100,19 +87,5 @@ impl SensorModel {
             profile: r.profile,
             frame: r.frame,
         })
-    }
-
-    /// World point of image pixel (row `i`, column `k`), fractional allowed.
-    ///
-    /// # Errors
-    /// The pixel's ray misses the profile (named with the image and pixel).
-    pub fn pixel_to_world(&self, i: f64, k: f64) -> Result<[f64; 3], SurveyError> {
-        let e = Ellipse { x0_m: 0.0, y0_m: 0.0, ..self.profile };
-        let p = pixel_on_profile(&e, &self.camera, &self.pose, i).map_err(|source| SurveyError::Calibration {
-            image: format!("{} pixel (row {i}, col {k})", self.image),
-            source,
-        })?;
-        let c = self.chainage_start_m + self.line_step_m * k;
-        Ok(self.frame.local_to_world([p[0] + self.profile.x0_m, c, p[1] + self.profile.y0_m]))
     }
 }

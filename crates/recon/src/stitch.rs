@@ -1,0 +1,130 @@
+//! Stitching a block's images: each part of the lining from the image that
+//! sees it finest.
+//!
+//! Along the profile's arc coordinate every image covers an interval.
+//! Between two neighbouring images the seam goes where their pixel
+//! footprints are equal, so on each side the finer image contributes; an
+//! image contributes only the rows whose arc lies in its own interval, so no
+//! surface is duplicated. (All images of a block share the block's profile, and a
+//! line-scan image covers its whole along-track range at every arc, so the
+//! choice depends on the arc only.)
+
+use crate::ImageMapping;
+use serde::Serialize;
+
+/// A seam between two images.
+#[derive(Debug, Clone, Serialize)]
+pub struct Seam {
+    /// arc coordinate (m)
+    pub arc_m: f64,
+    /// the image below the seam (smaller arc)
+    pub below: usize,
+    /// the image above it
+    pub above: usize,
+    /// their footprints at the seam (m)
+    pub footprint_below_m: f64,
+    /// footprint of the image above (m)
+    pub footprint_above_m: f64,
+}
+
+/// Who sees what along the arc.
+#[derive(Debug, Clone, Serialize)]
+pub struct Assignment {
+    /// `(arc_lo, arc_hi, image)` in increasing arc
+    pub intervals: Vec<(f64, f64, usize)>,
+    /// seams between consecutive intervals of different images
+    pub seams: Vec<Seam>,
+}
+
+fn footprint_at(m: &ImageMapping, s: f64) -> Option<f64> {
+    let (lo, hi) = m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+    if s < lo || s > hi {
+        return None;
+    }
+    // nearest row by arc (rows are monotone in arc)
+    let inc = m.arc_m.last() >= m.arc_m.first();
+    let k = if inc { m.arc_m.partition_point(|&a| a < s) } else { m.arc_m.partition_point(|&a| a > s) };
+    let k = k.min(m.arc_m.len() - 1);
+    Some(m.footprint_m[k])
+}
+
+/// Assign arc intervals to images: images in the order of their coverage
+/// along the arc; between two neighbours one seam, where their footprints
+/// cross within the overlap (the crossing nearest the overlap's middle; the
+/// middle when the curves do not cross), sampled every `step_m`. One seam per
+/// pair of neighbours, no slivers where two footprints run close.
+pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
+    let range =
+        |m: &ImageMapping| m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+    let mut order: Vec<usize> = (0..maps.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ra, rb) = (range(maps[a]), range(maps[b]));
+        (ra.0 + ra.1).total_cmp(&(rb.0 + rb.1))
+    });
+    let mut cuts = Vec::new();
+    for w in order.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let (ra, rb) = (range(maps[a]), range(maps[b]));
+        let (lo, hi) = (rb.0, ra.1);
+        let cut = if lo >= hi {
+            0.5 * (lo + hi)
+        } else {
+            let mid = 0.5 * (lo + hi);
+            let n = ((hi - lo) / step_m).ceil().max(1.0) as usize;
+            let diff = |s: f64| match (footprint_at(maps[a], s), footprint_at(maps[b], s)) {
+                (Some(fa), Some(fb)) => Some(fa - fb),
+                _ => None,
+            };
+            let mut best: Option<f64> = None;
+            let mut prev: Option<(f64, f64)> = None;
+            for q in 0..=n {
+                let s = (lo + q as f64 * step_m).min(hi);
+                let Some(d) = diff(s) else { continue };
+                if let Some((ps, pd)) = prev {
+                    if pd.signum() != d.signum() {
+                        let x = ps + (s - ps) * pd / (pd - d);
+                        if best.is_none_or(|b| (x - mid).abs() < (b - mid).abs()) {
+                            best = Some(x);
+                        }
+                    }
+                }
+                prev = Some((s, d));
+            }
+            best.unwrap_or(mid)
+        };
+        cuts.push(cut);
+    }
+    let mut intervals = Vec::new();
+    for (q, &m) in order.iter().enumerate() {
+        let r = range(maps[m]);
+        let lo = if q == 0 { r.0 } else { cuts[q - 1].max(r.0) };
+        let hi = if q + 1 == order.len() { r.1 } else { cuts[q].min(r.1) };
+        if hi > lo {
+            intervals.push((lo, hi, m));
+        }
+    }
+    let seams = intervals
+        .windows(2)
+        .filter(|w| (w[0].1 - w[1].0).abs() < 1e-9)
+        .map(|w| Seam {
+            arc_m: w[0].1,
+            below: w[0].2,
+            above: w[1].2,
+            footprint_below_m: footprint_at(maps[w[0].2], w[0].1).unwrap_or(f64::NAN),
+            footprint_above_m: footprint_at(maps[w[1].2], w[0].1).unwrap_or(f64::NAN),
+        })
+        .collect();
+    Assignment { intervals, seams }
+}
+
+impl Assignment {
+    /// Whether image `k` owns arc position `s`.
+    pub fn owns(&self, k: usize, s: f64) -> bool {
+        self.intervals.iter().any(|&(lo, hi, img)| img == k && s >= lo && s < hi)
+            || self.intervals.last().is_some_and(|&(_, hi, img)| img == k && s == hi)
+    }
+    /// The image owning arc position `s`, if any.
+    pub fn owner(&self, s: f64) -> Option<usize> {
+        self.intervals.iter().find(|&&(lo, hi, _)| s >= lo && s <= hi).map(|x| x.2)
+    }
+}

@@ -1,0 +1,268 @@
+//! The `reconstruct` and `ortho` stages: per-image clouds, stitched block
+//! clouds with their seams, developed orthophotos with their sidecars.
+
+use crate::calibrate_stage::image_size;
+use crate::mapping::load_sensor;
+use crate::output::{ensure_dir, write_atomic};
+use crate::{Image, Survey, SurveyError};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
+use tunnelrecon_raster::{read_tiff, write_png_gray8, BitDepth, Raster};
+use tunnelrecon_recon::ortho::{render, OrthoGeometry, OrthoParams};
+use tunnelrecon_recon::stitch::{assign, Assignment};
+use tunnelrecon_recon::{ImageMapping, Sensor};
+
+/// What `reconstruct` wrote.
+#[derive(Debug, Clone)]
+pub struct ReconSummary {
+    /// per-image clouds and their point counts
+    pub images: Vec<(String, PathBuf, u64)>,
+    /// block clouds, their point counts and seams
+    pub blocks: Vec<(usize, PathBuf, u64, Assignment)>,
+}
+
+fn extras(pixels: u32) -> Vec<ExtraDim> {
+    vec![
+        ExtraDim::new("image_row", if pixels <= 65535 { ExtraType::U16 } else { ExtraType::U32 }, "sensor pixel i"),
+        ExtraDim::new("image_col", ExtraType::U32, "scan line k"),
+    ]
+}
+
+/// Intensity normalisation: 8-bit data on the 16-bit scale, optionally
+/// flattened per sensor row against the illumination fall-off.
+struct Normaliser {
+    gain: Vec<f64>,
+    eight: bool,
+}
+
+impl Normaliser {
+    fn new(r: &Raster, flatten: bool) -> Self {
+        let eight = r.bits == 8;
+        if !flatten {
+            return Normaliser { gain: vec![1.0; r.height as usize], eight };
+        }
+        let w = r.width as usize;
+        let means: Vec<f64> = (0..r.height as usize)
+            .map(|i| r.data[i * w..(i + 1) * w].iter().map(|&v| v as f64).sum::<f64>() / w as f64)
+            .collect();
+        let overall = means.iter().sum::<f64>() / means.len() as f64;
+        Normaliser { gain: means.iter().map(|m| if *m > 0.0 { overall / m } else { 1.0 }).collect(), eight }
+    }
+    fn value(&self, r: &Raster, i: u32, k: u32) -> u16 {
+        let v = r.get(i, k) as f64 * if self.eight { 257.0 } else { 1.0 };
+        (v * self.gain[i as usize]).round().clamp(0.0, 65535.0) as u16
+    }
+}
+
+fn block_images<'a>(
+    survey: &'a Survey,
+    only_image: Option<&str>,
+    only_block: Option<usize>,
+) -> Result<Vec<(usize, Vec<&'a Image>)>, SurveyError> {
+    if let Some(id) = only_image {
+        if !survey.images.iter().any(|i| i.id == id) {
+            return Err(SurveyError::Value {
+                path: survey.path.clone(),
+                key: "--image".into(),
+                message: format!(
+                    "image {id:?} is not in survey.toml (images: {})",
+                    survey.images.iter().map(|i| i.id.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            });
+        }
+    }
+    let mut blocks: Vec<usize> = survey.images.iter().map(|i| i.block).collect();
+    blocks.sort();
+    blocks.dedup();
+    Ok(blocks
+        .into_iter()
+        .filter(|b| only_block.is_none_or(|k| k == *b))
+        .map(|b| (b, survey.images.iter().filter(|i| i.block == b && only_image.is_none_or(|id| id == i.id)).collect()))
+        .filter(|(_, v): &(usize, Vec<&Image>)| !v.is_empty())
+        .collect())
+}
+
+/// Run `reconstruct`: every pixel of every image (or `--image`, `--block`) to a cloud,
+/// and the stitched block clouds (when all images of a block are done).
+///
+/// # Errors
+/// Missing sensor files or images, unreadable TIFFs, rays that miss, writing.
+pub fn reconstruct(
+    survey: &Survey,
+    out_dir: &Path,
+    only_image: Option<&str>,
+    only_block: Option<usize>,
+    progress: &(dyn Fn(&str, u64, u64) + Sync),
+) -> Result<ReconSummary, SurveyError> {
+    let clouds = out_dir.join("clouds");
+    ensure_dir(&clouds)?;
+    let ext = survey.output.format.ext();
+    let every = survey.output.every;
+    let local = survey.output.local_frame;
+    let mut summary = ReconSummary { images: Vec::new(), blocks: Vec::new() };
+    for (block, images) in block_images(survey, only_image, only_block)? {
+        let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
+        let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
+        // a block cloud only when every image of the block is here
+        let whole_block =
+            only_image.is_none() && images.len() == survey.images.iter().filter(|i| i.block == block).count();
+        let asg = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+        let block_path = clouds.join(format!("block-{block:02}.{ext}"));
+        let max_pixels = images.iter().map(|im| survey.cameras[&im.camera].pixels).max().unwrap_or(0);
+        let mut block_writer = if whole_block {
+            Some(create(&block_path, WriteOptions { extras: extras(max_pixels), ..Default::default() })?)
+        } else {
+            None
+        };
+        let mut block_points = 0u64;
+        for (m, im) in images.iter().enumerate() {
+            let (pixels, lines) = image_size(survey, im)?;
+            let raster = read_tiff(&im.file)?;
+            let norm = Normaliser::new(&raster, survey.output.flatten_illumination);
+            let path = clouds.join(format!("{}.{ext}", im.id));
+            let mut w = create(&path, WriteOptions { extras: extras(pixels), ..Default::default() })?;
+            let map = &maps[m];
+            let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
+            let intensity = |i: u32, k: u32| norm.value(&raster, i, k);
+            let owned: Vec<bool> = (0..pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
+            let total = lines as u64;
+            let mut n = 0u64;
+            let band = 256u32;
+            let mut k0 = 0;
+            while k0 < lines {
+                let k1 = (k0 + band).min(lines);
+                map.fill(k0, k1, every, &|_| true, local, &intensity, &mut chunk, &mut rows, &mut cols);
+                w.write(&chunk, &[&rows, &cols])?;
+                n += chunk.len() as u64;
+                if let Some(bw) = block_writer.as_mut() {
+                    map.fill(
+                        k0,
+                        k1,
+                        every,
+                        &|i| owned[i as usize],
+                        local,
+                        &intensity,
+                        &mut chunk,
+                        &mut rows,
+                        &mut cols,
+                    );
+                    bw.write(&chunk, &[&rows, &cols])?;
+                    block_points += chunk.len() as u64;
+                }
+                progress(&im.id, k1 as u64, total);
+                k0 = k1;
+            }
+            w.finish()?;
+            summary.images.push((im.id.clone(), path, n));
+        }
+        if let Some(bw) = block_writer {
+            bw.finish()?;
+            let seams = json!({
+                "block": block,
+                "images": images.iter().map(|i| i.id.clone()).collect::<Vec<_>>(),
+                "arc_convention": "arc length (m) along the block's representative ellipse, counter-clockwise from its bottom",
+                "intervals": asg.intervals.iter().map(|(lo, hi, m)| json!({"arc_from_m": lo, "arc_to_m": hi, "image": images[*m].id})).collect::<Vec<_>>(),
+                "seams": asg.seams.iter().map(|s| json!({"arc_m": s.arc_m, "below": images[s.below].id, "above": images[s.above].id, "footprint_below_m": s.footprint_below_m, "footprint_above_m": s.footprint_above_m})).collect::<Vec<_>>(),
+                "points": block_points,
+            });
+            write_atomic(
+                &clouds.join(format!("block-{block:02}-seams.json")),
+                serde_json::to_string_pretty(&seams).expect("json").as_bytes(),
+            )?;
+            summary.blocks.push((block, block_path, block_points, asg));
+        }
+    }
+    Ok(summary)
+}
+
+/// Run `ortho` for every block with images (or `--block`).
+///
+/// # Errors
+/// Missing sensor files or images, unreadable TIFFs, writing.
+pub fn ortho(
+    survey: &Survey,
+    out_dir: &Path,
+    only_block: Option<usize>,
+    progress: &(dyn Fn(usize, u32, u32) + Sync),
+) -> Result<Vec<(usize, PathBuf, OrthoGeometry, u32, u32)>, SurveyError> {
+    let dir = out_dir.join("ortho");
+    ensure_dir(&dir)?;
+    let res = survey.output.ortho_resolution_m;
+    let mut out = Vec::new();
+    for (block, images) in block_images(survey, None, only_block)? {
+        let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
+        let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
+        let asg = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+        let mut bits = 8;
+        let (mut c_lo, mut c_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (im, s) in images.iter().zip(&sensors) {
+            let (_, lines) = image_size(survey, im)?;
+            let info = tunnelrecon_raster::tiff_info(&im.file)?;
+            bits = bits.max(info.bits);
+            let (a, b) = (s.chainage_of_line(-0.5), s.chainage_of_line(lines as f64 - 0.5));
+            c_lo = c_lo.min(a.min(b));
+            c_hi = c_hi.max(a.max(b));
+        }
+        let bl = survey.profile.block_length_m;
+        c_lo = c_lo.max(block as f64 * bl);
+        c_hi = c_hi.min((block + 1) as f64 * bl);
+        let (s_lo, s_hi) = maps
+            .iter()
+            .flat_map(|m| m.arc_m.iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+        let c0 = (c_lo / res).floor() * res;
+        let a0 = (s_hi / res).ceil() * res;
+        let width = ((c_hi - c0) / res).ceil().max(1.0) as u32;
+        let height = ((a0 - s_lo) / res).ceil().max(1.0) as u32;
+        let params = OrthoParams {
+            resolution_m: res,
+            feather_m: 0.02,
+            chainage_origin_m: c0,
+            width,
+            arc_origin_m: a0,
+            height,
+            bit_depth: if bits == 16 { BitDepth::U16 } else { BitDepth::U8 },
+            preview_max_px: 4096,
+        };
+        let tif = dir.join(format!("block-{block:02}.tif"));
+        let sref: Vec<&Sensor> = sensors.iter().collect();
+        let files: Vec<PathBuf> = images.iter().map(|i| i.file.clone()).collect();
+        let load = |m: usize| read_tiff(&files[m]).map_err(tunnelrecon_recon::ReconError::from);
+        let r = render(&tif, &sref, &asg, &params, &load, &|done, total| progress(block, done, total))?;
+        let png = dir.join(format!("block-{block:02}-preview.png"));
+        write_png_gray8(&png, r.preview_width, r.preview_height, &r.preview)?;
+        let geom = OrthoGeometry {
+            resolution_m: res,
+            chainage_origin_m: c0,
+            arc_origin_m: a0,
+            profile: sensors[0].profile,
+            frame: sensors[0].frame,
+        };
+        let side = json!({
+            "block": block,
+            "file": format!("block-{block:02}.tif"),
+            "preview": format!("block-{block:02}-preview.png"),
+            "width_px": width, "height_px": height, "bit_depth": bits,
+            "resolution_m": res,
+            "chainage_origin_m": c0,
+            "arc_origin_m": a0,
+            "arc_direction": -1,
+            "pixel_to_arc_chainage": "at pixel centres: s = arc_origin_m - (row + 0.5) * resolution_m, c = chainage_origin_m + (col + 0.5) * resolution_m",
+            "arc_convention": "arc length s (m) along the block's representative ellipse (profile), counter-clockwise from its bottom (parametric angle -pi/2); row 0 is the lowest covered point of the left wall, rows run over the crown to the right wall",
+            "arc_chainage_to_world": "(x, y) = the profile point at arc s (block-frame section coordinates); world = frame.origin_world + frame.right * x + frame.up * y + frame.axis * (c - frame.chainage_at_origin_m)",
+            "profile": geom.profile,
+            "frame": geom.frame,
+            "images": images.iter().map(|i| i.id.clone()).collect::<Vec<_>>(),
+            "seams": asg.seams.iter().map(|s| json!({"arc_m": s.arc_m, "row": (a0 - s.arc_m) / res - 0.5, "below": images[s.below].id, "above": images[s.above].id})).collect::<Vec<_>>(),
+            "feather_m": params.feather_m,
+            "covered_fraction": r.covered_fraction,
+        });
+        write_atomic(
+            &dir.join(format!("block-{block:02}.json")),
+            serde_json::to_string_pretty(&side).expect("json").as_bytes(),
+        )?;
+        out.push((block, tif, geom, width, height));
+    }
+    Ok(out)
+}
