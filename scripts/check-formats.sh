@@ -12,3 +12,17 @@ fi
 "$py" -m pip install --quiet --disable-pip-version-check "laspy[lazrs]==2.*" plyfile numpy
 cargo run --release --quiet -p tunnelrecon-cloud --example write_samples -- "$out"
 "$py" scripts/check_formats.py "$out"
+
+# a simulated survey through the stages, then the real readers on the outputs
+sim=target/format-check/sim
+run=target/format-check/run
+rm -rf "$sim" "$run"
+bin=target/release/tunnelrecon
+cargo build --release --quiet -p tunnelrecon
+"$bin" -q simulate --preset small --out "$sim"
+"$bin" -q profile "$sim/survey.toml" --out "$run"
+"$bin" -q calibrate "$sim/survey.toml" --out "$run"
+"$bin" -q reconstruct "$sim/survey.toml" --out "$run" --image rw-cam02-b00
+"$bin" -q ortho "$sim/survey.toml" --out "$run"
+"$py" -m pip install --quiet --disable-pip-version-check tifffile
+"$py" scripts/check_outputs.py "$sim" "$run"

@@ -433,7 +433,6 @@ fn calibrate_writes_sensors_with_the_spec_keys_and_bad_targets_are_named() {
 
 #[test]
 fn reconstruct_and_ortho_are_metric_stitched_and_readable() {
-    use tunnelrecon_recon::ortho::OrthoGeometry;
     let tmp = tempfile::tempdir().unwrap();
     let (sim, out) = simulated_run(tmp.path());
     let toml = sim.join("survey.toml");
@@ -475,50 +474,13 @@ fn reconstruct_and_ortho_are_metric_stitched_and_readable() {
         assert!(side[k].is_f64(), "{k}");
     }
     assert!(out.join("ortho/block-00-preview.png").is_file());
-    let g: OrthoGeometry = serde_json::from_value(serde_json::json!({
-        "resolution_m": side["resolution_m"], "chainage_origin_m": side["chainage_origin_m"], "arc_origin_m": side["arc_origin_m"],
-        "profile": side["profile"], "frame": side["frame"]})).unwrap();
     let img = tunnelrecon_raster::read_tiff(&out.join("ortho/block-00.tif")).unwrap();
     assert_eq!(
         (img.width, img.height),
         (side["width_px"].as_u64().unwrap() as u32, side["height_px"].as_u64().unwrap() as u32)
     );
     // the 20 cm square, measured in the ortho along both axes
-    let truth: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sim.join("truth/truth.json")).unwrap()).unwrap();
-    let corners: Vec<[f64; 3]> = truth["squares"][0]["corners_world"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| [c[0].as_f64().unwrap(), c[1].as_f64().unwrap(), c[2].as_f64().unwrap()])
-        .collect();
-    let px: Vec<(f64, f64)> = corners.iter().map(|w| g.world_to_pixel(*w)).collect();
-    let (rc, cc) = (px.iter().map(|p| p.0).sum::<f64>() / 4.0, px.iter().map(|p| p.1).sum::<f64>() / 4.0);
-    let run_length = |vals: Vec<f64>| -> f64 {
-        // dark run around the middle, edges at half-way between the plate and the square
-        let mid = vals.len() / 2;
-        let dark = vals[mid];
-        let white = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let thr = 0.5 * (dark + white);
-        let mut a = mid;
-        while a > 0 && vals[a - 1] < thr {
-            a -= 1;
-        }
-        let mut b = mid;
-        while b + 1 < vals.len() && vals[b + 1] < thr {
-            b += 1;
-        }
-        let fa = (thr - vals[a]) / (vals[a - 1] - vals[a]);
-        let fb = (thr - vals[b]) / (vals[b + 1] - vals[b]);
-        (b - a) as f64 + fa + fb
-    };
-    let res = g.resolution_m;
-    let half = (0.14 / res) as i64;
-    let along_c: Vec<f64> =
-        (-half..=half).map(|d| img.get(rc.round() as u32, (cc.round() as i64 + d) as u32) as f64).collect();
-    let along_s: Vec<f64> =
-        (-half..=half).map(|d| img.get((rc.round() as i64 + d) as u32, cc.round() as u32) as f64).collect();
-    let (side_c, side_s) = (run_length(along_c) * res, run_length(along_s) * res);
+    let (side_c, side_s) = tunnelrecon_survey::accuracy::ortho_square(&out, &sim.join("truth/truth.json"), 0).unwrap();
     eprintln!(
         "square in the ortho: {:.2} mm along the chainage, {:.2} mm along the lining",
         side_c * 1e3,
@@ -546,4 +508,39 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
     let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
     let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
     cov / (va * vb).sqrt()
+}
+
+#[test]
+fn reconstruct_bad_inputs_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (sim, out) = simulated_run(tmp.path());
+    let toml = sim.join("survey.toml");
+    let (t, o) = (toml.to_str().unwrap(), out.to_str().unwrap());
+    let (code, _, err) = run(&["-q", "calibrate", t, "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    let img = "lw-cam01-b00";
+    // a truncated TIFF
+    let tif = sim.join(format!("images/{img}.tif"));
+    let bytes = std::fs::read(&tif).unwrap();
+    std::fs::write(&tif, &bytes[..bytes.len() / 2]).unwrap();
+    assert_bad(&["reconstruct", t, "--out", o, "--image", img], &[&format!("{img}.tif")]);
+    assert!(!out.join(format!("clouds/{img}.laz")).exists(), "no cloud for an unreadable image");
+    // a colour TIFF
+    {
+        let f = std::fs::File::create(&tif).unwrap();
+        let mut enc = tiff::encoder::TiffEncoder::new(f).unwrap();
+        enc.write_image::<tiff::encoder::colortype::RGB8>(3000, 2048, &vec![100u8; 3000 * 2048 * 3]).unwrap();
+    }
+    assert_bad(&["reconstruct", t, "--out", o, "--image", img], &[&format!("{img}.tif"), "grayscale"]);
+    std::fs::write(&tif, &bytes).unwrap();
+    // a sensor that cannot see the lining: moved outside the profile
+    let sp = out.join(format!("sensors/{img}.json"));
+    let mut j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&sp).unwrap()).unwrap();
+    j["x_s_m"] = serde_json::json!(-9.0);
+    std::fs::write(&sp, serde_json::to_string(&j).unwrap()).unwrap();
+    assert_bad(&["reconstruct", t, "--out", o, "--image", img], &[img, "misses the profile"]);
+    // a missing sensor file
+    std::fs::remove_file(&sp).unwrap();
+    assert_bad(&["reconstruct", t, "--out", o, "--image", img], &[&format!("sensors/{img}.json"), "calibrate"]);
+    assert_bad(&["ortho", t, "--out", o], &[&format!("sensors/{img}.json")]);
 }

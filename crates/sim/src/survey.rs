@@ -294,17 +294,23 @@ impl Scenario {
         s
     }
 
-    /// Arc range (sigma) seen by an image at its middle line, low to high.
+    /// Arc range (sigma) of the lining an image sees at its middle line,
+    /// low to high; only lining at least 0.3 m above the road counts.
     pub fn sigma_range(&self, table: &ArcTable, im: &ImageSpec) -> (f64, f64) {
         let c = im.chainage_start_m + 0.5 * im.lines as f64 * im.line_step_m;
         let o = [im.pose.x_s_m, im.pose.y_s_m];
-        let sig = |i: f64| {
-            let b = im.camera.beta(&im.pose, i);
-            self.tunnel.cast(table, c, o, [b.cos(), b.sin()]).map(|h| h.sigma_m)
-        };
-        let n = im.camera.pixels as f64;
-        let (a, b) = (sig(0.0).unwrap_or(0.0), sig(n - 1.0).unwrap_or(0.0));
-        (a.min(b), a.max(b))
+        let n = im.camera.pixels as f64 - 1.0;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for q in 0..=128 {
+            let b = im.camera.beta(&im.pose, n * q as f64 / 128.0);
+            if let Some(h) = self.tunnel.cast(table, c, o, [b.cos(), b.sin()]) {
+                if h.point[1] >= self.tunnel.road_y_m + 0.3 {
+                    lo = lo.min(h.sigma_m);
+                    hi = hi.max(h.sigma_m);
+                }
+            }
+        }
+        (lo, hi)
     }
 
     fn place_features(&mut self, rng: &mut Rng) {
@@ -610,7 +616,7 @@ fn truth_json(s: &Scenario, table: &ArcTable, targets: Vec<serde_json::Value>) -
     json!({
         "preset": s.name,
         "seed": s.seed,
-        "conventions": "section coordinates (x right, y up) relative to the true lining centre on the true axis; chainage from tunnel.origin_world; sigma: arc length ccw along the mean profile from polar angle 0",
+        "conventions": "section coordinates (x right, y up) relative to the true lining centre on the true axis; chainage from tunnel.origin_world; sigma: arc length ccw along the mean profile from its bottom (the invert)",
         "tunnel": t,
         "frame": {"origin_world": t.origin_world, "axis": axis, "right": right, "up": up, "chainage_at_origin_m": 0.0},
         "block_length_m": s.block_length_m,

@@ -7,8 +7,9 @@
 //! lining's size drifts a few millimetres along the tunnel.
 //!
 //! Surface coordinates: chainage `c` and arc length `sigma` (m) counter-
-//! clockwise along the *mean* (undrifted) profile from its point at polar
-//! angle 0 (the right wall at centre height). Features are placed in
+//! clockwise along the *mean* (undrifted) profile from its bottom (the
+//! invert, below the road), so the visible lining — right wall, crown, left
+//! wall — is one increasing range. Features are placed in
 //! `(sigma, c)`; the drift (<= a few mm on a 5 m radius) changes their
 //! metric size by less than 0.1 %.
 
@@ -109,24 +110,20 @@ pub struct ArcTable {
 
 impl ArcTable {
     fn ellipse(a: f64, b: f64) -> Self {
-        // sigma(t) from t = -pi to pi (t = 0 is polar angle 0), trapezoid on a fine grid
+        // sigma(t) from the bottom, t = -pi/2, once around; Simpson on a fine grid
         let n = 1 << 15;
+        let t0 = -0.5 * PI;
         let dt = 2.0 * PI / n as f64;
         let speed = |t: f64| ((a * t.sin()).powi(2) + (b * t.cos()).powi(2)).sqrt();
         let mut sigma = vec![0.0; n + 1];
         for k in 1..=n {
-            let (t1, t2) = (-PI + (k - 1) as f64 * dt, -PI + k as f64 * dt);
-            // Simpson on each cell
+            let (t1, t2) = (t0 + (k - 1) as f64 * dt, t0 + k as f64 * dt);
             sigma[k] = sigma[k - 1] + dt / 6.0 * (speed(t1) + 4.0 * speed(0.5 * (t1 + t2)) + speed(t2));
         }
-        let zero = sigma[n / 2];
-        for s in sigma.iter_mut() {
-            *s -= zero;
-        }
-        ArcTable { t0: -PI, dt, sigma }
+        ArcTable { t0, dt, sigma }
     }
     fn sigma_of(&self, t: f64) -> f64 {
-        let t = (t + PI).rem_euclid(2.0 * PI) - PI;
+        let t = (t - self.t0).rem_euclid(2.0 * PI) + self.t0;
         let x = (t - self.t0) / self.dt;
         let k = (x.floor() as usize).min(self.sigma.len() - 2);
         let f = x - k as f64;
@@ -352,23 +349,23 @@ impl Horseshoe {
             }
         }
     }
-    /// Arc length from angle 0 of the right wall arc, counter-clockwise.
+    /// Arc length from the bottom of the right wall arc, counter-clockwise.
     fn sigma_of_angle(&self, ang: f64) -> f64 {
         let a = (ang + PI).rem_euclid(2.0 * PI) - PI;
         let j = self.junction;
-        let right_side = self.side * j;
+        let right_side = self.side * (j + 0.5 * PI);
         match self.arc_of(a) {
-            1 => self.side * a,
+            1 => self.side * (a + 0.5 * PI),
             0 => right_side + self.crown * (a - j),
             _ => right_side + self.crown * (PI - 2.0 * j) + self.side * (a - (PI - j)).rem_euclid(2.0 * PI),
         }
     }
     fn angle_of_sigma(&self, sigma: f64) -> f64 {
         let j = self.junction;
-        let right_side = self.side * j;
+        let right_side = self.side * (j + 0.5 * PI);
         let crown_len = self.crown * (PI - 2.0 * j);
         if sigma < right_side {
-            sigma / self.side
+            sigma / self.side - 0.5 * PI
         } else if sigma <= right_side + crown_len {
             j + (sigma - right_side) / self.crown
         } else {

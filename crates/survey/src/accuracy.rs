@@ -181,3 +181,62 @@ pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAcc
     }
     Ok(out)
 }
+
+/// The truth's 20 cm square measured in a block's orthophoto: its sides
+/// along the chainage and along the lining (m), from the dark run through
+/// its centre with sub-pixel edges half-way between the plate and the square.
+///
+/// # Errors
+/// Missing or malformed files, no square in the truth.
+pub fn ortho_square(run_dir: &Path, truth: &Path, block: usize) -> Result<(f64, f64), SurveyError> {
+    use tunnelrecon_recon::ortho::OrthoGeometry;
+    let t = read_json(truth)?;
+    let side_path = run_dir.join(format!("ortho/block-{block:02}.json"));
+    let side = read_json(&side_path)?;
+    let g: OrthoGeometry = serde_json::from_value(serde_json::json!({
+        "resolution_m": side["resolution_m"], "chainage_origin_m": side["chainage_origin_m"], "arc_origin_m": side["arc_origin_m"],
+        "profile": side["profile"], "frame": side["frame"]}))
+    .map_err(|e| SurveyError::Syntax { path: side_path.clone(), message: e.to_string() })?;
+    let img = tunnelrecon_raster::read_tiff(&run_dir.join(format!("ortho/block-{block:02}.tif")))?;
+    let corners: Vec<[f64; 3]> =
+        t["squares"][0]["corners_world"].as_array().into_iter().flatten().filter_map(v3).collect();
+    if corners.len() != 4 {
+        return Err(SurveyError::Value {
+            path: truth.to_path_buf(),
+            key: "squares[0]".into(),
+            message: "no square in the truth".into(),
+        });
+    }
+    let px: Vec<(f64, f64)> = corners.iter().map(|w| g.world_to_pixel(*w)).collect();
+    let (rc, cc) = (px.iter().map(|p| p.0).sum::<f64>() / 4.0, px.iter().map(|p| p.1).sum::<f64>() / 4.0);
+    let run_length = |vals: Vec<f64>| -> f64 {
+        let mid = vals.len() / 2;
+        let dark = vals[mid];
+        let white = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let thr = 0.5 * (dark + white);
+        let (mut a, mut b) = (mid, mid);
+        while a > 1 && vals[a - 1] < thr {
+            a -= 1;
+        }
+        while b + 2 < vals.len() && vals[b + 1] < thr {
+            b += 1;
+        }
+        let fa = (thr - vals[a]) / (vals[a - 1] - vals[a]);
+        let fb = (thr - vals[b]) / (vals[b + 1] - vals[b]);
+        (b - a) as f64 + fa + fb
+    };
+    let res = g.resolution_m;
+    let half = (0.14 / res) as i64;
+    let (r0, c0) = (rc.round() as i64, cc.round() as i64);
+    let inside = |r: i64, c: i64| r >= 0 && c >= 0 && (r as u32) < img.height && (c as u32) < img.width;
+    if !inside(r0 - half, c0 - half) || !inside(r0 + half, c0 + half) {
+        return Err(SurveyError::Value {
+            path: side_path,
+            key: "squares[0]".into(),
+            message: "the square is not inside this orthophoto".into(),
+        });
+    }
+    let along_c: Vec<f64> = (-half..=half).map(|d| img.get(r0 as u32, (c0 + d) as u32) as f64).collect();
+    let along_s: Vec<f64> = (-half..=half).map(|d| img.get((r0 + d) as u32, c0 as u32) as f64).collect();
+    Ok((run_length(along_c) * res, run_length(along_s) * res))
+}

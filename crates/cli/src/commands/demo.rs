@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use tunnelrecon_profile::Progress;
 use tunnelrecon_sim::{simulate, Lining, Preset, Scenario, SimProgress};
-use tunnelrecon_survey::accuracy::{calibration_accuracy, profile_accuracy};
-use tunnelrecon_survey::{calibrate_stage, profile_stage, Survey};
+use tunnelrecon_survey::accuracy::{calibration_accuracy, ortho_square, profile_accuracy};
+use tunnelrecon_survey::{calibrate_stage, profile_stage, recon_stage, Survey};
 
 /// Simulate the small preset, run every stage that exists, print the accuracy against the truth
 ///
@@ -72,6 +72,25 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     calibrate_stage::run(&survey, &run_dir, None, &|_| {})?;
     let t_cal = t_cal.elapsed().as_secs_f64();
     let cal = calibration_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
+    let pb = Mutex::new(bar(quiet, None, "reconstruct"));
+    let t_rec = std::time::Instant::now();
+    let rec = recon_stage::reconstruct(&survey, &run_dir, None, None, &|id, done, total| {
+        let pb = pb.lock().expect("progress lock");
+        pb.set_length(total);
+        pb.set_position(done);
+        pb.set_message(id.to_string());
+    })?;
+    let t_rec = t_rec.elapsed().as_secs_f64();
+    pb.lock().expect("progress lock").set_message("ortho");
+    let t_ortho = std::time::Instant::now();
+    let orthos = recon_stage::ortho(&survey, &run_dir, None, &|_, done, total| {
+        let pb = pb.lock().expect("progress lock");
+        pb.set_length(total as u64);
+        pb.set_position(done as u64);
+    })?;
+    let t_ortho = t_ortho.elapsed().as_secs_f64();
+    pb.lock().expect("progress lock").finish_and_clear();
+    let square = ortho_square(&run_dir, &sim_dir.join("truth/truth.json"), 0)?;
     let mm = |m: f64| format!("{:.2} mm", m * 1e3);
     println!(
         "tunnelrecon demo: the small preset, seed {}, {} lining ({:.1} s simulating, {:.1} s profile)",
@@ -140,7 +159,47 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         format!("{:.0} ms", t_cal * 1e3),
         ""
     );
-    for stage in ["reconstruct", "ortho", "compare", "measure"] {
+    let pts: u64 = rec.images.iter().map(|x| x.2).sum();
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "reconstruct",
+        format!("{} image clouds ({:.1} s)", rec.images.len(), t_rec),
+        format!("{:.1} M points", pts as f64 / 1e6),
+        ""
+    );
+    for (b, _, n, asg) in &rec.blocks {
+        println!(
+            "{:<12} {:<40} {:>14} {:>20}",
+            "stitch",
+            format!("block {b}: seams, no duplicated surface"),
+            asg.seams.len(),
+            format!("{:.1} M points", *n as f64 / 1e6)
+        );
+    }
+    for (b, _, g, w, h) in &orthos {
+        println!(
+            "{:<12} {:<40} {:>14} {:>20}",
+            "ortho",
+            format!("block {b} at {} mm/px ({:.1} s)", g.resolution_m * 1e3, t_ortho),
+            format!("{w} x {h} px"),
+            ""
+        );
+    }
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "ortho",
+        "20 cm square: side along the tunnel",
+        mm(square.0),
+        "200 +/- 2 mm"
+    );
+    println!(
+        "{:<12} {:<40} {:>14} {:>20}",
+        "ortho",
+        "20 cm square: side along the lining",
+        mm(square.1),
+        "200 +/- 2 mm"
+    );
+    for stage in ["compare", "measure"] {
         println!("{:<12} {:<40} {:>14} {:>20}", stage, "not built yet (see the open issues)", "-", "");
     }
     Ok(())
