@@ -120,3 +120,30 @@ mod tests {
         assert_eq!(r.evaluations, 200 * 61);
     }
 }
+
+/// The paper's calibration: the GA over `(x_s, y_s, theta)` on the paper's
+/// fitness (RMSE of the control targets' distances from their pixels' rays
+/// on the profile), within the box `bounds` for the sensor.
+pub fn ga_calibrate(
+    profile: &dyn tunnelrecon_geometry::Profile,
+    cam: &crate::Intrinsics,
+    targets: &[crate::Target],
+    bounds: [[f64; 2]; 2],
+    p: &GaParams,
+) -> (crate::Pose, GaResult) {
+    let controls: Vec<&crate::Target> = targets.iter().filter(|t| t.role == crate::TargetRole::Control).collect();
+    let fitness = |x: &[f64]| {
+        let pose = crate::Pose { x_s_m: x[0], y_s_m: x[1], theta_rad: x[2] };
+        let s: f64 = controls
+            .iter()
+            .map(|t| match crate::model::pixel_on_profile(profile, cam, &pose, t.pixel) {
+                Ok(h) => (h[0] - t.section[0]).powi(2) + (h[1] - t.section[1]).powi(2),
+                Err(_) => 100.0,
+            })
+            .sum();
+        (s / controls.len().max(1) as f64).sqrt()
+    };
+    let pi = std::f64::consts::PI;
+    let r = minimize(fitness, &[bounds[0], bounds[1], [-pi, pi]], p);
+    (crate::Pose { x_s_m: r.x[0], y_s_m: r.x[1], theta_rad: r.x[2] }, r)
+}

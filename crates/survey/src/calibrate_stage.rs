@@ -9,6 +9,7 @@ use crate::{Camera, Image, Survey, SurveyError};
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
+use tunnelrecon_camera::ga::{ga_calibrate, GaParams};
 use tunnelrecon_camera::model::pixel_on_profile;
 use tunnelrecon_camera::{
     calibrate, AngleModel, CalibrationParams, CalibrationResult, Direction, Intrinsics, Target, TargetRole,
@@ -74,6 +75,7 @@ pub fn run(
     survey: &Survey,
     out_dir: &Path,
     only_image: Option<&str>,
+    compare_ga: bool,
     progress: &dyn Fn(&str),
 ) -> Result<Vec<(String, CalibrationResult)>, SurveyError> {
     let blocks = load_blocks(out_dir)?;
@@ -97,8 +99,17 @@ pub fn run(
             key: format!("images.{}.block", im.id),
             message: format!("block {} is not in profile.json (blocks 0..{})", im.block, blocks.len()),
         })?;
-        let r = calibrate_image(survey, im, &geom)?;
-        write_sensor(out_dir, im, &geom, &r)?;
+        let (r, targets) = calibrate_image(survey, im, &geom)?;
+        let ga = compare_ga.then(|| {
+            let t = std::time::Instant::now();
+            let e = geom.centred();
+            let bx = [[-e.a_m * 0.9, e.a_m * 0.9], [-e.b_m * 0.5, e.b_m * 0.9]];
+            let (pose, g) = ga_calibrate(&e, &r.camera, &targets, bx, &GaParams::default());
+            json!({"method": "the paper's genetic algorithm (population 800, 200 generations), same model and fitness",
+                "x_s_m": pose.x_s_m, "y_s_m": pose.y_s_m, "theta_deg": pose.theta_rad.to_degrees(), "rmse_m": g.f,
+                "evaluations": g.evaluations, "time_ms": t.elapsed().as_secs_f64() * 1e3})
+        });
+        write_sensor(out_dir, im, &geom, &r, ga)?;
         results.push((im.id.clone(), r));
     }
     // calibration.csv covers every image calibrated so far into this folder
@@ -128,7 +139,11 @@ pub fn run(
     Ok(results)
 }
 
-fn calibrate_image(survey: &Survey, im: &Image, geom: &BlockGeometry) -> Result<CalibrationResult, SurveyError> {
+fn calibrate_image(
+    survey: &Survey,
+    im: &Image,
+    geom: &BlockGeometry,
+) -> Result<(CalibrationResult, Vec<Target>), SurveyError> {
     let cam = intrinsics(&survey.cameras[&im.camera]);
     cam.validate().map_err(|source| SurveyError::Calibration { image: im.id.clone(), source })?;
     let (pixels, lines) = image_size(survey, im)?;
@@ -158,13 +173,20 @@ fn calibrate_image(survey: &Survey, im: &Image, geom: &BlockGeometry) -> Result<
         line_step_m: im.line_step_m,
         ..Default::default()
     };
-    calibrate(&geom.centred(), &cam, &targets, &params).map_err(|source| SurveyError::Calibration {
+    let r = calibrate(&geom.centred(), &cam, &targets, &params).map_err(|source| SurveyError::Calibration {
         image: format!("{} (targets {})", im.id, tpath.display()),
         source,
-    })
+    })?;
+    Ok((r, targets))
 }
 
-fn write_sensor(out_dir: &Path, im: &Image, geom: &BlockGeometry, r: &CalibrationResult) -> Result<(), SurveyError> {
+fn write_sensor(
+    out_dir: &Path,
+    im: &Image,
+    geom: &BlockGeometry,
+    r: &CalibrationResult,
+    ga: Option<serde_json::Value>,
+) -> Result<(), SurveyError> {
     let cam = &r.camera;
     let b0 = cam.beta(&r.pose, 0.0).to_degrees();
     let b1 = cam.beta(&r.pose, cam.pixels as f64).to_degrees();
@@ -184,6 +206,7 @@ fn write_sensor(out_dir: &Path, im: &Image, geom: &BlockGeometry, r: &Calibratio
         "intrinsics": cam,
         "profile": {"a_m": geom.ellipse.a_m, "b_m": geom.ellipse.b_m, "phi_rad": geom.ellipse.phi_rad, "x0_m": geom.ellipse.x0_m, "y0_m": geom.ellipse.y0_m},
         "frame": {"origin_world": geom.frame.origin_world, "axis": geom.frame.axis, "right": geom.frame.right, "up": geom.frame.up, "chainage_at_origin_m": geom.frame.chainage_at_origin_m},
+        "ga": ga,
     });
     let text = serde_json::to_string_pretty(&j).expect("serializable");
     write_atomic(&out_dir.join("sensors").join(format!("{}.json", im.id)), text.as_bytes())?;

@@ -22,11 +22,18 @@ pub struct Args {
     /// calibrate only this image
     #[arg(long)]
     image: Option<String>,
+    /// also run the paper's genetic algorithm (population 800, 200
+    /// generations) on the same targets and fitness, and report it ("ga" in
+    /// the sensor files)
+    #[arg(long)]
+    compare_ga: bool,
 }
 
 pub fn run(a: Args, quiet: bool) -> Result<()> {
     let survey = Survey::load(&a.survey)?;
-    let res = calibrate_stage::run(&survey, &a.out, a.image.as_deref(), &|id| tracing::info!("calibrating {id}"))?;
+    let res = calibrate_stage::run(&survey, &a.out, a.image.as_deref(), a.compare_ga, &|id| {
+        tracing::info!("calibrating {id}")
+    })?;
     if !quiet {
         println!(
             "{:<16} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8}",
@@ -46,6 +53,21 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             );
             for w in &r.warnings {
                 println!("  warning: {w}");
+            }
+        }
+        if a.compare_ga {
+            for (id, r) in &res {
+                let p = a.out.join("sensors").join(format!("{id}.json"));
+                let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p)?)?;
+                let g = &j["ga"];
+                println!(
+                    "{id}: the paper's GA {:.0} ms, fitness {:.2} mm ({} evaluations); tunnelrecon {:.2} ms, fitness {:.2} mm",
+                    g["time_ms"].as_f64().unwrap_or(f64::NAN),
+                    g["rmse_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+                    g["evaluations"],
+                    r.time_ms,
+                    r.rmse_m * 1e3
+                );
             }
         }
         println!("wrote {} and {}", a.out.join("sensors").display(), a.out.join("calibration.csv").display());

@@ -69,7 +69,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     pb.finish_and_clear();
     let acc = profile_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
     let t_cal = std::time::Instant::now();
-    calibrate_stage::run(&survey, &run_dir, None, &|_| {})?;
+    calibrate_stage::run(&survey, &run_dir, None, false, &|_| {})?;
     let t_cal = t_cal.elapsed().as_secs_f64();
     let cal = calibration_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
     let pb = Mutex::new(bar(quiet, None, "reconstruct"));
