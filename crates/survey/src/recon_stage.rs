@@ -176,6 +176,21 @@ pub fn reconstruct(
     Ok(summary)
 }
 
+/// One orthophoto written by [`ortho`].
+#[derive(Debug, Clone)]
+pub struct OrthoOutput {
+    /// block index
+    pub block: usize,
+    /// the TIFF
+    pub path: PathBuf,
+    /// its geometry (pixel <-> arc, chainage <-> world)
+    pub geometry: OrthoGeometry,
+    /// columns
+    pub width: u32,
+    /// rows
+    pub height: u32,
+}
+
 /// Run `ortho` for every block with images (or `--block`).
 ///
 /// # Errors
@@ -185,7 +200,7 @@ pub fn ortho(
     out_dir: &Path,
     only_block: Option<usize>,
     progress: &(dyn Fn(usize, u32, u32) + Sync),
-) -> Result<Vec<(usize, PathBuf, OrthoGeometry, u32, u32)>, SurveyError> {
+) -> Result<Vec<OrthoOutput>, SurveyError> {
     let dir = out_dir.join("ortho");
     ensure_dir(&dir)?;
     let res = survey.output.ortho_resolution_m;
@@ -262,7 +277,7 @@ pub fn ortho(
             &dir.join(format!("block-{block:02}.json")),
             serde_json::to_string_pretty(&side).expect("json").as_bytes(),
         )?;
-        out.push((block, tif, geom, width, height));
+        out.push(OrthoOutput { block, path: tif, geometry: geom, width, height });
     }
     Ok(out)
 }
