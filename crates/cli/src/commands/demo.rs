@@ -176,12 +176,12 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             format!("{:.1} M points", *n as f64 / 1e6)
         );
     }
-    for (b, _, g, w, h) in &orthos {
+    for o in &orthos {
         println!(
             "{:<12} {:<40} {:>14} {:>20}",
             "ortho",
-            format!("block {b} at {} mm/px ({:.1} s)", g.resolution_m * 1e3, t_ortho),
-            format!("{w} x {h} px"),
+            format!("block {} at {} mm/px ({:.1} s)", o.block, o.geometry.resolution_m * 1e3, t_ortho),
+            format!("{} x {} px", o.width, o.height),
             ""
         );
     }

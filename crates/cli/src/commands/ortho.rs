@@ -37,12 +37,15 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     })?;
     pb.lock().expect("progress lock").finish_and_clear();
     if !quiet {
-        for (b, path, g, w, h) in &r {
+        for o in &r {
             println!(
-                "block {b}: {w} x {h} px at {} mm/px, chainage from {:.3} m -> {}",
-                g.resolution_m * 1e3,
-                g.chainage_origin_m,
-                path.display()
+                "block {}: {} x {} px at {} mm/px, chainage from {:.3} m -> {}",
+                o.block,
+                o.width,
+                o.height,
+                o.geometry.resolution_m * 1e3,
+                o.geometry.chainage_origin_m,
+                o.path.display()
             );
         }
         println!("{:.1} s", t.elapsed().as_secs_f64());
