@@ -106,21 +106,6 @@ pub fn minimize(mut f: impl FnMut(&[f64]) -> f64, bounds: &[[f64; 2]], p: &GaPar
     GaResult { x: pop[best].clone(), f: fit[best], evaluations: evals }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    #[test]
-    fn finds_the_minimum_of_a_bowl() {
-        let r = minimize(
-            |x| (x[0] - 1.0).powi(2) + (x[1] + 2.0).powi(2),
-            &[[-5.0, 5.0], [-5.0, 5.0]],
-            &GaParams { population: 200, generations: 60, ..Default::default() },
-        );
-        assert!((r.x[0] - 1.0).abs() < 0.01 && (r.x[1] + 2.0).abs() < 0.01, "{:?}", r.x);
-        assert_eq!(r.evaluations, 200 * 61);
-    }
-}
-
 /// The paper's calibration: the GA over `(x_s, y_s, theta)` on the paper's
 /// fitness (RMSE of the control targets' distances from their pixels' rays
 /// on the profile), within the box `bounds` for the sensor.
@@ -146,4 +131,19 @@ pub fn ga_calibrate(
     let pi = std::f64::consts::PI;
     let r = minimize(fitness, &[bounds[0], bounds[1], [-pi, pi]], p);
     (crate::Pose { x_s_m: r.x[0], y_s_m: r.x[1], theta_rad: r.x[2] }, r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn finds_the_minimum_of_a_bowl() {
+        let r = minimize(
+            |x| (x[0] - 1.0).powi(2) + (x[1] + 2.0).powi(2),
+            &[[-5.0, 5.0], [-5.0, 5.0]],
+            &GaParams { population: 200, generations: 60, ..Default::default() },
+        );
+        assert!((r.x[0] - 1.0).abs() < 0.01 && (r.x[1] + 2.0).abs() < 0.01, "{:?}", r.x);
+        assert_eq!(r.evaluations, 200 * 61);
+    }
 }
