@@ -20,3 +20,29 @@ pub fn bar(quiet: bool, len: Option<u64>, what: &str) -> ProgressBar {
     pb.set_prefix(what.to_string());
     pb
 }
+
+/// Simulate a scenario with a progress bar.
+pub fn simulate_with_bar(
+    quiet: bool,
+    scenario: &tunnelrecon_sim::Scenario,
+    out: &std::path::Path,
+) -> Result<tunnelrecon_sim::SimSummary, tunnelrecon_sim::SimError> {
+    use tunnelrecon_sim::SimProgress;
+    let pb = std::sync::Mutex::new(bar(quiet, None, "simulate"));
+    let summary = tunnelrecon_sim::simulate(scenario, out, &|p| {
+        let pb = pb.lock().expect("progress lock");
+        match p {
+            SimProgress::Cloud { points } => {
+                pb.set_message(format!("cloud: {points} points"));
+                pb.tick();
+            }
+            SimProgress::Image { id, lines, total } => {
+                pb.set_length(total as u64);
+                pb.set_position(lines as u64);
+                pb.set_message(format!("image {id}"));
+            }
+        }
+    });
+    pb.lock().expect("progress lock").finish_and_clear();
+    summary
+}

@@ -14,6 +14,27 @@ use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
 use tunnelrecon_geometry::{BlockFrame, Ellipse};
 use tunnelrecon_recon::{ImageMapping, Sensor};
 
+/// Write the whole image through a cloud writer, band by band.
+fn write_image(path: &std::path::Path, map: &ImageMapping, lines: u32, intensity: &(dyn Fn(u32, u32) -> u16 + Sync)) {
+    let opts = WriteOptions {
+        extras: vec![
+            ExtraDim::new("image_row", ExtraType::U16, "sensor pixel i"),
+            ExtraDim::new("image_col", ExtraType::U32, "scan line k"),
+        ],
+        ..Default::default()
+    };
+    let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
+    let mut w = create(path, opts).expect("writer");
+    let mut k0 = 0;
+    while k0 < lines {
+        let k1 = (k0 + 256).min(lines);
+        map.fill(k0, k1, 1, &|_| true, false, intensity, &mut chunk, &mut rows, &mut cols);
+        w.write(&chunk, &[&rows, &cols]).expect("write");
+        k0 = k1;
+    }
+    w.finish().expect("finish");
+}
+
 fn main() {
     let lines: u32 = std::env::var("LINES").ok().and_then(|v| v.parse().ok()).unwrap_or(20_000);
     let sensor = Sensor {
@@ -48,23 +69,8 @@ fn main() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-data");
     std::fs::create_dir_all(&dir).expect("folder");
     let las = dir.join("image.las");
-    let opts = || WriteOptions {
-        extras: vec![
-            ExtraDim::new("image_row", ExtraType::U16, "sensor pixel i"),
-            ExtraDim::new("image_col", ExtraType::U32, "scan line k"),
-        ],
-        ..Default::default()
-    };
     let t = Instant::now();
-    let mut w = create(&las, opts()).expect("writer");
-    let mut k0 = 0;
-    while k0 < lines {
-        let k1 = (k0 + 256).min(lines);
-        map.fill(k0, k1, 1, &|_| true, false, &intensity, &mut chunk, &mut rows, &mut cols);
-        w.write(&chunk, &[&rows, &cols]).expect("write");
-        k0 = k1;
-    }
-    w.finish().expect("finish");
+    write_image(&las, &map, lines, &intensity);
     let t_las = t.elapsed().as_secs_f64();
     let bytes = std::fs::metadata(&las).map(|m| m.len()).unwrap_or(0);
     let dd_out = dir.join("dd.bin");
@@ -96,15 +102,7 @@ fn main() {
     // LAZ
     let laz = dir.join("image.laz");
     let t = Instant::now();
-    let mut w = create(&laz, opts()).expect("writer");
-    let mut k0 = 0;
-    while k0 < lines {
-        let k1 = (k0 + 256).min(lines);
-        map.fill(k0, k1, 1, &|_| true, false, &intensity, &mut chunk, &mut rows, &mut cols);
-        w.write(&chunk, &[&rows, &cols]).expect("write");
-        k0 = k1;
-    }
-    w.finish().expect("finish");
+    write_image(&laz, &map, lines, &intensity);
     let t_laz = t.elapsed().as_secs_f64();
     let lb = std::fs::metadata(&laz).map(|m| m.len()).unwrap_or(0);
     println!(

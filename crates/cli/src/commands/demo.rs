@@ -1,9 +1,9 @@
-use crate::progress::bar;
+use crate::progress::{bar, simulate_with_bar};
 use anyhow::Result;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use tunnelrecon_profile::Progress;
-use tunnelrecon_sim::{simulate, Lining, Preset, Scenario, SimProgress};
+use tunnelrecon_sim::{Lining, Preset, Scenario};
 use tunnelrecon_survey::accuracy::{calibration_accuracy, ortho_square, profile_accuracy};
 use tunnelrecon_survey::{calibrate_stage, profile_stage, recon_stage, Survey};
 
@@ -40,21 +40,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let run_dir = a.out.join("run");
     let t0 = std::time::Instant::now();
     let scenario = Scenario::preset(Preset::Small, lining, a.seed);
-    {
-        let pb = Mutex::new(bar(quiet, None, "simulate"));
-        simulate(&scenario, &sim_dir, &|p| {
-            let pb = pb.lock().expect("progress lock");
-            match p {
-                SimProgress::Cloud { points } => pb.set_message(format!("cloud: {points} points")),
-                SimProgress::Image { id, lines, total } => {
-                    pb.set_length(total as u64);
-                    pb.set_position(lines as u64);
-                    pb.set_message(format!("image {id}"));
-                }
-            }
-        })?;
-        pb.lock().expect("progress lock").finish_and_clear();
-    }
+    simulate_with_bar(quiet, &scenario, &sim_dir)?;
     let t_sim = t0.elapsed().as_secs_f64();
     let survey = Survey::load(&sim_dir.join("survey.toml"))?;
     let pb = bar(quiet, None, "profile");

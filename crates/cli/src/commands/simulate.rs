@@ -1,8 +1,7 @@
-use crate::progress::bar;
+use crate::progress::simulate_with_bar;
 use anyhow::Result;
 use std::path::PathBuf;
-use std::sync::Mutex;
-use tunnelrecon_sim::{simulate, Lining, Preset, Scenario, SimProgress};
+use tunnelrecon_sim::{Lining, Preset, Scenario};
 
 /// Simulate a complete survey with its ground truth (the digital twin)
 ///
@@ -54,22 +53,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     };
     let scenario = Scenario::preset(preset, lining, a.seed);
     let t = std::time::Instant::now();
-    let pb = Mutex::new(bar(quiet, None, "simulate"));
-    let summary = simulate(&scenario, &a.out, &|p| {
-        let pb = pb.lock().expect("progress lock");
-        match p {
-            SimProgress::Cloud { points } => {
-                pb.set_message(format!("cloud: {points} points"));
-                pb.tick();
-            }
-            SimProgress::Image { id, lines, total } => {
-                pb.set_length(total as u64);
-                pb.set_position(lines as u64);
-                pb.set_message(format!("image {id}"));
-            }
-        }
-    })?;
-    pb.lock().expect("progress lock").finish_and_clear();
+    let summary = simulate_with_bar(quiet, &scenario, &a.out)?;
     if !quiet {
         println!(
             "simulated the {} preset (seed {}) in {:.1} s: {} cloud points, {} images, {} targets; survey: {}",
