@@ -149,3 +149,60 @@ pub fn arc_of(e: &tunnelrecon_geometry::Ellipse, p: [f64; 2]) -> f64 {
 pub fn point_at_arc(e: &tunnelrecon_geometry::Ellipse, s: f64) -> [f64; 2] {
     e.point_at(e.param_at_arc(-std::f64::consts::FRAC_PI_2, s))
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use tunnelrecon_camera::{Direction, Intrinsics, Pose};
+    use tunnelrecon_geometry::{BlockFrame, Ellipse};
+
+    pub(crate) fn sensor(x: f64, y: f64, theta_deg: f64, direction: Direction) -> Sensor {
+        Sensor {
+            image: "t".into(),
+            camera: Intrinsics { k1: 0.01, ..Intrinsics::pinhole(768, 56.0, 35.0, direction) },
+            pose: Pose { x_s_m: x, y_s_m: y, theta_rad: theta_deg.to_radians() },
+            chainage_start_m: 3.0,
+            line_step_m: 0.002,
+            profile: Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap(),
+            frame: BlockFrame::new([350_100.0, 4_800_200.0, 512.0], [0.8, 0.6, 0.02], 0.0).unwrap(),
+        }
+    }
+
+    #[test]
+    fn fast_mapping_equals_the_per_pixel_ray_cast() {
+        for d in [Direction::Ccw, Direction::Cw] {
+            let s = sensor(-1.5, 1.0, 159.0, d);
+            let m = ImageMapping::new(&s).unwrap();
+            for (i, k) in [(0u32, 0u32), (255, 17), (767, 999), (100, 5000)] {
+                let fast = m.world(i, k);
+                let slow = s.pixel_to_world(i as f64, k as f64).unwrap();
+                for q in 0..3 {
+                    assert!((fast[q] - slow[q]).abs() < 1e-9, "{d:?} ({i}, {k}): {fast:?} vs {slow:?}");
+                }
+                let l = m.local(i, k);
+                let back = s.frame.local_to_world(l);
+                assert!((0..3).all(|q| (back[q] - slow[q]).abs() < 1e-9));
+            }
+            // arc coordinates are monotone along the sensor line
+            let inc = m.arc_m[1] > m.arc_m[0];
+            assert!(m.arc_m.windows(2).all(|w| (w[1] > w[0]) == inc));
+            // the inverse: section point -> pixel
+            let p = m.section[300];
+            assert!((s.pixel_of_section(p).unwrap() - 300.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn fill_covers_every_kept_pixel_once() {
+        let s = sensor(1.7, 0.6, 32.0, Direction::Ccw);
+        let m = ImageMapping::new(&s).unwrap();
+        let (mut c, mut r, mut k) = (PointChunk::default(), Vec::new(), Vec::new());
+        m.fill(10, 30, 4, &|i| i % 8 == 0, false, &|i, k| (i + k) as u16, &mut c, &mut r, &mut k);
+        // rows 0, 8, ..., 760 (multiples of 4 and of 8) and lines 12, 16, ..., 28
+        assert_eq!(c.len(), 96 * 5);
+        assert_eq!((r[0], k[0], r[95], k[95], k[96]), (0.0, 12.0, 760.0, 12.0, 16.0));
+        assert_eq!(c.intensity[1], 8 + 12);
+        let w = m.world(760, 28);
+        assert_eq!(c.point(c.len() - 1), w);
+    }
+}

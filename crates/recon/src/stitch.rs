@@ -50,8 +50,9 @@ fn footprint_at(m: &ImageMapping, s: f64) -> Option<f64> {
 
 /// Assign arc intervals to images: images in the order of their coverage
 /// along the arc; between two neighbours one seam, where their footprints
-/// cross within the overlap (the crossing nearest the overlap's middle; the
-/// middle when the curves do not cross), sampled every `step_m`. One seam per
+/// cross within the overlap (the crossing nearest the overlap's middle; when
+/// they do not cross, the finer image keeps the whole overlap), sampled
+/// every `step_m`. One seam per
 /// pair of neighbours, no slivers where two footprints run close.
 pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
     let range =
@@ -90,7 +91,12 @@ pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
                 }
                 prev = Some((s, d));
             }
-            best.unwrap_or(mid)
+            // no crossing: the finer image keeps the whole overlap
+            best.unwrap_or_else(|| match prev {
+                Some((_, d)) if d < 0.0 => hi,
+                Some(_) => lo,
+                None => mid,
+            })
         };
         cuts.push(cut);
     }
@@ -126,5 +132,49 @@ impl Assignment {
     /// The image owning arc position `s`, if any.
     pub fn owner(&self, s: f64) -> Option<usize> {
         self.intervals.iter().find(|&&(lo, hi, _)| s >= lo && s <= hi).map(|x| x.2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mapping::tests::sensor;
+    use tunnelrecon_camera::Direction;
+
+    #[test]
+    fn neighbours_get_one_seam_and_every_arc_one_owner() {
+        // left wall, crown from the left, crown from the right, right wall
+        let ss = [
+            sensor(-1.54, 0.98, 159.0, Direction::Ccw),
+            sensor(-1.88, 0.6, 61.0, Direction::Ccw),
+            sensor(2.11, 0.72, 123.0, Direction::Cw),
+            sensor(1.76, 0.58, 32.0, Direction::Ccw),
+        ];
+        let maps: Vec<ImageMapping> = ss.iter().map(|s| ImageMapping::new(s).unwrap()).collect();
+        let a = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+        assert_eq!(a.intervals.len(), 4);
+        assert_eq!(a.seams.len(), 3);
+        for w in a.intervals.windows(2) {
+            assert_eq!(w[0].1, w[1].0, "intervals abut");
+        }
+        // at every arc, exactly one image owns it
+        let (lo, hi) = (a.intervals[0].0, a.intervals[3].1);
+        let mut s = lo + 1e-4;
+        while s < hi {
+            let owners = (0..4).filter(|&k| a.owns(k, s)).count();
+            assert_eq!(owners, 1, "arc {s}");
+            s += 0.01;
+        }
+        // on both sides of every seam the owner is the finer of the two images
+        for seam in &a.seams {
+            for (s, owner, other) in
+                [(seam.arc_m - 0.005, seam.below, seam.above), (seam.arc_m + 0.005, seam.above, seam.below)]
+            {
+                let fo = footprint_at(&maps[owner], s).unwrap();
+                if let Some(fx) = footprint_at(&maps[other], s) {
+                    assert!(fo <= fx * 1.01, "{seam:?}: at {s} the owner's footprint {fo} > {fx}");
+                }
+            }
+        }
     }
 }
