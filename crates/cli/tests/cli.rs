@@ -494,11 +494,26 @@ fn reconstruct_and_ortho_are_metric_stitched_and_readable() {
         let row = seam["row"].as_f64().unwrap();
         let a: Vec<f64> = (0..img.width).step_by(3).map(|c| img.get((row - 12.0) as u32, c) as f64).collect();
         let b: Vec<f64> = (0..img.width).step_by(3).map(|c| img.get((row + 12.0) as u32, c) as f64).collect();
-        let corr = pearson(&a, &b);
-        eprintln!("seam at row {row:.0}: texture correlation across it {corr:.3}");
-        // 24 mm apart on the lining, the texture (octaves down to 6 mm) still correlates
+        let corr = spearman(&a, &b);
+        eprintln!("seam at row {row:.0}: texture rank correlation across it {corr:.3}");
+        // 24 mm apart on the lining, the texture (octaves down to 6 mm) still
+        // correlates; rank correlation, so that a target's black disk in one
+        // row and its white ring in the other do not dominate
         assert!(corr > 0.5, "seam at row {row}: correlation {corr}");
     }
+}
+
+fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    let rank = |v: &[f64]| {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&x, &y| v[x].total_cmp(&v[y]));
+        let mut r = vec![0.0; v.len()];
+        for (k, &i) in idx.iter().enumerate() {
+            r[i] = k as f64;
+        }
+        r
+    };
+    pearson(&rank(a), &rank(b))
 }
 
 fn pearson(a: &[f64], b: &[f64]) -> f64 {

@@ -206,3 +206,20 @@ pub(crate) mod tests {
         assert_eq!(c.point(c.len() - 1), w);
     }
 }
+
+#[cfg(test)]
+mod arc_tests {
+    use super::*;
+    #[test]
+    fn arc_and_point_are_inverse_over_the_whole_lining() {
+        let e = tunnelrecon_geometry::Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap();
+        let total = e.arc_length(0.0, 2.0 * std::f64::consts::PI);
+        let mut s = 0.01;
+        while s < total - 0.01 {
+            let p = point_at_arc(&e, s);
+            let back = arc_of(&e, p);
+            assert!((back - s).abs() < 1e-6, "arc {s} -> {p:?} -> {back}");
+            s += 0.173;
+        }
+    }
+}

@@ -92,7 +92,7 @@ pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
                 prev = Some((s, d));
             }
             // no crossing: the finer image keeps the whole overlap
-            best.unwrap_or_else(|| match prev {
+            best.unwrap_or(match prev {
                 Some((_, d)) if d < 0.0 => hi,
                 Some(_) => lo,
                 None => mid,

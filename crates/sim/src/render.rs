@@ -56,6 +56,8 @@ pub struct RenderParams {
     pub flat_texture: Option<f64>,
     /// illumination on or off (off: the value is the reflectance)
     pub illumination: bool,
+    /// exposure gain (the 8-bit cameras of the presets expose 2.5x longer)
+    pub gain: f64,
 }
 
 impl Default for RenderParams {
@@ -67,6 +69,7 @@ impl Default for RenderParams {
             seed: 1,
             flat_texture: None,
             illumination: true,
+            gain: 1.0,
         }
     }
 }
@@ -155,7 +158,7 @@ fn line_values(
                     let inc = (0.5 * (ia + ib)).max(0.0);
                     let vig = 0.5 * (r.vignette[e] + r.vignette[e + 1]);
                     if range.is_finite() {
-                        0.9 * inc * (3.0 / range).powf(1.5) * vig * vig
+                        p.gain * 0.9 * inc * (3.0 / range).powf(1.5) * vig * vig
                     } else {
                         0.0
                     }

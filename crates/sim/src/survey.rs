@@ -458,7 +458,9 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
     // images
     for im in &s.images {
         let depth = s.cameras.iter().find(|c| c.0 == im.camera_name).map_or(BitDepth::U16, |c| c.2);
-        let params = RenderParams { bit_depth: depth, ..s.render };
+        // an 8-bit camera exposes longer, so the lining fills its range
+        let gain = if depth == BitDepth::U8 { 2.5 } else { 1.0 };
+        let params = RenderParams { bit_depth: depth, gain, ..s.render };
         let desc = json!({"tunnelrecon_image": im.id, "camera": im.camera_name, "lines": im.lines, "pixels": im.camera.pixels, "layout": "columns are scan lines, rows are sensor pixels"}).to_string();
         let path = out.join(format!("images/{}.tif", im.id));
         std::fs::create_dir_all(path.parent().expect("has a parent"))
