@@ -559,3 +559,41 @@ fn reconstruct_bad_inputs_are_named() {
     assert_bad(&["reconstruct", t, "--out", o, "--image", img], &[&format!("sensors/{img}.json"), "calibrate"]);
     assert_bad(&["ortho", t, "--out", o], &[&format!("sensors/{img}.json")]);
 }
+
+/// The paper's rig (6144 px x 7 um, 1 mm steps, Table 2 poses, 8 images),
+/// shortened to 2.5 m of images so that it runs in a test: every check pixel
+/// of the truth mapped to world against its true point.
+#[test]
+fn paper_rig_check_pixels_within_3_mm_median_10_mm_p95() {
+    use tunnelrecon_sim::{Lining, Preset, Scenario};
+    let tmp = tempfile::tempdir().unwrap();
+    let sim = tmp.path().join("sim");
+    let s = Scenario::preset(Preset::Paper, Lining::Ellipse, 2).with_lines(2500);
+    tunnelrecon_sim::simulate(&s, &sim, &|_| {}).unwrap();
+    let out = tmp.path().join("run");
+    let survey = tunnelrecon_survey::Survey::load(&sim.join("survey.toml")).unwrap();
+    tunnelrecon_survey::profile_stage::run(&survey, &out, None, &|_| {}).unwrap();
+    tunnelrecon_survey::calibrate_stage::run(&survey, &out, None, false, &|_| {}).unwrap();
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sim.join("truth/truth.json")).unwrap()).unwrap();
+    let mut errs = Vec::new();
+    for c in truth["check_pixels"].as_array().unwrap() {
+        let img = c["image"].as_str().unwrap();
+        let sensor = tunnelrecon_survey::mapping::load_sensor(&out, img).unwrap();
+        let p = sensor.pixel_to_world(c["image_row"].as_f64().unwrap(), c["image_col"].as_f64().unwrap()).unwrap();
+        let w: Vec<f64> = c["world"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        errs.push(((0..3).map(|k| (p[k] - w[k]).powi(2)).sum::<f64>()).sqrt());
+    }
+    errs.sort_by(f64::total_cmp);
+    let (median, p95) = (errs[errs.len() / 2], errs[errs.len() * 95 / 100]);
+    eprintln!(
+        "paper rig, {} check pixels: median {:.2} mm, p95 {:.2} mm, max {:.2} mm",
+        errs.len(),
+        median * 1e3,
+        p95 * 1e3,
+        errs[errs.len() - 1] * 1e3
+    );
+    assert!(errs.len() > 500);
+    assert!(median <= 0.003, "median {:.2} mm", median * 1e3);
+    assert!(p95 <= 0.010, "p95 {:.2} mm", p95 * 1e3);
+}

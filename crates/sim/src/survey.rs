@@ -294,6 +294,18 @@ impl Scenario {
         s
     }
 
+    /// The same survey with shorter images (`lines` scan lines each), the
+    /// features placed anew for them: the paper's rig in a test's time.
+    pub fn with_lines(mut self, lines: u32) -> Self {
+        for im in self.images.iter_mut() {
+            im.lines = lines;
+        }
+        self.target_roles.clear();
+        let mut rng = Rng::derive(self.seed, 0x11e5);
+        self.place_features(&mut rng);
+        self
+    }
+
     /// Arc range (sigma) of the lining an image sees at its middle line,
     /// low to high; only lining at least 0.3 m above the road counts.
     pub fn sigma_range(&self, table: &ArcTable, im: &ImageSpec) -> (f64, f64) {
