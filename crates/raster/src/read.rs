@@ -123,6 +123,26 @@ mod tests {
     }
 
     #[test]
+    fn bigtiff_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("big.tif");
+        let mut w = TiledTiffWriter::create_with(&p, 100, 40, 16, BitDepth::U16, "big", true).unwrap();
+        let (nx, ny) = w.tiles();
+        for ty in 0..ny {
+            for tx in 0..nx {
+                let s: Vec<u16> = (0..256).map(|q| (tx * 1000 + ty * 100 + q % 16) as u16).collect();
+                w.write_tile_u16(tx, ty, &s).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        let b = std::fs::read(&p).unwrap();
+        assert_eq!(&b[..4], &[b'I', b'I', 43, 0], "a BigTIFF header");
+        let r = read_tiff(&p).unwrap();
+        assert_eq!((r.width, r.height), (100, 40));
+        assert_eq!(r.get(17, 35), (2 * 1000 + 100 + 3) as u16);
+    }
+
+    #[test]
     fn unfinished_writer_leaves_nothing_and_bad_files_are_named() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("x.tif");

@@ -75,6 +75,23 @@ impl TiledTiffWriter {
         depth: BitDepth,
         description: &str,
     ) -> Result<Self, RasterError> {
+        Self::create_with(path, width, height, tile, depth, description, false)
+    }
+
+    /// [`TiledTiffWriter::create`], BigTIFF even when the file would fit a
+    /// classic TIFF (`force_big`).
+    ///
+    /// # Errors
+    /// As [`TiledTiffWriter::create`].
+    pub fn create_with(
+        path: &Path,
+        width: u32,
+        height: u32,
+        tile: u32,
+        depth: BitDepth,
+        description: &str,
+        force_big: bool,
+    ) -> Result<Self, RasterError> {
         if width == 0 || height == 0 || tile == 0 || !tile.is_multiple_of(16) {
             return Err(RasterError::Usage {
                 path: path.into(),
@@ -88,7 +105,7 @@ impl TiledTiffWriter {
         let f = File::create(&temp).map_err(|source| RasterError::Io { path: path.into(), source })?;
         let tiles = (width.div_ceil(tile) * height.div_ceil(tile)) as usize;
         let tile_bytes = (tile as u64).pow(2) * depth.bytes() as u64;
-        let big = tiles as u64 * tile_bytes + 1_000_000 + 16 * tiles as u64 > u32::MAX as u64;
+        let big = force_big || tiles as u64 * tile_bytes + 1_000_000 + 16 * tiles as u64 > u32::MAX as u64;
         let mut w = TiledTiffWriter {
             target: path.into(),
             temp,
