@@ -1,0 +1,292 @@
+//! M3C2: multiscale model-to-model cloud comparison.
+//!
+//! # Algorithm
+//! D. Lague, N. Brodu, J. Leroux, "Accurate 3D comparison of complex
+//! topography with terrestrial laser scanner: application to the Rangitikei
+//! canyon (N-Z)", ISPRS J. Photogramm. Remote Sens. 82 (2013) 10-26,
+//! doi:10.1016/j.isprsjprs.2013.04.009. At each core point: the normal of
+//! the reference points within `normal_radius` (PCA: the eigenvector of the
+//! smallest eigenvalue), oriented toward the tunnel axis (a tunnel's normals
+//! must not be oriented to +Z); in a cylinder of `cylinder_radius` around
+//! that normal, at most `max_depth` along it, the points of each cloud are
+//! projected on the normal; the distance is the mean of the compared minus
+//! the mean of the reference (py4dgeo's sign, epoch 1 = reference), and
+//! `LoD95 = 1.96 (sqrt(s1^2/n1 + s2^2/n2) + reg)` with `s` the sample
+//! standard deviations of the projections. A core point whose cylinder
+//! misses either cloud has no distance (NaN), never zero.
+//!
+//! All lengths are radii and half-lengths (CloudCompare's dialog asks for
+//! diameters: its "normal scale" and "projection scale" are twice ours).
+
+use crate::CompareError;
+use rayon::prelude::*;
+use serde::Serialize;
+use tunnelrecon_cloud::kdtree::KdTree;
+use tunnelrecon_geometry::linalg::sym_eigen3;
+use tunnelrecon_geometry::v3::{dot, sub};
+use tunnelrecon_geometry::P3;
+
+/// Which way the normals point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Orientation {
+    /// toward the nearest point of the line `point + t direction` (the tunnel axis)
+    TowardAxis {
+        /// a point of the axis
+        point: P3,
+        /// its direction
+        direction: P3,
+    },
+    /// toward a point
+    TowardPoint(P3),
+}
+
+/// How a cylinder's points become one distance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Aggregate {
+    /// mean and standard deviation (Lague et al.; py4dgeo's default)
+    MeanStd,
+    /// median and interquartile range / 1.349 (robust)
+    MedianIqr,
+}
+
+/// Parameters of [`m3c2`].
+#[derive(Debug, Clone, Copy)]
+pub struct M3c2Params {
+    /// radius of the normal estimation (m)
+    pub normal_radius_m: f64,
+    /// radius of the projection cylinder (m)
+    pub cylinder_radius_m: f64,
+    /// half-length of the cylinder along the normal (m)
+    pub max_depth_m: f64,
+    /// registration error added to the level of detection (m)
+    pub registration_error_m: f64,
+    /// normal orientation
+    pub orientation: Orientation,
+    /// aggregation
+    pub aggregate: Aggregate,
+}
+
+/// One core point's result.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct M3c2Point {
+    /// M3C2 distance (m), NaN without data
+    pub distance_m: f64,
+    /// level of detection at 95 % (m)
+    pub lod95_m: f64,
+    /// reference points in the cylinder
+    pub n1: u32,
+    /// compared points in the cylinder
+    pub n2: u32,
+    /// the normal
+    pub normal: P3,
+    /// |distance| > LoD95
+    pub significant: bool,
+    /// spread of the reference projections (m)
+    pub spread1_m: f64,
+    /// spread of the compared projections (m)
+    pub spread2_m: f64,
+}
+
+/// Core points: the reference subsampled on a voxel grid of `spacing_m`,
+/// the first point of each voxel in the cloud's order (deterministic).
+pub fn subsample(points: &[P3], spacing_m: f64) -> Vec<P3> {
+    let mut seen = std::collections::HashSet::new();
+    let o = points.first().copied().unwrap_or([0.0; 3]);
+    points
+        .iter()
+        .filter(|p| seen.insert([0, 1, 2].map(|k| ((p[k] - o[k]) / spacing_m).floor() as i64)))
+        .copied()
+        .collect()
+}
+
+fn normal_of(pts: &[P3], idx: &[usize], c: P3) -> Option<P3> {
+    if idx.len() < 3 {
+        return None;
+    }
+    let n = idx.len() as f64;
+    let mut m = [0.0; 3];
+    for &i in idx {
+        for k in 0..3 {
+            m[k] += (pts[i][k] - c[k]) / n;
+        }
+    }
+    let mut s = [[0.0; 3]; 3];
+    for &i in idx {
+        let d = [pts[i][0] - c[0] - m[0], pts[i][1] - c[1] - m[1], pts[i][2] - c[2] - m[2]];
+        for r in 0..3 {
+            for q in 0..3 {
+                s[r][q] += d[r] * d[q];
+            }
+        }
+    }
+    let e = sym_eigen3(&s);
+    (e[1].0 > 0.0).then_some(e[2].1)
+}
+
+fn aggregate(v: &mut [f64], how: Aggregate) -> (f64, f64) {
+    let n = v.len() as f64;
+    match how {
+        Aggregate::MeanStd => {
+            let m = v.iter().sum::<f64>() / n;
+            let var = if v.len() > 1 { v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+            (m, var.sqrt())
+        }
+        Aggregate::MedianIqr => {
+            v.sort_by(f64::total_cmp);
+            let q = |p: f64| tunnelrecon_geometry::stats::percentile_sorted(v, p);
+            (q(50.0), (q(75.0) - q(25.0)) / 1.349)
+        }
+    }
+}
+
+fn cylinder(tree: &KdTree, pts: &[P3], c: P3, n: P3, r: f64, depth: f64) -> Vec<f64> {
+    tree.within(c, (r * r + depth * depth).sqrt())
+        .into_iter()
+        .filter_map(|nb| {
+            let d = sub(pts[nb.index], c);
+            let along = dot(d, n);
+            let radial2 = dot(d, d) - along * along;
+            (along.abs() <= depth && radial2 <= r * r).then_some(along)
+        })
+        .collect()
+}
+
+/// M3C2 distances at the core points, in their order.
+///
+/// # Errors
+/// Empty clouds, non-positive radii.
+pub fn m3c2(reference: &[P3], compared: &[P3], core: &[P3], p: &M3c2Params) -> Result<Vec<M3c2Point>, CompareError> {
+    for (name, v) in
+        [("normal radius", p.normal_radius_m), ("cylinder radius", p.cylinder_radius_m), ("max depth", p.max_depth_m)]
+    {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(CompareError::Parameter {
+                name,
+                value: v,
+                expected: "a positive radius in metres (radii, not CloudCompare's diameters)",
+            });
+        }
+    }
+    if !(p.registration_error_m >= 0.0) {
+        return Err(CompareError::Parameter {
+            name: "registration error",
+            value: p.registration_error_m,
+            expected: "zero or a positive distance in metres",
+        });
+    }
+    let t1 = KdTree::new(reference).ok_or(CompareError::Empty { which: "reference" })?;
+    let t2 = KdTree::new(compared).ok_or(CompareError::Empty { which: "compared" })?;
+    if core.is_empty() {
+        return Err(CompareError::Empty { which: "core-point" });
+    }
+    Ok(core
+        .par_iter()
+        .map(|&c| {
+            let nb: Vec<usize> = t1.within(c, p.normal_radius_m).into_iter().map(|n| n.index).collect();
+            let Some(mut n) = normal_of(reference, &nb, c) else {
+                return M3c2Point {
+                    distance_m: f64::NAN,
+                    lod95_m: f64::NAN,
+                    n1: 0,
+                    n2: 0,
+                    normal: [f64::NAN; 3],
+                    significant: false,
+                    spread1_m: f64::NAN,
+                    spread2_m: f64::NAN,
+                };
+            };
+            let toward = match p.orientation {
+                Orientation::TowardPoint(q) => sub(q, c),
+                Orientation::TowardAxis { point, direction } => {
+                    let t = dot(sub(c, point), direction) / dot(direction, direction);
+                    sub([point[0] + t * direction[0], point[1] + t * direction[1], point[2] + t * direction[2]], c)
+                }
+            };
+            if dot(n, toward) < 0.0 {
+                n = n.map(|v| -v);
+            }
+            let mut a = cylinder(&t1, reference, c, n, p.cylinder_radius_m, p.max_depth_m);
+            let mut b = cylinder(&t2, compared, c, n, p.cylinder_radius_m, p.max_depth_m);
+            let (n1, n2) = (a.len() as u32, b.len() as u32);
+            if n1 == 0 || n2 == 0 {
+                return M3c2Point {
+                    distance_m: f64::NAN,
+                    lod95_m: f64::NAN,
+                    n1,
+                    n2,
+                    normal: n,
+                    significant: false,
+                    spread1_m: f64::NAN,
+                    spread2_m: f64::NAN,
+                };
+            }
+            let (m1, s1) = aggregate(&mut a, p.aggregate);
+            let (m2, s2) = aggregate(&mut b, p.aggregate);
+            let d = m2 - m1;
+            let lod = 1.96 * ((s1 * s1 / n1 as f64 + s2 * s2 / n2 as f64).sqrt() + p.registration_error_m);
+            M3c2Point {
+                distance_m: d,
+                lod95_m: lod,
+                n1,
+                n2,
+                normal: n,
+                significant: d.abs() > lod,
+                spread1_m: s1,
+                spread2_m: s2,
+            }
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tunnelrecon_geometry::rng::Rng;
+
+    /// A cylinder-shaped "tunnel" of radius 5 m; the compared cloud is the
+    /// same surface moved 5 mm toward the axis.
+    #[test]
+    fn recovers_a_known_offset_with_normals_toward_the_axis() {
+        let mut rng = Rng::new(4);
+        let ring = |r: f64, rng: &mut Rng| -> Vec<P3> {
+            (0..40_000)
+                .map(|_| {
+                    let a = rng.uniform(0.0, std::f64::consts::PI);
+                    let z = rng.uniform(0.0, 4.0);
+                    let rr = r + rng.gauss(0.0, 0.002);
+                    [rr * a.cos(), z, rr * a.sin()]
+                })
+                .collect()
+        };
+        let reference = ring(5.0, &mut rng);
+        let compared = ring(4.995, &mut rng);
+        let core = subsample(&reference, 0.5);
+        let p = M3c2Params {
+            normal_radius_m: 0.3,
+            cylinder_radius_m: 0.15,
+            max_depth_m: 0.5,
+            registration_error_m: 0.0,
+            orientation: Orientation::TowardAxis { point: [0.0; 3], direction: [0.0, 1.0, 0.0] },
+            aggregate: Aggregate::MeanStd,
+        };
+        let r = m3c2(&reference, &compared, &core, &p).unwrap();
+        let good: Vec<(&M3c2Point, &P3)> = r.iter().zip(&core).filter(|(x, _)| x.distance_m.is_finite()).collect();
+        assert!(good.len() > core.len() * 9 / 10);
+        for (x, c) in &good {
+            // moved toward the axis, along the inward normal: +5 mm
+            assert!((x.distance_m - 0.005).abs() < 0.0015, "{}", x.distance_m);
+            assert!(x.lod95_m > 0.0 && x.lod95_m < 0.002);
+            // the normal points inward, toward the axis (the y line)
+            let l = c[0].hypot(c[2]);
+            let inward = -(x.normal[0] * c[0] + x.normal[2] * c[2]) / l;
+            assert!(inward > 0.99, "normal {:?} at {c:?}", x.normal);
+        }
+        let good: Vec<&M3c2Point> = good.into_iter().map(|(x, _)| x).collect();
+        let mean: f64 = good.iter().map(|x| x.distance_m).sum::<f64>() / good.len() as f64;
+        assert!((mean - 0.005).abs() < 0.0002, "{mean}");
+        // a core point far from both clouds has no data, not zero
+        let far = m3c2(&reference, &compared, &[[0.0, 2.0, 0.0]], &p).unwrap();
+        assert!(far[0].distance_m.is_nan() && far[0].n1 == 0);
+        assert!(m3c2(&reference, &compared, &core, &M3c2Params { cylinder_radius_m: 0.0, ..p }).is_err());
+    }
+}
