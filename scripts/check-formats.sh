@@ -26,3 +26,11 @@ cargo build --release --quiet -p tunnelrecon
 "$bin" -q ortho "$sim/survey.toml" --out "$run"
 "$py" -m pip install --quiet --disable-pip-version-check tifffile
 "$py" scripts/check_outputs.py "$sim" "$run"
+
+# C2C against CloudCompare, M3C2 against py4dgeo, on the reconstructed image
+"$py" -m pip install --quiet --disable-pip-version-check py4dgeo
+if ! command -v CloudCompare >/dev/null; then
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends cloudcompare >/dev/null
+fi
+"$py" scripts/check_compare.py "$sim/cloud/block-00.laz" "$run/clouds/rw-cam02-b00.laz" target/format-check/compare "$bin"

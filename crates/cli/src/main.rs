@@ -16,6 +16,7 @@ Examples:
   tunnelrecon calibrate survey.toml --out run/        calibrate every camera from its targets
   tunnelrecon reconstruct survey.toml --out run/      every pixel to 3D, stitched block clouds
   tunnelrecon ortho survey.toml --out run/            developed orthophotos at 1 mm/px
+  tunnelrecon compare mls.laz run/clouds/block-00.laz --method c2c --out c2c.laz --report c2c.json
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
   tunnelrecon simulate --preset small --out sim/        a survey with its ground truth
@@ -42,6 +43,7 @@ enum Command {
     Calibrate(commands::calibrate::Args),
     Reconstruct(commands::reconstruct::Args),
     Ortho(commands::ortho::Args),
+    Compare(commands::compare::Args),
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
     Simulate(commands::simulate::Args),
@@ -76,6 +78,7 @@ fn main() -> ExitCode {
         Command::Calibrate(a) => commands::calibrate::run(a, quiet),
         Command::Reconstruct(a) => commands::reconstruct::run(a, quiet),
         Command::Ortho(a) => commands::ortho::run(a, quiet),
+        Command::Compare(a) => commands::compare::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),
         Command::Simulate(a) => commands::simulate::run(a, quiet),

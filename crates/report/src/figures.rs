@@ -181,3 +181,41 @@ pub fn calibration_figure(f: &CalibrationFigure) -> String {
     svg.legend(630.0, 160.0, "#1f4e79", "profile");
     svg.finish()
 }
+
+/// A distance histogram with its Gaussian mixture (the paper's Fig. 12b).
+pub fn distance_figure(title: &str, edges_m: &[f64], counts: &[u64], components: &[(f64, f64, f64)]) -> String {
+    let mut svg = Svg::new(760.0, 480.0);
+    if edges_m.len() < 2 || counts.is_empty() {
+        svg.text(380.0, 240.0, 14.0, "middle", "no data");
+        return svg.finish();
+    }
+    let mm: Vec<f64> = edges_m.iter().map(|e| e * 1e3).collect();
+    let total: f64 = counts.iter().map(|&c| c as f64).sum();
+    let w = mm[1] - mm[0];
+    // probability density per mm
+    let dens: Vec<f64> = counts.iter().map(|&c| c as f64 / (total * w)).collect();
+    let top = dens.iter().copied().fold(1e-12, f64::max) * 1.15;
+    let p = Panel { left: 70.0, top: 40.0, width: 640.0, height: 380.0, x: (mm[0], *mm.last().unwrap_or(&1.0)), y: (0.0, top) };
+    svg.axes(&p, "distance (mm)", "probability density (1/mm)", title);
+    svg.bars(&p, &mm, &dens, "#9db4cc");
+    let colors = ["#c0392b", "#27ae60", "#8e44ad"];
+    let mut sum = vec![0.0; 201];
+    for (j, &(wt, mean, sigma)) in components.iter().enumerate() {
+        let g = Gaussian { mean: mean * 1e3, sigma: sigma * 1e3, n: 0 };
+        let curve: Vec<[f64; 2]> = (0..=200)
+            .map(|k| {
+                let x = p.x.0 + (p.x.1 - p.x.0) * k as f64 / 200.0;
+                let y = wt * g.pdf(x);
+                sum[k] += y;
+                [x, y.min(top)]
+            })
+            .collect();
+        svg.polyline(&p, &curve, 1.5, colors[j % 3]);
+        svg.legend(90.0 + 200.0 * j as f64, 468.0, colors[j % 3], &format!("D{}: w {:.2}, mu {:.1} mm, sigma {:.1} mm", j + 1, wt, mean * 1e3, sigma * 1e3));
+    }
+    if components.len() > 1 {
+        let curve: Vec<[f64; 2]> = sum.iter().enumerate().map(|(k, y)| [p.x.0 + (p.x.1 - p.x.0) * k as f64 / 200.0, y.min(top)]).collect();
+        svg.polyline(&p, &curve, 1.0, "#222222");
+    }
+    svg.finish()
+}

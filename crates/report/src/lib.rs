@@ -5,4 +5,4 @@
 mod figures;
 pub mod svg;
 
-pub use figures::{calibration_figure, continuity_figure, section_figure, CalibrationFigure};
+pub use figures::{calibration_figure, continuity_figure, distance_figure, section_figure, CalibrationFigure};

@@ -1,3 +1,4 @@
+pub mod compare;
 pub mod calibrate;
 pub mod demo;
 pub mod fit_ellipse;
