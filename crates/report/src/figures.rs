@@ -195,7 +195,14 @@ pub fn distance_figure(title: &str, edges_m: &[f64], counts: &[u64], components:
     // probability density per mm
     let dens: Vec<f64> = counts.iter().map(|&c| c as f64 / (total * w)).collect();
     let top = dens.iter().copied().fold(1e-12, f64::max) * 1.15;
-    let p = Panel { left: 70.0, top: 40.0, width: 640.0, height: 380.0, x: (mm[0], *mm.last().unwrap_or(&1.0)), y: (0.0, top) };
+    let p = Panel {
+        left: 70.0,
+        top: 40.0,
+        width: 640.0,
+        height: 380.0,
+        x: (mm[0], *mm.last().unwrap_or(&1.0)),
+        y: (0.0, top),
+    };
     svg.axes(&p, "distance (mm)", "probability density (1/mm)", title);
     svg.bars(&p, &mm, &dens, "#9db4cc");
     let colors = ["#c0392b", "#27ae60", "#8e44ad"];
@@ -211,10 +218,16 @@ pub fn distance_figure(title: &str, edges_m: &[f64], counts: &[u64], components:
             })
             .collect();
         svg.polyline(&p, &curve, 1.5, colors[j % 3]);
-        svg.legend(90.0 + 200.0 * j as f64, 468.0, colors[j % 3], &format!("D{}: w {:.2}, mu {:.1} mm, sigma {:.1} mm", j + 1, wt, mean * 1e3, sigma * 1e3));
+        svg.legend(
+            90.0 + 200.0 * j as f64,
+            468.0,
+            colors[j % 3],
+            &format!("D{}: w {:.2}, mu {:.1} mm, sigma {:.1} mm", j + 1, wt, mean * 1e3, sigma * 1e3),
+        );
     }
     if components.len() > 1 {
-        let curve: Vec<[f64; 2]> = sum.iter().enumerate().map(|(k, y)| [p.x.0 + (p.x.1 - p.x.0) * k as f64 / 200.0, y.min(top)]).collect();
+        let curve: Vec<[f64; 2]> =
+            sum.iter().enumerate().map(|(k, y)| [p.x.0 + (p.x.1 - p.x.0) * k as f64 / 200.0, y.min(top)]).collect();
         svg.polyline(&p, &curve, 1.0, "#222222");
     }
     svg.finish()

@@ -19,7 +19,9 @@ use tunnelrecon_geometry::line_fit::fit_line;
 /// scale" = 2 x --cylinder-radius); py4dgeo's names: normal_radii,
 /// cylinder_radius, max_distance (= --max-depth), registration_error.
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  tunnelrecon compare mls.laz run/clouds/block-00.laz --method c2c --out c2c.laz --report c2c.json\n  tunnelrecon compare mls.laz run/clouds/block-00.laz --method m3c2 --profile run/profile.json --normal-radius 0.1 --cylinder-radius 0.05 --max-depth 0.3 --out m3c2.laz --report m3c2.json")]
+#[command(
+    after_help = "Examples:\n  tunnelrecon compare mls.laz run/clouds/block-00.laz --method c2c --out c2c.laz --report c2c.json\n  tunnelrecon compare mls.laz run/clouds/block-00.laz --method m3c2 --profile run/profile.json --normal-radius 0.1 --cylinder-radius 0.05 --max-depth 0.3 --out m3c2.laz --report m3c2.json"
+)]
 pub struct Args {
     /// the reference cloud (e.g. the MLS cloud)
     reference: PathBuf,
@@ -62,7 +64,7 @@ pub struct Args {
     #[arg(long)]
     profile: Option<PathBuf>,
     /// M3C2: orient normals toward this point: X,Y,Z
-    #[arg(long, value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     orient_toward: Option<Vec<f64>>,
     /// M3C2: mean/std (default) or median/IQR
     #[arg(long, value_enum, default_value = "mean")]
@@ -94,30 +96,50 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                 Some(k) => LocalModel::Plane { k },
                 None => LocalModel::None,
             };
-            let d = c2c(&reference, &compared, &C2cParams { model, max_distance_m: a.max_distance }).map_err(|e| BadInput(e.to_string()))?;
+            let d = c2c(&reference, &compared, &C2cParams { model, max_distance_m: a.max_distance })
+                .map_err(|e| BadInput(e.to_string()))?;
             let t_w = Instant::now();
-            let mut w = create(&a.out, WriteOptions { extras: vec![ExtraDim::new("c2c_distance", ExtraType::F64, "C2C distance (m)")], ..Default::default() })?;
+            let mut w = create(
+                &a.out,
+                WriteOptions {
+                    extras: vec![ExtraDim::new("c2c_distance", ExtraType::F64, "C2C distance (m)")],
+                    ..Default::default()
+                },
+            )?;
             w.write(&compared_chunk, &[&d])?;
             w.finish()?;
             tracing::info!("wrote {} in {:.1} s", a.out.display(), t_w.elapsed().as_secs_f64());
-            (d, serde_json::json!({"method": "c2c", "local_model": a.plane_k.map(|k| format!("least-squares plane of {k} neighbours")).unwrap_or("nearest point".into()), "max_distance_m": a.max_distance}))
+            (
+                d,
+                serde_json::json!({"method": "c2c", "local_model": a.plane_k.map(|k| format!("least-squares plane of {k} neighbours")).unwrap_or("nearest point".into()), "max_distance_m": a.max_distance}),
+            )
         }
         Method::M3c2 => {
             let core = match &a.core_points {
                 Some(p) => read_all(p)?.to_rows(),
                 None => {
                     if !(a.core_spacing > 0.0) {
-                        return Err(BadInput(format!("--core-spacing {} must be a positive distance in metres", a.core_spacing)).into());
+                        return Err(BadInput(format!(
+                            "--core-spacing {} must be a positive distance in metres",
+                            a.core_spacing
+                        ))
+                        .into());
                     }
                     subsample(&reference, a.core_spacing)
                 }
             };
             let orientation = if let Some(v) = &a.orient_toward {
+                if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+                    return Err(BadInput(format!("--orient-toward needs X,Y,Z (three numbers), got {v:?}")).into());
+                }
                 Orientation::TowardPoint([v[0], v[1], v[2]])
             } else if let Some(p) = &a.profile {
                 let text = std::fs::read_to_string(p).map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
-                let j: serde_json::Value = serde_json::from_str(&text).map_err(|e| BadInput(format!("{}: not a profile.json: {e}", p.display())))?;
-                let v3 = |v: &serde_json::Value| -> Option<[f64; 3]> { Some([v[0].as_f64()?, v[1].as_f64()?, v[2].as_f64()?]) };
+                let j: serde_json::Value = serde_json::from_str(&text)
+                    .map_err(|e| BadInput(format!("{}: not a profile.json: {e}", p.display())))?;
+                let v3 = |v: &serde_json::Value| -> Option<[f64; 3]> {
+                    Some([v[0].as_f64()?, v[1].as_f64()?, v[2].as_f64()?])
+                };
                 match (v3(&j["axis"]["origin_world"]), v3(&j["axis"]["axis"])) {
                     (Some(point), Some(direction)) => Orientation::TowardAxis { point, direction },
                     _ => return Err(BadInput(format!("{}: no axis.origin_world / axis.axis", p.display())).into()),
@@ -187,9 +209,19 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let s = summarize(&values, 60);
     if let Some(rp) = &a.report {
         let j = serde_json::json!({"reference": a.reference, "compared": a.compared, "params": params, "summary": s, "timing_s": {"read": t_read, "compute": t_compute}, "n_reference": reference.len(), "n_compared": compared.len()});
-        std::fs::write(rp, serde_json::to_string_pretty(&j)?).map_err(|e| BadInput(format!("{}: {e}", rp.display())))?;
-        let comps: Vec<(f64, f64, f64)> = s.mixture.as_ref().map(|m| m.components.iter().map(|c| (c.weight, c.mean, c.sigma)).collect()).unwrap_or_default();
-        let svg = tunnelrecon_report::distance_figure(&format!("{} distances, {} values", params["method"].as_str().unwrap_or(""), s.n), &s.histogram_edges_m, &s.histogram_counts, &comps);
+        std::fs::write(rp, serde_json::to_string_pretty(&j)?)
+            .map_err(|e| BadInput(format!("{}: {e}", rp.display())))?;
+        let comps: Vec<(f64, f64, f64)> = s
+            .mixture
+            .as_ref()
+            .map(|m| m.components.iter().map(|c| (c.weight, c.mean, c.sigma)).collect())
+            .unwrap_or_default();
+        let svg = tunnelrecon_report::distance_figure(
+            &format!("{} distances, {} values", params["method"].as_str().unwrap_or(""), s.n),
+            &s.histogram_edges_m,
+            &s.histogram_counts,
+            &comps,
+        );
         std::fs::write(rp.with_extension("svg"), svg).map_err(|e| BadInput(format!("{}: {e}", rp.display())))?;
     }
     if !quiet {
@@ -207,7 +239,13 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         );
         if let Some(m) = &s.mixture {
             for (k, c) in m.components.iter().enumerate() {
-                println!("  D{}: weight {:.3}, mean {:.2} mm, sigma {:.2} mm", k + 1, c.weight, c.mean * 1e3, c.sigma * 1e3);
+                println!(
+                    "  D{}: weight {:.3}, mean {:.2} mm, sigma {:.2} mm",
+                    k + 1,
+                    c.weight,
+                    c.mean * 1e3,
+                    c.sigma * 1e3
+                );
             }
         }
     }

@@ -20,7 +20,7 @@ pub struct Args {
     /// points file
     file: PathBuf,
     /// only points within this angular sector about the centre (degrees, ccw from +x): FROM,TO
-    #[arg(long, value_delimiter = ',', num_args = 2, allow_hyphen_values = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     sector: Option<Vec<f64>>,
     /// always use the plain orthogonal-distance fit of all points
     #[arg(long)]
@@ -28,6 +28,11 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(s) = &a.sector {
+        if s.len() != 2 || s.iter().any(|x| !x.is_finite()) {
+            return Err(BadInput(format!("--sector needs FROM,TO in degrees (two numbers), got {s:?}")).into());
+        }
+    }
     let cloud = read_all(&a.file)?;
     let zs: Vec<f64> = cloud.z.clone();
     let flat = zs.iter().all(|z| (*z - zs[0]).abs() < 1e-9);

@@ -1,5 +1,5 @@
-pub mod compare;
 pub mod calibrate;
+pub mod compare;
 pub mod demo;
 pub mod fit_ellipse;
 pub mod ortho;
