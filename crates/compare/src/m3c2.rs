@@ -139,16 +139,32 @@ fn aggregate(v: &mut [f64], how: Aggregate) -> (f64, f64) {
     }
 }
 
+/// The projections on the normal of the points in the cylinder of radius
+/// `r` and half-length `depth` around the normal through `c`. A long
+/// cylinder is searched as slabs of about its radius (fewer candidates than
+/// one big sphere); each slab keeps the half-open range of `along` it
+/// covers, so every point counts once and the result is the textbook
+/// cylinder `|along| <= depth`, `radial <= r`.
 fn cylinder(tree: &KdTree, pts: &[P3], c: P3, n: P3, r: f64, depth: f64) -> Vec<f64> {
-    tree.within(c, (r * r + depth * depth).sqrt())
-        .into_iter()
-        .filter_map(|nb| {
+    let slabs = (depth / r).ceil().max(1.0) as usize;
+    let h = depth / slabs as f64; // half-thickness of a slab
+    let mut out = Vec::new();
+    for k in 0..slabs {
+        let mid = -depth + (2 * k + 1) as f64 * h;
+        let (lo, hi) = (mid - h, mid + h);
+        let last = k + 1 == slabs;
+        let q = [c[0] + mid * n[0], c[1] + mid * n[1], c[2] + mid * n[2]];
+        for nb in tree.within(q, (r * r + h * h).sqrt()) {
             let d = sub(pts[nb.index], c);
             let along = dot(d, n);
             let radial2 = dot(d, d) - along * along;
-            (along.abs() <= depth && radial2 <= r * r).then_some(along)
-        })
-        .collect()
+            let in_slab = along >= lo && (along < hi || (last && along <= hi));
+            if in_slab && along.abs() <= depth && radial2 <= r * r {
+                out.push(along);
+            }
+        }
+    }
+    out
 }
 
 /// M3C2 distances at the core points, in their order.
@@ -284,6 +300,22 @@ mod tests {
         let good: Vec<&M3c2Point> = good.into_iter().map(|(x, _)| x).collect();
         let mean: f64 = good.iter().map(|x| x.distance_m).sum::<f64>() / good.len() as f64;
         assert!((mean - 0.005).abs() < 0.0002, "{mean}");
+        // the slab search is the textbook cylinder: brute force agrees
+        for (x, c) in r.iter().zip(&core).take(200) {
+            if !x.distance_m.is_finite() {
+                continue;
+            }
+            let n = x.normal;
+            let count = reference
+                .iter()
+                .filter(|q| {
+                    let d = sub(**q, *c);
+                    let a = dot(d, n);
+                    a.abs() <= p.max_depth_m && dot(d, d) - a * a <= p.cylinder_radius_m * p.cylinder_radius_m
+                })
+                .count();
+            assert_eq!(count as u32, x.n1);
+        }
         // a core point far from both clouds has no data, not zero
         let far = m3c2(&reference, &compared, &[[0.0, 2.0, 0.0]], &p).unwrap();
         assert!(far[0].distance_m.is_nan() && far[0].n1 == 0);

@@ -60,8 +60,9 @@ pub fn summarize(values: &[f64], bins: usize) -> Summary {
     for x in &v {
         counts[(((x - lo) / w) as usize).min(bins - 1)] += 1;
     }
-    // the mixture on at most 100 000 values (every k-th, deterministic)
-    let stride = (n / 100_000).max(1);
+    // the mixture on at most 20 000 values (every k-th of the sorted values:
+    // deterministic, and it keeps the distribution's shape)
+    let stride = (n / 20_000).max(1);
     let sample: Vec<f64> = v.iter().step_by(stride).copied().collect();
     Summary {
         n,
