@@ -404,6 +404,20 @@ pub fn fit_profiles(
             moved = moved.max(axis_shift_m(bf, &nf, rmax, params.block_length_m));
             *bf = nf;
         }
+        tracing::info!(iteration, sections = fits.len(), axis_moved_mm = moved * 1e3, "profile: axis iteration");
+        for f in &fits {
+            tracing::debug!(
+                block = f.block,
+                section = f.section,
+                chainage_m = f.chainage_m,
+                a_m = f.a_m,
+                b_m = f.b_m,
+                rms_mm = f.rms_m * 1e3,
+                inliers = f.n_inliers,
+                points = f.n_points,
+                "profile: section"
+            );
+        }
         progress(Progress::Fitted { iteration, axis_moved_m: moved });
         if moved < params.axis_tolerance_m && iteration >= 2 && !partial {
             break;

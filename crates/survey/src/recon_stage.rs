@@ -154,6 +154,7 @@ pub fn reconstruct(
                 k0 = k1;
             }
             w.finish()?;
+            tracing::info!(image = %im.id, points = n, "reconstruct: image cloud written");
             summary.images.push((im.id.clone(), path, n));
         }
         if let Some(bw) = block_writer {
