@@ -12,6 +12,7 @@ use std::process::ExitCode;
 const EXAMPLES: &str = "\
 Examples:
   tunnelrecon demo                                     simulate a survey, run it, print the accuracy
+  tunnelrecon run survey.toml --out run/              every stage, resumable
   tunnelrecon profile survey.toml --out run/          fit the tunnel's cross-sections
   tunnelrecon calibrate survey.toml --out run/        calibrate every camera from its targets
   tunnelrecon reconstruct survey.toml --out run/      every pixel to 3D, stitched block clouds
@@ -44,6 +45,7 @@ enum Command {
     Reconstruct(commands::reconstruct::Args),
     Ortho(commands::ortho::Args),
     Compare(commands::compare::Args),
+    Run(commands::run::Args),
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
     Simulate(commands::simulate::Args),
@@ -79,6 +81,7 @@ fn main() -> ExitCode {
         Command::Reconstruct(a) => commands::reconstruct::run(a, quiet),
         Command::Ortho(a) => commands::ortho::run(a, quiet),
         Command::Compare(a) => commands::compare::run(a, quiet),
+        Command::Run(a) => commands::run::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),
         Command::Simulate(a) => commands::simulate::run(a, quiet),

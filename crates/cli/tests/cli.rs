@@ -698,3 +698,33 @@ fn compare_c2c_and_m3c2_with_bad_inputs() {
         &["no core point"],
     );
 }
+
+#[test]
+fn run_does_every_stage_then_nothing_and_redoes_what_is_missing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sim = tmp.path().join("sim");
+    let (code, _, err) = run(&["-q", "simulate", "--preset", "small", "--out", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let t = sim.join("survey.toml");
+    let out = tmp.path().join("run");
+    let (code, stdout, err) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!stdout.contains("skipped"), "{stdout}");
+    for f in ["profile.json", "calibration.csv", "clouds/block-00.laz", "ortho/block-00.tif", "compare/block-00.json"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("compare/block-00.json")).unwrap()).unwrap();
+    // the reconstruction sits on the MLS lining: M3C2 median within 2 mm
+    assert!(j["m3c2"]["summary"]["median_m"].as_f64().unwrap().abs() < 0.002, "{}", j["m3c2"]["summary"]);
+    // nothing changed: nothing done
+    let (code, stdout, _) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert_eq!(stdout.matches("up to date, skipped").count(), 5, "{stdout}");
+    // a missing output: only its stage again
+    std::fs::remove_file(out.join("ortho/block-00.json")).unwrap();
+    let (code, stdout, _) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert_eq!(stdout.matches("up to date, skipped").count(), 4, "{stdout}");
+    assert!(out.join("ortho/block-00.json").is_file());
+}

@@ -11,6 +11,7 @@ pub mod mapping;
 pub mod output;
 pub mod profile_stage;
 pub mod recon_stage;
+pub mod run_stage;
 pub mod rundir;
 pub mod targets;
 

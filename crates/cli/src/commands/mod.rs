@@ -5,5 +5,6 @@ pub mod fit_ellipse;
 pub mod ortho;
 pub mod profile;
 pub mod reconstruct;
+pub mod run;
 pub mod simulate;
 pub mod sor;

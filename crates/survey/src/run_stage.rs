@@ -1,0 +1,199 @@
+//! `run`: profile -> calibrate -> reconstruct (and stitch) -> ortho ->
+//! compare, resumable: a stage whose outputs are newer than its inputs and
+//! whose settings are unchanged is skipped (`force` redoes everything).
+//! Each finished stage leaves `DIR/.stages/<stage>.json` with a hash of its
+//! settings and the list of its outputs.
+
+use crate::output::write_atomic;
+use crate::{calibrate_stage, profile_stage, recon_stage, Survey, SurveyError};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::{Instant, SystemTime};
+use tunnelrecon_cloud::{read_all, DEFAULT_CHUNK};
+use tunnelrecon_compare::c2c::{c2c, C2cParams};
+use tunnelrecon_compare::m3c2::{m3c2, subsample, Aggregate, M3c2Params, Orientation};
+use tunnelrecon_compare::summary::summarize;
+
+/// What happened to one stage.
+#[derive(Debug, Clone)]
+pub struct StageReport {
+    /// stage name
+    pub stage: &'static str,
+    /// skipped because up to date
+    pub skipped: bool,
+    /// wall time (s)
+    pub seconds: f64,
+}
+
+fn mtime(p: &Path) -> Option<SystemTime> {
+    std::fs::metadata(p).and_then(|m| m.modified()).ok()
+}
+
+fn files_under(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .map(|r| r.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.is_file()).collect())
+        .unwrap_or_default()
+}
+
+fn fnv(s: &str) -> String {
+    format!("{:016x}", s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3)))
+}
+
+/// Whether a stage is up to date: its record exists with the same settings,
+/// every recorded output exists, and the oldest output is newer than the newest input.
+fn up_to_date(out: &Path, stage: &str, settings: &str, inputs: &[PathBuf]) -> bool {
+    let rec = out.join(".stages").join(format!("{stage}.json"));
+    let Ok(text) = std::fs::read_to_string(&rec) else { return false };
+    let Ok(j) = serde_json::from_str::<serde_json::Value>(&text) else { return false };
+    if j["settings"].as_str() != Some(&fnv(settings)) {
+        return false;
+    }
+    let outputs: Vec<PathBuf> =
+        j["outputs"].as_array().into_iter().flatten().filter_map(|v| v.as_str()).map(|s| out.join(s)).collect();
+    if outputs.is_empty() {
+        return false;
+    }
+    let Some(oldest_out) =
+        outputs.iter().map(|p| mtime(p)).collect::<Option<Vec<_>>>().and_then(|v| v.into_iter().min())
+    else {
+        return false;
+    };
+    let newest_in = inputs.iter().filter_map(|p| mtime(p)).max();
+    newest_in.is_none_or(|t| t <= oldest_out)
+}
+
+fn record(out: &Path, stage: &str, settings: &str, outputs: &[PathBuf]) -> Result<(), SurveyError> {
+    let rel: Vec<String> =
+        outputs.iter().filter_map(|p| p.strip_prefix(out).ok()).map(|p| p.to_string_lossy().into_owned()).collect();
+    let j =
+        json!({"stage": stage, "settings": fnv(settings), "outputs": rel, "tool_version": env!("CARGO_PKG_VERSION")});
+    write_atomic(
+        &out.join(".stages").join(format!("{stage}.json")),
+        serde_json::to_string_pretty(&j).expect("json").as_bytes(),
+    )
+}
+
+/// Run every stage that is not up to date.
+///
+/// # Errors
+/// The first stage that fails.
+pub fn run(
+    survey: &Survey,
+    out: &Path,
+    force: bool,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<StageReport>, SurveyError> {
+    let text = std::fs::read_to_string(&survey.path).unwrap_or_default();
+    let mut reports = Vec::new();
+    let mut step = |stage: &'static str,
+                    inputs: Vec<PathBuf>,
+                    f: &mut dyn FnMut() -> Result<Vec<PathBuf>, SurveyError>|
+     -> Result<(), SurveyError> {
+        let settings = format!("{stage}\n{text}");
+        if !force && up_to_date(out, stage, &settings, &inputs) {
+            reports.push(StageReport { stage, skipped: true, seconds: 0.0 });
+            return Ok(());
+        }
+        progress(stage);
+        let t = Instant::now();
+        let outputs = f()?;
+        record(out, stage, &settings, &outputs)?;
+        reports.push(StageReport { stage, skipped: false, seconds: t.elapsed().as_secs_f64() });
+        Ok(())
+    };
+    let mut inputs: Vec<PathBuf> = survey.cloud_files.clone();
+    inputs.push(survey.path.clone());
+    step("profile", inputs.clone(), &mut || {
+        profile_stage::run(survey, out, None, &|_| {})?;
+        Ok(vec![out.join("profile.json"), out.join("sections.csv"), out.join("blocks.csv")])
+    })?;
+    let mut cal_in = vec![out.join("profile.json"), survey.path.clone()];
+    cal_in.extend(survey.images.iter().filter_map(|i| i.targets.clone()));
+    step("calibrate", cal_in, &mut || {
+        calibrate_stage::run(survey, out, None, false, &|_| {})?;
+        let mut o: Vec<PathBuf> =
+            survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
+        o.push(out.join("calibration.csv"));
+        Ok(o)
+    })?;
+    let mut img_in: Vec<PathBuf> =
+        survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
+    img_in.extend(survey.images.iter().map(|i| i.file.clone()));
+    step("reconstruct", img_in.clone(), &mut || {
+        let s = recon_stage::reconstruct(survey, out, None, None, &|_, _, _| {})?;
+        let mut o: Vec<PathBuf> = s.images.iter().map(|x| x.1.clone()).collect();
+        o.extend(s.blocks.iter().map(|b| b.1.clone()));
+        Ok(o)
+    })?;
+    step("ortho", img_in, &mut || {
+        let r = recon_stage::ortho(survey, out, None, &|_, _, _| {})?;
+        Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
+    })?;
+    let block_clouds: Vec<PathBuf> = files_under(&out.join("clouds"))
+        .into_iter()
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("block-") && !n.to_string_lossy().ends_with(".json"))
+        })
+        .collect();
+    let mut cmp_in = block_clouds.clone();
+    cmp_in.extend(survey.cloud_files.iter().cloned());
+    step("compare", cmp_in, &mut || compare_blocks(survey, out, &block_clouds))?;
+    Ok(reports)
+}
+
+/// Each block's stitched cloud against the MLS cloud cropped to the block:
+/// C2C (the paper's Fig. 11) and M3C2 with normals toward the block axis
+/// (Fig. 12), into DIR/compare/block-<k>.json.
+fn compare_blocks(survey: &Survey, out: &Path, block_clouds: &[PathBuf]) -> Result<Vec<PathBuf>, SurveyError> {
+    let blocks = crate::rundir::load_blocks(out)?;
+    let mut mls = Vec::new();
+    for f in &survey.cloud_files {
+        mls.extend(read_all(f)?.to_rows());
+    }
+    let _ = DEFAULT_CHUNK;
+    let mut outputs = Vec::new();
+    for path in block_clouds {
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let Some(k) = name.strip_prefix("block-").and_then(|s| s.parse::<usize>().ok()) else { continue };
+        let Some(g) = blocks.iter().find(|b| b.block == k) else { continue };
+        let compared_all = read_all(path)?.to_rows();
+        // the reconstruction's chainage range, and the MLS cloud cropped to it
+        let cs: Vec<f64> = compared_all.iter().step_by(1000).map(|p| g.frame.chainage(*p)).collect();
+        let (c0, c1) = cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), c| (l.min(*c), h.max(*c)));
+        let reference: Vec<[f64; 3]> =
+            mls.iter().copied().filter(|p| (c0..=c1).contains(&g.frame.chainage(*p))).collect();
+        // the image cloud at ~1 cm for C2C (the MLS spacing is ~2 cm)
+        let compared = subsample(&compared_all, 0.01);
+        let d = c2c(&reference, &compared, &C2cParams::default()).map_err(|e| SurveyError::Value {
+            path: path.clone(),
+            key: "compare".into(),
+            message: e.to_string(),
+        })?;
+        let core = subsample(&reference, 0.1);
+        let p = M3c2Params {
+            normal_radius_m: 0.1,
+            cylinder_radius_m: 0.05,
+            max_depth_m: 0.3,
+            registration_error_m: 0.0,
+            orientation: Orientation::TowardAxis { point: g.frame.origin_world, direction: g.frame.axis },
+            aggregate: Aggregate::MeanStd,
+        };
+        let m = m3c2(&reference, &compared, &core, &p).map_err(|e| SurveyError::Value {
+            path: path.clone(),
+            key: "compare".into(),
+            message: e.to_string(),
+        })?;
+        let md: Vec<f64> = m.iter().map(|x| x.distance_m).collect();
+        let j = json!({
+            "block": k, "reference_points": reference.len(), "compared_points": compared.len(), "chainage_from_m": c0, "chainage_to_m": c1,
+            "c2c": {"params": {"local_model": "nearest point", "compared_subsample_m": 0.01}, "summary": summarize(&d, 60)},
+            "m3c2": {"params": {"normal_radius_m": 0.1, "cylinder_radius_m": 0.05, "max_depth_m": 0.3, "core_spacing_m": 0.1, "orientation": "toward the block axis"},
+                "significant": m.iter().filter(|x| x.significant).count(), "summary": summarize(&md, 60)},
+        });
+        let f = out.join("compare").join(format!("block-{k:02}.json"));
+        write_atomic(&f, serde_json::to_string_pretty(&j).expect("json").as_bytes())?;
+        outputs.push(f);
+    }
+    Ok(outputs)
+}
