@@ -34,7 +34,7 @@
 //! few metres (a shift of the sensor and a turn of its axis nearly cancel);
 //! mapping accuracy — read it on check targets — is what matters.
 
-use crate::model::{pixel_of_point, pixel_on_profile, AngleModel, Intrinsics, Pose};
+use crate::model::{pixel_on_profile, AngleModel, Intrinsics, Pose};
 use crate::resection::resect;
 use crate::CameraError;
 use serde::Serialize;
@@ -637,11 +637,6 @@ pub fn calibrate(
         time_ms: t0.elapsed().as_secs_f64() * 1e3,
         linear_model_gap_m,
     })
-}
-
-/// The pixel of a section point for a calibrated pose (for ortho inverse mapping).
-pub fn pixel_of(cam: &Intrinsics, pose: &Pose, p: P2) -> Option<f64> {
-    pixel_of_point(cam, pose, p)
 }
 
 #[cfg(test)]

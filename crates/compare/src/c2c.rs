@@ -8,7 +8,7 @@
 use crate::CompareError;
 use rayon::prelude::*;
 use tunnelrecon_cloud::kdtree::KdTree;
-use tunnelrecon_geometry::linalg::sym_eigen3;
+use tunnelrecon_geometry::line_fit::pca;
 use tunnelrecon_geometry::P3;
 
 /// The local model of C2C.
@@ -84,29 +84,11 @@ pub fn c2c(reference: &[P3], compared: &[P3], p: &C2cParams) -> Result<Vec<f64>,
 
 /// Distance of `q` to the least-squares plane of the points `idx`.
 fn plane_distance(pts: &[P3], idx: &[usize], q: P3) -> Option<f64> {
-    let n = idx.len() as f64;
-    let o = pts[idx[0]];
-    let mut m = [0.0; 3];
-    for &i in idx {
-        for k in 0..3 {
-            m[k] += (pts[i][k] - o[k]) / n;
-        }
-    }
-    let mut s = [[0.0; 3]; 3];
-    for &i in idx {
-        let d = [pts[i][0] - o[0] - m[0], pts[i][1] - o[1] - m[1], pts[i][2] - o[2] - m[2]];
-        for r in 0..3 {
-            for c in 0..3 {
-                s[r][c] += d[r] * d[c];
-            }
-        }
-    }
-    let e = sym_eigen3(&s);
+    let p = pca(idx.iter().map(|&i| pts[i]))?;
     // a plane needs two clear directions
-    (e[1].0 > 1e-12 * e[0].0.max(1e-300)).then(|| {
-        let nrm = e[2].1;
-        let d = [q[0] - o[0] - m[0], q[1] - o[1] - m[1], q[2] - o[2] - m[2]];
-        (d[0] * nrm[0] + d[1] * nrm[1] + d[2] * nrm[2]).abs()
+    (p.axes[1].0 > 1e-12 * p.axes[0].0.max(1e-300)).then(|| {
+        let (n, c) = (p.normal(), p.centroid);
+        ((q[0] - c[0]) * n[0] + (q[1] - c[1]) * n[1] + (q[2] - c[2]) * n[2]).abs()
     })
 }
 

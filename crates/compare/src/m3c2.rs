@@ -22,7 +22,7 @@ use crate::CompareError;
 use rayon::prelude::*;
 use serde::Serialize;
 use tunnelrecon_cloud::kdtree::KdTree;
-use tunnelrecon_geometry::linalg::sym_eigen3;
+use tunnelrecon_geometry::line_fit::pca;
 use tunnelrecon_geometry::v3::{dot, sub};
 use tunnelrecon_geometry::P3;
 
@@ -99,28 +99,12 @@ pub fn subsample(points: &[P3], spacing_m: f64) -> Vec<P3> {
         .collect()
 }
 
-fn normal_of(pts: &[P3], idx: &[usize], c: P3) -> Option<P3> {
+fn normal_of(pts: &[P3], idx: &[usize]) -> Option<P3> {
     if idx.len() < 3 {
         return None;
     }
-    let n = idx.len() as f64;
-    let mut m = [0.0; 3];
-    for &i in idx {
-        for k in 0..3 {
-            m[k] += (pts[i][k] - c[k]) / n;
-        }
-    }
-    let mut s = [[0.0; 3]; 3];
-    for &i in idx {
-        let d = [pts[i][0] - c[0] - m[0], pts[i][1] - c[1] - m[1], pts[i][2] - c[2] - m[2]];
-        for r in 0..3 {
-            for q in 0..3 {
-                s[r][q] += d[r] * d[q];
-            }
-        }
-    }
-    let e = sym_eigen3(&s);
-    (e[1].0 > 0.0).then_some(e[2].1)
+    let p = pca(idx.iter().map(|&i| pts[i]))?;
+    (p.axes[1].0 > 0.0).then_some(p.normal())
 }
 
 fn aggregate(v: &mut [f64], how: Aggregate) -> (f64, f64) {
@@ -199,7 +183,7 @@ pub fn m3c2(reference: &[P3], compared: &[P3], core: &[P3], p: &M3c2Params) -> R
         .par_iter()
         .map(|&c| {
             let nb: Vec<usize> = t1.within(c, p.normal_radius_m).into_iter().map(|n| n.index).collect();
-            let Some(mut n) = normal_of(reference, &nb, c) else {
+            let Some(mut n) = normal_of(reference, &nb) else {
                 return M3c2Point {
                     distance_m: f64::NAN,
                     lod95_m: f64::NAN,

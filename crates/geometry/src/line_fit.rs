@@ -18,22 +18,35 @@ pub struct Line3 {
     pub eigenvalues: [f64; 3],
 }
 
-/// Fit a line to points (optionally weighted). Coordinates are centred on
-/// the first point before accumulation to keep precision at UTM scale.
-///
-/// # Errors
-/// Fewer than 2 points or all points coincident.
-pub fn fit_line(points: &[P3]) -> Result<Line3, GeometryError> {
-    if points.len() < 2 {
-        return Err(GeometryError::TooFewPoints { n: points.len(), min: 2 });
+/// Principal axes of a point set: centroid and the eigenvalues (descending)
+/// and unit eigenvectors of its scatter matrix / n. The PCA behind the
+/// tunnel axis, M3C2 normals and local planes.
+#[derive(Debug, Clone, Copy)]
+pub struct Pca {
+    /// centroid
+    pub centroid: P3,
+    /// `(eigenvalue, eigenvector)`, eigenvalues descending (m^2)
+    pub axes: [(f64, P3); 3],
+}
+
+impl Pca {
+    /// The direction of least spread: a plane's normal.
+    pub fn normal(&self) -> P3 {
+        self.axes[2].1
     }
-    let o = points[0];
-    let n = points.len() as f64;
-    let mut m = [0.0; 3];
-    for p in points {
+}
+
+/// PCA of the points (at least one). Coordinates are centred on the first
+/// point before accumulation to keep precision at UTM scale.
+pub fn pca<I: Iterator<Item = P3> + Clone>(points: I) -> Option<Pca> {
+    let mut it = points.clone();
+    let o = it.next()?;
+    let (mut m, mut n) = ([0.0; 3], 0.0);
+    for p in points.clone() {
         for k in 0..3 {
             m[k] += p[k] - o[k];
         }
+        n += 1.0;
     }
     let m = m.map(|v| v / n);
     let mut s = [[0.0; 3]; 3];
@@ -45,15 +58,22 @@ pub fn fit_line(points: &[P3]) -> Result<Line3, GeometryError> {
             }
         }
     }
-    let e = sym_eigen3(&s);
-    if !(e[0].0 > 0.0) {
+    Some(Pca { centroid: [o[0] + m[0], o[1] + m[1], o[2] + m[2]], axes: sym_eigen3(&s) })
+}
+
+/// Fit a line to points: the centroid and the principal direction.
+///
+/// # Errors
+/// Fewer than 2 points or all points coincident.
+pub fn fit_line(points: &[P3]) -> Result<Line3, GeometryError> {
+    if points.len() < 2 {
+        return Err(GeometryError::TooFewPoints { n: points.len(), min: 2 });
+    }
+    let p = pca(points.iter().copied()).ok_or(GeometryError::TooFewPoints { n: 0, min: 2 })?;
+    if !(p.axes[0].0 > 0.0) {
         return Err(GeometryError::Degenerate { reason: "all points coincide".into() });
     }
-    Ok(Line3 {
-        point: [o[0] + m[0], o[1] + m[1], o[2] + m[2]],
-        direction: e[0].1,
-        eigenvalues: [e[0].0, e[1].0, e[2].0],
-    })
+    Ok(Line3 { point: p.centroid, direction: p.axes[0].1, eigenvalues: [p.axes[0].0, p.axes[1].0, p.axes[2].0] })
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@ use tunnelrecon_camera::model::pixel_on_profile;
 use tunnelrecon_camera::{
     calibrate, AngleModel, CalibrationParams, CalibrationResult, Direction, Intrinsics, Target, TargetRole,
 };
-use tunnelrecon_raster::tiff_info;
+use tunnelrecon_raster::{tiff_info, TiffInfo};
 
 /// The camera model of a survey camera.
 pub fn intrinsics(c: &Camera) -> Intrinsics {
@@ -41,11 +41,11 @@ pub fn intrinsics(c: &Camera) -> Intrinsics {
     }
 }
 
-/// The image's size, checked against its camera: `(pixels, lines)`.
+/// The image's size and depth, checked against its camera (height = pixels, width = lines).
 ///
 /// # Errors
 /// Unreadable or unsupported TIFF, a height that is not the camera's pixel count, a wrong bit depth.
-pub fn image_size(survey: &Survey, im: &Image) -> Result<(u32, u32), SurveyError> {
+pub fn image_size(survey: &Survey, im: &Image) -> Result<TiffInfo, SurveyError> {
     let cam = &survey.cameras[&im.camera];
     let info = tiff_info(&im.file)?;
     if info.height != cam.pixels {
@@ -64,7 +64,7 @@ pub fn image_size(survey: &Survey, im: &Image) -> Result<(u32, u32), SurveyError
             });
         }
     }
-    Ok((info.height, info.width))
+    Ok(info)
 }
 
 /// Calibrate every image (or one) of the survey into `out_dir`.
@@ -146,7 +146,8 @@ fn calibrate_image(
 ) -> Result<(CalibrationResult, Vec<Target>), SurveyError> {
     let cam = intrinsics(&survey.cameras[&im.camera]);
     cam.validate().map_err(|source| SurveyError::Calibration { image: im.id.clone(), source })?;
-    let (pixels, lines) = image_size(survey, im)?;
+    let info = image_size(survey, im)?;
+    let (pixels, lines) = (info.height, info.width);
     let tpath = im.targets.as_ref().ok_or_else(|| SurveyError::Value {
         path: survey.path.clone(),
         key: format!("images.{}.targets", im.id),

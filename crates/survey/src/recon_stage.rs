@@ -117,7 +117,8 @@ pub fn reconstruct(
         };
         let mut block_points = 0u64;
         for (m, im) in images.iter().enumerate() {
-            let (pixels, lines) = image_size(survey, im)?;
+            let info = image_size(survey, im)?;
+            let (pixels, lines) = (info.height, info.width);
             let raster = read_tiff(&im.file)?;
             let norm = Normaliser::new(&raster, survey.output.flatten_illumination);
             let path = clouds.join(format!("{}.{ext}", im.id));
@@ -213,8 +214,8 @@ pub fn ortho(
         let mut bits = 8;
         let (mut c_lo, mut c_hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (im, s) in images.iter().zip(&sensors) {
-            let (_, lines) = image_size(survey, im)?;
-            let info = tunnelrecon_raster::tiff_info(&im.file)?;
+            let info = image_size(survey, im)?;
+            let lines = info.width;
             bits = bits.max(info.bits);
             let (a, b) = (s.chainage_of_line(-0.5), s.chainage_of_line(lines as f64 - 0.5));
             c_lo = c_lo.min(a.min(b));

@@ -9,7 +9,7 @@ use crate::{calibrate_stage, profile_stage, recon_stage, Survey, SurveyError};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime};
-use tunnelrecon_cloud::{read_all, DEFAULT_CHUNK};
+use tunnelrecon_cloud::read_all;
 use tunnelrecon_compare::c2c::{c2c, C2cParams};
 use tunnelrecon_compare::m3c2::{m3c2, subsample, Aggregate, M3c2Params, Orientation};
 use tunnelrecon_compare::summary::summarize;
@@ -151,7 +151,6 @@ fn compare_blocks(survey: &Survey, out: &Path, block_clouds: &[PathBuf]) -> Resu
     for f in &survey.cloud_files {
         mls.extend(read_all(f)?.to_rows());
     }
-    let _ = DEFAULT_CHUNK;
     let mut outputs = Vec::new();
     for path in block_clouds {
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();

@@ -2,6 +2,7 @@ use crate::exit::BadInput;
 use anyhow::Result;
 use std::path::PathBuf;
 use tunnelrecon_cloud::read_all;
+use tunnelrecon_geometry::line_fit::pca;
 use tunnelrecon_geometry::odf::{self, OdfParams};
 use tunnelrecon_geometry::robust::{self, RobustParams};
 use tunnelrecon_geometry::{halir_flusser, BlockFrame, P2};
@@ -34,24 +35,13 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     let cloud = read_all(&a.file)?;
-    let zs: Vec<f64> = cloud.z.clone();
-    let flat = zs.iter().all(|z| (*z - zs[0]).abs() < 1e-9);
+    let flat = cloud.z.iter().all(|z| (*z - cloud.z[0]).abs() < 1e-9);
     let (xy, frame): (Vec<P2>, Option<BlockFrame>) = if flat {
         ((0..cloud.len()).map(|i| [cloud.x[i], cloud.y[i]]).collect(), None)
     } else {
         let rows = cloud.to_rows();
-        let n = rows.len() as f64;
-        let c = rows.iter().fold([0.0; 3], |s, p| [s[0] + p[0] / n, s[1] + p[1] / n, s[2] + p[2] / n]);
-        let mut s = [[0.0; 3]; 3];
-        for p in &rows {
-            let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
-            for r in 0..3 {
-                for k in 0..3 {
-                    s[r][k] += d[r] * d[k];
-                }
-            }
-        }
-        let normal = tunnelrecon_geometry::linalg::sym_eigen3(&s)[2].1;
+        let p = pca(rows.iter().copied()).ok_or_else(|| BadInput(format!("{}: no points", a.file.display())))?;
+        let (c, normal) = (p.centroid, p.normal());
         let normal = if normal[0] < 0.0 || (normal[0] == 0.0 && normal[1] < 0.0) { normal.map(|v| -v) } else { normal };
         let f = BlockFrame::new(c, normal, 0.0).map_err(|_| {
             BadInput(format!("{}: the points lie in a horizontal plane; give x,y columns instead", a.file.display()))
