@@ -66,6 +66,22 @@ impl KdTree {
             .collect()
     }
 
+    /// Visit every indexed point within `radius_m` of `p`, in no particular
+    /// order, as its index and its offset from `from` (no allocation: the
+    /// offsets come from the tree's own copy of the points, which is also
+    /// kinder to the cache than indexing the caller's slice). Offsets from
+    /// one `from` are bit-identical across queries.
+    pub fn for_each_within(&self, p: [f64; 3], radius_m: f64, from: [f64; 3], mut f: impl FnMut(usize, [f64; 3])) {
+        let o = self.local(from);
+        self.tree
+            .query(&self.local(p))
+            .within::<SquaredEuclidean<f64>>(radius_m * radius_m)
+            .unsorted()
+            .with_points()
+            .without_distances()
+            .visit(|r| f(r.item as usize, [r.point[0] - o[0], r.point[1] - o[1], r.point[2] - o[2]]));
+    }
+
     /// All indexed points within `radius_m`, in no particular order.
     pub fn within(&self, p: [f64; 3], radius_m: f64) -> Vec<Neighbour> {
         self.tree
@@ -110,6 +126,22 @@ mod tests {
             ];
             let n = tree.nearest(q);
             assert_eq!(n.distance_m, brute(&pts, q));
+        }
+        // the visitor sees exactly the points of `within`, with their offsets
+        for _ in 0..200 {
+            let q = [350_000.0 + rng.uniform(0.0, 0.8), 4_800_000.0 + rng.uniform(0.0, 1.0), 501.0];
+            let mut a: Vec<usize> = tree.within(q, 0.7).iter().map(|n| n.index).collect();
+            let mut b = Vec::new();
+            tree.for_each_within(q, 0.7, q, |i, d| {
+                let e = [pts[i][0] - q[0], pts[i][1] - q[1], pts[i][2] - q[2]];
+                assert!((0..3).all(|k| (d[k] - e[k]).abs() < 1e-9));
+                b.push(i);
+            });
+            a.sort_unstable();
+            b.sort_unstable();
+            assert_eq!(a, b);
+            let brute_n = pts.iter().filter(|p| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>() <= 0.49).count();
+            assert_eq!(a.len(), brute_n);
         }
         let k = tree.nearest_n(pts[17], 5);
         assert_eq!(k[0].distance_m, 0.0);

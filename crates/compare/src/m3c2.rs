@@ -22,7 +22,7 @@ use crate::CompareError;
 use rayon::prelude::*;
 use serde::Serialize;
 use tunnelrecon_cloud::kdtree::KdTree;
-use tunnelrecon_geometry::line_fit::pca;
+use tunnelrecon_geometry::linalg::sym_eigen3;
 use tunnelrecon_geometry::v3::{dot, sub};
 use tunnelrecon_geometry::P3;
 
@@ -50,10 +50,14 @@ pub enum Aggregate {
 }
 
 /// Parameters of [`m3c2`].
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct M3c2Params {
-    /// radius of the normal estimation (m)
-    pub normal_radius_m: f64,
+    /// radii of the normal estimation (m): one radius, or several for
+    /// multi-scale normals (Lague et al. 2013, 4.1.2): at each core point the
+    /// normal of the radius where the reference is most planar, planarity
+    /// `(l2 - l3) / l1` of the covariance eigenvalues `l1 >= l2 >= l3`
+    /// (py4dgeo's criterion; on a tie the first radius listed)
+    pub normal_radii_m: Vec<f64>,
     /// radius of the projection cylinder (m)
     pub cylinder_radius_m: f64,
     /// half-length of the cylinder along the normal (m)
@@ -79,6 +83,8 @@ pub struct M3c2Point {
     pub n2: u32,
     /// the normal
     pub normal: P3,
+    /// the normal radius used (m), NaN without a normal
+    pub normal_radius_m: f64,
     /// |distance| > LoD95
     pub significant: bool,
     /// spread of the reference projections (m)
@@ -99,12 +105,48 @@ pub fn subsample(points: &[P3], spacing_m: f64) -> Vec<P3> {
         .collect()
 }
 
-fn normal_of(pts: &[P3], idx: &[usize]) -> Option<P3> {
-    if idx.len() < 3 {
+/// The normal of the reference points within `r` of `c`: the smallest
+/// principal axis of their covariance (moments accumulated in the visitor,
+/// relative to `c`, so nothing is allocated).
+/// Returns the normal and the planarity `(l2 - l3) / l1`.
+fn normal_at(tree: &KdTree, c: P3, r: f64) -> Option<(P3, f64)> {
+    let (mut n, mut m, mut s) = (0usize, [0.0; 3], [[0.0; 3]; 3]);
+    tree.for_each_within(c, r, c, |_, d| {
+        n += 1;
+        for i in 0..3 {
+            m[i] += d[i];
+            for j in i..3 {
+                s[i][j] += d[i] * d[j];
+            }
+        }
+    });
+    if n < 3 {
         return None;
     }
-    let p = pca(idx.iter().map(|&i| pts[i]))?;
-    (p.axes[1].0 > 0.0).then_some(p.normal())
+    let nf = n as f64;
+    let m = m.map(|v| v / nf);
+    let mut cov = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in i..3 {
+            cov[i][j] = s[i][j] / nf - m[i] * m[j];
+            cov[j][i] = cov[i][j];
+        }
+    }
+    let axes = sym_eigen3(&cov);
+    (axes[1].0 > 0.0).then(|| (axes[2].1, (axes[1].0 - axes[2].0.max(0.0)) / axes[0].0))
+}
+
+/// The normal of the most planar of the radii (the first on a tie).
+fn multiscale_normal(tree: &KdTree, c: P3, radii: &[f64]) -> Option<(P3, f64)> {
+    let mut best: Option<(P3, f64, f64)> = None;
+    for &r in radii {
+        if let Some((n, planarity)) = normal_at(tree, c, r) {
+            if best.is_none_or(|b| planarity > b.2) {
+                best = Some((n, r, planarity));
+            }
+        }
+    }
+    best.map(|(n, r, _)| (n, r))
 }
 
 fn aggregate(v: &mut [f64], how: Aggregate) -> (f64, f64) {
@@ -129,26 +171,26 @@ fn aggregate(v: &mut [f64], how: Aggregate) -> (f64, f64) {
 /// one big sphere); each slab keeps the half-open range of `along` it
 /// covers, so every point counts once and the result is the textbook
 /// cylinder `|along| <= depth`, `radial <= r`.
-fn cylinder(tree: &KdTree, pts: &[P3], c: P3, n: P3, r: f64, depth: f64) -> Vec<f64> {
+fn cylinder(tree: &KdTree, c: P3, n: P3, r: f64, depth: f64, out: &mut Vec<f64>) {
+    out.clear();
     let slabs = (depth / r).ceil().max(1.0) as usize;
     let h = depth / slabs as f64; // half-thickness of a slab
-    let mut out = Vec::new();
     for k in 0..slabs {
         let mid = -depth + (2 * k + 1) as f64 * h;
         let (lo, hi) = (mid - h, mid + h);
         let last = k + 1 == slabs;
         let q = [c[0] + mid * n[0], c[1] + mid * n[1], c[2] + mid * n[2]];
-        for nb in tree.within(q, (r * r + h * h).sqrt()) {
-            let d = sub(pts[nb.index], c);
+        // offsets from c, the same bits in every slab, so a point on a slab
+        // boundary lands in exactly one
+        tree.for_each_within(q, (r * r + h * h).sqrt(), c, |_, d| {
             let along = dot(d, n);
             let radial2 = dot(d, d) - along * along;
             let in_slab = along >= lo && (along < hi || (last && along <= hi));
             if in_slab && along.abs() <= depth && radial2 <= r * r {
                 out.push(along);
             }
-        }
+        });
     }
-    out
 }
 
 /// M3C2 distances at the core points, in their order.
@@ -156,8 +198,18 @@ fn cylinder(tree: &KdTree, pts: &[P3], c: P3, n: P3, r: f64, depth: f64) -> Vec<
 /// # Errors
 /// Empty clouds, non-positive radii.
 pub fn m3c2(reference: &[P3], compared: &[P3], core: &[P3], p: &M3c2Params) -> Result<Vec<M3c2Point>, CompareError> {
-    for (name, v) in
-        [("normal radius", p.normal_radius_m), ("cylinder radius", p.cylinder_radius_m), ("max depth", p.max_depth_m)]
+    if p.normal_radii_m.is_empty() {
+        return Err(CompareError::Parameter {
+            name: "normal radius",
+            value: f64::NAN,
+            expected: "at least one normal radius",
+        });
+    }
+    for (name, v) in p
+        .normal_radii_m
+        .iter()
+        .map(|&r| ("normal radius", r))
+        .chain([("cylinder radius", p.cylinder_radius_m), ("max depth", p.max_depth_m)])
     {
         if !(v > 0.0 && v.is_finite()) {
             return Err(CompareError::Parameter {
@@ -181,60 +233,65 @@ pub fn m3c2(reference: &[P3], compared: &[P3], core: &[P3], p: &M3c2Params) -> R
     }
     Ok(core
         .par_iter()
-        .map(|&c| {
-            let nb: Vec<usize> = t1.within(c, p.normal_radius_m).into_iter().map(|n| n.index).collect();
-            let Some(mut n) = normal_of(reference, &nb) else {
-                return M3c2Point {
-                    distance_m: f64::NAN,
-                    lod95_m: f64::NAN,
-                    n1: 0,
-                    n2: 0,
-                    normal: [f64::NAN; 3],
-                    significant: false,
-                    spread1_m: f64::NAN,
-                    spread2_m: f64::NAN,
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(a, b), &c| {
+                let Some((mut n, used)) = multiscale_normal(&t1, c, &p.normal_radii_m) else {
+                    return M3c2Point {
+                        distance_m: f64::NAN,
+                        lod95_m: f64::NAN,
+                        n1: 0,
+                        n2: 0,
+                        normal: [f64::NAN; 3],
+                        normal_radius_m: f64::NAN,
+                        significant: false,
+                        spread1_m: f64::NAN,
+                        spread2_m: f64::NAN,
+                    };
                 };
-            };
-            let toward = match p.orientation {
-                Orientation::TowardPoint(q) => sub(q, c),
-                Orientation::TowardAxis { point, direction } => {
-                    let t = dot(sub(c, point), direction) / dot(direction, direction);
-                    sub([point[0] + t * direction[0], point[1] + t * direction[1], point[2] + t * direction[2]], c)
+                let toward = match p.orientation {
+                    Orientation::TowardPoint(q) => sub(q, c),
+                    Orientation::TowardAxis { point, direction } => {
+                        let t = dot(sub(c, point), direction) / dot(direction, direction);
+                        sub([point[0] + t * direction[0], point[1] + t * direction[1], point[2] + t * direction[2]], c)
+                    }
+                };
+                if dot(n, toward) < 0.0 {
+                    n = n.map(|v| -v);
                 }
-            };
-            if dot(n, toward) < 0.0 {
-                n = n.map(|v| -v);
-            }
-            let mut a = cylinder(&t1, reference, c, n, p.cylinder_radius_m, p.max_depth_m);
-            let mut b = cylinder(&t2, compared, c, n, p.cylinder_radius_m, p.max_depth_m);
-            let (n1, n2) = (a.len() as u32, b.len() as u32);
-            if n1 == 0 || n2 == 0 {
-                return M3c2Point {
-                    distance_m: f64::NAN,
-                    lod95_m: f64::NAN,
+                cylinder(&t1, c, n, p.cylinder_radius_m, p.max_depth_m, a);
+                cylinder(&t2, c, n, p.cylinder_radius_m, p.max_depth_m, b);
+                let (n1, n2) = (a.len() as u32, b.len() as u32);
+                if n1 == 0 || n2 == 0 {
+                    return M3c2Point {
+                        distance_m: f64::NAN,
+                        lod95_m: f64::NAN,
+                        n1,
+                        n2,
+                        normal: n,
+                        normal_radius_m: used,
+                        significant: false,
+                        spread1_m: f64::NAN,
+                        spread2_m: f64::NAN,
+                    };
+                }
+                let (m1, s1) = aggregate(a, p.aggregate);
+                let (m2, s2) = aggregate(b, p.aggregate);
+                let d = m2 - m1;
+                let lod = 1.96 * ((s1 * s1 / n1 as f64 + s2 * s2 / n2 as f64).sqrt() + p.registration_error_m);
+                M3c2Point {
+                    distance_m: d,
+                    lod95_m: lod,
                     n1,
                     n2,
                     normal: n,
-                    significant: false,
-                    spread1_m: f64::NAN,
-                    spread2_m: f64::NAN,
-                };
-            }
-            let (m1, s1) = aggregate(&mut a, p.aggregate);
-            let (m2, s2) = aggregate(&mut b, p.aggregate);
-            let d = m2 - m1;
-            let lod = 1.96 * ((s1 * s1 / n1 as f64 + s2 * s2 / n2 as f64).sqrt() + p.registration_error_m);
-            M3c2Point {
-                distance_m: d,
-                lod95_m: lod,
-                n1,
-                n2,
-                normal: n,
-                significant: d.abs() > lod,
-                spread1_m: s1,
-                spread2_m: s2,
-            }
-        })
+                    normal_radius_m: used,
+                    significant: d.abs() > lod,
+                    spread1_m: s1,
+                    spread2_m: s2,
+                }
+            },
+        )
         .collect())
 }
 
@@ -262,7 +319,7 @@ mod tests {
         let compared = ring(4.995, &mut rng);
         let core = subsample(&reference, 0.5);
         let p = M3c2Params {
-            normal_radius_m: 0.3,
+            normal_radii_m: vec![0.3],
             cylinder_radius_m: 0.15,
             max_depth_m: 0.5,
             registration_error_m: 0.0,
@@ -303,6 +360,43 @@ mod tests {
         // a core point far from both clouds has no data, not zero
         let far = m3c2(&reference, &compared, &[[0.0, 2.0, 0.0]], &p).unwrap();
         assert!(far[0].distance_m.is_nan() && far[0].n1 == 0);
-        assert!(m3c2(&reference, &compared, &core, &M3c2Params { cylinder_radius_m: 0.0, ..p }).is_err());
+        assert!(m3c2(&reference, &compared, &core, &M3c2Params { cylinder_radius_m: 0.0, ..p.clone() }).is_err());
+        assert!(m3c2(&reference, &compared, &core, &M3c2Params { normal_radii_m: vec![], ..p.clone() }).is_err());
+        assert!(m3c2(&reference, &compared, &core, &M3c2Params { normal_radii_m: vec![0.3, -1.0], ..p }).is_err());
+    }
+
+    /// Multi-scale normals: on a plane with a step, the small radius sees
+    /// the step's corner as a crease and the large one averages it away;
+    /// where the plane is flat and rough at small scale, the larger radius is
+    /// more planar. The chosen radius is, by brute force, the one of highest
+    /// planarity.
+    #[test]
+    fn multiscale_normal_picks_the_most_planar_radius() {
+        let mut rng = Rng::new(9);
+        // a plane z = 0 roughened at a 2 cm wavelength
+        let pts: Vec<P3> = (0..60_000)
+            .map(|_| {
+                let (x, y) = (rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+                [x, y, 0.004 * (x * 300.0).sin() + rng.gauss(0.0, 0.0005)]
+            })
+            .collect();
+        let tree = KdTree::new(&pts).unwrap();
+        let radii = [0.01, 0.05, 0.2];
+        for c in [[0.0, 0.0, 0.0], [0.3, -0.2, 0.0], [-0.5, 0.5, 0.0]] {
+            let (n, r) = multiscale_normal(&tree, c, &radii).unwrap();
+            let brute = |r: f64| {
+                let nb: Vec<P3> = pts
+                    .iter()
+                    .filter(|p| (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>() <= r * r)
+                    .copied()
+                    .collect();
+                let a = tunnelrecon_geometry::line_fit::pca(nb.into_iter()).unwrap().axes;
+                (a[1].0 - a[2].0) / a[0].0
+            };
+            let best = radii.iter().copied().max_by(|a, b| brute(*a).total_cmp(&brute(*b))).unwrap();
+            assert_eq!(r, best);
+            assert_eq!(r, 0.2, "the widest radius smooths the roughness");
+            assert!(n[2].abs() > 0.999, "{n:?}");
+        }
     }
 }

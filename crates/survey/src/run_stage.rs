@@ -171,7 +171,7 @@ fn compare_blocks(survey: &Survey, out: &Path, block_clouds: &[PathBuf]) -> Resu
         })?;
         let core = subsample(&reference, 0.1);
         let p = M3c2Params {
-            normal_radius_m: 0.1,
+            normal_radii_m: vec![0.1],
             cylinder_radius_m: 0.05,
             max_depth_m: 0.3,
             registration_error_m: 0.0,

@@ -48,9 +48,10 @@ pub struct Args {
     /// M3C2: spacing of the default core points (m)
     #[arg(long, default_value_t = 0.1)]
     core_spacing: f64,
-    /// M3C2: radius of the normal estimation (m)
-    #[arg(long, default_value_t = 0.1)]
-    normal_radius: f64,
+    /// M3C2: radius of the normal estimation (m); several, comma-separated,
+    /// for multi-scale normals (per core point the most planar radius)
+    #[arg(long, value_delimiter = ',', default_value = "0.1")]
+    normal_radius: Vec<f64>,
     /// M3C2: radius of the projection cylinder (m)
     #[arg(long, default_value_t = 0.05)]
     cylinder_radius: f64,
@@ -90,6 +91,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let compared = compared_chunk.to_rows();
     let t_read = t0.elapsed().as_secs_f64();
     let t = Instant::now();
+    let t_compute;
     let (values, params) = match a.method {
         Method::C2c => {
             let model = match a.plane_k {
@@ -98,6 +100,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             };
             let d = c2c(&reference, &compared, &C2cParams { model, max_distance_m: a.max_distance })
                 .map_err(|e| BadInput(e.to_string()))?;
+            t_compute = t.elapsed().as_secs_f64();
             let t_w = Instant::now();
             let mut w = create(
                 &a.out,
@@ -149,7 +152,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                 Orientation::TowardAxis { point: l.point, direction: l.direction }
             };
             let p = M3c2Params {
-                normal_radius_m: a.normal_radius,
+                normal_radii_m: a.normal_radius.clone(),
                 cylinder_radius_m: a.cylinder_radius,
                 max_depth_m: a.max_depth,
                 registration_error_m: a.registration_error,
@@ -159,7 +162,9 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                     AggregateArg::Median => Aggregate::MedianIqr,
                 },
             };
+            let t_alg = Instant::now();
             let r = m3c2(&reference, &compared, &core, &p).map_err(|e| BadInput(e.to_string()))?;
+            t_compute = t_alg.elapsed().as_secs_f64();
             if r.iter().all(|x| x.distance_m.is_nan()) {
                 return Err(BadInput(format!(
                     "no core point has points of both clouds in its cylinder (radius {} m, depth {} m): the clouds do not overlap there, or the radii are too small",
@@ -181,6 +186,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                 col(&|x| x.normal[1]),
                 col(&|x| x.normal[2]),
                 col(&|x| x.significant as u8 as f64),
+                col(&|x| x.normal_radius_m),
             ];
             let extras = vec![
                 ExtraDim::new("m3c2_distance", ExtraType::F64, "M3C2 distance (m)"),
@@ -191,6 +197,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                 ExtraDim::new("ny", ExtraType::F32, "normal y"),
                 ExtraDim::new("nz", ExtraType::F32, "normal z"),
                 ExtraDim::new("significant", ExtraType::U8, "|distance| > lod95"),
+                ExtraDim::new("normal_radius", ExtraType::F32, "normal radius used (m)"),
             ];
             let mut w = create(&a.out, WriteOptions { extras, ..Default::default() })?;
             let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
@@ -199,16 +206,16 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             let significant = r.iter().filter(|x| x.significant).count();
             (
                 cols[0].clone(),
-                serde_json::json!({"method": "m3c2", "core_points": core.len(), "normal_radius_m": a.normal_radius, "cylinder_radius_m": a.cylinder_radius, "max_depth_m": a.max_depth, "registration_error_m": a.registration_error,
+                serde_json::json!({"method": "m3c2", "core_points": core.len(), "normal_radii_m": a.normal_radius, "cylinder_radius_m": a.cylinder_radius, "max_depth_m": a.max_depth, "registration_error_m": a.registration_error,
                     "aggregate": match a.aggregate { AggregateArg::Mean => "mean/std", AggregateArg::Median => "median/iqr" }, "significant": significant,
                     "radii_note": "radii; CloudCompare's dialog uses diameters (2x)"}),
             )
         }
     };
-    let t_compute = t.elapsed().as_secs_f64();
+    let t_write = t.elapsed().as_secs_f64() - t_compute;
     let s = summarize(&values, 60);
     if let Some(rp) = &a.report {
-        let j = serde_json::json!({"reference": a.reference, "compared": a.compared, "params": params, "summary": s, "timing_s": {"read": t_read, "compute": t_compute}, "n_reference": reference.len(), "n_compared": compared.len()});
+        let j = serde_json::json!({"reference": a.reference, "compared": a.compared, "params": params, "summary": s, "timing_s": {"read": t_read, "compute": t_compute, "write_and_core_points": t_write}, "n_reference": reference.len(), "n_compared": compared.len()});
         std::fs::write(rp, serde_json::to_string_pretty(&j)?)
             .map_err(|e| BadInput(format!("{}: {e}", rp.display())))?;
         let comps: Vec<(f64, f64, f64)> = s
