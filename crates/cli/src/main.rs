@@ -18,6 +18,8 @@ Examples:
   tunnelrecon reconstruct survey.toml --out run/      every pixel to 3D, stitched block clouds
   tunnelrecon ortho survey.toml --out run/            developed orthophotos at 1 mm/px
   tunnelrecon compare mls.laz run/clouds/block-00.laz --method c2c --out c2c.laz --report c2c.json
+  tunnelrecon measure --run run/ --image lw-cam01-b00 --pixels cracks.csv --out meas/
+                                                       pixels to 3D, crack widths in mm
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
   tunnelrecon simulate --preset small --out sim/        a survey with its ground truth
@@ -45,6 +47,7 @@ enum Command {
     Reconstruct(commands::reconstruct::Args),
     Ortho(commands::ortho::Args),
     Compare(commands::compare::Args),
+    Measure(commands::measure::Args),
     Run(commands::run::Args),
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
@@ -81,6 +84,7 @@ fn main() -> ExitCode {
         Command::Reconstruct(a) => commands::reconstruct::run(a, quiet),
         Command::Ortho(a) => commands::ortho::run(a, quiet),
         Command::Compare(a) => commands::compare::run(a, quiet),
+        Command::Measure(a) => commands::measure::run(a, quiet),
         Command::Run(a) => commands::run::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),

@@ -602,6 +602,84 @@ fn paper_rig_check_pixels_within_3_mm_median_10_mm_p95() {
     assert!(errs.len() > 500);
     assert!(median <= 0.003, "median {:.2} mm", median * 1e3);
     assert!(p95 <= 0.010, "p95 {:.2} mm", p95 * 1e3);
+
+    // measurements on the same rig (issue 7): cracks of known widths in
+    // both orientations, their lengths, the gauge, the square
+    use tunnelrecon_survey::measure_stage::{run as measure, Request, Target};
+    let truth_crack = |id: &str| truth["cracks"].as_array().unwrap().iter().find(|c| c["id"] == id).unwrap().clone();
+    let images: Vec<String> = survey.images.iter().map(|i| i.id.clone()).collect();
+    let mut checked = 0;
+    let mut gauge = Vec::new();
+    for id in &images {
+        let pixels = sim.join(format!("truth/pixels/{id}.csv"));
+        let text = std::fs::read_to_string(&pixels).unwrap();
+        let mut squares: Vec<String> = text
+            .lines()
+            .filter_map(|l| l.rsplit(',').next())
+            .filter(|p| p.starts_with("square-"))
+            .map(String::from)
+            .collect();
+        squares.dedup();
+        let req = Request {
+            run_dir: out.clone(),
+            target: Target::Image(id.clone()),
+            pixels,
+            out: tmp.path().join(format!("meas-{id}")),
+            squares,
+            contrast: None,
+        };
+        let (m, _) = measure(&req).unwrap();
+        for p in &m.polylines {
+            if let Some((sides, diags)) = &p.square {
+                eprintln!(
+                    "{id} square {}: sides {:?} mm, diagonals {:?} mm",
+                    p.name,
+                    sides.map(|v| v * 1e3),
+                    diags.map(|v| v * 1e3)
+                );
+                for v in sides {
+                    assert!((v - 0.2).abs() < 0.002, "square side {:.2} mm", v * 1e3);
+                }
+                for v in diags {
+                    assert!((v - 0.2 * 2f64.sqrt()).abs() < 0.002, "square diagonal {:.2} mm", v * 1e3);
+                }
+                checked += 1;
+                continue;
+            }
+            let w = p.widths.as_ref().unwrap();
+            if let Some(bar) = p.name.strip_prefix("gauge-") {
+                let true_mm: f64 = bar.trim_end_matches("mm").parse().unwrap();
+                gauge.push((true_mm, w.mean_m * 1e3, w.footprint_m * 1e3));
+                continue;
+            }
+            let t = truth_crack(&p.name);
+            let (tw, tl) = (t["width_mm"].as_f64().unwrap(), t["length_3d_m"].as_f64().unwrap());
+            eprintln!(
+                "{id} crack {}: true {tw} mm, measured {:.2} +- {:.2} mm (footprint {:.2} mm); length {:.4} m vs {:.4} m",
+                p.name,
+                w.mean_m * 1e3,
+                w.std_m * 1e3,
+                w.footprint_m * 1e3,
+                p.length_m,
+                tl
+            );
+            assert!((p.length_m - tl).abs() <= 0.01 * tl, "{}: length {} vs {}", p.name, p.length_m, tl);
+            if tw >= 1.0 {
+                assert!((w.mean_m * 1e3 - tw).abs() <= 0.3, "{}: width {:.2} mm vs {tw} mm", p.name, w.mean_m * 1e3);
+            }
+            checked += 1;
+        }
+    }
+    gauge.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for g in &gauge {
+        eprintln!("gauge bar {} mm: measured {:.2} mm (footprint {:.2} mm)", g.0, g.1, g.2);
+    }
+    // the smallest bar from which every wider one is measured within 0.3 mm
+    let reliable =
+        gauge.iter().enumerate().find(|(k, _)| gauge[*k..].iter().all(|g| (g.1 - g.0).abs() <= 0.3)).map(|(_, g)| g.0);
+    eprintln!("smallest reliably measured gauge bar: {reliable:?} mm");
+    assert!(reliable.is_some_and(|w| w <= 1.6), "the paper measures the 1.6 mm bar to 0.1-0.3 mm");
+    assert!(checked >= 25, "{checked} polylines checked");
 }
 
 #[test]

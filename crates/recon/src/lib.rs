@@ -10,9 +10,11 @@
 //!   vector per row plus one per column.
 //! - [`stitch`]: which image sees each part of the lining finest.
 //! - [`ortho`]: the developed orthophoto of a block.
+//! - [`measure`]: pixels to world, lengths, crack widths (mm), the square check.
 
 mod error;
 pub mod mapping;
+pub mod measure;
 pub mod ortho;
 pub mod sensor;
 pub mod stitch;

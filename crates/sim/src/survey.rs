@@ -384,7 +384,13 @@ impl Scenario {
                     }
                     let gs = s0 + span * 0.75;
                     let gc = c_lo + clen * 0.45;
-                    f.plates.push(Rect { sigma0_m: gs - 0.01, sigma1_m: gs + 0.23, c0_m: gc - 0.01, c1_m: gc + 0.06 });
+                    // a white card with 25 mm of margin around the bars
+                    f.plates.push(Rect {
+                        sigma0_m: gs - 0.025,
+                        sigma1_m: gs + 0.245,
+                        c0_m: gc - 0.025,
+                        c1_m: gc + 0.075,
+                    });
                     let mut s = gs;
                     for w in GAUGE_BARS_MM {
                         f.marks.push(Rect { sigma0_m: s, sigma1_m: s + w * 1e-3, c0_m: gc, c1_m: gc + 0.05 });
@@ -509,6 +515,11 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
         }
         write_file(&out.join(format!("targets/{}.csv", im.id)), csv.as_bytes())?;
     }
+    // the features' true pixels, one measure pixel file per image
+    for im in &s.images {
+        let csv = feature_pixels(s, &table, im);
+        write_file(&out.join(format!("truth/pixels/{}.csv", im.id)), csv.as_bytes())?;
+    }
     write_file(&out.join("survey.toml"), survey_toml(s, &cloud_files).as_bytes())?;
     let truth = truth_json(s, &table, targets_truth);
     write_file(&out.join("truth/truth.json"), serde_json::to_string_pretty(&truth).expect("serializable").as_bytes())?;
@@ -518,6 +529,38 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
         images: s.images.iter().map(|i| i.id.clone()).collect(),
         targets: n_targets,
     })
+}
+
+/// The true (noise-free) pixels of the features an image sees whole, as a
+/// `measure` pixel file: each crack's vertices (polyline = the crack id),
+/// each gauge bar's centreline at 5 mm steps 5 mm in from its ends
+/// (polyline `gauge-<width>mm`, on the image that holds the gauge), the
+/// square's corners in order around it (polyline `square-<n>`).
+pub fn feature_pixels(s: &Scenario, table: &ArcTable, im: &ImageSpec) -> String {
+    let mut csv = String::from("# true pixels of the simulated features (truth/truth.json has their widths and lengths)\nid,image_row,image_col,polyline\n");
+    let mut emit = |name: &str, pts: &[[f64; 2]]| {
+        let px: Option<Vec<(f64, f64)>> = pts.iter().map(|p| true_pixel_of(s, table, im, p[0], p[1])).collect();
+        if let Some(px) = px {
+            for (j, (i, k)) in px.iter().enumerate() {
+                let _ = writeln!(csv, "{name}.{j},{i:.3},{k:.3},{name}");
+            }
+        }
+    };
+    for k in &s.features.cracks {
+        emit(&k.id, &k.polyline);
+    }
+    for (n, m) in s.features.marks.iter().enumerate() {
+        let w = m.sigma1_m - m.sigma0_m;
+        if (m.c1_m - m.c0_m - 0.05).abs() < 1e-9 {
+            let sc = 0.5 * (m.sigma0_m + m.sigma1_m);
+            let pts: Vec<[f64; 2]> = (0..=8).map(|q| [sc, m.c0_m + 0.005 + 0.005 * q as f64]).collect();
+            emit(&format!("gauge-{:.1}mm", w * 1e3), &pts);
+        } else if (w - 0.2).abs() < 1e-9 {
+            let c = [[m.sigma0_m, m.c0_m], [m.sigma1_m, m.c0_m], [m.sigma1_m, m.c1_m], [m.sigma0_m, m.c1_m]];
+            emit(&format!("square-{n}"), &c);
+        }
+    }
+    csv
 }
 
 fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {

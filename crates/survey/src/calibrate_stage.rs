@@ -194,6 +194,7 @@ fn write_sensor(
     let first = geom.to_world([r.pose.x_s_m, r.pose.y_s_m], r.chainage_start_m);
     let j = json!({
         "image": im.id, "camera": im.camera, "block": im.block,
+        "image_file": std::fs::canonicalize(&im.file).unwrap_or_else(|_| im.file.clone()),
         "x_s_m": r.pose.x_s_m, "y_s_m": r.pose.y_s_m, "theta_deg": r.pose.theta_rad.to_degrees(),
         "beta0_deg": b0, "beta1_deg": b1,
         "chainage_start_m": r.chainage_start_m, "line_step_m": r.line_step_m, "step_estimated": r.step_estimated,

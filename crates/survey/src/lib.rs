@@ -8,6 +8,7 @@ pub mod calibrate_stage;
 pub mod config;
 mod error;
 pub mod mapping;
+pub mod measure_stage;
 pub mod output;
 pub mod profile_stage;
 pub mod recon_stage;

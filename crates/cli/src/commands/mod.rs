@@ -2,6 +2,7 @@ pub mod calibrate;
 pub mod compare;
 pub mod demo;
 pub mod fit_ellipse;
+pub mod measure;
 pub mod ortho;
 pub mod profile;
 pub mod reconstruct;

@@ -1,0 +1,440 @@
+//! `measure`: pixels of a calibrated image (or of a block's orthophoto) to
+//! world points, polylines with their 3D length and crack widths, square
+//! checks; CSV, GeoJSON and PLY out.
+//!
+//! The pixel file: `id,image_row,image_col[,polyline]` (a header, then one
+//! pixel per line; `#` comments). Pixels with the same `polyline` value form
+//! a polyline in file order.
+
+use crate::output::write_atomic;
+use crate::SurveyError;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use tunnelrecon_geometry::P3;
+use tunnelrecon_recon::measure::{
+    crack_widths, length_m, square_check, CrackWidth, LineScanImage, OrthoImage, SurfaceImage,
+};
+use tunnelrecon_recon::ortho::OrthoGeometry;
+
+/// What the pixels are on.
+#[derive(Debug, Clone)]
+pub enum Target {
+    /// a calibrated image of the run, by id
+    Image(String),
+    /// the orthophoto of a block
+    Ortho(usize),
+}
+
+/// A `measure` request.
+#[derive(Debug, Clone)]
+pub struct Request {
+    /// the run folder
+    pub run_dir: PathBuf,
+    /// the image or orthophoto
+    pub target: Target,
+    /// the pixel file
+    pub pixels: PathBuf,
+    /// the output folder
+    pub out: PathBuf,
+    /// polylines that are square targets (four corners in order): checked, not measured as cracks
+    pub squares: Vec<String>,
+    /// the cracks' floor darkness, when known (else estimated per crack)
+    pub contrast: Option<f64>,
+}
+
+/// One pixel as read.
+#[derive(Debug, Clone)]
+pub struct PixelRow {
+    /// id
+    pub id: String,
+    /// row
+    pub row: f64,
+    /// column
+    pub col: f64,
+    /// polyline, if any
+    pub polyline: Option<String>,
+    /// line in the file
+    pub line: usize,
+}
+
+/// A measured polyline.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Polyline {
+    /// name
+    pub name: String,
+    /// world vertices
+    pub world: Vec<P3>,
+    /// 3D length (m)
+    pub length_m: f64,
+    /// crack widths (not for squares)
+    pub widths: Option<CrackWidth>,
+    /// square check: sides and diagonals (m)
+    pub square: Option<([f64; 4], [f64; 2])>,
+}
+
+/// What `measure` found.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Measurement {
+    /// the pixels and their world points
+    pub points: Vec<(String, f64, f64, Option<String>, P3)>,
+    /// the polylines
+    pub polylines: Vec<Polyline>,
+}
+
+/// Read the pixel file, checking it against an image of `rows` x `cols`.
+///
+/// # Errors
+/// Missing file, unknown or missing columns, bad numbers, duplicate ids,
+/// pixels outside the image — each naming the file and line.
+pub fn read_pixels(path: &Path, rows: u32, cols: u32) -> Result<Vec<PixelRow>, SurveyError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|source| SurveyError::Read { path: path.to_path_buf(), source })?;
+    let bad = |line: usize, m: String| SurveyError::Value {
+        path: path.to_path_buf(),
+        key: format!("line {line}"),
+        message: m,
+    };
+    let expected = "id,image_row,image_col[,polyline]";
+    let mut it = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let Some((hl, header)) = it.next() else {
+        return Err(bad(1, format!("empty; expected a header {expected}")));
+    };
+    let cols_h: Vec<String> = header.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
+    for c in &cols_h {
+        if !["id", "image_row", "image_col", "polyline"].contains(&c.as_str()) {
+            return Err(bad(hl + 1, format!("unknown column `{c}`; expected {expected}")));
+        }
+    }
+    let pos = |n: &str| cols_h.iter().position(|c| c == n);
+    let (Some(ci), Some(cr), Some(cc)) = (pos("id"), pos("image_row"), pos("image_col")) else {
+        return Err(bad(hl + 1, format!("the header needs the columns {expected}, found {header:?}")));
+    };
+    let cp = pos("polyline");
+    let mut seen = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for (n, l) in it {
+        let line = n + 1;
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        let need = [ci, cr, cc].into_iter().max().unwrap_or(0) + 1;
+        if f.len() < need || f.len() > cols_h.len() {
+            return Err(bad(line, format!("{} values, expected {} ({expected})", f.len(), cols_h.len())));
+        }
+        let num = |k: usize, name: &str| -> Result<f64, SurveyError> {
+            let v: f64 = f[k].parse().map_err(|_| bad(line, format!("{name} {:?} is not a number", f[k])))?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(bad(line, format!("{name} {:?} is not finite", f[k])))
+            }
+        };
+        let id = f[ci].to_string();
+        if id.is_empty() {
+            return Err(bad(line, "empty id".into()));
+        }
+        if !seen.insert(id.clone()) {
+            return Err(bad(line, format!("id {id:?} appears twice; ids must be unique")));
+        }
+        let (row, col) = (num(cr, "image_row")?, num(cc, "image_col")?);
+        if row < -0.5 || row > rows as f64 - 0.5 || col < -0.5 || col > cols as f64 - 0.5 {
+            return Err(bad(
+                line,
+                format!("pixel {id} (row {row}, col {col}) is outside the image ({rows} rows x {cols} columns)"),
+            ));
+        }
+        let polyline = cp.and_then(|k| f.get(k)).filter(|s| !s.is_empty()).map(|s| s.to_string());
+        out.push(PixelRow { id, row, col, polyline, line });
+    }
+    if out.is_empty() {
+        return Err(bad(hl + 1, "no pixels after the header".into()));
+    }
+    Ok(out)
+}
+
+fn measure_on(img: &dyn SurfaceImage, px: &[PixelRow], req: &Request) -> Result<Measurement, SurveyError> {
+    let mut points = Vec::new();
+    for p in px {
+        let w = img.world_of(p.row, p.col).ok_or_else(|| SurveyError::Value {
+            path: req.pixels.clone(),
+            key: format!("line {}", p.line),
+            message: format!(
+                "pixel {} (row {}, col {}) sees no lining (its ray misses the profile)",
+                p.id, p.row, p.col
+            ),
+        })?;
+        points.push((p.id.clone(), p.row, p.col, p.polyline.clone(), w));
+    }
+    // polylines in order of first appearance
+    let mut order: Vec<String> = Vec::new();
+    let mut groups: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for (k, p) in px.iter().enumerate() {
+        if let Some(name) = &p.polyline {
+            if !groups.contains_key(name) {
+                order.push(name.clone());
+            }
+            groups.entry(name.clone()).or_default().push(k);
+        }
+    }
+    for s in &req.squares {
+        match groups.get(s) {
+            None => {
+                return Err(SurveyError::Value {
+                    path: req.pixels.clone(),
+                    key: "polyline".into(),
+                    message: format!("--square {s}: no polyline of that name in the pixel file"),
+                })
+            }
+            Some(v) if v.len() != 4 => {
+                return Err(SurveyError::Value {
+                    path: req.pixels.clone(),
+                    key: format!("line {}", px[v[0]].line),
+                    message: format!("square {s} has {} corners; expected 4, in order around the square", v.len()),
+                })
+            }
+            _ => {}
+        }
+    }
+    let polylines = order
+        .iter()
+        .map(|name| {
+            let idx = &groups[name];
+            let world: Vec<P3> = idx.iter().map(|&k| points[k].4).collect();
+            let verts: Vec<[f64; 2]> = idx.iter().map(|&k| [px[k].row, px[k].col]).collect();
+            let is_square = req.squares.contains(name);
+            Polyline {
+                name: name.clone(),
+                length_m: length_m(&world),
+                widths: (!is_square && verts.len() >= 2).then(|| crack_widths(img, &verts, req.contrast)),
+                square: is_square.then(|| square_check(&[world[0], world[1], world[2], world[3]])),
+                world,
+            }
+        })
+        .collect();
+    Ok(Measurement { points, polylines })
+}
+
+fn mm(v: f64) -> String {
+    if v.is_finite() {
+        format!("{:.3}", v * 1e3)
+    } else {
+        String::new()
+    }
+}
+
+/// Write the outputs into `out` (atomically, each file).
+fn write_outputs(m: &Measurement, out: &Path, source: &str) -> Result<Vec<PathBuf>, SurveyError> {
+    let mut files = Vec::new();
+    let mut put = |name: &str, text: String| -> Result<(), SurveyError> {
+        let p = out.join(name);
+        write_atomic(&p, text.as_bytes())?;
+        files.push(p);
+        Ok(())
+    };
+    let mut s = String::from("id,image_row,image_col,polyline,x,y,z\n");
+    for (id, r, c, pl, w) in &m.points {
+        let _ = writeln!(s, "{id},{r},{c},{},{:.4},{:.4},{:.4}", pl.as_deref().unwrap_or(""), w[0], w[1], w[2]);
+    }
+    put("points.csv", s)?;
+    let mut s = String::from("polyline,n_vertices,length_m,width_mean_mm,width_std_mm,footprint_mm,contrast,kind\n");
+    for p in &m.polylines {
+        let (wm, ws, fp, k) = match &p.widths {
+            Some(w) => (
+                mm(w.mean_m),
+                mm(w.std_m),
+                mm(w.footprint_m),
+                if w.contrast.is_finite() { format!("{:.3}", w.contrast) } else { String::new() },
+            ),
+            None => Default::default(),
+        };
+        let kind = if p.square.is_some() { "square" } else { "crack" };
+        let _ = writeln!(s, "{},{},{:.4},{wm},{ws},{fp},{k},{kind}", p.name, p.world.len(), p.length_m);
+    }
+    put("polylines.csv", s)?;
+    let mut s = String::from("polyline,vertex,width_mm,peak_darkness,footprint_mm,centre_offset_mm,note\n");
+    for p in &m.polylines {
+        if let Some(w) = &p.widths {
+            for (j, v) in w.vertices.iter().enumerate() {
+                let pk = if v.peak_darkness.is_finite() { format!("{:.4}", v.peak_darkness) } else { String::new() };
+                let _ = writeln!(
+                    s,
+                    "{},{j},{},{pk},{},{},{}",
+                    p.name,
+                    mm(v.width_m),
+                    mm(v.footprint_m),
+                    mm(v.centre_offset_m),
+                    v.note.unwrap_or("")
+                );
+            }
+        }
+    }
+    put("widths.csv", s)?;
+    if m.polylines.iter().any(|p| p.square.is_some()) {
+        let mut s = String::from("polyline,side_1_mm,side_2_mm,side_3_mm,side_4_mm,diagonal_1_mm,diagonal_2_mm\n");
+        for p in &m.polylines {
+            if let Some((sd, dg)) = &p.square {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{},{},{}",
+                    p.name,
+                    mm(sd[0]),
+                    mm(sd[1]),
+                    mm(sd[2]),
+                    mm(sd[3]),
+                    mm(dg[0]),
+                    mm(dg[1])
+                );
+            }
+        }
+        put("squares.csv", s)?;
+    }
+    // GeoJSON: 3D LineStrings in the survey's world coordinates (a
+    // projected CRS, as the survey's; RFC 7946 readers that insist on WGS84
+    // need the CRS named by the user)
+    let features: Vec<serde_json::Value> = m
+        .polylines
+        .iter()
+        .map(|p| {
+            let mut props = serde_json::json!({"polyline": p.name, "n_vertices": p.world.len(), "length_m": p.length_m, "source": source});
+            if let Some(w) = &p.widths {
+                props["width_mean_mm"] = serde_json::json!(finite(w.mean_m * 1e3));
+                props["width_std_mm"] = serde_json::json!(finite(w.std_m * 1e3));
+                props["footprint_mm"] = serde_json::json!(finite(w.footprint_m * 1e3));
+                props["width_per_vertex_mm"] =
+                    serde_json::json!(w.vertices.iter().map(|v| finite(v.width_m * 1e3)).collect::<Vec<_>>());
+            }
+            if let Some((sd, dg)) = &p.square {
+                props["sides_mm"] = serde_json::json!(sd.map(|v| v * 1e3));
+                props["diagonals_mm"] = serde_json::json!(dg.map(|v| v * 1e3));
+            }
+            serde_json::json!({"type": "Feature", "geometry": {"type": "LineString", "coordinates": p.world}, "properties": props})
+        })
+        .collect();
+    let gj = serde_json::json!({"type": "FeatureCollection", "name": "tunnelrecon polylines", "features": features});
+    put("polylines.geojson", serde_json::to_string_pretty(&gj).expect("json"))?;
+    // PLY: the vertices and the polylines' edges (ASCII, double coordinates)
+    let nv: usize = m.polylines.iter().map(|p| p.world.len()).sum();
+    let ne: usize = m.polylines.iter().map(|p| p.world.len().saturating_sub(1)).sum();
+    let mut s = format!(
+        "ply\nformat ascii 1.0\ncomment tunnelrecon measure: polylines ({source})\nelement vertex {nv}\nproperty double x\nproperty double y\nproperty double z\nproperty int polyline\nelement edge {ne}\nproperty int vertex1\nproperty int vertex2\nend_header\n"
+    );
+    for (k, p) in m.polylines.iter().enumerate() {
+        for w in &p.world {
+            let _ = writeln!(s, "{:.4} {:.4} {:.4} {k}", w[0], w[1], w[2]);
+        }
+    }
+    let mut base = 0;
+    for p in &m.polylines {
+        for j in 1..p.world.len() {
+            let _ = writeln!(s, "{} {}", base + j - 1, base + j);
+        }
+        base += p.world.len();
+    }
+    put("polylines.ply", s)?;
+    Ok(files)
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// Run a measurement.
+///
+/// # Errors
+/// The run folder lacks the stage the target needs, the image id is not in
+/// the run, the pixel file is bad, an output cannot be written.
+pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
+    if let Some(c) = req.contrast {
+        if !(c > 0.0 && c <= 1.0) {
+            return Err(SurveyError::Value {
+                path: req.pixels.clone(),
+                key: "--crack-contrast".into(),
+                message: format!("{c}: expected the crack floor's relative darkness, in (0, 1]"),
+            });
+        }
+    }
+    let (m, source) = match &req.target {
+        Target::Image(id) => {
+            let sensor_path = req.run_dir.join("sensors").join(format!("{id}.json"));
+            if !sensor_path.exists() {
+                let mut known: Vec<String> = std::fs::read_dir(req.run_dir.join("sensors"))
+                    .map(|d| {
+                        d.filter_map(|e| e.ok())
+                            .filter_map(|e| {
+                                e.file_name().to_str().and_then(|n| n.strip_suffix(".json")).map(String::from)
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                known.sort();
+                return Err(SurveyError::Value {
+                    path: sensor_path,
+                    key: "--image".into(),
+                    message: if known.is_empty() {
+                        format!(
+                            "image {id:?} is not in the run: the calibrate stage has not run into {} (no sensors/)",
+                            req.run_dir.display()
+                        )
+                    } else {
+                        format!("image {id:?} is not in the run; the run's images: {}", known.join(", "))
+                    },
+                });
+            }
+            let sensor = crate::mapping::load_sensor(&req.run_dir, id)?;
+            let file = image_file_of(&sensor_path)?;
+            let raster = tunnelrecon_raster::read_tiff(&file).map_err(|e| SurveyError::Value {
+                path: file.clone(),
+                key: "image".into(),
+                message: e.to_string(),
+            })?;
+            if raster.height != sensor.camera.pixels {
+                return Err(SurveyError::Value {
+                    path: file,
+                    key: "image".into(),
+                    message: format!("{} rows, but the camera has {} pixels", raster.height, sensor.camera.pixels),
+                });
+            }
+            let px = read_pixels(&req.pixels, raster.height, raster.width)?;
+            let img = LineScanImage::new(&sensor, &raster);
+            (measure_on(&img, &px, req)?, format!("image {id}"))
+        }
+        Target::Ortho(k) => {
+            let jp = req.run_dir.join("ortho").join(format!("block-{k:02}.json"));
+            let text = std::fs::read_to_string(&jp).map_err(|_| SurveyError::Value {
+                path: jp.clone(),
+                key: "--ortho".into(),
+                message: format!(
+                    "no orthophoto of block {k} in the run: the ortho stage has not run into {}",
+                    req.run_dir.display()
+                ),
+            })?;
+            let g: OrthoGeometry = serde_json::from_str(&text).map_err(|e| SurveyError::Syntax {
+                path: jp.clone(),
+                message: format!("not an orthophoto record written by tunnelrecon: {e}"),
+            })?;
+            let tif = jp.with_extension("tif");
+            let raster = tunnelrecon_raster::read_tiff(&tif).map_err(|e| SurveyError::Value {
+                path: tif.clone(),
+                key: "ortho".into(),
+                message: e.to_string(),
+            })?;
+            let px = read_pixels(&req.pixels, raster.height, raster.width)?;
+            let img = OrthoImage::new(g, &raster);
+            (measure_on(&img, &px, req)?, format!("orthophoto of block {k}"))
+        }
+    };
+    let files = write_outputs(&m, &req.out, &source)?;
+    Ok((m, files))
+}
+
+/// The image file the calibrate stage recorded for an image.
+fn image_file_of(sensor_path: &Path) -> Result<PathBuf, SurveyError> {
+    let text = std::fs::read_to_string(sensor_path)
+        .map_err(|source| SurveyError::Read { path: sensor_path.to_path_buf(), source })?;
+    let j: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| SurveyError::Syntax { path: sensor_path.to_path_buf(), message: e.to_string() })?;
+    j["image_file"].as_str().map(PathBuf::from).ok_or_else(|| SurveyError::Value {
+        path: sensor_path.to_path_buf(),
+        key: "image_file".into(),
+        message: "missing: written by an older tunnelrecon; rerun `tunnelrecon calibrate`".into(),
+    })
+}
