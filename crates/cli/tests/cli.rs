@@ -494,6 +494,153 @@ fn reconstruct_and_ortho_are_metric_stitched_and_readable() {
     );
     assert!((side_c - 0.2).abs() < 0.002, "square along the chainage {:.2} mm", side_c * 1e3);
     assert!((side_s - 0.2).abs() < 0.002, "square along the lining {:.2} mm", side_s * 1e3);
+    // measure on an image: the simulated cracks' true pixels
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sim.join("truth/truth.json")).unwrap()).unwrap();
+    let meas = tmp.path().join("meas");
+    let px = sim.join("truth/pixels/lw-cam01-b00.csv");
+    let (code, stdout, err) = run(&[
+        "measure",
+        "--run",
+        o,
+        "--image",
+        "lw-cam01-b00",
+        "--pixels",
+        px.to_str().unwrap(),
+        "--out",
+        meas.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("L0-5"), "{stdout}");
+    let pl = std::fs::read_to_string(meas.join("polylines.csv")).unwrap();
+    assert!(pl.starts_with("polyline,n_vertices,length_m,width_mean_mm,width_std_mm"), "{pl}");
+    let mut n_cracks = 0;
+    for l in pl.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        let t = truth["cracks"].as_array().unwrap().iter().find(|c| c["id"] == f[0]).unwrap();
+        let (len, w, fp): (f64, f64, f64) = (f[2].parse().unwrap(), f[3].parse().unwrap(), f[5].parse().unwrap());
+        let (tl, tw) = (t["length_3d_m"].as_f64().unwrap(), t["width_mm"].as_f64().unwrap());
+        eprintln!("small preset {}: width {w} mm (true {tw}, footprint {fp} mm), length {len} m (true {tl:.4})", f[0]);
+        assert!((len - tl).abs() < 0.01 * tl, "{l}");
+        // 2 mm footprints here: widths of 1.5 footprints and more are resolved
+        if tw >= 1.5 * fp {
+            assert!((w - tw).abs() <= 0.3, "{l}");
+        }
+        n_cracks += 1;
+    }
+    assert_eq!(n_cracks, 6);
+    let pts = std::fs::read_to_string(meas.join("points.csv")).unwrap();
+    assert!(pts.starts_with("id,image_row,image_col,polyline,x,y,z\n") && pts.lines().count() == 1 + 6 * 21);
+    let gj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(meas.join("polylines.geojson")).unwrap()).unwrap();
+    assert_eq!(gj["features"][0]["geometry"]["type"], "LineString");
+    assert_eq!(gj["features"][0]["geometry"]["coordinates"][0].as_array().unwrap().len(), 3);
+    let ply = std::fs::read_to_string(meas.join("polylines.ply")).unwrap();
+    assert!(ply.contains("element vertex 126") && ply.contains("element edge 120"));
+    // measure on the ortho: the square's true corners, through the ortho's geometry
+    let g: tunnelrecon_recon::ortho::OrthoGeometry = serde_json::from_value(side.clone()).unwrap();
+    let mut csv = String::from("id,image_row,image_col,polyline\n");
+    for (j, c) in truth["squares"][0]["corners_world"].as_array().unwrap().iter().enumerate() {
+        let w: Vec<f64> = c.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let (r, col) = g.world_to_pixel([w[0], w[1], w[2]]);
+        csv.push_str(&format!("c{j},{r},{col},sq\n"));
+    }
+    let sq = tmp.path().join("square.csv");
+    std::fs::write(&sq, csv).unwrap();
+    let meas_o = tmp.path().join("meas-ortho");
+    let (code, stdout, err) = run(&[
+        "measure",
+        "--run",
+        o,
+        "--ortho",
+        "0",
+        "--pixels",
+        sq.to_str().unwrap(),
+        "--square",
+        "sq",
+        "--out",
+        meas_o.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let sqs = std::fs::read_to_string(meas_o.join("squares.csv")).unwrap();
+    let f: Vec<f64> = sqs.lines().nth(1).unwrap().split(',').skip(1).map(|v| v.parse().unwrap()).collect();
+    eprintln!("square on the ortho: {stdout}");
+    for v in &f[..4] {
+        assert!((v - 200.0).abs() < 2.0, "{sqs}");
+    }
+    for v in &f[4..] {
+        assert!((v - 282.843).abs() < 2.0, "{sqs}");
+    }
+    // bad inputs, each named
+    let bad = |name: &str, text: &str| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let m_out = tmp.path().join("meas-bad");
+    let mo = m_out.to_str().unwrap();
+    let p1 = bad("cols.csv", "id,image_row,image_col,colour\na,1,2,red\n");
+    assert_bad(
+        &["measure", "--run", o, "--image", "lw-cam01-b00", "--pixels", p1.to_str().unwrap(), "--out", mo],
+        &["cols.csv", "line 1", "unknown column `colour`", "id,image_row,image_col"],
+    );
+    let p2 = bad("outside.csv", "id,image_row,image_col\na,10,20\nb,5000,20\n");
+    assert_bad(
+        &["measure", "--run", o, "--image", "lw-cam01-b00", "--pixels", p2.to_str().unwrap(), "--out", mo],
+        &["outside.csv", "line 3", "outside the image", "2048 rows x 3000 columns"],
+    );
+    assert_bad(
+        &["measure", "--run", o, "--image", "nope-b00", "--pixels", p2.to_str().unwrap(), "--out", mo],
+        &["nope-b00", "not in the run", "lw-cam01-b00"],
+    );
+    let empty_run = tmp.path().join("empty-run");
+    std::fs::create_dir_all(&empty_run).unwrap();
+    assert_bad(
+        &[
+            "measure",
+            "--run",
+            empty_run.to_str().unwrap(),
+            "--image",
+            "lw-cam01-b00",
+            "--pixels",
+            p2.to_str().unwrap(),
+            "--out",
+            mo,
+        ],
+        &["calibrate stage has not run"],
+    );
+    assert_bad(
+        &[
+            "measure",
+            "--run",
+            empty_run.to_str().unwrap(),
+            "--ortho",
+            "0",
+            "--pixels",
+            p2.to_str().unwrap(),
+            "--out",
+            mo,
+        ],
+        &["ortho stage has not run"],
+    );
+    let p3 = bad("tri.csv", "id,image_row,image_col,polyline\na,10,20,t\nb,20,20,t\nc,20,30,t\n");
+    assert_bad(
+        &[
+            "measure",
+            "--run",
+            o,
+            "--image",
+            "lw-cam01-b00",
+            "--pixels",
+            p3.to_str().unwrap(),
+            "--square",
+            "t",
+            "--out",
+            mo,
+        ],
+        &["tri.csv", "3 corners", "expected 4"],
+    );
+    assert!(!m_out.exists(), "nothing written on bad input");
     // texture continuity across every seam: both images, resampled on the same
     // ortho row just below the seam, agree (correlation along the chainage)
     for seam in side["seams"].as_array().unwrap() {
