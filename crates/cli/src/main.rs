@@ -12,7 +12,7 @@ use std::process::ExitCode;
 const EXAMPLES: &str = "\
 Examples:
   tunnelrecon demo                                     simulate a survey, run it, print the accuracy
-  tunnelrecon run survey.toml --out run/              every stage, resumable
+  tunnelrecon run survey.toml --out run/              every stage, resumable, then run/report.html
   tunnelrecon profile survey.toml --out run/          fit the tunnel's cross-sections
   tunnelrecon calibrate survey.toml --out run/        calibrate every camera from its targets
   tunnelrecon reconstruct survey.toml --out run/      every pixel to 3D, stitched block clouds
@@ -48,6 +48,7 @@ enum Command {
     Ortho(commands::ortho::Args),
     Compare(commands::compare::Args),
     Measure(commands::measure::Args),
+    Report(commands::report::Args),
     Run(commands::run::Args),
     FitEllipse(commands::fit_ellipse::Args),
     Sor(commands::sor::Args),
@@ -85,6 +86,7 @@ fn main() -> ExitCode {
         Command::Ortho(a) => commands::ortho::run(a, quiet),
         Command::Compare(a) => commands::compare::run(a, quiet),
         Command::Measure(a) => commands::measure::run(a, quiet),
+        Command::Report(a) => commands::report::run(a, quiet),
         Command::Run(a) => commands::run::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),
         Command::Sor(a) => commands::sor::run(a, quiet),

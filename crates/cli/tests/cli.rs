@@ -260,7 +260,20 @@ fn demo_simulates_runs_and_reports_accuracy_against_the_truth() {
     let out = tmp.path().join("demo");
     let (code, stdout, stderr) = run(&["demo", "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0, "{stderr}");
-    assert!(stdout.contains("max |a - a_true|") && stdout.contains("sections fitted (2 blocks)"), "{stdout}");
+    assert!(stdout.contains("max |a - a_true|") && stdout.contains("sections fitted"), "{stdout}");
+    // every stage reports, measurements included
+    for needle in [
+        "compare      block 0 vs MLS, C2C",
+        "M3C2",
+        "crack lengths: max relative error",
+        "squares from 4 corner pixels",
+        "report ",
+    ] {
+        assert!(stdout.contains(needle), "demo output lacks {needle:?}: {stdout}");
+    }
+    assert!(out.join("run/report.html").is_file() && out.join("run/measure/lw-cam01-b00/polylines.csv").is_file());
+    let html = std::fs::read_to_string(out.join("run/report.html")).unwrap();
+    assert!(html.contains("L0-5"), "the report shows the measurements");
     let acc =
         tunnelrecon_survey::accuracy::profile_accuracy(&out.join("run"), &out.join("sim/truth/truth.json")).unwrap();
     assert_eq!(acc.sections, 12);
@@ -752,81 +765,32 @@ fn paper_rig_check_pixels_within_3_mm_median_10_mm_p95() {
 
     // measurements on the same rig (issue 7): cracks of known widths in
     // both orientations, their lengths, the gauge, the square
-    use tunnelrecon_survey::measure_stage::{run as measure, Request, Target};
-    let truth_crack = |id: &str| truth["cracks"].as_array().unwrap().iter().find(|c| c["id"] == id).unwrap().clone();
     let images: Vec<String> = survey.images.iter().map(|i| i.id.clone()).collect();
-    let mut checked = 0;
-    let mut gauge = Vec::new();
-    for id in &images {
-        let pixels = sim.join(format!("truth/pixels/{id}.csv"));
-        let text = std::fs::read_to_string(&pixels).unwrap();
-        let mut squares: Vec<String> = text
-            .lines()
-            .filter_map(|l| l.rsplit(',').next())
-            .filter(|p| p.starts_with("square-"))
-            .map(String::from)
-            .collect();
-        squares.dedup();
-        let req = Request {
-            run_dir: out.clone(),
-            target: Target::Image(id.clone()),
-            pixels,
-            out: tmp.path().join(format!("meas-{id}")),
-            squares,
-            contrast: None,
-        };
-        let (m, _) = measure(&req).unwrap();
-        for p in &m.polylines {
-            if let Some((sides, diags)) = &p.square {
-                eprintln!(
-                    "{id} square {}: sides {:?} mm, diagonals {:?} mm",
-                    p.name,
-                    sides.map(|v| v * 1e3),
-                    diags.map(|v| v * 1e3)
-                );
-                for v in sides {
-                    assert!((v - 0.2).abs() < 0.002, "square side {:.2} mm", v * 1e3);
-                }
-                for v in diags {
-                    assert!((v - 0.2 * 2f64.sqrt()).abs() < 0.002, "square diagonal {:.2} mm", v * 1e3);
-                }
-                checked += 1;
-                continue;
-            }
-            let w = p.widths.as_ref().unwrap();
-            if let Some(bar) = p.name.strip_prefix("gauge-") {
-                let true_mm: f64 = bar.trim_end_matches("mm").parse().unwrap();
-                gauge.push((true_mm, w.mean_m * 1e3, w.footprint_m * 1e3));
-                continue;
-            }
-            let t = truth_crack(&p.name);
-            let (tw, tl) = (t["width_mm"].as_f64().unwrap(), t["length_3d_m"].as_f64().unwrap());
-            eprintln!(
-                "{id} crack {}: true {tw} mm, measured {:.2} +- {:.2} mm (footprint {:.2} mm); length {:.4} m vs {:.4} m",
-                p.name,
-                w.mean_m * 1e3,
-                w.std_m * 1e3,
-                w.footprint_m * 1e3,
-                p.length_m,
-                tl
-            );
-            assert!((p.length_m - tl).abs() <= 0.01 * tl, "{}: length {} vs {}", p.name, p.length_m, tl);
-            if tw >= 1.0 {
-                assert!((w.mean_m * 1e3 - tw).abs() <= 0.3, "{}: width {:.2} mm vs {tw} mm", p.name, w.mean_m * 1e3);
-            }
-            checked += 1;
+    let acc = tunnelrecon_survey::accuracy::measure_accuracy(&sim, &out, &images).unwrap();
+    for c in &acc.cracks {
+        eprintln!(
+            "{} crack {}: true {} mm, measured {:.2} mm (footprint {:.2} mm); length {:.4} m vs {:.4} m",
+            c.image, c.id, c.true_width_mm, c.width_mm, c.footprint_mm, c.length_m, c.true_length_m
+        );
+        assert!((c.length_m - c.true_length_m).abs() <= 0.01 * c.true_length_m, "{c:?}");
+        // the paper rig's footprint across a crack is 0.6-1.1 mm
+        if c.true_width_mm >= 1.0 {
+            assert!((c.width_mm - c.true_width_mm).abs() <= 0.3, "{c:?}");
         }
     }
-    gauge.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for g in &gauge {
-        eprintln!("gauge bar {} mm: measured {:.2} mm (footprint {:.2} mm)", g.0, g.1, g.2);
+    assert!(acc.cracks.iter().filter(|c| c.true_width_mm >= 1.0).count() >= 30, "{}", acc.cracks.len());
+    for (id, sides, diags) in &acc.squares {
+        eprintln!("{id} square: sides {:?} mm, diagonals {:?} mm", sides.map(|v| v * 1e3), diags.map(|v| v * 1e3));
+        assert!(sides.iter().all(|v| (v - 0.2).abs() < 0.002), "{sides:?}");
+        assert!(diags.iter().all(|v| (v - 0.2 * 2f64.sqrt()).abs() < 0.002), "{diags:?}");
     }
-    // the smallest bar from which every wider one is measured within 0.3 mm
-    let reliable =
-        gauge.iter().enumerate().find(|(k, _)| gauge[*k..].iter().all(|g| (g.1 - g.0).abs() <= 0.3)).map(|(_, g)| g.0);
+    assert!(!acc.squares.is_empty());
+    for g in &acc.gauge {
+        eprintln!("{} gauge bar {} mm: measured {:.2} mm (footprint {:.2} mm)", g.0, g.1, g.2, g.3);
+    }
+    let reliable = acc.smallest_reliable_bar_mm(0.3);
     eprintln!("smallest reliably measured gauge bar: {reliable:?} mm");
     assert!(reliable.is_some_and(|w| w <= 1.6), "the paper measures the 1.6 mm bar to 0.1-0.3 mm");
-    assert!(checked >= 25, "{checked} polylines checked");
 }
 
 #[test]
@@ -935,7 +899,14 @@ fn run_does_every_stage_then_nothing_and_redoes_what_is_missing() {
     let (code, stdout, err) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     assert!(!stdout.contains("skipped"), "{stdout}");
-    for f in ["profile.json", "calibration.csv", "clouds/block-00.laz", "ortho/block-00.tif", "compare/block-00.json"] {
+    for f in [
+        "profile.json",
+        "calibration.csv",
+        "clouds/block-00.laz",
+        "ortho/block-00.tif",
+        "compare/block-00.json",
+        "report.html",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     let j: serde_json::Value =
@@ -945,11 +916,78 @@ fn run_does_every_stage_then_nothing_and_redoes_what_is_missing() {
     // nothing changed: nothing done
     let (code, stdout, _) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0);
-    assert_eq!(stdout.matches("up to date, skipped").count(), 5, "{stdout}");
-    // a missing output: only its stage again
+    assert_eq!(stdout.matches("up to date, skipped").count(), 6, "{stdout}");
+    // a missing output: only its stage again (and the report, which shows it)
     std::fs::remove_file(out.join("ortho/block-00.json")).unwrap();
     let (code, stdout, _) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0);
     assert_eq!(stdout.matches("up to date, skipped").count(), 4, "{stdout}");
+    assert!(stdout.contains("ortho ") && stdout.contains("report "), "{stdout}");
     assert!(out.join("ortho/block-00.json").is_file());
+}
+
+/// Every output of a finished run, opened by its reader.
+fn assert_run_outputs_valid(out: &Path, images: &[&str]) {
+    for f in ["profile.json", "compare/block-00.json", "ortho/block-00.json"] {
+        let _: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+    for id in images {
+        let _: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(format!("sensors/{id}.json"))).unwrap()).unwrap();
+        let c = tunnelrecon_cloud::read_all(&out.join(format!("clouds/{id}.laz"))).unwrap();
+        assert_eq!(c.len(), 2048 * 3000, "{id}");
+    }
+    assert_eq!(std::fs::read_to_string(out.join("calibration.csv")).unwrap().lines().count(), images.len() + 1);
+    let b = tunnelrecon_cloud::read_all(&out.join("clouds/block-00.laz")).unwrap();
+    assert!(b.len() > 2 * 2048 * 3000);
+    let img = tunnelrecon_raster::read_tiff(&out.join("ortho/block-00.tif")).unwrap();
+    assert!(img.width > 1000 && img.height > 1000);
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.trim_end().ends_with("</html>"));
+    // no temporary file left behind
+    let mut stack = vec![out.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                assert!(!p.to_string_lossy().ends_with(".tmp"), "left behind: {}", p.display());
+            }
+        }
+    }
+}
+
+#[test]
+fn run_killed_at_random_moments_then_rerun_gives_complete_valid_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sim = tmp.path().join("sim");
+    let (code, _, err) = run(&["-q", "simulate", "--preset", "small", "--out", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let t = sim.join("survey.toml");
+    let out = tmp.path().join("run");
+    // SIGKILL at seeded random moments within the ~25 s a run takes
+    let mut rng = tunnelrecon_geometry::rng::Rng::new(2026);
+    let mut kills = 0;
+    for _ in 0..4 {
+        let after = std::time::Duration::from_secs_f64(rng.uniform(1.0, 12.0));
+        let mut child = bin().args(["-q", "run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]).spawn().unwrap();
+        std::thread::sleep(after);
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap(); // SIGKILL on Unix
+            kills += 1;
+        }
+        let _ = child.wait();
+        eprintln!("run killed after {:.1} s", after.as_secs_f64());
+    }
+    assert!(kills >= 2, "the run finished before being killed");
+    let (code, stdout, err) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    eprintln!("rerun:\n{stdout}");
+    assert_run_outputs_valid(&out, &["lw-cam01-b00", "lc-cam01-b00", "rc-cam02-b00", "rw-cam02-b00"]);
+    // and once complete, nothing more to do
+    let (code, stdout, _) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert_eq!(stdout.matches("up to date, skipped").count(), 6, "{stdout}");
 }

@@ -96,13 +96,60 @@ pub struct M3c2Point {
 /// Core points: the reference subsampled on a voxel grid of `spacing_m`,
 /// the first point of each voxel in the cloud's order (deterministic).
 pub fn subsample(points: &[P3], spacing_m: f64) -> Vec<P3> {
-    let mut seen = std::collections::HashSet::new();
-    let o = points.first().copied().unwrap_or([0.0; 3]);
-    points
-        .iter()
-        .filter(|p| seen.insert([0, 1, 2].map(|k| ((p[k] - o[k]) / spacing_m).floor() as i64)))
-        .copied()
-        .collect()
+    let mut v = VoxelSubsample::new(spacing_m);
+    for p in points {
+        v.push(*p);
+    }
+    v.points
+}
+
+/// A voxel-grid subsample built while streaming: the first point of each
+/// voxel of `spacing` (grid anchored at the first point), so a cloud of
+/// hundreds of millions of points thins to what the grid keeps without
+/// being held in memory.
+pub struct VoxelSubsample {
+    spacing: f64,
+    origin: Option<P3>,
+    seen: std::collections::HashSet<[i64; 3], std::hash::BuildHasherDefault<VoxelHasher>>,
+    /// the kept points, in stream order
+    pub points: Vec<P3>,
+}
+
+impl VoxelSubsample {
+    /// An empty subsample at `spacing_m`.
+    pub fn new(spacing_m: f64) -> Self {
+        VoxelSubsample { spacing: spacing_m, origin: None, seen: Default::default(), points: Vec::new() }
+    }
+    /// Offer one point.
+    pub fn push(&mut self, p: P3) {
+        let o = *self.origin.get_or_insert(p);
+        let key = [0, 1, 2].map(|k| ((p[k] - o[k]) / self.spacing).floor() as i64);
+        if self.seen.insert(key) {
+            self.points.push(p);
+        }
+    }
+}
+
+/// A fast hash for voxel keys (multiply-rotate, as rustc's FxHash): the
+/// keys are small integers, not adversarial input.
+#[derive(Default)]
+pub struct VoxelHasher(u64);
+
+impl std::hash::Hasher for VoxelHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(u64::from(*b));
+        }
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
 }
 
 /// The normal of the reference points within `r` of `c`: the smallest

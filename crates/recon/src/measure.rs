@@ -287,9 +287,11 @@ fn across_in(img: &dyn SurfaceImage, sc: [f64; 2], n: [f64; 2], fp: f64, half: f
             median(&mut v)
         }
     };
-    // a clipped background hides how dark the crack is
+    // a clipped background hides how bright it is (an 8-bit sensor on a
+    // white card): no width where a tenth of the background clips
     let sat = img.saturation() - 0.5;
-    if xs.iter().zip(&vals).any(|(x, v)| x.abs() >= 0.5 * half && v.is_some_and(|v| v >= sat)) {
+    let bg: Vec<f64> = xs.iter().zip(&vals).filter(|(x, _)| x.abs() >= 0.5 * half).filter_map(|(_, v)| *v).collect();
+    if bg.iter().filter(|v| **v >= sat).count() * 10 >= bg.len() {
         return Err("the background is saturated (clipped at the image's maximum): its darkness cannot be measured");
     }
     let (bl, br) = match (side(-half, -0.5 * half), side(0.5 * half, half)) {

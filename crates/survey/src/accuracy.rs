@@ -240,3 +240,103 @@ pub fn ortho_square(run_dir: &Path, truth: &Path, block: usize) -> Result<(f64, 
     let along_s: Vec<f64> = (-half..=half).map(|d| img.get((r0 + d) as u32, c0 as u32) as f64).collect();
     Ok((run_length(along_c) * res, run_length(along_s) * res))
 }
+
+/// One measured crack against its truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct CrackAccuracy {
+    /// image measured on
+    pub image: String,
+    /// crack id
+    pub id: String,
+    /// true width (mm)
+    pub true_width_mm: f64,
+    /// measured mean width (mm), NaN without one
+    pub width_mm: f64,
+    /// the pixel footprint across the crack (mm)
+    pub footprint_mm: f64,
+    /// measured 3D length (m)
+    pub length_m: f64,
+    /// true 3D length (m)
+    pub true_length_m: f64,
+}
+
+/// `measure` on every image of a simulated run at the features' true pixels
+/// (SIM/truth/pixels/<image>.csv), into RUN/measure/<image>/, against the truth.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct MeasureAccuracy {
+    /// cracks
+    pub cracks: Vec<CrackAccuracy>,
+    /// gauge bars: (image, true width mm, measured mm, footprint mm)
+    pub gauge: Vec<(String, f64, f64, f64)>,
+    /// squares: (image, four sides and two diagonals in m)
+    pub squares: Vec<(String, [f64; 4], [f64; 2])>,
+}
+
+impl MeasureAccuracy {
+    /// The smallest gauge bar from which every wider bar is measured within `tol_mm`.
+    pub fn smallest_reliable_bar_mm(&self, tol_mm: f64) -> Option<f64> {
+        let mut g: Vec<(f64, f64)> = self.gauge.iter().map(|x| (x.1, x.2)).collect();
+        g.sort_by(|a, b| a.0.total_cmp(&b.0));
+        (0..g.len()).find(|&k| g[k..].iter().all(|x| (x.1 - x.0).abs() <= tol_mm)).map(|k| g[k].0)
+    }
+}
+
+/// Measure every feature of a simulated survey on every image of its run.
+///
+/// # Errors
+/// Missing truth or run files; a measurement that fails.
+pub fn measure_accuracy(sim_dir: &Path, run_dir: &Path, images: &[String]) -> Result<MeasureAccuracy, SurveyError> {
+    use crate::measure_stage::{run as measure, Request, Target};
+    let truth = read_json(&sim_dir.join("truth/truth.json"))?;
+    let mut acc = MeasureAccuracy::default();
+    for id in images {
+        let pixels = sim_dir.join("truth/pixels").join(format!("{id}.csv"));
+        let text =
+            std::fs::read_to_string(&pixels).map_err(|source| SurveyError::Read { path: pixels.clone(), source })?;
+        if text.lines().filter(|l| !l.starts_with('#')).count() < 2 {
+            continue;
+        }
+        let mut squares: Vec<String> = text
+            .lines()
+            .filter_map(|l| l.rsplit(',').next())
+            .filter(|p| p.starts_with("square-"))
+            .map(String::from)
+            .collect();
+        squares.dedup();
+        let req = Request {
+            run_dir: run_dir.to_path_buf(),
+            target: Target::Image(id.clone()),
+            pixels,
+            out: run_dir.join("measure").join(id),
+            squares,
+            contrast: None,
+        };
+        let (m, _) = measure(&req)?;
+        for p in &m.polylines {
+            if let Some((s, d)) = p.square {
+                acc.squares.push((id.clone(), s, d));
+                continue;
+            }
+            let Some(w) = &p.widths else { continue };
+            if let Some(bar) = p.name.strip_prefix("gauge-") {
+                if let Ok(t) = bar.trim_end_matches("mm").parse::<f64>() {
+                    acc.gauge.push((id.clone(), t, w.mean_m * 1e3, w.footprint_m * 1e3));
+                }
+                continue;
+            }
+            let Some(t) = truth["cracks"].as_array().and_then(|c| c.iter().find(|c| c["id"] == p.name.as_str())) else {
+                continue;
+            };
+            acc.cracks.push(CrackAccuracy {
+                image: id.clone(),
+                id: p.name.clone(),
+                true_width_mm: t["width_mm"].as_f64().unwrap_or(f64::NAN),
+                width_mm: w.mean_m * 1e3,
+                footprint_mm: w.footprint_m * 1e3,
+                length_m: p.length_m,
+                true_length_m: t["length_3d_m"].as_f64().unwrap_or(f64::NAN),
+            });
+        }
+    }
+    Ok(acc)
+}

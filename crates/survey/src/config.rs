@@ -27,7 +27,7 @@
 //! chainage_start_m = 0.0
 //! targets = "targets/lw-cam01-b00.csv"
 //! [output]
-//! format = "laz"
+//! format = "laz"          # laz | las | ply | xyz | none (no clouds: ortho and compare only)
 //! every = 1
 //! frame = "world"
 //! ortho_resolution_m = 0.001
@@ -203,6 +203,8 @@ pub enum CloudFormat {
     Ply,
     /// ASCII
     Xyz,
+    /// no clouds: `run` makes the orthophotos and the comparison only
+    None,
 }
 
 impl CloudFormat {
@@ -213,6 +215,7 @@ impl CloudFormat {
             CloudFormat::Las => "las",
             CloudFormat::Ply => "ply",
             CloudFormat::Xyz => "xyz",
+            CloudFormat::None => "",
         }
     }
 }
@@ -522,8 +525,12 @@ impl Survey {
             Some("las") => CloudFormat::Las,
             Some("ply") => CloudFormat::Ply,
             Some("xyz") => CloudFormat::Xyz,
+            Some("none") => CloudFormat::None,
             Some(o) => {
-                return Err(val("output.format", format!("{o:?}; expected \"laz\", \"las\", \"ply\" or \"xyz\"")))
+                return Err(val(
+                    "output.format",
+                    format!("{o:?}; expected \"laz\", \"las\", \"ply\", \"xyz\" or \"none\" (no clouds)"),
+                ))
             }
         };
         let local_frame = match ro.frame.as_deref() {

@@ -12,6 +12,7 @@ pub mod measure_stage;
 pub mod output;
 pub mod profile_stage;
 pub mod recon_stage;
+pub mod report_stage;
 pub mod run_stage;
 pub mod rundir;
 pub mod targets;

@@ -38,3 +38,30 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SurveyError> {
 pub fn ensure_dir(dir: &Path) -> Result<(), SurveyError> {
     std::fs::create_dir_all(dir).map_err(|source| SurveyError::Write { path: dir.to_path_buf(), source })
 }
+
+/// Remove the temporary files (`.NAME.PID.tmp`) that a killed process left
+/// under `dir`: those whose process is gone. A file being written by a live
+/// process is kept. (Only where `/proc` tells which processes live.)
+pub fn remove_stale_temps(dir: &Path) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(rd) = std::fs::read_dir(&d) else { continue };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some(stem) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else { continue };
+            let Some(pid) = stem.rsplit('.').next().and_then(|s| s.parse::<u32>().ok()) else { continue };
+            if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+                tracing::info!("removing {} (left by a killed process)", p.display());
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
+}

@@ -95,6 +95,13 @@ pub fn reconstruct(
     only_block: Option<usize>,
     progress: &(dyn Fn(&str, u64, u64) + Sync),
 ) -> Result<ReconSummary, SurveyError> {
+    if survey.output.format == crate::config::CloudFormat::None {
+        return Err(SurveyError::Value {
+            path: survey.path.clone(),
+            key: "output.format".into(),
+            message: "\"none\": clouds are off for this survey; set laz, las, ply or xyz to reconstruct".into(),
+        });
+    }
     let clouds = out_dir.join("clouds");
     ensure_dir(&clouds)?;
     let ext = survey.output.format.ext();
@@ -176,6 +183,36 @@ pub fn reconstruct(
         }
     }
     Ok(summary)
+}
+
+/// The stitched reconstruction of a block sampled every `spacing_m` or so
+/// (every n-th sensor pixel of every n-th scan line, n = spacing / line
+/// step): the same points the block cloud holds, from the calibrated sensors
+/// alone (no image, no decoding of the written cloud), for the comparison.
+///
+/// # Errors
+/// Missing sensor files; rays that miss.
+pub fn block_sample(
+    survey: &Survey,
+    out_dir: &Path,
+    block: usize,
+    spacing_m: f64,
+) -> Result<Vec<[f64; 3]>, SurveyError> {
+    let images: Vec<&Image> = survey.images.iter().filter(|i| i.block == block).collect();
+    let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
+    let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
+    let asg = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+    let mut pts = Vec::new();
+    let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
+    for (m, (im, s)) in images.iter().zip(&sensors).enumerate() {
+        let every = ((spacing_m / s.line_step_m.abs()).round() as u32).max(1);
+        let map = &maps[m];
+        let lines = image_size(survey, im)?.width;
+        let owned: Vec<bool> = (0..map.pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
+        map.fill(0, lines, every, &|i| owned[i as usize], false, &|_, _| 0, &mut chunk, &mut rows, &mut cols);
+        pts.extend((0..chunk.len()).map(|i| chunk.point(i)));
+    }
+    Ok(pts)
 }
 
 /// One orthophoto written by [`ortho`].

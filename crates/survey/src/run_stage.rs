@@ -1,5 +1,5 @@
 //! `run`: profile -> calibrate -> reconstruct (and stitch) -> ortho ->
-//! compare, resumable: a stage whose outputs are newer than its inputs and
+//! compare -> report, resumable: a stage whose outputs are newer than its inputs and
 //! whose settings are unchanged is skipped (`force` redoes everything).
 //! Each finished stage leaves `DIR/.stages/<stage>.json` with a hash of its
 //! settings and the list of its outputs.
@@ -27,12 +27,6 @@ pub struct StageReport {
 
 fn mtime(p: &Path) -> Option<SystemTime> {
     std::fs::metadata(p).and_then(|m| m.modified()).ok()
-}
-
-fn files_under(dir: &Path) -> Vec<PathBuf> {
-    std::fs::read_dir(dir)
-        .map(|r| r.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.is_file()).collect())
-        .unwrap_or_default()
 }
 
 fn fnv(s: &str) -> String {
@@ -73,6 +67,22 @@ fn record(out: &Path, stage: &str, settings: &str, outputs: &[PathBuf]) -> Resul
     )
 }
 
+/// What `run` is doing, for one progress display across the stages.
+#[derive(Debug, Clone)]
+pub struct RunProgress<'a> {
+    /// the stage, one of [`STAGES`]
+    pub stage: &'static str,
+    /// what inside the stage (an image id, a block), may be empty
+    pub item: &'a str,
+    /// work done in the stage
+    pub done: u64,
+    /// the stage's work, 0 when unknown
+    pub total: u64,
+}
+
+/// The stages of `run`, in order.
+pub const STAGES: [&str; 6] = ["profile", "calibrate", "reconstruct", "ortho", "compare", "report"];
+
 /// Run every stage that is not up to date.
 ///
 /// # Errors
@@ -81,9 +91,10 @@ pub fn run(
     survey: &Survey,
     out: &Path,
     force: bool,
-    progress: &(dyn Fn(&str) + Sync),
+    progress: &(dyn Fn(RunProgress) + Sync),
 ) -> Result<Vec<StageReport>, SurveyError> {
     let text = std::fs::read_to_string(&survey.path).unwrap_or_default();
+    crate::output::remove_stale_temps(out);
     let mut reports = Vec::new();
     let mut step = |stage: &'static str,
                     inputs: Vec<PathBuf>,
@@ -94,7 +105,7 @@ pub fn run(
             reports.push(StageReport { stage, skipped: true, seconds: 0.0 });
             return Ok(());
         }
-        progress(stage);
+        progress(RunProgress { stage, item: "", done: 0, total: 0 });
         let t = Instant::now();
         let outputs = f()?;
         record(out, stage, &settings, &outputs)?;
@@ -104,7 +115,16 @@ pub fn run(
     let mut inputs: Vec<PathBuf> = survey.cloud_files.clone();
     inputs.push(survey.path.clone());
     step("profile", inputs.clone(), &mut || {
-        profile_stage::run(survey, out, None, &|_| {})?;
+        profile_stage::run(survey, out, None, &|p| {
+            if let tunnelrecon_profile::Progress::Reading { points, total, .. } = p {
+                progress(RunProgress {
+                    stage: "profile",
+                    item: "reading the cloud",
+                    done: points,
+                    total: total.unwrap_or(0),
+                });
+            }
+        })?;
         Ok(vec![out.join("profile.json"), out.join("sections.csv"), out.join("blocks.csv")])
     })?;
     let mut cal_in = vec![out.join("profile.json"), survey.path.clone()];
@@ -119,53 +139,85 @@ pub fn run(
     let mut img_in: Vec<PathBuf> =
         survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
     img_in.extend(survey.images.iter().map(|i| i.file.clone()));
-    step("reconstruct", img_in.clone(), &mut || {
-        let s = recon_stage::reconstruct(survey, out, None, None, &|_, _, _| {})?;
-        let mut o: Vec<PathBuf> = s.images.iter().map(|x| x.1.clone()).collect();
-        o.extend(s.blocks.iter().map(|b| b.1.clone()));
-        Ok(o)
-    })?;
+    let clouds_off = survey.output.format == crate::config::CloudFormat::None;
+    if !clouds_off {
+        step("reconstruct", img_in.clone(), &mut || {
+            let s = recon_stage::reconstruct(survey, out, None, None, &|id, done, total| {
+                progress(RunProgress { stage: "reconstruct", item: id, done, total })
+            })?;
+            let mut o: Vec<PathBuf> = s.images.iter().map(|x| x.1.clone()).collect();
+            o.extend(s.blocks.iter().map(|b| b.1.clone()));
+            Ok(o)
+        })?;
+    }
     step("ortho", img_in, &mut || {
-        let r = recon_stage::ortho(survey, out, None, &|_, _, _| {})?;
+        let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
+            progress(RunProgress {
+                stage: "ortho",
+                item: &format!("block {b}"),
+                done: done as u64,
+                total: total as u64,
+            })
+        })?;
         Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
     })?;
-    let block_clouds: Vec<PathBuf> = files_under(&out.join("clouds"))
-        .into_iter()
-        .filter(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("block-") && !n.to_string_lossy().ends_with(".json"))
-        })
-        .collect();
-    let mut cmp_in = block_clouds.clone();
+    // the comparison samples the reconstruction from the sensors and the
+    // profile (see compare_blocks), against the MLS cloud
+    let mut cmp_in: Vec<PathBuf> =
+        survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
+    cmp_in.push(out.join("profile.json"));
     cmp_in.extend(survey.cloud_files.iter().cloned());
-    step("compare", cmp_in, &mut || compare_blocks(survey, out, &block_clouds))?;
+    step("compare", cmp_in, &mut || compare_blocks(survey, out, progress))?;
+    // the report: after any stage's record or a measurement changed
+    let mut rep_in: Vec<PathBuf> = ["profile", "calibrate", "reconstruct", "ortho", "compare"]
+        .iter()
+        .map(|s| out.join(".stages").join(format!("{s}.json")))
+        .collect();
+    rep_in.push(survey.path.clone());
+    if let Ok(d) = std::fs::read_dir(out.join("measure")) {
+        rep_in.extend(d.filter_map(|e| e.ok()).map(|e| e.path().join("polylines.csv")).filter(|p| p.is_file()));
+    }
+    step("report", rep_in, &mut || Ok(vec![crate::report_stage::write(survey, out)?]))?;
+    if clouds_off {
+        // [output] format = "none": nothing to reconstruct
+        reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });
+    }
     Ok(reports)
 }
 
 /// Each block's stitched cloud against the MLS cloud cropped to the block:
 /// C2C (the paper's Fig. 11) and M3C2 with normals toward the block axis
 /// (Fig. 12), into DIR/compare/block-<k>.json.
-fn compare_blocks(survey: &Survey, out: &Path, block_clouds: &[PathBuf]) -> Result<Vec<PathBuf>, SurveyError> {
+fn compare_blocks(
+    survey: &Survey,
+    out: &Path,
+    progress: &(dyn Fn(RunProgress) + Sync),
+) -> Result<Vec<PathBuf>, SurveyError> {
     let blocks = crate::rundir::load_blocks(out)?;
     let mut mls = Vec::new();
     for f in &survey.cloud_files {
         mls.extend(read_all(f)?.to_rows());
     }
     let mut outputs = Vec::new();
-    for path in block_clouds {
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        let Some(k) = name.strip_prefix("block-").and_then(|s| s.parse::<usize>().ok()) else { continue };
+    let mut with_images: Vec<usize> = survey.images.iter().map(|i| i.block).collect();
+    with_images.sort_unstable();
+    with_images.dedup();
+    for k in with_images {
         let Some(g) = blocks.iter().find(|b| b.block == k) else { continue };
-        let compared_all = read_all(path)?.to_rows();
+        // the stitched reconstruction at ~1 cm for C2C (the MLS spacing is
+        // ~2 cm): sampled from the calibrated sensors, the same points as
+        // the block cloud's, without decoding ~10^9 points of it
+        progress(RunProgress { stage: "compare", item: &format!("block {k}"), done: 0, total: 0 });
+        let compared = crate::recon_stage::block_sample(survey, out, k, 0.01)?;
         // the reconstruction's chainage range, and the MLS cloud cropped to it
-        let cs: Vec<f64> = compared_all.iter().step_by(1000).map(|p| g.frame.chainage(*p)).collect();
-        let (c0, c1) = cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), c| (l.min(*c), h.max(*c)));
+        let (c0, c1) = compared
+            .iter()
+            .map(|p| g.frame.chainage(*p))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), c| (l.min(c), h.max(c)));
         let reference: Vec<[f64; 3]> =
             mls.iter().copied().filter(|p| (c0..=c1).contains(&g.frame.chainage(*p))).collect();
-        // the image cloud at ~1 cm for C2C (the MLS spacing is ~2 cm)
-        let compared = subsample(&compared_all, 0.01);
         let d = c2c(&reference, &compared, &C2cParams::default()).map_err(|e| SurveyError::Value {
-            path: path.clone(),
+            path: out.join("compare"),
             key: "compare".into(),
             message: e.to_string(),
         })?;
@@ -179,13 +231,13 @@ fn compare_blocks(survey: &Survey, out: &Path, block_clouds: &[PathBuf]) -> Resu
             aggregate: Aggregate::MeanStd,
         };
         let m = m3c2(&reference, &compared, &core, &p).map_err(|e| SurveyError::Value {
-            path: path.clone(),
+            path: out.join("compare"),
             key: "compare".into(),
             message: e.to_string(),
         })?;
         let md: Vec<f64> = m.iter().map(|x| x.distance_m).collect();
         let j = json!({
-            "block": k, "reference_points": reference.len(), "compared_points": compared.len(), "chainage_from_m": c0, "chainage_to_m": c1,
+            "block": k, "reference_points": reference.len(), "compared_points": compared.len(), "compared_sampling": "the stitched reconstruction from the calibrated sensors, every n-th pixel and scan line (~1 cm)", "chainage_from_m": c0, "chainage_to_m": c1,
             "c2c": {"params": {"local_model": "nearest point", "compared_subsample_m": 0.01}, "summary": summarize(&d, 60)},
             "m3c2": {"params": {"normal_radius_m": 0.1, "cylinder_radius_m": 0.05, "max_depth_m": 0.3, "core_spacing_m": 0.1, "orientation": "toward the block axis"},
                 "significant": m.iter().filter(|x| x.significant).count(), "summary": summarize(&md, 60)},

@@ -2,15 +2,15 @@ use crate::progress::{bar, simulate_with_bar};
 use anyhow::Result;
 use std::path::PathBuf;
 use std::sync::Mutex;
-use tunnelrecon_profile::Progress;
 use tunnelrecon_sim::{Lining, Preset, Scenario};
-use tunnelrecon_survey::accuracy::{calibration_accuracy, ortho_square, profile_accuracy};
-use tunnelrecon_survey::{calibrate_stage, profile_stage, recon_stage, Survey};
+use tunnelrecon_survey::accuracy::{calibration_accuracy, measure_accuracy, ortho_square, profile_accuracy};
+use tunnelrecon_survey::{report_stage, run_stage, Survey};
 
-/// Simulate the small preset, run every stage that exists, print the accuracy against the truth
+/// Simulate the small preset, run every stage, measure its cracks, print the accuracy against the truth
 ///
-/// Writes DIR/sim (the simulated survey with truth/truth.json) and DIR/run
-/// (the outputs of the stages).
+/// Writes DIR/sim (the simulated survey with truth/truth.json), DIR/run (the
+/// outputs of `run`, with DIR/run/report.html) and DIR/run/measure/<image>
+/// (`measure` at the simulated features' true pixels).
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  tunnelrecon demo\n  tunnelrecon demo --out /tmp/demo --seed 3 --lining horseshoe")]
 pub struct Args {
@@ -31,6 +31,14 @@ enum LiningArg {
     Horseshoe,
 }
 
+fn row(stage: &str, what: &str, result: impl std::fmt::Display, note: impl std::fmt::Display) {
+    println!("{stage:<12} {what:<44} {result:>16} {note:>22}");
+}
+
+fn json(p: &std::path::Path) -> Result<serde_json::Value> {
+    Ok(serde_json::from_str(&std::fs::read_to_string(p)?)?)
+}
+
 pub fn run(a: Args, quiet: bool) -> Result<()> {
     let lining = match a.lining {
         LiningArg::Ellipse => Lining::Ellipse,
@@ -38,155 +46,159 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     };
     let sim_dir = a.out.join("sim");
     let run_dir = a.out.join("run");
+    let truth = sim_dir.join("truth/truth.json");
     let t0 = std::time::Instant::now();
     let scenario = Scenario::preset(Preset::Small, lining, a.seed);
     simulate_with_bar(quiet, &scenario, &sim_dir)?;
     let t_sim = t0.elapsed().as_secs_f64();
     let survey = Survey::load(&sim_dir.join("survey.toml"))?;
-    let pb = bar(quiet, None, "profile");
-    let r = profile_stage::run(&survey, &run_dir, None, &|p| {
-        if let Progress::Reading { points, total, .. } = p {
-            if let Some(t) = total {
-                pb.set_length(t);
-            }
-            pb.set_position(points);
-        }
-    })?;
-    pb.finish_and_clear();
-    let acc = profile_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
-    let t_cal = std::time::Instant::now();
-    calibrate_stage::run(&survey, &run_dir, None, false, &|_| {})?;
-    let t_cal = t_cal.elapsed().as_secs_f64();
-    let cal = calibration_accuracy(&run_dir, &sim_dir.join("truth/truth.json"))?;
-    let pb = Mutex::new(bar(quiet, None, "reconstruct"));
-    let t_rec = std::time::Instant::now();
-    let rec = recon_stage::reconstruct(&survey, &run_dir, None, None, &|id, done, total| {
+    // the whole run, as `tunnelrecon run` does it (forced: the simulation is new)
+    let pb = Mutex::new(bar(quiet, Some(0), "run"));
+    let stages = run_stage::run(&survey, &run_dir, true, &|p| {
         let pb = pb.lock().expect("progress lock");
-        pb.set_length(total);
-        pb.set_position(done);
-        pb.set_message(id.to_string());
+        pb.set_prefix(p.stage.to_string());
+        pb.set_length(p.total);
+        pb.set_position(p.done);
+        pb.set_message(p.item.to_string());
     })?;
-    let t_rec = t_rec.elapsed().as_secs_f64();
-    pb.lock().expect("progress lock").set_message("ortho");
-    let t_ortho = std::time::Instant::now();
-    let orthos = recon_stage::ortho(&survey, &run_dir, None, &|_, done, total| {
-        let pb = pb.lock().expect("progress lock");
-        pb.set_length(total as u64);
-        pb.set_position(done as u64);
-    })?;
-    let t_ortho = t_ortho.elapsed().as_secs_f64();
     pb.lock().expect("progress lock").finish_and_clear();
-    let square = ortho_square(&run_dir, &sim_dir.join("truth/truth.json"), 0)?;
+    let secs = |name: &str| stages.iter().find(|r| r.stage == name).map_or(0.0, |r| r.seconds);
+    // measurements at the simulated features' true pixels, then the report again with them
+    let images: Vec<String> = survey.images.iter().map(|i| i.id.clone()).collect();
+    let t_meas = std::time::Instant::now();
+    let meas = measure_accuracy(&sim_dir, &run_dir, &images)?;
+    let t_meas = t_meas.elapsed().as_secs_f64();
+    let report = report_stage::write(&survey, &run_dir)?;
+    let acc = profile_accuracy(&run_dir, &truth)?;
+    let cal = calibration_accuracy(&run_dir, &truth)?;
+    let square = ortho_square(&run_dir, &truth, 0)?;
     let mm = |m: f64| format!("{:.2} mm", m * 1e3);
     println!(
-        "tunnelrecon demo: the small preset, seed {}, {} lining ({:.1} s simulating, {:.1} s profile)",
-        a.seed, acc.lining, t_sim, r.timings.total_s
+        "tunnelrecon demo: the small preset, seed {}, {} lining ({:.1} s simulating, {:.1} s running every stage)",
+        a.seed,
+        acc.lining,
+        t_sim,
+        stages.iter().map(|r| r.seconds).sum::<f64>()
     );
-    println!("  survey: {}   outputs: {}", sim_dir.join("survey.toml").display(), run_dir.display());
+    println!(
+        "  survey: {}   outputs: {}   report: {}",
+        sim_dir.join("survey.toml").display(),
+        run_dir.display(),
+        report.display()
+    );
     println!();
-    println!("{:<12} {:<40} {:>14} {:>20}", "stage", "accuracy against the truth", "result", "error / its std dev");
+    row("stage", "accuracy against the truth", "result", "error / its std dev");
     let ell = acc.lining == "ellipse";
     let sig = |z: f64| if ell { format!("{z:.1} sigma, <= 3") } else { "ellipse model error".into() };
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
-        "profile",
-        format!("sections fitted ({} blocks)", r.blocks.len()),
-        acc.sections,
-        ""
-    );
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
-        "profile",
-        "max |a - a_true|",
-        mm(acc.max_abs_da_m),
-        sig(acc.max_da_sigmas)
-    );
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
-        "profile",
-        "max |b - b_true|",
-        mm(acc.max_abs_db_m),
-        sig(acc.max_db_sigmas)
-    );
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
-        "profile",
-        "max centre distance from the true axis",
-        mm(acc.max_centre_error_m),
-        sig(acc.max_centre_sigmas)
-    );
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
+    let sections = std::fs::read_to_string(run_dir.join("sections.csv"))?;
+    let rms: Vec<f64> = sections.lines().skip(1).filter_map(|l| l.split(',').nth(8)?.parse().ok()).collect();
+    row("profile", &format!("sections fitted ({:.1} s)", secs("profile")), acc.sections, "");
+    row("profile", "max |a - a_true|", mm(acc.max_abs_da_m), sig(acc.max_da_sigmas));
+    row("profile", "max |b - b_true|", mm(acc.max_abs_db_m), sig(acc.max_db_sigmas));
+    row("profile", "max centre distance from the true axis", mm(acc.max_centre_error_m), sig(acc.max_centre_sigmas));
+    row(
         "profile",
         "lining rms of the fit (noise 4 mm)",
-        mm(r.sections.iter().map(|s| s.rms_m).sum::<f64>() / r.sections.len().max(1) as f64),
-        "~4 mm"
+        mm(rms.iter().sum::<f64>() / rms.len().max(1) as f64),
+        "~4 mm",
     );
     for c in &cal {
-        println!(
-            "{:<12} {:<40} {:>14} {:>20}",
+        row(
             "calibrate",
-            format!("{}: check pixels vs truth, median/p95", c.image),
+            &format!("{}: check pixels vs truth, median/p95", c.image),
             format!("{:.1}/{:.1} mm", c.map_median_m * 1e3, c.map_p95_m * 1e3),
-            "paper: 37/111 mm"
+            "paper: 37/111 mm",
         );
-        println!(
-            "{:<12} {:<40} {:>14} {:>20}",
+        row(
             "",
             "  sensor position error (its 1 sigma)",
             mm(c.sensor_error_m),
-            format!("{:.1} sigma", c.sensor_error_m / c.sensor_std_m)
+            format!("{:.1} sigma", c.sensor_error_m / c.sensor_std_m),
         );
     }
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
-        "calibrate",
-        format!("time for {} images", cal.len()),
-        format!("{:.0} ms", t_cal * 1e3),
-        ""
-    );
-    let pts: u64 = rec.images.iter().map(|x| x.2).sum();
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
+    row("calibrate", &format!("time for {} images", cal.len()), format!("{:.0} ms", secs("calibrate") * 1e3), "");
+    let seams = json(&run_dir.join("clouds/block-00-seams.json"))?;
+    row(
         "reconstruct",
-        format!("{} image clouds ({:.1} s)", rec.images.len(), t_rec),
-        format!("{:.1} M points", pts as f64 / 1e6),
-        ""
+        &format!("{} image clouds + block clouds ({:.1} s)", images.len(), secs("reconstruct")),
+        format!("{:.1} M px/image", survey.images.first().map_or(0.0, |_| 2048.0 * 3000.0 / 1e6)),
+        "",
     );
-    for (b, _, n, asg) in &rec.blocks {
-        println!(
-            "{:<12} {:<40} {:>14} {:>20}",
-            "stitch",
-            format!("block {b}: seams, no duplicated surface"),
-            asg.seams.len(),
-            format!("{:.1} M points", *n as f64 / 1e6)
+    row(
+        "stitch",
+        "block 0: seams, no duplicated surface",
+        seams["intervals"].as_array().map_or(0, |v| v.len().saturating_sub(1)),
+        format!("{:.1} M points", seams["points"].as_f64().unwrap_or(0.0) / 1e6),
+    );
+    let o = json(&run_dir.join("ortho/block-00.json"))?;
+    row(
+        "ortho",
+        &format!("block 0 at {} mm/px ({:.1} s)", o["resolution_m"].as_f64().unwrap_or(0.0) * 1e3, secs("ortho")),
+        format!("{} x {} px", o["width_px"], o["height_px"]),
+        "",
+    );
+    row("ortho", "20 cm square: side along the tunnel", mm(square.0), "200 +/- 2 mm");
+    row("ortho", "20 cm square: side along the lining", mm(square.1), "200 +/- 2 mm");
+    let c = json(&run_dir.join("compare/block-00.json"))?;
+    for (m, name) in [("c2c", "C2C"), ("m3c2", "M3C2")] {
+        let s = &c[m]["summary"];
+        row(
+            "compare",
+            &format!("block 0 vs MLS, {name}: median / p95 |d| ({:.1} s)", secs("compare")),
+            format!(
+                "{:.1}/{:.1} mm",
+                s["median_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+                s["p95_abs_m"].as_f64().unwrap_or(f64::NAN) * 1e3
+            ),
+            format!("{} mixture comp.", s["mixture"]["components"].as_array().map_or(0, |v| v.len())),
         );
     }
-    for o in &orthos {
-        println!(
-            "{:<12} {:<40} {:>14} {:>20}",
-            "ortho",
-            format!("block {} at {} mm/px ({:.1} s)", o.block, o.geometry.resolution_m * 1e3, t_ortho),
-            format!("{} x {} px", o.width, o.height),
-            ""
+    // cracks whose width the 2 mm footprint resolves (1.5 footprints and more)
+    let resolved: Vec<_> = meas.cracks.iter().filter(|c| c.true_width_mm >= 1.5 * c.footprint_mm).collect();
+    let worst = resolved.iter().map(|c| (c.width_mm - c.true_width_mm).abs()).fold(0.0, f64::max);
+    row(
+        "measure",
+        &format!("{} cracks >= 1.5 footprints: max |w - w_true| ({:.1} s)", resolved.len(), t_meas),
+        format!("{worst:.2} mm"),
+        "<= 0.3 mm",
+    );
+    let below = meas.cracks.iter().filter(|c| c.true_width_mm < 1.5 * c.footprint_mm).count();
+    let fp = meas.cracks.iter().map(|c| c.footprint_mm).sum::<f64>() / meas.cracks.len().max(1) as f64;
+    row(
+        "measure",
+        &format!("{below} narrower cracks: bounded by the footprint"),
+        format!("{fp:.1} mm"),
+        "(the resolution)",
+    );
+    let len = meas.cracks.iter().map(|c| (c.length_m / c.true_length_m - 1.0).abs() * 100.0).fold(0.0, f64::max);
+    row(
+        "measure",
+        &format!("{} crack lengths: max relative error", meas.cracks.len()),
+        format!("{len:.2} %"),
+        "<= 1 %",
+    );
+    let sq = meas.squares.iter().flat_map(|(_, s, _)| s.iter().map(|v| (v - 0.2).abs())).fold(0.0, f64::max);
+    row("measure", &format!("{} squares from 4 corner pixels: max side error", meas.squares.len()), mm(sq), "<= 2 mm");
+    let gauge_measured = meas.gauge.iter().filter(|g| g.2.is_finite()).count();
+    if gauge_measured > 0 {
+        row(
+            "measure",
+            "gauge: smallest bar, all wider within 0.3 mm",
+            meas.smallest_reliable_bar_mm(0.3).map_or("none".to_string(), |w| format!("{w} mm")),
+            format!(
+                "footprint {:.1} mm",
+                meas.gauge.iter().map(|g| g.3).filter(|v| v.is_finite()).sum::<f64>() / gauge_measured as f64
+            ),
+        );
+    } else {
+        // the small preset's gauge sits on its 8-bit camera, whose white card clips
+        row(
+            "measure",
+            &format!("gauge: {} bars, no width (white card clipped)", meas.gauge.len()),
+            "-",
+            "8-bit sensor",
         );
     }
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
-        "ortho",
-        "20 cm square: side along the tunnel",
-        mm(square.0),
-        "200 +/- 2 mm"
-    );
-    println!(
-        "{:<12} {:<40} {:>14} {:>20}",
-        "ortho",
-        "20 cm square: side along the lining",
-        mm(square.1),
-        "200 +/- 2 mm"
-    );
-    for stage in ["compare", "measure"] {
-        println!("{:<12} {:<40} {:>14} {:>20}", stage, "not built yet (see the open issues)", "-", "");
-    }
+    row("report", "self-contained HTML (inline SVG)", format!("{} kB", std::fs::metadata(&report)?.len() / 1024), "");
     Ok(())
 }

@@ -6,6 +6,7 @@ pub mod measure;
 pub mod ortho;
 pub mod profile;
 pub mod reconstruct;
+pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod sor;
