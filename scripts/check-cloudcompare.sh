@@ -22,3 +22,18 @@ else
   echo "FAIL CloudCompare read $n points, first: $first"
   exit 1
 fi
+
+# the measure polylines (vertices + edges, ASCII PLY): CloudCompare opens them
+pl="$out/run/measure/rw/polylines.ply"
+if [ -f "$pl" ]; then
+  want=$(sed -n 's/^element vertex //p' "$pl")
+  rm -f "$out/cc-poly.asc"
+  QT_QPA_PLATFORM=offscreen CloudCompare -SILENT -AUTO_SAVE OFF -O -GLOBAL_SHIFT AUTO "$pl" -C_EXPORT_FMT ASC -PREC 4 -SAVE_CLOUDS FILE "$out/cc-poly.asc" >/dev/null
+  got=$(wc -l < "$out/cc-poly.asc")
+  if [ "$got" = "$want" ]; then
+    echo "ok   CloudCompare opens the measure polylines PLY: $got vertices"
+  else
+    echo "FAIL CloudCompare read $got of $want polyline vertices"
+    exit 1
+  fi
+fi

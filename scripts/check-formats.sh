@@ -24,6 +24,7 @@ cargo build --release --quiet -p tunnelrecon
 "$bin" -q calibrate "$sim/survey.toml" --out "$run"
 "$bin" -q reconstruct "$sim/survey.toml" --out "$run" --image rw-cam02-b00
 "$bin" -q ortho "$sim/survey.toml" --out "$run"
+"$bin" -q measure --run "$run" --image rw-cam02-b00 --pixels "$sim/truth/pixels/rw-cam02-b00.csv" --out "$run/measure/rw"
 "$py" -m pip install --quiet --disable-pip-version-check tifffile
 "$py" scripts/check_outputs.py "$sim" "$run"
 

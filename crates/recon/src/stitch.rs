@@ -124,6 +124,13 @@ pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
 }
 
 impl Assignment {
+    /// Keep only arcs within `[lo, hi]` (the lining above its floor):
+    /// intervals clipped, empty ones and seams outside dropped.
+    pub fn clip(&mut self, lo: f64, hi: f64) {
+        self.intervals =
+            self.intervals.iter().map(|&(a, b, m)| (a.max(lo), b.min(hi), m)).filter(|(a, b, _)| b > a).collect();
+        self.seams.retain(|s| s.arc_m > lo && s.arc_m < hi);
+    }
     /// Whether image `k` owns arc position `s`.
     pub fn owns(&self, k: usize, s: f64) -> bool {
         self.intervals.iter().any(|&(lo, hi, img)| img == k && s >= lo && s < hi)

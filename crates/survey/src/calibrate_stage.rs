@@ -47,6 +47,14 @@ pub fn intrinsics(c: &Camera) -> Intrinsics {
 /// Unreadable or unsupported TIFF, a height that is not the camera's pixel count, a wrong bit depth.
 pub fn image_size(survey: &Survey, im: &Image) -> Result<TiffInfo, SurveyError> {
     let cam = &survey.cameras[&im.camera];
+    if !im.file.is_file() {
+        let k = survey.images.iter().position(|i| i.id == im.id).unwrap_or(0);
+        return Err(SurveyError::Value {
+            path: survey.path.clone(),
+            key: format!("images[{k}].file"),
+            message: format!("{}: no such file (image {})", im.file.display(), im.id),
+        });
+    }
     let info = tiff_info(&im.file)?;
     if info.height != cam.pixels {
         return Err(SurveyError::Value {
@@ -90,8 +98,9 @@ pub fn run(
         })?],
         None => survey.images.iter().collect(),
     };
-    ensure_dir(&out_dir.join("sensors"))?;
-    let mut results = Vec::new();
+    // every image calibrated before anything is written: a bad image or
+    // targets file leaves the folder as it was
+    let mut done = Vec::new();
     for im in images {
         progress(&im.id);
         let geom = *blocks.iter().find(|b| b.block == im.block).ok_or_else(|| SurveyError::Value {
@@ -109,6 +118,11 @@ pub fn run(
                 "x_s_m": pose.x_s_m, "y_s_m": pose.y_s_m, "theta_deg": pose.theta_rad.to_degrees(), "rmse_m": g.f,
                 "evaluations": g.evaluations, "time_ms": t.elapsed().as_secs_f64() * 1e3})
         });
+        done.push((im, geom, r, ga));
+    }
+    ensure_dir(&out_dir.join("sensors"))?;
+    let mut results = Vec::new();
+    for (im, geom, r, ga) in done {
         write_sensor(out_dir, im, &geom, &r, ga)?;
         results.push((im.id.clone(), r));
     }

@@ -46,6 +46,25 @@ pub fn write_outputs(r: &ProfileResult, name: &str, out_dir: &Path) -> Result<()
         "blocks": r.blocks,
         "continuity": r.continuity,
     });
+    let mut json = json;
+    // the lining's lowest height per block (block frame y, m): the 1st
+    // percentile of the sections' lining points; below it the road, kerbs
+    // and drains, which no image should be mapped onto
+    if let Some(blocks) = json["blocks"].as_array_mut() {
+        for b in blocks {
+            let k = b["block"].as_u64().unwrap_or(u64::MAX) as usize;
+            let mut ys: Vec<f64> = r
+                .sections
+                .iter()
+                .filter(|s| s.block == k)
+                .flat_map(|s| s.points.xy.iter().zip(&s.points.inlier).filter(|(_, &i)| i).map(|(p, _)| p[1]))
+                .collect();
+            ys.sort_by(f64::total_cmp);
+            if ys.len() >= 20 {
+                b["lining_floor_y_m"] = serde_json::json!(tunnelrecon_geometry::stats::percentile_sorted(&ys, 1.0));
+            }
+        }
+    }
     let text = serde_json::to_string_pretty(&json).expect("serializable");
     write_atomic(&out_dir.join("profile.json"), text.as_bytes())?;
     write_atomic(&out_dir.join("sections.csv"), sections_csv(r).as_bytes())?;

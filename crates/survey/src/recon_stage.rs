@@ -83,8 +83,24 @@ fn block_images<'a>(
         .collect())
 }
 
-/// Run `reconstruct`: every pixel of every image (or `--image`, `--block`) to a cloud,
-/// and the stitched block clouds (when all images of a block are done).
+/// The stitching of a block's images, kept above the lining's floor (the
+/// road, kerbs and drains below it are no lining to map pixels onto).
+fn stitched(
+    out_dir: &Path,
+    block: usize,
+    maps: &[ImageMapping],
+) -> Result<(Assignment, Option<(f64, f64)>), SurveyError> {
+    let mut asg = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+    let range = crate::rundir::load_blocks(out_dir)?.iter().find(|b| b.block == block).and_then(|b| b.lining_arc_m());
+    if let Some((lo, hi)) = range {
+        asg.clip(lo, hi);
+    }
+    Ok((asg, range))
+}
+
+/// Run `reconstruct`: every pixel of every image (or `--image`, `--block`)
+/// that sees the lining above its floor to a cloud, and the stitched block
+/// clouds (when all images of a block are done).
 ///
 /// # Errors
 /// Missing sensor files or images, unreadable TIFFs, rays that miss, writing.
@@ -114,7 +130,8 @@ pub fn reconstruct(
         // a block cloud only when every image of the block is here
         let whole_block =
             only_image.is_none() && images.len() == survey.images.iter().filter(|i| i.block == block).count();
-        let asg = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+        let (asg, lining) = stitched(out_dir, block, &maps)?;
+        let on_lining = |s: f64| lining.is_none_or(|(lo, hi)| s >= lo && s <= hi);
         let block_path = clouds.join(format!("block-{block:02}.{ext}"));
         let max_pixels = images.iter().map(|im| survey.cameras[&im.camera].pixels).max().unwrap_or(0);
         let mut block_writer = if whole_block {
@@ -134,13 +151,24 @@ pub fn reconstruct(
             let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
             let intensity = |i: u32, k: u32| norm.value(&raster, i, k);
             let owned: Vec<bool> = (0..pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
+            let lining_rows: Vec<bool> = (0..pixels).map(|i| on_lining(map.arc_m[i as usize])).collect();
             let total = lines as u64;
             let mut n = 0u64;
             let band = 256u32;
             let mut k0 = 0;
             while k0 < lines {
                 let k1 = (k0 + band).min(lines);
-                map.fill(k0, k1, every, &|_| true, local, &intensity, &mut chunk, &mut rows, &mut cols);
+                map.fill(
+                    k0,
+                    k1,
+                    every,
+                    &|i| lining_rows[i as usize],
+                    local,
+                    &intensity,
+                    &mut chunk,
+                    &mut rows,
+                    &mut cols,
+                );
                 w.write(&chunk, &[&rows, &cols])?;
                 n += chunk.len() as u64;
                 if let Some(bw) = block_writer.as_mut() {
@@ -201,7 +229,7 @@ pub fn block_sample(
     let images: Vec<&Image> = survey.images.iter().filter(|i| i.block == block).collect();
     let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
     let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
-    let asg = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+    let (asg, _) = stitched(out_dir, block, &maps)?;
     let mut pts = Vec::new();
     let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
     for (m, (im, s)) in images.iter().zip(&sensors).enumerate() {
@@ -247,7 +275,7 @@ pub fn ortho(
     for (block, images) in block_images(survey, None, only_block)? {
         let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
         let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
-        let asg = assign(&maps.iter().collect::<Vec<_>>(), 0.001);
+        let (asg, _) = stitched(out_dir, block, &maps)?;
         let mut bits = 8;
         let (mut c_lo, mut c_hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (im, s) in images.iter().zip(&sensors) {

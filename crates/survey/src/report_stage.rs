@@ -169,11 +169,12 @@ pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
     let _ = write!(h, "<h1>{}</h1>", escape(&survey.name));
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     let _ = writeln!(h, "\n<p class=\"stamp\">generated {} by tunnelrecon {}</p>", utc(now), env!("CARGO_PKG_VERSION"));
+    // (the output folder is where this file is: naming it would make two
+    // identical runs into two folders differ)
     let _ = write!(
         h,
-        "<p>Survey <code>{}</code>; outputs in <code>{}</code>.</p>",
-        escape(&survey.path.display().to_string()),
-        escape(&out.display().to_string())
+        "<p>Survey <code>{}</code>; the outputs are in the folder of this report.</p>",
+        escape(&survey.path.display().to_string())
     );
 
     // profile
@@ -228,7 +229,22 @@ pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
     match read(&out.join("calibration.csv")) {
         Some(c) => {
             h.push_str("<p>Sensor position in the section (x_s, y_s), first pixel's angle, RMSE at the control targets and at the check targets (m).</p>");
-            h.push_str(&csv_table(&c, &[]));
+            // (calibration.csv's time_ms stays out: the report is the same for the same inputs)
+            h.push_str(&csv_table(
+                &c,
+                &[
+                    "image",
+                    "camera",
+                    "block",
+                    "n_targets",
+                    "x_s_m",
+                    "y_s_m",
+                    "beta0_deg",
+                    "rmse_m",
+                    "check_rmse_m",
+                    "evaluations",
+                ],
+            ));
             for f in sorted_files(&figs, "calibration-", ".svg") {
                 if let Some(svg) = inline_svg(&f) {
                     h.push_str(&svg);

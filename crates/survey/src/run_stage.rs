@@ -221,7 +221,9 @@ fn compare_blocks(
             key: "compare".into(),
             message: e.to_string(),
         })?;
-        let core = subsample(&reference, 0.1);
+        // core points on the reconstructed lining, every 10 cm (the MLS
+        // cloud also holds road and clutter, where the images see nothing)
+        let core = subsample(&compared, 0.1);
         let p = M3c2Params {
             normal_radii_m: vec![0.1],
             cylinder_radius_m: 0.05,
@@ -239,7 +241,7 @@ fn compare_blocks(
         let j = json!({
             "block": k, "reference_points": reference.len(), "compared_points": compared.len(), "compared_sampling": "the stitched reconstruction from the calibrated sensors, every n-th pixel and scan line (~1 cm)", "chainage_from_m": c0, "chainage_to_m": c1,
             "c2c": {"params": {"local_model": "nearest point", "compared_subsample_m": 0.01}, "summary": summarize(&d, 60)},
-            "m3c2": {"params": {"normal_radius_m": 0.1, "cylinder_radius_m": 0.05, "max_depth_m": 0.3, "core_spacing_m": 0.1, "orientation": "toward the block axis"},
+            "m3c2": {"params": {"normal_radius_m": 0.1, "cylinder_radius_m": 0.05, "max_depth_m": 0.3, "core_points": "the reconstruction subsampled every 0.1 m", "core_spacing_m": 0.1, "orientation": "toward the block axis"},
                 "significant": m.iter().filter(|x| x.significant).count(), "summary": summarize(&md, 60)},
         });
         let f = out.join("compare").join(format!("block-{k:02}.json"));

@@ -19,6 +19,8 @@ struct RawBlock {
     block: usize,
     frame: RawFrame,
     representative_section: usize,
+    #[serde(default)]
+    lining_floor_y_m: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -48,9 +50,38 @@ pub struct BlockGeometry {
     pub frame: BlockFrame,
     /// the representative ellipse
     pub ellipse: Ellipse,
+    /// the lining's lowest height (block frame y, m), when the profile found it
+    pub lining_floor_y_m: Option<f64>,
 }
 
 impl BlockGeometry {
+    /// The arc range of the representative ellipse above the lining's
+    /// floor (arc coordinates as [`tunnelrecon_recon::mapping::arc_of`]:
+    /// counter-clockwise from the bottom, so the range runs over the crown),
+    /// `None` when the floor is unknown or misses the ellipse.
+    pub fn lining_arc_m(&self) -> Option<(f64, f64)> {
+        let e = &self.ellipse;
+        let yf = self.lining_floor_y_m?;
+        // y(u) = y0 + a cos u sin(phi) + b sin u cos(phi) = y0 + R sin(u + d)
+        let (p, q) = (e.a_m * e.phi_rad.sin(), e.b_m * e.phi_rad.cos());
+        let r = p.hypot(q);
+        let v = (yf - e.y0_m) / r;
+        if !(-1.0..1.0).contains(&v) {
+            return None;
+        }
+        let d = p.atan2(q);
+        let at = |u: f64| {
+            let (c, s) = (u.cos(), u.sin());
+            [
+                e.x0_m + e.a_m * c * e.phi_rad.cos() - e.b_m * s * e.phi_rad.sin(),
+                e.y0_m + e.a_m * c * e.phi_rad.sin() + e.b_m * s * e.phi_rad.cos(),
+            ]
+        };
+        let s1 = tunnelrecon_recon::mapping::arc_of(e, at(v.asin() - d));
+        let s2 = tunnelrecon_recon::mapping::arc_of(e, at(std::f64::consts::PI - v.asin() - d));
+        Some((s1.min(s2), s1.max(s2)))
+    }
+
     /// The ellipse centred at the origin: the profile in sensor
     /// coordinates (relative to the representative centre, as SPEC.md).
     pub fn centred(&self) -> Ellipse {
@@ -103,6 +134,7 @@ pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
                     chainage_at_origin_m: b.frame.chainage_at_origin_m,
                 },
                 ellipse: Ellipse { x0_m: s.x0_m, y0_m: s.y0_m, a_m: s.a_m, b_m: s.b_m, phi_rad: s.phi_rad },
+                lining_floor_y_m: b.lining_floor_y_m,
             })
         })
         .collect()
