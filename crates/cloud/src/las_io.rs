@@ -26,6 +26,96 @@ fn las_err(path: &Path, e: las::Error) -> CloudError {
     }
 }
 
+/// Check what the header announces against the file's size before the
+/// `las` and `laz` crates allocate for it: every VLR and EVLR, and the LAZ
+/// chunk table, must fit in the file. (Found by fuzzing: a header announcing
+/// a 2^58-byte EVLR or 2^32 chunks made the readers abort on allocation.)
+fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
+    use std::io::{Read, Seek, SeekFrom};
+    let bad = |m: String| CloudError::invalid(path, None, m);
+    let mut f = File::open(path).map_err(|e| CloudError::io(path, e))?;
+    let mut h = [0u8; 375];
+    let n = f.read(&mut h).map_err(|e| CloudError::io(path, e))?;
+    if n < 227 || &h[..4] != b"LASF" {
+        return Err(bad("no LAS signature (LASF) at the start: not a LAS/LAZ file".into()));
+    }
+    let u16_at = |o: usize| u16::from_le_bytes([h[o], h[o + 1]]) as u64;
+    let u32_at = |o: usize| u32::from_le_bytes(h[o..o + 4].try_into().expect("4 bytes")) as u64;
+    let u64_at = |o: usize| u64::from_le_bytes(h[o..o + 8].try_into().expect("8 bytes"));
+    let header_size = u16_at(94);
+    let offset_to_points = u32_at(96);
+    let n_vlrs = u32_at(100);
+    let compressed = h[104] & 0x80 != 0 || h[104] & 0x40 != 0;
+    if header_size < 227 || header_size > len || offset_to_points > len || offset_to_points < header_size {
+        return Err(bad(format!(
+            "header size {header_size} / offset to the points {offset_to_points} do not fit a {len}-byte file: truncated or corrupt"
+        )));
+    }
+    // VLRs: 54-byte headers, each followed by its record
+    let mut at = header_size;
+    for k in 0..n_vlrs {
+        let mut v = [0u8; 54];
+        f.seek(SeekFrom::Start(at)).and_then(|_| f.read_exact(&mut v)).map_err(|_| {
+            bad(format!("VLR {k} of {n_vlrs} starts at byte {at}, beyond the end of the file: truncated or corrupt"))
+        })?;
+        let rec = u16::from_le_bytes([v[52], v[53]]) as u64;
+        at += 54 + rec;
+        if at > offset_to_points {
+            return Err(bad(format!(
+                "VLR {k} ({rec} bytes) runs past the start of the points (byte {offset_to_points})"
+            )));
+        }
+    }
+    // LAS 1.4 EVLRs: 60-byte headers with 64-bit lengths
+    let minor = h[25];
+    if minor >= 4 && n >= 255 {
+        let (start, count) = (u64_at(235), u32_at(243));
+        let mut at = start;
+        for k in 0..count {
+            let mut v = [0u8; 60];
+            f.seek(SeekFrom::Start(at)).and_then(|_| f.read_exact(&mut v)).map_err(|_| {
+                bad(format!(
+                    "EVLR {k} of {count} starts at byte {at}, beyond the end of the file: truncated or corrupt"
+                ))
+            })?;
+            let rec = u64::from_le_bytes(v[20..28].try_into().expect("8 bytes"));
+            at = at.saturating_add(60).saturating_add(rec);
+            if at > len {
+                return Err(bad(format!(
+                    "EVLR {k} announces {rec} bytes, more than the file holds: truncated or corrupt"
+                )));
+            }
+        }
+    }
+    // LAZ: the offset of the chunk table opens the point data; the table's
+    // entry count must fit in the file
+    if compressed {
+        let mut o = [0u8; 8];
+        f.seek(SeekFrom::Start(offset_to_points))
+            .and_then(|_| f.read_exact(&mut o))
+            .map_err(|_| bad("no LAZ chunk table offset after the header: truncated".into()))?;
+        let table = i64::from_le_bytes(o);
+        if table != -1 {
+            if table < 0 || table as u64 + 8 > len {
+                return Err(bad(format!(
+                    "the LAZ chunk table at byte {table} is outside the {len}-byte file: truncated or corrupt"
+                )));
+            }
+            let mut t = [0u8; 8];
+            f.seek(SeekFrom::Start(table as u64))
+                .and_then(|_| f.read_exact(&mut t))
+                .map_err(|e| CloudError::io(path, e))?;
+            let chunks = u32::from_le_bytes(t[4..8].try_into().expect("4 bytes")) as u64;
+            if chunks > len {
+                return Err(bad(format!(
+                    "the LAZ chunk table announces {chunks} chunks, more than a {len}-byte file can hold"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 impl LasReader {
     pub(crate) fn open(path: &Path) -> Result<Self, CloudError> {
         let len = std::fs::metadata(path).map_err(|e| CloudError::io(path, e))?.len();
@@ -36,6 +126,7 @@ impl LasReader {
                 format!("{len} bytes is shorter than a LAS header (227 bytes): not a LAS/LAZ file, or truncated"),
             ));
         }
+        precheck(path, len)?;
         let reader = Reader::from_path(path).map_err(|e| las_err(path, e))?;
         let h = reader.header();
         let total = h.number_of_points();

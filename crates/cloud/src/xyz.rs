@@ -44,6 +44,10 @@ impl XyzReader {
                 continue;
             }
             let fields: Vec<&str> = split(t).collect();
+            // a line of separators only (fuzzing found ",") holds nothing
+            if fields.is_empty() {
+                continue;
+            }
             if fields[0].parse::<f64>().is_ok() && !l.trim_start().starts_with('#') {
                 if fields.len() == 2 {
                     z_col = None;

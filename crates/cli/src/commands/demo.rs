@@ -180,7 +180,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let sq = meas.squares.iter().flat_map(|(_, s, _)| s.iter().map(|v| (v - 0.2).abs())).fold(0.0, f64::max);
     row("measure", &format!("{} squares from 4 corner pixels: max side error", meas.squares.len()), mm(sq), "<= 2 mm");
     let gauge_measured = meas.gauge.iter().filter(|g| g.2.is_finite()).count();
-    if gauge_measured > 0 {
+    if gauge_measured > 0 && meas.smallest_reliable_bar_mm(0.3).is_some() {
         row(
             "measure",
             "gauge: smallest bar, all wider within 0.3 mm",
