@@ -1,18 +1,9 @@
 #![no_main]
 //! LAZ reader: header, the laszip VLR, chunk table, compressed points.
 use libfuzzer_sys::fuzz_target;
-use std::path::PathBuf;
-
-/// The input as a file with the extension the reader dispatches on (the
-/// readers take paths; /dev/shm keeps it in memory).
-fn as_file(data: &[u8], ext: &str) -> PathBuf {
-    let dir = if std::path::Path::new("/dev/shm").is_dir() { PathBuf::from("/dev/shm") } else { std::env::temp_dir() };
-    let p = dir.join(format!("tunnelrecon-fuzz-{}.{ext}", std::process::id()));
-    std::fs::write(&p, data).expect("temp file");
-    p
-}
+mod common;
 
 fuzz_target!(|data: &[u8]| {
-    let p = as_file(data, "laz");
+    let p = common::as_file(data, "laz");
     let _ = tunnelrecon_cloud::read_all(&p);
 });

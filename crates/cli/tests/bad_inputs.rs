@@ -452,6 +452,17 @@ fn image_of_the_wrong_height() {
     );
 }
 
+#[test]
+fn image_of_the_wrong_bit_depth() {
+    // cam01 writes 16-bit images; survey.toml says 8
+    bad_survey(
+        "img-bits",
+        "calibrate",
+        &|t| t.replacen("bit_depth = 16", "bit_depth = 8", 1),
+        &["lw-cam01-b00.tif", "cameras.cam01.bit_depth", "16 bits per sample, the camera says 8"],
+    );
+}
+
 // --- outputs ---------------------------------------------------------------------
 
 #[test]

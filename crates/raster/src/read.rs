@@ -37,8 +37,75 @@ pub struct TiffInfo {
     pub bits: u8,
 }
 
+/// Walk the first IFD before the `tiff` crate does: every entry must lie in
+/// the file and hold at least one value. (Found by fuzzing: a SampleFormat
+/// tag with no values made the decoder panic on an empty list.)
+fn precheck(path: &Path, f: &mut File) -> Result<(), RasterError> {
+    use std::io::{Read, Seek, SeekFrom};
+    let bad = |m: String| RasterError::Unsupported { path: path.into(), message: format!("not a readable TIFF: {m}") };
+    let io = |source| RasterError::Io { path: path.into(), source };
+    let len = f.metadata().map_err(io)?.len();
+    let mut h = [0u8; 16];
+    let n = f.read(&mut h).map_err(io)?;
+    let le = match &h[..2.min(n)] {
+        b"II" => true,
+        b"MM" => false,
+        _ => return Err(bad("no TIFF byte-order mark (II or MM)".into())),
+    };
+    let u16_of = |b: &[u8]| if le { u16::from_le_bytes([b[0], b[1]]) } else { u16::from_be_bytes([b[0], b[1]]) };
+    let u32_of = |b: &[u8]| {
+        let a = [b[0], b[1], b[2], b[3]];
+        if le {
+            u32::from_le_bytes(a)
+        } else {
+            u32::from_be_bytes(a)
+        }
+    };
+    let u64_of = |b: &[u8]| {
+        let a: [u8; 8] = b[..8].try_into().expect("8 bytes");
+        if le {
+            u64::from_le_bytes(a)
+        } else {
+            u64::from_be_bytes(a)
+        }
+    };
+    if n < 8 {
+        return Err(bad(format!("{n} bytes, shorter than a TIFF header")));
+    }
+    let big = match u16_of(&h[2..4]) {
+        42 => false,
+        43 if n >= 16 => true,
+        m => return Err(bad(format!("magic number {m}, expected 42 (TIFF) or 43 (BigTIFF)"))),
+    };
+    let ifd = if big { u64_of(&h[8..16]) } else { u32_of(&h[4..8]) as u64 };
+    let (count_len, entry_len) = if big { (8u64, 20u64) } else { (2, 12) };
+    if ifd.saturating_add(count_len) > len {
+        return Err(bad(format!("the first IFD at byte {ifd} is beyond the end of the {len}-byte file")));
+    }
+    f.seek(SeekFrom::Start(ifd)).map_err(io)?;
+    let mut c = [0u8; 8];
+    f.read_exact(&mut c[..count_len as usize]).map_err(io)?;
+    let entries = if big { u64_of(&c) } else { u16_of(&c) as u64 };
+    // (saturating: fuzzing found an entry count whose product wrapped)
+    if ifd.saturating_add(count_len).saturating_add(entries.saturating_mul(entry_len)) > len {
+        return Err(bad(format!("the first IFD announces {entries} entries, more than the file holds (truncated?)")));
+    }
+    let mut e = vec![0u8; (entries * entry_len) as usize];
+    f.read_exact(&mut e).map_err(io)?;
+    for k in 0..entries as usize {
+        let b = &e[k * entry_len as usize..];
+        let (tag, count) = (u16_of(&b[0..2]), if big { u64_of(&b[4..12]) } else { u32_of(&b[4..8]) as u64 });
+        if count == 0 {
+            return Err(bad(format!("tag {tag} has no values")));
+        }
+    }
+    f.seek(SeekFrom::Start(0)).map_err(io)?;
+    Ok(())
+}
+
 fn open(path: &Path) -> Result<Decoder<BufReader<File>>, RasterError> {
-    let f = File::open(path).map_err(|source| RasterError::Io { path: path.into(), source })?;
+    let mut f = File::open(path).map_err(|source| RasterError::Io { path: path.into(), source })?;
+    precheck(path, &mut f)?;
     Decoder::new(BufReader::new(f))
         .map_err(|e| RasterError::Unsupported { path: path.into(), message: format!("not a readable TIFF: {e}") })
 }

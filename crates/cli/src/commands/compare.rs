@@ -216,8 +216,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let s = summarize(&values, 60);
     if let Some(rp) = &a.report {
         let j = serde_json::json!({"reference": a.reference, "compared": a.compared, "params": params, "summary": s, "timing_s": {"read": t_read, "compute": t_compute, "write_and_core_points": t_write}, "n_reference": reference.len(), "n_compared": compared.len()});
-        std::fs::write(rp, serde_json::to_string_pretty(&j)?)
-            .map_err(|e| BadInput(format!("{}: {e}", rp.display())))?;
+        tunnelrecon_survey::output::write_atomic(rp, serde_json::to_string_pretty(&j)?.as_bytes())?;
         let comps: Vec<(f64, f64, f64)> = s
             .mixture
             .as_ref()
@@ -229,7 +228,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             &s.histogram_counts,
             &comps,
         );
-        std::fs::write(rp.with_extension("svg"), svg).map_err(|e| BadInput(format!("{}: {e}", rp.display())))?;
+        tunnelrecon_survey::output::write_atomic(&rp.with_extension("svg"), svg.as_bytes())?;
     }
     if !quiet {
         println!(

@@ -1,0 +1,12 @@
+//! Shared by the targets: the input as a file.
+
+use std::path::PathBuf;
+
+/// The input as a file with the extension the reader dispatches on (the
+/// readers take paths; /dev/shm keeps it in memory).
+pub fn as_file(data: &[u8], ext: &str) -> PathBuf {
+    let dir = if std::path::Path::new("/dev/shm").is_dir() { PathBuf::from("/dev/shm") } else { std::env::temp_dir() };
+    let p = dir.join(format!("tunnelrecon-fuzz-{}.{ext}", std::process::id()));
+    std::fs::write(&p, data).expect("temp file");
+    p
+}
