@@ -43,6 +43,10 @@ pub fn report(e: &anyhow::Error) -> ExitCode {
 /// A panic is an internal error: say so, exit 1.
 pub fn install_panic_hook() {
     std::panic::set_hook(Box::new(|info| {
+        // a dependency's panic that tunnelrecon catches and reports as bad input
+        if tunnelrecon_raster::in_guarded_decode() {
+            return;
+        }
         eprintln!("internal error (a bug in tunnelrecon, please report it): {info}");
         std::process::exit(1);
     }));

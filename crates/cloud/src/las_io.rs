@@ -58,7 +58,24 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
         f.seek(SeekFrom::Start(at)).and_then(|_| f.read_exact(&mut v)).map_err(|_| {
             bad(format!("VLR {k} of {n_vlrs} starts at byte {at}, beyond the end of the file: truncated or corrupt"))
         })?;
-        let rec = u16::from_le_bytes([v[52], v[53]]) as u64;
+        let rec = u16::from_le_bytes([v[20], v[21]]) as u64;
+        // the LASzip VLR: its items must add up to the point record length
+        // (fuzzing: items of size 0 made `laz` divide by zero)
+        if &v[2..16] == b"laszip encoded" && u16::from_le_bytes([v[18], v[19]]) == 22204 {
+            let mut r = vec![0u8; rec as usize];
+            f.read_exact(&mut r).map_err(|_| bad("the LASzip VLR is cut short: truncated".into()))?;
+            let items = if r.len() >= 34 { u16::from_le_bytes([r[32], r[33]]) as usize } else { 0 };
+            if items == 0 || r.len() < 34 + 6 * items {
+                return Err(bad(format!("the LASzip VLR lists {items} items in {rec} bytes: corrupt")));
+            }
+            let size: u64 = (0..items).map(|k| u16::from_le_bytes([r[34 + 6 * k + 2], r[34 + 6 * k + 3]]) as u64).sum();
+            if size != u16_at(105) {
+                return Err(bad(format!(
+                    "the LASzip items add up to {size} bytes per point, the header says {}: corrupt",
+                    u16_at(105)
+                )));
+            }
+        }
         at += 54 + rec;
         if at > offset_to_points {
             return Err(bad(format!(

@@ -103,6 +103,31 @@ fn precheck(path: &Path, f: &mut File) -> Result<(), RasterError> {
     Ok(())
 }
 
+thread_local! {
+    static GUARDED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether this thread is inside a guarded call into the `tiff` decoder: a
+/// panic there is the decoder's (fuzzing found assertions in its LZW reader
+/// on corrupt data) and becomes an error, so a process-wide panic hook
+/// should let it unwind quietly.
+pub fn in_guarded_decode() -> bool {
+    GUARDED.with(|g| g.get())
+}
+
+/// Run a call into the `tiff` crate; its panic is an error naming the file.
+fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, RasterError>) -> Result<T, RasterError> {
+    GUARDED.with(|g| g.set(true));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    GUARDED.with(|g| g.set(false));
+    r.unwrap_or_else(|_| {
+        Err(RasterError::Unsupported {
+            path: path.into(),
+            message: "cannot decode the image data: the TIFF decoder failed on it (corrupt data)".into(),
+        })
+    })
+}
+
 fn open(path: &Path) -> Result<Decoder<BufReader<File>>, RasterError> {
     let mut f = File::open(path).map_err(|source| RasterError::Io { path: path.into(), source })?;
     precheck(path, &mut f)?;
@@ -115,8 +140,10 @@ fn open(path: &Path) -> Result<Decoder<BufReader<File>>, RasterError> {
 /// # Errors
 /// Missing file, not a TIFF, colour, other bit depths.
 pub fn tiff_info(path: &Path) -> Result<TiffInfo, RasterError> {
-    let mut d = open(path)?;
-    info(path, &mut d)
+    guarded(path, || {
+        let mut d = open(path)?;
+        info(path, &mut d)
+    })
 }
 
 fn info(path: &Path, d: &mut Decoder<BufReader<File>>) -> Result<TiffInfo, RasterError> {
@@ -135,12 +162,15 @@ fn info(path: &Path, d: &mut Decoder<BufReader<File>>) -> Result<TiffInfo, Raste
 /// # Errors
 /// As [`tiff_info`], and truncated or corrupt data.
 pub fn read_tiff(path: &Path) -> Result<Raster, RasterError> {
-    let mut d = open(path)?;
-    let i = info(path, &mut d)?;
-    let data = match d.read_image().map_err(|e| RasterError::Unsupported {
-        path: path.into(),
-        message: format!("cannot decode the image data (truncated or corrupt?): {e}"),
-    })? {
+    let mut d = guarded(path, || open(path))?;
+    let i = guarded(path, || info(path, &mut d))?;
+    let image = guarded(path, || {
+        d.read_image().map_err(|e| RasterError::Unsupported {
+            path: path.into(),
+            message: format!("cannot decode the image data (truncated or corrupt?): {e}"),
+        })
+    })?;
+    let data = match image {
         DecodingResult::U8(v) => v.into_iter().map(u16::from).collect(),
         DecodingResult::U16(v) => v,
         _ => return Err(RasterError::Unsupported { path: path.into(), message: "unexpected sample type".into() }),
