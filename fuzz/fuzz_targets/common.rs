@@ -10,3 +10,14 @@ pub fn as_file(data: &[u8], ext: &str) -> PathBuf {
     std::fs::write(&p, data).expect("temp file");
     p
 }
+
+/// As the CLI does: a panic inside a guarded call into a dependency becomes
+/// an error; any other panic still aborts (libfuzzer-sys's hook).
+pub fn quiet_guarded_panics() {
+    let abort = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !tunnelrecon_geometry::guard::in_guarded_call() {
+            abort(info);
+        }
+    }));
+}

@@ -144,7 +144,9 @@ impl LasReader {
             ));
         }
         precheck(path, len)?;
-        let reader = Reader::from_path(path).map_err(|e| las_err(path, e))?;
+        let reader = tunnelrecon_geometry::guard::guarded(|| Reader::from_path(path))
+            .ok_or_else(|| CloudError::invalid(path, None, "the LAS/LAZ reader failed on the header: corrupt"))?
+            .map_err(|e| las_err(path, e))?;
         let h = reader.header();
         let total = h.number_of_points();
         if !h.point_format().is_compressed {
@@ -175,7 +177,14 @@ impl CloudReader for LasReader {
         if want == 0 {
             return Ok(0);
         }
-        let n = self.reader.fill_points(want, &mut self.buf).map_err(|e| las_err(&self.path, e))?;
+        // the `laz` decoder can panic on corrupt data (fuzzing: an index out
+        // of bounds in its arithmetic decoder): a guarded call makes it an error
+        let (reader, buf) = (&mut self.reader, &mut self.buf);
+        let n = tunnelrecon_geometry::guard::guarded(|| reader.fill_points(want, buf))
+            .ok_or_else(|| {
+                CloudError::invalid(&self.path, None, "the LAZ decoder failed on the compressed points: corrupt data")
+            })?
+            .map_err(|e| las_err(&self.path, e))?;
         if n < want {
             return Err(CloudError::Truncated { path: self.path.clone(), expected: self.total, found: self.done + n });
         }

@@ -24,6 +24,7 @@ pub mod distance;
 pub mod ellipse;
 mod error;
 pub mod frame;
+pub mod guard;
 pub mod halir_flusser;
 pub mod linalg;
 pub mod line_fit;

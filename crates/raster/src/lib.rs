@@ -15,5 +15,5 @@ mod write;
 pub use write::write_png_gray8;
 
 pub use error::RasterError;
-pub use read::{in_guarded_decode, read_tiff, tiff_info, Raster, TiffInfo};
+pub use read::{read_tiff, tiff_info, Raster, TiffInfo};
 pub use write::{BitDepth, TiledTiffWriter};

@@ -103,24 +103,10 @@ fn precheck(path: &Path, f: &mut File) -> Result<(), RasterError> {
     Ok(())
 }
 
-thread_local! {
-    static GUARDED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Whether this thread is inside a guarded call into the `tiff` decoder: a
-/// panic there is the decoder's (fuzzing found assertions in its LZW reader
-/// on corrupt data) and becomes an error, so a process-wide panic hook
-/// should let it unwind quietly.
-pub fn in_guarded_decode() -> bool {
-    GUARDED.with(|g| g.get())
-}
-
-/// Run a call into the `tiff` crate; its panic is an error naming the file.
+/// Run a call into the `tiff` crate; its panic (fuzzing found assertions in
+/// its LZW reader on corrupt data) is an error naming the file.
 fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, RasterError>) -> Result<T, RasterError> {
-    GUARDED.with(|g| g.set(true));
-    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
-    GUARDED.with(|g| g.set(false));
-    r.unwrap_or_else(|_| {
+    tunnelrecon_geometry::guard::guarded(f).unwrap_or_else(|| {
         Err(RasterError::Unsupported {
             path: path.into(),
             message: "cannot decode the image data: the TIFF decoder failed on it (corrupt data)".into(),
