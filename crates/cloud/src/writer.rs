@@ -105,7 +105,7 @@ impl Default for WriteOptions {
 }
 
 /// A sink of points, written a chunk at a time, committed by `finish`.
-pub trait CloudWriter {
+pub trait CloudWriter: Send {
     /// Append a chunk; `extras` holds one column (chunk length) per extra dimension.
     ///
     /// # Errors

@@ -149,6 +149,7 @@ pub fn reconstruct(
             let mut w = create(&path, WriteOptions { extras: extras(pixels), ..Default::default() })?;
             let map = &maps[m];
             let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
+            let (mut bchunk, mut brows, mut bcols) = (PointChunk::default(), Vec::new(), Vec::new());
             let intensity = |i: u32, k: u32| norm.value(&raster, i, k);
             let owned: Vec<bool> = (0..pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
             let lining_rows: Vec<bool> = (0..pixels).map(|i| on_lining(map.arc_m[i as usize])).collect();
@@ -169,22 +170,30 @@ pub fn reconstruct(
                     &mut rows,
                     &mut cols,
                 );
-                w.write(&chunk, &[&rows, &cols])?;
                 n += chunk.len() as u64;
-                if let Some(bw) = block_writer.as_mut() {
-                    map.fill(
-                        k0,
-                        k1,
-                        every,
-                        &|i| owned[i as usize],
-                        local,
-                        &intensity,
-                        &mut chunk,
-                        &mut rows,
-                        &mut cols,
-                    );
-                    bw.write(&chunk, &[&rows, &cols])?;
-                    block_points += chunk.len() as u64;
+                // the image cloud and the block cloud compress side by side:
+                // each writer has serial parts (its header statistics) the
+                // other's compression fills
+                match block_writer.as_mut() {
+                    Some(bw) => {
+                        map.fill(
+                            k0,
+                            k1,
+                            every,
+                            &|i| owned[i as usize],
+                            local,
+                            &intensity,
+                            &mut bchunk,
+                            &mut brows,
+                            &mut bcols,
+                        );
+                        block_points += bchunk.len() as u64;
+                        let (a, b) =
+                            rayon::join(|| w.write(&chunk, &[&rows, &cols]), || bw.write(&bchunk, &[&brows, &bcols]));
+                        a?;
+                        b?;
+                    }
+                    None => w.write(&chunk, &[&rows, &cols])?,
                 }
                 progress(&im.id, k1 as u64, total);
                 k0 = k1;
