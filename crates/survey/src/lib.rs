@@ -6,6 +6,7 @@
 pub mod accuracy;
 pub mod calibrate_stage;
 pub mod config;
+mod csv;
 mod error;
 pub mod mapping;
 pub mod measure_stage;

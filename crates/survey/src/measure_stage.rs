@@ -88,65 +88,26 @@ pub struct Measurement {
 /// Missing file, unknown or missing columns, bad numbers, duplicate ids,
 /// pixels outside the image — each naming the file and line.
 pub fn read_pixels(path: &Path, rows: u32, cols: u32) -> Result<Vec<PixelRow>, SurveyError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| SurveyError::Read { path: path.to_path_buf(), source })?;
-    let bad = |line: usize, m: String| SurveyError::Value {
-        path: path.to_path_buf(),
-        key: format!("line {line}"),
-        message: m,
-    };
-    let expected = "id,image_row,image_col[,polyline]";
-    let mut it = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let Some((hl, header)) = it.next() else {
-        return Err(bad(1, format!("empty; expected a header {expected}")));
-    };
-    let cols_h: Vec<String> = header.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
-    for c in &cols_h {
-        if !["id", "image_row", "image_col", "polyline"].contains(&c.as_str()) {
-            return Err(bad(hl + 1, format!("unknown column `{c}`; expected {expected}")));
-        }
-    }
-    let pos = |n: &str| cols_h.iter().position(|c| c == n);
-    let (Some(ci), Some(cr), Some(cc)) = (pos("id"), pos("image_row"), pos("image_col")) else {
-        return Err(bad(hl + 1, format!("the header needs the columns {expected}, found {header:?}")));
-    };
-    let cp = pos("polyline");
-    let mut seen = std::collections::BTreeSet::new();
+    let mut t = crate::csv::Table::read(
+        path,
+        &["id", "image_row", "image_col"],
+        &["polyline"],
+        "id,image_row,image_col[,polyline]",
+    )?;
+    let (ci, cr, cc) = (t.col("id").unwrap_or(0), t.col("image_row").unwrap_or(1), t.col("image_col").unwrap_or(2));
+    let cp = t.col("polyline");
+    let need = ci.max(cr).max(cc) + 1;
     let mut out = Vec::new();
-    for (n, l) in it {
-        let line = n + 1;
-        let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        let need = [ci, cr, cc].into_iter().max().unwrap_or(0) + 1;
-        if f.len() < need || f.len() > cols_h.len() {
-            return Err(bad(line, format!("{} values, expected {} ({expected})", f.len(), cols_h.len())));
-        }
-        let num = |k: usize, name: &str| -> Result<f64, SurveyError> {
-            let v: f64 = f[k].parse().map_err(|_| bad(line, format!("{name} {:?} is not a number", f[k])))?;
-            if v.is_finite() {
-                Ok(v)
-            } else {
-                Err(bad(line, format!("{name} {:?} is not finite", f[k])))
-            }
-        };
-        let id = f[ci].to_string();
-        if id.is_empty() {
-            return Err(bad(line, "empty id".into()));
-        }
-        if !seen.insert(id.clone()) {
-            return Err(bad(line, format!("id {id:?} appears twice; ids must be unique")));
-        }
-        let (row, col) = (num(cr, "image_row")?, num(cc, "image_col")?);
-        if row < -0.5 || row > rows as f64 - 0.5 || col < -0.5 || col > cols as f64 - 0.5 {
-            return Err(bad(
-                line,
-                format!("pixel {id} (row {row}, col {col}) is outside the image ({rows} rows x {cols} columns)"),
-            ));
-        }
-        let polyline = cp.and_then(|k| f.get(k)).filter(|s| !s.is_empty()).map(|s| s.to_string());
+    for (line, f) in std::mem::take(&mut t.rows) {
+        t.check_len(line, &f, need)?;
+        let id = t.unique_id(line, &f[ci])?;
+        let (row, col) = (t.num(line, &f, cr, "image_row")?, t.num(line, &f, cc, "image_col")?);
+        t.pixel_in(line, &format!("id {id}"), (row, col), rows, cols)?;
+        let polyline = cp.and_then(|k| f.get(k)).filter(|s| !s.is_empty()).cloned();
         out.push(PixelRow { id, row, col, polyline, line });
     }
     if out.is_empty() {
-        return Err(bad(hl + 1, "no pixels after the header".into()));
+        return Err(t.bad(t.header_line, "no pixels after the header".into()));
     }
     Ok(out)
 }

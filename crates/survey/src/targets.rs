@@ -3,7 +3,6 @@
 //! `check`. Read once, checked at the edge.
 
 use crate::SurveyError;
-use std::collections::BTreeSet;
 use std::path::Path;
 
 /// One target as read.
@@ -30,67 +29,28 @@ pub struct TargetRow {
 /// Missing file or columns, bad numbers, duplicate ids, pixels outside the
 /// image, an unknown role — each naming the file and line.
 pub fn read_targets(path: &Path, pixels: u32, lines: u32) -> Result<Vec<TargetRow>, SurveyError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| SurveyError::Read { path: path.to_path_buf(), source })?;
-    let bad = |line: usize, m: String| SurveyError::Value {
-        path: path.to_path_buf(),
-        key: format!("line {line}"),
-        message: m,
-    };
-    let mut lines_it =
-        text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let Some((hl, header)) = lines_it.next() else {
-        return Err(bad(1, "empty; expected a header id,image_row,image_col,x,y,z[,role]".into()));
-    };
-    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
     let need = ["id", "image_row", "image_col", "x", "y", "z"];
-    let idx: Vec<usize> = need
-        .iter()
-        .map(|n| cols.iter().position(|c| c == n).ok_or_else(|| bad(hl + 1, format!("the header lacks the column `{n}`; expected id,image_row,image_col,x,y,z[,role], found {header:?}"))))
-        .collect::<Result<_, _>>()?;
-    for c in &cols {
-        if !need.contains(&c.as_str()) && c != "role" {
-            return Err(bad(hl + 1, format!("unknown column `{c}`; expected id,image_row,image_col,x,y,z[,role]")));
-        }
-    }
-    let role = cols.iter().position(|c| c == "role");
-    let mut seen = BTreeSet::new();
+    let mut t = crate::csv::Table::read(path, &need, &["role"], "id,image_row,image_col,x,y,z[,role]")?;
+    let idx: Vec<usize> = need.iter().map(|n| t.col(n).unwrap_or(0)).collect();
+    let role = t.col("role");
+    let last = idx.iter().copied().max().unwrap_or(0) + 1;
     let mut out = Vec::new();
-    for (n, l) in lines_it {
-        let line = n + 1;
-        let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        if f.len() < cols.len() - usize::from(role.is_some_and(|r| r == cols.len() - 1)) {
-            return Err(bad(line, format!("{} values, expected {}", f.len(), cols.len())));
-        }
-        let num = |k: usize, name: &str| -> Result<f64, SurveyError> {
-            let s = f.get(idx[k]).copied().unwrap_or("");
-            let v: f64 = s.parse().map_err(|_| bad(line, format!("{name} {s:?} is not a number")))?;
-            if v.is_finite() {
-                Ok(v)
-            } else {
-                Err(bad(line, format!("{name} {s:?} is not finite")))
+    for (line, f) in std::mem::take(&mut t.rows) {
+        t.check_len(line, &f, last)?;
+        let id = t.unique_id(line, &f[idx[0]]).map_err(|e| match e {
+            SurveyError::Value { path, key, message } => {
+                SurveyError::Value { path, key, message: message.replace("id ", "target id ") }
             }
-        };
-        let id = f[idx[0]].to_string();
-        if id.is_empty() {
-            return Err(bad(line, "empty target id".into()));
-        }
-        if !seen.insert(id.clone()) {
-            return Err(bad(line, format!("target id {id:?} appears twice; ids must be unique")));
-        }
-        let (r, c) = (num(1, "image_row")?, num(2, "image_col")?);
-        if r < -0.5 || r > pixels as f64 - 0.5 || c < -0.5 || c > lines as f64 - 0.5 {
-            return Err(bad(
-                line,
-                format!("target {id}: pixel (row {r}, col {c}) is outside the image ({pixels} rows x {lines} columns)"),
-            ));
-        }
-        let world = [num(3, "x")?, num(4, "y")?, num(5, "z")?];
+            other => other,
+        })?;
+        let (r, c) = (t.num(line, &f, idx[1], "image_row")?, t.num(line, &f, idx[2], "image_col")?);
+        t.pixel_in(line, &format!("target {id}"), (r, c), pixels, lines)?;
+        let world = [t.num(line, &f, idx[3], "x")?, t.num(line, &f, idx[4], "y")?, t.num(line, &f, idx[5], "z")?];
         let control = match role.and_then(|k| f.get(k)).map(|s| s.to_ascii_lowercase()) {
             None => true,
             Some(s) if s.is_empty() || s == "control" => true,
             Some(s) if s == "check" => false,
-            Some(s) => return Err(bad(line, format!("target {id}: role {s:?}; expected control or check"))),
+            Some(s) => return Err(t.bad(line, format!("target {id}: role {s:?}; expected control or check"))),
         };
         out.push(TargetRow { id, image_row: r, image_col: c, world, control, line });
     }
