@@ -81,18 +81,6 @@ impl KdTree {
             .without_distances()
             .visit(|r| f(r.item as usize, [r.point[0] - o[0], r.point[1] - o[1], r.point[2] - o[2]]));
     }
-
-    /// All indexed points within `radius_m`, in no particular order.
-    pub fn within(&self, p: [f64; 3], radius_m: f64) -> Vec<Neighbour> {
-        self.tree
-            .query(&self.local(p))
-            .within::<SquaredEuclidean<f64>>(radius_m * radius_m)
-            .unsorted()
-            .execute()
-            .into_iter()
-            .map(|r| Neighbour { index: r.item as usize, distance_m: r.distance.sqrt() })
-            .collect()
-    }
 }
 
 #[cfg(test)]
@@ -127,10 +115,11 @@ mod tests {
             let n = tree.nearest(q);
             assert_eq!(n.distance_m, brute(&pts, q));
         }
-        // the visitor sees exactly the points of `within`, with their offsets
+        // the visitor sees exactly the points of a brute-force ball, with their offsets
         for _ in 0..200 {
             let q = [350_000.0 + rng.uniform(0.0, 0.8), 4_800_000.0 + rng.uniform(0.0, 1.0), 501.0];
-            let mut a: Vec<usize> = tree.within(q, 0.7).iter().map(|n| n.index).collect();
+            let mut a: Vec<usize> =
+                (0..pts.len()).filter(|&i| (0..3).map(|k| (pts[i][k] - q[k]).powi(2)).sum::<f64>() <= 0.49).collect();
             let mut b = Vec::new();
             tree.for_each_within(q, 0.7, q, |i, d| {
                 let e = [pts[i][0] - q[0], pts[i][1] - q[1], pts[i][2] - q[2]];
@@ -140,8 +129,7 @@ mod tests {
             a.sort_unstable();
             b.sort_unstable();
             assert_eq!(a, b);
-            let brute_n = pts.iter().filter(|p| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>() <= 0.49).count();
-            assert_eq!(a.len(), brute_n);
+            assert!(!a.is_empty());
         }
         let k = tree.nearest_n(pts[17], 5);
         assert_eq!(k[0].distance_m, 0.0);

@@ -50,6 +50,15 @@ pub trait SurfaceImage: Sync {
     fn saturation(&self) -> f64;
 }
 
+/// The value at which a sensor of the raster's bit depth clips.
+fn clip_level(r: &Raster) -> f64 {
+    if r.bits == 8 {
+        255.0
+    } else {
+        65535.0
+    }
+}
+
 fn bilinear(r: &Raster, row: f64, col: f64, nodata: Option<u16>) -> Option<f64> {
     let (h, w) = (r.height as usize, r.width as usize);
     if !(row >= 0.0 && col >= 0.0 && row <= (h - 1) as f64 && col <= (w - 1) as f64) {
@@ -145,11 +154,7 @@ impl SurfaceImage for LineScanImage<'_> {
         Some(self.sensor.frame.local_to_world([p[0], self.sensor.chainage_of_line(col), p[1]]))
     }
     fn saturation(&self) -> f64 {
-        if self.raster.bits == 8 {
-            255.0
-        } else {
-            65535.0
-        }
+        clip_level(self.raster)
     }
     fn pixel_size_m(&self, row: f64, _col: f64) -> [f64; 2] {
         let r = row.round().clamp(0.0, (self.arc.len().max(2) - 2) as f64) as usize;
@@ -195,11 +200,7 @@ impl SurfaceImage for OrthoImage<'_> {
         [self.geometry.resolution_m, self.geometry.resolution_m]
     }
     fn saturation(&self) -> f64 {
-        if self.raster.bits == 8 {
-            255.0
-        } else {
-            65535.0
-        }
+        clip_level(self.raster)
     }
 }
 

@@ -70,15 +70,8 @@ impl BlockGeometry {
             return None;
         }
         let d = p.atan2(q);
-        let at = |u: f64| {
-            let (c, s) = (u.cos(), u.sin());
-            [
-                e.x0_m + e.a_m * c * e.phi_rad.cos() - e.b_m * s * e.phi_rad.sin(),
-                e.y0_m + e.a_m * c * e.phi_rad.sin() + e.b_m * s * e.phi_rad.cos(),
-            ]
-        };
-        let s1 = tunnelrecon_recon::mapping::arc_of(e, at(v.asin() - d));
-        let s2 = tunnelrecon_recon::mapping::arc_of(e, at(std::f64::consts::PI - v.asin() - d));
+        let s1 = tunnelrecon_recon::mapping::arc_of(e, e.point_at(v.asin() - d));
+        let s2 = tunnelrecon_recon::mapping::arc_of(e, e.point_at(std::f64::consts::PI - v.asin() - d));
         Some((s1.min(s2), s1.max(s2)))
     }
 
@@ -138,4 +131,30 @@ pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tunnelrecon_recon::mapping::{arc_of, point_at_arc};
+
+    #[test]
+    fn lining_arc_ends_on_the_floor_and_holds_the_crown() {
+        let ellipse = Ellipse::new(0.02, -0.3, 5.113, 5.168, 0.01).unwrap();
+        let g = BlockGeometry {
+            block: 0,
+            frame: BlockFrame::new([350_000.0, 4_800_000.0, 500.0], [0.8, 0.6, 0.0], 0.0).unwrap(),
+            ellipse,
+            lining_floor_y_m: Some(-1.9),
+        };
+        let (lo, hi) = g.lining_arc_m().unwrap();
+        for s in [lo, hi] {
+            assert!((point_at_arc(&ellipse, s)[1] + 1.9).abs() < 1e-9, "the range ends at the floor");
+        }
+        let crown = arc_of(&ellipse, [0.02, -0.3 + 5.168]);
+        assert!(lo < crown && crown < hi);
+        // a floor below the ellipse, or none: no range
+        assert!(BlockGeometry { lining_floor_y_m: Some(-9.0), ..g }.lining_arc_m().is_none());
+        assert!(BlockGeometry { lining_floor_y_m: None, ..g }.lining_arc_m().is_none());
+    }
 }
