@@ -53,6 +53,7 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
     }
     // VLRs: 54-byte headers, each followed by its record
     let mut at = header_size;
+    let mut laszip_vlr = None;
     for k in 0..n_vlrs {
         let mut v = [0u8; 54];
         f.seek(SeekFrom::Start(at)).and_then(|_| f.read_exact(&mut v)).map_err(|_| {
@@ -75,6 +76,7 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
                     u16_at(105)
                 )));
             }
+            laszip_vlr = Some(r);
         }
         at += 54 + rec;
         if at > offset_to_points {
@@ -104,31 +106,106 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
             }
         }
     }
-    // LAZ: the offset of the chunk table opens the point data; the table's
-    // entry count must fit in the file
+    // LAZ: the chunk table and every chunk's layer sizes
     if compressed {
+        let vlr = laszip_vlr.ok_or_else(|| bad("compressed points but no LASzip VLR: corrupt".into()))?;
+        check_laz_chunks(&mut f, path, len, offset_to_points, u16_at(105), &vlr)?;
+    }
+    Ok(())
+}
+
+/// The LAZ point data before `laz` reads it: the offset of the chunk table
+/// opens the point data; the table must lie in the file and hold no more
+/// chunks than the data between could; each chunk must end inside the file,
+/// and in the layered formats (LAS 1.4, point formats 6-10) each chunk's
+/// layer sizes must add up to no more than the chunk. (Found by fuzzing: a
+/// count of 2^32 chunks aborted on allocation, and a layer announcing 4 GB
+/// made `laz` 0.13 allocate the 4 GB before its read failed.)
+fn check_laz_chunks(
+    f: &mut File,
+    path: &Path,
+    len: u64,
+    data_start: u64,
+    record_len: u64,
+    vlr_bytes: &[u8],
+) -> Result<(), CloudError> {
+    use laz::LazItemType as T;
+    use std::io::{Read, Seek, SeekFrom};
+    let bad = |m: String| CloudError::invalid(path, None, m);
+    let i64_at = |f: &mut File, at: SeekFrom| -> Option<i64> {
         let mut o = [0u8; 8];
-        f.seek(SeekFrom::Start(offset_to_points))
-            .and_then(|_| f.read_exact(&mut o))
-            .map_err(|_| bad("no LAZ chunk table offset after the header: truncated".into()))?;
-        let table = i64::from_le_bytes(o);
-        if table != -1 {
-            if table < 0 || table as u64 + 8 > len {
+        f.seek(at).and_then(|_| f.read_exact(&mut o)).ok()?;
+        Some(i64::from_le_bytes(o))
+    };
+    let mut table = i64_at(f, SeekFrom::Start(data_start))
+        .ok_or_else(|| bad("no LAZ chunk table offset after the header: truncated".into()))?;
+    if table <= data_start as i64 {
+        // a writer that could not seek back leaves the offset in the last 8 bytes
+        table = i64_at(f, SeekFrom::End(-8)).unwrap_or(-1);
+        if table <= data_start as i64 {
+            return Ok(()); // no chunk table: `laz` reports it
+        }
+    }
+    let table = table as u64;
+    if table.saturating_add(8) > len {
+        return Err(bad(format!(
+            "the LAZ chunk table at byte {table} is outside the {len}-byte file: truncated or corrupt"
+        )));
+    }
+    let mut t = [0u8; 8];
+    f.seek(SeekFrom::Start(table)).and_then(|_| f.read_exact(&mut t)).map_err(|e| CloudError::io(path, e))?;
+    let chunks = u32::from_le_bytes(t[4..8].try_into().expect("4 bytes")) as u64;
+    // each chunk opens with one raw point record
+    let data = table.saturating_sub(data_start + 8);
+    if chunks > data / record_len.max(1) {
+        return Err(bad(format!(
+            "the LAZ chunk table announces {chunks} chunks, more than the {data} bytes of point data can hold"
+        )));
+    }
+    let vlr = laz::LazVlr::from_buffer(vlr_bytes).map_err(|e| bad(format!("the LASzip VLR: {e}")))?;
+    f.seek(SeekFrom::Start(table)).map_err(|e| CloudError::io(path, e))?;
+    let entries = tunnelrecon_geometry::guard::guarded(|| {
+        laz::laszip::ChunkTable::read(&mut std::io::BufReader::new(&mut *f), vlr.uses_variable_size_chunks())
+    })
+    .and_then(Result::ok)
+    .ok_or_else(|| bad("the LAZ chunk table cannot be decoded: corrupt".into()))?;
+    // layers per item in the layered (version 3/4) formats
+    let layers: Option<u64> = vlr
+        .items()
+        .iter()
+        .map(|i| match i.item_type() {
+            T::Point14 => Some(9),
+            T::RGB14 | T::WavePacket14 => Some(1),
+            T::RGBNIR14 => Some(2),
+            T::Byte14(n) => Some(n as u64),
+            _ => None,
+        })
+        .sum();
+    let mut at = data_start + 8;
+    for (k, e) in entries.as_ref().iter().enumerate() {
+        let end = at.saturating_add(e.byte_count);
+        if end > table {
+            return Err(bad(format!(
+                "LAZ chunk {k} ({} bytes from byte {at}) runs past the chunk table at byte {table}: truncated or corrupt",
+                e.byte_count
+            )));
+        }
+        if let Some(n) = layers.filter(|_| e.byte_count > 0) {
+            let head = record_len + 4 + 4 * n;
+            let mut sizes = vec![0u8; 4 * n as usize];
+            f.seek(SeekFrom::Start(at + record_len + 4))
+                .and_then(|_| f.read_exact(&mut sizes))
+                .map_err(|_| bad(format!("LAZ chunk {k} is cut short before its layer sizes: truncated")))?;
+            let sum: u64 =
+                sizes.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as u64).sum();
+            if head + sum > e.byte_count {
                 return Err(bad(format!(
-                    "the LAZ chunk table at byte {table} is outside the {len}-byte file: truncated or corrupt"
-                )));
-            }
-            let mut t = [0u8; 8];
-            f.seek(SeekFrom::Start(table as u64))
-                .and_then(|_| f.read_exact(&mut t))
-                .map_err(|e| CloudError::io(path, e))?;
-            let chunks = u32::from_le_bytes(t[4..8].try_into().expect("4 bytes")) as u64;
-            if chunks > len {
-                return Err(bad(format!(
-                    "the LAZ chunk table announces {chunks} chunks, more than a {len}-byte file can hold"
+                    "LAZ chunk {k} announces {sum} bytes of layers in a {}-byte chunk: corrupt",
+                    e.byte_count
                 )));
             }
         }
+        at = end;
     }
     Ok(())
 }

@@ -234,3 +234,33 @@ fn las_1_2_point_formats_written_by_the_las_crate_are_read() {
 fn b_has_gps(fmt: u8) -> bool {
     matches!(fmt, 1 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10)
 }
+
+#[test]
+fn laz_layer_sizes_beyond_their_chunk_are_refused_before_decoding() {
+    // Found by fuzzing: `laz` 0.13 allocates a layer's announced size before
+    // reading it. Every chunk of a valid file passes the check; a layer
+    // announcing more bytes than its chunk holds is refused by name.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("cloud.laz");
+    let c = sample(120_000); // three 50 000-point chunks
+    write(&p, &c, true);
+    assert_eq!(read_all(&p).unwrap().len(), c.len());
+    let bytes = std::fs::read(&p).unwrap();
+    let data = u32::from_le_bytes(bytes[96..100].try_into().unwrap()) as usize;
+    let rec = u16::from_le_bytes(bytes[105..107].try_into().unwrap()) as usize;
+    // chunk 0: chunk table offset (8), one raw point, the point count (4), then
+    // the layer sizes; the z layer is the second
+    let mut bad = bytes.clone();
+    let z = data + 8 + rec + 4 + 4;
+    bad[z..z + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+    std::fs::write(&p, &bad).unwrap();
+    let e = read_all(&p).unwrap_err().to_string();
+    assert!(e.contains("LAZ chunk 0 announces") && e.contains("bytes of layers"), "{e}");
+    // a chunk table announcing more chunks than the point data can hold
+    let table = i64::from_le_bytes(bytes[data..data + 8].try_into().unwrap()) as usize;
+    let mut bad = bytes.clone();
+    bad[table + 4..table + 8].copy_from_slice(&(bytes.len() as u32).to_le_bytes());
+    std::fs::write(&p, &bad).unwrap();
+    let e = read_all(&p).unwrap_err().to_string();
+    assert!(e.contains("more than the") && e.contains("point data can hold"), "{e}");
+}
