@@ -109,7 +109,9 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
     // LAZ: the chunk table and every chunk's layer sizes
     if compressed {
         let vlr = laszip_vlr.ok_or_else(|| bad("compressed points but no LASzip VLR: corrupt".into()))?;
-        check_laz_chunks(&mut f, path, len, offset_to_points, u16_at(105), &vlr)?;
+        // LAS 1.4 counts the points in 64 bits
+        let points = if minor >= 4 && n >= 255 { u64_at(247) } else { u32_at(107) };
+        check_laz_chunks(&mut f, path, len, (offset_to_points, u16_at(105), points), &vlr)?;
     }
     Ok(())
 }
@@ -120,13 +122,14 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
 /// and in the layered formats (LAS 1.4, point formats 6-10) each chunk's
 /// layer sizes must add up to no more than the chunk. (Found by fuzzing: a
 /// count of 2^32 chunks aborted on allocation, and a layer announcing 4 GB
-/// made `laz` 0.13 allocate the 4 GB before its read failed.)
+/// made `laz` 0.13 allocate the 4 GB before its read failed.) A table of
+/// variable-size chunks must count the header's points (`laz` reserves the
+/// largest chunk's count in bytes).
 fn check_laz_chunks(
     f: &mut File,
     path: &Path,
     len: u64,
-    data_start: u64,
-    record_len: u64,
+    (data_start, record_len, points): (u64, u64, u64),
     vlr_bytes: &[u8],
 ) -> Result<(), CloudError> {
     use laz::LazItemType as T;
@@ -169,6 +172,15 @@ fn check_laz_chunks(
     })
     .and_then(Result::ok)
     .ok_or_else(|| bad("the LAZ chunk table cannot be decoded: corrupt".into()))?;
+    if vlr.uses_variable_size_chunks() {
+        let counted = entries.as_ref().iter().try_fold(0u64, |s, e| s.checked_add(e.point_count));
+        if counted != Some(points) {
+            return Err(bad(format!(
+                "the LAZ chunk table counts {} points, the header {points}: corrupt",
+                counted.map_or("more than 2^64".to_string(), |c| c.to_string())
+            )));
+        }
+    }
     // layers per item in the layered (version 3/4) formats
     let layers: Option<u64> = vlr
         .items()
