@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Checks tunnelrecon's LAS/LAZ/PLY with independent readers (laspy with the
-# lazrs backend, plyfile), installed from PyPI into target/pyenv.
+# lazrs backend, plyfile), and reads LAZ that laspy wrote, installed from PyPI into target/pyenv.
 # Usage: scripts/check-formats.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,13 +12,15 @@ fi
 "$py" -m pip install --quiet --disable-pip-version-check "laspy[lazrs]==2.*" plyfile numpy
 cargo run --release --quiet -p tunnelrecon-cloud --example write_samples -- "$out"
 "$py" scripts/check_formats.py "$out"
+cargo build --release --quiet -p tunnelrecon
+# the other way: LAZ written by laspy/lazrs in five point formats, read by us
+"$py" scripts/check_laz_in.py target/format-check/laz-in target/release/tunnelrecon
 
 # a simulated survey through the stages, then the real readers on the outputs
 sim=target/format-check/sim
 run=target/format-check/run
 rm -rf "$sim" "$run"
 bin=target/release/tunnelrecon
-cargo build --release --quiet -p tunnelrecon
 "$bin" -q simulate --preset small --out "$sim"
 "$bin" -q profile "$sim/survey.toml" --out "$run"
 "$bin" -q calibrate "$sim/survey.toml" --out "$run"
