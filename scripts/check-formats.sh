@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Checks tunnelrecon's LAS/LAZ/PLY with independent readers (laspy with the
-# lazrs backend, plyfile), and reads LAZ that laspy wrote, installed from PyPI into target/pyenv.
+# lazrs backend, plyfile; installed from PyPI into target/pyenv), and reads
+# LAZ that laspy wrote.
 # Usage: scripts/check-formats.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
