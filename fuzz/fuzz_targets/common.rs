@@ -12,7 +12,9 @@ pub fn as_file(data: &[u8], ext: &str) -> PathBuf {
 }
 
 /// As the CLI does: a panic inside a guarded call into a dependency becomes
-/// an error; any other panic still aborts (libfuzzer-sys's hook).
+/// an error; any other panic still aborts (libfuzzer-sys's hook). The CSV
+/// and TOML targets call no guarded code and do not install it.
+#[allow(dead_code)]
 pub fn quiet_guarded_panics() {
     let abort = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
