@@ -181,18 +181,43 @@ fn check_laz_chunks(
             )));
         }
     }
-    // layers per item in the layered (version 3/4) formats
-    let layers: Option<u64> = vlr
-        .items()
-        .iter()
-        .map(|i| match i.item_type() {
-            T::Point14 => Some(9),
-            T::RGB14 | T::WavePacket14 => Some(1),
-            T::RGBNIR14 => Some(2),
-            T::Byte14(n) => Some(n as u64),
-            _ => None,
-        })
-        .sum();
+    // every item its own size (`laz` reads a chunk's first point by the
+    // items' types, so a declared size that differs misplaces the layer
+    // sizes), and the layers per item in the layered (version 3/4) formats
+    let layered = vlr.items().first().is_some_and(|i| matches!(i.version(), 3 | 4));
+    let mut layers = 0u64;
+    for item in vlr.items() {
+        let (size, n) = match item.item_type() {
+            T::Byte(n) => (n, None),
+            T::Point10 => (20, None),
+            T::GpsTime => (8, None),
+            T::RGB12 => (6, None),
+            T::WavePacket13 => (29, None),
+            T::Point14 => (30, Some(9)),
+            T::RGB14 => (6, Some(1)),
+            T::RGBNIR14 => (8, Some(2)),
+            T::WavePacket14 => (29, Some(1)),
+            T::Byte14(n) => (n, Some(n as u64)),
+        };
+        if item.size() != size {
+            return Err(bad(format!(
+                "the LASzip item {:?} declares {} bytes, that item has {size}: corrupt",
+                item.item_type(),
+                item.size()
+            )));
+        }
+        match (layered, n) {
+            (true, Some(n)) => layers += n,
+            (true, None) => {
+                return Err(bad(format!(
+                    "the LASzip item {:?} cannot be in a layered (LAS 1.4) LAZ: corrupt",
+                    item.item_type()
+                )))
+            }
+            _ => {}
+        }
+    }
+    let layers = layered.then_some(layers);
     let mut at = data_start + 8;
     for (k, e) in entries.as_ref().iter().enumerate() {
         let end = at.saturating_add(e.byte_count);
