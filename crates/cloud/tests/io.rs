@@ -263,4 +263,16 @@ fn laz_layer_sizes_beyond_their_chunk_are_refused_before_decoding() {
     std::fs::write(&p, &bad).unwrap();
     let e = read_all(&p).unwrap_err().to_string();
     assert!(e.contains("more than the") && e.contains("point data can hold"), "{e}");
+    // a LASzip item declaring another size than its type's (the sizes still
+    // adding up to the record): Point14 31 bytes, the extra bytes one fewer
+    let vlr = bytes.windows(14).position(|w| w == b"laszip encoded").unwrap() - 2 + 54;
+    let item = |k: usize| vlr + 34 + 6 * k + 2;
+    let mut bad = bytes.clone();
+    assert_eq!(u16::from_le_bytes([bad[item(0)], bad[item(0) + 1]]), 30);
+    bad[item(0)..item(0) + 2].copy_from_slice(&31u16.to_le_bytes());
+    let extra = u16::from_le_bytes([bad[item(1)], bad[item(1) + 1]]);
+    bad[item(1)..item(1) + 2].copy_from_slice(&(extra - 1).to_le_bytes());
+    std::fs::write(&p, &bad).unwrap();
+    let e = read_all(&p).unwrap_err().to_string();
+    assert!(e.contains("the LASzip item Point14 declares 31 bytes, that item has 30"), "{e}");
 }
