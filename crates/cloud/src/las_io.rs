@@ -125,6 +125,11 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
 /// made `laz` 0.13 allocate the 4 GB before its read failed.) A table of
 /// variable-size chunks must count the header's points (`laz` reserves the
 /// largest chunk's count in bytes).
+/// The largest LAZ chunk decoded, uncompressed: 1 GiB (28 M points of 38
+/// bytes; LASzip writes 50 000-point chunks). Found by fuzzing: a chunk size
+/// of 3 G points made `laz` 0.13 allocate 115 GB and abort.
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
 fn check_laz_chunks(
     f: &mut File,
     path: &Path,
@@ -180,6 +185,20 @@ fn check_laz_chunks(
                 counted.map_or("more than 2^64".to_string(), |c| c.to_string())
             )));
         }
+    }
+    // `laz` decodes a whole chunk at once (fixed-size chunks: the VLR's chunk
+    // size, even for a last chunk holding fewer points)
+    let largest = if vlr.uses_variable_size_chunks() {
+        entries.as_ref().iter().map(|e| e.point_count).max().unwrap_or(0)
+    } else {
+        vlr.chunk_size() as u64
+    };
+    if largest.saturating_mul(record_len) > MAX_CHUNK_BYTES {
+        return Err(bad(format!(
+            "a LAZ chunk of {largest} points x {record_len} bytes is more than the {} MiB this reader decodes at once: \
+             corrupt, or re-compress with smaller chunks (LASzip's default is 50000 points)",
+            MAX_CHUNK_BYTES >> 20
+        )));
     }
     // every item its own size (`laz` reads a chunk's first point by the
     // items' types, so a declared size that differs misplaces the layer
