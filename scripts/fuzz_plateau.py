@@ -33,7 +33,7 @@ def summary(log: pathlib.Path):
         return c
 
     last_new = max((n for (n, cov, _), prev in zip(pts[1:], pts) if cov > prev[1]), default=0)
-    crashed = "SUMMARY: libFuzzer" in log.read_text(errors="replace")
+    crashed = "SUMMARY: " in log.read_text(errors="replace")  # libFuzzer or a sanitizer
     return end, end / max(rate, 1), cov_at(1 / 3), cov_at(2 / 3), cov_end, last_new / end, crashed
 
 

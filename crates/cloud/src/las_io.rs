@@ -317,7 +317,17 @@ impl CloudReader for LasReader {
             .ok_or_else(|| {
                 CloudError::invalid(&self.path, None, "the LAZ decoder failed on the compressed points: corrupt data")
             })?
-            .map_err(|e| las_err(&self.path, e))?;
+            .map_err(|e| match e {
+                las::Error::LasZipError(z) => CloudError::invalid(
+                    &self.path,
+                    None,
+                    format!(
+                        "the compressed points from point {} on cannot be decoded: corrupt or cut short ({z})",
+                        self.done
+                    ),
+                ),
+                other => las_err(&self.path, other),
+            })?;
         if n < want {
             return Err(CloudError::Truncated { path: self.path.clone(), expected: self.total, found: self.done + n });
         }
