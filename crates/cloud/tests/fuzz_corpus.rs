@@ -4,28 +4,9 @@
 
 use std::path::Path;
 
-/// As the `cloud_e57_pages` target does: logical content cut into 1020-byte
-/// pages, each followed by its CRC-32C, big-endian.
-fn paged(data: &[u8]) -> Vec<u8> {
-    let crc32c = |d: &[u8]| {
-        let mut crc = !0u32;
-        for &b in d {
-            crc ^= b as u32;
-            for _ in 0..8 {
-                crc = if crc & 1 == 1 { (crc >> 1) ^ 0x82F6_3B78 } else { crc >> 1 };
-            }
-        }
-        !crc
-    };
-    let mut file = Vec::new();
-    for page in data.chunks(1020) {
-        let mut p = [0u8; 1020];
-        p[..page.len()].copy_from_slice(page);
-        file.extend_from_slice(&p);
-        file.extend_from_slice(&crc32c(&p).to_be_bytes());
-    }
-    file
-}
+/// As the `cloud_e57_pages` target does: its logical input paged with CRCs.
+#[path = "../../../fuzz/fuzz_targets/paging.rs"]
+mod paging;
 
 #[test]
 fn every_corpus_file_reads_or_fails_cleanly() {
@@ -43,7 +24,7 @@ fn every_corpus_file_reads_or_fails_cleanly() {
             // the readers dispatch on the extension: give each input its target's
             let tmp = std::env::temp_dir().join(format!("tunnelrecon-corpus-{}-{n}.{ext}", std::process::id()));
             let bytes = std::fs::read(e.path()).unwrap();
-            std::fs::write(&tmp, if dir == "cloud_e57_pages" { paged(&bytes) } else { bytes }).unwrap();
+            std::fs::write(&tmp, if dir == "cloud_e57_pages" { paging::paged(&bytes) } else { bytes }).unwrap();
             let r = tunnelrecon_cloud::read_all(&tmp);
             if e.file_name().to_string_lossy().starts_with("seed") {
                 assert!(r.is_ok(), "{}: a seed is a valid file: {:?}", e.path().display(), r.err());
