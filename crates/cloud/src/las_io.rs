@@ -60,22 +60,10 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
             bad(format!("VLR {k} of {n_vlrs} starts at byte {at}, beyond the end of the file: truncated or corrupt"))
         })?;
         let rec = u16::from_le_bytes([v[20], v[21]]) as u64;
-        // the LASzip VLR: its items must add up to the point record length
-        // (fuzzing: items of size 0 made `laz` divide by zero)
-        if &v[2..16] == b"laszip encoded" && u16::from_le_bytes([v[18], v[19]]) == 22204 {
+        // the LASzip VLR (`las` hands `laz` the first), checked with the chunks
+        if &v[2..16] == b"laszip encoded" && u16::from_le_bytes([v[18], v[19]]) == 22204 && laszip_vlr.is_none() {
             let mut r = vec![0u8; rec as usize];
             f.read_exact(&mut r).map_err(|_| bad("the LASzip VLR is cut short: truncated".into()))?;
-            let items = if r.len() >= 34 { u16::from_le_bytes([r[32], r[33]]) as usize } else { 0 };
-            if items == 0 || r.len() < 34 + 6 * items {
-                return Err(bad(format!("the LASzip VLR lists {items} items in {rec} bytes: corrupt")));
-            }
-            let size: u64 = (0..items).map(|k| u16::from_le_bytes([r[34 + 6 * k + 2], r[34 + 6 * k + 3]]) as u64).sum();
-            if size != u16_at(105) {
-                return Err(bad(format!(
-                    "the LASzip items add up to {size} bytes per point, the header says {}: corrupt",
-                    u16_at(105)
-                )));
-            }
             laszip_vlr = Some(r);
         }
         at += 54 + rec;
@@ -116,6 +104,11 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
     Ok(())
 }
 
+/// The largest LAZ chunk decoded, uncompressed: 1 GiB (28 M points of 38
+/// bytes; LASzip writes 50 000-point chunks). Found by fuzzing: a chunk size
+/// of 3 G points made `laz` 0.13 allocate 115 GB and abort.
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
 /// The LAZ point data before `laz` reads it: the offset of the chunk table
 /// opens the point data; the table must lie in the file and hold no more
 /// chunks than the data between could; each chunk must end inside the file,
@@ -125,11 +118,6 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
 /// made `laz` 0.13 allocate the 4 GB before its read failed.) A table of
 /// variable-size chunks must count the header's points (`laz` reserves the
 /// largest chunk's count in bytes).
-/// The largest LAZ chunk decoded, uncompressed: 1 GiB (28 M points of 38
-/// bytes; LASzip writes 50 000-point chunks). Found by fuzzing: a chunk size
-/// of 3 G points made `laz` 0.13 allocate 115 GB and abort.
-const MAX_CHUNK_BYTES: u64 = 1 << 30;
-
 fn check_laz_chunks(
     f: &mut File,
     path: &Path,
@@ -170,7 +158,16 @@ fn check_laz_chunks(
             "the LAZ chunk table announces {chunks} chunks, more than the {data} bytes of point data can hold"
         )));
     }
-    let vlr = laz::LazVlr::from_buffer(vlr_bytes).map_err(|e| bad(format!("the LASzip VLR: {e}")))?;
+    // the LASzip VLR: items adding up to the point record length (fuzzing:
+    // items of size 0 made `laz` divide by zero)
+    let vlr = laz::LazVlr::from_buffer(vlr_bytes).map_err(|e| bad(format!("the LASzip VLR: {e}: corrupt")))?;
+    let size: u64 = vlr.items().iter().map(|i| i.size() as u64).sum();
+    if vlr.items().is_empty() || size != record_len {
+        return Err(bad(format!(
+            "the LASzip VLR's {} items add up to {size} bytes per point, the header says {record_len}: corrupt",
+            vlr.items().len()
+        )));
+    }
     f.seek(SeekFrom::Start(table)).map_err(|e| CloudError::io(path, e))?;
     let entries = tunnelrecon_geometry::guard::guarded(|| {
         laz::laszip::ChunkTable::read(&mut std::io::BufReader::new(&mut *f), vlr.uses_variable_size_chunks())
