@@ -946,16 +946,8 @@ fn assert_run_outputs_valid(out: &Path, images: &[&str]) {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.trim_end().ends_with("</html>"));
     // no temporary file left behind
-    let mut stack = vec![out.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                assert!(!p.to_string_lossy().ends_with(".tmp"), "left behind: {}", p.display());
-            }
-        }
+    for p in tree(out) {
+        assert!(!p.to_string_lossy().ends_with(".tmp"), "left behind: {}", p.display());
     }
 }
 
