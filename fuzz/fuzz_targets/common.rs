@@ -18,7 +18,7 @@ pub fn as_file(data: &[u8], ext: &str) -> PathBuf {
 pub fn quiet_guarded_panics() {
     let abort = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        if !tunnelrecon_geometry::guard::in_guarded_call() {
+        if !tunnelrecon_core::guard::in_guarded_call() {
             abort(info);
         }
     }));

@@ -44,7 +44,7 @@ pub fn report(e: &anyhow::Error) -> ExitCode {
 pub fn install_panic_hook() {
     std::panic::set_hook(Box::new(|info| {
         // a dependency's panic that tunnelrecon catches and reports as bad input
-        if tunnelrecon_geometry::guard::in_guarded_call() {
+        if tunnelrecon_core::guard::in_guarded_call() {
             return;
         }
         eprintln!("internal error (a bug in tunnelrecon, please report it): {info}");

@@ -1,12 +1,13 @@
 //! LAS/LAZ through the `las` crate (LASzip via `laz`, decoded in parallel).
 
 use crate::writer::{encode_extra, CloudWriter, WriteOptions};
-use crate::{AtomicFile, CloudError, CloudReader, PointChunk};
+use crate::{CloudError, CloudReader, PointChunk};
 use las::{Builder, PointData, PointDataBuilder, Reader, Transform, Vector, Version, Vlr, Writer};
 use rayon::prelude::*;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use tunnelrecon_core::{AtomicFile, TempPath};
 
 pub(crate) struct LasReader {
     path: PathBuf,
@@ -169,7 +170,7 @@ fn check_laz_chunks(
         )));
     }
     f.seek(SeekFrom::Start(table)).map_err(|e| CloudError::io(path, e))?;
-    let entries = tunnelrecon_geometry::guard::guarded(|| {
+    let entries = tunnelrecon_core::guard::guarded(|| {
         laz::laszip::ChunkTable::read(&mut std::io::BufReader::new(&mut *f), vlr.uses_variable_size_chunks())
     })
     .and_then(Result::ok)
@@ -274,7 +275,7 @@ impl LasReader {
             ));
         }
         precheck(path, len)?;
-        let reader = tunnelrecon_geometry::guard::guarded(|| Reader::from_path(path))
+        let reader = tunnelrecon_core::guard::guarded(|| Reader::from_path(path))
             .ok_or_else(|| CloudError::invalid(path, None, "the LAS/LAZ reader failed on the header: corrupt"))?
             .map_err(|e| las_err(path, e))?;
         let h = reader.header();
@@ -310,7 +311,7 @@ impl CloudReader for LasReader {
         // the `laz` decoder can panic on corrupt data (fuzzing: an index out
         // of bounds in its arithmetic decoder): a guarded call makes it an error
         let (reader, buf) = (&mut self.reader, &mut self.buf);
-        let n = tunnelrecon_geometry::guard::guarded(|| reader.fill_points(want, buf))
+        let n = tunnelrecon_core::guard::guarded(|| reader.fill_points(want, buf))
             .ok_or_else(|| {
                 CloudError::invalid(&self.path, None, "the LAZ decoder failed on the compressed points: corrupt data")
             })?
@@ -354,7 +355,11 @@ fn extra_bytes_vlr(opts: &WriteOptions) -> Vlr {
 }
 
 pub(crate) struct LasWriter {
+    target: PathBuf,
+    /// the temporary, until the first chunk fixes the header
     file: Option<AtomicFile>,
+    /// its rename, once `las` owns the stream
+    pending: Option<TempPath>,
     compress: bool,
     opts: WriteOptions,
     writer: Option<Writer<BufWriter<File>>>,
@@ -366,7 +371,9 @@ pub(crate) struct LasWriter {
 impl LasWriter {
     pub(crate) fn create(path: &Path, compress: bool, opts: WriteOptions) -> Result<Self, CloudError> {
         Ok(LasWriter {
-            file: Some(AtomicFile::create(path)?),
+            target: path.to_path_buf(),
+            file: Some(AtomicFile::create(path).map_err(|e| CloudError::io(path, e))?),
+            pending: None,
             compress,
             opts,
             writer: None,
@@ -377,7 +384,7 @@ impl LasWriter {
     }
 
     fn target(&self) -> PathBuf {
-        self.file.as_ref().map(|f| f.target().to_path_buf()).unwrap_or_default()
+        self.target.clone()
     }
 
     fn start(&mut self, first: [f64; 3]) -> Result<(), CloudError> {
@@ -400,7 +407,10 @@ impl LasWriter {
             b.vlrs.push(extra_bytes_vlr(&self.opts));
         }
         let header = b.into_header().map_err(|e| las_err(&self.target(), e))?;
-        let file = self.file.as_mut().expect("writer already finished").take();
+        let Some((file, pending)) = self.file.take().map(AtomicFile::into_parts) else {
+            return Err(CloudError::invalid(&self.target, None, "internal: the LAS writer was started twice"));
+        };
+        self.pending = Some(pending);
         let w = Writer::new(file, header).map_err(|e| las_err(&self.target(), e))?;
         self.writer = Some(w);
         self.transforms = Some(transforms);
@@ -472,7 +482,9 @@ impl CloudWriter for LasWriter {
         let f = inner.into_inner().map_err(|e| CloudError::io(&target, e.into_error()))?;
         f.sync_all().map_err(|e| CloudError::io(&target, e))?;
         drop(f);
-        self.file.take().expect("file").commit_path()?;
+        if let Some(pending) = self.pending.take() {
+            pending.persist().map_err(|e| CloudError::io(&target, e))?;
+        }
         Ok(self.written)
     }
 }

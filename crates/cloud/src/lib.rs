@@ -8,7 +8,6 @@
 //! target and renames it on [`CloudWriter::finish`], so an interrupted run
 //! never leaves a half-written file under the final name.
 
-mod atomic;
 mod chunk;
 mod e57_io;
 mod error;
@@ -20,7 +19,6 @@ pub mod sor;
 mod writer;
 mod xyz;
 
-pub use atomic::AtomicFile;
 pub use chunk::PointChunk;
 pub use error::CloudError;
 pub use reader::{open, read_all, CloudReader, Format, DEFAULT_CHUNK};

@@ -5,10 +5,11 @@
 //! properties (CloudCompare shows them as scalar fields).
 
 use crate::writer::{encode_extra, CloudWriter, WriteOptions};
-use crate::{AtomicFile, CloudError, CloudReader, PointChunk};
+use crate::{CloudError, CloudReader, PointChunk};
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
+use tunnelrecon_core::AtomicFile;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Enc {
@@ -290,7 +291,7 @@ const COUNT_WIDTH: usize = 20;
 
 impl PlyWriter {
     pub(crate) fn create(path: &Path, opts: WriteOptions) -> Result<Self, CloudError> {
-        let mut file = AtomicFile::create(path)?;
+        let mut file = AtomicFile::create(path).map_err(|e| CloudError::io(path, e))?;
         let mut head =
             String::from("ply\nformat binary_little_endian 1.0\ncomment written by tunnelrecon\nelement vertex ");
         let count_at = head.len() as u64;
@@ -335,7 +336,7 @@ impl CloudWriter for PlyWriter {
         f.write_all(count.as_bytes()).map_err(|e| CloudError::io(&target, e))?;
         f.seek(SeekFrom::End(0)).map_err(|e| CloudError::io(&target, e))?;
         let n = self.written;
-        self.file.commit()?;
+        self.file.commit().map_err(|e| CloudError::io(&target, e))?;
         Ok(n)
     }
 }

@@ -6,10 +6,11 @@
 //! polylines: z is 0.
 
 use crate::writer::{CloudWriter, WriteOptions};
-use crate::{AtomicFile, CloudError, CloudReader, PointChunk};
+use crate::{CloudError, CloudReader, PointChunk};
 use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
+use tunnelrecon_core::AtomicFile;
 
 pub(crate) struct XyzReader {
     path: PathBuf,
@@ -151,7 +152,7 @@ pub(crate) struct XyzWriter {
 
 impl XyzWriter {
     pub(crate) fn create(path: &Path, opts: WriteOptions) -> Result<Self, CloudError> {
-        let mut file = AtomicFile::create(path)?;
+        let mut file = AtomicFile::create(path).map_err(|e| CloudError::io(path, e))?;
         let mut head = String::from("x,y,z,intensity");
         for d in &opts.extras {
             head.push(',');
@@ -181,7 +182,8 @@ impl CloudWriter for XyzWriter {
     }
     fn finish(self: Box<Self>) -> Result<u64, CloudError> {
         let n = self.written;
-        self.file.commit()?;
+        let target = self.file.target().to_path_buf();
+        self.file.commit().map_err(|e| CloudError::io(&target, e))?;
         Ok(n)
     }
 }

@@ -24,7 +24,6 @@ pub mod distance;
 pub mod ellipse;
 mod error;
 pub mod frame;
-pub mod guard;
 pub mod halir_flusser;
 pub mod linalg;
 pub mod line_fit;

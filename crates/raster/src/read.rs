@@ -106,7 +106,7 @@ fn precheck(path: &Path, f: &mut File) -> Result<(), RasterError> {
 /// Run a call into the `tiff` crate; its panic (fuzzing found assertions in
 /// its LZW reader on corrupt data) is an error naming the file.
 fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, RasterError>) -> Result<T, RasterError> {
-    tunnelrecon_geometry::guard::guarded(f).unwrap_or_else(|| {
+    tunnelrecon_core::guard::guarded(f).unwrap_or_else(|| {
         Err(RasterError::Unsupported {
             path: path.into(),
             message: "cannot decode the image data: the TIFF decoder failed on it (corrupt data)".into(),

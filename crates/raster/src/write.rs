@@ -1,7 +1,7 @@
 use crate::RasterError;
-use std::fs::File;
-use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use tunnelrecon_core::AtomicFile;
 
 /// Sample size of a grayscale raster.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -34,8 +34,7 @@ impl BitDepth {
 /// unfinished, the temporary is removed.
 pub struct TiledTiffWriter {
     target: PathBuf,
-    temp: PathBuf,
-    out: Option<BufWriter<File>>,
+    out: AtomicFile,
     width: u32,
     height: u32,
     tile: u32,
@@ -100,16 +99,13 @@ impl TiledTiffWriter {
                 ),
             });
         }
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let temp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        let f = File::create(&temp).map_err(|source| RasterError::Io { path: path.into(), source })?;
+        let out = AtomicFile::create(path).map_err(|source| RasterError::Io { path: path.into(), source })?;
         let tiles = (width.div_ceil(tile) * height.div_ceil(tile)) as usize;
         let tile_bytes = (tile as u64).pow(2) * depth.bytes() as u64;
         let big = force_big || tiles as u64 * tile_bytes + 1_000_000 + 16 * tiles as u64 > u32::MAX as u64;
         let mut w = TiledTiffWriter {
             target: path.into(),
-            temp,
-            out: Some(BufWriter::with_capacity(1 << 20, f)),
+            out,
             width,
             height,
             tile,
@@ -145,8 +141,7 @@ impl TiledTiffWriter {
     }
 
     fn put(&mut self, b: &[u8]) -> Result<(), RasterError> {
-        let out = self.out.as_mut().expect("writer open");
-        if let Err(e) = out.write_all(b) {
+        if let Err(e) = self.out.writer().write_all(b) {
             return Err(RasterError::Io { path: self.target.clone(), source: e });
         }
         self.pos += b.len() as u64;
@@ -293,8 +288,8 @@ impl TiledTiffWriter {
         }
         ifd.extend_from_slice(&vec![0u8; inline]); // no next IFD
         self.put(&ifd)?;
-        let mut out = self.out.take().expect("writer open");
         let patch = (|| {
+            let out = self.out.writer();
             out.flush()?;
             let f = out.get_mut();
             if self.big {
@@ -304,23 +299,11 @@ impl TiledTiffWriter {
                 f.seek(SeekFrom::Start(4))?;
                 f.write_all(&(ifd_at as u32).to_le_bytes())?;
             }
-            f.flush()?;
-            f.sync_all()
+            f.flush()
         })();
         patch.map_err(|e| self.err(e))?;
-        drop(out);
-        std::fs::rename(&self.temp, &self.target).map_err(|e| self.err(e))?;
-        self.temp = PathBuf::new();
-        Ok(())
-    }
-}
-
-impl Drop for TiledTiffWriter {
-    fn drop(&mut self) {
-        if !self.temp.as_os_str().is_empty() {
-            self.out.take();
-            let _ = std::fs::remove_file(&self.temp);
-        }
+        // synced, closed and renamed
+        self.out.commit().map_err(|source| RasterError::Io { path: self.target, source })
     }
 }
 
@@ -335,22 +318,16 @@ pub fn write_png_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Res
             message: format!("{} samples for {width} x {height}", data.len()),
         });
     }
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let temp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let io = |source| RasterError::Io { path: path.into(), source };
-    let result = (|| -> Result<(), RasterError> {
-        let f = File::create(&temp).map_err(io)?;
-        let mut enc = png::Encoder::new(BufWriter::new(f), width, height);
+    let mut file = AtomicFile::create(path).map_err(io)?;
+    {
+        let mut enc = png::Encoder::new(file.writer(), width, height);
         enc.set_color(png::ColorType::Grayscale);
         enc.set_depth(png::BitDepth::Eight);
         let mut w = enc.write_header().map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
         w.write_image_data(data).map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
         w.finish().map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
-        Ok(())
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&temp);
-        return Err(e);
     }
-    std::fs::rename(&temp, path).map_err(io)
+    // a failure above drops `file`, which removes the temporary
+    file.commit().map_err(io)
 }

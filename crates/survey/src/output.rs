@@ -1,11 +1,15 @@
 //! The output folder: atomic writes and stable names.
+//!
+//! The writing itself is [`tunnelrecon_core::atomic`]'s (one implementation
+//! for every crate); these wrappers create the folder and name the file in a
+//! [`SurveyError`].
 
 use crate::SurveyError;
-use std::io::Write;
 use std::path::Path;
 
 /// Write a file atomically: to a temporary name beside it, synced, then
-/// renamed, so no half-written file ever carries the final name.
+/// renamed, so no half-written file ever carries the final name. Creates
+/// the folder (and parents) first.
 ///
 /// # Errors
 /// The folder cannot be created or written (named in the error).
@@ -16,19 +20,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SurveyError> {
             std::fs::create_dir_all(dir).map_err(err)?;
         }
     }
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(e));
-    }
-    Ok(())
+    tunnelrecon_core::write_atomic(path, bytes).map_err(err)
 }
 
 /// Create the output folder (and parents).
@@ -40,28 +32,10 @@ pub fn ensure_dir(dir: &Path) -> Result<(), SurveyError> {
 }
 
 /// Remove the temporary files (`.NAME.PID.tmp`) that a killed process left
-/// under `dir`: those whose process is gone. A file being written by a live
-/// process is kept. (Only where `/proc` tells which processes live.)
+/// under `dir`: those whose process is gone ([`tunnelrecon_core::remove_stale_temps`]),
+/// logging each.
 pub fn remove_stale_temps(dir: &Path) {
-    if !Path::new("/proc/self").exists() {
-        return;
-    }
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        let Ok(rd) = std::fs::read_dir(&d) else { continue };
-        for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-                continue;
-            }
-            let name = e.file_name().to_string_lossy().into_owned();
-            let Some(stem) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else { continue };
-            let Some(pid) = stem.rsplit('.').next().and_then(|s| s.parse::<u32>().ok()) else { continue };
-            if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
-                tracing::info!("removing {} (left by a killed process)", p.display());
-                let _ = std::fs::remove_file(&p);
-            }
-        }
+    for p in tunnelrecon_core::remove_stale_temps(dir) {
+        tracing::info!("removing {} (left by a killed process)", p.display());
     }
 }
