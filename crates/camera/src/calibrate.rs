@@ -37,13 +37,13 @@
 use crate::model::{pixel_on_profile, AngleModel, Intrinsics, Pose};
 use crate::resection::resect;
 use crate::CameraError;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 use tunnelrecon_geometry::linalg::{inverse3, solve_spd};
 use tunnelrecon_geometry::{Profile, P2};
 
 /// Whether a target calibrates or checks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TargetRole {
     /// used by the calibration
@@ -137,17 +137,22 @@ pub struct Residual {
 }
 
 /// Standard deviations of the calibrated parameters.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PoseStd {
     /// of x_s (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub x_s_m: f64,
     /// of y_s (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub y_s_m: f64,
     /// of theta (deg)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub theta_deg: f64,
     /// of c0 (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub chainage_start_m: f64,
     /// of the step (m), 0 when not estimated
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub line_step_m: f64,
 }
 

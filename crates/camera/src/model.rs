@@ -12,11 +12,11 @@
 //!   `beta1 - beta0 = view_angle`.
 //! - Along track: `c(k) = c0 + step k`.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tunnelrecon_geometry::{Profile, P2};
 
 /// Pixel direction along the sensor line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
     /// the ray angle grows with the pixel index
@@ -26,7 +26,7 @@ pub enum Direction {
 }
 
 /// Pixel-to-angle model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum AngleModel {
     /// 1D pinhole with radial distortion
@@ -39,7 +39,7 @@ pub enum AngleModel {
 }
 
 /// Intrinsics of a line-scan camera.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Intrinsics {
     /// pixels on the line
     pub pixels: u32,

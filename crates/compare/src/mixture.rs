@@ -9,10 +9,10 @@
 //! -2 log L + (3k - 1) log n). Deterministic start: the components' means at
 //! the quantiles (j + 1/2)/k, equal weights, the overall spread.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One component.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 pub struct Component {
     /// weight
     pub weight: f64,
@@ -23,7 +23,7 @@ pub struct Component {
 }
 
 /// A fitted mixture.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Mixture {
     /// components, by mean
     pub components: Vec<Component>,

@@ -1,25 +1,30 @@
 //! Statistics of a set of distances, as the reports show them.
 
 use crate::mixture::{self, Mixture};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tunnelrecon_geometry::stats::percentile_sorted;
 
 /// Summary statistics of the finite distances.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
     /// values with data
     pub n: usize,
     /// values without data (NaN)
     pub n_no_data: usize,
     /// mean (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub mean_m: f64,
     /// standard deviation (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub std_m: f64,
     /// median (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub median_m: f64,
     /// 95th percentile of |d| (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub p95_abs_m: f64,
     /// largest |d| (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub max_abs_m: f64,
     /// histogram: bin edges (m)
     pub histogram_edges_m: Vec<f64>,

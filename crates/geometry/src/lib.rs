@@ -33,6 +33,7 @@ pub mod odf;
 pub mod profile;
 pub mod rng;
 pub mod robust;
+pub mod serde_f64;
 pub mod stats;
 
 pub use ellipse::Ellipse;

@@ -1,6 +1,6 @@
 //! Order statistics and a Gaussian fit, shared by the reports.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Percentile `q` in [0, 100] with linear interpolation between order
 /// statistics (numpy's default); `None` for an empty slice.
@@ -27,7 +27,7 @@ pub fn median(values: &[f64]) -> Option<f64> {
 }
 
 /// Median, 25th and 75th percentile.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Quartiles {
     /// median
     pub median: f64,
@@ -49,7 +49,7 @@ impl Quartiles {
 }
 
 /// Maximum-likelihood Gaussian: mean and (population) standard deviation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Gaussian {
     /// mean
     pub mean: f64,

@@ -27,4 +27,7 @@ mod summary;
 pub use error::ProfileError;
 pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress, SectionFit, SectionPoints};
 pub use source::{FileSource, MemorySource, PointSource, DEFAULT_CACHE_POINTS};
-pub use summary::{BlockSummary, Continuity, DistributionFit, ProfileResult};
+pub use summary::{
+    lining_floor_y_m, BlockSummary, Continuity, DistributionFit, FrameJson, MeanEllipse, ParamsJson, ProfileResult,
+    Timings,
+};

@@ -1,7 +1,7 @@
 use crate::summary::{summarize, ProfileResult};
 use crate::{PointSource, ProfileError};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 use tunnelrecon_geometry::line_fit::fit_line;
 use tunnelrecon_geometry::robust::{self, RobustParams};
@@ -99,7 +99,7 @@ pub struct SectionPoints {
 }
 
 /// One fitted cross-section (the paper's Table 1 row, and more).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SectionFit {
     /// block index
     pub block: usize,
@@ -143,17 +143,22 @@ pub struct SectionFit {
 }
 
 /// Standard deviations of a section's parameters.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct SectionStd {
     /// of a (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub a_m: f64,
     /// of b (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub b_m: f64,
     /// of phi (rad)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub phi_rad: f64,
     /// of x0 (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub x0_m: f64,
     /// of y0 (m)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
     pub y0_m: f64,
 }
 

@@ -1,10 +1,10 @@
 use crate::pipeline::{ProfileParams, SectionFit};
-use serde::Serialize;
-use tunnelrecon_geometry::stats::{Gaussian, Quartiles};
+use serde::{Deserialize, Serialize};
+use tunnelrecon_geometry::stats::{percentile_sorted, Gaussian, Quartiles};
 use tunnelrecon_geometry::{BlockFrame, Ellipse};
 
 /// The mean ellipse of a block (the paper's "mean value" row of Table 1).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct MeanEllipse {
     /// mean a (m)
     pub a_m: f64,
@@ -19,7 +19,7 @@ pub struct MeanEllipse {
 }
 
 /// A block: its frame, its mean ellipse and its representative section.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct BlockSummary {
     /// block index
     pub block: usize,
@@ -35,10 +35,16 @@ pub struct BlockSummary {
     pub representative_section: usize,
     /// sections fitted
     pub n_sections: usize,
+    /// the lining's lowest height (block frame y, m): the 1st percentile of
+    /// the block's lining points (the sections' inliers kept for figures);
+    /// below it the road, kerbs and drains, which no image should be mapped
+    /// onto. Absent when fewer than 20 points are kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lining_floor_y_m: Option<f64>,
 }
 
 /// A block frame as SPEC.md writes it.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct FrameJson {
     /// axis point at the block's start chainage
     pub origin_world: [f64; 3],
@@ -77,7 +83,7 @@ impl From<&FrameJson> for BlockFrame {
 }
 
 /// A Gaussian fitted to a distribution (the paper's Fig. 13 curves).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct DistributionFit {
     /// mean (m)
     pub mean_m: f64,
@@ -88,7 +94,7 @@ pub struct DistributionFit {
 }
 
 /// The continuity of the profile along the tunnel (the paper's Fig. 13).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Continuity {
     /// |delta a| of block means across consecutive block boundaries; null with one block
     pub delta_a_m: Option<Quartiles>,
@@ -105,7 +111,7 @@ pub struct Continuity {
 }
 
 /// Timings of the profile stage.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct Timings {
     /// reading/decoding and slicing (s)
     pub decode_s: f64,
@@ -116,7 +122,7 @@ pub struct Timings {
 }
 
 /// Everything the profile stage found.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ProfileResult {
     /// the whole tunnel's axis (line through all section centres), chainage 0 at its origin
     pub axis: FrameJson,
@@ -141,7 +147,7 @@ pub struct ProfileResult {
 }
 
 /// The parameters, as written to profile.json.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ParamsJson {
     /// block length (m)
     pub block_length_m: f64,
@@ -165,6 +171,18 @@ impl ProfileResult {
         let b = self.blocks.get(block)?;
         self.sections.iter().find(|s| s.block == block && s.section == b.representative_section).map(|s| s.ellipse())
     }
+}
+
+/// The lining's floor of a block (block frame y, m): the 1st percentile of
+/// its sections' lining points (the inliers kept for figures), `None` with
+/// fewer than 20 of them.
+pub fn lining_floor_y_m(sections: &[&SectionFit]) -> Option<f64> {
+    let mut ys: Vec<f64> = sections
+        .iter()
+        .flat_map(|s| s.points.xy.iter().zip(&s.points.inlier).filter(|(_, &i)| i).map(|(p, _)| p[1]))
+        .collect();
+    ys.sort_by(f64::total_cmp);
+    (ys.len() >= 20).then(|| percentile_sorted(&ys, 1.0))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -214,6 +232,7 @@ pub(crate) fn summarize(
             mean,
             representative_section: rep,
             n_sections: own.len(),
+            lining_floor_y_m: lining_floor_y_m(&own),
         });
     }
     let da: Vec<f64> = blocks.windows(2).map(|w| (w[1].mean.a_m - w[0].mean.a_m).abs()).collect();
@@ -246,5 +265,60 @@ pub(crate) fn summarize(
             sector_deg: params.robust.sector_deg,
             seed: params.robust.seed,
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::{SectionPoints, SectionStd};
+
+    fn section(ys: &[f64], inlier: &[bool]) -> SectionFit {
+        let std = SectionStd { a_m: 0.0, b_m: 0.0, phi_rad: 0.0, x0_m: 0.0, y0_m: 0.0 };
+        SectionFit {
+            block: 0,
+            section: 0,
+            chainage_m: 0.0,
+            slice_from_m: 0.0,
+            slice_to_m: 0.1,
+            a_m: 5.0,
+            b_m: 5.0,
+            phi_rad: 0.0,
+            x0_m: 0.0,
+            y0_m: 0.0,
+            rms_m: 0.0,
+            mse_m2: 0.0,
+            radial_error_pct: 0.0,
+            n_points: ys.len(),
+            n_inliers: ys.len(),
+            center_world: [0.0; 3],
+            std,
+            scale_m: 0.0,
+            points: SectionPoints {
+                xy: ys.iter().map(|&y| [0.0, y]).collect(),
+                inlier: inlier.to_vec(),
+                inlier_residuals_m: vec![],
+            },
+        }
+    }
+
+    #[test]
+    fn the_lining_floor_is_the_first_percentile_of_the_inliers() {
+        // inliers at y = -2.0, -1.9, ..., +7.9 over two sections (100
+        // values, in two shuffled halves); outliers far below are ignored
+        let ys: Vec<f64> = (0..100).map(|k| -2.0 + 0.1 * k as f64).collect();
+        let (odd, even): (Vec<f64>, Vec<f64>) = (
+            ys.iter().skip(1).step_by(2).copied().chain([-50.0]).collect(),
+            ys.iter().step_by(2).rev().copied().chain([-40.0]).collect(),
+        );
+        let mask = |v: &[f64]| v.iter().map(|y| *y > -10.0).collect::<Vec<bool>>();
+        let (s1, s2) = (section(&odd, &mask(&odd)), section(&even, &mask(&even)));
+        // numpy.percentile(ys, 1) = ys[0] + 0.99 * (ys[1] - ys[0]) = -1.901
+        let floor = lining_floor_y_m(&[&s1, &s2]).unwrap();
+        assert!((floor - -1.901).abs() < 1e-12, "{floor}");
+        // fewer than 20 lining points: no floor
+        let few = section(&ys[..19], &[true; 19]);
+        assert_eq!(lining_floor_y_m(&[&few]), None);
+        assert!(lining_floor_y_m(&[&section(&ys[..20], &[true; 20])]).is_some());
     }
 }

@@ -5,10 +5,10 @@
 //! `beta(i) = theta + s atan(u)`, `u_d = (i - u0) p / f`,
 //! `u_d = u (1 + k1 u^2 + k2 u^4)`, `s = +1` (ccw) or `-1` (cw).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Intrinsics of a line-scan camera.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrueCamera {
     /// pixels on the line
     pub pixels: u32,

@@ -9,7 +9,7 @@
 //! pieces (perpendicular to the crack), a smooth edge for circles, which are
 //! large against the footprint.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A crack: a polyline and a constant width.
 #[derive(Debug, Clone, Serialize)]
@@ -30,7 +30,7 @@ impl Crack {
 }
 
 /// An axis-aligned dark or bright rectangle.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Rect {
     /// lower sigma (m)
     pub sigma0_m: f64,

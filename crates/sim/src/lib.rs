@@ -23,9 +23,11 @@ pub mod mls;
 pub mod render;
 pub mod survey;
 pub mod texture;
+pub mod truth;
 pub mod tunnel;
 
 pub use camera::{TrueCamera, TruePose};
 pub use mls::{simulate_mls, MlsParams, PointKind};
 pub use survey::{simulate, Lining, Preset, Scenario, SimError, SimProgress, SimSummary};
+pub use truth::{ImageDescription, Truth};
 pub use tunnel::{Shape, TrueSection, TrueTunnel};

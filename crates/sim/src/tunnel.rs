@@ -13,11 +13,11 @@
 //! `(sigma, c)`; the drift (<= a few mm on a 5 m radius) changes their
 //! metric size by less than 0.1 %.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// The lining's shape.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Shape {
     /// ellipse with semi-axes `a_m` (horizontal) and `b_m` (vertical)
@@ -55,7 +55,7 @@ pub struct Hit {
 
 /// The true cross-section at one chainage: its best description as an
 /// ellipse (exact for the elliptical lining) in section coordinates.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrueSection {
     /// chainage (m)
     pub chainage_m: f64,
@@ -74,7 +74,7 @@ pub struct TrueSection {
 }
 
 /// A straight tunnel.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrueTunnel {
     /// world position of chainage 0 on the axis (the lining's centre)
     pub origin_world: [f64; 3],

@@ -1,0 +1,336 @@
+//! The run folder of tunnelrecon: where each stage writes, and the typed,
+//! versioned records it writes there.
+//!
+//! The run folder is the pipeline's API: the later stages, the report, the
+//! accuracy checks against the digital twin, a web viewer and a Python
+//! package all read it. Before this crate, writers and readers agreed only
+//! on string keys (`json!` on one side, `value["key"]` on the other); now
+//! both sides use one struct per file, so a renamed field is a compile
+//! error and a file from another version is a [`RunDirError`] naming it.
+//!
+//! ```text
+//! DIR/profile.json                 ProfileRecord   (profile)
+//! DIR/sections.csv, blocks.csv                     (profile)
+//! DIR/sensors/<image>.json         SensorRecord    (calibrate)
+//! DIR/calibration.csv                              (calibrate)
+//! DIR/clouds/<image>.EXT, block-KK.EXT             (reconstruct)
+//! DIR/clouds/block-KK-seams.json   SeamsRecord     (reconstruct)
+//! DIR/ortho/block-KK.tif, block-KK-preview.png     (ortho)
+//! DIR/ortho/block-KK.json          OrthoRecord     (ortho)
+//! DIR/compare/block-KK.json        CompareRecord   (run)
+//! DIR/figures/, DIR/report.html, DIR/.stages/      (every stage)
+//! OUT/polylines.geojson            MeasureRecord   (measure, its own folder)
+//! ```
+//!
+//! # Versions
+//! Every record carries `schema_version` (now 1). Files written before the
+//! field existed read as version 1 (`#[serde(default)]`); a file with a
+//! newer version than this build reads is [`RunDirError::NewerSchema`].
+//! Adding a key keeps the version; renaming, removing or changing the
+//! meaning of one raises it.
+//!
+//! # Numbers
+//! JSON has no NaN: a non-finite number is written as `null`, and the
+//! records read such `null`s back as NaN where a number can be undefined
+//! (see [`tunnelrecon_geometry::serde_f64`]).
+
+mod compare;
+mod error;
+mod measure;
+mod ortho;
+mod profile;
+mod seams;
+mod sensor;
+
+pub use compare::{C2cRecord, C2cSettings, CompareRecord, M3c2Record, M3c2Settings};
+pub use error::{RunDirError, Stage};
+pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties, SquareProperties, WidthProperties};
+pub use ortho::{OrthoRecord, OrthoSeam};
+pub use profile::ProfileRecord;
+pub use seams::{SeamInterval, SeamRecord, SeamsRecord};
+pub use sensor::{GaRecord, SensorRecord, SensorResidual};
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The record layout version this build writes, and the newest it reads.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// `schema_version` of a file written before the field existed.
+pub(crate) fn schema_v1() -> u32 {
+    1
+}
+
+/// A run folder: the one owner of its layout.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunDir {
+    /// the folder (`--out DIR`)
+    pub root: PathBuf,
+}
+
+impl RunDir {
+    /// The run folder at `root` (nothing is read or created).
+    pub fn new(root: impl Into<PathBuf>) -> Self {
+        RunDir { root: root.into() }
+    }
+
+    /// DIR/profile.json
+    pub fn profile_json(&self) -> PathBuf {
+        self.root.join("profile.json")
+    }
+    /// DIR/sections.csv
+    pub fn sections_csv(&self) -> PathBuf {
+        self.root.join("sections.csv")
+    }
+    /// DIR/blocks.csv
+    pub fn blocks_csv(&self) -> PathBuf {
+        self.root.join("blocks.csv")
+    }
+    /// DIR/sensors
+    pub fn sensors_dir(&self) -> PathBuf {
+        self.root.join("sensors")
+    }
+    /// DIR/sensors/<image>.json
+    pub fn sensor_json(&self, image: &str) -> PathBuf {
+        self.sensors_dir().join(format!("{image}.json"))
+    }
+    /// DIR/calibration.csv
+    pub fn calibration_csv(&self) -> PathBuf {
+        self.root.join("calibration.csv")
+    }
+    /// DIR/clouds
+    pub fn clouds_dir(&self) -> PathBuf {
+        self.root.join("clouds")
+    }
+    /// DIR/clouds/<image>.<ext>: an image's cloud
+    pub fn image_cloud(&self, image: &str, ext: &str) -> PathBuf {
+        self.clouds_dir().join(format!("{image}.{ext}"))
+    }
+    /// DIR/clouds/block-KK.<ext>: a block's stitched cloud
+    pub fn block_cloud(&self, block: usize, ext: &str) -> PathBuf {
+        self.clouds_dir().join(format!("block-{block:02}.{ext}"))
+    }
+    /// DIR/clouds/block-KK-seams.json
+    pub fn seams_json(&self, block: usize) -> PathBuf {
+        self.clouds_dir().join(format!("block-{block:02}-seams.json"))
+    }
+    /// DIR/ortho
+    pub fn ortho_dir(&self) -> PathBuf {
+        self.root.join("ortho")
+    }
+    /// DIR/ortho/block-KK.tif
+    pub fn ortho_tif(&self, block: usize) -> PathBuf {
+        self.ortho_dir().join(format!("block-{block:02}.tif"))
+    }
+    /// DIR/ortho/block-KK-preview.png
+    pub fn ortho_preview(&self, block: usize) -> PathBuf {
+        self.ortho_dir().join(format!("block-{block:02}-preview.png"))
+    }
+    /// DIR/ortho/block-KK.json, the orthophoto's sidecar
+    pub fn ortho_json(&self, block: usize) -> PathBuf {
+        self.ortho_dir().join(format!("block-{block:02}.json"))
+    }
+    /// DIR/compare
+    pub fn compare_dir(&self) -> PathBuf {
+        self.root.join("compare")
+    }
+    /// DIR/compare/block-KK.json
+    pub fn compare_json(&self, block: usize) -> PathBuf {
+        self.compare_dir().join(format!("block-{block:02}.json"))
+    }
+    /// DIR/figures
+    pub fn figures_dir(&self) -> PathBuf {
+        self.root.join("figures")
+    }
+    /// DIR/report.html
+    pub fn report_html(&self) -> PathBuf {
+        self.root.join("report.html")
+    }
+    /// DIR/.stages, the stage records of `run`
+    pub fn stages_dir(&self) -> PathBuf {
+        self.root.join(".stages")
+    }
+
+    /// The images calibrated into this folder (the sensors/*.json), sorted.
+    pub fn sensor_ids(&self) -> Vec<String> {
+        let mut ids: Vec<String> = std::fs::read_dir(self.sensors_dir())
+            .map(|d| {
+                d.filter_map(|e| e.ok())
+                    .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_suffix(".json")).map(String::from))
+                    .collect()
+            })
+            .unwrap_or_default();
+        ids.sort();
+        ids
+    }
+
+    /// Whether image `id` is calibrated into this folder.
+    ///
+    /// # Errors
+    /// [`RunDirError::StageNotRun`] when no image is ([`Stage::Calibrate`]),
+    /// [`RunDirError::NotInRun`] with the calibrated ids when others are.
+    pub fn check_image(&self, id: &str) -> Result<(), RunDirError> {
+        if self.sensor_json(id).is_file() {
+            return Ok(());
+        }
+        let known = self.sensor_ids();
+        if known.is_empty() {
+            return Err(RunDirError::StageNotRun { stage: Stage::Calibrate, path: self.sensors_dir() });
+        }
+        Err(RunDirError::NotInRun { what: "image", id: id.to_string(), known })
+    }
+
+    /// Read DIR/profile.json.
+    ///
+    /// # Errors
+    /// Missing ([`Stage::Profile`] not run), unreadable, malformed, newer.
+    pub fn load_profile(&self) -> Result<ProfileRecord, RunDirError> {
+        load(&self.profile_json(), Some(Stage::Profile), "profile.json")
+    }
+    /// Write DIR/profile.json (pretty JSON, atomically).
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn save_profile(&self, record: &ProfileRecord) -> Result<PathBuf, RunDirError> {
+        save(&self.profile_json(), record)
+    }
+
+    /// Read DIR/sensors/<image>.json.
+    ///
+    /// # Errors
+    /// Missing ([`Stage::Calibrate`] not run for the image), unreadable, malformed, newer.
+    pub fn load_sensor(&self, image: &str) -> Result<SensorRecord, RunDirError> {
+        load(&self.sensor_json(image), Some(Stage::Calibrate), "sensor file")
+    }
+    /// Write DIR/sensors/<record.image>.json.
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn save_sensor(&self, record: &SensorRecord) -> Result<PathBuf, RunDirError> {
+        save(&self.sensor_json(&record.image), record)
+    }
+
+    /// Read DIR/clouds/block-KK-seams.json.
+    ///
+    /// # Errors
+    /// Missing ([`Stage::Reconstruct`] not run for the whole block), unreadable, malformed, newer.
+    pub fn load_seams(&self, block: usize) -> Result<SeamsRecord, RunDirError> {
+        load(&self.seams_json(block), Some(Stage::Reconstruct), "seams record")
+    }
+    /// Write DIR/clouds/block-KK-seams.json for `record.block`.
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn save_seams(&self, record: &SeamsRecord) -> Result<PathBuf, RunDirError> {
+        save(&self.seams_json(record.block), record)
+    }
+
+    /// Read DIR/ortho/block-KK.json.
+    ///
+    /// # Errors
+    /// Missing ([`Stage::Ortho`] not run for the block), unreadable, malformed, newer.
+    pub fn load_ortho(&self, block: usize) -> Result<OrthoRecord, RunDirError> {
+        load(&self.ortho_json(block), Some(Stage::Ortho), "orthophoto record")
+    }
+    /// Write DIR/ortho/block-KK.json for `record.block`.
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn save_ortho(&self, record: &OrthoRecord) -> Result<PathBuf, RunDirError> {
+        save(&self.ortho_json(record.block), record)
+    }
+
+    /// Read DIR/compare/block-KK.json.
+    ///
+    /// # Errors
+    /// Missing ([`Stage::Compare`] not run), unreadable, malformed, newer.
+    pub fn load_compare(&self, block: usize) -> Result<CompareRecord, RunDirError> {
+        load(&self.compare_json(block), Some(Stage::Compare), "comparison record")
+    }
+    /// Write DIR/compare/block-KK.json for `record.block`.
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn save_compare(&self, record: &CompareRecord) -> Result<PathBuf, RunDirError> {
+        save(&self.compare_json(record.block), record)
+    }
+}
+
+/// Read any record (e.g. a [`MeasureRecord`], or the twin's truth.json) from
+/// `path`; `what` names it in errors ("truth.json").
+///
+/// # Errors
+/// Missing or unreadable ([`RunDirError::Read`]), malformed, newer.
+pub fn read_json<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result<T, RunDirError> {
+    load(path, None, what)
+}
+
+/// Write any record to `path`: pretty JSON, atomically.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn write_json<T: Serialize>(path: &Path, record: &T) -> Result<PathBuf, RunDirError> {
+    save(path, record)
+}
+
+/// The version field alone, read before the record so a newer file is
+/// reported as newer, not as malformed.
+#[derive(Deserialize)]
+struct Version {
+    #[serde(default = "schema_v1")]
+    schema_version: u32,
+}
+
+fn load<T: DeserializeOwned>(path: &Path, stage: Option<Stage>, what: &'static str) -> Result<T, RunDirError> {
+    let text = std::fs::read_to_string(path).map_err(|source| match stage {
+        Some(stage) if source.kind() == std::io::ErrorKind::NotFound => {
+            RunDirError::StageNotRun { stage, path: path.to_path_buf() }
+        }
+        _ => RunDirError::Read { path: path.to_path_buf(), source },
+    })?;
+    if let Ok(v) = serde_json::from_str::<Version>(&text) {
+        if v.schema_version > SCHEMA_VERSION {
+            return Err(RunDirError::NewerSchema {
+                path: path.to_path_buf(),
+                found: v.schema_version,
+                supported: SCHEMA_VERSION,
+            });
+        }
+    }
+    serde_json::from_str(&text).map_err(|source| RunDirError::Malformed { path: path.to_path_buf(), what, source })
+}
+
+fn save<T: Serialize>(path: &Path, record: &T) -> Result<PathBuf, RunDirError> {
+    let text = serde_json::to_string_pretty(record).map_err(|e| RunDirError::Write {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+    })?;
+    write_atomic(path, text.as_bytes()).map_err(|source| RunDirError::Write { path: path.to_path_buf(), source })?;
+    Ok(path.to_path_buf())
+}
+
+// TODO core: use tunnelrecon_core::atomic once crates/core is in main.
+/// Write to `.NAME.PID.tmp` beside `path`, sync, rename: no half-written
+/// file ever carries the final name (the survey's stale-temp cleanup knows
+/// the temporary name).
+fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir)?;
+        }
+    }
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}

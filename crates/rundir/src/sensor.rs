@@ -1,0 +1,110 @@
+//! sensors/<image>.json: one calibrated line-scan image (the calibrate stage).
+
+use crate::schema_v1;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use tunnelrecon_camera::calibrate::PoseStd;
+use tunnelrecon_camera::{Intrinsics, TargetRole};
+use tunnelrecon_geometry::serde_f64::nan_if_null;
+use tunnelrecon_geometry::{BlockFrame, Ellipse};
+
+/// DIR/sensors/<image>.json: the calibrated pose and camera of one image,
+/// with the block profile and frame it was calibrated against, so that the
+/// file alone maps pixels to world points.
+///
+/// Sensor coordinates are the block frame's section coordinates relative to
+/// the representative ellipse's centre (`profile.x0_m`, `profile.y0_m`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SensorRecord {
+    /// record layout version (1; absent in files before it was written = 1)
+    #[serde(default = "schema_v1")]
+    pub schema_version: u32,
+    /// image id (survey.toml `images.id`)
+    pub image: String,
+    /// camera name (survey.toml `[cameras.NAME]`)
+    pub camera: String,
+    /// block index
+    pub block: usize,
+    /// the image file, canonicalised when the calibration ran
+    pub image_file: PathBuf,
+    /// sensor x in sensor coordinates (m)
+    pub x_s_m: f64,
+    /// sensor y in sensor coordinates (m)
+    pub y_s_m: f64,
+    /// optical-axis angle, counter-clockwise from +x (deg)
+    pub theta_deg: f64,
+    /// ray angle of pixel 0, counter-clockwise from +x (deg; the paper's beta0)
+    pub beta0_deg: f64,
+    /// ray angle of pixel `pixels` (deg)
+    pub beta1_deg: f64,
+    /// chainage of scan line 0 (m)
+    pub chainage_start_m: f64,
+    /// chainage step per scan line (m)
+    pub line_step_m: f64,
+    /// whether the step was estimated (else survey.toml's)
+    pub step_estimated: bool,
+    /// control-target RMSE, the paper's fitness (m)
+    pub rmse_m: f64,
+    /// check-target RMSE (m), when there are check targets
+    pub check_rmse_m: Option<f64>,
+    /// leave-one-out RMSE of the controls (m), with more controls than unknowns
+    pub loo_rmse_m: Option<f64>,
+    /// every target's residual
+    pub residuals: Vec<SensorResidual>,
+    /// standard deviations of the calibrated parameters
+    pub std: PoseStd,
+    /// warnings for the user
+    pub warnings: Vec<String>,
+    /// the sensor's world position at scan line 0
+    pub sensor_world_first_line: [f64; 3],
+    /// largest distance on the lining between the pinhole mapping and the
+    /// paper's linear model calibrated on the same controls (m)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub linear_model_gap_m: f64,
+    /// fitness evaluations
+    pub evaluations: usize,
+    /// calibration wall time (ms)
+    pub time_ms: f64,
+    /// the camera as calibrated
+    pub intrinsics: Intrinsics,
+    /// the block's representative ellipse (block-frame section coordinates)
+    pub profile: Ellipse,
+    /// the block frame
+    pub frame: BlockFrame,
+    /// the paper's genetic algorithm on the same targets (`calibrate --compare-ga`), else null
+    pub ga: Option<GaRecord>,
+}
+
+/// One target's residual after the calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SensorResidual {
+    /// target id
+    pub id: String,
+    /// control (used by the fit) or check (held out)
+    pub role: TargetRole,
+    /// distance between the target and its pixel's ray on the profile (m)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub residual_m: f64,
+    /// along-track residual: target chainage minus c0 + step k (m)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub along_track_m: f64,
+}
+
+/// The baseline: the paper's genetic algorithm on the same model and fitness.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaRecord {
+    /// what ran (population and generations)
+    pub method: String,
+    /// sensor x (m)
+    pub x_s_m: f64,
+    /// sensor y (m)
+    pub y_s_m: f64,
+    /// optical-axis angle (deg)
+    pub theta_deg: f64,
+    /// control RMSE, the fitness (m)
+    pub rmse_m: f64,
+    /// fitness evaluations
+    pub evaluations: usize,
+    /// wall time (ms)
+    pub time_ms: f64,
+}
