@@ -238,7 +238,7 @@ impl Problem<'_> {
             let b = self.cam.beta(p, t.pixel);
             let d = [b.cos(), b.sin()];
             let o = [p.x_s_m, p.y_s_m];
-            match self.profile.intersect_ray(o, d) {
+            match self.profile.ray_param(o, d) {
                 Some(s) => {
                     let h = [o[0] + s * d[0], o[1] + s * d[1]];
                     let n = self.profile.normal_at(h);
@@ -324,7 +324,7 @@ fn profile_box(profile: &dyn Profile, clearance: f64) -> [[f64; 2]; 2] {
     let (mut xl, mut xh, mut yl, mut yh) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for k in 0..360 {
         let a = (k as f64).to_radians();
-        if let Some(s) = profile.intersect_ray([0.0, 0.0], [a.cos(), a.sin()]) {
+        if let Some(s) = profile.ray_param([0.0, 0.0], [a.cos(), a.sin()]) {
             let (x, y) = (s * a.cos(), s * a.sin());
             xl = xl.min(x);
             xh = xh.max(x);
@@ -356,7 +356,7 @@ pub fn calibrate(
         });
     }
     for t in targets {
-        let d = profile.signed_distance(t.section).abs();
+        let d = profile.signed_distance_m(t.section).abs();
         if d > params.max_target_offset_m {
             return Err(CameraError::TargetOff {
                 id: t.id.clone(),
@@ -410,7 +410,7 @@ pub fn calibrate(
         for c in cands {
             let p = prob.lm(c);
             let f = prob.fitness(&p);
-            if profile.signed_distance([p.x_s_m, p.y_s_m]) < 0.0 && best.as_ref().is_none_or(|b| f < b.0) {
+            if profile.signed_distance_m([p.x_s_m, p.y_s_m]) < 0.0 && best.as_ref().is_none_or(|b| f < b.0) {
                 *best = Some((f, p));
             }
         }
@@ -425,7 +425,7 @@ pub fn calibrate(
             for iy in 0..g {
                 let x = bx[0][0] + (bx[0][1] - bx[0][0]) * (ix as f64 + 0.5) / g as f64;
                 let y = bx[1][0] + (bx[1][1] - bx[1][0]) * (iy as f64 + 0.5) / g as f64;
-                if profile.signed_distance([x, y]) > -params.min_clearance_m {
+                if profile.signed_distance_m([x, y]) > -params.min_clearance_m {
                     continue;
                 }
                 let p = Pose { x_s_m: x, y_s_m: y, theta_rad: prob.theta_for(x, y) };
@@ -438,7 +438,7 @@ pub fn calibrate(
     let Some((rmse, pose)) = best else {
         return Err(CameraError::SensorOutside { x_m: f64::NAN, y_m: f64::NAN, hint: "no solution inside the profile: check pixel_direction, the targets' pixels and the image they belong to" });
     };
-    if profile.signed_distance([pose.x_s_m, pose.y_s_m]) > -0.5 * params.min_clearance_m {
+    if profile.signed_distance_m([pose.x_s_m, pose.y_s_m]) > -0.5 * params.min_clearance_m {
         return Err(CameraError::SensorOutside { x_m: pose.x_s_m, y_m: pose.y_s_m, hint: "the targets put it at the lining: check pixel_direction, the targets' pixels and the image they belong to" });
     }
     let mut warnings = Vec::new();

@@ -10,15 +10,19 @@
 //! - [`calibrate`]: the calibration: global stage, Levenberg-Marquardt,
 //!   honest standard deviations, check and leave-one-out RMSE, warnings.
 //! - [`ga`]: the paper's genetic algorithm, as a baseline.
+//! - [`line_poses`]: the [`LinePoses`] trait (world <- camera per scan
+//!   line) and today's [`BlockLinear`] poses.
 //!
 //! [`Profile`]: tunnelrecon_geometry::Profile
 
 pub mod calibrate;
 mod error;
 pub mod ga;
+pub mod line_poses;
 pub mod model;
 pub mod resection;
 
 pub use calibrate::{calibrate, CalibrationParams, CalibrationResult, Target, TargetRole};
 pub use error::CameraError;
+pub use line_poses::{BlockLinear, LinePoses};
 pub use model::{AngleModel, Direction, Intrinsics, Pose};

@@ -197,7 +197,7 @@ pub fn pixel_on_profile(
     let b = cam.beta(pose, i);
     let d = [b.cos(), b.sin()];
     let o = [pose.x_s_m, pose.y_s_m];
-    let s = profile.intersect_ray(o, d).ok_or(crate::CameraError::RayMisses { pixel: i })?;
+    let s = profile.ray_param(o, d).ok_or(crate::CameraError::RayMisses { pixel: i })?;
     Ok([o[0] + s * d[0], o[1] + s * d[1]])
 }
 

@@ -174,6 +174,12 @@ impl Ellipse {
         self.rotate_from_local([n[0] / l, n[1] / l])
     }
 
+    /// Parametric angle of the foot point: the point of the ellipse closest to `p`.
+    pub fn param_of(&self, p: P2) -> f64 {
+        let f = crate::distance::foot_point(self, p);
+        (f.local[1] / self.b_m).atan2(f.local[0] / self.a_m)
+    }
+
     /// Parametric angle of the point of the ellipse seen from the centre in
     /// the direction of `p` (not the foot point).
     pub fn param_toward(&self, p: P2) -> f64 {

@@ -14,12 +14,16 @@
 //! - [`robust`]: RANSAC start plus iteratively reweighted orthogonal fit, so
 //!   that road, kerbs, cable trays, lamps and outliers do not bias a section.
 //! - [`nelder_mead`]: the paper's `fminsearch` baseline, for benchmarks.
-//! - [`frame`]: tunnel axis, block frames, world <-> section coordinates.
+//! - [`frame`]: block frames, world <-> block <-> sensor coordinates.
+//! - [`alignment`]: the [`Alignment`] trait (world <-> station), the straight one.
+//! - [`lining`]: the [`LiningSurface`] trait over (arc, chainage), [`Prismatic`].
 //! - [`line_fit`]: least-squares 3D line (the tunnel axis through section centres).
-//! - [`profile`]: the [`Profile`] trait (ray intersection, distance, arc length).
+//! - [`profile`]: the [`Profile`] contract (ray cast, distance, one arc
+//!   convention, bounds, the floor range) and [`ProfileModel`], what records store.
 //! - [`stats`]: medians, percentiles, a Gaussian fit.
 //! - [`rng`]: a small seeded generator so results are reproducible byte for byte.
 
+pub mod alignment;
 pub mod distance;
 pub mod ellipse;
 mod error;
@@ -28,6 +32,7 @@ pub mod guard;
 pub mod halir_flusser;
 pub mod linalg;
 pub mod line_fit;
+pub mod lining;
 pub mod nelder_mead;
 pub mod odf;
 pub mod profile;
@@ -35,10 +40,13 @@ pub mod rng;
 pub mod robust;
 pub mod stats;
 
+pub use alignment::{Alignment, StraightAlignment};
 pub use ellipse::Ellipse;
 pub use error::GeometryError;
-pub use frame::BlockFrame;
-pub use profile::Profile;
+pub use frame::{BlockFrame, SensorFrame};
+pub use lining::{LiningSurface, Prismatic};
+pub use nalgebra;
+pub use profile::{Profile, ProfileModel, RayHit};
 
 /// A 2D point or vector in section coordinates (metres).
 pub type P2 = [f64; 2];

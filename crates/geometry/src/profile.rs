@@ -1,44 +1,102 @@
-//! The profile interface: what every cross-section model offers the later
-//! stages (calibration, pixel mapping, unrolling).
+//! The lining-profile contract: what every cross-section model offers the
+//! later stages (calibration, pixel mapping, the developed orthophoto, the
+//! lining floor).
 //!
-//! The ellipse is the first model. Polycentric/horseshoe and measured
-//! (LiDAR polyline) profiles implement the same trait.
+//! # Why one contract
+//! Calibration casts pixel rays onto the profile, the pixel mapping and the
+//! orthophoto turn section points into arc coordinates and back, and the
+//! run folder records the arc range above the road. When every consumer
+//! asks a [`Profile`] instead of an ellipse's five numbers, a polycentric
+//! (horseshoe) or measured profile is a new implementation here, not a
+//! change in twenty files.
+//!
+//! # Arc convention (one for all models)
+//! The arc coordinate `arc_m` is the arc length (m) counter-clockwise from
+//! the profile's *invert origin*, so the visible lining (right wall, crown,
+//! left wall) is one increasing range in `[0, perimeter_m)`. For the
+//! ellipse the origin is the point at parametric angle `-pi/2` (the bottom
+//! of the `b` axis, the lowest point when `phi = 0`); the numbers are
+//! bit-identical to the arc coordinates of earlier runs.
+//!
+//! # Example
+//! ```
+//! use tunnelrecon_geometry::{Ellipse, Profile};
+//! let e = Ellipse::new(0.0, 1.0, 5.113, 5.168, 0.0).unwrap();
+//! let p: &dyn Profile = &e;
+//! // a ray straight up from the centre hits the crown at b = 5.168 m
+//! let hit = p.cast([0.0, 1.0], [0.0, 1.0]).unwrap();
+//! assert!((hit.range_m - 5.168).abs() < 1e-12);
+//! assert!((hit.arc_m - 0.5 * p.perimeter_m()).abs() < 1e-9);
+//! // arc coordinates and points are inverse
+//! let (q, _normal) = p.point_at_arc(3.0);
+//! assert!((p.arc_of(q) - 3.0).abs() < 1e-9);
+//! ```
 
 use crate::distance::foot_point;
 use crate::{Ellipse, P2};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// The first hit of a ray on a profile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayHit {
+    /// distance from the ray origin to the hit (m; `|dir|` times the ray parameter)
+    pub range_m: f64,
+    /// the hit, section coordinates (m)
+    pub point: P2,
+    /// outward unit normal of the profile at the hit
+    pub normal: P2,
+    /// arc coordinate of the hit (m, the module's convention)
+    pub arc_m: f64,
+}
 
 /// A closed cross-section curve in section coordinates `(x, y)` (metres).
-///
-/// The curve is parametrised by a monotone counter-clockwise parameter `u`
-/// (for the ellipse: the parametric angle, radians); arc length is measured
-/// along the curve in metres.
 pub trait Profile: Send + Sync {
     /// Signed orthogonal distance (m), positive outside.
-    fn signed_distance(&self, p: P2) -> f64;
+    fn signed_distance_m(&self, p: P2) -> f64;
     /// Whether `p` is strictly inside.
     fn contains(&self, p: P2) -> bool {
-        self.signed_distance(p) < 0.0
+        self.signed_distance_m(p) < 0.0
     }
-    /// First intersection `origin + s*dir`, `s > 0`, with the curve.
-    fn intersect_ray(&self, origin: P2, dir: P2) -> Option<f64>;
+    /// Ray parameter `s > 0` of the first intersection of `origin + s*dir`
+    /// with the curve (`dir` need not be unit length). The cheap part of
+    /// [`Profile::cast`], for hot loops that need only the hit.
+    fn ray_param(&self, origin: P2, dir: P2) -> Option<f64>;
     /// Outward unit normal at a point of the curve (the gradient direction
     /// of its implicit function there), for analytic derivatives of ray hits.
     fn normal_at(&self, p: P2) -> P2;
-    /// Curve parameter of the point of the curve closest to `p`.
-    fn param_of(&self, p: P2) -> f64;
-    /// The curve point at parameter `u`.
-    fn point_at_param(&self, u: f64) -> P2;
-    /// Arc length from `u0` to `u1` (m; negative when `u1 < u0`).
-    fn arc_length(&self, u0: f64, u1: f64) -> f64;
-    /// Parameter reached after arc length `s_m` from `u0`.
-    fn param_at_arc(&self, u0: f64, s_m: f64) -> f64;
+    /// Arc coordinate (m) of the curve point closest to `p`.
+    fn arc_of(&self, p: P2) -> f64;
+    /// The curve point at arc coordinate `arc_m` and its outward unit normal.
+    fn point_at_arc(&self, arc_m: f64) -> (P2, P2);
+    /// Length of the closed curve (m): the range of the arc coordinate.
+    fn perimeter_m(&self) -> f64;
+    /// Axis-aligned bounding box `[[x_min, x_max], [y_min, y_max]]` (m).
+    fn bounding_box(&self) -> [[f64; 2]; 2];
+    /// The arc range `(lo, hi)` of the curve above the height `floor_y_m`
+    /// (the crown side), `None` when the floor misses the curve.
+    fn arcs_above(&self, floor_y_m: f64) -> Option<(f64, f64)>;
+    /// First hit of the ray `origin + s*dir`, `s > 0`: range, point, normal, arc.
+    fn cast(&self, origin: P2, dir: P2) -> Option<RayHit> {
+        let s = self.ray_param(origin, dir)?;
+        let point = [origin[0] + s * dir[0], origin[1] + s * dir[1]];
+        Some(RayHit {
+            range_m: s * dir[0].hypot(dir[1]),
+            point,
+            normal: self.normal_at(point),
+            arc_m: self.arc_of(point),
+        })
+    }
 }
 
+/// The ellipse parameter of the arc origin (the bottom of the `b` axis).
+const ELLIPSE_ARC_ORIGIN: f64 = -FRAC_PI_2;
+
 impl Profile for Ellipse {
-    fn signed_distance(&self, p: P2) -> f64 {
+    fn signed_distance_m(&self, p: P2) -> f64 {
         foot_point(self, p).signed_distance_m
     }
-    fn intersect_ray(&self, origin: P2, dir: P2) -> Option<f64> {
+    fn ray_param(&self, origin: P2, dir: P2) -> Option<f64> {
         Ellipse::intersect_ray(self, origin, dir)
     }
     fn normal_at(&self, p: P2) -> P2 {
@@ -47,34 +105,285 @@ impl Profile for Ellipse {
         let l = n[0].hypot(n[1]);
         self.rotate_from_local([n[0] / l, n[1] / l])
     }
-    fn param_of(&self, p: P2) -> f64 {
-        let f = foot_point(self, p);
-        (f.local[1] / self.b_m).atan2(f.local[0] / self.a_m)
+    fn arc_of(&self, p: P2) -> f64 {
+        let mut u = self.param_of(p);
+        if u < ELLIPSE_ARC_ORIGIN {
+            u += 2.0 * PI;
+        }
+        self.arc_length(ELLIPSE_ARC_ORIGIN, u)
     }
-    fn point_at_param(&self, u: f64) -> P2 {
-        self.point_at(u)
+    fn point_at_arc(&self, arc_m: f64) -> (P2, P2) {
+        let t = self.param_at_arc(ELLIPSE_ARC_ORIGIN, arc_m);
+        (self.point_at(t), Ellipse::normal_at(self, t))
     }
-    fn arc_length(&self, u0: f64, u1: f64) -> f64 {
-        Ellipse::arc_length(self, u0, u1)
+    fn perimeter_m(&self) -> f64 {
+        self.arc_length(ELLIPSE_ARC_ORIGIN, ELLIPSE_ARC_ORIGIN + 2.0 * PI)
     }
-    fn param_at_arc(&self, u0: f64, s_m: f64) -> f64 {
-        Ellipse::param_at_arc(self, u0, s_m)
+    fn bounding_box(&self) -> [[f64; 2]; 2] {
+        let (s, c) = self.phi_rad.sin_cos();
+        let hx = (self.a_m * c).hypot(self.b_m * s);
+        let hy = (self.a_m * s).hypot(self.b_m * c);
+        [[self.x0_m - hx, self.x0_m + hx], [self.y0_m - hy, self.y0_m + hy]]
     }
+    fn arcs_above(&self, floor_y_m: f64) -> Option<(f64, f64)> {
+        // y(u) = y0 + a cos u sin(phi) + b sin u cos(phi) = y0 + R sin(u + d)
+        let (p, q) = (self.a_m * self.phi_rad.sin(), self.b_m * self.phi_rad.cos());
+        let r = p.hypot(q);
+        let v = (floor_y_m - self.y0_m) / r;
+        if !(-1.0..1.0).contains(&v) {
+            return None;
+        }
+        let d = p.atan2(q);
+        let s1 = self.arc_of(self.point_at(v.asin() - d));
+        let s2 = self.arc_of(self.point_at(PI - v.asin() - d));
+        Some((s1.min(s2), s1.max(s2)))
+    }
+}
+
+/// A profile as the run folder's records store it: the model's name in the
+/// `model` key beside its own fields (`{"model": "ellipse", "x0_m": ...}`).
+///
+/// Every method of [`Profile`] delegates to the model, so a consumer that
+/// takes a `ProfileModel` gets new models without a change.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "lowercase")]
+#[non_exhaustive]
+pub enum ProfileModel {
+    /// the ellipse of [`crate::ellipse`]
+    Ellipse(Ellipse),
+}
+
+impl ProfileModel {
+    /// The ellipse, when the model is one.
+    pub fn as_ellipse(&self) -> Option<&Ellipse> {
+        match self {
+            ProfileModel::Ellipse(e) => Some(e),
+        }
+    }
+
+    /// The same curve moved by `d_m` (section coordinates, m): how a profile
+    /// is carried into another section frame (see [`crate::frame::SensorFrame`]).
+    pub fn translated(&self, d_m: P2) -> ProfileModel {
+        match self {
+            ProfileModel::Ellipse(e) => {
+                ProfileModel::Ellipse(Ellipse { x0_m: e.x0_m + d_m[0], y0_m: e.y0_m + d_m[1], ..*e })
+            }
+        }
+    }
+
+    fn inner(&self) -> &dyn Profile {
+        match self {
+            ProfileModel::Ellipse(e) => e,
+        }
+    }
+}
+
+impl From<Ellipse> for ProfileModel {
+    fn from(e: Ellipse) -> Self {
+        ProfileModel::Ellipse(e)
+    }
+}
+
+impl Profile for ProfileModel {
+    fn signed_distance_m(&self, p: P2) -> f64 {
+        self.inner().signed_distance_m(p)
+    }
+    fn contains(&self, p: P2) -> bool {
+        self.inner().contains(p)
+    }
+    fn ray_param(&self, origin: P2, dir: P2) -> Option<f64> {
+        self.inner().ray_param(origin, dir)
+    }
+    fn normal_at(&self, p: P2) -> P2 {
+        self.inner().normal_at(p)
+    }
+    fn arc_of(&self, p: P2) -> f64 {
+        self.inner().arc_of(p)
+    }
+    fn point_at_arc(&self, arc_m: f64) -> (P2, P2) {
+        self.inner().point_at_arc(arc_m)
+    }
+    fn perimeter_m(&self) -> f64 {
+        self.inner().perimeter_m()
+    }
+    fn bounding_box(&self) -> [[f64; 2]; 2] {
+        self.inner().bounding_box()
+    }
+    fn arcs_above(&self, floor_y_m: f64) -> Option<(f64, f64)> {
+        self.inner().arcs_above(floor_y_m)
+    }
+    fn cast(&self, origin: P2, dir: P2) -> Option<RayHit> {
+        self.inner().cast(origin, dir)
+    }
+}
+
+/// The property suite every [`Profile`] implementation must pass: arc and
+/// point are inverse, points at an arc lie on the curve with a unit outward
+/// normal, casts from inside land on the curve at the arc they report, the
+/// bounding box holds the curve tightly and the floor range ends at the floor.
+///
+/// Call it from a proptest over the model's parameters (see the tests of
+/// this module); `inside` must be a point strictly inside the profile.
+///
+/// # Errors
+/// The first property that fails, with the numbers.
+pub fn check_profile_contract(p: &dyn Profile, inside: P2, arc_m: f64, ray_rad: f64) -> Result<(), String> {
+    macro_rules! ensure {
+        ($c:expr, $($m:tt)+) => {
+            if !$c {
+                return Err(format!($($m)+));
+            }
+        };
+    }
+    let per = p.perimeter_m();
+    ensure!(per > 0.0 && per.is_finite(), "perimeter {per}");
+    let s = arc_m.rem_euclid(per);
+    // arc -> point -> arc
+    let (q, n) = p.point_at_arc(s);
+    ensure!(p.signed_distance_m(q).abs() < 1e-9, "point at arc {s} is {} m off", p.signed_distance_m(q));
+    ensure!((n[0].hypot(n[1]) - 1.0).abs() < 1e-12, "normal {n:?} is not unit");
+    let back = p.arc_of(q);
+    let d = (back - s).abs();
+    ensure!(d.min(per - d) < 1e-7, "arc {s} -> {q:?} -> {back}");
+    // the normal points outward: a step along it leaves the profile
+    let (out, inn) = ([q[0] + 1e-3 * n[0], q[1] + 1e-3 * n[1]], [q[0] - 1e-3 * n[0], q[1] - 1e-3 * n[1]]);
+    ensure!(!p.contains(out) && p.contains(inn), "normal {n:?} at {q:?} is not outward");
+    let o = p.arc_of(p.point_at_arc(0.0).0);
+    ensure!(o.min(per - o) < 1e-7, "the arc origin maps to arc {o}");
+    // a cast from inside hits the curve at the arc it reports
+    ensure!(p.contains(inside), "{inside:?} is not inside");
+    let dir = [ray_rad.cos(), ray_rad.sin()];
+    let Some(hit) = p.cast(inside, dir) else {
+        return Err(format!("the ray from {inside:?} toward {dir:?} misses"));
+    };
+    ensure!(p.signed_distance_m(hit.point).abs() < 1e-9, "hit {:?} is off the curve", hit.point);
+    let want = [inside[0] + hit.range_m * dir[0], inside[1] + hit.range_m * dir[1]];
+    ensure!((want[0] - hit.point[0]).hypot(want[1] - hit.point[1]) < 1e-9, "range {} disagrees", hit.range_m);
+    let (at_arc, n_at_arc) = p.point_at_arc(hit.arc_m);
+    ensure!((at_arc[0] - hit.point[0]).hypot(at_arc[1] - hit.point[1]) < 1e-7, "hit arc {} is off", hit.arc_m);
+    ensure!((n_at_arc[0] - hit.normal[0]).hypot(n_at_arc[1] - hit.normal[1]) < 1e-6, "hit normal disagrees");
+    ensure!(hit.normal[0] * dir[0] + hit.normal[1] * dir[1] > 0.0, "the ray does not leave through the wall");
+    // the box holds every point and is tight
+    let [[xl, xh], [yl, yh]] = p.bounding_box();
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for k in 0..720 {
+        let (r, _) = p.point_at_arc(per * k as f64 / 720.0);
+        ensure!(r[0] >= xl - 1e-9 && r[0] <= xh + 1e-9 && r[1] >= yl - 1e-9 && r[1] <= yh + 1e-9, "{r:?} off the box");
+        for a in 0..2 {
+            lo[a] = lo[a].min(r[a]);
+            hi[a] = hi[a].max(r[a]);
+        }
+    }
+    let slack = per / 720.0;
+    ensure!((lo[0] - xl).abs() < slack && (hi[0] - xh).abs() < slack, "box x {xl}..{xh} vs {lo:?}..{hi:?}");
+    ensure!((lo[1] - yl).abs() < slack && (hi[1] - yh).abs() < slack, "box y {yl}..{yh} vs {lo:?}..{hi:?}");
+    // the floor range: both ends at the floor, the middle above it
+    let floor = yl + 0.3 * (yh - yl);
+    let Some((a0, a1)) = p.arcs_above(floor) else {
+        return Err(format!("the floor {floor} inside the box misses the curve"));
+    };
+    ensure!(a0 < a1, "floor range {a0}..{a1}");
+    for end in [a0, a1] {
+        let y = p.point_at_arc(end).0[1];
+        ensure!((y - floor).abs() < 1e-7, "floor range end {end} at y {y}, not {floor}");
+    }
+    ensure!(p.point_at_arc(0.5 * (a0 + a1)).0[1] > floor, "the middle of the floor range is below the floor");
+    ensure!(p.arcs_above(yh + 1.0).is_none() && p.arcs_above(yl - 1.0).is_none(), "a floor off the box cuts");
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
     #[test]
     fn ellipse_through_the_trait() {
         let e = Ellipse::new(0.0, 1.0, 5.113, 5.168, 0.0).unwrap();
         let p: &dyn Profile = &e;
         assert!(p.contains([0.0, 1.0]));
-        let s = p.intersect_ray([0.0, 1.0], [0.0, 1.0]).unwrap();
+        let s = p.ray_param([0.0, 1.0], [0.0, 1.0]).unwrap();
         assert!((s - 5.168).abs() < 1e-12);
-        let u = p.param_of([0.0, 20.0]);
-        assert!((u - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
-        let q = p.point_at_param(p.param_at_arc(0.0, 2.0));
-        assert!(p.signed_distance(q).abs() < 1e-12);
+        // the arc origin is the invert: the lowest point of an upright ellipse
+        let (bottom, n) = p.point_at_arc(0.0);
+        assert!((bottom[0]).abs() < 1e-12 && (bottom[1] - (1.0 - 5.168)).abs() < 1e-12);
+        assert!((n[1] + 1.0).abs() < 1e-12);
+        // counter-clockwise: the right wall (+x) comes first
+        assert!(p.point_at_arc(1.0).0[0] > 0.0);
+    }
+
+    #[test]
+    fn the_arc_convention_is_the_one_of_earlier_runs() {
+        // the arc coordinate as recon::mapping::arc_of computed it, written out
+        let e = Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap();
+        for p in [[3.0, 4.0], [-4.0, -1.0], [0.5, -5.2], [-0.5, -5.2]] {
+            let mut u = e.param_of(p);
+            if u < -FRAC_PI_2 {
+                u += 2.0 * PI;
+            }
+            assert_eq!(e.arc_of(p).to_bits(), e.arc_length(-FRAC_PI_2, u).to_bits());
+        }
+        let s = 7.25;
+        assert_eq!(e.point_at_arc(s).0, e.point_at(e.param_at_arc(-FRAC_PI_2, s)));
+    }
+
+    #[test]
+    fn the_floor_range_is_the_closed_form_of_earlier_runs() {
+        // pinned by the run-folder test of the survey crate: lining_arc_m
+        let e = Ellipse::new(0.02, -0.3, 5.113, 5.168, 0.01).unwrap();
+        let (lo, hi) = e.arcs_above(-1.9).unwrap();
+        for s in [lo, hi] {
+            assert!((e.point_at_arc(s).0[1] + 1.9).abs() < 1e-9);
+        }
+        let crown = e.arc_of([0.02, -0.3 + 5.168]);
+        assert!(lo < crown && crown < hi);
+        assert!(e.arcs_above(-9.0).is_none());
+    }
+
+    #[test]
+    fn the_model_delegates_bit_for_bit_and_stores_its_name() {
+        let e = Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap();
+        let m = ProfileModel::from(e);
+        let p = [1.0, 2.0];
+        assert_eq!(m.arc_of(p).to_bits(), e.arc_of(p).to_bits());
+        assert_eq!(m.cast(p, [0.3, 0.9]), e.cast(p, [0.3, 0.9]));
+        let json = serde_json::to_string(&m).unwrap();
+        assert!(json.starts_with(r#"{"model":"ellipse","x0_m":0.02"#), "{json}");
+        let back = serde_json::from_str::<ProfileModel>(&json).unwrap();
+        let b = back.as_ellipse().unwrap();
+        assert!((b.phi_rad - e.phi_rad).abs() < 1e-17 && (b.a_m, b.x0_m) == (e.a_m, e.x0_m));
+        assert!(serde_json::from_str::<ProfileModel>(r#"{"model":"horseshoe"}"#).is_err());
+        // translation into a frame centred on the ellipse gives exact zeros
+        let c = m.translated([-e.x0_m, -e.y0_m]);
+        assert_eq!(c.as_ellipse().unwrap(), &Ellipse { x0_m: 0.0, y0_m: 0.0, ..e });
+    }
+
+    fn ellipse() -> impl Strategy<Value = Ellipse> {
+        (-3.0..3.0f64, -3.0..3.0f64, 2.0..8.0f64, 0.7..1.4f64, -3.2..3.2f64)
+            .prop_map(|(x0, y0, a, r, phi)| Ellipse::new(x0, y0, a, a * r, phi).unwrap())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn ellipse_meets_the_profile_contract(e in ellipse(), s in -50.0..50.0f64, ray in -3.2..3.2f64,
+                                              f in -0.5..0.5f64) {
+            let inside = [e.x0_m + f * e.a_m.min(e.b_m), e.y0_m - 0.5 * f * e.a_m.min(e.b_m)];
+            prop_assert_eq!(check_profile_contract(&e, inside, s, ray), Ok(()));
+            prop_assert_eq!(check_profile_contract(&ProfileModel::from(e), inside, s, ray), Ok(()));
+        }
+
+        #[test]
+        fn normalized_is_idempotent_and_keeps_the_curve(x0 in -5.0..5.0f64, y0 in -5.0..5.0f64,
+                a in 0.5..8.0f64, b in 0.5..8.0f64, phi in -20.0..20.0f64, t in -4.0..4.0f64) {
+            let raw = Ellipse { x0_m: x0, y0_m: y0, a_m: a, b_m: b, phi_rad: phi };
+            let n = raw.normalized();
+            // idempotent up to the rounding of the angle reduction (phi - pi + pi)
+            let m = n.normalized();
+            prop_assert_eq!((m.x0_m, m.y0_m, m.a_m, m.b_m), (n.x0_m, n.y0_m, n.a_m, n.b_m));
+            prop_assert!((m.phi_rad - n.phi_rad).abs() < 1e-14);
+            prop_assert!(n.phi_rad > -std::f64::consts::FRAC_PI_4 && n.phi_rad <= std::f64::consts::FRAC_PI_4);
+            prop_assert!(n.implicit(raw.point_at(t)).abs() < 1e-9);
+        }
     }
 }

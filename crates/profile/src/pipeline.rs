@@ -391,7 +391,7 @@ pub fn fit_profiles(
         }
         for (k, bf) in block_frames.iter_mut().enumerate() {
             let own: Vec<P3> = fits.iter().filter(|f| f.block == k).map(|f| f.center_world).collect();
-            let start_point = global.local_to_world([0.0, k as f64 * params.block_length_m, 0.0]);
+            let start_point = global.world_from_block([0.0, k as f64 * params.block_length_m, 0.0]);
             let (p0, d) = if own.len() >= 2 && spread_along(&own, global.axis) > 0.5 {
                 let line = fit_line(&own).map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
                 let d = orient(line.direction, global.axis);
@@ -486,9 +486,9 @@ fn axis_shift_m(a: &BlockFrame, b: &BlockFrame, radius: f64, length: f64) -> f64
     let mut worst = 0.0f64;
     for c in [0.0, length] {
         for (x, y) in [(0.0, 0.0), (radius, 0.0), (-radius, 0.0), (0.0, radius), (0.0, -radius)] {
-            let w = a.local_to_world([x, a.chainage_at_origin_m + c, y]);
-            let l = b.world_to_local(w);
-            let back = a.world_to_local(w);
+            let w = a.world_from_block([x, a.chainage_at_origin_m + c, y]);
+            let l = b.block_from_world(w);
+            let back = a.block_from_world(w);
             worst = worst.max((l[0] - back[0]).abs()).max((l[2] - back[2]).abs()).max((l[1] - back[1]).abs());
         }
     }
@@ -549,7 +549,10 @@ fn cut_bands(
 ) -> Result<Vec<Band>, ProfileError> {
     let mut bands: Vec<Band> = slices
         .iter()
-        .map(|s| Band { reference: global.local_to_world([0.0, 0.5 * (s.from_m + s.to_m), 0.0]), offsets: Vec::new() })
+        .map(|s| Band {
+            reference: global.world_from_block([0.0, 0.5 * (s.from_m + s.to_m), 0.0]),
+            offsets: Vec::new(),
+        })
         .collect();
     // slices are in chainage order; binary search by band start
     let lo: Vec<f64> = slices.iter().map(|s| s.from_m - margin).collect();
@@ -582,7 +585,7 @@ fn fit_slice(s: &Slice, band: &Band, frame: &BlockFrame, params: &ProfileParams)
     let mut xy: Vec<P2> = Vec::with_capacity(band.offsets.len() / 4);
     for o in &band.offsets {
         let w = [r[0] + o[0] as f64, r[1] + o[1] as f64, r[2] + o[2] as f64];
-        let l = frame.world_to_local(w);
+        let l = frame.block_from_world(w);
         if l[1] >= s.from_m && l[1] < s.to_m {
             xy.push([l[0], l[2]]);
         }
@@ -633,7 +636,7 @@ fn fit_slice(s: &Slice, band: &Band, frame: &BlockFrame, params: &ProfileParams)
         radial_error_pct: fit.radial_error_pct,
         n_points: fit.n_points,
         n_inliers: fit.n_inliers,
-        center_world: frame.local_to_world([e.x0_m, c_mid, e.y0_m]),
+        center_world: frame.world_from_block([e.x0_m, c_mid, e.y0_m]),
         std: SectionStd { x0_m: fit.std[0], y0_m: fit.std[1], a_m: fit.std[2], b_m: fit.std[3], phi_rad: fit.std[4] },
         scale_m: fit.scale_m,
         points,

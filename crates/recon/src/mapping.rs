@@ -8,28 +8,69 @@
 //! pixel once the rows are cast. World coordinates are formed relative to
 //! the frame origin and added last, in f64.
 
+use crate::sensor::section_of_pixel;
 use crate::{ReconError, Sensor};
 use rayon::prelude::*;
+use std::sync::Arc;
+use tunnelrecon_camera::line_poses::ray_in_camera;
+use tunnelrecon_camera::{Intrinsics, LinePoses};
 use tunnelrecon_cloud::PointChunk;
+use tunnelrecon_geometry::lining::{LiningSurface, Ray3, SurfaceHit};
+use tunnelrecon_geometry::v3::{norm, sub};
 use tunnelrecon_geometry::{Profile, P3};
 
 /// The per-row and per-column terms of an image's mapping.
 pub struct ImageMapping {
-    /// section point of every sensor pixel (block frame, m)
+    /// section point of every sensor pixel (block frame, m; on scan line 0
+    /// for general poses)
     pub section: Vec<[f64; 2]>,
-    /// arc coordinate of every sensor pixel along the profile (m),
-    /// counter-clockwise from the profile's bottom (see [`arc_of`])
+    /// arc coordinate of every sensor pixel along the profile (m), the
+    /// [`Profile`] convention: counter-clockwise from the invert
     pub arc_m: Vec<f64>,
     /// footprint of every sensor pixel along the profile (m)
     pub footprint_m: Vec<f64>,
-    row_world: Vec<P3>,
-    origin: P3,
-    axis: P3,
-    c_origin: f64,
-    c0: f64,
-    step: f64,
+    lines: Lines,
     /// pixels
     pub pixels: u32,
+}
+
+/// How a scan line's points follow from the rows.
+enum Lines {
+    /// `A_k + W_i`: block-linear poses on a prismatic lining
+    Linear(Linear),
+    /// every pixel cast on its own through the poses onto the surface
+    General(General),
+}
+
+struct Linear {
+    row_world: Vec<P3>,
+    origin_world: P3,
+    axis: P3,
+    chainage_at_origin_m: f64,
+    chainage_start_m: f64,
+    line_step_m: f64,
+}
+
+struct General {
+    camera: Intrinsics,
+    poses: Arc<dyn LinePoses>,
+    surface: Arc<dyn LiningSurface>,
+}
+
+/// The general (slow) path: sensor pixel `i` at scan line `k` cast from the
+/// camera's world pose onto the lining. It is the oracle of the fast path
+/// and the path for poses or linings that vary along the image.
+pub fn cast_pixel(
+    camera: &Intrinsics,
+    poses: &dyn LinePoses,
+    surface: &dyn LiningSurface,
+    i: f64,
+    k: f64,
+) -> Option<SurfaceHit> {
+    let iso = poses.world_from_camera(k);
+    let d = iso.rotation * ray_in_camera(camera, i);
+    let o = iso.translation.vector;
+    surface.cast(&Ray3 { origin_world: [o.x, o.y, o.z], dir_world: [d.x, d.y, d.z] })
 }
 
 impl ImageMapping {
@@ -38,47 +79,97 @@ impl ImageMapping {
     /// # Errors
     /// A pixel whose ray misses the profile (named).
     pub fn new(s: &Sensor) -> Result<Self, ReconError> {
-        let n = s.camera.pixels;
-        let edges: Vec<[f64; 2]> =
-            (0..=n).into_par_iter().map(|e| s.section_of_pixel(e as f64 - 0.5)).collect::<Result<_, _>>()?;
-        let section: Vec<[f64; 2]> =
-            (0..n).into_par_iter().map(|i| s.section_of_pixel(i as f64)).collect::<Result<_, _>>()?;
-        let e = s.profile;
-        let arc_m: Vec<f64> = section.par_iter().map(|p| arc_of(&e, *p)).collect();
+        Self::from_parts(&s.image, &s.camera, Arc::new(s.poses()), Arc::new(s.surface()))
+    }
+
+    /// The mapping of image `image` taken with `camera` at `poses` of the
+    /// lining `surface`: the fast `A_k + W_i` form when the poses are
+    /// block-linear on a prismatic lining of the same block, else the
+    /// general per-pixel cast ([`cast_pixel`]).
+    ///
+    /// # Errors
+    /// A pixel whose ray misses the lining (named; on scan line 0 for
+    /// general poses).
+    pub fn from_parts(
+        image: &str,
+        camera: &Intrinsics,
+        poses: Arc<dyn LinePoses>,
+        surface: Arc<dyn LiningSurface>,
+    ) -> Result<Self, ReconError> {
+        let n = camera.pixels;
+        let fast = match (poses.as_block_linear(), surface.as_prismatic()) {
+            (Some(b), Some(p)) if b.world_from_block == p.alignment => Some((b.clone(), p.clone())),
+            _ => None,
+        };
+        let Some((b, lining)) = fast else {
+            let miss = |i: u32| ReconError::RayMisses { image: image.to_string(), pixel: i };
+            let k0 = poses.lines().start;
+            let at = |i: f64| cast_pixel(camera, poses.as_ref(), surface.as_ref(), i, k0);
+            let hits: Vec<SurfaceHit> =
+                (0..n).map(|i| at(i as f64).ok_or_else(|| miss(i))).collect::<Result<_, _>>()?;
+            let edges: Vec<P3> = (0..=n)
+                .map(|e| at(e as f64 - 0.5).map(|h| h.point_world).ok_or_else(|| miss(e.saturating_sub(1))))
+                .collect::<Result<_, _>>()?;
+            let section = hits.iter().map(|h| surface.profile_at(h.chainage_m).point_at_arc(h.arc_m).0).collect();
+            let footprint_m = edges.windows(2).map(|w| norm(sub(w[1], w[0]))).collect();
+            return Ok(ImageMapping {
+                section,
+                arc_m: hits.iter().map(|h| h.arc_m).collect(),
+                footprint_m,
+                lines: Lines::General(General { camera: *camera, poses, surface }),
+                pixels: n,
+            });
+        };
+        let in_sensor = b.sensor_frame.profile_in_sensor(&lining.profile);
+        let cast = |i: f64| section_of_pixel(image, camera, &b, &in_sensor, i);
+        let edges: Vec<[f64; 2]> = (0..=n).into_par_iter().map(|e| cast(e as f64 - 0.5)).collect::<Result<_, _>>()?;
+        let section: Vec<[f64; 2]> = (0..n).into_par_iter().map(|i| cast(i as f64)).collect::<Result<_, _>>()?;
+        let arc_m: Vec<f64> = section.par_iter().map(|p| lining.profile.arc_of(*p)).collect();
         let footprint_m: Vec<f64> =
             (0..n as usize).map(|i| (edges[i + 1][0] - edges[i][0]).hypot(edges[i + 1][1] - edges[i][1])).collect();
-        let f = &s.frame;
+        let f = &b.world_from_block;
         let row_world: Vec<P3> =
             section.iter().map(|p| [0, 1, 2].map(|k| f.right[k] * p[0] + f.up[k] * p[1])).collect();
         Ok(ImageMapping {
             section,
             arc_m,
             footprint_m,
-            row_world,
-            origin: f.origin_world,
-            axis: f.axis,
-            c_origin: f.chainage_at_origin_m,
-            c0: s.chainage_start_m,
-            step: s.line_step_m,
+            lines: Lines::Linear(Linear {
+                row_world,
+                origin_world: f.origin_world,
+                axis: f.axis,
+                chainage_at_origin_m: f.chainage_at_origin_m,
+                chainage_start_m: b.chainage_start_m,
+                line_step_m: b.line_step_m,
+            }),
             pixels: n,
         })
     }
 
-    /// World point of pixel (row `i`, column `k`).
-    pub fn world(&self, i: u32, k: u32) -> P3 {
-        let dc = self.c0 + self.step * k as f64 - self.c_origin;
-        let w = self.row_world[i as usize];
-        [
-            self.origin[0] + self.axis[0] * dc + w[0],
-            self.origin[1] + self.axis[1] * dc + w[1],
-            self.origin[2] + self.axis[2] * dc + w[2],
-        ]
+    /// Whether the fast `A_k + W_i` form applies.
+    pub fn is_linear(&self) -> bool {
+        matches!(self.lines, Lines::Linear(_))
     }
 
-    /// Local `(x, c, y)` of pixel (row `i`, column `k`).
+    /// World point of pixel (row `i`, column `k`); NaN where a general
+    /// pixel's ray misses the lining.
+    pub fn world(&self, i: u32, k: u32) -> P3 {
+        match &self.lines {
+            Lines::Linear(l) => l.world(i, k),
+            Lines::General(g) => g.world(i, k),
+        }
+    }
+
+    /// Local `(x, c, y)` of pixel (row `i`, column `k`): block coordinates
+    /// (for general poses, the lining's section and chainage coordinates).
     pub fn local(&self, i: u32, k: u32) -> P3 {
-        let p = self.section[i as usize];
-        [p[0], self.c0 + self.step * k as f64, p[1]]
+        match &self.lines {
+            Lines::Linear(l) => {
+                let p = self.section[i as usize];
+                [p[0], l.chainage_start_m + l.line_step_m * k as f64, p[1]]
+            }
+            Lines::General(g) => g.local(i, k),
+        }
     }
 
     /// Map scan lines `k0..k1` — every `every`-th row and line, the rows
@@ -110,18 +201,75 @@ impl ImageMapping {
         rows.resize(n, 0.0);
         cols.resize(n, 0.0);
         let m = kept.len().max(1);
-        chunk
-            .x
+        let out =
+            Columns { x: &mut chunk.x, y: &mut chunk.y, z: &mut chunk.z, intensity: &mut chunk.intensity, rows, cols };
+        // one loop per form, so that the fast one stays as tight as before
+        match (&self.lines, local) {
+            (Lines::Linear(l), false) => out.fill(m, &kept, &lines, intensity, |i, k| l.world(i, k)),
+            (_, true) => out.fill(m, &kept, &lines, intensity, |i, k| self.local(i, k)),
+            (Lines::General(g), false) => out.fill(m, &kept, &lines, intensity, |i, k| g.world(i, k)),
+        }
+    }
+}
+
+impl Linear {
+    fn world(&self, i: u32, k: u32) -> P3 {
+        let dc = self.chainage_start_m + self.line_step_m * k as f64 - self.chainage_at_origin_m;
+        let w = self.row_world[i as usize];
+        [
+            self.origin_world[0] + self.axis[0] * dc + w[0],
+            self.origin_world[1] + self.axis[1] * dc + w[1],
+            self.origin_world[2] + self.axis[2] * dc + w[2],
+        ]
+    }
+}
+
+impl General {
+    fn hit(&self, i: u32, k: u32) -> Option<SurfaceHit> {
+        cast_pixel(&self.camera, self.poses.as_ref(), self.surface.as_ref(), i as f64, k as f64)
+    }
+    fn world(&self, i: u32, k: u32) -> P3 {
+        self.hit(i, k).map_or([f64::NAN; 3], |h| h.point_world)
+    }
+    fn local(&self, i: u32, k: u32) -> P3 {
+        self.hit(i, k).map_or([f64::NAN; 3], |h| {
+            let p = self.surface.profile_at(h.chainage_m).point_at_arc(h.arc_m).0;
+            [p[0], h.chainage_m, p[1]]
+        })
+    }
+}
+
+/// The output columns of [`ImageMapping::fill`].
+struct Columns<'a> {
+    x: &'a mut Vec<f64>,
+    y: &'a mut Vec<f64>,
+    z: &'a mut Vec<f64>,
+    intensity: &'a mut Vec<u16>,
+    rows: &'a mut Vec<f64>,
+    cols: &'a mut Vec<f64>,
+}
+
+impl Columns<'_> {
+    /// One scan line per parallel task, `m` kept rows each.
+    fn fill(
+        self,
+        m: usize,
+        kept: &[u32],
+        lines: &[u32],
+        intensity: &(dyn Fn(u32, u32) -> u16 + Sync),
+        point: impl Fn(u32, u32) -> P3 + Sync,
+    ) {
+        self.x
             .par_chunks_mut(m)
-            .zip(chunk.y.par_chunks_mut(m))
-            .zip(chunk.z.par_chunks_mut(m))
-            .zip(chunk.intensity.par_chunks_mut(m))
-            .zip(rows.par_chunks_mut(m))
-            .zip(cols.par_chunks_mut(m))
+            .zip(self.y.par_chunks_mut(m))
+            .zip(self.z.par_chunks_mut(m))
+            .zip(self.intensity.par_chunks_mut(m))
+            .zip(self.rows.par_chunks_mut(m))
+            .zip(self.cols.par_chunks_mut(m))
             .zip(lines.par_iter())
             .for_each(|((((((x, y), z), it), r), c), &k)| {
                 for (q, &i) in kept.iter().enumerate() {
-                    let p = if local { self.local(i, k) } else { self.world(i, k) };
+                    let p = point(i, k);
                     x[q] = p[0];
                     y[q] = p[1];
                     z[q] = p[2];
@@ -131,23 +279,6 @@ impl ImageMapping {
                 }
             });
     }
-}
-
-/// Arc coordinate of a point of the profile: arc length counter-clockwise
-/// from the profile's bottom (ellipse parameter -pi/2), so the visible
-/// lining — right wall, crown, left wall — is one increasing range.
-pub fn arc_of(e: &tunnelrecon_geometry::Ellipse, p: [f64; 2]) -> f64 {
-    let mut u = e.param_of(p);
-    let bottom = -std::f64::consts::FRAC_PI_2;
-    if u < bottom {
-        u += 2.0 * std::f64::consts::PI;
-    }
-    e.arc_length(bottom, u)
-}
-
-/// The profile point at arc coordinate `s` (the inverse of [`arc_of`]).
-pub fn point_at_arc(e: &tunnelrecon_geometry::Ellipse, s: f64) -> [f64; 2] {
-    e.point_at(e.param_at_arc(-std::f64::consts::FRAC_PI_2, s))
 }
 
 #[cfg(test)]
@@ -180,7 +311,7 @@ pub(crate) mod tests {
                     assert!((fast[q] - slow[q]).abs() < 1e-9, "{d:?} ({i}, {k}): {fast:?} vs {slow:?}");
                 }
                 let l = m.local(i, k);
-                let back = s.frame.local_to_world(l);
+                let back = s.frame.world_from_block(l);
                 assert!((0..3).all(|q| (back[q] - slow[q]).abs() < 1e-9));
             }
             // arc coordinates are monotone along the sensor line
@@ -208,18 +339,71 @@ pub(crate) mod tests {
 }
 
 #[cfg(test)]
-mod arc_tests {
+mod general_tests {
+    use super::tests::sensor;
     use super::*;
+    use proptest::prelude::*;
+    use std::ops::Range;
+    use tunnelrecon_camera::Direction;
+    use tunnelrecon_geometry::nalgebra::Isometry3;
+
+    /// The same poses with the fast path hidden: what a trajectory would give.
+    struct Opaque(tunnelrecon_camera::BlockLinear);
+    impl LinePoses for Opaque {
+        fn lines(&self) -> Range<f64> {
+            self.0.lines()
+        }
+        fn world_from_camera(&self, line: f64) -> Isometry3<f64> {
+            self.0.world_from_camera(line)
+        }
+    }
+
     #[test]
-    fn arc_and_point_are_inverse_over_the_whole_lining() {
-        let e = tunnelrecon_geometry::Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap();
-        let total = e.arc_length(0.0, 2.0 * std::f64::consts::PI);
-        let mut s = 0.01;
-        while s < total - 0.01 {
-            let p = point_at_arc(&e, s);
-            let back = arc_of(&e, p);
-            assert!((back - s).abs() < 1e-6, "arc {s} -> {p:?} -> {back}");
-            s += 0.173;
+    fn the_general_path_gives_the_fast_paths_points() {
+        for d in [Direction::Ccw, Direction::Cw] {
+            let s = sensor(-1.5, 1.0, 159.0, d);
+            let fast = ImageMapping::new(&s).unwrap();
+            assert!(fast.is_linear());
+            let slow =
+                ImageMapping::from_parts(&s.image, &s.camera, Arc::new(Opaque(s.poses())), Arc::new(s.surface()))
+                    .unwrap();
+            assert!(!slow.is_linear());
+            for (i, k) in [(0u32, 0u32), (255, 17), (767, 999), (100, 5000), (400, 19_999)] {
+                let (a, b) = (fast.world(i, k), slow.world(i, k));
+                assert!((0..3).all(|q| (a[q] - b[q]).abs() < 1e-9), "{d:?} ({i}, {k}): {a:?} vs {b:?}");
+                let (a, b) = (fast.local(i, k), slow.local(i, k));
+                assert!((0..3).all(|q| (a[q] - b[q]).abs() < 1e-9), "{d:?} ({i}, {k}): {a:?} vs {b:?}");
+            }
+            for i in [0usize, 300, 767] {
+                assert!((fast.arc_m[i] - slow.arc_m[i]).abs() < 1e-9);
+                assert!((fast.footprint_m[i] - slow.footprint_m[i]).abs() < 1e-9);
+                assert!((fast.section[i][0] - slow.section[i][0]).abs() < 1e-9);
+            }
+            // fill runs the general form too
+            let (mut c1, mut r1, mut k1) = (PointChunk::default(), Vec::new(), Vec::new());
+            let (mut c2, mut r2, mut k2) = (PointChunk::default(), Vec::new(), Vec::new());
+            fast.fill(10, 20, 3, &|_| true, false, &|_, _| 0, &mut c1, &mut r1, &mut k1);
+            slow.fill(10, 20, 3, &|_| true, false, &|_, _| 0, &mut c2, &mut r2, &mut k2);
+            assert_eq!((c1.len(), &r1, &k1), (c2.len(), &r2, &k2));
+            assert!(c1.x.iter().zip(&c2.x).all(|(a, b)| (a - b).abs() < 1e-9));
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// pixel -> section -> pixel, and the section point lies on the profile
+        #[test]
+        fn pixel_section_round_trip(x in -2.5..2.5f64, y in -1.0..2.5f64, theta in 0.0..360.0f64,
+                i in -0.5..767.5f64, ccw in any::<bool>()) {
+            let s = sensor(x, y, theta, if ccw { Direction::Ccw } else { Direction::Cw });
+            let p = s.section_of_pixel(i).unwrap();
+            prop_assert!(s.profile.signed_distance_m(p).abs() < 1e-9);
+            let back = s.pixel_of_section(p).unwrap();
+            prop_assert!((back - i).abs() < 1e-6, "{i} -> {p:?} -> {back}");
+            // and the general cast finds the same point
+            let hit = cast_pixel(&s.camera, &s.poses(), &s.surface(), i, 7.0).unwrap();
+            let w = s.pixel_to_world(i, 7.0).unwrap();
+            prop_assert!((0..3).all(|q| (hit.point_world[q] - w[q]).abs() < 1e-9));
         }
     }
 }

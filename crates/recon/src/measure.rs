@@ -22,9 +22,9 @@
 //! by what the image resolves: each vertex reports the footprint across the
 //! crack, and a width below about two footprints should be read with it.
 
-use crate::mapping::{arc_of, point_at_arc};
 use crate::ortho::OrthoGeometry;
 use crate::Sensor;
+use tunnelrecon_geometry::Profile;
 use tunnelrecon_geometry::P3;
 use tunnelrecon_raster::Raster;
 
@@ -89,7 +89,7 @@ impl<'a> LineScanImage<'a> {
     /// Wrap an image and its calibration (the rows must be the sensor's pixels).
     pub fn new(sensor: &'a Sensor, raster: &'a Raster) -> Self {
         let arc = (0..raster.height)
-            .map(|i| sensor.section_of_pixel(i as f64).map(|p| arc_of(&sensor.profile, p)).unwrap_or(f64::NAN))
+            .map(|i| sensor.section_of_pixel(i as f64).map(|p| sensor.profile.arc_of(p)).unwrap_or(f64::NAN))
             .collect();
         LineScanImage { sensor, raster, arc }
     }
@@ -150,8 +150,8 @@ impl SurfaceImage for LineScanImage<'_> {
     }
     fn world_of(&self, row: f64, col: f64) -> Option<P3> {
         let s = self.arc_at(row)?;
-        let p = point_at_arc(&self.sensor.profile, s);
-        Some(self.sensor.frame.local_to_world([p[0], self.sensor.chainage_of_line(col), p[1]]))
+        let (p, _) = self.sensor.profile.point_at_arc(s);
+        Some(self.sensor.frame.world_from_block([p[0], self.sensor.chainage_of_line(col), p[1]]))
     }
     fn saturation(&self) -> f64 {
         clip_level(self.raster)

@@ -8,12 +8,12 @@
 //! image is sampled bilinearly at `(i, k)`. Across a seam the two images
 //! are blended linearly over `feather_m`.
 
-use crate::mapping::point_at_arc;
 use crate::stitch::Assignment;
 use crate::{ReconError, Sensor};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
+use tunnelrecon_geometry::Profile;
 use tunnelrecon_raster::{BitDepth, Raster, TiledTiffWriter};
 
 /// Parameters of [`render`].
@@ -102,7 +102,7 @@ pub fn render(
             .iter()
             .map(|&r| {
                 let s = p.arc_origin_m - (r as f64 + 0.5) * p.resolution_m;
-                let pt = point_at_arc(&profile, s);
+                let (pt, _) = profile.point_at_arc(s);
                 let mut src: Vec<(usize, f64)> = Vec::new();
                 if let Some(o) = asg.owner(s) {
                     src.push((o, 1.0));
@@ -236,13 +236,13 @@ impl OrthoGeometry {
     /// World point of ortho pixel (row, col).
     pub fn pixel_to_world(&self, row: f64, col: f64) -> [f64; 3] {
         let (s, c) = self.arc_chainage(row, col);
-        let p = point_at_arc(&self.profile, s);
-        self.frame.local_to_world([p[0], c, p[1]])
+        let (p, _) = self.profile.point_at_arc(s);
+        self.frame.world_from_block([p[0], c, p[1]])
     }
     /// Ortho pixel (row, col) of a world point (projected onto the profile).
     pub fn world_to_pixel(&self, w: [f64; 3]) -> (f64, f64) {
-        let l = self.frame.world_to_local(w);
-        let s = crate::mapping::arc_of(&self.profile, [l[0], l[2]]);
+        let l = self.frame.block_from_world(w);
+        let s = self.profile.arc_of([l[0], l[2]]);
         ((self.arc_origin_m - s) / self.resolution_m - 0.5, (l[1] - self.chainage_origin_m) / self.resolution_m - 0.5)
     }
 }

@@ -3,7 +3,7 @@
 use crate::SurveyError;
 use serde::Deserialize;
 use std::path::Path;
-use tunnelrecon_geometry::{BlockFrame, Ellipse};
+use tunnelrecon_geometry::{BlockFrame, Ellipse, Profile, SensorFrame};
 
 #[derive(Deserialize)]
 struct RawFrame {
@@ -56,23 +56,16 @@ pub struct BlockGeometry {
 
 impl BlockGeometry {
     /// The arc range of the representative ellipse above the lining's
-    /// floor (arc coordinates as [`tunnelrecon_recon::mapping::arc_of`]:
-    /// counter-clockwise from the bottom, so the range runs over the crown),
+    /// floor (arc coordinates of [`tunnelrecon_geometry::Profile`]:
+    /// counter-clockwise from the invert, so the range runs over the crown),
     /// `None` when the floor is unknown or misses the ellipse.
     pub fn lining_arc_m(&self) -> Option<(f64, f64)> {
-        let e = &self.ellipse;
-        let yf = self.lining_floor_y_m?;
-        // y(u) = y0 + a cos u sin(phi) + b sin u cos(phi) = y0 + R sin(u + d)
-        let (p, q) = (e.a_m * e.phi_rad.sin(), e.b_m * e.phi_rad.cos());
-        let r = p.hypot(q);
-        let v = (yf - e.y0_m) / r;
-        if !(-1.0..1.0).contains(&v) {
-            return None;
-        }
-        let d = p.atan2(q);
-        let s1 = tunnelrecon_recon::mapping::arc_of(e, e.point_at(v.asin() - d));
-        let s2 = tunnelrecon_recon::mapping::arc_of(e, e.point_at(std::f64::consts::PI - v.asin() - d));
-        Some((s1.min(s2), s1.max(s2)))
+        self.ellipse.arcs_above(self.lining_floor_y_m?)
+    }
+
+    /// The sensor frame: block section coordinates about the representative centre.
+    pub fn sensor_frame(&self) -> SensorFrame {
+        SensorFrame::centred_on(self.ellipse.centre())
     }
 
     /// The ellipse centred at the origin: the profile in sensor
@@ -82,12 +75,13 @@ impl BlockGeometry {
     }
     /// World point to sensor section coordinates `(x, y)` and chainage.
     pub fn to_sensor(&self, w: [f64; 3]) -> ([f64; 2], f64) {
-        let l = self.frame.world_to_local(w);
-        ([l[0] - self.ellipse.x0_m, l[2] - self.ellipse.y0_m], l[1])
+        let l = self.frame.block_from_world(w);
+        (self.sensor_frame().sensor_from_block([l[0], l[2]]), l[1])
     }
     /// Sensor section coordinates and chainage to world.
     pub fn to_world(&self, p: [f64; 2], c: f64) -> [f64; 3] {
-        self.frame.local_to_world([p[0] + self.ellipse.x0_m, c, p[1] + self.ellipse.y0_m])
+        let q = self.sensor_frame().block_from_sensor(p);
+        self.frame.world_from_block([q[0], c, q[1]])
     }
 }
 
@@ -136,7 +130,7 @@ pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tunnelrecon_recon::mapping::{arc_of, point_at_arc};
+    use tunnelrecon_geometry::Profile;
 
     #[test]
     fn lining_arc_ends_on_the_floor_and_holds_the_crown() {
@@ -149,9 +143,9 @@ mod tests {
         };
         let (lo, hi) = g.lining_arc_m().unwrap();
         for s in [lo, hi] {
-            assert!((point_at_arc(&ellipse, s)[1] + 1.9).abs() < 1e-9, "the range ends at the floor");
+            assert!((ellipse.point_at_arc(s).0[1] + 1.9).abs() < 1e-9, "the range ends at the floor");
         }
-        let crown = arc_of(&ellipse, [0.02, -0.3 + 5.168]);
+        let crown = ellipse.arc_of([0.02, -0.3 + 5.168]);
         assert!(lo < crown && crown < hi);
         // a floor below the ellipse, or none: no range
         assert!(BlockGeometry { lining_floor_y_m: Some(-9.0), ..g }.lining_arc_m().is_none());

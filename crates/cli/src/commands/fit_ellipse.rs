@@ -49,7 +49,7 @@ pub fn run(a: Args) -> Result<()> {
         (
             rows.iter()
                 .map(|p| {
-                    let l = f.world_to_local(*p);
+                    let l = f.block_from_world(*p);
                     [l[0], l[2]]
                 })
                 .collect(),
@@ -65,7 +65,7 @@ pub fn run(a: Args) -> Result<()> {
             "rms_m": f.rms_m, "mse_m2": f.mse_m2, "radial_error_pct": f.radial_error_pct,
             "n_points": f.n_points, "n_inliers": f.n_inliers, "method": "robust",
             "std": {"x0_m": f.std[0], "y0_m": f.std[1], "a_m": f.std[2], "b_m": f.std[3], "phi_rad": f.std[4]},
-            "center_world": frame.map(|fr| fr.local_to_world([e.x0_m, 0.0, e.y0_m])),
+            "center_world": frame.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
         })
     } else {
         let start = halir_flusser::fit(&xy).map_err(|e| BadInput(format!("{}: {e}", a.file.display())))?;
@@ -78,7 +78,7 @@ pub fn run(a: Args) -> Result<()> {
             "rms_m": f.mse_m2.sqrt(), "mse_m2": f.mse_m2, "radial_error_pct": rad,
             "n_points": xy.len(), "n_inliers": xy.len(), "method": "orthogonal",
             "std": {"x0_m": f.std[0], "y0_m": f.std[1], "a_m": f.std[2], "b_m": f.std[3], "phi_rad": f.std[4]},
-            "center_world": frame.map(|fr| fr.local_to_world([e.x0_m, 0.0, e.y0_m])),
+            "center_world": frame.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
         })
     };
     println!("{}", serde_json::to_string_pretty(&json)?);
