@@ -39,7 +39,8 @@ use crate::resection::resect;
 use crate::CameraError;
 use serde::Serialize;
 use std::time::Instant;
-use tunnelrecon_geometry::linalg::{inverse3, solve_spd};
+use tunnelrecon_geometry::linalg::inverse3;
+use tunnelrecon_geometry::lsq::{try_steps, Damping};
 use tunnelrecon_geometry::{Profile, P2};
 
 /// Whether a target calibrates or checks.
@@ -270,7 +271,7 @@ impl Problem<'_> {
     fn lm(&self, start: Pose) -> Pose {
         let mut p = start;
         let mut cost: f64 = self.residuals(&p).iter().map(|v| v * v).sum();
-        let mut lambda = 1e-3;
+        let mut damping = Damping::default();
         for _ in 0..100 {
             let (r, j) = self.jacobian(&p);
             let mut jtj = [[0.0; 3]; 3];
@@ -283,31 +284,18 @@ impl Problem<'_> {
                     }
                 }
             }
-            let mut improved = false;
-            while lambda < 1e12 {
-                let mut m = jtj;
-                for a in 0..3 {
-                    m[a][a] += lambda * jtj[a][a].max(1e-12);
-                }
-                let Some(step) = solve_spd(&m, &jtr.map(|v| -v)) else {
-                    lambda *= 10.0;
-                    continue;
-                };
+            let accepted = try_steps(&jtj, &jtr, &mut damping, 1e12, |step| {
                 let cand =
                     Pose { x_s_m: p.x_s_m + step[0], y_s_m: p.y_s_m + step[1], theta_rad: p.theta_rad + step[2] };
                 let c: f64 = self.residuals(&cand).iter().map(|v| v * v).sum();
-                if c < cost {
-                    let small = step[0].abs().max(step[1].abs()).max(step[2].abs() * 5.0) < 1e-10;
-                    let rel = (cost - c) / cost.max(1e-300);
-                    p = cand;
-                    cost = c;
-                    lambda = (lambda * 0.1).max(1e-12);
-                    improved = !(small || rel < 1e-12);
-                    break;
-                }
-                lambda *= 10.0;
-            }
-            if !improved {
+                (c < cost).then_some((cand, c, step))
+            });
+            let Some((cand, c, step)) = accepted else { break };
+            let small = step[0].abs().max(step[1].abs()).max(step[2].abs() * 5.0) < 1e-10;
+            let rel = (cost - c) / cost.max(1e-300);
+            p = cand;
+            cost = c;
+            if small || rel < 1e-12 {
                 break;
             }
         }

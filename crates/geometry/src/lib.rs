@@ -13,6 +13,7 @@
 //!   Levenberg-Marquardt.
 //! - [`robust`]: RANSAC start plus iteratively reweighted orthogonal fit, so
 //!   that road, kerbs, cable trays, lamps and outliers do not bias a section.
+//! - [`lsq`]: the damped Levenberg-Marquardt step rule the fits share.
 //! - [`nelder_mead`]: the paper's `fminsearch` baseline, for benchmarks.
 //! - [`frame`]: block frames, world <-> block <-> sensor coordinates.
 //! - [`alignment`]: the [`Alignment`] trait (world <-> station), the straight one.
@@ -33,6 +34,7 @@ pub mod halir_flusser;
 pub mod linalg;
 pub mod line_fit;
 pub mod lining;
+pub mod lsq;
 pub mod nelder_mead;
 pub mod odf;
 pub mod profile;

@@ -15,7 +15,8 @@
 //! when the start is poor or a ~ b makes the rotation weakly determined.
 
 use crate::distance::FootSolver;
-use crate::linalg::{inverse_spd, solve_spd};
+use crate::linalg::inverse_spd;
+use crate::lsq::Damping;
 use crate::{Ellipse, GeometryError, P2};
 use rayon::prelude::*;
 
@@ -50,7 +51,7 @@ pub struct OdfFit {
 }
 
 /// Normal equations `(J^T W J, J^T W d, sum w d^2, sum w)`.
-pub type Normal = ([[f64; 5]; 5], [f64; 5], f64, f64);
+pub(crate) type Normal = ([[f64; 5]; 5], [f64; 5], f64, f64);
 
 /// Points per parallel work unit. Partial sums are added in chunk order, so
 /// the result is the same whatever the number of threads.
@@ -123,14 +124,14 @@ fn normal_equations(e: &Ellipse, points: &[P2], weights: Option<&[f64]>) -> Norm
 /// Distances and Jacobian rows of every point at one ellipse, so that
 /// reweighting schemes can recompute weights and normal equations without
 /// another pass over the foot points.
-pub struct Evaluation {
+pub(crate) struct Evaluation {
     /// signed orthogonal distances (m)
-    pub distances_m: Vec<f64>,
+    pub(crate) distances_m: Vec<f64>,
     rows: Vec<[f64; 5]>,
 }
 
 /// Evaluate every point at `e` (in parallel, in order).
-pub fn evaluate(e: &Ellipse, points: &[P2]) -> Evaluation {
+pub(crate) fn evaluate(e: &Ellipse, points: &[P2]) -> Evaluation {
     let (sphi, cphi) = e.phi_rad.sin_cos();
     let solver = FootSolver::new(e);
     let (distances_m, rows): (Vec<f64>, Vec<[f64; 5]>) =
@@ -139,7 +140,7 @@ pub fn evaluate(e: &Ellipse, points: &[P2]) -> Evaluation {
 }
 
 /// Normal equations of an evaluation under weights.
-pub fn accumulate(ev: &Evaluation, weights: &[f64]) -> Normal {
+pub(crate) fn accumulate(ev: &Evaluation, weights: &[f64]) -> Normal {
     let parts: Vec<Normal> = ev
         .rows
         .par_chunks(CHUNK)
@@ -158,17 +159,8 @@ pub fn accumulate(ev: &Evaluation, weights: &[f64]) -> Normal {
     sum_parts(parts)
 }
 
-/// Solve the damped normal equations for a step.
-pub fn damped_step(n: &Normal, lambda: f64) -> Option<[f64; 5]> {
-    let mut a = n.0;
-    for k in 0..5 {
-        a[k][k] += lambda * n.0[k][k].max(1e-12);
-    }
-    solve_spd(&a, &n.1.map(|v| -v))
-}
-
 /// An ellipse moved by a parameter step `[dx0, dy0, da, db, dphi]`, if still valid.
-pub fn apply_step(e: &Ellipse, s: &[f64; 5]) -> Option<Ellipse> {
+pub(crate) fn apply_step(e: &Ellipse, s: &[f64; 5]) -> Option<Ellipse> {
     let c = Ellipse {
         x0_m: e.x0_m + s[0],
         y0_m: e.y0_m + s[1],
@@ -182,12 +174,12 @@ pub fn apply_step(e: &Ellipse, s: &[f64; 5]) -> Option<Ellipse> {
 
 /// Largest displacement of a step at the lining (m): the rotation counts
 /// as its arc at the longer semi-axis.
-pub fn step_size_m(e: &Ellipse, s: &[f64; 5]) -> f64 {
+pub(crate) fn step_size_m(e: &Ellipse, s: &[f64; 5]) -> f64 {
     [s[0], s[1], s[2], s[3], s[4] * e.a_m.max(e.b_m)].iter().fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
 /// Standard deviations of `[x0, y0, a, b, phi]` from normal equations.
-pub fn std_from(n: &Normal, n_eff: usize) -> [f64; 5] {
+pub(crate) fn std_from(n: &Normal, n_eff: usize) -> [f64; 5] {
     let dof = (n_eff as f64 - 5.0).max(1.0);
     let sigma2 = n.2 / n.3 * n_eff as f64 / dof;
     match inverse_spd(&n.0) {
@@ -230,12 +222,12 @@ pub fn fit(
         return Err(GeometryError::TooFewPoints { n: n_eff, min: 5 });
     }
     let mut e = start;
-    let mut lambda = 1e-3;
+    let mut damping = Damping::default();
     let mut n = normal_equations(&e, points, weights);
     for it in 1..=params.max_iterations {
-        let Some(step) = damped_step(&n, lambda) else {
-            lambda *= 10.0;
-            if lambda > 1e12 {
+        let Some(step) = damping.step(&n.0, &n.1) else {
+            damping.rejected();
+            if damping.lambda > 1e12 {
                 return Err(GeometryError::Degenerate { reason: "normal equations are singular".into() });
             }
             continue;
@@ -247,7 +239,7 @@ pub fn fit(
                 let improvement = n.2 - nc.2;
                 e = cand;
                 n = nc;
-                lambda = (lambda * 0.1).max(1e-12);
+                damping.accepted();
                 // converged: the step is negligible, or the cost no longer
                 // changes in its 10th digit (steps of ~1e-5 standard deviations)
                 if max_step < params.step_tolerance || improvement <= 1e-10 * n.2.max(1e-300) {
@@ -259,8 +251,8 @@ pub fn fit(
         if max_step < params.step_tolerance {
             return Ok(finish(e, &n, n_eff, it));
         }
-        lambda *= 10.0;
-        if lambda > 1e12 {
+        damping.rejected();
+        if damping.lambda > 1e12 {
             return Ok(finish(e, &n, n_eff, it));
         }
     }

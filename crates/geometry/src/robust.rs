@@ -26,6 +26,7 @@
 //! An optional angular sector (degrees, about the RANSAC centre, counter-
 //! clockwise from +x) restricts the points before steps 2-3.
 
+use crate::lsq::{self, Damping};
 use crate::odf;
 use crate::rng::{Rng, DEFAULT_SEED};
 use crate::{halir_flusser, stats, Ellipse, GeometryError, P2};
@@ -209,7 +210,7 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
         .map(|(d, &s)| if s && d.abs() < params.ransac_threshold_m { 1.0 } else { 0.0 })
         .collect();
     let mut scale = params.ransac_threshold_m / 3.0;
-    let mut lambda = 1e-3;
+    let mut damping = Damping::default();
     let mut rounds = 0;
     for round in 1..=params.max_rounds {
         rounds = round;
@@ -232,7 +233,7 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
             }
         }
         let n = odf::accumulate(&ev, &weights);
-        let moved = lm_step(points, &e, &n, &weights, &mut lambda).map(|(cand, ev_c, m, _)| {
+        let moved = lm_step(points, &e, &n, &weights, &mut damping).map(|(cand, ev_c, m, _)| {
             e = cand;
             ev = ev_c;
             m
@@ -258,7 +259,7 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
         ev.distances_m.iter().zip(&in_sector).map(|(r, s)| if *s && r.abs() <= cut { 1.0 } else { 0.0 }).collect();
     let mut n = odf::accumulate(&ev, &hard);
     for _ in 0..50 {
-        let Some((cand, ev_c, moved, cost)) = lm_step(points, &e, &n, &hard, &mut lambda) else { break };
+        let Some((cand, ev_c, moved, cost)) = lm_step(points, &e, &n, &hard, &mut damping) else { break };
         let improvement = n.2 - cost;
         e = cand;
         ev = ev_c;
@@ -310,26 +311,15 @@ fn lm_step(
     e: &Ellipse,
     n: &odf::Normal,
     weights: &[f64],
-    lambda: &mut f64,
+    damping: &mut Damping,
 ) -> Option<(Ellipse, odf::Evaluation, f64, f64)> {
-    while *lambda <= 1e10 {
-        let Some(step) = odf::damped_step(n, *lambda) else {
-            *lambda *= 10.0;
-            continue;
-        };
-        let Some(cand) = odf::apply_step(e, &step) else {
-            *lambda *= 10.0;
-            continue;
-        };
+    // lambda <= 1e10, as the loop always had it
+    lsq::try_steps(&n.0, &n.1, damping, 1e10f64.next_up(), |step| {
+        let cand = odf::apply_step(e, &step)?;
         let ev = odf::evaluate(&cand, points);
         let cost: f64 = ev.distances_m.iter().zip(weights).map(|(d, w)| w * d * d).sum();
-        if cost <= n.2 {
-            *lambda = (*lambda * 0.1).max(1e-12);
-            return Some((cand, ev, odf::step_size_m(e, &step), cost));
-        }
-        *lambda *= 10.0;
-    }
-    None
+        (cost <= n.2).then(|| (cand, ev, odf::step_size_m(e, &step), cost))
+    })
 }
 
 #[cfg(test)]
