@@ -99,6 +99,11 @@ impl Prismatic {
     pub fn new(profile: ProfileModel, alignment: StraightAlignment) -> Self {
         Prismatic { profile, alignment }
     }
+    /// [`LiningSurface::surface_from_world`], which never fails on a prismatic lining.
+    pub fn surface_point_of(&self, p: P3) -> SurfacePoint {
+        let l = self.alignment.block_from_world(p);
+        SurfacePoint { arc_m: self.profile.arc_of([l[0], l[2]]), chainage_m: l[1] }
+    }
 }
 
 impl LiningSurface for Prismatic {
@@ -131,8 +136,7 @@ impl LiningSurface for Prismatic {
         self.alignment.world_from_block([p[0], s.chainage_m, p[1]])
     }
     fn surface_from_world(&self, p: P3) -> Option<SurfacePoint> {
-        let l = self.alignment.block_from_world(p);
-        Some(SurfacePoint { arc_m: self.profile.arc_of([l[0], l[2]]), chainage_m: l[1] })
+        Some(self.surface_point_of(p))
     }
     fn metric_at(&self, _s: SurfacePoint) -> [f64; 2] {
         [1.0, 1.0]

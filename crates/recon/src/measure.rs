@@ -24,6 +24,7 @@
 
 use crate::ortho::OrthoGeometry;
 use crate::Sensor;
+use tunnelrecon_geometry::lining::{LiningSurface, SurfacePoint};
 use tunnelrecon_geometry::Profile;
 use tunnelrecon_geometry::P3;
 use tunnelrecon_raster::Raster;
@@ -149,9 +150,8 @@ impl SurfaceImage for LineScanImage<'_> {
         Some([self.row_of_arc(sc[0])?, self.sensor.line_of_chainage(sc[1])])
     }
     fn world_of(&self, row: f64, col: f64) -> Option<P3> {
-        let s = self.arc_at(row)?;
-        let (p, _) = self.sensor.profile.point_at_arc(s);
-        Some(self.sensor.frame.world_from_block([p[0], self.sensor.chainage_of_line(col), p[1]]))
+        let s = SurfacePoint { arc_m: self.arc_at(row)?, chainage_m: self.sensor.chainage_of_line(col) };
+        Some(self.sensor.surface().world_from_surface(s))
     }
     fn saturation(&self) -> f64 {
         clip_level(self.raster)

@@ -13,7 +13,8 @@ use crate::{ReconError, Sensor};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
-use tunnelrecon_geometry::Profile;
+use tunnelrecon_geometry::lining::{LiningSurface, SurfacePoint};
+use tunnelrecon_geometry::{Prismatic, Profile, ProfileModel};
 use tunnelrecon_raster::{BitDepth, Raster, TiledTiffWriter};
 
 /// Parameters of [`render`].
@@ -236,13 +237,15 @@ impl OrthoGeometry {
     /// World point of ortho pixel (row, col).
     pub fn pixel_to_world(&self, row: f64, col: f64) -> [f64; 3] {
         let (s, c) = self.arc_chainage(row, col);
-        let (p, _) = self.profile.point_at_arc(s);
-        self.frame.world_from_block([p[0], c, p[1]])
+        self.surface().world_from_surface(SurfacePoint { arc_m: s, chainage_m: c })
     }
     /// Ortho pixel (row, col) of a world point (projected onto the profile).
     pub fn world_to_pixel(&self, w: [f64; 3]) -> (f64, f64) {
-        let l = self.frame.block_from_world(w);
-        let s = self.profile.arc_of([l[0], l[2]]);
-        ((self.arc_origin_m - s) / self.resolution_m - 0.5, (l[1] - self.chainage_origin_m) / self.resolution_m - 0.5)
+        let SurfacePoint { arc_m: s, chainage_m: c } = self.surface().surface_point_of(w);
+        ((self.arc_origin_m - s) / self.resolution_m - 0.5, (c - self.chainage_origin_m) / self.resolution_m - 0.5)
+    }
+    /// The lining the orthophoto develops: the block's profile along its axis.
+    pub fn surface(&self) -> Prismatic {
+        Prismatic::new(ProfileModel::from(self.profile), self.frame)
     }
 }

@@ -1,0 +1,171 @@
+//! The calibration's least-squares problem: the residuals of the control
+//! targets (hit point minus target, section metres), their analytic
+//! Jacobian, and the Levenberg-Marquardt run on them ([`tunnelrecon_geometry::lsq`]).
+
+use super::Target;
+use crate::model::{pixel_on_profile, Intrinsics, Pose};
+use tunnelrecon_geometry::lsq::{try_steps, Damping};
+use tunnelrecon_geometry::Profile;
+
+/// The control targets of one image under one camera and profile.
+pub(super) struct Problem<'a> {
+    pub(super) profile: &'a dyn Profile,
+    pub(super) cam: Intrinsics,
+    pub(super) controls: Vec<&'a Target>,
+    /// residual evaluations so far (the result reports them)
+    pub(super) evaluations: std::cell::Cell<usize>,
+}
+
+const MISS_PENALTY_M: f64 = 10.0;
+
+impl Problem<'_> {
+    pub(super) fn residuals(&self, p: &Pose) -> Vec<f64> {
+        self.evaluations.set(self.evaluations.get() + 1);
+        let mut r = Vec::with_capacity(2 * self.controls.len());
+        for t in &self.controls {
+            match pixel_on_profile(self.profile, &self.cam, p, t.pixel) {
+                Ok(h) => {
+                    r.push(h[0] - t.section[0]);
+                    r.push(h[1] - t.section[1]);
+                }
+                Err(_) => {
+                    r.push(MISS_PENALTY_M);
+                    r.push(MISS_PENALTY_M);
+                }
+            }
+        }
+        r
+    }
+    pub(super) fn fitness(&self, p: &Pose) -> f64 {
+        let r = self.residuals(p);
+        (r.iter().map(|v| v * v).sum::<f64>() / self.controls.len() as f64).sqrt()
+    }
+    /// The best axis angle for a position, in closed form: the circular
+    /// mean of the angle to each target minus its pixel's offset angle.
+    pub(super) fn theta_for(&self, x: f64, y: f64) -> f64 {
+        let (mut s, mut c) = (0.0, 0.0);
+        for t in &self.controls {
+            let a = (t.section[1] - y).atan2(t.section[0] - x) - self.cam.offset_angle(t.pixel);
+            s += a.sin();
+            c += a.cos();
+        }
+        s.atan2(c)
+    }
+    /// Residuals and their analytic Jacobian: a hit `h = S + t d(beta)` on
+    /// the profile moves with a parameter `q` by `dh = dS + t dd + dt d`, and
+    /// staying on the curve (`n . dh = 0`, `n` its normal) gives `dt`.
+    pub(super) fn jacobian(&self, p: &Pose) -> (Vec<f64>, Vec<[f64; 3]>) {
+        self.evaluations.set(self.evaluations.get() + 1);
+        let mut r = Vec::with_capacity(2 * self.controls.len());
+        let mut j = Vec::with_capacity(2 * self.controls.len());
+        for t in &self.controls {
+            let b = self.cam.beta(p, t.pixel);
+            let d = [b.cos(), b.sin()];
+            let o = [p.x_s_m, p.y_s_m];
+            match self.profile.ray_param(o, d) {
+                Some(s) => {
+                    let h = [o[0] + s * d[0], o[1] + s * d[1]];
+                    let n = self.profile.normal_at(h);
+                    let nd = n[0] * d[0] + n[1] * d[1];
+                    let dd = [-d[1], d[0]]; // d(d)/d(theta)
+                    let mut cols = [[0.0; 2]; 3];
+                    for (k, (ds, ddir)) in
+                        [([1.0, 0.0], [0.0, 0.0]), ([0.0, 1.0], [0.0, 0.0]), ([0.0, 0.0], dd)].iter().enumerate()
+                    {
+                        let w = [ds[0] + s * ddir[0], ds[1] + s * ddir[1]];
+                        let dt = -(n[0] * w[0] + n[1] * w[1]) / nd;
+                        cols[k] = [w[0] + dt * d[0], w[1] + dt * d[1]];
+                    }
+                    r.push(h[0] - t.section[0]);
+                    r.push(h[1] - t.section[1]);
+                    j.push([cols[0][0], cols[1][0], cols[2][0]]);
+                    j.push([cols[0][1], cols[1][1], cols[2][1]]);
+                }
+                None => {
+                    r.push(MISS_PENALTY_M);
+                    r.push(MISS_PENALTY_M);
+                    j.push([0.0; 3]);
+                    j.push([0.0; 3]);
+                }
+            }
+        }
+        (r, j)
+    }
+    pub(super) fn lm(&self, start: Pose) -> Pose {
+        let mut p = start;
+        let mut cost: f64 = self.residuals(&p).iter().map(|v| v * v).sum();
+        let mut damping = Damping::default();
+        for _ in 0..100 {
+            let (r, j) = self.jacobian(&p);
+            let mut jtj = [[0.0; 3]; 3];
+            let mut jtr = [0.0; 3];
+            for (row, rv) in j.iter().zip(&r) {
+                for a in 0..3 {
+                    jtr[a] += row[a] * rv;
+                    for b in 0..3 {
+                        jtj[a][b] += row[a] * row[b];
+                    }
+                }
+            }
+            let accepted = try_steps(&jtj, &jtr, &mut damping, 1e12, |step| {
+                let cand =
+                    Pose { x_s_m: p.x_s_m + step[0], y_s_m: p.y_s_m + step[1], theta_rad: p.theta_rad + step[2] };
+                let c: f64 = self.residuals(&cand).iter().map(|v| v * v).sum();
+                (c < cost).then_some((cand, c, step))
+            });
+            let Some((cand, c, step)) = accepted else { break };
+            let small = step[0].abs().max(step[1].abs()).max(step[2].abs() * 5.0) < 1e-10;
+            let rel = (cost - c) / cost.max(1e-300);
+            p = cand;
+            cost = c;
+            if small || rel < 1e-12 {
+                break;
+            }
+        }
+        p
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibrate::TargetRole;
+    use crate::Direction;
+    use tunnelrecon_geometry::Ellipse;
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let e = Ellipse::new(0.0, 0.0, 5.113, 5.168, 0.02).unwrap();
+        let cam = Intrinsics { k1: 0.02, ..Intrinsics::pinhole(6144, 7.0, 35.0, Direction::Cw) };
+        let pose = Pose { x_s_m: -1.5, y_s_m: 0.9, theta_rad: 2.6 };
+        let ts: Vec<Target> = [100.0, 2500.0, 6000.0]
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| Target {
+                id: format!("t{k}"),
+                pixel: i,
+                line: 0.0,
+                section: [-4.0, 2.0],
+                chainage_m: 0.0,
+                role: TargetRole::Control,
+            })
+            .collect();
+        let prob = Problem { profile: &e, cam, controls: ts.iter().collect(), evaluations: std::cell::Cell::new(0) };
+        let (r0, j) = prob.jacobian(&pose);
+        for k in 0..3 {
+            let h = 1e-6;
+            let mut a = pose;
+            let mut b = pose;
+            match k {
+                0 => (a.x_s_m, b.x_s_m) = (a.x_s_m + h, b.x_s_m - h),
+                1 => (a.y_s_m, b.y_s_m) = (a.y_s_m + h, b.y_s_m - h),
+                _ => (a.theta_rad, b.theta_rad) = (a.theta_rad + h, b.theta_rad - h),
+            }
+            let (ra, rb) = (prob.residuals(&a), prob.residuals(&b));
+            for q in 0..r0.len() {
+                let fd = (ra[q] - rb[q]) / (2.0 * h);
+                assert!((fd - j[q][k]).abs() < 1e-6 * (1.0 + fd.abs()), "param {k} row {q}: {fd} vs {}", j[q][k]);
+            }
+        }
+    }
+}
