@@ -13,13 +13,18 @@
 //!   Levenberg-Marquardt.
 //! - [`robust`]: RANSAC start plus iteratively reweighted orthogonal fit, so
 //!   that road, kerbs, cable trays, lamps and outliers do not bias a section.
+//! - [`lsq`]: the damped Levenberg-Marquardt step rule the fits share.
 //! - [`nelder_mead`]: the paper's `fminsearch` baseline, for benchmarks.
-//! - [`frame`]: tunnel axis, block frames, world <-> section coordinates.
+//! - [`frame`]: block frames, world <-> block <-> sensor coordinates.
+//! - [`alignment`]: the [`Alignment`] trait (world <-> station), the straight one.
+//! - [`lining`]: the [`LiningSurface`] trait over (arc, chainage), [`Prismatic`].
 //! - [`line_fit`]: least-squares 3D line (the tunnel axis through section centres).
-//! - [`profile`]: the [`Profile`] trait (ray intersection, distance, arc length).
+//! - [`profile`]: the [`Profile`] contract (ray cast, distance, one arc
+//!   convention, bounds, the floor range) and [`ProfileModel`], what records store.
 //! - [`stats`]: medians, percentiles, a Gaussian fit.
 //! - [`rng`]: a small seeded generator so results are reproducible byte for byte.
 
+pub mod alignment;
 pub mod distance;
 pub mod ellipse;
 mod error;
@@ -27,6 +32,8 @@ pub mod frame;
 pub mod halir_flusser;
 pub mod linalg;
 pub mod line_fit;
+pub mod lining;
+pub mod lsq;
 pub mod nelder_mead;
 pub mod odf;
 pub mod profile;
@@ -35,10 +42,13 @@ pub mod robust;
 pub mod serde_f64;
 pub mod stats;
 
+pub use alignment::{Alignment, StraightAlignment};
 pub use ellipse::Ellipse;
 pub use error::GeometryError;
-pub use frame::BlockFrame;
-pub use profile::Profile;
+pub use frame::{BlockFrame, SensorFrame};
+pub use lining::{LiningSurface, Prismatic};
+pub use nalgebra;
+pub use profile::{Profile, ProfileModel, RayHit};
 
 /// A 2D point or vector in section coordinates (metres).
 pub type P2 = [f64; 2];
