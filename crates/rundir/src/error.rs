@@ -97,6 +97,17 @@ pub enum RunDirError {
         /// the newest this build reads
         supported: u32,
     },
+    /// A record that contradicts itself (e.g. a block's representative
+    /// section that is not among the sections).
+    #[error("{}: `{key}`: {problem}", path.display())]
+    Inconsistent {
+        /// the file
+        path: PathBuf,
+        /// the key (dotted path)
+        key: String,
+        /// what is wrong
+        problem: String,
+    },
     /// Writing a record failed.
     #[error("cannot write {}: {source}", path.display())]
     Write {

@@ -1,7 +1,8 @@
 //! profile.json: the profile stage's axis, sections, blocks and continuity.
 
-use crate::{schema_v1, SCHEMA_VERSION};
+use crate::{schema_v1, RunDirError, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 use tunnelrecon_geometry::{BlockFrame, Ellipse};
 use tunnelrecon_profile::{BlockSummary, Continuity, FrameJson, ParamsJson, ProfileResult, SectionFit};
 
@@ -80,5 +81,25 @@ impl ProfileRecord {
     pub fn block_geometry(&self, block: usize) -> Option<(BlockFrame, Ellipse)> {
         let b = self.block(block)?;
         Some((BlockFrame::from(&b.frame), self.representative(block)?.ellipse()))
+    }
+
+    /// Every block's frame and representative ellipse, in the record's
+    /// order; `path` names the file in the error.
+    ///
+    /// # Errors
+    /// [`RunDirError::Inconsistent`]: a block's representative section is
+    /// not among the sections.
+    pub fn block_geometries(&self, path: &Path) -> Result<Vec<(&BlockSummary, BlockFrame, Ellipse)>, RunDirError> {
+        self.blocks
+            .iter()
+            .map(|b| {
+                let s = self.section(b.block, b.representative_section).ok_or_else(|| RunDirError::Inconsistent {
+                    path: path.to_path_buf(),
+                    key: format!("blocks[{}].representative_section", b.block),
+                    problem: "names a section that is not in sections[]".into(),
+                })?;
+                Ok((b, BlockFrame::from(&b.frame), s.ellipse()))
+            })
+            .collect()
     }
 }

@@ -236,7 +236,20 @@ fn a_malformed_or_newer_record_is_named() {
     std::fs::create_dir_all(run.sensors_dir()).unwrap();
     std::fs::write(run.sensor_json("s"), v.to_string()).unwrap();
     let e = run.load_sensor("s").unwrap_err();
+    assert!(matches!(e, RunDirError::Malformed { what: "sensor file", .. }), "{e:?}");
     assert!(e.to_string().contains("sideways"), "{e}");
+    // so is an unknown angle model, or a linear one without its view angle
+    for model in [serde_json::json!({"kind": "fisheye"}), serde_json::json!({"kind": "linear"})] {
+        let mut v = value_of(&old_run().sensor_json("lc-cam01-b00"));
+        v["intrinsics"]["model"] = model.clone();
+        std::fs::write(run.sensor_json("s"), v.to_string()).unwrap();
+        let e = run.load_sensor("s").unwrap_err();
+        assert!(matches!(e, RunDirError::Malformed { .. }), "{model}: {e:?}");
+    }
+    let mut v = value_of(&old_run().sensor_json("lc-cam01-b00"));
+    v["intrinsics"]["model"] = serde_json::json!({"kind": "linear", "view_rad": 1.25});
+    std::fs::write(run.sensor_json("s"), v.to_string()).unwrap();
+    assert_eq!(run.load_sensor("s").unwrap().intrinsics.model, AngleModel::Linear { view_rad: 1.25 });
 }
 
 #[test]

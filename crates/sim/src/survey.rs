@@ -13,9 +13,12 @@ use crate::camera::{TrueCamera, TruePose};
 use crate::features::{CircleTarget, Crack, Features, Rect};
 use crate::mls::{simulate_mls, MlsParams};
 use crate::render::{render_tiff, ImageSpec, RenderParams};
+use crate::truth::{
+    CheckPixel, Gauge, GaugeBar, ImageDescription, SurveyErrors, TrueCrack, TrueSensor, TrueSquare, TrueTarget, Truth,
+    TruthFrame, TRUTH_SCHEMA_VERSION,
+};
 use crate::tunnel::{ArcTable, Shape, TrueTunnel};
 use serde::Serialize;
-use serde_json::json;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -479,7 +482,17 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
         // an 8-bit camera exposes longer, so the lining fills its range
         let gain = if depth == BitDepth::U8 { 2.5 } else { 1.0 };
         let params = RenderParams { bit_depth: depth, gain, ..s.render };
-        let desc = json!({"tunnelrecon_image": im.id, "camera": im.camera_name, "lines": im.lines, "pixels": im.camera.pixels, "layout": "columns are scan lines, rows are sensor pixels"}).to_string();
+        let desc = serde_json::to_string(&ImageDescription {
+            camera: im.camera_name.clone(),
+            layout: "columns are scan lines, rows are sensor pixels".into(),
+            lines: im.lines,
+            pixels: im.camera.pixels,
+            tunnelrecon_image: im.id.clone(),
+        })
+        .map_err(|e| SimError::Io {
+            path: out.join(format!("images/{}.tif", im.id)),
+            source: std::io::Error::other(e),
+        })?;
         let path = out.join(format!("images/{}.tif", im.id));
         std::fs::create_dir_all(path.parent().expect("has a parent"))
             .map_err(|source| SimError::Io { path: path.clone(), source })?;
@@ -509,8 +522,19 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
             ];
             let role = if *control { "control" } else { "check" };
             let _ = writeln!(csv, "{},{:.3},{:.3},{:.4},{:.4},{:.4},{}", tg.id, pi, pk, pw[0], pw[1], pw[2], role);
-            targets_truth.push(json!({"id": tg.id, "image": im.id, "role": role, "image_row": i, "image_col": k, "world": w,
-                "sigma_m": tg.centre[0], "chainage_m": tg.centre[1], "picked_image_row": pi, "picked_image_col": pk, "picked_world": pw}));
+            targets_truth.push(TrueTarget {
+                id: tg.id.clone(),
+                image: im.id.clone(),
+                role: role.into(),
+                image_row: i,
+                image_col: k,
+                world: w,
+                sigma_m: tg.centre[0],
+                chainage_m: tg.centre[1],
+                picked_image_row: pi,
+                picked_image_col: pk,
+                picked_world: pw,
+            });
             n_targets += 1;
         }
         write_file(&out.join(format!("targets/{}.csv", im.id)), csv.as_bytes())?;
@@ -521,8 +545,11 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
         write_file(&out.join(format!("truth/pixels/{}.csv", im.id)), csv.as_bytes())?;
     }
     write_file(&out.join("survey.toml"), survey_toml(s, &cloud_files).as_bytes())?;
-    let truth = truth_json(s, &table, targets_truth);
-    write_file(&out.join("truth/truth.json"), serde_json::to_string_pretty(&truth).expect("serializable").as_bytes())?;
+    let truth = truth_of(s, &table, targets_truth);
+    let truth_path = out.join("truth/truth.json");
+    let text = serde_json::to_string_pretty(&truth)
+        .map_err(|e| SimError::Io { path: truth_path.clone(), source: std::io::Error::other(e) })?;
+    write_file(&truth_path, text.as_bytes())?;
     Ok(SimSummary {
         survey: out.join("survey.toml"),
         cloud_points,
@@ -606,11 +633,12 @@ fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
     t
 }
 
-fn truth_json(s: &Scenario, table: &ArcTable, targets: Vec<serde_json::Value>) -> serde_json::Value {
+/// The truth of a simulated survey (DIR/truth/truth.json).
+fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
     let t = &s.tunnel;
     let (axis, right, up) = t.basis();
     let sections: Vec<_> = (0..=(t.length_m * 2.0) as usize).map(|k| t.section(k as f64 * 0.5)).collect();
-    let sensors: serde_json::Map<String, serde_json::Value> = s
+    let sensors = s
         .images
         .iter()
         .map(|im| {
@@ -619,9 +647,20 @@ fn truth_json(s: &Scenario, table: &ArcTable, targets: Vec<serde_json::Value>) -
             let b1 = cam.beta(&im.pose, cam.pixels as f64).to_degrees();
             (
                 im.id.clone(),
-                json!({"camera": im.camera_name, "block": im.block, "x_s_m": im.pose.x_s_m, "y_s_m": im.pose.y_s_m, "theta_deg": im.pose.theta_rad.to_degrees(),
-                    "beta0_deg": b0, "beta1_deg": b1, "chainage_start_m": im.chainage_start_m, "line_step_m": im.line_step_m, "lines": im.lines,
-                    "sensor_world_first_line": t.to_world(im.pose.x_s_m, im.chainage_start_m, im.pose.y_s_m), "intrinsics": cam}),
+                TrueSensor {
+                    camera: im.camera_name.clone(),
+                    block: im.block,
+                    x_s_m: im.pose.x_s_m,
+                    y_s_m: im.pose.y_s_m,
+                    theta_deg: im.pose.theta_rad.to_degrees(),
+                    beta0_deg: b0,
+                    beta1_deg: b1,
+                    chainage_start_m: im.chainage_start_m,
+                    line_step_m: im.line_step_m,
+                    lines: im.lines,
+                    sensor_world_first_line: t.to_world(im.pose.x_s_m, im.chainage_start_m, im.pose.y_s_m),
+                    intrinsics: *cam,
+                },
             )
         })
         .collect();
@@ -633,12 +672,12 @@ fn truth_json(s: &Scenario, table: &ArcTable, targets: Vec<serde_json::Value>) -
                 let i = (im.camera.pixels - 1) as f64 * (0.05 + 0.9 * a as f64 / 8.0);
                 let k = (im.lines - 1) as f64 * (0.05 + 0.9 * b as f64 / 8.0);
                 if let Some(w) = true_world_of_pixel(s, table, im, i, k) {
-                    checks.push(json!({"image": im.id, "image_row": i, "image_col": k, "world": w}));
+                    checks.push(CheckPixel { image: im.id.clone(), image_row: i, image_col: k, world: w });
                 }
             }
         }
     }
-    let cracks: Vec<_> = s
+    let cracks = s
         .features
         .cracks
         .iter()
@@ -651,8 +690,16 @@ fn truth_json(s: &Scenario, table: &ArcTable, targets: Vec<serde_json::Value>) -
                     t.to_world(q[0], p[1], q[1])
                 })
                 .collect();
-            let len3d: f64 = world.windows(2).map(|w| ((0..3).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>()).sqrt()).sum();
-            json!({"id": k.id, "width_mm": k.width_m * 1e3, "length_surface_m": k.length_m(), "length_3d_m": len3d, "polyline_sigma_c": k.polyline, "polyline_world": world})
+            let len3d: f64 =
+                world.windows(2).map(|w| ((0..3).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>()).sqrt()).sum();
+            TrueCrack {
+                id: k.id.clone(),
+                width_mm: k.width_m * 1e3,
+                length_surface_m: k.length_m(),
+                length_3d_m: len3d,
+                polyline_sigma_c: k.polyline.clone(),
+                polyline_world: world,
+            }
         })
         .collect();
     let corners = |r: &Rect| {
@@ -662,30 +709,47 @@ fn truth_json(s: &Scenario, table: &ArcTable, targets: Vec<serde_json::Value>) -
             t.to_world(q[0], p[1], q[1])
         })
     };
-    let squares: Vec<_> = s
+    let squares = s
         .features
         .marks
         .iter()
         .filter(|m| (m.sigma1_m - m.sigma0_m - 0.2).abs() < 1e-9)
-        .map(|m| json!({"side_m": 0.2, "rect_sigma_c": m, "corners_world": corners(m)}))
+        .map(|m| TrueSquare { side_m: 0.2, rect_sigma_c: *m, corners_world: corners(m) })
         .collect();
-    let bars: Vec<_> = s.features.marks.iter().filter(|m| (m.c1_m - m.c0_m - 0.05).abs() < 1e-9).map(|m| json!({"width_mm": (m.sigma1_m - m.sigma0_m) * 1e3, "length_mm": 50.0, "rect_sigma_c": m, "corners_world": corners(m)})).collect();
-    json!({
-        "preset": s.name,
-        "seed": s.seed,
-        "conventions": "section coordinates (x right, y up) relative to the true lining centre on the true axis; chainage from tunnel.origin_world; sigma: arc length ccw along the mean profile from its bottom (the invert)",
-        "tunnel": t,
-        "frame": {"origin_world": t.origin_world, "axis": axis, "right": right, "up": up, "chainage_at_origin_m": 0.0},
-        "block_length_m": s.block_length_m,
-        "sections": sections,
-        "sensors": sensors,
-        "targets": targets,
-        "check_pixels": checks,
-        "cracks": cracks,
-        "squares": squares,
-        "gauge": {"bars": bars},
-        "ring_joints": s.features.ring_joints,
-        "longitudinal_joints": s.features.longitudinal_joints,
-        "survey_errors": {"chainage_start_m": s.chainage_start_error_m, "line_step_relative": s.line_step_error, "pick_noise_px": s.pick_noise_px, "target_noise_m": s.target_noise_m},
-    })
+    let bars = s
+        .features
+        .marks
+        .iter()
+        .filter(|m| (m.c1_m - m.c0_m - 0.05).abs() < 1e-9)
+        .map(|m| GaugeBar {
+            width_mm: (m.sigma1_m - m.sigma0_m) * 1e3,
+            length_mm: 50.0,
+            rect_sigma_c: *m,
+            corners_world: corners(m),
+        })
+        .collect();
+    Truth {
+        schema_version: TRUTH_SCHEMA_VERSION,
+        preset: s.name.to_string(),
+        seed: s.seed,
+        conventions: "section coordinates (x right, y up) relative to the true lining centre on the true axis; chainage from tunnel.origin_world; sigma: arc length ccw along the mean profile from its bottom (the invert)".into(),
+        tunnel: t.clone(),
+        frame: TruthFrame { origin_world: t.origin_world, axis, right, up, chainage_at_origin_m: 0.0 },
+        block_length_m: s.block_length_m,
+        sections,
+        sensors,
+        targets,
+        check_pixels: checks,
+        cracks,
+        squares,
+        gauge: Gauge { bars },
+        ring_joints: s.features.ring_joints.clone(),
+        longitudinal_joints: s.features.longitudinal_joints.clone(),
+        survey_errors: SurveyErrors {
+            chainage_start_m: s.chainage_start_error_m,
+            line_step_relative: s.line_step_error,
+            pick_noise_px: s.pick_noise_px,
+            target_noise_m: s.target_noise_m,
+        },
+    }
 }

@@ -218,3 +218,23 @@ pub struct ImageDescription {
     /// image id
     pub tunnelrecon_image: String,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_image_description_keeps_the_bytes_of_the_json_map() {
+        // what `json!({...}).to_string()` wrote into the TIFFs (keys sorted)
+        let before = r#"{"camera":"cam01","layout":"columns are scan lines, rows are sensor pixels","lines":3000,"pixels":2048,"tunnelrecon_image":"lw-cam01-b00"}"#;
+        let d = ImageDescription {
+            camera: "cam01".into(),
+            layout: "columns are scan lines, rows are sensor pixels".into(),
+            lines: 3000,
+            pixels: 2048,
+            tunnelrecon_image: "lw-cam01-b00".into(),
+        };
+        assert_eq!(serde_json::to_string(&d).unwrap(), before);
+        assert_eq!(serde_json::from_str::<ImageDescription>(before).unwrap(), d);
+    }
+}

@@ -6,7 +6,6 @@ use crate::output::{ensure_dir, write_atomic};
 use crate::rundir::{load_blocks, BlockGeometry};
 use crate::targets::read_targets;
 use crate::{Camera, Image, Survey, SurveyError};
-use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 use tunnelrecon_camera::ga::{ga_calibrate, GaParams};
@@ -15,6 +14,7 @@ use tunnelrecon_camera::{
     calibrate, AngleModel, CalibrationParams, CalibrationResult, Direction, Intrinsics, Target, TargetRole,
 };
 use tunnelrecon_raster::{tiff_info, TiffInfo};
+use tunnelrecon_rundir::{GaRecord, RunDir, RunDirError, SensorRecord, SensorResidual};
 
 /// The camera model of a survey camera.
 pub fn intrinsics(c: &Camera) -> Intrinsics {
@@ -88,13 +88,12 @@ pub fn run(
 ) -> Result<Vec<(String, CalibrationResult)>, SurveyError> {
     let blocks = load_blocks(out_dir)?;
     let images: Vec<&Image> = match only_image {
-        Some(id) => vec![survey.images.iter().find(|i| i.id == id).ok_or_else(|| SurveyError::Value {
+        Some(id) => vec![survey.images.iter().find(|i| i.id == id).ok_or_else(|| SurveyError::NotInSurvey {
             path: survey.path.clone(),
             key: "--image".into(),
-            message: format!(
-                "image {id:?} is not in survey.toml (images: {})",
-                survey.images.iter().map(|i| i.id.as_str()).collect::<Vec<_>>().join(", ")
-            ),
+            what: "image",
+            id: id.to_string(),
+            known: survey.images.iter().map(|i| i.id.clone()).collect(),
         })?],
         None => survey.images.iter().collect(),
     };
@@ -103,10 +102,11 @@ pub fn run(
     let mut done = Vec::new();
     for im in images {
         progress(&im.id);
-        let geom = *blocks.iter().find(|b| b.block == im.block).ok_or_else(|| SurveyError::Value {
+        let geom = *blocks.iter().find(|b| b.block == im.block).ok_or_else(|| SurveyError::BlockNotInProfile {
             path: survey.path.clone(),
             key: format!("images.{}.block", im.id),
-            message: format!("block {} is not in profile.json (blocks 0..{})", im.block, blocks.len()),
+            block: im.block,
+            n_blocks: blocks.len(),
         })?;
         let (r, targets) = calibrate_image(survey, im, &geom)?;
         let ga = compare_ga.then(|| {
@@ -114,42 +114,53 @@ pub fn run(
             let e = geom.centred();
             let bx = [[-e.a_m * 0.9, e.a_m * 0.9], [-e.b_m * 0.5, e.b_m * 0.9]];
             let (pose, g) = ga_calibrate(&e, &r.camera, &targets, bx, &GaParams::default());
-            json!({"method": "the paper's genetic algorithm (population 800, 200 generations), same model and fitness",
-                "x_s_m": pose.x_s_m, "y_s_m": pose.y_s_m, "theta_deg": pose.theta_rad.to_degrees(), "rmse_m": g.f,
-                "evaluations": g.evaluations, "time_ms": t.elapsed().as_secs_f64() * 1e3})
+            GaRecord {
+                method: "the paper's genetic algorithm (population 800, 200 generations), same model and fitness"
+                    .into(),
+                x_s_m: pose.x_s_m,
+                y_s_m: pose.y_s_m,
+                theta_deg: pose.theta_rad.to_degrees(),
+                rmse_m: g.f,
+                evaluations: g.evaluations,
+                time_ms: t.elapsed().as_secs_f64() * 1e3,
+            }
         });
         done.push((im, geom, r, ga));
     }
-    ensure_dir(&out_dir.join("sensors"))?;
+    let run = RunDir::new(out_dir);
+    ensure_dir(&run.sensors_dir())?;
     let mut results = Vec::new();
     for (im, geom, r, ga) in done {
-        write_sensor(out_dir, im, &geom, &r, ga)?;
+        write_sensor(&run, im, &geom, &r, ga)?;
         results.push((im.id.clone(), r));
     }
     // calibration.csv covers every image calibrated so far into this folder
     let mut csv =
         String::from("image,camera,block,n_targets,x_s_m,y_s_m,beta0_deg,rmse_m,check_rmse_m,evaluations,time_ms\n");
     for im in &survey.images {
-        let p = out_dir.join("sensors").join(format!("{}.json", im.id));
-        let Ok(text) = std::fs::read_to_string(&p) else { continue };
-        let Ok(j) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
+        let j = match run.load_sensor(&im.id) {
+            Ok(j) => j,
+            // not calibrated into this folder (yet)
+            Err(RunDirError::StageNotRun { .. }) => continue,
+            Err(e) => return Err(e.into()),
+        };
         let _ = writeln!(
             csv,
             "{},{},{},{},{:.4},{:.4},{:.3},{:.5},{},{},{:.2}",
             im.id,
             im.camera,
             im.block,
-            j["residuals"].as_array().map_or(0, |a| a.len()),
-            j["x_s_m"].as_f64().unwrap_or(f64::NAN),
-            j["y_s_m"].as_f64().unwrap_or(f64::NAN),
-            j["beta0_deg"].as_f64().unwrap_or(f64::NAN),
-            j["rmse_m"].as_f64().unwrap_or(f64::NAN),
-            j["check_rmse_m"].as_f64().map_or(String::new(), |v| format!("{v:.5}")),
-            j["evaluations"].as_u64().unwrap_or(0),
-            j["time_ms"].as_f64().unwrap_or(0.0)
+            j.residuals.len(),
+            j.x_s_m,
+            j.y_s_m,
+            j.beta0_deg,
+            j.rmse_m,
+            j.check_rmse_m.map_or(String::new(), |v| format!("{v:.5}")),
+            j.evaluations,
+            j.time_ms
         );
     }
-    write_atomic(&out_dir.join("calibration.csv"), csv.as_bytes())?;
+    write_atomic(&run.calibration_csv(), csv.as_bytes())?;
     Ok(results)
 }
 
@@ -196,36 +207,55 @@ fn calibrate_image(
 }
 
 fn write_sensor(
-    out_dir: &Path,
+    run: &RunDir,
     im: &Image,
     geom: &BlockGeometry,
     r: &CalibrationResult,
-    ga: Option<serde_json::Value>,
+    ga: Option<GaRecord>,
 ) -> Result<(), SurveyError> {
     let cam = &r.camera;
     let b0 = cam.beta(&r.pose, 0.0).to_degrees();
     let b1 = cam.beta(&r.pose, cam.pixels as f64).to_degrees();
     let first = geom.to_world([r.pose.x_s_m, r.pose.y_s_m], r.chainage_start_m);
-    let j = json!({
-        "image": im.id, "camera": im.camera, "block": im.block,
-        "image_file": std::fs::canonicalize(&im.file).unwrap_or_else(|_| im.file.clone()),
-        "x_s_m": r.pose.x_s_m, "y_s_m": r.pose.y_s_m, "theta_deg": r.pose.theta_rad.to_degrees(),
-        "beta0_deg": b0, "beta1_deg": b1,
-        "chainage_start_m": r.chainage_start_m, "line_step_m": r.line_step_m, "step_estimated": r.step_estimated,
-        "rmse_m": r.rmse_m, "check_rmse_m": r.check_rmse_m, "loo_rmse_m": r.loo_rmse_m,
-        "residuals": r.residuals.iter().map(|x| json!({"id": x.id, "role": x.role, "residual_m": x.residual_m, "along_track_m": x.along_track_m})).collect::<Vec<_>>(),
-        "std": r.std,
-        "warnings": r.warnings,
-        "sensor_world_first_line": first,
-        "linear_model_gap_m": r.linear_model_gap_m,
-        "evaluations": r.evaluations, "time_ms": r.time_ms,
-        "intrinsics": cam,
-        "profile": {"a_m": geom.ellipse.a_m, "b_m": geom.ellipse.b_m, "phi_rad": geom.ellipse.phi_rad, "x0_m": geom.ellipse.x0_m, "y0_m": geom.ellipse.y0_m},
-        "frame": {"origin_world": geom.frame.origin_world, "axis": geom.frame.axis, "right": geom.frame.right, "up": geom.frame.up, "chainage_at_origin_m": geom.frame.chainage_at_origin_m},
-        "ga": ga,
-    });
-    let text = serde_json::to_string_pretty(&j).expect("serializable");
-    write_atomic(&out_dir.join("sensors").join(format!("{}.json", im.id)), text.as_bytes())?;
+    let record = SensorRecord {
+        schema_version: tunnelrecon_rundir::SCHEMA_VERSION,
+        image: im.id.clone(),
+        camera: im.camera.clone(),
+        block: im.block,
+        image_file: std::fs::canonicalize(&im.file).unwrap_or_else(|_| im.file.clone()),
+        x_s_m: r.pose.x_s_m,
+        y_s_m: r.pose.y_s_m,
+        theta_deg: r.pose.theta_rad.to_degrees(),
+        beta0_deg: b0,
+        beta1_deg: b1,
+        chainage_start_m: r.chainage_start_m,
+        line_step_m: r.line_step_m,
+        step_estimated: r.step_estimated,
+        rmse_m: r.rmse_m,
+        check_rmse_m: r.check_rmse_m,
+        loo_rmse_m: r.loo_rmse_m,
+        residuals: r
+            .residuals
+            .iter()
+            .map(|x| SensorResidual {
+                id: x.id.clone(),
+                role: x.role,
+                residual_m: x.residual_m,
+                along_track_m: x.along_track_m,
+            })
+            .collect(),
+        std: r.std,
+        warnings: r.warnings.clone(),
+        sensor_world_first_line: first,
+        linear_model_gap_m: r.linear_model_gap_m,
+        evaluations: r.evaluations,
+        time_ms: r.time_ms,
+        intrinsics: *cam,
+        profile: geom.ellipse,
+        frame: geom.frame,
+        ga,
+    };
+    run.save_sensor(&record)?;
     // the figure
     let e = geom.centred();
     let profile: Vec<[f64; 2]> = (0..=360).map(|k| e.point_at((k as f64).to_radians())).collect();
@@ -245,7 +275,7 @@ fn write_sensor(
         targets: r.residuals.iter().map(|x| (x.id.clone(), x.role == TargetRole::Control, x.target, x.hit)).collect(),
     };
     write_atomic(
-        &out_dir.join("figures").join(format!("calibration-{}.svg", im.id)),
+        &run.figures_dir().join(format!("calibration-{}.svg", im.id)),
         tunnelrecon_report::calibration_figure(&fig).as_bytes(),
     )?;
     Ok(())

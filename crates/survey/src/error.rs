@@ -4,6 +4,7 @@ use thiserror::Error;
 /// Errors of the survey layer. All are the user's to fix (bad input, exit
 /// code 2), and each names the file and the key or line.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum SurveyError {
     /// survey.toml cannot be read.
     #[error("{}: {source}", path.display())]
@@ -47,6 +48,59 @@ pub enum SurveyError {
         /// what is wrong and what is expected
         message: String,
     },
+    /// An id on the command line (`--image`) that survey.toml does not have.
+    #[error("{}: `{key}`: {what} {id:?} is not in survey.toml ({what}s: {})", path.display(), known.join(", "))]
+    NotInSurvey {
+        /// the survey
+        path: PathBuf,
+        /// the option or key that named it
+        key: String,
+        /// what kind of thing ("image")
+        what: &'static str,
+        /// the id asked for
+        id: String,
+        /// the survey's ids
+        known: Vec<String>,
+    },
+    /// An image's block that the profile stage did not fit.
+    #[error("{}: `{key}`: block {block} is not in profile.json (blocks 0..{n_blocks})", path.display())]
+    BlockNotInProfile {
+        /// the survey
+        path: PathBuf,
+        /// the key (`images.<id>.block`)
+        key: String,
+        /// the block asked for
+        block: usize,
+        /// blocks in profile.json
+        n_blocks: usize,
+    },
+    /// A pixel whose ray meets no lining.
+    #[error("{}: `line {line}`: pixel {id} (row {row}, col {col}) sees no lining (its ray misses the profile)", path.display())]
+    PixelMisses {
+        /// the pixel file
+        path: PathBuf,
+        /// its line
+        line: usize,
+        /// the pixel's id
+        id: String,
+        /// its row
+        row: f64,
+        /// its column
+        col: f64,
+    },
+    /// An image (or orthophoto) the run refers to cannot be read.
+    #[error("{}: `{key}`: {source}", path.display())]
+    Image {
+        /// the TIFF
+        path: PathBuf,
+        /// what it is (`image`, `ortho`)
+        key: &'static str,
+        /// the cause
+        source: tunnelrecon_raster::RasterError,
+    },
+    /// A record of the run folder is missing, malformed or inconsistent.
+    #[error(transparent)]
+    RunDir(#[from] tunnelrecon_rundir::RunDirError),
     /// Writing an output failed.
     #[error("cannot write {}: {source}", path.display())]
     Write {

@@ -15,7 +15,10 @@ use tunnelrecon_geometry::P3;
 use tunnelrecon_recon::measure::{
     crack_widths, length_m, square_check, CrackWidth, LineScanImage, OrthoImage, SurfaceImage,
 };
-use tunnelrecon_recon::ortho::OrthoGeometry;
+use tunnelrecon_rundir::{
+    LineString, MeasureRecord, PolylineFeature, PolylineProperties, RunDir, SquareProperties, WidthProperties,
+    SCHEMA_VERSION,
+};
 
 /// What the pixels are on.
 #[derive(Debug, Clone)]
@@ -115,13 +118,12 @@ pub fn read_pixels(path: &Path, rows: u32, cols: u32) -> Result<Vec<PixelRow>, S
 fn measure_on(img: &dyn SurfaceImage, px: &[PixelRow], req: &Request) -> Result<Measurement, SurveyError> {
     let mut points = Vec::new();
     for p in px {
-        let w = img.world_of(p.row, p.col).ok_or_else(|| SurveyError::Value {
+        let w = img.world_of(p.row, p.col).ok_or_else(|| SurveyError::PixelMisses {
             path: req.pixels.clone(),
-            key: format!("line {}", p.line),
-            message: format!(
-                "pixel {} (row {}, col {}) sees no lining (its ray misses the profile)",
-                p.id, p.row, p.col
-            ),
+            line: p.line,
+            id: p.id.clone(),
+            row: p.row,
+            col: p.col,
         })?;
         points.push((p.id.clone(), p.row, p.col, p.polyline.clone(), w));
     }
@@ -251,27 +253,39 @@ fn write_outputs(m: &Measurement, out: &Path, source: &str) -> Result<Vec<PathBu
     // GeoJSON: 3D LineStrings in the survey's world coordinates (a
     // projected CRS, as the survey's; RFC 7946 readers that insist on WGS84
     // need the CRS named by the user)
-    let features: Vec<serde_json::Value> = m
+    let features: Vec<PolylineFeature> = m
         .polylines
         .iter()
-        .map(|p| {
-            let mut props = serde_json::json!({"polyline": p.name, "n_vertices": p.world.len(), "length_m": p.length_m, "source": source});
-            if let Some(w) = &p.widths {
-                props["width_mean_mm"] = serde_json::json!(finite(w.mean_m * 1e3));
-                props["width_std_mm"] = serde_json::json!(finite(w.std_m * 1e3));
-                props["footprint_mm"] = serde_json::json!(finite(w.footprint_m * 1e3));
-                props["width_per_vertex_mm"] =
-                    serde_json::json!(w.vertices.iter().map(|v| finite(v.width_m * 1e3)).collect::<Vec<_>>());
-            }
-            if let Some((sd, dg)) = &p.square {
-                props["sides_mm"] = serde_json::json!(sd.map(|v| v * 1e3));
-                props["diagonals_mm"] = serde_json::json!(dg.map(|v| v * 1e3));
-            }
-            serde_json::json!({"type": "Feature", "geometry": {"type": "LineString", "coordinates": p.world}, "properties": props})
+        .map(|p| PolylineFeature {
+            kind: "Feature".into(),
+            geometry: LineString { kind: "LineString".into(), coordinates: p.world.clone() },
+            properties: PolylineProperties {
+                polyline: p.name.clone(),
+                n_vertices: p.world.len(),
+                length_m: p.length_m,
+                source: source.to_string(),
+                widths: p.widths.as_ref().map(|w| WidthProperties {
+                    width_mean_mm: finite(w.mean_m * 1e3),
+                    width_std_mm: finite(w.std_m * 1e3),
+                    footprint_mm: finite(w.footprint_m * 1e3),
+                    width_per_vertex_mm: w.vertices.iter().map(|v| finite(v.width_m * 1e3)).collect(),
+                }),
+                square: p.square.as_ref().map(|(sd, dg)| SquareProperties {
+                    sides_mm: sd.map(|v| v * 1e3),
+                    diagonals_mm: dg.map(|v| v * 1e3),
+                }),
+            },
         })
         .collect();
-    let gj = serde_json::json!({"type": "FeatureCollection", "name": "tunnelrecon polylines", "features": features});
-    put("polylines.geojson", serde_json::to_string_pretty(&gj).expect("json"))?;
+    let gj = MeasureRecord {
+        schema_version: SCHEMA_VERSION,
+        kind: "FeatureCollection".into(),
+        name: "tunnelrecon polylines".into(),
+        features,
+    };
+    let text = serde_json::to_string_pretty(&gj)
+        .map_err(|e| SurveyError::Write { path: out.join("polylines.geojson"), source: std::io::Error::other(e) })?;
+    put("polylines.geojson", text)?;
     // PLY: the vertices and the polylines' edges (ASCII, double coordinates)
     let nv: usize = m.polylines.iter().map(|p| p.world.len()).sum();
     let ne: usize = m.polylines.iter().map(|p| p.world.len().saturating_sub(1)).sum();
@@ -315,37 +329,15 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
     }
     let (m, source) = match &req.target {
         Target::Image(id) => {
-            let sensor_path = req.run_dir.join("sensors").join(format!("{id}.json"));
-            if !sensor_path.exists() {
-                let mut known: Vec<String> = std::fs::read_dir(req.run_dir.join("sensors"))
-                    .map(|d| {
-                        d.filter_map(|e| e.ok())
-                            .filter_map(|e| {
-                                e.file_name().to_str().and_then(|n| n.strip_suffix(".json")).map(String::from)
-                            })
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                known.sort();
-                return Err(SurveyError::Value {
-                    path: sensor_path,
-                    key: "--image".into(),
-                    message: if known.is_empty() {
-                        format!(
-                            "image {id:?} is not in the run: the calibrate stage has not run into {} (no sensors/)",
-                            req.run_dir.display()
-                        )
-                    } else {
-                        format!("image {id:?} is not in the run; the run's images: {}", known.join(", "))
-                    },
-                });
-            }
-            let sensor = crate::mapping::load_sensor(&req.run_dir, id)?;
-            let file = image_file_of(&sensor_path)?;
-            let raster = tunnelrecon_raster::read_tiff(&file).map_err(|e| SurveyError::Value {
+            let run = RunDir::new(&req.run_dir);
+            run.check_image(id)?;
+            let record = run.load_sensor(id)?;
+            let sensor = crate::mapping::sensor_of(id, &record);
+            let file = record.image_file;
+            let raster = tunnelrecon_raster::read_tiff(&file).map_err(|source| SurveyError::Image {
                 path: file.clone(),
-                key: "image".into(),
-                message: e.to_string(),
+                key: "image",
+                source,
             })?;
             if raster.height != sensor.camera.pixels {
                 return Err(SurveyError::Value {
@@ -359,24 +351,13 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
             (measure_on(&img, &px, req)?, format!("image {id}"))
         }
         Target::Ortho(k) => {
-            let jp = req.run_dir.join("ortho").join(format!("block-{k:02}.json"));
-            let text = std::fs::read_to_string(&jp).map_err(|_| SurveyError::Value {
-                path: jp.clone(),
-                key: "--ortho".into(),
-                message: format!(
-                    "no orthophoto of block {k} in the run: the ortho stage has not run into {}",
-                    req.run_dir.display()
-                ),
-            })?;
-            let g: OrthoGeometry = serde_json::from_str(&text).map_err(|e| SurveyError::Syntax {
-                path: jp.clone(),
-                message: format!("not an orthophoto record written by tunnelrecon: {e}"),
-            })?;
-            let tif = jp.with_extension("tif");
-            let raster = tunnelrecon_raster::read_tiff(&tif).map_err(|e| SurveyError::Value {
+            let run = RunDir::new(&req.run_dir);
+            let g = run.load_ortho(*k)?.geometry;
+            let tif = run.ortho_tif(*k);
+            let raster = tunnelrecon_raster::read_tiff(&tif).map_err(|source| SurveyError::Image {
                 path: tif.clone(),
-                key: "ortho".into(),
-                message: e.to_string(),
+                key: "ortho",
+                source,
             })?;
             let px = read_pixels(&req.pixels, raster.height, raster.width)?;
             let img = OrthoImage::new(g, &raster);
@@ -385,17 +366,4 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
     };
     let files = write_outputs(&m, &req.out, &source)?;
     Ok((m, files))
-}
-
-/// The image file the calibrate stage recorded for an image.
-fn image_file_of(sensor_path: &Path) -> Result<PathBuf, SurveyError> {
-    let text = std::fs::read_to_string(sensor_path)
-        .map_err(|source| SurveyError::Read { path: sensor_path.to_path_buf(), source })?;
-    let j: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| SurveyError::Syntax { path: sensor_path.to_path_buf(), message: e.to_string() })?;
-    j["image_file"].as_str().map(PathBuf::from).ok_or_else(|| SurveyError::Value {
-        path: sensor_path.to_path_buf(),
-        key: "image_file".into(),
-        message: "missing: written by an older tunnelrecon; rerun `tunnelrecon calibrate`".into(),
-    })
 }

@@ -6,6 +6,7 @@ use crate::{Survey, SurveyError};
 use std::fmt::Write;
 use std::path::Path;
 use tunnelrecon_profile::{fit_profiles, FileSource, ProfileResult, Progress};
+use tunnelrecon_rundir::{ProfileRecord, RunDir};
 
 /// Run the profile stage of a survey into `out_dir`.
 ///
@@ -32,44 +33,12 @@ pub fn run(
 /// Unwritable outputs.
 pub fn write_outputs(r: &ProfileResult, name: &str, out_dir: &Path) -> Result<(), SurveyError> {
     ensure_dir(out_dir)?;
-    let json = serde_json::json!({
-        "survey": name,
-        "tool_version": env!("CARGO_PKG_VERSION"),
-        "model": "ellipse",
-        "axis": r.axis,
-        "length_m": r.length_m,
-        "n_points": r.n_points,
-        "iterations": r.iterations,
-        "passes": r.passes,
-        "params": r.params,
-        "sections": r.sections,
-        "blocks": r.blocks,
-        "continuity": r.continuity,
-    });
-    let mut json = json;
-    // the lining's lowest height per block (block frame y, m): the 1st
-    // percentile of the sections' lining points; below it the road, kerbs
-    // and drains, which no image should be mapped onto
-    if let Some(blocks) = json["blocks"].as_array_mut() {
-        for b in blocks {
-            let k = b["block"].as_u64().unwrap_or(u64::MAX) as usize;
-            let mut ys: Vec<f64> = r
-                .sections
-                .iter()
-                .filter(|s| s.block == k)
-                .flat_map(|s| s.points.xy.iter().zip(&s.points.inlier).filter(|(_, &i)| i).map(|(p, _)| p[1]))
-                .collect();
-            ys.sort_by(f64::total_cmp);
-            if ys.len() >= 20 {
-                b["lining_floor_y_m"] = serde_json::json!(tunnelrecon_geometry::stats::percentile_sorted(&ys, 1.0));
-            }
-        }
-    }
-    let text = serde_json::to_string_pretty(&json).expect("serializable");
-    write_atomic(&out_dir.join("profile.json"), text.as_bytes())?;
-    write_atomic(&out_dir.join("sections.csv"), sections_csv(r).as_bytes())?;
-    write_atomic(&out_dir.join("blocks.csv"), blocks_csv(r).as_bytes())?;
-    let figs = out_dir.join("figures");
+    // the lining floor of each block comes with the result (the profile crate's BlockSummary)
+    let run = RunDir::new(out_dir);
+    run.save_profile(&ProfileRecord::new(r, name, env!("CARGO_PKG_VERSION")))?;
+    write_atomic(&run.sections_csv(), sections_csv(r).as_bytes())?;
+    write_atomic(&run.blocks_csv(), blocks_csv(r).as_bytes())?;
+    let figs = run.figures_dir();
     for s in &r.sections {
         let f = figs.join(format!("section-b{:02}-s{:02}.svg", s.block, s.section));
         write_atomic(&f, tunnelrecon_report::section_figure(s).as_bytes())?;

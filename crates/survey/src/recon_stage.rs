@@ -3,15 +3,15 @@
 
 use crate::calibrate_stage::image_size;
 use crate::mapping::load_sensor;
-use crate::output::{ensure_dir, write_atomic};
+use crate::output::ensure_dir;
 use crate::{Image, Survey, SurveyError};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
 use tunnelrecon_raster::{read_tiff, write_png_gray8, BitDepth, Raster};
 use tunnelrecon_recon::ortho::{render, OrthoGeometry, OrthoParams};
 use tunnelrecon_recon::stitch::{assign, Assignment};
 use tunnelrecon_recon::{ImageMapping, Sensor};
+use tunnelrecon_rundir::{OrthoRecord, OrthoSeam, RunDir, SeamInterval, SeamRecord, SeamsRecord, SCHEMA_VERSION};
 
 /// What `reconstruct` wrote.
 #[derive(Debug, Clone)]
@@ -62,13 +62,12 @@ fn block_images<'a>(
 ) -> Result<Vec<(usize, Vec<&'a Image>)>, SurveyError> {
     if let Some(id) = only_image {
         if !survey.images.iter().any(|i| i.id == id) {
-            return Err(SurveyError::Value {
+            return Err(SurveyError::NotInSurvey {
                 path: survey.path.clone(),
                 key: "--image".into(),
-                message: format!(
-                    "image {id:?} is not in survey.toml (images: {})",
-                    survey.images.iter().map(|i| i.id.as_str()).collect::<Vec<_>>().join(", ")
-                ),
+                what: "image",
+                id: id.to_string(),
+                known: survey.images.iter().map(|i| i.id.clone()).collect(),
             });
         }
     }
@@ -204,18 +203,31 @@ pub fn reconstruct(
         }
         if let Some(bw) = block_writer {
             bw.finish()?;
-            let seams = json!({
-                "block": block,
-                "images": images.iter().map(|i| i.id.clone()).collect::<Vec<_>>(),
-                "arc_convention": "arc length (m) along the block's representative ellipse, counter-clockwise from its bottom",
-                "intervals": asg.intervals.iter().map(|(lo, hi, m)| json!({"arc_from_m": lo, "arc_to_m": hi, "image": images[*m].id})).collect::<Vec<_>>(),
-                "seams": asg.seams.iter().map(|s| json!({"arc_m": s.arc_m, "below": images[s.below].id, "above": images[s.above].id, "footprint_below_m": s.footprint_below_m, "footprint_above_m": s.footprint_above_m})).collect::<Vec<_>>(),
-                "points": block_points,
-            });
-            write_atomic(
-                &clouds.join(format!("block-{block:02}-seams.json")),
-                serde_json::to_string_pretty(&seams).expect("json").as_bytes(),
-            )?;
+            let seams = SeamsRecord {
+                schema_version: SCHEMA_VERSION,
+                block,
+                images: images.iter().map(|i| i.id.clone()).collect(),
+                arc_convention:
+                    "arc length (m) along the block's representative ellipse, counter-clockwise from its bottom".into(),
+                intervals: asg
+                    .intervals
+                    .iter()
+                    .map(|(lo, hi, m)| SeamInterval { arc_from_m: *lo, arc_to_m: *hi, image: images[*m].id.clone() })
+                    .collect(),
+                seams: asg
+                    .seams
+                    .iter()
+                    .map(|s| SeamRecord {
+                        arc_m: s.arc_m,
+                        below: images[s.below].id.clone(),
+                        above: images[s.above].id.clone(),
+                        footprint_below_m: s.footprint_below_m,
+                        footprint_above_m: s.footprint_above_m,
+                    })
+                    .collect(),
+                points: block_points,
+            };
+            RunDir::new(out_dir).save_seams(&seams)?;
             summary.blocks.push((block, block_path, block_points, asg));
         }
     }
@@ -330,29 +342,34 @@ pub fn ortho(
             profile: sensors[0].profile,
             frame: sensors[0].frame,
         };
-        let side = json!({
-            "block": block,
-            "file": format!("block-{block:02}.tif"),
-            "preview": format!("block-{block:02}-preview.png"),
-            "width_px": width, "height_px": height, "bit_depth": bits,
-            "resolution_m": res,
-            "chainage_origin_m": c0,
-            "arc_origin_m": a0,
-            "arc_direction": -1,
-            "pixel_to_arc_chainage": "at pixel centres: s = arc_origin_m - (row + 0.5) * resolution_m, c = chainage_origin_m + (col + 0.5) * resolution_m",
-            "arc_convention": "arc length s (m) along the block's representative ellipse (profile), counter-clockwise from its bottom (parametric angle -pi/2); row 0 is the lowest covered point of the left wall, rows run over the crown to the right wall",
-            "arc_chainage_to_world": "(x, y) = the profile point at arc s (block-frame section coordinates); world = frame.origin_world + frame.right * x + frame.up * y + frame.axis * (c - frame.chainage_at_origin_m)",
-            "profile": geom.profile,
-            "frame": geom.frame,
-            "images": images.iter().map(|i| i.id.clone()).collect::<Vec<_>>(),
-            "seams": asg.seams.iter().map(|s| json!({"arc_m": s.arc_m, "row": (a0 - s.arc_m) / res - 0.5, "below": images[s.below].id, "above": images[s.above].id})).collect::<Vec<_>>(),
-            "feather_m": params.feather_m,
-            "covered_fraction": r.covered_fraction,
-        });
-        write_atomic(
-            &dir.join(format!("block-{block:02}.json")),
-            serde_json::to_string_pretty(&side).expect("json").as_bytes(),
-        )?;
+        let side = OrthoRecord {
+            schema_version: SCHEMA_VERSION,
+            block,
+            file: format!("block-{block:02}.tif"),
+            preview: format!("block-{block:02}-preview.png"),
+            width_px: width,
+            height_px: height,
+            bit_depth: u32::from(bits),
+            geometry: geom,
+            arc_direction: -1,
+            pixel_to_arc_chainage: "at pixel centres: s = arc_origin_m - (row + 0.5) * resolution_m, c = chainage_origin_m + (col + 0.5) * resolution_m".into(),
+            arc_convention: "arc length s (m) along the block's representative ellipse (profile), counter-clockwise from its bottom (parametric angle -pi/2); row 0 is the lowest covered point of the left wall, rows run over the crown to the right wall".into(),
+            arc_chainage_to_world: "(x, y) = the profile point at arc s (block-frame section coordinates); world = frame.origin_world + frame.right * x + frame.up * y + frame.axis * (c - frame.chainage_at_origin_m)".into(),
+            images: images.iter().map(|i| i.id.clone()).collect(),
+            seams: asg
+                .seams
+                .iter()
+                .map(|s| OrthoSeam {
+                    arc_m: s.arc_m,
+                    row: (a0 - s.arc_m) / res - 0.5,
+                    below: images[s.below].id.clone(),
+                    above: images[s.above].id.clone(),
+                })
+                .collect(),
+            feather_m: params.feather_m,
+            covered_fraction: r.covered_fraction,
+        };
+        RunDir::new(out_dir).save_ortho(&side)?;
         out.push(OrthoOutput { block, path: tif, geometry: geom, width, height });
     }
     Ok(out)

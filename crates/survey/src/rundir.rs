@@ -1,44 +1,10 @@
-//! Reading what earlier stages wrote into the run folder.
+//! What the later stages need of profile.json, read through the run
+//! folder's typed record ([`tunnelrecon_rundir::ProfileRecord`]).
 
 use crate::SurveyError;
-use serde::Deserialize;
 use std::path::Path;
 use tunnelrecon_geometry::{BlockFrame, Ellipse, Profile, SensorFrame};
-
-#[derive(Deserialize)]
-struct RawFrame {
-    origin_world: [f64; 3],
-    axis: [f64; 3],
-    right: [f64; 3],
-    up: [f64; 3],
-    chainage_at_origin_m: f64,
-}
-
-#[derive(Deserialize)]
-struct RawBlock {
-    block: usize,
-    frame: RawFrame,
-    representative_section: usize,
-    #[serde(default)]
-    lining_floor_y_m: Option<f64>,
-}
-
-#[derive(Deserialize)]
-struct RawSection {
-    block: usize,
-    section: usize,
-    a_m: f64,
-    b_m: f64,
-    phi_rad: f64,
-    x0_m: f64,
-    y0_m: f64,
-}
-
-#[derive(Deserialize)]
-struct RawProfile {
-    blocks: Vec<RawBlock>,
-    sections: Vec<RawSection>,
-}
+use tunnelrecon_rundir::RunDir;
 
 /// A block as the later stages need it: its frame and representative
 /// ellipse (in the block frame's section coordinates).
@@ -88,43 +54,21 @@ impl BlockGeometry {
 /// Load `DIR/profile.json` into block geometries.
 ///
 /// # Errors
-/// The file is missing (the profile stage has not run) or malformed.
+/// The file is missing (the profile stage has not run), malformed, or names
+/// a representative section it does not hold.
 pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
-    let path = run_dir.join("profile.json");
-    let text = std::fs::read_to_string(&path).map_err(|_| SurveyError::Value {
-        path: path.clone(),
-        key: "profile.json".into(),
-        message: "missing: the profile stage has not run into this folder; run `tunnelrecon profile SURVEY.toml --out DIR` first".into(),
-    })?;
-    let raw: RawProfile = serde_json::from_str(&text).map_err(|e| SurveyError::Syntax {
-        path: path.clone(),
-        message: format!("not a profile.json written by tunnelrecon: {e}"),
-    })?;
-    raw.blocks
-        .iter()
-        .map(|b| {
-            let s =
-                raw.sections.iter().find(|s| s.block == b.block && s.section == b.representative_section).ok_or_else(
-                    || SurveyError::Value {
-                        path: path.clone(),
-                        key: format!("blocks[{}].representative_section", b.block),
-                        message: "names a section that is not in sections[]".into(),
-                    },
-                )?;
-            Ok(BlockGeometry {
-                block: b.block,
-                frame: BlockFrame {
-                    origin_world: b.frame.origin_world,
-                    axis: b.frame.axis,
-                    right: b.frame.right,
-                    up: b.frame.up,
-                    chainage_at_origin_m: b.frame.chainage_at_origin_m,
-                },
-                ellipse: Ellipse { x0_m: s.x0_m, y0_m: s.y0_m, a_m: s.a_m, b_m: s.b_m, phi_rad: s.phi_rad },
-                lining_floor_y_m: b.lining_floor_y_m,
-            })
+    let run = RunDir::new(run_dir);
+    let record = run.load_profile()?;
+    Ok(record
+        .block_geometries(&run.profile_json())?
+        .into_iter()
+        .map(|(b, frame, ellipse)| BlockGeometry {
+            block: b.block,
+            frame,
+            ellipse,
+            lining_floor_y_m: b.lining_floor_y_m,
         })
-        .collect()
+        .collect())
 }
 
 #[cfg(test)]
