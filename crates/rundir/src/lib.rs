@@ -52,7 +52,6 @@ pub use sensor::{GaRecord, SensorRecord, SensorResidual};
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The record layout version this build writes, and the newest it reads.
@@ -311,26 +310,14 @@ fn save<T: Serialize>(path: &Path, record: &T) -> Result<PathBuf, RunDirError> {
     Ok(path.to_path_buf())
 }
 
-// TODO core: use tunnelrecon_core::atomic once crates/core is in main.
-/// Write to `.NAME.PID.tmp` beside `path`, sync, rename: no half-written
-/// file ever carries the final name (the survey's stale-temp cleanup knows
-/// the temporary name).
+/// Create the folder, then the one atomic write of `tunnelrecon_core`
+/// (`.NAME.PID.tmp` beside the file, synced, renamed; the survey's
+/// stale-temp cleanup knows the temporary name).
 fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     if let Some(dir) = path.parent() {
         if !dir.as_os_str().is_empty() {
             std::fs::create_dir_all(dir)?;
         }
     }
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    tunnelrecon_core::write_atomic(path, bytes)
 }
