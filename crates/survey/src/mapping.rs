@@ -28,3 +28,39 @@ pub fn sensor_of(id: &str, r: &SensorRecord) -> Sensor {
         frame: r.frame,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // a run folder written by the json! writers before the records (crates/rundir/tests/data)
+    fn old_run() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../rundir/tests/data/run")
+    }
+
+    #[test]
+    fn a_sensor_file_maps_to_the_calibrated_image_in_radians() {
+        let s = load_sensor(&old_run(), "rw-cam02-b00").unwrap();
+        let r = RunDir::new(old_run()).load_sensor("rw-cam02-b00").unwrap();
+        assert_eq!(s.image, "rw-cam02-b00");
+        assert_eq!(s.pose.theta_rad, r.theta_deg.to_radians());
+        assert_eq!((s.pose.x_s_m, s.pose.y_s_m), (r.x_s_m, r.y_s_m));
+        assert_eq!(s.camera.direction, tunnelrecon_camera::Direction::Cw);
+        assert_eq!((s.profile, s.frame), (r.profile, r.frame));
+        assert_eq!((s.chainage_start_m, s.line_step_m), (r.chainage_start_m, r.line_step_m));
+    }
+
+    #[test]
+    fn an_unknown_direction_is_an_error_naming_the_file() {
+        let text = std::fs::read_to_string(old_run().join("sensors/lc-cam01-b00.json")).unwrap();
+        let dir = std::env::temp_dir().join(format!("tunnelrecon-mapping-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("sensors")).unwrap();
+        std::fs::write(dir.join("sensors/x.json"), text.replace("\"ccw\"", "\"clockwise\"")).unwrap();
+        let e = load_sensor(&dir, "x").unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(e.contains("sensors/x.json") && e.contains("clockwise") && e.contains("not a sensor file"), "{e}");
+        // and a missing one says which stage to run
+        let e = load_sensor(&old_run(), "nope").unwrap_err().to_string();
+        assert!(e.contains("calibrate stage has not run") && e.contains("tunnelrecon calibrate"), "{e}");
+    }
+}

@@ -76,11 +76,26 @@ pub struct Polyline {
     pub square: Option<([f64; 4], [f64; 2])>,
 }
 
+/// A pixel and the world point it sees.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MeasuredPoint {
+    /// the pixel's id
+    pub id: String,
+    /// its row (sensor pixel, or orthophoto row)
+    pub image_row: f64,
+    /// its column (scan line, or orthophoto column)
+    pub image_col: f64,
+    /// its polyline, if any
+    pub polyline: Option<String>,
+    /// the world point (m)
+    pub world: P3,
+}
+
 /// What `measure` found.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Measurement {
     /// the pixels and their world points
-    pub points: Vec<(String, f64, f64, Option<String>, P3)>,
+    pub points: Vec<MeasuredPoint>,
     /// the polylines
     pub polylines: Vec<Polyline>,
 }
@@ -125,7 +140,13 @@ fn measure_on(img: &dyn SurfaceImage, px: &[PixelRow], req: &Request) -> Result<
             row: p.row,
             col: p.col,
         })?;
-        points.push((p.id.clone(), p.row, p.col, p.polyline.clone(), w));
+        points.push(MeasuredPoint {
+            id: p.id.clone(),
+            image_row: p.row,
+            image_col: p.col,
+            polyline: p.polyline.clone(),
+            world: w,
+        });
     }
     // polylines in order of first appearance
     let mut order: Vec<String> = Vec::new();
@@ -161,7 +182,7 @@ fn measure_on(img: &dyn SurfaceImage, px: &[PixelRow], req: &Request) -> Result<
         .iter()
         .map(|name| {
             let idx = &groups[name];
-            let world: Vec<P3> = idx.iter().map(|&k| points[k].4).collect();
+            let world: Vec<P3> = idx.iter().map(|&k| points[k].world).collect();
             let verts: Vec<[f64; 2]> = idx.iter().map(|&k| [px[k].row, px[k].col]).collect();
             let is_square = req.squares.contains(name);
             Polyline {
@@ -194,7 +215,7 @@ fn write_outputs(m: &Measurement, out: &Path, source: &str) -> Result<Vec<PathBu
         Ok(())
     };
     let mut s = String::from("id,image_row,image_col,polyline,x,y,z\n");
-    for (id, r, c, pl, w) in &m.points {
+    for MeasuredPoint { id, image_row: r, image_col: c, polyline: pl, world: w } in &m.points {
         let _ = writeln!(s, "{id},{r},{c},{},{:.4},{:.4},{:.4}", pl.as_deref().unwrap_or(""), w[0], w[1], w[2]);
     }
     put("points.csv", s)?;
