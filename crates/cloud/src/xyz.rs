@@ -4,6 +4,12 @@
 //! first three columns are x, y, z and a fourth, if any, is intensity.
 //! Files of two columns (or a header naming x and y but no z) are 2D
 //! polylines: z is 0.
+//!
+//! The header line is parsed by the `csv` crate with its separator (the
+//! first of `,` `;` tab found, else spaces), so quoted names read: PDAL's
+//! `writers.text` writes `"X","Y","Z","Intensity",...` by default
+//! (`quote_header`), CloudCompare `//X,Y,Z,Scalar field` (a name with a
+//! space). Names match in any case. Data fields may be quoted too.
 
 use crate::writer::{CloudWriter, WriteOptions};
 use crate::{CloudError, CloudReader, PointChunk};
@@ -25,6 +31,28 @@ pub(crate) struct XyzReader {
 
 fn split(line: &str) -> impl Iterator<Item = &str> {
     line.split(|c: char| c.is_whitespace() || c == ',' || c == ';').filter(|s| !s.is_empty())
+}
+
+/// A field without the double quotes around it, if any.
+fn unquote(s: &str) -> &str {
+    s.strip_prefix('"').and_then(|s| s.strip_suffix('"')).unwrap_or(s)
+}
+
+/// The column names of a header line (comment markers already stripped),
+/// lower case: split at its separator, quotes honoured.
+fn header_names(t: &str) -> Result<Vec<String>, csv::Error> {
+    let sep = [b',', b';', b'\t'].into_iter().find(|&c| t.as_bytes().contains(&c)).unwrap_or(b' ');
+    let mut r = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(sep)
+        .trim(csv::Trim::All)
+        .from_reader(t.as_bytes());
+    let mut names = Vec::new();
+    if let Some(rec) = r.records().next() {
+        names = rec?.iter().filter(|s| !s.is_empty()).map(|s| s.to_ascii_lowercase()).collect();
+    }
+    Ok(names)
 }
 
 impl XyzReader {
@@ -49,7 +77,7 @@ impl XyzReader {
             if fields.is_empty() {
                 continue;
             }
-            if fields[0].parse::<f64>().is_ok() && !l.trim_start().starts_with('#') {
+            if unquote(fields[0]).parse::<f64>().is_ok() && !l.trim_start().starts_with('#') {
                 if fields.len() == 2 {
                     z_col = None;
                     intensity_col = None;
@@ -57,7 +85,9 @@ impl XyzReader {
                 pending = Some((line_no, l));
                 break;
             }
-            let names: Vec<String> = fields.iter().map(|s| s.to_ascii_lowercase()).collect();
+            let names = header_names(t).map_err(|e| {
+                CloudError::invalid(path, Some(line_no), format!("header {t:?} is not a valid CSV line: {e}"))
+            })?;
             let find = |n: &[&str]| names.iter().position(|x| n.contains(&x.as_str()));
             match (find(&["x", "//x"]), find(&["y"])) {
                 (Some(x), Some(y)) => {
@@ -95,7 +125,8 @@ impl XyzReader {
                     format!("{} columns, but {what} is column {}", f.len(), c + 1),
                 )
             })?;
-            s.parse::<f64>()
+            unquote(s)
+                .parse::<f64>()
                 .map_err(|_| CloudError::invalid(&self.path, Some(line_no), format!("{what} {s:?} is not a number")))
         };
         let (x, y) = (get(self.cols[0], "x")?, get(self.cols[1], "y")?);
@@ -185,5 +216,48 @@ impl CloudWriter for XyzWriter {
         let target = self.file.target().to_path_buf();
         self.file.commit().map_err(|e| CloudError::io(&target, e))?;
         Ok(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(name: &str, text: &str) -> Result<PointChunk, CloudError> {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        crate::read_all(&p)
+    }
+
+    /// What PDAL's `writers.text` writes by default: quoted header of every
+    /// dimension in layout order, `,` separated, values with 3 decimals.
+    const PDAL: &str = "\"X\",\"Y\",\"Z\",\"Intensity\",\"ReturnNumber\",\"NumberOfReturns\",\"ScanDirectionFlag\",\"EdgeOfFlightLine\",\"Classification\",\"ScanAngleRank\",\"UserData\",\"PointSourceId\",\"GpsTime\"\n\
+        350000.125,4800000.500,512.250,1200.000,1.000,1.000,0.000,0.000,1.000,0.000,0.000,0.000,0.000\n\
+        350001.000,4800002.000,511.750,7.000,1.000,1.000,0.000,0.000,1.000,0.000,0.000,0.000,0.000\n";
+
+    #[test]
+    fn pdal_text_export_with_a_quoted_header_reads() {
+        let c = read("pdal.csv", PDAL).unwrap();
+        assert_eq!(c.to_rows(), vec![[350000.125, 4800000.5, 512.25], [350001.0, 4800002.0, 511.75]]);
+        assert_eq!(c.intensity, vec![1200, 7]);
+    }
+
+    #[test]
+    fn quoted_headers_in_other_orders_cases_and_separators_read() {
+        // columns reordered, lower case, `;` separated, quoted numbers
+        let c = read("a.csv", "\"intensity\";\"z\";\"y\";\"x\"\n5;\"3.5\";2;1\n").unwrap();
+        assert_eq!(c.to_rows(), vec![[1.0, 2.0, 3.5]]);
+        assert_eq!(c.intensity, vec![5]);
+        // CloudCompare: `//` header, a scalar field name with a space before the intensity
+        let c = read("cc.txt", "//X,Y,Z,Scalar field,Intensity\n1,2,3,0.25,40\n").unwrap();
+        assert_eq!(c.to_rows(), vec![[1.0, 2.0, 3.0]]);
+        assert_eq!(c.intensity, vec![40]);
+        // space separated with a quoted name holding a space
+        let c = read("s.xyz", "\"X\"  \"Y\" \"Z\" \"return count\" \"Intensity\"\n1 2 3 1 9\n").unwrap();
+        assert_eq!(c.intensity, vec![9]);
+        // a quoted header without x still names the line
+        let e = read("b.csv", "\"A\",\"B\"\n1,2\n").unwrap_err().to_string();
+        assert!(e.contains("line 1") && e.contains("does not name x and y"), "{e}");
     }
 }

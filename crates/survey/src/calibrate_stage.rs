@@ -136,8 +136,8 @@ pub fn run(
         let _ = writeln!(
             csv,
             "{},{},{},{},{:.4},{:.4},{:.3},{:.5},{},{},{:.2}",
-            im.id,
-            im.camera,
+            crate::csv::field(&im.id),
+            crate::csv::field(&im.camera),
             im.block,
             j["residuals"].as_array().map_or(0, |a| a.len()),
             j["x_s_m"].as_f64().unwrap_or(f64::NAN),

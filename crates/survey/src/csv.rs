@@ -1,8 +1,16 @@
 //! The small CSV files tunnelrecon reads (targets, measure pixels): a
 //! header naming the columns, `#` comments and blank lines skipped, values
 //! separated by commas; every error names the file and the line.
+//!
+//! Parsed by the `csv` crate, so quoted fields and quoted headers
+//! (`"id","x"`, a note with a comma in it) read as spreadsheets and PDAL
+//! write them; whitespace around every field is trimmed. Comment and blank
+//! lines are emptied before parsing (the crate skips empty lines); a
+//! record's line is counted from its byte offset, since the crate's own
+//! position is where the previous record ended, before the skipped lines.
 
 use crate::SurveyError;
+use std::borrow::Cow;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -20,6 +28,47 @@ pub(crate) struct Table {
     seen: BTreeSet<String>,
 }
 
+/// A free-text value (an id, a name, a note) as a CSV field: as it is when
+/// it holds no separator, quote or line break, else quoted by the `csv`
+/// crate (RFC 4180: `"kerb, left"`, inner quotes doubled). Plain values,
+/// and so every numeric output, stay byte for byte what they were.
+pub(crate) fn field(s: &str) -> Cow<'_, str> {
+    if !s.contains([',', '"', '\n', '\r']) {
+        return Cow::Borrowed(s);
+    }
+    // a record of one field (the closing quote is written with the record's end)
+    let mut w = csv::WriterBuilder::new()
+        .quote_style(csv::QuoteStyle::Necessary)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    match w.write_record([s]).map_err(|_| ()).and_then(|()| w.into_inner().map_err(|_| ())) {
+        Ok(mut bytes) => {
+            bytes.pop(); // the record's terminator
+            Cow::Owned(String::from_utf8_lossy(&bytes).into_owned())
+        }
+        // writing to memory does not fail; keep the value rather than lose it
+        Err(()) => Cow::Borrowed(s),
+    }
+}
+
+/// `text` with comment lines (first non-blank character `#`) and blank lines
+/// emptied, every line ending kept.
+fn blank_comments(text: &str) -> String {
+    text.split_inclusive('\n')
+        .map(|l| if l.trim().is_empty() || l.trim_start().starts_with('#') { "\n" } else { l })
+        .collect()
+}
+
+/// The 1-based line at which the record found at `byte` of `text` starts
+/// (past the line endings the parser skipped to reach it).
+fn line_at(text: &[u8], byte: u64) -> usize {
+    let mut at = (byte as usize).min(text.len());
+    while at < text.len() && (text[at] == b'\n' || text[at] == b'\r') {
+        at += 1;
+    }
+    1 + text[..at].iter().filter(|&&b| b == b'\n').count()
+}
+
 impl Table {
     /// Read `path`; the header must hold every `required` column and no
     /// column outside `required` and `optional`.
@@ -34,25 +83,40 @@ impl Table {
             expected: expected.to_string(),
             seen: BTreeSet::new(),
         };
-        let mut lines =
-            text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let Some((hl, header)) = lines.next() else {
+        let cleaned = blank_comments(&text);
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .from_reader(cleaned.as_bytes());
+        let mut records = Vec::new();
+        for r in reader.records() {
+            let r = r.map_err(|e| {
+                let line = e.position().map_or(0, |p| line_at(cleaned.as_bytes(), p.byte()));
+                t.bad(line, format!("not a valid CSV line: {e}"))
+            })?;
+            let line = r.position().map_or(0, |p| line_at(cleaned.as_bytes(), p.byte()));
+            records.push((line, r.iter().map(str::to_string).collect::<Vec<String>>()));
+        }
+        let mut records = records.into_iter();
+        let Some((hl, header)) = records.next() else {
             return Err(t.bad(1, format!("empty; expected a header {expected}")));
         };
-        t.header_line = hl + 1;
-        t.columns = header.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
+        t.header_line = hl;
+        t.columns = header.iter().map(|c| c.to_ascii_lowercase()).collect();
         for n in required {
             if !t.columns.iter().any(|c| c == n) {
+                let raw = text.lines().nth(hl.saturating_sub(1)).unwrap_or_default();
                 return Err(t.bad(
                     t.header_line,
-                    format!("the header lacks the column `{n}`; expected {expected}, found {header:?}"),
+                    format!("the header lacks the column `{n}`; expected {expected}, found {raw:?}"),
                 ));
             }
         }
         if let Some(c) = t.columns.iter().find(|c| !required.contains(&c.as_str()) && !optional.contains(&c.as_str())) {
             return Err(t.bad(t.header_line, format!("unknown column `{c}`; expected {expected}")));
         }
-        t.rows = lines.map(|(n, l)| (n + 1, l.split(',').map(|f| f.trim().to_string()).collect())).collect();
+        t.rows = records.collect();
         Ok(t)
     }
 
@@ -109,5 +173,74 @@ impl Table {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(name: &str, text: &str) -> Result<Table, SurveyError> {
+        let p = std::env::temp_dir().join(format!("tr-csv-{}-{name}.csv", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        let r = Table::read(&p, &["id", "x"], &["note"], "id,x[,note]");
+        let _ = std::fs::remove_file(&p);
+        r
+    }
+
+    #[test]
+    fn free_text_is_quoted_only_where_needed_and_reads_back() {
+        assert!(matches!(field("crack-07"), Cow::Borrowed("crack-07")));
+        assert_eq!(field(""), "");
+        assert_eq!(field("left, lower"), "\"left, lower\"");
+        assert_eq!(field("the \"big\" one"), "\"the \"\"big\"\" one\"");
+        assert_eq!(field("two\nlines"), "\"two\nlines\"");
+        let text = format!("id,x,note\n{},1,{}\nB,2,\n", field("a,b"), field("say \"hi\", twice"));
+        let t = read("roundtrip", &text).unwrap();
+        assert_eq!(t.rows[0].1, ["a,b", "1", "say \"hi\", twice"]);
+        assert_eq!(t.rows[1], (3, vec!["B".to_string(), "2".into(), "".into()]));
+    }
+
+    #[test]
+    fn quoted_headers_and_fields_read_as_written() {
+        let t = read("quoted", "\"ID\",\"X\",\"Note\"\nA, 1.5 ,\"kerb, left side\"\n\"B\",2,\"said \"\"hi\"\"\"\n")
+            .unwrap();
+        assert_eq!(t.columns, ["id", "x", "note"]);
+        assert_eq!(t.rows[0], (2, vec!["A".to_string(), "1.5".into(), "kerb, left side".into()]));
+        assert_eq!(t.rows[1], (3, vec!["B".to_string(), "2".into(), "said \"hi\"".into()]));
+    }
+
+    #[test]
+    fn comments_and_blank_lines_keep_the_line_numbers() {
+        let t = read("comments", "# targets of block 0\n\n  # indented comment\nid,x\r\n\r\nA,1\r\n   \n# gap\nB,2\n")
+            .unwrap();
+        assert_eq!(t.header_line, 4);
+        assert_eq!(t.rows.iter().map(|r| r.0).collect::<Vec<_>>(), [6, 9]);
+        assert_eq!(t.rows[1].1, ["B", "2"]);
+        let mut t = t;
+        let e = t.unique_id(9, "A").and_then(|_| t.unique_id(9, "A")).unwrap_err().to_string();
+        assert!(e.contains("line 9") && e.contains("twice"), "{e}");
+    }
+
+    #[test]
+    fn header_errors_name_the_line_and_the_columns() {
+        let e = read("missing", "# c\nid,y\nA,1\n").err().unwrap().to_string();
+        assert!(e.contains("line 2") && e.contains("lacks the column `x`") && e.contains("\"id,y\""), "{e}");
+        let e = read("unknown", "id,x,colour\nA,1,red\n").err().unwrap().to_string();
+        assert!(e.contains("unknown column `colour`"), "{e}");
+        let e = read("empty", "# only a comment\n\n").err().unwrap().to_string();
+        assert!(e.contains("empty; expected a header id,x[,note]"), "{e}");
+    }
+
+    #[test]
+    fn field_counts_and_numbers_are_checked() {
+        let t = read("counts", "id,x\nA\nB,1,2\nC,abc\nD,inf\n").unwrap();
+        let e = t.check_len(t.rows[0].0, &t.rows[0].1, 2).unwrap_err().to_string();
+        assert!(e.contains("line 2") && e.contains("1 values, expected 2"), "{e}");
+        assert!(t.check_len(t.rows[1].0, &t.rows[1].1, 2).is_err());
+        let e = t.num(t.rows[2].0, &t.rows[2].1, 1, "x").unwrap_err().to_string();
+        assert!(e.contains("line 4") && e.contains("x \"abc\" is not a number"), "{e}");
+        let e = t.num(t.rows[3].0, &t.rows[3].1, 1, "x").unwrap_err().to_string();
+        assert!(e.contains("not finite"), "{e}");
     }
 }

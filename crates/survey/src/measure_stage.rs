@@ -6,6 +6,7 @@
 //! pixel per line; `#` comments). Pixels with the same `polyline` value form
 //! a polyline in file order.
 
+use crate::csv::field;
 use crate::output::write_atomic;
 use crate::SurveyError;
 use std::collections::BTreeMap;
@@ -193,7 +194,8 @@ fn write_outputs(m: &Measurement, out: &Path, source: &str) -> Result<Vec<PathBu
     };
     let mut s = String::from("id,image_row,image_col,polyline,x,y,z\n");
     for (id, r, c, pl, w) in &m.points {
-        let _ = writeln!(s, "{id},{r},{c},{},{:.4},{:.4},{:.4}", pl.as_deref().unwrap_or(""), w[0], w[1], w[2]);
+        let (id, pl) = (field(id), field(pl.as_deref().unwrap_or("")));
+        let _ = writeln!(s, "{id},{r},{c},{pl},{:.4},{:.4},{:.4}", w[0], w[1], w[2]);
     }
     put("points.csv", s)?;
     let mut s = String::from("polyline,n_vertices,length_m,width_mean_mm,width_std_mm,footprint_mm,contrast,kind\n");
@@ -208,7 +210,7 @@ fn write_outputs(m: &Measurement, out: &Path, source: &str) -> Result<Vec<PathBu
             None => Default::default(),
         };
         let kind = if p.square.is_some() { "square" } else { "crack" };
-        let _ = writeln!(s, "{},{},{:.4},{wm},{ws},{fp},{k},{kind}", p.name, p.world.len(), p.length_m);
+        let _ = writeln!(s, "{},{},{:.4},{wm},{ws},{fp},{k},{kind}", field(&p.name), p.world.len(), p.length_m);
     }
     put("polylines.csv", s)?;
     let mut s = String::from("polyline,vertex,width_mm,peak_darkness,footprint_mm,centre_offset_mm,note\n");
@@ -219,11 +221,11 @@ fn write_outputs(m: &Measurement, out: &Path, source: &str) -> Result<Vec<PathBu
                 let _ = writeln!(
                     s,
                     "{},{j},{},{pk},{},{},{}",
-                    p.name,
+                    field(&p.name),
                     mm(v.width_m),
                     mm(v.footprint_m),
                     mm(v.centre_offset_m),
-                    v.note.unwrap_or("")
+                    field(v.note.unwrap_or(""))
                 );
             }
         }
@@ -236,7 +238,7 @@ fn write_outputs(m: &Measurement, out: &Path, source: &str) -> Result<Vec<PathBu
                 let _ = writeln!(
                     s,
                     "{},{},{},{},{},{},{}",
-                    p.name,
+                    field(&p.name),
                     mm(sd[0]),
                     mm(sd[1]),
                     mm(sd[2]),
