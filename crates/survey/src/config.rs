@@ -256,24 +256,12 @@ pub struct Survey {
     pub output: Output,
 }
 
-/// Levenshtein distance, for did-you-mean.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur.push((prev[j] + usize::from(ca != *cb)).min(prev[j + 1] + 1).min(cur[j] + 1));
-        }
-        prev = cur;
-    }
-    prev[b.len()]
-}
-
+/// The known key nearest to `key` by Levenshtein distance (`strsim`), if
+/// near enough to be a typo; ties go to the alphabetically first.
 fn suggest(key: &str, known: &[&str]) -> Option<String> {
     known
         .iter()
-        .map(|k| (edit_distance(key, k), *k))
+        .map(|k| (strsim::levenshtein(key, k), *k))
         .filter(|(d, k)| *d <= 3.max(k.len() / 3))
         .min()
         .map(|(_, k)| k.to_string())
@@ -577,6 +565,18 @@ mod tests {
         assert!(e.to_string().contains("focal_length_mm"), "{e}");
         let e = survey("[outptu]\nformat = \"laz\"\n").unwrap_err();
         assert!(e.to_string().contains("did you mean `output`"), "{e}");
+    }
+
+    #[test]
+    fn suggestions_are_the_nearest_key_within_the_typo_limit() {
+        assert_eq!(suggest("slice_widht_m", PROFILE_KEYS).as_deref(), Some("slice_width_m"));
+        assert_eq!(suggest("fil", IMAGE_KEYS).as_deref(), Some("file"));
+        assert_eq!(suggest("evry", OUTPUT_KEYS).as_deref(), Some("every"));
+        // a tie at distance 1 goes to the alphabetically first
+        assert_eq!(suggest("k3", CAMERA_KEYS).as_deref(), Some("k1"));
+        // too far from every key: no guess (limit max(3, len/3))
+        assert_eq!(suggest("colour_palette", OUTPUT_KEYS), None);
+        assert_eq!(suggest("zzzz", AXIS_KEYS), None);
     }
 
     #[test]
