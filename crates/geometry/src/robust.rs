@@ -31,7 +31,7 @@ use crate::rng::{Rng, DEFAULT_SEED};
 use crate::{halir_flusser, stats, Ellipse, GeometryError, P2};
 
 /// Parameters of [`fit`]; the defaults suit road and rail tunnels of 3-30 m span.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct RobustParams {
     /// most RANSAC samples (default 400)
     pub ransac_iterations: usize,

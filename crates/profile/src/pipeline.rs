@@ -10,7 +10,7 @@ use tunnelrecon_geometry::{BlockFrame, Ellipse, GeometryError, P2, P3};
 
 /// `[axis] start` and `end` of survey.toml: chainage 0 at `start`, the axis
 /// pointing from `start` to `end`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct AxisHint {
     /// world point of chainage 0
     pub start: P3,
@@ -18,8 +18,9 @@ pub struct AxisHint {
     pub end: P3,
 }
 
-/// Parameters of [`fit_profiles`].
-#[derive(Debug, Clone)]
+/// Parameters of [`fit_profiles`]. `Serialize` so that a run can hash them
+/// (a stage reruns when its settings change).
+#[derive(Debug, Clone, Serialize)]
 pub struct ProfileParams {
     /// block length (default 20 m, the MIT 2022 guidelines)
     pub block_length_m: f64,

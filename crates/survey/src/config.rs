@@ -34,7 +34,7 @@
 //! ```
 
 use crate::SurveyError;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tunnelrecon_profile::{AxisHint, ProfileParams};
@@ -128,7 +128,7 @@ struct RawOutput {
 }
 
 /// Direction in which the ray angle grows along the sensor line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum PixelDirection {
     /// counter-clockwise (the default: beta grows with the pixel index)
     Ccw,
@@ -137,7 +137,7 @@ pub enum PixelDirection {
 }
 
 /// Pixel-to-angle model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum AngleModel {
     /// 1D pinhole with radial distortion (the default)
     Pinhole,
@@ -146,7 +146,7 @@ pub enum AngleModel {
 }
 
 /// A line-scan camera, validated.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Camera {
     /// name (the `[cameras.NAME]` table)
     pub name: String,
@@ -174,7 +174,7 @@ pub struct Camera {
 
 /// An image of the survey, validated (its files are checked by the stages
 /// that read them).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Image {
     /// id
     pub id: String,
@@ -193,7 +193,7 @@ pub struct Image {
 }
 
 /// Cloud output format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum CloudFormat {
     /// LAZ (default)
     Laz,
@@ -221,7 +221,7 @@ impl CloudFormat {
 }
 
 /// The `[output]` table, validated.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Output {
     /// cloud format
     pub format: CloudFormat,

@@ -1,11 +1,14 @@
 //! `run`: profile -> calibrate -> reconstruct (and stitch) -> ortho ->
 //! compare -> report, resumable: a stage whose outputs are newer than its inputs and
 //! whose settings are unchanged is skipped (`force` redoes everything).
-//! Each finished stage leaves `DIR/.stages/<stage>.json` with a hash of its
-//! settings and the list of its outputs.
+//! Each finished stage leaves `DIR/.stages/<stage>.json` (a [`StageRecord`])
+//! with a hash of the validated settings that stage reads
+//! ([`stage_settings`]: not the survey.toml text, so a comment or a reordered
+//! key reruns nothing) and the list of its outputs.
 
 use crate::output::write_atomic;
-use crate::{calibrate_stage, profile_stage, recon_stage, Survey, SurveyError};
+use crate::{calibrate_stage, profile_stage, recon_stage, Image, Survey, SurveyError};
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime};
@@ -29,21 +32,161 @@ fn mtime(p: &Path) -> Option<SystemTime> {
     std::fs::metadata(p).and_then(|m| m.modified()).ok()
 }
 
+/// FNV-1a 64 of `s`, as 16 hex digits: a change detector, not a digest
+/// against tampering.
 fn fnv(s: &str) -> String {
     format!("{:016x}", s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3)))
+}
+
+/// `DIR/.stages/<stage>.json`: what a finished stage leaves, so that the next
+/// `run` can tell whether it is up to date.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageRecord {
+    /// the stage, one of [`STAGES`]
+    pub stage: String,
+    /// [`stage_settings`]'s hash of the settings it ran with
+    pub settings: String,
+    /// its outputs, relative to the run folder
+    pub outputs: Vec<String>,
+    /// the tunnelrecon version that ran it
+    pub tool_version: String,
+}
+
+impl StageRecord {
+    /// Read `DIR/.stages/<stage>.json`; `None` if missing or not a record.
+    pub fn load(out: &Path, stage: &str) -> Option<StageRecord> {
+        let text = std::fs::read_to_string(Self::path(out, stage)).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+    /// Where the record of `stage` lives.
+    pub fn path(out: &Path, stage: &str) -> PathBuf {
+        out.join(".stages").join(format!("{stage}.json"))
+    }
+}
+
+/// The validated settings each stage depends on, serialised canonically
+/// (serde_json of borrowed survey values, fields in declaration order): a
+/// comment, a blank line or a reordered key in survey.toml changes none of
+/// them, and a setting only reruns the stages that read it (and, through
+/// their outputs' times, the stages after those).
+mod settings {
+    use crate::config::{Camera, CloudFormat, Image};
+    use serde::Serialize;
+    use std::collections::BTreeMap;
+    use std::path::PathBuf;
+    use tunnelrecon_profile::ProfileParams;
+
+    #[derive(Serialize)]
+    pub(super) struct Profile<'a> {
+        pub name: &'a str,
+        pub cloud_files: &'a [PathBuf],
+        pub profile: &'a ProfileParams,
+    }
+
+    /// the images' poses start from profile.json (an input by time)
+    #[derive(Serialize)]
+    pub(super) struct Calibrate<'a> {
+        pub cameras: &'a BTreeMap<String, Camera>,
+        pub images: &'a [Image],
+    }
+
+    #[derive(Serialize)]
+    pub(super) struct Reconstruct<'a> {
+        pub cameras: &'a BTreeMap<String, Camera>,
+        pub images: &'a [Image],
+        pub format: CloudFormat,
+        pub every: u32,
+        pub local_frame: bool,
+        pub flatten_illumination: bool,
+    }
+
+    #[derive(Serialize)]
+    pub(super) struct Ortho<'a> {
+        pub cameras: &'a BTreeMap<String, Camera>,
+        pub images: &'a [Image],
+        pub ortho_resolution_m: f64,
+        pub block_length_m: f64,
+    }
+
+    /// the comparison's parameters are fixed in `compare_blocks` today
+    #[derive(Serialize)]
+    pub(super) struct Compare<'a> {
+        pub cloud_files: &'a [PathBuf],
+        pub cameras: &'a BTreeMap<String, Camera>,
+        pub images: &'a [Image],
+    }
+
+    /// the report also shows survey.toml as it was when the report was made
+    #[derive(Serialize)]
+    pub(super) struct Report<'a> {
+        pub name: &'a str,
+        pub survey: &'a std::path::Path,
+        pub cloud_files: &'a [PathBuf],
+        pub images: &'a [Image],
+    }
+}
+
+/// The hash of the validated settings that `stage` (one of [`STAGES`])
+/// depends on.
+///
+/// # Errors
+/// An unknown stage, or settings that cannot be serialised (a path that is
+/// not UTF-8).
+pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyError> {
+    let (s, o) = (survey, &survey.output);
+    // paths as survey.toml names them (relative to its folder), so that the
+    // folder's place or the working directory reruns nothing
+    let rel = |p: &Path| p.strip_prefix(&s.dir).unwrap_or(p).to_path_buf();
+    let cloud_files: Vec<PathBuf> = s.cloud_files.iter().map(|p| rel(p)).collect();
+    let images: Vec<Image> = s
+        .images
+        .iter()
+        .map(|i| Image { file: rel(&i.file), targets: i.targets.as_deref().map(rel), ..i.clone() })
+        .collect();
+    let (cloud_files, images) = (&cloud_files[..], &images[..]);
+    let json = match stage {
+        "profile" => serde_json::to_string(&settings::Profile { name: &s.name, cloud_files, profile: &s.profile }),
+        "calibrate" => serde_json::to_string(&settings::Calibrate { cameras: &s.cameras, images }),
+        "reconstruct" => serde_json::to_string(&settings::Reconstruct {
+            cameras: &s.cameras,
+            images,
+            format: o.format,
+            every: o.every,
+            local_frame: o.local_frame,
+            flatten_illumination: o.flatten_illumination,
+        }),
+        "ortho" => serde_json::to_string(&settings::Ortho {
+            cameras: &s.cameras,
+            images,
+            ortho_resolution_m: o.ortho_resolution_m,
+            block_length_m: s.profile.block_length_m,
+        }),
+        "compare" => serde_json::to_string(&settings::Compare { cloud_files, cameras: &s.cameras, images }),
+        "report" => serde_json::to_string(&settings::Report { name: &s.name, survey: &s.path, cloud_files, images }),
+        other => {
+            return Err(SurveyError::Value {
+                path: s.path.clone(),
+                key: "stage".into(),
+                message: format!("unknown stage {other:?}; expected one of {}", STAGES.join(", ")),
+            })
+        }
+    };
+    let json = json.map_err(|e| SurveyError::Value {
+        path: s.path.clone(),
+        key: stage.into(),
+        message: format!("cannot serialise the settings of the {stage} stage: {e}"),
+    })?;
+    Ok(fnv(&format!("{stage}\n{json}")))
 }
 
 /// Whether a stage is up to date: its record exists with the same settings,
 /// every recorded output exists, and the oldest output is newer than the newest input.
 fn up_to_date(out: &Path, stage: &str, settings: &str, inputs: &[PathBuf]) -> bool {
-    let rec = out.join(".stages").join(format!("{stage}.json"));
-    let Ok(text) = std::fs::read_to_string(&rec) else { return false };
-    let Ok(j) = serde_json::from_str::<serde_json::Value>(&text) else { return false };
-    if j["settings"].as_str() != Some(&fnv(settings)) {
+    let Some(rec) = StageRecord::load(out, stage) else { return false };
+    if rec.settings != settings {
         return false;
     }
-    let outputs: Vec<PathBuf> =
-        j["outputs"].as_array().into_iter().flatten().filter_map(|v| v.as_str()).map(|s| out.join(s)).collect();
+    let outputs: Vec<PathBuf> = rec.outputs.iter().map(|s| out.join(s)).collect();
     if outputs.is_empty() {
         return false;
     }
@@ -57,14 +200,23 @@ fn up_to_date(out: &Path, stage: &str, settings: &str, inputs: &[PathBuf]) -> bo
 }
 
 fn record(out: &Path, stage: &str, settings: &str, outputs: &[PathBuf]) -> Result<(), SurveyError> {
-    let rel: Vec<String> =
-        outputs.iter().filter_map(|p| p.strip_prefix(out).ok()).map(|p| p.to_string_lossy().into_owned()).collect();
-    let j =
-        json!({"stage": stage, "settings": fnv(settings), "outputs": rel, "tool_version": env!("CARGO_PKG_VERSION")});
-    write_atomic(
-        &out.join(".stages").join(format!("{stage}.json")),
-        serde_json::to_string_pretty(&j).expect("json").as_bytes(),
-    )
+    let rec = StageRecord {
+        stage: stage.to_string(),
+        settings: settings.to_string(),
+        outputs: outputs
+            .iter()
+            .filter_map(|p| p.strip_prefix(out).ok())
+            .map(|p| p.to_string_lossy().into_owned())
+            .collect(),
+        tool_version: env!("CARGO_PKG_VERSION").to_string(),
+    };
+    let path = StageRecord::path(out, stage);
+    let text = serde_json::to_string_pretty(&rec).map_err(|e| SurveyError::Value {
+        path: path.clone(),
+        key: stage.into(),
+        message: format!("cannot serialise the stage record: {e}"),
+    })?;
+    write_atomic(&path, text.as_bytes())
 }
 
 /// What `run` is doing, for one progress display across the stages.
@@ -93,14 +245,13 @@ pub fn run(
     force: bool,
     progress: &(dyn Fn(RunProgress) + Sync),
 ) -> Result<Vec<StageReport>, SurveyError> {
-    let text = std::fs::read_to_string(&survey.path).unwrap_or_default();
     crate::output::remove_stale_temps(out);
     let mut reports = Vec::new();
     let mut step = |stage: &'static str,
                     inputs: Vec<PathBuf>,
                     f: &mut dyn FnMut() -> Result<Vec<PathBuf>, SurveyError>|
      -> Result<(), SurveyError> {
-        let settings = format!("{stage}\n{text}");
+        let settings = stage_settings(survey, stage)?;
         if !force && up_to_date(out, stage, &settings, &inputs) {
             reports.push(StageReport { stage, skipped: true, seconds: 0.0 });
             return Ok(());
@@ -112,9 +263,8 @@ pub fn run(
         reports.push(StageReport { stage, skipped: false, seconds: t.elapsed().as_secs_f64() });
         Ok(())
     };
-    let mut inputs: Vec<PathBuf> = survey.cloud_files.clone();
-    inputs.push(survey.path.clone());
-    step("profile", inputs.clone(), &mut || {
+    // survey.toml is no input by time: each stage hashes the settings it reads
+    step("profile", survey.cloud_files.clone(), &mut || {
         profile_stage::run(survey, out, None, &|p| {
             if let tunnelrecon_profile::Progress::Reading { points, total, .. } = p {
                 progress(RunProgress {
@@ -127,7 +277,7 @@ pub fn run(
         })?;
         Ok(vec![out.join("profile.json"), out.join("sections.csv"), out.join("blocks.csv")])
     })?;
-    let mut cal_in = vec![out.join("profile.json"), survey.path.clone()];
+    let mut cal_in = vec![out.join("profile.json")];
     cal_in.extend(survey.images.iter().filter_map(|i| i.targets.clone()));
     step("calibrate", cal_in, &mut || {
         calibrate_stage::run(survey, out, None, false, &|_| {})?;
@@ -173,7 +323,6 @@ pub fn run(
         .iter()
         .map(|s| out.join(".stages").join(format!("{s}.json")))
         .collect();
-    rep_in.push(survey.path.clone());
     if let Ok(d) = std::fs::read_dir(out.join("measure")) {
         rep_in.extend(d.filter_map(|e| e.ok()).map(|e| e.path().join("polylines.csv")).filter(|p| p.is_file()));
     }
@@ -249,4 +398,109 @@ fn compare_blocks(
         outputs.push(f);
     }
     Ok(outputs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SURVEY: &str = r#"name = "t"
+block_length_m = 20.0
+
+[cloud]
+files = ["mls/a.laz"]
+
+[profile]
+slice_width_m = 0.1
+sections_per_block = 6
+
+[cameras.cam01]
+pixels = 2048
+pixel_pitch_um = 21.0
+focal_length_mm = 35.0
+
+[[images]]
+id = "a"
+file = "images/a.tif"
+camera = "cam01"
+block = 0
+line_step_m = 0.002
+
+[output]
+format = "laz"
+ortho_resolution_m = 0.001
+"#;
+
+    /// Every stage's settings hash for `text` (a survey in a folder of its own).
+    fn hashes(name: &str, text: &str) -> Vec<String> {
+        let dir = std::env::temp_dir().join(format!("tr-stage-settings-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(dir.join("mls")).unwrap();
+        std::fs::write(dir.join("mls/a.laz"), b"").unwrap();
+        let s = Survey::parse(&dir.join("survey.toml"), text).unwrap();
+        let h = STAGES.iter().map(|st| stage_settings(&s, st).unwrap()).collect();
+        let _ = std::fs::remove_dir_all(&dir);
+        h
+    }
+
+    /// Which stages' hashes differ from the base survey's (in the same folder).
+    fn changed(name: &str, text: &str) -> Vec<&'static str> {
+        let (a, b) = (hashes(name, SURVEY), hashes(name, text));
+        STAGES.iter().zip(a.iter().zip(&b)).filter(|(_, (x, y))| x != y).map(|(s, _)| *s).collect()
+    }
+
+    #[test]
+    fn comments_blank_lines_and_key_order_change_no_hash() {
+        let edited = SURVEY
+            .replace(
+                "name = \"t\"\nblock_length_m = 20.0\n",
+                "# a comment\nblock_length_m = 20.0 # metres\n\nname = \"t\"\n",
+            )
+            .replace("slice_width_m = 0.1\nsections_per_block = 6\n", "sections_per_block = 6\nslice_width_m = 0.10\n");
+        assert_ne!(edited, SURVEY);
+        assert_eq!(changed("comments", &edited), Vec::<&str>::new());
+        // the same survey in another folder: paths are hashed as written
+        // (only the report, which shows the survey's path, is made again)
+        let (here, there) = (hashes("here", SURVEY), hashes("there", SURVEY));
+        assert_eq!(here[..5], there[..5]);
+        assert_ne!(here[5], there[5]);
+    }
+
+    #[test]
+    fn a_setting_changes_the_hashes_of_the_stages_that_read_it() {
+        let image = SURVEY.replace("line_step_m = 0.002", "line_step_m = 0.0021");
+        assert_eq!(changed("image", &image), ["calibrate", "reconstruct", "ortho", "compare", "report"]);
+        let camera = SURVEY.replace("focal_length_mm = 35.0", "focal_length_mm = 35.5");
+        assert_eq!(changed("camera", &camera), ["calibrate", "reconstruct", "ortho", "compare"]);
+        let profile = SURVEY.replace("slice_width_m = 0.1", "slice_width_m = 0.12");
+        assert_eq!(changed("profile", &profile), ["profile"]);
+        let block = SURVEY.replace("block_length_m = 20.0", "block_length_m = 25.0");
+        assert_eq!(changed("block", &block), ["profile", "ortho"]);
+        let ortho = SURVEY.replace("ortho_resolution_m = 0.001", "ortho_resolution_m = 0.002");
+        assert_eq!(changed("ortho", &ortho), ["ortho"]);
+        let format = SURVEY.replace("format = \"laz\"", "format = \"las\"");
+        assert_eq!(changed("format", &format), ["reconstruct"]);
+        let name = SURVEY.replace("name = \"t\"", "name = \"u\"");
+        assert_eq!(changed("name", &name), ["profile", "report"]);
+    }
+
+    #[test]
+    fn a_stage_record_round_trips_and_an_unknown_stage_is_an_error() {
+        let dir = std::env::temp_dir().join(format!("tr-stage-record-{}", std::process::id()));
+        let outputs = [dir.join("profile.json"), dir.join("sections.csv")];
+        record(&dir, "profile", "00ff", &outputs).unwrap();
+        let rec = StageRecord::load(&dir, "profile").unwrap();
+        assert_eq!(rec.stage, "profile");
+        assert_eq!(rec.settings, "00ff");
+        assert_eq!(rec.outputs, ["profile.json", "sections.csv"]);
+        assert_eq!(rec.tool_version, env!("CARGO_PKG_VERSION"));
+        assert!(StageRecord::load(&dir, "calibrate").is_none());
+        let _ = std::fs::remove_dir_all(&dir);
+        let d = std::env::temp_dir().join(format!("tr-stage-unknown-{}", std::process::id()));
+        std::fs::create_dir_all(d.join("mls")).unwrap();
+        std::fs::write(d.join("mls/a.laz"), b"").unwrap();
+        let s = Survey::parse(&d.join("survey.toml"), SURVEY).unwrap();
+        let e = stage_settings(&s, "stitch").unwrap_err().to_string();
+        assert!(e.contains("unknown stage \"stitch\""), "{e}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

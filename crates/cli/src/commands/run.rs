@@ -5,7 +5,8 @@ use tunnelrecon_survey::{run_stage, Survey};
 /// The whole survey: profile -> calibrate -> reconstruct (+ stitch) -> ortho -> compare -> report
 ///
 /// Resumable: a stage whose outputs are newer than its inputs and whose
-/// settings (survey.toml) are unchanged is skipped; --force redoes all. An
+/// settings (the survey.toml values it reads; comments do not count) are
+/// unchanged is skipped; --force redoes all. An
 /// interrupted run leaves no half-written file under a final name: rerun it.
 /// Ends with DIR/report.html (self-contained; open it in a browser).
 #[derive(clap::Args)]
