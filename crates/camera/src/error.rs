@@ -2,6 +2,7 @@ use thiserror::Error;
 
 /// Errors of the camera model and the calibration; each says what to fix.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum CameraError {
     /// Fewer targets than unknowns.
     #[error("{n} control targets, at least {min} are needed for the {unknowns}")]

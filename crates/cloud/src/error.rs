@@ -3,6 +3,7 @@ use thiserror::Error;
 
 /// Errors reading or writing clouds. Every variant names the file.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum CloudError {
     /// The file cannot be opened, read or written.
     #[error("{}: {source}", path.display())]

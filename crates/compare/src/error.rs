@@ -2,6 +2,7 @@ use thiserror::Error;
 
 /// Errors of the comparisons; each says what to fix.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum CompareError {
     /// A cloud has no points.
     #[error("the {which} cloud has no points")]

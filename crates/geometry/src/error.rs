@@ -3,6 +3,7 @@ use thiserror::Error;
 /// Errors of the geometric algorithms. Degenerate input is an error value,
 /// never a panic.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum GeometryError {
     /// Fewer points than the algorithm needs.
     #[error("too few points: {n} given, at least {min} needed")]

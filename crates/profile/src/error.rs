@@ -4,6 +4,7 @@ use tunnelrecon_geometry::GeometryError;
 
 /// Errors of the profile stage; each names what failed and where.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum ProfileError {
     /// Reading the cloud failed.
     #[error(transparent)]

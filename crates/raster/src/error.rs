@@ -3,6 +3,7 @@ use thiserror::Error;
 
 /// Errors reading or writing rasters; each names the file.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum RasterError {
     /// I/O failure.
     #[error("{}: {source}", path.display())]

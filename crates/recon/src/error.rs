@@ -2,6 +2,7 @@ use thiserror::Error;
 
 /// Errors of the reconstruction; each names the image and pixel.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum ReconError {
     /// A pixel's ray misses the profile.
     #[error("image {image}: the ray of sensor pixel {pixel} misses the profile (is the sensor inside it?)")]

@@ -25,6 +25,7 @@ use tunnelrecon_raster::{BitDepth, RasterError};
 
 /// Errors writing a simulated survey.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum SimError {
     /// writing the cloud failed
     #[error(transparent)]

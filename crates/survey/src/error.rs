@@ -4,6 +4,7 @@ use thiserror::Error;
 /// Errors of the survey layer. All are the user's to fix (bad input, exit
 /// code 2), and each names the file and the key or line.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum SurveyError {
     /// survey.toml cannot be read.
     #[error("{}: {source}", path.display())]
