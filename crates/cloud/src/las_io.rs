@@ -362,10 +362,16 @@ pub(crate) struct LasWriter {
     pending: Option<TempPath>,
     compress: bool,
     opts: WriteOptions,
-    writer: Option<Writer<BufWriter<File>>>,
-    transforms: Option<Vector<Transform>>,
-    format: Option<las::point::Format>,
+    /// from the first chunk on (its first point fixes the offset)
+    started: Option<Started>,
     written: u64,
+}
+
+/// The `las` writer and the header's point layout.
+struct Started {
+    writer: Writer<BufWriter<File>>,
+    transforms: Vector<Transform>,
+    format: las::point::Format,
 }
 
 impl LasWriter {
@@ -376,9 +382,7 @@ impl LasWriter {
             pending: None,
             compress,
             opts,
-            writer: None,
-            transforms: None,
-            format: None,
+            started: None,
             written: 0,
         })
     }
@@ -387,7 +391,7 @@ impl LasWriter {
         self.target.clone()
     }
 
-    fn start(&mut self, first: [f64; 3]) -> Result<(), CloudError> {
+    fn start(&mut self, first: [f64; 3]) -> Result<Started, CloudError> {
         let offset = self.opts.offset.unwrap_or([first[0].round(), first[1].round(), first[2].round()]);
         let s = self.opts.scale_m;
         let transforms = Vector {
@@ -411,11 +415,8 @@ impl LasWriter {
             return Err(CloudError::invalid(&self.target, None, "internal: the LAS writer was started twice"));
         };
         self.pending = Some(pending);
-        let w = Writer::new(file, header).map_err(|e| las_err(&self.target(), e))?;
-        self.writer = Some(w);
-        self.transforms = Some(transforms);
-        self.format = Some(format);
-        Ok(())
+        let writer = Writer::new(file, header).map_err(|e| las_err(&self.target(), e))?;
+        Ok(Started { writer, transforms, format })
     }
 }
 
@@ -424,16 +425,17 @@ impl CloudWriter for LasWriter {
         if chunk.is_empty() {
             return Ok(());
         }
-        if self.writer.is_none() {
-            self.start(chunk.point(0))?;
-        }
-        let t = self.transforms.expect("started");
-        let format = self.format.expect("started");
         let extra_len: usize = self.opts.extras.iter().map(|d| d.ty.size()).sum();
-        let rec = 30 + extra_len;
-        let mut bytes = vec![0u8; rec * chunk.len()];
         let target = self.target();
         let types: Vec<_> = self.opts.extras.iter().map(|d| d.ty).collect();
+        let st = match self.started.take() {
+            Some(st) => st,
+            None => self.start(chunk.point(0))?,
+        };
+        let st = self.started.insert(st);
+        let (t, format) = (st.transforms, st.format);
+        let rec = 30 + extra_len;
+        let mut bytes = vec![0u8; rec * chunk.len()];
         let bad = bytes
             .par_chunks_mut(rec)
             .enumerate()
@@ -466,17 +468,17 @@ impl CloudWriter for LasWriter {
             .with_transforms(t)
             .build_from_bytes(bytes)
             .map_err(|e| las_err(&target, e))?;
-        self.writer.as_mut().expect("started").write_points(&pd).map_err(|e| las_err(&target, e))?;
+        st.writer.write_points(&pd).map_err(|e| las_err(&target, e))?;
         self.written += chunk.len() as u64;
         Ok(())
     }
 
     fn finish(mut self: Box<Self>) -> Result<u64, CloudError> {
         let target = self.target();
-        if self.writer.is_none() {
-            self.start([0.0; 3])?;
-        }
-        let mut w = self.writer.take().expect("started");
+        let mut w = match self.started.take() {
+            Some(st) => st.writer,
+            None => self.start([0.0; 3])?.writer,
+        };
         w.close().map_err(|e| las_err(&target, e))?;
         let inner = w.into_inner().map_err(|e| las_err(&target, e))?;
         let f = inner.into_inner().map_err(|e| CloudError::io(&target, e.into_error()))?;
