@@ -22,9 +22,10 @@
 //! by what the image resolves: each vertex reports the footprint across the
 //! crack, and a width below about two footprints should be read with it.
 
-use crate::mapping::{arc_of, point_at_arc};
 use crate::ortho::OrthoGeometry;
 use crate::Sensor;
+use tunnelrecon_geometry::lining::{LiningSurface, SurfacePoint};
+use tunnelrecon_geometry::Profile;
 use tunnelrecon_geometry::P3;
 use tunnelrecon_raster::Raster;
 
@@ -89,7 +90,7 @@ impl<'a> LineScanImage<'a> {
     /// Wrap an image and its calibration (the rows must be the sensor's pixels).
     pub fn new(sensor: &'a Sensor, raster: &'a Raster) -> Self {
         let arc = (0..raster.height)
-            .map(|i| sensor.section_of_pixel(i as f64).map(|p| arc_of(&sensor.profile, p)).unwrap_or(f64::NAN))
+            .map(|i| sensor.section_of_pixel(i as f64).map(|p| sensor.profile.arc_of(p)).unwrap_or(f64::NAN))
             .collect();
         LineScanImage { sensor, raster, arc }
     }
@@ -149,9 +150,8 @@ impl SurfaceImage for LineScanImage<'_> {
         Some([self.row_of_arc(sc[0])?, self.sensor.line_of_chainage(sc[1])])
     }
     fn world_of(&self, row: f64, col: f64) -> Option<P3> {
-        let s = self.arc_at(row)?;
-        let p = point_at_arc(&self.sensor.profile, s);
-        Some(self.sensor.frame.local_to_world([p[0], self.sensor.chainage_of_line(col), p[1]]))
+        let s = SurfacePoint { arc_m: self.arc_at(row)?, chainage_m: self.sensor.chainage_of_line(col) };
+        Some(self.sensor.surface().world_from_surface(s))
     }
     fn saturation(&self) -> f64 {
         clip_level(self.raster)
