@@ -11,7 +11,8 @@ Every file of BASE_DIR must be in NEW_DIR (new files are allowed and listed):
   records' settings hash;
 - CSV: the same rows, and in each row every BASE column with the same text
   (new columns allowed), except timing columns;
-- report.html: the same text but for when it was generated;
+- report.html: the same text but for when it was generated and the stages'
+  settings hashes;
 - text files compare with each tree's absolute root path replaced;
 - the demo's printed table (a .txt beside the trees, given with --table BASE NEW):
   the same lines with the timings in parentheses removed.
@@ -51,9 +52,23 @@ def json_diff(a, b, where, out, stage_record):
             out.append(f"{where}: {a!r} -> {b!r}")
 
 
+def rows(text):
+    """CSV rows by column name; a row with more fields than its header (an
+    unquoted comma in its last column, as the notes of widths.csv had before
+    free text was quoted) has its extra fields joined back to the last."""
+    r = csv.DictReader(io.StringIO(text))
+    out = []
+    for row in r:
+        extra = row.pop(None, None)
+        if extra and r.fieldnames:
+            last = r.fieldnames[-1]
+            row[last] = ",".join([row[last]] + extra)
+        out.append(row)
+    return out
+
+
 def csv_diff(a_text, b_text, where, out):
-    ra = list(csv.DictReader(io.StringIO(a_text)))
-    rb = list(csv.DictReader(io.StringIO(b_text)))
+    ra, rb = rows(a_text), rows(b_text)
     if len(ra) != len(rb):
         out.append(f"{where}: {len(ra)} rows became {len(rb)}")
         return
@@ -68,10 +83,12 @@ def csv_diff(a_text, b_text, where, out):
 
 
 GENERATED = re.compile(r"generated \d{4}-\d\d-\d\d \d\d:\d\d:\d\d UTC")
+SETTINGS_HASH = re.compile(r">[0-9a-f]{16}<")
 
 
 def html_lines(text):
-    return GENERATED.sub("generated <time>", text).split(">")
+    text = SETTINGS_HASH.sub("><hash><", GENERATED.sub("generated <time>", text))
+    return text.split(">")
 
 
 def text(path, root):

@@ -147,8 +147,8 @@ pub fn run(
         let _ = writeln!(
             csv,
             "{},{},{},{},{:.4},{:.4},{:.3},{:.5},{},{},{:.2}",
-            im.id,
-            im.camera,
+            crate::csv::field(&im.id),
+            crate::csv::field(&im.camera),
             im.block,
             j.residuals.len(),
             j.x_s_m,

@@ -34,7 +34,7 @@
 //! ```
 
 use crate::SurveyError;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tunnelrecon_profile::{AxisHint, ProfileParams};
@@ -128,7 +128,7 @@ struct RawOutput {
 }
 
 /// Direction in which the ray angle grows along the sensor line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum PixelDirection {
     /// counter-clockwise (the default: beta grows with the pixel index)
     Ccw,
@@ -137,7 +137,7 @@ pub enum PixelDirection {
 }
 
 /// Pixel-to-angle model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum AngleModel {
     /// 1D pinhole with radial distortion (the default)
     Pinhole,
@@ -146,7 +146,7 @@ pub enum AngleModel {
 }
 
 /// A line-scan camera, validated.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Camera {
     /// name (the `[cameras.NAME]` table)
     pub name: String,
@@ -174,7 +174,7 @@ pub struct Camera {
 
 /// An image of the survey, validated (its files are checked by the stages
 /// that read them).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Image {
     /// id
     pub id: String,
@@ -193,7 +193,7 @@ pub struct Image {
 }
 
 /// Cloud output format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum CloudFormat {
     /// LAZ (default)
     Laz,
@@ -221,7 +221,7 @@ impl CloudFormat {
 }
 
 /// The `[output]` table, validated.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Output {
     /// cloud format
     pub format: CloudFormat,
@@ -256,24 +256,12 @@ pub struct Survey {
     pub output: Output,
 }
 
-/// Levenshtein distance, for did-you-mean.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur.push((prev[j] + usize::from(ca != *cb)).min(prev[j + 1] + 1).min(cur[j] + 1));
-        }
-        prev = cur;
-    }
-    prev[b.len()]
-}
-
+/// The known key nearest to `key` by Levenshtein distance (`strsim`), if
+/// near enough to be a typo; ties go to the alphabetically first.
 fn suggest(key: &str, known: &[&str]) -> Option<String> {
     known
         .iter()
-        .map(|k| (edit_distance(key, k), *k))
+        .map(|k| (strsim::levenshtein(key, k), *k))
         .filter(|(d, k)| *d <= 3.max(k.len() / 3))
         .min()
         .map(|(_, k)| k.to_string())
@@ -577,6 +565,18 @@ mod tests {
         assert!(e.to_string().contains("focal_length_mm"), "{e}");
         let e = survey("[outptu]\nformat = \"laz\"\n").unwrap_err();
         assert!(e.to_string().contains("did you mean `output`"), "{e}");
+    }
+
+    #[test]
+    fn suggestions_are_the_nearest_key_within_the_typo_limit() {
+        assert_eq!(suggest("slice_widht_m", PROFILE_KEYS).as_deref(), Some("slice_width_m"));
+        assert_eq!(suggest("fil", IMAGE_KEYS).as_deref(), Some("file"));
+        assert_eq!(suggest("evry", OUTPUT_KEYS).as_deref(), Some("every"));
+        // a tie at distance 1 goes to the alphabetically first
+        assert_eq!(suggest("k3", CAMERA_KEYS).as_deref(), Some("k1"));
+        // too far from every key: no guess (limit max(3, len/3))
+        assert_eq!(suggest("colour_palette", OUTPUT_KEYS), None);
+        assert_eq!(suggest("zzzz", AXIS_KEYS), None);
     }
 
     #[test]
