@@ -8,11 +8,14 @@
 //! - [`mapping`]: the fast per-image mapping: each sensor pixel's section
 //!   point is the same on every scan line, so a pixel's world point is one
 //!   vector per row plus one per column.
+//! - [`intensity`]: pixel intensities on one scale, flattened against the
+//!   lamps' fall-off.
 //! - [`stitch`]: which image sees each part of the lining finest.
 //! - [`ortho`]: the developed orthophoto of a block.
 //! - [`measure`]: pixels to world, lengths, crack widths (mm), the square check.
 
 mod error;
+pub mod intensity;
 pub mod mapping;
 pub mod measure;
 pub mod ortho;

@@ -249,3 +249,123 @@ impl OrthoGeometry {
         Prismatic::new(ProfileModel::from(self.profile), self.frame)
     }
 }
+
+impl OrthoParams {
+    /// The parameters of the orthophoto that covers a block's images: every
+    /// scan line of every image (from the outer edge of the first line to
+    /// that of the last) within `chainage_limits_m` (the block's chainage
+    /// range), and every sensor pixel's arc. `maps[m]` is the mapping of
+    /// `sensors[m]`, which has `lines[m]` scan lines. The chainage origin is
+    /// floored and the arc origin ceiled to a multiple of `resolution_m`, so
+    /// the pixel grids of neighbouring blocks line up. `feather_m` 0.02 and
+    /// `preview_max_px` 4096 are the defaults.
+    ///
+    /// # Errors
+    /// No image, slices of different lengths, a resolution that is not a
+    /// positive length, or an extent that is not finite.
+    pub fn covering(
+        sensors: &[&Sensor],
+        maps: &[crate::ImageMapping],
+        lines: &[u32],
+        chainage_limits_m: [f64; 2],
+        resolution_m: f64,
+        bit_depth: BitDepth,
+    ) -> Result<OrthoParams, ReconError> {
+        if sensors.is_empty() || maps.len() != sensors.len() || lines.len() != sensors.len() {
+            return Err(ReconError::Invalid(format!(
+                "an orthophoto's extent needs one mapping and one line count per image (got {} images, {} mappings, {} line counts)",
+                sensors.len(),
+                maps.len(),
+                lines.len()
+            )));
+        }
+        if !(resolution_m > 0.0 && resolution_m.is_finite()) {
+            return Err(ReconError::Invalid(format!(
+                "ortho resolution {resolution_m} m: must be a positive length in metres"
+            )));
+        }
+        let res = resolution_m;
+        let (mut c_lo, mut c_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (s, &n) in sensors.iter().zip(lines) {
+            let (a, b) = (s.chainage_of_line(-0.5), s.chainage_of_line(n as f64 - 0.5));
+            c_lo = c_lo.min(a.min(b));
+            c_hi = c_hi.max(a.max(b));
+        }
+        c_lo = c_lo.max(chainage_limits_m[0]);
+        c_hi = c_hi.min(chainage_limits_m[1]);
+        let (s_lo, s_hi) = maps
+            .iter()
+            .flat_map(|m| m.arc_m.iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+        let c0 = (c_lo / res).floor() * res;
+        let a0 = (s_hi / res).ceil() * res;
+        if ![c0, c_hi, a0, s_lo].iter().all(|v| v.is_finite()) {
+            return Err(ReconError::Invalid(format!(
+                "the images cover no finite extent (chainage {c_lo} .. {c_hi} m, arc {s_lo} .. {s_hi} m): no pixels or lines, or chainage limits {chainage_limits_m:?} outside the images"
+            )));
+        }
+        let width = ((c_hi - c0) / res).ceil().max(1.0) as u32;
+        let height = ((a0 - s_lo) / res).ceil().max(1.0) as u32;
+        Ok(OrthoParams {
+            resolution_m: res,
+            feather_m: 0.02,
+            chainage_origin_m: c0,
+            width,
+            arc_origin_m: a0,
+            height,
+            bit_depth,
+            preview_max_px: 4096,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mapping::tests::sensor;
+    use crate::ImageMapping;
+    use tunnelrecon_camera::Direction;
+
+    #[test]
+    fn covering_spans_every_line_and_pixel_on_a_grid_aligned_to_the_resolution() {
+        // two images, the second further along and on the other wall
+        let a = sensor(-1.5, 1.0, 159.0, Direction::Ccw);
+        let mut b = sensor(1.5, 1.0, 21.0, Direction::Cw);
+        b.chainage_start_m = 4.0;
+        let maps = [ImageMapping::new(&a).unwrap(), ImageMapping::new(&b).unwrap()];
+        let res = 0.001;
+        let p = OrthoParams::covering(&[&a, &b], &maps, &[1000, 1500], [0.0, 100.0], res, BitDepth::U8).unwrap();
+        // chainage: a's first line edge 3.0 - 0.001 to b's last 4.0 + 0.002 * 1499.5
+        let (c_lo, c_hi) = (3.0 - 0.5 * 0.002, 4.0 + 0.002 * 1499.5);
+        assert!(p.chainage_origin_m <= c_lo && c_lo - p.chainage_origin_m < res);
+        assert!((p.chainage_origin_m / res - (p.chainage_origin_m / res).round()).abs() < 1e-6);
+        let c_end = p.chainage_origin_m + p.width as f64 * res;
+        assert!(c_end >= c_hi - 1e-9 && c_end - c_hi < res);
+        // arc: the brute-force range of both images' pixel arcs
+        let arcs: Vec<f64> = maps.iter().flat_map(|m| m.arc_m.iter().copied()).collect();
+        let (s_lo, s_hi) = (
+            arcs.iter().copied().fold(f64::INFINITY, f64::min),
+            arcs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        );
+        assert!(p.arc_origin_m >= s_hi && p.arc_origin_m - s_hi < res);
+        let a_end = p.arc_origin_m - p.height as f64 * res;
+        assert!(a_end <= s_lo + 1e-9 && s_lo - a_end < res);
+        assert_eq!((p.feather_m, p.preview_max_px, p.bit_depth), (0.02, 4096, BitDepth::U8));
+        // the block's chainage range clips the extent
+        let q = OrthoParams::covering(&[&a, &b], &maps, &[1000, 1500], [3.5, 4.5], res, BitDepth::U16).unwrap();
+        assert!((q.chainage_origin_m - 3.5).abs() < 1e-9);
+        assert_eq!(q.width, 1000);
+    }
+
+    #[test]
+    fn covering_without_images_or_with_a_bad_resolution_is_an_error() {
+        let a = sensor(-1.5, 1.0, 159.0, Direction::Ccw);
+        let maps = [ImageMapping::new(&a).unwrap()];
+        assert!(OrthoParams::covering(&[], &[], &[], [0.0, 1.0], 0.001, BitDepth::U8).is_err());
+        assert!(OrthoParams::covering(&[&a], &maps, &[], [0.0, 1.0], 0.001, BitDepth::U8).is_err());
+        for res in [0.0, -0.001, f64::NAN] {
+            assert!(OrthoParams::covering(&[&a], &maps, &[10], [0.0, 100.0], res, BitDepth::U8).is_err());
+        }
+        assert!(OrthoParams::covering(&[&a], &maps, &[10], [0.0, 100.0], 0.001, BitDepth::U8).is_ok());
+    }
+}

@@ -8,7 +8,8 @@ use crate::{Image, Survey, SurveyError};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
-use tunnelrecon_raster::{read_tiff, write_png_gray8, BitDepth, Raster};
+use tunnelrecon_raster::{read_tiff, write_png_gray8, BitDepth};
+use tunnelrecon_recon::intensity::Normaliser;
 use tunnelrecon_recon::ortho::{render, OrthoGeometry, OrthoParams};
 use tunnelrecon_recon::stitch::{assign, Assignment};
 use tunnelrecon_recon::{ImageMapping, Sensor};
@@ -27,32 +28,6 @@ fn extras(pixels: u32) -> Vec<ExtraDim> {
         ExtraDim::new("image_row", if pixels <= 65535 { ExtraType::U16 } else { ExtraType::U32 }, "sensor pixel i"),
         ExtraDim::new("image_col", ExtraType::U32, "scan line k"),
     ]
-}
-
-/// Intensity normalisation: 8-bit data on the 16-bit scale, optionally
-/// flattened per sensor row against the illumination fall-off.
-struct Normaliser {
-    gain: Vec<f64>,
-    eight: bool,
-}
-
-impl Normaliser {
-    fn new(r: &Raster, flatten: bool) -> Self {
-        let eight = r.bits == 8;
-        if !flatten {
-            return Normaliser { gain: vec![1.0; r.height as usize], eight };
-        }
-        let w = r.width as usize;
-        let means: Vec<f64> = (0..r.height as usize)
-            .map(|i| r.data[i * w..(i + 1) * w].iter().map(|&v| v as f64).sum::<f64>() / w as f64)
-            .collect();
-        let overall = means.iter().sum::<f64>() / means.len() as f64;
-        Normaliser { gain: means.iter().map(|m| if *m > 0.0 { overall / m } else { 1.0 }).collect(), eight }
-    }
-    fn value(&self, r: &Raster, i: u32, k: u32) -> u16 {
-        let v = r.get(i, k) as f64 * if self.eight { 257.0 } else { 1.0 };
-        (v * self.gain[i as usize]).round().clamp(0.0, 65535.0) as u16
-    }
 }
 
 fn block_images<'a>(
@@ -286,38 +261,19 @@ pub fn ortho(
         let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
         let (asg, _) = stitched(out_dir, block, &maps)?;
         let mut bits = 8;
-        let (mut c_lo, mut c_hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (im, s) in images.iter().zip(&sensors) {
+        let mut lines = Vec::with_capacity(images.len());
+        for im in &images {
             let info = image_size(survey, im)?;
-            let lines = info.width;
+            lines.push(info.width);
             bits = bits.max(info.bits);
-            let (a, b) = (s.chainage_of_line(-0.5), s.chainage_of_line(lines as f64 - 0.5));
-            c_lo = c_lo.min(a.min(b));
-            c_hi = c_hi.max(a.max(b));
         }
         let bl = survey.profile.block_length_m;
-        c_lo = c_lo.max(block as f64 * bl);
-        c_hi = c_hi.min((block + 1) as f64 * bl);
-        let (s_lo, s_hi) = maps
-            .iter()
-            .flat_map(|m| m.arc_m.iter())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
-        let c0 = (c_lo / res).floor() * res;
-        let a0 = (s_hi / res).ceil() * res;
-        let width = ((c_hi - c0) / res).ceil().max(1.0) as u32;
-        let height = ((a0 - s_lo) / res).ceil().max(1.0) as u32;
-        let params = OrthoParams {
-            resolution_m: res,
-            feather_m: 0.02,
-            chainage_origin_m: c0,
-            width,
-            arc_origin_m: a0,
-            height,
-            bit_depth: if bits == 16 { BitDepth::U16 } else { BitDepth::U8 },
-            preview_max_px: 4096,
-        };
-        let tif = dir.join(format!("block-{block:02}.tif"));
         let sref: Vec<&Sensor> = sensors.iter().collect();
+        let bit_depth = if bits == 16 { BitDepth::U16 } else { BitDepth::U8 };
+        let params =
+            OrthoParams::covering(&sref, &maps, &lines, [block as f64 * bl, (block + 1) as f64 * bl], res, bit_depth)?;
+        let (c0, a0, width, height) = (params.chainage_origin_m, params.arc_origin_m, params.width, params.height);
+        let tif = dir.join(format!("block-{block:02}.tif"));
         let files: Vec<PathBuf> = images.iter().map(|i| i.file.clone()).collect();
         let load = |m: usize| read_tiff(&files[m]).map_err(tunnelrecon_recon::ReconError::from);
         let r = render(&tif, &sref, &asg, &params, &load, &|done, total| progress(block, done, total))?;
