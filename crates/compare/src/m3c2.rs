@@ -49,26 +49,46 @@ pub enum Aggregate {
     MedianIqr,
 }
 
-/// Parameters of [`m3c2`].
-#[derive(Debug, Clone)]
+/// Parameters of [`m3c2`]. The defaults suit a tunnel lining compared
+/// with an MLS cloud of ~2 cm spacing (the paper's Fig. 12); set
+/// `orientation` to the tunnel's axis.
+#[derive(Debug, Clone, PartialEq)]
 pub struct M3c2Params {
     /// radii of the normal estimation (m): one radius, or several for
     /// multi-scale normals (Lague et al. 2013, 4.1.2): at each core point the
     /// normal of the radius where the reference is most planar, planarity
     /// `(l2 - l3) / l1` of the covariance eigenvalues `l1 >= l2 >= l3`
-    /// (py4dgeo's criterion; on a tie the first radius listed)
+    /// (py4dgeo's criterion; on a tie the first radius listed); default `[0.1]`
     pub normal_radii_m: Vec<f64>,
-    /// radius of the projection cylinder (m)
+    /// radius of the projection cylinder (m), default 0.05
     pub cylinder_radius_m: f64,
-    /// half-length of the cylinder along the normal (m)
+    /// half-length of the cylinder along the normal (m), default 0.3
     pub max_depth_m: f64,
-    /// registration error added to the level of detection (m)
+    /// registration error added to the level of detection (m), default 0
     pub registration_error_m: f64,
-    /// normal orientation
+    /// normal orientation; default toward the world origin, which is right
+    /// for no tunnel: give its axis ([`Orientation::TowardAxis`])
     pub orientation: Orientation,
-    /// aggregation
+    /// aggregation, default [`Aggregate::MeanStd`]
     pub aggregate: Aggregate,
 }
+
+impl Default for M3c2Params {
+    fn default() -> Self {
+        M3c2Params {
+            normal_radii_m: vec![0.1],
+            cylinder_radius_m: 0.05,
+            max_depth_m: 0.3,
+            registration_error_m: 0.0,
+            orientation: Orientation::TowardPoint([0.0; 3]),
+            aggregate: Aggregate::MeanStd,
+        }
+    }
+}
+
+/// The default spacing of the core points (m): the compared or reference
+/// cloud thinned by [`subsample`] every 10 cm.
+pub const DEFAULT_CORE_SPACING_M: f64 = 0.1;
 
 /// One core point's result.
 #[derive(Debug, Clone, Copy, Serialize)]

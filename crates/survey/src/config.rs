@@ -31,15 +31,22 @@
 //! every = 1
 //! frame = "world"
 //! ortho_resolution_m = 0.001
+//! [compare]               # optional: the run's comparison with the MLS cloud (M3C2 radii)
+//! normal_radius_m = 0.1
+//! cylinder_radius_m = 0.05
+//! max_depth_m = 0.3
+//! core_spacing_m = 0.1
 //! ```
 
 use crate::SurveyError;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use tunnelrecon_compare::m3c2::{M3c2Params, DEFAULT_CORE_SPACING_M};
 use tunnelrecon_profile::{AxisHint, ProfileParams};
 
-const ROOT_KEYS: &[&str] = &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output"];
+const ROOT_KEYS: &[&str] =
+    &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output", "compare"];
 const AXIS_KEYS: &[&str] = &["start", "end"];
 const CLOUD_KEYS: &[&str] = &["files"];
 const PROFILE_KEYS: &[&str] =
@@ -58,6 +65,7 @@ const CAMERA_KEYS: &[&str] = &[
 ];
 const IMAGE_KEYS: &[&str] = &["id", "file", "camera", "block", "line_step_m", "chainage_start_m", "targets"];
 const OUTPUT_KEYS: &[&str] = &["format", "every", "frame", "ortho_resolution_m", "flatten_illumination"];
+const COMPARE_KEYS: &[&str] = &["normal_radius_m", "cylinder_radius_m", "max_depth_m", "core_spacing_m"];
 
 #[derive(Deserialize)]
 struct RawSurvey {
@@ -69,6 +77,7 @@ struct RawSurvey {
     cameras: Option<BTreeMap<String, RawCamera>>,
     images: Option<Vec<RawImage>>,
     output: Option<RawOutput>,
+    compare: Option<RawCompare>,
 }
 
 #[derive(Deserialize)]
@@ -125,6 +134,14 @@ struct RawOutput {
     frame: Option<String>,
     ortho_resolution_m: Option<f64>,
     flatten_illumination: Option<bool>,
+}
+
+#[derive(Deserialize, Default)]
+struct RawCompare {
+    normal_radius_m: Option<f64>,
+    cylinder_radius_m: Option<f64>,
+    max_depth_m: Option<f64>,
+    core_spacing_m: Option<f64>,
 }
 
 /// Direction in which the ray angle grows along the sensor line.
@@ -235,6 +252,24 @@ pub struct Output {
     pub flatten_illumination: bool,
 }
 
+/// The `[compare]` table, validated: the M3C2 of `run`'s compare stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Compare {
+    /// M3C2 parameters; their orientation is set per block (toward its
+    /// axis), and one normal radius, `normal_radius_m` (default
+    /// [`M3c2Params::default`])
+    pub m3c2: M3c2Params,
+    /// spacing of the core points on the reconstruction (m), default
+    /// [`DEFAULT_CORE_SPACING_M`]
+    pub core_spacing_m: f64,
+}
+
+impl Default for Compare {
+    fn default() -> Self {
+        Compare { m3c2: M3c2Params::default(), core_spacing_m: DEFAULT_CORE_SPACING_M }
+    }
+}
+
 /// A validated survey.
 #[derive(Debug, Clone)]
 pub struct Survey {
@@ -254,6 +289,8 @@ pub struct Survey {
     pub images: Vec<Image>,
     /// output settings
     pub output: Output,
+    /// the compare stage's settings
+    pub compare: Compare,
 }
 
 /// Levenshtein distance, for did-you-mean.
@@ -315,8 +352,13 @@ fn check_keys(path: &Path, text: &str, value: &toml::Table) -> Result<(), Survey
         Ok(())
     };
     check(value, ROOT_KEYS, "the top level", None)?;
-    for (name, keys) in [("axis", AXIS_KEYS), ("cloud", CLOUD_KEYS), ("profile", PROFILE_KEYS), ("output", OUTPUT_KEYS)]
-    {
+    for (name, keys) in [
+        ("axis", AXIS_KEYS),
+        ("cloud", CLOUD_KEYS),
+        ("profile", PROFILE_KEYS),
+        ("output", OUTPUT_KEYS),
+        ("compare", COMPARE_KEYS),
+    ] {
         if let Some(toml::Value::Table(t)) = value.get(name) {
             check(t, keys, &format!("[{name}]"), Some(name))?;
         }
@@ -549,7 +591,31 @@ impl Survey {
             ortho_resolution_m: positive("output.ortho_resolution_m", ro.ortho_resolution_m.unwrap_or(0.001))?,
             flatten_illumination: ro.flatten_illumination.unwrap_or(false),
         };
-        Ok(Survey { path: path.to_path_buf(), dir, name: raw.name, cloud_files, profile, cameras, images, output })
+        let rc = raw.compare.unwrap_or_default();
+        let mut compare = Compare::default();
+        if let Some(r) = rc.normal_radius_m {
+            compare.m3c2.normal_radii_m = vec![positive("compare.normal_radius_m", r)?];
+        }
+        if let Some(r) = rc.cylinder_radius_m {
+            compare.m3c2.cylinder_radius_m = positive("compare.cylinder_radius_m", r)?;
+        }
+        if let Some(d) = rc.max_depth_m {
+            compare.m3c2.max_depth_m = positive("compare.max_depth_m", d)?;
+        }
+        if let Some(s) = rc.core_spacing_m {
+            compare.core_spacing_m = positive("compare.core_spacing_m", s)?;
+        }
+        Ok(Survey {
+            path: path.to_path_buf(),
+            dir,
+            name: raw.name,
+            cloud_files,
+            profile,
+            cameras,
+            images,
+            output,
+            compare,
+        })
     }
 }
 
@@ -593,6 +659,26 @@ mod tests {
         let ok = survey("[profile]\nsections_per_block = 3\n[output]\nformat = \"ply\"\n").unwrap();
         assert_eq!(ok.profile.sections_per_block, 3);
         assert_eq!(ok.output.format, CloudFormat::Ply);
+    }
+
+    #[test]
+    fn the_compare_table_is_optional_checked_and_defaults_to_m3c2s() {
+        let none = survey("").unwrap();
+        assert_eq!(none.compare, Compare::default());
+        assert_eq!(none.compare.m3c2.normal_radii_m, vec![0.1]);
+        assert_eq!((none.compare.m3c2.cylinder_radius_m, none.compare.m3c2.max_depth_m), (0.05, 0.3));
+        assert_eq!(none.compare.core_spacing_m, 0.1);
+        let set = survey("[compare]\nnormal_radius_m = 0.2\nmax_depth_m = 0.5\n").unwrap();
+        assert_eq!(set.compare.m3c2.normal_radii_m, vec![0.2]);
+        assert_eq!((set.compare.m3c2.cylinder_radius_m, set.compare.m3c2.max_depth_m), (0.05, 0.5));
+        let e = survey("[compare]\ncylinder_radius = 0.05\n").unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("line 5") && m.contains("[compare]") && m.contains("did you mean `cylinder_radius_m`"),
+            "{m}"
+        );
+        let e = survey("[compare]\ncore_spacing_m = 0\n").unwrap_err();
+        assert!(e.to_string().contains("compare.core_spacing_m"), "{e}");
     }
 
     #[test]

@@ -5,6 +5,7 @@
 
 pub mod accuracy;
 pub mod calibrate_stage;
+pub mod compare_stage;
 pub mod config;
 mod csv;
 mod error;

@@ -9,10 +9,6 @@ use crate::{calibrate_stage, profile_stage, recon_stage, Survey, SurveyError};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime};
-use tunnelrecon_cloud::read_all;
-use tunnelrecon_compare::c2c::{c2c, C2cParams};
-use tunnelrecon_compare::m3c2::{m3c2, subsample, Aggregate, M3c2Params, Orientation};
-use tunnelrecon_compare::summary::summarize;
 
 /// What happened to one stage.
 #[derive(Debug, Clone)]
@@ -162,12 +158,16 @@ pub fn run(
         Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
     })?;
     // the comparison samples the reconstruction from the sensors and the
-    // profile (see compare_blocks), against the MLS cloud
+    // profile (see compare_stage), against the MLS cloud
     let mut cmp_in: Vec<PathBuf> =
         survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
     cmp_in.push(out.join("profile.json"));
     cmp_in.extend(survey.cloud_files.iter().cloned());
-    step("compare", cmp_in, &mut || compare_blocks(survey, out, progress))?;
+    step("compare", cmp_in, &mut || {
+        crate::compare_stage::run(survey, out, &|k| {
+            progress(RunProgress { stage: "compare", item: &format!("block {k}"), done: 0, total: 0 })
+        })
+    })?;
     // the report: after any stage's record or a measurement changed
     let mut rep_in: Vec<PathBuf> = ["profile", "calibrate", "reconstruct", "ortho", "compare"]
         .iter()
@@ -183,70 +183,4 @@ pub fn run(
         reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });
     }
     Ok(reports)
-}
-
-/// Each block's stitched cloud against the MLS cloud cropped to the block:
-/// C2C (the paper's Fig. 11) and M3C2 with normals toward the block axis
-/// (Fig. 12), into DIR/compare/block-<k>.json.
-fn compare_blocks(
-    survey: &Survey,
-    out: &Path,
-    progress: &(dyn Fn(RunProgress) + Sync),
-) -> Result<Vec<PathBuf>, SurveyError> {
-    let blocks = crate::rundir::load_blocks(out)?;
-    let mut mls = Vec::new();
-    for f in &survey.cloud_files {
-        mls.extend(read_all(f)?.to_rows());
-    }
-    let mut outputs = Vec::new();
-    let mut with_images: Vec<usize> = survey.images.iter().map(|i| i.block).collect();
-    with_images.sort_unstable();
-    with_images.dedup();
-    for k in with_images {
-        let Some(g) = blocks.iter().find(|b| b.block == k) else { continue };
-        // the stitched reconstruction at ~1 cm for C2C (the MLS spacing is
-        // ~2 cm): sampled from the calibrated sensors, the same points as
-        // the block cloud's, without decoding ~10^9 points of it
-        progress(RunProgress { stage: "compare", item: &format!("block {k}"), done: 0, total: 0 });
-        let compared = crate::recon_stage::block_sample(survey, out, k, 0.01)?;
-        // the reconstruction's chainage range, and the MLS cloud cropped to it
-        let (c0, c1) = compared
-            .iter()
-            .map(|p| g.frame.chainage(*p))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), c| (l.min(c), h.max(c)));
-        let reference: Vec<[f64; 3]> =
-            mls.iter().copied().filter(|p| (c0..=c1).contains(&g.frame.chainage(*p))).collect();
-        let d = c2c(&reference, &compared, &C2cParams::default()).map_err(|e| SurveyError::Value {
-            path: out.join("compare"),
-            key: "compare".into(),
-            message: e.to_string(),
-        })?;
-        // core points on the reconstructed lining, every 10 cm (the MLS
-        // cloud also holds road and clutter, where the images see nothing)
-        let core = subsample(&compared, 0.1);
-        let p = M3c2Params {
-            normal_radii_m: vec![0.1],
-            cylinder_radius_m: 0.05,
-            max_depth_m: 0.3,
-            registration_error_m: 0.0,
-            orientation: Orientation::TowardAxis { point: g.frame.origin_world, direction: g.frame.axis },
-            aggregate: Aggregate::MeanStd,
-        };
-        let m = m3c2(&reference, &compared, &core, &p).map_err(|e| SurveyError::Value {
-            path: out.join("compare"),
-            key: "compare".into(),
-            message: e.to_string(),
-        })?;
-        let md: Vec<f64> = m.iter().map(|x| x.distance_m).collect();
-        let j = json!({
-            "block": k, "reference_points": reference.len(), "compared_points": compared.len(), "compared_sampling": "the stitched reconstruction from the calibrated sensors, every n-th pixel and scan line (~1 cm)", "chainage_from_m": c0, "chainage_to_m": c1,
-            "c2c": {"params": {"local_model": "nearest point", "compared_subsample_m": 0.01}, "summary": summarize(&d, 60)},
-            "m3c2": {"params": {"normal_radius_m": 0.1, "cylinder_radius_m": 0.05, "max_depth_m": 0.3, "core_points": "the reconstruction subsampled every 0.1 m", "core_spacing_m": 0.1, "orientation": "toward the block axis"},
-                "significant": m.iter().filter(|x| x.significant).count(), "summary": summarize(&md, 60)},
-        });
-        let f = out.join("compare").join(format!("block-{k:02}.json"));
-        write_atomic(&f, serde_json::to_string_pretty(&j).expect("json").as_bytes())?;
-        outputs.push(f);
-    }
-    Ok(outputs)
 }

@@ -1,0 +1,84 @@
+//! The `compare` stage: each block's stitched reconstruction against the
+//! MLS cloud cropped to it, C2C (the paper's Fig. 11) and M3C2 with normals
+//! toward the block axis (Fig. 12), into `DIR/compare/block-<k>.json`.
+//!
+//! The reconstruction is sampled from the calibrated sensors
+//! ([`crate::recon_stage::block_sample`], the block cloud's points at ~1 cm)
+//! rather than decoded from the block cloud: the same points, without
+//! reading ~10^9 of them. The M3C2 radii come from the `[compare]` table of
+//! survey.toml ([`crate::config::Compare`]).
+
+use crate::output::write_atomic;
+use crate::{Survey, SurveyError};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use tunnelrecon_cloud::read_all;
+use tunnelrecon_compare::c2c::{c2c, C2cParams};
+use tunnelrecon_compare::m3c2::{m3c2, subsample, M3c2Params, Orientation};
+use tunnelrecon_compare::summary::summarize;
+
+/// The spacing at which the reconstruction is sampled for C2C (m): finer
+/// than the MLS cloud's ~2 cm.
+const SAMPLE_SPACING_M: f64 = 0.01;
+
+/// Run `compare` for every block with images; `progress(block)` as each
+/// block starts. Returns the files written.
+///
+/// # Errors
+/// Unreadable clouds, a missing profile or sensor file, a comparison that
+/// fails (an empty cloud), writing.
+pub fn run(survey: &Survey, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<PathBuf>, SurveyError> {
+    let blocks = crate::rundir::load_blocks(out)?;
+    let mut mls = Vec::new();
+    for f in &survey.cloud_files {
+        mls.extend(read_all(f)?.to_rows());
+    }
+    let settings = &survey.compare;
+    let mut outputs = Vec::new();
+    let mut with_images: Vec<usize> = survey.images.iter().map(|i| i.block).collect();
+    with_images.sort_unstable();
+    with_images.dedup();
+    for k in with_images {
+        let Some(g) = blocks.iter().find(|b| b.block == k) else { continue };
+        progress(k);
+        let compared = crate::recon_stage::block_sample(survey, out, k, SAMPLE_SPACING_M)?;
+        // the reconstruction's chainage range, and the MLS cloud cropped to it
+        let (c0, c1) = compared
+            .iter()
+            .map(|p| g.frame.chainage(*p))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), c| (l.min(c), h.max(c)));
+        let reference: Vec<[f64; 3]> =
+            mls.iter().copied().filter(|p| (c0..=c1).contains(&g.frame.chainage(*p))).collect();
+        let failed = |e: tunnelrecon_compare::CompareError| SurveyError::Value {
+            path: out.join("compare"),
+            key: "compare".into(),
+            message: e.to_string(),
+        };
+        let d = c2c(&reference, &compared, &C2cParams::default()).map_err(failed)?;
+        // core points on the reconstructed lining (the MLS cloud also holds
+        // road and clutter, where the images see nothing)
+        let core = subsample(&compared, settings.core_spacing_m);
+        let p = M3c2Params {
+            orientation: Orientation::TowardAxis { point: g.frame.origin_world, direction: g.frame.axis },
+            ..settings.m3c2.clone()
+        };
+        let m = m3c2(&reference, &compared, &core, &p).map_err(failed)?;
+        let md: Vec<f64> = m.iter().map(|x| x.distance_m).collect();
+        let normal_radius_m = p.normal_radii_m.first().copied().unwrap_or(f64::NAN);
+        let j = json!({
+            "block": k, "reference_points": reference.len(), "compared_points": compared.len(), "compared_sampling": "the stitched reconstruction from the calibrated sensors, every n-th pixel and scan line (~1 cm)", "chainage_from_m": c0, "chainage_to_m": c1,
+            "c2c": {"params": {"local_model": "nearest point", "compared_subsample_m": SAMPLE_SPACING_M}, "summary": summarize(&d, 60)},
+            "m3c2": {"params": {"normal_radius_m": normal_radius_m, "cylinder_radius_m": p.cylinder_radius_m, "max_depth_m": p.max_depth_m, "core_points": format!("the reconstruction subsampled every {} m", settings.core_spacing_m), "core_spacing_m": settings.core_spacing_m, "orientation": "toward the block axis"},
+                "significant": m.iter().filter(|x| x.significant).count(), "summary": summarize(&md, 60)},
+        });
+        let f = out.join("compare").join(format!("block-{k:02}.json"));
+        let text = serde_json::to_string_pretty(&j).map_err(|e| SurveyError::Value {
+            path: f.clone(),
+            key: "compare".into(),
+            message: e.to_string(),
+        })?;
+        write_atomic(&f, text.as_bytes())?;
+        outputs.push(f);
+    }
+    Ok(outputs)
+}
