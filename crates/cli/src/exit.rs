@@ -10,14 +10,7 @@ use std::process::ExitCode;
 pub struct BadInput(pub String);
 
 fn is_bad_input(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.is::<BadInput>()
-            || c.is::<tunnelrecon_survey::SurveyError>()
-            || c.is::<tunnelrecon_cloud::CloudError>()
-            || c.is::<tunnelrecon_profile::ProfileError>()
-            || c.is::<tunnelrecon_geometry::GeometryError>()
-            || c.is::<tunnelrecon_sim::SimError>()
-    })
+    e.chain().any(|c| c.is::<BadInput>() || tunnelrecon_survey::is_bad_input(c) || c.is::<tunnelrecon_sim::SimError>())
 }
 
 /// Print the error chain on one line and pick the exit code.
@@ -44,7 +37,7 @@ pub fn report(e: &anyhow::Error) -> ExitCode {
 pub fn install_panic_hook() {
     std::panic::set_hook(Box::new(|info| {
         // a dependency's panic that tunnelrecon catches and reports as bad input
-        if tunnelrecon_core::guard::in_guarded_call() {
+        if tunnelrecon_survey::in_guarded_call() {
             return;
         }
         eprintln!("internal error (a bug in tunnelrecon, please report it): {info}");

@@ -72,6 +72,37 @@ pub enum SurveyError {
     /// The reconstruction failed.
     #[error(transparent)]
     Recon(#[from] tunnelrecon_recon::ReconError),
+    /// A comparison failed (an empty cloud, a parameter out of range).
+    #[error("{}: {source}", path.display())]
+    Compare {
+        /// the compared cloud
+        path: PathBuf,
+        /// the cause
+        source: tunnelrecon_compare::CompareError,
+    },
+    /// No M3C2 core point has points of both clouds in its cylinder.
+    #[error("no core point has points of both clouds in its cylinder (radius {cylinder_radius_m} m, depth {max_depth_m} m): the clouds do not overlap there, or the radii are too small")]
+    NoOverlap {
+        /// the cylinder radius (m)
+        cylinder_radius_m: f64,
+        /// the cylinder's half-length (m)
+        max_depth_m: f64,
+    },
+    /// A line or cross-section cannot be fitted to a file's points.
+    #[error("{}: {source}", path.display())]
+    Fit {
+        /// the points file
+        path: PathBuf,
+        /// the cause
+        source: tunnelrecon_geometry::GeometryError,
+    },
+    /// The points of a 3D cross-section lie in a horizontal plane, so no
+    /// vertical section plane can be found.
+    #[error("{}: the points lie in a horizontal plane; give x,y columns instead", path.display())]
+    HorizontalSection {
+        /// the points file
+        path: PathBuf,
+    },
     /// The profile stage failed.
     #[error("{}: {source}", survey.display())]
     Profile {

@@ -5,10 +5,12 @@
 
 pub mod accuracy;
 pub mod calibrate_stage;
+pub mod compare_files;
 pub mod compare_stage;
 pub mod config;
 mod csv;
 mod error;
+pub mod fit_section;
 pub mod mapping;
 pub mod measure_stage;
 pub mod output;
@@ -17,7 +19,24 @@ pub mod recon_stage;
 pub mod report_stage;
 pub mod run_stage;
 pub mod rundir;
+pub mod sor_file;
 pub mod targets;
 
+pub use compare_files::compare_files;
 pub use config::{Camera, Image, Output, Survey};
 pub use error::SurveyError;
+pub use fit_section::fit_section_file;
+
+/// Whether `e` is bad input (the user's to fix, exit code 2): an error of
+/// this crate or of a library it calls whose errors all name a file, key
+/// or value. Callers walk an error's chain with it.
+pub fn is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
+    e.is::<SurveyError>()
+        || e.is::<tunnelrecon_cloud::CloudError>()
+        || e.is::<tunnelrecon_profile::ProfileError>()
+        || e.is::<tunnelrecon_geometry::GeometryError>()
+}
+
+/// Whether this thread is inside a guarded call of a decoder whose panic
+/// is reported as bad input (for a panic hook that stays quiet then).
+pub use tunnelrecon_core::guard::in_guarded_call;

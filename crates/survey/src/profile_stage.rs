@@ -5,7 +5,10 @@ use crate::output::{ensure_dir, write_atomic};
 use crate::{Survey, SurveyError};
 use std::fmt::Write;
 use std::path::Path;
-use tunnelrecon_profile::{fit_profiles, FileSource, ProfileResult, Progress};
+use tunnelrecon_profile::{fit_profiles, FileSource, ProfileResult};
+
+/// The profile stage's progress (reading passes, fitting iterations).
+pub use tunnelrecon_profile::Progress;
 
 /// Run the profile stage of a survey into `out_dir`.
 ///

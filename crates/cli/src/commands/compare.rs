@@ -1,12 +1,10 @@
 use crate::exit::BadInput;
 use anyhow::Result;
 use std::path::PathBuf;
-use std::time::Instant;
-use tunnelrecon_cloud::{create, read_all, ExtraDim, ExtraType, PointChunk, WriteOptions};
-use tunnelrecon_compare::c2c::{c2c, C2cParams, LocalModel};
-use tunnelrecon_compare::m3c2::{m3c2, subsample, Aggregate, M3c2Params, Orientation};
-use tunnelrecon_compare::summary::summarize;
-use tunnelrecon_geometry::line_fit::fit_line;
+use tunnelrecon_survey::compare_files::{
+    compare_files, Aggregate, C2cParams, CompareFiles, CorePoints, LocalModel, M3c2Params, Method as FileMethod,
+    NormalsToward, DEFAULT_CORE_SPACING_M,
+};
 
 /// Distances between two clouds: C2C (CloudCompare's) or M3C2 (Lague et al. 2013)
 ///
@@ -46,20 +44,20 @@ pub struct Args {
     #[arg(long)]
     core_points: Option<PathBuf>,
     /// M3C2: spacing of the default core points (m)
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = DEFAULT_CORE_SPACING_M)]
     core_spacing: f64,
     /// M3C2: radius of the normal estimation (m); several, comma-separated,
     /// for multi-scale normals (per core point the most planar radius)
-    #[arg(long, value_delimiter = ',', default_value = "0.1")]
+    #[arg(long, value_delimiter = ',', default_values_t = M3c2Params::default().normal_radii_m)]
     normal_radius: Vec<f64>,
     /// M3C2: radius of the projection cylinder (m)
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = M3c2Params::default().cylinder_radius_m)]
     cylinder_radius: f64,
     /// M3C2: half-length of the cylinder along the normal (m)
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = M3c2Params::default().max_depth_m)]
     max_depth: f64,
     /// M3C2: registration error added to the level of detection (m)
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = M3c2Params::default().registration_error_m)]
     registration_error: f64,
     /// M3C2: orient normals toward the axis of this profile.json
     #[arg(long)]
@@ -85,41 +83,17 @@ enum AggregateArg {
 }
 
 pub fn run(a: Args, quiet: bool) -> Result<()> {
-    let t0 = Instant::now();
-    let reference = read_all(&a.reference)?.to_rows();
-    let compared_chunk = read_all(&a.compared)?;
-    let compared = compared_chunk.to_rows();
-    let t_read = t0.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let t_compute;
-    let (values, params) = match a.method {
-        Method::C2c => {
-            let model = match a.plane_k {
+    let method = match a.method {
+        Method::C2c => FileMethod::C2c(C2cParams {
+            model: match a.plane_k {
                 Some(k) => LocalModel::Plane { k },
                 None => LocalModel::None,
-            };
-            let d = c2c(&reference, &compared, &C2cParams { model, max_distance_m: a.max_distance })
-                .map_err(|e| BadInput(e.to_string()))?;
-            t_compute = t.elapsed().as_secs_f64();
-            let t_w = Instant::now();
-            let mut w = create(
-                &a.out,
-                WriteOptions {
-                    extras: vec![ExtraDim::new("c2c_distance", ExtraType::F64, "C2C distance (m)")],
-                    ..Default::default()
-                },
-            )?;
-            w.write(&compared_chunk, &[&d])?;
-            w.finish()?;
-            tracing::info!("wrote {} in {:.1} s", a.out.display(), t_w.elapsed().as_secs_f64());
-            (
-                d,
-                serde_json::json!({"method": "c2c", "local_model": a.plane_k.map(|k| format!("least-squares plane of {k} neighbours")).unwrap_or("nearest point".into()), "max_distance_m": a.max_distance}),
-            )
-        }
+            },
+            max_distance_m: a.max_distance,
+        }),
         Method::M3c2 => {
-            let core = match &a.core_points {
-                Some(p) => read_all(p)?.to_rows(),
+            let core = match a.core_points {
+                Some(p) => CorePoints::File(p),
                 None => {
                     if !(a.core_spacing > 0.0) {
                         return Err(BadInput(format!(
@@ -128,108 +102,36 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                         ))
                         .into());
                     }
-                    subsample(&reference, a.core_spacing)
+                    CorePoints::Spacing(a.core_spacing)
                 }
             };
-            let orientation = if let Some(v) = &a.orient_toward {
+            let toward = if let Some(v) = &a.orient_toward {
                 if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
                     return Err(BadInput(format!("--orient-toward needs X,Y,Z (three numbers), got {v:?}")).into());
                 }
-                Orientation::TowardPoint([v[0], v[1], v[2]])
-            } else if let Some(p) = &a.profile {
-                let text = std::fs::read_to_string(p).map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
-                let j: serde_json::Value = serde_json::from_str(&text)
-                    .map_err(|e| BadInput(format!("{}: not a profile.json: {e}", p.display())))?;
-                let v3 = |v: &serde_json::Value| -> Option<[f64; 3]> {
-                    Some([v[0].as_f64()?, v[1].as_f64()?, v[2].as_f64()?])
-                };
-                match (v3(&j["axis"]["origin_world"]), v3(&j["axis"]["axis"])) {
-                    (Some(point), Some(direction)) => Orientation::TowardAxis { point, direction },
-                    _ => return Err(BadInput(format!("{}: no axis.origin_world / axis.axis", p.display())).into()),
-                }
+                NormalsToward::Point([v[0], v[1], v[2]])
+            } else if let Some(p) = a.profile {
+                NormalsToward::ProfileAxis(p)
             } else {
-                let l = fit_line(&reference).map_err(|e| BadInput(format!("{}: {e}", a.reference.display())))?;
-                Orientation::TowardAxis { point: l.point, direction: l.direction }
+                NormalsToward::ReferenceLine
             };
-            let p = M3c2Params {
-                normal_radii_m: a.normal_radius.clone(),
+            let params = M3c2Params {
+                normal_radii_m: a.normal_radius,
                 cylinder_radius_m: a.cylinder_radius,
                 max_depth_m: a.max_depth,
                 registration_error_m: a.registration_error,
-                orientation,
                 aggregate: match a.aggregate {
                     AggregateArg::Mean => Aggregate::MeanStd,
                     AggregateArg::Median => Aggregate::MedianIqr,
                 },
+                ..M3c2Params::default()
             };
-            let t_alg = Instant::now();
-            let r = m3c2(&reference, &compared, &core, &p).map_err(|e| BadInput(e.to_string()))?;
-            t_compute = t_alg.elapsed().as_secs_f64();
-            if r.iter().all(|x| x.distance_m.is_nan()) {
-                return Err(BadInput(format!(
-                    "no core point has points of both clouds in its cylinder (radius {} m, depth {} m): the clouds do not overlap there, or the radii are too small",
-                    a.cylinder_radius, a.max_depth
-                ))
-                .into());
-            }
-            let mut chunk = PointChunk::default();
-            for c in &core {
-                chunk.push(*c, 0);
-            }
-            let col = |f: &dyn Fn(&tunnelrecon_compare::m3c2::M3c2Point) -> f64| r.iter().map(f).collect::<Vec<f64>>();
-            let cols = [
-                col(&|x| x.distance_m),
-                col(&|x| x.lod95_m),
-                col(&|x| x.n1 as f64),
-                col(&|x| x.n2 as f64),
-                col(&|x| x.normal[0]),
-                col(&|x| x.normal[1]),
-                col(&|x| x.normal[2]),
-                col(&|x| x.significant as u8 as f64),
-                col(&|x| x.normal_radius_m),
-            ];
-            let extras = vec![
-                ExtraDim::new("m3c2_distance", ExtraType::F64, "M3C2 distance (m)"),
-                ExtraDim::new("lod95", ExtraType::F64, "level of detection 95% (m)"),
-                ExtraDim::new("n1", ExtraType::U32, "reference points in cylinder"),
-                ExtraDim::new("n2", ExtraType::U32, "compared points in cylinder"),
-                ExtraDim::new("nx", ExtraType::F32, "normal x"),
-                ExtraDim::new("ny", ExtraType::F32, "normal y"),
-                ExtraDim::new("nz", ExtraType::F32, "normal z"),
-                ExtraDim::new("significant", ExtraType::U8, "|distance| > lod95"),
-                ExtraDim::new("normal_radius", ExtraType::F32, "normal radius used (m)"),
-            ];
-            let mut w = create(&a.out, WriteOptions { extras, ..Default::default() })?;
-            let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
-            w.write(&chunk, &refs)?;
-            w.finish()?;
-            let significant = r.iter().filter(|x| x.significant).count();
-            (
-                cols[0].clone(),
-                serde_json::json!({"method": "m3c2", "core_points": core.len(), "normal_radii_m": a.normal_radius, "cylinder_radius_m": a.cylinder_radius, "max_depth_m": a.max_depth, "registration_error_m": a.registration_error,
-                    "aggregate": match a.aggregate { AggregateArg::Mean => "mean/std", AggregateArg::Median => "median/iqr" }, "significant": significant,
-                    "radii_note": "radii; CloudCompare's dialog uses diameters (2x)"}),
-            )
+            FileMethod::M3c2 { params, core, toward }
         }
     };
-    let t_write = t.elapsed().as_secs_f64() - t_compute;
-    let s = summarize(&values, 60);
-    if let Some(rp) = &a.report {
-        let j = serde_json::json!({"reference": a.reference, "compared": a.compared, "params": params, "summary": s, "timing_s": {"read": t_read, "compute": t_compute, "write_and_core_points": t_write}, "n_reference": reference.len(), "n_compared": compared.len()});
-        tunnelrecon_survey::output::write_atomic(rp, serde_json::to_string_pretty(&j)?.as_bytes())?;
-        let comps: Vec<(f64, f64, f64)> = s
-            .mixture
-            .as_ref()
-            .map(|m| m.components.iter().map(|c| (c.weight, c.mean, c.sigma)).collect())
-            .unwrap_or_default();
-        let svg = tunnelrecon_report::distance_figure(
-            &format!("{} distances, {} values", params["method"].as_str().unwrap_or(""), s.n),
-            &s.histogram_edges_m,
-            &s.histogram_counts,
-            &comps,
-        );
-        tunnelrecon_survey::output::write_atomic(&rp.with_extension("svg"), svg.as_bytes())?;
-    }
+    let job = CompareFiles { reference: a.reference, compared: a.compared, out: a.out, report: a.report, method };
+    let r = compare_files(&job)?;
+    let s = &r.summary;
     if !quiet {
         println!(
             "{} values ({} without data): mean {:.2} mm, std {:.2} mm, median {:.2} mm, p95 |d| {:.2} mm, max |d| {:.2} mm; {:.2} s reading, {:.2} s computing",
@@ -240,8 +142,8 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             s.median_m * 1e3,
             s.p95_abs_m * 1e3,
             s.max_abs_m * 1e3,
-            t_read,
-            t_compute
+            r.timing.read,
+            r.timing.compute
         );
         if let Some(m) = &s.mixture {
             for (k, c) in m.components.iter().enumerate() {

@@ -1,8 +1,8 @@
 use crate::progress::bar;
 use anyhow::Result;
 use std::path::PathBuf;
-use tunnelrecon_profile::Progress;
-use tunnelrecon_survey::{profile_stage, Survey};
+use tunnelrecon_survey::profile_stage::{self, Progress};
+use tunnelrecon_survey::Survey;
 
 /// Fit the tunnel's cross-sections: axis, slices, robust ellipses (paper 2.1, 4.1)
 ///

@@ -2,8 +2,7 @@ use crate::exit::BadInput;
 use crate::progress::bar;
 use anyhow::Result;
 use std::path::PathBuf;
-use tunnelrecon_cloud::sor::{sor, SorParams};
-use tunnelrecon_cloud::{create, read_all, WriteOptions};
+use tunnelrecon_survey::sor_file::{sor_file, SorParams, SorStep};
 
 /// Statistical Outlier Removal, as CloudCompare's SOR filter
 ///
@@ -32,24 +31,19 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         return Err(BadInput(format!("--sigma {} must be a non-negative number", a.sigma)).into());
     }
     let pb = bar(quiet, None, "sor");
-    pb.set_message("reading");
-    let mut cloud = read_all(&a.input)?;
-    pb.set_message(format!("{} points: neighbours", cloud.len()));
-    let (keep, thr) = sor(&cloud.to_rows(), &SorParams { k: a.k, n_sigma: a.sigma });
-    let n_in = cloud.len();
-    cloud.retain_mask(&keep);
-    pb.set_message("writing");
-    let mut w = create(&a.output, WriteOptions::default())?;
-    w.write(&cloud, &[])?;
-    w.finish()?;
+    let r = sor_file(&a.input, &a.output, &SorParams { k: a.k, n_sigma: a.sigma }, &|step| match step {
+        SorStep::Reading => pb.set_message("reading"),
+        SorStep::Neighbours(n) => pb.set_message(format!("{n} points: neighbours")),
+        SorStep::Writing => pb.set_message("writing"),
+    })?;
     pb.finish_and_clear();
     if !quiet {
         println!(
             "kept {} of {} points (removed {}; threshold {:.4} m); wrote {}",
-            cloud.len(),
-            n_in,
-            n_in - cloud.len(),
-            thr,
+            r.n_kept,
+            r.n_in,
+            r.n_in - r.n_kept,
+            r.threshold_m,
             a.output.display()
         );
     }

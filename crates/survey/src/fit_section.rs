@@ -1,0 +1,192 @@
+//! One cross-section fitted from a points file (the `fit-ellipse` command).
+//!
+//! A file of 2D points (x, y; or 3D points all at one z) is fitted as it is.
+//! 3D points off one plane are a section cut at any angle: they are
+//! projected onto their best-fit plane (PCA: the normal is the smallest
+//! axis, turned to point toward +x, then +y), in the frame whose x is
+//! horizontal and y up ([`BlockFrame`] with the normal as its axis), and the
+//! fitted centre is given back in world coordinates. The fitter: the robust
+//! fit (RANSAC then M-estimation, [`robust::fit`]) rejects clutter from 50
+//! points on; fewer points, or `plain`, get the orthogonal-distance fit of
+//! all points (Ahn 2001, [`odf::fit`]) started from Halir-Flusser.
+
+use crate::SurveyError;
+use serde::Serialize;
+use std::path::Path;
+use tunnelrecon_cloud::read_all;
+use tunnelrecon_geometry::line_fit::pca;
+use tunnelrecon_geometry::odf::{self, OdfParams};
+use tunnelrecon_geometry::robust::{self, RobustParams};
+use tunnelrecon_geometry::{halir_flusser, BlockFrame, P2, P3};
+
+/// The fewest points for which [`fit_section_file`] uses the robust fit.
+pub const ROBUST_MIN_POINTS: usize = 50;
+
+/// How [`fit_section_file`] fits.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FitSectionParams {
+    /// only points within this angular sector about the centre (degrees,
+    /// ccw from +x, FROM and TO), robust fit only; default all
+    pub sector_deg: Option<[f64; 2]>,
+    /// always the plain orthogonal-distance fit of all points; default off
+    pub plain: bool,
+}
+
+/// Standard deviations of the five ellipse parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EllipseStd {
+    /// centre x (m)
+    pub x0_m: f64,
+    /// centre y (m)
+    pub y0_m: f64,
+    /// semi-axis a (m)
+    pub a_m: f64,
+    /// semi-axis b (m)
+    pub b_m: f64,
+    /// rotation (rad)
+    pub phi_rad: f64,
+}
+
+/// The fitted section.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SectionFitReport {
+    /// semi-axis a (m)
+    pub a_m: f64,
+    /// semi-axis b (m)
+    pub b_m: f64,
+    /// rotation of a from the section's x (rad)
+    pub phi_rad: f64,
+    /// centre x (m, section coordinates)
+    pub x0_m: f64,
+    /// centre y (m, section coordinates)
+    pub y0_m: f64,
+    /// rms orthogonal distance of the inliers (m)
+    pub rms_m: f64,
+    /// mean squared orthogonal distance (m^2)
+    pub mse_m2: f64,
+    /// mean radial error (%)
+    pub radial_error_pct: f64,
+    /// points fitted
+    pub n_points: usize,
+    /// inliers among them
+    pub n_inliers: usize,
+    /// "robust" or "orthogonal"
+    pub method: &'static str,
+    /// standard deviations of the parameters
+    pub std: EllipseStd,
+    /// the centre in world coordinates, for 3D input
+    pub center_world: Option<P3>,
+}
+
+fn std_of(s: [f64; 5]) -> EllipseStd {
+    EllipseStd { x0_m: s[0], y0_m: s[1], a_m: s[2], b_m: s[3], phi_rad: s[4] }
+}
+
+/// Fit one cross-section from the points of `path` (CSV/XYZ of x,y or
+/// x,y,z; PLY), as the module doc says.
+///
+/// # Errors
+/// An unreadable file, no points, 3D points in a horizontal plane, a fit
+/// that fails (collinear points, too few points, no convergence).
+pub fn fit_section_file(path: &Path, params: &FitSectionParams) -> Result<SectionFitReport, SurveyError> {
+    let fit_err = |source| SurveyError::Fit { path: path.to_path_buf(), source };
+    let cloud = read_all(path)?;
+    let flat = cloud.z.iter().all(|z| (*z - cloud.z[0]).abs() < 1e-9);
+    let (xy, world_from_section): (Vec<P2>, Option<BlockFrame>) = if flat {
+        ((0..cloud.len()).map(|i| [cloud.x[i], cloud.y[i]]).collect(), None)
+    } else {
+        let rows = cloud.to_rows();
+        let p = pca(rows.iter().copied())
+            .ok_or_else(|| fit_err(tunnelrecon_geometry::GeometryError::TooFewPoints { n: 0, min: 5 }))?;
+        let (c, normal) = (p.centroid, p.normal());
+        let normal = if normal[0] < 0.0 || (normal[0] == 0.0 && normal[1] < 0.0) { normal.map(|v| -v) } else { normal };
+        let f =
+            BlockFrame::new(c, normal, 0.0).map_err(|_| SurveyError::HorizontalSection { path: path.to_path_buf() })?;
+        (
+            rows.iter()
+                .map(|p| {
+                    let l = f.block_from_world(*p);
+                    [l[0], l[2]]
+                })
+                .collect(),
+            Some(f),
+        )
+    };
+    if xy.len() >= ROBUST_MIN_POINTS && !params.plain {
+        let rp = RobustParams { sector_deg: params.sector_deg, ..Default::default() };
+        let f = robust::fit(&xy, &rp).map_err(fit_err)?;
+        let e = f.ellipse;
+        Ok(SectionFitReport {
+            a_m: e.a_m,
+            b_m: e.b_m,
+            phi_rad: e.phi_rad,
+            x0_m: e.x0_m,
+            y0_m: e.y0_m,
+            rms_m: f.rms_m,
+            mse_m2: f.mse_m2,
+            radial_error_pct: f.radial_error_pct,
+            n_points: f.n_points,
+            n_inliers: f.n_inliers,
+            method: "robust",
+            std: std_of(f.std),
+            center_world: world_from_section.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
+        })
+    } else {
+        let start = halir_flusser::fit(&xy).map_err(fit_err)?;
+        let f = odf::fit(&xy, None, start, &OdfParams::default()).map_err(fit_err)?;
+        let e = f.ellipse;
+        let rad = xy.iter().map(|p| e.radial_error_pct(*p)).sum::<f64>() / xy.len() as f64;
+        Ok(SectionFitReport {
+            a_m: e.a_m,
+            b_m: e.b_m,
+            phi_rad: e.phi_rad,
+            x0_m: e.x0_m,
+            y0_m: e.y0_m,
+            rms_m: f.mse_m2.sqrt(),
+            mse_m2: f.mse_m2,
+            radial_error_pct: rad,
+            n_points: xy.len(),
+            n_inliers: xy.len(),
+            method: "orthogonal",
+            std: std_of(f.std),
+            center_world: world_from_section.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tilted_3d_section_is_fitted_in_its_plane_with_its_centre_in_world() {
+        // a circle of radius 5 m about (100, 200, 50), in the vertical plane
+        // whose normal points along (0.6, 0.8, 0): the oracle is the circle
+        let dir = std::env::temp_dir().join(format!("tr-fit-section-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("section.xyz");
+        let (c, right) = ([100.0, 200.0, 50.0], [0.8, -0.6, 0.0]);
+        let mut s = String::new();
+        for k in 0..200 {
+            let t = k as f64 * std::f64::consts::TAU / 200.0;
+            let (x, y) = (5.0 * t.cos(), 5.0 * t.sin());
+            s.push_str(&format!("{} {} {}\n", c[0] + right[0] * x, c[1] + right[1] * x, c[2] + y));
+        }
+        std::fs::write(&f, s).unwrap();
+        let r = fit_section_file(&f, &FitSectionParams::default()).unwrap();
+        assert_eq!((r.method, r.n_points), ("robust", 200));
+        assert!((r.a_m - 5.0).abs() < 1e-6 && (r.b_m - 5.0).abs() < 1e-6, "{r:?}");
+        let w = r.center_world.unwrap();
+        assert!((0..3).all(|k| (w[k] - c[k]).abs() < 1e-6), "{w:?}");
+        // the plain fit of the same points: the same circle
+        let p = fit_section_file(&f, &FitSectionParams { plain: true, ..Default::default() }).unwrap();
+        assert_eq!(p.method, "orthogonal");
+        assert!((p.a_m - 5.0).abs() < 1e-6 && p.rms_m < 1e-6, "{p:?}");
+        // the same circle lying flat at one height is 2D input: no world centre
+        std::fs::write(&f, "0 5 1\n5 0 1\n0 -5 1\n-5 0 1\n3 4 1\n-3 -4 1\n").unwrap();
+        let flat = fit_section_file(&f, &FitSectionParams::default()).unwrap();
+        assert_eq!((flat.method, flat.center_world), ("orthogonal", None));
+        assert!((flat.a_m - 5.0).abs() < 1e-6 && flat.x0_m.abs() < 1e-6, "{flat:?}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
