@@ -21,6 +21,7 @@ use tunnelrecon_compare::m3c2::{m3c2, subsample, M3c2Point, Orientation};
 use tunnelrecon_compare::summary::summarize;
 use tunnelrecon_geometry::line_fit::fit_line;
 use tunnelrecon_geometry::P3;
+use tunnelrecon_rundir::ProfileRecord;
 
 // the parameter and result types of the comparison, for the callers
 pub use tunnelrecon_compare::c2c::{C2cParams, LocalModel};
@@ -111,14 +112,8 @@ fn local_model_name(m: LocalModel) -> String {
 
 /// The tunnel axis of a run's profile.json.
 fn profile_axis(p: &Path) -> Result<Orientation, SurveyError> {
-    let bad = |message: String| SurveyError::Value { path: p.to_path_buf(), key: "axis".into(), message };
-    let text = std::fs::read_to_string(p).map_err(|source| SurveyError::Read { path: p.to_path_buf(), source })?;
-    let j: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("not a profile.json: {e}")))?;
-    let v3 = |v: &serde_json::Value| -> Option<[f64; 3]> { Some([v[0].as_f64()?, v[1].as_f64()?, v[2].as_f64()?]) };
-    match (v3(&j["axis"]["origin_world"]), v3(&j["axis"]["axis"])) {
-        (Some(point), Some(direction)) => Ok(Orientation::TowardAxis { point, direction }),
-        _ => Err(bad("no axis.origin_world / axis.axis".into())),
-    }
+    let r: ProfileRecord = tunnelrecon_rundir::read_json(p, "profile.json")?;
+    Ok(Orientation::TowardAxis { point: r.axis.origin_world, direction: r.axis.axis })
 }
 
 /// Compare two cloud files (see the module doc); write the output cloud

@@ -8,14 +8,13 @@
 //! reading ~10^9 of them. The M3C2 radii come from the `[compare]` table of
 //! survey.toml ([`crate::config::Compare`]).
 
-use crate::output::write_atomic;
 use crate::{Survey, SurveyError};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 use tunnelrecon_cloud::read_all;
 use tunnelrecon_compare::c2c::{c2c, C2cParams};
 use tunnelrecon_compare::m3c2::{m3c2, subsample, M3c2Params, Orientation};
 use tunnelrecon_compare::summary::summarize;
+use tunnelrecon_rundir::{C2cRecord, C2cSettings, CompareRecord, M3c2Record, M3c2Settings, RunDir, SCHEMA_VERSION};
 
 /// The spacing at which the reconstruction is sampled for C2C (m): finer
 /// than the MLS cloud's ~2 cm.
@@ -65,19 +64,33 @@ pub fn run(survey: &Survey, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Re
         let m = m3c2(&reference, &compared, &core, &p).map_err(failed)?;
         let md: Vec<f64> = m.iter().map(|x| x.distance_m).collect();
         let normal_radius_m = p.normal_radii_m.first().copied().unwrap_or(f64::NAN);
-        let j = json!({
-            "block": k, "reference_points": reference.len(), "compared_points": compared.len(), "compared_sampling": "the stitched reconstruction from the calibrated sensors, every n-th pixel and scan line (~1 cm)", "chainage_from_m": c0, "chainage_to_m": c1,
-            "c2c": {"params": {"local_model": "nearest point", "compared_subsample_m": SAMPLE_SPACING_M}, "summary": summarize(&d, 60)},
-            "m3c2": {"params": {"normal_radius_m": normal_radius_m, "cylinder_radius_m": p.cylinder_radius_m, "max_depth_m": p.max_depth_m, "core_points": format!("the reconstruction subsampled every {} m", settings.core_spacing_m), "core_spacing_m": settings.core_spacing_m, "orientation": "toward the block axis"},
-                "significant": m.iter().filter(|x| x.significant).count(), "summary": summarize(&md, 60)},
-        });
-        let f = out.join("compare").join(format!("block-{k:02}.json"));
-        let text = serde_json::to_string_pretty(&j).map_err(|e| SurveyError::Value {
-            path: f.clone(),
-            key: "compare".into(),
-            message: e.to_string(),
-        })?;
-        write_atomic(&f, text.as_bytes())?;
+        let record = CompareRecord {
+            schema_version: SCHEMA_VERSION,
+            block: k,
+            reference_points: reference.len(),
+            compared_points: compared.len(),
+            compared_sampling:
+                "the stitched reconstruction from the calibrated sensors, every n-th pixel and scan line (~1 cm)".into(),
+            chainage_from_m: c0,
+            chainage_to_m: c1,
+            c2c: C2cRecord {
+                params: C2cSettings { local_model: "nearest point".into(), compared_subsample_m: SAMPLE_SPACING_M },
+                summary: summarize(&d, 60),
+            },
+            m3c2: M3c2Record {
+                params: M3c2Settings {
+                    normal_radius_m,
+                    cylinder_radius_m: p.cylinder_radius_m,
+                    max_depth_m: p.max_depth_m,
+                    core_points: format!("the reconstruction subsampled every {} m", settings.core_spacing_m),
+                    core_spacing_m: settings.core_spacing_m,
+                    orientation: "toward the block axis".into(),
+                },
+                significant: m.iter().filter(|x| x.significant).count(),
+                summary: summarize(&md, 60),
+            },
+        };
+        let f = RunDir::new(out).save_compare(&record)?;
         outputs.push(f);
     }
     Ok(outputs)

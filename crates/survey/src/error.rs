@@ -103,6 +103,9 @@ pub enum SurveyError {
         /// the points file
         path: PathBuf,
     },
+    /// A run-folder record is missing, unreadable, malformed or newer.
+    #[error(transparent)]
+    RunDir(#[from] tunnelrecon_rundir::RunDirError),
     /// The profile stage failed.
     #[error("{}: {source}", survey.display())]
     Profile {
