@@ -1,8 +1,10 @@
 //! Figures and tables of the inspection report, as self-contained SVG
 //! (no fonts, no scripts, no network): the section figure of the paper's
-//! Fig. 7 and the continuity figure of its Fig. 13.
+//! Fig. 7 and the continuity figure of its Fig. 13; and the HTML report
+//! that shows them with the run's tables and records ([`html`]).
 
 mod figures;
+pub mod html;
 pub mod svg;
 
 pub use figures::{calibration_figure, continuity_figure, distance_figure, section_figure, CalibrationFigure};

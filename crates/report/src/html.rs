@@ -1,0 +1,407 @@
+//! The inspection report: one self-contained HTML page (inline SVG, the
+//! orthophoto previews as `data:` PNG, no script, no network) with what an
+//! inspection file needs: the sections (the paper's Table 1, Fig. 7,
+//! Fig. 13), the calibration (Table 2 with check RMSE and the residuals),
+//! the comparison with the LiDAR cloud (Fig. 12b), the orthophoto previews,
+//! the measurements, and where the run came from.
+//!
+//! [`render`] is a pure function of a [`Report`]: the caller (the survey's
+//! report stage) gathers the run folder's files and records into it. Only
+//! the line marked `generated` depends on [`Report::generated_unix_s`], so
+//! two runs of the same survey differ in that line alone.
+
+use crate::svg::escape;
+use base64::Engine as _;
+use std::fmt::Write as _;
+use tunnelrecon_compare::summary::Summary;
+use tunnelrecon_rundir::CompareRecord;
+
+/// A file shown in the report: its name and its contents.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Named<T> {
+    /// the file name (shown as a caption)
+    pub name: String,
+    /// its contents
+    pub content: T,
+}
+
+/// One folder of `measure` outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurements {
+    /// the folder's name
+    pub name: String,
+    /// its polylines.csv, if readable
+    pub polylines_csv: Option<String>,
+    /// its squares.csv, if there is one
+    pub squares_csv: Option<String>,
+}
+
+/// One input of the run, with its size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputFile {
+    /// the path, as shown
+    pub path: String,
+    /// bytes, `None` when the file is missing
+    pub bytes: Option<u64>,
+}
+
+/// One finished stage of the run, as its record says.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StageStamp {
+    /// the stage
+    pub stage: String,
+    /// its settings hash
+    pub settings: String,
+    /// the tunnelrecon version that ran it
+    pub tool_version: String,
+}
+
+/// Everything the report shows. The CSV texts are shown as tables; the SVG
+/// texts are inlined without their XML declaration (one that holds no
+/// `<svg` is left out).
+#[derive(Debug, Clone, Default)]
+pub struct Report {
+    /// the survey's name
+    pub survey_name: String,
+    /// survey.toml's path, as shown
+    pub survey_file: String,
+    /// when the report was made (Unix time, s)
+    pub generated_unix_s: i64,
+    /// the tunnelrecon version making it
+    pub tool_version: String,
+    /// DIR/sections.csv
+    pub sections_csv: String,
+    /// DIR/blocks.csv
+    pub blocks_csv: Option<String>,
+    /// section figures (SVG) to show
+    pub section_figures: Vec<Named<String>>,
+    /// the continuity figure (SVG)
+    pub continuity_svg: Option<String>,
+    /// DIR/calibration.csv; `None` before calibration
+    pub calibration_csv: Option<String>,
+    /// the calibration figures (SVG)
+    pub calibration_figures: Vec<String>,
+    /// the comparison records, by block
+    pub compare: Vec<CompareRecord>,
+    /// the orthophoto previews (PNG bytes)
+    pub ortho_previews: Vec<Named<Vec<u8>>>,
+    /// the `measure` output folders
+    pub measurements: Vec<Measurements>,
+    /// the run's inputs
+    pub inputs: Vec<InputFile>,
+    /// the finished stages
+    pub stages: Vec<StageStamp>,
+    /// survey.toml's text, if readable
+    pub survey_toml: Option<String>,
+}
+
+/// An SVG file's text as inline markup (without an XML declaration).
+fn inline_svg(s: &str) -> Option<&str> {
+    let start = s.find("<svg")?;
+    Some(&s[start..])
+}
+
+/// A CSV text as an HTML table, `cols` the columns to show (all if empty).
+fn csv_table(text: &str, cols: &[&str]) -> String {
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let Some(header) = lines.next() else { return String::new() };
+    let h: Vec<&str> = header.split(',').collect();
+    let idx: Vec<usize> = if cols.is_empty() {
+        (0..h.len()).collect()
+    } else {
+        cols.iter().filter_map(|c| h.iter().position(|x| x == c)).collect()
+    };
+    let mut s = String::from("<table><thead><tr>");
+    for &k in &idx {
+        let _ = write!(s, "<th>{}</th>", escape(h[k]));
+    }
+    s.push_str("</tr></thead><tbody>");
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        s.push_str("<tr>");
+        for &k in &idx {
+            let _ = write!(s, "<td>{}</td>", escape(f.get(k).copied().unwrap_or("")));
+        }
+        s.push_str("</tr>");
+    }
+    s.push_str("</tbody></table>");
+    s
+}
+
+/// UTC `YYYY-MM-DD hh:mm:ss UTC` of a Unix time; the epoch for a time
+/// outside the calendar the `time` crate knows.
+pub fn utc(unix_s: i64) -> String {
+    let t = time::OffsetDateTime::from_unix_timestamp(unix_s).unwrap_or(time::OffsetDateTime::UNIX_EPOCH);
+    format!(
+        "{:04}-{:02}-{:02} {:02}:{:02}:{:02} UTC",
+        t.year(),
+        u8::from(t.month()),
+        t.day(),
+        t.hour(),
+        t.minute(),
+        t.second()
+    )
+}
+
+fn stats_row(name: &str, s: &Summary) -> String {
+    let mm = |v: f64| if v.is_finite() { format!("{:.2}", v * 1e3) } else { String::new() };
+    let comps = s
+        .mixture
+        .as_ref()
+        .map(|m| {
+            m.components
+                .iter()
+                .enumerate()
+                .map(|(j, x)| {
+                    format!(
+                        "D{}: w {:.2}, &mu; {:.1} mm, &sigma; {:.1} mm",
+                        j + 1,
+                        x.weight,
+                        x.mean * 1e3,
+                        x.sigma * 1e3
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("<br>")
+        })
+        .unwrap_or_default();
+    format!(
+        "<tr><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{comps}</td></tr>",
+        s.n,
+        s.n_no_data,
+        mm(s.mean_m),
+        mm(s.std_m),
+        mm(s.median_m),
+        mm(s.p95_abs_m),
+        mm(s.max_abs_m)
+    )
+}
+
+fn figure_from_summary(title: &str, s: &Summary) -> String {
+    let comps: Vec<(f64, f64, f64)> =
+        s.mixture.iter().flat_map(|m| m.components.iter().map(|c| (c.weight, c.mean, c.sigma))).collect();
+    crate::distance_figure(title, &s.histogram_edges_m, &s.histogram_counts, &comps)
+}
+
+const STYLE: &str = "body{font-family:sans-serif;margin:2em auto;max-width:1100px;color:#222}\
+h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;margin-top:2em}\
+table{border-collapse:collapse;font-size:.85em;margin:.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}\
+th{background:#eef}svg{max-width:100%;height:auto;display:block;margin:.5em 0}img{max-width:100%;border:1px solid #ccc}\
+.stamp{color:#666;font-size:.85em}pre{background:#f6f6f6;padding:.5em;font-size:.8em;overflow-x:auto}";
+
+/// The report page of `r`.
+pub fn render(r: &Report) -> String {
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{} - tunnelrecon report</title><style>{STYLE}</style></head><body>",
+        escape(&r.survey_name)
+    );
+    let _ = write!(h, "<h1>{}</h1>", escape(&r.survey_name));
+    let _ =
+        writeln!(h, "\n<p class=\"stamp\">generated {} by tunnelrecon {}</p>", utc(r.generated_unix_s), r.tool_version);
+    // (the output folder is where this file is: naming it would make two
+    // identical runs into two folders differ)
+    let _ = write!(
+        h,
+        "<p>Survey <code>{}</code>; the outputs are in the folder of this report.</p>",
+        escape(&r.survey_file)
+    );
+
+    // profile
+    h.push_str("<h2>1. Cross-sections (Table 1, Fig. 7, Fig. 13)</h2>");
+    h.push_str("<p>Ellipse fitted to each slice of the MLS cloud (block frame: x right, y up, relative to the block axis).</p>");
+    h.push_str(&csv_table(
+        &r.sections_csv,
+        &[
+            "block",
+            "section",
+            "chainage_m",
+            "a_m",
+            "b_m",
+            "phi_rad",
+            "x0_m",
+            "y0_m",
+            "rms_m",
+            "radial_error_pct",
+            "n_points",
+            "n_inliers",
+        ],
+    ));
+    if let Some(b) = &r.blocks_csv {
+        h.push_str("<p>Blocks (mean ellipse, representative section):</p>");
+        h.push_str(&csv_table(
+            b,
+            &[
+                "block",
+                "chainage_start_m",
+                "chainage_end_m",
+                "a_m",
+                "b_m",
+                "phi_rad",
+                "representative_section",
+                "n_sections",
+            ],
+        ));
+    }
+    for f in &r.section_figures {
+        if let Some(svg) = inline_svg(&f.content) {
+            let _ = write!(h, "<p>{}</p>{svg}", escape(&f.name));
+        }
+    }
+    if let Some(svg) = r.continuity_svg.as_deref().and_then(inline_svg) {
+        h.push_str("<p>Continuity between neighbouring sections (Fig. 13):</p>");
+        h.push_str(svg);
+    }
+
+    // calibration
+    h.push_str("<h2>2. Camera calibration (Table 2)</h2>");
+    match &r.calibration_csv {
+        Some(c) => {
+            h.push_str("<p>Sensor position in the section (x_s, y_s), first pixel's angle, RMSE at the control targets and at the check targets (m).</p>");
+            // (calibration.csv's time_ms stays out: the report is the same for the same inputs)
+            h.push_str(&csv_table(
+                c,
+                &[
+                    "image",
+                    "camera",
+                    "block",
+                    "n_targets",
+                    "x_s_m",
+                    "y_s_m",
+                    "beta0_deg",
+                    "rmse_m",
+                    "check_rmse_m",
+                    "evaluations",
+                ],
+            ));
+            for f in &r.calibration_figures {
+                if let Some(svg) = inline_svg(f) {
+                    h.push_str(svg);
+                }
+            }
+        }
+        None => h.push_str("<p>Not calibrated yet.</p>"),
+    }
+
+    // comparison
+    h.push_str("<h2>3. Comparison with the LiDAR cloud (Fig. 11, Fig. 12b)</h2>");
+    if r.compare.is_empty() {
+        h.push_str("<p>Not compared yet.</p>");
+    }
+    for j in &r.compare {
+        let _ = write!(
+            h,
+            "<h3>Block {}</h3><p>{} reference (MLS) points, {} reconstructed points, chainage {:.2}-{:.2} m.</p>",
+            j.block, j.reference_points, j.compared_points, j.chainage_from_m, j.chainage_to_m
+        );
+        h.push_str("<table><thead><tr><th>method</th><th>n</th><th>no data</th><th>mean mm</th><th>std mm</th><th>median mm</th><th>p95 |d| mm</th><th>max |d| mm</th><th>mixture (BIC)</th></tr></thead><tbody>");
+        h.push_str(&stats_row("C2C", &j.c2c.summary));
+        h.push_str(&stats_row("M3C2", &j.m3c2.summary));
+        h.push_str("</tbody></table>");
+        h.push_str(&figure_from_summary("C2C distances", &j.c2c.summary));
+        h.push_str(&figure_from_summary("M3C2 distances", &j.m3c2.summary));
+    }
+
+    // ortho
+    h.push_str("<h2>4. Developed orthophotos</h2>");
+    if r.ortho_previews.is_empty() {
+        h.push_str("<p>No orthophoto yet.</p>");
+    }
+    for p in &r.ortho_previews {
+        let _ = write!(
+            h,
+            "<p>{} (columns: chainage; rows: arc along the lining, left wall at the top)</p><img alt=\"orthophoto preview\" src=\"data:image/png;base64,{}\">",
+            escape(&p.name),
+            base64::engine::general_purpose::STANDARD.encode(&p.content)
+        );
+    }
+
+    // measurements
+    h.push_str("<h2>5. Measurements</h2>");
+    if r.measurements.is_empty() {
+        h.push_str("<p>None: <code>tunnelrecon measure --run DIR --image ID --pixels FILE --out DIR/measure/NAME</code> adds them here.</p>");
+    }
+    for d in &r.measurements {
+        let _ = write!(h, "<h3>{}</h3>", escape(&d.name));
+        if let Some(t) = &d.polylines_csv {
+            h.push_str(&csv_table(t, &[]));
+        }
+        if let Some(t) = &d.squares_csv {
+            h.push_str("<p>Square targets (sides and diagonals, mm):</p>");
+            h.push_str(&csv_table(t, &[]));
+        }
+    }
+
+    // provenance
+    h.push_str("<h2>6. Where this came from</h2><table><thead><tr><th>input</th><th>bytes</th></tr></thead><tbody>");
+    for p in &r.inputs {
+        let size = p.bytes.map_or_else(|| "missing".to_string(), |b| b.to_string());
+        let _ = write!(h, "<tr><td style=\"text-align:left\">{}</td><td>{size}</td></tr>", escape(&p.path));
+    }
+    h.push_str("</tbody></table>");
+    let mut stages = String::new();
+    for s in &r.stages {
+        let _ = write!(
+            stages,
+            "<tr><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&s.stage),
+            escape(&s.settings),
+            escape(&s.tool_version)
+        );
+    }
+    if !stages.is_empty() {
+        let _ = write!(h, "<p>Stages (settings hash, tool version):</p><table><tbody>{stages}</tbody></table>");
+    }
+    if let Some(t) = &r.survey_toml {
+        let _ = write!(h, "<p>survey.toml as run:</p><pre>{}</pre>", escape(t));
+    }
+    h.push_str("</body></html>\n");
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_and_dates_match_known_values() {
+        let b64 = |b: &[u8]| base64::engine::general_purpose::STANDARD.encode(b);
+        // RFC 4648 section 10
+        assert_eq!(b64(b""), "");
+        assert_eq!(b64(b"f"), "Zg==");
+        assert_eq!(b64(b"fo"), "Zm8=");
+        assert_eq!(b64(b"foo"), "Zm9v");
+        assert_eq!(b64(b"foobar"), "Zm9vYmFy");
+        assert_eq!(utc(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(utc(951_782_400), "2000-02-29 00:00:00 UTC");
+        assert_eq!(utc(1_797_076_800), "2026-12-12 12:00:00 UTC");
+    }
+
+    #[test]
+    fn a_report_escapes_text_and_inlines_what_it_is_given() {
+        let r = Report {
+            survey_name: "A1 <north>".into(),
+            survey_file: "s/survey.toml".into(),
+            generated_unix_s: 0,
+            tool_version: "9.9.9".into(),
+            sections_csv: "block,section,a_m,extra\n0,1,5.1,x\n".into(),
+            section_figures: vec![Named { name: "section-00-01.svg".into(), content: "<?xml?>\n<svg>s</svg>".into() }],
+            continuity_svg: Some("no svg here".into()),
+            ortho_previews: vec![Named { name: "block-00-preview.png".into(), content: b"foo".to_vec() }],
+            inputs: vec![InputFile { path: "a.laz".into(), bytes: None }],
+            ..Default::default()
+        };
+        let h = render(&r);
+        assert!(h.contains("<h1>A1 &lt;north&gt;</h1>"), "{h}");
+        assert!(h.contains("generated 1970-01-01 00:00:00 UTC by tunnelrecon 9.9.9"));
+        // the chosen columns only, in their order
+        assert!(h.contains("<tr><th>block</th><th>section</th><th>a_m</th></tr>") && !h.contains("extra"));
+        assert!(h.contains("<p>section-00-01.svg</p><svg>s</svg>") && !h.contains("<?xml"));
+        assert!(!h.contains("Continuity between"));
+        assert!(h.contains("Not calibrated yet.") && h.contains("Not compared yet."));
+        assert!(h.contains("src=\"data:image/png;base64,Zm9v\""));
+        assert!(h.contains("<td style=\"text-align:left\">a.laz</td><td>missing</td>"));
+        assert!(h.ends_with("</body></html>\n"));
+    }
+}
