@@ -10,7 +10,12 @@ use std::process::ExitCode;
 pub struct BadInput(pub String);
 
 fn is_bad_input(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| c.is::<BadInput>() || tunnelrecon_survey::is_bad_input(c) || c.is::<tunnelrecon_sim::SimError>())
+    e.chain().any(|c| {
+        c.is::<BadInput>()
+            || tunnelrecon_survey::is_bad_input(c)
+            || c.is::<tunnelrecon_sim::SimError>()
+            || c.is::<tunnelrecon_twin_check::TwinCheckError>()
+    })
 }
 
 /// Print the error chain on one line and pick the exit code.

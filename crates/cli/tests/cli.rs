@@ -274,8 +274,7 @@ fn demo_simulates_runs_and_reports_accuracy_against_the_truth() {
     assert!(out.join("run/report.html").is_file() && out.join("run/measure/lw-cam01-b00/polylines.csv").is_file());
     let html = std::fs::read_to_string(out.join("run/report.html")).unwrap();
     assert!(html.contains("L0-5"), "the report shows the measurements");
-    let acc =
-        tunnelrecon_survey::accuracy::profile_accuracy(&out.join("run"), &out.join("sim/truth/truth.json")).unwrap();
+    let acc = tunnelrecon_twin_check::profile_accuracy(&out.join("run"), &out.join("sim/truth/truth.json")).unwrap();
     assert_eq!(acc.sections, 12);
     // at the small preset's density (~550 points/m^2) the standard deviations are
     // ~0.2 mm (a) and ~0.75 mm (b): the errors must be consistent with them
@@ -359,7 +358,7 @@ fn calibrate_writes_sensors_with_the_spec_keys_and_bad_targets_are_named() {
     assert_eq!(csv.lines().count(), 5);
     assert!(out.join("figures/calibration-rw-cam02-b00.svg").is_file());
     // accuracy against the truth: the truth's check pixels
-    let acc = tunnelrecon_survey::accuracy::calibration_accuracy(&out, &sim.join("truth/truth.json")).unwrap();
+    let acc = tunnelrecon_twin_check::calibration_accuracy(&out, &sim.join("truth/truth.json")).unwrap();
     assert_eq!(acc.len(), 4);
     for a in &acc {
         assert!(a.map_median_m < 0.008 && a.map_p95_m < 0.012, "{a:?}");
@@ -499,7 +498,7 @@ fn reconstruct_and_ortho_are_metric_stitched_and_readable() {
         (side["width_px"].as_u64().unwrap() as u32, side["height_px"].as_u64().unwrap() as u32)
     );
     // the 20 cm square, measured in the ortho along both axes
-    let (side_c, side_s) = tunnelrecon_survey::accuracy::ortho_square(&out, &sim.join("truth/truth.json"), 0).unwrap();
+    let (side_c, side_s) = tunnelrecon_twin_check::ortho_square(&out, &sim.join("truth/truth.json"), 0).unwrap();
     eprintln!(
         "square in the ortho: {:.2} mm along the chainage, {:.2} mm along the lining",
         side_c * 1e3,
@@ -766,7 +765,7 @@ fn paper_rig_check_pixels_within_3_mm_median_10_mm_p95() {
     // measurements on the same rig (issue 7): cracks of known widths in
     // both orientations, their lengths, the gauge, the square
     let images: Vec<String> = survey.images.iter().map(|i| i.id.clone()).collect();
-    let acc = tunnelrecon_survey::accuracy::measure_accuracy(&sim, &out, &images).unwrap();
+    let acc = measure_at_true_pixels(&sim, &out, &images);
     for c in &acc.cracks {
         eprintln!(
             "{} crack {}: true {} mm, measured {:.2} mm (footprint {:.2} mm); length {:.4} m vs {:.4} m",
@@ -779,14 +778,18 @@ fn paper_rig_check_pixels_within_3_mm_median_10_mm_p95() {
         }
     }
     assert!(acc.cracks.iter().filter(|c| c.true_width_mm >= 1.0).count() >= 30, "{}", acc.cracks.len());
-    for (id, sides, diags) in &acc.squares {
+    for q in &acc.squares {
+        let (id, sides, diags) = (&q.image, &q.sides_m, &q.diagonals_m);
         eprintln!("{id} square: sides {:?} mm, diagonals {:?} mm", sides.map(|v| v * 1e3), diags.map(|v| v * 1e3));
         assert!(sides.iter().all(|v| (v - 0.2).abs() < 0.002), "{sides:?}");
         assert!(diags.iter().all(|v| (v - 0.2 * 2f64.sqrt()).abs() < 0.002), "{diags:?}");
     }
     assert!(!acc.squares.is_empty());
     for g in &acc.gauge {
-        eprintln!("{} gauge bar {} mm: measured {:.2} mm (footprint {:.2} mm)", g.0, g.1, g.2, g.3);
+        eprintln!(
+            "{} gauge bar {} mm: measured {:.2} mm (footprint {:.2} mm)",
+            g.image, g.true_width_mm, g.width_mm, g.footprint_mm
+        );
     }
     let reliable = acc.smallest_reliable_bar_mm(0.3);
     eprintln!("smallest reliably measured gauge bar: {reliable:?} mm");
@@ -1059,4 +1062,31 @@ fn two_runs_parallel_and_single_threaded_give_the_same_bytes() {
     }
     eprintln!("{} files, {:.1} MB, byte-identical", ta.len(), compared as f64 / 1e6);
     assert!(compared > 100_000_000, "the clouds and the ortho are compared");
+}
+
+/// `measure` on every image of a simulated run at its features' true
+/// pixels (as `demo` does), against the truth.
+fn measure_at_true_pixels(
+    sim: &std::path::Path,
+    run_dir: &std::path::Path,
+    images: &[String],
+) -> tunnelrecon_twin_check::MeasureAccuracy {
+    use tunnelrecon_survey::measure_stage::{run, Request, Target};
+    let mut measured = Vec::new();
+    for t in tunnelrecon_twin_check::truth_pixels(sim, images).unwrap() {
+        let out = run_dir.join("measure").join(&t.image);
+        let req = Request {
+            run_dir: run_dir.to_path_buf(),
+            target: Target::Image(t.image.clone()),
+            pixels: t.pixels,
+            out: out.clone(),
+            squares: t.squares,
+            contrast: None,
+        };
+        run(&req).unwrap();
+        let rec = tunnelrecon_survey::records::read_json(&out.join("polylines.geojson"), "polylines.geojson").unwrap();
+        measured.push((t.image, rec));
+    }
+    let truth = tunnelrecon_twin_check::load_truth(&sim.join("truth/truth.json")).unwrap();
+    tunnelrecon_twin_check::measure_accuracy(&truth, &measured)
 }

@@ -3,7 +3,6 @@
 //!
 //! This is the only crate that knows every stage.
 
-pub mod accuracy;
 pub mod calibrate_stage;
 pub mod compare_files;
 pub mod compare_stage;
@@ -26,6 +25,8 @@ pub use compare_files::compare_files;
 pub use config::{Camera, Image, Output, Survey};
 pub use error::SurveyError;
 pub use fit_section::fit_section_file;
+/// The run folder's layout and typed records, for the callers of the stages.
+pub use tunnelrecon_rundir as records;
 
 /// Whether `e` is bad input (the user's to fix, exit code 2): an error of
 /// this crate or of a library it calls whose errors all name a file, key
@@ -35,6 +36,7 @@ pub fn is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
         || e.is::<tunnelrecon_cloud::CloudError>()
         || e.is::<tunnelrecon_profile::ProfileError>()
         || e.is::<tunnelrecon_geometry::GeometryError>()
+        || e.is::<tunnelrecon_rundir::RunDirError>()
 }
 
 /// Whether this thread is inside a guarded call of a decoder whose panic

@@ -3,8 +3,12 @@ use anyhow::Result;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use tunnelrecon_sim::{Lining, Preset, Scenario};
-use tunnelrecon_survey::accuracy::{calibration_accuracy, measure_accuracy, ortho_square, profile_accuracy};
+use tunnelrecon_survey::measure_stage::{self, Request, Target};
+use tunnelrecon_survey::records::{read_json, MeasureRecord, RunDir};
 use tunnelrecon_survey::{report_stage, run_stage, Survey};
+use tunnelrecon_twin_check::{
+    calibration_accuracy, load_truth, measure_accuracy, ortho_square, profile_accuracy, truth_pixels,
+};
 
 /// Simulate the small preset, run every stage, measure its cracks, print the accuracy against the truth
 ///
@@ -35,10 +39,6 @@ fn row(stage: &str, what: &str, result: impl std::fmt::Display, note: impl std::
     println!("{stage:<12} {what:<44} {result:>16} {note:>22}");
 }
 
-fn json(p: &std::path::Path) -> Result<serde_json::Value> {
-    Ok(serde_json::from_str(&std::fs::read_to_string(p)?)?)
-}
-
 pub fn run(a: Args, quiet: bool) -> Result<()> {
     let lining = match a.lining {
         LiningArg::Ellipse => Lining::Ellipse,
@@ -66,7 +66,22 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     // measurements at the simulated features' true pixels, then the report again with them
     let images: Vec<String> = survey.images.iter().map(|i| i.id.clone()).collect();
     let t_meas = std::time::Instant::now();
-    let meas = measure_accuracy(&sim_dir, &run_dir, &images)?;
+    let mut measured = Vec::new();
+    for t in truth_pixels(&sim_dir, &images)? {
+        let out = run_dir.join("measure").join(&t.image);
+        let req = Request {
+            run_dir: run_dir.clone(),
+            target: Target::Image(t.image.clone()),
+            pixels: t.pixels,
+            out: out.clone(),
+            squares: t.squares,
+            contrast: None,
+        };
+        measure_stage::run(&req)?;
+        let rec: MeasureRecord = read_json(&out.join("polylines.geojson"), "polylines.geojson")?;
+        measured.push((t.image, rec));
+    }
+    let meas = measure_accuracy(&load_truth(&truth)?, &measured);
     let t_meas = t_meas.elapsed().as_secs_f64();
     let report = report_stage::write(&survey, &run_dir)?;
     let acc = profile_accuracy(&run_dir, &truth)?;
@@ -90,8 +105,8 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     row("stage", "accuracy against the truth", "result", "error / its std dev");
     let ell = acc.lining == "ellipse";
     let sig = |z: f64| if ell { format!("{z:.1} sigma, <= 3") } else { "ellipse model error".into() };
-    let sections = std::fs::read_to_string(run_dir.join("sections.csv"))?;
-    let rms: Vec<f64> = sections.lines().skip(1).filter_map(|l| l.split(',').nth(8)?.parse().ok()).collect();
+    let run = RunDir::new(&run_dir);
+    let rms: Vec<f64> = run.load_profile()?.sections.iter().map(|s| s.rms_m).collect();
     row("profile", &format!("sections fitted ({:.1} s)", secs("profile")), acc.sections, "");
     row("profile", "max |a - a_true|", mm(acc.max_abs_da_m), sig(acc.max_da_sigmas));
     row("profile", "max |b - b_true|", mm(acc.max_abs_db_m), sig(acc.max_db_sigmas));
@@ -117,7 +132,7 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         );
     }
     row("calibrate", &format!("time for {} images", cal.len()), format!("{:.0} ms", secs("calibrate") * 1e3), "");
-    let seams = json(&run_dir.join("clouds/block-00-seams.json"))?;
+    let seams = run.load_seams(0)?;
     row(
         "reconstruct",
         &format!("{} image clouds + block clouds ({:.1} s)", images.len(), secs("reconstruct")),
@@ -127,30 +142,25 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     row(
         "stitch",
         "block 0: seams, no duplicated surface",
-        seams["intervals"].as_array().map_or(0, |v| v.len().saturating_sub(1)),
-        format!("{:.1} M points", seams["points"].as_f64().unwrap_or(0.0) / 1e6),
+        seams.intervals.len().saturating_sub(1),
+        format!("{:.1} M points", seams.points as f64 / 1e6),
     );
-    let o = json(&run_dir.join("ortho/block-00.json"))?;
+    let o = run.load_ortho(0)?;
     row(
         "ortho",
-        &format!("block 0 at {} mm/px ({:.1} s)", o["resolution_m"].as_f64().unwrap_or(0.0) * 1e3, secs("ortho")),
-        format!("{} x {} px", o["width_px"], o["height_px"]),
+        &format!("block 0 at {} mm/px ({:.1} s)", o.geometry.resolution_m * 1e3, secs("ortho")),
+        format!("{} x {} px", o.width_px, o.height_px),
         "",
     );
     row("ortho", "20 cm square: side along the tunnel", mm(square.0), "200 +/- 2 mm");
     row("ortho", "20 cm square: side along the lining", mm(square.1), "200 +/- 2 mm");
-    let c = json(&run_dir.join("compare/block-00.json"))?;
-    for (m, name) in [("c2c", "C2C"), ("m3c2", "M3C2")] {
-        let s = &c[m]["summary"];
+    let c = run.load_compare(0)?;
+    for (s, name) in [(&c.c2c.summary, "C2C"), (&c.m3c2.summary, "M3C2")] {
         row(
             "compare",
             &format!("block 0 vs MLS, {name}: median / p95 |d| ({:.1} s)", secs("compare")),
-            format!(
-                "{:.1}/{:.1} mm",
-                s["median_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
-                s["p95_abs_m"].as_f64().unwrap_or(f64::NAN) * 1e3
-            ),
-            format!("{} mixture comp.", s["mixture"]["components"].as_array().map_or(0, |v| v.len())),
+            format!("{:.1}/{:.1} mm", s.median_m * 1e3, s.p95_abs_m * 1e3),
+            format!("{} mixture comp.", s.mixture.as_ref().map_or(0, |m| m.components.len())),
         );
     }
     // cracks whose width the 2 mm footprint resolves (1.5 footprints and more)
@@ -177,9 +187,9 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         format!("{len:.2} %"),
         "<= 1 %",
     );
-    let sq = meas.squares.iter().flat_map(|(_, s, _)| s.iter().map(|v| (v - 0.2).abs())).fold(0.0, f64::max);
+    let sq = meas.squares.iter().flat_map(|q| q.sides_m.iter().map(|v| (v - 0.2).abs())).fold(0.0, f64::max);
     row("measure", &format!("{} squares from 4 corner pixels: max side error", meas.squares.len()), mm(sq), "<= 2 mm");
-    let gauge_measured = meas.gauge.iter().filter(|g| g.2.is_finite()).count();
+    let gauge_measured = meas.gauge.iter().filter(|g| g.width_mm.is_finite()).count();
     if gauge_measured > 0 && meas.smallest_reliable_bar_mm(0.3).is_some() {
         row(
             "measure",
@@ -187,7 +197,8 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             meas.smallest_reliable_bar_mm(0.3).map_or("none".to_string(), |w| format!("{w} mm")),
             format!(
                 "footprint {:.1} mm",
-                meas.gauge.iter().map(|g| g.3).filter(|v| v.is_finite()).sum::<f64>() / gauge_measured as f64
+                meas.gauge.iter().map(|g| g.footprint_mm).filter(|v| v.is_finite()).sum::<f64>()
+                    / gauge_measured as f64
             ),
         );
     } else {
