@@ -1,16 +1,43 @@
 use crate::svg::{histogram, Panel, Svg};
 use tunnelrecon_geometry::stats::Gaussian;
-use tunnelrecon_profile::{ProfileResult, SectionFit};
+use tunnelrecon_geometry::{Ellipse, P2};
+
+/// What the section figure shows: one fitted slice (block-frame section
+/// coordinates, m).
+#[derive(Debug, Clone, Copy)]
+pub struct SectionFigure<'a> {
+    /// block index
+    pub block: usize,
+    /// section index in the block
+    pub section: usize,
+    /// the slice's chainage (m)
+    pub chainage_m: f64,
+    /// the fitted ellipse
+    pub ellipse: Ellipse,
+    /// the slice's points
+    pub xy: &'a [P2],
+    /// whether each point is lining (an inlier of the fit)
+    pub inlier: &'a [bool],
+    /// the lining points' orthogonal residuals (m)
+    pub inlier_residuals_m: &'a [f64],
+    /// points in the slice
+    pub n_points: usize,
+    /// lining points among them
+    pub n_inliers: usize,
+    /// rms orthogonal distance of the lining (m)
+    pub rms_m: f64,
+    /// mean radial error (%)
+    pub radial_error_pct: f64,
+}
 
 /// The section figure (the paper's Fig. 7b/c): the slice's points, lining
 /// and rejected, the fitted ellipse and its centre; the histogram of the
 /// lining's orthogonal residuals in millimetres with a Gaussian fit.
-pub fn section_figure(s: &SectionFit) -> String {
+pub fn section_figure(s: &SectionFigure) -> String {
     let mut svg = Svg::new(960.0, 520.0);
-    let e = s.ellipse();
-    let pts = &s.points;
+    let e = s.ellipse;
     let (mut xlo, mut xhi, mut ylo, mut yhi) = (e.x0_m - e.a_m, e.x0_m + e.a_m, e.y0_m - e.b_m, e.y0_m + e.b_m);
-    for q in &pts.xy {
+    for q in s.xy {
         xlo = xlo.min(q[0]);
         xhi = xhi.max(q[0]);
         ylo = ylo.min(q[1]);
@@ -32,7 +59,7 @@ pub fn section_figure(s: &SectionFit) -> String {
         "y (m, up)",
         &format!("Block {} section {} at chainage {:.2} m", s.block, s.section, s.chainage_m),
     );
-    let (inl, out): (Vec<_>, Vec<_>) = pts.xy.iter().zip(&pts.inlier).partition(|(_, &k)| k);
+    let (inl, out): (Vec<_>, Vec<_>) = s.xy.iter().zip(s.inlier).partition(|(_, &k)| k);
     let inl: Vec<[f64; 2]> = inl.into_iter().map(|(p, _)| *p).collect();
     let out: Vec<[f64; 2]> = out.into_iter().map(|(p, _)| *p).collect();
     svg.points(&panel, &inl, 1.2, "#7a8fa6");
@@ -42,10 +69,10 @@ pub fn section_figure(s: &SectionFit) -> String {
     svg.points(&panel, &[[e.x0_m, e.y0_m]], 3.0, "#1f4e79");
     svg.legend(80.0, 500.0, "#7a8fa6", &format!("lining ({} points)", s.n_inliers));
     svg.legend(230.0, 500.0, "#d9534f", &format!("not lining ({})", s.n_points - s.n_inliers));
-    svg.legend(350.0, 500.0, "#1f4e79", &format!("ellipse a {:.4} m, b {:.4} m", s.a_m, s.b_m));
+    svg.legend(350.0, 500.0, "#1f4e79", &format!("ellipse a {:.4} m, b {:.4} m", e.a_m, e.b_m));
 
     // residual histogram (mm)
-    let res_mm: Vec<f64> = pts.inlier_residuals_m.iter().map(|r| r * 1000.0).collect();
+    let res_mm: Vec<f64> = s.inlier_residuals_m.iter().map(|r| r * 1000.0).collect();
     let (edges, counts) = histogram(&res_mm, 40);
     let cmax = counts.iter().copied().fold(1.0, f64::max);
     let hp = Panel {
@@ -77,10 +104,61 @@ pub fn section_figure(s: &SectionFit) -> String {
     svg.finish()
 }
 
+/// One section's semi-axes at its chainage (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionAxes {
+    /// chainage (m)
+    pub chainage_m: f64,
+    /// semi-axis a, horizontal (m)
+    pub a_m: f64,
+    /// semi-axis b, vertical (m)
+    pub b_m: f64,
+}
+
+/// One block's mean semi-axes over its chainage range (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockAxes {
+    /// first chainage (m)
+    pub chainage_start_m: f64,
+    /// last chainage (m)
+    pub chainage_end_m: f64,
+    /// mean a (m)
+    pub a_m: f64,
+    /// mean b (m)
+    pub b_m: f64,
+}
+
+/// A normal distribution fitted to a sample (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NormalFit {
+    /// mean (m)
+    pub mean_m: f64,
+    /// standard deviation (m)
+    pub sigma_m: f64,
+    /// sample size
+    pub n: usize,
+}
+
+/// What the continuity figure shows.
+#[derive(Debug, Clone, Default)]
+pub struct ContinuityFigure {
+    /// every section, in chainage order
+    pub sections: Vec<SectionAxes>,
+    /// every block's means
+    pub blocks: Vec<BlockAxes>,
+    /// the medians of |Δa| and |Δb| across the block boundaries (m);
+    /// `None` with one block
+    pub median_delta_m: Option<(f64, f64)>,
+    /// the distribution of all sections' a
+    pub sections_a: Option<NormalFit>,
+    /// the distribution of all sections' b
+    pub sections_b: Option<NormalFit>,
+}
+
 /// The continuity figure (the paper's Fig. 13): a and b of every section
 /// along the chainage with the block means, and the distributions of all
 /// sections' a and b with their Gaussian fits.
-pub fn continuity_figure(r: &ProfileResult) -> String {
+pub fn continuity_figure(r: &ContinuityFigure) -> String {
     let mut svg = Svg::new(960.0, 520.0);
     let cs: Vec<f64> = r.sections.iter().map(|s| s.chainage_m).collect();
     let vals: Vec<f64> = r.sections.iter().flat_map(|s| [s.a_m, s.b_m]).collect();
@@ -89,9 +167,9 @@ pub fn continuity_figure(r: &ProfileResult) -> String {
     let cmax = cs.iter().copied().fold(1.0, f64::max);
     let p =
         Panel { left: 70.0, top: 40.0, width: 420.0, height: 420.0, x: (0.0, cmax * 1.02), y: (lo - pad, hi + pad) };
-    let title = match (&r.continuity.delta_a_m, &r.continuity.delta_b_m) {
-        (Some(a), Some(b)) => format!("median |Δa| {:.1} mm, |Δb| {:.1} mm", a.median * 1000.0, b.median * 1000.0),
-        _ => "one block: no block boundary".to_string(),
+    let title = match r.median_delta_m {
+        Some((a, b)) => format!("median |Δa| {:.1} mm, |Δb| {:.1} mm", a * 1000.0, b * 1000.0),
+        None => "one block: no block boundary".to_string(),
     };
     svg.axes(&p, "chainage (m)", "semi-axis (m)", &title);
     let a: Vec<[f64; 2]> = r.sections.iter().map(|s| [s.chainage_m, s.a_m]).collect();
@@ -101,8 +179,8 @@ pub fn continuity_figure(r: &ProfileResult) -> String {
     svg.polyline(&p, &b, 1.0, "#d62728");
     svg.points(&p, &b, 2.5, "#d62728");
     for blk in &r.blocks {
-        svg.polyline(&p, &[[blk.chainage_start_m, blk.mean.a_m], [blk.chainage_end_m, blk.mean.a_m]], 2.0, "#1f77b4");
-        svg.polyline(&p, &[[blk.chainage_start_m, blk.mean.b_m], [blk.chainage_end_m, blk.mean.b_m]], 2.0, "#d62728");
+        svg.polyline(&p, &[[blk.chainage_start_m, blk.a_m], [blk.chainage_end_m, blk.a_m]], 2.0, "#1f77b4");
+        svg.polyline(&p, &[[blk.chainage_start_m, blk.b_m], [blk.chainage_end_m, blk.b_m]], 2.0, "#d62728");
     }
     svg.legend(80.0, 500.0, "#1f77b4", "a (horizontal)");
     svg.legend(200.0, 500.0, "#d62728", "b (vertical); bars: block means");
@@ -115,7 +193,7 @@ pub fn continuity_figure(r: &ProfileResult) -> String {
     svg.axes(&h, "semi-axis (m)", "sections", "all sections, Gaussian fits");
     svg.bars(&h, &ea, &ca, "#1f77b4aa");
     svg.bars(&h, &eb, &cb, "#d62728aa");
-    for (fit, e, color) in [(&r.continuity.sections_a, &ea, "#1f77b4"), (&r.continuity.sections_b, &eb, "#d62728")] {
+    for (fit, e, color) in [(&r.sections_a, &ea, "#1f77b4"), (&r.sections_b, &eb, "#d62728")] {
         if let Some(g) = fit {
             if g.sigma_m > 0.0 {
                 let gs = Gaussian { mean: g.mean_m, sigma: g.sigma_m, n: g.n };

@@ -7,4 +7,7 @@ mod figures;
 pub mod html;
 pub mod svg;
 
-pub use figures::{calibration_figure, continuity_figure, distance_figure, section_figure, CalibrationFigure};
+pub use figures::{
+    calibration_figure, continuity_figure, distance_figure, section_figure, BlockAxes, CalibrationFigure,
+    ContinuityFigure, NormalFit, SectionAxes, SectionFigure,
+};

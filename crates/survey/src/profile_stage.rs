@@ -75,9 +75,12 @@ pub fn write_outputs(r: &ProfileResult, name: &str, out_dir: &Path) -> Result<()
     let figs = out_dir.join("figures");
     for s in &r.sections {
         let f = figs.join(format!("section-b{:02}-s{:02}.svg", s.block, s.section));
-        write_atomic(&f, tunnelrecon_report::section_figure(s).as_bytes())?;
+        write_atomic(&f, tunnelrecon_report::section_figure(&section_figure_of(s)).as_bytes())?;
     }
-    write_atomic(&figs.join("continuity.svg"), tunnelrecon_report::continuity_figure(r).as_bytes())?;
+    write_atomic(
+        &figs.join("continuity.svg"),
+        tunnelrecon_report::continuity_figure(&continuity_figure_of(r)).as_bytes(),
+    )?;
     Ok(())
 }
 
@@ -137,4 +140,49 @@ pub fn blocks_csv(r: &ProfileResult) -> String {
         );
     }
     s
+}
+
+/// What the report's section figure draws of a fitted section.
+fn section_figure_of(s: &tunnelrecon_profile::SectionFit) -> tunnelrecon_report::SectionFigure<'_> {
+    tunnelrecon_report::SectionFigure {
+        block: s.block,
+        section: s.section,
+        chainage_m: s.chainage_m,
+        ellipse: s.ellipse(),
+        xy: &s.points.xy,
+        inlier: &s.points.inlier,
+        inlier_residuals_m: &s.points.inlier_residuals_m,
+        n_points: s.n_points,
+        n_inliers: s.n_inliers,
+        rms_m: s.rms_m,
+        radial_error_pct: s.radial_error_pct,
+    }
+}
+
+/// What the report's continuity figure draws of a profile result.
+fn continuity_figure_of(r: &ProfileResult) -> tunnelrecon_report::ContinuityFigure {
+    use tunnelrecon_report::{BlockAxes, ContinuityFigure, NormalFit, SectionAxes};
+    let c = &r.continuity;
+    let normal = |d: &Option<tunnelrecon_profile::DistributionFit>| {
+        d.as_ref().map(|g| NormalFit { mean_m: g.mean_m, sigma_m: g.sigma_m, n: g.n })
+    };
+    ContinuityFigure {
+        sections: r.sections.iter().map(|s| SectionAxes { chainage_m: s.chainage_m, a_m: s.a_m, b_m: s.b_m }).collect(),
+        blocks: r
+            .blocks
+            .iter()
+            .map(|b| BlockAxes {
+                chainage_start_m: b.chainage_start_m,
+                chainage_end_m: b.chainage_end_m,
+                a_m: b.mean.a_m,
+                b_m: b.mean.b_m,
+            })
+            .collect(),
+        median_delta_m: match (&c.delta_a_m, &c.delta_b_m) {
+            (Some(a), Some(b)) => Some((a.median, b.median)),
+            _ => None,
+        },
+        sections_a: normal(&c.sections_a),
+        sections_b: normal(&c.sections_b),
+    }
 }
