@@ -22,6 +22,7 @@ use crate::CompareError;
 use rayon::prelude::*;
 use serde::Serialize;
 use tunnelrecon_cloud::kdtree::KdTree;
+use tunnelrecon_cloud::{ExtraDim, ExtraType};
 use tunnelrecon_geometry::linalg::sym_eigen3;
 use tunnelrecon_geometry::v3::{dot, sub};
 use tunnelrecon_geometry::P3;
@@ -111,6 +112,41 @@ pub struct M3c2Point {
     pub spread1_m: f64,
     /// spread of the compared projections (m)
     pub spread2_m: f64,
+}
+
+/// The per-core-point dimensions of an M3C2 output cloud, in the order of
+/// [`output_columns`]: the names PDAL's filters.m3c2 and CloudCompare give
+/// them (`m3c2_distance`, `lod95`, `n1`, `n2`, `nx`, `ny`, `nz`,
+/// `significant`) and the normal radius used.
+pub fn output_dims() -> Vec<ExtraDim> {
+    vec![
+        ExtraDim::new("m3c2_distance", ExtraType::F64, "M3C2 distance (m)"),
+        ExtraDim::new("lod95", ExtraType::F64, "level of detection 95% (m)"),
+        ExtraDim::new("n1", ExtraType::U32, "reference points in cylinder"),
+        ExtraDim::new("n2", ExtraType::U32, "compared points in cylinder"),
+        ExtraDim::new("nx", ExtraType::F32, "normal x"),
+        ExtraDim::new("ny", ExtraType::F32, "normal y"),
+        ExtraDim::new("nz", ExtraType::F32, "normal z"),
+        ExtraDim::new("significant", ExtraType::U8, "|distance| > lod95"),
+        ExtraDim::new("normal_radius", ExtraType::F32, "normal radius used (m)"),
+    ]
+}
+
+/// The values of [`output_dims`] for every core point's result, one column
+/// per dimension (the distance first).
+pub fn output_columns(r: &[M3c2Point]) -> Vec<Vec<f64>> {
+    let col = |f: &dyn Fn(&M3c2Point) -> f64| r.iter().map(f).collect::<Vec<f64>>();
+    vec![
+        col(&|x| x.distance_m),
+        col(&|x| x.lod95_m),
+        col(&|x| x.n1 as f64),
+        col(&|x| x.n2 as f64),
+        col(&|x| x.normal[0]),
+        col(&|x| x.normal[1]),
+        col(&|x| x.normal[2]),
+        col(&|x| x.significant as u8 as f64),
+        col(&|x| x.normal_radius_m),
+    ]
 }
 
 /// Core points: the reference subsampled on a voxel grid of `spacing_m`,
@@ -365,6 +401,30 @@ pub fn m3c2(reference: &[P3], compared: &[P3], core: &[P3], p: &M3c2Params) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn output_columns_follow_output_dims() {
+        let p = M3c2Point {
+            distance_m: 0.004,
+            lod95_m: 0.001,
+            n1: 12,
+            n2: 9,
+            normal: [0.0, 0.6, 0.8],
+            normal_radius_m: 0.1,
+            significant: true,
+            spread1_m: 0.0,
+            spread2_m: 0.0,
+        };
+        let cols = output_columns(&[p, M3c2Point { significant: false, distance_m: f64::NAN, ..p }]);
+        let dims = output_dims();
+        assert_eq!(cols.len(), dims.len());
+        let at = |name: &str| &cols[dims.iter().position(|d| d.name == name).unwrap()];
+        assert_eq!(at("m3c2_distance")[0], 0.004);
+        assert!(at("m3c2_distance")[1].is_nan());
+        assert_eq!((at("n1")[0], at("n2")[0], at("nz")[0]), (12.0, 9.0, 0.8));
+        assert_eq!(at("significant"), &vec![1.0, 0.0]);
+        assert_eq!(at("normal_radius")[1], 0.1);
+    }
     use tunnelrecon_geometry::rng::Rng;
 
     /// A cylinder-shaped "tunnel" of radius 5 m; the compared cloud is the

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tunnelrecon_cloud::{create, read_all, ExtraDim, ExtraType, PointChunk, WriteOptions};
 use tunnelrecon_compare::c2c::c2c;
-use tunnelrecon_compare::m3c2::{m3c2, subsample, M3c2Point, Orientation};
+use tunnelrecon_compare::m3c2::{m3c2, output_columns, output_dims, subsample, Orientation};
 use tunnelrecon_compare::summary::summarize;
 use tunnelrecon_geometry::line_fit::fit_line;
 use tunnelrecon_geometry::P3;
@@ -129,7 +129,8 @@ pub fn compare_files(job: &CompareFiles) -> Result<CompareOutcome, SurveyError> 
     let compared_chunk = read_all(&job.compared)?;
     let compared = compared_chunk.to_rows();
     let t_read = t0.elapsed().as_secs_f64();
-    let failed = |e: tunnelrecon_compare::CompareError| SurveyError::Compare { path: job.compared.clone(), source: e };
+    let failed =
+        |source| SurveyError::Compare { reference: job.reference.clone(), compared: job.compared.clone(), source };
     let t = Instant::now();
     let t_compute;
     let (values, params) = match &job.method {
@@ -180,37 +181,15 @@ pub fn compare_files(job: &CompareFiles) -> Result<CompareOutcome, SurveyError> 
             for c in &core {
                 chunk.push(*c, 0);
             }
-            let col = |f: &dyn Fn(&M3c2Point) -> f64| r.iter().map(f).collect::<Vec<f64>>();
-            let cols = [
-                col(&|x| x.distance_m),
-                col(&|x| x.lod95_m),
-                col(&|x| x.n1 as f64),
-                col(&|x| x.n2 as f64),
-                col(&|x| x.normal[0]),
-                col(&|x| x.normal[1]),
-                col(&|x| x.normal[2]),
-                col(&|x| x.significant as u8 as f64),
-                col(&|x| x.normal_radius_m),
-            ];
-            let extras = vec![
-                ExtraDim::new("m3c2_distance", ExtraType::F64, "M3C2 distance (m)"),
-                ExtraDim::new("lod95", ExtraType::F64, "level of detection 95% (m)"),
-                ExtraDim::new("n1", ExtraType::U32, "reference points in cylinder"),
-                ExtraDim::new("n2", ExtraType::U32, "compared points in cylinder"),
-                ExtraDim::new("nx", ExtraType::F32, "normal x"),
-                ExtraDim::new("ny", ExtraType::F32, "normal y"),
-                ExtraDim::new("nz", ExtraType::F32, "normal z"),
-                ExtraDim::new("significant", ExtraType::U8, "|distance| > lod95"),
-                ExtraDim::new("normal_radius", ExtraType::F32, "normal radius used (m)"),
-            ];
+            let cols = output_columns(&r);
+            let extras = output_dims();
             let mut w = create(&job.out, WriteOptions { extras, ..Default::default() })?;
             let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
             w.write(&chunk, &refs)?;
             w.finish()?;
             let significant = r.iter().filter(|x| x.significant).count();
-            let [distance, ..] = cols;
             (
-                distance,
+                cols.into_iter().next().unwrap_or_default(),
                 serde_json::json!({"method": "m3c2", "core_points": core.len(), "normal_radii_m": p.normal_radii_m, "cylinder_radius_m": p.cylinder_radius_m, "max_depth_m": p.max_depth_m, "registration_error_m": p.registration_error_m,
                     "aggregate": match p.aggregate { Aggregate::MeanStd => "mean/std", Aggregate::MedianIqr => "median/iqr" }, "significant": significant,
                     "radii_note": "radii; CloudCompare's dialog uses diameters (2x)"}),

@@ -73,10 +73,12 @@ pub enum SurveyError {
     #[error(transparent)]
     Recon(#[from] tunnelrecon_recon::ReconError),
     /// A comparison failed (an empty cloud, a parameter out of range).
-    #[error("{}: {source}", path.display())]
+    #[error("{} against {}: {source}", compared.display(), reference.display())]
     Compare {
-        /// the compared cloud
-        path: PathBuf,
+        /// the reference cloud
+        reference: PathBuf,
+        /// the compared cloud (or the run's reconstruction of a block)
+        compared: PathBuf,
         /// the cause
         source: tunnelrecon_compare::CompareError,
     },
