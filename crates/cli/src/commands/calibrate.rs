@@ -56,15 +56,14 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             }
         }
         if a.compare_ga {
+            let run = tunnelrecon_survey::records::RunDir::new(&a.out);
             for (id, r) in &res {
-                let p = a.out.join("sensors").join(format!("{id}.json"));
-                let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p)?)?;
-                let g = &j["ga"];
+                let Some(g) = run.load_sensor(id)?.ga else { continue };
                 println!(
                     "{id}: the paper's GA {:.0} ms, fitness {:.2} mm ({} evaluations); tunnelrecon {:.2} ms, fitness {:.2} mm",
-                    g["time_ms"].as_f64().unwrap_or(f64::NAN),
-                    g["rmse_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
-                    g["evaluations"],
+                    g.time_ms,
+                    g.rmse_m * 1e3,
+                    g.evaluations,
                     r.time_ms,
                     r.rmse_m * 1e3
                 );
