@@ -3,6 +3,10 @@
 
     scripts/crate_graph.py            # one line per crate: src lines, what it depends on
 
+"src lines" counts every line of src/**/*.rs; "code" leaves out the unit-test
+modules (from a `#[cfg(test)]` line to the end of its file, where this
+workspace keeps them).
+
 Only the workspace's own library crates are listed as dependencies (not
 crates.io ones, not dev-dependencies), from the bottom of the graph up.
 """
@@ -34,8 +38,10 @@ def main():
     short = lambda n: n.removeprefix("tunnelrecon-") if n != "tunnelrecon" else "cli"
     for n in order:
         src = Path(members[n]["manifest_path"]).parent / "src"
-        lines = sum(len(f.read_text().splitlines()) for f in src.rglob("*.rs"))
-        print(f"{short(n):12} {lines:6} src lines  -> {', '.join(short(d) for d in deps[n]) or '-'}")
+        files = [f.read_text().splitlines() for f in src.rglob("*.rs")]
+        lines = sum(len(f) for f in files)
+        code = sum(next((i for i, l in enumerate(f) if l.strip() == "#[cfg(test)]"), len(f)) for f in files)
+        print(f"{short(n):12} {lines:6} src lines {code:6} code  -> {', '.join(short(d) for d in deps[n]) or '-'}")
 
 
 if __name__ == "__main__":

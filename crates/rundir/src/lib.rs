@@ -42,7 +42,10 @@ mod profile;
 mod seams;
 mod sensor;
 
-pub use compare::{C2cRecord, C2cSettings, CompareRecord, M3c2Record, M3c2Settings};
+pub use compare::{
+    C2cRecord, C2cSettings, CompareRecord, CompareReportParams, CompareReportRecord, CompareReportTiming, M3c2Record,
+    M3c2Settings,
+};
 pub use error::{RunDirError, Stage};
 pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties, SquareProperties, WidthProperties};
 pub use ortho::{OrthoRecord, OrthoSeam};

@@ -12,7 +12,6 @@
 
 use crate::output::write_atomic;
 use crate::SurveyError;
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tunnelrecon_cloud::{create, read_all, ExtraDim, ExtraType, PointChunk, WriteOptions};
@@ -21,7 +20,7 @@ use tunnelrecon_compare::m3c2::{m3c2, output_columns, output_dims, subsample, Or
 use tunnelrecon_compare::summary::summarize;
 use tunnelrecon_geometry::line_fit::fit_line;
 use tunnelrecon_geometry::P3;
-use tunnelrecon_rundir::ProfileRecord;
+use tunnelrecon_rundir::{CompareReportParams, CompareReportRecord, ProfileRecord};
 
 // the parameter and result types of the comparison, for the callers
 pub use tunnelrecon_compare::c2c::{C2cParams, LocalModel};
@@ -80,15 +79,7 @@ pub struct CompareFiles {
 }
 
 /// Wall times of [`compare_files`] (s).
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct CompareTiming {
-    /// reading both clouds
-    pub read: f64,
-    /// the distances
-    pub compute: f64,
-    /// writing the output cloud, and choosing the core points
-    pub write_and_core_points: f64,
-}
+pub use tunnelrecon_rundir::CompareReportTiming as CompareTiming;
 
 /// What [`compare_files`] found.
 #[derive(Debug, Clone)]
@@ -148,10 +139,7 @@ pub fn compare_files(job: &CompareFiles) -> Result<CompareOutcome, SurveyError> 
             w.write(&compared_chunk, &[&d])?;
             w.finish()?;
             tracing::info!("wrote {} in {:.1} s", job.out.display(), t_w.elapsed().as_secs_f64());
-            (
-                d,
-                serde_json::json!({"method": "c2c", "local_model": local_model_name(p.model), "max_distance_m": p.max_distance_m}),
-            )
+            (d, CompareReportParams::C2c { local_model: local_model_name(p.model), max_distance_m: p.max_distance_m })
         }
         Method::M3c2 { params, core, toward } => {
             let core = match core {
@@ -188,12 +176,21 @@ pub fn compare_files(job: &CompareFiles) -> Result<CompareOutcome, SurveyError> 
             w.write(&chunk, &refs)?;
             w.finish()?;
             let significant = r.iter().filter(|x| x.significant).count();
-            (
-                cols.into_iter().next().unwrap_or_default(),
-                serde_json::json!({"method": "m3c2", "core_points": core.len(), "normal_radii_m": p.normal_radii_m, "cylinder_radius_m": p.cylinder_radius_m, "max_depth_m": p.max_depth_m, "registration_error_m": p.registration_error_m,
-                    "aggregate": match p.aggregate { Aggregate::MeanStd => "mean/std", Aggregate::MedianIqr => "median/iqr" }, "significant": significant,
-                    "radii_note": "radii; CloudCompare's dialog uses diameters (2x)"}),
-            )
+            let params = CompareReportParams::M3c2 {
+                core_points: core.len(),
+                normal_radii_m: p.normal_radii_m.clone(),
+                cylinder_radius_m: p.cylinder_radius_m,
+                max_depth_m: p.max_depth_m,
+                registration_error_m: p.registration_error_m,
+                aggregate: match p.aggregate {
+                    Aggregate::MeanStd => "mean/std",
+                    Aggregate::MedianIqr => "median/iqr",
+                }
+                .into(),
+                significant,
+                radii_note: "radii; CloudCompare's dialog uses diameters (2x)".into(),
+            };
+            (cols.into_iter().next().unwrap_or_default(), params)
         }
     };
     let timing = CompareTiming {
@@ -203,20 +200,24 @@ pub fn compare_files(job: &CompareFiles) -> Result<CompareOutcome, SurveyError> 
     };
     let s = summarize(&values, 60);
     if let Some(rp) = &job.report {
-        let j = serde_json::json!({"reference": job.reference, "compared": job.compared, "params": params, "summary": s, "timing_s": timing, "n_reference": reference.len(), "n_compared": compared.len()});
-        let text = serde_json::to_string_pretty(&j).map_err(|e| SurveyError::Value {
-            path: rp.clone(),
-            key: "report".into(),
-            message: e.to_string(),
-        })?;
-        write_atomic(rp, text.as_bytes())?;
+        let record = CompareReportRecord {
+            schema_version: tunnelrecon_rundir::SCHEMA_VERSION,
+            reference: job.reference.clone(),
+            compared: job.compared.clone(),
+            params: params.clone(),
+            summary: s.clone(),
+            timing_s: timing,
+            n_reference: reference.len(),
+            n_compared: compared.len(),
+        };
+        tunnelrecon_rundir::write_json(rp, &record)?;
         let comps: Vec<(f64, f64, f64)> = s
             .mixture
             .as_ref()
             .map(|m| m.components.iter().map(|c| (c.weight, c.mean, c.sigma)).collect())
             .unwrap_or_default();
         let svg = tunnelrecon_report::distance_figure(
-            &format!("{} distances, {} values", params["method"].as_str().unwrap_or(""), s.n),
+            &format!("{} distances, {} values", params.method(), s.n),
             &s.histogram_edges_m,
             &s.histogram_counts,
             &comps,
