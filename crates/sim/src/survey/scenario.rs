@@ -1,0 +1,262 @@
+//! The presets: the small test survey and the paper's rig (its Table 2
+//! poses), each with an elliptical or a horseshoe lining.
+
+use crate::camera::{TrueCamera, TruePose};
+use crate::features::Features;
+use crate::mls::MlsParams;
+use crate::render::{ImageSpec, RenderParams};
+use crate::tunnel::{ArcTable, Shape, TrueTunnel};
+use tunnelrecon_geometry::rng::Rng;
+use tunnelrecon_raster::BitDepth;
+
+/// The presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    /// seconds, for tests: two 20 m blocks, four 2048-pixel images of 6 m
+    Small,
+    /// the paper's rig: one 20 m block, eight 20000 x 6144 images (Table 2 poses)
+    Paper,
+}
+
+/// The lining of the simulated tunnel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lining {
+    /// the paper's Table 1 ellipse
+    Ellipse,
+    /// a three-centre horseshoe (the ellipse model's own error shows)
+    Horseshoe,
+}
+
+/// Everything that defines a simulated survey.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// the tunnel
+    pub tunnel: TrueTunnel,
+    /// block length (m)
+    pub block_length_m: f64,
+    /// the cloud
+    pub mls: MlsParams,
+    /// cameras by name, with their output bit depth
+    pub cameras: Vec<(String, TrueCamera, BitDepth)>,
+    /// images
+    pub images: Vec<ImageSpec>,
+    /// rendering
+    pub render: RenderParams,
+    /// what is painted on the lining
+    pub features: Features,
+    /// roles of the targets, by id: true = control
+    pub target_roles: Vec<(String, String, bool)>,
+    /// odometer error of `chainage_start_m` in survey.toml (m)
+    pub chainage_start_error_m: f64,
+    /// scale error of `line_step_m` in survey.toml (relative)
+    pub line_step_error: f64,
+    /// pick noise of the target pixels (px, sigma)
+    pub pick_noise_px: f64,
+    /// noise of the target world coordinates (m, sigma per axis)
+    pub target_noise_m: f64,
+    /// seed
+    pub seed: u64,
+    /// preset name
+    pub name: &'static str,
+}
+
+/// The paper's Table 2: (camera, sector, x_s, y_s, beta0 in degrees).
+pub const PAPER_TABLE_2: [(&str, &str, f64, f64, f64); 8] = [
+    ("cam01", "lw", -1.5356, 0.9847, 127.52),
+    ("cam02", "lw", -1.6727, 1.2573, 186.91),
+    ("cam01", "lc", -1.8818, 0.5954, 34.54),
+    ("cam02", "lc", -1.6821, 0.5172, 89.58),
+    ("cam01", "rc", 2.0000, 0.6803, 37.69),
+    ("cam02", "rc", 2.1116, 0.7176, 87.99),
+    ("cam01", "rw", 1.7000, 0.9551, -61.99),
+    ("cam02", "rw", 1.7574, 0.5771, 0.43),
+];
+
+fn pose_from_table(cam: &TrueCamera, x: f64, y: f64, beta0_deg: f64) -> TruePose {
+    // the table's beta0 is the lower end of the view; the optical axis is
+    // half a view above it
+    let half = 0.5 * cam.view_angle();
+    TruePose { x_s_m: x, y_s_m: y, theta_rad: beta0_deg.to_radians() + half }
+}
+
+impl Scenario {
+    /// A preset with a seed.
+    pub fn preset(preset: Preset, lining: Lining, seed: u64) -> Scenario {
+        let horseshoe = match lining {
+            Lining::Ellipse => None,
+            Lining::Horseshoe => {
+                Some(Shape::Horseshoe { crown_radius_m: 5.15, side_radius_m: 6.6, junction_deg: 12.0 })
+            }
+        };
+        let mut rng = Rng::derive(seed, 0x5ce9);
+        let (length, step, lines, c0, pixels, pitch) = match preset {
+            Preset::Small => (40.0, 0.002, 3000u32, 7.0, 2048u32, 21.0),
+            Preset::Paper => (20.0, 0.001, 20000u32, 0.0, 6144u32, 7.0),
+        };
+        let tunnel = TrueTunnel {
+            origin_world: [350_123.4 + rng.uniform(0.0, 100.0), 4_800_456.7 + rng.uniform(0.0, 100.0), 512.3],
+            azimuth_rad: rng.uniform(0.2, 1.2),
+            slope_rad: rng.uniform(-0.02, 0.02),
+            a_m: 5.113,
+            b_m: 5.168,
+            phi_rad: -0.001,
+            drift_m: 0.003,
+            drift_wavelength_m: 37.0,
+            length_m: length,
+            road_y_m: -2.0,
+            horseshoe,
+        };
+        let (cam01, cam02, depth02) = match preset {
+            Preset::Small => (
+                TrueCamera {
+                    pixels,
+                    pixel_pitch_um: pitch,
+                    focal_length_mm: 35.0,
+                    principal_point_px: 1023.5,
+                    k1: 0.01,
+                    k2: 0.0,
+                    ccw: true,
+                },
+                TrueCamera {
+                    pixels,
+                    pixel_pitch_um: pitch,
+                    focal_length_mm: 35.0,
+                    principal_point_px: 1025.0,
+                    k1: -0.008,
+                    k2: 0.0,
+                    ccw: false,
+                },
+                BitDepth::U8,
+            ),
+            Preset::Paper => (
+                TrueCamera {
+                    pixels,
+                    pixel_pitch_um: pitch,
+                    focal_length_mm: 35.0,
+                    principal_point_px: 3071.5,
+                    k1: 0.0,
+                    k2: 0.0,
+                    ccw: true,
+                },
+                TrueCamera {
+                    pixels,
+                    pixel_pitch_um: pitch,
+                    focal_length_mm: 35.0,
+                    principal_point_px: 3071.5,
+                    k1: 0.012,
+                    k2: 0.0,
+                    ccw: true,
+                },
+                BitDepth::U16,
+            ),
+        };
+        let cameras = vec![("cam01".to_string(), cam01, BitDepth::U16), ("cam02".to_string(), cam02, depth02)];
+        let rows: Vec<(&str, &str, f64, f64, f64)> = match preset {
+            Preset::Paper => PAPER_TABLE_2.to_vec(),
+            // one image per sector, turned a few degrees from Table 2 so that
+            // neighbours overlap: the lining from the left wall over the crown
+            // to the right wall
+            Preset::Small => {
+                let turn = |r: (&'static str, &'static str, f64, f64, f64), d: f64| (r.0, r.1, r.2, r.3, r.4 + d);
+                vec![
+                    turn(PAPER_TABLE_2[0], 0.0),
+                    turn(PAPER_TABLE_2[2], -5.0),
+                    turn(PAPER_TABLE_2[5], 4.0),
+                    turn(PAPER_TABLE_2[7], 0.0),
+                ]
+            }
+        };
+        let images: Vec<ImageSpec> = rows
+            .iter()
+            .map(|&(cam, sector, x, y, b0)| {
+                let intr = if cam == "cam01" { cam01 } else { cam02 };
+                let mut pose = pose_from_table(&intr, x, y, b0);
+                if !intr.ccw {
+                    // a cw camera turned to see the same sector
+                    pose.theta_rad = b0.to_radians() + 0.5 * intr.view_angle();
+                }
+                // a few mm and a tenth of a degree from the table
+                pose.x_s_m += rng.gauss(0.0, 0.01);
+                pose.y_s_m += rng.gauss(0.0, 0.01);
+                pose.theta_rad += rng.gauss(0.0, 0.002);
+                ImageSpec {
+                    id: format!("{sector}-{cam}-b00"),
+                    camera_name: cam.to_string(),
+                    camera: intr,
+                    pose,
+                    chainage_start_m: c0,
+                    line_step_m: step,
+                    lines,
+                    block: 0,
+                }
+            })
+            .collect();
+        let render = match preset {
+            Preset::Small => RenderParams { supersample: 1, seed, ..Default::default() },
+            Preset::Paper => RenderParams { supersample: 1, seed, ..Default::default() },
+        };
+        let mls = match preset {
+            Preset::Small => MlsParams {
+                from_m: 0.0,
+                to_m: length,
+                line_spacing_m: 0.045,
+                point_spacing_m: 0.04,
+                seed,
+                ..Default::default()
+            },
+            Preset::Paper => MlsParams { from_m: 0.0, to_m: length, seed, ..Default::default() },
+        };
+        let mut s = Scenario {
+            tunnel,
+            block_length_m: 20.0,
+            mls,
+            cameras,
+            images,
+            render,
+            features: Features::default(),
+            target_roles: Vec::new(),
+            chainage_start_error_m: 0.04,
+            line_step_error: 0.001,
+            pick_noise_px: 0.5,
+            target_noise_m: 0.003,
+            seed,
+            name: match preset {
+                Preset::Small => "small",
+                Preset::Paper => "paper",
+            },
+        };
+        s.place_features(&mut rng);
+        s
+    }
+
+    /// The same survey with shorter images (`lines` scan lines each), the
+    /// features placed anew for them: the paper's rig in a test's time.
+    pub fn with_lines(mut self, lines: u32) -> Self {
+        for im in self.images.iter_mut() {
+            im.lines = lines;
+        }
+        self.target_roles.clear();
+        let mut rng = Rng::derive(self.seed, 0x11e5);
+        self.place_features(&mut rng);
+        self
+    }
+
+    /// Arc range (sigma) of the lining an image sees at its middle line,
+    /// low to high; only lining at least 0.3 m above the road counts.
+    pub fn sigma_range(&self, table: &ArcTable, im: &ImageSpec) -> (f64, f64) {
+        let c = im.chainage_start_m + 0.5 * im.lines as f64 * im.line_step_m;
+        let o = [im.pose.x_s_m, im.pose.y_s_m];
+        let n = im.camera.pixels as f64 - 1.0;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for q in 0..=128 {
+            let b = im.camera.beta(&im.pose, n * q as f64 / 128.0);
+            if let Some(h) = self.tunnel.cast(table, c, o, [b.cos(), b.sin()]) {
+                if h.point[1] >= self.tunnel.road_y_m + 0.3 {
+                    lo = lo.min(h.sigma_m);
+                    hi = hi.max(h.sigma_m);
+                }
+            }
+        }
+        (lo, hi)
+    }
+}
