@@ -20,14 +20,12 @@ fn data() -> PathBuf {
             origin_world: [350_123.4, 4_800_456.7, 512.3],
             azimuth_rad: 0.6,
             slope_rad: 0.01,
-            a_m: 5.113,
-            b_m: 5.168,
+            shape: tunnelrecon_sim::Shape::Ellipse { a_m: 5.113, b_m: 5.168 },
             phi_rad: 0.0,
             drift_m: 0.003,
             drift_wavelength_m: 37.0,
             length_m: 20.0,
             road_y_m: -1.6,
-            horseshoe: None,
         };
         let p = MlsParams { to_m: 20.0, line_spacing_m: 0.0175, point_spacing_m: 0.0175, ..Default::default() };
         let mut w = create(&path, WriteOptions::default()).expect("writer");

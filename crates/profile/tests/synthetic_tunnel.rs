@@ -12,14 +12,12 @@ fn tunnel(azimuth_rad: f64, slope_rad: f64, length_m: f64) -> TrueTunnel {
         origin_world: [350_123.4, 4_800_456.7, 512.3],
         azimuth_rad,
         slope_rad,
-        a_m: 5.113,
-        b_m: 5.168,
+        shape: tunnelrecon_sim::Shape::Ellipse { a_m: 5.113, b_m: 5.168 },
         phi_rad: 0.0,
         drift_m: 0.003,
         drift_wavelength_m: 37.0,
         length_m,
         road_y_m: -1.6,
-        horseshoe: None,
     }
 }
 

@@ -158,7 +158,7 @@ fn old_measure_geojson_reads_and_writes_back_unchanged() {
 fn old_truth_json_reads_and_writes_back_unchanged() {
     let t: Truth = round_trip(&data().join("sim/truth/truth.json"), "truth.json");
     assert_eq!((t.preset.as_str(), t.seed), ("small", 1));
-    assert!(t.tunnel.horseshoe.is_none());
+    assert!(matches!(t.tunnel.shape, tunnelrecon_sim::Shape::Ellipse { .. }));
     assert_eq!(t.sensors["lc-cam01-b00"].intrinsics.pixels, 2048);
     assert_eq!(t.squares[0].side_m, 0.2);
 }

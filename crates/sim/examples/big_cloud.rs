@@ -19,14 +19,12 @@ fn main() {
         origin_world: [350_100.0, 4_800_200.0, 512.0],
         azimuth_rad: 0.4,
         slope_rad: 0.005,
-        a_m: 5.113,
-        b_m: 5.168,
+        shape: tunnelrecon_sim::Shape::Ellipse { a_m: 5.113, b_m: 5.168 },
         phi_rad: 0.0,
         drift_m: 0.05,
         drift_wavelength_m: 100.0,
         length_m: length,
         road_y_m: -1.6,
-        horseshoe: None,
     };
     std::fs::create_dir_all(out.join("mls")).expect("output folder");
     let path = out.join("mls/cloud.laz");

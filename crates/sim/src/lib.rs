@@ -7,7 +7,7 @@
 //!
 //! # Modules
 //! - [`tunnel`]: the true tunnel: a straight axis at any azimuth and slope
-//!   at UTM-sized coordinates, an elliptical lining whose semi-axes drift a
+//!   at UTM-sized coordinates, an elliptical or horseshoe lining whose size drifts a
 //!   few millimetres along the tunnel.
 //! - [`mls`]: a mobile-laser-scanning cloud of it: scan lines, noise, road,
 //!   kerbs, a cable tray, lamps, signs and outliers.

@@ -227,14 +227,12 @@ mod tests {
             origin_world: [350_100.0, 4_800_200.0, 512.0],
             azimuth_rad: 0.3,
             slope_rad: 0.01,
-            a_m: 5.113,
-            b_m: 5.168,
+            shape: crate::tunnel::Shape::Ellipse { a_m: 5.113, b_m: 5.168 },
             phi_rad: 0.0,
             drift_m: 0.003,
             drift_wavelength_m: 60.0,
             length_m: 20.0,
             road_y_m: -1.6,
-            horseshoe: None,
         }
     }
 
@@ -267,7 +265,8 @@ mod tests {
         let rms = (sq / n_lining as f64).sqrt();
         assert!((rms - 0.004).abs() < 0.0005, "rms {rms}");
         // ~3000 points per m^2 of lining above the road
-        let r = 0.5 * (t.a_m + t.b_m);
+        let crate::tunnel::Shape::Ellipse { a_m, b_m } = t.shape else { panic!("the test tunnel is elliptical") };
+        let r = 0.5 * (a_m + b_m);
         let arc = r * (std::f64::consts::PI + 2.0 * (-t.road_y_m / r).asin());
         let density = n_lining as f64 / (1.0 * arc);
         assert!(density > 2500.0 && density < 3500.0, "density {density}");

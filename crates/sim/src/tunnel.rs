@@ -73,8 +73,17 @@ pub struct TrueSection {
     pub center_world: [f64; 3],
 }
 
+/// The semi-axes of the paper's Table 1 ellipse (m): the presets' elliptical
+/// lining, and what `truth.json` has always written as `tunnel.a_m`/`b_m`
+/// beside a horseshoe (unused there; kept so the file's bytes do not change).
+pub const PAPER_TABLE_1_SEMI_AXES_M: (f64, f64) = (5.113, 5.168);
+
 /// A straight tunnel.
+///
+/// In `truth/truth.json` it keeps schema 1's layout (`a_m`, `b_m`,
+/// `horseshoe`: null or the horseshoe) through [`TunnelRecord`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "TunnelRecord", into = "TunnelRecord")]
 pub struct TrueTunnel {
     /// world position of chainage 0 on the axis (the lining's centre)
     pub origin_world: [f64; 3],
@@ -82,9 +91,35 @@ pub struct TrueTunnel {
     pub azimuth_rad: f64,
     /// slope of the axis (rad, positive climbing)
     pub slope_rad: f64,
-    /// mean horizontal semi-axis of the ellipse (m); ignored by the horseshoe
+    /// the lining at its mean size (the drift is added along the tunnel)
+    pub shape: Shape,
+    /// rotation of the ellipse (rad)
+    pub phi_rad: f64,
+    /// amplitude of the drift of the lining's size along the tunnel (m)
+    pub drift_m: f64,
+    /// wavelength of the drift (m)
+    pub drift_wavelength_m: f64,
+    /// length (m)
+    pub length_m: f64,
+    /// road level, section y (m)
+    pub road_y_m: f64,
+}
+
+/// [`TrueTunnel`] as `truth.json` (schema 1) stores it: the ellipse's
+/// semi-axes always, and the horseshoe, if it is one, beside them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TunnelRecord {
+    /// world position of chainage 0 on the axis (the lining's centre)
+    pub origin_world: [f64; 3],
+    /// azimuth of the axis, counter-clockwise from east (rad)
+    pub azimuth_rad: f64,
+    /// slope of the axis (rad, positive climbing)
+    pub slope_rad: f64,
+    /// mean horizontal semi-axis of the ellipse (m); for a horseshoe the
+    /// Table 1 ellipse's, unused
     pub a_m: f64,
-    /// mean vertical semi-axis of the ellipse (m); ignored by the horseshoe
+    /// mean vertical semi-axis of the ellipse (m); for a horseshoe the
+    /// Table 1 ellipse's, unused
     pub b_m: f64,
     /// rotation of the ellipse (rad)
     pub phi_rad: f64,
@@ -96,8 +131,54 @@ pub struct TrueTunnel {
     pub length_m: f64,
     /// road level, section y (m)
     pub road_y_m: f64,
-    /// a horseshoe lining instead of the ellipse
+    /// the lining when it is not the ellipse of `a_m`, `b_m`
     pub horseshoe: Option<Shape>,
+}
+
+impl From<TunnelRecord> for TrueTunnel {
+    fn from(r: TunnelRecord) -> Self {
+        TrueTunnel {
+            origin_world: r.origin_world,
+            azimuth_rad: r.azimuth_rad,
+            slope_rad: r.slope_rad,
+            shape: r.horseshoe.unwrap_or(Shape::Ellipse { a_m: r.a_m, b_m: r.b_m }),
+            phi_rad: r.phi_rad,
+            drift_m: r.drift_m,
+            drift_wavelength_m: r.drift_wavelength_m,
+            length_m: r.length_m,
+            road_y_m: r.road_y_m,
+        }
+    }
+}
+
+impl From<TrueTunnel> for TunnelRecord {
+    fn from(t: TrueTunnel) -> Self {
+        let ((a_m, b_m), horseshoe) = match t.shape {
+            Shape::Ellipse { a_m, b_m } => ((a_m, b_m), None),
+            Shape::Horseshoe { .. } => (PAPER_TABLE_1_SEMI_AXES_M, Some(t.shape)),
+        };
+        TunnelRecord {
+            origin_world: t.origin_world,
+            azimuth_rad: t.azimuth_rad,
+            slope_rad: t.slope_rad,
+            a_m,
+            b_m,
+            phi_rad: t.phi_rad,
+            drift_m: t.drift_m,
+            drift_wavelength_m: t.drift_wavelength_m,
+            length_m: t.length_m,
+            road_y_m: t.road_y_m,
+            horseshoe,
+        }
+    }
+}
+
+/// The mean lining, resolved once per call from [`Shape`].
+#[derive(Debug, Clone, Copy)]
+enum MeanLining {
+    /// semi-axes (m)
+    Ellipse(f64, f64),
+    Horseshoe(Horseshoe),
 }
 
 /// Arc-length table of the mean ellipse: sigma at evenly spaced parametric angles.
@@ -121,6 +202,10 @@ impl ArcTable {
             sigma[k] = sigma[k - 1] + dt / 6.0 * (speed(t1) + 4.0 * speed(0.5 * (t1 + t2)) + speed(t2));
         }
         ArcTable { t0, dt, sigma }
+    }
+    /// The horseshoe's arc length is closed-form; its table is never read.
+    fn unused() -> Self {
+        ArcTable { t0: 0.0, dt: 0.0, sigma: Vec::new() }
     }
     fn sigma_of(&self, t: f64) -> f64 {
         let t = (t - self.t0).rem_euclid(2.0 * PI) + self.t0;
@@ -171,18 +256,29 @@ impl TrueTunnel {
         (self.drift_m * w.sin(), self.drift_m * (0.7 * w).cos())
     }
 
-    /// The ellipse at chainage `c` (semi-axes with drift).
-    fn ellipse_at(&self, c: f64) -> (f64, f64) {
+    fn mean_lining(&self) -> MeanLining {
+        match self.shape {
+            Shape::Ellipse { a_m, b_m } => MeanLining::Ellipse(a_m, b_m),
+            Shape::Horseshoe { crown_radius_m, side_radius_m, junction_deg } => MeanLining::Horseshoe(Horseshoe {
+                crown: crown_radius_m,
+                side: side_radius_m,
+                junction: junction_deg.to_radians(),
+            }),
+        }
+    }
+
+    /// The ellipse of mean semi-axes `(a_m, b_m)` at chainage `c` (semi-axes with drift).
+    fn ellipse_at(&self, a_m: f64, b_m: f64, c: f64) -> (f64, f64) {
         let (da, db) = self.drift(c);
-        (self.a_m + da, self.b_m + db)
+        (a_m + da, b_m + db)
     }
 
     /// The true section at chainage `c`.
     pub fn section(&self, c: f64) -> TrueSection {
-        let (a, b) = match self.horseshoe {
-            None => self.ellipse_at(c),
-            Some(_) => {
-                let w = self.horseshoe_at(c);
+        let (a, b) = match self.mean_lining() {
+            MeanLining::Ellipse(a_m, b_m) => self.ellipse_at(a_m, b_m, c),
+            MeanLining::Horseshoe(mean) => {
+                let w = self.horseshoe_at(mean, c);
                 (w.half_width(), w.crown)
             }
         };
@@ -199,26 +295,26 @@ impl TrueTunnel {
 
     /// An arc-length table for [`TrueTunnel::lining_at_sigma`] and [`TrueTunnel::cast`].
     pub fn arc_table(&self) -> ArcTable {
-        ArcTable::ellipse(self.a_m, self.b_m)
+        match self.mean_lining() {
+            MeanLining::Ellipse(a_m, b_m) => ArcTable::ellipse(a_m, b_m),
+            MeanLining::Horseshoe(_) => ArcTable::unused(),
+        }
     }
 
-    fn horseshoe_at(&self, c: f64) -> Horseshoe {
-        let Some(Shape::Horseshoe { crown_radius_m, side_radius_m, junction_deg }) = self.horseshoe else {
-            unreachable!("horseshoe_at on an ellipse")
-        };
+    /// The mean horseshoe drifted to chainage `c`.
+    fn horseshoe_at(&self, mean: Horseshoe, c: f64) -> Horseshoe {
         let (d, _) = self.drift(c);
-        Horseshoe { crown: crown_radius_m + d, side: side_radius_m + d, junction: junction_deg.to_radians() }
+        Horseshoe { crown: mean.crown + d, side: mean.side + d, junction: mean.junction }
     }
 
     /// Point of the lining at parametric angle `t` and chainage `c`, and the
     /// outward unit normal there, in section coordinates (the elliptical
     /// lining; for the horseshoe `t` is the polar angle about the crown centre).
     pub fn lining_point(&self, c: f64, t: f64) -> ([f64; 2], [f64; 2]) {
-        if self.horseshoe.is_some() {
-            let h = self.horseshoe_at(c);
-            return h.point_at_angle(t);
-        }
-        let (a, b) = self.ellipse_at(c);
+        let (a, b) = match self.mean_lining() {
+            MeanLining::Ellipse(a_m, b_m) => self.ellipse_at(a_m, b_m, c),
+            MeanLining::Horseshoe(mean) => return self.horseshoe_at(mean, c).point_at_angle(t),
+        };
         let (sp, cp) = self.phi_rad.sin_cos();
         let (u, v) = (a * t.cos(), b * t.sin());
         let p = [u * cp - v * sp, u * sp + v * cp];
@@ -229,33 +325,23 @@ impl TrueTunnel {
 
     /// Point and normal of the lining at arc coordinate `sigma` (m).
     pub fn lining_at_sigma(&self, table: &ArcTable, c: f64, sigma: f64) -> ([f64; 2], [f64; 2]) {
-        match self.horseshoe {
-            None => self.lining_point(c, table.t_of(sigma)),
-            Some(_) => {
-                let mean = self.horseshoe_at_mean();
-                self.horseshoe_at(c).point_at_angle(mean.angle_of_sigma(sigma))
-            }
+        match self.mean_lining() {
+            MeanLining::Ellipse(..) => self.lining_point(c, table.t_of(sigma)),
+            MeanLining::Horseshoe(mean) => self.horseshoe_at(mean, c).point_at_angle(mean.angle_of_sigma(sigma)),
         }
-    }
-
-    fn horseshoe_at_mean(&self) -> Horseshoe {
-        let Some(Shape::Horseshoe { crown_radius_m, side_radius_m, junction_deg }) = self.horseshoe else {
-            unreachable!("horseshoe_at_mean on an ellipse")
-        };
-        Horseshoe { crown: crown_radius_m, side: side_radius_m, junction: junction_deg.to_radians() }
     }
 
     /// Half-width of the lining at height `y` (section coordinates), for the
     /// road and kerbs.
     pub fn half_width_at(&self, c: f64, y: f64) -> f64 {
-        match self.horseshoe {
-            None => {
-                let (a, b) = self.ellipse_at(c);
+        match self.mean_lining() {
+            MeanLining::Ellipse(a_m, b_m) => {
+                let (a, b) = self.ellipse_at(a_m, b_m, c);
                 let q = 1.0 - (y / b).powi(2);
                 a * q.max(0.0).sqrt()
             }
-            Some(_) => {
-                let h = self.horseshoe_at(c);
+            MeanLining::Horseshoe(mean) => {
+                let h = self.horseshoe_at(mean, c);
                 let o = [0.0, y];
                 h.cast(o, [1.0, 0.0]).map_or(0.0, |(s, _, _)| s)
             }
@@ -265,9 +351,9 @@ impl TrueTunnel {
     /// First hit of the ray `origin + s dir` (s > 0, `dir` unit) on the
     /// lining at chainage `c`.
     pub fn cast(&self, table: &ArcTable, c: f64, origin: [f64; 2], dir: [f64; 2]) -> Option<Hit> {
-        match self.horseshoe {
-            None => {
-                let (a, b) = self.ellipse_at(c);
+        match self.mean_lining() {
+            MeanLining::Ellipse(a_m, b_m) => {
+                let (a, b) = self.ellipse_at(a_m, b_m, c);
                 let (sp, cp) = self.phi_rad.sin_cos();
                 let o = [origin[0] * cp + origin[1] * sp, -origin[0] * sp + origin[1] * cp];
                 let d = [dir[0] * cp + dir[1] * sp, -dir[0] * sp + dir[1] * cp];
@@ -294,11 +380,11 @@ impl TrueTunnel {
                 let (_, n) = self.lining_point(c, t);
                 Some(Hit { range_m: s, point: p, normal: n, sigma_m: table.sigma_of(t) })
             }
-            Some(_) => {
-                let h = self.horseshoe_at(c);
+            MeanLining::Horseshoe(mean) => {
+                let h = self.horseshoe_at(mean, c);
                 let (s, p, ang) = h.cast(origin, dir)?;
                 let (_, n) = h.point_at_angle(ang);
-                Some(Hit { range_m: s, point: p, normal: n, sigma_m: self.horseshoe_at_mean().sigma_of_angle(ang) })
+                Some(Hit { range_m: s, point: p, normal: n, sigma_m: mean.sigma_of_angle(ang) })
             }
         }
     }
@@ -400,5 +486,52 @@ impl Horseshoe {
             }
         }
         best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tunnel(shape: Shape) -> TrueTunnel {
+        TrueTunnel {
+            origin_world: [1.0, 2.0, 3.0],
+            azimuth_rad: 0.5,
+            slope_rad: 0.01,
+            shape,
+            phi_rad: -0.001,
+            drift_m: 0.003,
+            drift_wavelength_m: 37.0,
+            length_m: 40.0,
+            road_y_m: -2.0,
+        }
+    }
+
+    #[test]
+    fn truth_json_keeps_schema_1_tunnel_layout_for_both_linings() {
+        let e = tunnel(Shape::Ellipse { a_m: 5.0, b_m: 5.25 });
+        let text = serde_json::to_string(&e).unwrap();
+        assert_eq!(
+            text,
+            r#"{"origin_world":[1.0,2.0,3.0],"azimuth_rad":0.5,"slope_rad":0.01,"a_m":5.0,"b_m":5.25,"phi_rad":-0.001,"drift_m":0.003,"drift_wavelength_m":37.0,"length_m":40.0,"road_y_m":-2.0,"horseshoe":null}"#
+        );
+        assert_eq!(serde_json::from_str::<TrueTunnel>(&text).unwrap(), e);
+
+        let h = tunnel(Shape::Horseshoe { crown_radius_m: 5.15, side_radius_m: 6.6, junction_deg: 12.0 });
+        let text = serde_json::to_string(&h).unwrap();
+        assert_eq!(
+            text,
+            r#"{"origin_world":[1.0,2.0,3.0],"azimuth_rad":0.5,"slope_rad":0.01,"a_m":5.113,"b_m":5.168,"phi_rad":-0.001,"drift_m":0.003,"drift_wavelength_m":37.0,"length_m":40.0,"road_y_m":-2.0,"horseshoe":{"kind":"horseshoe","crown_radius_m":5.15,"side_radius_m":6.6,"junction_deg":12.0}}"#
+        );
+        assert_eq!(serde_json::from_str::<TrueTunnel>(&text).unwrap(), h);
+    }
+
+    #[test]
+    fn the_horseshoe_ignores_the_ellipse_numbers_it_used_to_carry() {
+        // the section of a horseshoe is its own half-width and crown, whatever a_m/b_m say
+        let h = tunnel(Shape::Horseshoe { crown_radius_m: 5.15, side_radius_m: 6.6, junction_deg: 12.0 });
+        let s = h.section(0.0);
+        assert!((s.b_m - (5.15 + 0.0)).abs() < 1e-12, "crown {}", s.b_m);
+        assert!(s.a_m > 5.15 && s.a_m < 6.6, "half-width {}", s.a_m);
     }
 }

@@ -128,7 +128,10 @@ pub fn profile_accuracy(run_dir: &Path, truth: &Path) -> Result<ProfileAccuracy,
         sdb += (b - tb).abs();
         n += 1;
     }
-    let lining = if t.tunnel.horseshoe.is_none() { "ellipse" } else { "horseshoe" };
+    let lining = match t.tunnel.shape {
+        tunnelrecon_sim::Shape::Ellipse { .. } => "ellipse",
+        tunnelrecon_sim::Shape::Horseshoe { .. } => "horseshoe",
+    };
     Ok(ProfileAccuracy {
         sections: n,
         max_abs_da_m: mda,

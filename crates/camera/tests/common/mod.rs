@@ -21,14 +21,12 @@ pub fn tunnel() -> TrueTunnel {
         origin_world: [0.0; 3],
         azimuth_rad: 0.0,
         slope_rad: 0.0,
-        a_m: 5.113,
-        b_m: 5.168,
+        shape: tunnelrecon_sim::Shape::Ellipse { a_m: 5.113, b_m: 5.168 },
         phi_rad: -0.001,
         drift_m: 0.0,
         drift_wavelength_m: 100.0,
         length_m: 20.0,
         road_y_m: -2.0,
-        horseshoe: None,
     }
 }
 
@@ -102,5 +100,6 @@ pub fn case(seed: u64, n_controls: usize) -> Case {
             role,
         });
     }
-    Case { cam, truth, profile: Ellipse::new(0.0, 0.0, t.a_m, t.b_m, t.phi_rad).unwrap(), targets, true_checks }
+    let tunnelrecon_sim::Shape::Ellipse { a_m, b_m } = t.shape else { panic!("the case's tunnel is elliptical") };
+    Case { cam, truth, profile: Ellipse::new(0.0, 0.0, a_m, b_m, t.phi_rad).unwrap(), targets, true_checks }
 }

@@ -5,7 +5,7 @@ use crate::camera::{TrueCamera, TruePose};
 use crate::features::Features;
 use crate::mls::MlsParams;
 use crate::render::{ImageSpec, RenderParams};
-use crate::tunnel::{ArcTable, Shape, TrueTunnel};
+use crate::tunnel::{ArcTable, Shape, TrueTunnel, PAPER_TABLE_1_SEMI_AXES_M};
 use tunnelrecon_geometry::rng::Rng;
 use tunnelrecon_raster::BitDepth;
 
@@ -82,11 +82,10 @@ fn pose_from_table(cam: &TrueCamera, x: f64, y: f64, beta0_deg: f64) -> TruePose
 impl Scenario {
     /// A preset with a seed.
     pub fn preset(preset: Preset, lining: Lining, seed: u64) -> Scenario {
-        let horseshoe = match lining {
-            Lining::Ellipse => None,
-            Lining::Horseshoe => {
-                Some(Shape::Horseshoe { crown_radius_m: 5.15, side_radius_m: 6.6, junction_deg: 12.0 })
-            }
+        let (a_m, b_m) = PAPER_TABLE_1_SEMI_AXES_M;
+        let shape = match lining {
+            Lining::Ellipse => Shape::Ellipse { a_m, b_m },
+            Lining::Horseshoe => Shape::Horseshoe { crown_radius_m: 5.15, side_radius_m: 6.6, junction_deg: 12.0 },
         };
         let mut rng = Rng::derive(seed, 0x5ce9);
         let (length, step, lines, c0, pixels, pitch) = match preset {
@@ -97,14 +96,12 @@ impl Scenario {
             origin_world: [350_123.4 + rng.uniform(0.0, 100.0), 4_800_456.7 + rng.uniform(0.0, 100.0), 512.3],
             azimuth_rad: rng.uniform(0.2, 1.2),
             slope_rad: rng.uniform(-0.02, 0.02),
-            a_m: 5.113,
-            b_m: 5.168,
+            shape,
             phi_rad: -0.001,
             drift_m: 0.003,
             drift_wavelength_m: 37.0,
             length_m: length,
             road_y_m: -2.0,
-            horseshoe,
         };
         let (cam01, cam02, depth02) = match preset {
             Preset::Small => (
