@@ -5,6 +5,9 @@
 //!
 //! Run: `cargo bench -p tunnelrecon-camera --bench calibration`
 
+// benchmark code: a panic is the right way to stop a benchmark on a broken setup
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 #[path = "../tests/common/mod.rs"]
 #[allow(dead_code)]
 mod common;

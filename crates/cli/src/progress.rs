@@ -1,6 +1,7 @@
 //! Progress bars on stderr (hidden when stderr is not a terminal or with --quiet).
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::sync::PoisonError;
 
 /// A bar for work of known or unknown size.
 pub fn bar(quiet: bool, len: Option<u64>, what: &str) -> ProgressBar {
@@ -30,7 +31,7 @@ pub fn simulate_with_bar(
     use tunnelrecon_sim::SimProgress;
     let pb = std::sync::Mutex::new(bar(quiet, None, "simulate"));
     let summary = tunnelrecon_sim::simulate(scenario, out, &|p| {
-        let pb = pb.lock().expect("progress lock");
+        let pb = pb.lock().unwrap_or_else(PoisonError::into_inner);
         match p {
             SimProgress::Cloud { points } => {
                 pb.set_message(format!("cloud: {points} points"));
@@ -43,6 +44,6 @@ pub fn simulate_with_bar(
             }
         }
     });
-    pb.lock().expect("progress lock").finish_and_clear();
+    pb.lock().unwrap_or_else(PoisonError::into_inner).finish_and_clear();
     summary
 }

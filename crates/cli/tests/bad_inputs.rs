@@ -3,6 +3,9 @@
 //! message naming the file and the line or key, never panic, and leave no
 //! output behind (no final file, no temporary one).
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;

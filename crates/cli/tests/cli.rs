@@ -1,5 +1,8 @@
 //! The binary end to end: outputs, exit codes and messages for bad input.
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use tunnelrecon_cloud::{create, PointChunk, WriteOptions};

@@ -3,6 +3,9 @@
 //! default), which the XYZ/CSV reader refused before it parsed headers with
 //! the `csv` crate (issue 13).
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

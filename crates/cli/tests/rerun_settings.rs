@@ -1,6 +1,9 @@
 //! `run` reruns a stage when the settings it reads change, not when
 //! survey.toml's text or time does (issue 13: per-stage settings hashes).
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;

@@ -41,8 +41,8 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
         return Err(bad("no LAS signature (LASF) at the start: not a LAS/LAZ file".into()));
     }
     let u16_at = |o: usize| u16::from_le_bytes([h[o], h[o + 1]]) as u64;
-    let u32_at = |o: usize| u32::from_le_bytes(h[o..o + 4].try_into().expect("4 bytes")) as u64;
-    let u64_at = |o: usize| u64::from_le_bytes(h[o..o + 8].try_into().expect("8 bytes"));
+    let u32_at = |o: usize| u32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]) as u64;
+    let u64_at = |o: usize| u64::from_le_bytes(std::array::from_fn(|i| h[o + i]));
     let header_size = u16_at(94);
     let offset_to_points = u32_at(96);
     let n_vlrs = u32_at(100);
@@ -86,7 +86,7 @@ fn precheck(path: &Path, len: u64) -> Result<(), CloudError> {
                     "EVLR {k} of {count} starts at byte {at}, beyond the end of the file: truncated or corrupt"
                 ))
             })?;
-            let rec = u64::from_le_bytes(v[20..28].try_into().expect("8 bytes"));
+            let rec = u64::from_le_bytes(std::array::from_fn(|i| v[20 + i]));
             at = at.saturating_add(60).saturating_add(rec);
             if at > len {
                 return Err(bad(format!(
@@ -151,7 +151,7 @@ fn check_laz_chunks(
     }
     let mut t = [0u8; 8];
     f.seek(SeekFrom::Start(table)).and_then(|_| f.read_exact(&mut t)).map_err(|e| CloudError::io(path, e))?;
-    let chunks = u32::from_le_bytes(t[4..8].try_into().expect("4 bytes")) as u64;
+    let chunks = u32::from_le_bytes([t[4], t[5], t[6], t[7]]) as u64;
     // each chunk opens with one raw point record
     let data = table.saturating_sub(data_start + 8);
     if chunks > data / record_len.max(1) {
@@ -250,8 +250,7 @@ fn check_laz_chunks(
             f.seek(SeekFrom::Start(at + record_len + 4))
                 .and_then(|_| f.read_exact(&mut sizes))
                 .map_err(|_| bad(format!("LAZ chunk {k} is cut short before its layer sizes: truncated")))?;
-            let sum: u64 =
-                sizes.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as u64).sum();
+            let sum: u64 = sizes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64).sum();
             if head + sum > e.byte_count {
                 return Err(bad(format!(
                     "LAZ chunk {k} announces {sum} bytes of layers in a {}-byte chunk: corrupt",

@@ -32,7 +32,8 @@ pub fn sor(points: &[[f64; 3]], params: &SorParams) -> (Vec<bool>, f64) {
     if points.len() <= params.k || params.k == 0 {
         return (vec![true; points.len()], f64::INFINITY);
     }
-    let tree = KdTree::new(points).expect("non-empty");
+    // more points than k >= 1: the tree is never empty, and if it were, every point stays
+    let Some(tree) = KdTree::new(points) else { return (vec![true; points.len()], f64::INFINITY) };
     let means: Vec<f64> = points
         .par_iter()
         .map(|&p| {

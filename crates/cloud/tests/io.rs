@@ -1,5 +1,8 @@
 //! Round trips and bad files for every format tunnelrecon reads and writes.
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use tunnelrecon_cloud::{create, open, read_all, CloudError, ExtraDim, ExtraType, PointChunk, WriteOptions};
 
 fn sample(n: usize) -> PointChunk {

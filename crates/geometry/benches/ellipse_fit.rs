@@ -4,6 +4,9 @@
 //!
 //! Run: `cargo bench -p tunnelrecon-geometry --bench ellipse_fit`
 
+// benchmark code: a panic is the right way to stop a benchmark on a broken setup
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::f64::consts::PI;
 use std::time::Instant;
 use tunnelrecon_geometry::nelder_mead::{minimize, NelderMeadParams};

@@ -5,6 +5,9 @@
 //! Run: `cargo bench -p tunnelrecon-profile --bench profile_block`
 //! (the simulated LAZ is written once to target/bench-data/).
 
+// benchmark code: a panic is the right way to stop a benchmark on a broken setup
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::PathBuf;
 use std::time::Instant;
 use tunnelrecon_cloud::{create, open, PointChunk, WriteOptions, DEFAULT_CHUNK};

@@ -3,6 +3,9 @@
 //! tray, lamps, a sign, 0.3 % outliers), at UTM coordinates, an oblique
 //! azimuth and a slope.
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_profile::{fit_profiles, AxisHint, MemorySource, ProfileError, ProfileParams};
 use tunnelrecon_sim::{simulate_mls, MlsParams, TrueTunnel};

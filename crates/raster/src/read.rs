@@ -62,7 +62,7 @@ fn precheck(path: &Path, f: &mut File) -> Result<(), RasterError> {
         }
     };
     let u64_of = |b: &[u8]| {
-        let a: [u8; 8] = b[..8].try_into().expect("8 bytes");
+        let a: [u8; 8] = std::array::from_fn(|i| b[i]);
         if le {
             u64::from_le_bytes(a)
         } else {

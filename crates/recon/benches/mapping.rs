@@ -7,6 +7,9 @@
 //! free disk in target/; peak memory is printed by the OS with
 //! `/usr/bin/time -v`).
 
+// benchmark code: a panic is the right way to stop a benchmark on a broken setup
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::PathBuf;
 use std::time::Instant;
 use tunnelrecon_camera::{Direction, Intrinsics, Pose};

@@ -6,6 +6,9 @@
 //! (ga-lc-cam01-b00.json from `calibrate --compare-ga`), sim/ the twin's
 //! truth.json.
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use serde_json::Value;

@@ -6,6 +6,9 @@
 //! (default 300 m at 6 mm spacing: about 300 M points, ~3 GB of LAZ), then
 //! `/usr/bin/time -v tunnelrecon profile OUT/survey.toml --out OUT/run`.
 
+// example code: a panic is the right way to stop on a broken setup
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::PathBuf;
 use tunnelrecon_cloud::{create, PointChunk, WriteOptions};
 use tunnelrecon_sim::{simulate_mls, MlsParams, TrueTunnel};

@@ -1,6 +1,9 @@
 //! Simulated calibration problems with known truth, from the simulator's
 //! own camera and lining (not this crate's).
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use tunnelrecon_camera::{Direction, Intrinsics, Target, TargetRole};
 use tunnelrecon_geometry::rng::Rng;
 use tunnelrecon_geometry::Ellipse;

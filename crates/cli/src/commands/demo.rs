@@ -1,7 +1,7 @@
 use crate::progress::{bar, simulate_with_bar};
 use anyhow::Result;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 use tunnelrecon_sim::{Lining, Preset, Scenario};
 use tunnelrecon_survey::measure_stage::{self, Request, Target};
 use tunnelrecon_survey::records::{read_json, MeasureRecord, RunDir};
@@ -55,13 +55,13 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     // the whole run, as `tunnelrecon run` does it (forced: the simulation is new)
     let pb = Mutex::new(bar(quiet, Some(0), "run"));
     let stages = run_stage::run(&survey, &run_dir, true, &|p| {
-        let pb = pb.lock().expect("progress lock");
+        let pb = pb.lock().unwrap_or_else(PoisonError::into_inner);
         pb.set_prefix(p.stage.to_string());
         pb.set_length(p.total);
         pb.set_position(p.done);
         pb.set_message(p.item.to_string());
     })?;
-    pb.lock().expect("progress lock").finish_and_clear();
+    pb.lock().unwrap_or_else(PoisonError::into_inner).finish_and_clear();
     let secs = |name: &str| stages.iter().find(|r| r.stage == name).map_or(0.0, |r| r.seconds);
     // measurements at the simulated features' true pixels, then the report again with them
     let images: Vec<String> = survey.images.iter().map(|i| i.id.clone()).collect();

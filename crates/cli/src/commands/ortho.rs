@@ -1,7 +1,7 @@
 use crate::progress::bar;
 use anyhow::Result;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 use tunnelrecon_survey::{recon_stage, Survey};
 
 /// The developed orthophoto of each block: columns chainage, rows arc length (paper Fig. 14)
@@ -30,12 +30,12 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let pb = Mutex::new(bar(quiet, None, "ortho"));
     let t = std::time::Instant::now();
     let r = recon_stage::ortho(&survey, &a.out, a.block, &|b, done, total| {
-        let pb = pb.lock().expect("progress lock");
+        let pb = pb.lock().unwrap_or_else(PoisonError::into_inner);
         pb.set_length(total as u64);
         pb.set_position(done as u64);
         pb.set_message(format!("block {b}: rows"));
     })?;
-    pb.lock().expect("progress lock").finish_and_clear();
+    pb.lock().unwrap_or_else(PoisonError::into_inner).finish_and_clear();
     if !quiet {
         for o in &r {
             println!(

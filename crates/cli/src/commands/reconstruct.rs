@@ -1,7 +1,7 @@
 use crate::progress::bar;
 use anyhow::Result;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 use tunnelrecon_survey::{recon_stage, Survey};
 
 /// Every pixel of every image to 3D, and the stitched block clouds (paper 2.3, 4.3)
@@ -35,12 +35,12 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let pb = Mutex::new(bar(quiet, None, "reconstruct"));
     let t = std::time::Instant::now();
     let s = recon_stage::reconstruct(&survey, &a.out, a.image.as_deref(), a.block, &|id, done, total| {
-        let pb = pb.lock().expect("progress lock");
+        let pb = pb.lock().unwrap_or_else(PoisonError::into_inner);
         pb.set_length(total);
         pb.set_position(done);
         pb.set_message(format!("{id}: scan lines"));
     })?;
-    pb.lock().expect("progress lock").finish_and_clear();
+    pb.lock().unwrap_or_else(PoisonError::into_inner).finish_and_clear();
     if !quiet {
         for (id, path, n) in &s.images {
             println!("{id}: {n} points -> {}", path.display());

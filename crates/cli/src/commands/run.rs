@@ -1,5 +1,6 @@
 use anyhow::Result;
 use std::path::PathBuf;
+use std::sync::PoisonError;
 use tunnelrecon_survey::{run_stage, Survey};
 
 /// The whole survey: profile -> calibrate -> reconstruct (+ stitch) -> ortho -> compare -> report
@@ -29,14 +30,14 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let t = std::time::Instant::now();
     let pb = std::sync::Mutex::new(crate::progress::bar(quiet, Some(0), "run"));
     let reports = run_stage::run(&survey, &a.out, a.force, &|p| {
-        let pb = pb.lock().expect("progress lock");
+        let pb = pb.lock().unwrap_or_else(PoisonError::into_inner);
         let k = run_stage::STAGES.iter().position(|s| *s == p.stage).unwrap_or(0) + 1;
         pb.set_prefix(format!("{k}/{} {}", run_stage::STAGES.len(), p.stage));
         pb.set_length(p.total);
         pb.set_position(p.done);
         pb.set_message(p.item.to_string());
     })?;
-    pb.lock().expect("progress lock").finish_and_clear();
+    pb.lock().unwrap_or_else(PoisonError::into_inner).finish_and_clear();
     if !quiet {
         for r in &reports {
             if r.skipped

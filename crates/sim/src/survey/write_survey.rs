@@ -91,8 +91,9 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
     for b in 0..n_blocks {
         let name = format!("cloud/block-{b:02}.laz");
         let path = out.join(&name);
-        std::fs::create_dir_all(path.parent().expect("has a parent"))
-            .map_err(|source| SimError::Io { path: path.clone(), source })?;
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
+        }
         let mut w = create(&path, WriteOptions::default())?;
         let from = b as f64 * s.block_length_m;
         let p = MlsParams {
@@ -127,8 +128,9 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
             source: std::io::Error::other(e),
         })?;
         let path = out.join(format!("images/{}.tif", im.id));
-        std::fs::create_dir_all(path.parent().expect("has a parent"))
-            .map_err(|source| SimError::Io { path: path.clone(), source })?;
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
+        }
         render_tiff(&path, t, &table, &s.features, im, &params, &desc, &|lines| {
             progress(SimProgress::Image { id: im.id.clone(), lines, total: im.lines })
         })?;
