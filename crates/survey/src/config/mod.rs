@@ -1,0 +1,276 @@
+//! `survey.toml`: parsed raw, checked for unknown keys (with a did-you-mean),
+//! then validated once into [`Survey`]. Paths are relative to the file.
+//!
+//! ```toml
+//! name = "A1 northbound"
+//! block_length_m = 20.0
+//! [axis]                      # optional
+//! start = [350100.0, 4800200.0, 512.0]
+//! end   = [350400.0, 4800300.0, 515.0]
+//! [cloud]
+//! files = ["mls/block-00.laz"]
+//! [profile]
+//! model = "ellipse"
+//! slice_width_m = 0.1
+//! sections_per_block = 6
+//! [cameras.cam01]
+//! pixels = 6144
+//! pixel_pitch_um = 7.0
+//! focal_length_mm = 35.0
+//! pixel_direction = "ccw"
+//! [[images]]
+//! id = "lw-cam01-b00"
+//! file = "images/lw-cam01-b00.tif"
+//! camera = "cam01"
+//! block = 0
+//! line_step_m = 0.001
+//! chainage_start_m = 0.0
+//! targets = "targets/lw-cam01-b00.csv"
+//! [output]
+//! format = "laz"          # laz | las | ply | xyz | none (no clouds: ortho and compare only)
+//! every = 1
+//! frame = "world"
+//! ortho_resolution_m = 0.001
+//! [compare]               # optional: the run's comparison with the MLS cloud (M3C2 radii)
+//! normal_radius_m = 0.1
+//! cylinder_radius_m = 0.05
+//! max_depth_m = 0.3
+//! core_spacing_m = 0.1
+//! ```
+//!
+//! Split as las-rs keeps `raw/` apart from its validated types:
+//! `raw` holds the serde structs as the file spells them, `unknown_keys`
+//! refuses a key no table knows (with its line and a did-you-mean), and
+//! `validate` turns the raw structs into a [`Survey`] that cannot be wrong.
+
+mod raw;
+mod unknown_keys;
+mod validate;
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use tunnelrecon_compare::m3c2::{M3c2Params, DEFAULT_CORE_SPACING_M};
+use tunnelrecon_profile::ProfileParams;
+
+/// Direction in which the ray angle grows along the sensor line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum PixelDirection {
+    /// counter-clockwise (the default: beta grows with the pixel index)
+    Ccw,
+    /// clockwise
+    Cw,
+}
+
+/// Pixel-to-angle model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum AngleModel {
+    /// 1D pinhole with radial distortion (the default)
+    Pinhole,
+    /// the paper's linear model
+    Linear,
+}
+
+/// A line-scan camera, validated.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Camera {
+    /// name (the `[cameras.NAME]` table)
+    pub name: String,
+    /// pixels on the line
+    pub pixels: u32,
+    /// pixel pitch (um)
+    pub pixel_pitch_um: f64,
+    /// focal length (mm)
+    pub focal_length_mm: f64,
+    /// principal point (px), default (n-1)/2
+    pub principal_point_px: f64,
+    /// radial distortion
+    pub k1: f64,
+    /// radial distortion
+    pub k2: f64,
+    /// pixel direction
+    pub pixel_direction: PixelDirection,
+    /// angle model
+    pub angle_model: AngleModel,
+    /// view angle for the linear model (deg); default from the pinhole geometry
+    pub view_angle_deg: Option<f64>,
+    /// expected bit depth of the images, if stated
+    pub bit_depth: Option<u8>,
+}
+
+/// An image of the survey, validated (its files are checked by the stages
+/// that read them).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Image {
+    /// id
+    pub id: String,
+    /// the TIFF
+    pub file: PathBuf,
+    /// camera name (exists in [`Survey::cameras`])
+    pub camera: String,
+    /// block index
+    pub block: usize,
+    /// along-track step (m per scan line)
+    pub line_step_m: f64,
+    /// chainage of scan line 0, a starting value
+    pub chainage_start_m: Option<f64>,
+    /// targets CSV
+    pub targets: Option<PathBuf>,
+}
+
+/// Cloud output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum CloudFormat {
+    /// LAZ (default)
+    Laz,
+    /// LAS
+    Las,
+    /// binary PLY
+    Ply,
+    /// ASCII
+    Xyz,
+    /// no clouds: `run` makes the orthophotos and the comparison only
+    None,
+}
+
+impl CloudFormat {
+    /// File extension.
+    pub fn ext(self) -> &'static str {
+        match self {
+            CloudFormat::Laz => "laz",
+            CloudFormat::Las => "las",
+            CloudFormat::Ply => "ply",
+            CloudFormat::Xyz => "xyz",
+            CloudFormat::None => "",
+        }
+    }
+}
+
+/// The `[output]` table, validated.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Output {
+    /// cloud format
+    pub format: CloudFormat,
+    /// keep pixels whose row and column are multiples of this
+    pub every: u32,
+    /// world (default) or local (x, c, y) coordinates
+    pub local_frame: bool,
+    /// orthophoto resolution (m/px)
+    pub ortho_resolution_m: f64,
+    /// flatten intensity per row against the illumination fall-off
+    pub flatten_illumination: bool,
+}
+
+/// The `[compare]` table, validated: the M3C2 of `run`'s compare stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Compare {
+    /// M3C2 parameters; their orientation is set per block (toward its
+    /// axis), and one normal radius, `normal_radius_m` (default
+    /// [`M3c2Params::default`])
+    pub m3c2: M3c2Params,
+    /// spacing of the core points on the reconstruction (m), default
+    /// [`DEFAULT_CORE_SPACING_M`]
+    pub core_spacing_m: f64,
+}
+
+impl Default for Compare {
+    fn default() -> Self {
+        Compare { m3c2: M3c2Params::default(), core_spacing_m: DEFAULT_CORE_SPACING_M }
+    }
+}
+
+/// A validated survey.
+#[derive(Debug, Clone)]
+pub struct Survey {
+    /// the survey.toml file
+    pub path: PathBuf,
+    /// its folder (paths are relative to it)
+    pub dir: PathBuf,
+    /// survey name
+    pub name: String,
+    /// cloud files, resolved and existing
+    pub cloud_files: Vec<PathBuf>,
+    /// profile parameters (block length, slices, robust fit, axis)
+    pub profile: ProfileParams,
+    /// cameras by name
+    pub cameras: BTreeMap<String, Camera>,
+    /// images
+    pub images: Vec<Image>,
+    /// output settings
+    pub output: Output,
+    /// the compare stage's settings
+    pub compare: Compare,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::SurveyError;
+
+    fn survey(extra: &str) -> Result<Survey, SurveyError> {
+        let dir = std::env::temp_dir().join(format!("tr-survey-test-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("mls")).unwrap();
+        std::fs::write(dir.join("mls/a.laz"), b"").unwrap();
+        let text = format!("name = \"t\"\n[cloud]\nfiles = [\"mls/a.laz\"]\n{extra}");
+        Survey::parse(&dir.join("survey.toml"), &text)
+    }
+
+    #[test]
+    fn unknown_key_has_line_and_suggestion() {
+        let e = survey("[profile]\nslice_widht_m = 0.1\n").unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("line 5") && m.contains("slice_widht_m") && m.contains("did you mean `slice_width_m`"),
+            "{m}"
+        );
+        let e = survey("[cameras.cam01]\npixels = 6144\npixel_pitch_um = 7.0\nfocal_lenght_mm = 35.0\n").unwrap_err();
+        assert!(e.to_string().contains("focal_length_mm"), "{e}");
+        let e = survey("[outptu]\nformat = \"laz\"\n").unwrap_err();
+        assert!(e.to_string().contains("did you mean `output`"), "{e}");
+    }
+
+    #[test]
+    fn wrong_types_and_values_are_named() {
+        let dir = std::env::temp_dir();
+        let e = Survey::parse(&dir.join("s.toml"), "name = \"t\"\nblock_length_m = \"twenty\"\n[cloud]\nfiles = []\n")
+            .unwrap_err();
+        assert!(matches!(e, SurveyError::Syntax { .. }) && e.to_string().contains("block_length_m"), "{e}");
+        let e = survey("[profile]\nslice_width_m = -1\n").unwrap_err();
+        assert!(e.to_string().contains("profile.slice_width_m"), "{e}");
+        let e = survey("[[images]]\nid = \"x\"\nfile = \"a.tif\"\ncamera = \"nope\"\nblock = 0\nline_step_m = 0.001\n")
+            .unwrap_err();
+        assert!(e.to_string().contains("images[0].camera") && e.to_string().contains("[cameras.nope]"), "{e}");
+        let ok = survey("[profile]\nsections_per_block = 3\n[output]\nformat = \"ply\"\n").unwrap();
+        assert_eq!(ok.profile.sections_per_block, 3);
+        assert_eq!(ok.output.format, CloudFormat::Ply);
+    }
+
+    #[test]
+    fn the_compare_table_is_optional_checked_and_defaults_to_m3c2s() {
+        let none = survey("").unwrap();
+        assert_eq!(none.compare, Compare::default());
+        assert_eq!(none.compare.m3c2.normal_radii_m, vec![0.1]);
+        assert_eq!((none.compare.m3c2.cylinder_radius_m, none.compare.m3c2.max_depth_m), (0.05, 0.3));
+        assert_eq!(none.compare.core_spacing_m, 0.1);
+        let set = survey("[compare]\nnormal_radius_m = 0.2\nmax_depth_m = 0.5\n").unwrap();
+        assert_eq!(set.compare.m3c2.normal_radii_m, vec![0.2]);
+        assert_eq!((set.compare.m3c2.cylinder_radius_m, set.compare.m3c2.max_depth_m), (0.05, 0.5));
+        let e = survey("[compare]\ncylinder_radius = 0.05\n").unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("line 5") && m.contains("[compare]") && m.contains("did you mean `cylinder_radius_m`"),
+            "{m}"
+        );
+        let e = survey("[compare]\ncore_spacing_m = 0\n").unwrap_err();
+        assert!(e.to_string().contains("compare.core_spacing_m"), "{e}");
+    }
+
+    #[test]
+    fn missing_cloud_file_is_named() {
+        let dir = std::env::temp_dir();
+        let e = Survey::parse(&dir.join("s.toml"), "name = \"t\"\n[cloud]\nfiles = [\"nope.laz\"]\n").unwrap_err();
+        assert!(e.to_string().contains("cloud.files[0]") && e.to_string().contains("nope.laz"), "{e}");
+        let e = Survey::parse(&dir.join("s.toml"), "name = \"t\"\n").unwrap_err();
+        assert!(e.to_string().contains("cloud"), "{e}");
+    }
+}

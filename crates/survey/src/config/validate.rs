@@ -1,0 +1,249 @@
+//! Raw survey.toml -> [`Survey`]: every value checked once (ranges, known
+//! cameras, existing cloud files), units converted, paths resolved against
+//! the file's folder.
+
+use super::raw::RawSurvey;
+use super::unknown_keys::check_keys;
+use super::{AngleModel, Camera, CloudFormat, Compare, Image, Output, PixelDirection, Survey};
+use crate::SurveyError;
+use std::collections::BTreeMap;
+use std::path::Path;
+use tunnelrecon_profile::{AxisHint, ProfileParams};
+
+impl Survey {
+    /// Read, check and validate a survey.toml.
+    ///
+    /// # Errors
+    /// Unreadable file, TOML syntax, unknown keys, wrong types, values out
+    /// of range, missing cloud files, images naming unknown cameras.
+    pub fn load(path: &Path) -> Result<Survey, SurveyError> {
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SurveyError::Read { path: path.to_path_buf(), source })?;
+        Self::parse(path, &text)
+    }
+
+    /// Validate survey.toml text as if read from `path`.
+    ///
+    /// # Errors
+    /// As [`Survey::load`].
+    pub fn parse(path: &Path, text: &str) -> Result<Survey, SurveyError> {
+        let syntax = |e: toml::de::Error| SurveyError::Syntax {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        };
+        let table: toml::Table = toml::from_str(text).map_err(syntax)?;
+        check_keys(path, text, &table)?;
+        let raw: RawSurvey = toml::from_str(text).map_err(syntax)?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let val =
+            |key: &str, message: String| SurveyError::Value { path: path.to_path_buf(), key: key.into(), message };
+        let positive = |key: &str, v: f64| -> Result<f64, SurveyError> {
+            if v > 0.0 && v.is_finite() {
+                Ok(v)
+            } else {
+                Err(val(key, format!("{v} must be a positive number")))
+            }
+        };
+
+        let mut profile = ProfileParams::default();
+        if let Some(l) = raw.block_length_m {
+            profile.block_length_m = positive("block_length_m", l)?;
+        }
+        if let Some(a) = &raw.axis {
+            if a.start.iter().chain(&a.end).any(|v| !v.is_finite()) {
+                return Err(val("axis", "start and end must be finite coordinates".into()));
+            }
+            let d =
+                ((a.end[0] - a.start[0]).powi(2) + (a.end[1] - a.start[1]).powi(2) + (a.end[2] - a.start[2]).powi(2))
+                    .sqrt();
+            if d < 1.0 {
+                return Err(val(
+                    "axis.end",
+                    format!("is {d:.3} m from axis.start; give two points at least a metre apart along the tunnel"),
+                ));
+            }
+            profile.axis = Some(AxisHint { start: a.start, end: a.end });
+        }
+        let rp = raw.profile.unwrap_or_default();
+        if let Some(m) = &rp.model {
+            if m != "ellipse" {
+                return Err(val(
+                    "profile.model",
+                    format!("{m:?} is not a profile model tunnelrecon fits yet; expected \"ellipse\""),
+                ));
+            }
+        }
+        if let Some(w) = rp.slice_width_m {
+            profile.slice_width_m = positive("profile.slice_width_m", w)?;
+            if w >= profile.block_length_m {
+                return Err(val(
+                    "profile.slice_width_m",
+                    format!("{w} m must be shorter than the block ({} m)", profile.block_length_m),
+                ));
+            }
+        }
+        if let Some(n) = rp.sections_per_block {
+            if n == 0 || n > 1000 {
+                return Err(val("profile.sections_per_block", format!("{n} must be between 1 and 1000")));
+            }
+            profile.sections_per_block = n;
+        }
+        if let Some(s) = rp.sector_deg {
+            if s.iter().any(|v| !v.is_finite()) {
+                return Err(val("profile.sector_deg", "must be two finite angles in degrees".into()));
+            }
+            profile.robust.sector_deg = Some(s);
+        }
+        if let Some(t) = rp.ransac_threshold_m {
+            profile.robust.ransac_threshold_m = positive("profile.ransac_threshold_m", t)?;
+        }
+        if let Some(s) = rp.inlier_sigmas {
+            profile.robust.inlier_sigmas = positive("profile.inlier_sigmas", s)?;
+        }
+        if let Some(s) = rp.seed {
+            profile.robust.seed = s;
+        }
+
+        if raw.cloud.files.is_empty() {
+            return Err(val("cloud.files", "is empty; list at least one LAS/LAZ/E57/PLY/XYZ file".into()));
+        }
+        let mut cloud_files = Vec::new();
+        for (i, f) in raw.cloud.files.iter().enumerate() {
+            let p = dir.join(f);
+            if !p.is_file() {
+                return Err(val(
+                    &format!("cloud.files[{i}]"),
+                    format!("{} does not exist or is not a file", p.display()),
+                ));
+            }
+            cloud_files.push(p);
+        }
+
+        let mut cameras = BTreeMap::new();
+        for (name, c) in raw.cameras.unwrap_or_default() {
+            let k = |s: &str| format!("cameras.{name}.{s}");
+            if c.pixels < 2 {
+                return Err(val(&k("pixels"), format!("{} must be at least 2", c.pixels)));
+            }
+            let pixel_direction = match c.pixel_direction.as_deref() {
+                None | Some("ccw") => PixelDirection::Ccw,
+                Some("cw") => PixelDirection::Cw,
+                Some(o) => return Err(val(&k("pixel_direction"), format!("{o:?}; expected \"ccw\" or \"cw\""))),
+            };
+            let angle_model = match c.angle_model.as_deref() {
+                None | Some("pinhole") => AngleModel::Pinhole,
+                Some("linear") => AngleModel::Linear,
+                Some(o) => return Err(val(&k("angle_model"), format!("{o:?}; expected \"pinhole\" or \"linear\""))),
+            };
+            if let Some(b) = c.bit_depth {
+                if b != 8 && b != 16 {
+                    return Err(val(&k("bit_depth"), format!("{b}; expected 8 or 16")));
+                }
+            }
+            let cam = Camera {
+                name: name.clone(),
+                pixels: c.pixels,
+                pixel_pitch_um: positive(&k("pixel_pitch_um"), c.pixel_pitch_um)?,
+                focal_length_mm: positive(&k("focal_length_mm"), c.focal_length_mm)?,
+                principal_point_px: c.principal_point_px.unwrap_or((c.pixels as f64 - 1.0) / 2.0),
+                k1: c.k1.unwrap_or(0.0),
+                k2: c.k2.unwrap_or(0.0),
+                pixel_direction,
+                angle_model,
+                view_angle_deg: c.view_angle_deg.map(|v| positive(&k("view_angle_deg"), v)).transpose()?,
+                bit_depth: c.bit_depth,
+            };
+            cameras.insert(name, cam);
+        }
+        let mut images = Vec::new();
+        let mut ids = std::collections::BTreeSet::new();
+        for (i, im) in raw.images.unwrap_or_default().into_iter().enumerate() {
+            let k = |s: &str| format!("images[{i}].{s}");
+            if !cameras.contains_key(&im.camera) {
+                let known: Vec<&str> = cameras.keys().map(String::as_str).collect();
+                return Err(val(
+                    &k("camera"),
+                    format!(
+                        "camera {:?} has no [cameras.{}] section (known: {})",
+                        im.camera,
+                        im.camera,
+                        if known.is_empty() { "none".into() } else { known.join(", ") }
+                    ),
+                ));
+            }
+            if !ids.insert(im.id.clone()) {
+                return Err(val(&k("id"), format!("{:?} is used by two images; ids must be unique", im.id)));
+            }
+            if im.id.is_empty() || im.id.contains(['/', '\\']) {
+                return Err(val(
+                    &k("id"),
+                    format!("{:?} must be a non-empty name without slashes (it names output files)", im.id),
+                ));
+            }
+            images.push(Image {
+                id: im.id,
+                file: dir.join(&im.file),
+                camera: im.camera,
+                block: im.block,
+                line_step_m: positive(&k("line_step_m"), im.line_step_m)?,
+                chainage_start_m: im.chainage_start_m,
+                targets: im.targets.map(|t| dir.join(t)),
+            });
+        }
+        let ro = raw.output.unwrap_or_default();
+        let format = match ro.format.as_deref() {
+            None | Some("laz") => CloudFormat::Laz,
+            Some("las") => CloudFormat::Las,
+            Some("ply") => CloudFormat::Ply,
+            Some("xyz") => CloudFormat::Xyz,
+            Some("none") => CloudFormat::None,
+            Some(o) => {
+                return Err(val(
+                    "output.format",
+                    format!("{o:?}; expected \"laz\", \"las\", \"ply\", \"xyz\" or \"none\" (no clouds)"),
+                ))
+            }
+        };
+        let local_frame = match ro.frame.as_deref() {
+            None | Some("world") => false,
+            Some("local") => true,
+            Some(o) => return Err(val("output.frame", format!("{o:?}; expected \"world\" or \"local\""))),
+        };
+        let every = ro.every.unwrap_or(1);
+        if every == 0 {
+            return Err(val("output.every", "0; expected 1 (every pixel) or more".into()));
+        }
+        let output = Output {
+            format,
+            every,
+            local_frame,
+            ortho_resolution_m: positive("output.ortho_resolution_m", ro.ortho_resolution_m.unwrap_or(0.001))?,
+            flatten_illumination: ro.flatten_illumination.unwrap_or(false),
+        };
+        let rc = raw.compare.unwrap_or_default();
+        let mut compare = Compare::default();
+        if let Some(r) = rc.normal_radius_m {
+            compare.m3c2.normal_radii_m = vec![positive("compare.normal_radius_m", r)?];
+        }
+        if let Some(r) = rc.cylinder_radius_m {
+            compare.m3c2.cylinder_radius_m = positive("compare.cylinder_radius_m", r)?;
+        }
+        if let Some(d) = rc.max_depth_m {
+            compare.m3c2.max_depth_m = positive("compare.max_depth_m", d)?;
+        }
+        if let Some(s) = rc.core_spacing_m {
+            compare.core_spacing_m = positive("compare.core_spacing_m", s)?;
+        }
+        Ok(Survey {
+            path: path.to_path_buf(),
+            dir,
+            name: raw.name,
+            cloud_files,
+            profile,
+            cameras,
+            images,
+            output,
+            compare,
+        })
+    }
+}
