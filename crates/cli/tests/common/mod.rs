@@ -1,0 +1,123 @@
+//! What the binary's end-to-end tests share: the binary, a simulated
+//! survey folder, running a command, the bad-input assertion, a run's
+//! outputs checked by their readers.
+
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+// each test file uses some of these
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::path::PathBuf;
+use std::process::Command;
+use tunnelrecon_cloud::create;
+use tunnelrecon_cloud::PointChunk;
+use tunnelrecon_cloud::WriteOptions;
+use tunnelrecon_sim::simulate_mls;
+use tunnelrecon_sim::MlsParams;
+use tunnelrecon_sim::TrueTunnel;
+
+pub fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tunnelrecon"))
+}
+
+pub fn tunnel() -> TrueTunnel {
+    TrueTunnel {
+        origin_world: [350_100.0, 4_800_200.0, 512.0],
+        azimuth_rad: 0.4,
+        slope_rad: 0.005,
+        shape: tunnelrecon_sim::Shape::Ellipse { a_m: 5.113, b_m: 5.168 },
+        phi_rad: 0.0,
+        drift_m: 0.0,
+        drift_wavelength_m: 100.0,
+        length_m: 20.0,
+        road_y_m: -1.6,
+    }
+}
+
+/// A survey folder with a 20 m LAZ cloud at ~750 points/m^2.
+pub fn survey_dir(dir: &Path) -> PathBuf {
+    std::fs::create_dir_all(dir.join("mls")).unwrap();
+    let mut w = create(&dir.join("mls/block-00.laz"), WriteOptions::default()).unwrap();
+    let p = MlsParams { to_m: 20.0, line_spacing_m: 0.04, point_spacing_m: 0.035, ..Default::default() };
+    simulate_mls(&tunnel(), &p, |c: &PointChunk, _| w.write(c, &[])).unwrap();
+    w.finish().unwrap();
+    let toml = dir.join("survey.toml");
+    std::fs::write(&toml, "name = \"test tunnel\"\nblock_length_m = 20.0\n[cloud]\nfiles = [\"mls/block-00.laz\"]\n[profile]\nslice_width_m = 0.1\nsections_per_block = 6\n").unwrap();
+    toml
+}
+
+pub fn run(args: &[&str]) -> (i32, String, String) {
+    let o = bin().args(args).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+pub fn assert_bad(args: &[&str], needles: &[&str]) -> String {
+    let (code, _, stderr) = run(args);
+    assert_eq!(code, 2, "expected exit 2 for {args:?}, got {code}: {stderr}");
+    assert!(!stderr.contains("panicked") && !stderr.contains("internal error"), "{stderr}");
+    assert_eq!(stderr.lines().filter(|l| l.starts_with("error:")).count(), 1, "one message: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "message lacks {n:?}: {stderr}");
+    }
+    stderr
+}
+
+/// A simulated survey with its profile stage run (shared by the calibration tests).
+pub fn simulated_run(dir: &Path) -> (PathBuf, PathBuf) {
+    let sim = dir.join("sim");
+    let (code, _, err) = run(&["-q", "simulate", "--preset", "small", "--out", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let out = dir.join("run");
+    let (code, _, err) =
+        run(&["-q", "profile", sim.join("survey.toml").to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    (sim, out)
+}
+
+/// Every output of a finished run, opened by its reader.
+pub fn assert_run_outputs_valid(out: &Path, images: &[&str]) {
+    for f in ["profile.json", "compare/block-00.json", "ortho/block-00.json"] {
+        let _: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+    for id in images {
+        let _: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(format!("sensors/{id}.json"))).unwrap()).unwrap();
+        let c = tunnelrecon_cloud::read_all(&out.join(format!("clouds/{id}.laz"))).unwrap();
+        assert_eq!(c.len(), 2048 * 3000, "{id}");
+    }
+    assert_eq!(std::fs::read_to_string(out.join("calibration.csv")).unwrap().lines().count(), images.len() + 1);
+    let b = tunnelrecon_cloud::read_all(&out.join("clouds/block-00.laz")).unwrap();
+    assert!(b.len() > 2 * 2048 * 3000);
+    let img = tunnelrecon_raster::read_tiff(&out.join("ortho/block-00.tif")).unwrap();
+    assert!(img.width > 1000 && img.height > 1000);
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.trim_end().ends_with("</html>"));
+    // no temporary file left behind
+    for p in tree(out) {
+        assert!(!p.to_string_lossy().ends_with(".tmp"), "left behind: {}", p.display());
+    }
+}
+
+/// Every file under `dir`, relative, sorted.
+pub fn tree(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
