@@ -157,11 +157,10 @@ fn fit_ellipse_reproduces_gander_golub_strebel() {
     assert_bad(&["fit-ellipse", f.to_str().unwrap()], &["ggs.csv", "collinear"]);
 }
 
-#[test]
-fn fit_ellipse_of_a_world_section_polyline_gives_world_centre() {
-    // a vertical section in world coordinates (axis heading north-east)
-    let tmp = tempfile::tempdir().unwrap();
-    let f = tmp.path().join("section.xyz");
+/// A vertical section of the test tunnel in world coordinates (axis heading
+/// north-east), as an XYZ file in `dir`.
+fn world_section_file(dir: &std::path::Path) -> std::path::PathBuf {
+    let f = dir.join("section.xyz");
     let t = tunnel();
     let mut s = String::new();
     for k in 0..400 {
@@ -171,6 +170,14 @@ fn fit_ellipse_of_a_world_section_polyline_gives_world_centre() {
         s.push_str(&format!("{:.5} {:.5} {:.5}\n", w[0], w[1], w[2]));
     }
     std::fs::write(&f, s).unwrap();
+    f
+}
+
+#[test]
+fn fit_ellipse_of_a_world_section_polyline_gives_world_centre() {
+    let tmp = tempfile::tempdir().unwrap();
+    let f = world_section_file(tmp.path());
+    let t = tunnel();
     let (code, out, err) = run(&["fit-ellipse", f.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
@@ -180,7 +187,13 @@ fn fit_ellipse_of_a_world_section_polyline_gives_world_centre() {
     for k in 0..3 {
         assert!((j["center_world"][k].as_f64().unwrap() - c[k]).abs() < 1e-3, "{out}");
     }
-    // regression: --sector FROM,TO once swallowed the next argument
+}
+
+/// Regression (2daf742): `--sector FROM,TO` once swallowed the next argument.
+#[test]
+fn fit_ellipse_sector_from_to_no_longer_swallows_the_next_argument() {
+    let tmp = tempfile::tempdir().unwrap();
+    let f = world_section_file(tmp.path());
     let (code, out, err) = run(&["fit-ellipse", "--sector=-30,210", f.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
