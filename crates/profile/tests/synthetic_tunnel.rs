@@ -3,6 +3,9 @@
 //! tray, lamps, a sign, 0.3 % outliers), at UTM coordinates, an oblique
 //! azimuth and a slope.
 
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_profile::{fit_profiles, AxisHint, MemorySource, ProfileError, ProfileParams};
 use tunnelrecon_sim::{simulate_mls, MlsParams, TrueTunnel};
@@ -12,14 +15,12 @@ fn tunnel(azimuth_rad: f64, slope_rad: f64, length_m: f64) -> TrueTunnel {
         origin_world: [350_123.4, 4_800_456.7, 512.3],
         azimuth_rad,
         slope_rad,
-        a_m: 5.113,
-        b_m: 5.168,
+        shape: tunnelrecon_sim::Shape::Ellipse { a_m: 5.113, b_m: 5.168 },
         phi_rad: 0.0,
         drift_m: 0.003,
         drift_wavelength_m: 37.0,
         length_m,
         road_y_m: -1.6,
-        horseshoe: None,
     }
 }
 

@@ -1,0 +1,390 @@
+//! Writing the survey folder: the cloud per block, the images, the picked
+//! targets, the features' true pixels, survey.toml and truth/truth.json.
+
+use super::scenario::Scenario;
+use super::SimError;
+use crate::features::Rect;
+use crate::mls::{simulate_mls, MlsParams};
+use crate::render::{render_tiff, ImageSpec, RenderParams};
+use crate::truth::{
+    CheckPixel, Gauge, GaugeBar, ImageDescription, SurveyErrors, TrueCrack, TrueSensor, TrueSquare, TrueTarget, Truth,
+    TruthFrame, TRUTH_SCHEMA_VERSION,
+};
+use crate::tunnel::ArcTable;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use tunnelrecon_cloud::{create, PointChunk, WriteOptions};
+use tunnelrecon_geometry::rng::Rng;
+use tunnelrecon_raster::BitDepth;
+
+/// Progress of [`simulate`].
+#[derive(Debug, Clone)]
+pub enum SimProgress {
+    /// points of the cloud written
+    Cloud {
+        /// so far
+        points: u64,
+    },
+    /// scan lines of an image rendered
+    Image {
+        /// image id
+        id: String,
+        /// lines done
+        lines: u32,
+        /// lines in all
+        total: u32,
+    },
+}
+
+/// What [`simulate`] wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimSummary {
+    /// the survey.toml
+    pub survey: PathBuf,
+    /// points in the cloud
+    pub cloud_points: u64,
+    /// images written
+    pub images: Vec<String>,
+    /// targets written
+    pub targets: usize,
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
+    let err = |source| SimError::Io { path: path.to_path_buf(), source };
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d).map_err(err)?;
+    }
+    let tmp = path.with_extension("tmp-sim");
+    std::fs::write(&tmp, bytes).map_err(err)?;
+    std::fs::rename(&tmp, path).map_err(err)
+}
+
+/// The true world point of a pixel (fractional row `i`, column `k`) of an image.
+pub fn true_world_of_pixel(s: &Scenario, table: &ArcTable, im: &ImageSpec, i: f64, k: f64) -> Option<[f64; 3]> {
+    let c = im.chainage_start_m + im.line_step_m * k;
+    let b = im.camera.beta(&im.pose, i);
+    let h = s.tunnel.cast(table, c, [im.pose.x_s_m, im.pose.y_s_m], [b.cos(), b.sin()])?;
+    (h.point[1] >= s.tunnel.road_y_m).then(|| s.tunnel.to_world(h.point[0], c, h.point[1]))
+}
+
+/// The true (noise-free) pixel of a surface point `(sigma, c)` in an image.
+pub fn true_pixel_of(s: &Scenario, table: &ArcTable, im: &ImageSpec, sigma: f64, c: f64) -> Option<(f64, f64)> {
+    let (p, _) = s.tunnel.lining_at_sigma(table, c, sigma);
+    let beta = (p[1] - im.pose.y_s_m).atan2(p[0] - im.pose.x_s_m);
+    let i = im.camera.pixel_of_beta(&im.pose, beta)?;
+    let k = (c - im.chainage_start_m) / im.line_step_m;
+    (i >= 0.0 && i <= im.camera.pixels as f64 - 1.0 && k >= 0.0 && k <= im.lines as f64 - 1.0).then_some((i, k))
+}
+
+/// Write the survey folder and its truth.
+///
+/// # Errors
+/// Any file that cannot be written.
+pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync)) -> Result<SimSummary, SimError> {
+    let table = s.tunnel.arc_table();
+    let t = &s.tunnel;
+    // the cloud, one LAZ per block
+    let n_blocks = (t.length_m / s.block_length_m).ceil() as usize;
+    let mut cloud_files = Vec::new();
+    let mut cloud_points = 0u64;
+    for b in 0..n_blocks {
+        let name = format!("cloud/block-{b:02}.laz");
+        let path = out.join(&name);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
+        }
+        let mut w = create(&path, WriteOptions::default())?;
+        let from = b as f64 * s.block_length_m;
+        let p = MlsParams {
+            from_m: from,
+            to_m: (from + s.block_length_m).min(t.length_m),
+            seed: s.mls.seed.wrapping_add(b as u64),
+            ..s.mls.clone()
+        };
+        simulate_mls(t, &p, |c: &PointChunk, _| {
+            cloud_points += c.len() as u64;
+            progress(SimProgress::Cloud { points: cloud_points });
+            w.write(c, &[])
+        })?;
+        w.finish()?;
+        cloud_files.push(name);
+    }
+    // images
+    for im in &s.images {
+        let depth = s.cameras.iter().find(|c| c.0 == im.camera_name).map_or(BitDepth::U16, |c| c.2);
+        // an 8-bit camera exposes longer, so the lining fills its range
+        let gain = if depth == BitDepth::U8 { 2.5 } else { 1.0 };
+        let params = RenderParams { bit_depth: depth, gain, ..s.render };
+        let desc = serde_json::to_string(&ImageDescription {
+            camera: im.camera_name.clone(),
+            layout: "columns are scan lines, rows are sensor pixels".into(),
+            lines: im.lines,
+            pixels: im.camera.pixels,
+            tunnelrecon_image: im.id.clone(),
+        })
+        .map_err(|e| SimError::Io {
+            path: out.join(format!("images/{}.tif", im.id)),
+            source: std::io::Error::other(e),
+        })?;
+        let path = out.join(format!("images/{}.tif", im.id));
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
+        }
+        render_tiff(&path, t, &table, &s.features, im, &params, &desc, &|lines| {
+            progress(SimProgress::Image { id: im.id.clone(), lines, total: im.lines })
+        })?;
+    }
+    // targets: picked with noise
+    let mut rng = Rng::derive(s.seed, 0x7a59);
+    let mut targets_truth = Vec::new();
+    let mut n_targets = 0;
+    for im in &s.images {
+        let mut csv = String::from("id,image_row,image_col,x,y,z,role\n");
+        for tg in &s.features.targets {
+            let Some((_, img, control)) = s.target_roles.iter().find(|r| r.0 == tg.id) else { continue };
+            if img != &im.id {
+                continue;
+            }
+            let Some((i, k)) = true_pixel_of(s, &table, im, tg.centre[0], tg.centre[1]) else { continue };
+            let (p, _) = t.lining_at_sigma(&table, tg.centre[1], tg.centre[0]);
+            let w = t.to_world(p[0], tg.centre[1], p[1]);
+            let (pi, pk) = (i + rng.gauss(0.0, s.pick_noise_px), k + rng.gauss(0.0, s.pick_noise_px));
+            let pw = [
+                w[0] + rng.gauss(0.0, s.target_noise_m),
+                w[1] + rng.gauss(0.0, s.target_noise_m),
+                w[2] + rng.gauss(0.0, s.target_noise_m),
+            ];
+            let role = if *control { "control" } else { "check" };
+            let _ = writeln!(csv, "{},{:.3},{:.3},{:.4},{:.4},{:.4},{}", tg.id, pi, pk, pw[0], pw[1], pw[2], role);
+            targets_truth.push(TrueTarget {
+                id: tg.id.clone(),
+                image: im.id.clone(),
+                role: role.into(),
+                image_row: i,
+                image_col: k,
+                world: w,
+                sigma_m: tg.centre[0],
+                chainage_m: tg.centre[1],
+                picked_image_row: pi,
+                picked_image_col: pk,
+                picked_world: pw,
+            });
+            n_targets += 1;
+        }
+        write_file(&out.join(format!("targets/{}.csv", im.id)), csv.as_bytes())?;
+    }
+    // the features' true pixels, one measure pixel file per image
+    for im in &s.images {
+        let csv = feature_pixels(s, &table, im);
+        write_file(&out.join(format!("truth/pixels/{}.csv", im.id)), csv.as_bytes())?;
+    }
+    write_file(&out.join("survey.toml"), survey_toml(s, &cloud_files).as_bytes())?;
+    let truth = truth_of(s, &table, targets_truth);
+    let truth_path = out.join("truth/truth.json");
+    let text = serde_json::to_string_pretty(&truth)
+        .map_err(|e| SimError::Io { path: truth_path.clone(), source: std::io::Error::other(e) })?;
+    write_file(&truth_path, text.as_bytes())?;
+    Ok(SimSummary {
+        survey: out.join("survey.toml"),
+        cloud_points,
+        images: s.images.iter().map(|i| i.id.clone()).collect(),
+        targets: n_targets,
+    })
+}
+
+/// The true (noise-free) pixels of the features an image sees whole, as a
+/// `measure` pixel file: each crack's vertices (polyline = the crack id),
+/// each gauge bar's centreline at 5 mm steps 5 mm in from its ends
+/// (polyline `gauge-<width>mm`, on the image that holds the gauge), the
+/// square's corners in order around it (polyline `square-<n>`).
+pub fn feature_pixels(s: &Scenario, table: &ArcTable, im: &ImageSpec) -> String {
+    let mut csv = String::from("# true pixels of the simulated features (truth/truth.json has their widths and lengths)\nid,image_row,image_col,polyline\n");
+    let mut emit = |name: &str, pts: &[[f64; 2]]| {
+        let px: Option<Vec<(f64, f64)>> = pts.iter().map(|p| true_pixel_of(s, table, im, p[0], p[1])).collect();
+        if let Some(px) = px {
+            for (j, (i, k)) in px.iter().enumerate() {
+                let _ = writeln!(csv, "{name}.{j},{i:.3},{k:.3},{name}");
+            }
+        }
+    };
+    for k in &s.features.cracks {
+        emit(&k.id, &k.polyline);
+    }
+    for (n, m) in s.features.marks.iter().enumerate() {
+        let w = m.sigma1_m - m.sigma0_m;
+        if (m.c1_m - m.c0_m - 0.05).abs() < 1e-9 {
+            let sc = 0.5 * (m.sigma0_m + m.sigma1_m);
+            let pts: Vec<[f64; 2]> = (0..=8).map(|q| [sc, m.c0_m + 0.005 + 0.005 * q as f64]).collect();
+            emit(&format!("gauge-{:.1}mm", w * 1e3), &pts);
+        } else if (w - 0.2).abs() < 1e-9 {
+            let c = [[m.sigma0_m, m.c0_m], [m.sigma1_m, m.c0_m], [m.sigma1_m, m.c1_m], [m.sigma0_m, m.c1_m]];
+            emit(&format!("square-{n}"), &c);
+        }
+    }
+    csv
+}
+
+fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# simulated by tunnelrecon simulate --preset {} --seed {}; the truth is in truth/truth.json",
+        s.name, s.seed
+    );
+    let _ = writeln!(t, "name = \"simulated tunnel ({} preset, seed {})\"", s.name, s.seed);
+    let _ = writeln!(t, "block_length_m = {:?}\n", s.block_length_m);
+    let files: Vec<String> = cloud_files.iter().map(|f| format!("\"{f}\"")).collect();
+    let _ = writeln!(t, "[cloud]\nfiles = [{}]\n", files.join(", "));
+    let _ = writeln!(t, "[profile]\nmodel = \"ellipse\"\nslice_width_m = 0.1\nsections_per_block = 6\n");
+    for (name, c, depth) in &s.cameras {
+        let _ = writeln!(
+            t,
+            "[cameras.{name}]\npixels = {}\npixel_pitch_um = {:?}\nfocal_length_mm = {:?}\nprincipal_point_px = {:?}\nk1 = {:?}\nk2 = {:?}\npixel_direction = \"{}\"\nbit_depth = {}\n",
+            c.pixels,
+            c.pixel_pitch_um,
+            c.focal_length_mm,
+            c.principal_point_px,
+            c.k1,
+            c.k2,
+            if c.ccw { "ccw" } else { "cw" },
+            8 * depth.bytes()
+        );
+    }
+    for im in &s.images {
+        let _ = writeln!(
+            t,
+            "[[images]]\nid = \"{}\"\nfile = \"images/{}.tif\"\ncamera = \"{}\"\nblock = {}\nline_step_m = {:?}\nchainage_start_m = {:.3}\ntargets = \"targets/{}.csv\"\n",
+            im.id,
+            im.id,
+            im.camera_name,
+            im.block,
+            (im.line_step_m * (1.0 + s.line_step_error) * 1e9).round() / 1e9,
+            im.chainage_start_m + s.chainage_start_error_m,
+            im.id
+        );
+    }
+    let _ = writeln!(t, "[output]\nformat = \"laz\"\nevery = 1\nframe = \"world\"\northo_resolution_m = 0.001");
+    t
+}
+
+/// The truth of a simulated survey (DIR/truth/truth.json).
+fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
+    let t = &s.tunnel;
+    let (axis, right, up) = t.basis();
+    let sections: Vec<_> = (0..=(t.length_m * 2.0) as usize).map(|k| t.section(k as f64 * 0.5)).collect();
+    let sensors = s
+        .images
+        .iter()
+        .map(|im| {
+            let cam = &im.camera;
+            let b0 = cam.beta(&im.pose, 0.0).to_degrees();
+            let b1 = cam.beta(&im.pose, cam.pixels as f64).to_degrees();
+            (
+                im.id.clone(),
+                TrueSensor {
+                    camera: im.camera_name.clone(),
+                    block: im.block,
+                    x_s_m: im.pose.x_s_m,
+                    y_s_m: im.pose.y_s_m,
+                    theta_deg: im.pose.theta_rad.to_degrees(),
+                    beta0_deg: b0,
+                    beta1_deg: b1,
+                    chainage_start_m: im.chainage_start_m,
+                    line_step_m: im.line_step_m,
+                    lines: im.lines,
+                    sensor_world_first_line: t.to_world(im.pose.x_s_m, im.chainage_start_m, im.pose.y_s_m),
+                    intrinsics: *cam,
+                },
+            )
+        })
+        .collect();
+    // check pixels: a 9 x 9 grid per image with the true world points
+    let mut checks = Vec::new();
+    for im in &s.images {
+        for a in 0..9 {
+            for b in 0..9 {
+                let i = (im.camera.pixels - 1) as f64 * (0.05 + 0.9 * a as f64 / 8.0);
+                let k = (im.lines - 1) as f64 * (0.05 + 0.9 * b as f64 / 8.0);
+                if let Some(w) = true_world_of_pixel(s, table, im, i, k) {
+                    checks.push(CheckPixel { image: im.id.clone(), image_row: i, image_col: k, world: w });
+                }
+            }
+        }
+    }
+    let cracks = s
+        .features
+        .cracks
+        .iter()
+        .map(|k| {
+            let world: Vec<[f64; 3]> = k
+                .polyline
+                .iter()
+                .map(|p| {
+                    let (q, _) = t.lining_at_sigma(table, p[1], p[0]);
+                    t.to_world(q[0], p[1], q[1])
+                })
+                .collect();
+            let len3d: f64 =
+                world.windows(2).map(|w| ((0..3).map(|j| (w[1][j] - w[0][j]).powi(2)).sum::<f64>()).sqrt()).sum();
+            TrueCrack {
+                id: k.id.clone(),
+                width_mm: k.width_m * 1e3,
+                length_surface_m: k.length_m(),
+                length_3d_m: len3d,
+                polyline_sigma_c: k.polyline.clone(),
+                polyline_world: world,
+            }
+        })
+        .collect();
+    let corners = |r: &Rect| {
+        let c = [[r.sigma0_m, r.c0_m], [r.sigma1_m, r.c0_m], [r.sigma1_m, r.c1_m], [r.sigma0_m, r.c1_m]];
+        c.map(|p| {
+            let (q, _) = t.lining_at_sigma(table, p[1], p[0]);
+            t.to_world(q[0], p[1], q[1])
+        })
+    };
+    let squares = s
+        .features
+        .marks
+        .iter()
+        .filter(|m| (m.sigma1_m - m.sigma0_m - 0.2).abs() < 1e-9)
+        .map(|m| TrueSquare { side_m: 0.2, rect_sigma_c: *m, corners_world: corners(m) })
+        .collect();
+    let bars = s
+        .features
+        .marks
+        .iter()
+        .filter(|m| (m.c1_m - m.c0_m - 0.05).abs() < 1e-9)
+        .map(|m| GaugeBar {
+            width_mm: (m.sigma1_m - m.sigma0_m) * 1e3,
+            length_mm: 50.0,
+            rect_sigma_c: *m,
+            corners_world: corners(m),
+        })
+        .collect();
+    Truth {
+        schema_version: TRUTH_SCHEMA_VERSION,
+        preset: s.name.to_string(),
+        seed: s.seed,
+        conventions: "section coordinates (x right, y up) relative to the true lining centre on the true axis; chainage from tunnel.origin_world; sigma: arc length ccw along the mean profile from its bottom (the invert)".into(),
+        tunnel: t.clone(),
+        frame: TruthFrame { origin_world: t.origin_world, axis, right, up, chainage_at_origin_m: 0.0 },
+        block_length_m: s.block_length_m,
+        sections,
+        sensors,
+        targets,
+        check_pixels: checks,
+        cracks,
+        squares,
+        gauge: Gauge { bars },
+        ring_joints: s.features.ring_joints.clone(),
+        longitudinal_joints: s.features.longitudinal_joints.clone(),
+        survey_errors: SurveyErrors {
+            chainage_start_m: s.chainage_start_error_m,
+            line_step_relative: s.line_step_error,
+            pick_noise_px: s.pick_noise_px,
+            target_noise_m: s.target_noise_m,
+        },
+    }
+}
