@@ -76,6 +76,12 @@ pub trait Profile: Send + Sync {
     /// The arc range `(lo, hi)` of the curve above the height `floor_y_m`
     /// (the crown side), `None` when the floor misses the curve.
     fn arcs_above(&self, floor_y_m: f64) -> Option<(f64, f64)>;
+    /// `n + 1` points around the closed curve (the last repeats the first),
+    /// for figures: by default at equal arc steps from the arc origin.
+    fn outline(&self, n: usize) -> Vec<P2> {
+        let per = self.perimeter_m();
+        (0..=n).map(|k| self.point_at_arc(per * k as f64 / n.max(1) as f64).0).collect()
+    }
     /// First hit of the ray `origin + s*dir`, `s > 0`: range, point, normal, arc.
     fn cast(&self, origin: P2, dir: P2) -> Option<RayHit> {
         let s = self.ray_param(origin, dir)?;
@@ -125,6 +131,12 @@ impl Profile for Ellipse {
         let hy = (self.a_m * s).hypot(self.b_m * c);
         [[self.x0_m - hx, self.x0_m + hx], [self.y0_m - hy, self.y0_m + hy]]
     }
+    /// The ellipse at equal parametric steps from `t = 0` (the figures of
+    /// earlier runs: `n = 360` gives `point_at(k.to_radians())` exactly).
+    fn outline(&self, n: usize) -> Vec<P2> {
+        let n_f = n.max(1) as f64;
+        (0..=n).map(|k| self.point_at((k as f64 * 360.0 / n_f).to_radians())).collect()
+    }
     fn arcs_above(&self, floor_y_m: f64) -> Option<(f64, f64)> {
         // y(u) = y0 + a cos u sin(phi) + b sin u cos(phi) = y0 + R sin(u + d)
         let (p, q) = (self.a_m * self.phi_rad.sin(), self.b_m * self.phi_rad.cos());
@@ -145,7 +157,10 @@ impl Profile for Ellipse {
 ///
 /// Every method of [`Profile`] delegates to the model, so a consumer that
 /// takes a `ProfileModel` gets new models without a change.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+///
+/// Records written before the `model` key existed hold the ellipse's five
+/// fields alone; they load as the ellipse (see the `Deserialize` impl).
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "model", rename_all = "lowercase")]
 #[non_exhaustive]
 pub enum ProfileModel {
@@ -158,6 +173,14 @@ impl ProfileModel {
     pub fn as_ellipse(&self) -> Option<&Ellipse> {
         match self {
             ProfileModel::Ellipse(e) => Some(e),
+        }
+    }
+
+    /// The model's reference centre (section coordinates, m): the origin of
+    /// the sensor frame (see [`crate::frame::SensorFrame::centred_on`]).
+    pub fn centre(&self) -> P2 {
+        match self {
+            ProfileModel::Ellipse(e) => e.centre(),
         }
     }
 
@@ -174,6 +197,26 @@ impl ProfileModel {
     fn inner(&self) -> &dyn Profile {
         match self {
             ProfileModel::Ellipse(e) => e,
+        }
+    }
+}
+
+/// The `model` key and the model's own fields, as a record stores them.
+#[derive(Deserialize)]
+struct ProfileModelRecord {
+    /// absent in records written before the key existed: the ellipse
+    #[serde(default)]
+    model: Option<String>,
+    #[serde(flatten)]
+    ellipse: Ellipse,
+}
+
+impl<'de> Deserialize<'de> for ProfileModel {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let r = ProfileModelRecord::deserialize(d)?;
+        match r.model.as_deref() {
+            None | Some("ellipse") => Ok(ProfileModel::Ellipse(r.ellipse)),
+            Some(other) => Err(serde::de::Error::unknown_variant(other, &["ellipse"])),
         }
     }
 }
@@ -211,6 +254,9 @@ impl Profile for ProfileModel {
     }
     fn arcs_above(&self, floor_y_m: f64) -> Option<(f64, f64)> {
         self.inner().arcs_above(floor_y_m)
+    }
+    fn outline(&self, n: usize) -> Vec<P2> {
+        self.inner().outline(n)
     }
     fn cast(&self, origin: P2, dir: P2) -> Option<RayHit> {
         self.inner().cast(origin, dir)
@@ -353,9 +399,62 @@ mod tests {
         let b = back.as_ellipse().unwrap();
         assert!((b.phi_rad - e.phi_rad).abs() < 1e-17 && (b.a_m, b.x0_m) == (e.a_m, e.x0_m));
         assert!(serde_json::from_str::<ProfileModel>(r#"{"model":"horseshoe"}"#).is_err());
+        // a record written before the `model` key: the ellipse, the same bits
+        let old = serde_json::to_string(&e).unwrap();
+        assert!(!old.contains("model"), "{old}");
+        assert_eq!(serde_json::from_str::<ProfileModel>(&old).unwrap(), back);
+        let bad = old.replace("{", r#"{"model":"horseshoe","#);
+        let msg = serde_json::from_str::<ProfileModel>(&bad).unwrap_err().to_string();
+        assert!(msg.contains("horseshoe") && msg.contains("ellipse"), "{msg}");
+        let missing = old.replace(r#""a_m""#, r#""A_m""#);
+        assert!(serde_json::from_str::<ProfileModel>(&missing).unwrap_err().to_string().contains("a_m"));
         // translation into a frame centred on the ellipse gives exact zeros
         let c = m.translated([-e.x0_m, -e.y0_m]);
         assert_eq!(c.as_ellipse().unwrap(), &Ellipse { x0_m: 0.0, y0_m: 0.0, ..e });
+    }
+
+    #[test]
+    fn outline_of_the_ellipse_is_the_figure_of_earlier_runs() {
+        let e = Ellipse::new(0.0, 0.0, 5.113, 5.168, -0.001).unwrap();
+        let old: Vec<P2> = (0..=360).map(|k| e.point_at((k as f64).to_radians())).collect();
+        assert_eq!(ProfileModel::from(e).outline(360), old);
+        // the default sampler: equal arc steps, closed, on the curve
+        struct ByArc(Ellipse);
+        impl Profile for ByArc {
+            fn signed_distance_m(&self, p: P2) -> f64 {
+                self.0.signed_distance_m(p)
+            }
+            fn ray_param(&self, o: P2, d: P2) -> Option<f64> {
+                Profile::ray_param(&self.0, o, d)
+            }
+            fn normal_at(&self, p: P2) -> P2 {
+                Profile::normal_at(&self.0, p)
+            }
+            fn arc_of(&self, p: P2) -> f64 {
+                self.0.arc_of(p)
+            }
+            fn point_at_arc(&self, s: f64) -> (P2, P2) {
+                self.0.point_at_arc(s)
+            }
+            fn perimeter_m(&self) -> f64 {
+                self.0.perimeter_m()
+            }
+            fn bounding_box(&self) -> [[f64; 2]; 2] {
+                self.0.bounding_box()
+            }
+            fn arcs_above(&self, y: f64) -> Option<(f64, f64)> {
+                self.0.arcs_above(y)
+            }
+        }
+        let pts = ByArc(e).outline(8);
+        assert_eq!(pts.len(), 9);
+        let step = e.perimeter_m() / 8.0;
+        for w in pts.windows(2) {
+            assert!(e.signed_distance_m(w[1]).abs() < 1e-9);
+            let (s0, s1) = (e.arc_of(w[0]), e.arc_of(w[1]));
+            assert!(((s1 - s0).rem_euclid(e.perimeter_m()) - step).abs() < 1e-6, "{s0} {s1}");
+        }
+        assert!((pts[0][0] - pts[8][0]).hypot(pts[0][1] - pts[8][1]) < 1e-9);
     }
 
     fn ellipse() -> impl Strategy<Value = Ellipse> {

@@ -43,7 +43,7 @@ fn main() {
         pose: Pose { x_s_m: -1.5356, y_s_m: 0.9847, theta_rad: (127.52f64 + 31.55).to_radians() },
         chainage_start_m: 0.0,
         line_step_m: 0.001,
-        profile: Ellipse::new(0.01, -0.02, 5.113, 5.168, -0.001).expect("ellipse"),
+        profile: Ellipse::new(0.01, -0.02, 5.113, 5.168, -0.001).expect("ellipse").into(),
         frame: BlockFrame::new([350_123.4, 4_800_456.7, 512.3], [0.8, 0.6, 0.01], 0.0).expect("frame"),
     };
     let t = Instant::now();

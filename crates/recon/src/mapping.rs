@@ -294,7 +294,7 @@ pub(crate) mod tests {
             pose: Pose { x_s_m: x, y_s_m: y, theta_rad: theta_deg.to_radians() },
             chainage_start_m: 3.0,
             line_step_m: 0.002,
-            profile: Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap(),
+            profile: Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap().into(),
             frame: BlockFrame::new([350_100.0, 4_800_200.0, 512.0], [0.8, 0.6, 0.02], 0.0).unwrap(),
         }
     }

@@ -86,7 +86,7 @@ pub fn render(
     let (nx, ny) = w.tiles();
     let profile = sensors
         .first()
-        .map(|s| s.profile)
+        .map(|s| s.profile.clone())
         .ok_or_else(|| ReconError::Invalid("an orthophoto needs at least one image".into()))?;
     let factor = p.width.max(p.height).div_ceil(p.preview_max_px.max(1)).max(1);
     let (pw, ph) = (p.width.div_ceil(factor), p.height.div_ceil(factor));
@@ -214,7 +214,7 @@ pub fn render(
 }
 
 /// The geometry of an orthophoto: ortho pixel <-> (arc, chainage) <-> world.
-#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct OrthoGeometry {
     /// pixel size (m)
     pub resolution_m: f64,
@@ -222,8 +222,8 @@ pub struct OrthoGeometry {
     pub chainage_origin_m: f64,
     /// arc coordinate at the outer edge of row 0 (m); arcs decrease with the row
     pub arc_origin_m: f64,
-    /// the block's representative ellipse (block-frame section coordinates)
-    pub profile: tunnelrecon_geometry::Ellipse,
+    /// the block's representative profile (block-frame section coordinates)
+    pub profile: ProfileModel,
     /// the block frame
     pub frame: tunnelrecon_geometry::BlockFrame,
 }
@@ -246,7 +246,7 @@ impl OrthoGeometry {
     }
     /// The lining the orthophoto develops: the block's profile along its axis.
     pub fn surface(&self) -> Prismatic {
-        Prismatic::new(ProfileModel::from(self.profile), self.frame)
+        Prismatic::new(self.profile.clone(), self.frame)
     }
 }
 

@@ -8,7 +8,7 @@
 use crate::ReconError;
 use tunnelrecon_camera::model::{pixel_of_point, pixel_on_profile};
 use tunnelrecon_camera::{BlockLinear, Intrinsics, Pose};
-use tunnelrecon_geometry::{BlockFrame, Ellipse, Prismatic, Profile, ProfileModel, SensorFrame, P2, P3};
+use tunnelrecon_geometry::{BlockFrame, Prismatic, Profile, ProfileModel, SensorFrame, P2, P3};
 
 /// A calibrated image.
 #[derive(Debug, Clone)]
@@ -17,14 +17,14 @@ pub struct Sensor {
     pub image: String,
     /// intrinsics
     pub camera: Intrinsics,
-    /// pose in the sensor frame (relative to the representative ellipse centre)
+    /// pose in the sensor frame (relative to the representative profile's centre)
     pub pose: Pose,
     /// chainage of scan line 0 (m)
     pub chainage_start_m: f64,
     /// along-track step (m)
     pub line_step_m: f64,
-    /// the block's representative ellipse, block-frame section coordinates
-    pub profile: Ellipse,
+    /// the block's representative profile, block-frame section coordinates
+    pub profile: ProfileModel,
     /// the block frame
     pub frame: BlockFrame,
 }
@@ -37,7 +37,7 @@ impl Sensor {
 
     /// The profile in the sensor frame.
     pub fn profile_in_sensor(&self) -> ProfileModel {
-        self.sensor_frame().profile_in_sensor(&ProfileModel::from(self.profile))
+        self.sensor_frame().profile_in_sensor(&self.profile)
     }
 
     /// The camera's poses along the image (the line range is open: the
@@ -55,7 +55,7 @@ impl Sensor {
 
     /// The block's lining: its profile swept along its axis.
     pub fn surface(&self) -> Prismatic {
-        Prismatic::new(ProfileModel::from(self.profile), self.frame)
+        Prismatic::new(self.profile.clone(), self.frame)
     }
 
     /// Section point (block frame, m) seen by sensor pixel `i`.

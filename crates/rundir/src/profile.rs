@@ -3,7 +3,7 @@
 use crate::{schema_v1, RunDirError, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tunnelrecon_geometry::{BlockFrame, Ellipse};
+use tunnelrecon_geometry::{BlockFrame, ProfileModel};
 use tunnelrecon_profile::{BlockSummary, Continuity, FrameJson, ParamsJson, ProfileResult, SectionFit};
 
 /// DIR/profile.json. The profile crate's result types, with the survey's
@@ -76,20 +76,20 @@ impl ProfileRecord {
         self.section(block, b.representative_section)
     }
 
-    /// The block's frame and representative ellipse (block-frame section
+    /// The block's frame and representative profile (block-frame section
     /// coordinates), what the later stages map pixels with.
-    pub fn block_geometry(&self, block: usize) -> Option<(BlockFrame, Ellipse)> {
+    pub fn block_geometry(&self, block: usize) -> Option<(BlockFrame, ProfileModel)> {
         let b = self.block(block)?;
-        Some((BlockFrame::from(&b.frame), self.representative(block)?.ellipse()))
+        Some((BlockFrame::from(&b.frame), self.representative(block)?.ellipse().into()))
     }
 
-    /// Every block's frame and representative ellipse, in the record's
+    /// Every block's frame and representative profile, in the record's
     /// order; `path` names the file in the error.
     ///
     /// # Errors
     /// [`RunDirError::Inconsistent`]: a block's representative section is
     /// not among the sections.
-    pub fn block_geometries(&self, path: &Path) -> Result<Vec<(&BlockSummary, BlockFrame, Ellipse)>, RunDirError> {
+    pub fn block_geometries(&self, path: &Path) -> Result<Vec<(&BlockSummary, BlockFrame, ProfileModel)>, RunDirError> {
         self.blocks
             .iter()
             .map(|b| {
@@ -98,7 +98,7 @@ impl ProfileRecord {
                     key: format!("blocks[{}].representative_section", b.block),
                     problem: "names a section that is not in sections[]".into(),
                 })?;
-                Ok((b, BlockFrame::from(&b.frame), s.ellipse()))
+                Ok((b, BlockFrame::from(&b.frame), s.ellipse().into()))
             })
             .collect()
     }

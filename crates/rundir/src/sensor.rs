@@ -6,14 +6,15 @@ use std::path::PathBuf;
 use tunnelrecon_camera::calibrate::PoseStd;
 use tunnelrecon_camera::{Intrinsics, TargetRole};
 use tunnelrecon_geometry::serde_f64::nan_if_null;
-use tunnelrecon_geometry::{BlockFrame, Ellipse};
+use tunnelrecon_geometry::{BlockFrame, ProfileModel};
 
 /// DIR/sensors/<image>.json: the calibrated pose and camera of one image,
 /// with the block profile and frame it was calibrated against, so that the
 /// file alone maps pixels to world points.
 ///
 /// Sensor coordinates are the block frame's section coordinates relative to
-/// the representative ellipse's centre (`profile.x0_m`, `profile.y0_m`).
+/// the representative profile's centre (for the ellipse `profile.x0_m`,
+/// `profile.y0_m`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SensorRecord {
     /// record layout version (1; absent in files before it was written = 1)
@@ -67,8 +68,9 @@ pub struct SensorRecord {
     pub time_ms: f64,
     /// the camera as calibrated
     pub intrinsics: Intrinsics,
-    /// the block's representative ellipse (block-frame section coordinates)
-    pub profile: Ellipse,
+    /// the block's representative profile (block-frame section coordinates;
+    /// files without its `model` key hold the ellipse)
+    pub profile: ProfileModel,
     /// the block frame
     pub frame: BlockFrame,
     /// the paper's genetic algorithm on the same targets (`calibrate --compare-ga`), else null

@@ -84,7 +84,7 @@ fn old_profile_json_reads_and_writes_back_unchanged() {
     assert_eq!(frame.origin_world[0], old["blocks"][0]["frame"]["origin_world"][0].as_f64().unwrap());
     let rep = rec.blocks[0].representative_section;
     let s = old["sections"].as_array().unwrap().iter().find(|s| s["block"] == 0 && s["section"] == rep).unwrap();
-    assert_eq!(e.a_m, s["a_m"].as_f64().unwrap());
+    assert_eq!(e.as_ellipse().unwrap().a_m, s["a_m"].as_f64().unwrap());
     assert!(rec.block_geometry(7).is_none());
     // through the run folder too
     assert_eq!(old_run().load_profile().unwrap().sections.len(), rec.sections.len());
@@ -99,6 +99,12 @@ fn old_sensor_files_read_and_write_back_unchanged() {
         assert_eq!(rec.intrinsics.model, AngleModel::Pinhole);
         assert!(rec.residuals.iter().any(|r| r.role == TargetRole::Control));
         assert_eq!(rec.ga.is_some(), id.starts_with("ga-"), "{id}: the ga block");
+        // the old file has no `model` key: its profile is the ellipse, same numbers
+        let old = value_of(&old_run().sensor_json(id));
+        assert!(old["profile"].get("model").is_none(), "{id}: the fixture predates the key");
+        let e = rec.profile.as_ellipse().unwrap();
+        assert_eq!(e.b_m, old["profile"]["b_m"].as_f64().unwrap());
+        assert_eq!(serde_json::to_value(&rec.profile).unwrap()["model"], "ellipse");
     }
     let rec = old_run().load_sensor("ga-lc-cam01-b00").unwrap();
     let ga = rec.ga.unwrap();
@@ -135,6 +141,10 @@ fn old_seams_ortho_and_compare_records_read_and_write_back_unchanged() {
     let g: tunnelrecon_recon::ortho::OrthoGeometry = read_json(&old_run().ortho_json(0), "orthophoto").unwrap();
     assert_eq!(g.arc_origin_m, ortho.geometry.arc_origin_m);
     assert_eq!(g.frame, ortho.geometry.frame);
+    let old = value_of(&old_run().ortho_json(0));
+    assert!(old["profile"].get("model").is_none(), "the fixture predates the `model` key");
+    assert_eq!(g.profile.as_ellipse().unwrap().phi_rad, old["profile"]["phi_rad"].as_f64().unwrap());
+    assert_eq!(g.profile, ortho.geometry.profile);
     let cmp: CompareRecord = round_trip(&old_run().compare_json(0), "comparison record");
     assert_eq!(cmp.m3c2.summary.n_no_data, 1);
     assert_eq!(cmp.c2c.summary.mixture.as_ref().unwrap().components.len(), 3);

@@ -102,18 +102,17 @@ pub fn run(
     let mut done = Vec::new();
     for im in images {
         progress(&im.id);
-        let geom = *blocks.iter().find(|b| b.block == im.block).ok_or_else(|| SurveyError::BlockNotInProfile {
+        let geom = blocks.iter().find(|b| b.block == im.block).ok_or_else(|| SurveyError::BlockNotInProfile {
             path: survey.path.clone(),
             key: format!("images.{}.block", im.id),
             block: im.block,
             n_blocks: blocks.len(),
         })?;
-        let (r, targets) = calibrate_image(survey, im, &geom)?;
+        let (r, targets) = calibrate_image(survey, im, geom)?;
         let ga = compare_ga.then(|| {
             let t = std::time::Instant::now();
             let e = geom.centred();
-            let bx = [[-e.a_m * 0.9, e.a_m * 0.9], [-e.b_m * 0.5, e.b_m * 0.9]];
-            let (pose, g) = ga_calibrate(&e, &r.camera, &targets, bx, &GaParams::default());
+            let (pose, g) = ga_calibrate(&e, &r.camera, &targets, ga_search_box(&e), &GaParams::default());
             GaRecord {
                 method: "the paper's genetic algorithm (population 800, 200 generations), same model and fitness"
                     .into(),
@@ -131,7 +130,7 @@ pub fn run(
     ensure_dir(&run.sensors_dir())?;
     let mut results = Vec::new();
     for (im, geom, r, ga) in done {
-        write_sensor(&run, im, &geom, &r, ga)?;
+        write_sensor(&run, im, geom, &r, ga)?;
         results.push((im.id.clone(), r));
     }
     // calibration.csv covers every image calibrated so far into this folder
@@ -251,14 +250,14 @@ fn write_sensor(
         evaluations: r.evaluations,
         time_ms: r.time_ms,
         intrinsics: *cam,
-        profile: geom.ellipse,
+        profile: geom.profile.clone(),
         frame: geom.frame,
         ga,
     };
     run.save_sensor(&record)?;
     // the figure
     let e = geom.centred();
-    let profile: Vec<[f64; 2]> = (0..=360).map(|k| e.point_at((k as f64).to_radians())).collect();
+    let profile = tunnelrecon_geometry::Profile::outline(&e, 360);
     let hit = |i: f64| pixel_on_profile(&e, cam, &r.pose, i).unwrap_or([r.pose.x_s_m, r.pose.y_s_m]);
     let fig = tunnelrecon_report::CalibrationFigure {
         title: format!(
@@ -279,4 +278,18 @@ fn write_sensor(
         tunnelrecon_report::calibration_figure(&fig).as_bytes(),
     )?;
     Ok(())
+}
+
+/// The genetic algorithm's search box in sensor coordinates: the paper's
+/// box for the ellipse (0.9 a either side, from -0.5 b to 0.9 b), the same
+/// fractions of the half-extents of the bounding box for other models.
+fn ga_search_box(p: &tunnelrecon_geometry::ProfileModel) -> [[f64; 2]; 2] {
+    let (a, b) = match p.as_ellipse() {
+        Some(e) => (e.a_m, e.b_m),
+        None => {
+            let [[xl, xh], [yl, yh]] = tunnelrecon_geometry::Profile::bounding_box(p);
+            (0.5 * (xh - xl), 0.5 * (yh - yl))
+        }
+    };
+    [[-a * 0.9, a * 0.9], [-b * 0.5, b * 0.9]]
 }

@@ -24,7 +24,7 @@ pub fn sensor_of(id: &str, r: &SensorRecord) -> Sensor {
         pose: Pose { x_s_m: r.x_s_m, y_s_m: r.y_s_m, theta_rad: r.theta_deg.to_radians() },
         chainage_start_m: r.chainage_start_m,
         line_step_m: r.line_step_m,
-        profile: r.profile,
+        profile: r.profile.clone(),
         frame: r.frame,
     }
 }
@@ -46,7 +46,7 @@ mod tests {
         assert_eq!(s.pose.theta_rad, r.theta_deg.to_radians());
         assert_eq!((s.pose.x_s_m, s.pose.y_s_m), (r.x_s_m, r.y_s_m));
         assert_eq!(s.camera.direction, tunnelrecon_camera::Direction::Cw);
-        assert_eq!((s.profile, s.frame), (r.profile, r.frame));
+        assert_eq!((&s.profile, s.frame), (&r.profile, r.frame));
         assert_eq!((s.chainage_start_m, s.line_step_m), (r.chainage_start_m, r.line_step_m));
     }
 

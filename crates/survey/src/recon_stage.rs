@@ -295,7 +295,7 @@ pub fn ortho(
             resolution_m: res,
             chainage_origin_m: c0,
             arc_origin_m: a0,
-            profile: sensors[0].profile,
+            profile: sensors[0].profile.clone(),
             frame: sensors[0].frame,
         };
         let side = OrthoRecord {
@@ -306,7 +306,7 @@ pub fn ortho(
             width_px: width,
             height_px: height,
             bit_depth: u32::from(bits),
-            geometry: geom,
+            geometry: geom.clone(),
             arc_direction: -1,
             pixel_to_arc_chainage: "at pixel centres: s = arc_origin_m - (row + 0.5) * resolution_m, c = chainage_origin_m + (col + 0.5) * resolution_m".into(),
             arc_convention: "arc length s (m) along the block's representative ellipse (profile), counter-clockwise from its bottom (parametric angle -pi/2); row 0 is the lowest covered point of the left wall, rows run over the crown to the right wall".into(),

@@ -3,41 +3,41 @@
 
 use crate::SurveyError;
 use std::path::Path;
-use tunnelrecon_geometry::{BlockFrame, Ellipse, Profile, SensorFrame};
+use tunnelrecon_geometry::{BlockFrame, Profile, ProfileModel, SensorFrame};
 use tunnelrecon_rundir::RunDir;
 
 /// A block as the later stages need it: its frame and representative
-/// ellipse (in the block frame's section coordinates).
-#[derive(Debug, Clone, Copy)]
+/// profile (in the block frame's section coordinates).
+#[derive(Debug, Clone)]
 pub struct BlockGeometry {
     /// block index
     pub block: usize,
     /// the block frame
     pub frame: BlockFrame,
-    /// the representative ellipse
-    pub ellipse: Ellipse,
+    /// the representative profile
+    pub profile: ProfileModel,
     /// the lining's lowest height (block frame y, m), when the profile found it
     pub lining_floor_y_m: Option<f64>,
 }
 
 impl BlockGeometry {
-    /// The arc range of the representative ellipse above the lining's
+    /// The arc range of the representative profile above the lining's
     /// floor (arc coordinates of [`tunnelrecon_geometry::Profile`]:
     /// counter-clockwise from the invert, so the range runs over the crown),
-    /// `None` when the floor is unknown or misses the ellipse.
+    /// `None` when the floor is unknown or misses the profile.
     pub fn lining_arc_m(&self) -> Option<(f64, f64)> {
-        self.ellipse.arcs_above(self.lining_floor_y_m?)
+        self.profile.arcs_above(self.lining_floor_y_m?)
     }
 
     /// The sensor frame: block section coordinates about the representative centre.
     pub fn sensor_frame(&self) -> SensorFrame {
-        SensorFrame::centred_on(self.ellipse.centre())
+        SensorFrame::centred_on(self.profile.centre())
     }
 
-    /// The ellipse centred at the origin: the profile in sensor
-    /// coordinates (relative to the representative centre, as SPEC.md).
-    pub fn centred(&self) -> Ellipse {
-        Ellipse { x0_m: 0.0, y0_m: 0.0, ..self.ellipse }
+    /// The profile in sensor coordinates (relative to the representative
+    /// centre, as SPEC.md): the ellipse's centre becomes exactly zero.
+    pub fn centred(&self) -> ProfileModel {
+        self.sensor_frame().profile_in_sensor(&self.profile)
     }
     /// World point to sensor section coordinates `(x, y)` and chainage.
     pub fn to_sensor(&self, w: [f64; 3]) -> ([f64; 2], f64) {
@@ -62,10 +62,10 @@ pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
     Ok(record
         .block_geometries(&run.profile_json())?
         .into_iter()
-        .map(|(b, frame, ellipse)| BlockGeometry {
+        .map(|(b, frame, profile)| BlockGeometry {
             block: b.block,
             frame,
-            ellipse,
+            profile,
             lining_floor_y_m: b.lining_floor_y_m,
         })
         .collect())
@@ -74,7 +74,7 @@ pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tunnelrecon_geometry::Profile;
+    use tunnelrecon_geometry::Ellipse;
 
     #[test]
     fn lining_arc_ends_on_the_floor_and_holds_the_crown() {
@@ -82,7 +82,7 @@ mod tests {
         let g = BlockGeometry {
             block: 0,
             frame: BlockFrame::new([350_000.0, 4_800_000.0, 500.0], [0.8, 0.6, 0.0], 0.0).unwrap(),
-            ellipse,
+            profile: ellipse.into(),
             lining_floor_y_m: Some(-1.9),
         };
         let (lo, hi) = g.lining_arc_m().unwrap();
@@ -91,8 +91,10 @@ mod tests {
         }
         let crown = ellipse.arc_of([0.02, -0.3 + 5.168]);
         assert!(lo < crown && crown < hi);
-        // a floor below the ellipse, or none: no range
-        assert!(BlockGeometry { lining_floor_y_m: Some(-9.0), ..g }.lining_arc_m().is_none());
-        assert!(BlockGeometry { lining_floor_y_m: None, ..g }.lining_arc_m().is_none());
+        // a floor below the profile, or none: no range
+        assert!(BlockGeometry { lining_floor_y_m: Some(-9.0), ..g.clone() }.lining_arc_m().is_none());
+        assert!(BlockGeometry { lining_floor_y_m: None, ..g.clone() }.lining_arc_m().is_none());
+        // the profile in sensor coordinates is the ellipse at exactly zero
+        assert_eq!(g.centred().as_ellipse(), Some(&Ellipse { x0_m: 0.0, y0_m: 0.0, ..ellipse }));
     }
 }

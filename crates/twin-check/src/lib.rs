@@ -172,7 +172,7 @@ fn sensor_of(r: &SensorRecord) -> Sensor {
         pose: Pose { x_s_m: r.x_s_m, y_s_m: r.y_s_m, theta_rad: r.theta_deg.to_radians() },
         chainage_start_m: r.chainage_start_m,
         line_step_m: r.line_step_m,
-        profile: r.profile,
+        profile: r.profile.clone(),
         frame: r.frame,
     }
 }
