@@ -12,15 +12,15 @@ mod common;
 use std::time::Instant;
 use tunnelrecon_camera::ga::{minimize, GaParams};
 use tunnelrecon_camera::model::pixel_on_profile;
-use tunnelrecon_camera::{calibrate, CalibrationParams, Pose, TargetRole};
+use tunnelrecon_camera::{calibrate, CalibrationParams, SensorPose, TargetRole};
 use tunnelrecon_geometry::stats::percentile;
 
-fn fitness(c: &common::Case, cam: &tunnelrecon_camera::Intrinsics, p: &Pose) -> f64 {
+fn fitness(c: &common::Case, cam: &tunnelrecon_camera::Intrinsics, p: &SensorPose) -> f64 {
     let controls: Vec<_> = c.targets.iter().filter(|t| t.role == TargetRole::Control).collect();
     let s: f64 = controls
         .iter()
         .map(|t| match pixel_on_profile(&c.profile, cam, p, t.pixel) {
-            Ok(h) => (h[0] - t.section[0]).powi(2) + (h[1] - t.section[1]).powi(2),
+            Ok(h) => (h[0] - t.target_in_sensor[0]).powi(2) + (h[1] - t.target_in_sensor[1]).powi(2),
             Err(_) => 100.0,
         })
         .sum();
@@ -55,7 +55,7 @@ fn main() {
         let b = [[-3.0, 3.0], [-1.0, 3.0], [-std::f64::consts::PI, std::f64::consts::PI]];
         let t = Instant::now();
         let ga = minimize(
-            |x| fitness(&c, &c.cam, &Pose { x_s_m: x[0], y_s_m: x[1], theta_rad: x[2] }),
+            |x| fitness(&c, &c.cam, &SensorPose { x_s_m: x[0], y_s_m: x[1], theta_rad: x[2] }),
             &b,
             &GaParams { seed, ..Default::default() },
         );
@@ -63,7 +63,7 @@ fn main() {
         let lin = c.cam.linearized();
         let t = Instant::now();
         let ga_lin = minimize(
-            |x| fitness(&c, &lin, &Pose { x_s_m: x[0], y_s_m: x[1], theta_rad: x[2] }),
+            |x| fitness(&c, &lin, &SensorPose { x_s_m: x[0], y_s_m: x[1], theta_rad: x[2] }),
             &b,
             &GaParams { seed, ..Default::default() },
         );
@@ -128,12 +128,12 @@ fn main() {
 /// A brute-force optimum: dense grid over positions and axis angles, then
 /// a shrinking pattern search around the best point.
 fn brute_force(c: &common::Case) -> f64 {
-    let mut best = (f64::INFINITY, Pose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: 0.0 });
+    let mut best = (f64::INFINITY, SensorPose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: 0.0 });
     for ix in 0..40 {
         for iy in 0..40 {
             let (x, y) = (-3.0 + 6.0 * ix as f64 / 39.0, -1.5 + 4.5 * iy as f64 / 39.0);
             for it in 0..72 {
-                let p = Pose { x_s_m: x, y_s_m: y, theta_rad: (it as f64 * 5.0).to_radians() };
+                let p = SensorPose { x_s_m: x, y_s_m: y, theta_rad: (it as f64 * 5.0).to_radians() };
                 let f = fitness(c, &c.cam, &p);
                 if f < best.0 {
                     best = (f, p);

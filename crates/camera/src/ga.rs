@@ -115,14 +115,14 @@ pub fn ga_calibrate(
     targets: &[crate::Target],
     bounds: [[f64; 2]; 2],
     p: &GaParams,
-) -> (crate::Pose, GaResult) {
+) -> (crate::SensorPose, GaResult) {
     let controls: Vec<&crate::Target> = targets.iter().filter(|t| t.role == crate::TargetRole::Control).collect();
     let fitness = |x: &[f64]| {
-        let pose = crate::Pose { x_s_m: x[0], y_s_m: x[1], theta_rad: x[2] };
+        let pose = crate::SensorPose { x_s_m: x[0], y_s_m: x[1], theta_rad: x[2] };
         let s: f64 = controls
             .iter()
             .map(|t| match crate::model::pixel_on_profile(profile, cam, &pose, t.pixel) {
-                Ok(h) => (h[0] - t.section[0]).powi(2) + (h[1] - t.section[1]).powi(2),
+                Ok(h) => (h[0] - t.target_in_sensor[0]).powi(2) + (h[1] - t.target_in_sensor[1]).powi(2),
                 Err(_) => 100.0,
             })
             .sum();
@@ -130,7 +130,7 @@ pub fn ga_calibrate(
     };
     let pi = std::f64::consts::PI;
     let r = minimize(fitness, &[bounds[0], bounds[1], [-pi, pi]], p);
-    (crate::Pose { x_s_m: r.x[0], y_s_m: r.x[1], theta_rad: r.x[2] }, r)
+    (crate::SensorPose { x_s_m: r.x[0], y_s_m: r.x[1], theta_rad: r.x[2] }, r)
 }
 
 #[cfg(test)]

@@ -25,4 +25,4 @@ pub mod resection;
 pub use calibrate::{calibrate, CalibrationParams, CalibrationResult, Target, TargetRole};
 pub use error::CameraError;
 pub use line_poses::{BlockLinear, LinePoses};
-pub use model::{AngleModel, Direction, Intrinsics, Pose};
+pub use model::{AngleModel, Direction, Intrinsics, SensorPose};

@@ -21,12 +21,12 @@
 //! # Example
 //! ```
 //! use tunnelrecon_camera::line_poses::{ray_in_camera, BlockLinear, LinePoses};
-//! use tunnelrecon_camera::{Direction, Intrinsics, Pose};
+//! use tunnelrecon_camera::{Direction, Intrinsics, SensorPose};
 //! use tunnelrecon_geometry::{BlockFrame, SensorFrame};
 //! let poses = BlockLinear {
 //!     world_from_block: BlockFrame::new([0.0; 3], [1.0, 0.0, 0.0], 0.0).unwrap(),
 //!     sensor_frame: SensorFrame::centred_on([0.0, 0.0]),
-//!     pose: Pose { x_s_m: 0.0, y_s_m: 1.0, theta_rad: std::f64::consts::FRAC_PI_2 },
+//!     pose: SensorPose { x_s_m: 0.0, y_s_m: 1.0, theta_rad: std::f64::consts::FRAC_PI_2 },
 //!     chainage_start_m: 10.0,
 //!     line_step_m: 0.002,
 //!     lines: 0.0..1000.0,
@@ -39,7 +39,7 @@
 //! assert!((up.z - 1.0).abs() < 1e-12);
 //! ```
 
-use crate::model::{Intrinsics, Pose};
+use crate::model::{Intrinsics, SensorPose};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::ops::Range;
 use tunnelrecon_geometry::{BlockFrame, SensorFrame, P3};
@@ -66,7 +66,7 @@ pub struct BlockLinear {
     /// the sensor frame (block section coordinates about the representative centre)
     pub sensor_frame: SensorFrame,
     /// the camera's pose in the sensor frame
-    pub pose: Pose,
+    pub pose: SensorPose,
     /// chainage of scan line 0 (m)
     pub chainage_start_m: f64,
     /// along-track step per scan line (m)
@@ -134,7 +134,7 @@ mod tests {
             let poses = BlockLinear {
                 world_from_block: BlockFrame::new([350_100.0, 4_800_200.0, 512.0], [0.8, 0.6, 0.02], 0.0).unwrap(),
                 sensor_frame: SensorFrame::centred_on([e.x0_m, e.y0_m]),
-                pose: Pose { x_s_m: x, y_s_m: y, theta_rad: theta },
+                pose: SensorPose { x_s_m: x, y_s_m: y, theta_rad: theta },
                 chainage_start_m: 3.0,
                 line_step_m: 0.002,
                 lines: 0.0..f64::INFINITY,

@@ -59,12 +59,15 @@ pub struct Intrinsics {
     pub model: AngleModel,
 }
 
-/// A sensor pose in the section: position and optical-axis angle.
+/// A sensor pose in the section, in the sensor frame (section coordinates
+/// relative to the representative profile's centre, the `_s` of the field
+/// names): position and optical-axis angle. The serialised keys
+/// (`x_s_m`, `y_s_m`, `theta_rad`) are those of earlier runs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Pose {
-    /// x (m)
+pub struct SensorPose {
+    /// x in the sensor frame (m)
     pub x_s_m: f64,
-    /// y (m)
+    /// y in the sensor frame (m)
     pub y_s_m: f64,
     /// optical axis angle, ccw from +x (rad)
     pub theta_rad: f64,
@@ -123,12 +126,12 @@ impl Intrinsics {
     }
 
     /// Ray angle of a pixel for a pose (rad).
-    pub fn beta(&self, pose: &Pose, i: f64) -> f64 {
+    pub fn beta(&self, pose: &SensorPose, i: f64) -> f64 {
         pose.theta_rad + self.offset_angle(i)
     }
 
     /// The (fractional) pixel whose ray has angle `beta`; `None` behind the camera.
-    pub fn pixel_of(&self, pose: &Pose, beta: f64) -> Option<f64> {
+    pub fn pixel_of(&self, pose: &SensorPose, beta: f64) -> Option<f64> {
         let pi = std::f64::consts::PI;
         let d = self.sign() * ((beta - pose.theta_rad + pi).rem_euclid(2.0 * pi) - pi);
         match self.model {
@@ -191,7 +194,7 @@ impl Intrinsics {
 pub fn pixel_on_profile(
     profile: &dyn Profile,
     cam: &Intrinsics,
-    pose: &Pose,
+    pose: &SensorPose,
     i: f64,
 ) -> Result<P2, crate::CameraError> {
     let b = cam.beta(pose, i);
@@ -203,7 +206,7 @@ pub fn pixel_on_profile(
 
 /// The pixel that sees a section point (the inverse of [`pixel_on_profile`]
 /// for a point on the profile).
-pub fn pixel_of_point(cam: &Intrinsics, pose: &Pose, p: P2) -> Option<f64> {
+pub fn pixel_of_point(cam: &Intrinsics, pose: &SensorPose, p: P2) -> Option<f64> {
     cam.pixel_of(pose, (p[1] - pose.y_s_m).atan2(p[0] - pose.x_s_m))
 }
 
@@ -219,7 +222,7 @@ mod tests {
             for (k1, k2) in [(0.0, 0.0), (0.03, -0.004), (-0.02, 0.0)] {
                 let cam = Intrinsics { k1, k2, ..Intrinsics::pinhole(6144, 7.0, 35.0, direction) };
                 cam.validate().unwrap();
-                let pose = Pose { x_s_m: -1.5356, y_s_m: 0.9847, theta_rad: 159.07f64.to_radians() };
+                let pose = SensorPose { x_s_m: -1.5356, y_s_m: 0.9847, theta_rad: 159.07f64.to_radians() };
                 let mut worst: f64 = 0.0;
                 for k in 0..=6144 {
                     let i = k as f64 - 0.5 + (k % 7) as f64 * 0.13;
@@ -233,7 +236,7 @@ mod tests {
         let cam = Intrinsics::pinhole(6144, 7.0, 35.0, Direction::Ccw);
         assert!((cam.pinhole_view_rad().to_degrees() - 63.1).abs() < 0.05);
         let lin = cam.linearized();
-        let pose = Pose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: 1.0 };
+        let pose = SensorPose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: 1.0 };
         assert!((lin.beta(&pose, 0.0) - cam.beta(&pose, 0.0)).abs() < 1e-3);
         assert!((lin.pixel_of(&pose, lin.beta(&pose, 1234.5)).unwrap() - 1234.5).abs() < 1e-9);
     }

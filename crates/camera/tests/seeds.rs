@@ -4,7 +4,7 @@
 mod common;
 
 use tunnelrecon_camera::model::pixel_on_profile;
-use tunnelrecon_camera::{calibrate, CalibrationParams, Pose};
+use tunnelrecon_camera::{calibrate, CalibrationParams, SensorPose};
 use tunnelrecon_geometry::stats::percentile;
 
 fn params() -> CalibrationParams {
@@ -109,9 +109,9 @@ fn bunched_targets_are_warned_about() {
     // move the controls into 10 % of the view
     for (k, t) in c.targets.iter_mut().filter(|t| t.role == tunnelrecon_camera::TargetRole::Control).enumerate() {
         let i = 3000.0 + 250.0 * k as f64;
-        let truth = Pose { x_s_m: c.truth.x_s_m, y_s_m: c.truth.y_s_m, theta_rad: c.truth.theta_rad };
+        let truth = SensorPose { x_s_m: c.truth.x_s_m, y_s_m: c.truth.y_s_m, theta_rad: c.truth.theta_rad };
         t.pixel = i;
-        t.section = pixel_on_profile(&c.profile, &c.cam, &truth, i).unwrap();
+        t.target_in_sensor = pixel_on_profile(&c.profile, &c.cam, &truth, i).unwrap();
     }
     let r = calibrate(&c.profile, &c.cam, &c.targets, &params()).unwrap();
     assert!(r.warnings.iter().any(|w| w.contains("cover only")), "{:?}", r.warnings);
@@ -126,7 +126,7 @@ fn bad_target_sets_are_errors_naming_the_culprit() {
     let e = calibrate(&c.profile, &c.cam, &two, &params()).unwrap_err();
     assert!(e.to_string().contains("2 control targets, at least 3"), "{e}");
     let mut far = c.targets.clone();
-    far[1].section[0] *= 0.8;
+    far[1].target_in_sensor[0] *= 0.8;
     let e = calibrate(&c.profile, &c.cam, &far, &params()).unwrap_err();
     assert!(e.to_string().contains(&far[1].id) && e.to_string().contains("threshold"), "{e}");
     // the wrong pixel direction puts the solution nowhere sensible

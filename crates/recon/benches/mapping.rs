@@ -9,7 +9,7 @@
 
 use std::path::PathBuf;
 use std::time::Instant;
-use tunnelrecon_camera::{Direction, Intrinsics, Pose};
+use tunnelrecon_camera::{Direction, Intrinsics, SensorPose};
 use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
 use tunnelrecon_geometry::{BlockFrame, Ellipse};
 use tunnelrecon_recon::{ImageMapping, Sensor};
@@ -40,7 +40,7 @@ fn main() {
     let sensor = Sensor {
         image: "bench".into(),
         camera: Intrinsics::pinhole(6144, 7.0, 35.0, Direction::Ccw),
-        pose: Pose { x_s_m: -1.5356, y_s_m: 0.9847, theta_rad: (127.52f64 + 31.55).to_radians() },
+        pose: SensorPose { x_s_m: -1.5356, y_s_m: 0.9847, theta_rad: (127.52f64 + 31.55).to_radians() },
         chainage_start_m: 0.0,
         line_step_m: 0.001,
         profile: Ellipse::new(0.01, -0.02, 5.113, 5.168, -0.001).expect("ellipse").into(),

@@ -284,14 +284,14 @@ impl Columns<'_> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use tunnelrecon_camera::{Direction, Intrinsics, Pose};
+    use tunnelrecon_camera::{Direction, Intrinsics, SensorPose};
     use tunnelrecon_geometry::{BlockFrame, Ellipse};
 
     pub(crate) fn sensor(x: f64, y: f64, theta_deg: f64, direction: Direction) -> Sensor {
         Sensor {
             image: "t".into(),
             camera: Intrinsics { k1: 0.01, ..Intrinsics::pinhole(768, 56.0, 35.0, direction) },
-            pose: Pose { x_s_m: x, y_s_m: y, theta_rad: theta_deg.to_radians() },
+            pose: SensorPose { x_s_m: x, y_s_m: y, theta_rad: theta_deg.to_radians() },
             chainage_start_m: 3.0,
             line_step_m: 0.002,
             profile: Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap().into(),

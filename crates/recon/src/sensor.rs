@@ -7,7 +7,7 @@
 
 use crate::ReconError;
 use tunnelrecon_camera::model::{pixel_of_point, pixel_on_profile};
-use tunnelrecon_camera::{BlockLinear, Intrinsics, Pose};
+use tunnelrecon_camera::{BlockLinear, Intrinsics, SensorPose};
 use tunnelrecon_geometry::{BlockFrame, Prismatic, Profile, ProfileModel, SensorFrame, P2, P3};
 
 /// A calibrated image.
@@ -18,7 +18,7 @@ pub struct Sensor {
     /// intrinsics
     pub camera: Intrinsics,
     /// pose in the sensor frame (relative to the representative profile's centre)
-    pub pose: Pose,
+    pub pose: SensorPose,
     /// chainage of scan line 0 (m)
     pub chainage_start_m: f64,
     /// along-track step (m)

@@ -181,12 +181,12 @@ fn calibrate_image(
     let targets: Vec<Target> = rows
         .iter()
         .map(|t| {
-            let (section, c) = geom.to_sensor(t.world);
+            let (target_in_sensor, c) = geom.to_sensor(t.world);
             Target {
                 id: t.id.clone(),
                 pixel: t.image_row,
                 line: t.image_col,
-                section,
+                target_in_sensor,
                 chainage_m: c,
                 role: if t.control { TargetRole::Control } else { TargetRole::Check },
             }

@@ -3,7 +3,7 @@
 
 use crate::SurveyError;
 use std::path::Path;
-use tunnelrecon_camera::Pose;
+use tunnelrecon_camera::SensorPose;
 use tunnelrecon_recon::Sensor;
 use tunnelrecon_rundir::{RunDir, SensorRecord};
 
@@ -21,7 +21,7 @@ pub fn sensor_of(id: &str, r: &SensorRecord) -> Sensor {
     Sensor {
         image: id.to_string(),
         camera: r.intrinsics,
-        pose: Pose { x_s_m: r.x_s_m, y_s_m: r.y_s_m, theta_rad: r.theta_deg.to_radians() },
+        pose: SensorPose { x_s_m: r.x_s_m, y_s_m: r.y_s_m, theta_rad: r.theta_deg.to_radians() },
         chainage_start_m: r.chainage_start_m,
         line_step_m: r.line_step_m,
         profile: r.profile.clone(),

@@ -9,7 +9,7 @@
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
-use tunnelrecon_camera::Pose;
+use tunnelrecon_camera::SensorPose;
 use tunnelrecon_recon::Sensor;
 use tunnelrecon_rundir::{MeasureRecord, RunDir, RunDirError, SensorRecord};
 use tunnelrecon_sim::truth::Truth;
@@ -169,7 +169,7 @@ fn sensor_of(r: &SensorRecord) -> Sensor {
     Sensor {
         image: r.image.clone(),
         camera: r.intrinsics,
-        pose: Pose { x_s_m: r.x_s_m, y_s_m: r.y_s_m, theta_rad: r.theta_deg.to_radians() },
+        pose: SensorPose { x_s_m: r.x_s_m, y_s_m: r.y_s_m, theta_rad: r.theta_deg.to_radians() },
         chainage_start_m: r.chainage_start_m,
         line_step_m: r.line_step_m,
         profile: r.profile.clone(),

@@ -7,12 +7,12 @@
 
 use super::problem::Problem;
 use super::CalibrationParams;
-use crate::model::{pixel_on_profile, Pose};
+use crate::model::{pixel_on_profile, SensorPose};
 use tunnelrecon_geometry::linalg::inverse3;
 
 /// Standard deviations of `(x_s, y_s, theta)` (m, m, rad), `None` when the
 /// normal equations are singular (the targets do not determine the pose).
-pub(super) fn pose_sd(prob: &Problem<'_>, pose: Pose, params: &CalibrationParams) -> Option<[f64; 3]> {
+pub(super) fn pose_sd(prob: &Problem<'_>, pose: SensorPose, params: &CalibrationParams) -> Option<[f64; 3]> {
     let (profile, cam, controls) = (prob.profile, &prob.cam, &prob.controls);
     let (_, j) = prob.jacobian(&pose);
     let mut jtj = [[0.0; 3]; 3];

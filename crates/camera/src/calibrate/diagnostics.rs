@@ -3,11 +3,11 @@
 
 use super::problem::Problem;
 use super::{rms, AlongTrack, CalibrationParams, Target};
-use crate::model::{pixel_on_profile, AngleModel, Pose};
+use crate::model::{pixel_on_profile, AngleModel, SensorPose};
 
 /// RMSE (m) of each control predicted by the pose fitted without it; `None`
 /// with three controls or diagnostics off.
-pub(super) fn leave_one_out(prob: &Problem<'_>, pose: Pose, params: &CalibrationParams) -> Option<f64> {
+pub(super) fn leave_one_out(prob: &Problem<'_>, pose: SensorPose, params: &CalibrationParams) -> Option<f64> {
     let (profile, cam, controls, n) = (prob.profile, &prob.cam, &prob.controls, prob.controls.len());
     (n > 3 && params.diagnostics).then(|| {
         let mut d = Vec::new();
@@ -21,7 +21,7 @@ pub(super) fn leave_one_out(prob: &Problem<'_>, pose: Pose, params: &Calibration
             let p = sub.lm(pose);
             prob.evaluations.set(prob.evaluations.get() + sub.evaluations.get());
             if let Ok(h) = pixel_on_profile(profile, cam, &p, controls[skip].pixel) {
-                d.push((h[0] - controls[skip].section[0]).hypot(h[1] - controls[skip].section[1]));
+                d.push((h[0] - controls[skip].target_in_sensor[0]).hypot(h[1] - controls[skip].target_in_sensor[1]));
             }
         }
         rms(&d).unwrap_or(f64::NAN)
@@ -31,7 +31,7 @@ pub(super) fn leave_one_out(prob: &Problem<'_>, pose: Pose, params: &Calibration
 /// The largest distance (m) between the pinhole mapping and the paper's
 /// linear model calibrated on the same controls (0 unless the camera is a
 /// pinhole and diagnostics are on).
-pub(super) fn linear_model_gap_m(prob: &Problem<'_>, pose: Pose, params: &CalibrationParams) -> f64 {
+pub(super) fn linear_model_gap_m(prob: &Problem<'_>, pose: SensorPose, params: &CalibrationParams) -> f64 {
     let (profile, cam, controls) = (prob.profile, &prob.cam, &prob.controls);
     if matches!(cam.model, AngleModel::Pinhole) && params.diagnostics {
         let lin_cam = cam.linearized();
@@ -57,7 +57,7 @@ pub(super) fn warn(
     prob: &Problem<'_>,
     targets: &[Target],
     params: &CalibrationParams,
-    fit: (f64, Pose),
+    fit: (f64, SensorPose),
     at: &AlongTrack,
     linear_model_gap_m: f64,
     sd: [f64; 3],

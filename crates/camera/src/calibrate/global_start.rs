@@ -6,14 +6,18 @@
 
 use super::problem::Problem;
 use super::CalibrationParams;
-use crate::model::{Intrinsics, Pose};
+use crate::model::{Intrinsics, SensorPose};
 use crate::resection::resect;
 use tunnelrecon_geometry::Profile;
 
 /// The best pose inside the profile and its fitness (control RMSE, m), if any.
-pub(super) fn global_start(prob: &Problem<'_>, cam: &Intrinsics, params: &CalibrationParams) -> Option<(f64, Pose)> {
+pub(super) fn global_start(
+    prob: &Problem<'_>,
+    cam: &Intrinsics,
+    params: &CalibrationParams,
+) -> Option<(f64, SensorPose)> {
     let (profile, controls) = (prob.profile, &prob.controls);
-    let mut cands: Vec<Pose> = Vec::new();
+    let mut cands: Vec<SensorPose> = Vec::new();
     let n = controls.len();
     let mut triples = Vec::new();
     for a in 0..n {
@@ -34,24 +38,24 @@ pub(super) fn global_start(prob: &Problem<'_>, cam: &Intrinsics, params: &Calibr
     for &(a, b, c) in triples.iter().take(20) {
         let (ta, tb, tc) = (controls[a], controls[b], controls[c]);
         let th = 0.0;
-        let pz = Pose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: th };
+        let pz = SensorPose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: th };
         if let Some(p) = resect(
-            ta.section,
-            tb.section,
-            tc.section,
+            ta.target_in_sensor,
+            tb.target_in_sensor,
+            tc.target_in_sensor,
             cam.beta(&pz, ta.pixel),
             cam.beta(&pz, tb.pixel),
             cam.beta(&pz, tc.pixel),
         ) {
             if p[0].is_finite() && p[1].is_finite() {
-                cands.push(Pose { x_s_m: p[0], y_s_m: p[1], theta_rad: prob.theta_for(p[0], p[1]) });
+                cands.push(SensorPose { x_s_m: p[0], y_s_m: p[1], theta_rad: prob.theta_for(p[0], p[1]) });
             }
         }
     }
     // local stage from every resection; the grid joins when no resection
     // reaches the noise level (a resection on the danger circle, outliers)
-    let mut best: Option<(f64, Pose)> = None;
-    let local = |cands: Vec<Pose>, best: &mut Option<(f64, Pose)>| {
+    let mut best: Option<(f64, SensorPose)> = None;
+    let local = |cands: Vec<SensorPose>, best: &mut Option<(f64, SensorPose)>| {
         for c in cands {
             let p = prob.lm(c);
             let f = prob.fitness(&p);
@@ -65,7 +69,7 @@ pub(super) fn global_start(prob: &Problem<'_>, cam: &Intrinsics, params: &Calibr
     if best.as_ref().is_none_or(|b| b.0 > noise) {
         let bx = params.bounds.unwrap_or_else(|| profile_box(profile, params.min_clearance_m));
         let g = params.grid.max(2);
-        let mut scored: Vec<(f64, Pose)> = Vec::new();
+        let mut scored: Vec<(f64, SensorPose)> = Vec::new();
         for ix in 0..g {
             for iy in 0..g {
                 let x = bx[0][0] + (bx[0][1] - bx[0][0]) * (ix as f64 + 0.5) / g as f64;
@@ -73,7 +77,7 @@ pub(super) fn global_start(prob: &Problem<'_>, cam: &Intrinsics, params: &Calibr
                 if profile.signed_distance_m([x, y]) > -params.min_clearance_m {
                     continue;
                 }
-                let p = Pose { x_s_m: x, y_s_m: y, theta_rad: prob.theta_for(x, y) };
+                let p = SensorPose { x_s_m: x, y_s_m: y, theta_rad: prob.theta_for(x, y) };
                 scored.push((prob.fitness(&p), p));
             }
         }

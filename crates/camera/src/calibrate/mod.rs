@@ -46,7 +46,7 @@ mod diagnostics;
 mod global_start;
 mod problem;
 
-use crate::model::{pixel_on_profile, Intrinsics, Pose};
+use crate::model::{pixel_on_profile, Intrinsics, SensorPose};
 use crate::CameraError;
 use along_track::{along_track, AlongTrack};
 use covariance::pose_sd;
@@ -76,8 +76,9 @@ pub struct Target {
     pub pixel: f64,
     /// image column = scan line `k` (fractional)
     pub line: f64,
-    /// section position relative to the representative ellipse centre (m)
-    pub section: P2,
+    /// the target in the sensor frame: section position relative to the
+    /// representative profile's centre (m)
+    pub target_in_sensor: P2,
     /// chainage (m)
     pub chainage_m: f64,
     /// role
@@ -175,7 +176,7 @@ pub struct PoseStd {
 #[derive(Debug, Clone, Serialize)]
 pub struct CalibrationResult {
     /// the pose
-    pub pose: Pose,
+    pub pose: SensorPose,
     /// the camera (as used)
     pub camera: Intrinsics,
     /// along-track start (m)
@@ -230,7 +231,7 @@ pub fn calibrate(
         });
     }
     for t in targets {
-        let d = profile.signed_distance_m(t.section).abs();
+        let d = profile.signed_distance_m(t.target_in_sensor).abs();
         if d > params.max_target_offset_m {
             return Err(CameraError::TargetOff {
                 id: t.id.clone(),
@@ -258,7 +259,7 @@ pub fn calibrate(
     for t in targets {
         let hit =
             pixel_on_profile(profile, cam, &pose, t.pixel).map_err(|_| CameraError::RayMisses { pixel: t.pixel })?;
-        let r = (hit[0] - t.section[0]).hypot(hit[1] - t.section[1]);
+        let r = (hit[0] - t.target_in_sensor[0]).hypot(hit[1] - t.target_in_sensor[1]);
         if t.role == TargetRole::Control && r > params.max_residual_m {
             return Err(CameraError::TargetOff {
                 id: t.id.clone(),
@@ -273,7 +274,7 @@ pub fn calibrate(
             residual_m: r,
             along_track_m: t.chainage_m - (c0 + step * t.line),
             hit,
-            target: t.section,
+            target: t.target_in_sensor,
         });
     }
     let checks: Vec<f64> = residuals.iter().filter(|r| r.role == TargetRole::Check).map(|r| r.residual_m).collect();

@@ -3,7 +3,7 @@
 //! Jacobian, and the Levenberg-Marquardt run on them ([`tunnelrecon_geometry::lsq`]).
 
 use super::Target;
-use crate::model::{pixel_on_profile, Intrinsics, Pose};
+use crate::model::{pixel_on_profile, Intrinsics, SensorPose};
 use tunnelrecon_geometry::lsq::{try_steps, Damping};
 use tunnelrecon_geometry::Profile;
 
@@ -19,14 +19,14 @@ pub(super) struct Problem<'a> {
 const MISS_PENALTY_M: f64 = 10.0;
 
 impl Problem<'_> {
-    pub(super) fn residuals(&self, p: &Pose) -> Vec<f64> {
+    pub(super) fn residuals(&self, p: &SensorPose) -> Vec<f64> {
         self.evaluations.set(self.evaluations.get() + 1);
         let mut r = Vec::with_capacity(2 * self.controls.len());
         for t in &self.controls {
             match pixel_on_profile(self.profile, &self.cam, p, t.pixel) {
                 Ok(h) => {
-                    r.push(h[0] - t.section[0]);
-                    r.push(h[1] - t.section[1]);
+                    r.push(h[0] - t.target_in_sensor[0]);
+                    r.push(h[1] - t.target_in_sensor[1]);
                 }
                 Err(_) => {
                     r.push(MISS_PENALTY_M);
@@ -36,7 +36,7 @@ impl Problem<'_> {
         }
         r
     }
-    pub(super) fn fitness(&self, p: &Pose) -> f64 {
+    pub(super) fn fitness(&self, p: &SensorPose) -> f64 {
         let r = self.residuals(p);
         (r.iter().map(|v| v * v).sum::<f64>() / self.controls.len() as f64).sqrt()
     }
@@ -45,7 +45,7 @@ impl Problem<'_> {
     pub(super) fn theta_for(&self, x: f64, y: f64) -> f64 {
         let (mut s, mut c) = (0.0, 0.0);
         for t in &self.controls {
-            let a = (t.section[1] - y).atan2(t.section[0] - x) - self.cam.offset_angle(t.pixel);
+            let a = (t.target_in_sensor[1] - y).atan2(t.target_in_sensor[0] - x) - self.cam.offset_angle(t.pixel);
             s += a.sin();
             c += a.cos();
         }
@@ -54,7 +54,7 @@ impl Problem<'_> {
     /// Residuals and their analytic Jacobian: a hit `h = S + t d(beta)` on
     /// the profile moves with a parameter `q` by `dh = dS + t dd + dt d`, and
     /// staying on the curve (`n . dh = 0`, `n` its normal) gives `dt`.
-    pub(super) fn jacobian(&self, p: &Pose) -> (Vec<f64>, Vec<[f64; 3]>) {
+    pub(super) fn jacobian(&self, p: &SensorPose) -> (Vec<f64>, Vec<[f64; 3]>) {
         self.evaluations.set(self.evaluations.get() + 1);
         let mut r = Vec::with_capacity(2 * self.controls.len());
         let mut j = Vec::with_capacity(2 * self.controls.len());
@@ -76,8 +76,8 @@ impl Problem<'_> {
                         let dt = -(n[0] * w[0] + n[1] * w[1]) / nd;
                         cols[k] = [w[0] + dt * d[0], w[1] + dt * d[1]];
                     }
-                    r.push(h[0] - t.section[0]);
-                    r.push(h[1] - t.section[1]);
+                    r.push(h[0] - t.target_in_sensor[0]);
+                    r.push(h[1] - t.target_in_sensor[1]);
                     j.push([cols[0][0], cols[1][0], cols[2][0]]);
                     j.push([cols[0][1], cols[1][1], cols[2][1]]);
                 }
@@ -91,7 +91,7 @@ impl Problem<'_> {
         }
         (r, j)
     }
-    pub(super) fn lm(&self, start: Pose) -> Pose {
+    pub(super) fn lm(&self, start: SensorPose) -> SensorPose {
         let mut p = start;
         let mut cost: f64 = self.residuals(&p).iter().map(|v| v * v).sum();
         let mut damping = Damping::default();
@@ -109,7 +109,7 @@ impl Problem<'_> {
             }
             let accepted = try_steps(&jtj, &jtr, &mut damping, 1e12, |step| {
                 let cand =
-                    Pose { x_s_m: p.x_s_m + step[0], y_s_m: p.y_s_m + step[1], theta_rad: p.theta_rad + step[2] };
+                    SensorPose { x_s_m: p.x_s_m + step[0], y_s_m: p.y_s_m + step[1], theta_rad: p.theta_rad + step[2] };
                 let c: f64 = self.residuals(&cand).iter().map(|v| v * v).sum();
                 (c < cost).then_some((cand, c, step))
             });
@@ -137,7 +137,7 @@ mod tests {
     fn analytic_jacobian_matches_finite_differences() {
         let e = Ellipse::new(0.0, 0.0, 5.113, 5.168, 0.02).unwrap();
         let cam = Intrinsics { k1: 0.02, ..Intrinsics::pinhole(6144, 7.0, 35.0, Direction::Cw) };
-        let pose = Pose { x_s_m: -1.5, y_s_m: 0.9, theta_rad: 2.6 };
+        let pose = SensorPose { x_s_m: -1.5, y_s_m: 0.9, theta_rad: 2.6 };
         let ts: Vec<Target> = [100.0, 2500.0, 6000.0]
             .iter()
             .enumerate()
@@ -145,7 +145,7 @@ mod tests {
                 id: format!("t{k}"),
                 pixel: i,
                 line: 0.0,
-                section: [-4.0, 2.0],
+                target_in_sensor: [-4.0, 2.0],
                 chainage_m: 0.0,
                 role: TargetRole::Control,
             })

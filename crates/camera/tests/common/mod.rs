@@ -97,7 +97,7 @@ pub fn case(seed: u64, n_controls: usize) -> Case {
             id: format!("t{j}"),
             pixel: i + rng.gauss(0.0, 0.5),
             line: k + rng.gauss(0.0, 0.5),
-            section: [h.point[0] + rng.gauss(0.0, 0.003), h.point[1] + rng.gauss(0.0, 0.003)],
+            target_in_sensor: [h.point[0] + rng.gauss(0.0, 0.003), h.point[1] + rng.gauss(0.0, 0.003)],
             chainage_m: c + rng.gauss(0.0, 0.003),
             role,
         });
