@@ -6,35 +6,9 @@
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn run(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_tunnelrecon")).args(args).output().unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
-
-/// A 1.2 m x 1.2 m rough plane at height 500 + `dz`, 1 cm spacing.
-fn plane(dir: &Path, name: &str, dz: f64) -> PathBuf {
-    let mut s = String::new();
-    for i in 0..120 {
-        for j in 0..120 {
-            s.push_str(&format!(
-                "{:.4} {:.4} {:.4}\n",
-                350_000.0 + i as f64 * 0.01,
-                4_800_000.0 + j as f64 * 0.01,
-                500.0 + dz + 0.001 * ((i * 7 + j * 3) % 5) as f64
-            ));
-        }
-    }
-    let p = dir.join(name);
-    std::fs::write(&p, s).unwrap();
-    p
-}
+use common::{plane, run};
 
 /// The core points as PDAL's `writers.text` writes them by default: every
 /// dimension of the layout, the header quoted, `,` between, 3 decimals.

@@ -121,3 +121,21 @@ pub fn tree(dir: &Path) -> Vec<PathBuf> {
     out.sort();
     out
 }
+
+/// A 1.2 m x 1.2 m rough plane at height 500 + `dz`, 1 cm spacing.
+pub fn plane(dir: &Path, name: &str, dz: f64) -> PathBuf {
+    let mut s = String::new();
+    for i in 0..120 {
+        for j in 0..120 {
+            s.push_str(&format!(
+                "{:.4} {:.4} {:.4}\n",
+                350_000.0 + i as f64 * 0.01,
+                4_800_000.0 + j as f64 * 0.01,
+                500.0 + dz + 0.001 * ((i * 7 + j * 3) % 5) as f64
+            ));
+        }
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, s).unwrap();
+    p
+}
