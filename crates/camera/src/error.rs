@@ -42,6 +42,14 @@ pub enum CameraError {
         /// the threshold (m)
         threshold_m: f64,
     },
+    /// The profiles of the targets' sections are not one per target.
+    #[error("{sections} section profiles for {targets} targets: give one per target")]
+    SectionsMismatch {
+        /// profiles given
+        sections: usize,
+        /// targets given
+        targets: usize,
+    },
     /// Invalid intrinsics.
     #[error("invalid camera: {0}")]
     Intrinsics(String),

@@ -22,7 +22,7 @@ pub mod line_poses;
 pub mod model;
 pub mod resection;
 
-pub use calibrate::{calibrate, CalibrationParams, CalibrationResult, Target, TargetRole};
+pub use calibrate::{calibrate, calibrate_on_sections, CalibrationParams, CalibrationResult, Target, TargetRole};
 pub use error::CameraError;
 pub use line_poses::{BlockLinear, LinePoses};
 pub use model::{AngleModel, Direction, Intrinsics, SensorPose};

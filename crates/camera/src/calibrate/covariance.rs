@@ -13,7 +13,7 @@ use tunnelrecon_geometry::linalg::inverse3;
 /// Standard deviations of `(x_s, y_s, theta)` (m, m, rad), `None` when the
 /// normal equations are singular (the targets do not determine the pose).
 pub(super) fn pose_sd(prob: &Problem<'_>, pose: SensorPose, params: &CalibrationParams) -> Option<[f64; 3]> {
-    let (profile, cam, controls) = (prob.profile, &prob.cam, &prob.controls);
+    let (cam, controls) = (&prob.cam, &prob.controls);
     let (_, j) = prob.jacobian(&pose);
     let mut jtj = [[0.0; 3]; 3];
     for row in &j {
@@ -25,8 +25,8 @@ pub(super) fn pose_sd(prob: &Problem<'_>, pose: SensorPose, params: &Calibration
     }
     let mut meat = [[0.0; 3]; 3];
     for (q, t) in controls.iter().enumerate() {
-        let h0 = pixel_on_profile(profile, cam, &pose, t.pixel - 0.5).ok();
-        let h1 = pixel_on_profile(profile, cam, &pose, t.pixel + 0.5).ok();
+        let h0 = pixel_on_profile(t.section, cam, &pose, t.pixel - 0.5).ok();
+        let h1 = pixel_on_profile(t.section, cam, &pose, t.pixel + 0.5).ok();
         let gvec = match (h0, h1) {
             (Some(a), Some(b)) => [b[0] - a[0], b[1] - a[1]],
             _ => [0.0, 0.0],

@@ -20,7 +20,7 @@ pub(super) fn leave_one_out(prob: &Problem<'_>, pose: SensorPose, params: &Calib
             };
             let p = sub.lm(pose);
             prob.evaluations.set(prob.evaluations.get() + sub.evaluations.get());
-            if let Ok(h) = pixel_on_profile(profile, cam, &p, controls[skip].pixel) {
+            if let Ok(h) = pixel_on_profile(controls[skip].section, cam, &p, controls[skip].pixel) {
                 d.push((h[0] - controls[skip].target_in_sensor[0]).hypot(h[1] - controls[skip].target_in_sensor[1]));
             }
         }

@@ -52,7 +52,7 @@ use along_track::{along_track, AlongTrack};
 use covariance::pose_sd;
 use diagnostics::{leave_one_out, linear_model_gap_m, warn};
 use global_start::global_start;
-use problem::Problem;
+use problem::{Control, Problem};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 use tunnelrecon_geometry::{Profile, P2};
@@ -210,7 +210,7 @@ fn rms(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
 }
 
-/// Calibrate one image (see the module docs).
+/// Calibrate one image (see the module docs) on a lining of one profile.
 ///
 /// # Errors
 /// Fewer than three controls, a target too far from the profile, a
@@ -221,8 +221,35 @@ pub fn calibrate(
     targets: &[Target],
     params: &CalibrationParams,
 ) -> Result<CalibrationResult, CameraError> {
+    calibrate_on_sections(profile, &vec![profile; targets.len()], cam, targets, params)
+}
+
+/// Calibrate one image on a lining whose profile changes along the tunnel:
+/// `sections[q]` is the profile in the section of `targets[q]` (the lining
+/// at its chainage, sensor coordinates), `reference` the profile that must
+/// hold the sensor (e.g. the one at the image's middle). With the same
+/// profile everywhere this is [`calibrate`], bit for bit.
+///
+/// # Errors
+/// As [`calibrate`]; and `sections` not one per target.
+pub fn calibrate_on_sections(
+    reference: &dyn Profile,
+    sections: &[&dyn Profile],
+    cam: &Intrinsics,
+    targets: &[Target],
+    params: &CalibrationParams,
+) -> Result<CalibrationResult, CameraError> {
     let t0 = Instant::now();
-    let controls: Vec<&Target> = targets.iter().filter(|t| t.role == TargetRole::Control).collect();
+    let profile = reference;
+    if sections.len() != targets.len() {
+        return Err(CameraError::SectionsMismatch { sections: sections.len(), targets: targets.len() });
+    }
+    let controls: Vec<Control<'_>> = targets
+        .iter()
+        .zip(sections)
+        .filter(|(t, _)| t.role == TargetRole::Control)
+        .map(|(target, section)| Control { target, section: *section })
+        .collect();
     if controls.len() < 3 {
         return Err(CameraError::TooFewTargets {
             n: controls.len(),
@@ -230,8 +257,8 @@ pub fn calibrate(
             unknowns: "sensor position and axis angle (x_s, y_s, theta)",
         });
     }
-    for t in targets {
-        let d = profile.signed_distance_m(t.target_in_sensor).abs();
+    for (t, section) in targets.iter().zip(sections) {
+        let d = section.signed_distance_m(t.target_in_sensor).abs();
         if d > params.max_target_offset_m {
             return Err(CameraError::TargetOff {
                 id: t.id.clone(),
@@ -256,9 +283,9 @@ pub fn calibrate(
 
     // residuals of every target
     let mut residuals = Vec::new();
-    for t in targets {
+    for (t, section) in targets.iter().zip(sections) {
         let hit =
-            pixel_on_profile(profile, cam, &pose, t.pixel).map_err(|_| CameraError::RayMisses { pixel: t.pixel })?;
+            pixel_on_profile(*section, cam, &pose, t.pixel).map_err(|_| CameraError::RayMisses { pixel: t.pixel })?;
         let r = (hit[0] - t.target_in_sensor[0]).hypot(hit[1] - t.target_in_sensor[1]);
         if t.role == TargetRole::Control && r > params.max_residual_m {
             return Err(CameraError::TargetOff {

@@ -7,11 +7,28 @@ use crate::model::{pixel_on_profile, Intrinsics, SensorPose};
 use tunnelrecon_geometry::lsq::{try_steps, Damping};
 use tunnelrecon_geometry::Profile;
 
+/// A control target and the lining's profile in its section (one profile
+/// for every target on a prismatic lining; the profile at the target's
+/// chainage on a lining that changes along the tunnel).
+#[derive(Clone, Copy)]
+pub(super) struct Control<'a> {
+    pub(super) target: &'a Target,
+    pub(super) section: &'a dyn Profile,
+}
+
+impl std::ops::Deref for Control<'_> {
+    type Target = Target;
+    fn deref(&self) -> &Target {
+        self.target
+    }
+}
+
 /// The control targets of one image under one camera and profile.
 pub(super) struct Problem<'a> {
+    /// the profile that bounds the sensor (inside tests, the grid's box)
     pub(super) profile: &'a dyn Profile,
     pub(super) cam: Intrinsics,
-    pub(super) controls: Vec<&'a Target>,
+    pub(super) controls: Vec<Control<'a>>,
     /// residual evaluations so far (the result reports them)
     pub(super) evaluations: std::cell::Cell<usize>,
 }
@@ -23,7 +40,7 @@ impl Problem<'_> {
         self.evaluations.set(self.evaluations.get() + 1);
         let mut r = Vec::with_capacity(2 * self.controls.len());
         for t in &self.controls {
-            match pixel_on_profile(self.profile, &self.cam, p, t.pixel) {
+            match pixel_on_profile(t.section, &self.cam, p, t.pixel) {
                 Ok(h) => {
                     r.push(h[0] - t.target_in_sensor[0]);
                     r.push(h[1] - t.target_in_sensor[1]);
@@ -62,10 +79,10 @@ impl Problem<'_> {
             let b = self.cam.beta(p, t.pixel);
             let d = [b.cos(), b.sin()];
             let o = [p.x_s_m, p.y_s_m];
-            match self.profile.ray_param(o, d) {
+            match t.section.ray_param(o, d) {
                 Some(s) => {
                     let h = [o[0] + s * d[0], o[1] + s * d[1]];
-                    let n = self.profile.normal_at(h);
+                    let n = t.section.normal_at(h);
                     let nd = n[0] * d[0] + n[1] * d[1];
                     let dd = [-d[1], d[0]]; // d(d)/d(theta)
                     let mut cols = [[0.0; 2]; 3];
@@ -150,7 +167,8 @@ mod tests {
                 role: TargetRole::Control,
             })
             .collect();
-        let prob = Problem { profile: &e, cam, controls: ts.iter().collect(), evaluations: std::cell::Cell::new(0) };
+        let controls = ts.iter().map(|target| Control { target, section: &e }).collect();
+        let prob = Problem { profile: &e, cam, controls, evaluations: std::cell::Cell::new(0) };
         let (r0, j) = prob.jacobian(&pose);
         for k in 0..3 {
             let h = 1e-6;
