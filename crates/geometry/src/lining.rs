@@ -83,6 +83,13 @@ pub trait LiningSurface: Send + Sync {
     fn as_prismatic(&self) -> Option<&Prismatic> {
         None
     }
+    /// The straight axis whose normal sections are exactly
+    /// [`LiningSurface::profile_at`] (a lining made of plane sections along
+    /// one straight axis, as a block's), when this is one: lets the pixel
+    /// mapping cast a whole scan line in 2-D against one section.
+    fn sectional_axis(&self) -> Option<&StraightAlignment> {
+        None
+    }
 }
 
 /// One profile swept along one straight axis: today's lining of a block.
@@ -143,6 +150,9 @@ impl LiningSurface for Prismatic {
     }
     fn as_prismatic(&self) -> Option<&Prismatic> {
         Some(self)
+    }
+    fn sectional_axis(&self) -> Option<&StraightAlignment> {
+        Some(&self.alignment)
     }
 }
 

@@ -7,17 +7,26 @@
 //! `A_k = origin + axis (c(k) - c_origin)` per column: three additions per
 //! pixel once the rows are cast. World coordinates are formed relative to
 //! the frame origin and added last, in f64.
+//!
+//! A lining that changes along the tunnel but is still made of plane
+//! sections along the block's straight axis (a measured lining, lofted
+//! between its curves) keeps the poses' structure: every scan line lies in
+//! one section, so a line casts its pixels in 2-D against the one profile at
+//! its chainage (the *sectional* form, one profile per line instead of one
+//! per image). Anything else (trajectories, curved axes) casts each pixel's
+//! ray in 3-D ([`cast_pixel`]), the oracle of both fast forms.
 
 use crate::sensor::section_of_pixel;
 use crate::{ReconError, Sensor};
 use rayon::prelude::*;
 use std::sync::Arc;
 use tunnelrecon_camera::line_poses::ray_in_camera;
-use tunnelrecon_camera::{Intrinsics, LinePoses};
+use tunnelrecon_camera::model::pixel_on_profile;
+use tunnelrecon_camera::{BlockLinear, Intrinsics, LinePoses};
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_geometry::lining::{LiningSurface, Ray3, SurfaceHit};
 use tunnelrecon_geometry::v3::{norm, sub};
-use tunnelrecon_geometry::{Profile, P3};
+use tunnelrecon_geometry::{Profile, ProfileModel, P3};
 
 /// The per-row and per-column terms of an image's mapping.
 pub struct ImageMapping {
@@ -38,6 +47,9 @@ pub struct ImageMapping {
 enum Lines {
     /// `A_k + W_i`: block-linear poses on a prismatic lining
     Linear(Linear),
+    /// block-linear poses on a lining of plane sections along the same
+    /// axis: each scan line cast in 2-D against the section at its chainage
+    Sectional(Sectional),
     /// every pixel cast on its own through the poses onto the surface
     General(General),
 }
@@ -49,6 +61,12 @@ struct Linear {
     chainage_at_origin_m: f64,
     chainage_start_m: f64,
     line_step_m: f64,
+}
+
+struct Sectional {
+    camera: Intrinsics,
+    poses: BlockLinear,
+    surface: Arc<dyn LiningSurface>,
 }
 
 struct General {
@@ -101,6 +119,13 @@ impl ImageMapping {
             (Some(b), Some(p)) if b.world_from_block == p.alignment => Some((b.clone(), p.clone())),
             _ => None,
         };
+        let sectional = match (poses.as_block_linear(), surface.sectional_axis()) {
+            (Some(b), Some(axis)) if fast.is_none() && b.world_from_block == *axis => Some(b.clone()),
+            _ => None,
+        };
+        if let Some(b) = sectional {
+            return Sectional { camera: *camera, poses: b, surface }.mapping(image);
+        }
         let Some((b, lining)) = fast else {
             let miss = |i: u32| ReconError::RayMisses { image: image.to_string(), pixel: i };
             let k0 = poses.lines().start;
@@ -156,6 +181,7 @@ impl ImageMapping {
     pub fn world(&self, i: u32, k: u32) -> P3 {
         match &self.lines {
             Lines::Linear(l) => l.world(i, k),
+            Lines::Sectional(sec) => sec.line(k).point(i, false),
             Lines::General(g) => g.world(i, k),
         }
     }
@@ -168,6 +194,7 @@ impl ImageMapping {
                 let p = self.section[i as usize];
                 [p[0], l.chainage_start_m + l.line_step_m * k as f64, p[1]]
             }
+            Lines::Sectional(sec) => sec.line(k).point(i, true),
             Lines::General(g) => g.local(i, k),
         }
     }
@@ -206,6 +233,10 @@ impl ImageMapping {
         // one loop per form, so that the fast one stays as tight as before
         match (&self.lines, local) {
             (Lines::Linear(l), false) => out.fill(m, &kept, &lines, intensity, |i, k| l.world(i, k)),
+            (Lines::Sectional(sec), local) => out.fill_per_line(m, &kept, &lines, intensity, |k| {
+                let line = sec.line(k);
+                move |i| line.point(i, local)
+            }),
             (_, true) => out.fill(m, &kept, &lines, intensity, |i, k| self.local(i, k)),
             (Lines::General(g), false) => out.fill(m, &kept, &lines, intensity, |i, k| g.world(i, k)),
         }
@@ -221,6 +252,58 @@ impl Linear {
             self.origin_world[1] + self.axis[1] * dc + w[1],
             self.origin_world[2] + self.axis[2] * dc + w[2],
         ]
+    }
+}
+
+/// One scan line of the sectional form: the section at its chainage, in
+/// the sensor frame.
+struct SectionalLine<'a> {
+    form: &'a Sectional,
+    chainage_m: f64,
+    in_sensor: ProfileModel,
+}
+
+impl Sectional {
+    fn line(&self, k: u32) -> SectionalLine<'_> {
+        let chainage_m = self.poses.chainage_of_line(k as f64);
+        let in_sensor = self.poses.sensor_frame.profile_in_sensor(&self.surface.profile_at(chainage_m));
+        SectionalLine { form: self, chainage_m, in_sensor }
+    }
+    /// The per-pixel tables of the mapping at the image's first scan line.
+    fn mapping(self, image: &str) -> Result<ImageMapping, ReconError> {
+        let n = self.camera.pixels;
+        let k0 = self.poses.lines.start.max(0.0) as u32;
+        let (section, arc_m, footprint_m) = {
+            let first = self.line(k0);
+            let cast = |i: f64| section_of_pixel(image, &self.camera, &self.poses, &first.in_sensor, i);
+            let edges: Vec<[f64; 2]> =
+                (0..=n).into_par_iter().map(|e| cast(e as f64 - 0.5)).collect::<Result<_, _>>()?;
+            let section: Vec<[f64; 2]> = (0..n).into_par_iter().map(|i| cast(i as f64)).collect::<Result<_, _>>()?;
+            let profile = self.surface.profile_at(first.chainage_m);
+            let arc_m: Vec<f64> = section.par_iter().map(|p| profile.arc_of(*p)).collect();
+            let footprint_m: Vec<f64> =
+                (0..n as usize).map(|i| (edges[i + 1][0] - edges[i][0]).hypot(edges[i + 1][1] - edges[i][1])).collect();
+            (section, arc_m, footprint_m)
+        };
+        Ok(ImageMapping { section, arc_m, footprint_m, lines: Lines::Sectional(self), pixels: n })
+    }
+}
+
+impl SectionalLine<'_> {
+    /// World (or block, when `local`) point of sensor pixel `i`; NaN where
+    /// its ray misses the section (past the foot of an open lining).
+    fn point(&self, i: u32, local: bool) -> P3 {
+        let f = self.form;
+        let Ok(p) = pixel_on_profile(&self.in_sensor, &f.camera, &f.poses.pose, i as f64) else {
+            return [f64::NAN; 3];
+        };
+        let q = f.poses.sensor_frame.block_from_sensor(p);
+        let l = [q[0], self.chainage_m, q[1]];
+        if local {
+            l
+        } else {
+            f.poses.world_from_block.world_from_block(l)
+        }
     }
 }
 
@@ -250,6 +333,38 @@ struct Columns<'a> {
 }
 
 impl Columns<'_> {
+    /// [`Columns::fill`] with a per-line setup: `line(k)` gives the point of
+    /// each row of scan line `k`.
+    fn fill_per_line<L: Fn(u32) -> P3>(
+        self,
+        m: usize,
+        kept: &[u32],
+        lines: &[u32],
+        intensity: &(dyn Fn(u32, u32) -> u16 + Sync),
+        line: impl Fn(u32) -> L + Sync,
+    ) {
+        self.x
+            .par_chunks_mut(m)
+            .zip(self.y.par_chunks_mut(m))
+            .zip(self.z.par_chunks_mut(m))
+            .zip(self.intensity.par_chunks_mut(m))
+            .zip(self.rows.par_chunks_mut(m))
+            .zip(self.cols.par_chunks_mut(m))
+            .zip(lines.par_iter())
+            .for_each(|((((((x, y), z), it), r), c), &k)| {
+                let point = line(k);
+                for (q, &i) in kept.iter().enumerate() {
+                    let p = point(i);
+                    x[q] = p[0];
+                    y[q] = p[1];
+                    z[q] = p[2];
+                    it[q] = intensity(i, k);
+                    r[q] = i as f64;
+                    c[q] = k as f64;
+                }
+            });
+    }
+
     /// One scan line per parallel task, `m` kept rows each.
     fn fill(
         self,
@@ -404,6 +519,113 @@ mod general_tests {
             let hit = cast_pixel(&s.camera, &s.poses(), &s.surface(), i, 7.0).unwrap();
             let w = s.pixel_to_world(i, 7.0).unwrap();
             prop_assert!((0..3).all(|q| (hit.point_world[q] - w[q]).abs() < 1e-9));
+        }
+    }
+}
+
+#[cfg(test)]
+mod sectional_tests {
+    use super::tests::sensor;
+    use super::*;
+    use std::borrow::Cow;
+    use std::ops::Range;
+    use tunnelrecon_camera::Direction;
+    use tunnelrecon_geometry::lining::SurfacePoint;
+    use tunnelrecon_geometry::nalgebra::Isometry3;
+    use tunnelrecon_geometry::{BlockFrame, Ellipse};
+
+    /// Circles about the axis whose radius grows 0.5 m over 20 m: a lining
+    /// of plane sections that changes along the tunnel, with an exact cast.
+    struct Flared(BlockFrame);
+    fn radius_at(c: f64) -> f64 {
+        5.0 + 0.025 * c
+    }
+    impl LiningSurface for Flared {
+        fn profile_at(&self, c: f64) -> Cow<'_, ProfileModel> {
+            Cow::Owned(Ellipse::circle(0.0, 0.0, radius_at(c)).unwrap().into())
+        }
+        fn cast(&self, ray: &Ray3) -> Option<SurfaceHit> {
+            let f = &self.0;
+            let o = f.block_from_world(ray.origin_world);
+            let d = [
+                tunnelrecon_geometry::v3::dot(ray.dir_world, f.right),
+                tunnelrecon_geometry::v3::dot(ray.dir_world, f.axis),
+                tunnelrecon_geometry::v3::dot(ray.dir_world, f.up),
+            ];
+            assert!(d[1].abs() < 1e-12, "the test casts in section planes only");
+            let p = self.profile_at(o[1]);
+            let s = p.ray_param([o[0], o[2]], [d[0], d[2]])?;
+            let sec = [o[0] + s * d[0], o[2] + s * d[2]];
+            Some(SurfaceHit {
+                point_world: f.world_from_block([sec[0], o[1], sec[1]]),
+                normal_world: [0.0; 3],
+                arc_m: p.arc_of(sec),
+                chainage_m: o[1],
+                range_m: s * norm(ray.dir_world),
+            })
+        }
+        fn world_from_surface(&self, s: SurfacePoint) -> P3 {
+            let p = self.profile_at(s.chainage_m).point_at_arc(s.arc_m).0;
+            self.0.world_from_block([p[0], s.chainage_m, p[1]])
+        }
+        fn surface_from_world(&self, _p: P3) -> Option<SurfacePoint> {
+            None
+        }
+        fn metric_at(&self, _s: SurfacePoint) -> [f64; 2] {
+            [1.0, 1.0]
+        }
+        fn sectional_axis(&self) -> Option<&BlockFrame> {
+            Some(&self.0)
+        }
+    }
+
+    struct Opaque(tunnelrecon_camera::BlockLinear);
+    impl LinePoses for Opaque {
+        fn lines(&self) -> Range<f64> {
+            self.0.lines()
+        }
+        fn world_from_camera(&self, line: f64) -> Isometry3<f64> {
+            self.0.world_from_camera(line)
+        }
+    }
+
+    #[test]
+    fn each_scan_line_on_its_own_section_is_the_per_pixel_cast() {
+        for d in [Direction::Ccw, Direction::Cw] {
+            let s = sensor(-1.5, 1.0, 159.0, d);
+            let surface = Arc::new(Flared(s.frame));
+            let sec = ImageMapping::from_parts(&s.image, &s.camera, Arc::new(s.poses()), surface.clone()).unwrap();
+            assert!(matches!(sec.lines, Lines::Sectional(_)));
+            let gen = ImageMapping::from_parts(&s.image, &s.camera, Arc::new(Opaque(s.poses())), surface).unwrap();
+            assert!(matches!(gen.lines, Lines::General(_)));
+            for (i, k) in [(0u32, 0u32), (255, 17), (767, 999), (100, 5000), (400, 19_999)] {
+                let (a, b) = (sec.world(i, k), gen.world(i, k));
+                assert!((0..3).all(|q| (a[q] - b[q]).abs() < 1e-9), "{d:?} ({i}, {k}): {a:?} vs {b:?}");
+                let (a, b) = (sec.local(i, k), gen.local(i, k));
+                assert!((0..3).all(|q| (a[q] - b[q]).abs() < 1e-9), "{d:?} ({i}, {k}): {a:?} vs {b:?}");
+                // on the circle of its chainage
+                let r = a[0].hypot(a[2]);
+                assert!((r - radius_at(a[1])).abs() < 1e-9);
+            }
+            // the lining flares: scan line 19 999 (40 m on) hits 1 m further out than line 0
+            let (p0, p1) = (sec.local(300, 0), sec.local(300, 19_999));
+            assert!((p1[0].hypot(p1[2]) - p0[0].hypot(p0[2]) - 0.025 * 0.002 * 19_999.0).abs() < 1e-9);
+            for i in [0usize, 300, 767] {
+                assert!((sec.arc_m[i] - gen.arc_m[i]).abs() < 1e-9);
+                assert!((sec.footprint_m[i] - gen.footprint_m[i]).abs() < 1e-9);
+            }
+            let (mut c1, mut r1, mut k1) = (PointChunk::default(), Vec::new(), Vec::new());
+            let (mut c2, mut r2, mut k2) = (PointChunk::default(), Vec::new(), Vec::new());
+            for local in [false, true] {
+                sec.fill(10, 20, 3, &|_| true, local, &|_, _| 0, &mut c1, &mut r1, &mut k1);
+                gen.fill(10, 20, 3, &|_| true, local, &|_, _| 0, &mut c2, &mut r2, &mut k2);
+                assert_eq!((c1.len(), &r1, &k1), (c2.len(), &r2, &k2));
+                for (a, b) in [(&c1.x, &c2.x), (&c1.y, &c2.y), (&c1.z, &c2.z)] {
+                    let worst = a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                    // world coordinates at map magnitudes: a few ulps of 4.8e6 m
+                    assert!(worst < 1e-8, "local {local}: {worst}");
+                }
+            }
         }
     }
 }
