@@ -1,5 +1,4 @@
-//! Measurements on a calibrated image or an orthophoto: pixels to world
-//! points, polyline lengths, crack widths in millimetres.
+//! Crack widths along a polyline on a [`SurfaceImage`].
 //!
 //! # Crack width
 //! At each vertex of a crack polyline, the intensity is sampled along the
@@ -22,187 +21,7 @@
 //! by what the image resolves: each vertex reports the footprint across the
 //! crack, and a width below about two footprints should be read with it.
 
-use crate::ortho::OrthoGeometry;
-use crate::Sensor;
-use tunnelrecon_geometry::lining::{LiningSurface, SurfacePoint};
-use tunnelrecon_geometry::Profile;
-use tunnelrecon_geometry::P3;
-use tunnelrecon_raster::Raster;
-
-/// An image whose pixels lie on the lining: (row, col) <-> surface
-/// coordinates (arc `s`, chainage `c`, m) <-> world.
-pub trait SurfaceImage: Sync {
-    /// rows (TIFF height)
-    fn rows(&self) -> u32;
-    /// columns (TIFF width)
-    fn cols(&self) -> u32;
-    /// the intensity at a fractional pixel (bilinear), `None` outside the
-    /// image or on no-data
-    fn value(&self, row: f64, col: f64) -> Option<f64>;
-    /// surface coordinates `[s, c]` of a pixel
-    fn surface_of(&self, row: f64, col: f64) -> Option<[f64; 2]>;
-    /// the pixel `[row, col]` of surface coordinates
-    fn pixel_of(&self, sc: [f64; 2]) -> Option<[f64; 2]>;
-    /// the world point of a pixel
-    fn world_of(&self, row: f64, col: f64) -> Option<P3>;
-    /// the pixel's size on the lining along `s` and along `c` (m)
-    fn pixel_size_m(&self, row: f64, col: f64) -> [f64; 2];
-    /// the value at which the sensor clips (255 or 65535)
-    fn saturation(&self) -> f64;
-}
-
-/// The value at which a sensor of the raster's bit depth clips.
-fn clip_level(r: &Raster) -> f64 {
-    if r.bits == 8 {
-        255.0
-    } else {
-        65535.0
-    }
-}
-
-fn bilinear(r: &Raster, row: f64, col: f64, nodata: Option<u16>) -> Option<f64> {
-    let (h, w) = (r.height as usize, r.width as usize);
-    if !(row >= 0.0 && col >= 0.0 && row <= (h - 1) as f64 && col <= (w - 1) as f64) {
-        return None;
-    }
-    let (r0, c0) = ((row.floor() as usize).min(h.saturating_sub(2)), (col.floor() as usize).min(w.saturating_sub(2)));
-    let (fr, fc) = (row - r0 as f64, col - c0 as f64);
-    let r1 = (r0 + 1).min(h - 1);
-    let c1 = (c0 + 1).min(w - 1);
-    let px = |y: usize, x: usize| r.data[y * w + x];
-    let v = [px(r0, c0), px(r0, c1), px(r1, c0), px(r1, c1)];
-    if nodata.is_some_and(|n| v.contains(&n)) {
-        return None;
-    }
-    let v = v.map(f64::from);
-    Some((v[0] * (1.0 - fc) + v[1] * fc) * (1.0 - fr) + (v[2] * (1.0 - fc) + v[3] * fc) * fr)
-}
-
-/// A calibrated line-scan image: rows are sensor pixels, columns scan lines.
-pub struct LineScanImage<'a> {
-    sensor: &'a Sensor,
-    raster: &'a Raster,
-    /// arc coordinate of each sensor pixel (NaN where the ray misses)
-    arc: Vec<f64>,
-}
-
-impl<'a> LineScanImage<'a> {
-    /// Wrap an image and its calibration (the rows must be the sensor's pixels).
-    pub fn new(sensor: &'a Sensor, raster: &'a Raster) -> Self {
-        let arc = (0..raster.height)
-            .map(|i| sensor.section_of_pixel(i as f64).map(|p| sensor.profile.arc_of(p)).unwrap_or(f64::NAN))
-            .collect();
-        LineScanImage { sensor, raster, arc }
-    }
-
-    fn arc_at(&self, row: f64) -> Option<f64> {
-        let n = self.arc.len();
-        if n < 2 || !(row >= 0.0 && row <= (n - 1) as f64) {
-            return None;
-        }
-        let r0 = (row.floor() as usize).min(n - 2);
-        let f = row - r0 as f64;
-        let v = self.arc[r0] * (1.0 - f) + self.arc[r0 + 1] * f;
-        v.is_finite().then_some(v)
-    }
-
-    /// The fractional row of arc `s`: the arcs of the rows are monotonic.
-    fn row_of_arc(&self, s: f64) -> Option<f64> {
-        let n = self.arc.len();
-        let (first, last) = (self.arc.first()?, self.arc.last()?);
-        let rising = last > first;
-        // binary search for the interval [r, r+1] holding s
-        let (mut lo, mut hi) = (0usize, n - 1);
-        let before = |v: f64| if rising { v <= s } else { v >= s };
-        if !before(*first) || before(*last) && *last != s {
-            return None;
-        }
-        while hi - lo > 1 {
-            let mid = (lo + hi) / 2;
-            if !self.arc[mid].is_finite() {
-                return None;
-            }
-            if before(self.arc[mid]) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        let (a, b) = (self.arc[lo], self.arc[hi]);
-        (a.is_finite() && b.is_finite() && a != b).then(|| lo as f64 + (s - a) / (b - a))
-    }
-}
-
-impl SurfaceImage for LineScanImage<'_> {
-    fn rows(&self) -> u32 {
-        self.raster.height
-    }
-    fn cols(&self) -> u32 {
-        self.raster.width
-    }
-    fn value(&self, row: f64, col: f64) -> Option<f64> {
-        bilinear(self.raster, row, col, None)
-    }
-    fn surface_of(&self, row: f64, col: f64) -> Option<[f64; 2]> {
-        Some([self.arc_at(row)?, self.sensor.chainage_of_line(col)])
-    }
-    fn pixel_of(&self, sc: [f64; 2]) -> Option<[f64; 2]> {
-        Some([self.row_of_arc(sc[0])?, self.sensor.line_of_chainage(sc[1])])
-    }
-    fn world_of(&self, row: f64, col: f64) -> Option<P3> {
-        let s = SurfacePoint { arc_m: self.arc_at(row)?, chainage_m: self.sensor.chainage_of_line(col) };
-        Some(self.sensor.surface().world_from_surface(s))
-    }
-    fn saturation(&self) -> f64 {
-        clip_level(self.raster)
-    }
-    fn pixel_size_m(&self, row: f64, _col: f64) -> [f64; 2] {
-        let r = row.round().clamp(0.0, (self.arc.len().max(2) - 2) as f64) as usize;
-        [(self.arc[r + 1] - self.arc[r]).abs(), self.sensor.line_step_m.abs()]
-    }
-}
-
-/// A developed orthophoto (0 is no data).
-pub struct OrthoImage<'a> {
-    geometry: OrthoGeometry,
-    raster: &'a Raster,
-}
-
-impl<'a> OrthoImage<'a> {
-    /// Wrap an orthophoto and its geometry.
-    pub fn new(geometry: OrthoGeometry, raster: &'a Raster) -> Self {
-        OrthoImage { geometry, raster }
-    }
-}
-
-impl SurfaceImage for OrthoImage<'_> {
-    fn rows(&self) -> u32 {
-        self.raster.height
-    }
-    fn cols(&self) -> u32 {
-        self.raster.width
-    }
-    fn value(&self, row: f64, col: f64) -> Option<f64> {
-        bilinear(self.raster, row, col, Some(0))
-    }
-    fn surface_of(&self, row: f64, col: f64) -> Option<[f64; 2]> {
-        let (s, c) = self.geometry.arc_chainage(row, col);
-        Some([s, c])
-    }
-    fn pixel_of(&self, sc: [f64; 2]) -> Option<[f64; 2]> {
-        let g = &self.geometry;
-        Some([(g.arc_origin_m - sc[0]) / g.resolution_m - 0.5, (sc[1] - g.chainage_origin_m) / g.resolution_m - 0.5])
-    }
-    fn world_of(&self, row: f64, col: f64) -> Option<P3> {
-        Some(self.geometry.pixel_to_world(row, col))
-    }
-    fn pixel_size_m(&self, _row: f64, _col: f64) -> [f64; 2] {
-        [self.geometry.resolution_m, self.geometry.resolution_m]
-    }
-    fn saturation(&self) -> f64 {
-        clip_level(self.raster)
-    }
-}
+use super::SurfaceImage;
 
 /// The width at one vertex.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
@@ -413,21 +232,12 @@ pub fn crack_widths(img: &dyn SurfaceImage, vertices: &[[f64; 2]], contrast: Opt
     }
 }
 
-/// The 3D length of a polyline of world points (sum of the chords).
-pub fn length_m(points: &[P3]) -> f64 {
-    points.windows(2).map(|w| ((0..3).map(|k| (w[1][k] - w[0][k]).powi(2)).sum::<f64>()).sqrt()).sum()
-}
-
-/// The square-target check: four corners in order around the square; the
-/// four sides and the two diagonals (m).
-pub fn square_check(c: &[P3; 4]) -> ([f64; 4], [f64; 2]) {
-    let d = |a: P3, b: P3| ((0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>()).sqrt();
-    ([d(c[0], c[1]), d(c[1], c[2]), d(c[2], c[3]), d(c[3], c[0])], [d(c[0], c[2]), d(c[1], c[3])])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::measure::images::bilinear;
+    use tunnelrecon_geometry::P3;
+    use tunnelrecon_raster::Raster;
 
     /// A flat synthetic image: rows along s at `ds`, columns along c at
     /// `dc`, textured background, and one straight crack of width `w`
@@ -544,13 +354,5 @@ mod tests {
         let none: Vec<[f64; 2]> = (0..5).map(|q| [20.0, 20.0 + q as f64 * 10.0]).collect();
         let r = crack_widths(&img, &none, None);
         assert!(r.mean_m.is_nan() && r.vertices.iter().all(|v| v.note.is_some()));
-    }
-
-    #[test]
-    fn square_sides_and_diagonals() {
-        let (s, d) = square_check(&[[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.2, 0.2, 0.0], [0.0, 0.2, 0.0]]);
-        assert!(s.iter().all(|v| (v - 0.2).abs() < 1e-12));
-        assert!(d.iter().all(|v| (v - 0.2 * 2f64.sqrt()).abs() < 1e-12));
-        assert!((length_m(&[[0.0; 3], [3.0, 4.0, 0.0], [3.0, 4.0, 1.0]]) - 6.0).abs() < 1e-12);
     }
 }
