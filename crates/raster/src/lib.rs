@@ -7,6 +7,25 @@
 //!   memory bounded by the band.
 //! - [`read_tiff`]: reading through the `tiff` crate, with the checks a
 //!   survey needs (one band, 8 or 16 bit, the expected height).
+//!
+//! # Example
+//! ```
+//! use tunnelrecon_raster::{read_tiff, BitDepth, TiledTiffWriter};
+//! let dir = std::env::temp_dir().join(format!("tr-raster-doc-{}", std::process::id()));
+//! std::fs::create_dir_all(&dir).unwrap();
+//! let path = dir.join("ramp.tif");
+//! // a 32 x 16 image in two 16-pixel tiles, any order
+//! let mut w = TiledTiffWriter::create(&path, 32, 16, 16, BitDepth::U16, "ramp").unwrap();
+//! for tx in [1u32, 0] {
+//!     let tile: Vec<u16> = (0..256u16).map(|q| (tx as u16) * 100 + q % 16).collect();
+//!     w.write_tile_u16(tx, 0, &tile).unwrap();
+//! }
+//! w.finish().unwrap();
+//! let r = read_tiff(&path).unwrap();
+//! assert_eq!((r.width, r.height, r.bits), (32, 16, 16));
+//! assert_eq!((r.get(3, 5), r.get(3, 21)), (5, 105));
+//! # std::fs::remove_dir_all(&dir).unwrap();
+//! ```
 
 mod error;
 mod read;

@@ -22,6 +22,18 @@
 //! OUT/polylines.geojson            MeasureRecord   (measure, its own folder)
 //! ```
 //!
+//! # Example
+//! ```
+//! use tunnelrecon_rundir::{RunDir, RunDirError};
+//! let run = RunDir::new("/nonexistent/run");
+//! assert!(run.sensor_json("lw-cam01-b00").ends_with("sensors/lw-cam01-b00.json"));
+//! // a stage that has not run is an error that names it, not a panic or a null
+//! match run.load_profile() {
+//!     Err(e @ RunDirError::StageNotRun { .. }) => assert!(e.to_string().contains("profile")),
+//!     other => panic!("{other:?}"),
+//! }
+//! ```
+//!
 //! # Versions
 //! Every record carries `schema_version` (now 1). Files written before the
 //! field existed read as version 1 (`#[serde(default)]`); a file with a
