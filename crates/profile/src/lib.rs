@@ -20,11 +20,13 @@
 //!    repeat until the axes stop moving, so axis and sections agree.
 
 mod error;
+mod lining;
 mod pipeline;
 mod source;
 mod summary;
 
 pub use error::ProfileError;
+pub use lining::{extract_lining, LiningCurve, LiningError, LiningParams};
 pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress, SectionFit, SectionPoints};
 pub use source::{FileSource, MemorySource, PointSource, DEFAULT_CACHE_POINTS};
 pub use summary::{

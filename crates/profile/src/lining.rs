@@ -1,0 +1,853 @@
+//! The measured lining curve of one section (issue 14, SPEC "Lining models",
+//! `measured`): from the points of one cross-section (a slab of a dense MLS
+//! cloud projected onto the section plane, or one profile-scanner profile) to
+//! one smooth curve from the foot of the left wall over the crown to the foot
+//! of the right wall, which the measured lining model uses as its projection
+//! surface.
+//!
+//! Why not a fit of a shape: a masonry lining, a niche or a lay-by has no
+//! closed form, and the pixels must land on the lining as it is. Why not the
+//! mean of the points near a ray: what is not lining (catenary wires, cables,
+//! lamps, vehicles, people) lies *inside* the lining, and what is lining but
+//! not on a smooth shape (niches, lay-bys) lies *outside*; so each direction
+//! takes the outermost dense surface.
+//!
+//! # Parameters
+//! The points in the section frame (x right, y up, metres, the origin on the
+//! tunnel axis, near the lining's centre) and [`LiningParams`] (documented
+//! defaults: 0.02 m output spacing, 0.1 m smoothing window, 2 m longest hole).
+//!
+//! # Returns
+//! A [`LiningCurve`]: points ordered left foot -> crown -> right foot about
+//! `step_m` of arc apart, the rms of the lining points about it, how many
+//! lining points it rests on and the arc ranges it bridges; or a
+//! [`LiningError`] that says what is missing (the pipeline reports and skips
+//! the section).
+//!
+//! # Algorithm
+//! 1. **Polar bins.** Every point gets its angle `alpha`, clockwise from
+//!    straight down about the origin (so left wall, crown and right wall are
+//!    one increasing range and the seam lies under the floor), and its radius.
+//!    The bins are `bin_m` of arc wide at the median radius.
+//! 2. **The outer surface of each bin**: the outermost radius with at least
+//!    `min_bin_points` points within `surface_band_m` below it; the bin's
+//!    surface radius is their median, its point their centroid. Clutter in front of a lining that is
+//!    seen behind it is never outermost; niches and lay-bys, outward, are kept.
+//! 3. **Clutter that hides the lining** (a cable bundle a few cm off the wall
+//!    hides the wall behind it, so it is the outermost surface there): an
+//!    occluder is a jump in depth at both its edges, so a run of bins at most
+//!    `clutter_width_m` wide whose surface lies more than `clutter_depth_m`
+//!    inside the bins on both sides of it is dropped and becomes part of a
+//!    hole. So a *lining* feature narrower than `clutter_width_m` that stands
+//!    inward by more than `clutter_depth_m` with sharp edges (a rib) is taken
+//!    for clutter and bridged; outward features of any width (niches,
+//!    lay-bys), steps and inward bulges with smooth edges are kept. An
+//!    occluder wider than `clutter_width_m` that hides the lining entirely (a
+//!    vehicle against the wall) is taken for lining: survey without it.
+//! 4. **The floor and the feet.** From each wall's horizontal (alpha = pi/2 on
+//!    the left, 3 pi/2 on the right) downwards, the floor next to that wall is
+//!    the first place below the axis from where the bins' surface runs
+//!    towards the centre line within `floor_slope_rad` of horizontal for at
+//!    least `floor_run_m` (track bed, road, or a walkway next to the wall; a
+//!    niche's floor or a ledge is shorter, and lining); its level is the
+//!    median height of the surface of that bin and the six after it. The wall's lining points end
+//!    `foot_clearance_m` above that level (so the floor's roughness is not
+//!    taken for wall), and the curve is then extended along the wall's
+//!    tangent (step 7's quadratic fit) down to the floor's level: the foot is
+//!    where the wall meets the floor's level. The floor is not lining.
+//! 5. **The lining points**: the points of the bins between the two floors,
+//!    within `surface_band_m` of their bin's surface radius, above the
+//!    clearance; each with its arc length `s`, its projection on a coarse
+//!    polyline through the bins' surface points (centroids), and ordered by it.
+//! 6. **Smoothing**: every `step_m` of arc, a total-least-squares line through
+//!    the lining points within `smooth_m / 2` of arc on either side (at least
+//!    5 points), and the point of that line nearest the coarse polyline. The
+//!    noise falls as `1/sqrt(points in the window)`; on a curve of radius R
+//!    the line's bias is `smooth_m^2 / (24 R)` (0.08 mm at 5 m); a sharp
+//!    feature smaller than `smooth_m` (the edge of a niche) is rounded over
+//!    about `smooth_m / 2` on either side of it.
+//! 7. **Holes**: where consecutive lining points are more than `smooth_m`
+//!    apart, in arc or in the plane (occlusions; a niche's side wall, seen
+//!    edge-on from the axis, so without its own bins). A hole up to
+//!    `max_gap_m` is bridged by a cubic Hermite curve between the samples at
+//!    its edges, with the tangents of a quadratic fit over `bridge_fit_m` of
+//!    lining points at either edge (it follows a circular arc of 5 m radius
+//!    over 1.5 m to a few mm); where the chord turns by more than 30 degrees
+//!    from either tangent (a step: a niche's side wall), by a straight line.
+//!    A longer hole is an error naming its position. Holes are recorded.
+//! 8. **Checks**: at least `min_points` lining points, and holes covering at
+//!    most `1 - min_coverage` of the curve's arc.
+//!
+//! Cost: one `atan2` per point, a counting sort into the bins, and one 2 x 2
+//! line fit per output point: a 5 000-point section takes well under a
+//! millisecond.
+
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use thiserror::Error;
+use tunnelrecon_geometry::P2;
+
+/// Fewest points a local line fit uses.
+const MIN_FIT_POINTS: usize = 5;
+/// Bins of the floor next to a wall whose median is the floor's level.
+const FLOOR_LEVEL_BINS: usize = 7;
+/// A hole whose chord turns by more than this from an edge tangent is a step,
+/// bridged straight.
+const STEP_TURN_RAD: f64 = 30.0 * PI / 180.0;
+
+/// Parameters of [`extract_lining`]; `Default` gives the documented values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiningParams {
+    /// arc between output points (m); default 0.02
+    pub step_m: f64,
+    /// arc of one polar bin at the median radius (m); default 0.05
+    pub bin_m: f64,
+    /// radial thickness of the outer surface in a bin, and the half-width of
+    /// the band of points kept around it (m); default 0.02 (about 6 times
+    /// the noise of a profile scanner)
+    pub surface_band_m: f64,
+    /// points a bin's outer surface needs (fewer is noise); default 3
+    pub min_bin_points: usize,
+    /// arc of the local line fit: the smoothing scale (m); default 0.1
+    pub smooth_m: f64,
+    /// widest inward dip taken for clutter hiding the lining (m); default 0.5
+    pub clutter_width_m: f64,
+    /// shallowest such dip (m); default 0.01
+    pub clutter_depth_m: f64,
+    /// longest hole bridged (m of arc); default 2.0
+    pub max_gap_m: f64,
+    /// arc of lining points whose quadratic fit gives the tangent at a hole's
+    /// edge or at a foot (m); default 0.3
+    pub bridge_fit_m: f64,
+    /// a surface within this angle of horizontal below the axis is floor
+    /// (rad); default 30 degrees
+    pub floor_slope_rad: f64,
+    /// ... if it runs towards the centre line this far (m); default 0.75:
+    /// a niche's or a ledge's floor shorter than that is lining, a walkway
+    /// wider than that is floor
+    pub floor_run_m: f64,
+    /// the wall's lining points end this far above the floor (m); default 0.05
+    pub foot_clearance_m: f64,
+    /// fewest lining points of a section; default 200
+    pub min_points: usize,
+    /// least fraction of the curve's arc backed by lining points; default 0.5
+    pub min_coverage: f64,
+}
+
+impl Default for LiningParams {
+    fn default() -> Self {
+        LiningParams {
+            step_m: 0.02,
+            bin_m: 0.05,
+            surface_band_m: 0.02,
+            min_bin_points: 3,
+            smooth_m: 0.1,
+            clutter_width_m: 0.5,
+            clutter_depth_m: 0.01,
+            max_gap_m: 2.0,
+            bridge_fit_m: 0.3,
+            floor_slope_rad: 30f64.to_radians(),
+            floor_run_m: 0.75,
+            foot_clearance_m: 0.05,
+            min_points: 200,
+            min_coverage: 0.5,
+        }
+    }
+}
+
+impl LiningParams {
+    fn check(&self) -> Result<(), LiningError> {
+        let positive = [
+            ("step_m", self.step_m),
+            ("bin_m", self.bin_m),
+            ("surface_band_m", self.surface_band_m),
+            ("smooth_m", self.smooth_m),
+            ("clutter_width_m", self.clutter_width_m),
+            ("clutter_depth_m", self.clutter_depth_m),
+            ("max_gap_m", self.max_gap_m),
+            ("bridge_fit_m", self.bridge_fit_m),
+            ("foot_clearance_m", self.foot_clearance_m),
+            ("floor_run_m", self.floor_run_m),
+        ];
+        for (name, value) in positive {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(LiningError::Parameter { name, value, expected: "a finite length > 0 m" });
+            }
+        }
+        if !(self.floor_slope_rad > 0.0 && self.floor_slope_rad < FRAC_PI_2) {
+            return Err(LiningError::Parameter {
+                name: "floor_slope_rad",
+                value: self.floor_slope_rad,
+                expected: "an angle in (0, pi/2) rad",
+            });
+        }
+        if !(self.min_coverage >= 0.0 && self.min_coverage <= 1.0) {
+            return Err(LiningError::Parameter {
+                name: "min_coverage",
+                value: self.min_coverage,
+                expected: "a fraction in [0, 1]",
+            });
+        }
+        if self.min_bin_points == 0 {
+            return Err(LiningError::Parameter { name: "min_bin_points", value: 0.0, expected: "at least 1" });
+        }
+        Ok(())
+    }
+}
+
+/// The lining curve of one section, in the section frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiningCurve {
+    /// ordered left foot -> crown -> right foot, about `step_m` of arc apart (m)
+    pub points_m: Vec<P2>,
+    /// rms distance of the lining points to the curve (m)
+    pub rms_m: f64,
+    /// lining points the curve rests on
+    pub n_points: usize,
+    /// arc ranges bridged, (from, to) in m of arc along `points_m` from its
+    /// first point
+    pub holes: Vec<(f64, f64)>,
+}
+
+/// Why a section has no lining curve; each says what is missing.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum LiningError {
+    /// Too few points, or too few of them on the lining.
+    #[error("the section has {n_points} lining points ({n_total} points in all), at least {min} are needed; widen slice_width_m or check that the cloud covers this chainage")]
+    TooFewPoints {
+        /// lining points found
+        n_points: usize,
+        /// points given
+        n_total: usize,
+        /// lining points needed
+        min: usize,
+    },
+    /// Holes cover too much of the lining.
+    #[error("lining points cover {coverage_pct:.0} % of the lining's {arc_m:.2} m of arc, at least {min_pct:.0} % are needed; the section is mostly occluded")]
+    LowCoverage {
+        /// covered fraction (%)
+        coverage_pct: f64,
+        /// least fraction (%)
+        min_pct: f64,
+        /// the curve's arc (m)
+        arc_m: f64,
+    },
+    /// A hole longer than the longest bridged.
+    #[error("a hole of {length_m:.2} m of arc in the lining, from ({fx:.3}, {fy:.3}) to ({tx:.3}, {ty:.3}) m (section frame), {arc_from_m:.2} m of arc from the left end; at most {max_m:.2} m is bridged (max_gap_m)", fx = .from_m[0], fy = .from_m[1], tx = .to_m[0], ty = .to_m[1])]
+    Gap {
+        /// the hole's arc length (m)
+        length_m: f64,
+        /// the last lining point before it (m, section frame)
+        from_m: P2,
+        /// the first lining point after it (m, section frame)
+        to_m: P2,
+        /// where it starts, arc from the left end of the lining points (m)
+        arc_from_m: f64,
+        /// `max_gap_m`
+        max_m: f64,
+    },
+    /// No floor below a wall, so no foot.
+    #[error("no floor found below the {side} wall (no surface below the axis within {slope_deg:.0} degrees of horizontal over {run_m:.2} m towards the centre line); the section must reach the track bed or road next to both walls")]
+    NoFloor {
+        /// "left" or "right"
+        side: &'static str,
+        /// `floor_slope_rad` in degrees
+        slope_deg: f64,
+        /// `floor_run_m`
+        run_m: f64,
+    },
+    /// The points do not surround the origin.
+    #[error("the points' median distance to the section origin is {median_radius_m:.3} m: the origin must be on the tunnel axis, inside the lining")]
+    NotAroundOrigin {
+        /// median radius (m)
+        median_radius_m: f64,
+    },
+    /// A point is NaN or infinite.
+    #[error("point {index} of the section is not finite ({x}, {y})")]
+    NonFinite {
+        /// its index
+        index: usize,
+        /// its x
+        x: f64,
+        /// its y
+        y: f64,
+    },
+    /// A parameter is out of range.
+    #[error("invalid lining parameter {name} = {value}: expected {expected}")]
+    Parameter {
+        /// the parameter
+        name: &'static str,
+        /// its value
+        value: f64,
+        /// what is expected
+        expected: &'static str,
+    },
+}
+
+/// The measured lining curve of one section; see the module docs.
+pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCurve, LiningError> {
+    params.check()?;
+    if let Some(index) = points_m.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        let [x, y] = points_m[index];
+        return Err(LiningError::NonFinite { index, x, y });
+    }
+    let n_total = points_m.len();
+    let too_few = |n_points| LiningError::TooFewPoints { n_points, n_total, min: params.min_points };
+    if n_total < params.min_points.max(MIN_FIT_POINTS) {
+        return Err(too_few(n_total));
+    }
+
+    // 1. polar bins (a counting sort)
+    let polar: Vec<(f64, f64)> = points_m.iter().map(|p| (alpha_of(*p), p[0].hypot(p[1]))).collect();
+    let mut radii: Vec<f64> = polar.iter().map(|q| q.1).collect();
+    let r_ref = median(&mut radii);
+    if !(r_ref > 2.0 * params.bin_m) {
+        return Err(LiningError::NotAroundOrigin { median_radius_m: r_ref });
+    }
+    let bins = Bins::new(&polar, ((TAU * r_ref / params.bin_m).ceil() as usize).max(16));
+
+    // 2. outer surface, 3. clutter
+    let mut buffer = Vec::new();
+    let mut surface: Vec<Option<Surface>> =
+        (0..bins.n).map(|b| outer_surface(points_m, &polar, bins.members(b), &mut buffer, params)).collect();
+    let max_bins = ((params.clutter_width_m / (r_ref * bins.d_alpha)).round() as usize).max(1);
+    drop_clutter(&mut surface, max_bins, params.clutter_depth_m);
+
+    // 4. the floor next to each wall
+    let no_floor =
+        |side| LiningError::NoFloor { side, slope_deg: params.floor_slope_rad.to_degrees(), run_m: params.floor_run_m };
+    let left = find_floor(&surface, (0..=bins.of(FRAC_PI_2)).rev(), -1.0, params).ok_or(no_floor("left"))?;
+    let right = find_floor(&surface, bins.of(1.5 * PI)..bins.n, 1.0, params).ok_or(no_floor("right"))?;
+
+    // 5. lining points (with their bin's node) and the coarse polyline
+    let mut lining: Vec<(usize, P2)> = Vec::new();
+    let mut nodes: Vec<P2> = Vec::new();
+    for b in left.bin + 1..right.bin {
+        let Some(Surface { r_m: r_b, at_m }) = surface[b] else { continue };
+        let before = lining.len();
+        for &i in bins.members(b) {
+            let (alpha, r) = polar[i];
+            let floor_y_m = if alpha < PI { left.y_m } else { right.y_m };
+            if (r - r_b).abs() <= params.surface_band_m && points_m[i][1] > floor_y_m + params.foot_clearance_m {
+                lining.push((nodes.len(), points_m[i]));
+            }
+        }
+        if lining.len() > before {
+            nodes.push(at_m);
+        }
+    }
+    if lining.len() < params.min_points || nodes.len() < 2 {
+        return Err(too_few(lining.len()));
+    }
+    let coarse = Coarse::new(nodes);
+    let mut along: Vec<(f64, P2)> = lining.iter().map(|&(node, p)| (coarse.project(p, node), p)).collect();
+    along.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (s_of, pts): (Vec<f64>, Vec<P2>) = along.into_iter().unzip();
+
+    // segments between holes; a run too short to fit is dropped into the hole
+    let mut segments: Vec<(usize, usize)> = Vec::new();
+    let mut first = 0;
+    for i in 1..=pts.len() {
+        // a gap in arc, or a jump across a step (seen edge-on, so short in arc)
+        if i == pts.len() || s_of[i] - s_of[i - 1] > params.smooth_m || dist(pts[i], pts[i - 1]) > params.smooth_m {
+            if i - first >= MIN_FIT_POINTS {
+                segments.push((first, i));
+            }
+            first = i;
+        }
+    }
+    let n_points: usize = segments.iter().map(|(a, b)| b - a).sum();
+    if n_points < params.min_points {
+        return Err(too_few(n_points));
+    }
+    for w in segments.windows(2) {
+        let (end, start) = (w[0].1 - 1, w[1].0);
+        let length_m = s_of[start] - s_of[end];
+        if length_m > params.max_gap_m {
+            return Err(LiningError::Gap {
+                length_m,
+                from_m: pts[end],
+                to_m: pts[start],
+                arc_from_m: s_of[end] - s_of[0],
+                max_m: params.max_gap_m,
+            });
+        }
+    }
+
+    // 6. smoothing, 7. bridges and feet
+    let mut out = Curve::default();
+    for (k, &(a, b)) in segments.iter().enumerate() {
+        let (seg_pts, seg_s) = (&pts[a..b], &s_of[a..b]);
+        let samples = smooth_segment(seg_pts, seg_s, &coarse, params);
+        let (Some(&(s_first, q_first)), Some(&(s_last, q_last))) = (samples.first(), samples.last()) else {
+            continue;
+        };
+        let t_first = edge_tangent(seg_pts, seg_s, true, q_first, params);
+        if k == 0 {
+            out.foot(q_first, [-t_first[0], -t_first[1]], s_first, left.y_m, true, params)?;
+        } else if let Some(&(s_prev, q_prev, t_prev)) = out.open_edge.as_ref() {
+            out.bridge((s_prev, q_prev, t_prev), (s_first, q_first, t_first), params.step_m);
+        }
+        out.extend(&samples);
+        let t_last = edge_tangent(seg_pts, seg_s, false, q_last, params);
+        out.open_edge = Some((s_last, q_last, t_last));
+        if k + 1 == segments.len() {
+            out.foot(q_last, t_last, s_last, right.y_m, false, params)?;
+        }
+    }
+
+    // 8. coverage and rms
+    let arc = out.arc_lengths();
+    let total_m = arc.last().copied().unwrap_or(0.0);
+    let holes: Vec<(f64, f64)> = out.holes.iter().map(|&(i, j)| (arc[i], arc[j])).collect();
+    let covered = 1.0 - holes.iter().map(|h| h.1 - h.0).sum::<f64>() / total_m.max(f64::MIN_POSITIVE);
+    if covered < params.min_coverage {
+        return Err(LiningError::LowCoverage {
+            coverage_pct: 100.0 * covered,
+            min_pct: 100.0 * params.min_coverage,
+            arc_m: total_m,
+        });
+    }
+    let mut sum_sq = 0.0;
+    for &(a, b) in &segments {
+        for i in a..b {
+            sum_sq += out.distance_near(pts[i], s_of[i]).powi(2);
+        }
+    }
+    Ok(LiningCurve { points_m: out.points, rms_m: (sum_sq / n_points as f64).sqrt(), n_points, holes })
+}
+
+/// Angle clockwise from straight down, in [0, 2 pi).
+fn alpha_of(p: P2) -> f64 {
+    (-p[0]).atan2(-p[1]).rem_euclid(TAU)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
+    *m
+}
+
+/// The points' indices sorted into equal polar bins.
+struct Bins {
+    n: usize,
+    d_alpha: f64,
+    start: Vec<usize>,
+    order: Vec<usize>,
+}
+
+impl Bins {
+    fn new(polar: &[(f64, f64)], n: usize) -> Self {
+        let d_alpha = TAU / n as f64;
+        let of = |alpha: f64| ((alpha / d_alpha) as usize).min(n - 1);
+        let mut start = vec![0usize; n + 1];
+        for q in polar {
+            start[of(q.0) + 1] += 1;
+        }
+        for b in 0..n {
+            start[b + 1] += start[b];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0usize; polar.len()];
+        for (i, q) in polar.iter().enumerate() {
+            let b = of(q.0);
+            order[fill[b]] = i;
+            fill[b] += 1;
+        }
+        Bins { n, d_alpha, start, order }
+    }
+    fn of(&self, alpha: f64) -> usize {
+        ((alpha / self.d_alpha) as usize).min(self.n - 1)
+    }
+    fn members(&self, b: usize) -> &[usize] {
+        &self.order[self.start[b]..self.start[b + 1]]
+    }
+}
+
+/// The outer surface of a bin: its radius and the centroid of its points.
+#[derive(Debug, Clone, Copy)]
+struct Surface {
+    r_m: f64,
+    at_m: P2,
+}
+
+/// The outermost radius of a bin with `min_bin_points` within
+/// `surface_band_m` below it: the median radius and the centroid of those
+/// points. `buffer` is scratch space, reused from bin to bin.
+fn outer_surface(
+    points_m: &[P2],
+    polar: &[(f64, f64)],
+    members: &[usize],
+    buffer: &mut Vec<usize>,
+    params: &LiningParams,
+) -> Option<Surface> {
+    buffer.clear();
+    buffer.extend_from_slice(members);
+    buffer.sort_by(|&a, &b| polar[b].1.total_cmp(&polar[a].1));
+    let r = |k: usize| polar[buffer[k]].1;
+    let mut end = 0;
+    for i in 0..buffer.len() {
+        end = end.max(i);
+        while end < buffer.len() && r(i) - r(end) <= params.surface_band_m {
+            end += 1;
+        }
+        if end - i >= params.min_bin_points {
+            let cluster = &buffer[i..end];
+            let n = cluster.len() as f64;
+            let at_m = [0, 1].map(|c| cluster.iter().map(|&k| points_m[k][c]).sum::<f64>() / n);
+            // sorted by decreasing radius: the median is the middle one
+            return Some(Surface { r_m: polar[cluster[cluster.len() / 2]].1, at_m });
+        }
+    }
+    None
+}
+
+/// Clutter hiding the lining: a run of bins at most `max_bins` wide whose
+/// surface lies more than `depth_m` inside the bins on both sides of it
+/// (an empty bin between is allowed). An occluder in front of the lining is
+/// a jump in depth at both its edges; a wall whose radius about the origin
+/// changes smoothly (next to a niche's edge, say) has no second jump.
+fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, depth_m: f64) {
+    let valid: Vec<(usize, f64)> = surface.iter().enumerate().filter_map(|(b, q)| q.map(|q| (b, q.r_m))).collect();
+    let near = |a: (usize, f64), b: (usize, f64)| b.0 - a.0 <= 2;
+    let mut k = 1;
+    while k + 1 < valid.len() {
+        let (before, start) = (valid[k - 1], valid[k]);
+        let mut end = None;
+        if near(before, start) && before.1 > start.1 + depth_m {
+            let mut top = start.1;
+            let mut j = k;
+            while j + 1 < valid.len() && valid[j].0 - start.0 < max_bins && near(valid[j], valid[j + 1]) {
+                top = top.max(valid[j].1);
+                if before.1 <= top + depth_m {
+                    break;
+                }
+                if valid[j + 1].1 > top + depth_m {
+                    end = Some(j);
+                    break;
+                }
+                j += 1;
+            }
+        }
+        match end {
+            Some(j) => {
+                for q in &valid[k..=j] {
+                    surface[q.0] = None;
+                }
+                k = j + 1;
+            }
+            None => k += 1,
+        }
+    }
+}
+
+/// The floor next to one wall: the first bin of the walk that starts two
+/// near-horizontal steps below the axis, and the floor's level.
+struct Floor {
+    bin: usize,
+    y_m: f64,
+}
+
+fn find_floor(
+    surface: &[Option<Surface>],
+    walk: impl Iterator<Item = usize>,
+    side_x: f64,
+    params: &LiningParams,
+) -> Option<Floor> {
+    let seen: Vec<(usize, P2)> = walk.filter_map(|b| surface[b].map(|q| (b, q.at_m))).collect();
+    let tan = params.floor_slope_rad.tan();
+    // near-horizontal, towards the centre line (so facing up), no hole between
+    let flat = |a: (usize, P2), b: (usize, P2)| {
+        let dx = (b.1[0] - a.1[0]) * side_x;
+        a.0.abs_diff(b.0) <= 2 && dx < 0.0 && (b.1[1] - a.1[1]).abs() <= tan * dx.abs()
+    };
+    let k = (0..seen.len().saturating_sub(1)).find(|&k| {
+        if !(seen[k].1[1] < 0.0) {
+            return false;
+        }
+        let run = (k..seen.len() - 1).take_while(|&j| flat(seen[j], seen[j + 1])).count();
+        (seen[k + run].1[0] - seen[k].1[0]).abs() >= params.floor_run_m
+    })?;
+    let mut ys: Vec<f64> = seen[k..(k + FLOOR_LEVEL_BINS).min(seen.len())].iter().map(|q| q.1[1]).collect();
+    Some(Floor { bin: seen[k].0, y_m: median(&mut ys) })
+}
+
+/// The polyline through the bins' surface points, with its arc length.
+struct Coarse {
+    p: Vec<P2>,
+    s: Vec<f64>,
+}
+
+impl Coarse {
+    fn new(p: Vec<P2>) -> Self {
+        let mut s = vec![0.0; p.len()];
+        for i in 1..p.len() {
+            s[i] = s[i - 1] + dist(p[i], p[i - 1]);
+        }
+        Coarse { p, s }
+    }
+    /// Arc length of a point of node `node`'s bin: its projection on the
+    /// nearest of the polyline's segments next to that node (beyond the
+    /// ends, on the end segments' lines). A projection, not an interpolation
+    /// in angle, so that a step (a chord between two bins) is not stretched
+    /// over the points of the bins at its ends.
+    fn project(&self, p: P2, node: usize) -> f64 {
+        let last = self.p.len() - 2;
+        let mut best = (f64::INFINITY, 0.0);
+        for j in node.saturating_sub(2).min(last)..=(node + 1).min(last) {
+            let (a, b) = (self.p[j], self.p[j + 1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = dx * dx + dy * dy;
+            let mut t = if len2 > 0.0 { ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2 } else { 0.0 };
+            t = t.clamp(if j == 0 { f64::NEG_INFINITY } else { 0.0 }, if j == last { f64::INFINITY } else { 1.0 });
+            let d = dist(p, [a[0] + t * dx, a[1] + t * dy]);
+            if d < best.0 {
+                best = (d, self.s[j] + t * (self.s[j + 1] - self.s[j]));
+            }
+        }
+        best.1
+    }
+    /// The point and the unit direction of the polyline at arc `s`.
+    fn at(&self, s: f64) -> (P2, P2) {
+        let j = self.s.partition_point(|&x| x < s).clamp(1, self.s.len() - 1);
+        let (a, b) = (self.p[j - 1], self.p[j]);
+        let len = self.s[j] - self.s[j - 1];
+        let f = if len > 0.0 { (s - self.s[j - 1]) / len } else { 0.0 };
+        let d = unit([b[0] - a[0], b[1] - a[1]]).unwrap_or([1.0, 0.0]);
+        ([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])], d)
+    }
+}
+
+/// Step 6 over one run of lining points (sorted by `s`): (s, point) every
+/// `step_m` of arc from its first point to its last.
+fn smooth_segment(pts: &[P2], s: &[f64], coarse: &Coarse, params: &LiningParams) -> Vec<(f64, P2)> {
+    let (s0, s1) = (s[0], s[s.len() - 1]);
+    let n = ((s1 - s0) / params.step_m).ceil().max(1.0) as usize;
+    let half = 0.5 * params.smooth_m;
+    (0..=n)
+        .map(|k| {
+            let sk = s0 + (s1 - s0) * k as f64 / n as f64;
+            let (mut a, mut b) = (s.partition_point(|&x| x < sk - half), s.partition_point(|&x| x <= sk + half));
+            while b - a < MIN_FIT_POINTS.min(s.len()) {
+                // widen to the nearest points in s
+                if a > 0 && (b == s.len() || sk - s[a - 1] < s[b] - sk) {
+                    a -= 1;
+                } else {
+                    b += 1;
+                }
+            }
+            let (anchor, along) = coarse.at(sk);
+            let (c, d) = line_fit(&pts[a..b], along);
+            let t = (anchor[0] - c[0]) * d[0] + (anchor[1] - c[1]) * d[1];
+            (sk, [c[0] + t * d[0], c[1] + t * d[1]])
+        })
+        .collect()
+}
+
+/// Total-least-squares line: centroid and unit direction, oriented like `along`.
+fn line_fit(pts: &[P2], along: P2) -> (P2, P2) {
+    let n = pts.len() as f64;
+    let c = [pts.iter().map(|p| p[0]).sum::<f64>() / n, pts.iter().map(|p| p[1]).sum::<f64>() / n];
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let phi = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let d = [phi.cos(), phi.sin()];
+    if d[0] * along[0] + d[1] * along[1] < 0.0 {
+        (c, [-d[0], -d[1]])
+    } else {
+        (c, d)
+    }
+}
+
+/// The unit tangent (along increasing s) at the first (`at_start`) or last
+/// sample `edge` of a run: a quadratic fit over `bridge_fit_m` of its points,
+/// in the frame of their line.
+fn edge_tangent(pts: &[P2], s: &[f64], at_start: bool, edge: P2, params: &LiningParams) -> P2 {
+    let (a, b) = if at_start {
+        (0, s.partition_point(|&x| x <= s[0] + params.bridge_fit_m))
+    } else {
+        (s.partition_point(|&x| x < s[s.len() - 1] - params.bridge_fit_m), s.len())
+    };
+    let window = &pts[a..b];
+    // orientation along +s: from the first point of the window to its last
+    let along = unit([window[window.len() - 1][0] - window[0][0], window[window.len() - 1][1] - window[0][1]])
+        .unwrap_or([1.0, 0.0]);
+    let (c, d) = line_fit(window, along);
+    let nrm = [-d[1], d[0]];
+    let uv = |p: &P2| {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        (dx * d[0] + dy * d[1], dx * nrm[0] + dy * nrm[1])
+    };
+    // v = q0 + q1 u + q2 u^2 by least squares (normal equations)
+    let mut m = [[0.0; 4]; 3];
+    for p in window {
+        let (u, v) = uv(p);
+        let basis = [1.0, u, u * u];
+        for r in 0..3 {
+            for k in 0..3 {
+                m[r][k] += basis[r] * basis[k];
+            }
+            m[r][3] += basis[r] * v;
+        }
+    }
+    let Some(q) = solve3(m) else { return d };
+    let (u_edge, _) = uv(&edge);
+    let slope = q[1] + 2.0 * q[2] * u_edge;
+    unit([d[0] + slope * nrm[0], d[1] + slope * nrm[1]]).unwrap_or(d)
+}
+
+/// Gaussian elimination with partial pivoting of an augmented 3 x 4 system.
+fn solve3(mut m: [[f64; 4]; 3]) -> Option<[f64; 3]> {
+    let scale = m.iter().flat_map(|r| r[..3].iter()).fold(0.0f64, |a, &x| a.max(x.abs()));
+    for col in 0..3 {
+        let piv = (col..3).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
+        if !(m[piv][col].abs() > 1e-12 * scale) {
+            return None;
+        }
+        m.swap(col, piv);
+        for r in col + 1..3 {
+            let f = m[r][col] / m[col][col];
+            for k in col..4 {
+                m[r][k] -= f * m[col][k];
+            }
+        }
+    }
+    let mut x = [0.0; 3];
+    for r in (0..3).rev() {
+        x[r] = (m[r][3] - (r + 1..3).map(|k| m[r][k] * x[k]).sum::<f64>()) / m[r][r];
+    }
+    Some(x)
+}
+
+fn dist(a: P2, b: P2) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+fn unit(v: P2) -> Option<P2> {
+    let n = v[0].hypot(v[1]);
+    (n > 0.0).then(|| [v[0] / n, v[1] / n])
+}
+
+/// The curve being assembled: points with their coarse arc `s` (for the
+/// rms), the holes as index ranges, and the last run's end (s, point, tangent).
+#[derive(Default)]
+struct Curve {
+    points: Vec<P2>,
+    s: Vec<f64>,
+    holes: Vec<(usize, usize)>,
+    open_edge: Option<(f64, P2, P2)>,
+}
+
+impl Curve {
+    fn extend(&mut self, samples: &[(f64, P2)]) {
+        for &(s, p) in samples {
+            self.s.push(s);
+            self.points.push(p);
+        }
+    }
+
+    /// The interior points of the bridge from edge `e0` to `e1` (s, point,
+    /// unit tangent), recorded as a hole.
+    fn bridge(&mut self, e0: (f64, P2, P2), e1: (f64, P2, P2), step_m: f64) {
+        let ((s0, p0, t0), (s1, p1, t1)) = (e0, e1);
+        let chord = [p1[0] - p0[0], p1[1] - p0[1]];
+        let len = chord[0].hypot(chord[1]);
+        let turn = |t: P2| ((t[0] * chord[0] + t[1] * chord[1]) / len.max(f64::MIN_POSITIVE)).clamp(-1.0, 1.0).acos();
+        let straight = turn(t0) > STEP_TURN_RAD || turn(t1) > STEP_TURN_RAD;
+        let n = (len / step_m).ceil().max(1.0) as usize;
+        let start = self.points.len() - 1;
+        for k in 1..n {
+            let u = k as f64 / n as f64;
+            let p = if straight {
+                [p0[0] + u * chord[0], p0[1] + u * chord[1]]
+            } else {
+                let (h00, h10, h01, h11) = (
+                    2.0 * u.powi(3) - 3.0 * u * u + 1.0,
+                    u.powi(3) - 2.0 * u * u + u,
+                    -2.0 * u.powi(3) + 3.0 * u * u,
+                    u.powi(3) - u * u,
+                );
+                [0, 1].map(|i| h00 * p0[i] + h10 * len * t0[i] + h01 * p1[i] + h11 * len * t1[i])
+            };
+            self.points.push(p);
+            self.s.push(s0 + u * (s1 - s0));
+        }
+        self.holes.push((start, self.points.len()));
+    }
+
+    /// The extension of the curve's end `q` along `down` (unit, towards the
+    /// floor) to the floor's level: before the first run (`at_start`) or after
+    /// the last. None where the wall is not steeper than the floor slope.
+    fn foot(
+        &mut self,
+        q: P2,
+        down: P2,
+        s_q: f64,
+        floor_y_m: f64,
+        at_start: bool,
+        params: &LiningParams,
+    ) -> Result<(), LiningError> {
+        if !(down[1] < -params.floor_slope_rad.sin()) || !(q[1] > floor_y_m) {
+            return Ok(());
+        }
+        let len = (floor_y_m - q[1]) / down[1];
+        let foot = [q[0] + len * down[0], q[1] + len * down[1]];
+        if len > params.max_gap_m {
+            return Err(LiningError::Gap {
+                length_m: len,
+                from_m: if at_start { foot } else { q },
+                to_m: if at_start { q } else { foot },
+                arc_from_m: if at_start { 0.0 } else { s_q },
+                max_m: params.max_gap_m,
+            });
+        }
+        let n = (len / params.step_m).ceil().max(1.0) as usize;
+        // distances from q along `down`: n..1 before the first run, 1..n after the last
+        let ks: Vec<usize> = if at_start { (1..=n).rev().collect() } else { (1..=n).collect() };
+        let first = self.points.len();
+        for k in ks {
+            let t = len * k as f64 / n as f64;
+            self.points.push([q[0] + t * down[0], q[1] + t * down[1]]);
+            self.s.push(if at_start { s_q - t } else { s_q + t });
+        }
+        if len > params.smooth_m {
+            // before the first run the hole ends at q, the run's first point (next index)
+            self.holes.push(if at_start { (first, self.points.len()) } else { (first - 1, self.points.len() - 1) });
+        }
+        Ok(())
+    }
+
+    /// Cumulative arc length of the points.
+    fn arc_lengths(&self) -> Vec<f64> {
+        let mut arc = vec![0.0; self.points.len()];
+        for i in 1..self.points.len() {
+            arc[i] = arc[i - 1] + dist(self.points[i], self.points[i - 1]);
+        }
+        arc
+    }
+
+    /// Distance of `p` (at coarse arc `s`) to the curve's segments near `s`.
+    fn distance_near(&self, p: P2, s: f64) -> f64 {
+        let pts = &self.points;
+        let n = pts.len();
+        if n < 2 {
+            return pts.first().map_or(f64::INFINITY, |&q| dist(p, q));
+        }
+        let i = self.s.partition_point(|&x| x < s);
+        let (lo, hi) = (i.saturating_sub(3).min(n - 2), (i + 3).min(n - 1));
+        (lo..hi).map(|j| segment_distance(p, pts[j], pts[j + 1])).fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// Distance from `p` to the segment `a`-`b`.
+fn segment_distance(p: P2, a: P2, b: P2) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    dist(p, [a[0] + t * dx, a[1] + t * dy])
+}

@@ -1,0 +1,347 @@
+//! `extract_lining` against closed-form sections: a three-centre horseshoe
+//! (crown arc and two wider side arcs, tangent at the junctions, as sim's
+//! tunnel.rs) above a flat floor, and the same lining with a niche (1 m wide,
+//! 0.5 m deep, side walls along the lining's normal) and an inward bulge
+//! (50 mm over 2 m); 3 mm noise, integer millimetres, two catenary wires at
+//! 5.5 m above the floor, a cable bundle 3 cm inside the right wall hiding the
+//! wall behind it, a 1.5 m occlusion on the left wall; ~4 500 points (one
+//! profile-scanner profile) and ~20 000 (a 0.1 m slab of a dense cloud).
+//! The truth is a 1 mm polyline of the exact shape; distances are brute force.
+
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::f64::consts::FRAC_PI_2;
+use tunnelrecon_geometry::rng::Rng;
+use tunnelrecon_geometry::P2;
+use tunnelrecon_profile::{extract_lining, LiningCurve, LiningError, LiningParams};
+
+const CROWN_M: f64 = 5.15;
+const SIDE_M: f64 = 6.6;
+const JUNCTION_RAD: f64 = 12.0 * std::f64::consts::PI / 180.0;
+const FLOOR_Y_M: f64 = -1.6;
+const WIRES_M: [P2; 2] = [[-2.0, FLOOR_Y_M + 5.5], [2.0, FLOOR_Y_M + 5.5]];
+const OCCLUSION_M: (f64, f64) = (2.5, 4.0); // base arc from the left foot
+const NICHE_DEPTH_M: f64 = 0.5;
+const SMOOTH_M: f64 = 0.1;
+
+/// A point of the true lining: position, outward normal, base arc `s` (arc
+/// of the plain horseshoe from the left foot).
+#[derive(Clone, Copy)]
+struct TruePoint {
+    p: P2,
+    s: f64,
+}
+
+/// The plain horseshoe from the left foot to the right foot every ~1 mm:
+/// (point, outward normal, arc from the left foot).
+fn horseshoe() -> Vec<(P2, P2, f64)> {
+    let k = CROWN_M - SIDE_M; // < 0: the right wall's centre is left of the axis
+    let right_centre = [k * JUNCTION_RAD.cos(), k * JUNCTION_RAD.sin()];
+    let foot_rad = ((FLOOR_Y_M - right_centre[1]) / SIDE_M).asin();
+    // right half, from the crown down: crown arc, then side arc
+    let mut half: Vec<(P2, P2)> = Vec::new();
+    let n_crown = ((FRAC_PI_2 - JUNCTION_RAD) * CROWN_M / 0.001).ceil() as usize;
+    for i in 0..n_crown {
+        let a = FRAC_PI_2 - (FRAC_PI_2 - JUNCTION_RAD) * i as f64 / n_crown as f64;
+        half.push(([CROWN_M * a.cos(), CROWN_M * a.sin()], [a.cos(), a.sin()]));
+    }
+    let n_side = ((JUNCTION_RAD - foot_rad) * SIDE_M / 0.001).ceil() as usize;
+    for i in 0..=n_side {
+        let a = JUNCTION_RAD - (JUNCTION_RAD - foot_rad) * i as f64 / n_side as f64;
+        half.push(([right_centre[0] + SIDE_M * a.cos(), right_centre[1] + SIDE_M * a.sin()], [a.cos(), a.sin()]));
+    }
+    let mut pn: Vec<(P2, P2)> = half.iter().rev().map(|&(p, n)| ([-p[0], p[1]], [-n[0], n[1]])).collect();
+    pn.extend(half.iter().skip(1));
+    let mut s = 0.0;
+    let mut out = Vec::with_capacity(pn.len());
+    for (i, &(p, n)) in pn.iter().enumerate() {
+        if i > 0 {
+            s += dist(p, pn[i - 1].0);
+        }
+        out.push((p, n, s));
+    }
+    out
+}
+
+/// Where the niche and the bulge are (base arc from the left foot).
+struct Features {
+    niche: Option<(f64, f64)>,
+    bulge: Option<(f64, f64)>,
+}
+
+/// The true lining as a dense polyline.
+fn truth(f: &Features) -> Vec<TruePoint> {
+    let mut out = Vec::new();
+    let mut in_niche = false;
+    for (p, n, s) in horseshoe() {
+        let mut offset = 0.0;
+        if let Some((a, b)) = f.bulge {
+            if s > a && s < b {
+                offset -= 0.05 * 0.5 * (1.0 - (std::f64::consts::TAU * (s - a) / (b - a)).cos());
+            }
+        }
+        let niche_here = f.niche.is_some_and(|(a, b)| s >= a && s <= b);
+        if niche_here != in_niche {
+            // a side wall along the normal, 1 mm steps: out on entering, back on leaving
+            let steps = (NICHE_DEPTH_M / 0.001) as usize;
+            for k in 1..steps {
+                let d = if niche_here { k } else { steps - k } as f64 * 0.001;
+                out.push(TruePoint { p: [p[0] + d * n[0], p[1] + d * n[1]], s });
+            }
+            in_niche = niche_here;
+        }
+        if niche_here {
+            offset += NICHE_DEPTH_M;
+        }
+        out.push(TruePoint { p: [p[0] + offset * n[0], p[1] + offset * n[1]], s });
+    }
+    out
+}
+
+fn dist(a: P2, b: P2) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+fn mm(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// A section of about `n` points: lining (uniform along the true polyline),
+/// floor, wires, cable bundle, occlusion; 3 mm noise; integer millimetres.
+fn section(f: &Features, n: usize, seed: u64) -> (Vec<P2>, Vec<TruePoint>) {
+    let t = truth(f);
+    let mut arc = vec![0.0; t.len()];
+    for i in 1..t.len() {
+        arc[i] = arc[i - 1] + dist(t[i].p, t[i - 1].p);
+    }
+    let total = arc[t.len() - 1];
+    let floor_w = t[t.len() - 1].p[0] - t[0].p[0];
+    let n_lining = (n as f64 * total / (total + floor_w)) as usize;
+    let s_total = t[t.len() - 1].s;
+    let cable = (s_total - 4.0, s_total - 3.88);
+    let mut rng = Rng::new(seed);
+    let noisy = |p: P2, rng: &mut Rng| [mm(rng.gauss(p[0], 0.003)), mm(rng.gauss(p[1], 0.003))];
+    let mut pts = Vec::new();
+    for _ in 0..n_lining {
+        let u = rng.uniform(0.0, total);
+        let i = arc.partition_point(|&a| a < u).clamp(1, t.len() - 1);
+        let w = (u - arc[i - 1]) / (arc[i] - arc[i - 1]).max(1e-12);
+        let (a, b) = (t[i - 1], t[i]);
+        let p = [a.p[0] + w * (b.p[0] - a.p[0]), a.p[1] + w * (b.p[1] - a.p[1])];
+        if a.s > OCCLUSION_M.0 && a.s < OCCLUSION_M.1 {
+            continue;
+        }
+        if a.s > cable.0 && a.s < cable.1 {
+            // the bundle's face, 3 cm inside the wall, hides the wall
+            let r = p[0].hypot(p[1]);
+            let q = [p[0] * (r - 0.03) / r, p[1] * (r - 0.03) / r];
+            pts.push(noisy(q, &mut rng));
+            continue;
+        }
+        pts.push(noisy(p, &mut rng));
+    }
+    for _ in 0..n - n_lining {
+        let x = rng.uniform(t[0].p[0], t[t.len() - 1].p[0]);
+        pts.push(noisy([x, FLOOR_Y_M], &mut rng));
+    }
+    // each wire a 12 mm disc, 1 point per ~150 of the section (3 in a profile, 130 in a slab)
+    for w in WIRES_M {
+        for _ in 0..(n / 150).max(3) {
+            let a = rng.uniform(0.0, std::f64::consts::TAU);
+            pts.push(noisy([w[0] + 0.006 * a.cos(), w[1] + 0.006 * a.sin()], &mut rng));
+        }
+    }
+    (pts, t)
+}
+
+/// Distance of `p` to the truth polyline, and the base arc of its nearest point.
+fn to_truth(p: P2, t: &[TruePoint]) -> (f64, f64) {
+    let mut best = (f64::INFINITY, 0.0);
+    for w in t.windows(2) {
+        let (a, b) = (w[0].p, w[1].p);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l2 = dx * dx + dy * dy;
+        let u = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+        let d = dist(p, [a[0] + u * dx, a[1] + u * dy]);
+        if d < best.0 {
+            best = (d, w[0].s);
+        }
+    }
+    best
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn arc_of(points: &[P2]) -> Vec<f64> {
+    let mut arc = vec![0.0; points.len()];
+    for i in 1..points.len() {
+        arc[i] = arc[i - 1] + dist(points[i], points[i - 1]);
+    }
+    arc
+}
+
+/// Checks one section and prints its numbers; returns the curve.
+fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
+    let (pts, t) = section(f, n, seed);
+    let started = std::time::Instant::now();
+    let c = extract_lining(&pts, &LiningParams::default()).unwrap();
+    let elapsed = started.elapsed();
+    let arc = arc_of(&c.points_m);
+    let in_hole = |i: usize| c.holes.iter().any(|h| arc[i] > h.0 && arc[i] < h.1);
+    // the niche's corners: the lining's edges and the back's edges
+    let corners: Vec<P2> = match f.niche {
+        Some((a, b)) => {
+            let edge = |s: f64| horseshoe().into_iter().find(|q| q.2 >= s).unwrap();
+            [a, b]
+                .into_iter()
+                .flat_map(|s| {
+                    let (p, nrm, _) = edge(s);
+                    [p, [p[0] + NICHE_DEPTH_M * nrm[0], p[1] + NICHE_DEPTH_M * nrm[1]]]
+                })
+                .collect()
+        }
+        None => Vec::new(),
+    };
+    let mut lining_d = Vec::new();
+    let mut bridge_max: f64 = 0.0;
+    for (i, &p) in c.points_m.iter().enumerate() {
+        for w in WIRES_M {
+            assert!(dist(p, w) > 0.1, "{name}: curve point {p:?} on the wire at {w:?}");
+        }
+        let (d, s) = to_truth(p, &t);
+        if s > OCCLUSION_M.0 + SMOOTH_M && s < OCCLUSION_M.1 - SMOOTH_M {
+            bridge_max = bridge_max.max(d);
+        }
+        if in_hole(i) || corners.iter().any(|&q| dist(p, q) < SMOOTH_M) {
+            continue;
+        }
+        lining_d.push(d);
+    }
+    let true_arc = arc_of(&t.iter().map(|q| q.p).collect::<Vec<_>>());
+    let (true_len, len) = (true_arc[true_arc.len() - 1], arc[arc.len() - 1]);
+    let feet = (dist(c.points_m[0], t[0].p), dist(c.points_m[c.points_m.len() - 1], t[t.len() - 1].p));
+    let n_measured = lining_d.len();
+    let (median, p95) = (percentile(&mut lining_d, 0.5), percentile(&mut lining_d, 0.95));
+    println!(
+        "{name}: {} points -> {} curve points ({} lining points, rms {:.2} mm, {:.0} us); \
+         curve to truth where there is lining ({n_measured} points): median {:.2} mm, p95 {:.2} mm, max {:.2} mm; \
+         1.5 m occlusion bridged within {:.2} mm; feet {:.1} / {:.1} mm off; arc {:.3} m (truth {:.3} m); holes {:?}",
+        pts.len(),
+        c.points_m.len(),
+        c.n_points,
+        1e3 * c.rms_m,
+        elapsed.as_secs_f64() * 1e6,
+        1e3 * median,
+        1e3 * p95,
+        1e3 * lining_d[n_measured - 1],
+        1e3 * bridge_max,
+        1e3 * feet.0,
+        1e3 * feet.1,
+        len,
+        true_len,
+        c.holes
+    );
+    assert!(median <= 0.003, "{name}: median {median}");
+    assert!(p95 <= 0.008, "{name}: p95 {p95}");
+    assert!(bridge_max <= 0.01, "{name}: the occlusion's bridge is {bridge_max} m off");
+    assert!(feet.0 <= 0.05 && feet.1 <= 0.05, "{name}: feet {feet:?} m off");
+    assert!((len - true_len).abs() < 0.02 * true_len, "{name}: arc {len} m, truth {true_len} m");
+    // the occlusion is recorded as a hole of about its length
+    assert!(
+        c.holes.iter().any(|h| (h.1 - h.0 - (OCCLUSION_M.1 - OCCLUSION_M.0)).abs() < 0.1),
+        "{name}: holes {:?}",
+        c.holes
+    );
+    // consecutive points about step_m apart (bridges included), wider only
+    // where the smoothing rounds a corner
+    let mut steps: Vec<f64> = arc.windows(2).map(|w| w[1] - w[0]).collect();
+    let (step_median, step_max) = (percentile(&mut steps, 0.5), percentile(&mut steps, 1.0));
+    assert!((0.018..=0.021).contains(&step_median) && step_max < 0.06, "{name}: steps {step_median} m, {step_max} m");
+    assert!(c.rms_m > 0.002 && c.rms_m < 0.005, "{name}: rms {} m of 3 mm noise", c.rms_m);
+    c
+}
+
+#[test]
+fn horseshoe_profile_scanner_and_dense_slab() {
+    let plain = Features { niche: None, bulge: None };
+    check("horseshoe, profile scanner", &plain, 4_500, 1);
+    check("horseshoe, dense slab", &plain, 20_000, 2);
+}
+
+#[test]
+fn niche_and_bulge_are_kept() {
+    let s_total = horseshoe().last().unwrap().2;
+    let niche = (s_total - 2.5, s_total - 1.5);
+    let f = Features { niche: Some(niche), bulge: Some((6.0, 8.0)) };
+    for (name, n, seed) in [("niche + bulge, profile scanner", 4_500, 3), ("niche + bulge, dense slab", 20_000, 4)] {
+        let c = check(name, &f, n, seed);
+        // the niche's back and the bulge's deepest point are on the curve
+        let base = horseshoe();
+        let at = |s: f64, offset: f64| {
+            let (p, nrm, _) = base.iter().copied().find(|q| q.2 >= s).unwrap();
+            [p[0] + offset * nrm[0], p[1] + offset * nrm[1]]
+        };
+        let curve: Vec<TruePoint> = c.points_m.iter().map(|&p| TruePoint { p, s: 0.0 }).collect();
+        let nearest = |q: P2| to_truth(q, &curve).0;
+        let (niche_back, bulge) = (at(0.5 * (niche.0 + niche.1), NICHE_DEPTH_M), at(7.0, -0.05));
+        println!(
+            "{name}: niche back {:.2} mm, bulge {:.2} mm off the curve",
+            1e3 * nearest(niche_back),
+            1e3 * nearest(bulge)
+        );
+        assert!(nearest(niche_back) < 0.005 && nearest(bulge) < 0.005);
+    }
+}
+
+#[test]
+fn too_few_points_is_an_error_that_says_how_many() {
+    let (pts, _) = section(&Features { niche: None, bulge: None }, 4_500, 5);
+    let few = &pts[..150]; // lining points, anywhere on the lining
+    let e = extract_lining(few, &LiningParams::default()).unwrap_err();
+    assert!(matches!(e, LiningError::TooFewPoints { n_total: 150, min: 200, .. }), "{e:?}");
+    let msg = e.to_string();
+    assert!(msg.contains("150 points in all") && msg.contains("at least 200"), "{msg}");
+}
+
+#[test]
+fn a_hole_longer_than_max_gap_is_an_error_naming_its_position() {
+    let (pts, _) = section(&Features { niche: None, bulge: None }, 4_500, 6);
+    // 2.5 m of the crown missing, from x = -1.25 to 1.25
+    let holed: Vec<P2> = pts.into_iter().filter(|p| !(p[1] > 4.0 && p[0].abs() < 1.25)).collect();
+    let e = extract_lining(&holed, &LiningParams::default()).unwrap_err();
+    let LiningError::Gap { length_m, from_m, to_m, .. } = e else { panic!("{e:?}") };
+    assert!((length_m - 2.5).abs() < 0.1, "{length_m}");
+    assert!((from_m[0] + 1.25).abs() < 0.05 && (to_m[0] - 1.25).abs() < 0.05, "{from_m:?} {to_m:?}");
+    assert!(e.to_string().contains("max_gap_m"));
+}
+
+#[test]
+fn mostly_occluded_is_low_coverage() {
+    let (pts, t) = section(&Features { niche: None, bulge: None }, 20_000, 7);
+    // keep 0.3 m of lining in every 1.0 m of arc (holes of 0.7 m, 1.7 m at the occlusion: each bridgeable)
+    let base: Vec<f64> = pts.iter().map(|&p| to_truth_fast(p, &t)).collect();
+    let kept: Vec<P2> =
+        pts.iter().zip(&base).filter(|(p, &s)| p[1] < -1.5 || s.rem_euclid(1.0) < 0.3).map(|q| *q.0).collect();
+    let e = extract_lining(&kept, &LiningParams::default()).unwrap_err();
+    assert!(matches!(e, LiningError::LowCoverage { .. }), "{e:?}");
+    assert!(e.to_string().contains("at least 50 %"), "{e}");
+}
+
+/// Base arc of the nearest truth vertex (a coarse lookup for the coverage test).
+fn to_truth_fast(p: P2, t: &[TruePoint]) -> f64 {
+    t.iter().step_by(10).min_by(|a, b| dist(p, a.p).total_cmp(&dist(p, b.p))).unwrap().s
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let mut pts = section(&Features { niche: None, bulge: None }, 4_500, 8).0;
+    pts[17] = [f64::NAN, 1.0];
+    assert!(matches!(extract_lining(&pts, &LiningParams::default()), Err(LiningError::NonFinite { index: 17, .. })));
+    let bad = LiningParams { smooth_m: 0.0, ..LiningParams::default() };
+    let e = extract_lining(&pts, &bad).unwrap_err();
+    assert!(e.to_string().contains("smooth_m"), "{e}");
+}
