@@ -190,6 +190,13 @@ impl LiningParams {
         if self.min_bin_points == 0 {
             return Err(LiningError::Parameter { name: "min_bin_points", value: 0.0, expected: "at least 1" });
         }
+        if self.min_points < MIN_FIT_POINTS {
+            return Err(LiningError::Parameter {
+                name: "min_points",
+                value: self.min_points as f64,
+                expected: "at least 5 (one local line fit)",
+            });
+        }
         Ok(())
     }
 }
@@ -293,13 +300,14 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     }
     let n_total = points_m.len();
     let too_few = |n_points| LiningError::TooFewPoints { n_points, n_total, min: params.min_points };
-    if n_total < params.min_points.max(MIN_FIT_POINTS) {
+    if n_total < params.min_points {
         return Err(too_few(n_total));
     }
 
     // 1. polar bins (a counting sort)
-    let polar: Vec<(f64, f64)> = points_m.iter().map(|p| (alpha_of(*p), p[0].hypot(p[1]))).collect();
-    let mut radii: Vec<f64> = polar.iter().map(|q| q.1).collect();
+    let polar: Vec<(f64, f64)> = points_m.iter().map(|p| (alpha_of(*p), norm(*p))).collect();
+    // the median radius sizes the bins; a strided sample of ~1000 is enough
+    let mut radii: Vec<f64> = polar.iter().step_by((n_total / 1024).max(1)).map(|q| q.1).collect();
     let r_ref = median(&mut radii);
     if !(r_ref > 2.0 * params.bin_m) {
         return Err(LiningError::NotAroundOrigin { median_radius_m: r_ref });
@@ -341,7 +349,7 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     }
     let coarse = Coarse::new(nodes);
     let mut along: Vec<(f64, P2)> = lining.iter().map(|&(node, p)| (coarse.project(p, node), p)).collect();
-    along.sort_by(|a, b| a.0.total_cmp(&b.0));
+    along.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let (s_of, pts): (Vec<f64>, Vec<P2>) = along.into_iter().unzip();
 
     // segments between holes; a run too short to fit is dropped into the hole
@@ -408,12 +416,7 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
             arc_m: total_m,
         });
     }
-    let mut sum_sq = 0.0;
-    for &(a, b) in &segments {
-        for i in a..b {
-            sum_sq += out.distance_near(pts[i], s_of[i]).powi(2);
-        }
-    }
+    let sum_sq: f64 = segments.iter().flat_map(|&(a, b)| a..b).map(|i| out.distance2_near(pts[i], s_of[i])).sum();
     Ok(LiningCurve { points_m: out.points, rms_m: (sum_sq / n_points as f64).sqrt(), n_points, holes })
 }
 
@@ -600,9 +603,10 @@ impl Coarse {
             let len2 = dx * dx + dy * dy;
             let mut t = if len2 > 0.0 { ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2 } else { 0.0 };
             t = t.clamp(if j == 0 { f64::NEG_INFINITY } else { 0.0 }, if j == last { f64::INFINITY } else { 1.0 });
-            let d = dist(p, [a[0] + t * dx, a[1] + t * dy]);
-            if d < best.0 {
-                best = (d, self.s[j] + t * (self.s[j + 1] - self.s[j]));
+            let (ex, ey) = (p[0] - a[0] - t * dx, p[1] - a[1] - t * dy);
+            let d2 = ex * ex + ey * ey;
+            if d2 < best.0 {
+                best = (d2, self.s[j] + t * (self.s[j + 1] - self.s[j]));
             }
         }
         best.1
@@ -724,12 +728,18 @@ fn solve3(mut m: [[f64; 4]; 3]) -> Option<[f64; 3]> {
     Some(x)
 }
 
+/// Euclidean norm (not `hypot`: its care for overflow costs 3x, and section
+/// coordinates are metres).
+fn norm(v: P2) -> f64 {
+    (v[0] * v[0] + v[1] * v[1]).sqrt()
+}
+
 fn dist(a: P2, b: P2) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    norm([a[0] - b[0], a[1] - b[1]])
 }
 
 fn unit(v: P2) -> Option<P2> {
-    let n = v[0].hypot(v[1]);
+    let n = norm(v);
     (n > 0.0).then(|| [v[0] / n, v[1] / n])
 }
 
@@ -831,23 +841,25 @@ impl Curve {
         arc
     }
 
-    /// Distance of `p` (at coarse arc `s`) to the curve's segments near `s`.
-    fn distance_near(&self, p: P2, s: f64) -> f64 {
+    /// Squared distance of `p` (at coarse arc `s`) to the curve's segments
+    /// near `s`.
+    fn distance2_near(&self, p: P2, s: f64) -> f64 {
         let pts = &self.points;
         let n = pts.len();
         if n < 2 {
-            return pts.first().map_or(f64::INFINITY, |&q| dist(p, q));
+            return pts.first().map_or(f64::INFINITY, |&q| dist(p, q).powi(2));
         }
         let i = self.s.partition_point(|&x| x < s);
         let (lo, hi) = (i.saturating_sub(3).min(n - 2), (i + 3).min(n - 1));
-        (lo..hi).map(|j| segment_distance(p, pts[j], pts[j + 1])).fold(f64::INFINITY, f64::min)
+        (lo..hi).map(|j| segment_distance2(p, pts[j], pts[j + 1])).fold(f64::INFINITY, f64::min)
     }
 }
 
-/// Distance from `p` to the segment `a`-`b`.
-fn segment_distance(p: P2, a: P2, b: P2) -> f64 {
+/// Squared distance from `p` to the segment `a`-`b`.
+fn segment_distance2(p: P2, a: P2, b: P2) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let l2 = dx * dx + dy * dy;
     let t = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    dist(p, [a[0] + t * dx, a[1] + t * dy])
+    let (ex, ey) = (p[0] - a[0] - t * dx, p[1] - a[1] - t * dy);
+    ex * ex + ey * ey
 }

@@ -187,9 +187,16 @@ fn arc_of(points: &[P2]) -> Vec<f64> {
 /// Checks one section and prints its numbers; returns the curve.
 fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
     let (pts, t) = section(f, n, seed);
-    let started = std::time::Instant::now();
     let c = extract_lining(&pts, &LiningParams::default()).unwrap();
-    let elapsed = started.elapsed();
+    // an indication, not an assertion (tests run in parallel): the best of 5
+    let elapsed = (0..5)
+        .map(|_| {
+            let started = std::time::Instant::now();
+            extract_lining(&pts, &LiningParams::default()).unwrap();
+            started.elapsed()
+        })
+        .min()
+        .unwrap();
     let arc = arc_of(&c.points_m);
     let in_hole = |i: usize| c.holes.iter().any(|h| arc[i] > h.0 && arc[i] < h.1);
     // the niche's corners: the lining's edges and the back's edges
@@ -227,7 +234,7 @@ fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
     let n_measured = lining_d.len();
     let (median, p95) = (percentile(&mut lining_d, 0.5), percentile(&mut lining_d, 0.95));
     println!(
-        "{name}: {} points -> {} curve points ({} lining points, rms {:.2} mm, {:.0} us); \
+        "{name}: {} points -> {} curve points ({} lining points, rms {:.2} mm, {:.0} us, best of 5); \
          curve to truth where there is lining ({n_measured} points): median {:.2} mm, p95 {:.2} mm, max {:.2} mm; \
          1.5 m occlusion bridged within {:.2} mm; feet {:.1} / {:.1} mm off; arc {:.3} m (truth {:.3} m); holes {:?}",
         pts.len(),
@@ -344,4 +351,14 @@ fn bad_input_is_an_error() {
     let bad = LiningParams { smooth_m: 0.0, ..LiningParams::default() };
     let e = extract_lining(&pts, &bad).unwrap_err();
     assert!(e.to_string().contains("smooth_m"), "{e}");
+}
+
+#[test]
+fn a_section_without_floor_is_an_error_naming_the_wall() {
+    // a profile cut off at the axis: no floor below either wall
+    let (pts, _) = section(&Features { niche: None, bulge: None }, 4_500, 9);
+    let upper: Vec<P2> = pts.into_iter().filter(|p| p[1] > 0.0).collect();
+    let e = extract_lining(&upper, &LiningParams::default()).unwrap_err();
+    assert!(matches!(e, LiningError::NoFloor { side: "left", .. }), "{e:?}");
+    assert!(e.to_string().contains("left wall"), "{e}");
 }
