@@ -28,7 +28,9 @@
 //! 1. **Polar bins.** Every point gets its angle `alpha`, clockwise from
 //!    straight down about the origin (so left wall, crown and right wall are
 //!    one increasing range and the seam lies under the floor), and its radius.
-//!    The bins are `bin_m` of arc wide at the median radius.
+//!    The bins are `bin_m` of arc wide at the median radius (wider where the
+//!    section is so sparse that a bin would hold fewer than 10 points on
+//!    average).
 //! 2. **The outer surface of each bin**: the outermost radius with at least
 //!    `min_bin_points` points within `surface_band_m` below it; the bin's
 //!    surface radius is their median, its point their centroid. Clutter in front of a lining that is
@@ -61,7 +63,8 @@
 //!    polyline through the bins' surface points (centroids), and ordered by it.
 //! 6. **Smoothing**: every `step_m` of arc, a total-least-squares line through
 //!    the lining points within `smooth_m / 2` of arc on either side (at least
-//!    5 points), and the point of that line nearest the coarse polyline. The
+//!    5 points, and two on either side where there are: widened to the
+//!    nearest), and the point of that line nearest the coarse polyline. The
 //!    noise falls as `1/sqrt(points in the window)`; on a curve of radius R
 //!    the line's bias is `smooth_m^2 / (24 R)` (0.08 mm at 5 m); a sharp
 //!    feature smaller than `smooth_m` (the edge of a niche) is rounded over
@@ -86,6 +89,8 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use thiserror::Error;
 use tunnelrecon_geometry::P2;
 
+/// Points a polar bin holds on average, at least (a sparse section gets wider bins).
+const MEAN_BIN_POINTS: f64 = 10.0;
 /// Fewest points a local line fit uses.
 const MIN_FIT_POINTS: usize = 5;
 /// Bins of the floor next to a wall whose median is the floor's level.
@@ -99,7 +104,8 @@ const STEP_TURN_RAD: f64 = 30.0 * PI / 180.0;
 pub struct LiningParams {
     /// arc between output points (m); default 0.02
     pub step_m: f64,
-    /// arc of one polar bin at the median radius (m); default 0.05
+    /// arc of one polar bin at the median radius (m), widened where the
+    /// section is sparse so that a bin holds 10 points on average; default 0.05
     pub bin_m: f64,
     /// radial thickness of the outer surface in a bin, and the half-width of
     /// the band of points kept around it (m); default 0.02 (about 6 times
@@ -312,7 +318,8 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     if !(r_ref > 2.0 * params.bin_m) {
         return Err(LiningError::NotAroundOrigin { median_radius_m: r_ref });
     }
-    let bins = Bins::new(&polar, ((TAU * r_ref / params.bin_m).ceil() as usize).max(16));
+    let bin_m = params.bin_m.max(MEAN_BIN_POINTS * TAU * r_ref / n_total as f64);
+    let bins = Bins::new(&polar, ((TAU * r_ref / bin_m).ceil() as usize).max(16));
 
     // 2. outer surface, 3. clutter
     let mut buffer = Vec::new();
@@ -507,12 +514,13 @@ fn outer_surface(
 
 /// Clutter hiding the lining: a run of bins at most `max_bins` wide whose
 /// surface lies more than `depth_m` inside the bins on both sides of it
-/// (an empty bin between is allowed). An occluder in front of the lining is
+/// (empty bins between, up to half that width, are allowed). An occluder in front of the lining is
 /// a jump in depth at both its edges; a wall whose radius about the origin
 /// changes smoothly (next to a niche's edge, say) has no second jump.
 fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, depth_m: f64) {
     let valid: Vec<(usize, f64)> = surface.iter().enumerate().filter_map(|(b, q)| q.map(|q| (b, q.r_m))).collect();
-    let near = |a: (usize, f64), b: (usize, f64)| b.0 - a.0 <= 2;
+    // empty bins (sparse data) may lie between an occluder and the lining
+    let near = |a: (usize, f64), b: (usize, f64)| b.0 - a.0 <= max_bins / 2 + 1;
     let mut k = 1;
     while k + 1 < valid.len() {
         let (before, start) = (valid[k - 1], valid[k]);
@@ -632,8 +640,13 @@ fn smooth_segment(pts: &[P2], s: &[f64], coarse: &Coarse, params: &LiningParams)
         .map(|k| {
             let sk = s0 + (s1 - s0) * k as f64 / n as f64;
             let (mut a, mut b) = (s.partition_point(|&x| x < sk - half), s.partition_point(|&x| x <= sk + half));
-            while b - a < MIN_FIT_POINTS.min(s.len()) {
-                // widen to the nearest points in s
+            // at least two points on either side where the run has them (a
+            // line fitted on one side only and extended would tilt with the
+            // noise), and MIN_FIT_POINTS in all: widen to the nearest
+            let mid = s.partition_point(|&x| x < sk);
+            a = a.min(mid.saturating_sub(2));
+            b = b.max((mid + 2).min(s.len()));
+            while b - a < MIN_FIT_POINTS {
                 if a > 0 && (b == s.len() || sk - s[a - 1] < s[b] - sk) {
                     a -= 1;
                 } else {

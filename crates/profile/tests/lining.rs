@@ -4,7 +4,8 @@
 //! 0.5 m deep, side walls along the lining's normal) and an inward bulge
 //! (50 mm over 2 m); 3 mm noise, integer millimetres, two catenary wires at
 //! 5.5 m above the floor, a cable bundle 3 cm inside the right wall hiding the
-//! wall behind it, a 1.5 m occlusion on the left wall; ~4 500 points (one
+//! wall behind it, a lamp 0.3 m wide 12 cm inside the right wall, a 1.5 m
+//! occlusion on the left wall, the density varying 3:1 along the lining; ~4 500 points (one
 //! profile-scanner profile) and ~20 000 (a 0.1 m slab of a dense cloud).
 //! The truth is a 1 mm polyline of the exact shape; distances are brute force.
 
@@ -107,8 +108,9 @@ fn mm(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }
 
-/// A section of about `n` points: lining (uniform along the true polyline),
-/// floor, wires, cable bundle, occlusion; 3 mm noise; integer millimetres.
+/// A section of about `n` points: lining (along the true polyline, its
+/// density varying 3:1 as a scanner's with range and incidence), floor,
+/// wires, cable bundle, lamp, occlusion; 3 mm noise; integer millimetres.
 fn section(f: &Features, n: usize, seed: u64) -> (Vec<P2>, Vec<TruePoint>) {
     let t = truth(f);
     let mut arc = vec![0.0; t.len()];
@@ -120,11 +122,17 @@ fn section(f: &Features, n: usize, seed: u64) -> (Vec<P2>, Vec<TruePoint>) {
     let n_lining = (n as f64 * total / (total + floor_w)) as usize;
     let s_total = t[t.len() - 1].s;
     let cable = (s_total - 4.0, s_total - 3.88);
+    let lamp = (12.0, 12.3);
     let mut rng = Rng::new(seed);
     let noisy = |p: P2, rng: &mut Rng| [mm(rng.gauss(p[0], 0.003)), mm(rng.gauss(p[1], 0.003))];
     let mut pts = Vec::new();
-    for _ in 0..n_lining {
+    let mut drawn = 0;
+    while drawn < n_lining {
         let u = rng.uniform(0.0, total);
+        if rng.next_f64() > 1.0 - 0.66 * (0.5 + 0.5 * (std::f64::consts::TAU * u / 6.5).cos()) {
+            continue;
+        }
+        drawn += 1;
         let i = arc.partition_point(|&a| a < u).clamp(1, t.len() - 1);
         let w = (u - arc[i - 1]) / (arc[i] - arc[i - 1]).max(1e-12);
         let (a, b) = (t[i - 1], t[i]);
@@ -132,11 +140,16 @@ fn section(f: &Features, n: usize, seed: u64) -> (Vec<P2>, Vec<TruePoint>) {
         if a.s > OCCLUSION_M.0 && a.s < OCCLUSION_M.1 {
             continue;
         }
-        if a.s > cable.0 && a.s < cable.1 {
-            // the bundle's face, 3 cm inside the wall, hides the wall
-            let r = p[0].hypot(p[1]);
-            let q = [p[0] * (r - 0.03) / r, p[1] * (r - 0.03) / r];
-            pts.push(noisy(q, &mut rng));
+        // the bundle's face, 3 cm inside the wall, and a lamp's, 12 cm inside,
+        // hide the wall
+        for (from, to, depth) in [(cable.0, cable.1, 0.03), (lamp.0, lamp.1, 0.12)] {
+            if a.s > from && a.s < to {
+                let r = p[0].hypot(p[1]);
+                let q = [p[0] * (r - depth) / r, p[1] * (r - depth) / r];
+                pts.push(noisy(q, &mut rng));
+            }
+        }
+        if (a.s > cable.0 && a.s < cable.1) || (a.s > lamp.0 && a.s < lamp.1) {
             continue;
         }
         pts.push(noisy(p, &mut rng));
@@ -227,6 +240,9 @@ fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
             continue;
         }
         lining_d.push(d);
+        if d > 0.006 {
+            println!("{name}: curve point {i} at arc {:.3} m, base arc {s:.3} m, {:.2} mm off", arc[i], 1e3 * d);
+        }
     }
     let true_arc = arc_of(&t.iter().map(|q| q.p).collect::<Vec<_>>());
     let (true_len, len) = (true_arc[true_arc.len() - 1], arc[arc.len() - 1]);
@@ -254,6 +270,8 @@ fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
     );
     assert!(median <= 0.003, "{name}: median {median}");
     assert!(p95 <= 0.008, "{name}: p95 {p95}");
+    // and nowhere on the cable or the lamp (3 and 12 cm inside)
+    assert!(lining_d[n_measured - 1] <= 0.015, "{name}: max {} m", lining_d[n_measured - 1]);
     assert!(bridge_max <= 0.01, "{name}: the occlusion's bridge is {bridge_max} m off");
     assert!(feet.0 <= 0.05 && feet.1 <= 0.05, "{name}: feet {feet:?} m off");
     assert!((len - true_len).abs() < 0.02 * true_len, "{name}: arc {len} m, truth {true_len} m");
@@ -275,8 +293,12 @@ fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
 #[test]
 fn horseshoe_profile_scanner_and_dense_slab() {
     let plain = Features { niche: None, bulge: None };
-    check("horseshoe, profile scanner", &plain, 4_500, 1);
-    check("horseshoe, dense slab", &plain, 20_000, 2);
+    for seed in [1, 11, 21] {
+        check(&format!("horseshoe, profile scanner, seed {seed}"), &plain, 4_500, seed);
+    }
+    for seed in [2, 12] {
+        check(&format!("horseshoe, dense slab, seed {seed}"), &plain, 20_000, seed);
+    }
 }
 
 #[test]
@@ -284,7 +306,13 @@ fn niche_and_bulge_are_kept() {
     let s_total = horseshoe().last().unwrap().2;
     let niche = (s_total - 2.5, s_total - 1.5);
     let f = Features { niche: Some(niche), bulge: Some((6.0, 8.0)) };
-    for (name, n, seed) in [("niche + bulge, profile scanner", 4_500, 3), ("niche + bulge, dense slab", 20_000, 4)] {
+    for (name, n, seed) in [
+        ("niche + bulge, profile scanner, seed 3", 4_500, 3),
+        ("niche + bulge, profile scanner, seed 13", 4_500, 13),
+        ("niche + bulge, profile scanner, seed 23", 4_500, 23),
+        ("niche + bulge, dense slab, seed 4", 20_000, 4),
+        ("niche + bulge, dense slab, seed 14", 20_000, 14),
+    ] {
         let c = check(name, &f, n, seed);
         // the niche's back and the bulge's deepest point are on the curve
         let base = horseshoe();
