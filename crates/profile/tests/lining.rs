@@ -197,9 +197,13 @@ fn arc_of(points: &[P2]) -> Vec<f64> {
     arc
 }
 
-/// Checks one section and prints its numbers; returns the curve.
-fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
-    let (pts, t) = section(f, n, seed);
+/// Checks one section, its points and truth moved by `shift_m` (so the origin
+/// is elsewhere in the lining), and prints its numbers; returns the curve.
+fn check(name: &str, f: &Features, n: usize, seed: u64, shift_m: P2) -> LiningCurve {
+    let (mut pts, mut t) = section(f, n, seed);
+    let moved = |p: P2| [p[0] + shift_m[0], p[1] + shift_m[1]];
+    pts.iter_mut().for_each(|p| *p = moved(*p));
+    t.iter_mut().for_each(|q| q.p = moved(q.p));
     let c = extract_lining(&pts, &LiningParams::default()).unwrap();
     // an indication, not an assertion (tests run in parallel): the best of 5
     let elapsed = (0..5)
@@ -220,7 +224,7 @@ fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
                 .into_iter()
                 .flat_map(|s| {
                     let (p, nrm, _) = edge(s);
-                    [p, [p[0] + NICHE_DEPTH_M * nrm[0], p[1] + NICHE_DEPTH_M * nrm[1]]]
+                    [moved(p), moved([p[0] + NICHE_DEPTH_M * nrm[0], p[1] + NICHE_DEPTH_M * nrm[1]])]
                 })
                 .collect()
         }
@@ -229,7 +233,7 @@ fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
     let mut lining_d = Vec::new();
     let mut bridge_max: f64 = 0.0;
     for (i, &p) in c.points_m.iter().enumerate() {
-        for w in WIRES_M {
+        for w in WIRES_M.map(moved) {
             assert!(dist(p, w) > 0.1, "{name}: curve point {p:?} on the wire at {w:?}");
         }
         let (d, s) = to_truth(p, &t);
@@ -294,10 +298,10 @@ fn check(name: &str, f: &Features, n: usize, seed: u64) -> LiningCurve {
 fn horseshoe_profile_scanner_and_dense_slab() {
     let plain = Features { niche: None, bulge: None };
     for seed in [1, 11, 21] {
-        check(&format!("horseshoe, profile scanner, seed {seed}"), &plain, 4_500, seed);
+        check(&format!("horseshoe, profile scanner, seed {seed}"), &plain, 4_500, seed, [0.0, 0.0]);
     }
     for seed in [2, 12] {
-        check(&format!("horseshoe, dense slab, seed {seed}"), &plain, 20_000, seed);
+        check(&format!("horseshoe, dense slab, seed {seed}"), &plain, 20_000, seed, [0.0, 0.0]);
     }
 }
 
@@ -313,7 +317,7 @@ fn niche_and_bulge_are_kept() {
         ("niche + bulge, dense slab, seed 4", 20_000, 4),
         ("niche + bulge, dense slab, seed 14", 20_000, 14),
     ] {
-        let c = check(name, &f, n, seed);
+        let c = check(name, &f, n, seed, [0.0, 0.0]);
         // the niche's back and the bulge's deepest point are on the curve
         let base = horseshoe();
         let at = |s: f64, offset: f64| {
@@ -330,6 +334,15 @@ fn niche_and_bulge_are_kept() {
         );
         assert!(nearest(niche_back) < 0.005 && nearest(bulge) < 0.005);
     }
+}
+
+#[test]
+fn origin_off_the_crown_centre() {
+    // the axis as a fit would put it: 0.6 m below and 0.15 m left of the
+    // crown's centre (the section moves up and right by as much), in whole mm
+    let f = Features { niche: Some((16.9, 17.9)), bulge: Some((6.0, 8.0)) };
+    check("niche + bulge, origin moved, profile scanner", &f, 4_500, 31, [0.15, 0.6]);
+    check("niche + bulge, origin moved, dense slab", &f, 20_000, 32, [0.15, 0.6]);
 }
 
 #[test]
