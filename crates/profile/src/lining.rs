@@ -33,8 +33,9 @@
 //!    average).
 //! 2. **The outer surface of each bin**: the outermost radius with at least
 //!    `min_bin_points` points within `surface_band_m` below it; the bin's
-//!    surface radius is their median, its point their centroid. Clutter in front of a lining that is
-//!    seen behind it is never outermost; niches and lay-bys, outward, are kept.
+//!    surface radius is their median, its point their centroid. Clutter in
+//!    front of a lining that is seen behind it is never outermost; niches and
+//!    lay-bys, outward, are kept.
 //! 3. **Clutter that hides the lining** (a cable bundle a few cm off the wall
 //!    hides the wall behind it, so it is the outermost surface there): an
 //!    occluder is a jump in depth at both its edges, so a run of bins at most
@@ -52,11 +53,13 @@
 //!    towards the centre line within `floor_slope_rad` of horizontal for at
 //!    least `floor_run_m` (track bed, road, or a walkway next to the wall; a
 //!    niche's floor or a ledge is shorter, and lining); its level is the
-//!    median height of the surface of that bin and the six after it. The wall's lining points end
-//!    `foot_clearance_m` above that level (so the floor's roughness is not
-//!    taken for wall), and the curve is then extended along the wall's
-//!    tangent (step 7's quadratic fit) down to the floor's level: the foot is
-//!    where the wall meets the floor's level. The floor is not lining.
+//!    median height of the surface of that bin and the six after it. The
+//!    wall's lining points end `foot_clearance_m` above that level (so the
+//!    floor's roughness is not taken for wall), and the curve is then
+//!    extended along the wall's tangent (step 7's quadratic fit) down to the
+//!    floor's level: the foot is where the wall meets the floor's level. The
+//!    floor is not lining; a kerb or a walkway narrower than `floor_run_m`
+//!    is.
 //! 5. **The lining points**: the points of the bins between the two floors,
 //!    within `surface_band_m` of their bin's surface radius, above the
 //!    clearance; each with its arc length `s`, its projection on a coarse
@@ -74,12 +77,21 @@
 //!    edge-on from the axis, so without its own bins). A hole up to
 //!    `max_gap_m` is bridged by a cubic Hermite curve between the samples at
 //!    its edges, with the tangents of a quadratic fit over `bridge_fit_m` of
-//!    lining points at either edge (it follows a circular arc of 5 m radius
-//!    over 1.5 m to a few mm); where the chord turns by more than 30 degrees
+//!    lining points at either edge (over a 1.5 m occlusion of a 5-7 m radius
+//!    wall it stays within 8 mm of the wall on 3 mm noise, the tests' number);
+//!    where the chord turns by more than 30 degrees
 //!    from either tangent (a step: a niche's side wall), by a straight line.
 //!    A longer hole is an error naming its position. Holes are recorded.
 //! 8. **Checks**: at least `min_points` lining points, and holes covering at
 //!    most `1 - min_coverage` of the curve's arc.
+//!
+//! # Limits
+//! - Points beyond the lining that are dense (terrain past a portal, the far
+//!   wall of a cross passage) are outermost, so they are taken for lining, as a
+//!   niche would be.
+//! - An occluder wider than `clutter_width_m` (a vehicle) is taken for lining.
+//! - The curve is a function of the angle about the origin: a part of the
+//!   lining hidden from the origin behind another (an overhang) is bridged.
 //!
 //! Cost: one `atan2` per point, a counting sort into the bins, a sort of the
 //! lining points along the arc and one 2 x 2 line fit per output point:
