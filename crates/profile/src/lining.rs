@@ -40,8 +40,10 @@
 //!    hides the wall behind it, so it is the outermost surface there): an
 //!    occluder is a jump in depth at both its edges, so a run of bins at most
 //!    `clutter_width_m` wide whose surface lies more than `clutter_depth_m`
-//!    inside the bins on both sides of it is dropped and becomes part of a
-//!    hole. So a *lining* feature narrower than `clutter_width_m` that stands
+//!    inside the trend of the lining on either side of it (the line through
+//!    the two bins before it, and through the two after it) is dropped and
+//!    becomes part of a hole. This runs between the floors found in step 4
+//!    (which needs a run longer than any clutter, so it goes first). So a *lining* feature narrower than `clutter_width_m` that stands
 //!    inward by more than `clutter_depth_m` with sharp edges (a rib) is taken
 //!    for clutter and bridged; outward features of any width (niches,
 //!    lay-bys), steps and inward bulges with smooth edges are kept. An
@@ -104,6 +106,9 @@ use tunnelrecon_geometry::P2;
 
 /// Points a polar bin holds on average, at least (a sparse section gets wider bins).
 const MEAN_BIN_POINTS: f64 = 10.0;
+/// The fastest change of a bin's radius along the arc that is a trend of the
+/// lining (m per m): a surface seen at 45 degrees from its normal.
+const MAX_TREND: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// Fewest points a local line fit uses.
 const MIN_FIT_POINTS: usize = 5;
 /// Bins of the floor next to a wall whose median is the floor's level.
@@ -335,18 +340,22 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     let bin_m = params.bin_m.max(MEAN_BIN_POINTS * TAU * r_ref / n_total as f64);
     let bins = Bins::new(&polar, ((TAU * r_ref / bin_m).ceil() as usize).max(16));
 
-    // 2. outer surface, 3. clutter
+    // 2. outer surface
     let mut buffer = Vec::new();
     let mut surface: Vec<Option<Surface>> =
         (0..bins.n).map(|b| outer_surface(points_m, &polar, bins.members(b), &mut buffer, params)).collect();
-    let max_bins = ((params.clutter_width_m / (r_ref * bins.d_alpha)).round() as usize).max(1);
-    drop_clutter(&mut surface, max_bins, params.clutter_depth_m);
 
     // 4. the floor next to each wall
     let no_floor =
         |side| LiningError::NoFloor { side, slope_deg: params.floor_slope_rad.to_degrees(), run_m: params.floor_run_m };
     let left = find_floor(&surface, (0..=bins.of(FRAC_PI_2)).rev(), -1.0, params).ok_or(no_floor("left"))?;
     let right = find_floor(&surface, bins.of(1.5 * PI)..bins.n, 1.0, params).ok_or(no_floor("right"))?;
+    // step 3 between the floors, so that the floor is nobody's neighbour (its
+    // radius about the origin falls fast past a foot); the floor's
+    // detection needs a run longer than any clutter, so it goes first
+    let max_bins = ((params.clutter_width_m / (r_ref * bins.d_alpha)).round() as usize).max(2);
+    let bin_arc_m = r_ref * bins.d_alpha;
+    drop_clutter(&mut surface[left.bin + 1..right.bin], max_bins, bin_arc_m, params.clutter_depth_m);
 
     // 5. lining points (with their bin's node) and the coarse polyline
     let mut lining: Vec<(usize, P2)> = Vec::new();
@@ -527,28 +536,52 @@ fn outer_surface(
 }
 
 /// Clutter hiding the lining: a run of bins at most `max_bins` wide whose
-/// surface lies more than `depth_m` inside the bins on both sides of it
-/// (empty bins between, up to half that width, are allowed). An occluder in front of the lining is
-/// a jump in depth at both its edges; a wall whose radius about the origin
-/// changes smoothly (next to a niche's edge, say) has no second jump.
-fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, depth_m: f64) {
+/// surface lies more than `depth_m` inside the lining's trend on both sides
+/// of it: at its start, below the line through the two bins before it; at
+/// its end, below the line through the two bins after it, the bin after it
+/// back at least halfway up to the trend before it (an occluder in front of
+/// the lining is a jump in depth at both its edges, and the lining goes on
+/// behind it). Trends, not
+/// levels, because a wall's radius about the origin changes by up to a few
+/// cm a bin where the wall is oblique to the radius (near the feet), and a
+/// wall next to a niche's edge is a jump at one edge only; two bins, so that
+/// clutter further on does not bend the trend. A pair whose radius changes
+/// faster than `MAX_TREND` per metre of arc (a surface seen at more than 45
+/// degrees from its normal, or a step) is no trend. Empty bins (sparse data)
+/// up to half `max_bins` may lie between. Without a trend on either side (at
+/// the ends) nothing is dropped.
+fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, bin_arc_m: f64, depth_m: f64) {
     let valid: Vec<(usize, f64)> = surface.iter().enumerate().filter_map(|(b, q)| q.map(|q| (b, q.r_m))).collect();
-    // empty bins (sparse data) may lie between an occluder and the lining
-    let near = |a: (usize, f64), b: (usize, f64)| b.0 - a.0 <= max_bins / 2 + 1;
-    let mut k = 1;
-    while k + 1 < valid.len() {
-        let (before, start) = (valid[k - 1], valid[k]);
+    let near = |i: usize, j: usize| valid[j].0 - valid[i].0 <= max_bins / 2 + 1;
+    // the radius at bin `at` on the line through valid[i] and valid[i + 1],
+    // if they are near and the line is a trend
+    let trend = |i: usize, at: usize| {
+        let (a, b) = (valid[i], valid[i + 1]);
+        let slope = (b.1 - a.1) / (b.0 - a.0) as f64;
+        (near(i, i + 1) && slope.abs() <= MAX_TREND * bin_arc_m).then(|| a.1 + slope * (at as f64 - a.0 as f64))
+    };
+    let below = |i: usize, at: (usize, f64)| trend(i, at.0).is_some_and(|r| r > at.1 + depth_m);
+    let mut k = 2;
+    while k + 2 < valid.len() {
+        let (before, start) = (k - 2, valid[k]);
         let mut end = None;
-        if near(before, start) && before.1 > start.1 + depth_m {
-            let mut top = start.1;
+        if near(k - 1, k) && below(before, start) {
             let mut j = k;
-            while j + 1 < valid.len() && valid[j].0 - start.0 < max_bins && near(valid[j], valid[j + 1]) {
-                top = top.max(valid[j].1);
-                if before.1 <= top + depth_m {
+            while j + 2 < valid.len() && valid[j].0 - start.0 < max_bins && near(j, j + 1) {
+                // an end: a jump up to the trend after the run, which is the
+                // lining's before the run continued (at least halfway back
+                // up to it: a wall below a niche's edge never comes back)
+                let (last, after) = (valid[j], valid[j + 1]);
+                let back_up = match (trend(before, last.0), trend(before, after.0)) {
+                    (Some(at_last), Some(at_after)) => after.1 >= at_after - 0.5 * (at_last - last.1),
+                    _ => false,
+                };
+                if back_up && below(j + 1, last) {
+                    end = Some(j);
                     break;
                 }
-                if valid[j + 1].1 > top + depth_m {
-                    end = Some(j);
+                // the next bin must be below the trend before the run too
+                if !below(before, valid[j + 1]) {
                     break;
                 }
                 j += 1;
@@ -910,7 +943,7 @@ mod tests {
         r[8..11].copy_from_slice(&[4.97, 4.968, 4.971]);
         r[11] = 0.0;
         let mut s = surfaces(&r);
-        drop_clutter(&mut s, 10, 0.01);
+        drop_clutter(&mut s, 10, 0.05, 0.01);
         let expected: Vec<bool> = (0..20).map(|b| !(8..12).contains(&b)).collect();
         assert_eq!(kept(&s), expected);
     }
@@ -923,8 +956,26 @@ mod tests {
         let mut r: Vec<f64> = (0..30).map(|b| 5.18 + 0.004 * b as f64).collect();
         r[..10].iter_mut().for_each(|x| *x = 5.65);
         let mut s = surfaces(&r);
-        drop_clutter(&mut s, 10, 0.01);
+        drop_clutter(&mut s, 10, 0.05, 0.01);
         assert!(s.iter().all(Option::is_some));
+    }
+
+    #[test]
+    fn a_wall_oblique_to_the_radius_below_a_niche_is_not_clutter() {
+        // regression: near a foot the wall's radius rises 2 cm a bin; below a
+        // niche's floor (a radius falling 0.2 m a bin) it is a jump at one
+        // edge only
+        let mut r: Vec<f64> = (0..30).map(|b| 5.0 + 0.02 * b as f64).collect();
+        r[..10].copy_from_slice(&[6.0, 6.0, 6.0, 6.0, 6.0, 6.0, 6.0, 6.0, 5.8, 5.6]);
+        let mut s = surfaces(&r);
+        drop_clutter(&mut s, 10, 0.05, 0.01);
+        assert!(s.iter().all(Option::is_some));
+        // and a cable on that wall is found
+        r[15..18].iter_mut().for_each(|x| *x -= 0.03);
+        let mut s = surfaces(&r);
+        drop_clutter(&mut s, 10, 0.05, 0.01);
+        let expected: Vec<bool> = (0..30).map(|b| !(15..18).contains(&b)).collect();
+        assert_eq!(kept(&s), expected);
     }
 
     #[test]
@@ -932,7 +983,7 @@ mod tests {
         let mut r = vec![5.0; 40];
         r[10..25].iter_mut().for_each(|x| *x = 4.9);
         let mut s = surfaces(&r);
-        drop_clutter(&mut s, 10, 0.01);
+        drop_clutter(&mut s, 10, 0.05, 0.01);
         assert!(s.iter().all(Option::is_some));
     }
 

@@ -346,6 +346,15 @@ fn origin_off_the_crown_centre() {
 }
 
 #[test]
+fn a_niche_near_the_floor_is_lining_not_floor() {
+    // its floor 0.4 m of arc above the right foot, 0.5 m deep (< floor_run_m)
+    let s_total = horseshoe().last().unwrap().2;
+    let f = Features { niche: Some((s_total - 1.4, s_total - 0.4)), bulge: None };
+    check("niche near the floor, profile scanner", &f, 4_500, 41, [0.0, 0.0]);
+    check("niche near the floor, dense slab", &f, 20_000, 42, [0.0, 0.0]);
+}
+
+#[test]
 fn too_few_points_is_an_error_that_says_how_many() {
     let (pts, _) = section(&Features { niche: None, bulge: None }, 4_500, 5);
     let few = &pts[..150]; // lining points, anywhere on the lining
