@@ -558,7 +558,7 @@ fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, bin_arc_m: f64
     let trend = |i: usize, at: usize| {
         let (a, b) = (valid[i], valid[i + 1]);
         let slope = (b.1 - a.1) / (b.0 - a.0) as f64;
-        (near(i, i + 1) && slope.abs() <= MAX_TREND * bin_arc_m).then(|| a.1 + slope * (at as f64 - a.0 as f64))
+        (near(i, i + 1) && slope.abs() <= MAX_TREND * bin_arc_m).then_some(a.1 + slope * (at as f64 - a.0 as f64))
     };
     let below = |i: usize, at: (usize, f64)| trend(i, at.0).is_some_and(|r| r > at.1 + depth_m);
     let mut k = 2;
