@@ -50,18 +50,19 @@
 //!    occluder wider than `clutter_width_m` that hides the lining entirely (a
 //!    vehicle against the wall) is taken for lining: survey without it.
 //! 4. **The floor and the feet.** From each wall's horizontal (alpha = pi/2 on
-//!    the left, 3 pi/2 on the right) downwards, the floor next to that wall is
-//!    the first place below the axis from where the bins' surface runs
-//!    towards the centre line within `floor_slope_rad` of horizontal for at
-//!    least `floor_run_m` (track bed, road, or a walkway next to the wall; a
-//!    niche's floor or a ledge is shorter, and lining); its level is the
-//!    median height of the surface of that bin and the six after it. The
-//!    wall's lining points end `foot_clearance_m` above that level (so the
-//!    floor's roughness is not taken for wall), and the curve is then
-//!    extended along the wall's tangent (step 7's quadratic fit) down to the
-//!    floor's level: the foot is where the wall meets the floor's level. The
-//!    floor is not lining; a kerb or a walkway narrower than `floor_run_m`
-//!    is.
+//!    the left, 3 pi/2 on the right) downwards, the floor candidates are the
+//!    places below the axis from where the bins' surface runs towards the
+//!    centre line within `floor_slope_rad` of horizontal for at least
+//!    `floor_run_m`; each one's level is the median height of its first
+//!    seven bins. The floor next to a wall is its first candidate at most
+//!    `floor_rise_m` above the lowest candidate of both walls (the track bed
+//!    or road): a kerb, a walkway or a bench next to the wall is the floor
+//!    there, and the lining's foot is on it (what the scanner sees); a
+//!    niche's floor higher up is lining. The wall's lining points end
+//!    `foot_clearance_m` above the floor's level (so the floor's roughness is
+//!    not taken for wall), and the curve is then extended along the wall's
+//!    tangent (step 7's quadratic fit) down to the floor's level: the foot is
+//!    where the wall meets the floor's level. The floor is not lining.
 //! 5. **The lining points**: the points of the bins between the two floors,
 //!    within `surface_band_m` of their bin's surface radius, above the
 //!    clearance; each with its arc length `s`, its projection on a coarse
@@ -145,10 +146,12 @@ pub struct LiningParams {
     /// a surface within this angle of horizontal below the axis is floor
     /// (rad); default 30 degrees
     pub floor_slope_rad: f64,
-    /// ... if it runs towards the centre line this far (m); default 0.75:
-    /// a niche's or a ledge's floor shorter than that is lining, a walkway
-    /// wider than that is floor
+    /// ... if it runs towards the centre line this far (m); default 0.3
     pub floor_run_m: f64,
+    /// ... and lies at most this far above the lowest such surface of the
+    /// section (the track bed or road) (m); default 0.5: a kerb, a walkway or
+    /// a bench next to the wall is floor, a niche's floor higher up is lining
+    pub floor_rise_m: f64,
     /// the wall's lining points end this far above the floor (m); default 0.05
     pub foot_clearance_m: f64,
     /// fewest lining points of a section; default 200
@@ -170,7 +173,8 @@ impl Default for LiningParams {
             max_gap_m: 2.0,
             bridge_fit_m: 0.3,
             floor_slope_rad: 30f64.to_radians(),
-            floor_run_m: 0.75,
+            floor_run_m: 0.3,
+            floor_rise_m: 0.5,
             foot_clearance_m: 0.05,
             min_points: 200,
             min_coverage: 0.5,
@@ -191,6 +195,7 @@ impl LiningParams {
             ("bridge_fit_m", self.bridge_fit_m),
             ("foot_clearance_m", self.foot_clearance_m),
             ("floor_run_m", self.floor_run_m),
+            ("floor_rise_m", self.floor_rise_m),
         ];
         for (name, value) in positive {
             if !(value > 0.0 && value.is_finite()) {
@@ -279,7 +284,7 @@ pub enum LiningError {
         max_m: f64,
     },
     /// No floor below a wall, so no foot.
-    #[error("no floor found below the {side} wall (no surface below the axis within {slope_deg:.0} degrees of horizontal over {run_m:.2} m towards the centre line); the section must reach the track bed or road next to both walls")]
+    #[error("no floor found below the {side} wall (no surface below the axis within {slope_deg:.0} degrees of horizontal over {run_m:.2} m towards the centre line, within floor_rise_m of the lowest); the section must reach the track bed or road next to both walls")]
     NoFloor {
         /// "left" or "right"
         side: &'static str,
@@ -348,8 +353,10 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     // 4. the floor next to each wall
     let no_floor =
         |side| LiningError::NoFloor { side, slope_deg: params.floor_slope_rad.to_degrees(), run_m: params.floor_run_m };
-    let left = find_floor(&surface, (0..=bins.of(FRAC_PI_2)).rev(), -1.0, params).ok_or(no_floor("left"))?;
-    let right = find_floor(&surface, bins.of(1.5 * PI)..bins.n, 1.0, params).ok_or(no_floor("right"))?;
+    let left_runs = flat_runs(&surface, (0..=bins.of(FRAC_PI_2)).rev(), -1.0, params);
+    let right_runs = flat_runs(&surface, bins.of(1.5 * PI)..bins.n, 1.0, params);
+    let (left, right) = find_floors(&left_runs, &right_runs, params);
+    let (left, right) = (left.ok_or(no_floor("left"))?, right.ok_or(no_floor("right"))?);
     // step 3 between the floors, so that the floor is nobody's neighbour (its
     // radius about the origin falls fast past a foot); the floor's
     // detection needs a run longer than any clutter, so it goes first
@@ -599,35 +606,48 @@ fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, bin_arc_m: f64
     }
 }
 
-/// The floor next to one wall: the first bin of the walk that starts two
-/// near-horizontal steps below the axis, and the floor's level.
+/// A floor candidate next to one wall: the first bin of a near-horizontal
+/// run below the axis, and its level.
+#[derive(Debug, Clone, Copy)]
 struct Floor {
     bin: usize,
     y_m: f64,
 }
 
-fn find_floor(
+/// The near-horizontal runs below the axis, at least `floor_run_m` towards
+/// the centre line (so facing up), in the order of the walk down one wall.
+fn flat_runs(
     surface: &[Option<Surface>],
     walk: impl Iterator<Item = usize>,
     side_x: f64,
     params: &LiningParams,
-) -> Option<Floor> {
+) -> Vec<Floor> {
     let seen: Vec<(usize, P2)> = walk.filter_map(|b| surface[b].map(|q| (b, q.at_m))).collect();
     let tan = params.floor_slope_rad.tan();
-    // near-horizontal, towards the centre line (so facing up), no hole between
+    // near-horizontal, towards the centre line, no hole between
     let flat = |a: (usize, P2), b: (usize, P2)| {
         let dx = (b.1[0] - a.1[0]) * side_x;
         a.0.abs_diff(b.0) <= 2 && dx < 0.0 && (b.1[1] - a.1[1]).abs() <= tan * dx.abs()
     };
-    let k = (0..seen.len().saturating_sub(1)).find(|&k| {
-        if !(seen[k].1[1] < 0.0) {
-            return false;
-        }
+    let mut runs = Vec::new();
+    let mut k = 0;
+    while k + 1 < seen.len() {
         let run = (k..seen.len() - 1).take_while(|&j| flat(seen[j], seen[j + 1])).count();
-        (seen[k + run].1[0] - seen[k].1[0]).abs() >= params.floor_run_m
-    })?;
-    let mut ys: Vec<f64> = seen[k..(k + FLOOR_LEVEL_BINS).min(seen.len())].iter().map(|q| q.1[1]).collect();
-    Some(Floor { bin: seen[k].0, y_m: median(&mut ys) })
+        if seen[k].1[1] < 0.0 && (seen[k + run].1[0] - seen[k].1[0]).abs() >= params.floor_run_m {
+            let mut ys: Vec<f64> = seen[k..=(k + run).min(k + FLOOR_LEVEL_BINS - 1)].iter().map(|q| q.1[1]).collect();
+            runs.push(Floor { bin: seen[k].0, y_m: median(&mut ys) });
+        }
+        k += run.max(1);
+    }
+    runs
+}
+
+/// The floor next to each wall: the first of its runs within `floor_rise_m`
+/// of the lowest run of both walls (the track bed or road).
+fn find_floors(left: &[Floor], right: &[Floor], params: &LiningParams) -> (Option<Floor>, Option<Floor>) {
+    let lowest = left.iter().chain(right).map(|f| f.y_m).fold(f64::INFINITY, f64::min);
+    let first = |runs: &[Floor]| runs.iter().find(|f| f.y_m <= lowest + params.floor_rise_m).copied();
+    (first(left), first(right))
 }
 
 /// The polyline through the bins' surface points, with its arc length.

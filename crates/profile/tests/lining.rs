@@ -346,12 +346,13 @@ fn origin_off_the_crown_centre() {
 }
 
 #[test]
-fn a_niche_near_the_floor_is_lining_not_floor() {
-    // its floor 0.4 m of arc above the right foot, 0.5 m deep (< floor_run_m)
+fn a_niche_low_on_the_wall_is_lining_not_floor() {
+    // its floor 1 m of arc above the right foot (0.9 m above the floor, more
+    // than floor_rise_m), 0.5 m deep
     let s_total = horseshoe().last().unwrap().2;
-    let f = Features { niche: Some((s_total - 1.4, s_total - 0.4)), bulge: None };
-    check("niche near the floor, profile scanner", &f, 4_500, 41, [0.0, 0.0]);
-    check("niche near the floor, dense slab", &f, 20_000, 42, [0.0, 0.0]);
+    let f = Features { niche: Some((s_total - 2.0, s_total - 1.0)), bulge: None };
+    check("niche low on the wall, profile scanner", &f, 4_500, 41, [0.0, 0.0]);
+    check("niche low on the wall, dense slab", &f, 20_000, 42, [0.0, 0.0]);
 }
 
 #[test]
@@ -411,4 +412,76 @@ fn a_section_without_floor_is_an_error_naming_the_wall() {
     let e = extract_lining(&upper, &LiningParams::default()).unwrap_err();
     assert!(matches!(e, LiningError::NoFloor { side: "left", .. }), "{e:?}");
     assert!(e.to_string().contains("left wall"), "{e}");
+}
+
+#[test]
+fn on_the_twins_mls_horseshoe() {
+    // an independent twin: sim's horseshoe at UTM coordinates, an oblique
+    // azimuth and a slope, its MLS cloud (4 mm noise, road, kerbs, a cable
+    // tray, a sign panel, 0.3 % outliers) in a 0.1 m slab, projected onto
+    // the section plane
+    let t = tunnelrecon_sim::TrueTunnel {
+        origin_world: [350_123.4, 4_800_456.7, 512.3],
+        azimuth_rad: 0.6,
+        slope_rad: 0.01,
+        shape: tunnelrecon_sim::Shape::Horseshoe { crown_radius_m: 5.15, side_radius_m: 6.6, junction_deg: 12.0 },
+        phi_rad: 0.0,
+        drift_m: 0.003,
+        drift_wavelength_m: 37.0,
+        length_m: 30.0,
+        road_y_m: -1.6,
+    };
+    let chainage_m = 3.2; // beside the sign panel (2.5 to 4 m)
+    let mut pts: Vec<P2> = Vec::new();
+    let params = tunnelrecon_sim::MlsParams {
+        from_m: chainage_m - 0.05,
+        to_m: chainage_m + 0.05,
+        seed: 5,
+        ..Default::default()
+    };
+    tunnelrecon_sim::simulate_mls(&t, &params, |chunk, _| -> Result<(), ()> {
+        for i in 0..chunk.x.len() {
+            let [x, _, y] = t.to_section([chunk.x[i], chunk.y[i], chunk.z[i]]);
+            pts.push([x, y]);
+        }
+        Ok(())
+    })
+    .unwrap();
+    let truth: Vec<TruePoint> = (0..31_416)
+        .map(|k| t.lining_point(chainage_m, k as f64 * 2e-4).0)
+        .filter(|p| p[1] >= t.road_y_m)
+        .map(|p| TruePoint { p, s: 0.0 })
+        .collect();
+    let c = extract_lining(&pts, &LiningParams::default()).unwrap();
+    let mut d: Vec<f64> = c.points_m.iter().map(|&p| to_truth(p, &truth).0).collect();
+    // the kerbs (0.6 m wide, 0.15 m high) are the floor next to the walls:
+    // the feet are where the walls meet their tops
+    let kerb_top_m = t.road_y_m + 0.15;
+    let foot = |side: f64| {
+        let q = truth
+            .iter()
+            .filter(|q| q.p[0] * side > 0.0)
+            .min_by(|a, b| (a.p[1] - kerb_top_m).abs().total_cmp(&(b.p[1] - kerb_top_m).abs()))
+            .unwrap();
+        q.p
+    };
+    let feet = (dist(c.points_m[0], foot(-1.0)), dist(c.points_m[c.points_m.len() - 1], foot(1.0)));
+    let n = d.len();
+    let (median, p95, max) = (percentile(&mut d, 0.5), percentile(&mut d, 0.95), percentile(&mut d, 1.0));
+    println!(
+        "twin MLS horseshoe: {} points -> {} curve points ({} lining points, rms {:.2} mm); curve to truth: \
+         median {:.2} mm, p95 {:.2} mm, max {:.2} mm; feet {:.1} / {:.1} mm off; holes {:?}",
+        pts.len(),
+        n,
+        c.n_points,
+        1e3 * c.rms_m,
+        1e3 * median,
+        1e3 * p95,
+        1e3 * max,
+        1e3 * feet.0,
+        1e3 * feet.1,
+        c.holes
+    );
+    assert!(median <= 0.003 && p95 <= 0.008 && max <= 0.015, "{median} {p95} {max}");
+    assert!(feet.0 <= 0.05 && feet.1 <= 0.05, "{feet:?}");
 }
