@@ -92,7 +92,9 @@
 //! - Points beyond the lining that are dense (terrain past a portal, the far
 //!   wall of a cross passage) are outermost, so they are taken for lining, as a
 //!   niche would be.
-//! - An occluder wider than `clutter_width_m` (a vehicle) is taken for lining.
+//! - An occluder wider than `clutter_width_m` (a vehicle), or one standing on
+//!   the floor against the wall (a person, hiding the wall's foot: there is
+//!   no lining after it to judge it against), is taken for lining.
 //! - The curve is a function of the angle about the origin: a part of the
 //!   lining hidden from the origin behind another (an overhang) is bridged.
 //!

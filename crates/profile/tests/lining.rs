@@ -230,6 +230,10 @@ fn check(name: &str, f: &Features, n: usize, seed: u64, shift_m: P2) -> LiningCu
         }
         None => Vec::new(),
     };
+    // the curve's distance to the truth where there is lining: not over the
+    // holes it reports (bridged: the occlusion, the cable and the lamp, a
+    // niche's side walls), and the niche's sharp corners excepted within the
+    // smoothing scale (0.1 m), which rounds them
     let mut lining_d = Vec::new();
     let mut bridge_max: f64 = 0.0;
     for (i, &p) in c.points_m.iter().enumerate() {
