@@ -5,9 +5,11 @@
 //! (50 mm over 2 m); 3 mm noise, integer millimetres, two catenary wires at
 //! 5.5 m above the floor, a cable bundle 3 cm inside the right wall hiding the
 //! wall behind it, a lamp 0.3 m wide 12 cm inside the right wall, a 1.5 m
-//! occlusion on the left wall, the density varying 3:1 along the lining; ~4 500 points (one
-//! profile-scanner profile) and ~20 000 (a 0.1 m slab of a dense cloud).
-//! The truth is a 1 mm polyline of the exact shape; distances are brute force.
+//! occlusion on the left wall, the density varying 3:1 along the lining;
+//! ~4 500 points (one profile-scanner profile) and ~20 000 (a 0.1 m slab of a
+//! dense cloud). The truth is a 1 mm polyline of the exact shape; distances
+//! are brute force. And, independently, a slab of sim's MLS cloud of its
+//! horseshoe twin (road, kerbs, cable tray, sign, outliers).
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -26,8 +28,8 @@ const OCCLUSION_M: (f64, f64) = (2.5, 4.0); // base arc from the left foot
 const NICHE_DEPTH_M: f64 = 0.5;
 const SMOOTH_M: f64 = 0.1;
 
-/// A point of the true lining: position, outward normal, base arc `s` (arc
-/// of the plain horseshoe from the left foot).
+/// A point of the true lining: position and base arc `s` (arc of the plain
+/// horseshoe from the left foot, where the features are placed).
 #[derive(Clone, Copy)]
 struct TruePoint {
     p: P2,
