@@ -43,4 +43,23 @@ pub enum GeometryError {
         /// what is expected
         expected: &'static str,
     },
+    /// A design template element is invalid or does not meet its
+    /// neighbour; `element` counts from 1 in the order of the template (as
+    /// the `[[profile.design.element]]` tables appear in survey.toml).
+    #[error("design template: element {element} ({kind}) {problem}")]
+    DesignElement {
+        /// the element, counted from 1
+        element: usize,
+        /// `line` or `arc`
+        kind: &'static str,
+        /// what is wrong, with the numbers (e.g. "does not meet element 2 (line): gap 12.4 mm")
+        problem: String,
+    },
+    /// A design template as a whole is invalid (no elements, clockwise, the
+    /// design axis outside it, ...).
+    #[error("design template: {problem}")]
+    DesignTemplate {
+        /// what is wrong and how to fix it
+        problem: String,
+    },
 }

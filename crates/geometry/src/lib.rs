@@ -21,10 +21,14 @@
 //! - [`line_fit`]: least-squares 3D line (the tunnel axis through section centres).
 //! - [`profile`]: the [`Profile`] contract (ray cast, distance, one arc
 //!   convention, bounds, the floor range) and [`ProfileModel`], what records store.
+//! - [`design`]: design templates of lines and arcs (horseshoe, 3-/5-centre
+//!   polycentric), their placement on a section and the deviation of a
+//!   measured lining from them (over-/under-break).
 //! - [`stats`]: medians, percentiles, a Gaussian fit.
 //! - [`rng`]: a small seeded generator so results are reproducible byte for byte.
 
 pub mod alignment;
+pub mod design;
 pub mod distance;
 pub mod ellipse;
 mod error;
