@@ -142,6 +142,85 @@ fn a_template_reads_and_writes_as_the_documented_keys() {
     assert!(msg.contains("element 4 (arc) has radius_m = 0"), "{msg}");
 }
 
+/// Winding-number inside test and distance of a dense polygon: the brute-force oracle.
+fn brute_signed_distance(poly: &[P2], p: P2) -> f64 {
+    let mut d = f64::INFINITY;
+    let mut winding = 0i32;
+    for w in poly.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let e = [b[0] - a[0], b[1] - a[1]];
+        let t = (((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1]) / dot(e, e)).clamp(0.0, 1.0);
+        d = d.min(dist(p, [a[0] + t * e[0], a[1] + t * e[1]]));
+        let side = cross(e, [p[0] - a[0], p[1] - a[1]]);
+        if a[1] <= p[1] && b[1] > p[1] && side > 0.0 {
+            winding += 1;
+        } else if a[1] > p[1] && b[1] <= p[1] && side < 0.0 {
+            winding -= 1;
+        }
+    }
+    if winding != 0 {
+        -d
+    } else {
+        d
+    }
+}
+
+#[test]
+fn a_niche_and_a_bulge_match_the_brute_force_oracle() {
+    // a box with a round roof, an outward semicircular niche in the right wall
+    // (counter-clockwise arc, concave corners) and an inward bulge on the left
+    // wall (a clockwise arc)
+    let t = closed(vec![
+        line([3.0, -2.0], [3.0, -0.5]),
+        arc([3.0, 0.0], 0.5, -90.0, 90.0),
+        line([3.0, 0.5], [3.0, 1.0]),
+        arc([0.0, 1.0], 3.0, 0.0, 180.0),
+        line([-3.0, 1.0], [-3.0, 0.4]),
+        arc([-3.0, 0.0], 0.4, 90.0, -90.0),
+        line([-3.0, -0.4], [-3.0, -2.0]),
+        line([-3.0, -2.0], [3.0, -2.0]),
+    ]);
+    let d = DesignProfile::new(t).unwrap().placed([0.4, -0.3], 0.2).unwrap();
+    let turns: Vec<f64> = d.joints().iter().map(|j| j.turn_rad.to_degrees()).collect();
+    let want = [-90.0, -90.0, 0.0, 0.0, 90.0, 90.0, 90.0, 90.0];
+    assert!(turns.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9), "{turns:?}");
+    let per = d.perimeter_m();
+    assert!((per - (1.5 + 0.5 * PI + 0.5 + 3.0 * PI + 0.6 + 0.4 * PI + 1.6 + 6.0)).abs() < 1e-9);
+    assert!((d.area_m2() - (6.0 * 3.0 + 0.5 * PI * 9.0 + 0.5 * PI * 0.25 - 0.5 * PI * 0.16)).abs() < 1e-9);
+    // the oracle's polygon: every piece sampled from end to end (a corner is a vertex)
+    let mut poly: Vec<P2> = d
+        .pieces
+        .iter()
+        .flat_map(|pc| {
+            let m = (pc.len_m / 5e-4).ceil() as usize;
+            (0..m).map(move |k| pc.seg.at(pc.len_m * k as f64 / m as f64).0)
+        })
+        .collect();
+    poly.push(poly[0]);
+    let mut rng = Rng::new(8);
+    let [[xl, xh], [yl, yh]] = d.bounding_box();
+    for _ in 0..400 {
+        let p = [rng.uniform(xl - 1.0, xh + 1.0), rng.uniform(yl - 1.0, yh + 1.0)];
+        let (got, want) = (d.signed_distance_m(p), brute_signed_distance(&poly, p));
+        // the polygon's chords are within r (1 - cos(h / 2r)) = 0.08 um of the arcs
+        assert!((got - want).abs() < 1e-6, "{p:?}: {got} vs {want}");
+        // a cast from inside: on the curve, and inside all the way to the hit (by the
+        // signed distance just checked against the oracle)
+        let inside = [0.4 + rng.uniform(-2.0, 2.0), -0.3 + rng.uniform(-1.0, 1.0)];
+        let dir = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+        let hit = d.cast(inside, dir).unwrap();
+        assert!(d.signed_distance_m(hit.point).abs() < 1e-9 && hit.normal[0] * dir[0] + hit.normal[1] * dir[1] > 0.0);
+        let unit = [dir[0] / dir[0].hypot(dir[1]), dir[1] / dir[0].hypot(dir[1])];
+        let mut r = 0.0;
+        while r < hit.range_m - 1e-3 {
+            assert!(d.signed_distance_m([inside[0] + r * unit[0], inside[1] + r * unit[1]]) < 0.0);
+            r += 1e-3;
+        }
+        let (q, _) = d.point_at_arc(hit.arc_m);
+        assert!(dist(q, hit.point) < 1e-9);
+    }
+}
+
 fn err(t: DesignTemplate) -> String {
     DesignProfile::new(t).unwrap_err().to_string()
 }
@@ -275,12 +354,15 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
     #[test]
     fn polycentric_templates_meet_the_profile_contract(d in template(), s in -80.0..80.0f64, ray in 0.05..3.09f64,
-            f in -0.4..0.4f64, ox in -3.0..3.0f64, oy in -3.0..3.0f64, rot in -0.3..0.3f64) {
+            any_ray in -3.2..3.2f64, f in -0.4..0.4f64, ox in -3.0..3.0f64, oy in -3.0..3.0f64, rot in -0.3..0.3f64) {
         let p = d.placed([ox, oy], rot).unwrap();
         // inside: near the design axis; the ray upward in the template's frame (an open
         // template's chord gives no hit, by design)
         let inside = [ox + f, oy + 0.5 * f];
         prop_assert_eq!(check_profile_contract(&p, inside, s, ray + rot), Ok(()));
+        if p.is_closed() {
+            prop_assert_eq!(check_profile_contract(&p, inside, s, any_ray), Ok(()));
+        }
         // the area is the shoelace of the outline
         let pts = p.outline(4000);
         let shoelace: f64 = pts.windows(2).map(|w| 0.5 * cross(w[0], w[1])).sum();
