@@ -73,8 +73,8 @@
 //! A [`DesignProfile`] carries its placement in the section frame: the
 //! template's frame moved by `offset_m` and turned by `rotation_rad`
 //! (counter-clockwise, about the design axis). The record form
-//! (serde) is the template plus the placement, so a record reads back to the
-//! same bits.
+//! (serde) is the template as given plus the placement, so a record reads
+//! back to the same curve (the derived pieces are rebuilt, not stored).
 
 mod deviation;
 mod place;

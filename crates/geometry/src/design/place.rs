@@ -108,7 +108,7 @@ pub fn place(template: &DesignProfile, points_m: &[P2], params: &PlaceParams) ->
     let xs: Vec<f64> = points_m.iter().map(|p| p[0]).collect();
     let ys: Vec<f64> = points_m.iter().map(|p| p[1]).collect();
     let pct = |v: &[f64], q: f64| stats::percentile(v, q).unwrap_or(0.0);
-    let [[xl, xh], [_, yh]] = template.bounding_box();
+    let [[xl, xh], [yl, yh]] = template.bounding_box();
     let o = template.offset_m();
     let start = [
         o[0] + 0.5 * (pct(&xs, 0.5) + pct(&xs, 99.5)) - 0.5 * (xl + xh),
@@ -116,7 +116,7 @@ pub fn place(template: &DesignProfile, points_m: &[P2], params: &PlaceParams) ->
         template.rotation_rad(),
     ];
     // the lever of a rotation step at the lining, for the step size
-    let reach_m = (xh - xl).max(template.bounding_box()[1][1] - template.bounding_box()[1][0]);
+    let reach_m = (xh - xl).max(yh - yl);
     let mut q = start;
     let mut profile = template.placed_unchecked([q[0], q[1]], q[2]);
     let mut ev = evaluate(&profile, points_m, params.rotation);

@@ -221,6 +221,28 @@ fn a_niche_and_a_bulge_match_the_brute_force_oracle() {
     }
 }
 
+#[test]
+fn a_design_profile_is_one_variant_of_an_internally_tagged_record() {
+    // what `ProfileModel::Design(DesignProfile)` with `#[serde(tag = "model")]` does
+    #[derive(Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(tag = "model", rename_all = "lowercase")]
+    enum Model {
+        Design(DesignProfile),
+    }
+    let m = Model::Design(road_design().placed([0.1, -0.2], 0.0).unwrap());
+    let json = serde_json::to_string(&m).unwrap();
+    assert!(json.starts_with(r#"{"model":"design","closed":true,"element":[{"kind":"arc""#), "{json}");
+    // through serde's buffered content serde_json parses floats to within an ulp or
+    // so (without its float_roundtrip feature), as for the ellipse's records
+    let Model::Design(back) = serde_json::from_str::<Model>(&json).unwrap();
+    let Model::Design(d) = &m;
+    assert!((back.perimeter_m() - d.perimeter_m()).abs() < 1e-12);
+    for k in 0..100 {
+        let s = k as f64 * 0.3;
+        assert!(dist(back.point_at_arc(s).0, d.point_at_arc(s).0) < 1e-12);
+    }
+}
+
 fn err(t: DesignTemplate) -> String {
     DesignProfile::new(t).unwrap_err().to_string()
 }
