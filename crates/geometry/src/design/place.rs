@@ -23,7 +23,10 @@
 //! far inside (cables, catenary, vehicles) and far outside get zero weight,
 //! so they do not pull the design; neither do real over- and under-breaks
 //! deeper than a few scale units, which is what [`super::deviation`] is
-//! then to measure.
+//! then to measure. Shallow ones (within a few scale units, e.g. the long
+//! flanks of a gentle under-break) do count: in the tests, +80 mm and -30 mm
+//! breaks with sharp (0.2 m) ramps move the placement by 0.07 mm, the same
+//! with raised-cosine flanks 1-1.5 m long by 1.2 mm.
 //!
 //! Start: the template's current placement moved so that the centre of the
 //! points' box (0.5 % and 99.5 % percentiles in x) is over the template's,
@@ -38,7 +41,7 @@
 use super::DesignProfile;
 use crate::lsq::{self, Damping};
 use crate::profile::Profile;
-use crate::{stats, GeometryError, P2};
+use crate::{linalg, stats, GeometryError, P2};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of [`place`].
@@ -78,6 +81,11 @@ pub struct Placement {
     pub offset_m: P2,
     /// the template's rotation (rad, counter-clockwise; 0 unless fitted)
     pub rotation_rad: f64,
+    /// standard deviations of `offset_m` (m), from the inliers' rms and the
+    /// placement's normal equations
+    pub std_offset_m: P2,
+    /// standard deviation of `rotation_rad` (rad; 0 when the rotation is not fitted)
+    pub std_rotation_rad: f64,
     /// rms distance of the inliers from the placed lining (m)
     pub rms_m: f64,
     /// the robust residual scale at the end (m)
@@ -95,8 +103,9 @@ pub struct Placement {
 /// Place `template` on `points_m` (section frame, m): see the module docs.
 ///
 /// # Errors
-/// A non-finite point, fewer points or inliers than `min_points`, or a fit
-/// still moving after `max_rounds`.
+/// A non-finite point, fewer points or inliers than `min_points`, a fit
+/// still moving after `max_rounds`, or inliers that do not fix the
+/// placement (e.g. a free rotation of a circular template).
 pub fn place(template: &DesignProfile, points_m: &[P2], params: &PlaceParams) -> Result<Placement, GeometryError> {
     if let Some(i) = points_m.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
         return Err(GeometryError::NonFinite { index: i });
@@ -178,9 +187,23 @@ pub fn place(template: &DesignProfile, points_m: &[P2], params: &PlaceParams) ->
         return Err(GeometryError::TooFewPoints { n: inliers.len(), min });
     }
     let rms_m = (inliers.iter().map(|r| r * r).sum::<f64>() / inliers.len() as f64).sqrt();
+    // standard deviations: rms^2 (J^T J)^-1 over the inliers
+    let hard: Vec<f64> = ev.residuals.iter().map(|r| if r.abs() <= cut { 1.0 } else { 0.0 }).collect();
+    let (jtj, _, _) = normal_equations(&ev, &hard);
+    let std = if params.rotation {
+        linalg::inverse_spd(&jtj).map(|c| [c[0][0].sqrt(), c[1][1].sqrt(), c[2][2].sqrt()])
+    } else {
+        linalg::inverse_spd(&[[jtj[0][0], jtj[0][1]], [jtj[1][0], jtj[1][1]]])
+            .map(|c| [c[0][0].sqrt(), c[1][1].sqrt(), 0.0])
+    }
+    .ok_or_else(|| GeometryError::Degenerate {
+        reason: "the lining points do not fix the design's placement (all on one concentric arc?)".into(),
+    })?;
     Ok(Placement {
         offset_m: [q[0], q[1]],
         rotation_rad: q[2],
+        std_offset_m: [rms_m * std[0], rms_m * std[1]],
+        std_rotation_rad: rms_m * std[2],
         rms_m,
         scale_m: scale,
         n_points: points_m.len(),

@@ -450,7 +450,12 @@ fn placement_recovers_a_known_offset_through_noise_and_clutter() {
         fit.rounds
     );
     assert!(err_m < 0.002, "offset {:?} vs {truth:?}", fit.offset_m);
-    assert_eq!(fit.rotation_rad, 0.0);
+    assert_eq!((fit.rotation_rad, fit.std_rotation_rad), (0.0, 0.0));
+    // the standard deviations: 2 mm of noise over some 3000 points in every direction
+    for a in 0..2 {
+        assert!((fit.offset_m[a] - truth[a]).abs() < 4.0 * fit.std_offset_m[a]);
+        assert!((2e-5..2e-4).contains(&fit.std_offset_m[a]), "{:?}", fit.std_offset_m);
+    }
     assert!((fit.rms_m - 0.002).abs() < 0.0005, "rms {}", fit.rms_m);
     assert!(fit.n_inliers > 2900 && fit.n_inliers < 3000 + n_clutter / 10, "{}", fit.n_inliers);
     assert_eq!(fit.profile, design.placed(fit.offset_m, 0.0).unwrap());
@@ -458,10 +463,13 @@ fn placement_recovers_a_known_offset_through_noise_and_clutter() {
     let turned = section(&design.placed(truth, 0.015).unwrap(), 3000, 0.002, 0.11, |_| 0.0);
     let fit = place(&design, &turned, &PlaceParams { rotation: true, ..PlaceParams::default() }).unwrap();
     eprintln!(
-        "placement with rotation: offset error {:.3} mm, rotation error {:.3} mrad",
+        "placement with rotation: offset error {:.3} mm, rotation error {:.3} mrad (std {:.3} mrad)",
         dist(fit.offset_m, truth) * 1e3,
-        (fit.rotation_rad - 0.015) * 1e3
+        (fit.rotation_rad - 0.015) * 1e3,
+        fit.std_rotation_rad * 1e3
     );
+    assert!((fit.rotation_rad - 0.015).abs() < 4.0 * fit.std_rotation_rad);
+    assert!((0.05e-3..0.2e-3).contains(&fit.std_rotation_rad), "{}", fit.std_rotation_rad);
     // the crown is concentric with the axis, so only the haunches and walls see the
     // rotation: its standard deviation here is 0.1 mrad
     assert!(dist(fit.offset_m, truth) < 0.002 && (fit.rotation_rad - 0.015).abs() < 5e-4, "{fit:?}");
@@ -597,4 +605,10 @@ fn a_design_twin_placed_and_measured_end_to_end() {
     assert!(worst < 0.003, "{worst}");
     assert!((dev.over_break_area_m2 - 0.16).abs() < 0.05 * 0.16, "{}", dev.over_break_area_m2);
     assert!((dev.under_break_area_m2 - 0.09).abs() < 0.05 * 0.09, "{}", dev.under_break_area_m2);
+    // gentle flanks (raised cosines, 1-1.5 m from 0 to half height): the shallow parts
+    // within a few scale units of the design count for the placement and move it
+    let gentle = |s: f64| bump(s, right_wall, 0.08, 2.0) + bump(s, left_haunch, -0.03, 3.0);
+    let fit = place(&design, &section(&placed, 4000, 0.002, 0.1, gentle), &PlaceParams::default()).unwrap();
+    eprintln!("design twin, gentle flanks: placement error {:.3} mm", dist(fit.offset_m, truth) * 1e3);
+    assert!(dist(fit.offset_m, truth) < 0.002, "{:?} vs {truth:?}", fit.offset_m);
 }
