@@ -190,14 +190,20 @@ pub fn place(template: &DesignProfile, points_m: &[P2], params: &PlaceParams) ->
     // standard deviations: rms^2 (J^T J)^-1 over the inliers
     let hard: Vec<f64> = ev.residuals.iter().map(|r| if r.abs() <= cut { 1.0 } else { 0.0 }).collect();
     let (jtj, _, _) = normal_equations(&ev, &hard);
-    let std = if params.rotation {
+    // the rms lever of a rotation at the lining: nil for a template concentric with its axis
+    let rotation_seen = (jtj[2][2] / inliers.len() as f64).sqrt() > 1e-6 * reach_m;
+    let std = if params.rotation && !rotation_seen {
+        None
+    } else if params.rotation {
         linalg::inverse_spd(&jtj).map(|c| [c[0][0].sqrt(), c[1][1].sqrt(), c[2][2].sqrt()])
     } else {
         linalg::inverse_spd(&[[jtj[0][0], jtj[0][1]], [jtj[1][0], jtj[1][1]]])
             .map(|c| [c[0][0].sqrt(), c[1][1].sqrt(), 0.0])
     }
     .ok_or_else(|| GeometryError::Degenerate {
-        reason: "the lining points do not fix the design's placement (all on one concentric arc?)".into(),
+        reason: "the lining points do not fix the design's placement (a free rotation of a template \
+                 concentric with its axis?)"
+            .into(),
     })?;
     Ok(Placement {
         offset_m: [q[0], q[1]],

@@ -473,6 +473,17 @@ fn placement_recovers_a_known_offset_through_noise_and_clutter() {
     // the crown is concentric with the axis, so only the haunches and walls see the
     // rotation: its standard deviation here is 0.1 mrad
     assert!(dist(fit.offset_m, truth) < 0.002 && (fit.rotation_rad - 0.015).abs() < 5e-4, "{fit:?}");
+    // a circular template does not fix its rotation
+    let circle = DesignProfile::new(closed(vec![arc([0.0, 0.0], 5.0, -90.0, 270.0)])).unwrap();
+    let ring: Vec<P2> = (0..500)
+        .map(|k| {
+            let t = k as f64 * 0.01;
+            [truth[0] + 5.0 * t.cos(), truth[1] + 5.0 * t.sin()]
+        })
+        .collect();
+    let free = place(&circle, &ring, &PlaceParams { rotation: true, ..PlaceParams::default() });
+    assert!(matches!(free, Err(GeometryError::Degenerate { .. })), "{free:?}");
+    assert!(place(&circle, &ring, &PlaceParams::default()).is_ok());
     // bad input
     assert_eq!(
         place(&design, &pts[..5], &PlaceParams::default()).unwrap_err(),
