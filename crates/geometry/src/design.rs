@@ -270,10 +270,7 @@ impl DesignProfile {
         for i in 1..n {
             let gap = dist(segs[i - 1].end(), segs[i].start());
             if gap > MEET_TOLERANCE_M {
-                return Err(named(
-                    i,
-                    format!("does not meet element {i} ({}): gap {:.1} mm", els[i - 1].kind(), gap * 1e3),
-                ));
+                return Err(named(i, format!("does not meet element {i} ({}): gap {} mm", els[i - 1].kind(), mm(gap))));
             }
         }
         let closing_gap = dist(segs[n - 1].end(), segs[0].start());
@@ -281,10 +278,10 @@ impl DesignProfile {
             return Err(named(
                 n - 1,
                 format!(
-                    "does not meet element 1 ({}): gap {:.1} mm (a closed template ends where it starts; \
+                    "does not meet element 1 ({}): gap {} mm (a closed template ends where it starts; \
                      set closed = false for a lining without invert)",
                     els[0].kind(),
-                    closing_gap * 1e3
+                    mm(closing_gap)
                 ),
             ));
         }
@@ -849,6 +846,16 @@ impl Seg {
                 0.5 * (r * c[0] * (t1.sin() - t0.sin()) - r * c[1] * (t1.cos() - t0.cos()) + r * r * sweep)
             }
         }
+    }
+}
+
+/// A gap in millimetres for a message: one decimal, two below 1 mm (so that
+/// a gap just above the 0.1 mm tolerance does not read as 0.1).
+fn mm(gap_m: f64) -> String {
+    if gap_m < 1e-3 {
+        format!("{:.2}", gap_m * 1e3)
+    } else {
+        format!("{:.1}", gap_m * 1e3)
     }
 }
 

@@ -271,6 +271,9 @@ fn bad_templates_give_named_errors() {
     let msg = err(closed(open_end.clone()));
     assert!(msg.contains("element 4 (line) does not meet element 1 (line): gap 10.0 mm"), "{msg}");
     assert!(msg.contains("set closed = false"), "{msg}");
+    let mut just_off = good.clone();
+    just_off[3] = line([-3.0, -2.0], [2.99988, -2.0]);
+    assert!(err(closed(just_off)).contains("gap 0.12 mm"));
     // the same chain declared open is an open lining (closed by its chord)
     let open = DesignProfile::new(DesignTemplate { closed: false, element: good[..3].to_vec() }).unwrap();
     assert!(!open.is_closed() && (open.perimeter_m() - (12.0 + 3.0 * PI)).abs() < 1e-9);
