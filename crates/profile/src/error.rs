@@ -43,6 +43,29 @@ pub enum ProfileError {
         /// why
         reason: String,
     },
+    /// A cloud file stores its coordinates too coarsely to fit a lining
+    /// (single precision at map magnitudes; see the `precision` module).
+    #[error("{file}: the {axis} coordinates step by {step_mm:.1} mm (values up to {magnitude_m:.0} m): they are stored in single precision, too coarse to fit a lining (steps above 10 mm are refused); re-export in double precision or with a local offset")]
+    Precision {
+        /// the file
+        file: String,
+        /// the axis (`'x'`, `'y'` or `'z'`)
+        axis: char,
+        /// the smallest step between its values (mm)
+        step_mm: f64,
+        /// the largest magnitude of its values (m)
+        magnitude_m: f64,
+    },
+    /// No section of the blocks fitted could be fitted.
+    #[error("no usable section in {blocks} ({n_sections} sections tried); the first failure: {first}")]
+    NoUsableSection {
+        /// the blocks (`block 0`, `blocks 0..=3`)
+        blocks: String,
+        /// sections tried
+        n_sections: usize,
+        /// the first section's failure
+        first: Box<ProfileError>,
+    },
     /// A parameter is out of range.
     #[error("invalid profile parameter {name} = {value}: {expected}")]
     Parameter {

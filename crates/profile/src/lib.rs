@@ -14,18 +14,37 @@
 //!    `sections_per_block` sections at `j * 0.95 L / (n-1)` (0, 3.8, ...,
 //!    19.0 m for L = 20 m and n = 6, as the paper).
 //! 4. A streaming pass cuts the slices (`slice_width_m` thick) and each is
-//!    fitted with [`tunnelrecon_geometry::robust::fit`].
+//!    fitted by the section fitter ([`fit::RobustEllipse`]:
+//!    [`tunnelrecon_geometry::robust::fit`]). A slice that is empty or far
+//!    too sparse (a profile-scanner cloud between two profiles) moves to the
+//!    nearest data (see [`FailedSection`] and `SectionFit::nominal_chainage_m`).
+//!    A section that cannot be fitted is recorded in
+//!    `ProfileResult::failed_sections` and left out; a block with no usable
+//!    section in `failed_blocks` (an error only where an image needs it,
+//!    which the later stages decide). Only a cloud with no usable section at
+//!    all is an error.
 //! 5. The axis of each block becomes the least-squares line through its
 //!    section centres (the whole tunnel's through all of them); steps 3-5
 //!    repeat until the axes stop moving, so axis and sections agree.
+//!
+//! The first pass of a [`FileSource`] also checks each file's coordinate
+//! resolution ([`precision`]): single precision at map magnitudes is one
+//! clear error, before any fit.
 
+mod axis;
 mod error;
+pub mod fit;
 mod pipeline;
+pub mod precision;
+mod section;
+mod slices;
 mod source;
 mod summary;
 
 pub use error::ProfileError;
-pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress, SectionFit, SectionPoints};
+pub use fit::SectionFitter;
+pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress};
+pub use section::{FailedBlock, FailedSection, SectionFit, SectionPoints, SectionStd};
 pub use source::{FileSource, MemorySource, PointSource, DEFAULT_CACHE_POINTS};
 pub use summary::{
     lining_floor_y_m, BlockSummary, Continuity, DistributionFit, FrameJson, MeanEllipse, ParamsJson, ProfileResult,

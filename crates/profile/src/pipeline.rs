@@ -1,12 +1,16 @@
+//! The profile stage's driver: the axis/section iteration of the crate docs.
+
+use crate::axis::{axis_shift_m, first_axis, orient, project_on_line, rebase, spread_along, sub3};
+use crate::section::{fit_slice, FailedBlock, FailedSection, SectionFit};
+use crate::slices::{band_margins, cut_bands, plan_slices, search_radius_m, Band};
 use crate::summary::{summarize, ProfileResult};
 use crate::{PointSource, ProfileError};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::time::Instant;
 use tunnelrecon_geometry::line_fit::fit_line;
-use tunnelrecon_geometry::robust::{self, RobustParams};
-use tunnelrecon_geometry::v3::{dot, sub};
-use tunnelrecon_geometry::{BlockFrame, Ellipse, GeometryError, P2, P3};
+use tunnelrecon_geometry::robust::RobustParams;
+use tunnelrecon_geometry::{BlockFrame, P3};
 
 /// `[axis] start` and `end` of survey.toml: chainage 0 at `start`, the axis
 /// pointing from `start` to `end`.
@@ -88,158 +92,6 @@ pub enum Progress {
     },
 }
 
-/// Points of a section kept for figures.
-#[derive(Debug, Clone, Default)]
-pub struct SectionPoints {
-    /// section coordinates of a subsample of the slice
-    pub xy: Vec<P2>,
-    /// whether each kept point is lining (an inlier)
-    pub inlier: Vec<bool>,
-    /// signed residuals of all inliers (m), for histograms
-    pub inlier_residuals_m: Vec<f64>,
-}
-
-/// One fitted cross-section (the paper's Table 1 row, and more).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct SectionFit {
-    /// block index
-    pub block: usize,
-    /// section index within the block
-    pub section: usize,
-    /// nominal chainage (m)
-    pub chainage_m: f64,
-    /// slice start (m)
-    pub slice_from_m: f64,
-    /// slice end (m)
-    pub slice_to_m: f64,
-    /// semi-axis within 45 degrees of horizontal (m)
-    pub a_m: f64,
-    /// the other semi-axis (m)
-    pub b_m: f64,
-    /// rotation, (-pi/4, pi/4] (rad)
-    pub phi_rad: f64,
-    /// centre x in the block frame (m)
-    pub x0_m: f64,
-    /// centre y in the block frame (m)
-    pub y0_m: f64,
-    /// rms orthogonal distance of the inliers (m)
-    pub rms_m: f64,
-    /// mean squared orthogonal distance of the inliers (m^2)
-    pub mse_m2: f64,
-    /// the paper's radial error (percent)
-    pub radial_error_pct: f64,
-    /// points in the slice
-    pub n_points: usize,
-    /// lining points (inliers)
-    pub n_inliers: usize,
-    /// centre in world coordinates
-    pub center_world: P3,
-    /// standard deviations of a, b, phi, x0, y0
-    pub std: SectionStd,
-    /// robust residual scale (m)
-    pub scale_m: f64,
-    /// points for figures
-    #[serde(skip)]
-    pub points: SectionPoints,
-}
-
-/// Standard deviations of a section's parameters.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub struct SectionStd {
-    /// of a (m)
-    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
-    pub a_m: f64,
-    /// of b (m)
-    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
-    pub b_m: f64,
-    /// of phi (rad)
-    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
-    pub phi_rad: f64,
-    /// of x0 (m)
-    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
-    pub x0_m: f64,
-    /// of y0 (m)
-    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null")]
-    pub y0_m: f64,
-}
-
-impl SectionFit {
-    /// The fitted ellipse.
-    pub fn ellipse(&self) -> Ellipse {
-        Ellipse { x0_m: self.x0_m, y0_m: self.y0_m, a_m: self.a_m, b_m: self.b_m, phi_rad: self.phi_rad }
-    }
-}
-
-/// A planned slice.
-#[derive(Debug, Clone, Copy)]
-struct Slice {
-    block: usize,
-    section: usize,
-    chainage_m: f64,
-    from_m: f64,
-    to_m: f64,
-}
-
-/// Points near one slice, cached between iterations: f32 offsets from a
-/// world reference point (2 um resolution over the band).
-struct Band {
-    reference: P3,
-    offsets: Vec<[f32; 3]>,
-}
-
-fn plan_slices(length_m: f64, p: &ProfileParams) -> (usize, Vec<Slice>) {
-    let l = p.block_length_m;
-    let w = p.slice_width_m;
-    let n_blocks = (((length_m - 0.05 * l) / l).ceil() as usize).max(1);
-    let mut slices = Vec::new();
-    for k in 0..n_blocks {
-        if p.only_block.is_some_and(|b| b != k) {
-            continue;
-        }
-        let start = k as f64 * l;
-        let end = ((k + 1) as f64 * l).min(length_m.max(start + w));
-        for j in 0..p.sections_per_block {
-            let off = if p.sections_per_block == 1 {
-                0.5 * l
-            } else {
-                j as f64 * 0.95 * l / (p.sections_per_block - 1) as f64
-            };
-            let c = start + off;
-            if c > end {
-                continue;
-            }
-            let (mut lo, mut hi) = (c - 0.5 * w, c + 0.5 * w);
-            if lo < start {
-                lo = start;
-                hi = start + w;
-            }
-            if hi > end {
-                hi = end;
-                lo = end - w;
-            }
-            slices.push(Slice { block: k, section: j, chainage_m: c, from_m: lo, to_m: hi });
-        }
-    }
-    (n_blocks, slices)
-}
-
-fn orient(dir: P3, like: P3) -> P3 {
-    if dot(dir, like) < 0.0 {
-        [-dir[0], -dir[1], -dir[2]]
-    } else {
-        dir
-    }
-}
-
-/// East-positive (north if exactly north-south) orientation of a first axis.
-fn east_positive(d: P3) -> P3 {
-    if d[0] < -1e-12 || (d[0].abs() <= 1e-12 && d[1] < 0.0) {
-        [-d[0], -d[1], -d[2]]
-    } else {
-        d
-    }
-}
-
 /// Fit the profiles of a tunnel cloud (see the crate docs for the steps).
 ///
 /// # Errors
@@ -302,6 +154,7 @@ pub fn fit_profiles(
     let mut band_frame: Option<BlockFrame> = None;
     let mut block_frames: Vec<BlockFrame> = Vec::new();
     let mut fits: Vec<SectionFit> = Vec::new();
+    let mut failed: Vec<FailedSection> = Vec::new();
     let mut n_blocks = 0;
     let mut iterations = 0;
     let mut passes = 1;
@@ -355,7 +208,10 @@ pub fn fit_profiles(
         if need_pass {
             passes += 1;
             let t = Instant::now();
-            bands = cut_bands(src, &global, &slices, params.band_margin_m, passes, hint, progress)?;
+            let mut sub_chainages: Vec<f64> = sub.iter().map(|&p| global.chainage(p)).collect();
+            sub_chainages.sort_by(f64::total_cmp);
+            let margins = band_margins(&slices, &sub_chainages, params.band_margin_m, search_radius_m(params));
+            bands = cut_bands(src, &global, &slices, &margins, passes, hint, progress)?;
             decode_s += t.elapsed().as_secs_f64();
             band_frame = Some(global);
         }
@@ -368,16 +224,42 @@ pub fn fit_profiles(
             .map(|(s, band)| fit_slice(s, band, &block_frames[s.block], params))
             .collect();
         fit_s += t.elapsed().as_secs_f64();
-        // The first axis is a guess: a slice at a block end may then cut the
-        // lining obliquely and see only part of it. The first round takes
-        // the axis from the sections that fit; later rounds need them all.
-        let first_error = results.iter().position(|r| r.is_err());
-        if iteration > 1 || results.iter().filter(|r| r.is_ok()).count() < 2 {
-            fits = results.into_iter().collect::<Result<Vec<_>, _>>()?;
-        } else {
-            fits = results.into_iter().filter_map(Result::ok).collect();
+        // A section that cannot be fitted is recorded and left out (the
+        // first axis is a guess: a slice at a block end may then cut the
+        // lining obliquely and fail in the first round only).
+        let mut errors = Vec::new();
+        fits = Vec::with_capacity(results.len());
+        for (s, r) in slices.iter().zip(results) {
+            match r {
+                Ok(f) => fits.push(f),
+                Err(e) => errors.push((s, e)),
+            }
         }
-        let partial = first_error.is_some();
+        if fits.is_empty() {
+            let n_sections = errors.len();
+            let blocks = match params.only_block {
+                Some(b) => format!("block {b}"),
+                None if n_blocks == 1 => "block 0".to_string(),
+                None => format!("blocks 0..={}", n_blocks - 1),
+            };
+            let first = errors
+                .into_iter()
+                .next()
+                .map(|(_, e)| Box::new(e))
+                .ok_or_else(|| ProfileError::Axis { reason: "the cloud holds no section to fit".into() })?;
+            return Err(ProfileError::NoUsableSection { blocks, n_sections, first });
+        }
+        let previous = std::mem::take(&mut failed);
+        failed = errors
+            .iter()
+            .map(|(s, e)| FailedSection {
+                block: s.block,
+                section: s.section,
+                chainage_m: s.chainage_m,
+                reason: e.to_string(),
+            })
+            .collect();
+        let stable = failed.is_empty() || failed == previous;
 
         // new axes through the section centres
         let centres: Vec<P3> = fits.iter().map(|f| f.center_world).collect();
@@ -425,17 +307,23 @@ pub fn fit_profiles(
             );
         }
         progress(Progress::Fitted { iteration, axis_moved_m: moved });
-        if moved < params.axis_tolerance_m && iteration >= 2 && !partial {
+        if moved < params.axis_tolerance_m && iteration >= 2 && stable {
             break;
         }
-        if iteration == params.max_axis_iterations && partial {
-            // the last round must fit every section: one more try with the final axes
-            return Err(ProfileError::Axis { reason: "sections still fail after the axis iterations".into() });
-        }
+    }
+    for f in &failed {
+        tracing::warn!("profile: section left out: {}", f.reason);
+    }
+    let failed_blocks = failed_blocks(&failed, &fits, n_blocks, length_m, params);
+    for b in &failed_blocks {
+        tracing::warn!("profile: block {} has no usable section", b.block);
     }
     let total_s = t_start.elapsed().as_secs_f64();
     Ok(summarize(
         fits,
+        failed,
+        failed_blocks,
+        src.warnings().to_vec(),
         block_frames,
         global,
         n_blocks,
@@ -464,187 +352,25 @@ fn check_params(p: &ProfileParams) -> Result<(), ProfileError> {
     Ok(())
 }
 
-fn sub3(a: P3, b: P3) -> P3 {
-    sub(a, b)
-}
-
-fn project_on_line(p: P3, point: P3, d: P3) -> P3 {
-    let t = dot(sub(p, point), d);
-    [point[0] + t * d[0], point[1] + t * d[1], point[2] + t * d[2]]
-}
-
-fn spread_along(points: &[P3], d: P3) -> f64 {
-    let cs: Vec<f64> = points.iter().map(|p| dot(sub(*p, points[0]), d)).collect();
-    cs.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - cs.iter().cloned().fold(f64::INFINITY, f64::min)
-}
-
-/// Move a frame's origin to the lowest chainage of the subsample, chainage 0 there.
-fn rebase(f: &BlockFrame, sub: &[P3]) -> BlockFrame {
-    let cmin = sub.iter().map(|&p| f.chainage(p)).fold(f64::INFINITY, f64::min);
-    let mut g = f.with_origin_at(cmin);
-    g.chainage_at_origin_m = 0.0;
-    g
-}
-
-/// Largest displacement between two frames' section coordinates of points
-/// within `radius` of the axis over `length` (m).
-fn axis_shift_m(a: &BlockFrame, b: &BlockFrame, radius: f64, length: f64) -> f64 {
-    let mut worst = 0.0f64;
-    for c in [0.0, length] {
-        for (x, y) in [(0.0, 0.0), (radius, 0.0), (-radius, 0.0), (0.0, radius), (0.0, -radius)] {
-            let w = a.world_from_block([x, a.chainage_at_origin_m + c, y]);
-            let l = b.block_from_world(w);
-            let back = a.block_from_world(w);
-            worst = worst.max((l[0] - back[0]).abs()).max((l[2] - back[2]).abs()).max((l[1] - back[1]).abs());
-        }
-    }
-    worst
-}
-
-/// The first axis guess: the principal direction of the cloud in 3D when
-/// the cloud is clearly elongated (it then carries the slope), else the
-/// principal horizontal direction.
-fn first_axis(sub: &[P3]) -> Result<(P3, P3), ProfileError> {
-    if let Ok(line) = fit_line(sub) {
-        if line.eigenvalues[0] > 2.0 * line.eigenvalues[1] && line.direction[2].abs() < 0.5 {
-            return Ok((line.point, east_positive(line.direction)));
-        }
-    }
-    horizontal_principal(sub)
-}
-
-fn horizontal_principal(sub: &[P3]) -> Result<(P3, P3), ProfileError> {
-    let o = sub[0];
-    let n = sub.len() as f64;
-    let (mut mx, mut my, mut mz) = (0.0, 0.0, 0.0);
-    for p in sub {
-        mx += p[0] - o[0];
-        my += p[1] - o[1];
-        mz += p[2] - o[2];
-    }
-    mx /= n;
-    my /= n;
-    mz /= n;
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in sub {
-        let (dx, dy) = (p[0] - o[0] - mx, p[1] - o[1] - my);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
-    let ang = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-    let lmax = 0.5 * (sxx + syy) + (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt();
-    let lmin = sxx + syy - lmax;
-    if !(lmax > 1.2 * lmin) {
-        return Err(ProfileError::Axis {
-            reason: "the cloud is not elongated horizontally (a block shorter than the tunnel is wide?); give [axis] start and end in survey.toml".into(),
-        });
-    }
-    let d = east_positive([ang.cos(), ang.sin(), 0.0]);
-    Ok(([o[0] + mx, o[1] + my, o[2] + mz], d))
-}
-
-fn cut_bands(
-    src: &mut dyn PointSource,
-    global: &BlockFrame,
-    slices: &[Slice],
-    margin: f64,
-    pass: usize,
-    total: Option<u64>,
-    progress: &dyn Fn(Progress),
-) -> Result<Vec<Band>, ProfileError> {
-    let mut bands: Vec<Band> = slices
-        .iter()
-        .map(|s| Band {
-            reference: global.world_from_block([0.0, 0.5 * (s.from_m + s.to_m), 0.0]),
-            offsets: Vec::new(),
+/// The blocks (of those fitted) without a usable section, with the first
+/// failed section's message.
+fn failed_blocks(
+    failed: &[FailedSection],
+    fits: &[SectionFit],
+    n_blocks: usize,
+    length_m: f64,
+    params: &ProfileParams,
+) -> Vec<FailedBlock> {
+    (0..n_blocks)
+        .filter(|k| params.only_block.is_none_or(|b| b == *k) && !fits.iter().any(|f| f.block == *k))
+        .filter_map(|k| {
+            let first = failed.iter().find(|f| f.block == k)?;
+            Some(FailedBlock {
+                block: k,
+                chainage_start_m: k as f64 * params.block_length_m,
+                chainage_end_m: ((k + 1) as f64 * params.block_length_m).min(length_m),
+                reason: first.reason.clone(),
+            })
         })
-        .collect();
-    // slices are in chainage order; binary search by band start
-    let lo: Vec<f64> = slices.iter().map(|s| s.from_m - margin).collect();
-    let max_w = slices.iter().map(|s| s.to_m - s.from_m).fold(0.0, f64::max) + 2.0 * margin;
-    let mut seen = 0u64;
-    src.pass(&mut |c| {
-        for i in 0..c.len() {
-            let p = c.point(i);
-            let ch = global.chainage(p);
-            let first = lo.partition_point(|&l| l < ch - max_w);
-            for (k, s) in slices.iter().enumerate().skip(first) {
-                if s.from_m - margin > ch {
-                    break;
-                }
-                if ch <= s.to_m + margin {
-                    let r = bands[k].reference;
-                    bands[k].offsets.push([(p[0] - r[0]) as f32, (p[1] - r[1]) as f32, (p[2] - r[2]) as f32]);
-                }
-            }
-        }
-        seen += c.len() as u64;
-        progress(Progress::Reading { pass, points: seen, total });
-        Ok(())
-    })?;
-    Ok(bands)
-}
-
-fn fit_slice(s: &Slice, band: &Band, frame: &BlockFrame, params: &ProfileParams) -> Result<SectionFit, ProfileError> {
-    let r = band.reference;
-    let mut xy: Vec<P2> = Vec::with_capacity(band.offsets.len() / 4);
-    for o in &band.offsets {
-        let w = [r[0] + o[0] as f64, r[1] + o[1] as f64, r[2] + o[2] as f64];
-        let l = frame.block_from_world(w);
-        if l[1] >= s.from_m && l[1] < s.to_m {
-            xy.push([l[0], l[2]]);
-        }
-    }
-    let min = params.robust.min_inliers.max(6);
-    if xy.len() < min {
-        return Err(ProfileError::EmptySlice {
-            block: s.block,
-            section: s.section,
-            chainage_m: s.chainage_m,
-            n_points: xy.len(),
-            min,
-        });
-    }
-    let fit = robust::fit(&xy, &params.robust).map_err(|source| match source {
-        GeometryError::TooFewPoints { n, min } => {
-            ProfileError::EmptySlice { block: s.block, section: s.section, chainage_m: s.chainage_m, n_points: n, min }
-        }
-        source => ProfileError::Fit {
-            block: s.block,
-            section: s.section,
-            chainage_m: s.chainage_m,
-            n_points: xy.len(),
-            source,
-        },
-    })?;
-    let e = fit.ellipse;
-    let c_mid = 0.5 * (s.from_m + s.to_m);
-    let stride = (xy.len() / params.plot_points.max(1)).max(1);
-    let points = SectionPoints {
-        xy: xy.iter().step_by(stride).copied().collect(),
-        inlier: fit.inlier.iter().step_by(stride).copied().collect(),
-        inlier_residuals_m: fit.residuals_m.iter().zip(&fit.inlier).filter(|(_, &k)| k).map(|(r, _)| *r).collect(),
-    };
-    Ok(SectionFit {
-        block: s.block,
-        section: s.section,
-        chainage_m: s.chainage_m,
-        slice_from_m: s.from_m,
-        slice_to_m: s.to_m,
-        a_m: e.a_m,
-        b_m: e.b_m,
-        phi_rad: e.phi_rad,
-        x0_m: e.x0_m,
-        y0_m: e.y0_m,
-        rms_m: fit.rms_m,
-        mse_m2: fit.mse_m2,
-        radial_error_pct: fit.radial_error_pct,
-        n_points: fit.n_points,
-        n_inliers: fit.n_inliers,
-        center_world: frame.world_from_block([e.x0_m, c_mid, e.y0_m]),
-        std: SectionStd { x0_m: fit.std[0], y0_m: fit.std[1], a_m: fit.std[2], b_m: fit.std[3], phi_rad: fit.std[4] },
-        scale_m: fit.scale_m,
-        points,
-    })
+        .collect()
 }

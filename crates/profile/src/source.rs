@@ -1,5 +1,6 @@
+use crate::precision::{check_sample, SAMPLE_POINTS};
 use crate::ProfileError;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use tunnelrecon_cloud::{open, PointChunk, DEFAULT_CHUNK};
 
 /// A cloud that can be streamed more than once (the profile stage makes a
@@ -12,6 +13,11 @@ pub trait PointSource {
     /// # Errors
     /// Read errors, or what `f` returns.
     fn pass(&mut self, f: &mut dyn FnMut(&PointChunk) -> Result<(), ProfileError>) -> Result<(), ProfileError>;
+    /// Warnings about the data found while reading (e.g. a coarse
+    /// coordinate resolution, see the `precision` module), each naming its file.
+    fn warnings(&self) -> &[String] {
+        &[]
+    }
 }
 
 /// Points already in memory.
@@ -29,11 +35,16 @@ impl PointSource for MemorySource {
 /// One or more cloud files. A cloud of at most `cache_points` points is
 /// kept in memory after the first pass (decoding LAZ costs more than the
 /// fit); a bigger one is decoded again for each pass, in bounded memory.
+/// The first pass checks each file's coordinate resolution on its first
+/// points ([`crate::precision`]): too coarse is an error before anything is
+/// fitted, coarse a warning.
 pub struct FileSource {
     files: Vec<PathBuf>,
     total: Option<u64>,
     cache_points: u64,
     cache: Option<Vec<PointChunk>>,
+    checked: bool,
+    warnings: Vec<String>,
 }
 
 /// Default in-memory limit of [`FileSource`]: 20 million points (~520 MB).
@@ -53,7 +64,14 @@ impl FileSource {
                 _ => None,
             };
         }
-        Ok(FileSource { files, total, cache_points: DEFAULT_CACHE_POINTS, cache: None })
+        Ok(FileSource {
+            files,
+            total,
+            cache_points: DEFAULT_CACHE_POINTS,
+            cache: None,
+            checked: false,
+            warnings: Vec::new(),
+        })
     }
 
     /// Change the in-memory limit (0: always stream from the files).
@@ -79,16 +97,41 @@ impl PointSource for FileSource {
         let mut chunk = PointChunk::with_capacity(DEFAULT_CHUNK * 4);
         for path in &self.files {
             let mut r = open(path)?;
+            let mut sample = (!self.checked).then(PointChunk::default);
             while r.read_chunk(&mut chunk, DEFAULT_CHUNK * 4)? > 0 {
+                if let Some(s) = &mut sample {
+                    for i in 0..chunk.len().min(SAMPLE_POINTS - s.len()) {
+                        s.push(chunk.point(i), 0);
+                    }
+                    if s.len() == SAMPLE_POINTS {
+                        check(path, s, &mut self.warnings)?;
+                        sample = None;
+                    }
+                }
                 f(&chunk)?;
                 if keep {
                     kept.push(chunk.clone());
                 }
             }
+            if let Some(s) = &sample {
+                check(path, s, &mut self.warnings)?;
+            }
         }
+        self.checked = true;
         if keep {
             self.cache = Some(kept);
         }
         Ok(())
     }
+    fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+}
+
+fn check(path: &Path, sample: &PointChunk, warnings: &mut Vec<String>) -> Result<(), ProfileError> {
+    for w in check_sample(&path.display().to_string(), sample)? {
+        tracing::warn!("{w}");
+        warnings.push(w);
+    }
+    Ok(())
 }

@@ -1,4 +1,5 @@
-use crate::pipeline::{ProfileParams, SectionFit};
+use crate::pipeline::ProfileParams;
+use crate::section::{FailedBlock, FailedSection, SectionFit};
 use serde::{Deserialize, Serialize};
 use tunnelrecon_geometry::stats::{percentile_sorted, Gaussian, Quartiles};
 use tunnelrecon_geometry::{BlockFrame, Ellipse};
@@ -128,6 +129,16 @@ pub struct ProfileResult {
     pub axis: FrameJson,
     /// fitted sections, by block then section
     pub sections: Vec<SectionFit>,
+    /// sections that could not be fitted, with the reason (left out of the
+    /// blocks and the axis)
+    #[serde(default)]
+    pub failed_sections: Vec<FailedSection>,
+    /// blocks without a usable section (absent from `blocks`)
+    #[serde(default)]
+    pub failed_blocks: Vec<FailedBlock>,
+    /// warnings about the data (a coarse coordinate resolution), each naming its file
+    #[serde(default)]
+    pub warnings: Vec<String>,
     /// blocks
     pub blocks: Vec<BlockSummary>,
     /// continuity statistics
@@ -188,6 +199,9 @@ pub fn lining_floor_y_m(sections: &[&SectionFit]) -> Option<f64> {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn summarize(
     sections: Vec<SectionFit>,
+    failed_sections: Vec<FailedSection>,
+    failed_blocks: Vec<FailedBlock>,
+    warnings: Vec<String>,
     frames: Vec<BlockFrame>,
     global: BlockFrame,
     n_blocks: usize,
@@ -249,6 +263,9 @@ pub(crate) fn summarize(
     ProfileResult {
         axis: FrameJson::from(&global),
         sections,
+        failed_sections,
+        failed_blocks,
+        warnings,
         blocks,
         continuity,
         length_m,
@@ -271,7 +288,7 @@ pub(crate) fn summarize(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pipeline::{SectionPoints, SectionStd};
+    use crate::section::{SectionPoints, SectionStd};
 
     fn section(ys: &[f64], inlier: &[bool]) -> SectionFit {
         let std = SectionStd { a_m: 0.0, b_m: 0.0, phi_rad: 0.0, x0_m: 0.0, y0_m: 0.0 };
@@ -279,6 +296,7 @@ mod tests {
             block: 0,
             section: 0,
             chainage_m: 0.0,
+            nominal_chainage_m: None,
             slice_from_m: 0.0,
             slice_to_m: 0.1,
             a_m: 5.0,

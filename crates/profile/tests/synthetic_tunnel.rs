@@ -129,32 +129,96 @@ fn axis_hint_fixes_chainage_zero_and_direction() {
     assert!((c - 0.5 * (s.slice_from_m + s.slice_to_m)).abs() < 0.002, "{c} vs {}", s.chainage_m);
 }
 
+/// |a - a_true|, |b - b_true| and the centre's distance from the true
+/// centre (m), the truth taken at the fitted centre's true chainage.
+fn off_truth(t: &TrueTunnel, s: &tunnelrecon_profile::SectionFit) -> [f64; 3] {
+    let (ax, _, _) = t.basis();
+    let d: Vec<f64> = (0..3).map(|k| s.center_world[k] - t.origin_world[k]).collect();
+    let truth = t.section(d[0] * ax[0] + d[1] * ax[1] + d[2] * ax[2]);
+    let centre = (0..3).map(|k| (s.center_world[k] - truth.center_world[k]).powi(2)).sum::<f64>().sqrt();
+    [(s.a_m - truth.a_m).abs(), (s.b_m - truth.b_m).abs(), centre]
+}
+
+/// The true chainage of every point of `c` along `t`'s axis.
+fn true_chainages(t: &TrueTunnel, c: &PointChunk) -> Vec<f64> {
+    let (ax, _, _) = t.basis();
+    (0..c.len())
+        .map(|i| {
+            let d = [c.x[i] - t.origin_world[0], c.y[i] - t.origin_world[1], c.z[i] - t.origin_world[2]];
+            d[0] * ax[0] + d[1] * ax[1] + d[2] * ax[2]
+        })
+        .collect()
+}
+
 #[test]
-fn a_slice_without_points_is_named() {
+fn a_slice_without_points_moves_to_the_nearest_data_and_says_so() {
     let t = tunnel(0.3, 0.0, 20.0);
     let params = ProfileParams::default();
     let mut c = cloud(&t, &params, 1);
-    // remove everything around chainage 7.6 (section 2)
-    let (ax, _, _) = t.basis();
-    let keep: Vec<bool> = (0..c.len())
-        .map(|i| {
-            let d = [c.x[i] - t.origin_world[0], c.y[i] - t.origin_world[1], c.z[i] - t.origin_world[2]];
-            let ch = d[0] * ax[0] + d[1] * ax[1] + d[2] * ax[2];
-            !(7.0..8.2).contains(&ch)
-        })
-        .collect();
+    // remove everything around chainage 7.6 (section 2): the nearest data
+    // are 0.6 m away, within half the section spacing (1.9 m)
+    let keep: Vec<bool> = true_chainages(&t, &c).iter().map(|ch| !(7.0..8.2).contains(ch)).collect();
     c.retain_mask(&keep);
-    let err = fit_profiles(&mut MemorySource(c), &params, &|_| {}).unwrap_err();
-    match &err {
-        ProfileError::EmptySlice { block: 0, section: 2, .. } => {}
-        other => panic!("wrong error: {other}"),
+    let r = fit_profiles(&mut MemorySource(c), &params, &|_| {}).unwrap();
+    assert!(r.failed_sections.is_empty(), "{:?}", r.failed_sections);
+    let s = &r.sections[2];
+    assert_eq!(s.nominal_chainage_m, Some(7.6));
+    assert!((7.6 - s.chainage_m).abs() >= 0.6 - 0.06 && (s.chainage_m - 7.6).abs() <= 1.9, "{}", s.chainage_m);
+    let off = off_truth(&t, s);
+    assert!(off.iter().all(|e| *e < 0.001), "a, b, centre off by {off:?} m");
+    // the other sections stay where the paper puts them
+    assert!(r.sections.iter().filter(|s| s.section != 2).all(|s| s.nominal_chainage_m.is_none()));
+}
+
+#[test]
+fn a_section_that_cannot_be_fitted_is_reported_and_skipped() {
+    let t = tunnel(0.3, 0.0, 20.0);
+    let params = ProfileParams::default();
+    let c = cloud(&t, &params, 1);
+    let ch = true_chainages(&t, &c);
+    // section 2 (7.6 m): 20 points in its slice and nothing else within
+    // the search radius; section 4 (15.2 m): its slice replaced by a flat
+    // strip of 3000 points, which no ellipse fits
+    let mut thin = PointChunk::default();
+    let mut kept_in_slice = 0;
+    for (i, &x) in ch.iter().enumerate() {
+        let in_slice_2 = (7.56..7.64).contains(&x);
+        if (5.6..9.6).contains(&x) && !(in_slice_2 && kept_in_slice < 20) {
+            continue;
+        }
+        if (15.14..15.26).contains(&x) {
+            continue;
+        }
+        kept_in_slice += usize::from(in_slice_2);
+        thin.push(c.point(i), 0);
     }
-    assert!(err.to_string().contains("section 2") && err.to_string().contains("7.600"), "{err}");
+    for k in 0..3000 {
+        let (along, across) = (15.15 + (k / 100) as f64 * 0.1 / 30.0, -4.0 + (k % 100) as f64 * 0.08);
+        thin.push(t.to_world(across, along, -1.0), 0);
+    }
+    let r = fit_profiles(&mut MemorySource(thin), &params, &|_| {}).unwrap();
+    let failed: Vec<(usize, usize, f64)> =
+        r.failed_sections.iter().map(|f| (f.block, f.section, f.chainage_m)).collect();
+    assert_eq!(failed, vec![(0, 2, 7.6), (0, 4, 15.2)], "{:?}", r.failed_sections);
+    let reason = &r.failed_sections[0].reason;
+    assert!(reason.starts_with("block 0, section 2 (chainage 7.600 m): the slice holds 20 points"), "{reason}");
+    let reason = &r.failed_sections[1].reason;
+    assert!(reason.contains("block 0, section 4") && reason.contains("the ellipse fit failed"), "{reason}");
+    // the block and the axis from the four sections that remain
+    assert_eq!(r.sections.iter().map(|s| s.section).collect::<Vec<_>>(), vec![0, 1, 3, 5]);
+    assert_eq!(r.blocks.len(), 1);
+    assert_eq!(r.blocks[0].n_sections, 4);
+    assert!(r.failed_blocks.is_empty());
+    for s in &r.sections {
+        let off = off_truth(&t, s);
+        assert!(off.iter().all(|e| *e < 0.001), "section {}: a, b, centre off by {off:?} m", s.section);
+    }
 }
 
 #[test]
 fn collinear_slice_is_degenerate_not_a_panic() {
-    // a "tunnel" that is a flat strip: every slice is a line
+    // a "tunnel" that is a flat strip: every slice is a line, no section
+    // is usable, and that is the one error, naming the block
     let mut c = PointChunk::default();
     for i in 0..20_000 {
         let along = (i / 200) as f64 * 0.2;
@@ -162,8 +226,55 @@ fn collinear_slice_is_degenerate_not_a_panic() {
         c.push([350_000.0 + along, 4_800_000.0 + across, 500.0], 0);
     }
     let err = fit_profiles(&mut MemorySource(c), &ProfileParams::default(), &|_| {}).unwrap_err();
-    assert!(
-        matches!(err, ProfileError::Fit { .. } | ProfileError::EmptySlice { .. } | ProfileError::Axis { .. }),
-        "{err}"
-    );
+    assert!(matches!(err, ProfileError::NoUsableSection { .. } | ProfileError::Axis { .. }), "{err}");
+    assert!(err.to_string().starts_with("no usable section in block 0 (6 sections tried)"), "{err}");
+}
+
+/// A profile-scanner cloud of `t`: one planar profile every 0.5 m from
+/// chainage 0 to 19.5 m, each 4000 lining points and 400 road points, 3 mm
+/// noise, integer-millimetre world coordinates.
+fn profile_scanner(t: &TrueTunnel) -> PointChunk {
+    let mut c = PointChunk::default();
+    let mm = |v: f64| (v * 1e3).round() / 1e3;
+    for k in 0..40 {
+        let ch = 0.5 * k as f64;
+        for i in 0..4400u64 {
+            // deterministic noise in [-3, 3] mm
+            let noise = ((i.wrapping_mul(2_654_435_761) ^ k) % 6001) as f64 * 1e-6 - 0.003;
+            let (q, n) = if i < 4000 {
+                let ang = -0.3 + (i as f64 + 0.5) * (std::f64::consts::PI + 0.6) / 4000.0;
+                t.lining_point(ch, ang)
+            } else {
+                ([-3.5 + (i - 4000) as f64 * 7.0 / 400.0, t.road_y_m], [0.0, 1.0])
+            };
+            let w = t.to_world(q[0] + noise * n[0], ch, q[1] + noise * n[1]);
+            c.push([mm(w[0]), mm(w[1]), mm(w[2])], 0);
+        }
+    }
+    c
+}
+
+#[test]
+fn on_a_profile_scanner_cloud_every_section_lands_on_a_profile() {
+    let t = tunnel(0.3, 0.0, 20.0);
+    let params = ProfileParams::default();
+    let r = fit_profiles(&mut MemorySource(profile_scanner(&t)), &params, &|_| {}).unwrap();
+    assert!(r.failed_sections.is_empty(), "{:?}", r.failed_sections);
+    assert_eq!(r.sections.len(), 6);
+    let mut moved = Vec::new();
+    for s in &r.sections {
+        // chainage 0 is the first profile: the profiles lie at multiples of 0.5 m
+        let off = (s.chainage_m / 0.5 - (s.chainage_m / 0.5).round()).abs() * 0.5;
+        assert!(off < 0.003, "section {} at {:.4} m is {:.1} mm off a profile", s.section, s.chainage_m, off * 1e3);
+        assert!(s.n_points >= 4000, "the whole profile: {}", s.n_points);
+        let off = off_truth(&t, s);
+        assert!(off.iter().all(|e| *e < 0.001), "section {}: a, b, centre off by {off:?} m", s.section);
+        if let Some(n) = s.nominal_chainage_m {
+            assert!((n - s.chainage_m).abs() <= 0.25 + 0.003, "moved {n} -> {}", s.chainage_m);
+            moved.push(n);
+        }
+    }
+    // 0 and 19.0 lie on profiles; 3.8, 7.6, 11.4, 15.2 lie between them
+    assert_eq!(moved.len(), 4, "{moved:?}");
+    assert!(moved.iter().zip([3.8, 7.6, 11.4, 15.2]).all(|(m, n)| (m - n).abs() < 1e-9), "{moved:?}");
 }
