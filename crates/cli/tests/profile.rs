@@ -109,19 +109,27 @@ fn bad_inputs_exit_2_with_the_culprit_named_and_nothing_written() {
     std::fs::write(&bad, "name = \"x\"\n[cloud]\nfiles = [\"mls/block-00.laz\", \"mls/empty.xyz\"]\n").unwrap();
     std::fs::write(tmp.path().join("mls/empty.xyz"), "").unwrap();
     assert_bad(&["profile", bad.to_str().unwrap(), "--out", o], &["empty.xyz", "no points"]);
-    // an empty slice: the cloud has a gap around section 2 (chainage 7.6 m)
-    for (name, from, to) in [("gap-a.laz", 0.0, 7.0), ("gap-b.laz", 8.2, 20.0)] {
-        let mut w = create(&tmp.path().join("mls").join(name), WriteOptions::default()).unwrap();
-        let p =
-            MlsParams { from_m: from, to_m: to, line_spacing_m: 0.04, point_spacing_m: 0.035, ..Default::default() };
-        simulate_mls(&tunnel(), &p, |c: &PointChunk, _| w.write(c, &[])).unwrap();
-        w.finish().unwrap();
-    }
-    let bad = tmp.path().join("gap.toml");
-    std::fs::write(&bad, "name = \"x\"\n[cloud]\nfiles = [\"mls/gap-a.laz\", \"mls/gap-b.laz\"]\n").unwrap();
+    // coordinates stored in single precision at map magnitudes (E 350 100: 31.2 mm steps)
+    let mut f32_xyz = String::new();
+    let p = MlsParams { from_m: 0.0, to_m: 2.0, line_spacing_m: 0.04, point_spacing_m: 0.035, ..Default::default() };
+    simulate_mls(&tunnel(), &p, |c: &PointChunk, _| -> Result<(), ()> {
+        for i in 0..c.len() {
+            let q = c.point(i).map(|v| v as f32);
+            f32_xyz.push_str(&format!("{} {} {}\n", q[0], q[1], q[2]));
+        }
+        Ok(())
+    })
+    .unwrap();
+    std::fs::write(tmp.path().join("mls/f32.xyz"), f32_xyz).unwrap();
+    let bad = tmp.path().join("f32.toml");
+    std::fs::write(&bad, "name = \"x\"\n[cloud]\nfiles = [\"mls/f32.xyz\"]\n").unwrap();
     assert_bad(
         &["profile", bad.to_str().unwrap(), "--out", o],
-        &["gap.toml", "block 0, section 2", "7.600 m", "0 points"],
+        &[
+            "f32.xyz: the x coordinates step by 31.2 mm",
+            "stored in single precision",
+            "re-export in double precision or with a local offset",
+        ],
     );
     // degenerate (flat) cloud
     let mut flat = String::new();
@@ -137,6 +145,60 @@ fn bad_inputs_exit_2_with_the_culprit_named_and_nothing_written() {
     // a good run still works afterwards
     let (code, _, err) = run(&["profile", toml.to_str().unwrap(), "--out", o]);
     assert_eq!(code, 0, "{err}");
+}
+
+/// A survey of the test tunnel with the cloud missing between `gap_from`
+/// and `gap_to` (m of chainage).
+fn gap_survey(dir: &std::path::Path, gap_from: f64, gap_to: f64) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir.join("mls")).unwrap();
+    for (name, from, to) in [("gap-a.laz", 0.0, gap_from), ("gap-b.laz", gap_to, 20.0)] {
+        let mut w = create(&dir.join("mls").join(name), WriteOptions::default()).unwrap();
+        let p =
+            MlsParams { from_m: from, to_m: to, line_spacing_m: 0.04, point_spacing_m: 0.035, ..Default::default() };
+        simulate_mls(&tunnel(), &p, |c: &PointChunk, _| w.write(c, &[])).unwrap();
+        w.finish().unwrap();
+    }
+    let toml = dir.join("gap.toml");
+    std::fs::write(&toml, "name = \"x\"\n[cloud]\nfiles = [\"mls/gap-a.laz\", \"mls/gap-b.laz\"]\n").unwrap();
+    toml
+}
+
+#[test]
+fn a_gap_moves_a_section_to_the_data_and_a_wider_one_leaves_it_out() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let o = out.to_str().unwrap();
+    let read = || -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join("profile.json")).unwrap()).unwrap()
+    };
+    // a 1.2 m gap around section 2 (7.6 m): the section moves to the nearest data
+    let toml = gap_survey(&tmp.path().join("a"), 7.0, 8.2);
+    let (code, _, err) = run(&["profile", toml.to_str().unwrap(), "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    let j = read();
+    let s2 = &j["sections"][2];
+    assert_eq!(s2["nominal_chainage_m"].as_f64(), Some(7.6));
+    let c = s2["chainage_m"].as_f64().unwrap();
+    assert!((c - 7.6).abs() >= 0.55 && (c - 7.6).abs() <= 1.9, "{c}");
+    assert!((s2["a_m"].as_f64().unwrap() - 5.113).abs() < 0.002);
+    assert!(j["sections"][1].get("nominal_chainage_m").is_none(), "a section on data does not move");
+    assert!(j.get("failed_sections").is_none(), "absent when every section fits");
+    // a 5.5 m gap: no data within half the section spacing (1.9 m); the
+    // section is reported and left out, the run goes on
+    let toml = gap_survey(&tmp.path().join("b"), 5.0, 10.5);
+    let (code, stdout, err) = run(&["profile", toml.to_str().unwrap(), "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("5 sections in 1 blocks"), "{stdout}");
+    assert!(err.contains("section left out: block 0, section 2 (chainage 7.600 m)"), "{err}");
+    let j = read();
+    let f = &j["failed_sections"][0];
+    assert_eq!((f["block"].as_u64(), f["section"].as_u64(), f["chainage_m"].as_f64()), (Some(0), Some(2), Some(7.6)));
+    assert!(f["reason"].as_str().unwrap().contains("the slice holds 0 points"), "{f}");
+    assert_eq!(j["blocks"][0]["n_sections"], 5);
+    let sections: Vec<u64> = j["sections"].as_array().unwrap().iter().map(|s| s["section"].as_u64().unwrap()).collect();
+    assert_eq!(sections, vec![0, 1, 3, 4, 5]);
+    let csv = std::fs::read_to_string(out.join("sections.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 6);
 }
 
 #[test]

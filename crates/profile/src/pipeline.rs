@@ -259,7 +259,8 @@ pub fn fit_profiles(
                 reason: e.to_string(),
             })
             .collect();
-        let stable = failed.is_empty() || failed == previous;
+        let key = |f: &FailedSection| (f.block, f.section);
+        let stable = failed.is_empty() || failed.iter().map(key).eq(previous.iter().map(key));
 
         // new axes through the section centres
         let centres: Vec<P3> = fits.iter().map(|f| f.center_world).collect();

@@ -135,16 +135,16 @@ pub(crate) fn fit_slice(
     frame: &BlockFrame,
     params: &ProfileParams,
 ) -> Result<SectionFit, ProfileError> {
-    let points = band_points(band, frame);
-    let mut xy = slice_points(&points, s.from_m, s.to_m);
+    let mut xy = slice_points(band, frame, s.from_m, s.to_m);
     let min = params.robust.min_inliers.max(6);
     let promised = SPARSE_FRACTION * promised_points(s, band);
     let mut s = *s;
     if xy.len() < min || (xy.len() as f64) < promised {
         let need = min.max(promised.ceil() as usize);
+        let points = band_points(band, frame);
         if let Some(moved) = place_on_data(&s, &points, need, search_radius_m(params)) {
             s = moved;
-            xy = slice_points(&points, s.from_m, s.to_m);
+            xy = slice_points(band, frame, s.from_m, s.to_m);
         }
     }
     if xy.len() < min {

@@ -190,9 +190,18 @@ pub(crate) fn band_points(band: &Band, frame: &BlockFrame) -> Vec<(P2, f64)> {
         .collect()
 }
 
-/// The section coordinates of the points in `[from, to)`.
-pub(crate) fn slice_points(points: &[(P2, f64)], from_m: f64, to_m: f64) -> Vec<P2> {
-    points.iter().filter(|(_, c)| *c >= from_m && *c < to_m).map(|(xy, _)| *xy).collect()
+/// The section coordinates (in `frame`) of the band's points in `[from, to)`.
+pub(crate) fn slice_points(band: &Band, frame: &BlockFrame, from_m: f64, to_m: f64) -> Vec<P2> {
+    let r = band.reference;
+    let mut xy: Vec<P2> = Vec::with_capacity(band.offsets.len() / 4);
+    for o in &band.offsets {
+        let w = [r[0] + o[0] as f64, r[1] + o[1] as f64, r[2] + o[2] as f64];
+        let l = frame.block_from_world(w);
+        if l[1] >= from_m && l[1] < to_m {
+            xy.push([l[0], l[2]]);
+        }
+    }
+    xy
 }
 
 /// The points a slice of `s`'s width is promised by its band's mean density.
@@ -274,7 +283,7 @@ mod tests {
         let s = place_on_data(&slice(3.8), &pts, 20, 1.9).unwrap();
         assert!((s.chainage_m - 4.0).abs() < 0.002, "{s:?}");
         assert_eq!(s.nominal_chainage_m, Some(3.8));
-        assert_eq!(slice_points(&pts, s.from_m, s.to_m).len(), 100);
+        assert_eq!(pts.iter().filter(|(_, c)| *c >= s.from_m && *c < s.to_m).count(), 100);
         // the block's first slice (clamped to [0, 0.1]) stays in the block
         let pts = profiles(-0.25, 2.0);
         let s = place_on_data(&slice(0.0), &pts, 20, 1.9).unwrap();

@@ -4,7 +4,9 @@ use crate::{schema_v1, RunDirError, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use tunnelrecon_geometry::{BlockFrame, ProfileModel};
-use tunnelrecon_profile::{BlockSummary, Continuity, FrameJson, ParamsJson, ProfileResult, SectionFit};
+use tunnelrecon_profile::{
+    BlockSummary, Continuity, FailedBlock, FailedSection, FrameJson, ParamsJson, ProfileResult, SectionFit,
+};
 
 /// DIR/profile.json. The profile crate's result types, with the survey's
 /// name and the tool version around them.
@@ -33,6 +35,18 @@ pub struct ProfileRecord {
     pub params: ParamsJson,
     /// fitted sections, by block then section (ellipse in block-frame section coordinates)
     pub sections: Vec<SectionFit>,
+    /// sections that could not be fitted: `{block, section, chainage_m,
+    /// reason}`, left out of the blocks and the axis (absent when none)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failed_sections: Vec<FailedSection>,
+    /// blocks without a usable section: `{block, chainage_start_m,
+    /// chainage_end_m, reason}`, absent from `blocks` (absent when none)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failed_blocks: Vec<FailedBlock>,
+    /// warnings about the data (a coarse coordinate resolution), each
+    /// naming its file (absent when none)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// blocks: frame, mean ellipse, representative section, lining floor
     pub blocks: Vec<BlockSummary>,
     /// continuity statistics along the tunnel (the paper's Fig. 13)
@@ -54,9 +68,17 @@ impl ProfileRecord {
             passes: result.passes,
             params: result.params.clone(),
             sections: result.sections.clone(),
+            failed_sections: result.failed_sections.clone(),
+            failed_blocks: result.failed_blocks.clone(),
+            warnings: result.warnings.clone(),
             blocks: result.blocks.clone(),
             continuity: result.continuity.clone(),
         }
+    }
+
+    /// The failed block with index `block` (no usable section), if it failed.
+    pub fn failed_block(&self, block: usize) -> Option<&FailedBlock> {
+        self.failed_blocks.iter().find(|b| b.block == block)
     }
 
     /// The block with index `block`.

@@ -3,7 +3,7 @@
 
 use crate::config::{AngleModel as CfgModel, PixelDirection};
 use crate::output::{ensure_dir, write_atomic};
-use crate::rundir::{load_blocks, BlockGeometry};
+use crate::rundir::{load_blocks, load_failed_blocks, BlockGeometry};
 use crate::targets::read_targets;
 use crate::{Camera, Image, Survey, SurveyError};
 use std::fmt::Write as _;
@@ -87,6 +87,7 @@ pub fn run(
     progress: &dyn Fn(&str),
 ) -> Result<Vec<(String, CalibrationResult)>, SurveyError> {
     let blocks = load_blocks(out_dir)?;
+    let failed_blocks = load_failed_blocks(out_dir)?;
     let images: Vec<&Image> = match only_image {
         Some(id) => vec![survey.images.iter().find(|i| i.id == id).ok_or_else(|| SurveyError::NotInSurvey {
             path: survey.path.clone(),
@@ -102,11 +103,22 @@ pub fn run(
     let mut done = Vec::new();
     for im in images {
         progress(&im.id);
-        let geom = blocks.iter().find(|b| b.block == im.block).ok_or_else(|| SurveyError::BlockNotInProfile {
-            path: survey.path.clone(),
-            key: format!("images.{}.block", im.id),
-            block: im.block,
-            n_blocks: blocks.len(),
+        let geom = blocks.iter().find(|b| b.block == im.block).ok_or_else(|| {
+            let key = format!("images.{}.block", im.id);
+            match failed_blocks.iter().find(|(b, _)| *b == im.block) {
+                Some((block, reason)) => SurveyError::BlockNotFitted {
+                    path: survey.path.clone(),
+                    key,
+                    block: *block,
+                    reason: reason.clone(),
+                },
+                None => SurveyError::BlockNotInProfile {
+                    path: survey.path.clone(),
+                    key,
+                    block: im.block,
+                    n_blocks: blocks.len(),
+                },
+            }
         })?;
         let (r, targets) = calibrate_image(survey, im, geom)?;
         let ga = compare_ga.then(|| {

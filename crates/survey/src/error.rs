@@ -74,6 +74,19 @@ pub enum SurveyError {
         /// blocks in profile.json
         n_blocks: usize,
     },
+    /// An image's block none of whose sections the profile stage could fit
+    /// (profile.json `failed_blocks[]`).
+    #[error("{}: `{key}`: block {block} has no usable section in profile.json ({reason}); fix the cloud there or leave the image out", path.display())]
+    BlockNotFitted {
+        /// the survey
+        path: PathBuf,
+        /// the key (`images.<id>.block`)
+        key: String,
+        /// the block asked for
+        block: usize,
+        /// why (the block's first failed section)
+        reason: String,
+    },
     /// A pixel whose ray meets no lining.
     #[error("{}: `line {line}`: pixel {id} (row {row}, col {col}) sees no lining (its ray misses the profile)", path.display())]
     PixelMisses {

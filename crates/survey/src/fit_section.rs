@@ -1,36 +1,23 @@
-//! One cross-section fitted from a points file (the `fit-ellipse` command).
-//!
-//! A file of 2D points (x, y; or 3D points all at one z) is fitted as it is.
-//! 3D points off one plane are a section cut at any angle: they are
-//! projected onto their best-fit plane (PCA: the normal is the smallest
-//! axis, turned to point toward +x, then +y), in the frame whose x is
-//! horizontal and y up ([`BlockFrame`] with the normal as its axis), and the
-//! fitted centre is given back in world coordinates. The fitter: the robust
-//! fit (RANSAC then M-estimation, [`robust::fit`]) rejects clutter from 50
-//! points on; fewer points, or `plain`, get the orthogonal-distance fit of
-//! all points (Ahn 2001, [`odf::fit`]) started from Halir-Flusser.
+//! One cross-section fitted from a points file (the `fit-ellipse` command):
+//! the file read, then the profile crate's algorithm. 3D points off one
+//! plane are projected onto their section plane
+//! ([`tunnelrecon_profile::fit::project_section`]) and the fitted centre is
+//! given back in world coordinates; the fitter is
+//! [`tunnelrecon_profile::fit::EllipsePoints`] (the robust fit from
+//! [`ROBUST_MIN_POINTS`] points on, else the orthogonal-distance fit).
 
 use crate::SurveyError;
 use serde::Serialize;
 use std::path::Path;
 use tunnelrecon_cloud::read_all;
-use tunnelrecon_geometry::line_fit::pca;
-use tunnelrecon_geometry::odf::{self, OdfParams};
-use tunnelrecon_geometry::robust::{self, RobustParams};
-use tunnelrecon_geometry::{halir_flusser, BlockFrame, P2, P3};
+use tunnelrecon_geometry::P3;
+use tunnelrecon_profile::fit::{project_section, EllipsePoints, PlaneError, SectionFitter};
 
 /// The fewest points for which [`fit_section_file`] uses the robust fit.
-pub const ROBUST_MIN_POINTS: usize = 50;
+pub use tunnelrecon_profile::fit::ROBUST_MIN_POINTS;
 
 /// How [`fit_section_file`] fits.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct FitSectionParams {
-    /// only points within this angular sector about the centre (degrees,
-    /// ccw from +x, FROM and TO), robust fit only; default all
-    pub sector_deg: Option<[f64; 2]>,
-    /// always the plain orthogonal-distance fit of all points; default off
-    pub plain: bool,
-}
+pub type FitSectionParams = EllipsePoints;
 
 /// Standard deviations of the five ellipse parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -91,67 +78,27 @@ fn std_of(s: [f64; 5]) -> EllipseStd {
 pub fn fit_section_file(path: &Path, params: &FitSectionParams) -> Result<SectionFitReport, SurveyError> {
     let fit_err = |source| SurveyError::Fit { path: path.to_path_buf(), source };
     let cloud = read_all(path)?;
-    let flat = cloud.z.iter().all(|z| (*z - cloud.z[0]).abs() < 1e-9);
-    let (xy, world_from_section): (Vec<P2>, Option<BlockFrame>) = if flat {
-        ((0..cloud.len()).map(|i| [cloud.x[i], cloud.y[i]]).collect(), None)
-    } else {
-        let rows = cloud.to_rows();
-        let p = pca(rows.iter().copied())
-            .ok_or_else(|| fit_err(tunnelrecon_geometry::GeometryError::TooFewPoints { n: 0, min: 5 }))?;
-        let (c, normal) = (p.centroid, p.normal());
-        let normal = if normal[0] < 0.0 || (normal[0] == 0.0 && normal[1] < 0.0) { normal.map(|v| -v) } else { normal };
-        let f =
-            BlockFrame::new(c, normal, 0.0).map_err(|_| SurveyError::HorizontalSection { path: path.to_path_buf() })?;
-        (
-            rows.iter()
-                .map(|p| {
-                    let l = f.block_from_world(*p);
-                    [l[0], l[2]]
-                })
-                .collect(),
-            Some(f),
-        )
-    };
-    if xy.len() >= ROBUST_MIN_POINTS && !params.plain {
-        let rp = RobustParams { sector_deg: params.sector_deg, ..Default::default() };
-        let f = robust::fit(&xy, &rp).map_err(fit_err)?;
-        let e = f.ellipse;
-        Ok(SectionFitReport {
-            a_m: e.a_m,
-            b_m: e.b_m,
-            phi_rad: e.phi_rad,
-            x0_m: e.x0_m,
-            y0_m: e.y0_m,
-            rms_m: f.rms_m,
-            mse_m2: f.mse_m2,
-            radial_error_pct: f.radial_error_pct,
-            n_points: f.n_points,
-            n_inliers: f.n_inliers,
-            method: "robust",
-            std: std_of(f.std),
-            center_world: world_from_section.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
-        })
-    } else {
-        let start = halir_flusser::fit(&xy).map_err(fit_err)?;
-        let f = odf::fit(&xy, None, start, &OdfParams::default()).map_err(fit_err)?;
-        let e = f.ellipse;
-        let rad = xy.iter().map(|p| e.radial_error_pct(*p)).sum::<f64>() / xy.len() as f64;
-        Ok(SectionFitReport {
-            a_m: e.a_m,
-            b_m: e.b_m,
-            phi_rad: e.phi_rad,
-            x0_m: e.x0_m,
-            y0_m: e.y0_m,
-            rms_m: f.mse_m2.sqrt(),
-            mse_m2: f.mse_m2,
-            radial_error_pct: rad,
-            n_points: xy.len(),
-            n_inliers: xy.len(),
-            method: "orthogonal",
-            std: std_of(f.std),
-            center_world: world_from_section.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
-        })
-    }
+    let section = project_section(&cloud.to_rows()).map_err(|e| match e {
+        PlaneError::Horizontal => SurveyError::HorizontalSection { path: path.to_path_buf() },
+        PlaneError::Degenerate(source) => fit_err(source),
+    })?;
+    let f = params.fit(&section.xy_m).map_err(fit_err)?;
+    let e = f.ellipse;
+    Ok(SectionFitReport {
+        a_m: e.a_m,
+        b_m: e.b_m,
+        phi_rad: e.phi_rad,
+        x0_m: e.x0_m,
+        y0_m: e.y0_m,
+        rms_m: f.rms_m,
+        mse_m2: f.mse_m2,
+        radial_error_pct: f.radial_error_pct,
+        n_points: f.n_points,
+        n_inliers: f.n_inliers,
+        method: f.method,
+        std: std_of(f.std),
+        center_world: section.world_from_section.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
+    })
 }
 
 #[cfg(test)]

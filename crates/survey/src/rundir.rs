@@ -71,6 +71,16 @@ pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
         .collect())
 }
 
+/// The blocks of `DIR/profile.json` without a usable section: `(block,
+/// reason)`.
+///
+/// # Errors
+/// The file is missing or malformed.
+pub fn load_failed_blocks(run_dir: &Path) -> Result<Vec<(usize, String)>, SurveyError> {
+    let record = RunDir::new(run_dir).load_profile()?;
+    Ok(record.failed_blocks.into_iter().map(|b| (b.block, b.reason)).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

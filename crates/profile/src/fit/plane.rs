@@ -13,7 +13,6 @@ use tunnelrecon_geometry::{BlockFrame, GeometryError, P2, P3};
 
 /// Why a point set has no section plane.
 #[derive(Debug, Error)]
-#[non_exhaustive]
 pub enum PlaneError {
     /// Too few points, or none distinct.
     #[error(transparent)]
