@@ -114,7 +114,8 @@ fn bad_inputs_exit_2_with_the_culprit_named_and_nothing_written() {
     let p = MlsParams { from_m: 0.0, to_m: 2.0, line_spacing_m: 0.04, point_spacing_m: 0.035, ..Default::default() };
     simulate_mls(&tunnel(), &p, |c: &PointChunk, _| -> Result<(), ()> {
         for i in 0..c.len() {
-            let q = c.point(i).map(|v| v as f32);
+            // the f32 values exactly, as a PLY float file holds them
+            let q = c.point(i).map(|v| f64::from(v as f32));
             f32_xyz.push_str(&format!("{} {} {}\n", q[0], q[1], q[2]));
         }
         Ok(())

@@ -7,7 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use tunnelrecon_cloud::PointChunk;
-use tunnelrecon_profile::{fit_profiles, AxisHint, MemorySource, ProfileError, ProfileParams};
+use tunnelrecon_profile::{fit_profiles, AxisHint, FileSource, MemorySource, ProfileError, ProfileParams};
 use tunnelrecon_sim::{simulate_mls, MlsParams, TrueTunnel};
 
 fn tunnel(azimuth_rad: f64, slope_rad: f64, length_m: f64) -> TrueTunnel {
@@ -277,4 +277,55 @@ fn on_a_profile_scanner_cloud_every_section_lands_on_a_profile() {
     // 0 and 19.0 lie on profiles; 3.8, 7.6, 11.4, 15.2 lie between them
     assert_eq!(moved.len(), 4, "{moved:?}");
     assert!(moved.iter().zip([3.8, 7.6, 11.4, 15.2]).all(|(m, n)| (m - n).abs() < 1e-9), "{moved:?}");
+}
+
+/// `c` written as an XYZ file in the temporary folder, each coordinate through `round`.
+fn xyz_file(name: &str, c: &PointChunk, round: impl Fn(f64) -> f64) -> std::path::PathBuf {
+    use std::fmt::Write;
+    let path = std::env::temp_dir().join(format!("tr-profile-{}-{name}", std::process::id()));
+    let mut s = String::with_capacity(c.len() * 40);
+    for i in 0..c.len() {
+        let p = c.point(i).map(&round);
+        let _ = writeln!(s, "{} {} {}", p[0], p[1], p[2]);
+    }
+    std::fs::write(&path, s).unwrap();
+    path
+}
+
+#[test]
+fn single_precision_at_local_coordinates_warns_and_integer_millimetres_do_not() {
+    let params = ProfileParams::default();
+    // f32 at E 40 000, N 45 000 (3.9 mm steps): the fit copes, a warning per axis names the file
+    let t = TrueTunnel { origin_world: [40_000.0, 45_000.0, 100.0], ..tunnel(0.3, 0.0, 20.0) };
+    let f = xyz_file("local-f32.xyz", &cloud(&t, &params, 1), |v| f64::from(v as f32));
+    let r = fit_profiles(&mut FileSource::new(vec![f.clone()]).unwrap(), &params, &|_| {}).unwrap();
+    std::fs::remove_file(&f).ok();
+    assert_eq!(r.warnings.len(), 2, "{:?}", r.warnings);
+    let name = f.display().to_string();
+    assert!(r.warnings[0].starts_with(&format!("{name}: the x coordinates step by 3.9 mm")), "{:?}", r.warnings);
+    assert!(r.warnings[1].starts_with(&format!("{name}: the y coordinates step by 3.9 mm")), "{:?}", r.warnings);
+    assert!(r.sections.iter().all(|s| off_truth(&t, s).iter().all(|e| *e < 0.002)));
+    // integer millimetres at UTM: no warning
+    let t = tunnel(0.3, 0.0, 20.0);
+    let f = xyz_file("mm.xyz", &cloud(&t, &params, 1), |v| (v * 1e3).round() / 1e3);
+    let r = fit_profiles(&mut FileSource::new(vec![f.clone()]).unwrap(), &params, &|_| {}).unwrap();
+    std::fs::remove_file(&f).ok();
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    assert_eq!(r.sections.len(), 6);
+}
+
+#[test]
+fn single_precision_at_map_coordinates_is_one_error_before_any_fit() {
+    let params = ProfileParams::default();
+    let t = TrueTunnel { origin_world: [351_000.0, 4_812_000.0, 512.3], ..tunnel(0.3, 0.0, 20.0) };
+    let f = xyz_file("map-f32.xyz", &cloud(&t, &params, 1), |v| f64::from(v as f32));
+    let err = fit_profiles(&mut FileSource::new(vec![f.clone()]).unwrap(), &params, &|_| {}).unwrap_err();
+    std::fs::remove_file(&f).ok();
+    assert!(matches!(err, ProfileError::Precision { axis: 'x', .. }), "{err}");
+    let msg = err.to_string();
+    assert!(msg.starts_with(&format!("{}: the x coordinates step by 31.2 mm (values up to 3510", f.display())), "{msg}");
+    assert!(
+        msg.ends_with("m): they are stored in single precision, too coarse to fit a lining (steps above 10 mm are refused); re-export in double precision or with a local offset"),
+        "{msg}"
+    );
 }
