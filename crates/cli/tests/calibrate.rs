@@ -125,6 +125,21 @@ fn calibrate_writes_sensors_with_the_spec_keys_and_bad_targets_are_named() {
         &["calibrate", flip.to_str().unwrap(), "--out", o.to_str().unwrap(), "--image", "lw-cam01-b00"],
         &["lw-cam01-b00"],
     );
+    // the image's block had no usable section: the profile stage reported it, calibrate names it
+    let o = tmp.path().join("run-failed-block");
+    std::fs::create_dir_all(&o).unwrap();
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("profile.json")).unwrap()).unwrap();
+    j["blocks"] = serde_json::json!([]);
+    j["sections"] = serde_json::json!([]);
+    let reason = "block 0, section 0 (chainage 0.000 m): the slice holds 3 points, at least 30 are needed";
+    j["failed_blocks"] =
+        serde_json::json!([{"block": 0, "chainage_start_m": 0.0, "chainage_end_m": 20.0, "reason": reason}]);
+    std::fs::write(o.join("profile.json"), j.to_string()).unwrap();
+    assert_bad(
+        &["calibrate", toml.to_str().unwrap(), "--out", o.to_str().unwrap(), "--image", "lw-cam01-b00"],
+        &["images.lw-cam01-b00.block", "block 0 has no usable section in profile.json", reason],
+    );
     // a run folder without the profile stage
     let empty = tmp.path().join("empty-run");
     assert_bad(

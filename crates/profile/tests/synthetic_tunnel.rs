@@ -323,9 +323,40 @@ fn single_precision_at_map_coordinates_is_one_error_before_any_fit() {
     std::fs::remove_file(&f).ok();
     assert!(matches!(err, ProfileError::Precision { axis: 'x', .. }), "{err}");
     let msg = err.to_string();
-    assert!(msg.starts_with(&format!("{}: the x coordinates step by 31.2 mm (values up to 3510", f.display())), "{msg}");
+    assert!(
+        msg.starts_with(&format!("{}: the x coordinates step by 31.2 mm (values up to 3510", f.display())),
+        "{msg}"
+    );
     assert!(
         msg.ends_with("m): they are stored in single precision, too coarse to fit a lining (steps above 10 mm are refused); re-export in double precision or with a local offset"),
         "{msg}"
     );
+}
+
+#[test]
+fn a_block_without_a_usable_section_is_reported_and_the_others_stand() {
+    let t = tunnel(0.3, 0.0, 40.0);
+    let params = ProfileParams::default();
+    let c = cloud(&t, &params, 2);
+    // block 1 (20-40 m) holds only a flat road strip: every slice is a line
+    let mut one = PointChunk::default();
+    for (i, ch) in true_chainages(&t, &c).iter().enumerate() {
+        if *ch < 19.99 {
+            one.push(c.point(i), 0);
+        }
+    }
+    for k in 0..200_000 {
+        let (along, across) = (20.0 + (k / 200) as f64 * 0.02, -4.0 + (k % 200) as f64 * 0.04);
+        one.push(t.to_world(across, along, -1.6), 0);
+    }
+    let r = fit_profiles(&mut MemorySource(one), &params, &|_| {}).unwrap();
+    assert_eq!(r.blocks.iter().map(|b| b.block).collect::<Vec<_>>(), vec![0]);
+    assert_eq!(r.sections.len(), 6);
+    assert!(r.sections.iter().all(|s| off_truth(&t, s).iter().all(|e| *e < 0.001)));
+    assert_eq!(r.failed_sections.len(), 6);
+    assert!(r.failed_sections.iter().all(|f| f.block == 1 && f.reason.contains("the ellipse fit failed")));
+    assert_eq!(r.failed_blocks.len(), 1, "{:?}", r.failed_blocks);
+    let b = &r.failed_blocks[0];
+    assert_eq!((b.block, b.chainage_start_m), (1, 20.0));
+    assert_eq!(b.reason, r.failed_sections[0].reason);
 }

@@ -94,6 +94,39 @@ fn old_profile_json_reads_and_writes_back_unchanged() {
 }
 
 #[test]
+fn failed_sections_and_blocks_are_written_only_when_there_are_some() {
+    let mut rec: ProfileRecord = read_json(&old_run().profile_json(), "profile.json").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("profile.json");
+    write_json(&p, &rec).unwrap();
+    let v = value_of(&p);
+    for key in ["failed_sections", "failed_blocks", "warnings"] {
+        assert!(v.get(key).is_none(), "{key}: absent when empty, so the paper's profile.json is unchanged");
+    }
+    let reason = "block 2, section 0 (chainage 40.000 m): the slice holds 0 points, at least 30 are needed".to_string();
+    rec.failed_sections.push(tunnelrecon_profile::FailedSection {
+        block: 2,
+        section: 0,
+        chainage_m: 40.0,
+        reason: reason.clone(),
+    });
+    rec.failed_blocks.push(tunnelrecon_profile::FailedBlock {
+        block: 2,
+        chainage_start_m: 40.0,
+        chainage_end_m: 60.0,
+        reason: reason.clone(),
+    });
+    write_json(&p, &rec).unwrap();
+    let v = value_of(&p);
+    assert_eq!(v["failed_sections"][0]["reason"], reason.as_str());
+    assert_eq!(v["failed_sections"][0]["chainage_m"], 40.0);
+    assert_eq!(v["failed_blocks"][0]["block"], 2);
+    let back: ProfileRecord = read_json(&p, "profile.json").unwrap();
+    assert_eq!(back.failed_block(2).map(|b| b.reason.as_str()), Some(reason.as_str()));
+    assert!(back.failed_block(0).is_none() && back.block_geometry(2).is_none());
+}
+
+#[test]
 fn old_sensor_files_read_and_write_back_unchanged() {
     for id in ["lc-cam01-b00", "rw-cam02-b00", "ga-lc-cam01-b00"] {
         let rec: SensorRecord = round_trip(&old_run().sensor_json(id), "sensor file");
