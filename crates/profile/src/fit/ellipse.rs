@@ -20,6 +20,7 @@ pub struct RobustEllipse<'a>(pub &'a RobustParams);
 
 impl SectionFitter for RobustEllipse<'_> {
     type Fit = RobustFit;
+    type Error = GeometryError;
     fn model(&self) -> &'static str {
         "ellipse"
     }
@@ -64,6 +65,7 @@ pub struct EllipseFit {
 
 impl SectionFitter for EllipsePoints {
     type Fit = EllipseFit;
+    type Error = GeometryError;
     fn model(&self) -> &'static str {
         "ellipse"
     }

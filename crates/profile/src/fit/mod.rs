@@ -14,17 +14,20 @@ mod plane;
 pub use ellipse::{EllipseFit, EllipsePoints, RobustEllipse, ROBUST_MIN_POINTS};
 pub use plane::{project_section, PlaneError, ProjectedSection};
 
-use tunnelrecon_geometry::{GeometryError, P2};
+use tunnelrecon_geometry::P2;
 
 /// A profile model fitted to the points of one cross-section.
 pub trait SectionFitter: Sync {
     /// The fitted model with its statistics.
     type Fit;
+    /// Why a section cannot be fitted (its message goes to profile.json
+    /// `failed_sections[].reason`).
+    type Error: std::error::Error;
     /// The model's name, as profile.json's `model` (`"ellipse"`).
     fn model(&self) -> &'static str;
     /// Fit section coordinates (x right, y up, m).
     ///
     /// # Errors
     /// Too few points, a degenerate point set, no convergence.
-    fn fit(&self, xy_m: &[P2]) -> Result<Self::Fit, GeometryError>;
+    fn fit(&self, xy_m: &[P2]) -> Result<Self::Fit, Self::Error>;
 }
