@@ -121,7 +121,7 @@ const FLOOR_LEVEL_BINS: usize = 7;
 const STEP_TURN_RAD: f64 = 30.0 * PI / 180.0;
 
 /// Parameters of [`extract_lining`]; `Default` gives the documented values.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct LiningParams {
     /// arc between output points (m); default 0.02
     pub step_m: f64,

@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use tunnelrecon_geometry::{BlockFrame, ProfileModel};
 use tunnelrecon_profile::{
-    BlockSummary, Continuity, FailedBlock, FailedSection, FrameJson, ParamsJson, ProfileResult, SectionFit,
+    BlockSummary, Continuity, FailedBlock, FailedLining, FailedSection, FrameJson, LiningSection, ParamsJson,
+    ProfileResult, SectionFit,
 };
 
 /// DIR/profile.json. The profile crate's result types, with the survey's
@@ -19,7 +20,8 @@ pub struct ProfileRecord {
     pub survey: String,
     /// the tunnelrecon version that wrote the file
     pub tool_version: String,
-    /// the profile model fitted to each section (`"ellipse"`)
+    /// the lining model that carries the pixels: `"ellipse"` (the paper's,
+    /// one per block: `blocks[].mean`) or `"measured"` (the curves of `lining`)
     pub model: String,
     /// the whole tunnel's axis (line through all section centres), chainage 0 at its origin
     pub axis: FrameJson,
@@ -49,6 +51,19 @@ pub struct ProfileRecord {
     pub warnings: Vec<String>,
     /// blocks: frame, mean ellipse, representative section, lining floor
     pub blocks: Vec<BlockSummary>,
+    /// the measured lining (model `"measured"`): a curve every
+    /// `section_spacing_m`, `{block, chainage_m, points_m, rms_m, n_points}`
+    /// in block section coordinates, left foot -> crown -> right foot
+    /// (absent for the ellipse model)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lining: Vec<LiningSection>,
+    /// measured curves that could not be extracted: `{block, chainage_m,
+    /// reason}` (absent when none)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failed_lining: Vec<FailedLining>,
+    /// the spacing of the measured curves (m; absent for the ellipse model)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub section_spacing_m: Option<f64>,
     /// continuity statistics along the tunnel (the paper's Fig. 13)
     pub continuity: Continuity,
 }
@@ -73,7 +88,34 @@ impl ProfileRecord {
             warnings: result.warnings.clone(),
             blocks: result.blocks.clone(),
             continuity: result.continuity.clone(),
+            lining: Vec::new(),
+            failed_lining: Vec::new(),
+            section_spacing_m: None,
         }
+    }
+
+    /// The record of a profile result with the measured lining (`model` =
+    /// "measured").
+    pub fn measured(
+        result: &ProfileResult,
+        survey: &str,
+        tool_version: &str,
+        section_spacing_m: f64,
+        lining: Vec<LiningSection>,
+        failed_lining: Vec<FailedLining>,
+    ) -> Self {
+        ProfileRecord {
+            model: "measured".into(),
+            lining,
+            failed_lining,
+            section_spacing_m: Some(section_spacing_m),
+            ..ProfileRecord::new(result, survey, tool_version)
+        }
+    }
+
+    /// The measured curves of block `block`, in chainage order.
+    pub fn lining_of(&self, block: usize) -> Vec<&LiningSection> {
+        self.lining.iter().filter(|l| l.block == block).collect()
     }
 
     /// The failed block with index `block` (no usable section), if it failed.
