@@ -43,4 +43,22 @@ pub enum GeometryError {
         /// what is expected
         expected: &'static str,
     },
+    /// A vertex of a polyline makes the curve invalid (repeated, folding back,
+    /// self-crossing).
+    #[error("vertex {index}: {reason}")]
+    BadVertex {
+        /// index of the offending vertex in the list given
+        index: usize,
+        /// what is wrong, naming the other vertex or segment involved
+        reason: String,
+    },
+    /// A section of a lofted lining is unusable (out of chainage order, or
+    /// too unlike its neighbour to interpolate).
+    #[error("section {index}: {reason}")]
+    BadSection {
+        /// index of the offending section in the list given
+        index: usize,
+        /// what is wrong
+        reason: String,
+    },
 }

@@ -18,6 +18,10 @@
 //! - [`frame`]: block frames, world <-> block <-> sensor coordinates.
 //! - [`alignment`]: the [`Alignment`] trait (world <-> station), the straight one.
 //! - [`lining`]: the [`LiningSurface`] trait over (arc, chainage), [`Prismatic`].
+//! - [`polyline`]: [`LiningPolyline`], the measured lining curve of one section
+//!   (open, closed by its invert chord) as a [`Profile`], with a grid index.
+//! - [`lofted`]: [`Lofted`], measured sections along a straight axis,
+//!   interpolated along the chainage: a [`LiningSurface`].
 //! - [`line_fit`]: least-squares 3D line (the tunnel axis through section centres).
 //! - [`profile`]: the [`Profile`] contract (ray cast, distance, one arc
 //!   convention, bounds, the floor range) and [`ProfileModel`], what records store.
@@ -33,9 +37,11 @@ pub mod halir_flusser;
 pub mod linalg;
 pub mod line_fit;
 pub mod lining;
+pub mod lofted;
 pub mod lsq;
 pub mod nelder_mead;
 pub mod odf;
+pub mod polyline;
 pub mod profile;
 pub mod rng;
 pub mod robust;
@@ -47,7 +53,9 @@ pub use ellipse::Ellipse;
 pub use error::GeometryError;
 pub use frame::{BlockFrame, SensorFrame};
 pub use lining::{LiningSurface, Prismatic};
+pub use lofted::Lofted;
 pub use nalgebra;
+pub use polyline::LiningPolyline;
 pub use profile::{Profile, ProfileModel, RayHit};
 
 /// A 2D point or vector in section coordinates (metres).

@@ -33,6 +33,7 @@
 //! ```
 
 use crate::distance::foot_point;
+use crate::polyline::LiningPolyline;
 use crate::{Ellipse, P2};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -166,6 +167,9 @@ impl Profile for Ellipse {
 pub enum ProfileModel {
     /// the ellipse of [`crate::ellipse`]
     Ellipse(Ellipse),
+    /// the measured lining curve of [`crate::polyline`]
+    /// (`{"model": "measured", "points_m": [[x, y], ...]}`)
+    Measured(LiningPolyline),
 }
 
 impl ProfileModel {
@@ -173,14 +177,30 @@ impl ProfileModel {
     pub fn as_ellipse(&self) -> Option<&Ellipse> {
         match self {
             ProfileModel::Ellipse(e) => Some(e),
+            ProfileModel::Measured(_) => None,
+        }
+    }
+
+    /// The measured lining curve, when the model is one.
+    pub fn as_measured(&self) -> Option<&LiningPolyline> {
+        match self {
+            ProfileModel::Measured(p) => Some(p),
+            ProfileModel::Ellipse(_) => None,
         }
     }
 
     /// The model's reference centre (section coordinates, m): the origin of
     /// the sensor frame (see [`crate::frame::SensorFrame::centred_on`]).
+    ///
+    /// The ellipse's centre; for the measured curve `[0, 0]`: its points are
+    /// in the block's section frame, origin on the axis, and SPEC.md puts the
+    /// sensor coordinates of the measured model in that frame. A curve has
+    /// no centre of its own, so [`ProfileModel::translated`] moves its points
+    /// but not this origin.
     pub fn centre(&self) -> P2 {
         match self {
             ProfileModel::Ellipse(e) => e.centre(),
+            ProfileModel::Measured(_) => [0.0, 0.0],
         }
     }
 
@@ -191,32 +211,156 @@ impl ProfileModel {
             ProfileModel::Ellipse(e) => {
                 ProfileModel::Ellipse(Ellipse { x0_m: e.x0_m + d_m[0], y0_m: e.y0_m + d_m[1], ..*e })
             }
+            ProfileModel::Measured(p) => ProfileModel::Measured(p.translated(d_m)),
         }
     }
 
     fn inner(&self) -> &dyn Profile {
         match self {
             ProfileModel::Ellipse(e) => e,
+            ProfileModel::Measured(p) => p,
         }
     }
 }
 
-/// The `model` key and the model's own fields, as a record stores them.
-#[derive(Deserialize)]
-struct ProfileModelRecord {
-    /// absent in records written before the key existed: the ellipse
-    #[serde(default)]
-    model: Option<String>,
-    #[serde(flatten)]
-    ellipse: Ellipse,
-}
+/// The names of the `model` key, for the error on an unknown one.
+const MODELS: &[&str] = &["ellipse", "measured"];
 
 impl<'de> Deserialize<'de> for ProfileModel {
+    /// Dispatches on the `model` key wherever it stands in the map; a record
+    /// without it (written before the key existed) is the ellipse. A new
+    /// model is one arm here and its name in `MODELS`.
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let r = ProfileModelRecord::deserialize(d)?;
-        match r.model.as_deref() {
-            None | Some("ellipse") => Ok(ProfileModel::Ellipse(r.ellipse)),
-            Some(other) => Err(serde::de::Error::unknown_variant(other, &["ellipse"])),
+        use serde::de::Error;
+        let (model, body) = buffer::Value::deserialize(d)?.take_key("model").map_err(D::Error::custom)?;
+        let model = match model {
+            None => None,
+            Some(buffer::Value::Str(m)) => Some(m),
+            Some(_) => return Err(D::Error::custom("the `model` key must be a string such as \"ellipse\"")),
+        };
+        let r = match model.as_deref() {
+            None | Some("ellipse") => Ellipse::deserialize(body).map(ProfileModel::Ellipse),
+            Some("measured") => LiningPolyline::deserialize(body).map(ProfileModel::Measured),
+            Some(other) => return Err(D::Error::unknown_variant(other, MODELS)),
+        };
+        r.map_err(D::Error::custom)
+    }
+}
+
+/// A self-describing copy of a record, so that a map can be read once and
+/// handed to the model its `model` key names (serde keeps its own such
+/// buffer private).
+mod buffer {
+    use serde::de::value::{Error, MapDeserializer, SeqDeserializer};
+    use serde::de::{self, IntoDeserializer, Visitor};
+    use std::fmt;
+
+    /// Any value of a self-describing format.
+    pub(super) enum Value {
+        Unit,
+        Bool(bool),
+        U64(u64),
+        I64(i64),
+        F64(f64),
+        Str(String),
+        Seq(Vec<Value>),
+        Map(Vec<(Value, Value)>),
+    }
+
+    impl Value {
+        /// The value of key `key` taken out of a map, and the map without it.
+        pub(super) fn take_key(self, key: &str) -> Result<(Option<Value>, Value), String> {
+            let Value::Map(mut entries) = self else {
+                return Err("a profile is a map of its model's fields".into());
+            };
+            let at = entries.iter().position(|(k, _)| matches!(k, Value::Str(s) if s == key));
+            Ok((at.map(|i| entries.remove(i).1), Value::Map(entries)))
+        }
+    }
+
+    impl<'de> de::Deserialize<'de> for Value {
+        fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            d.deserialize_any(ValueVisitor)
+        }
+    }
+
+    struct ValueVisitor;
+
+    impl<'de> Visitor<'de> for ValueVisitor {
+        type Value = Value;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("any value")
+        }
+        fn visit_bool<E>(self, v: bool) -> Result<Value, E> {
+            Ok(Value::Bool(v))
+        }
+        fn visit_u64<E>(self, v: u64) -> Result<Value, E> {
+            Ok(Value::U64(v))
+        }
+        fn visit_i64<E>(self, v: i64) -> Result<Value, E> {
+            Ok(Value::I64(v))
+        }
+        fn visit_f64<E>(self, v: f64) -> Result<Value, E> {
+            Ok(Value::F64(v))
+        }
+        fn visit_str<E>(self, v: &str) -> Result<Value, E> {
+            Ok(Value::Str(v.to_owned()))
+        }
+        fn visit_unit<E>(self) -> Result<Value, E> {
+            Ok(Value::Unit)
+        }
+        fn visit_none<E>(self) -> Result<Value, E> {
+            Ok(Value::Unit)
+        }
+        fn visit_some<D: de::Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
+            de::Deserialize::deserialize(d)
+        }
+        fn visit_seq<A: de::SeqAccess<'de>>(self, mut a: A) -> Result<Value, A::Error> {
+            let mut v = Vec::new();
+            while let Some(x) = a.next_element()? {
+                v.push(x);
+            }
+            Ok(Value::Seq(v))
+        }
+        fn visit_map<A: de::MapAccess<'de>>(self, mut a: A) -> Result<Value, A::Error> {
+            let mut v = Vec::new();
+            while let Some(kv) = a.next_entry()? {
+                v.push(kv);
+            }
+            Ok(Value::Map(v))
+        }
+    }
+
+    impl<'de> de::Deserializer<'de> for Value {
+        type Error = Error;
+        fn deserialize_any<V: Visitor<'de>>(self, v: V) -> Result<V::Value, Error> {
+            match self {
+                Value::Unit => v.visit_unit(),
+                Value::Bool(b) => v.visit_bool(b),
+                Value::U64(x) => v.visit_u64(x),
+                Value::I64(x) => v.visit_i64(x),
+                Value::F64(x) => v.visit_f64(x),
+                Value::Str(s) => v.visit_string(s),
+                Value::Seq(s) => v.visit_seq(SeqDeserializer::new(s.into_iter())),
+                Value::Map(m) => v.visit_map(MapDeserializer::new(m.into_iter())),
+            }
+        }
+        fn deserialize_option<V: Visitor<'de>>(self, v: V) -> Result<V::Value, Error> {
+            match self {
+                Value::Unit => v.visit_none(),
+                other => v.visit_some(other),
+            }
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf unit
+            unit_struct newtype_struct seq tuple tuple_struct map struct enum identifier ignored_any
+        }
+    }
+
+    impl<'de> IntoDeserializer<'de, Error> for Value {
+        type Deserializer = Value;
+        fn into_deserializer(self) -> Value {
+            self
         }
     }
 }
@@ -411,6 +555,39 @@ mod tests {
         // translation into a frame centred on the ellipse gives exact zeros
         let c = m.translated([-e.x0_m, -e.y0_m]);
         assert_eq!(c.as_ellipse().unwrap(), &Ellipse { x0_m: 0.0, y0_m: 0.0, ..e });
+    }
+
+    #[test]
+    fn the_measured_model_round_trips_and_dispatches_wherever_the_key_stands() {
+        let pts = vec![[-2.0, -1.0], [-2.0, 2.0], [0.0, 3.0], [2.0, 2.0], [2.0, -1.0]];
+        let m = ProfileModel::Measured(LiningPolyline::new(pts.clone()).unwrap());
+        let json = serde_json::to_string(&m).unwrap();
+        assert_eq!(json, r#"{"model":"measured","points_m":[[-2.0,-1.0],[-2.0,2.0],[0.0,3.0],[2.0,2.0],[2.0,-1.0]]}"#);
+        let back = serde_json::from_str::<ProfileModel>(&json).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(back.as_measured().unwrap().points_m(), &pts[..]);
+        assert!(back.as_ellipse().is_none() && back.centre() == [0.0, 0.0]);
+        // the key after the fields, and through a serde_json::Value (sorted keys)
+        let late = r#"{"points_m":[[-2,-1],[-2,2],[0,3],[2,2],[2,-1]],"model":"measured"}"#;
+        assert_eq!(serde_json::from_str::<ProfileModel>(late).unwrap(), m);
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(serde_json::from_value::<ProfileModel>(v).unwrap(), m);
+        let e = Ellipse::new(0.02, -0.01, 5.113, 5.168, -0.001).unwrap();
+        let v = serde_json::to_value(ProfileModel::from(e)).unwrap();
+        assert_eq!(serde_json::from_value::<ProfileModel>(v).unwrap().as_ellipse(), Some(&e));
+        // a bad measured record names what is wrong
+        let bad = r#"{"model":"measured","points_m":[[-2,-1],[0,3],[0,3],[2,-1]]}"#;
+        let msg = serde_json::from_str::<ProfileModel>(bad).unwrap_err().to_string();
+        assert!(msg.contains("vertex 2") && msg.contains("repeats vertex 1"), "{msg}");
+        let msg = serde_json::from_str::<ProfileModel>(r#"{"model":"measured"}"#).unwrap_err().to_string();
+        assert!(msg.contains("points_m"), "{msg}");
+        let msg = serde_json::from_str::<ProfileModel>(r#"{"model":7,"a_m":1}"#).unwrap_err().to_string();
+        assert!(msg.contains("must be a string"), "{msg}");
+        let msg = serde_json::from_str::<ProfileModel>(r#"{"model":"design"}"#).unwrap_err().to_string();
+        assert!(msg.contains("`ellipse` or `measured`"), "{msg}");
+        // moved into another frame: the points move, the model stays
+        let t = m.translated([1.0, -0.5]);
+        assert_eq!(t.as_measured().unwrap().points_m()[2], [1.0, 2.5]);
     }
 
     #[test]
