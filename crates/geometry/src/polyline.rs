@@ -24,12 +24,16 @@
 //!
 //! # Index
 //! The pixel mapping casts once per pixel, so the segments sit in a uniform
-//! grid (each segment in every cell its box touches). The cell side is the
-//! geometric mean of the curve's extent and its mean segment length, so a ray
-//! crosses about as many cells as a cell holds segments. A ray walks the
+//! grid (each segment in every cell its box touches). The cell side is half
+//! the geometric mean of the curve's extent and its mean segment length, so a
+//! ray crosses about as many cells as a cell holds segments. A ray walks the
 //! cells it crosses (Amanatides & Woo 1987, "A fast voxel traversal
-//! algorithm for ray tracing", Eurographics) and stops in the first cell that
-//! holds a hit; the closest point searches rings of cells around the point.
+//! algorithm for ray tracing", Eurographics), leaps across the empty square
+//! around a cell far from the curve (a chessboard distance transform of the
+//! cells), and stops in the first cell that holds a hit; the closest point
+//! searches rings of cells around the point. On a 1 500-vertex lining a cast
+//! from inside costs about 5 cells and 21 segment tests (some 300 ns, against
+//! the ellipse's 55 ns on the same machine).
 //! The grid is built on the first query, so a curve used only through
 //! [`Profile::point_at_arc`] costs O(vertices).
 //!
@@ -223,12 +227,12 @@ impl LiningPolyline {
 
     /// The closest point: its segment, the fraction along it, the squared distance.
     fn closest(&self, p: P2) -> (usize, f64, f64) {
-        self.grid().closest(p, |k| self.segment(k))
+        self.grid().closest(p)
     }
 
     /// The first crossing of the ray: ray parameter, segment, fraction along it.
     fn first_hit(&self, origin: P2, dir: P2) -> Option<(f64, usize, f64)> {
-        self.grid().first_hit(origin, dir, |k| self.segment(k))
+        self.grid().first_hit(origin, dir)
     }
 
     /// The arc coordinate of the point at fraction `u` of segment `k`.
@@ -404,6 +408,15 @@ impl Profile for LiningPolyline {
     }
 }
 
+/// One segment as a cell stores it: its index, start and direction
+/// (copied per cell, so that a cell's segments lie together in memory).
+#[derive(Debug, Clone, Copy)]
+struct Seg {
+    k: u32,
+    a: P2,
+    e: P2,
+}
+
 /// Segments in a uniform grid of square cells (compressed rows: the
 /// segments of cell `c` are `seg[start[c]..start[c + 1]]`).
 #[derive(Debug, Clone)]
@@ -413,21 +426,27 @@ struct SegmentGrid {
     nx: usize,
     ny: usize,
     start: Vec<u32>,
-    seg: Vec<u32>,
+    seg: Vec<Seg>,
+    /// per cell, how many cells away (Chebyshev) the nearest cell with a
+    /// segment is: a ray leaps across the empty square around it
+    empty_r: Vec<u32>,
 }
 
 /// At most this many cells along an axis.
 const MAX_CELLS_PER_AXIS: f64 = 256.0;
+/// The cell side relative to the geometric mean of extent and segment
+/// length (measured on a 1 500-vertex lining: 0.25 to 1 cost the same, 2 more).
+const CELL_FACTOR: f64 = 0.5;
 
 impl SegmentGrid {
     fn new(ring: &[P2], bbox: [[f64; 2]; 2], perimeter_m: f64) -> Self {
         let m = ring.len();
         let (w, h) = (bbox[0][1] - bbox[0][0], bbox[1][1] - bbox[1][0]);
         let extent = w.max(h);
-        let cell_m = (extent * perimeter_m / m as f64).sqrt().max(extent / MAX_CELLS_PER_AXIS);
+        let cell_m = ((extent * perimeter_m / m as f64).sqrt() * CELL_FACTOR).max(extent / MAX_CELLS_PER_AXIS);
         let (nx, ny) = ((w / cell_m) as usize + 1, (h / cell_m) as usize + 1);
         let mut g =
-            SegmentGrid { min: [bbox[0][0], bbox[1][0]], cell_m, nx, ny, start: vec![0; nx * ny + 1], seg: vec![] };
+            SegmentGrid { min: [bbox[0][0], bbox[1][0]], cell_m, nx, ny, start: vec![], seg: vec![], empty_r: vec![] };
         // a segment goes into every cell its box (padded against rounding) touches
         let pad = 1e-9 * cell_m;
         let cells_of = |k: usize| {
@@ -436,26 +455,53 @@ impl SegmentGrid {
             let (i1, j1) = g.cell_of([a[0].max(b[0]) + pad, a[1].max(b[1]) + pad]);
             (j0..=j1).flat_map(move |j| (i0..=i1).map(move |i| j * nx + i))
         };
-        let mut count = vec![0u32; nx * ny];
+        let mut start = vec![0u32; nx * ny + 1];
         for k in 0..m {
             for c in cells_of(k) {
-                count[c] += 1;
+                start[c + 1] += 1;
             }
         }
-        let mut start = vec![0u32; nx * ny + 1];
         for c in 0..nx * ny {
-            start[c + 1] = start[c] + count[c];
+            start[c + 1] += start[c];
         }
-        let mut seg = vec![0u32; start[nx * ny] as usize];
+        let mut seg = vec![Seg { k: 0, a: [0.0; 2], e: [0.0; 2] }; start[nx * ny] as usize];
         let mut fill = start.clone();
         for k in 0..m {
+            let (a, b) = (ring[k], ring[(k + 1) % m]);
             for c in cells_of(k) {
-                seg[fill[c] as usize] = k as u32;
+                seg[fill[c] as usize] = Seg { k: k as u32, a, e: sub(b, a) };
                 fill[c] += 1;
+            }
+        }
+        // the chessboard distance transform, two passes (exact for this metric)
+        let mut r: Vec<u32> = (0..nx * ny).map(|c| if start[c + 1] > start[c] { 0 } else { u32::MAX / 2 }).collect();
+        for j in 0..ny {
+            for i in 0..nx {
+                let mut v = r[j * nx + i];
+                for (di, dj) in [(-1, 0), (-1, -1), (0, -1), (1, -1)] {
+                    let (a, b) = (i as i64 + di, j as i64 + dj);
+                    if a >= 0 && (a as usize) < nx && b >= 0 {
+                        v = v.min(r[b as usize * nx + a as usize] + 1);
+                    }
+                }
+                r[j * nx + i] = v;
+            }
+        }
+        for j in (0..ny).rev() {
+            for i in (0..nx).rev() {
+                let mut v = r[j * nx + i];
+                for (di, dj) in [(1, 0), (1, 1), (0, 1), (-1, 1)] {
+                    let (a, b) = (i as i64 + di, j as i64 + dj);
+                    if a >= 0 && (a as usize) < nx && (b as usize) < ny {
+                        v = v.min(r[b as usize * nx + a as usize] + 1);
+                    }
+                }
+                r[j * nx + i] = v;
             }
         }
         g.start = start;
         g.seg = seg;
+        g.empty_r = r;
         g
     }
 
@@ -466,48 +512,56 @@ impl SegmentGrid {
     }
 
     fn cell_unclamped(&self, p: P2) -> (i64, i64) {
-        (((p[0] - self.min[0]) / self.cell_m).floor() as i64, ((p[1] - self.min[1]) / self.cell_m).floor() as i64)
+        // floor without libm's call (the hot loops' bottleneck on plain x86-64)
+        let floor = |v: f64| {
+            let t = v as i64;
+            t - ((t as f64) > v) as i64
+        };
+        let inv = 1.0 / self.cell_m;
+        (floor((p[0] - self.min[0]) * inv), floor((p[1] - self.min[1]) * inv))
     }
 
-    fn in_cell(&self, i: usize, j: usize) -> impl Iterator<Item = usize> + '_ {
+    fn in_cell(&self, i: usize, j: usize) -> &[Seg] {
         let c = j * self.nx + i;
-        self.seg[self.start[c] as usize..self.start[c + 1] as usize].iter().map(|&k| k as usize)
+        &self.seg[self.start[c] as usize..self.start[c + 1] as usize]
     }
 
     /// Every pair of segments that share a cell (a pair may come twice).
     fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
         for c in 0..self.nx * self.ny {
             let s = &self.seg[self.start[c] as usize..self.start[c + 1] as usize];
-            for (x, &k) in s.iter().enumerate() {
-                for &l in &s[x + 1..] {
-                    f(k as usize, l as usize);
+            for (x, p) in s.iter().enumerate() {
+                for q in &s[x + 1..] {
+                    f(p.k as usize, q.k as usize);
                 }
             }
         }
     }
 
-    fn closest(&self, p: P2, segment: impl Fn(usize) -> (P2, P2)) -> (usize, f64, f64) {
+    /// The closest point: segment, fraction along it, squared distance.
+    fn closest(&self, p: P2) -> (usize, f64, f64) {
         let mut best = (0, 0.0, f64::INFINITY);
         let visit = |best: &mut (usize, f64, f64), i: usize, j: usize| {
-            for k in self.in_cell(i, j) {
-                let (a, b) = segment(k);
-                let e = sub(b, a);
-                let t = (dot(sub(p, a), e) / dot(e, e)).clamp(0.0, 1.0);
-                let q = sub(p, lerp(a, b, t));
+            for s in self.in_cell(i, j) {
+                let t = (dot(sub(p, s.a), s.e) / dot(s.e, s.e)).clamp(0.0, 1.0);
+                let q = [p[0] - s.a[0] - t * s.e[0], p[1] - s.a[1] - t * s.e[1]];
                 let d2 = dot(q, q);
                 if d2 < best.2 {
-                    *best = (k, t, d2);
+                    *best = (s.k as usize, t, d2);
                 }
             }
         };
         let (ci, cj) = self.cell_unclamped(p);
+        // how far p is from the border of its own cell: every cell of ring r
+        // (r >= 1) is at least that plus r - 1 cells away
+        let (fx, fy) = (p[0] - self.min[0] - ci as f64 * self.cell_m, p[1] - self.min[1] - cj as f64 * self.cell_m);
+        let border = fx.min(self.cell_m - fx).min(fy).min(self.cell_m - fy).max(0.0);
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         let outside = |v: i64, n: i64| if v < 0 { -v } else { (v - n + 1).max(0) };
         let r0 = outside(ci, nx).max(outside(cj, ny));
         let r_max = ci.max(nx - 1 - ci).max(cj).max(ny - 1 - cj);
         for r in r0..=r_max {
-            // every cell of ring r is at least (r - 1) cells away
-            if r >= 1 && best.2.sqrt() <= (r - 1) as f64 * self.cell_m {
+            if r >= 1 && best.2.sqrt() <= border + (r - 1) as f64 * self.cell_m {
                 break;
             }
             let (i0, i1) = ((ci - r).max(0), (ci + r).min(nx - 1));
@@ -533,7 +587,9 @@ impl SegmentGrid {
         best
     }
 
-    fn first_hit(&self, o: P2, d: P2, segment: impl Fn(usize) -> (P2, P2)) -> Option<(f64, usize, f64)> {
+    /// The first crossing of the ray `o + s d`, `s > 0`: ray parameter,
+    /// segment, fraction along it.
+    fn first_hit(&self, o: P2, d: P2) -> Option<(f64, usize, f64)> {
         if !(o.iter().chain(&d).all(|v| v.is_finite()) && (d[0] != 0.0 || d[1] != 0.0)) {
             return None;
         }
@@ -555,35 +611,60 @@ impl SegmentGrid {
             return None;
         }
         let (mut i, mut j) = self.cell_of([o[0] + s_in * d[0], o[1] + s_in * d[1]]);
+        // multiplications instead of divisions in the walk
+        let inv_d = [1.0 / d[0], 1.0 / d[1]];
         let next = |a: usize, c: usize| {
             if d[a] > 0.0 {
-                (self.min[a] + (c + 1) as f64 * self.cell_m - o[a]) / d[a]
+                (self.min[a] + (c + 1) as f64 * self.cell_m - o[a]) * inv_d[a]
             } else if d[a] < 0.0 {
-                (self.min[a] + c as f64 * self.cell_m - o[a]) / d[a]
+                (self.min[a] + c as f64 * self.cell_m - o[a]) * inv_d[a]
             } else {
                 f64::INFINITY
             }
         };
         let (mut tx, mut ty) = (next(0, i), next(1, j));
-        let (dtx, dty) = (self.cell_m / d[0].abs(), self.cell_m / d[1].abs());
+        let (dtx, dty) = (self.cell_m * inv_d[0].abs(), self.cell_m * inv_d[1].abs());
         let mut best: Option<(f64, usize, f64)> = None;
         loop {
-            for k in self.in_cell(i, j) {
-                let (a, b) = segment(k);
-                let e = sub(b, a);
-                let den = cross(d, e);
-                if den == 0.0 {
-                    continue;
-                }
-                let w = sub(a, o);
-                let (s, u) = (cross(w, e) / den, cross(w, d) / den);
-                if s > 0.0 && (0.0..=1.0).contains(&u) && best.is_none_or(|b| s < b.0) {
-                    best = Some((s, k, u));
+            for g in self.in_cell(i, j) {
+                // s = cross(w, e) / den and u = cross(w, d) / den; divide only for a crossing
+                let den = cross(d, g.e);
+                let w = sub(g.a, o);
+                let (ns, nu) = (cross(w, g.e), cross(w, d));
+                let crossing = if den > 0.0 {
+                    ns > 0.0 && nu >= 0.0 && nu <= den
+                } else {
+                    den < 0.0 && ns < 0.0 && nu <= 0.0 && nu >= den
+                };
+                if crossing {
+                    let s = ns / den;
+                    if best.is_none_or(|b| s < b.0) {
+                        best = Some((s, g.k as usize, nu / den));
+                    }
                 }
             }
             let exit = tx.min(ty);
             if best.is_some_and(|b| b.0 <= exit) || exit > s_out {
                 return best;
+            }
+            let leap = self.empty_r[j * self.nx + i] as f64 - 1.0;
+            if leap >= 1.0 {
+                // every cell within `leap` of this one is empty: go to where the ray leaves that square
+                let bound = |a: usize, c: usize| {
+                    let side = if d[a] > 0.0 { c as f64 + 1.0 + leap } else { c as f64 - leap };
+                    if d[a] == 0.0 {
+                        f64::INFINITY
+                    } else {
+                        (self.min[a] + side * self.cell_m - o[a]) * inv_d[a]
+                    }
+                };
+                let s = bound(0, i).min(bound(1, j));
+                if s > s_out {
+                    return best;
+                }
+                (i, j) = self.cell_of([o[0] + s * d[0], o[1] + s * d[1]]);
+                (tx, ty) = (next(0, i), next(1, j));
+                continue;
             }
             // step into the neighbour the ray enters first; leaving the grid ends the walk
             let (c, n, t, dt, a) =
