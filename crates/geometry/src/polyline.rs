@@ -80,7 +80,8 @@ pub struct LiningPolyline {
     /// outward unit normal of segment `k`
     normal: Vec<P2>,
     bbox: [[f64; 2]; 2],
-    grid: OnceLock<SegmentGrid>,
+    /// boxed, so that the curve stays small inside `ProfileModel`
+    grid: OnceLock<Box<SegmentGrid>>,
 }
 
 /// The record's form: `{"points_m": [[x, y], ...]}`.
@@ -214,7 +215,7 @@ impl LiningPolyline {
     }
 
     fn grid(&self) -> &SegmentGrid {
-        self.grid.get_or_init(|| SegmentGrid::new(&self.ring, self.bbox, self.perimeter_m()))
+        self.grid.get_or_init(|| Box::new(SegmentGrid::new(&self.ring, self.bbox, self.perimeter_m())))
     }
 
     fn segment(&self, k: usize) -> (P2, P2) {
