@@ -423,6 +423,8 @@ mod tests {
         fn between_concentric_circles_the_radius_is_interpolated(c in -2.0..9.0f64, j in 1..119usize,
                 el in -1.0..1.0f64, x in -0.8..0.8f64, y in -0.8..0.8f64, az in 0.2..2.9f64) {
             let (r0, r1, c0, c1) = (4.0, 4.6, 2.0, 5.0);
+            // near the world origin: at UTM size the world round trip alone costs 1e-9 m
+            let frame = || BlockFrame::new([0.0; 3], [0.8, 0.6, 0.02], 3.0).unwrap();
             let lofted = Lofted::new(frame(), vec![(c0 + 3.0, circle(r0, 120)), (c1 + 3.0, circle(r1, 120))]).unwrap();
             let radius = |c: f64| r0 + (r1 - r0) * ((c - 3.0 - c0) / (c1 - c0)).clamp(0.0, 1.0);
             // from the axis toward a vertex of the circles: the hit is a vertex of the curve at its chainage
@@ -438,6 +440,18 @@ mod tests {
             let want = brute_cast(&lofted, &r);
             prop_assert!((hit.range_m - want).abs() < 1e-7, "{} vs {want}", hit.range_m);
         }
+    }
+
+    #[test]
+    fn a_ray_through_a_vertex_does_not_slip_between_its_segments() {
+        // found by the concentric-circle property: rounding put the crossing
+        // just past the end of both segments that meet at the vertex
+        let frame = BlockFrame::new([0.0; 3], [0.8, 0.6, 0.02], 3.0).unwrap();
+        let lofted = Lofted::new(frame, vec![(5.0, circle(4.0, 120)), (8.0, circle(4.6, 120))]).unwrap();
+        let a = PI + 0.4 - (PI + 0.8) * 8.0 / 119.0;
+        let hit = lofted.cast(&ray(&frame, 0.0, 5.309226852709502 + 3.0, 0.0, a, 0.0)).unwrap();
+        // beyond the last section (chainage 8 m): its circle, held
+        assert!((hit.range_m - 4.6).abs() < 1e-9, "{}", hit.range_m);
     }
 
     #[test]

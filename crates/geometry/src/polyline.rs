@@ -433,6 +433,10 @@ struct SegmentGrid {
     empty_r: Vec<u32>,
 }
 
+/// How far (a fraction of the segment) a ray may pass beyond a segment's
+/// end and still hit it: rounding, where two segments meet.
+const U_SLACK: f64 = 1e-12;
+
 /// At most this many cells along an axis.
 const MAX_CELLS_PER_AXIS: f64 = 256.0;
 /// The cell side relative to the geometric mean of extent and segment
@@ -628,19 +632,22 @@ impl SegmentGrid {
         let mut best: Option<(f64, usize, f64)> = None;
         loop {
             for g in self.in_cell(i, j) {
-                // s = cross(w, e) / den and u = cross(w, d) / den; divide only for a crossing
+                // s = cross(w, e) / den and u = cross(w, d) / den; divide only
+                // for a crossing; u may miss [0, 1] by a rounding, so that a ray
+                // through a vertex cannot slip between its two segments
                 let den = cross(d, g.e);
                 let w = sub(g.a, o);
                 let (ns, nu) = (cross(w, g.e), cross(w, d));
+                let slack = U_SLACK * den.abs();
                 let crossing = if den > 0.0 {
-                    ns > 0.0 && nu >= 0.0 && nu <= den
+                    ns > 0.0 && nu >= -slack && nu <= den + slack
                 } else {
-                    den < 0.0 && ns < 0.0 && nu <= 0.0 && nu >= den
+                    den < 0.0 && ns < 0.0 && nu <= slack && nu >= den - slack
                 };
                 if crossing {
                     let s = ns / den;
                     if best.is_none_or(|b| s < b.0) {
-                        best = Some((s, g.k as usize, nu / den));
+                        best = Some((s, g.k as usize, (nu / den).clamp(0.0, 1.0)));
                     }
                 }
             }
