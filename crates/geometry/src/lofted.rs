@@ -45,7 +45,7 @@
 
 use crate::alignment::StraightAlignment;
 use crate::lining::{LiningSurface, Ray3, SurfaceHit, SurfacePoint};
-use crate::polyline::{LiningPolyline, REPEATED_M};
+use crate::polyline::{lerp, LiningPolyline, REPEATED_M};
 use crate::profile::{Profile, ProfileModel};
 use crate::v3::{dot, norm};
 use crate::{GeometryError, P2, P3};
@@ -75,10 +75,6 @@ enum Span {
     Held(usize),
     /// between sections `k` and `k + 1`, at fraction `t`
     Between(usize, f64),
-}
-
-fn lerp(a: P2, b: P2, t: f64) -> P2 {
-    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
 
 /// Cumulative arc length at each vertex of an open polyline.

@@ -65,8 +65,8 @@ pub(crate) const REPEATED_M: f64 = 1e-9;
 
 /// The measured lining curve of one section, closed by its invert chord
 /// (see the module docs for the arc convention).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(try_from = "PolylineRecord", into = "PolylineRecord")]
+#[derive(Debug, Clone, Deserialize)]
+#[serde(try_from = "PolylineRecord")]
 pub struct LiningPolyline {
     /// the vertices as given: left foot -> crown -> right foot
     points_m: Vec<P2>,
@@ -85,21 +85,25 @@ pub struct LiningPolyline {
 }
 
 /// The record's form: `{"points_m": [[x, y], ...]}`.
-#[derive(Serialize, Deserialize)]
+#[derive(Deserialize)]
 struct PolylineRecord {
     points_m: Vec<P2>,
+}
+
+impl Serialize for LiningPolyline {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Record<'a> {
+            points_m: &'a [P2],
+        }
+        Record { points_m: &self.points_m }.serialize(s)
+    }
 }
 
 impl TryFrom<PolylineRecord> for LiningPolyline {
     type Error = GeometryError;
     fn try_from(r: PolylineRecord) -> Result<Self, GeometryError> {
         LiningPolyline::new(r.points_m)
-    }
-}
-
-impl From<LiningPolyline> for PolylineRecord {
-    fn from(p: LiningPolyline) -> Self {
-        PolylineRecord { points_m: p.points_m }
     }
 }
 
@@ -119,7 +123,7 @@ fn cross(a: P2, b: P2) -> f64 {
 fn dot(a: P2, b: P2) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
-fn lerp(a: P2, b: P2, t: f64) -> P2 {
+pub(crate) fn lerp(a: P2, b: P2, t: f64) -> P2 {
     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
 
@@ -131,8 +135,7 @@ impl LiningPolyline {
     /// Fewer than 3 points; a non-finite coordinate; consecutive vertices
     /// closer than 1 nm; feet that coincide; a curve that, closed by its
     /// invert chord, folds back, crosses itself or the chord (named vertex),
-    /// or runs right foot -> left foot (clockwise seen from the axis is the
-    /// recorded order) or encloses no area.
+    /// runs from the right foot to the left (reversed) or encloses no area.
     pub fn new(points_m: Vec<P2>) -> Result<Self, GeometryError> {
         let n = points_m.len();
         if n < 3 {
