@@ -24,8 +24,11 @@
 //! the iteration `s <- F(s)` is accelerated by the secant on `F(s) - s` and
 //! stops when the chainage moves less than 0.1 nm. A ray in a section plane
 //! needs one cast (exact); an oblique one a few. Each step interpolates one
-//! curve (O(vertices)); the pixel mapping of a scan line should instead take
-//! [`Lofted::section_at`] once and cast all its rays in 2-D.
+//! curve and scans its segments (O(vertices), some 10-20 us for 1 500: one
+//! query does not pay for the curve's grid); the pixel mapping of a scan line
+//! should instead take [`Lofted::section_at`] once and cast all its rays in
+//! 2-D through the grid. [`LiningSurface::surface_from_world`] scans likewise:
+//! project many points of one chainage through `section_at` too.
 //!
 //! # Example
 //! ```
@@ -45,7 +48,7 @@
 
 use crate::alignment::StraightAlignment;
 use crate::lining::{LiningSurface, Ray3, SurfaceHit, SurfacePoint};
-use crate::polyline::{lerp, LiningPolyline, REPEATED_M};
+use crate::polyline::{length, lerp, LiningPolyline, REPEATED_M};
 use crate::profile::{Profile, ProfileModel};
 use crate::v3::{dot, norm};
 use crate::{GeometryError, P2, P3};
@@ -82,7 +85,7 @@ fn cumulative_m(p: &[P2]) -> Vec<f64> {
     let mut s = 0.0;
     std::iter::once(0.0)
         .chain(p.windows(2).map(|w| {
-            s += (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+            s += length([w[1][0] - w[0][0], w[1][1] - w[0][1]]);
             s
         }))
         .collect()
@@ -127,7 +130,7 @@ fn interpolate(pair: &(Vec<P2>, Vec<P2>), t: f64) -> Vec<P2> {
     let mut out: Vec<P2> = Vec::with_capacity(pair.0.len());
     for (a, b) in pair.0.iter().zip(&pair.1) {
         let p = lerp(*a, *b, t);
-        if out.last().is_none_or(|q| (p[0] - q[0]).hypot(p[1] - q[1]) > REPEATED_M) {
+        if out.last().is_none_or(|q| length([p[0] - q[0], p[1] - q[1]]) > REPEATED_M) {
             out.push(p);
         }
     }
@@ -226,7 +229,7 @@ impl Lofted {
         let m = n + 1;
         let len = |j: usize| {
             let (p, q) = (r(j), r((j + 1) % m));
-            (q[0] - p[0]).hypot(q[1] - p[1])
+            length([q[0] - p[0], q[1] - p[1]])
         };
         let per: f64 = (0..m).map(len).sum();
         let arc = s.arc_m.rem_euclid(per);
@@ -274,7 +277,7 @@ impl LiningSurface for Lofted {
         let mut previous: Option<(f64, f64)> = None;
         for _ in 0..MAX_CASTS {
             let c = o[1] + s * d[1];
-            let hit = self.section_at(c).cast(o2, d2)?;
+            let hit = self.section_at(c).cast_by_scan(o2, d2)?;
             let f_s = hit.range_m / d2[0].hypot(d2[1]);
             let phi = f_s - s;
             if (phi * d[1]).abs() <= CONVERGED_M {
@@ -308,7 +311,7 @@ impl LiningSurface for Lofted {
     /// The closest point of the curve at the point's chainage.
     fn surface_from_world(&self, p: P3) -> Option<SurfacePoint> {
         let l = self.alignment.block_from_world(p);
-        Some(SurfacePoint { arc_m: self.section_at(l[1]).arc_of([l[0], l[2]]), chainage_m: l[1] })
+        Some(SurfacePoint { arc_m: self.section_at(l[1]).arc_of_by_scan([l[0], l[2]]), chainage_m: l[1] })
     }
     /// `[1, sqrt(1 + |d(x, y)/d chainage|^2)]`: the arc is a true length in
     /// every section; along the chainage a fixed arc moves across the

@@ -123,6 +123,11 @@ fn cross(a: P2, b: P2) -> f64 {
 fn dot(a: P2, b: P2) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
+/// `|v|` by `sqrt`: libm's `hypot` (safe against overflow that metres never
+/// reach) costs more than the rest of building a curve.
+pub(crate) fn length(v: P2) -> f64 {
+    (v[0] * v[0] + v[1] * v[1]).sqrt()
+}
 pub(crate) fn lerp(a: P2, b: P2, t: f64) -> P2 {
     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
@@ -188,7 +193,7 @@ impl LiningPolyline {
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for k in 0..m {
             let e = sub(ring[(k + 1) % m], ring[k]);
-            let l = e[0].hypot(e[1]);
+            let l = length(e);
             arc_m.push(s);
             s += l;
             normal.push([e[1] / l, -e[0] / l]);
@@ -237,6 +242,48 @@ impl LiningPolyline {
     /// The first crossing of the ray: ray parameter, segment, fraction along it.
     fn first_hit(&self, origin: P2, dir: P2) -> Option<(f64, usize, f64)> {
         self.grid().first_hit(origin, dir)
+    }
+
+    /// [`Profile::cast`] by a scan of every segment, without the grid: for
+    /// one query on a curve made for it (a lofted lining's 3-D cast), where
+    /// building the grid would cost more than the scan.
+    pub(crate) fn cast_by_scan(&self, origin: P2, dir: P2) -> Option<RayHit> {
+        let mut best: Option<(f64, usize, f64)> = None;
+        for k in 0..self.ring.len() {
+            let (a, b) = self.segment(k);
+            if let Some((s, u)) = ray_crossing(origin, dir, a, sub(b, a)) {
+                if best.is_none_or(|b| s < b.0) {
+                    best = Some((s, k, u));
+                }
+            }
+        }
+        self.hit_of(origin, dir, best?)
+    }
+
+    /// [`Profile::arc_of`] by a scan of every segment (see [`Self::cast_by_scan`]).
+    pub(crate) fn arc_of_by_scan(&self, p: P2) -> f64 {
+        let (mut k, mut t, mut d2) = (0, 0.0, f64::INFINITY);
+        for j in 0..self.ring.len() {
+            let (a, b) = self.segment(j);
+            let (tj, dj) = closest_on(p, a, sub(b, a));
+            if dj < d2 {
+                (k, t, d2) = (j, tj, dj);
+            }
+        }
+        self.arc_on(k, t)
+    }
+
+    /// The hit `(s, k, u)` as the profile reports it: none on the chord.
+    fn hit_of(&self, origin: P2, dir: P2, (s, k, u): (f64, usize, f64)) -> Option<RayHit> {
+        if self.is_chord(k) {
+            return None;
+        }
+        Some(RayHit {
+            range_m: s * length(dir),
+            point: [origin[0] + s * dir[0], origin[1] + s * dir[1]],
+            normal: self.normal[k],
+            arc_m: self.arc_on(k, u),
+        })
     }
 
     /// The arc coordinate of the point at fraction `u` of segment `k`.
@@ -399,17 +446,34 @@ impl Profile for LiningPolyline {
     /// The first hit on the lining (`None` on the invert chord, as
     /// [`Profile::ray_param`]), its normal and arc from the segment hit.
     fn cast(&self, origin: P2, dir: P2) -> Option<RayHit> {
-        let (s, k, u) = self.first_hit(origin, dir)?;
-        if self.is_chord(k) {
-            return None;
-        }
-        Some(RayHit {
-            range_m: s * dir[0].hypot(dir[1]),
-            point: [origin[0] + s * dir[0], origin[1] + s * dir[1]],
-            normal: self.normal[k],
-            arc_m: self.arc_on(k, u),
-        })
+        self.hit_of(origin, dir, self.first_hit(origin, dir)?)
     }
+}
+
+/// The crossing `(s, u)` of the ray `o + s d` (`s > 0`) with the segment
+/// `a + u e`: `s = cross(w, e) / den`, `u = cross(w, d) / den`, divided only
+/// for a crossing; `u` may miss `[0, 1]` by a rounding, so that a ray through
+/// a vertex cannot slip between its two segments.
+#[inline]
+fn ray_crossing(o: P2, d: P2, a: P2, e: P2) -> Option<(f64, f64)> {
+    let den = cross(d, e);
+    let w = sub(a, o);
+    let (ns, nu) = (cross(w, e), cross(w, d));
+    let slack = U_SLACK * den.abs();
+    let crossing = if den > 0.0 {
+        ns > 0.0 && nu >= -slack && nu <= den + slack
+    } else {
+        den < 0.0 && ns < 0.0 && nu <= slack && nu >= den - slack
+    };
+    crossing.then(|| (ns / den, (nu / den).clamp(0.0, 1.0)))
+}
+
+/// The closest point of the segment `a + t e` to `p`: `(t, squared distance)`.
+#[inline]
+fn closest_on(p: P2, a: P2, e: P2) -> (f64, f64) {
+    let t = (dot(sub(p, a), e) / dot(e, e)).clamp(0.0, 1.0);
+    let q = [p[0] - a[0] - t * e[0], p[1] - a[1] - t * e[1]];
+    (t, dot(q, q))
 }
 
 /// One segment as a cell stores it: its index, start and direction
@@ -457,10 +521,15 @@ impl SegmentGrid {
             SegmentGrid { min: [bbox[0][0], bbox[1][0]], cell_m, nx, ny, start: vec![], seg: vec![], empty_r: vec![] };
         // a segment goes into every cell its box (padded against rounding) touches
         let pad = 1e-9 * cell_m;
+        let boxes: Vec<_> = (0..m)
+            .map(|k| {
+                let (a, b) = (ring[k], ring[(k + 1) % m]);
+                let lo = g.cell_of([a[0].min(b[0]) - pad, a[1].min(b[1]) - pad]);
+                (lo, g.cell_of([a[0].max(b[0]) + pad, a[1].max(b[1]) + pad]))
+            })
+            .collect();
         let cells_of = |k: usize| {
-            let (a, b) = (ring[k], ring[(k + 1) % m]);
-            let (i0, j0) = g.cell_of([a[0].min(b[0]) - pad, a[1].min(b[1]) - pad]);
-            let (i1, j1) = g.cell_of([a[0].max(b[0]) + pad, a[1].max(b[1]) + pad]);
+            let ((i0, j0), (i1, j1)) = boxes[k];
             (j0..=j1).flat_map(move |j| (i0..=i1).map(move |i| j * nx + i))
         };
         let mut start = vec![0u32; nx * ny + 1];
@@ -514,11 +583,13 @@ impl SegmentGrid {
     }
 
     /// The cell holding `p`, clamped to the grid.
+    #[inline]
     fn cell_of(&self, p: P2) -> (usize, usize) {
         let (i, j) = self.cell_unclamped(p);
         (i.clamp(0, self.nx as i64 - 1) as usize, j.clamp(0, self.ny as i64 - 1) as usize)
     }
 
+    #[inline]
     fn cell_unclamped(&self, p: P2) -> (i64, i64) {
         // floor without libm's call (the hot loops' bottleneck on plain x86-64)
         let floor = |v: f64| {
@@ -551,9 +622,7 @@ impl SegmentGrid {
         let mut best = (0, 0.0, f64::INFINITY);
         let visit = |best: &mut (usize, f64, f64), i: usize, j: usize| {
             for s in self.in_cell(i, j) {
-                let t = (dot(sub(p, s.a), s.e) / dot(s.e, s.e)).clamp(0.0, 1.0);
-                let q = [p[0] - s.a[0] - t * s.e[0], p[1] - s.a[1] - t * s.e[1]];
-                let d2 = dot(q, q);
+                let (t, d2) = closest_on(p, s.a, s.e);
                 if d2 < best.2 {
                     *best = (s.k as usize, t, d2);
                 }
@@ -635,22 +704,9 @@ impl SegmentGrid {
         let mut best: Option<(f64, usize, f64)> = None;
         loop {
             for g in self.in_cell(i, j) {
-                // s = cross(w, e) / den and u = cross(w, d) / den; divide only
-                // for a crossing; u may miss [0, 1] by a rounding, so that a ray
-                // through a vertex cannot slip between its two segments
-                let den = cross(d, g.e);
-                let w = sub(g.a, o);
-                let (ns, nu) = (cross(w, g.e), cross(w, d));
-                let slack = U_SLACK * den.abs();
-                let crossing = if den > 0.0 {
-                    ns > 0.0 && nu >= -slack && nu <= den + slack
-                } else {
-                    den < 0.0 && ns < 0.0 && nu <= slack && nu >= den - slack
-                };
-                if crossing {
-                    let s = ns / den;
+                if let Some((s, u)) = ray_crossing(o, d, g.a, g.e) {
                     if best.is_none_or(|b| s < b.0) {
-                        best = Some((s, g.k as usize, (nu / den).clamp(0.0, 1.0)));
+                        best = Some((s, g.k as usize, u));
                     }
                 }
             }
@@ -795,7 +851,9 @@ mod tests {
                 (Some(g), Some(w)) => prop_assert!((g.0 - w.0).abs() < 1e-12, "{g:?} vs {w:?}"),
                 (g, w) => prop_assert_eq!(g, w),
             }
+            prop_assert_eq!(p.cast_by_scan(o, d), p.cast(o, d));
             let q = [c[0] + qx * (xh - xl), c[1] + qy * (yh - yl)];
+            prop_assert!((p.arc_of_by_scan(q) - p.arc_of(q)).abs() < 1e-9);
             let sd = p.signed_distance_m(q);
             prop_assert!((sd.abs() - brute_distance(&p, q)).abs() < 1e-12, "{sd} vs {}", brute_distance(&p, q));
             prop_assert_eq!(sd < 0.0, brute_inside(&p, q), "sign at {:?}: {}", q, sd);
