@@ -320,6 +320,11 @@ impl LiningSurface for Lofted {
         let r = self.point_rate(s);
         [1.0, (1.0 + r[0] * r[0] + r[1] * r[1]).sqrt()]
     }
+    /// The sections are normal to one straight axis: a scan line casts in
+    /// 2-D against [`LiningSurface::profile_at`] (that is, [`Lofted::section_at`]).
+    fn sectional_axis(&self) -> Option<&StraightAlignment> {
+        Some(&self.alignment)
+    }
 }
 
 #[cfg(test)]
@@ -416,6 +421,7 @@ mod tests {
             let (ba, bb) = (lofted.surface_from_world(wa).unwrap(), prism.surface_from_world(wb).unwrap());
             prop_assert!((ba.arc_m - bb.arc_m).abs() < 1e-9 && (ba.chainage_m - bb.chainage_m).abs() < 1e-9);
             prop_assert!(lofted.metric_at(sp) == [1.0, 1.0]);
+            prop_assert_eq!(lofted.sectional_axis(), prism.sectional_axis());
         }
 
         #[test]
