@@ -32,6 +32,7 @@
 //! assert!((p.arc_of(q) - 3.0).abs() < 1e-9);
 //! ```
 
+use crate::design::DesignProfile;
 use crate::distance::foot_point;
 use crate::polyline::LiningPolyline;
 use crate::{Ellipse, P2};
@@ -170,6 +171,10 @@ pub enum ProfileModel {
     /// the measured lining curve of [`crate::polyline`]
     /// (`{"model": "measured", "points_m": [[x, y], ...]}`)
     Measured(LiningPolyline),
+    /// a design template of lines and arcs of [`crate::design`], placed in
+    /// the section (`{"model": "design", "closed": .., "element": [..],
+    /// "offset_m": [x, y], "rotation_rad": ..}`)
+    Design(Box<DesignProfile>),
 }
 
 impl ProfileModel {
@@ -177,7 +182,7 @@ impl ProfileModel {
     pub fn as_ellipse(&self) -> Option<&Ellipse> {
         match self {
             ProfileModel::Ellipse(e) => Some(e),
-            ProfileModel::Measured(_) => None,
+            ProfileModel::Measured(_) | ProfileModel::Design(_) => None,
         }
     }
 
@@ -185,7 +190,15 @@ impl ProfileModel {
     pub fn as_measured(&self) -> Option<&LiningPolyline> {
         match self {
             ProfileModel::Measured(p) => Some(p),
-            ProfileModel::Ellipse(_) => None,
+            ProfileModel::Ellipse(_) | ProfileModel::Design(_) => None,
+        }
+    }
+
+    /// The placed design template, when the model is one.
+    pub fn as_design(&self) -> Option<&DesignProfile> {
+        match self {
+            ProfileModel::Design(d) => Some(d),
+            ProfileModel::Ellipse(_) | ProfileModel::Measured(_) => None,
         }
     }
 
@@ -200,7 +213,8 @@ impl ProfileModel {
     pub fn centre(&self) -> P2 {
         match self {
             ProfileModel::Ellipse(e) => e.centre(),
-            ProfileModel::Measured(_) => [0.0, 0.0],
+            // the design's points are in the block's section frame too
+            ProfileModel::Measured(_) | ProfileModel::Design(_) => [0.0, 0.0],
         }
     }
 
@@ -212,6 +226,7 @@ impl ProfileModel {
                 ProfileModel::Ellipse(Ellipse { x0_m: e.x0_m + d_m[0], y0_m: e.y0_m + d_m[1], ..*e })
             }
             ProfileModel::Measured(p) => ProfileModel::Measured(p.translated(d_m)),
+            ProfileModel::Design(d) => ProfileModel::Design(Box::new(d.translated(d_m))),
         }
     }
 
@@ -219,12 +234,13 @@ impl ProfileModel {
         match self {
             ProfileModel::Ellipse(e) => e,
             ProfileModel::Measured(p) => p,
+            ProfileModel::Design(d) => d.as_ref(),
         }
     }
 }
 
 /// The names of the `model` key, for the error on an unknown one.
-const MODELS: &[&str] = &["ellipse", "measured"];
+const MODELS: &[&str] = &["ellipse", "measured", "design"];
 
 impl<'de> Deserialize<'de> for ProfileModel {
     /// Dispatches on the `model` key wherever it stands in the map; a record
@@ -241,6 +257,7 @@ impl<'de> Deserialize<'de> for ProfileModel {
         let r = match model.as_deref() {
             None | Some("ellipse") => Ellipse::deserialize(body).map(ProfileModel::Ellipse),
             Some("measured") => LiningPolyline::deserialize(body).map(ProfileModel::Measured),
+            Some("design") => DesignProfile::deserialize(body).map(|d| ProfileModel::Design(Box::new(d))),
             Some(other) => return Err(D::Error::unknown_variant(other, MODELS)),
         };
         r.map_err(D::Error::custom)
@@ -528,6 +545,35 @@ mod tests {
         let crown = e.arc_of([0.02, -0.3 + 5.168]);
         assert!(lo < crown && crown < hi);
         assert!(e.arcs_above(-9.0).is_none());
+    }
+
+    #[test]
+    fn a_design_model_stores_its_name_reads_back_and_delegates() {
+        use crate::design::{horseshoe, HorseshoeParams};
+        let d = horseshoe(&HorseshoeParams {
+            crown_radius_m: 4.2,
+            wall_radius_m: 8.4,
+            foot_y_m: -1.6,
+            invert_radius_m: Some(12.0),
+        })
+        .unwrap()
+        .placed([0.03, -0.02], 0.0)
+        .unwrap();
+        let m = ProfileModel::Design(Box::new(d.clone()));
+        let json = serde_json::to_string(&m).unwrap();
+        assert!(json.starts_with("{\"model\":\"design\""), "{json}");
+        let back: ProfileModel = serde_json::from_str(&json).unwrap();
+        let back = back.as_design().unwrap();
+        assert_eq!(m.centre(), [0.0, 0.0]);
+        for a in [0.3f64, 1.7, 3.0, 4.4] {
+            let dir = [a.cos(), a.sin()];
+            let (h0, h1) = (m.cast([0.0, 0.5], dir).unwrap(), back.cast([0.0, 0.5], dir).unwrap());
+            let h2 = d.cast([0.0, 0.5], dir).unwrap();
+            assert_eq!(h0.range_m, h2.range_m);
+            assert!((h0.range_m - h1.range_m).abs() < 1e-12 && (h0.arc_m - h1.arc_m).abs() < 1e-12);
+        }
+        let bad = json.replace("\"radius_m\":4.2", "\"radius_m\":0.0");
+        assert!(serde_json::from_str::<ProfileModel>(&bad).is_err());
     }
 
     #[test]
