@@ -8,9 +8,15 @@
 //! # Modules
 //! - [`tunnel`]: the true tunnel: a straight axis at any azimuth and slope
 //!   at UTM-sized coordinates, an elliptical or horseshoe lining whose size drifts a
-//!   few millimetres along the tunnel.
+//!   few millimetres along the tunnel, or one of the design-like linings of
+//!   [`linings`] (polycentric arches, a design with known over- and
+//!   under-break, a masonry lining that changes along the chainage), built of
+//!   the exact lines and arcs of [`chain`].
 //! - [`mls`]: a mobile-laser-scanning cloud of it: scan lines, noise, road,
 //!   kerbs, a cable tray, lamps, signs and outliers.
+//! - [`profile_scan`]: a profile-scanner cloud (planar profiles every 0.5 m,
+//!   integer millimetres), and [`clutter`]: catenary wires, a cable bundle,
+//!   lamps and a portal with terrain, for either cloud.
 //! - [`camera`]: the line-scan camera model of SPEC.md, the simulator's own.
 //! - [`texture`], [`features`]: the concrete, joints, cracks, targets, the
 //!   square and the thickness gauge, in surface coordinates.
@@ -18,8 +24,12 @@
 //! - [`survey`]: the presets and the survey folder with its truth.
 
 pub mod camera;
+pub mod chain;
+pub mod clutter;
 pub mod features;
+pub mod linings;
 pub mod mls;
+pub mod profile_scan;
 pub mod render;
 pub mod survey;
 pub mod texture;

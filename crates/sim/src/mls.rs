@@ -8,9 +8,15 @@
 //! kerbs, a cable tray on the left wall, lamps under the vault every 10 m,
 //! a sign panel on the right wall, and uniformly scattered outliers.
 //!
+//! With [`MlsParams::extra`] (off in the presets): catenary wires, a cable
+//! bundle, lamps and a portal (see [`crate::clutter`]), drawn from their own
+//! random stream so that the rest of the cloud keeps its bytes.
+//!
 //! Every scan line has its own random stream derived from the seed and the
 //! line index, so the cloud is the same whatever the batching or threading.
 
+use crate::chain::Chain;
+use crate::clutter::{terrain, Clutter};
 use crate::tunnel::TrueTunnel;
 use rayon::prelude::*;
 use tunnelrecon_cloud::PointChunk;
@@ -33,6 +39,12 @@ pub enum PointKind {
     Sign,
     /// scattered outlier
     Outlier,
+    /// a catenary wire
+    Catenary,
+    /// the cable bundle on the right wall
+    Cable,
+    /// the ground beyond the portal
+    Terrain,
 }
 
 /// Parameters of [`simulate_mls`].
@@ -56,6 +68,8 @@ pub struct MlsParams {
     pub seed: u64,
     /// scan lines per batch handed to the sink (default 256)
     pub batch_lines: usize,
+    /// catenary, cables, lamps of [`crate::clutter`], and the portal (default: none)
+    pub extra: Clutter,
 }
 
 impl Default for MlsParams {
@@ -70,6 +84,7 @@ impl Default for MlsParams {
             clutter: true,
             seed: 1,
             batch_lines: 256,
+            extra: Clutter::default(),
         }
     }
 }
@@ -84,7 +99,36 @@ const LAMP_LENGTH_M: f64 = 1.2;
 const SIGN_FROM_M: f64 = 2.5;
 const SIGN_TO_M: f64 = 4.0;
 
+/// Stream label of the extra clutter's random draws.
+const EXTRA_STREAM: u64 = 0xc1a7_7e55;
+
+/// Points every `spacing` along `chain`, displaced by noise along the normal.
+fn sample_outline(
+    t: &TrueTunnel,
+    chain: &Chain,
+    c: f64,
+    spacing: f64,
+    noise: f64,
+    kind: PointKind,
+    rng: &mut Rng,
+    out: &mut Vec<([f64; 3], u16, PointKind)>,
+) {
+    let n = (chain.length_m() / spacing).ceil().max(3.0) as usize;
+    let phase = rng.uniform(0.0, 1.0);
+    for i in 0..n {
+        let (q, nrm) = chain.point_at_sigma((i as f64 + phase) * chain.length_m() / n as f64);
+        let d = rng.gauss(0.0, noise);
+        let inten = (18_000.0 + 3000.0 * rng.normal()).clamp(0.0, 65535.0) as u16;
+        out.push((t.to_world(q[0] + d * nrm[0], c, q[1] + d * nrm[1]), inten, kind));
+    }
+}
+
 fn one_line(t: &TrueTunnel, p: &MlsParams, k: u64, c: f64, out: &mut Vec<([f64; 3], u16, PointKind)>) {
+    if p.extra.beyond_portal(c) {
+        let mut rng = Rng::derive(p.seed ^ EXTRA_STREAM, k);
+        sample_outline(t, &terrain(t), c, p.point_spacing_m, p.noise_m, PointKind::Terrain, &mut rng, out);
+        return;
+    }
     let mut rng = Rng::derive(p.seed, k);
     let s = t.section(c);
     let road = t.road_y_m;
@@ -176,6 +220,16 @@ fn one_line(t: &TrueTunnel, p: &MlsParams, k: u64, c: f64, out: &mut Vec<([f64; 
         let x = rng.uniform(-s.a_m * 1.1, s.a_m * 1.1);
         let y = rng.uniform(road - 0.5, s.b_m * 1.1);
         out.push((t.to_world(x, c + rng.uniform(-0.01, 0.01), y), rng.below(65535) as u16, PointKind::Outlier));
+    }
+    let objects = match &p.extra {
+        e if e.catenary || e.cables || e.lamps => e.objects_at(t, &t.arc_table(), c),
+        _ => Vec::new(),
+    };
+    if !objects.is_empty() {
+        let mut rng = Rng::derive(p.seed ^ EXTRA_STREAM, k);
+        for (kind, chain) in &objects {
+            sample_outline(t, chain, c, p.point_spacing_m, p.noise_m.min(0.002), *kind, &mut rng, out);
+        }
     }
 }
 

@@ -5,7 +5,9 @@
 //! checks) load it with this type.
 
 use crate::camera::TrueCamera;
+use crate::clutter::Clutter;
 use crate::features::Rect;
+use crate::linings::{Break, Polycentric};
 use crate::tunnel::{TrueSection, TrueTunnel};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -55,6 +57,62 @@ pub struct Truth {
     pub longitudinal_joints: Vec<(f64, f64)>,
     /// the errors the simulated crew made in survey.toml and the targets
     pub survey_errors: SurveyErrors,
+    /// the lining, scanner and clutter when any is not the paper's (absent
+    /// otherwise); the lining's exact surface is `tunnel`'s
+    /// ([`TrueTunnel::distance_to_lining_m`])
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lining: Option<LiningTruth>,
+}
+
+/// truth.json `lining`: what a run-folder test needs beyond `tunnel`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LiningTruth {
+    /// "ellipse", "horseshoe", "polycentric3", "polycentric5", "design", "masonry"
+    pub kind: String,
+    /// the scanner that made the cloud
+    pub scanner: ScannerTruth,
+    /// the clutter in the cloud, and the portal's chainage
+    pub clutter: Clutter,
+    /// for the design lining: the design, its placement and the breaks
+    pub design: Option<DesignTruth>,
+}
+
+/// The scanner of the simulated cloud.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScannerTruth {
+    /// "mls" or "profile"
+    pub mode: String,
+    /// distance between profiles (m)
+    pub profile_spacing_m: Option<f64>,
+    /// rays per profile
+    pub points_per_profile: Option<u32>,
+    /// range noise, sigma (m)
+    pub range_noise_m: Option<f64>,
+    /// tilt of the profile plane about the vertical (rad)
+    pub tilt_rad: Option<f64>,
+    /// the scanner head, section coordinates (m)
+    pub head_m: Option<[f64; 2]>,
+    /// coordinates written as whole millimetres
+    pub integer_mm: bool,
+}
+
+/// The design twin's truth: design, placement, over- and under-break.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesignTruth {
+    /// the design template
+    pub template: Polycentric,
+    /// section coordinates of the design origin (its crown centre) (m)
+    pub placement_m: [f64; 2],
+    /// rotation of the design (rad, counter-clockwise)
+    pub rotation_rad: f64,
+    /// the over-break (positive depth)
+    pub over_break: Break,
+    /// the under-break (negative depth)
+    pub under_break: Break,
+    /// over-break area per section (m^2)
+    pub over_break_area_m2: f64,
+    /// under-break area per section (m^2, positive)
+    pub under_break_area_m2: f64,
 }
 
 /// A straight frame, in the pipeline's BlockFrame layout (written apart from it).

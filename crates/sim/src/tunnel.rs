@@ -13,6 +13,8 @@
 //! `(sigma, c)`; the drift (<= a few mm on a 5 m radius) changes their
 //! metric size by less than 0.1 %.
 
+use crate::chain::{Chain, Seg};
+use crate::linings::{DesignLining, MasonryLining, Polycentric};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -38,6 +40,68 @@ pub enum Shape {
         /// polar angle of the junctions above horizontal (deg)
         junction_deg: f64,
     },
+    /// a 3- or 5-centre polycentric arch with an invert (see [`crate::linings`])
+    Polycentric {
+        /// the design parameters
+        arch: Polycentric,
+        /// section coordinates of the crown arc's centre (m)
+        crown_centre_m: [f64; 2],
+    },
+    /// a polycentric design, placed, with a known over- and under-break
+    Design {
+        /// the design, its placement and its breaks
+        design: DesignLining,
+    },
+    /// a masonry lining whose shape drifts along the chainage
+    Masonry {
+        /// its parameters
+        masonry: MasonryLining,
+    },
+}
+
+impl Shape {
+    /// Check the lining's parameters.
+    ///
+    /// # Errors
+    /// A message naming the parameter that makes the lining impossible.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            Shape::Ellipse { .. } | Shape::Horseshoe { .. } => Ok(()),
+            Shape::Polycentric { arch, .. } => arch.arcs().map(|_| ()),
+            Shape::Design { design } => {
+                let arcs = design.design.arcs()?;
+                for (name, b) in [("over_break", design.over_break), ("under_break", design.under_break)] {
+                    let Some(&r) = arcs.radii_m.get(b.arc) else {
+                        return Err(format!("design lining: {name}.arc {} does not exist", b.arc));
+                    };
+                    let top = if b.arc == 0 { 0.5 * PI } else { arcs.junctions_rad[b.arc - 1] };
+                    let bottom = arcs.junctions_rad.get(b.arc).copied().unwrap_or(-0.5 * PI);
+                    let len = r * (top - bottom);
+                    let end = b.start_m + b.plateau_m + 2.0 * b.ramp_m;
+                    if b.start_m < 0.0 || end > len || b.side.abs() != 1 {
+                        return Err(format!(
+                            "design lining: {name} ends {end:.3} m along an arc of {len:.3} m (or its side is not +1/-1)"
+                        ));
+                    }
+                }
+                Ok(())
+            }
+            Shape::Masonry { masonry: m } => {
+                if !(m.crown_radius_m > 0.0 && m.foot_y_m < m.springline_y_m && m.rise.to_m > m.rise.from_m) {
+                    return Err("masonry lining: crown_radius_m must be positive, foot_y_m below springline_y_m, rise.to_m after rise.from_m".into());
+                }
+                if m.niche.bottom_y_m < m.foot_y_m || m.niche.bottom_y_m + m.niche.height_m > m.springline_y_m {
+                    return Err("masonry lining: the niche must lie between the foot and the springline".into());
+                }
+                if m.layby.taper_m <= 0.0 || 2.0 * m.layby.taper_m > m.layby.to_m - m.layby.from_m {
+                    return Err(
+                        "masonry lining: layby.taper_m must be positive and fit twice between from_m and to_m".into()
+                    );
+                }
+                Ok(())
+            }
+        }
+    }
 }
 
 /// A ray's first hit on the lining.
@@ -133,6 +197,10 @@ pub struct TunnelRecord {
     pub road_y_m: f64,
     /// the lining when it is not the ellipse of `a_m`, `b_m`
     pub horseshoe: Option<Shape>,
+    /// the lining when it is neither the ellipse nor the horseshoe (a
+    /// polycentric arch, a design with breaks, a masonry lining); absent otherwise
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lining: Option<Shape>,
 }
 
 impl From<TunnelRecord> for TrueTunnel {
@@ -141,7 +209,7 @@ impl From<TunnelRecord> for TrueTunnel {
             origin_world: r.origin_world,
             azimuth_rad: r.azimuth_rad,
             slope_rad: r.slope_rad,
-            shape: r.horseshoe.unwrap_or(Shape::Ellipse { a_m: r.a_m, b_m: r.b_m }),
+            shape: r.lining.or(r.horseshoe).unwrap_or(Shape::Ellipse { a_m: r.a_m, b_m: r.b_m }),
             phi_rad: r.phi_rad,
             drift_m: r.drift_m,
             drift_wavelength_m: r.drift_wavelength_m,
@@ -153,9 +221,12 @@ impl From<TunnelRecord> for TrueTunnel {
 
 impl From<TrueTunnel> for TunnelRecord {
     fn from(t: TrueTunnel) -> Self {
-        let ((a_m, b_m), horseshoe) = match t.shape {
-            Shape::Ellipse { a_m, b_m } => ((a_m, b_m), None),
-            Shape::Horseshoe { .. } => (PAPER_TABLE_1_SEMI_AXES_M, Some(t.shape)),
+        let ((a_m, b_m), horseshoe, lining) = match t.shape {
+            Shape::Ellipse { a_m, b_m } => ((a_m, b_m), None, None),
+            Shape::Horseshoe { .. } => (PAPER_TABLE_1_SEMI_AXES_M, Some(t.shape), None),
+            Shape::Polycentric { .. } | Shape::Design { .. } | Shape::Masonry { .. } => {
+                (PAPER_TABLE_1_SEMI_AXES_M, None, Some(t.shape))
+            }
         };
         TunnelRecord {
             origin_world: t.origin_world,
@@ -169,6 +240,7 @@ impl From<TrueTunnel> for TunnelRecord {
             length_m: t.length_m,
             road_y_m: t.road_y_m,
             horseshoe,
+            lining,
         }
     }
 }
@@ -179,6 +251,8 @@ enum MeanLining {
     /// semi-axes (m)
     Ellipse(f64, f64),
     Horseshoe(Horseshoe),
+    /// a chain of lines and arcs, built per chainage by [`TrueTunnel::chain_at`]
+    Chain,
 }
 
 /// Arc-length table of the mean ellipse: sigma at evenly spaced parametric angles.
@@ -203,7 +277,7 @@ impl ArcTable {
         }
         ArcTable { t0, dt, sigma }
     }
-    /// The horseshoe's arc length is closed-form; its table is never read.
+    /// The horseshoe's and the chains' arc lengths are closed-form; their table is never read.
     fn unused() -> Self {
         ArcTable { t0: 0.0, dt: 0.0, sigma: Vec::new() }
     }
@@ -264,6 +338,7 @@ impl TrueTunnel {
                 side: side_radius_m,
                 junction: junction_deg.to_radians(),
             }),
+            Shape::Polycentric { .. } | Shape::Design { .. } | Shape::Masonry { .. } => MeanLining::Chain,
         }
     }
 
@@ -281,6 +356,11 @@ impl TrueTunnel {
                 let w = self.horseshoe_at(mean, c);
                 (w.half_width(), w.crown)
             }
+            MeanLining::Chain => {
+                let ch = self.chain_at(c);
+                let reach = |d: [f64; 2]| ch.cast([0.0, 0.0], d).map_or(0.0, |h| h.range_m);
+                (reach([1.0, 0.0]), reach([0.0, 1.0]))
+            }
         };
         TrueSection {
             chainage_m: c,
@@ -297,7 +377,7 @@ impl TrueTunnel {
     pub fn arc_table(&self) -> ArcTable {
         match self.mean_lining() {
             MeanLining::Ellipse(a_m, b_m) => ArcTable::ellipse(a_m, b_m),
-            MeanLining::Horseshoe(_) => ArcTable::unused(),
+            MeanLining::Horseshoe(_) | MeanLining::Chain => ArcTable::unused(),
         }
     }
 
@@ -314,6 +394,10 @@ impl TrueTunnel {
         let (a, b) = match self.mean_lining() {
             MeanLining::Ellipse(a_m, b_m) => self.ellipse_at(a_m, b_m, c),
             MeanLining::Horseshoe(mean) => return self.horseshoe_at(mean, c).point_at_angle(t),
+            MeanLining::Chain => {
+                let ch = self.chain_at(c);
+                return ch.point_at_sigma(t.rem_euclid(2.0 * PI) / (2.0 * PI) * ch.length_m());
+            }
         };
         let (sp, cp) = self.phi_rad.sin_cos();
         let (u, v) = (a * t.cos(), b * t.sin());
@@ -328,6 +412,7 @@ impl TrueTunnel {
         match self.mean_lining() {
             MeanLining::Ellipse(..) => self.lining_point(c, table.t_of(sigma)),
             MeanLining::Horseshoe(mean) => self.horseshoe_at(mean, c).point_at_angle(mean.angle_of_sigma(sigma)),
+            MeanLining::Chain => self.chain_at(c).point_at_sigma(sigma),
         }
     }
 
@@ -345,6 +430,17 @@ impl TrueTunnel {
                 let o = [0.0, y];
                 h.cast(o, [1.0, 0.0]).map_or(0.0, |(s, _, _)| s)
             }
+            MeanLining::Chain => self.chain_at(c).cast([0.0, y], [1.0, 0.0]).map_or(0.0, |h| h.range_m),
+        }
+    }
+
+    /// Half-width of the lining at height `y` towards the left wall: the
+    /// same as [`TrueTunnel::half_width_at`] but for the chains, which need
+    /// not be symmetric (a lay-by, a niche).
+    pub fn half_width_at_left(&self, c: f64, y: f64) -> f64 {
+        match self.mean_lining() {
+            MeanLining::Chain => self.chain_at(c).cast([0.0, y], [-1.0, 0.0]).map_or(0.0, |h| h.range_m),
+            MeanLining::Ellipse(..) | MeanLining::Horseshoe(_) => self.half_width_at(c, y),
         }
     }
 
@@ -386,7 +482,87 @@ impl TrueTunnel {
                 let (_, n) = h.point_at_angle(ang);
                 Some(Hit { range_m: s, point: p, normal: n, sigma_m: mean.sigma_of_angle(ang) })
             }
+            MeanLining::Chain => {
+                let h = self.chain_at(c).cast(origin, dir)?;
+                Some(Hit { range_m: h.range_m, point: h.point, normal: h.normal, sigma_m: h.sigma_m })
+            }
         }
+    }
+
+    /// The lining at chainage `c` as a closed chain of lines and arcs,
+    /// counter-clockwise from its bottom (sigma's origin), for the
+    /// polycentric, design and masonry linings; empty for the ellipse and
+    /// the horseshoe (and for a design that [`Shape::validate`] rejects).
+    pub fn chain_at(&self, c: f64) -> Chain {
+        match self.shape {
+            Shape::Polycentric { arch, crown_centre_m } => {
+                arch.arcs().map(|a| crate::linings::arch_chain(&a, &[]).placed(crown_centre_m, 0.0)).unwrap_or_default()
+            }
+            Shape::Design { design } => design.chain().unwrap_or_default(),
+            Shape::Masonry { masonry } => masonry.chain_at(c),
+            Shape::Ellipse { .. } | Shape::Horseshoe { .. } => Chain::default(),
+        }
+    }
+
+    /// Signed distance of the section point `q` (section x, y) at chainage
+    /// `c` to the true lining there, in the section plane (m; positive
+    /// outside, i.e. in the rock). Exact for the horseshoe and the chains;
+    /// for the ellipse to machine precision by bisection (Eberly's
+    /// root of the foot-point equation), for points nearer the lining than
+    /// its smaller semi-axis.
+    pub fn lining_distance_m(&self, c: f64, q: [f64; 2]) -> f64 {
+        match self.mean_lining() {
+            MeanLining::Ellipse(a_m, b_m) => {
+                let (a, b) = self.ellipse_at(a_m, b_m, c);
+                let (sp, cp) = self.phi_rad.sin_cos();
+                let local = [q[0] * cp + q[1] * sp, -q[0] * sp + q[1] * cp];
+                ellipse_signed_distance(a, b, local)
+            }
+            MeanLining::Horseshoe(mean) => {
+                let h = self.horseshoe_at(mean, c);
+                let ch = h.arcs();
+                let (d, sigma) = ch.nearest(q);
+                let (p, n) = ch.point_at_sigma(sigma);
+                d.copysign((q[0] - p[0]) * n[0] + (q[1] - p[1]) * n[1])
+            }
+            MeanLining::Chain => self.chain_at(c).signed_distance_m(q),
+        }
+    }
+
+    /// Signed distance of a world point to the true lining, in the section
+    /// plane through it (m; positive outside): see [`TrueTunnel::lining_distance_m`].
+    pub fn distance_to_lining_m(&self, p_world: [f64; 3]) -> f64 {
+        let [x, c, y] = self.to_section(p_world);
+        self.lining_distance_m(c, [x, y])
+    }
+}
+
+/// Signed distance of `p` (ellipse frame) to the ellipse of semi-axes `a`, `b`.
+fn ellipse_signed_distance(a: f64, b: f64, p: [f64; 2]) -> f64 {
+    let (x, y) = (p[0].abs(), p[1].abs());
+    // foot = (a^2 x / (t + a^2), b^2 y / (t + b^2)) where
+    // G(t) = (a x / (t + a^2))^2 + (b y / (t + b^2))^2 - 1 = 0, G decreasing
+    let g = |t: f64| (a * x / (t + a * a)).powi(2) + (b * y / (t + b * b)).powi(2) - 1.0;
+    let mut lo = -(a * a).min(b * b);
+    let mut hi = a.max(b) * x.hypot(y) + 1.0;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if g(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let t = 0.5 * (lo + hi);
+    let foot = [a * a * x / (t + a * a), b * b * y / (t + b * b)];
+    let d = (x - foot[0]).hypot(y - foot[1]);
+    if (x / a).powi(2) + (y / b).powi(2) < 1.0 {
+        -d
+    } else {
+        d
     }
 }
 
@@ -404,6 +580,25 @@ impl Horseshoe {
     fn side_centre(&self, side: f64) -> [f64; 2] {
         let k = self.crown - self.side;
         [side * k * self.junction.cos(), k * self.junction.sin()]
+    }
+    /// The three arcs as a chain (right wall, crown, left wall; open below).
+    fn arcs(&self) -> Chain {
+        let j = self.junction;
+        let mut ch = Chain::default();
+        ch.push(Seg::Arc {
+            centre: self.side_centre(1.0),
+            radius_m: self.side,
+            a0_rad: -0.5 * PI,
+            sweep_rad: j + 0.5 * PI,
+        });
+        ch.push(Seg::Arc { centre: [0.0, 0.0], radius_m: self.crown, a0_rad: j, sweep_rad: PI - 2.0 * j });
+        ch.push(Seg::Arc {
+            centre: self.side_centre(-1.0),
+            radius_m: self.side,
+            a0_rad: PI - j,
+            sweep_rad: j + 0.5 * PI,
+        });
+        ch
     }
     fn half_width(&self) -> f64 {
         // at centre height (y = 0), on the right side arc

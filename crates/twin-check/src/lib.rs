@@ -131,6 +131,9 @@ pub fn profile_accuracy(run_dir: &Path, truth: &Path) -> Result<ProfileAccuracy,
     let lining = match t.tunnel.shape {
         tunnelrecon_sim::Shape::Ellipse { .. } => "ellipse",
         tunnelrecon_sim::Shape::Horseshoe { .. } => "horseshoe",
+        tunnelrecon_sim::Shape::Polycentric { .. } => "polycentric",
+        tunnelrecon_sim::Shape::Design { .. } => "design",
+        tunnelrecon_sim::Shape::Masonry { .. } => "masonry",
     };
     Ok(ProfileAccuracy {
         sections: n,

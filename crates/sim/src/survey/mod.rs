@@ -19,8 +19,10 @@ pub mod scenario;
 pub mod write_survey;
 
 pub use place_features::GAUGE_BARS_MM;
-pub use scenario::{Lining, Preset, Scenario, PAPER_TABLE_2};
-pub use write_survey::{feature_pixels, simulate, true_pixel_of, true_world_of_pixel, SimProgress, SimSummary};
+pub use scenario::{Lining, Preset, Scanner, Scenario, DESIGN, MASONRY, PAPER_TABLE_2, POLYCENTRIC_3, POLYCENTRIC_5};
+pub use write_survey::{
+    feature_pixels, simulate, true_pixel_of, true_world_of_pixel, write_clouds, SimProgress, SimSummary,
+};
 
 use std::path::PathBuf;
 use thiserror::Error;
@@ -37,6 +39,12 @@ pub enum SimError {
     /// writing an image failed
     #[error(transparent)]
     Raster(#[from] RasterError),
+    /// the lining's parameters are impossible
+    #[error("cannot build the lining: {reason}")]
+    Lining {
+        /// which parameter, and why
+        reason: String,
+    },
     /// writing another file failed
     #[error("cannot write {}: {source}", path.display())]
     Io {

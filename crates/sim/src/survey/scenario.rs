@@ -1,8 +1,14 @@
 //! The presets: the small test survey and the paper's rig (its Table 2
-//! poses), each with an elliptical or a horseshoe lining.
+//! poses), each with an elliptical or a horseshoe lining, or one of the
+//! design-like linings of [`crate::linings`] (3- and 5-centre polycentric
+//! arches, a design with known over- and under-break, a drifting masonry
+//! lining), and either cloud: the dense MLS or a profile scanner, with or
+//! without the clutter of [`crate::clutter`].
 
 use crate::camera::{TrueCamera, TruePose};
+use crate::clutter::Clutter;
 use crate::features::Features;
+use crate::linings::{Break, Bulge, DesignLining, Layby, MasonryLining, Niche, Polycentric, Rise, Site};
 use crate::mls::MlsParams;
 use crate::render::{ImageSpec, RenderParams};
 use crate::tunnel::{ArcTable, Shape, TrueTunnel, PAPER_TABLE_1_SEMI_AXES_M};
@@ -25,6 +31,82 @@ pub enum Lining {
     Ellipse,
     /// a three-centre horseshoe (the ellipse model's own error shows)
     Horseshoe,
+    /// a 3-centre polycentric arch with an invert, a railway horseshoe ([`POLYCENTRIC_3`])
+    Polycentric3,
+    /// a 5-centre polycentric arch with an invert ([`POLYCENTRIC_5`])
+    Polycentric5,
+    /// a masonry lining that drifts along the chainage ([`MASONRY`])
+    Masonry,
+    /// the 5-centre design, placed, with known over- and under-break ([`DESIGN`])
+    Design,
+}
+
+/// The 3-centre arch of [`Lining::Polycentric3`]: a railway horseshoe, a
+/// 4.5 m crown on nearly straight 20 m-radius walls that close in towards
+/// the invert (the best ellipse is 65 mm rms off it above the road).
+pub const POLYCENTRIC_3: Polycentric = Polycentric::Three {
+    crown_radius_m: 4.5,
+    side_radius_m: 20.0,
+    crown_junction_deg: 5.0,
+    invert_junction_deg: -12.0,
+};
+
+/// Where [`POLYCENTRIC_3`]'s crown centre sits in the section (m).
+pub const POLYCENTRIC_3_CROWN_CENTRE_M: [f64; 2] = [0.0, 1.0];
+
+/// The 5-centre arch of [`Lining::Polycentric5`] and [`Lining::Design`].
+pub const POLYCENTRIC_5: Polycentric = Polycentric::Five {
+    crown_radius_m: 5.0,
+    wall_radius_m: 6.5,
+    corner_radius_m: 1.2,
+    crown_junction_deg: 35.0,
+    wall_junction_deg: -30.0,
+    invert_junction_deg: -75.0,
+};
+
+/// The design twin: [`POLYCENTRIC_5`] placed 12 mm right of and 8 mm below
+/// the axis, turned 1.5 mrad, with +80 mm of over-break over 2 m of the
+/// right wall and -30 mm of under-break over 3 m of the left wall (0.2 m
+/// ramps), constant along the tunnel.
+pub const DESIGN: DesignLining = DesignLining {
+    design: POLYCENTRIC_5,
+    placement_m: [0.012, -0.008],
+    rotation_rad: 0.0015,
+    over_break: Break { side: 1, arc: 1, start_m: 3.0, plateau_m: 2.0, ramp_m: 0.2, depth_m: 0.08 },
+    under_break: Break { side: -1, arc: 1, start_m: 2.5, plateau_m: 3.0, ramp_m: 0.2, depth_m: -0.03 },
+};
+
+/// The masonry twin: a 4.4 m vault on vertical walls (springline 0.8 m
+/// above the axis, 2.8 m above the road), the springline rising 0.5 m over the first 50 m (smoothstep), three bulges of a few cm
+/// over 1 m (right wall out at 9.7 m, left wall in at 11.2 m, vault in at
+/// 8.4 m), a niche 2 m high and 0.5 m deep in the left wall from 15 to 16.5 m,
+/// and a lay-by widening the right wall by 1 m from 22 to 32 m (2 m tapers).
+pub const MASONRY: MasonryLining = MasonryLining {
+    crown_radius_m: 4.4,
+    springline_y_m: 0.8,
+    foot_y_m: -2.6,
+    rise: Rise { amount_m: 0.5, from_m: 0.0, to_m: 50.0 },
+    bulges: [
+        Bulge { site: Site::RightWall, centre: -1.0, arc_m: 1.0, chainage_m: 9.7, length_m: 1.0, depth_m: 0.04 },
+        Bulge { site: Site::LeftWall, centre: -0.6, arc_m: 1.0, chainage_m: 11.2, length_m: 1.0, depth_m: -0.03 },
+        Bulge { site: Site::Vault, centre: 60.0, arc_m: 1.0, chainage_m: 8.4, length_m: 1.0, depth_m: -0.025 },
+    ],
+    niche: Niche { side: -1, from_m: 15.0, to_m: 16.5, bottom_y_m: -2.0, height_m: 2.0, depth_m: 0.5 },
+    layby: Layby { side: 1, from_m: 22.0, to_m: 32.0, taper_m: 2.0, width_m: 1.0 },
+};
+
+/// Which cloud the survey holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Scanner {
+    /// the dense mobile laser scan of [`crate::mls`]
+    Mls,
+    /// planar profiles of [`crate::profile_scan`]
+    Profile {
+        /// distance between profiles (m)
+        spacing_m: f64,
+        /// tilt of the profile plane about the vertical (rad)
+        tilt_rad: f64,
+    },
 }
 
 /// Everything that defines a simulated survey.
@@ -58,6 +140,10 @@ pub struct Scenario {
     pub seed: u64,
     /// preset name
     pub name: &'static str,
+    /// the cloud's scanner (the presets: MLS)
+    pub scanner: Scanner,
+    /// catenary, cables, lamps and portal added to the cloud (the presets: none)
+    pub clutter: Clutter,
 }
 
 /// The paper's Table 2: (camera, sector, x_s, y_s, beta0 in degrees).
@@ -86,6 +172,17 @@ impl Scenario {
         let shape = match lining {
             Lining::Ellipse => Shape::Ellipse { a_m, b_m },
             Lining::Horseshoe => Shape::Horseshoe { crown_radius_m: 5.15, side_radius_m: 6.6, junction_deg: 12.0 },
+            Lining::Polycentric3 => {
+                Shape::Polycentric { arch: POLYCENTRIC_3, crown_centre_m: POLYCENTRIC_3_CROWN_CENTRE_M }
+            }
+            Lining::Polycentric5 => Shape::Polycentric { arch: POLYCENTRIC_5, crown_centre_m: [0.0, 0.0] },
+            Lining::Masonry => Shape::Masonry { masonry: MASONRY },
+            Lining::Design => Shape::Design { design: DESIGN },
+        };
+        // the design-like linings are exactly their parameters: no size drift
+        let drift_m = match lining {
+            Lining::Ellipse | Lining::Horseshoe => 0.003,
+            Lining::Polycentric3 | Lining::Polycentric5 | Lining::Masonry | Lining::Design => 0.0,
         };
         let mut rng = Rng::derive(seed, 0x5ce9);
         let (length, step, lines, c0, pixels, pitch) = match preset {
@@ -98,7 +195,7 @@ impl Scenario {
             slope_rad: rng.uniform(-0.02, 0.02),
             shape,
             phi_rad: -0.001,
-            drift_m: 0.003,
+            drift_m,
             drift_wavelength_m: 37.0,
             length_m: length,
             road_y_m: -2.0,
@@ -221,9 +318,25 @@ impl Scenario {
                 Preset::Small => "small",
                 Preset::Paper => "paper",
             },
+            scanner: Scanner::Mls,
+            clutter: Clutter::default(),
         };
         s.place_features(&mut rng);
         s
+    }
+
+    /// The same survey scanned by `scanner`.
+    pub fn with_scanner(mut self, scanner: Scanner) -> Self {
+        self.scanner = scanner;
+        self
+    }
+
+    /// The same survey with `clutter` in its cloud (a portal at
+    /// `clutter.portal_m` ends the lining there).
+    pub fn with_clutter(mut self, clutter: Clutter) -> Self {
+        self.clutter = clutter;
+        self.mls.extra = clutter;
+        self
     }
 
     /// The same survey with shorter images (`lines` scan lines each), the

@@ -1,16 +1,22 @@
 //! Writing the survey folder: the cloud per block, the images, the picked
 //! targets, the features' true pixels, survey.toml and truth/truth.json.
 
-use super::scenario::Scenario;
+use super::scenario::{Scanner, Scenario};
 use super::SimError;
+use crate::clutter::Clutter;
 use crate::features::Rect;
+use crate::linings::Polycentric;
+use crate::mls::PointKind;
 use crate::mls::{simulate_mls, MlsParams};
+use crate::profile_scan::{simulate_profiles, ProfileScanParams};
 use crate::render::{render_tiff, ImageSpec, RenderParams};
 use crate::truth::{
     CheckPixel, Gauge, GaugeBar, ImageDescription, SurveyErrors, TrueCrack, TrueSensor, TrueSquare, TrueTarget, Truth,
     TruthFrame, TRUTH_SCHEMA_VERSION,
 };
+use crate::truth::{DesignTruth, LiningTruth, ScannerTruth};
 use crate::tunnel::ArcTable;
+use crate::tunnel::Shape;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -60,6 +66,73 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
     std::fs::rename(&tmp, path).map_err(err)
 }
 
+/// The profile scanner of a scenario between chainages `from` and `to`.
+fn profile_params(s: &Scenario, from: f64, to: f64, spacing_m: f64, tilt_rad: f64, seed: u64) -> ProfileScanParams {
+    ProfileScanParams {
+        from_m: from,
+        to_m: to,
+        spacing_m,
+        tilt_rad,
+        clutter: s.clutter,
+        seed,
+        ..ProfileScanParams::for_road(s.tunnel.road_y_m)
+    }
+}
+
+/// What truth.json says of the lining, the scanner and the clutter when
+/// any of them is not the paper's (None: the key is left out, and the
+/// file keeps its bytes).
+fn lining_truth(s: &Scenario) -> Option<LiningTruth> {
+    let kind = match s.tunnel.shape {
+        Shape::Ellipse { .. } => "ellipse",
+        Shape::Horseshoe { .. } => "horseshoe",
+        Shape::Polycentric { arch: Polycentric::Three { .. }, .. } => "polycentric3",
+        Shape::Polycentric { arch: Polycentric::Five { .. }, .. } => "polycentric5",
+        Shape::Design { .. } => "design",
+        Shape::Masonry { .. } => "masonry",
+    };
+    let new_lining = !matches!(s.tunnel.shape, Shape::Ellipse { .. } | Shape::Horseshoe { .. });
+    if !new_lining && s.scanner == Scanner::Mls && s.clutter == Clutter::default() {
+        return None;
+    }
+    let scanner = match s.scanner {
+        Scanner::Mls => ScannerTruth {
+            mode: "mls".into(),
+            profile_spacing_m: None,
+            points_per_profile: None,
+            range_noise_m: None,
+            tilt_rad: None,
+            head_m: None,
+            integer_mm: false,
+        },
+        Scanner::Profile { spacing_m, tilt_rad } => {
+            let p = profile_params(s, 0.0, s.tunnel.length_m, spacing_m, tilt_rad, s.mls.seed);
+            ScannerTruth {
+                mode: "profile".into(),
+                profile_spacing_m: Some(p.spacing_m),
+                points_per_profile: Some(p.points_per_profile),
+                range_noise_m: Some(p.range_noise_m),
+                tilt_rad: Some(p.tilt_rad),
+                head_m: Some(p.head_m),
+                integer_mm: p.round_to_mm,
+            }
+        }
+    };
+    let design = match s.tunnel.shape {
+        Shape::Design { design } => design.break_areas_m2().ok().map(|(over, under)| DesignTruth {
+            template: design.design,
+            placement_m: design.placement_m,
+            rotation_rad: design.rotation_rad,
+            over_break: design.over_break,
+            under_break: design.under_break,
+            over_break_area_m2: over,
+            under_break_area_m2: under,
+        }),
+        _ => None,
+    };
+    Some(LiningTruth { kind: kind.into(), scanner, clutter: s.clutter, design })
+}
+
 /// The true world point of a pixel (fractional row `i`, column `k`) of an image.
 pub fn true_world_of_pixel(s: &Scenario, table: &ArcTable, im: &ImageSpec, i: f64, k: f64) -> Option<[f64; 3]> {
     let c = im.chainage_start_m + im.line_step_m * k;
@@ -77,14 +150,18 @@ pub fn true_pixel_of(s: &Scenario, table: &ArcTable, im: &ImageSpec, sigma: f64,
     (i >= 0.0 && i <= im.camera.pixels as f64 - 1.0 && k >= 0.0 && k <= im.lines as f64 - 1.0).then_some((i, k))
 }
 
-/// Write the survey folder and its truth.
+/// Write the cloud, one LAZ per block (`cloud/block-KK.laz`, relative to
+/// `out`): the scenario's MLS or profile-scanner cloud. Returns the files'
+/// names and the points written.
 ///
 /// # Errors
 /// Any file that cannot be written.
-pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync)) -> Result<SimSummary, SimError> {
-    let table = s.tunnel.arc_table();
+pub fn write_clouds(
+    s: &Scenario,
+    out: &Path,
+    progress: &(dyn Fn(SimProgress) + Sync),
+) -> Result<(Vec<String>, u64), SimError> {
     let t = &s.tunnel;
-    // the cloud, one LAZ per block
     let n_blocks = (t.length_m / s.block_length_m).ceil() as usize;
     let mut cloud_files = Vec::new();
     let mut cloud_points = 0u64;
@@ -94,22 +171,43 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
         }
-        let mut w = create(&path, WriteOptions::default())?;
         let from = b as f64 * s.block_length_m;
-        let p = MlsParams {
-            from_m: from,
-            to_m: (from + s.block_length_m).min(t.length_m),
-            seed: s.mls.seed.wrapping_add(b as u64),
-            ..s.mls.clone()
+        let to = (from + s.block_length_m).min(t.length_m);
+        let mut w = match s.scanner {
+            Scanner::Mls => create(&path, WriteOptions::default())?,
+            // whole millimetres, as profile scanners export
+            Scanner::Profile { .. } => create(&path, WriteOptions { scale_m: 0.001, ..Default::default() })?,
         };
-        simulate_mls(t, &p, |c: &PointChunk, _| {
+        let mut sink = |c: &PointChunk, _: &[PointKind]| {
             cloud_points += c.len() as u64;
             progress(SimProgress::Cloud { points: cloud_points });
             w.write(c, &[])
-        })?;
+        };
+        match s.scanner {
+            Scanner::Mls => {
+                let p = MlsParams { from_m: from, to_m: to, seed: s.mls.seed.wrapping_add(b as u64), ..s.mls.clone() };
+                simulate_mls(t, &p, &mut sink)?;
+            }
+            Scanner::Profile { spacing_m, tilt_rad } => {
+                let p = profile_params(s, from, to, spacing_m, tilt_rad, s.mls.seed.wrapping_add(b as u64));
+                simulate_profiles(t, &p, &mut sink)?;
+            }
+        }
         w.finish()?;
         cloud_files.push(name);
     }
+    Ok((cloud_files, cloud_points))
+}
+
+/// Write the survey folder and its truth.
+///
+/// # Errors
+/// Any file that cannot be written.
+pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync)) -> Result<SimSummary, SimError> {
+    s.tunnel.shape.validate().map_err(|reason| SimError::Lining { reason })?;
+    let table = s.tunnel.arc_table();
+    let t = &s.tunnel;
+    let (cloud_files, cloud_points) = write_clouds(s, out, progress)?;
     // images
     for im in &s.images {
         let depth = s.cameras.iter().find(|c| c.0 == im.camera_name).map_or(BitDepth::U16, |c| c.2);
@@ -380,6 +478,7 @@ fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
         gauge: Gauge { bars },
         ring_joints: s.features.ring_joints.clone(),
         longitudinal_joints: s.features.longitudinal_joints.clone(),
+        lining: lining_truth(s),
         survey_errors: SurveyErrors {
             chainage_start_m: s.chainage_start_error_m,
             line_step_relative: s.line_step_error,
