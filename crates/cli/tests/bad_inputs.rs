@@ -511,3 +511,23 @@ fn disk_full_while_writing_a_cloud() {
         std::panic::resume_unwind(e);
     }
 }
+
+#[test]
+fn simulate_with_a_profile_spacing_of_zero() {
+    let d = scratch("sim-spacing");
+    let out = d.join("sim");
+    expect_bad(
+        &["simulate", "--scanner", "profile", "--profile-spacing-m", "0", "--out", out.to_str().unwrap()],
+        &["--profile-spacing-m", "positive"],
+        &out,
+        &d,
+    );
+}
+
+#[test]
+fn demo_with_a_lining_it_cannot_run_yet() {
+    // the pipeline's measured and design models are not wired into demo yet
+    let d = scratch("demo-masonry");
+    let out = d.join("demo");
+    expect_bad(&["demo", "--lining", "masonry", "--out", out.to_str().unwrap()], &["masonry", "--lining"], &out, &d);
+}

@@ -4,6 +4,8 @@
 //! with a tilted profile plane over a lay-by taper, catenary wires and
 //! cables inside the lining, terrain beyond the portal outside it.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use tunnelrecon_cloud::read_all;
 use tunnelrecon_sim::clutter::{terrain, Clutter, CABLE_GAP_M, CABLE_RADIUS_M, GROUND_HALF_WIDTH_M};
 use tunnelrecon_sim::profile_scan::{simulate_profiles, ProfileScanParams};

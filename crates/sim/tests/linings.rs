@@ -4,6 +4,8 @@
 //! break areas against a shoelace polygon, and the best ellipse far off the
 //! horseshoe and the masonry (what the ellipse model cannot carry).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use tunnelrecon_geometry::{halir_flusser, odf};
 use tunnelrecon_sim::linings::Site;
 use tunnelrecon_sim::survey::{DESIGN, MASONRY};
@@ -229,4 +231,28 @@ fn truth_json_carries_the_new_linings_whole() {
         assert!(text.contains("\"horseshoe\":null,\"lining\":{"), "{text}");
         assert_eq!(serde_json::from_str::<TrueTunnel>(&text).unwrap(), t);
     }
+}
+
+#[test]
+fn impossible_linings_are_errors_that_name_the_parameter() {
+    use tunnelrecon_sim::linings::Polycentric;
+    for lining in NEW {
+        assert_eq!(tunnel(lining).shape.validate(), Ok(()), "{lining:?}");
+    }
+    let bad = Polycentric::Three {
+        crown_radius_m: 4.5,
+        side_radius_m: 20.0,
+        crown_junction_deg: -20.0,
+        invert_junction_deg: -12.0,
+    };
+    let e = Shape::Polycentric { arch: bad, crown_centre_m: [0.0, 0.0] }.validate().unwrap_err();
+    assert!(e.contains("junction -12"), "{e}");
+    let mut d = DESIGN;
+    d.over_break.plateau_m = 7.0;
+    let e = Shape::Design { design: d }.validate().unwrap_err();
+    assert!(e.contains("over_break"), "{e}");
+    let mut m = MASONRY;
+    m.niche.height_m = 4.0;
+    let e = Shape::Masonry { masonry: m }.validate().unwrap_err();
+    assert!(e.contains("niche"), "{e}");
 }

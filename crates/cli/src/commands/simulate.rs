@@ -1,6 +1,9 @@
+use crate::exit::BadInput;
 use crate::progress::simulate_with_bar;
 use anyhow::Result;
 use std::path::PathBuf;
+use tunnelrecon_sim::clutter::Clutter;
+use tunnelrecon_sim::survey::Scanner;
 use tunnelrecon_sim::{Lining, Preset, Scenario};
 
 /// Simulate a complete survey with its ground truth (the digital twin)
@@ -11,9 +14,17 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// joints, cracks of known width, a 20 cm square, a thickness gauge,
 /// circular targets), DIR/targets/*.csv (picked with noise) and
 /// DIR/truth/truth.json.
+///
+/// Real linings: --lining polycentric3 (a railway horseshoe, 3 centres and an
+/// invert), polycentric5, design (the 5-centre design placed with +80 mm of
+/// over-break over 2 m and -30 mm of under-break over 3 m), masonry (crown
+/// rising 0.5 m over 50 m, bulges, a niche, a lay-by). --scanner profile
+/// writes planar profiles every 0.5 m (4400 points, whole millimetres)
+/// instead of the dense MLS; --clutter and --portal add what real clouds
+/// hold. truth.json then gains a `lining` key and `tunnel.lining`.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/"
 )]
 pub struct Args {
     /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000)
@@ -28,7 +39,38 @@ pub struct Args {
     /// true lining shape
     #[arg(long, value_enum, default_value = "ellipse")]
     lining: LiningArg,
+    /// the cloud: mls (dense mobile laser scan) or profile (planar profiles, whole millimetres)
+    #[arg(long, value_enum, default_value = "mls")]
+    scanner: ScannerArg,
+    /// distance between profiles of --scanner profile (m)
+    #[arg(long, default_value_t = 0.5)]
+    profile_spacing_m: f64,
+    /// tilt of the profile plane about the vertical, --scanner profile (deg)
+    #[arg(long, default_value_t = 0.0)]
+    profile_tilt_deg: f64,
+    /// clutter in the cloud, comma-separated: catenary (two wires on the centre line), cables (a bundle on the right wall), lamps
+    #[arg(long, value_enum, value_delimiter = ',')]
+    clutter: Vec<ClutterArg>,
+    /// a portal 6 m before the tunnel's end: beyond it no lining, terrain (ground and slopes)
+    #[arg(long)]
+    portal: bool,
 }
+
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum ScannerArg {
+    Mls,
+    Profile,
+}
+
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum ClutterArg {
+    Catenary,
+    Cables,
+    Lamps,
+}
+
+/// Length of terrain beyond the portal that `--portal` puts in the tunnel's last metres (m).
+const PORTAL_TERRAIN_M: f64 = 6.0;
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum PresetArg {
@@ -40,6 +82,10 @@ enum PresetArg {
 enum LiningArg {
     Ellipse,
     Horseshoe,
+    Polycentric3,
+    Polycentric5,
+    Masonry,
+    Design,
 }
 
 pub fn run(a: Args, quiet: bool) -> Result<()> {
@@ -50,8 +96,37 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let lining = match a.lining {
         LiningArg::Ellipse => Lining::Ellipse,
         LiningArg::Horseshoe => Lining::Horseshoe,
+        LiningArg::Polycentric3 => Lining::Polycentric3,
+        LiningArg::Polycentric5 => Lining::Polycentric5,
+        LiningArg::Masonry => Lining::Masonry,
+        LiningArg::Design => Lining::Design,
     };
-    let scenario = Scenario::preset(preset, lining, a.seed);
+    if !(a.profile_spacing_m.is_finite() && a.profile_spacing_m > 0.0) {
+        return Err(BadInput(format!(
+            "--profile-spacing-m must be a positive number of metres, not {}",
+            a.profile_spacing_m
+        ))
+        .into());
+    }
+    if !(a.profile_tilt_deg.is_finite() && a.profile_tilt_deg.abs() < 45.0) {
+        return Err(BadInput(format!("--profile-tilt-deg must be within +/-45 deg, not {}", a.profile_tilt_deg)).into());
+    }
+    let mut scenario = Scenario::preset(preset, lining, a.seed);
+    if a.scanner == ScannerArg::Profile {
+        scenario = scenario.with_scanner(Scanner::Profile {
+            spacing_m: a.profile_spacing_m,
+            tilt_rad: a.profile_tilt_deg.to_radians(),
+        });
+    }
+    if !a.clutter.is_empty() || a.portal {
+        let clutter = Clutter {
+            catenary: a.clutter.contains(&ClutterArg::Catenary),
+            cables: a.clutter.contains(&ClutterArg::Cables),
+            lamps: a.clutter.contains(&ClutterArg::Lamps),
+            portal_m: a.portal.then_some(scenario.tunnel.length_m - PORTAL_TERRAIN_M),
+        };
+        scenario = scenario.with_clutter(clutter);
+    }
     let t = std::time::Instant::now();
     let summary = simulate_with_bar(quiet, &scenario, &a.out)?;
     if !quiet {
