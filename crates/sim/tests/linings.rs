@@ -19,7 +19,7 @@ const NEW: [Lining; 4] = [Lining::Polycentric3, Lining::Polycentric5, Lining::De
 
 /// Chainages that cut the masonry's features: vault bulge, right-wall
 /// bulge, left-wall bulge, niche, lay-by taper and plateau, and plain lining.
-const CHAINAGES: [f64; 8] = [8.4, 9.7, 11.2, 15.7, 23.1, 27.0, 3.0, 38.0];
+const CHAINAGES: [f64; 8] = [7.5, 11.6, 12.4, 15.7, 23.1, 27.0, 3.0, 38.0];
 
 /// First hit by sphere tracing: step by the (unsigned) distance to the
 /// lining, which never steps over the first crossing.
@@ -255,4 +255,27 @@ fn impossible_linings_are_errors_that_name_the_parameter() {
     m.niche.height_m = 4.0;
     let e = Shape::Masonry { masonry: m }.validate().unwrap_err();
     assert!(e.contains("niche"), "{e}");
+}
+
+#[test]
+fn targets_on_the_new_linings_recast_through_the_true_pose_hit_their_true_points() {
+    use tunnelrecon_sim::survey::{true_pixel_of, true_world_of_pixel};
+    for lining in NEW {
+        let s = Scenario::preset(Preset::Small, lining, 11);
+        let table = s.tunnel.arc_table();
+        let mut n = 0;
+        for im in &s.images {
+            for tg in &s.features.targets {
+                let Some((i, k)) = true_pixel_of(&s, &table, im, tg.centre[0], tg.centre[1]) else { continue };
+                let (p, _) = s.tunnel.lining_at_sigma(&table, tg.centre[1], tg.centre[0]);
+                let want = s.tunnel.to_world(p[0], tg.centre[1], p[1]);
+                let got = true_world_of_pixel(&s, &table, im, i, k).expect("the target is on the lining");
+                let err = ((0..3).map(|j| (got[j] - want[j]).powi(2)).sum::<f64>()).sqrt();
+                assert!(err < 1e-5, "{lining:?}: {} in {}: {err} m", tg.id, im.id);
+                n += 1;
+            }
+        }
+        // every image sees its own eight targets
+        assert!(n >= 32, "{lining:?}: {n}");
+    }
 }

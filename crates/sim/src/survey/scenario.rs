@@ -77,19 +77,22 @@ pub const DESIGN: DesignLining = DesignLining {
 };
 
 /// The masonry twin: a 4.4 m vault on vertical walls (springline 0.8 m
-/// above the axis, 2.8 m above the road), the springline rising 0.5 m over the first 50 m (smoothstep), three bulges of a few cm
-/// over 1 m (right wall out at 9.7 m, left wall in at 11.2 m, vault in at
-/// 8.4 m), a niche 2 m high and 0.5 m deep in the left wall from 15 to 16.5 m,
-/// and a lay-by widening the right wall by 1 m from 22 to 32 m (2 m tapers).
+/// above the axis, 2.8 m above the road), the springline rising 0.5 m over
+/// the first 50 m (smoothstep); three bulges of a few cm over 1 m (vault in
+/// at 7.5 m, right wall out at 11.6 m, left wall in at 12.4 m: in the
+/// images' view, 7-13 m, but clear of the sized features — cracks, square,
+/// gauge — at 8.2-10.9 m, whose painted sizes would stretch on a bulge's
+/// ramp); a niche 2 m high and 0.5 m deep in the left wall from 15 to
+/// 16.5 m; a lay-by widening the right wall by 1 m from 22 to 32 m (2 m tapers).
 pub const MASONRY: MasonryLining = MasonryLining {
     crown_radius_m: 4.4,
     springline_y_m: 0.8,
     foot_y_m: -2.6,
     rise: Rise { amount_m: 0.5, from_m: 0.0, to_m: 50.0 },
     bulges: [
-        Bulge { site: Site::RightWall, centre: -1.0, arc_m: 1.0, chainage_m: 9.7, length_m: 1.0, depth_m: 0.04 },
-        Bulge { site: Site::LeftWall, centre: -0.6, arc_m: 1.0, chainage_m: 11.2, length_m: 1.0, depth_m: -0.03 },
-        Bulge { site: Site::Vault, centre: 60.0, arc_m: 1.0, chainage_m: 8.4, length_m: 1.0, depth_m: -0.025 },
+        Bulge { site: Site::RightWall, centre: -1.0, arc_m: 1.0, chainage_m: 11.6, length_m: 1.0, depth_m: 0.04 },
+        Bulge { site: Site::LeftWall, centre: -0.6, arc_m: 1.0, chainage_m: 12.4, length_m: 1.0, depth_m: -0.03 },
+        Bulge { site: Site::Vault, centre: 60.0, arc_m: 1.0, chainage_m: 7.5, length_m: 1.0, depth_m: -0.025 },
     ],
     niche: Niche { side: -1, from_m: 15.0, to_m: 16.5, bottom_y_m: -2.0, height_m: 2.0, depth_m: 0.5 },
     layby: Layby { side: 1, from_m: 22.0, to_m: 32.0, taper_m: 2.0, width_m: 1.0 },
