@@ -17,7 +17,7 @@
 
 use crate::chain::Chain;
 use crate::clutter::{terrain, Clutter};
-use crate::tunnel::TrueTunnel;
+use crate::tunnel::{ArcTable, TrueTunnel};
 use rayon::prelude::*;
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_geometry::rng::Rng;
@@ -123,7 +123,14 @@ fn sample_outline(
     }
 }
 
-fn one_line(t: &TrueTunnel, p: &MlsParams, k: u64, c: f64, out: &mut Vec<([f64; 3], u16, PointKind)>) {
+fn one_line(
+    t: &TrueTunnel,
+    table: &ArcTable,
+    p: &MlsParams,
+    k: u64,
+    c: f64,
+    out: &mut Vec<([f64; 3], u16, PointKind)>,
+) {
     if p.extra.beyond_portal(c) {
         let mut rng = Rng::derive(p.seed ^ EXTRA_STREAM, k);
         sample_outline(t, &terrain(t), c, p.point_spacing_m, p.noise_m, PointKind::Terrain, &mut rng, out);
@@ -221,10 +228,7 @@ fn one_line(t: &TrueTunnel, p: &MlsParams, k: u64, c: f64, out: &mut Vec<([f64; 
         let y = rng.uniform(road - 0.5, s.b_m * 1.1);
         out.push((t.to_world(x, c + rng.uniform(-0.01, 0.01), y), rng.below(65535) as u16, PointKind::Outlier));
     }
-    let objects = match &p.extra {
-        e if e.catenary || e.cables || e.lamps => e.objects_at(t, &t.arc_table(), c),
-        _ => Vec::new(),
-    };
+    let objects = p.extra.objects_at(t, table, c);
     if !objects.is_empty() {
         let mut rng = Rng::derive(p.seed ^ EXTRA_STREAM, k);
         for (kind, chain) in &objects {
@@ -244,6 +248,7 @@ pub fn simulate_mls<E>(
     mut sink: impl FnMut(&PointChunk, &[PointKind]) -> Result<(), E>,
 ) -> Result<(), E> {
     let n_lines = ((params.to_m - params.from_m) / params.line_spacing_m).floor().max(0.0) as u64;
+    let table = tunnel.arc_table();
     let mut start = 0u64;
     let mut chunk = PointChunk::default();
     let mut kinds = Vec::new();
@@ -254,7 +259,7 @@ pub fn simulate_mls<E>(
             .map(|k| {
                 let mut v = Vec::with_capacity(2000);
                 let c = params.from_m + (k as f64 + 0.5) * params.line_spacing_m;
-                one_line(tunnel, params, k, c, &mut v);
+                one_line(tunnel, &table, params, k, c, &mut v);
                 v
             })
             .collect();

@@ -389,7 +389,8 @@ impl TrueTunnel {
 
     /// Point of the lining at parametric angle `t` and chainage `c`, and the
     /// outward unit normal there, in section coordinates (the elliptical
-    /// lining; for the horseshoe `t` is the polar angle about the crown centre).
+    /// lining; for the horseshoe `t` is the polar angle about the crown centre;
+    /// for the chains, `t / 2 pi` of the way round from the bottom).
     pub fn lining_point(&self, c: f64, t: f64) -> ([f64; 2], [f64; 2]) {
         let (a, b) = match self.mean_lining() {
             MeanLining::Ellipse(a_m, b_m) => self.ellipse_at(a_m, b_m, c),

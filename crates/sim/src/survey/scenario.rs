@@ -145,7 +145,8 @@ pub struct Scenario {
     pub name: &'static str,
     /// the cloud's scanner (the presets: MLS)
     pub scanner: Scanner,
-    /// catenary, cables, lamps and portal added to the cloud (the presets: none)
+    /// catenary, cables, lamps and portal added to the cloud, MLS or profile
+    /// scanner (the presets: none; it replaces `mls.extra`)
     pub clutter: Clutter,
 }
 
@@ -338,7 +339,6 @@ impl Scenario {
     /// `clutter.portal_m` ends the lining there).
     pub fn with_clutter(mut self, clutter: Clutter) -> Self {
         self.clutter = clutter;
-        self.mls.extra = clutter;
         self
     }
 

@@ -185,7 +185,13 @@ pub fn write_clouds(
         };
         match s.scanner {
             Scanner::Mls => {
-                let p = MlsParams { from_m: from, to_m: to, seed: s.mls.seed.wrapping_add(b as u64), ..s.mls.clone() };
+                let p = MlsParams {
+                    from_m: from,
+                    to_m: to,
+                    seed: s.mls.seed.wrapping_add(b as u64),
+                    extra: s.clutter,
+                    ..s.mls.clone()
+                };
                 simulate_mls(t, &p, &mut sink)?;
             }
             Scanner::Profile { spacing_m, tilt_rad } => {
