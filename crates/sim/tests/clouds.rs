@@ -151,3 +151,38 @@ fn catenary_and_cables_are_inside_the_lining_and_the_terrain_outside() {
         assert!(n.iter().all(|&k| k > 10), "{name}: {n:?}");
     }
 }
+
+#[test]
+fn truth_json_states_the_design_its_placement_and_break_areas_and_the_scanner() {
+    use tunnelrecon_sim::survey::DESIGN;
+    use tunnelrecon_sim::{simulate, Truth};
+    let s = Scenario::preset(Preset::Small, Lining::Design, 3)
+        .with_lines(200)
+        .with_scanner(Scanner::Profile { spacing_m: 1.0, tilt_rad: 0.01 })
+        .with_clutter(Clutter { catenary: true, ..Clutter::default() });
+    let dir = tempfile::tempdir().unwrap();
+    simulate(&s, dir.path(), &|_| {}).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("truth/truth.json")).unwrap();
+    let truth: Truth = serde_json::from_str(&text).unwrap();
+    // (serde_json reads the last digit of a float back within an ulp: compare the shape)
+    assert_eq!(truth.tunnel.shape, s.tunnel.shape);
+    let l = truth.lining.expect("the lining key");
+    assert_eq!(l.kind, "design");
+    assert_eq!(l.scanner.mode, "profile");
+    assert_eq!(l.scanner.profile_spacing_m, Some(1.0));
+    assert!(l.scanner.integer_mm && l.clutter.catenary && !l.clutter.cables);
+    let d = l.design.expect("the design");
+    let (over, under) = DESIGN.break_areas_m2().unwrap();
+    assert_eq!((d.over_break_area_m2, d.under_break_area_m2), (over, under));
+    assert_eq!(d.placement_m, [0.012, -0.008]);
+    // the check pixels lie on the true lining
+    for p in &truth.check_pixels {
+        assert!(truth.tunnel.distance_to_lining_m(p.world).abs() < 1e-6);
+    }
+    // the paper's survey keeps its truth without the key
+    let plain = Scenario::preset(Preset::Small, Lining::Ellipse, 3).with_lines(200);
+    let dir = tempfile::tempdir().unwrap();
+    simulate(&plain, dir.path(), &|_| {}).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("truth/truth.json")).unwrap();
+    assert!(!text.contains("\"lining\""));
+}
