@@ -525,9 +525,8 @@ fn simulate_with_a_profile_spacing_of_zero() {
 }
 
 #[test]
-fn demo_with_a_lining_it_cannot_run_yet() {
-    // the pipeline's measured and design models are not wired into demo yet
-    let d = scratch("demo-masonry");
+fn demo_with_a_model_it_does_not_know() {
+    let d = scratch("demo-model");
     let out = d.join("demo");
-    expect_bad(&["demo", "--lining", "masonry", "--out", out.to_str().unwrap()], &["masonry", "--lining"], &out, &d);
+    expect_bad(&["demo", "--model", "egg", "--out", out.to_str().unwrap()], &["egg", "--model"], &out, &d);
 }

@@ -46,7 +46,7 @@ mod summary;
 pub use error::ProfileError;
 pub use fit::SectionFitter;
 pub use lining::{extract_lining, LiningCurve, LiningError, LiningParams};
-pub use measured::{measured_linings, FailedLining, LiningSection, MeasuredParams};
+pub use measured::{measured_lining, measured_linings, FailedLining, LiningSection, MeasuredLining, MeasuredParams};
 pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress};
 pub use section::{FailedBlock, FailedSection, SectionFit, SectionPoints, SectionStd};
 pub use source::{FileSource, MemorySource, PointSource, DEFAULT_CACHE_POINTS};

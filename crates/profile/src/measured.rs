@@ -17,12 +17,26 @@
 //!   whole: one profile.
 //!
 //! The curve's chainage is the mean chainage of its points, so it sits where
-//! the data are. Each window's points, projected onto the block's section
+//! the data are.
+//!
+//! # The axis of a measured lining
+//! The ellipse model's block axis runs through the fitted ellipses'
+//! centres; on a lining whose shape drifts (a masonry crown rising by
+//! decimetres, a lay-by widening one wall) those centres drift with it,
+//! and the axis tilts away from the track the survey vehicle drives on (on
+//! the twin's masonry lining by 0.5 degrees, which moves a pixel 5 m away
+//! by 4 cm along the tunnel). The measured model therefore turns each
+//! block's axis to run parallel to its lining's feet, the floor beside the
+//! walls: vertically the mean height of both feet, horizontally the foot of
+//! the wall whose line is the straighter (a lay-by or a niche moves one
+//! wall, not both); each by Siegel's repeated-median line (robust to half
+//! the curves being off). The axis keeps its point at the block's middle
+//! chainage, and the curves are cut again normal to it. Each window's points, projected onto the block's section
 //! plane, go to [`crate::lining::extract_lining`]; a section it cannot
 //! extract is reported with the reason and left out.
 
 use crate::lining::{extract_lining, LiningParams};
-use crate::summary::BlockSummary;
+use crate::summary::{BlockSummary, FrameJson};
 use crate::{PointSource, ProfileError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -85,8 +99,102 @@ struct Window {
     to_m: f64,
 }
 
-/// The measured lining curves of every block (see the module docs), in
-/// block and chainage order, and the curves that failed.
+/// The measured lining of every block (see the module docs): the block
+/// summaries with their frames turned parallel to the lining's feet, the
+/// curves in block and chainage order, and the curves that failed.
+///
+/// # Errors
+/// An unreadable cloud, or parameters that are not positive.
+pub fn measured_lining(
+    src: &mut dyn PointSource,
+    blocks: &[BlockSummary],
+    params: &MeasuredParams,
+) -> Result<MeasuredLining, ProfileError> {
+    let (first, _) = measured_linings(src, blocks, params)?;
+    let turned: Vec<BlockSummary> = blocks
+        .iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let curves: Vec<&LiningSection> = first.iter().filter(|l| l.block == b.block).collect();
+            let mut b = b.clone();
+            if let Some(f) = floor_parallel_frame(&BlockFrame::from(&b.frame), &curves, &blocks[k]) {
+                b.frame = FrameJson::from(&f);
+            }
+            b
+        })
+        .collect();
+    let (lining, failed) = measured_linings(src, &turned, params)?;
+    Ok(MeasuredLining { blocks: turned, lining, failed })
+}
+
+/// What [`measured_lining`] found.
+#[derive(Debug, Clone)]
+pub struct MeasuredLining {
+    /// the block summaries, their frames parallel to the lining's feet
+    pub blocks: Vec<BlockSummary>,
+    /// the curves, in block and chainage order
+    pub lining: Vec<LiningSection>,
+    /// the curves that could not be extracted
+    pub failed: Vec<FailedLining>,
+}
+
+/// Siegel's repeated-median line `y = a + b x`: robust to half the points
+/// being off; `None` with fewer than two distinct `x`.
+fn repeated_median(pts: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let med = |v: &mut Vec<f64>| -> Option<f64> {
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+    };
+    let mut slopes = Vec::new();
+    for (i, p) in pts.iter().enumerate() {
+        let mut s: Vec<f64> = pts
+            .iter()
+            .enumerate()
+            .filter(|(j, q)| *j != i && (q.0 - p.0).abs() > 1e-9)
+            .map(|(_, q)| (q.1 - p.1) / (q.0 - p.0))
+            .collect();
+        if let Some(m) = med(&mut s) {
+            slopes.push(m);
+        }
+    }
+    let b = med(&mut slopes)?;
+    let a = med(&mut pts.iter().map(|p| p.1 - b * p.0).collect())?;
+    Some((a, b))
+}
+
+/// Median absolute residual of a line (m).
+fn spread(pts: &[(f64, f64)], (a, b): (f64, f64)) -> f64 {
+    let mut r: Vec<f64> = pts.iter().map(|p| (p.1 - a - b * p.0).abs()).collect();
+    r.sort_by(f64::total_cmp);
+    r.get(r.len() / 2).copied().unwrap_or(f64::INFINITY)
+}
+
+/// The block frame turned parallel to the feet of its curves (module docs),
+/// through the old axis at the block's middle; `None` with fewer than 4 curves.
+fn floor_parallel_frame(frame: &BlockFrame, curves: &[&LiningSection], b: &BlockSummary) -> Option<BlockFrame> {
+    if curves.len() < 4 {
+        return None;
+    }
+    let feet = |c: &LiningSection| Some((*c.points_m.first()?, *c.points_m.last()?));
+    let f: Vec<(f64, P2, P2)> = curves.iter().filter_map(|c| feet(c).map(|(l, r)| (c.chainage_m, l, r))).collect();
+    let height: Vec<(f64, f64)> = f.iter().map(|(c, l, r)| (*c, 0.5 * (l[1] + r[1]))).collect();
+    let left: Vec<(f64, f64)> = f.iter().map(|(c, l, _)| (*c, l[0])).collect();
+    let right: Vec<(f64, f64)> = f.iter().map(|(c, _, r)| (*c, r[0])).collect();
+    let (_, dy) = repeated_median(&height)?;
+    let (l, r) = (repeated_median(&left)?, repeated_median(&right)?);
+    let dx = if spread(&left, l) <= spread(&right, r) { l.1 } else { r.1 };
+    let mid = 0.5 * (b.chainage_start_m + b.chainage_end_m);
+    let dir = [0, 1, 2].map(|k| frame.right[k] * dx + frame.axis[k] + frame.up[k] * dy);
+    BlockFrame::new(frame.world_from_block([0.0, mid, 0.0]), dir, mid).ok()
+}
+
+/// The measured lining curves of every block in the blocks' own frames
+/// (see the module docs), in block and chainage order, and the curves that
+/// failed. [`measured_lining`] first turns the frames parallel to the feet.
 ///
 /// # Errors
 /// An unreadable cloud, or parameters that are not positive.

@@ -3,7 +3,7 @@
 use crate::{schema_v1, RunDirError, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tunnelrecon_geometry::{BlockFrame, ProfileModel};
+use tunnelrecon_geometry::{BlockFrame, LiningPolyline, Lofted, ProfileModel};
 use tunnelrecon_profile::{
     BlockSummary, Continuity, FailedBlock, FailedLining, FailedSection, FrameJson, LiningSection, ParamsJson,
     ProfileResult, SectionFit,
@@ -111,6 +111,38 @@ impl ProfileRecord {
             section_spacing_m: Some(section_spacing_m),
             ..ProfileRecord::new(result, survey, tool_version)
         }
+    }
+
+    /// The measured lining of block `block` (frame `frame`) lofted through
+    /// its curves.
+    ///
+    /// # Errors
+    /// The block has no curve (with the reasons of its failed ones), or a
+    /// curve or a pair of neighbours cannot be a lining (named by chainage).
+    pub fn lofted(&self, block: usize, frame: BlockFrame) -> Result<Lofted, String> {
+        let curves = self.lining_of(block);
+        if curves.is_empty() {
+            let failed: Vec<String> = self
+                .failed_lining
+                .iter()
+                .filter(|f| f.block == block)
+                .take(3)
+                .map(|f| format!("{:.2} m: {}", f.chainage_m, f.reason))
+                .collect();
+            return Err(format!(
+                "no lining curve in the block{}; check that the cloud covers it",
+                if failed.is_empty() { String::new() } else { format!(" (failed: {})", failed.join("; ")) }
+            ));
+        }
+        let sections = curves
+            .iter()
+            .map(|c| {
+                LiningPolyline::new(c.points_m.clone())
+                    .map(|p| (c.chainage_m, p))
+                    .map_err(|e| format!("the curve at {:.2} m: {e}", c.chainage_m))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Lofted::new(frame, sections).map_err(|e| e.to_string())
     }
 
     /// The measured curves of block `block`, in chainage order.

@@ -11,8 +11,11 @@ use std::path::Path;
 use tunnelrecon_camera::ga::{ga_calibrate, GaParams};
 use tunnelrecon_camera::model::pixel_on_profile;
 use tunnelrecon_camera::{
-    calibrate, AngleModel, CalibrationParams, CalibrationResult, Direction, Intrinsics, Target, TargetRole,
+    calibrate, calibrate_on_sections, AngleModel, CalibrationParams, CalibrationResult, Direction, Intrinsics, Target,
+    TargetRole,
 };
+use tunnelrecon_geometry::lining::LiningSurface;
+use tunnelrecon_geometry::{Profile, ProfileModel};
 use tunnelrecon_raster::{tiff_info, TiffInfo};
 use tunnelrecon_rundir::{GaRecord, RunDir, RunDirError, SensorRecord, SensorResidual};
 
@@ -120,7 +123,7 @@ pub fn run(
                 },
             }
         })?;
-        let (r, targets) = calibrate_image(survey, im, geom)?;
+        let (r, targets) = calibrate_image(survey, im, geom, &RunDir::new(out_dir).profile_json())?;
         let ga = compare_ga.then(|| {
             let t = std::time::Instant::now();
             let e = geom.centred();
@@ -179,6 +182,7 @@ fn calibrate_image(
     survey: &Survey,
     im: &Image,
     geom: &BlockGeometry,
+    profile_json: &Path,
 ) -> Result<(CalibrationResult, Vec<Target>), SurveyError> {
     let cam = intrinsics(&survey.cameras[&im.camera]);
     cam.validate().map_err(|source| SurveyError::Calibration { image: im.id.clone(), source })?;
@@ -210,10 +214,17 @@ fn calibrate_image(
         line_step_m: im.line_step_m,
         ..Default::default()
     };
-    let r = calibrate(&geom.centred(), &cam, &targets, &params).map_err(|source| SurveyError::Calibration {
-        image: format!("{} (targets {})", im.id, tpath.display()),
-        source,
-    })?;
+    let r = match geom.measured(profile_json)? {
+        None => calibrate(&geom.centred(), &cam, &targets, &params),
+        // each target on the lining of its own section (sensor frame = block frame)
+        Some(lining) => {
+            let sections: Vec<ProfileModel> =
+                targets.iter().map(|t| lining.profile_at(t.chainage_m).into_owned()).collect();
+            let refs: Vec<&dyn Profile> = sections.iter().map(|p| p as &dyn Profile).collect();
+            calibrate_on_sections(&geom.centred(), &refs, &cam, &targets, &params)
+        }
+    }
+    .map_err(|source| SurveyError::Calibration { image: format!("{} (targets {})", im.id, tpath.display()), source })?;
     Ok((r, targets))
 }
 

@@ -87,6 +87,17 @@ pub enum SurveyError {
         /// why (the block's first failed section)
         reason: String,
     },
+    /// The measured lining of a block cannot carry its images (no curve,
+    /// or curves that cannot be interpolated).
+    #[error("{}: block {block}: the measured lining cannot be used: {message}", path.display())]
+    Lining {
+        /// profile.json
+        path: PathBuf,
+        /// the block
+        block: usize,
+        /// what is wrong and what to do
+        message: String,
+    },
     /// A pixel whose ray meets no lining.
     #[error("{}: `line {line}`: pixel {id} (row {row}, col {col}) sees no lining (its ray misses the profile)", path.display())]
     PixelMisses {

@@ -22,7 +22,7 @@ pub mod sor_file;
 pub mod targets;
 
 pub use compare_files::compare_files;
-pub use config::{Camera, Image, Output, Survey};
+pub use config::{Camera, Image, LiningModel, Output, Survey, DEFAULT_SECTION_SPACING_M};
 pub use error::SurveyError;
 pub use fit_section::fit_section_file;
 /// The run folder's layout and typed records, for the callers of the stages.

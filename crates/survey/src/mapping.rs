@@ -1,11 +1,38 @@
 //! Pixel to world with a calibrated sensor: what the reconstruction and the
 //! measurements use.
 
+use crate::rundir::BlockGeometry;
 use crate::SurveyError;
 use std::path::Path;
+use std::sync::Arc;
 use tunnelrecon_camera::SensorPose;
-use tunnelrecon_recon::Sensor;
+use tunnelrecon_recon::{ImageMapping, Sensor};
 use tunnelrecon_rundir::{RunDir, SensorRecord};
+
+/// The pixel mapping of a calibrated image of block `block` on its lining:
+/// the block's profile swept along its axis (the ellipse model), or the
+/// measured lining lofted through its curves, each scan line cast on the
+/// section at its chainage.
+///
+/// # Errors
+/// The block is not in profile.json or has no usable measured lining; a
+/// pixel whose ray misses the lining.
+pub fn image_mapping(
+    run_dir: &Path,
+    sensor: &Sensor,
+    block: usize,
+    blocks: &[BlockGeometry],
+) -> Result<ImageMapping, SurveyError> {
+    let profile_json = RunDir::new(run_dir).profile_json();
+    let lining = match blocks.iter().find(|b| b.block == block) {
+        Some(g) => g.measured(&profile_json)?,
+        None => None,
+    };
+    Ok(match lining {
+        None => ImageMapping::new(sensor)?,
+        Some(l) => ImageMapping::from_parts(&sensor.image, &sensor.camera, Arc::new(sensor.poses()), l.clone())?,
+    })
+}
 
 /// Load DIR/sensors/<id>.json into a calibrated image.
 ///

@@ -370,7 +370,18 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
                 });
             }
             let px = read_pixels(&req.pixels, raster.height, raster.width)?;
-            let img = LineScanImage::new(&sensor, &raster);
+            // the measured model's pixels land on the lining lofted through its curves
+            let profile = run.load_profile()?;
+            let img = if profile.model == "measured" {
+                let lining = profile.lofted(record.block, record.frame).map_err(|message| SurveyError::Lining {
+                    path: run.profile_json(),
+                    block: record.block,
+                    message,
+                })?;
+                LineScanImage::on_lining(&sensor, &raster, std::sync::Arc::new(lining))
+            } else {
+                LineScanImage::new(&sensor, &raster)
+            };
             (measure_on(&img, &px, req)?, format!("image {id}"))
         }
         Target::Ortho(k) => {

@@ -2,10 +2,10 @@
 //! figures (one per section, the paper's Fig. 7; continuity, Fig. 13).
 
 use crate::output::{ensure_dir, write_atomic};
-use crate::{Survey, SurveyError};
+use crate::{LiningModel, Survey, SurveyError};
 use std::fmt::Write;
 use std::path::Path;
-use tunnelrecon_profile::{fit_profiles, FileSource, ProfileResult};
+use tunnelrecon_profile::{fit_profiles, measured_lining, FileSource, MeasuredParams, ProfileResult};
 use tunnelrecon_rundir::{ProfileRecord, RunDir};
 
 /// The profile stage's progress (reading passes, fitting iterations).
@@ -26,19 +26,38 @@ pub fn run(
     let wrap = |source| SurveyError::Profile { survey: survey.path.clone(), source };
     let mut src = FileSource::new(survey.cloud_files.clone()).map_err(wrap)?;
     let result = fit_profiles(&mut src, &params, progress).map_err(wrap)?;
-    write_outputs(&result, &survey.name, out_dir)?;
+    let version = env!("CARGO_PKG_VERSION");
+    let record = match survey.lining {
+        LiningModel::Ellipse => ProfileRecord::new(&result, &survey.name, version),
+        LiningModel::Measured { section_spacing_m } => {
+            let mp = MeasuredParams { section_spacing_m, slice_width_m: params.slice_width_m, ..Default::default() };
+            let m = measured_lining(&mut src, &result.blocks, &mp).map_err(wrap)?;
+            for f in &m.failed {
+                tracing::warn!("block {}, lining curve at {:.2} m left out: {}", f.block, f.chainage_m, f.reason);
+            }
+            let mut r = ProfileRecord::measured(&result, &survey.name, version, section_spacing_m, m.lining, m.failed);
+            // the later stages map pixels in the frames of the measured lining
+            r.blocks = m.blocks;
+            r
+        }
+    };
+    write_record(&record, &result, out_dir)?;
     Ok(result)
 }
 
-/// Write profile.json, sections.csv, blocks.csv and the figures.
+/// Write profile.json (the paper's ellipse record), sections.csv, blocks.csv and the figures.
 ///
 /// # Errors
 /// Unwritable outputs.
 pub fn write_outputs(r: &ProfileResult, name: &str, out_dir: &Path) -> Result<(), SurveyError> {
+    write_record(&ProfileRecord::new(r, name, env!("CARGO_PKG_VERSION")), r, out_dir)
+}
+
+fn write_record(record: &ProfileRecord, r: &ProfileResult, out_dir: &Path) -> Result<(), SurveyError> {
     ensure_dir(out_dir)?;
     // the lining floor of each block comes with the result (the profile crate's BlockSummary)
     let run = RunDir::new(out_dir);
-    run.save_profile(&ProfileRecord::new(r, name, env!("CARGO_PKG_VERSION")))?;
+    run.save_profile(record)?;
     write_atomic(&run.sections_csv(), sections_csv(r).as_bytes())?;
     write_atomic(&run.blocks_csv(), blocks_csv(r).as_bytes())?;
     let figs = run.figures_dir();

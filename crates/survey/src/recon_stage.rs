@@ -2,7 +2,7 @@
 //! clouds with their seams, developed orthophotos with their sidecars.
 
 use crate::calibrate_stage::image_size;
-use crate::mapping::load_sensor;
+use crate::mapping::{image_mapping, load_sensor};
 use crate::output::ensure_dir;
 use crate::{Image, Survey, SurveyError};
 use std::path::{Path, PathBuf};
@@ -98,9 +98,14 @@ pub fn reconstruct(
     let every = survey.output.every;
     let local = survey.output.local_frame;
     let mut summary = ReconSummary { images: Vec::new(), blocks: Vec::new() };
+    let geoms = crate::rundir::load_blocks(out_dir)?;
     for (block, images) in block_images(survey, only_image, only_block)? {
         let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
-        let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
+        let maps: Vec<ImageMapping> = sensors
+            .iter()
+            .zip(&images)
+            .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
+            .collect::<Result<_, _>>()?;
         // a block cloud only when every image of the block is here
         let whole_block =
             only_image.is_none() && images.len() == survey.images.iter().filter(|i| i.block == block).count();
@@ -224,7 +229,12 @@ pub fn block_sample(
 ) -> Result<Vec<[f64; 3]>, SurveyError> {
     let images: Vec<&Image> = survey.images.iter().filter(|i| i.block == block).collect();
     let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
-    let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
+    let geoms = crate::rundir::load_blocks(out_dir)?;
+    let maps: Vec<ImageMapping> = sensors
+        .iter()
+        .zip(&images)
+        .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
+        .collect::<Result<_, _>>()?;
     let (asg, _) = stitched(out_dir, block, &maps)?;
     let mut pts = Vec::new();
     let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
@@ -268,9 +278,21 @@ pub fn ortho(
     ensure_dir(&dir)?;
     let res = survey.output.ortho_resolution_m;
     let mut out = Vec::new();
+    let geoms = crate::rundir::load_blocks(out_dir)?;
+    if geoms.iter().any(|g| g.lining.is_some()) {
+        return Err(SurveyError::Value {
+            path: survey.path.clone(),
+            key: "profile.model".into(),
+            message: "\"measured\": the developed orthophoto of a measured lining is not built yet (its arc coordinates change along the chainage); the clouds and the comparison are; run the ortho with model = \"ellipse\"".into(),
+        });
+    }
     for (block, images) in block_images(survey, None, only_block)? {
         let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
-        let maps: Vec<ImageMapping> = sensors.iter().map(ImageMapping::new).collect::<Result<_, _>>()?;
+        let maps: Vec<ImageMapping> = sensors
+            .iter()
+            .zip(&images)
+            .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
+            .collect::<Result<_, _>>()?;
         let (asg, _) = stitched(out_dir, block, &maps)?;
         let mut bits = 8;
         let mut lines = Vec::with_capacity(images.len());

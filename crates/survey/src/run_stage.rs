@@ -65,7 +65,7 @@ impl StageRecord {
 /// them, and a setting only reruns the stages that read it (and, through
 /// their outputs' times, the stages after those).
 mod settings {
-    use crate::config::{Camera, CloudFormat, Image};
+    use crate::config::{Camera, CloudFormat, Image, LiningModel};
     use serde::Serialize;
     use std::collections::BTreeMap;
     use std::path::PathBuf;
@@ -76,6 +76,13 @@ mod settings {
         pub name: &'a str,
         pub cloud_files: &'a [PathBuf],
         pub profile: &'a ProfileParams,
+        /// absent for the ellipse, so that the paper's runs keep their hashes
+        #[serde(skip_serializing_if = "is_ellipse")]
+        pub lining: &'a LiningModel,
+    }
+
+    fn is_ellipse(m: &&LiningModel) -> bool {
+        **m == LiningModel::Ellipse
     }
 
     /// the images' poses start from profile.json (an input by time)
@@ -146,7 +153,12 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
         .collect();
     let (cloud_files, images) = (&cloud_files[..], &images[..]);
     let json = match stage {
-        "profile" => serde_json::to_string(&settings::Profile { name: &s.name, cloud_files, profile: &s.profile }),
+        "profile" => serde_json::to_string(&settings::Profile {
+            name: &s.name,
+            cloud_files,
+            profile: &s.profile,
+            lining: &s.lining,
+        }),
         "calibrate" => serde_json::to_string(&settings::Calibrate { cameras: &s.cameras, images }),
         "reconstruct" => serde_json::to_string(&settings::Reconstruct {
             cameras: &s.cameras,
@@ -313,17 +325,21 @@ pub fn run(
             Ok(o)
         })?;
     }
-    step("ortho", img_in, &mut || {
-        let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
-            progress(RunProgress {
-                stage: "ortho",
-                item: &format!("block {b}"),
-                done: done as u64,
-                total: total as u64,
-            })
+    // the measured lining has no developed orthophoto yet (recon_stage::ortho says why)
+    let ortho_off = survey.lining != crate::LiningModel::Ellipse;
+    if !ortho_off {
+        step("ortho", img_in, &mut || {
+            let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
+                progress(RunProgress {
+                    stage: "ortho",
+                    item: &format!("block {b}"),
+                    done: done as u64,
+                    total: total as u64,
+                })
+            })?;
+            Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
         })?;
-        Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
-    })?;
+    }
     // the comparison samples the reconstruction from the sensors and the
     // profile (see compare_stage), against the MLS cloud
     let mut cmp_in: Vec<PathBuf> =
@@ -347,6 +363,9 @@ pub fn run(
     if clouds_off {
         // [output] format = "none": nothing to reconstruct
         reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });
+    }
+    if ortho_off {
+        reports.insert(3, StageReport { stage: "ortho", skipped: true, seconds: 0.0 });
     }
     Ok(reports)
 }

@@ -3,21 +3,27 @@
 
 use crate::SurveyError;
 use std::path::Path;
-use tunnelrecon_geometry::{BlockFrame, Profile, ProfileModel, SensorFrame};
+use std::sync::Arc;
+use tunnelrecon_geometry::{BlockFrame, Lofted, Profile, ProfileModel, SensorFrame};
 use tunnelrecon_rundir::RunDir;
 
 /// A block as the later stages need it: its frame and representative
-/// profile (in the block frame's section coordinates).
+/// profile (in the block frame's section coordinates), and with the
+/// measured model its lofted lining.
 #[derive(Debug, Clone)]
 pub struct BlockGeometry {
     /// block index
     pub block: usize,
     /// the block frame
     pub frame: BlockFrame,
-    /// the representative profile
+    /// the representative profile (the measured model: the lofted lining's
+    /// section at the block's middle)
     pub profile: ProfileModel,
     /// the lining's lowest height (block frame y, m), when the profile found it
     pub lining_floor_y_m: Option<f64>,
+    /// the measured model's lining through the block's curves: `Ok` with the
+    /// surface, `Err` with why the block has none; `None` for the ellipse
+    pub lining: Option<Result<Arc<Lofted>, String>>,
 }
 
 impl BlockGeometry {
@@ -27,6 +33,22 @@ impl BlockGeometry {
     /// `None` when the floor is unknown or misses the profile.
     pub fn lining_arc_m(&self) -> Option<(f64, f64)> {
         self.profile.arcs_above(self.lining_floor_y_m?)
+    }
+
+    /// The measured lining, when the model is measured (`Ok(None)` for the ellipse).
+    ///
+    /// # Errors
+    /// The model is measured but the block has no usable lining (named).
+    pub fn measured(&self, profile_json: &Path) -> Result<Option<&Arc<Lofted>>, SurveyError> {
+        match &self.lining {
+            None => Ok(None),
+            Some(Ok(l)) => Ok(Some(l)),
+            Some(Err(message)) => Err(SurveyError::Lining {
+                path: profile_json.to_path_buf(),
+                block: self.block,
+                message: message.clone(),
+            }),
+        }
     }
 
     /// The sensor frame: block section coordinates about the representative centre.
@@ -59,14 +81,17 @@ impl BlockGeometry {
 pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
     let run = RunDir::new(run_dir);
     let record = run.load_profile()?;
+    let measured = record.model == "measured";
     Ok(record
         .block_geometries(&run.profile_json())?
         .into_iter()
-        .map(|(b, frame, profile)| BlockGeometry {
-            block: b.block,
-            frame,
-            profile,
-            lining_floor_y_m: b.lining_floor_y_m,
+        .map(|(b, frame, profile)| {
+            let lining = measured.then(|| record.lofted(b.block, frame).map(Arc::new));
+            let profile = match &lining {
+                Some(Ok(l)) => ProfileModel::Measured(l.section_at(0.5 * (b.chainage_start_m + b.chainage_end_m))),
+                _ => profile,
+            };
+            BlockGeometry { block: b.block, frame, profile, lining_floor_y_m: b.lining_floor_y_m, lining }
         })
         .collect())
 }
@@ -94,6 +119,7 @@ mod tests {
             frame: BlockFrame::new([350_000.0, 4_800_000.0, 500.0], [0.8, 0.6, 0.0], 0.0).unwrap(),
             profile: ellipse.into(),
             lining_floor_y_m: Some(-1.9),
+            lining: None,
         };
         let (lo, hi) = g.lining_arc_m().unwrap();
         for s in [lo, hi] {

@@ -10,6 +10,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 use tunnelrecon_camera::SensorPose;
+use tunnelrecon_recon::mapping::cast_pixel;
 use tunnelrecon_recon::Sensor;
 use tunnelrecon_rundir::{MeasureRecord, RunDir, RunDirError, SensorRecord};
 use tunnelrecon_sim::truth::Truth;
@@ -149,6 +150,51 @@ pub fn profile_accuracy(run_dir: &Path, truth: &Path) -> Result<ProfileAccuracy,
     })
 }
 
+/// The measured lining's curves against the true lining.
+#[derive(Debug, Clone, Serialize)]
+pub struct LiningAccuracy {
+    /// curves compared
+    pub curves: usize,
+    /// curve vertices compared
+    pub points: usize,
+    /// median |distance| of the vertices from the true lining (m)
+    pub median_m: f64,
+    /// 95th percentile (m)
+    pub p95_m: f64,
+    /// largest (m)
+    pub max_m: f64,
+}
+
+/// Every vertex of profile.json's measured curves (`lining[]`, block frame)
+/// in world coordinates against the truth's lining (its signed distance in
+/// the section plane); `None` when the run has no measured lining.
+///
+/// # Errors
+/// Missing or malformed files.
+pub fn lining_accuracy(run_dir: &Path, truth: &Path) -> Result<Option<LiningAccuracy>, TwinCheckError> {
+    let p = RunDir::new(run_dir).load_profile()?;
+    if p.lining.is_empty() {
+        return Ok(None);
+    }
+    let t = load_truth(truth)?;
+    let mut d = Vec::new();
+    for c in &p.lining {
+        let Some(b) = p.blocks.iter().find(|b| b.block == c.block) else { continue };
+        let f = tunnelrecon_geometry::BlockFrame::from(&b.frame);
+        for q in &c.points_m {
+            d.push(t.tunnel.distance_to_lining_m(f.world_from_block([q[0], c.chainage_m, q[1]])).abs());
+        }
+    }
+    let pct = |q: f64| tunnelrecon_geometry::stats::percentile(&d, q).unwrap_or(f64::NAN);
+    Ok(Some(LiningAccuracy {
+        curves: p.lining.len(),
+        points: d.len(),
+        median_m: pct(50.0),
+        p95_m: pct(95.0),
+        max_m: d.iter().copied().fold(0.0, f64::max),
+    }))
+}
+
 /// Calibration and mapping accuracy of one image against the truth.
 #[derive(Debug, Clone, Serialize)]
 pub struct ImageAccuracy {
@@ -156,6 +202,8 @@ pub struct ImageAccuracy {
     pub image: String,
     /// check RMSE as reported (against the picked, noisy check targets) (m)
     pub check_rmse_m: Option<f64>,
+    /// the error of every truth check pixel mapped to world (m)
+    pub map_errors_m: Vec<f64>,
     /// median error of the truth's check pixels mapped to world (m)
     pub map_median_m: f64,
     /// 95th percentile of the same (m)
@@ -192,13 +240,29 @@ fn sensor_of(r: &SensorRecord) -> Sensor {
 pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAccuracy>, TwinCheckError> {
     let t = load_truth(truth)?;
     let run = RunDir::new(run_dir);
+    // the measured model's pixels land on the lining lofted through its curves
+    let measured = run.load_profile().ok().filter(|p| p.model == "measured");
     let mut out = Vec::new();
     for (id, ts) in &t.sensors {
         let Ok(reported) = run.load_sensor(id) else { continue };
         let model = sensor_of(&reported);
+        let lofted = match &measured {
+            Some(p) => match p.lofted(reported.block, reported.frame) {
+                Ok(l) => Some(l),
+                Err(_) => continue,
+            },
+            None => None,
+        };
+        let poses = model.poses();
+        let world = |i: f64, k: f64| -> Option<[f64; 3]> {
+            match &lofted {
+                Some(l) => cast_pixel(&model.camera, &poses, l, i, k).map(|h| h.point_world),
+                None => model.pixel_to_world(i, k).ok(),
+            }
+        };
         let mut errs = Vec::new();
         for c in t.check_pixels.iter().filter(|c| c.image == *id) {
-            if let Ok(p) = model.pixel_to_world(c.image_row, c.image_col) {
+            if let Some(p) = world(c.image_row, c.image_col) {
                 let (p, w): ([f64; 3], [f64; 3]) = (p, c.world);
                 errs.push(((0..3).map(|j| (p[j] - w[j]).powi(2)).sum::<f64>()).sqrt());
             }
@@ -215,6 +279,7 @@ pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAcc
             image: id.clone(),
             check_rmse_m: reported.check_rmse_m,
             map_median_m: tunnelrecon_geometry::stats::percentile(&errs, 50.0).unwrap_or(f64::NAN),
+            map_errors_m: errs.clone(),
             map_p95_m: tunnelrecon_geometry::stats::percentile(&errs, 95.0).unwrap_or(f64::NAN),
             sensor_error_m: across,
             sensor_std_m: reported.std.x_s_m.hypot(reported.std.y_s_m),

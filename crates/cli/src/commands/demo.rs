@@ -5,9 +5,9 @@ use std::sync::{Mutex, PoisonError};
 use tunnelrecon_sim::{Lining, Preset, Scenario};
 use tunnelrecon_survey::measure_stage::{self, Request, Target};
 use tunnelrecon_survey::records::{read_json, MeasureRecord, RunDir};
-use tunnelrecon_survey::{report_stage, run_stage, Survey};
+use tunnelrecon_survey::{report_stage, run_stage, LiningModel, Survey, DEFAULT_SECTION_SPACING_M};
 use tunnelrecon_twin_check::{
-    calibration_accuracy, load_truth, measure_accuracy, ortho_square, profile_accuracy, truth_pixels,
+    calibration_accuracy, lining_accuracy, load_truth, measure_accuracy, ortho_square, profile_accuracy, truth_pixels,
 };
 
 /// Simulate the small preset, run every stage, measure its cracks, print the accuracy against the truth
@@ -16,7 +16,9 @@ use tunnelrecon_twin_check::{
 /// outputs of `run`, with DIR/run/report.html) and DIR/run/measure/<image>
 /// (`measure` at the simulated features' true pixels).
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  tunnelrecon demo\n  tunnelrecon demo --out /tmp/demo --seed 3 --lining horseshoe")]
+#[command(
+    after_help = "Examples:\n  tunnelrecon demo\n  tunnelrecon demo --out /tmp/demo --seed 3 --lining horseshoe\n  tunnelrecon demo --lining masonry --model measured   the LiDAR lining carries the pixels\n  tunnelrecon demo --lining masonry                    the paper's ellipse on the same survey"
+)]
 pub struct Args {
     /// output folder
     #[arg(long, default_value = "demo-out")]
@@ -24,15 +26,30 @@ pub struct Args {
     /// random seed of the simulation
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// true lining shape (horseshoe shows the ellipse model's own error)
+    /// true lining shape (the others show the ellipse model's own error)
     #[arg(long, value_enum, default_value = "ellipse")]
     lining: LiningArg,
+    /// the lining model that carries the pixels (survey.toml `[profile] model`)
+    #[arg(long, value_enum, default_value = "ellipse")]
+    model: ModelArg,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum LiningArg {
     Ellipse,
     Horseshoe,
+    Polycentric3,
+    Polycentric5,
+    Masonry,
+    Design,
+}
+
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum ModelArg {
+    /// the paper's: one ellipse per block
+    Ellipse,
+    /// the LiDAR lining itself, a curve every 0.5 m
+    Measured,
 }
 
 fn row(stage: &str, what: &str, result: impl std::fmt::Display, note: impl std::fmt::Display) {
@@ -43,6 +60,10 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let lining = match a.lining {
         LiningArg::Ellipse => Lining::Ellipse,
         LiningArg::Horseshoe => Lining::Horseshoe,
+        LiningArg::Polycentric3 => Lining::Polycentric3,
+        LiningArg::Polycentric5 => Lining::Polycentric5,
+        LiningArg::Masonry => Lining::Masonry,
+        LiningArg::Design => Lining::Design,
     };
     let sim_dir = a.out.join("sim");
     let run_dir = a.out.join("run");
@@ -51,7 +72,11 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let scenario = Scenario::preset(Preset::Small, lining, a.seed);
     simulate_with_bar(quiet, &scenario, &sim_dir)?;
     let t_sim = t0.elapsed().as_secs_f64();
-    let survey = Survey::load(&sim_dir.join("survey.toml"))?;
+    let mut survey = Survey::load(&sim_dir.join("survey.toml"))?;
+    let measured_model = a.model == ModelArg::Measured;
+    if measured_model {
+        survey.lining = LiningModel::Measured { section_spacing_m: DEFAULT_SECTION_SPACING_M };
+    }
     // the whole run, as `tunnelrecon run` does it (forced: the simulation is new)
     let pb = Mutex::new(bar(quiet, Some(0), "run"));
     let stages = run_stage::run(&survey, &run_dir, true, &|p| {
@@ -86,12 +111,13 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let report = report_stage::write(&survey, &run_dir)?;
     let acc = profile_accuracy(&run_dir, &truth)?;
     let cal = calibration_accuracy(&run_dir, &truth)?;
-    let square = ortho_square(&run_dir, &truth, 0)?;
+    let square = if measured_model { None } else { Some(ortho_square(&run_dir, &truth, 0)?) };
     let mm = |m: f64| format!("{:.2} mm", m * 1e3);
     println!(
-        "tunnelrecon demo: the small preset, seed {}, {} lining ({:.1} s simulating, {:.1} s running every stage)",
+        "tunnelrecon demo: the small preset, seed {}, {} lining, {} model ({:.1} s simulating, {:.1} s running every stage)",
         a.seed,
         acc.lining,
+        if measured_model { "measured" } else { "ellipse" },
         t_sim,
         stages.iter().map(|r| r.seconds).sum::<f64>()
     );
@@ -117,6 +143,14 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         mm(rms.iter().sum::<f64>() / rms.len().max(1) as f64),
         "~4 mm",
     );
+    if let Some(l) = lining_accuracy(&run_dir, &truth)? {
+        row(
+            "profile",
+            &format!("{} measured curves vs the true lining, median/p95", l.curves),
+            format!("{:.1}/{:.1} mm", l.median_m * 1e3, l.p95_m * 1e3),
+            format!("max {:.1} mm", l.max_m * 1e3),
+        );
+    }
     for c in &cal {
         row(
             "calibrate",
@@ -145,15 +179,19 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         seams.intervals.len().saturating_sub(1),
         format!("{:.1} M points", seams.points as f64 / 1e6),
     );
-    let o = run.load_ortho(0)?;
-    row(
-        "ortho",
-        &format!("block 0 at {} mm/px ({:.1} s)", o.geometry.resolution_m * 1e3, secs("ortho")),
-        format!("{} x {} px", o.width_px, o.height_px),
-        "",
-    );
-    row("ortho", "20 cm square: side along the tunnel", mm(square.0), "200 +/- 2 mm");
-    row("ortho", "20 cm square: side along the lining", mm(square.1), "200 +/- 2 mm");
+    if let Some(square) = square {
+        let o = run.load_ortho(0)?;
+        row(
+            "ortho",
+            &format!("block 0 at {} mm/px ({:.1} s)", o.geometry.resolution_m * 1e3, secs("ortho")),
+            format!("{} x {} px", o.width_px, o.height_px),
+            "",
+        );
+        row("ortho", "20 cm square: side along the tunnel", mm(square.0), "200 +/- 2 mm");
+        row("ortho", "20 cm square: side along the lining", mm(square.1), "200 +/- 2 mm");
+    } else {
+        row("ortho", "not built for the measured model yet", "-", "");
+    }
     let c = run.load_compare(0)?;
     for (s, name) in [(&c.c2c.summary, "C2C"), (&c.m3c2.summary, "M3C2")] {
         row(

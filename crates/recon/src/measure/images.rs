@@ -3,8 +3,11 @@
 //! coordinates), both behind [`SurfaceImage`].
 
 use super::SurfaceImage;
+use crate::mapping::cast_pixel;
 use crate::ortho::OrthoGeometry;
 use crate::Sensor;
+use std::sync::Arc;
+use tunnelrecon_camera::model::pixel_on_profile;
 use tunnelrecon_geometry::lining::{LiningSurface, SurfacePoint};
 use tunnelrecon_geometry::Profile;
 use tunnelrecon_geometry::P3;
@@ -38,11 +41,21 @@ pub(super) fn bilinear(r: &Raster, row: f64, col: f64, nodata: Option<u16>) -> O
 }
 
 /// A calibrated line-scan image: rows are sensor pixels, columns scan lines.
+///
+/// On the sensor's own prismatic lining every scan line has the same arc
+/// coordinates; on a lining that changes along the tunnel
+/// ([`LineScanImage::on_lining`]) world points are cast on it pixel by
+/// pixel, while the surface coordinates (which the crack widths sample
+/// across) keep the arcs of the image's first line: over a crack's few
+/// centimetres the lining's scale along the arc changes by parts per
+/// thousand.
 pub struct LineScanImage<'a> {
     sensor: &'a Sensor,
     raster: &'a Raster,
     /// arc coordinate of each sensor pixel (NaN where the ray misses)
     arc: Vec<f64>,
+    /// the lining, when it is not the sensor's prism
+    lining: Option<Arc<dyn LiningSurface>>,
 }
 
 impl<'a> LineScanImage<'a> {
@@ -51,7 +64,22 @@ impl<'a> LineScanImage<'a> {
         let arc = (0..raster.height)
             .map(|i| sensor.section_of_pixel(i as f64).map(|p| sensor.profile.arc_of(p)).unwrap_or(f64::NAN))
             .collect();
-        LineScanImage { sensor, raster, arc }
+        LineScanImage { sensor, raster, arc, lining: None }
+    }
+
+    /// The image on a lining that changes along the tunnel (the measured
+    /// model's lofted lining, in the sensor's block frame).
+    pub fn on_lining(sensor: &'a Sensor, raster: &'a Raster, lining: Arc<dyn LiningSurface>) -> Self {
+        let k0 = lining.profile_at(sensor.chainage_of_line(0.0)).into_owned();
+        let in_sensor = sensor.sensor_frame().profile_in_sensor(&k0);
+        let arc = (0..raster.height)
+            .map(|i| {
+                pixel_on_profile(&in_sensor, &sensor.camera, &sensor.pose, i as f64)
+                    .map(|p| k0.arc_of(sensor.sensor_frame().block_from_sensor(p)))
+                    .unwrap_or(f64::NAN)
+            })
+            .collect();
+        LineScanImage { sensor, raster, arc, lining: Some(lining) }
     }
 
     fn arc_at(&self, row: f64) -> Option<f64> {
@@ -109,6 +137,9 @@ impl SurfaceImage for LineScanImage<'_> {
         Some([self.row_of_arc(sc[0])?, self.sensor.line_of_chainage(sc[1])])
     }
     fn world_of(&self, row: f64, col: f64) -> Option<P3> {
+        if let Some(l) = &self.lining {
+            return cast_pixel(&self.sensor.camera, &self.sensor.poses(), l.as_ref(), row, col).map(|h| h.point_world);
+        }
         let s = SurfacePoint { arc_m: self.arc_at(row)?, chainage_m: self.sensor.chainage_of_line(col) };
         Some(self.sensor.surface().world_from_surface(s))
     }

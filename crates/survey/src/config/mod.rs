@@ -10,7 +10,8 @@
 //! [cloud]
 //! files = ["mls/block-00.laz"]
 //! [profile]
-//! model = "ellipse"
+//! model = "ellipse"          # ellipse (the paper's) | measured (the LiDAR lining itself)
+//! # section_spacing_m = 0.5  # measured: one lining curve every 0.5 m
 //! slice_width_m = 0.1
 //! sections_per_block = 6
 //! [cameras.cam01]
@@ -179,6 +180,24 @@ impl Default for Compare {
     }
 }
 
+/// `[profile] section_spacing_m` when not given: a lining curve every 0.5 m
+/// (SPEC.md, "Lining models"; a profile scanner's usual spacing).
+pub const DEFAULT_SECTION_SPACING_M: f64 = 0.5;
+
+/// The lining model that carries the pixels (`[profile] model`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "model", rename_all = "lowercase")]
+pub enum LiningModel {
+    /// the paper's: one ellipse per block, its representative section (default)
+    Ellipse,
+    /// the LiDAR lining itself: a measured curve every `section_spacing_m`,
+    /// interpolated between curves along the chainage
+    Measured {
+        /// distance between lining curves along the chainage (m)
+        section_spacing_m: f64,
+    },
+}
+
 /// A validated survey.
 #[derive(Debug, Clone)]
 pub struct Survey {
@@ -192,6 +211,8 @@ pub struct Survey {
     pub cloud_files: Vec<PathBuf>,
     /// profile parameters (block length, slices, robust fit, axis)
     pub profile: ProfileParams,
+    /// the lining model that carries the pixels (`[profile] model`)
+    pub lining: LiningModel,
     /// cameras by name
     pub cameras: BTreeMap<String, Camera>,
     /// images
@@ -243,6 +264,23 @@ mod tests {
         let ok = survey("[profile]\nsections_per_block = 3\n[output]\nformat = \"ply\"\n").unwrap();
         assert_eq!(ok.profile.sections_per_block, 3);
         assert_eq!(ok.output.format, CloudFormat::Ply);
+    }
+
+    #[test]
+    fn the_lining_model_and_its_spacing() {
+        assert_eq!(survey("").unwrap().lining, LiningModel::Ellipse);
+        assert_eq!(
+            survey("[profile]\nmodel = \"measured\"\n").unwrap().lining,
+            LiningModel::Measured { section_spacing_m: DEFAULT_SECTION_SPACING_M }
+        );
+        let m = survey("[profile]\nmodel = \"measured\"\nsection_spacing_m = 0.25\n").unwrap();
+        assert_eq!(m.lining, LiningModel::Measured { section_spacing_m: 0.25 });
+        let e = survey("[profile]\nmodel = \"egg\"\n").unwrap_err().to_string();
+        assert!(e.contains("profile.model") && e.contains("\"measured\""), "{e}");
+        let e = survey("[profile]\nsection_spacing_m = 0.5\n").unwrap_err().to_string();
+        assert!(e.contains("profile.section_spacing_m") && e.contains("model = \"measured\""), "{e}");
+        let e = survey("[profile]\nmodel = \"measured\"\nsection_spacing_m = 0\n").unwrap_err().to_string();
+        assert!(e.contains("profile.section_spacing_m") && e.contains("positive"), "{e}");
     }
 
     #[test]

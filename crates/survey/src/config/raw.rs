@@ -31,6 +31,7 @@ pub(super) struct RawCloud {
 #[derive(Deserialize, Default)]
 pub(super) struct RawProfile {
     pub(super) model: Option<String>,
+    pub(super) section_spacing_m: Option<f64>,
     pub(super) slice_width_m: Option<f64>,
     pub(super) sections_per_block: Option<usize>,
     pub(super) sector_deg: Option<[f64; 2]>,

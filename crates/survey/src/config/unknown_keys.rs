@@ -9,8 +9,16 @@ pub(super) const ROOT_KEYS: &[&str] =
     &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output", "compare"];
 pub(super) const AXIS_KEYS: &[&str] = &["start", "end"];
 pub(super) const CLOUD_KEYS: &[&str] = &["files"];
-pub(super) const PROFILE_KEYS: &[&str] =
-    &["model", "slice_width_m", "sections_per_block", "sector_deg", "ransac_threshold_m", "inlier_sigmas", "seed"];
+pub(super) const PROFILE_KEYS: &[&str] = &[
+    "model",
+    "section_spacing_m",
+    "slice_width_m",
+    "sections_per_block",
+    "sector_deg",
+    "ransac_threshold_m",
+    "inlier_sigmas",
+    "seed",
+];
 pub(super) const CAMERA_KEYS: &[&str] = &[
     "pixels",
     "pixel_pitch_um",

@@ -4,7 +4,10 @@
 
 use super::raw::RawSurvey;
 use super::unknown_keys::check_keys;
-use super::{AngleModel, Camera, CloudFormat, Compare, Image, Output, PixelDirection, Survey};
+use super::{
+    AngleModel, Camera, CloudFormat, Compare, Image, LiningModel, Output, PixelDirection, Survey,
+    DEFAULT_SECTION_SPACING_M,
+};
 use crate::SurveyError;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -65,13 +68,37 @@ impl Survey {
             profile.axis = Some(AxisHint { start: a.start, end: a.end });
         }
         let rp = raw.profile.unwrap_or_default();
-        if let Some(m) = &rp.model {
-            if m != "ellipse" {
+        let spacing = match rp.section_spacing_m {
+            Some(s) => {
+                let s = positive("profile.section_spacing_m", s)?;
+                if s > profile.block_length_m {
+                    return Err(val(
+                        "profile.section_spacing_m",
+                        format!(
+                            "{s} m is longer than a block ({} m); lining curves are usually 0.2-1 m apart",
+                            profile.block_length_m
+                        ),
+                    ));
+                }
+                s
+            }
+            None => DEFAULT_SECTION_SPACING_M,
+        };
+        let lining = match rp.model.as_deref() {
+            None | Some("ellipse") => LiningModel::Ellipse,
+            Some("measured") => LiningModel::Measured { section_spacing_m: spacing },
+            Some(m) => {
                 return Err(val(
                     "profile.model",
-                    format!("{m:?} is not a profile model tunnelrecon fits yet; expected \"ellipse\""),
-                ));
+                    format!("{m:?} is not a lining model tunnelrecon knows; expected \"ellipse\" (the paper's, default) or \"measured\" (the LiDAR lining itself)"),
+                ))
             }
+        };
+        if rp.section_spacing_m.is_some() && lining == LiningModel::Ellipse {
+            return Err(val(
+                "profile.section_spacing_m",
+                "is the measured model's curve spacing; the ellipse model uses sections_per_block (set model = \"measured\", or remove the key)".into(),
+            ));
         }
         if let Some(w) = rp.slice_width_m {
             profile.slice_width_m = positive("profile.slice_width_m", w)?;
@@ -240,6 +267,7 @@ impl Survey {
             name: raw.name,
             cloud_files,
             profile,
+            lining,
             cameras,
             images,
             output,
