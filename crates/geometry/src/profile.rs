@@ -629,8 +629,10 @@ mod tests {
         assert!(msg.contains("points_m"), "{msg}");
         let msg = serde_json::from_str::<ProfileModel>(r#"{"model":7,"a_m":1}"#).unwrap_err().to_string();
         assert!(msg.contains("must be a string"), "{msg}");
+        let msg = serde_json::from_str::<ProfileModel>(r#"{"model":"egg"}"#).unwrap_err().to_string();
+        assert!(msg.contains("egg") && msg.contains("`ellipse`, `measured`, `design`"), "{msg}");
         let msg = serde_json::from_str::<ProfileModel>(r#"{"model":"design"}"#).unwrap_err().to_string();
-        assert!(msg.contains("`ellipse` or `measured`"), "{msg}");
+        assert!(msg.contains("missing field `element`"), "{msg}");
         // moved into another frame: the points move, the model stays
         let t = m.translated([1.0, -0.5]);
         assert_eq!(t.as_measured().unwrap().points_m()[2], [1.0, 2.5]);
