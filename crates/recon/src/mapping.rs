@@ -518,7 +518,8 @@ mod general_tests {
             // and the general cast finds the same point
             let hit = cast_pixel(&s.camera, &s.poses(), &s.surface(), i, 7.0).unwrap();
             let w = s.pixel_to_world(i, 7.0).unwrap();
-            prop_assert!((0..3).all(|q| (hit.point_world[q] - w[q]).abs() < 1e-9));
+            // world coordinates at map magnitudes: a few ulps of 4.8e6 m
+            prop_assert!((0..3).all(|q| (hit.point_world[q] - w[q]).abs() < 1e-8));
         }
     }
 }
