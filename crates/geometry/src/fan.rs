@@ -345,37 +345,66 @@ impl FanAt<'_> {
     #[inline]
     pub fn point(&self, i: usize) -> Option<P2> {
         match &self.0 {
-            At::Between { t, start, cand, fan } => {
-                let t = *t;
-                let mut best: Option<(f64, bool)> = None;
-                for c in &cand[start[i] as usize..start[i + 1] as usize] {
-                    let den = c.den[0] + t * c.den[1];
-                    let nu = c.nu[0] + t * c.nu[1];
-                    let ns = c.ns[0] + t * (c.ns[1] + t * c.ns[2]);
-                    let slack = U_SLACK * den.abs();
-                    let crossing = if den > 0.0 {
-                        ns > 0.0 && nu >= -slack && nu <= den + slack
-                    } else {
-                        den < 0.0 && ns < 0.0 && nu <= slack && nu >= den - slack
-                    };
-                    if crossing {
-                        let s = ns / den;
-                        if best.is_none_or(|b| s < b.0) {
-                            best = Some((s, c.chord));
-                        }
-                    }
-                }
-                let (s, chord) = best?;
-                if chord {
-                    return None;
-                }
-                let (o, d) = (fan.origin, fan.dirs[i]);
-                Some([o[0] + s * d[0], o[1] + s * d[1]])
-            }
+            At::Between { t, start, cand, fan } => between_point(*t, start, cand, fan, i),
             At::Held(points) => points[i],
             At::Curve(curve, fan) => fan.cast_on(curve, i),
         }
     }
+
+    /// `f(q, point(rays[q]))` for every `q`: [`FanAt::point`] with the
+    /// choice of form made once, for a tight loop.
+    #[inline]
+    pub fn for_each(&self, rays: &[u32], mut f: impl FnMut(usize, Option<P2>)) {
+        match &self.0 {
+            At::Between { t, start, cand, fan } => {
+                for (q, &i) in rays.iter().enumerate() {
+                    f(q, between_point(*t, start, cand, fan, i as usize));
+                }
+            }
+            At::Held(points) => {
+                for (q, &i) in rays.iter().enumerate() {
+                    f(q, points[i as usize]);
+                }
+            }
+            At::Curve(curve, fan) => {
+                for (q, &i) in rays.iter().enumerate() {
+                    f(q, fan.cast_on(curve, i as usize));
+                }
+            }
+        }
+    }
+}
+
+/// The first crossing among ray `i`'s candidates at fraction `t`.
+#[inline(always)]
+fn between_point(t: f64, start: &[u32], cand: &[Candidate], fan: &RayFan, i: usize) -> Option<P2> {
+    // the closest crossing as (|ns|, |den|, chord): s = |ns| / |den|, compared
+    // without dividing (one division per ray, for the point)
+    let mut best: Option<(f64, f64, bool)> = None;
+    for c in &cand[start[i] as usize..start[i + 1] as usize] {
+        let den = c.den[0] + t * c.den[1];
+        let nu = c.nu[0] + t * c.nu[1];
+        let ns = c.ns[0] + t * (c.ns[1] + t * c.ns[2]);
+        let slack = U_SLACK * den.abs();
+        let crossing = if den > 0.0 {
+            ns > 0.0 && nu >= -slack && nu <= den + slack
+        } else {
+            den < 0.0 && ns < 0.0 && nu <= slack && nu >= den - slack
+        };
+        if crossing {
+            let (a, b) = (ns.abs(), den.abs());
+            if best.is_none_or(|(bn, bd, _)| a * bd < bn * b) {
+                best = Some((a, b, c.chord));
+            }
+        }
+    }
+    let (ns, den, chord) = best?;
+    if chord {
+        return None;
+    }
+    let s = ns / den;
+    let (o, d) = (fan.origin, fan.dirs[i]);
+    Some([o[0] + s * d[0], o[1] + s * d[1]])
 }
 
 #[cfg(test)]

@@ -31,7 +31,7 @@ use tunnelrecon_camera::{BlockLinear, Intrinsics, LinePoses};
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_geometry::lining::{LiningSurface, Ray3, SurfaceHit};
 use tunnelrecon_geometry::v3::{norm, sub};
-use tunnelrecon_geometry::{FanAt, FanStretch, Lofted, Profile, ProfileModel, RayFan, P3};
+use tunnelrecon_geometry::{FanStretch, Lofted, Profile, ProfileModel, RayFan, P3};
 
 /// The per-row and per-column terms of an image's mapping.
 pub struct ImageMapping {
@@ -316,16 +316,15 @@ fn pixel_fan(image: &str, camera: &Intrinsics, b: &BlockLinear) -> Result<RayFan
     RayFan::new(origin, dirs).map_err(|e| ReconError::Invalid(format!("image {image}: the pixels' rays: {e}")))
 }
 
-/// One scan line's points on a lofted lining: the closed form of its
-/// stretch, or (should a stretch not build) today's per-line cast.
-enum LofLine<'a> {
-    Fan(FanAt<'a>, f64),
-    Cast(SectionalLine<'a>),
-}
+/// Scan lines per fan table on a lofted lining: the shorter the range, the
+/// less a segment sweeps and the fewer segments a ray may meet (a table of
+/// 6 144 rays costs some 0.3 ms, 64 lines of them some 4 ms to map).
+const GROUP_LINES: u32 = 64;
 
 impl Sectional {
     /// [`ImageMapping::fill`] on a lofted lining: the lines grouped by the
-    /// stretch between two sections they fall in, one fan table per group.
+    /// stretch between two sections they fall in (at most [`GROUP_LINES`]
+    /// a group), one fan table per group, each line in one tight loop.
     #[allow(clippy::too_many_arguments)]
     fn fill_lofted(
         &self,
@@ -339,39 +338,59 @@ impl Sectional {
         intensity: &(dyn Fn(u32, u32) -> u16 + Sync),
     ) {
         let chainage = |k: u32| self.poses.chainage_of_line(k as f64);
-        // runs of lines in one stretch: (first line, last line)
+        // runs of lines in one stretch, at most GROUP_LINES long: (first line, last line)
         let mut groups: Vec<(u32, u32)> = Vec::new();
         for &k in lines {
             match groups.last_mut() {
-                Some(g) if lofted.stretch_of(chainage(g.1)) == lofted.stretch_of(chainage(k)) => g.1 = k,
+                Some(g)
+                    if k - g.0 < GROUP_LINES && lofted.stretch_of(chainage(g.1)) == lofted.stretch_of(chainage(k)) =>
+                {
+                    g.1 = k
+                }
                 _ => groups.push((k, k)),
             }
         }
         let tables: Vec<Option<FanStretch<'_>>> =
             groups.par_iter().map(|&(a, b)| lofted.fan_stretch(fan, chainage(a), chainage(b)).ok()).collect();
         let frame = &self.poses.world_from_block;
-        out.fill_per_line(m, kept, lines, intensity, |k| {
-            let g = groups.partition_point(|gr| gr.0 <= k).saturating_sub(1);
-            let c = chainage(k);
-            let line = match tables.get(g).and_then(Option::as_ref) {
-                Some(t) => LofLine::Fan(t.at(c), c),
-                None => LofLine::Cast(self.line(k)),
-            };
-            move |i: u32| match &line {
-                LofLine::Fan(at, c) => match at.point(i as usize) {
-                    Some(p) => {
-                        let l = [p[0], *c, p[1]];
-                        if local {
-                            l
-                        } else {
-                            frame.world_from_block(l)
+        out.x
+            .par_chunks_mut(m)
+            .zip(out.y.par_chunks_mut(m))
+            .zip(out.z.par_chunks_mut(m))
+            .zip(out.intensity.par_chunks_mut(m))
+            .zip(out.rows.par_chunks_mut(m))
+            .zip(out.cols.par_chunks_mut(m))
+            .zip(lines.par_iter())
+            .for_each(|((((((x, y), z), it), r), col), &k)| {
+                let g = groups.partition_point(|gr| gr.0 <= k).saturating_sub(1);
+                let c = chainage(k);
+                match tables.get(g).and_then(Option::as_ref) {
+                    Some(t) => t.at(c).for_each(kept, |q, p| {
+                        let v = match p {
+                            Some(p) if local => [p[0], c, p[1]],
+                            Some(p) => frame.world_from_block([p[0], c, p[1]]),
+                            None => [f64::NAN; 3],
+                        };
+                        x[q] = v[0];
+                        y[q] = v[1];
+                        z[q] = v[2];
+                    }),
+                    None => {
+                        let line = self.line(k);
+                        for (q, &i) in kept.iter().enumerate() {
+                            let v = line.point(i, local);
+                            x[q] = v[0];
+                            y[q] = v[1];
+                            z[q] = v[2];
                         }
                     }
-                    None => [f64::NAN; 3],
-                },
-                LofLine::Cast(line) => line.point(i, local),
-            }
-        });
+                }
+                for (q, &i) in kept.iter().enumerate() {
+                    it[q] = intensity(i, k);
+                    r[q] = i as f64;
+                    col[q] = k as f64;
+                }
+            });
     }
 }
 
