@@ -54,7 +54,7 @@ enum Lines {
     Linear(Linear),
     /// block-linear poses on a lining of plane sections along the same
     /// axis: each scan line cast in 2-D against the section at its chainage
-    Sectional(Sectional),
+    Sectional(Box<Sectional>),
     /// every pixel cast on its own through the poses onto the surface
     General(General),
 }
@@ -299,7 +299,7 @@ impl Sectional {
                 (0..n as usize).map(|i| (edges[i + 1][0] - edges[i][0]).hypot(edges[i + 1][1] - edges[i][1])).collect();
             (section, arc_m, footprint_m)
         };
-        Ok(ImageMapping { section, arc_m, footprint_m, lines: Lines::Sectional(self), pixels: n })
+        Ok(ImageMapping { section, arc_m, footprint_m, lines: Lines::Sectional(Box::new(self)), pixels: n })
     }
 }
 
