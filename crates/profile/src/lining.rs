@@ -367,26 +367,40 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     drop_clutter(&mut surface[left.bin + 1..right.bin], max_bins, bin_arc_m, params.clutter_depth_m);
 
     // 5. lining points (with their bin's node) and the coarse polyline
-    let mut lining: Vec<(usize, P2)> = Vec::new();
+    // through the bins' surface points between the floors
     let mut nodes: Vec<P2> = Vec::new();
+    let mut node_of: Vec<(usize, usize, f64)> = Vec::new(); // (bin, node, surface radius)
     for b in left.bin + 1..right.bin {
-        let Some(Surface { r_m: r_b, at_m }) = surface[b] else { continue };
-        let before = lining.len();
-        for &i in bins.members(b) {
-            let (alpha, r) = polar[i];
-            let floor_y_m = if alpha < PI { left.y_m } else { right.y_m };
-            if (r - r_b).abs() <= params.surface_band_m && points_m[i][1] > floor_y_m + params.foot_clearance_m {
-                lining.push((nodes.len(), points_m[i]));
-            }
-        }
-        if lining.len() > before {
+        if let Some(Surface { r_m, at_m }) = surface[b] {
+            node_of.push((b, nodes.len(), r_m));
             nodes.push(at_m);
         }
     }
-    if lining.len() < params.min_points || nodes.len() < 2 {
-        return Err(too_few(lining.len()));
+    if nodes.len() < 2 {
+        return Err(too_few(0));
     }
     let coarse = Coarse::new(nodes);
+    let mut lining: Vec<(usize, P2)> = Vec::new();
+    for &(b, node, r_b) in &node_of {
+        for &i in bins.members(b) {
+            let (alpha, r) = polar[i];
+            let floor_y_m = if alpha < PI { left.y_m } else { right.y_m };
+            if points_m[i][1] <= floor_y_m + params.foot_clearance_m {
+                continue;
+            }
+            // within the band of the bin's surface radius, or of the
+            // surface itself where it is oblique to the radius (near the
+            // feet a bin's radii span more than the band)
+            if (r - r_b).abs() <= params.surface_band_m
+                || coarse.trend_distance2(points_m[i], node) <= params.surface_band_m.powi(2)
+            {
+                lining.push((node, points_m[i]));
+            }
+        }
+    }
+    if lining.len() < params.min_points {
+        return Err(too_few(lining.len()));
+    }
     let mut along: Vec<(f64, P2)> = lining.iter().map(|&(node, p)| (coarse.project(p, node), p)).collect();
     along.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let (s_of, pts): (Vec<f64>, Vec<P2>) = along.into_iter().unzip();
@@ -687,6 +701,28 @@ impl Coarse {
             }
         }
         best.1
+    }
+    /// Squared distance of `p` to the nearest of the two segments at node
+    /// `node` that follow a surface (not a step: the radius about the origin
+    /// changes by at most `MAX_TREND` of its length; a niche's side wall,
+    /// seen edge-on, is a step), the end segments extended beyond the ends;
+    /// infinite without one.
+    fn trend_distance2(&self, p: P2, node: usize) -> f64 {
+        let last = self.p.len() - 2;
+        let mut best = f64::INFINITY;
+        for j in node.saturating_sub(1)..=node.min(last) {
+            let (a, b) = (self.p[j], self.p[j + 1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = dx * dx + dy * dy;
+            if !(len2 > 0.0) || (norm(b) - norm(a)).abs() > MAX_TREND * len2.sqrt() {
+                continue;
+            }
+            let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2)
+                .clamp(if j == 0 { f64::NEG_INFINITY } else { 0.0 }, if j == last { f64::INFINITY } else { 1.0 });
+            let (ex, ey) = (p[0] - a[0] - t * dx, p[1] - a[1] - t * dy);
+            best = best.min(ex * ex + ey * ey);
+        }
+        best
     }
     /// The point and the unit direction of the polyline at arc `s`.
     fn at(&self, s: f64) -> (P2, P2) {
