@@ -381,7 +381,16 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     }
     let coarse = Coarse::new(nodes);
     let mut lining: Vec<(usize, P2)> = Vec::new();
-    for &(b, node, r_b) in &node_of {
+    // and the wall's last points in the floor's first bins, on the line of
+    // the coarse polyline's end segment (a floor bin's surface is the
+    // floor's, and at the feet a bin spans 0.1-0.3 m of wall)
+    let last_node = coarse.p.len() - 1;
+    let feet = [left.bin.saturating_sub(1), left.bin]
+        .map(|b| (b, 0, f64::NAN))
+        .into_iter()
+        .chain([right.bin, right.bin + 1].map(|b| (b, last_node, f64::NAN)))
+        .filter(|q| q.0 < bins.n);
+    for (b, node, r_b) in node_of.iter().copied().chain(feet) {
         for &i in bins.members(b) {
             let (alpha, r) = polar[i];
             let floor_y_m = if alpha < PI { left.y_m } else { right.y_m };
