@@ -64,9 +64,18 @@
 //!    tangent (step 7's quadratic fit) down to the floor's level: the foot is
 //!    where the wall meets the floor's level. The floor is not lining.
 //! 5. **The lining points**: the points of the bins between the two floors,
-//!    within `surface_band_m` of their bin's surface radius, above the
-//!    clearance; each with its arc length `s`, its projection on a coarse
-//!    polyline through the bins' surface points (centroids), and ordered by it.
+//!    above the clearance, within `surface_band_m` of their bin's surface
+//!    radius or of the coarse polyline through the bins' surface points
+//!    (centroids): where the lining is oblique to the ray (near the feet,
+//!    all the more with the origin above the lining's centre) a bin's radii
+//!    span more than the band, 0.14 m over the 0.28 m of wall that one bin
+//!    of the small preset's slab holds at a foot, and the radial band alone
+//!    kept a few of them, too few for a fit, so the lowest 1-1.5 m of wall
+//!    was extrapolated. The wall's last points in the floor's first two
+//!    bins (the floor's surface, not the wall's) are lining too where they
+//!    are within the band of the polyline's end segment, extended. Each
+//!    point has its arc length `s`, its projection on the polyline, and the
+//!    points are ordered by it.
 //! 6. **Smoothing**: every `step_m` of arc, a total-least-squares line through
 //!    the lining points within `smooth_m / 2` of arc on either side (at least
 //!    5 points, and two on either side where there are: widened to the
@@ -401,7 +410,7 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
             // surface itself where it is oblique to the radius (near the
             // feet a bin's radii span more than the band)
             if (r - r_b).abs() <= params.surface_band_m
-                || coarse.trend_distance2(points_m[i], node) <= params.surface_band_m.powi(2)
+                || coarse.surface_distance2(points_m[i], node) <= params.surface_band_m.powi(2)
             {
                 lining.push((node, points_m[i]));
             }
@@ -711,19 +720,21 @@ impl Coarse {
         }
         best.1
     }
-    /// Squared distance of `p` to the nearest of the two segments at node
-    /// `node` that follow a surface (not a step: the radius about the origin
-    /// changes by at most `MAX_TREND` of its length; a niche's side wall,
-    /// seen edge-on, is a step), the end segments extended beyond the ends;
-    /// infinite without one.
-    fn trend_distance2(&self, p: P2, node: usize) -> f64 {
+    /// Squared distance of `p` to the nearer of the two segments at node
+    /// `node`, the end segments extended beyond the ends. A segment that
+    /// spans a step (a niche's side wall, seen edge-on) is near the side
+    /// wall's points only where it crosses it: at most a few points, which a
+    /// run shorter than `MIN_FIT_POINTS` or the jump test of the segmenting
+    /// leaves out; a surface seen at grazing incidence from the origin (a
+    /// lay-by's ceiling, all in one or two bins) is kept.
+    fn surface_distance2(&self, p: P2, node: usize) -> f64 {
         let last = self.p.len() - 2;
         let mut best = f64::INFINITY;
         for j in node.saturating_sub(1)..=node.min(last) {
             let (a, b) = (self.p[j], self.p[j + 1]);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let len2 = dx * dx + dy * dy;
-            if !(len2 > 0.0) || (norm(b) - norm(a)).abs() > MAX_TREND * len2.sqrt() {
+            if !(len2 > 0.0) {
                 continue;
             }
             let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2)
