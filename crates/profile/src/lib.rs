@@ -32,6 +32,7 @@
 //! clear error, before any fit.
 
 mod axis;
+pub mod design;
 mod error;
 pub mod fit;
 mod lining;
@@ -43,6 +44,10 @@ mod slices;
 mod source;
 mod summary;
 
+pub use design::{
+    design_deviations, deviation_map, DesignDeviations, DesignParams, DesignSection, DeviationCurve, DeviationMap,
+    MapParams, WorstPoint,
+};
 pub use error::ProfileError;
 pub use fit::SectionFitter;
 pub use lining::{extract_lining, LiningCurve, LiningError, LiningParams};

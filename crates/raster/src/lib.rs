@@ -31,8 +31,8 @@ mod error;
 mod read;
 mod write;
 
-pub use write::write_png_gray8;
+pub use write::{write_png_gray8, write_png_rgb8};
 
 pub use error::RasterError;
-pub use read::{read_tiff, tiff_info, Raster, TiffInfo};
+pub use read::{read_tiff, read_tiff_i16, tiff_info, Raster, TiffInfo};
 pub use write::{BitDepth, TiledTiffWriter};

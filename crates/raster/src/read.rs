@@ -164,6 +164,26 @@ pub fn read_tiff(path: &Path) -> Result<Raster, RasterError> {
     Ok(Raster { width: i.width, height: i.height, bits: i.bits, data })
 }
 
+/// Read a whole signed 16-bit grayscale TIFF (SampleFormat 2, as
+/// [`crate::BitDepth::I16`] writes): `(width, height, samples)`, row-major.
+///
+/// # Errors
+/// As [`read_tiff`], and an image that is not signed 16-bit.
+pub fn read_tiff_i16(path: &Path) -> Result<(u32, u32, Vec<i16>), RasterError> {
+    let mut d = guarded(path, || open(path))?;
+    let i = guarded(path, || info(path, &mut d))?;
+    let image = guarded(path, || {
+        d.read_image().map_err(|e| RasterError::Unsupported {
+            path: path.into(),
+            message: format!("cannot decode the image data (truncated or corrupt?): {e}"),
+        })
+    })?;
+    match image {
+        DecodingResult::I16(v) => Ok((i.width, i.height, v)),
+        _ => Err(RasterError::Unsupported { path: path.into(), message: "not a signed 16-bit image".into() }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -203,6 +223,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn signed_tiles_with_nodata_read_back_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.tif");
+        let (w, h) = (40u32, 20u32);
+        let value = |r: u32, c: u32| if r == 3 { i16::MIN } else { (r as i16 - 10) * 100 + c as i16 };
+        let mut tw = TiledTiffWriter::create(&p, w, h, 16, BitDepth::I16, "signed").unwrap();
+        tw.set_nodata(i16::MIN as i64);
+        let (nx, ny) = tw.tiles();
+        for ty in 0..ny {
+            for tx in 0..nx {
+                let s: Vec<i16> = (0..256u32)
+                    .map(|q| {
+                        let (r, c) = (ty * 16 + q / 16, tx * 16 + q % 16);
+                        if r < h && c < w {
+                            value(r, c)
+                        } else {
+                            0
+                        }
+                    })
+                    .collect();
+                tw.write_tile_i16(tx, ty, &s).unwrap();
+            }
+        }
+        tw.finish().unwrap();
+        let (rw, rh, v) = read_tiff_i16(&p).unwrap();
+        assert_eq!((rw, rh), (w, h));
+        for r in 0..h {
+            for c in 0..w {
+                assert_eq!(v[(r * w + c) as usize], value(r, c));
+            }
+        }
+        assert!(read_tiff(&p).is_err(), "the unsigned reader refuses signed data");
+        let b = std::fs::read(&p).unwrap();
+        assert!(b.windows(7).any(|x| x == b"-32768\0"), "GDAL_NODATA");
     }
 
     #[test]

@@ -10,6 +10,9 @@ pub enum BitDepth {
     U8,
     /// 16 bit
     U16,
+    /// 16 bit signed (SampleFormat 2), e.g. deviations in mm; samples are
+    /// given to [`TiledTiffWriter::write_tile_i16`]
+    I16,
 }
 
 impl BitDepth {
@@ -17,7 +20,7 @@ impl BitDepth {
     pub fn bytes(self) -> usize {
         match self {
             BitDepth::U8 => 1,
-            BitDepth::U16 => 2,
+            BitDepth::U16 | BitDepth::I16 => 2,
         }
     }
     /// Largest sample value.
@@ -25,6 +28,7 @@ impl BitDepth {
         match self {
             BitDepth::U8 => 255.0,
             BitDepth::U16 => 65535.0,
+            BitDepth::I16 => 32767.0,
         }
     }
 }
@@ -43,8 +47,10 @@ pub struct TiledTiffWriter {
     offsets: Vec<u64>,
     pos: u64,
     description: String,
+    nodata: Option<i64>,
 }
 
+const TAG_GDAL_NODATA: u16 = 42113;
 const TAG_WIDTH: u16 = 256;
 const TAG_HEIGHT: u16 = 257;
 const TAG_BITS: u16 = 258;
@@ -114,6 +120,7 @@ impl TiledTiffWriter {
             offsets: vec![0; tiles],
             pos: 0,
             description: description.to_string(),
+            nodata: None,
         };
         // header with a placeholder for the first IFD offset
         let header: Vec<u8> = if big {
@@ -156,10 +163,31 @@ impl TiledTiffWriter {
     pub fn write_tile_u16(&mut self, tx: u32, ty: u32, samples: &[u16]) -> Result<(), RasterError> {
         let mut bytes = Vec::with_capacity(samples.len() * self.depth.bytes());
         match self.depth {
-            BitDepth::U16 => samples.iter().for_each(|v| bytes.extend_from_slice(&v.to_le_bytes())),
+            BitDepth::U16 | BitDepth::I16 => samples.iter().for_each(|v| bytes.extend_from_slice(&v.to_le_bytes())),
             BitDepth::U8 => bytes.extend(samples.iter().map(|v| (*v).min(255) as u8)),
         }
         self.write_tile_bytes(tx, ty, &bytes, samples.len())
+    }
+
+    /// [`TiledTiffWriter::write_tile_u16`] for a signed image ([`BitDepth::I16`]).
+    ///
+    /// # Errors
+    /// As `write_tile_u16`, and an image that is not signed.
+    pub fn write_tile_i16(&mut self, tx: u32, ty: u32, samples: &[i16]) -> Result<(), RasterError> {
+        if self.depth != BitDepth::I16 {
+            return Err(RasterError::Usage {
+                path: self.target.clone(),
+                message: format!("signed samples for a {:?} image", self.depth),
+            });
+        }
+        let bytes: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
+        self.write_tile_bytes(tx, ty, &bytes, samples.len())
+    }
+
+    /// Write the GDAL_NODATA tag (42113) with this value, so that GIS
+    /// readers leave those samples out.
+    pub fn set_nodata(&mut self, value: i64) {
+        self.nodata = Some(value);
     }
 
     fn write_tile_bytes(&mut self, tx: u32, ty: u32, bytes: &[u8], n: usize) -> Result<(), RasterError> {
@@ -213,6 +241,14 @@ impl TiledTiffWriter {
         if !self.pos.is_multiple_of(2) {
             self.put(&[0])?;
         }
+        let nodata = self.nodata.map(|v| format!("{v}\0").into_bytes());
+        let nodata_at = self.pos;
+        if let Some(b) = &nodata {
+            self.put(b)?;
+            if !self.pos.is_multiple_of(2) {
+                self.put(&[0])?;
+            }
+        }
         let n = self.offsets.len();
         let offsets_at = self.pos;
         let offsets = self.offsets.clone();
@@ -233,7 +269,7 @@ impl TiledTiffWriter {
         }
         // the IFD: (tag, type, count, value-or-offset); types 2 ASCII, 3 SHORT, 4 LONG, 16 LONG8
         let long = if self.big { 16u16 } else { 4u16 };
-        let entries: Vec<(u16, u16, u64, u64)> = vec![
+        let mut entries: Vec<(u16, u16, u64, u64)> = vec![
             (TAG_WIDTH, 4, 1, self.width as u64),
             (TAG_HEIGHT, 4, 1, self.height as u64),
             (TAG_BITS, 3, 1, 8 * self.depth.bytes() as u64),
@@ -247,8 +283,11 @@ impl TiledTiffWriter {
             (TAG_TILE_LENGTH, 4, 1, self.tile as u64),
             (TAG_TILE_OFFSETS, long, n as u64, offsets_at),
             (TAG_TILE_BYTES, long, n as u64, counts_at),
-            (TAG_SAMPLE_FORMAT, 3, 1, 1),
+            (TAG_SAMPLE_FORMAT, 3, 1, if self.depth == BitDepth::I16 { 2 } else { 1 }),
         ];
+        if let Some(b) = &nodata {
+            entries.push((TAG_GDAL_NODATA, 2, b.len() as u64, nodata_at));
+        }
         let ifd_at = self.pos;
         let inline = if self.big { 8 } else { 4 };
         let mut ifd = Vec::new();
@@ -329,5 +368,29 @@ pub fn write_png_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Res
         w.finish().map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
     }
     // a failure above drops `file`, which removes the temporary
+    file.commit().map_err(io)
+}
+
+/// Write an 8-bit RGB PNG (for previews in colour), atomically.
+///
+/// # Errors
+/// I/O, or a data length that is not `3 * width * height`.
+pub fn write_png_rgb8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<(), RasterError> {
+    if data.len() != 3 * (width as usize) * (height as usize) {
+        return Err(RasterError::Usage {
+            path: path.into(),
+            message: format!("{} bytes for {width} x {height} RGB", data.len()),
+        });
+    }
+    let io = |source| RasterError::Io { path: path.into(), source };
+    let mut file = AtomicFile::create(path).map_err(io)?;
+    {
+        let mut enc = png::Encoder::new(file.writer(), width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
+        w.write_image_data(data).map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
+        w.finish().map_err(|e| RasterError::Usage { path: path.into(), message: e.to_string() })?;
+    }
     file.commit().map_err(io)
 }

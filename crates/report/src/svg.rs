@@ -88,6 +88,11 @@ impl Svg {
         Svg { width, height, body }
     }
 
+    /// Raw SVG elements, drawn in order (the caller writes valid markup).
+    pub fn raw(&mut self, elements: &str) {
+        self.body.push_str(elements);
+    }
+
     /// Text at a pixel position.
     pub fn text(&mut self, x: f64, y: f64, size: f64, anchor: &str, s: &str) {
         let _ = write!(

@@ -146,6 +146,18 @@ impl RunDir {
     pub fn ortho_json(&self, block: usize) -> PathBuf {
         self.ortho_dir().join(format!("block-{block:02}.json"))
     }
+    /// DIR/deviation (the design model's developed deviation maps)
+    pub fn deviation_dir(&self) -> PathBuf {
+        self.root.join("deviation")
+    }
+    /// DIR/deviation/block-KK.tif (int16 mm)
+    pub fn deviation_tif(&self, block: usize) -> PathBuf {
+        self.deviation_dir().join(format!("block-{block:02}.tif"))
+    }
+    /// DIR/deviation/block-KK.png, its colour preview
+    pub fn deviation_png(&self, block: usize) -> PathBuf {
+        self.deviation_dir().join(format!("block-{block:02}.png"))
+    }
     /// DIR/compare
     pub fn compare_dir(&self) -> PathBuf {
         self.root.join("compare")

@@ -3,10 +3,11 @@
 use crate::{schema_v1, RunDirError, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use tunnelrecon_geometry::design::DesignTemplate;
 use tunnelrecon_geometry::{BlockFrame, LiningPolyline, Lofted, ProfileModel};
 use tunnelrecon_profile::{
-    BlockSummary, Continuity, FailedBlock, FailedLining, FailedSection, FrameJson, LiningSection, ParamsJson,
-    ProfileResult, SectionFit,
+    BlockSummary, Continuity, DesignSection, FailedBlock, FailedLining, FailedSection, FrameJson, LiningSection,
+    ParamsJson, ProfileResult, SectionFit,
 };
 
 /// DIR/profile.json. The profile crate's result types, with the survey's
@@ -21,7 +22,8 @@ pub struct ProfileRecord {
     /// the tunnelrecon version that wrote the file
     pub tool_version: String,
     /// the lining model that carries the pixels: `"ellipse"` (the paper's,
-    /// one per block: `blocks[].mean`) or `"measured"` (the curves of `lining`)
+    /// one per block: `blocks[].mean`), `"measured"` (the curves of
+    /// `lining`) or `"design"` (the same curves, and `design[]`)
     pub model: String,
     /// the whole tunnel's axis (line through all section centres), chainage 0 at its origin
     pub axis: FrameJson,
@@ -61,6 +63,21 @@ pub struct ProfileRecord {
     /// reason}` (absent when none)
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub failed_lining: Vec<FailedLining>,
+    /// the design model's template, as survey.toml gave it (model
+    /// `"design"`; absent otherwise)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design_template: Option<DesignTemplate>,
+    /// the design model's sections (model `"design"`): per measured curve
+    /// `{block, chainage_m, offset_m, rotation_rad, rms_m, over_break_m2,
+    /// under_break_m2, covered_arc_m, worst: {arc_m, deviation_m}}`, the
+    /// template placed at its best fit in the block's section frame
+    /// (absent otherwise)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub design: Vec<DesignSection>,
+    /// curves on which the design could not be placed: `{block,
+    /// chainage_m, reason}` (absent when none)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failed_design: Vec<FailedLining>,
     /// the spacing of the measured curves (m; absent for the ellipse model)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub section_spacing_m: Option<f64>,
@@ -91,7 +108,17 @@ impl ProfileRecord {
             lining: Vec::new(),
             failed_lining: Vec::new(),
             section_spacing_m: None,
+            design_template: None,
+            design: Vec::new(),
+            failed_design: Vec::new(),
         }
+    }
+
+    /// Whether the pixels ride on the measured lining's curves (`model`
+    /// `"measured"` or `"design"`; the design model's pixels are mapped on
+    /// the measured lining, the design is what it is compared with).
+    pub fn has_lining_curves(&self) -> bool {
+        self.model == "measured" || self.model == "design"
     }
 
     /// The record of a profile result with the measured lining (`model` =
@@ -111,6 +138,17 @@ impl ProfileRecord {
             section_spacing_m: Some(section_spacing_m),
             ..ProfileRecord::new(result, survey, tool_version)
         }
+    }
+
+    /// The record of the design model (`model` = "design"): the measured
+    /// record, the template and its sections.
+    pub fn design(
+        measured: ProfileRecord,
+        template: DesignTemplate,
+        design: Vec<DesignSection>,
+        failed_design: Vec<FailedLining>,
+    ) -> Self {
+        ProfileRecord { model: "design".into(), design_template: Some(template), design, failed_design, ..measured }
     }
 
     /// The measured lining of block `block` (frame `frame`) lofted through

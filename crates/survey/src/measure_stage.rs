@@ -372,7 +372,7 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
             let px = read_pixels(&req.pixels, raster.height, raster.width)?;
             // the measured model's pixels land on the lining lofted through its curves
             let profile = run.load_profile()?;
-            let img = if profile.model == "measured" {
+            let img = if profile.has_lining_curves() {
                 let lining = profile.lofted(record.block, record.frame).map_err(|message| SurveyError::Lining {
                     path: run.profile_json(),
                     block: record.block,

@@ -5,7 +5,12 @@ use crate::output::{ensure_dir, write_atomic};
 use crate::{LiningModel, Survey, SurveyError};
 use std::fmt::Write;
 use std::path::Path;
-use tunnelrecon_profile::{fit_profiles, measured_lining, FileSource, MeasuredParams, ProfileResult};
+use tunnelrecon_geometry::design::PlaceParams;
+use tunnelrecon_profile::{
+    design_deviations, deviation_map, fit_profiles, measured_lining, DesignParams, DeviationMap, FileSource, MapParams,
+    MeasuredParams, ProfileResult,
+};
+use tunnelrecon_raster::{write_png_rgb8, BitDepth, TiledTiffWriter};
 use tunnelrecon_rundir::{ProfileRecord, RunDir};
 
 /// The profile stage's progress (reading passes, fitting iterations).
@@ -27,9 +32,36 @@ pub fn run(
     let mut src = FileSource::new(survey.cloud_files.clone()).map_err(wrap)?;
     let result = fit_profiles(&mut src, &params, progress).map_err(wrap)?;
     let version = env!("CARGO_PKG_VERSION");
-    let record = match survey.lining {
+    let mut maps = Vec::new();
+    let record = match &survey.lining {
         LiningModel::Ellipse => ProfileRecord::new(&result, &survey.name, version),
+        LiningModel::Design { section_spacing_m, design, fit_rotation } => {
+            let section_spacing_m = *section_spacing_m;
+            let mp = MeasuredParams { section_spacing_m, slice_width_m: params.slice_width_m, ..Default::default() };
+            let m = measured_lining(&mut src, &result.blocks, &mp).map_err(wrap)?;
+            for f in &m.failed {
+                tracing::warn!("block {}, lining curve at {:.2} m left out: {}", f.block, f.chainage_m, f.reason);
+            }
+            let dp = DesignParams {
+                place: PlaceParams { rotation: *fit_rotation, ..Default::default() },
+                ..Default::default()
+            };
+            let d = design_deviations(&m.lining, design, &dp);
+            for f in &d.failed {
+                tracing::warn!("block {}, design section at {:.2} m left out: {}", f.block, f.chainage_m, f.reason);
+            }
+            let map_params = MapParams::for_spacing(section_spacing_m);
+            maps = m
+                .blocks
+                .iter()
+                .filter_map(|b| deviation_map(&d.curves, b.block, b.chainage_start_m, b.chainage_end_m, &map_params))
+                .collect();
+            let mut r = ProfileRecord::measured(&result, &survey.name, version, section_spacing_m, m.lining, m.failed);
+            r.blocks = m.blocks;
+            ProfileRecord::design(r, design.template().clone(), d.sections, d.failed)
+        }
         LiningModel::Measured { section_spacing_m } => {
+            let section_spacing_m = *section_spacing_m;
             let mp = MeasuredParams { section_spacing_m, slice_width_m: params.slice_width_m, ..Default::default() };
             let m = measured_lining(&mut src, &result.blocks, &mp).map_err(wrap)?;
             for f in &m.failed {
@@ -42,7 +74,97 @@ pub fn run(
         }
     };
     write_record(&record, &result, out_dir)?;
+    write_deviation_maps(&maps, out_dir)?;
     Ok(result)
+}
+
+/// No data in the deviation TIFF (int16 mm).
+pub const DEVIATION_NODATA: i16 = i16::MIN;
+
+/// DIR/deviation/block-KK.tif (int16 mm, over-break positive, no data
+/// -32768; columns chainage, rows design arc; the grid in the
+/// ImageDescription JSON), block-KK.png (colour preview with its scale
+/// bar at the right) and figures/deviation-bKK.svg.
+fn write_deviation_maps(maps: &[DeviationMap], out_dir: &Path) -> Result<(), SurveyError> {
+    if maps.is_empty() {
+        return Ok(());
+    }
+    let run = RunDir::new(out_dir);
+    let dir = run.deviation_dir();
+    ensure_dir(&dir)?;
+    ensure_dir(&run.figures_dir())?;
+    for m in maps {
+        let (w, h) = (m.width as usize, m.height as usize);
+        let mm: Vec<f64> = m.deviation_m.iter().map(|v| *v as f64 * 1e3).collect();
+        let desc = serde_json::json!({
+            "block": m.block,
+            "unit": "mm",
+            "meaning": "deviation of the measured lining from the placed design, over-break positive",
+            "nodata": DEVIATION_NODATA,
+            "columns": "chainage_m = chainage0_m + column * column_spacing_m",
+            "rows": "design arc_m = arc0_m + row * arc_step_m",
+            "chainage0_m": m.chainage0_m,
+            "column_spacing_m": m.column_spacing_m,
+            "arc0_m": m.arc0_m,
+            "arc_step_m": m.arc_step_m,
+        })
+        .to_string();
+        let tile = 64u32;
+        let mut tw =
+            TiledTiffWriter::create(&run.deviation_tif(m.block), m.width, m.height, tile, BitDepth::I16, &desc)?;
+        tw.set_nodata(DEVIATION_NODATA as i64);
+        let (nx, ny) = tw.tiles();
+        let t = tile as usize;
+        for ty in 0..ny as usize {
+            for tx in 0..nx as usize {
+                let mut s = vec![DEVIATION_NODATA; t * t];
+                for r in 0..t {
+                    for c in 0..t {
+                        let (rr, cc) = (ty * t + r, tx * t + c);
+                        if rr < h && cc < w && !mm[rr * w + cc].is_nan() {
+                            s[r * t + c] = mm[rr * w + cc].round().clamp(-32767.0, 32767.0) as i16;
+                        }
+                    }
+                }
+                tw.write_tile_i16(tx as u32, ty as u32, &s)?;
+            }
+        }
+        tw.finish()?;
+        // the preview: rows flipped so that the arc grows upward, each column
+        // 4 px wide, rows every 2 cm, and the colour scale at the right
+        let scale = tunnelrecon_report::deviation_scale_mm(&mm);
+        let (cw, step) = (4usize, 2usize.min(h).max(1));
+        let ph = h.div_ceil(step);
+        let pw = w * cw + 6 + 12;
+        let mut rgb = vec![255u8; pw * ph * 3];
+        for pr in 0..ph {
+            let row = h - 1 - (pr * step).min(h - 1);
+            for col in 0..w {
+                let c = tunnelrecon_report::deviation_rgb(mm[row * w + col], scale);
+                for k in 0..cw {
+                    rgb[(pr * pw + col * cw + k) * 3..][..3].copy_from_slice(&c);
+                }
+            }
+            let v = scale * (1.0 - 2.0 * pr as f64 / (ph.max(2) - 1) as f64);
+            let c = tunnelrecon_report::deviation_rgb(v, scale);
+            for k in w * cw + 6..pw {
+                rgb[(pr * pw + k) * 3..][..3].copy_from_slice(&c);
+            }
+        }
+        write_png_rgb8(&run.deviation_png(m.block), pw as u32, ph as u32, &rgb)?;
+        let fig = tunnelrecon_report::deviation_figure(&tunnelrecon_report::DeviationFigure {
+            block: m.block,
+            width: m.width,
+            height: m.height,
+            chainage0_m: m.chainage0_m,
+            column_spacing_m: m.column_spacing_m,
+            arc0_m: m.arc0_m,
+            arc_step_m: m.arc_step_m,
+            deviation_mm: &mm,
+        });
+        write_atomic(&run.figures_dir().join(format!("deviation-b{:02}.svg", m.block)), fig.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Write profile.json (the paper's ellipse record), sections.csv, blocks.csv and the figures.

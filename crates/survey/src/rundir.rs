@@ -81,7 +81,7 @@ impl BlockGeometry {
 pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
     let run = RunDir::new(run_dir);
     let record = run.load_profile()?;
-    let measured = record.model == "measured";
+    let measured = record.has_lining_curves();
     Ok(record
         .block_geometries(&run.profile_json())?
         .into_iter()

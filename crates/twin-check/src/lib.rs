@@ -241,7 +241,7 @@ pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAcc
     let t = load_truth(truth)?;
     let run = RunDir::new(run_dir);
     // the measured model's pixels land on the lining lofted through its curves
-    let measured = run.load_profile().ok().filter(|p| p.model == "measured");
+    let measured = run.load_profile().ok().filter(|p| p.has_lining_curves());
     let mut out = Vec::new();
     for (id, ts) in &t.sensors {
         let Ok(reported) = run.load_sensor(id) else { continue };

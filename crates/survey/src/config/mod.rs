@@ -11,7 +11,16 @@
 //! files = ["mls/block-00.laz"]
 //! [profile]
 //! model = "ellipse"          # ellipse (the paper's) | measured (the LiDAR lining itself)
-//! # section_spacing_m = 0.5  # measured: one lining curve every 0.5 m
+//!                            # | design (measured, and its deviation from [profile.design])
+//! # section_spacing_m = 0.5  # measured/design: one lining curve every 0.5 m
+//! # [profile.design]         # model = "design": the template, see geometry::design
+//! # fit_rotation = false     # fit the template's rotation too (default: offset only)
+//! # [[profile.design.element]]
+//! # kind = "arc"             # or "line" with from_m, to_m
+//! # centre_m = [0.0, 0.0]
+//! # radius_m = 5.0
+//! # from_deg = 0.0
+//! # to_deg = 180.0
 //! slice_width_m = 0.1
 //! sections_per_block = 6
 //! [cameras.cam01]
@@ -185,7 +194,7 @@ impl Default for Compare {
 pub const DEFAULT_SECTION_SPACING_M: f64 = 0.5;
 
 /// The lining model that carries the pixels (`[profile] model`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "model", rename_all = "lowercase")]
 pub enum LiningModel {
     /// the paper's: one ellipse per block, its representative section (default)
@@ -196,6 +205,26 @@ pub enum LiningModel {
         /// distance between lining curves along the chainage (m)
         section_spacing_m: f64,
     },
+    /// the measured lining carries the pixels (as [`LiningModel::Measured`]);
+    /// on every curve the design template is placed at its best fit and the
+    /// lining's deviation from it measured (`[profile.design]`)
+    Design {
+        /// distance between lining curves, so between deviation sections (m)
+        section_spacing_m: f64,
+        /// the checked template, unplaced (its own frame)
+        design: tunnelrecon_geometry::design::DesignProfile,
+        /// fit the template's rotation as well as its offset
+        /// (`[profile.design] fit_rotation`, default `false`)
+        fit_rotation: bool,
+    },
+}
+
+impl LiningModel {
+    /// Whether the pixels ride on the measured lining's curves (the
+    /// measured and the design models).
+    pub fn uses_lining_curves(&self) -> bool {
+        !matches!(self, LiningModel::Ellipse)
+    }
 }
 
 /// A validated survey.

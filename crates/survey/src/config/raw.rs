@@ -38,6 +38,16 @@ pub(super) struct RawProfile {
     pub(super) ransac_threshold_m: Option<f64>,
     pub(super) inlier_sigmas: Option<f64>,
     pub(super) seed: Option<u64>,
+    pub(super) design: Option<RawDesign>,
+}
+
+/// `[profile.design]`: the elements stay TOML tables, so that one that
+/// does not parse is named by its number.
+#[derive(Deserialize, Default)]
+pub(super) struct RawDesign {
+    pub(super) closed: Option<bool>,
+    pub(super) fit_rotation: Option<bool>,
+    pub(super) element: Option<Vec<toml::Table>>,
 }
 
 #[derive(Deserialize)]

@@ -18,7 +18,10 @@ pub(super) const PROFILE_KEYS: &[&str] = &[
     "ransac_threshold_m",
     "inlier_sigmas",
     "seed",
+    "design",
 ];
+pub(super) const DESIGN_KEYS: &[&str] = &["closed", "fit_rotation", "element"];
+pub(super) const ELEMENT_KEYS: &[&str] = &["kind", "from_m", "to_m", "centre_m", "radius_m", "from_deg", "to_deg"];
 pub(super) const CAMERA_KEYS: &[&str] = &[
     "pixels",
     "pixel_pitch_um",
@@ -92,6 +95,22 @@ pub(super) fn check_keys(path: &Path, text: &str, value: &toml::Table) -> Result
     ] {
         if let Some(toml::Value::Table(t)) = value.get(name) {
             check(t, keys, &format!("[{name}]"), Some(name))?;
+        }
+    }
+    let design = value.get("profile").and_then(|p| p.get("design"));
+    if let Some(toml::Value::Table(d)) = design {
+        check(d, DESIGN_KEYS, "[profile.design]", Some("profile.design"))?;
+        if let Some(toml::Value::Array(els)) = d.get("element") {
+            for (i, v) in els.iter().enumerate() {
+                if let toml::Value::Table(t) = v {
+                    check(
+                        t,
+                        ELEMENT_KEYS,
+                        &format!("[[profile.design.element]] #{}", i + 1),
+                        Some("[profile.design.element]"),
+                    )?;
+                }
+            }
         }
     }
     if let Some(toml::Value::Table(cams)) = value.get("cameras") {

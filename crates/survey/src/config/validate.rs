@@ -2,15 +2,17 @@
 //! cameras, existing cloud files), units converted, paths resolved against
 //! the file's folder.
 
-use super::raw::RawSurvey;
+use super::raw::{RawDesign, RawSurvey};
 use super::unknown_keys::check_keys;
 use super::{
     AngleModel, Camera, CloudFormat, Compare, Image, LiningModel, Output, PixelDirection, Survey,
     DEFAULT_SECTION_SPACING_M,
 };
 use crate::SurveyError;
+use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
+use tunnelrecon_geometry::design::{DesignProfile, DesignTemplate, Element};
 use tunnelrecon_profile::{AxisHint, ProfileParams};
 
 impl Survey {
@@ -87,17 +89,32 @@ impl Survey {
         let lining = match rp.model.as_deref() {
             None | Some("ellipse") => LiningModel::Ellipse,
             Some("measured") => LiningModel::Measured { section_spacing_m: spacing },
+            Some("design") => {
+                let Some(d) = &rp.design else {
+                    return Err(val(
+                        "profile.design",
+                        "is missing: model = \"design\" needs the design template ([profile.design] with [[profile.design.element]] tables, see docs/formats.md)".into(),
+                    ));
+                };
+                design_model(d, spacing).map_err(|(key, m)| val(&key, m))?
+            }
             Some(m) => {
                 return Err(val(
                     "profile.model",
-                    format!("{m:?} is not a lining model tunnelrecon knows; expected \"ellipse\" (the paper's, default) or \"measured\" (the LiDAR lining itself)"),
+                    format!("{m:?} is not a lining model tunnelrecon knows; expected \"ellipse\" (the paper's, default), \"measured\" (the LiDAR lining itself) or \"design\" (the measured lining and its deviation from [profile.design])"),
                 ))
             }
         };
+        if rp.design.is_some() && !matches!(lining, LiningModel::Design { .. }) {
+            return Err(val(
+                "profile.design",
+                "is the design model's template; set model = \"design\", or remove the table".into(),
+            ));
+        }
         if rp.section_spacing_m.is_some() && lining == LiningModel::Ellipse {
             return Err(val(
                 "profile.section_spacing_m",
-                "is the measured model's curve spacing; the ellipse model uses sections_per_block (set model = \"measured\", or remove the key)".into(),
+                "is the measured and design models' curve spacing; the ellipse model uses sections_per_block (set model = \"measured\", or remove the key)".into(),
             ));
         }
         if let Some(w) = rp.slice_width_m {
@@ -274,4 +291,28 @@ impl Survey {
             compare,
         })
     }
+}
+
+/// `[profile.design]` into the design model: each element parsed on its
+/// own (a bad one is named by its number, from 1), then the template
+/// checked by [`DesignProfile::new`] (gaps, radii, sweeps: named by element).
+fn design_model(d: &RawDesign, section_spacing_m: f64) -> Result<LiningModel, (String, String)> {
+    let tables = d.element.as_deref().unwrap_or_default();
+    let mut element = Vec::with_capacity(tables.len());
+    for (i, t) in tables.iter().enumerate() {
+        let e = Element::deserialize(toml::Value::Table(t.clone())).map_err(|e| {
+            (
+                format!("profile.design.element[{}]", i + 1),
+                format!(
+                    "element {}: {}; an element is kind = \"line\" (from_m, to_m) or kind = \"arc\" (centre_m, radius_m, from_deg, to_deg)",
+                    i + 1,
+                    e.to_string().trim_end()
+                ),
+            )
+        })?;
+        element.push(e);
+    }
+    let template = DesignTemplate { closed: d.closed.unwrap_or(true), element };
+    let design = DesignProfile::new(template).map_err(|e| ("profile.design".to_string(), e.to_string()))?;
+    Ok(LiningModel::Design { section_spacing_m, design, fit_rotation: d.fit_rotation.unwrap_or(false) })
 }
