@@ -21,15 +21,26 @@
 
 use crate::measured::{FailedLining, LiningSection};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use tunnelrecon_geometry::design::{deviation, place, DesignProfile, DeviationParams, PlaceParams, PointDeviation};
+use tunnelrecon_geometry::stats::percentile;
 use tunnelrecon_geometry::P2;
 
-/// Parameters of [`design_deviations`].
+/// Parameters of [`design_deviations`]. With `place.rotation` the
+/// rotation is fitted per block (the median of its curves' free fits) and
+/// each curve's offset then fitted with it: the set-out of a design (and
+/// the roll of a block frame) is one rotation for the block, and one
+/// curve's lever on it (the walls; the crown is concentric with the design
+/// axis) leaves it +/- 2 mrad uncertain on the design twin, 10 mm at a 5 m
+/// wall.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct DesignParams {
     /// the placement's parameters (offset only unless `rotation`)
     pub place: PlaceParams,
-    /// the deviation's parameters (holes in the curve)
+    /// the deviation's parameters (holes in the curve); its
+    /// `on_design_band_m` is set per curve to the placement's inlier band
+    /// (`place.inlier_sigmas` times the robust scale): deviations within
+    /// the lining's noise about the design are not counted as break area
     pub deviation: DeviationParams,
 }
 
@@ -96,16 +107,40 @@ pub fn design_deviations(
     params: &DesignParams,
 ) -> DesignDeviations {
     let mut out = DesignDeviations::default();
+    // a fitted rotation is the block's: the median of its curves' own
+    // rotations, then every curve placed with it fixed
+    let mut block_rotation: BTreeMap<usize, f64> = BTreeMap::new();
+    if params.place.rotation {
+        let mut per_block: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+        for c in lining {
+            if let Ok(p) = place(template, &c.points_m, &params.place) {
+                per_block.entry(c.block).or_default().push(p.rotation_rad);
+            }
+        }
+        for (b, r) in per_block {
+            if let Some(m) = percentile(&r, 50.0) {
+                block_rotation.insert(b, m);
+            }
+        }
+    }
     for c in lining {
         let fail = |reason: String| FailedLining { block: c.block, chainage_m: c.chainage_m, reason };
-        let placed = match place(template, &c.points_m, &params.place) {
+        let fixed = block_rotation.get(&c.block).and_then(|&r| template.placed(template.offset_m(), r).ok());
+        let (tpl, pp) = match &fixed {
+            Some(t) => (t, PlaceParams { rotation: false, ..params.place }),
+            None => (template, params.place),
+        };
+        let placed = match place(tpl, &c.points_m, &pp) {
             Ok(p) => p,
             Err(e) => {
                 out.failed.push(fail(format!("the design cannot be placed on the curve: {e}")));
                 continue;
             }
         };
-        let d = match deviation(&placed.profile, &c.points_m, &params.deviation) {
+        // the placement's inlier band is the lining's noise about the design: not break
+        let dev_params =
+            DeviationParams { on_design_band_m: params.place.inlier_sigmas * placed.scale_m, ..params.deviation };
+        let d = match deviation(&placed.profile, &c.points_m, &dev_params) {
             Ok(d) => d,
             Err(e) => {
                 out.failed.push(fail(format!("the deviation cannot be measured: {e}")));

@@ -77,6 +77,9 @@ pub struct Report {
     pub section_figures: Vec<Named<String>>,
     /// the continuity figure (SVG)
     pub continuity_svg: Option<String>,
+    /// the design model's developed deviation maps (SVG, one per block;
+    /// empty for the other models)
+    pub deviation_figures: Vec<Named<String>>,
     /// DIR/calibration.csv; `None` before calibration
     pub calibration_csv: Option<String>,
     /// the calibration figures (SVG)
@@ -253,6 +256,14 @@ pub fn render(r: &Report) -> String {
         h.push_str("<p>Continuity between neighbouring sections (Fig. 13):</p>");
         h.push_str(svg);
     }
+    if !r.deviation_figures.is_empty() {
+        h.push_str("<h3>Deviation from the design</h3><p>The measured lining's signed deviation from the design template placed on each lining curve (over-break positive, red; under-break blue), developed: chainage across, design arc up. The values: DIR/deviation/block-KK.tif (int16 mm); per section: profile.json design[].</p>");
+        for f in &r.deviation_figures {
+            if let Some(svg) = inline_svg(&f.content) {
+                let _ = write!(h, "<p>{}</p>{svg}", escape(&f.name));
+            }
+        }
+    }
 
     // calibration
     h.push_str("<h2>2. Camera calibration (Table 2)</h2>");
@@ -388,6 +399,7 @@ mod tests {
             sections_csv: "block,section,a_m,extra\n0,1,5.1,x\n".into(),
             section_figures: vec![Named { name: "section-00-01.svg".into(), content: "<?xml?>\n<svg>s</svg>".into() }],
             continuity_svg: Some("no svg here".into()),
+            deviation_figures: vec![Named { name: "deviation-b00.svg".into(), content: "<svg>d</svg>".into() }],
             ortho_previews: vec![Named { name: "block-00-preview.png".into(), content: b"foo".to_vec() }],
             inputs: vec![InputFile { path: "a.laz".into(), bytes: None }],
             ..Default::default()
@@ -398,6 +410,7 @@ mod tests {
         // the chosen columns only, in their order
         assert!(h.contains("<tr><th>block</th><th>section</th><th>a_m</th></tr>") && !h.contains("extra"));
         assert!(h.contains("<p>section-00-01.svg</p><svg>s</svg>") && !h.contains("<?xml"));
+        assert!(h.contains("Deviation from the design") && h.contains("<p>deviation-b00.svg</p><svg>d</svg>"));
         assert!(!h.contains("Continuity between"));
         assert!(h.contains("Not calibrated yet.") && h.contains("Not compared yet."));
         assert!(h.contains("src=\"data:image/png;base64,Zm9v\""));

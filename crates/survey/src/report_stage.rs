@@ -99,6 +99,7 @@ pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
         blocks_csv: read(&run.blocks_csv()),
         section_figures: sorted_files(&figs, "section-", ".svg").iter().take(3).filter_map(named_text).collect(),
         continuity_svg: read(&figs.join("continuity.svg")),
+        deviation_figures: sorted_files(&figs, "deviation-", ".svg").iter().filter_map(named_text).collect(),
         calibration_csv: read(&run.calibration_csv()),
         calibration_figures: sorted_files(&figs, "calibration-", ".svg").iter().filter_map(|f| read(f)).collect(),
         compare,

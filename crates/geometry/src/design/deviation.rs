@@ -30,11 +30,20 @@ pub struct DeviationParams {
     /// consecutive points (by arc) further apart than this are a hole,
     /// not integrated (m of design arc; default 0.5)
     pub max_gap_m: f64,
+    /// deviations within `+/- on_design_band_m` count as on the design in
+    /// the areas (m; default 0: every deviation counts). The noise of a
+    /// lining about its design (+/- 2 mm) integrated over 20 m of arc is
+    /// 0.01 m^2 of "over-break" and as much "under-break": pass the
+    /// placement's inlier band ([`super::Placement::scale_m`] times its
+    /// `inlier_sigmas`) so that the areas are the breaks'. The points'
+    /// deviations and the worst point are not affected.
+    #[serde(default)]
+    pub on_design_band_m: f64,
 }
 
 impl Default for DeviationParams {
     fn default() -> Self {
-        DeviationParams { max_gap_m: 0.5 }
+        DeviationParams { max_gap_m: 0.5, on_design_band_m: 0.0 }
     }
 }
 
@@ -81,6 +90,13 @@ pub fn deviation(
     if lining_points_m.len() < 2 {
         return Err(GeometryError::TooFewPoints { n: lining_points_m.len(), min: 2 });
     }
+    if !(params.on_design_band_m >= 0.0 && params.on_design_band_m.is_finite()) {
+        return Err(GeometryError::InvalidParameter {
+            name: "on_design_band_m",
+            value: params.on_design_band_m,
+            expected: "a band of zero or more metres",
+        });
+    }
     if !(params.max_gap_m > 0.0) {
         return Err(GeometryError::InvalidParameter {
             name: "max_gap_m",
@@ -113,7 +129,8 @@ pub fn deviation(
         }
         covered += ds;
         let kappa = placed.curvature_at((a.arc_m + 0.5 * ds).rem_euclid(per));
-        let f = |d: f64| d + 0.5 * kappa * d * d;
+        let band = params.on_design_band_m;
+        let f = |d: f64| if d.abs() <= band { 0.0 } else { d + 0.5 * kappa * d * d };
         let (fa, fb) = (f(a.deviation_m), f(b.deviation_m));
         if fa * fb >= 0.0 {
             let area = 0.5 * (fa + fb) * ds;

@@ -128,55 +128,62 @@ pub fn place(template: &DesignProfile, points_m: &[P2], params: &PlaceParams) ->
     let reach_m = (xh - xl).max(yh - yl);
     let mut q = start;
     let mut profile = template.placed_unchecked([q[0], q[1]], q[2]);
-    let mut ev = evaluate(&profile, points_m, params.rotation);
+    let mut ev = evaluate(&profile, points_m, false);
     let mut scale = stats::mad_sigma(&ev.residuals).unwrap_or(1.0).max(params.min_scale_m);
-    let mut damping = Damping::default();
     let mut rounds = 0;
-    for round in 1..=params.max_rounds {
-        rounds = round;
-        if round > 1 {
-            let c = params.tukey_c * scale;
-            let near: Vec<f64> = ev.residuals.iter().copied().filter(|r| r.abs() < c).collect();
-            if near.len() < min {
-                return Err(GeometryError::TooFewPoints { n: near.len(), min });
+    // the offset first; a free rotation only from the converged offset and
+    // scale (turned from the crude start while the scale is still wide, the
+    // template swung onto half-weighted breaks: 38 mrad on the design twin)
+    let passes: &[bool] = if params.rotation { &[false, true] } else { &[false] };
+    for &rotation in passes {
+        ev = evaluate(&profile, points_m, rotation);
+        let mut damping = Damping::default();
+        for round in 1..=params.max_rounds {
+            rounds += 1;
+            if round > 1 || rotation {
+                let c = params.tukey_c * scale;
+                let near: Vec<f64> = ev.residuals.iter().copied().filter(|r| r.abs() < c).collect();
+                if near.len() < min {
+                    return Err(GeometryError::TooFewPoints { n: near.len(), min });
+                }
+                scale = stats::mad_sigma(&near).unwrap_or(scale).max(params.min_scale_m);
             }
-            scale = stats::mad_sigma(&near).unwrap_or(scale).max(params.min_scale_m);
-        }
-        let c = params.tukey_c * scale;
-        let weights: Vec<f64> = ev
-            .residuals
-            .iter()
-            .map(|r| {
-                let u = r / c;
-                if u.abs() < 1.0 {
-                    (1.0 - u * u).powi(2)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let (jtj, jtr, cost) = normal_equations(&ev, &weights);
-        let step = lsq::try_steps(&jtj, &jtr, &mut damping, 1e10, |dq| {
-            let cand = [q[0] + dq[0], q[1] + dq[1], q[2] + dq[2]];
-            let p = template.placed_unchecked([cand[0], cand[1]], cand[2]);
-            let e = evaluate(&p, points_m, params.rotation);
-            let c_new: f64 = e.residuals.iter().zip(&weights).map(|(r, w)| w * r * r).sum();
-            (c_new <= cost).then_some((cand, p, e, dq[0].hypot(dq[1]) + dq[2].abs() * reach_m))
-        });
-        match step {
-            None => break,
-            Some((cand, p, e, moved)) => {
-                q = cand;
-                profile = p;
-                ev = e;
-                if moved < 1e-7 && round > 2 {
-                    break;
-                }
-                if round == params.max_rounds {
-                    return Err(GeometryError::NoConvergence {
-                        iterations: round,
-                        reason: format!("the design placement still moves by {moved:.2e} m"),
-                    });
+            let c = params.tukey_c * scale;
+            let weights: Vec<f64> = ev
+                .residuals
+                .iter()
+                .map(|r| {
+                    let u = r / c;
+                    if u.abs() < 1.0 {
+                        (1.0 - u * u).powi(2)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let (jtj, jtr, cost) = normal_equations(&ev, &weights);
+            let step = lsq::try_steps(&jtj, &jtr, &mut damping, 1e10, |dq| {
+                let cand = [q[0] + dq[0], q[1] + dq[1], q[2] + dq[2]];
+                let p = template.placed_unchecked([cand[0], cand[1]], cand[2]);
+                let e = evaluate(&p, points_m, rotation);
+                let c_new: f64 = e.residuals.iter().zip(&weights).map(|(r, w)| w * r * r).sum();
+                (c_new <= cost).then_some((cand, p, e, dq[0].hypot(dq[1]) + dq[2].abs() * reach_m))
+            });
+            match step {
+                None => break,
+                Some((cand, p, e, moved)) => {
+                    q = cand;
+                    profile = p;
+                    ev = e;
+                    if moved < 1e-7 && round > 2 {
+                        break;
+                    }
+                    if round == params.max_rounds {
+                        return Err(GeometryError::NoConvergence {
+                            iterations: rounds,
+                            reason: format!("the design placement still moves by {moved:.2e} m"),
+                        });
+                    }
                 }
             }
         }

@@ -570,7 +570,7 @@ fn deviation_of_a_known_over_and_under_break() {
     assert!((dev.covered_arc_m - h.covered_arc_m - 1.0).abs() < 0.03, "{}", h.covered_arc_m);
     assert!(h.over_break_area_m2 < 0.16 - 0.07, "{}", h.over_break_area_m2);
     assert!(deviation(&placed, &curve[..1], &DeviationParams::default()).is_err());
-    assert!(deviation(&placed, &curve, &DeviationParams { max_gap_m: 0.0 }).is_err());
+    assert!(deviation(&placed, &curve, &DeviationParams { max_gap_m: 0.0, ..Default::default() }).is_err());
 }
 
 /// A plateau of `height_m` with raised-cosine ramps of 0.2 m, `width_m` between the
