@@ -313,6 +313,40 @@ mod tests {
     }
 
     #[test]
+    fn the_design_template_is_checked_at_load_naming_the_element() {
+        let arc = |c: [f64; 2], r: f64, a: f64, b: f64| {
+            format!("[[profile.design.element]]\nkind = \"arc\"\ncentre_m = [{:?}, {:?}]\nradius_m = {r:?}\nfrom_deg = {a:?}\nto_deg = {b:?}\n", c[0], c[1])
+        };
+        let horseshoe = |crown_y: f64| {
+            format!(
+                "[profile]\nmodel = \"design\"\n[profile.design]\nclosed = false\n{}{}{}",
+                arc([-1.0, 0.0], 6.0, -30.0, 0.0),
+                arc([0.0, crown_y], 5.0, 0.0, 180.0),
+                arc([1.0, 0.0], 6.0, 180.0, 210.0)
+            )
+        };
+        let ok = survey(&horseshoe(0.0)).unwrap();
+        let LiningModel::Design { section_spacing_m, design, fit_rotation } = &ok.lining else {
+            panic!("{:?}", ok.lining)
+        };
+        assert_eq!((*section_spacing_m, *fit_rotation, design.template().element.len()), (0.5, false, 3));
+        // the crown 12 mm too high: it does not meet the right wall
+        let e = survey(&horseshoe(0.012)).unwrap_err().to_string();
+        assert!(e.contains("profile.design") && e.contains("element 2 (arc) does not meet element 1"), "{e}");
+        let e = survey("[profile]\nmodel = \"design\"\n[[profile.design.element]]\nkind = \"arc\"\nradius_m = 1.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("profile.design.element[1]") && e.contains("centre_m"), "{e}");
+        let e = survey("[profile]\nmodel = \"design\"\n").unwrap_err().to_string();
+        assert!(e.contains("profile.design") && e.contains("is missing"), "{e}");
+        let e = survey(&horseshoe(0.0).replace("model = \"design\"", "model = \"measured\"")).unwrap_err().to_string();
+        assert!(e.contains("profile.design") && e.contains("model = \"design\""), "{e}");
+        let e =
+            survey(&horseshoe(0.0).replace("radius_m = 5.0", "radius_m = 5.0\nradius = 1")).unwrap_err().to_string();
+        assert!(e.contains("radius") && e.contains("did you mean `radius_m`"), "{e}");
+    }
+
+    #[test]
     fn the_compare_table_is_optional_checked_and_defaults_to_m3c2s() {
         let none = survey("").unwrap();
         assert_eq!(none.compare, Compare::default());
