@@ -11,7 +11,16 @@
 //! files = ["mls/block-00.laz"]
 //! [profile]
 //! model = "ellipse"          # ellipse (the paper's) | measured (the LiDAR lining itself)
-//! # section_spacing_m = 0.5  # measured: one lining curve every 0.5 m
+//!                            # | design (measured, and its deviation from [profile.design])
+//! # section_spacing_m = 0.5  # measured/design: one lining curve every 0.5 m
+//! # [profile.design]         # model = "design": the template, see geometry::design
+//! # fit_rotation = false     # fit the template's rotation too (default: offset only)
+//! # [[profile.design.element]]
+//! # kind = "arc"             # or "line" with from_m, to_m
+//! # centre_m = [0.0, 0.0]
+//! # radius_m = 5.0
+//! # from_deg = 0.0
+//! # to_deg = 180.0
 //! slice_width_m = 0.1
 //! sections_per_block = 6
 //! [cameras.cam01]
@@ -185,7 +194,7 @@ impl Default for Compare {
 pub const DEFAULT_SECTION_SPACING_M: f64 = 0.5;
 
 /// The lining model that carries the pixels (`[profile] model`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "model", rename_all = "lowercase")]
 pub enum LiningModel {
     /// the paper's: one ellipse per block, its representative section (default)
@@ -196,6 +205,26 @@ pub enum LiningModel {
         /// distance between lining curves along the chainage (m)
         section_spacing_m: f64,
     },
+    /// the measured lining carries the pixels (as [`LiningModel::Measured`]);
+    /// on every curve the design template is placed at its best fit and the
+    /// lining's deviation from it measured (`[profile.design]`)
+    Design {
+        /// distance between lining curves, so between deviation sections (m)
+        section_spacing_m: f64,
+        /// the checked template, unplaced (its own frame)
+        design: tunnelrecon_geometry::design::DesignProfile,
+        /// fit the template's rotation as well as its offset
+        /// (`[profile.design] fit_rotation`, default `false`)
+        fit_rotation: bool,
+    },
+}
+
+impl LiningModel {
+    /// Whether the pixels ride on the measured lining's curves (the
+    /// measured and the design models).
+    pub fn uses_lining_curves(&self) -> bool {
+        !matches!(self, LiningModel::Ellipse)
+    }
 }
 
 /// A validated survey.
@@ -281,6 +310,40 @@ mod tests {
         assert!(e.contains("profile.section_spacing_m") && e.contains("model = \"measured\""), "{e}");
         let e = survey("[profile]\nmodel = \"measured\"\nsection_spacing_m = 0\n").unwrap_err().to_string();
         assert!(e.contains("profile.section_spacing_m") && e.contains("positive"), "{e}");
+    }
+
+    #[test]
+    fn the_design_template_is_checked_at_load_naming_the_element() {
+        let arc = |c: [f64; 2], r: f64, a: f64, b: f64| {
+            format!("[[profile.design.element]]\nkind = \"arc\"\ncentre_m = [{:?}, {:?}]\nradius_m = {r:?}\nfrom_deg = {a:?}\nto_deg = {b:?}\n", c[0], c[1])
+        };
+        let horseshoe = |crown_y: f64| {
+            format!(
+                "[profile]\nmodel = \"design\"\n[profile.design]\nclosed = false\n{}{}{}",
+                arc([-1.0, 0.0], 6.0, -30.0, 0.0),
+                arc([0.0, crown_y], 5.0, 0.0, 180.0),
+                arc([1.0, 0.0], 6.0, 180.0, 210.0)
+            )
+        };
+        let ok = survey(&horseshoe(0.0)).unwrap();
+        let LiningModel::Design { section_spacing_m, design, fit_rotation } = &ok.lining else {
+            panic!("{:?}", ok.lining)
+        };
+        assert_eq!((*section_spacing_m, *fit_rotation, design.template().element.len()), (0.5, false, 3));
+        // the crown 12 mm too high: it does not meet the right wall
+        let e = survey(&horseshoe(0.012)).unwrap_err().to_string();
+        assert!(e.contains("profile.design") && e.contains("element 2 (arc) does not meet element 1"), "{e}");
+        let e = survey("[profile]\nmodel = \"design\"\n[[profile.design.element]]\nkind = \"arc\"\nradius_m = 1.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("profile.design.element[1]") && e.contains("centre_m"), "{e}");
+        let e = survey("[profile]\nmodel = \"design\"\n").unwrap_err().to_string();
+        assert!(e.contains("profile.design") && e.contains("is missing"), "{e}");
+        let e = survey(&horseshoe(0.0).replace("model = \"design\"", "model = \"measured\"")).unwrap_err().to_string();
+        assert!(e.contains("profile.design") && e.contains("model = \"design\""), "{e}");
+        let e =
+            survey(&horseshoe(0.0).replace("radius_m = 5.0", "radius_m = 5.0\nradius = 1")).unwrap_err().to_string();
+        assert!(e.contains("radius") && e.contains("did you mean `radius_m`"), "{e}");
     }
 
     #[test]
