@@ -9,8 +9,8 @@
 //! from one of two windows, chosen from a 1 cm histogram of the block's
 //! point chainages (one extra pass over the cloud, which the file source
 //! serves from memory):
-//! - **dense cloud** (MLS): the slab `c_j +/- slice_width_m / 2`, when it
-//!   holds at least `min_points`;
+//! - **dense cloud** (MLS; at least half the block's bins hold points): the
+//!   slab `c_j +/- slice_width_m / 2`, when it holds at least `min_points`;
 //! - **profile scanner** (planar profiles every 0.2-1 m, nothing between
 //!   them): otherwise the run of occupied histogram bins (gaps of at most
 //!   one bin) nearest to `c_j` within `+/- section_spacing_m / 2`, taken
@@ -302,6 +302,10 @@ fn windows(blocks: &[BlockSummary], hist: &[Vec<u32>], params: &MeasuredParams) 
             let hi = (((to_m - b.chainage_start_m) / BIN_M).ceil().max(0.0) as usize).min(h.len());
             h[lo.min(hi)..hi].iter().map(|&v| v as u64).sum()
         };
+        // a dense cloud fills (nearly) every 1 cm bin; a profile scanner's
+        // profiles fill a few around each profile: a slab would cut a profile
+        // that is not quite normal to the axis
+        let dense = h.iter().filter(|&&v| v > 0).count() * 2 >= h.len();
         let mut j = (b.chainage_start_m / s).ceil() as i64;
         loop {
             let due_m = j as f64 * s;
@@ -313,7 +317,7 @@ fn windows(blocks: &[BlockSummary], hist: &[Vec<u32>], params: &MeasuredParams) 
                 continue;
             }
             let half = 0.5 * params.slice_width_m;
-            if count(due_m - half, due_m + half) >= params.min_points as u64 {
+            if dense && count(due_m - half, due_m + half) >= params.min_points as u64 {
                 out.push(Window { block: k, due_m, from_m: due_m - half, to_m: due_m + half });
                 continue;
             }

@@ -2,6 +2,7 @@ use crate::progress::{bar, simulate_with_bar};
 use anyhow::Result;
 use std::path::PathBuf;
 use std::sync::{Mutex, PoisonError};
+use tunnelrecon_sim::survey::Scanner;
 use tunnelrecon_sim::{Lining, Preset, Scenario};
 use tunnelrecon_survey::measure_stage::{self, Request, Target};
 use tunnelrecon_survey::records::{read_json, MeasureRecord, RunDir};
@@ -32,6 +33,16 @@ pub struct Args {
     /// the lining model that carries the pixels (survey.toml `[profile] model`)
     #[arg(long, value_enum, default_value = "ellipse")]
     model: ModelArg,
+    /// the cloud: a dense mobile laser scan, or a profile scanner's planar
+    /// profiles every 0.5 m in whole millimetres
+    #[arg(long, value_enum, default_value = "mls")]
+    scanner: ScannerArg,
+}
+
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum ScannerArg {
+    Mls,
+    Profile,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -69,7 +80,10 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let run_dir = a.out.join("run");
     let truth = sim_dir.join("truth/truth.json");
     let t0 = std::time::Instant::now();
-    let scenario = Scenario::preset(Preset::Small, lining, a.seed);
+    let mut scenario = Scenario::preset(Preset::Small, lining, a.seed);
+    if a.scanner == ScannerArg::Profile {
+        scenario = scenario.with_scanner(Scanner::Profile { spacing_m: 0.5, tilt_rad: 0.0 });
+    }
     simulate_with_bar(quiet, &scenario, &sim_dir)?;
     let t_sim = t0.elapsed().as_secs_f64();
     let mut survey = Survey::load(&sim_dir.join("survey.toml"))?;
