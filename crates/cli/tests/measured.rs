@@ -67,3 +67,28 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
     assert!(e_med > 3.0 * m_med, "the ellipse model is only {:.1} mm off", e_med * 1e3);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_profile_scanner_cloud_carries_them_as_well() {
+    // planar profiles every 0.5 m in whole millimetres, as real profile scanners give
+    let d = std::env::temp_dir().join(format!("tr-measured-scanner-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let sim = d.join("sim");
+    let args = ["-q", "simulate", "--lining", "masonry", "--scanner", "profile", "--out", sim.to_str().unwrap()];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let truth = sim.join("truth/truth.json");
+    let toml = std::fs::read_to_string(sim.join("survey.toml")).unwrap();
+    let measured = sim.join("survey-measured.toml");
+    std::fs::write(&measured, toml.replace("model = \"ellipse\"", "model = \"measured\"")).unwrap();
+    let out = d.join("run");
+    let (code, _, err) = run(&["-q", "run", measured.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let l = lining_accuracy(&out, &truth).unwrap().unwrap();
+    println!("scanner: {} curves vs truth: median {:.2} mm, p95 {:.2} mm", l.curves, l.median_m * 1e3, l.p95_m * 1e3);
+    assert!(l.curves >= 76 && l.median_m < 0.003 && l.p95_m < 0.008);
+    let (med, p95) = pooled(&out, &truth);
+    println!("scanner: check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    let _ = std::fs::remove_dir_all(&d);
+}
