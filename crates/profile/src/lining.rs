@@ -64,9 +64,18 @@
 //!    tangent (step 7's quadratic fit) down to the floor's level: the foot is
 //!    where the wall meets the floor's level. The floor is not lining.
 //! 5. **The lining points**: the points of the bins between the two floors,
-//!    within `surface_band_m` of their bin's surface radius, above the
-//!    clearance; each with its arc length `s`, its projection on a coarse
-//!    polyline through the bins' surface points (centroids), and ordered by it.
+//!    above the clearance, within `surface_band_m` of their bin's surface
+//!    radius or of the coarse polyline through the bins' surface points
+//!    (centroids): where the lining is oblique to the ray (near the feet,
+//!    all the more with the origin above the lining's centre) a bin's radii
+//!    span more than the band, 0.14 m over the 0.28 m of wall that one bin
+//!    of the small preset's slab holds at a foot, and the radial band alone
+//!    kept a few of them, too few for a fit, so the lowest 1-1.5 m of wall
+//!    was extrapolated. The wall's last points in the floor's first two
+//!    bins (the floor's surface, not the wall's) are lining too where they
+//!    are within the band of the polyline's end segment, extended. Each
+//!    point has its arc length `s`, its projection on the polyline, and the
+//!    points are ordered by it.
 //! 6. **Smoothing**: every `step_m` of arc, a total-least-squares line through
 //!    the lining points within `smooth_m / 2` of arc on either side (at least
 //!    5 points, and two on either side where there are: widened to the
@@ -367,26 +376,49 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     drop_clutter(&mut surface[left.bin + 1..right.bin], max_bins, bin_arc_m, params.clutter_depth_m);
 
     // 5. lining points (with their bin's node) and the coarse polyline
-    let mut lining: Vec<(usize, P2)> = Vec::new();
+    // through the bins' surface points between the floors
     let mut nodes: Vec<P2> = Vec::new();
+    let mut node_of: Vec<(usize, usize, f64)> = Vec::new(); // (bin, node, surface radius)
     for b in left.bin + 1..right.bin {
-        let Some(Surface { r_m: r_b, at_m }) = surface[b] else { continue };
-        let before = lining.len();
-        for &i in bins.members(b) {
-            let (alpha, r) = polar[i];
-            let floor_y_m = if alpha < PI { left.y_m } else { right.y_m };
-            if (r - r_b).abs() <= params.surface_band_m && points_m[i][1] > floor_y_m + params.foot_clearance_m {
-                lining.push((nodes.len(), points_m[i]));
-            }
-        }
-        if lining.len() > before {
+        if let Some(Surface { r_m, at_m }) = surface[b] {
+            node_of.push((b, nodes.len(), r_m));
             nodes.push(at_m);
         }
     }
-    if lining.len() < params.min_points || nodes.len() < 2 {
-        return Err(too_few(lining.len()));
+    if nodes.len() < 2 {
+        return Err(too_few(0));
     }
     let coarse = Coarse::new(nodes);
+    let mut lining: Vec<(usize, P2)> = Vec::new();
+    // and the wall's last points in the floor's first bins, on the line of
+    // the coarse polyline's end segment (a floor bin's surface is the
+    // floor's, and at the feet a bin spans 0.1-0.3 m of wall)
+    let last_node = coarse.p.len() - 1;
+    let feet = [left.bin.saturating_sub(1), left.bin]
+        .map(|b| (b, 0, f64::NAN))
+        .into_iter()
+        .chain([right.bin, right.bin + 1].map(|b| (b, last_node, f64::NAN)))
+        .filter(|q| q.0 < bins.n);
+    for (b, node, r_b) in node_of.iter().copied().chain(feet) {
+        for &i in bins.members(b) {
+            let (alpha, r) = polar[i];
+            let floor_y_m = if alpha < PI { left.y_m } else { right.y_m };
+            if points_m[i][1] <= floor_y_m + params.foot_clearance_m {
+                continue;
+            }
+            // within the band of the bin's surface radius, or of the
+            // surface itself where it is oblique to the radius (near the
+            // feet a bin's radii span more than the band)
+            if (r - r_b).abs() <= params.surface_band_m
+                || coarse.surface_distance2(points_m[i], node) <= params.surface_band_m.powi(2)
+            {
+                lining.push((node, points_m[i]));
+            }
+        }
+    }
+    if lining.len() < params.min_points {
+        return Err(too_few(lining.len()));
+    }
     let mut along: Vec<(f64, P2)> = lining.iter().map(|&(node, p)| (coarse.project(p, node), p)).collect();
     along.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let (s_of, pts): (Vec<f64>, Vec<P2>) = along.into_iter().unzip();
@@ -687,6 +719,30 @@ impl Coarse {
             }
         }
         best.1
+    }
+    /// Squared distance of `p` to the nearer of the two segments at node
+    /// `node`, the end segments extended beyond the ends. A segment that
+    /// spans a step (a niche's side wall, seen edge-on) is near the side
+    /// wall's points only where it crosses it: at most a few points, which a
+    /// run shorter than `MIN_FIT_POINTS` or the jump test of the segmenting
+    /// leaves out; a surface seen at grazing incidence from the origin (a
+    /// lay-by's ceiling, all in one or two bins) is kept.
+    fn surface_distance2(&self, p: P2, node: usize) -> f64 {
+        let last = self.p.len() - 2;
+        let mut best = f64::INFINITY;
+        for j in node.saturating_sub(1)..=node.min(last) {
+            let (a, b) = (self.p[j], self.p[j + 1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = dx * dx + dy * dy;
+            if !(len2 > 0.0) {
+                continue;
+            }
+            let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2)
+                .clamp(if j == 0 { f64::NEG_INFINITY } else { 0.0 }, if j == last { f64::INFINITY } else { 1.0 });
+            let (ex, ey) = (p[0] - a[0] - t * dx, p[1] - a[1] - t * dy);
+            best = best.min(ex * ex + ey * ey);
+        }
+        best
     }
     /// The point and the unit direction of the polyline at arc `s`.
     fn at(&self, s: f64) -> (P2, P2) {

@@ -491,3 +491,89 @@ fn on_the_twins_mls_horseshoe() {
     assert!(median <= 0.003 && p95 <= 0.008 && max <= 0.015, "{median} {p95} {max}");
     assert!(feet.0 <= 0.05 && feet.1 <= 0.05, "{feet:?}");
 }
+
+/// A 0.1 m slab of the small preset's MLS cloud (road, kerbs, cable tray,
+/// lamps, sign, outliers) at chainage `c_m`, in the true section frame with
+/// the origin `lift_m` above the true axis, and the tunnel. Clutter the twin
+/// puts in the rock (its kerbs and tray are placed by the right wall's half
+/// width, so along the masonry lay-by the left ones stand behind the left
+/// wall) is left out: no scanner sees through the lining; how many is returned.
+fn twin_slab(lining: tunnelrecon_sim::Lining, c_m: f64, lift_m: f64) -> (Vec<P2>, tunnelrecon_sim::TrueTunnel, usize) {
+    use tunnelrecon_sim::PointKind;
+    let s = tunnelrecon_sim::Scenario::preset(tunnelrecon_sim::Preset::Small, lining, 1);
+    let t = s.tunnel.clone();
+    let params = tunnelrecon_sim::MlsParams { from_m: c_m - 0.05, to_m: c_m + 0.05, ..s.mls.clone() };
+    let (mut pts, mut in_rock) = (Vec::new(), 0);
+    tunnelrecon_sim::simulate_mls(&t, &params, |chunk, kinds| -> Result<(), ()> {
+        for i in 0..chunk.x.len() {
+            let [x, c, y] = t.to_section([chunk.x[i], chunk.y[i], chunk.z[i]]);
+            let clutter = !matches!(kinds[i], PointKind::Lining | PointKind::Outlier);
+            if clutter && t.lining_distance_m(c, [x, y]) > 0.01 {
+                in_rock += 1;
+                continue;
+            }
+            pts.push([x, y - lift_m]);
+        }
+        Ok(())
+    })
+    .unwrap();
+    (pts, t, in_rock)
+}
+
+#[test]
+fn the_whole_curve_feet_included_on_the_twins_mls_linings() {
+    // the twin's polycentric (walls closing in towards the road) and masonry
+    // (vertical walls, bulges, a niche at 15-16.5 m, a lay-by at 22-32 m)
+    // linings; the origin on the true axis and 0.9 m above it, where the
+    // ellipse model's block axis puts it on both (the demo's block 0: 0.86 -
+    // 0.88 m). The truth: the signed distance to the true lining in the
+    // section plane. Every curve vertex, feet included (they were a tangent
+    // extrapolated over the lowest 1-1.5 m of wall, up to 0.27 m off).
+    use tunnelrecon_sim::Lining;
+    let cases = [
+        ("polycentric3", Lining::Polycentric3, vec![0.5, 5.0, 10.0, 15.5, 20.0, 27.3, 35.0]),
+        ("masonry", Lining::Masonry, vec![5.0, 7.5, 11.6, 12.4, 15.75, 20.0, 25.0, 30.0, 35.0]),
+    ];
+    for (name, lining, chainages) in cases {
+        for lift_m in [0.0, 0.9] {
+            for &c_m in &chainages {
+                let (pts, t, in_rock) = twin_slab(lining, c_m, lift_m);
+                let curve = extract_lining(&pts, &LiningParams::default()).unwrap();
+                let d: Vec<f64> =
+                    curve.points_m.iter().map(|p| t.lining_distance_m(c_m, [p[0], p[1] + lift_m]).abs()).collect();
+                let arc = arc_of(&curve.points_m);
+                let total = arc[arc.len() - 1];
+                // the feet: the first and last tenth of the arc
+                let mut feet: Vec<f64> =
+                    d.iter().zip(&arc).filter(|(_, &a)| a < 0.1 * total || a > 0.9 * total).map(|q| *q.0).collect();
+                let mut all = d.clone();
+                let (median, p95, max) =
+                    (percentile(&mut all, 0.5), percentile(&mut all, 0.95), percentile(&mut all, 1.0));
+                let (feet_p95, feet_max) = (percentile(&mut feet, 0.95), percentile(&mut feet, 1.0));
+                println!(
+                    "twin MLS {name}, chainage {c_m} m, origin {lift_m} m above the axis: {} points ({in_rock} clutter \
+                     points in the rock left out) -> {} curve points; whole curve to truth: median {:.2} mm, p95 {:.2} mm, \
+                     max {:.2} mm; feet p95 {:.2} mm, max {:.2} mm; holes {:?}",
+                    pts.len(),
+                    d.len(),
+                    1e3 * median,
+                    1e3 * p95,
+                    1e3 * max,
+                    1e3 * feet_p95,
+                    1e3 * feet_max,
+                    curve.holes
+                );
+                assert!(median <= 0.003 && p95 <= 0.008, "{name} at {c_m} m, lift {lift_m} m: {median} {p95}");
+                assert!(feet_p95 <= 0.008, "{name} at {c_m} m, lift {lift_m} m: the feet's p95 is {feet_p95} m");
+                // the wall's points reach the floor: a foot is extended over
+                // less than the smoothing scale (a longer extension is a hole)
+                let (first, last) = (curve.holes.first(), curve.holes.last());
+                assert!(
+                    first.is_none_or(|h| h.0 > 0.0) && last.is_none_or(|h| h.1 < total),
+                    "{name} at {c_m} m, lift {lift_m} m: a foot extrapolated, holes {:?} of {total} m",
+                    curve.holes
+                );
+            }
+        }
+    }
+}

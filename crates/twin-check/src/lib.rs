@@ -176,15 +176,7 @@ pub fn lining_accuracy(run_dir: &Path, truth: &Path) -> Result<Option<LiningAccu
     if p.lining.is_empty() {
         return Ok(None);
     }
-    let t = load_truth(truth)?;
-    let mut d = Vec::new();
-    for c in &p.lining {
-        let Some(b) = p.blocks.iter().find(|b| b.block == c.block) else { continue };
-        let f = tunnelrecon_geometry::BlockFrame::from(&b.frame);
-        for q in &c.points_m {
-            d.push(t.tunnel.distance_to_lining_m(f.world_from_block([q[0], c.chainage_m, q[1]])).abs());
-        }
-    }
+    let d: Vec<f64> = lining_vertex_errors(run_dir, truth)?.iter().map(|e| e.distance_m.abs()).collect();
     let pct = |q: f64| tunnelrecon_geometry::stats::percentile(&d, q).unwrap_or(f64::NAN);
     Ok(Some(LiningAccuracy {
         curves: p.lining.len(),
@@ -193,6 +185,54 @@ pub fn lining_accuracy(run_dir: &Path, truth: &Path) -> Result<Option<LiningAccu
         p95_m: pct(95.0),
         max_m: d.iter().copied().fold(0.0, f64::max),
     }))
+}
+
+/// One vertex of a measured lining curve against the truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct LiningVertexError {
+    /// block index
+    pub block: usize,
+    /// the curve's chainage (m)
+    pub chainage_m: f64,
+    /// the vertex's index in the curve (0 = left foot)
+    pub index: usize,
+    /// the curve's vertices
+    pub of: usize,
+    /// the vertex, block section coordinates (m)
+    pub point_m: [f64; 2],
+    /// its signed distance from the true lining in the section plane (m;
+    /// positive outside)
+    pub distance_m: f64,
+}
+
+/// Every vertex of profile.json's measured curves against the truth, as
+/// [`lining_accuracy`] measures them, one by one (where the error is: the
+/// feet, a niche, a lay-by); empty when the run has no measured lining.
+///
+/// # Errors
+/// Missing or malformed files.
+pub fn lining_vertex_errors(run_dir: &Path, truth: &Path) -> Result<Vec<LiningVertexError>, TwinCheckError> {
+    let p = RunDir::new(run_dir).load_profile()?;
+    if p.lining.is_empty() {
+        return Ok(Vec::new());
+    }
+    let t = load_truth(truth)?;
+    let mut out = Vec::new();
+    for c in &p.lining {
+        let Some(b) = p.blocks.iter().find(|b| b.block == c.block) else { continue };
+        let f = tunnelrecon_geometry::BlockFrame::from(&b.frame);
+        for (index, q) in c.points_m.iter().enumerate() {
+            out.push(LiningVertexError {
+                block: c.block,
+                chainage_m: c.chainage_m,
+                index,
+                of: c.points_m.len(),
+                point_m: *q,
+                distance_m: t.tunnel.distance_to_lining_m(f.world_from_block([q[0], c.chainage_m, q[1]])),
+            });
+        }
+    }
+    Ok(out)
 }
 
 /// Calibration and mapping accuracy of one image against the truth.
