@@ -90,6 +90,11 @@ pub trait LiningSurface: Send + Sync {
     fn sectional_axis(&self) -> Option<&StraightAlignment> {
         None
     }
+    /// The lofted lining, when this is one: lets the sectional pixel mapping
+    /// cast its fan of rays in closed form ([`crate::fan`]).
+    fn as_lofted(&self) -> Option<&crate::Lofted> {
+        None
+    }
 }
 
 /// One profile swept along one straight axis: today's lining of a block.

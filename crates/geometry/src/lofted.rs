@@ -73,7 +73,7 @@ pub struct Lofted {
 }
 
 /// Where a chainage falls.
-enum Span {
+pub(crate) enum Span {
     /// on or beyond an end section: that section, held
     Held(usize),
     /// between sections `k` and `k + 1`, at fraction `t`
@@ -187,7 +187,17 @@ impl Lofted {
         &self.chainages_m
     }
 
-    fn span(&self, chainage_m: f64) -> Span {
+    /// The sections (as given).
+    pub(crate) fn sections_ref(&self) -> &[LiningPolyline] {
+        &self.sections
+    }
+
+    /// Interval `k`'s two sections resampled at the same arc fractions.
+    pub(crate) fn pair(&self, k: usize) -> (&[P2], &[P2]) {
+        (&self.pairs[k].0, &self.pairs[k].1)
+    }
+
+    pub(crate) fn span(&self, chainage_m: f64) -> Span {
         let last = self.chainages_m.len() - 1;
         if !(chainage_m > self.chainages_m[0]) {
             return Span::Held(0);
@@ -324,6 +334,9 @@ impl LiningSurface for Lofted {
     /// 2-D against [`LiningSurface::profile_at`] (that is, [`Lofted::section_at`]).
     fn sectional_axis(&self) -> Option<&StraightAlignment> {
         Some(&self.alignment)
+    }
+    fn as_lofted(&self) -> Option<&Lofted> {
+        Some(self)
     }
 }
 

@@ -1,20 +1,26 @@
 //! Benchmarks of issue 5, in one run:
 //! 1. pixel mapping into memory for a 20000 x 6144 image (goal >= 100 M px/s);
+//!    the same image on a measured lining (issue 14: curves of 1 000
+//!    vertices every 0.5 m, lofted) against that ellipse mapping in the same
+//!    run (goal >= 50 % of its pixels/s);
 //! 2. writing that image as LAS at every pixel against `dd` writing the
 //!    same number of bytes (goal >= 60 % of dd's speed), and as LAZ.
 //!
 //! Run: `cargo bench -p tunnelrecon-recon --bench mapping` (needs ~5 GB of
 //! free disk in target/; peak memory is printed by the OS with
-//! `/usr/bin/time -v`).
+//! `/usr/bin/time -v`). `LINES=5000` maps a quarter image; `MAPPING_ONLY=1`
+//! stops after the mappings (no LAS, dd or LAZ).
 
 // benchmark code: a panic is the right way to stop a benchmark on a broken setup
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use std::f64::consts::PI;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 use tunnelrecon_camera::{Direction, Intrinsics, SensorPose};
 use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
-use tunnelrecon_geometry::{BlockFrame, Ellipse};
+use tunnelrecon_geometry::{BlockFrame, Ellipse, LiningPolyline, Lofted, RayFan};
 use tunnelrecon_recon::{ImageMapping, Sensor};
 
 /// Write the whole image through a cloud writer, band by band.
@@ -38,6 +44,47 @@ fn write_image(path: &std::path::Path, map: &ImageMapping, lines: u32, intensity
     w.finish().expect("finish");
 }
 
+/// A masonry-like lining curve of 1 000 vertices about the ellipse's centre:
+/// radius 5.14 m, the crown `rise_m` higher, a bulge low on the left wall,
+/// a niche 0.25 m deep at bearing `niche_rad` (nearly radial sides), a 1 cm
+/// ripple; feet 0.3 rad below the springing.
+fn masonry(rise_m: f64, bulge_m: f64, niche_rad: f64) -> LiningPolyline {
+    let n = 1000;
+    let step = |x: f64| (x / 0.002 + 0.5).clamp(0.0, 1.0);
+    LiningPolyline::new(
+        (0..n)
+            .map(|i| {
+                let a = PI + 0.3 - (PI + 0.6) * i as f64 / (n - 1) as f64;
+                let niche = step(a - (niche_rad - 0.06)) * step((niche_rad + 0.06) - a);
+                let r = 5.14
+                    + rise_m * a.sin().max(0.0).powi(4)
+                    + bulge_m * (-((a - 2.9) / 0.2).powi(2)).exp()
+                    + 0.25 * niche
+                    + 0.01 * (9.0 * a).sin();
+                [0.01 + r * a.cos(), -0.02 + r * a.sin()]
+            })
+            .collect(),
+    )
+    .expect("curve")
+}
+
+/// Map the whole image into memory, band by band (256 lines), as
+/// reconstruct does: seconds, and a checksum that keeps the work.
+fn map_all(map: &ImageMapping, lines: u32) -> (f64, f64) {
+    let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
+    let intensity = |i: u32, k: u32| ((i + k) % 65536) as u16;
+    let t = Instant::now();
+    let mut checksum = 0.0;
+    let mut k0 = 0;
+    while k0 < lines {
+        let k1 = (k0 + 256).min(lines);
+        map.fill(k0, k1, 1, &|_| true, false, &intensity, &mut chunk, &mut rows, &mut cols);
+        checksum += chunk.x[chunk.len() / 2];
+        k0 = k1;
+    }
+    (t.elapsed().as_secs_f64(), checksum)
+}
+
 fn main() {
     let lines: u32 = std::env::var("LINES").ok().and_then(|v| v.parse().ok()).unwrap_or(20_000);
     let sensor = Sensor {
@@ -54,19 +101,61 @@ fn main() {
     let t_rows = t.elapsed().as_secs_f64();
     let pixels = 6144u64 * lines as u64;
     // 1. mapping into memory, band by band (256 lines), as reconstruct does
-    let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
     let intensity = |i: u32, k: u32| ((i + k) % 65536) as u16;
-    let t = Instant::now();
-    let mut checksum = 0.0;
-    let mut k0 = 0;
-    while k0 < lines {
-        let k1 = (k0 + 256).min(lines);
-        map.fill(k0, k1, 1, &|_| true, false, &intensity, &mut chunk, &mut rows, &mut cols);
-        checksum += chunk.x[chunk.len() / 2];
-        k0 = k1;
-    }
-    let t_map = t.elapsed().as_secs_f64();
+    let (t_map, checksum) = map_all(&map, lines);
     println!("rows cast once: {:.1} ms; mapping {} pixels into memory: {:.2} s = {:.0} M pixels/s (goal >= 100) [checksum {:.1}]", t_rows * 1e3, pixels, t_map, pixels as f64 / t_map / 1e6, checksum);
+    // the measured model: a curve every 0.5 m over the image's chainages and 1 m beyond, lofted
+    let length_m = sensor.line_step_m * lines as f64;
+    let sections: Vec<(f64, LiningPolyline)> = (0..=(2.0 * length_m) as usize + 2)
+        .map(|s| {
+            let f = s as f64;
+            (0.5 * f, masonry(0.002 * f, 0.03 + 0.02 * (0.3 * f).sin(), 0.45 + 0.03 * (0.7 * f).sin()))
+        })
+        .collect();
+    let curves = sections.len();
+    let lofted = Arc::new(Lofted::new(sensor.frame, sections).expect("lofted"));
+    // how many segments a pixel's ray may meet over a band of 256 lines (the fan's tables)
+    let origin = sensor.sensor_frame().block_from_sensor([sensor.pose.x_s_m, sensor.pose.y_s_m]);
+    let dirs = (0..6144).map(|i| sensor.camera.beta(&sensor.pose, i as f64)).map(|b| [b.cos(), b.sin()]).collect();
+    let fan = RayFan::new(origin, dirs).expect("fan");
+    let c0 = sensor.chainage_start_m + 0.0001;
+    for group in [256.0, 64.0, 16.0] {
+        let t = Instant::now();
+        let table = lofted.fan_stretch(&fan, c0, c0 + sensor.line_step_m * (group - 1.0)).expect("table");
+        let t_table = t.elapsed().as_secs_f64();
+        println!(
+            "measured lining: {curves} curves of 1000 vertices every 0.5 m, lofted; the table of {group} lines in {:.2} ms, {:.2} candidate segments per pixel",
+            t_table * 1e3,
+            table.candidates() as f64 / 6144.0
+        );
+    }
+    let t = Instant::now();
+    let measured =
+        ImageMapping::from_parts(&sensor.image, &sensor.camera, Arc::new(sensor.poses()), lofted).expect("measured");
+    let t_rows_m = t.elapsed().as_secs_f64();
+    println!("measured lining: first line cast in {:.1} ms", t_rows_m * 1e3);
+    // alternating, so that both see the same load on this shared machine
+    let mut ratios = Vec::new();
+    for round in 0..3 {
+        let (t_ell, _) = if round == 0 { (t_map, checksum) } else { map_all(&map, lines) };
+        let (t_meas, checksum_m) = map_all(&measured, lines);
+        ratios.push(t_ell / t_meas);
+        println!(
+            "  round {round}: ellipse {:.0} M pixels/s, measured {:.0} M pixels/s = {:.0} % [checksum {:.1}]",
+            pixels as f64 / t_ell / 1e6,
+            pixels as f64 / t_meas / 1e6,
+            100.0 * t_ell / t_meas,
+            checksum_m
+        );
+    }
+    ratios.sort_by(f64::total_cmp);
+    println!(
+        "measured pixel mapping at {:.0} % of the ellipse mapping's pixels/s (median of 3 alternating rounds; goal >= 50 %)",
+        100.0 * ratios[1]
+    );
+    if std::env::var_os("MAPPING_ONLY").is_some() {
+        return;
+    }
 
     // 2. LAS against dd, same bytes, same folder
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-data");

@@ -13,7 +13,12 @@
 //! between its curves) keeps the poses' structure: every scan line lies in
 //! one section, so a line casts its pixels in 2-D against the one profile at
 //! its chainage (the *sectional* form, one profile per line instead of one
-//! per image). Anything else (trajectories, curved axes) casts each pixel's
+//! per image). On a lofted lining (the measured model) the lines of one
+//! stretch between two sections share one table: each pixel's ray is the
+//! same on every line and the curve's vertices are linear in the chainage,
+//! so [`tunnelrecon_geometry::fan`] casts it in closed form against the few
+//! segments it can meet (some 10 ns a pixel instead of some 300 ns plus
+//! 250 us a line). Anything else (trajectories, curved axes) casts each pixel's
 //! ray in 3-D ([`cast_pixel`]), the oracle of both fast forms.
 
 use crate::sensor::section_of_pixel;
@@ -26,7 +31,7 @@ use tunnelrecon_camera::{BlockLinear, Intrinsics, LinePoses};
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_geometry::lining::{LiningSurface, Ray3, SurfaceHit};
 use tunnelrecon_geometry::v3::{norm, sub};
-use tunnelrecon_geometry::{Profile, ProfileModel, P3};
+use tunnelrecon_geometry::{FanStretch, Lofted, Profile, ProfileModel, RayFan, P3};
 
 /// The per-row and per-column terms of an image's mapping.
 pub struct ImageMapping {
@@ -49,7 +54,7 @@ enum Lines {
     Linear(Linear),
     /// block-linear poses on a lining of plane sections along the same
     /// axis: each scan line cast in 2-D against the section at its chainage
-    Sectional(Sectional),
+    Sectional(Box<Sectional>),
     /// every pixel cast on its own through the poses onto the surface
     General(General),
 }
@@ -67,6 +72,8 @@ struct Sectional {
     camera: Intrinsics,
     poses: BlockLinear,
     surface: Arc<dyn LiningSurface>,
+    /// every pixel's ray (block section coordinates), when the surface is lofted
+    fan: Option<RayFan>,
 }
 
 struct General {
@@ -124,7 +131,11 @@ impl ImageMapping {
             _ => None,
         };
         if let Some(b) = sectional {
-            return Sectional { camera: *camera, poses: b, surface }.mapping(image);
+            let fan = match surface.as_lofted() {
+                Some(_) => Some(pixel_fan(image, camera, &b)?),
+                None => None,
+            };
+            return Sectional { camera: *camera, poses: b, surface, fan }.mapping(image);
         }
         let Some((b, lining)) = fast else {
             let miss = |i: u32| ReconError::RayMisses { image: image.to_string(), pixel: i };
@@ -233,10 +244,13 @@ impl ImageMapping {
         // one loop per form, so that the fast one stays as tight as before
         match (&self.lines, local) {
             (Lines::Linear(l), false) => out.fill(m, &kept, &lines, intensity, |i, k| l.world(i, k)),
-            (Lines::Sectional(sec), local) => out.fill_per_line(m, &kept, &lines, intensity, |k| {
-                let line = sec.line(k);
-                move |i| line.point(i, local)
-            }),
+            (Lines::Sectional(sec), local) => match (&sec.fan, sec.surface.as_lofted()) {
+                (Some(fan), Some(lofted)) => sec.fill_lofted(out, lofted, fan, m, &kept, &lines, local, intensity),
+                _ => out.fill_per_line(m, &kept, &lines, intensity, |k| {
+                    let line = sec.line(k);
+                    move |i| line.point(i, local)
+                }),
+            },
             (_, true) => out.fill(m, &kept, &lines, intensity, |i, k| self.local(i, k)),
             (Lines::General(g), false) => out.fill(m, &kept, &lines, intensity, |i, k| g.world(i, k)),
         }
@@ -285,7 +299,98 @@ impl Sectional {
                 (0..n as usize).map(|i| (edges[i + 1][0] - edges[i][0]).hypot(edges[i + 1][1] - edges[i][1])).collect();
             (section, arc_m, footprint_m)
         };
-        Ok(ImageMapping { section, arc_m, footprint_m, lines: Lines::Sectional(self), pixels: n })
+        Ok(ImageMapping { section, arc_m, footprint_m, lines: Lines::Sectional(Box::new(self)), pixels: n })
+    }
+}
+
+/// Every sensor pixel's ray of block-linear poses, in block section
+/// coordinates: the same on every scan line.
+fn pixel_fan(image: &str, camera: &Intrinsics, b: &BlockLinear) -> Result<RayFan, ReconError> {
+    let origin = b.sensor_frame.block_from_sensor([b.pose.x_s_m, b.pose.y_s_m]);
+    let dirs = (0..camera.pixels)
+        .map(|i| {
+            let (s, c) = camera.beta(&b.pose, i as f64).sin_cos();
+            [c, s]
+        })
+        .collect();
+    RayFan::new(origin, dirs).map_err(|e| ReconError::Invalid(format!("image {image}: the pixels' rays: {e}")))
+}
+
+/// Scan lines per fan table on a lofted lining: the shorter the range, the
+/// less a segment sweeps and the fewer segments a ray may meet (a table of
+/// 6 144 rays costs some 0.3 ms, 64 lines of them some 4 ms to map).
+const GROUP_LINES: u32 = 64;
+
+impl Sectional {
+    /// [`ImageMapping::fill`] on a lofted lining: the lines grouped by the
+    /// stretch between two sections they fall in (at most [`GROUP_LINES`]
+    /// a group), one fan table per group, each line in one tight loop.
+    #[allow(clippy::too_many_arguments)]
+    fn fill_lofted(
+        &self,
+        out: Columns<'_>,
+        lofted: &Lofted,
+        fan: &RayFan,
+        m: usize,
+        kept: &[u32],
+        lines: &[u32],
+        local: bool,
+        intensity: &(dyn Fn(u32, u32) -> u16 + Sync),
+    ) {
+        let chainage = |k: u32| self.poses.chainage_of_line(k as f64);
+        // runs of lines in one stretch, at most GROUP_LINES long: (first line, last line)
+        let mut groups: Vec<(u32, u32)> = Vec::new();
+        for &k in lines {
+            match groups.last_mut() {
+                Some(g)
+                    if k - g.0 < GROUP_LINES && lofted.stretch_of(chainage(g.1)) == lofted.stretch_of(chainage(k)) =>
+                {
+                    g.1 = k
+                }
+                _ => groups.push((k, k)),
+            }
+        }
+        let tables: Vec<Option<FanStretch<'_>>> =
+            groups.par_iter().map(|&(a, b)| lofted.fan_stretch(fan, chainage(a), chainage(b)).ok()).collect();
+        let frame = &self.poses.world_from_block;
+        out.x
+            .par_chunks_mut(m)
+            .zip(out.y.par_chunks_mut(m))
+            .zip(out.z.par_chunks_mut(m))
+            .zip(out.intensity.par_chunks_mut(m))
+            .zip(out.rows.par_chunks_mut(m))
+            .zip(out.cols.par_chunks_mut(m))
+            .zip(lines.par_iter())
+            .for_each(|((((((x, y), z), it), r), col), &k)| {
+                let g = groups.partition_point(|gr| gr.0 <= k).saturating_sub(1);
+                let c = chainage(k);
+                match tables.get(g).and_then(Option::as_ref) {
+                    Some(t) => t.at(c).for_each(kept, |q, p| {
+                        let v = match p {
+                            Some(p) if local => [p[0], c, p[1]],
+                            Some(p) => frame.world_from_block([p[0], c, p[1]]),
+                            None => [f64::NAN; 3],
+                        };
+                        x[q] = v[0];
+                        y[q] = v[1];
+                        z[q] = v[2];
+                    }),
+                    None => {
+                        let line = self.line(k);
+                        for (q, &i) in kept.iter().enumerate() {
+                            let v = line.point(i, local);
+                            x[q] = v[0];
+                            y[q] = v[1];
+                            z[q] = v[2];
+                        }
+                    }
+                }
+                for (q, &i) in kept.iter().enumerate() {
+                    it[q] = intensity(i, k);
+                    r[q] = i as f64;
+                    col[q] = k as f64;
+                }
+            });
     }
 }
 
@@ -627,6 +732,124 @@ mod sectional_tests {
                     assert!(worst < 1e-8, "local {local}: {worst}");
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod lofted_tests {
+    use super::tests::sensor;
+    use super::*;
+    use crate::Sensor;
+    use std::f64::consts::PI;
+    use std::ops::Range;
+    use tunnelrecon_camera::Direction;
+    use tunnelrecon_geometry::nalgebra::Isometry3;
+    use tunnelrecon_geometry::{BlockFrame, LiningPolyline};
+
+    struct Opaque(tunnelrecon_camera::BlockLinear);
+    impl LinePoses for Opaque {
+        fn lines(&self) -> Range<f64> {
+            self.0.lines()
+        }
+        fn world_from_camera(&self, line: f64) -> Isometry3<f64> {
+            self.0.world_from_camera(line)
+        }
+    }
+
+    /// A masonry-like section of `n` vertices: an arch of radius 5 m whose
+    /// crown rises by `rise_m`, a bulge of `bulge_m` low on the left wall,
+    /// two niches `depth_m` deep (0.12 rad wide, nearly radial sides) at
+    /// bearings `niche_rad` and `niche_rad + 1.8`, a 1 cm ripple; feet
+    /// 0.3 rad below the springing.
+    fn masonry(rise_m: f64, bulge_m: f64, niche_rad: f64, depth_m: f64, n: usize) -> LiningPolyline {
+        let step = |x: f64| (x / 0.002 + 0.5).clamp(0.0, 1.0);
+        let niche = |a: f64, at: f64| step(a - (at - 0.06)) * step((at + 0.06) - a);
+        LiningPolyline::new(
+            (0..n)
+                .map(|i| {
+                    let a = PI + 0.3 - (PI + 0.6) * i as f64 / (n - 1) as f64;
+                    let r = 5.0
+                        + rise_m * a.sin().max(0.0).powi(4)
+                        + bulge_m * (-((a - 2.9) / 0.2).powi(2)).exp()
+                        + depth_m * (niche(a, niche_rad) + niche(a, niche_rad + 1.8))
+                        + 0.01 * (9.0 * a).sin();
+                    [r * a.cos(), 0.3 + r * a.sin()]
+                })
+                .collect(),
+        )
+        .unwrap()
+    }
+
+    /// Sections every 0.5 m from chainage 3.3 to 6.8 m (the image's lines
+    /// 0..2100 at 2 mm start and end on held sections): the niches move
+    /// along the wall and deepen, the bulge grows, the crown rises.
+    fn lining(frame: BlockFrame, n: usize) -> Lofted {
+        let sections = (0..8)
+            .map(|s| {
+                let f = s as f64;
+                let wobble = 0.03 * (1.3 * f).sin();
+                (3.3 + 0.5 * f, masonry(0.02 * f, 0.03 + 0.01 * f, 0.4 + 0.02 * f + wobble, 0.2 + 0.02 * f, n))
+            })
+            .collect();
+        Lofted::new(frame, sections).unwrap()
+    }
+
+    fn filled(m: &ImageMapping, lines: u32, local: bool) -> PointChunk {
+        let (mut c, mut r, mut k) = (PointChunk::default(), Vec::new(), Vec::new());
+        m.fill(0, lines, 1, &|_| true, local, &|_, _| 0, &mut c, &mut r, &mut k);
+        c
+    }
+
+    #[test]
+    fn the_closed_form_is_todays_sectional_form_and_the_3d_cast_on_a_masonry_lining() {
+        let lines = 2100u32;
+        for (x, y, theta, d) in [(-1.5, 1.0, 159.0, Direction::Ccw), (1.7, 0.6, 32.0, Direction::Cw)] {
+            let s = sensor(x, y, theta, d);
+            let surface: Arc<dyn LiningSurface> = Arc::new(lining(s.frame, 1000));
+            let fast = ImageMapping::from_parts(&s.image, &s.camera, Arc::new(s.poses()), surface.clone()).unwrap();
+            let mut today =
+                ImageMapping::from_parts(&s.image, &s.camera, Arc::new(s.poses()), surface.clone()).unwrap();
+            let Lines::Sectional(sec) = &mut today.lines else { panic!("not sectional") };
+            assert!(sec.fan.is_some());
+            sec.fan = None;
+            // every pixel of every line, block and world coordinates
+            for local in [true, false] {
+                let (a, b) = (filled(&fast, lines, local), filled(&today, lines, local));
+                assert_eq!(a.len(), 768 * lines as usize);
+                let (mut worst, mut misses) = (0.0f64, 0);
+                for q in 0..a.len() {
+                    let (p, r) = (a.point(q), b.point(q));
+                    assert_eq!(p[0].is_nan(), r[0].is_nan(), "{d:?} local {local}: point {q}: {p:?} vs {r:?}");
+                    if p[0].is_nan() {
+                        misses += 1;
+                        continue;
+                    }
+                    worst = worst.max((0..3).map(|j| (p[j] - r[j]).abs()).fold(0.0, f64::max));
+                }
+                // world coordinates of some 4.8e6 m: one ulp is 9.3e-10 m
+                assert!(worst <= 1e-9, "{d:?} local {local}: worst {worst} m");
+                assert!(misses < a.len() / 10, "{misses} misses");
+            }
+            // the general per-pixel 3-D cast, on a sample of every line's pixels; near the world
+            // origin, since at UTM size the world round trip alone moves a grazing hit by 1e-8 m
+            let s = Sensor { frame: BlockFrame::new([0.0; 3], [0.8, 0.6, 0.02], 0.0).unwrap(), ..s };
+            let surface: Arc<dyn LiningSurface> = Arc::new(lining(s.frame, 1000));
+            let fast = ImageMapping::from_parts(&s.image, &s.camera, Arc::new(s.poses()), surface.clone()).unwrap();
+            let general = ImageMapping::from_parts(&s.image, &s.camera, Arc::new(Opaque(s.poses())), surface).unwrap();
+            assert!(matches!(general.lines, Lines::General(_)));
+            let a = filled(&fast, lines, true);
+            let mut worst = 0.0f64;
+            for k in (0..lines).step_by(3) {
+                for i in (k % 11..768).step_by(11) {
+                    let (p, r) = (a.point((k * 768 + i) as usize), general.local(i, k));
+                    assert_eq!(p[0].is_nan(), r[0].is_nan(), "({i}, {k}): {p:?} vs {r:?}");
+                    if !p[0].is_nan() {
+                        worst = worst.max((0..3).map(|j| (p[j] - r[j]).abs()).fold(0.0, f64::max));
+                    }
+                }
+            }
+            assert!(worst <= 1e-9, "{d:?}: worst {worst} m against the 3-D cast");
         }
     }
 }
