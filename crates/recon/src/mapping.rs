@@ -187,6 +187,12 @@ impl ImageMapping {
         matches!(self.lines, Lines::Linear(_))
     }
 
+    /// Whether every pixel is cast on its own (neither the `A_k + W_i` nor
+    /// the sectional form applies): orders of magnitude slower.
+    pub fn is_general(&self) -> bool {
+        matches!(self.lines, Lines::General(_))
+    }
+
     /// World point of pixel (row `i`, column `k`); NaN where a general
     /// pixel's ray misses the lining.
     pub fn world(&self, i: u32, k: u32) -> P3 {

@@ -312,3 +312,25 @@ fn the_layout_names_every_file() {
     assert_eq!(run.calibration_csv(), Path::new("/r/calibration.csv"));
     assert_eq!(run.stages_dir(), Path::new("/r/.stages"));
 }
+
+#[test]
+fn a_block_frame_reads_back_bit_for_bit() {
+    // the frame of the masonry demo's block 0: serde_json's default float
+    // parser read right[2] back one ulp off (-4.336808689942019e-19), so the
+    // sensor's frame no longer equalled the lining's and the pixel mapping
+    // fell back to its per-pixel 3-D cast (`float_roundtrip` fixes it)
+    let mut rec = old_run().load_sensor("lc-cam01-b00").unwrap();
+    rec.frame.right = [0.8942109748584098, -0.4476457666981474, -4.336808689942018e-19];
+    rec.frame.axis = [0.44763416537997824, 0.8941878002261416, -0.007199438263095223];
+    rec.frame.origin_world = [350178.44286138675, 4800502.471957181, 513.0793369165892];
+    let dir = tempfile::tempdir().unwrap();
+    let run = RunDir::new(dir.path());
+    run.save_sensor(&rec).unwrap();
+    let back = run.load_sensor("lc-cam01-b00").unwrap();
+    for (a, b) in [(back.frame.right, rec.frame.right), (back.frame.axis, rec.frame.axis)]
+        .into_iter()
+        .chain([(back.frame.origin_world, rec.frame.origin_world)])
+    {
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+    }
+}

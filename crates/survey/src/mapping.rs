@@ -30,7 +30,17 @@ pub fn image_mapping(
     };
     Ok(match lining {
         None => ImageMapping::new(sensor)?,
-        Some(l) => ImageMapping::from_parts(&sensor.image, &sensor.camera, Arc::new(sensor.poses()), l.clone())?,
+        Some(l) => {
+            let m = ImageMapping::from_parts(&sensor.image, &sensor.camera, Arc::new(sensor.poses()), l.clone())?;
+            if m.is_general() {
+                tracing::warn!(
+                    image = %sensor.image,
+                    "the sensor's block frame differs from the lining's (sensors/{}.json vs profile.json): every pixel is cast on its own, which is slow; rerun calibrate",
+                    sensor.image
+                );
+            }
+            m
+        }
     })
 }
 
