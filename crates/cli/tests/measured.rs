@@ -49,7 +49,13 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
         l.p95_m * 1e3,
         l.max_m * 1e3
     );
-    assert!(l.median_m < 0.003, "lining median {:.2} mm", l.median_m * 1e3);
+    // issue 14: within 3 mm median / 8 mm p95 of the true surface
+    assert!(
+        l.median_m < 0.003 && l.p95_m < 0.008,
+        "lining median {:.2} mm, p95 {:.2} mm",
+        l.median_m * 1e3,
+        l.p95_m * 1e3
+    );
     let (m_med, m_p95) = pooled(&out, &truth);
     println!("measured model, check pixels vs truth: median {:.2} mm, p95 {:.2} mm", m_med * 1e3, m_p95 * 1e3);
     assert!(m_med < 0.005 && m_p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", m_med * 1e3, m_p95 * 1e3);
