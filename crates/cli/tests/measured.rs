@@ -98,3 +98,40 @@ fn a_profile_scanner_cloud_carries_them_as_well() {
     assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn the_measured_lining_carries_the_pixels_of_a_railway_horseshoe() {
+    // the 3-centre railway horseshoe (65 mm rms off its best ellipse)
+    let d = std::env::temp_dir().join(format!("tr-measured-p3-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let sim = d.join("sim");
+    let (code, _, err) = run(&["-q", "simulate", "--lining", "polycentric3", "--out", sim.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let truth = sim.join("truth/truth.json");
+    let toml = std::fs::read_to_string(sim.join("survey.toml")).unwrap();
+    let measured = sim.join("survey-measured.toml");
+    std::fs::write(&measured, toml.replace("model = \"ellipse\"", "model = \"measured\"")).unwrap();
+    let out = d.join("run");
+    let (code, _, err) = run(&["-q", "run", measured.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let l = lining_accuracy(&out, &truth).unwrap().unwrap();
+    println!("horseshoe: {} curves vs truth: median {:.2} mm, p95 {:.2} mm", l.curves, l.median_m * 1e3, l.p95_m * 1e3);
+    assert!(l.curves >= 76 && l.median_m < 0.003 && l.p95_m < 0.008);
+    let (med, p95) = pooled(&out, &truth);
+    println!("horseshoe: check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    // the paper's ellipse model on the same survey: its calibration is refused
+    // (a fitness over 50 mm) or its check pixels are far worse
+    let out_e = d.join("run-ellipse");
+    let (code, _, err) =
+        run(&["-q", "run", sim.join("survey.toml").to_str().unwrap(), "--out", out_e.to_str().unwrap()]);
+    if code == 0 {
+        let (e_med, _) = pooled(&out_e, &truth);
+        println!("horseshoe, ellipse model: check pixels median {:.2} mm", e_med * 1e3);
+        assert!(e_med > 2.0 * med, "the ellipse model is only {:.1} mm off", e_med * 1e3);
+    } else {
+        println!("horseshoe, ellipse model: {}", err.trim());
+        assert_eq!(code, 2, "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
