@@ -32,6 +32,7 @@
 //! - [`rng`]: a small seeded generator so results are reproducible byte for byte.
 
 pub mod alignment;
+pub mod curved;
 pub mod design;
 pub mod distance;
 pub mod ellipse;
