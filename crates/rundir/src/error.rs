@@ -1,8 +1,12 @@
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use thiserror::Error;
 
-/// A stage of the pipeline that writes into the run folder.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A stage of the pipeline that writes into the run folder (in
+/// [`Stage::ALL`]'s order, the order of `tunnelrecon run`). Serialised as
+/// its [`Stage::name`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 #[non_exhaustive]
 pub enum Stage {
     /// `tunnelrecon profile`: profile.json, sections.csv, blocks.csv
@@ -15,9 +19,20 @@ pub enum Stage {
     Ortho,
     /// the compare step of `tunnelrecon run`: compare/block-KK.json
     Compare,
+    /// `tunnelrecon report`: report.html
+    Report,
 }
 
 impl Stage {
+    /// Every stage, in the order `tunnelrecon run` runs them.
+    pub const ALL: [Stage; 6] =
+        [Stage::Profile, Stage::Calibrate, Stage::Reconstruct, Stage::Ortho, Stage::Compare, Stage::Report];
+
+    /// The stage of that name (`"profile"`, ..., `"report"`).
+    pub fn from_name(name: &str) -> Option<Stage> {
+        Stage::ALL.into_iter().find(|s| s.name() == name)
+    }
+
     /// The stage's name, as the stage records and the messages say it.
     pub fn name(self) -> &'static str {
         match self {
@@ -26,6 +41,7 @@ impl Stage {
             Stage::Reconstruct => "reconstruct",
             Stage::Ortho => "ortho",
             Stage::Compare => "compare",
+            Stage::Report => "report",
         }
     }
 
@@ -46,6 +62,7 @@ impl Stage {
             Stage::Reconstruct => "tunnelrecon reconstruct SURVEY.toml --out DIR",
             Stage::Ortho => "tunnelrecon ortho SURVEY.toml --out DIR",
             Stage::Compare => "tunnelrecon run SURVEY.toml --out DIR",
+            Stage::Report => "tunnelrecon report SURVEY.toml --out DIR",
         }
     }
 }

@@ -18,7 +18,8 @@
 //! DIR/ortho/block-KK.tif, block-KK-preview.png     (ortho)
 //! DIR/ortho/block-KK.json          OrthoRecord     (ortho)
 //! DIR/compare/block-KK.json        CompareRecord   (run)
-//! DIR/figures/, DIR/report.html, DIR/.stages/      (every stage)
+//! DIR/figures/, DIR/report.html                    (report)
+//! DIR/.stages/<stage>.json         StageRecord     (run, every stage)
 //! OUT/polylines.geojson            MeasureRecord   (measure, its own folder)
 //! ```
 //!
@@ -53,6 +54,7 @@ mod ortho;
 mod profile;
 mod seams;
 mod sensor;
+mod stage;
 
 pub use compare::{
     C2cRecord, C2cSettings, CompareRecord, CompareReportParams, CompareReportRecord, CompareReportTiming, M3c2Record,
@@ -64,6 +66,7 @@ pub use ortho::{OrthoRecord, OrthoSeam};
 pub use profile::ProfileRecord;
 pub use seams::{SeamInterval, SeamRecord, SeamsRecord};
 pub use sensor::{GaRecord, SensorRecord, SensorResidual};
+pub use stage::StageRecord;
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};

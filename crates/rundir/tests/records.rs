@@ -312,3 +312,56 @@ fn the_layout_names_every_file() {
     assert_eq!(run.calibration_csv(), Path::new("/r/calibration.csv"));
     assert_eq!(run.stages_dir(), Path::new("/r/.stages"));
 }
+
+/// `.stages/<stage>.json` as survey's `run` wrote it before the record
+/// moved here (no `schema_version`): it reads, writes back with every value,
+/// and the report's listing skips what is not a stage record.
+#[test]
+fn stage_records_read_the_files_run_wrote_and_list_in_name_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = RunDir::new(dir.path());
+    assert!(matches!(run.load_stage(Stage::Ortho), Err(RunDirError::StageNotRun { stage: Stage::Ortho, .. })));
+    let old = r#"{
+  "stage": "calibrate",
+  "settings": "8c7b0a1e2f3d4c5b",
+  "outputs": [
+    "sensors/lw-cam01-b00.json",
+    "calibration.csv"
+  ],
+  "tool_version": "0.1.0"
+}"#;
+    std::fs::create_dir_all(run.stages_dir()).unwrap();
+    std::fs::write(run.stage_json(Stage::Calibrate), old).unwrap();
+    let rec = run.load_stage(Stage::Calibrate).unwrap();
+    assert_eq!(rec.schema_version, 1);
+    assert_eq!(rec.stage, Stage::Calibrate);
+    assert_eq!(rec.settings, "8c7b0a1e2f3d4c5b");
+    assert_eq!(
+        rec.output_paths(&run),
+        [dir.path().join("sensors/lw-cam01-b00.json"), dir.path().join("calibration.csv")]
+    );
+    run.save_stage(&rec).unwrap();
+    assert_superset(&serde_json::from_str(old).unwrap(), &value_of(&run.stage_json(Stage::Calibrate)), "stage");
+    // a new record: outputs inside the folder, relative; others left out
+    let new = StageRecord::new(
+        &run,
+        Stage::Profile,
+        "00ff",
+        &[dir.path().join("profile.json"), PathBuf::from("/elsewhere/x.csv")],
+    );
+    assert_eq!((new.stage, new.outputs.clone()), (Stage::Profile, vec!["profile.json".to_string()]));
+    assert_eq!(run.save_stage(&new).unwrap(), dir.path().join(".stages/profile.json"));
+    std::fs::write(run.stages_dir().join("notes.json"), "{\"stage\": \"lunch\"}").unwrap();
+    std::fs::write(run.stages_dir().join("readme.txt"), "not json").unwrap();
+    let listed: Vec<Stage> = run.stage_records().iter().map(|r| r.stage).collect();
+    assert_eq!(listed, [Stage::Calibrate, Stage::Profile]);
+    // a newer layout is refused by name
+    std::fs::write(run.stage_json(Stage::Report), old.replace("{\n", "{\n  \"schema_version\": 9,\n")).unwrap();
+    assert!(matches!(run.load_stage(Stage::Report), Err(RunDirError::NewerSchema { found: 9, .. })));
+    // every stage's name reads back as the stage
+    for s in Stage::ALL {
+        assert_eq!(Stage::from_name(s.name()), Some(s));
+        assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{}\"", s.name()));
+    }
+    assert_eq!(Stage::from_name("stitch"), None);
+}
