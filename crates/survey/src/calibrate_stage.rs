@@ -52,26 +52,32 @@ pub fn image_size(survey: &Survey, im: &Image) -> Result<TiffInfo, SurveyError> 
     let cam = &survey.cameras[&im.camera];
     if !im.file.is_file() {
         let k = survey.images.iter().position(|i| i.id == im.id).unwrap_or(0);
-        return Err(SurveyError::Value {
+        return Err(SurveyError::NoSuchFile {
             path: survey.path.clone(),
             key: format!("images[{k}].file"),
-            message: format!("{}: no such file (image {})", im.file.display(), im.id),
+            what: format!("image {}", im.id),
+            file: im.file.clone(),
         });
     }
     let info = tiff_info(&im.file)?;
     if info.height != cam.pixels {
-        return Err(SurveyError::Value {
-            path: im.file.clone(),
+        return Err(SurveyError::ImageMismatch {
+            image: im.file.clone(),
             key: format!("cameras.{}.pixels", cam.name),
-            message: format!("the image is {} pixels high but camera {} has {} pixels; the image must be `lines` wide and `pixels` high", info.height, cam.name, cam.pixels),
+            found: format!("the image is {} pixels high", info.height),
+            expected: format!(
+                "{} pixels, camera {}'s (an image is `lines` wide and `pixels` high)",
+                cam.pixels, cam.name
+            ),
         });
     }
     if let Some(b) = cam.bit_depth {
         if b != info.bits {
-            return Err(SurveyError::Value {
-                path: im.file.clone(),
+            return Err(SurveyError::ImageMismatch {
+                image: im.file.clone(),
                 key: format!("cameras.{}.bit_depth", cam.name),
-                message: format!("the image has {} bits per sample, the camera says {b}", info.bits),
+                found: format!("the image has {} bits per sample, the camera says {b}", info.bits),
+                expected: format!("images of {b} bits for this camera, or bit_depth = {}", info.bits),
             });
         }
     }
@@ -188,10 +194,12 @@ fn calibrate_image(
     cam.validate().map_err(|source| SurveyError::Calibration { image: im.id.clone(), source })?;
     let info = image_size(survey, im)?;
     let (pixels, lines) = (info.height, info.width);
-    let tpath = im.targets.as_ref().ok_or_else(|| SurveyError::Value {
+    let tpath = im.targets.as_ref().ok_or_else(|| SurveyError::StageNeeds {
         path: survey.path.clone(),
+        stage: tunnelrecon_rundir::Stage::Calibrate,
         key: format!("images.{}.targets", im.id),
-        message: "missing: calibration needs a targets CSV".into(),
+        found: "missing".into(),
+        needs: "a targets CSV for the image (id,image_row,image_col,x,y,z[,role])".into(),
     })?;
     let rows = read_targets(tpath, pixels, lines)?;
     let targets: Vec<Target> = rows

@@ -48,10 +48,10 @@ pub fn run(survey: &Survey, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Re
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), c| (l.min(c), h.max(c)));
         let reference: Vec<[f64; 3]> =
             mls.iter().copied().filter(|p| (c0..=c1).contains(&g.frame.chainage(*p))).collect();
-        let failed = |e: tunnelrecon_compare::CompareError| SurveyError::Value {
-            path: out.join("compare"),
-            key: "compare".into(),
-            message: e.to_string(),
+        let failed = |source| SurveyError::Compare {
+            reference: survey.cloud_files.first().cloned().unwrap_or_else(|| survey.path.clone()),
+            compared: RunDir::new(out).block_cloud(k, survey.output.format.ext()),
+            source,
         };
         let d = c2c(&reference, &compared, &C2cParams::default()).map_err(failed)?;
         // core points on the reconstructed lining (the MLS cloud also holds

@@ -93,14 +93,14 @@ impl Table {
         for r in reader.records() {
             let r = r.map_err(|e| {
                 let line = e.position().map_or(0, |p| line_at(cleaned.as_bytes(), p.byte()));
-                t.bad(line, format!("not a valid CSV line: {e}"))
+                t.bad(line, format!("not a valid CSV line ({e})"), "UTF-8 text, fields separated by commas")
             })?;
             let line = r.position().map_or(0, |p| line_at(cleaned.as_bytes(), p.byte()));
             records.push((line, r.iter().map(str::to_string).collect::<Vec<String>>()));
         }
         let mut records = records.into_iter();
         let Some((hl, header)) = records.next() else {
-            return Err(t.bad(1, format!("empty; expected a header {expected}")));
+            return Err(t.bad(1, "empty".into(), &format!("a header {expected}")));
         };
         t.header_line = hl;
         t.columns = header.iter().map(|c| c.to_ascii_lowercase()).collect();
@@ -109,20 +109,21 @@ impl Table {
                 let raw = text.lines().nth(hl.saturating_sub(1)).unwrap_or_default();
                 return Err(t.bad(
                     t.header_line,
-                    format!("the header lacks the column `{n}`; expected {expected}, found {raw:?}"),
+                    format!("the header lacks the column `{n}`: {raw:?}"),
+                    &format!("a header {expected}"),
                 ));
             }
         }
         if let Some(c) = t.columns.iter().find(|c| !required.contains(&c.as_str()) && !optional.contains(&c.as_str())) {
-            return Err(t.bad(t.header_line, format!("unknown column `{c}`; expected {expected}")));
+            return Err(t.bad(t.header_line, format!("unknown column `{c}`"), &format!("a header {expected}")));
         }
         t.rows = records.collect();
         Ok(t)
     }
 
-    /// An error at `line` of the file.
-    pub fn bad(&self, line: usize, message: String) -> SurveyError {
-        SurveyError::Value { path: self.path.clone(), key: format!("line {line}"), message }
+    /// An error at `line` of the file: what is there, what should be.
+    pub fn bad(&self, line: usize, found: String, expected: &str) -> SurveyError {
+        SurveyError::Line { path: self.path.clone(), line, found, expected: expected.to_string() }
     }
 
     /// The index of a column.
@@ -134,9 +135,11 @@ impl Table {
     /// column (`need`), at most the header's.
     pub fn check_len(&self, line: usize, fields: &[String], need: usize) -> Result<(), SurveyError> {
         if fields.len() < need || fields.len() > self.columns.len() {
-            return Err(
-                self.bad(line, format!("{} values, expected {} ({})", fields.len(), self.columns.len(), self.expected))
-            );
+            return Err(self.bad(
+                line,
+                format!("{} values", fields.len()),
+                &format!("{} ({})", self.columns.len(), self.expected),
+            ));
         }
         Ok(())
     }
@@ -144,21 +147,22 @@ impl Table {
     /// A finite number from column `k` of a data line.
     pub fn num(&self, line: usize, fields: &[String], k: usize, name: &str) -> Result<f64, SurveyError> {
         let s = fields.get(k).map(String::as_str).unwrap_or("");
-        let v: f64 = s.parse().map_err(|_| self.bad(line, format!("{name} {s:?} is not a number")))?;
+        let v: f64 = s.parse().map_err(|_| self.bad(line, format!("{name} {s:?} is not a number"), "a number"))?;
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(self.bad(line, format!("{name} {s:?} is not finite")))
+            Err(self.bad(line, format!("{name} {s:?} is not finite"), "a finite number"))
         }
     }
 
-    /// A non-empty id, unique in the file.
-    pub fn unique_id(&mut self, line: usize, id: &str) -> Result<String, SurveyError> {
+    /// A non-empty id, unique in the file; `what` names it in messages
+    /// (`"id"`, `"target id"`).
+    pub fn unique_id(&mut self, line: usize, id: &str, what: &str) -> Result<String, SurveyError> {
         if id.is_empty() {
-            return Err(self.bad(line, "empty id".into()));
+            return Err(self.bad(line, format!("empty {what}"), &format!("a non-empty {what}")));
         }
         if !self.seen.insert(id.to_string()) {
-            return Err(self.bad(line, format!("id {id:?} appears twice; ids must be unique")));
+            return Err(self.bad(line, format!("{what} {id:?} appears twice"), &format!("a unique {what} per line")));
         }
         Ok(id.to_string())
     }
@@ -169,7 +173,8 @@ impl Table {
         if r < -0.5 || r > rows as f64 - 0.5 || c < -0.5 || c > cols as f64 - 0.5 {
             return Err(self.bad(
                 line,
-                format!("{what}: pixel (row {r}, col {c}) is outside the image ({rows} rows x {cols} columns)"),
+                format!("{what}: pixel (row {r}, col {c}) is outside the image"),
+                &format!("a pixel inside the image ({rows} rows x {cols} columns, centres at integers)"),
             ));
         }
         Ok(())
@@ -218,7 +223,9 @@ mod tests {
         assert_eq!(t.rows.iter().map(|r| r.0).collect::<Vec<_>>(), [6, 9]);
         assert_eq!(t.rows[1].1, ["B", "2"]);
         let mut t = t;
-        let e = t.unique_id(9, "A").and_then(|_| t.unique_id(9, "A")).unwrap_err().to_string();
+        let e = t.unique_id(9, "A", "id").and_then(|_| t.unique_id(9, "A", "id")).unwrap_err();
+        assert!(matches!(e, SurveyError::Line { line: 9, .. }), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("line 9") && e.contains("twice"), "{e}");
     }
 
@@ -229,14 +236,14 @@ mod tests {
         let e = read("unknown", "id,x,colour\nA,1,red\n").err().unwrap().to_string();
         assert!(e.contains("unknown column `colour`"), "{e}");
         let e = read("empty", "# only a comment\n\n").err().unwrap().to_string();
-        assert!(e.contains("empty; expected a header id,x[,note]"), "{e}");
+        assert!(e.contains("line 1`: empty; expected a header id,x[,note]"), "{e}");
     }
 
     #[test]
     fn field_counts_and_numbers_are_checked() {
         let t = read("counts", "id,x\nA\nB,1,2\nC,abc\nD,inf\n").unwrap();
         let e = t.check_len(t.rows[0].0, &t.rows[0].1, 2).unwrap_err().to_string();
-        assert!(e.contains("line 2") && e.contains("1 values, expected 2"), "{e}");
+        assert!(e.contains("line 2") && e.contains("1 values; expected 2"), "{e}");
         assert!(t.check_len(t.rows[1].0, &t.rows[1].1, 2).is_err());
         let e = t.num(t.rows[2].0, &t.rows[2].1, 1, "x").unwrap_err().to_string();
         assert!(e.contains("line 4") && e.contains("x \"abc\" is not a number"), "{e}");

@@ -38,15 +38,111 @@ pub enum SurveyError {
         /// the known keys
         expected: String,
     },
-    /// A value is out of range, missing or inconsistent.
-    #[error("{}: `{key}`: {message}", path.display())]
-    Value {
-        /// the file
+    /// A survey.toml value out of range, of a choice tunnelrecon does not
+    /// know, missing where another key needs it, or in conflict with
+    /// another key: fix `key` (or the key it conflicts with).
+    #[error("{}: `{key}`: {found}; expected {expected}", path.display())]
+    Setting {
+        /// the survey
         path: PathBuf,
-        /// the key (dotted path)
+        /// the key (dotted path, e.g. `profile.slice_width_m`, `images[0].camera`)
         key: String,
-        /// what is wrong and what is expected
-        message: String,
+        /// the value as found (or `missing`), with what makes it wrong
+        found: String,
+        /// what the key takes
+        expected: String,
+    },
+    /// survey.toml's `[profile.design]` template is not a valid design
+    /// profile (elements that do not meet, a radius that is not positive,
+    /// ...): the cause names the element.
+    #[error("{}: `profile.design`: {source}", path.display())]
+    Design {
+        /// the survey
+        path: PathBuf,
+        /// the cause (naming the element)
+        source: tunnelrecon_geometry::GeometryError,
+    },
+    /// A file that survey.toml names is not there.
+    #[error("{}: `{key}`: no such file: {} ({what})", path.display(), file.display())]
+    NoSuchFile {
+        /// the survey
+        path: PathBuf,
+        /// the key that names the file (`cloud.files[1]`, `images[0].file`)
+        key: String,
+        /// what the file is (`cloud file`, `image lw-cam01-b00`)
+        what: String,
+        /// the file, resolved against the survey's folder
+        file: PathBuf,
+    },
+    /// An image that does not match its camera in survey.toml (its height
+    /// is not the camera's pixel count, its bit depth not the camera's).
+    #[error("{}: `{key}`: {found}; expected {expected}", image.display())]
+    ImageMismatch {
+        /// the image
+        image: PathBuf,
+        /// the camera key it contradicts (`cameras.<name>.pixels`)
+        key: String,
+        /// what the image holds
+        found: String,
+        /// what the camera says
+        expected: String,
+    },
+    /// A line of an input CSV (targets, measure pixels) that is wrong: a
+    /// header without a column, a value that is not a number, an id used
+    /// twice, a pixel outside the image...
+    #[error("{}: `line {line}`: {found}; expected {expected}", path.display())]
+    Line {
+        /// the CSV file
+        path: PathBuf,
+        /// the line (1-based)
+        line: usize,
+        /// what is there
+        found: String,
+        /// what should be
+        expected: String,
+    },
+    /// A command-line option out of range, or naming something the input
+    /// does not hold.
+    #[error("`{option}`: {found}; expected {expected}")]
+    Option {
+        /// the option (`--crack-contrast`)
+        option: &'static str,
+        /// the value given
+        found: String,
+        /// what it takes (with the known names, when it names one)
+        expected: String,
+    },
+    /// A stage the survey's settings do not let run (clouds off, a lining
+    /// model the stage does not support yet, no targets to calibrate on).
+    #[error("{}: `{key}`: {found}: the {stage} stage needs {needs}", path.display())]
+    StageNeeds {
+        /// the survey
+        path: PathBuf,
+        /// the stage
+        stage: tunnelrecon_rundir::Stage,
+        /// the key that stops it
+        key: String,
+        /// its value (or `missing`)
+        found: String,
+        /// what the stage needs instead
+        needs: String,
+    },
+    /// A stage name that `run` does not have.
+    #[error("unknown stage {name:?}; expected one of {}", crate::run_stage::STAGES.join(", "))]
+    UnknownStage {
+        /// the name given
+        name: String,
+    },
+    /// The settings of a stage cannot be serialised for their hash (a path
+    /// in survey.toml that is not UTF-8).
+    #[error("{}: cannot serialise the settings of the {stage} stage: {source}", path.display())]
+    StageSettings {
+        /// the survey
+        path: PathBuf,
+        /// the stage
+        stage: tunnelrecon_rundir::Stage,
+        /// the cause
+        source: serde_json::Error,
     },
     /// An id on the command line (`--image`) that survey.toml does not have.
     #[error("{}: `{key}`: {what} {id:?} is not in survey.toml ({what}s: {})", path.display(), known.join(", "))]

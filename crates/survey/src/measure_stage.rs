@@ -119,14 +119,18 @@ pub fn read_pixels(path: &Path, rows: u32, cols: u32) -> Result<Vec<PixelRow>, S
     let mut out = Vec::new();
     for (line, f) in std::mem::take(&mut t.rows) {
         t.check_len(line, &f, need)?;
-        let id = t.unique_id(line, &f[ci])?;
+        let id = t.unique_id(line, &f[ci], "id")?;
         let (row, col) = (t.num(line, &f, cr, "image_row")?, t.num(line, &f, cc, "image_col")?);
         t.pixel_in(line, &format!("id {id}"), (row, col), rows, cols)?;
         let polyline = cp.and_then(|k| f.get(k)).filter(|s| !s.is_empty()).cloned();
         out.push(PixelRow { id, row, col, polyline, line });
     }
     if out.is_empty() {
-        return Err(t.bad(t.header_line, "no pixels after the header".into()));
+        return Err(t.bad(
+            t.header_line,
+            "no pixels after the header".into(),
+            "a line id,image_row,image_col per pixel",
+        ));
     }
     Ok(out)
 }
@@ -163,17 +167,21 @@ fn measure_on(img: &dyn SurfaceImage, px: &[PixelRow], req: &Request) -> Result<
     for s in &req.squares {
         match groups.get(s) {
             None => {
-                return Err(SurveyError::Value {
-                    path: req.pixels.clone(),
-                    key: "polyline".into(),
-                    message: format!("--square {s}: no polyline of that name in the pixel file"),
+                return Err(SurveyError::Option {
+                    option: "--square",
+                    found: format!("{s:?}, no polyline of that name in {}", req.pixels.display()),
+                    expected: format!(
+                        "a polyline of the pixel file (its polylines: {})",
+                        if order.is_empty() { "none".to_string() } else { order.join(", ") }
+                    ),
                 })
             }
             Some(v) if v.len() != 4 => {
-                return Err(SurveyError::Value {
+                return Err(SurveyError::Line {
                     path: req.pixels.clone(),
-                    key: format!("line {}", px[v[0]].line),
-                    message: format!("square {s} has {} corners; expected 4, in order around the square", v.len()),
+                    line: px[v[0]].line,
+                    found: format!("square {s} with {} corners", v.len()),
+                    expected: "4 corners, in order around the square".into(),
                 })
             }
             _ => {}
@@ -343,10 +351,10 @@ fn finite(v: f64) -> Option<f64> {
 pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
     if let Some(c) = req.contrast {
         if !(c > 0.0 && c <= 1.0) {
-            return Err(SurveyError::Value {
-                path: req.pixels.clone(),
-                key: "--crack-contrast".into(),
-                message: format!("{c}: expected the crack floor's relative darkness, in (0, 1]"),
+            return Err(SurveyError::Option {
+                option: "--crack-contrast",
+                found: format!("{c}"),
+                expected: "the crack floor's relative darkness, in (0, 1]".into(),
             });
         }
     }
@@ -363,10 +371,15 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
                 source,
             })?;
             if raster.height != sensor.camera.pixels {
-                return Err(SurveyError::Value {
-                    path: file,
-                    key: "image".into(),
-                    message: format!("{} rows, but the camera has {} pixels", raster.height, sensor.camera.pixels),
+                return Err(SurveyError::ImageMismatch {
+                    image: file,
+                    key: "camera.pixels".into(),
+                    found: format!("{} rows", raster.height),
+                    expected: format!(
+                        "{} rows, the pixels of the camera in {}",
+                        sensor.camera.pixels,
+                        run.sensor_json(id).display()
+                    ),
                 });
             }
             let px = read_pixels(&req.pixels, raster.height, raster.width)?;

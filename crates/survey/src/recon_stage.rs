@@ -86,10 +86,12 @@ pub fn reconstruct(
     progress: &(dyn Fn(&str, u64, u64) + Sync),
 ) -> Result<ReconSummary, SurveyError> {
     if survey.output.format == crate::config::CloudFormat::None {
-        return Err(SurveyError::Value {
+        return Err(SurveyError::StageNeeds {
             path: survey.path.clone(),
+            stage: tunnelrecon_rundir::Stage::Reconstruct,
             key: "output.format".into(),
-            message: "\"none\": clouds are off for this survey; set laz, las, ply or xyz to reconstruct".into(),
+            found: "\"none\" (clouds are off for this survey)".into(),
+            needs: "a cloud format: set laz, las, ply or xyz".into(),
         });
     }
     let clouds = out_dir.join("clouds");
@@ -280,10 +282,12 @@ pub fn ortho(
     let mut out = Vec::new();
     let geoms = crate::rundir::load_blocks(out_dir)?;
     if geoms.iter().any(|g| g.lining.is_some()) {
-        return Err(SurveyError::Value {
+        return Err(SurveyError::StageNeeds {
             path: survey.path.clone(),
+            stage: tunnelrecon_rundir::Stage::Ortho,
             key: "profile.model".into(),
-            message: "\"measured\": the developed orthophoto of a measured lining is not built yet (its arc coordinates change along the chainage); the clouds and the comparison are; run the ortho with model = \"ellipse\"".into(),
+            found: "\"measured\" (the developed orthophoto of a measured lining is not built yet: its arc coordinates change along the chainage; the clouds and the comparison are)".into(),
+            needs: "model = \"ellipse\"".into(),
         });
     }
     for (block, images) in block_images(survey, None, only_block)? {

@@ -8,10 +8,9 @@
 
 use crate::output::write_atomic;
 use crate::{Survey, SurveyError};
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use tunnelrecon_report::html::{render, InputFile, Measurements, Named, Report, StageStamp};
-use tunnelrecon_rundir::{CompareRecord, RunDir};
+use tunnelrecon_rundir::{CompareRecord, RunDir, RunDirError, Stage};
 
 fn read(p: &Path) -> Option<String> {
     std::fs::read_to_string(p).ok()
@@ -36,27 +35,14 @@ fn sorted_files(dir: &Path, prefix: &str, suffix: &str) -> Vec<PathBuf> {
     v
 }
 
-/// DIR/.stages/<stage>.json as the report shows it (missing keys empty).
-#[derive(Deserialize, Default)]
-#[serde(default)]
-struct StageFile {
-    stage: String,
-    settings: String,
-    tool_version: String,
-}
-
 /// Write DIR/report.html from what the run folder holds.
 ///
 /// # Errors
 /// The run folder has no profile (nothing to report), or the report cannot be written.
 pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
     let run = RunDir::new(out);
-    let sections_csv = read(&run.sections_csv()).ok_or_else(|| SurveyError::Value {
-        path: run.sections_csv(),
-        key: "report".into(),
-        message: "missing: the profile stage has not run into this folder; run `tunnelrecon run SURVEY.toml --out DIR`"
-            .into(),
-    })?;
+    let sections_csv = read(&run.sections_csv())
+        .ok_or_else(|| RunDirError::StageNotRun { stage: Stage::Profile, path: run.sections_csv() })?;
     let figs = run.figures_dir();
     let named_text = |p: &PathBuf| read(p).map(|content| Named { name: file_name(p), content });
     // unreadable or foreign files in compare/ are left out, as before the records were typed
@@ -84,10 +70,10 @@ pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
     inputs.extend(survey.cloud_files.iter().cloned());
     inputs.extend(survey.images.iter().map(|i| i.file.clone()));
     inputs.extend(survey.images.iter().filter_map(|i| i.targets.clone()));
-    let stages = sorted_files(&run.stages_dir(), "", ".json")
-        .iter()
-        .filter_map(|f| read(f).and_then(|t| serde_json::from_str::<StageFile>(&t).ok()))
-        .map(|s| StageStamp { stage: s.stage, settings: s.settings, tool_version: s.tool_version })
+    let stages = run
+        .stage_records()
+        .into_iter()
+        .map(|s| StageStamp { stage: s.stage.name().to_string(), settings: s.settings, tool_version: s.tool_version })
         .collect();
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     let report = Report {

@@ -1,16 +1,16 @@
 //! `run`: profile -> calibrate -> reconstruct (and stitch) -> ortho ->
 //! compare -> report, resumable: a stage whose outputs are newer than its inputs and
 //! whose settings are unchanged is skipped (`force` redoes everything).
-//! Each finished stage leaves `DIR/.stages/<stage>.json` (a [`StageRecord`])
+//! Each finished stage leaves `DIR/.stages/<stage>.json` (a
+//! [`tunnelrecon_rundir::StageRecord`])
 //! with a hash of the validated settings that stage reads
 //! ([`stage_settings`]: not the survey.toml text, so a comment or a reordered
 //! key reruns nothing) and the list of its outputs.
 
-use crate::output::write_atomic;
 use crate::{calibrate_stage, profile_stage, recon_stage, Image, Survey, SurveyError};
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime};
+use tunnelrecon_rundir::{RunDir, Stage, StageRecord};
 
 /// What happened to one stage.
 #[derive(Debug, Clone)]
@@ -31,32 +31,6 @@ fn mtime(p: &Path) -> Option<SystemTime> {
 /// against tampering.
 fn fnv(s: &str) -> String {
     format!("{:016x}", s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3)))
-}
-
-/// `DIR/.stages/<stage>.json`: what a finished stage leaves, so that the next
-/// `run` can tell whether it is up to date.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StageRecord {
-    /// the stage, one of [`STAGES`]
-    pub stage: String,
-    /// [`stage_settings`]'s hash of the settings it ran with
-    pub settings: String,
-    /// its outputs, relative to the run folder
-    pub outputs: Vec<String>,
-    /// the tunnelrecon version that ran it
-    pub tool_version: String,
-}
-
-impl StageRecord {
-    /// Read `DIR/.stages/<stage>.json`; `None` if missing or not a record.
-    pub fn load(out: &Path, stage: &str) -> Option<StageRecord> {
-        let text = std::fs::read_to_string(Self::path(out, stage)).ok()?;
-        serde_json::from_str(&text).ok()
-    }
-    /// Where the record of `stage` lives.
-    pub fn path(out: &Path, stage: &str) -> PathBuf {
-        out.join(".stages").join(format!("{stage}.json"))
-    }
 }
 
 /// The validated settings each stage depends on, serialised canonically
@@ -188,30 +162,29 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
             })
         }
         "report" => serde_json::to_string(&settings::Report { name: &s.name, survey: &s.path, cloud_files, images }),
-        other => {
-            return Err(SurveyError::Value {
-                path: s.path.clone(),
-                key: "stage".into(),
-                message: format!("unknown stage {other:?}; expected one of {}", STAGES.join(", ")),
-            })
-        }
+        other => return Err(unknown_stage(other)),
     };
-    let json = json.map_err(|e| SurveyError::Value {
+    let json = json.map_err(|source| SurveyError::StageSettings {
         path: s.path.clone(),
-        key: stage.into(),
-        message: format!("cannot serialise the settings of the {stage} stage: {e}"),
+        stage: Stage::from_name(stage).unwrap_or(Stage::Report),
+        source,
     })?;
     Ok(fnv(&format!("{stage}\n{json}")))
 }
 
+fn unknown_stage(name: &str) -> SurveyError {
+    SurveyError::UnknownStage { name: name.to_string() }
+}
+
 /// Whether a stage is up to date: its record exists with the same settings,
 /// every recorded output exists, and the oldest output is newer than the newest input.
-fn up_to_date(out: &Path, stage: &str, settings: &str, inputs: &[PathBuf]) -> bool {
-    let Some(rec) = StageRecord::load(out, stage) else { return false };
+fn up_to_date(run: &RunDir, stage: Stage, settings: &str, inputs: &[PathBuf]) -> bool {
+    // a missing, foreign or unreadable record reruns the stage
+    let Ok(rec) = run.load_stage(stage) else { return false };
     if rec.settings != settings {
         return false;
     }
-    let outputs: Vec<PathBuf> = rec.outputs.iter().map(|s| out.join(s)).collect();
+    let outputs = rec.output_paths(run);
     if outputs.is_empty() {
         return false;
     }
@@ -224,24 +197,9 @@ fn up_to_date(out: &Path, stage: &str, settings: &str, inputs: &[PathBuf]) -> bo
     newest_in.is_none_or(|t| t <= oldest_out)
 }
 
-fn record(out: &Path, stage: &str, settings: &str, outputs: &[PathBuf]) -> Result<(), SurveyError> {
-    let rec = StageRecord {
-        stage: stage.to_string(),
-        settings: settings.to_string(),
-        outputs: outputs
-            .iter()
-            .filter_map(|p| p.strip_prefix(out).ok())
-            .map(|p| p.to_string_lossy().into_owned())
-            .collect(),
-        tool_version: env!("CARGO_PKG_VERSION").to_string(),
-    };
-    let path = StageRecord::path(out, stage);
-    let text = serde_json::to_string_pretty(&rec).map_err(|e| SurveyError::Value {
-        path: path.clone(),
-        key: stage.into(),
-        message: format!("cannot serialise the stage record: {e}"),
-    })?;
-    write_atomic(&path, text.as_bytes())
+fn record(run: &RunDir, stage: Stage, settings: &str, outputs: &[PathBuf]) -> Result<(), SurveyError> {
+    run.save_stage(&StageRecord::new(run, stage, settings, outputs))?;
+    Ok(())
 }
 
 /// What `run` is doing, for one progress display across the stages.
@@ -271,20 +229,22 @@ pub fn run(
     progress: &(dyn Fn(RunProgress) + Sync),
 ) -> Result<Vec<StageReport>, SurveyError> {
     crate::output::remove_stale_temps(out);
+    let run_dir = RunDir::new(out);
     let mut reports = Vec::new();
     let mut step = |stage: &'static str,
                     inputs: Vec<PathBuf>,
                     f: &mut dyn FnMut() -> Result<Vec<PathBuf>, SurveyError>|
      -> Result<(), SurveyError> {
         let settings = stage_settings(survey, stage)?;
-        if !force && up_to_date(out, stage, &settings, &inputs) {
+        let Some(typed) = Stage::from_name(stage) else { return Err(unknown_stage(stage)) };
+        if !force && up_to_date(&run_dir, typed, &settings, &inputs) {
             reports.push(StageReport { stage, skipped: true, seconds: 0.0 });
             return Ok(());
         }
         progress(RunProgress { stage, item: "", done: 0, total: 0 });
         let t = Instant::now();
         let outputs = f()?;
-        record(out, stage, &settings, &outputs)?;
+        record(&run_dir, typed, &settings, &outputs)?;
         reports.push(StageReport { stage, skipped: false, seconds: t.elapsed().as_secs_f64() });
         Ok(())
     };
@@ -352,9 +312,9 @@ pub fn run(
         })
     })?;
     // the report: after any stage's record or a measurement changed
-    let mut rep_in: Vec<PathBuf> = ["profile", "calibrate", "reconstruct", "ortho", "compare"]
+    let mut rep_in: Vec<PathBuf> = [Stage::Profile, Stage::Calibrate, Stage::Reconstruct, Stage::Ortho, Stage::Compare]
         .iter()
-        .map(|s| out.join(".stages").join(format!("{s}.json")))
+        .map(|s| run_dir.stage_json(*s))
         .collect();
     if let Ok(d) = std::fs::read_dir(out.join("measure")) {
         rep_in.extend(d.filter_map(|e| e.ok()).map(|e| e.path().join("polylines.csv")).filter(|p| p.is_file()));
@@ -458,23 +418,31 @@ ortho_resolution_m = 0.001
     }
 
     #[test]
+    fn the_stages_of_run_are_the_run_folders_stages_in_order() {
+        assert_eq!(STAGES.to_vec(), Stage::ALL.iter().map(|s| s.name()).collect::<Vec<_>>());
+    }
+
+    #[test]
     fn a_stage_record_round_trips_and_an_unknown_stage_is_an_error() {
         let dir = std::env::temp_dir().join(format!("tr-stage-record-{}", std::process::id()));
+        let run = RunDir::new(&dir);
         let outputs = [dir.join("profile.json"), dir.join("sections.csv")];
-        record(&dir, "profile", "00ff", &outputs).unwrap();
-        let rec = StageRecord::load(&dir, "profile").unwrap();
-        assert_eq!(rec.stage, "profile");
+        record(&run, Stage::Profile, "00ff", &outputs).unwrap();
+        let rec = run.load_stage(Stage::Profile).unwrap();
+        assert_eq!(rec.stage, Stage::Profile);
         assert_eq!(rec.settings, "00ff");
         assert_eq!(rec.outputs, ["profile.json", "sections.csv"]);
         assert_eq!(rec.tool_version, env!("CARGO_PKG_VERSION"));
-        assert!(StageRecord::load(&dir, "calibrate").is_none());
+        assert_eq!(rec.output_paths(&run), outputs);
+        assert!(run.load_stage(Stage::Calibrate).is_err());
         let _ = std::fs::remove_dir_all(&dir);
         let d = std::env::temp_dir().join(format!("tr-stage-unknown-{}", std::process::id()));
         std::fs::create_dir_all(d.join("mls")).unwrap();
         std::fs::write(d.join("mls/a.laz"), b"").unwrap();
         let s = Survey::parse(&d.join("survey.toml"), SURVEY).unwrap();
-        let e = stage_settings(&s, "stitch").unwrap_err().to_string();
-        assert!(e.contains("unknown stage \"stitch\""), "{e}");
+        let e = stage_settings(&s, "stitch").unwrap_err();
+        assert!(matches!(&e, SurveyError::UnknownStage { name } if name == "stitch"), "{e:?}");
+        assert!(e.to_string().contains("unknown stage \"stitch\""), "{e}");
         let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -37,12 +37,7 @@ pub fn read_targets(path: &Path, pixels: u32, lines: u32) -> Result<Vec<TargetRo
     let mut out = Vec::new();
     for (line, f) in std::mem::take(&mut t.rows) {
         t.check_len(line, &f, last)?;
-        let id = t.unique_id(line, &f[idx[0]]).map_err(|e| match e {
-            SurveyError::Value { path, key, message } => {
-                SurveyError::Value { path, key, message: message.replace("id ", "target id ") }
-            }
-            other => other,
-        })?;
+        let id = t.unique_id(line, &f[idx[0]], "target id")?;
         let (r, c) = (t.num(line, &f, idx[1], "image_row")?, t.num(line, &f, idx[2], "image_col")?);
         t.pixel_in(line, &format!("target {id}"), (r, c), pixels, lines)?;
         let world = [t.num(line, &f, idx[3], "x")?, t.num(line, &f, idx[4], "y")?, t.num(line, &f, idx[5], "z")?];
@@ -50,7 +45,7 @@ pub fn read_targets(path: &Path, pixels: u32, lines: u32) -> Result<Vec<TargetRo
             None => true,
             Some(s) if s.is_empty() || s == "control" => true,
             Some(s) if s == "check" => false,
-            Some(s) => return Err(t.bad(line, format!("target {id}: role {s:?}; expected control or check"))),
+            Some(s) => return Err(t.bad(line, format!("target {id}: role {s:?}"), "control or check")),
         };
         out.push(TargetRow { id, image_row: r, image_col: c, world, control, line });
     }

@@ -287,6 +287,27 @@ mod tests {
         assert!(matches!(e, SurveyError::Syntax { .. }) && e.to_string().contains("block_length_m"), "{e}");
         let e = survey("[profile]\nslice_width_m = -1\n").unwrap_err();
         assert!(e.to_string().contains("profile.slice_width_m"), "{e}");
+        // a program can act on the key, the value and what is expected
+        match &e {
+            SurveyError::Setting { key, found, expected, .. } => {
+                assert_eq!(
+                    (key.as_str(), found.as_str(), expected.as_str()),
+                    ("profile.slice_width_m", "-1", "a positive number")
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+        let e = survey("[output]\nformat = \"tif\"\n").unwrap_err();
+        assert!(
+            matches!(&e, SurveyError::Setting { key, found, .. } if key == "output.format" && found == "\"tif\""),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string().ends_with(
+                "`output.format`: \"tif\"; expected \"laz\", \"las\", \"ply\", \"xyz\" or \"none\" (no clouds)"
+            ),
+            "{e}"
+        );
         let e = survey("[[images]]\nid = \"x\"\nfile = \"a.tif\"\ncamera = \"nope\"\nblock = 0\nline_step_m = 0.001\n")
             .unwrap_err();
         assert!(e.to_string().contains("images[0].camera") && e.to_string().contains("[cameras.nope]"), "{e}");
@@ -331,7 +352,9 @@ mod tests {
         };
         assert_eq!((*section_spacing_m, *fit_rotation, design.template().element.len()), (0.5, false, 3));
         // the crown 12 mm too high: it does not meet the right wall
-        let e = survey(&horseshoe(0.012)).unwrap_err().to_string();
+        let e = survey(&horseshoe(0.012)).unwrap_err();
+        assert!(matches!(e, SurveyError::Design { .. }), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("profile.design") && e.contains("element 2 (arc) does not meet element 1"), "{e}");
         let e = survey("[profile]\nmodel = \"design\"\n[[profile.design.element]]\nkind = \"arc\"\nradius_m = 1.0\n")
             .unwrap_err()
@@ -371,6 +394,10 @@ mod tests {
         let dir = std::env::temp_dir();
         let e = Survey::parse(&dir.join("s.toml"), "name = \"t\"\n[cloud]\nfiles = [\"nope.laz\"]\n").unwrap_err();
         assert!(e.to_string().contains("cloud.files[0]") && e.to_string().contains("nope.laz"), "{e}");
+        assert!(
+            matches!(&e, SurveyError::NoSuchFile { key, file, .. } if key == "cloud.files[0]" && *file == dir.join("nope.laz")),
+            "{e:?}"
+        );
         let e = Survey::parse(&dir.join("s.toml"), "name = \"t\"\n").unwrap_err();
         assert!(e.to_string().contains("cloud"), "{e}");
     }

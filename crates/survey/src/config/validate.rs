@@ -40,13 +40,17 @@ impl Survey {
         check_keys(path, text, &table)?;
         let raw: RawSurvey = toml::from_str(text).map_err(syntax)?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let val =
-            |key: &str, message: String| SurveyError::Value { path: path.to_path_buf(), key: key.into(), message };
+        let val = |key: &str, found: String, expected: &str| SurveyError::Setting {
+            path: path.to_path_buf(),
+            key: key.into(),
+            found,
+            expected: expected.into(),
+        };
         let positive = |key: &str, v: f64| -> Result<f64, SurveyError> {
             if v > 0.0 && v.is_finite() {
                 Ok(v)
             } else {
-                Err(val(key, format!("{v} must be a positive number")))
+                Err(val(key, format!("{v}"), "a positive number"))
             }
         };
 
@@ -56,7 +60,11 @@ impl Survey {
         }
         if let Some(a) = &raw.axis {
             if a.start.iter().chain(&a.end).any(|v| !v.is_finite()) {
-                return Err(val("axis", "start and end must be finite coordinates".into()));
+                return Err(val(
+                    "axis",
+                    format!("start {:?}, end {:?}", a.start, a.end),
+                    "finite coordinates for start and end",
+                ));
             }
             let d =
                 ((a.end[0] - a.start[0]).powi(2) + (a.end[1] - a.start[1]).powi(2) + (a.end[2] - a.start[2]).powi(2))
@@ -64,7 +72,8 @@ impl Survey {
             if d < 1.0 {
                 return Err(val(
                     "axis.end",
-                    format!("is {d:.3} m from axis.start; give two points at least a metre apart along the tunnel"),
+                    format!("{d:.3} m from axis.start"),
+                    "two points at least a metre apart along the tunnel",
                 ));
             }
             profile.axis = Some(AxisHint { start: a.start, end: a.end });
@@ -76,10 +85,8 @@ impl Survey {
                 if s > profile.block_length_m {
                     return Err(val(
                         "profile.section_spacing_m",
-                        format!(
-                            "{s} m is longer than a block ({} m); lining curves are usually 0.2-1 m apart",
-                            profile.block_length_m
-                        ),
+                        format!("{s} m, longer than a block ({} m)", profile.block_length_m),
+                        "a spacing within the block; lining curves are usually 0.2-1 m apart",
                     ));
                 }
                 s
@@ -93,28 +100,33 @@ impl Survey {
                 let Some(d) = &rp.design else {
                     return Err(val(
                         "profile.design",
-                        "is missing: model = \"design\" needs the design template ([profile.design] with [[profile.design.element]] tables, see docs/formats.md)".into(),
+                        "is missing".into(),
+                        "the design template that model = \"design\" needs ([profile.design] with [[profile.design.element]] tables, see docs/formats.md)",
                     ));
                 };
-                design_model(d, spacing).map_err(|(key, m)| val(&key, m))?
+                design_model(path, d, spacing)?
             }
             Some(m) => {
                 return Err(val(
                     "profile.model",
-                    format!("{m:?} is not a lining model tunnelrecon knows; expected \"ellipse\" (the paper's, default), \"measured\" (the LiDAR lining itself) or \"design\" (the measured lining and its deviation from [profile.design])"),
+                    format!("{m:?}, not a lining model tunnelrecon knows"),
+                    "\"ellipse\" (the paper's, default), \"measured\" (the LiDAR lining itself) or \"design\" (the measured lining and its deviation from [profile.design])",
                 ))
             }
         };
         if rp.design.is_some() && !matches!(lining, LiningModel::Design { .. }) {
             return Err(val(
                 "profile.design",
-                "is the design model's template; set model = \"design\", or remove the table".into(),
+                format!("the design model's template, with model = {:?}", rp.model.as_deref().unwrap_or("ellipse")),
+                "model = \"design\" with the table, or no table",
             ));
         }
         if rp.section_spacing_m.is_some() && lining == LiningModel::Ellipse {
             return Err(val(
                 "profile.section_spacing_m",
-                "is the measured and design models' curve spacing; the ellipse model uses sections_per_block (set model = \"measured\", or remove the key)".into(),
+                "the measured and design models' curve spacing, with the ellipse model (which uses sections_per_block)"
+                    .into(),
+                "model = \"measured\" or \"design\" with the key, or no key",
             ));
         }
         if let Some(w) = rp.slice_width_m {
@@ -122,19 +134,20 @@ impl Survey {
             if w >= profile.block_length_m {
                 return Err(val(
                     "profile.slice_width_m",
-                    format!("{w} m must be shorter than the block ({} m)", profile.block_length_m),
+                    format!("{w} m, not shorter than the block ({} m)", profile.block_length_m),
+                    "a slice shorter than the block",
                 ));
             }
         }
         if let Some(n) = rp.sections_per_block {
             if n == 0 || n > 1000 {
-                return Err(val("profile.sections_per_block", format!("{n} must be between 1 and 1000")));
+                return Err(val("profile.sections_per_block", format!("{n}"), "a count between 1 and 1000"));
             }
             profile.sections_per_block = n;
         }
         if let Some(s) = rp.sector_deg {
             if s.iter().any(|v| !v.is_finite()) {
-                return Err(val("profile.sector_deg", "must be two finite angles in degrees".into()));
+                return Err(val("profile.sector_deg", format!("{s:?}"), "two finite angles in degrees"));
             }
             profile.robust.sector_deg = Some(s);
         }
@@ -149,16 +162,18 @@ impl Survey {
         }
 
         if raw.cloud.files.is_empty() {
-            return Err(val("cloud.files", "is empty; list at least one LAS/LAZ/E57/PLY/XYZ file".into()));
+            return Err(val("cloud.files", "an empty list".into(), "at least one LAS/LAZ/E57/PLY/XYZ file"));
         }
         let mut cloud_files = Vec::new();
         for (i, f) in raw.cloud.files.iter().enumerate() {
             let p = dir.join(f);
             if !p.is_file() {
-                return Err(val(
-                    &format!("cloud.files[{i}]"),
-                    format!("{} does not exist or is not a file", p.display()),
-                ));
+                return Err(SurveyError::NoSuchFile {
+                    path: path.to_path_buf(),
+                    key: format!("cloud.files[{i}]"),
+                    what: "cloud file".into(),
+                    file: p,
+                });
             }
             cloud_files.push(p);
         }
@@ -167,21 +182,21 @@ impl Survey {
         for (name, c) in raw.cameras.unwrap_or_default() {
             let k = |s: &str| format!("cameras.{name}.{s}");
             if c.pixels < 2 {
-                return Err(val(&k("pixels"), format!("{} must be at least 2", c.pixels)));
+                return Err(val(&k("pixels"), format!("{}", c.pixels), "at least 2 pixels"));
             }
             let pixel_direction = match c.pixel_direction.as_deref() {
                 None | Some("ccw") => PixelDirection::Ccw,
                 Some("cw") => PixelDirection::Cw,
-                Some(o) => return Err(val(&k("pixel_direction"), format!("{o:?}; expected \"ccw\" or \"cw\""))),
+                Some(o) => return Err(val(&k("pixel_direction"), format!("{o:?}"), "\"ccw\" or \"cw\"")),
             };
             let angle_model = match c.angle_model.as_deref() {
                 None | Some("pinhole") => AngleModel::Pinhole,
                 Some("linear") => AngleModel::Linear,
-                Some(o) => return Err(val(&k("angle_model"), format!("{o:?}; expected \"pinhole\" or \"linear\""))),
+                Some(o) => return Err(val(&k("angle_model"), format!("{o:?}"), "\"pinhole\" or \"linear\"")),
             };
             if let Some(b) = c.bit_depth {
                 if b != 8 && b != 16 {
-                    return Err(val(&k("bit_depth"), format!("{b}; expected 8 or 16")));
+                    return Err(val(&k("bit_depth"), format!("{b}"), "8 or 16"));
                 }
             }
             let cam = Camera {
@@ -207,21 +222,21 @@ impl Survey {
                 let known: Vec<&str> = cameras.keys().map(String::as_str).collect();
                 return Err(val(
                     &k("camera"),
-                    format!(
-                        "camera {:?} has no [cameras.{}] section (known: {})",
-                        im.camera,
-                        im.camera,
+                    format!("camera {:?}, which has no [cameras.{}] section", im.camera, im.camera),
+                    &format!(
+                        "a camera of survey.toml (known: {})",
                         if known.is_empty() { "none".into() } else { known.join(", ") }
                     ),
                 ));
             }
             if !ids.insert(im.id.clone()) {
-                return Err(val(&k("id"), format!("{:?} is used by two images; ids must be unique", im.id)));
+                return Err(val(&k("id"), format!("{:?}, used by two images", im.id), "a unique id per image"));
             }
             if im.id.is_empty() || im.id.contains(['/', '\\']) {
                 return Err(val(
                     &k("id"),
-                    format!("{:?} must be a non-empty name without slashes (it names output files)", im.id),
+                    format!("{:?}", im.id),
+                    "a non-empty name without slashes (it names output files)",
                 ));
             }
             images.push(Image {
@@ -244,18 +259,19 @@ impl Survey {
             Some(o) => {
                 return Err(val(
                     "output.format",
-                    format!("{o:?}; expected \"laz\", \"las\", \"ply\", \"xyz\" or \"none\" (no clouds)"),
+                    format!("{o:?}"),
+                    "\"laz\", \"las\", \"ply\", \"xyz\" or \"none\" (no clouds)",
                 ))
             }
         };
         let local_frame = match ro.frame.as_deref() {
             None | Some("world") => false,
             Some("local") => true,
-            Some(o) => return Err(val("output.frame", format!("{o:?}; expected \"world\" or \"local\""))),
+            Some(o) => return Err(val("output.frame", format!("{o:?}"), "\"world\" or \"local\"")),
         };
         let every = ro.every.unwrap_or(1);
         if every == 0 {
-            return Err(val("output.every", "0; expected 1 (every pixel) or more".into()));
+            return Err(val("output.every", "0".into(), "1 (every pixel) or more"));
         }
         let output = Output {
             format,
@@ -296,23 +312,22 @@ impl Survey {
 /// `[profile.design]` into the design model: each element parsed on its
 /// own (a bad one is named by its number, from 1), then the template
 /// checked by [`DesignProfile::new`] (gaps, radii, sweeps: named by element).
-fn design_model(d: &RawDesign, section_spacing_m: f64) -> Result<LiningModel, (String, String)> {
+fn design_model(path: &Path, d: &RawDesign, section_spacing_m: f64) -> Result<LiningModel, SurveyError> {
     let tables = d.element.as_deref().unwrap_or_default();
     let mut element = Vec::with_capacity(tables.len());
     for (i, t) in tables.iter().enumerate() {
-        let e = Element::deserialize(toml::Value::Table(t.clone())).map_err(|e| {
-            (
-                format!("profile.design.element[{}]", i + 1),
-                format!(
-                    "element {}: {}; an element is kind = \"line\" (from_m, to_m) or kind = \"arc\" (centre_m, radius_m, from_deg, to_deg)",
-                    i + 1,
-                    e.to_string().trim_end()
-                ),
-            )
+        let e = Element::deserialize(toml::Value::Table(t.clone())).map_err(|e| SurveyError::Setting {
+            path: path.to_path_buf(),
+            key: format!("profile.design.element[{}]", i + 1),
+            found: format!("element {}: {}", i + 1, e.to_string().trim_end()),
+            expected:
+                "an element of kind = \"line\" (from_m, to_m) or kind = \"arc\" (centre_m, radius_m, from_deg, to_deg)"
+                    .into(),
         })?;
         element.push(e);
     }
     let template = DesignTemplate { closed: d.closed.unwrap_or(true), element };
-    let design = DesignProfile::new(template).map_err(|e| ("profile.design".to_string(), e.to_string()))?;
+    let design =
+        DesignProfile::new(template).map_err(|source| SurveyError::Design { path: path.to_path_buf(), source })?;
     Ok(LiningModel::Design { section_spacing_m, design, fit_rotation: d.fit_rotation.unwrap_or(false) })
 }
