@@ -26,7 +26,7 @@
 //! An optional angular sector (degrees, about the RANSAC centre, counter-
 //! clockwise from +x) restricts the points before steps 2-3.
 
-use crate::lsq::{self, Damping};
+use crate::lsq::{self, Accept, Damping, LeastSquares, LmParams, NormalEquations, StopRule, Trial};
 use crate::odf;
 use crate::rng::{Rng, DEFAULT_SEED};
 use crate::{halir_flusser, stats, Ellipse, GeometryError, P2};
@@ -257,17 +257,11 @@ pub fn fit(points: &[P2], params: &RobustParams) -> Result<RobustFit, GeometryEr
     let cut = params.inlier_sigmas * scale;
     let hard: Vec<f64> =
         ev.distances_m.iter().zip(&in_sector).map(|(r, s)| if *s && r.abs() <= cut { 1.0 } else { 0.0 }).collect();
-    let mut n = odf::accumulate(&ev, &hard);
-    for _ in 0..50 {
-        let Some((cand, ev_c, moved, cost)) = lm_step(points, &e, &n, &hard, &mut damping) else { break };
-        let improvement = n.2 - cost;
-        e = cand;
-        ev = ev_c;
-        n = odf::accumulate(&ev, &hard);
-        if moved < 1e-8 || improvement <= 1e-10 * n.2 {
-            break;
-        }
-    }
+    let mut polish = Polish { points, weights: &hard, last: None };
+    let end = lsq::minimise(&mut polish, (e, ev), f64::NAN, &mut damping, &POLISH);
+    let (e, ev) = end.point;
+    // the normal equations at the last point (computed there by the loop)
+    let n = polish.last.unwrap_or_else(|| odf::accumulate(&ev, &hard));
     let inlier: Vec<bool> = hard.iter().map(|w| *w > 0.0).collect();
     let mut std = odf::std_from(&n, inlier.iter().filter(|&&b| b).count());
     let (ellipse, swapped) = e.normalized_with_swap();
@@ -320,6 +314,42 @@ fn lm_step(
         let cost: f64 = ev.distances_m.iter().zip(weights).map(|(d, w)| w * d * d).sum();
         (cost <= n.2).then(|| (cand, ev, odf::step_size_m(e, &step), cost))
     })
+}
+
+/// The polish's settings: a step that does not raise the plain MSE of
+/// the lining points is taken; stop when the ellipse moves by less than
+/// 1e-8 m at the lining or the cost falls by at most 1e-10 of itself.
+const POLISH: LmParams = LmParams {
+    max_iterations: 50,
+    // lambda <= 1e10, as the loop always had it
+    lambda_limit: 1e10f64.next_up(),
+    accept: Accept::NotHigher,
+    stop: StopRule::StepOrDecreaseOfNewCost { step: 1e-8, relative: 1e-10 },
+};
+
+/// The final plain-MSE fit of the lining points (fixed 0/1 weights) as a
+/// problem for [`lsq::minimise`]: the point is the ellipse with its foot
+/// points; `last` keeps the normal equations last computed (at the end
+/// point, for the standard deviations).
+struct Polish<'a> {
+    points: &'a [P2],
+    weights: &'a [f64],
+    last: Option<odf::Normal>,
+}
+
+impl LeastSquares<5> for Polish<'_> {
+    type Point = (Ellipse, odf::Evaluation);
+    fn normal_equations(&mut self, at: &Self::Point) -> NormalEquations<5> {
+        let n = odf::accumulate(&at.1, self.weights);
+        self.last = Some(n);
+        NormalEquations { jtj: n.0, jtr: n.1, cost: Some(n.2) }
+    }
+    fn trial(&mut self, from: &Self::Point, step: &[f64; 5]) -> Option<Trial<Self::Point>> {
+        let cand = odf::apply_step(&from.0, step)?;
+        let ev = odf::evaluate(&cand, self.points);
+        let cost: f64 = ev.distances_m.iter().zip(self.weights).map(|(d, w)| w * d * d).sum();
+        Some(Trial { point: (cand, ev), cost, step_size: odf::step_size_m(&from.0, step) })
+    }
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 
 use super::Target;
 use crate::model::{pixel_on_profile, Intrinsics, SensorPose};
-use tunnelrecon_geometry::lsq::{try_steps, Damping};
+use tunnelrecon_geometry::lsq::{self, Accept, Damping, LeastSquares, LmParams, NormalEquations, StopRule, Trial};
 use tunnelrecon_geometry::Profile;
 
 /// A control target and the lining's profile in its section (one profile
@@ -109,37 +109,45 @@ impl Problem<'_> {
         (r, j)
     }
     pub(super) fn lm(&self, start: SensorPose) -> SensorPose {
-        let mut p = start;
-        let mut cost: f64 = self.residuals(&p).iter().map(|v| v * v).sum();
-        let mut damping = Damping::default();
-        for _ in 0..100 {
-            let (r, j) = self.jacobian(&p);
-            let mut jtj = [[0.0; 3]; 3];
-            let mut jtr = [0.0; 3];
-            for (row, rv) in j.iter().zip(&r) {
-                for a in 0..3 {
-                    jtr[a] += row[a] * rv;
-                    for b in 0..3 {
-                        jtj[a][b] += row[a] * row[b];
-                    }
+        let cost: f64 = self.residuals(&start).iter().map(|v| v * v).sum();
+        lsq::minimise(&mut PoseFit(self), start, cost, &mut Damping::default(), &POSE_LM).point
+    }
+}
+
+/// The pose LM's settings: strictly lower costs; stop when no coordinate
+/// moves by 1e-10 m (the angle weighted by 5 m, about the lining's
+/// distance) or the cost falls by less than 1e-12 of itself.
+const POSE_LM: LmParams = LmParams {
+    max_iterations: 100,
+    lambda_limit: 1e12,
+    accept: Accept::Lower,
+    stop: StopRule::StepOrRelativeDecrease { step: 1e-10, relative: 1e-12 },
+};
+
+/// The pose of one image as a least-squares problem for [`lsq::minimise`].
+struct PoseFit<'p, 'a>(&'p Problem<'a>);
+
+impl LeastSquares<3> for PoseFit<'_, '_> {
+    type Point = SensorPose;
+    fn normal_equations(&mut self, p: &SensorPose) -> NormalEquations<3> {
+        let (r, j) = self.0.jacobian(p);
+        let mut jtj = [[0.0; 3]; 3];
+        let mut jtr = [0.0; 3];
+        for (row, rv) in j.iter().zip(&r) {
+            for a in 0..3 {
+                jtr[a] += row[a] * rv;
+                for b in 0..3 {
+                    jtj[a][b] += row[a] * row[b];
                 }
             }
-            let accepted = try_steps(&jtj, &jtr, &mut damping, 1e12, |step| {
-                let cand =
-                    SensorPose { x_s_m: p.x_s_m + step[0], y_s_m: p.y_s_m + step[1], theta_rad: p.theta_rad + step[2] };
-                let c: f64 = self.residuals(&cand).iter().map(|v| v * v).sum();
-                (c < cost).then_some((cand, c, step))
-            });
-            let Some((cand, c, step)) = accepted else { break };
-            let small = step[0].abs().max(step[1].abs()).max(step[2].abs() * 5.0) < 1e-10;
-            let rel = (cost - c) / cost.max(1e-300);
-            p = cand;
-            cost = c;
-            if small || rel < 1e-12 {
-                break;
-            }
         }
-        p
+        // the cost is the last accepted trial's (the residuals are not summed twice)
+        NormalEquations { jtj, jtr, cost: None }
+    }
+    fn trial(&mut self, p: &SensorPose, step: &[f64; 3]) -> Option<Trial<SensorPose>> {
+        let point = SensorPose { x_s_m: p.x_s_m + step[0], y_s_m: p.y_s_m + step[1], theta_rad: p.theta_rad + step[2] };
+        let cost: f64 = self.0.residuals(&point).iter().map(|v| v * v).sum();
+        Some(Trial { point, cost, step_size: step[0].abs().max(step[1].abs()).max(step[2].abs() * 5.0) })
     }
 }
 
