@@ -104,7 +104,7 @@ pub enum SurveyError {
     /// A command-line option out of range, or naming something the input
     /// does not hold.
     #[error("`{option}`: {found}; expected {expected}")]
-    Option {
+    CommandLine {
         /// the option (`--crack-contrast`)
         option: &'static str,
         /// the value given

@@ -167,7 +167,7 @@ fn measure_on(img: &dyn SurfaceImage, px: &[PixelRow], req: &Request) -> Result<
     for s in &req.squares {
         match groups.get(s) {
             None => {
-                return Err(SurveyError::Option {
+                return Err(SurveyError::CommandLine {
                     option: "--square",
                     found: format!("{s:?}, no polyline of that name in {}", req.pixels.display()),
                     expected: format!(
@@ -351,7 +351,7 @@ fn finite(v: f64) -> Option<f64> {
 pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
     if let Some(c) = req.contrast {
         if !(c > 0.0 && c <= 1.0) {
-            return Err(SurveyError::Option {
+            return Err(SurveyError::CommandLine {
                 option: "--crack-contrast",
                 found: format!("{c}"),
                 expected: "the crack floor's relative darkness, in (0, 1]".into(),

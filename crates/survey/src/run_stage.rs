@@ -126,15 +126,16 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
         .map(|i| Image { file: rel(&i.file), targets: i.targets.as_deref().map(rel), ..i.clone() })
         .collect();
     let (cloud_files, images) = (&cloud_files[..], &images[..]);
-    let json = match stage {
-        "profile" => serde_json::to_string(&settings::Profile {
+    let typed = Stage::from_name(stage).ok_or_else(|| unknown_stage(stage))?;
+    let json = match typed {
+        Stage::Profile => serde_json::to_string(&settings::Profile {
             name: &s.name,
             cloud_files,
             profile: &s.profile,
             lining: &s.lining,
         }),
-        "calibrate" => serde_json::to_string(&settings::Calibrate { cameras: &s.cameras, images }),
-        "reconstruct" => serde_json::to_string(&settings::Reconstruct {
+        Stage::Calibrate => serde_json::to_string(&settings::Calibrate { cameras: &s.cameras, images }),
+        Stage::Reconstruct => serde_json::to_string(&settings::Reconstruct {
             cameras: &s.cameras,
             images,
             format: o.format,
@@ -142,13 +143,13 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
             local_frame: o.local_frame,
             flatten_illumination: o.flatten_illumination,
         }),
-        "ortho" => serde_json::to_string(&settings::Ortho {
+        Stage::Ortho => serde_json::to_string(&settings::Ortho {
             cameras: &s.cameras,
             images,
             ortho_resolution_m: o.ortho_resolution_m,
             block_length_m: s.profile.block_length_m,
         }),
-        "compare" => {
+        Stage::Compare => {
             let m = &s.compare.m3c2;
             serde_json::to_string(&settings::Compare {
                 cloud_files,
@@ -161,14 +162,13 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
                 core_spacing_m: s.compare.core_spacing_m,
             })
         }
-        "report" => serde_json::to_string(&settings::Report { name: &s.name, survey: &s.path, cloud_files, images }),
-        other => return Err(unknown_stage(other)),
+        Stage::Report => {
+            serde_json::to_string(&settings::Report { name: &s.name, survey: &s.path, cloud_files, images })
+        }
+        // a stage of the run folder that `run` does not have
+        other => return Err(unknown_stage(other.name())),
     };
-    let json = json.map_err(|source| SurveyError::StageSettings {
-        path: s.path.clone(),
-        stage: Stage::from_name(stage).unwrap_or(Stage::Report),
-        source,
-    })?;
+    let json = json.map_err(|source| SurveyError::StageSettings { path: s.path.clone(), stage: typed, source })?;
     Ok(fnv(&format!("{stage}\n{json}")))
 }
 
@@ -415,6 +415,27 @@ ortho_resolution_m = 0.001
         assert_eq!(changed("compare", &compare), ["compare"]);
         let spacing = format!("{SURVEY}\n[compare]\ncore_spacing_m = 0.2\n");
         assert_eq!(changed("spacing", &spacing), ["compare"]);
+    }
+
+    #[test]
+    fn a_stage_the_settings_stop_names_the_stage_and_the_key() {
+        let d = std::env::temp_dir().join(format!("tr-stage-needs-{}", std::process::id()));
+        std::fs::create_dir_all(d.join("mls")).unwrap();
+        std::fs::write(d.join("mls/a.laz"), b"").unwrap();
+        let s =
+            Survey::parse(&d.join("survey.toml"), &SURVEY.replace("format = \"laz\"", "format = \"none\"")).unwrap();
+        let e = recon_stage::reconstruct(&s, &d.join("run"), None, None, &|_, _, _| {}).unwrap_err();
+        assert!(
+            matches!(&e, SurveyError::StageNeeds { stage: Stage::Reconstruct, key, .. } if key == "output.format"),
+            "{e:?}"
+        );
+        let m = e.to_string();
+        assert!(
+            m.contains("survey.toml: `output.format`: \"none\"") && m.contains("the reconstruct stage needs"),
+            "{m}"
+        );
+        assert!(!d.join("run").exists(), "nothing written");
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
