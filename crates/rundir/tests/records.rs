@@ -333,6 +333,7 @@ fn a_block_frame_reads_back_bit_for_bit() {
     {
         assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
     }
+}
 
 /// `.stages/<stage>.json` as survey's `run` wrote it before the record
 /// moved here (no `schema_version`): it reads, writes back with every value,
