@@ -12,6 +12,8 @@
 //!   lamps' fall-off.
 //! - [`stitch`]: which image sees each part of the lining finest.
 //! - [`ortho`]: the developed orthophoto of a block.
+//! - [`ortho_lofted`]: the developed orthophoto of a lofted (measured)
+//!   lining and its stitching along the chainage.
 //! - [`measure`]: pixels to world, lengths, crack widths (mm), the square check.
 
 mod error;
@@ -19,6 +21,7 @@ pub mod intensity;
 pub mod mapping;
 pub mod measure;
 pub mod ortho;
+pub mod ortho_lofted;
 pub mod sensor;
 pub mod stitch;
 

@@ -36,7 +36,23 @@ pub struct Assignment {
     pub seams: Vec<Seam>,
 }
 
-fn footprint_at(m: &ImageMapping, s: f64) -> Option<f64> {
+/// One image's pixels along the arc: the arc coordinate (m, monotone in
+/// the pixel) and the footprint (m) of each.
+#[derive(Debug, Clone, Copy)]
+pub struct PixelArcs<'a> {
+    /// arc coordinate of every pixel (m)
+    pub arc_m: &'a [f64],
+    /// footprint of every pixel along the arc (m)
+    pub footprint_m: &'a [f64],
+}
+
+impl<'a> From<&'a ImageMapping> for PixelArcs<'a> {
+    fn from(m: &'a ImageMapping) -> Self {
+        PixelArcs { arc_m: &m.arc_m, footprint_m: &m.footprint_m }
+    }
+}
+
+fn footprint_at(m: &PixelArcs, s: f64) -> Option<f64> {
     let (lo, hi) = m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
     if s < lo || s > hi {
         return None;
@@ -55,24 +71,31 @@ fn footprint_at(m: &ImageMapping, s: f64) -> Option<f64> {
 /// every `step_m`. One seam per
 /// pair of neighbours, no slivers where two footprints run close.
 pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
+    let arcs: Vec<PixelArcs> = maps.iter().map(|m| PixelArcs::from(*m)).collect();
+    assign_arcs(&arcs, step_m)
+}
+
+/// [`assign`] on the pixel arcs of each image (the images' indices are the
+/// slice's): what the stitching along the chainage runs at every knot.
+pub fn assign_arcs(maps: &[PixelArcs], step_m: f64) -> Assignment {
     let range =
-        |m: &ImageMapping| m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+        |m: &PixelArcs| m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
     let mut order: Vec<usize> = (0..maps.len()).collect();
     order.sort_by(|&a, &b| {
-        let (ra, rb) = (range(maps[a]), range(maps[b]));
+        let (ra, rb) = (range(&maps[a]), range(&maps[b]));
         (ra.0 + ra.1).total_cmp(&(rb.0 + rb.1))
     });
     let mut cuts = Vec::new();
     for w in order.windows(2) {
         let (a, b) = (w[0], w[1]);
-        let (ra, rb) = (range(maps[a]), range(maps[b]));
+        let (ra, rb) = (range(&maps[a]), range(&maps[b]));
         let (lo, hi) = (rb.0, ra.1);
         let cut = if lo >= hi {
             0.5 * (lo + hi)
         } else {
             let mid = 0.5 * (lo + hi);
             let n = ((hi - lo) / step_m).ceil().max(1.0) as usize;
-            let diff = |s: f64| match (footprint_at(maps[a], s), footprint_at(maps[b], s)) {
+            let diff = |s: f64| match (footprint_at(&maps[a], s), footprint_at(&maps[b], s)) {
                 (Some(fa), Some(fb)) => Some(fa - fb),
                 _ => None,
             };
@@ -102,7 +125,7 @@ pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
     }
     let mut intervals = Vec::new();
     for (q, &m) in order.iter().enumerate() {
-        let r = range(maps[m]);
+        let r = range(&maps[m]);
         let lo = if q == 0 { r.0 } else { cuts[q - 1].max(r.0) };
         let hi = if q + 1 == order.len() { r.1 } else { cuts[q].min(r.1) };
         if hi > lo {
@@ -116,8 +139,8 @@ pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
             arc_m: w[0].1,
             below: w[0].2,
             above: w[1].2,
-            footprint_below_m: footprint_at(maps[w[0].2], w[0].1).unwrap_or(f64::NAN),
-            footprint_above_m: footprint_at(maps[w[1].2], w[0].1).unwrap_or(f64::NAN),
+            footprint_below_m: footprint_at(&maps[w[0].2], w[0].1).unwrap_or(f64::NAN),
+            footprint_above_m: footprint_at(&maps[w[1].2], w[0].1).unwrap_or(f64::NAN),
         })
         .collect();
     Assignment { intervals, seams }
@@ -139,6 +162,90 @@ impl Assignment {
     /// The image owning arc position `s`, if any.
     pub fn owner(&self, s: f64) -> Option<usize> {
         self.intervals.iter().find(|&&(lo, hi, _)| s >= lo && s <= hi).map(|x| x.2)
+    }
+}
+
+/// The stitching of a lining whose sections change along the chainage (a
+/// measured lining): an [`Assignment`] at each of a row of chainage
+/// *knots*, each from the images' pixel arcs cast on the section there, so
+/// that a seam follows the footprints as they change along the track.
+/// Between two knots whose intervals belong to the same images in the same
+/// order the interval ends (and so the seams) move linearly with the
+/// chainage; otherwise (an image starts or ends between them) the nearer
+/// knot holds.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct AlongAssignment {
+    /// `(chainage_m, assignment)` at increasing chainage; image indices are
+    /// the block's
+    pub knots: Vec<(f64, Assignment)>,
+}
+
+impl AlongAssignment {
+    /// The assignment at chainage `c_m` (see the type's docs); `None`
+    /// without knots.
+    pub fn at(&self, c_m: f64) -> Option<Assignment> {
+        let n = self.knots.len();
+        let first = self.knots.first()?;
+        if n == 1 || c_m <= first.0 {
+            return Some(first.1.clone());
+        }
+        let k = self.knots.partition_point(|(c, _)| *c <= c_m);
+        if k >= n {
+            return self.knots.last().map(|x| x.1.clone());
+        }
+        let ((c0, a0), (c1, a1)) = (&self.knots[k - 1], &self.knots[k]);
+        let t = (c_m - c0) / (c1 - c0);
+        let same = a0.intervals.len() == a1.intervals.len()
+            && a0.intervals.iter().zip(&a1.intervals).all(|(x, y)| x.2 == y.2)
+            && a0.seams.len() == a1.seams.len();
+        if !same {
+            return Some(if t < 0.5 { a0.clone() } else { a1.clone() });
+        }
+        let mix = |x: f64, y: f64| x + t * (y - x);
+        Some(Assignment {
+            intervals: a0
+                .intervals
+                .iter()
+                .zip(&a1.intervals)
+                .map(|(x, y)| (mix(x.0, y.0), mix(x.1, y.1), x.2))
+                .collect(),
+            seams: a0
+                .seams
+                .iter()
+                .zip(&a1.seams)
+                .map(|(x, y)| Seam {
+                    arc_m: mix(x.arc_m, y.arc_m),
+                    below: x.below,
+                    above: x.above,
+                    footprint_below_m: mix(x.footprint_below_m, y.footprint_below_m),
+                    footprint_above_m: mix(x.footprint_above_m, y.footprint_above_m),
+                })
+                .collect(),
+        })
+    }
+
+    /// The images used at any knot (block indices, increasing).
+    pub fn images(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.knots.iter().flat_map(|(_, a)| a.intervals.iter().map(|x| x.2)).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+}
+
+impl Assignment {
+    /// The images that contribute at arc `s` and their weights: the owner,
+    /// or across a seam the two images blended linearly over `feather_m`
+    /// (weights summing to 1).
+    pub fn weights(&self, s: f64, feather_m: f64) -> Vec<(usize, f64)> {
+        for seam in &self.seams {
+            let d = s - seam.arc_m;
+            if d.abs() < 0.5 * feather_m {
+                let wa = (d / feather_m + 0.5).clamp(0.0, 1.0);
+                return [(seam.below, 1.0 - wa), (seam.above, wa)].into_iter().filter(|x| x.1 > 0.0).collect();
+            }
+        }
+        self.owner(s).map(|o| vec![(o, 1.0)]).unwrap_or_default()
     }
 }
 
@@ -177,8 +284,8 @@ mod tests {
             for (s, owner, other) in
                 [(seam.arc_m - 0.005, seam.below, seam.above), (seam.arc_m + 0.005, seam.above, seam.below)]
             {
-                let fo = footprint_at(&maps[owner], s).unwrap();
-                if let Some(fx) = footprint_at(&maps[other], s) {
+                let fo = footprint_at(&(&maps[owner]).into(), s).unwrap();
+                if let Some(fx) = footprint_at(&(&maps[other]).into(), s) {
                     assert!(fo <= fx * 1.01, "{seam:?}: at {s} the owner's footprint {fo} > {fx}");
                 }
             }

@@ -4,7 +4,7 @@
 
 use super::SurfaceImage;
 use crate::mapping::cast_pixel;
-use crate::ortho::OrthoGeometry;
+use crate::ortho_lofted::OrthoSurface;
 use crate::Sensor;
 use std::sync::Arc;
 use tunnelrecon_camera::model::pixel_on_profile;
@@ -154,14 +154,15 @@ impl SurfaceImage for LineScanImage<'_> {
 
 /// A developed orthophoto (0 is no data).
 pub struct OrthoImage<'a> {
-    geometry: OrthoGeometry,
+    geometry: OrthoSurface,
     raster: &'a Raster,
 }
 
 impl<'a> OrthoImage<'a> {
-    /// Wrap an orthophoto and its geometry.
-    pub fn new(geometry: OrthoGeometry, raster: &'a Raster) -> Self {
-        OrthoImage { geometry, raster }
+    /// Wrap an orthophoto and its geometry (an [`crate::ortho::OrthoGeometry`]
+    /// or a lofted lining's [`crate::ortho_lofted::LoftedOrthoGeometry`]).
+    pub fn new(geometry: impl Into<OrthoSurface>, raster: &'a Raster) -> Self {
+        OrthoImage { geometry: geometry.into(), raster }
     }
 }
 
@@ -180,14 +181,14 @@ impl SurfaceImage for OrthoImage<'_> {
         Some([s, c])
     }
     fn pixel_of(&self, sc: [f64; 2]) -> Option<[f64; 2]> {
-        let g = &self.geometry;
-        Some([(g.arc_origin_m - sc[0]) / g.resolution_m - 0.5, (sc[1] - g.chainage_origin_m) / g.resolution_m - 0.5])
+        let (row, col) = self.geometry.pixel_of(sc[0], sc[1]);
+        Some([row, col])
     }
     fn world_of(&self, row: f64, col: f64) -> Option<P3> {
-        Some(self.geometry.pixel_to_world(row, col))
+        self.geometry.pixel_to_world(row, col)
     }
     fn pixel_size_m(&self, _row: f64, _col: f64) -> [f64; 2] {
-        [self.geometry.resolution_m, self.geometry.resolution_m]
+        [self.geometry.resolution_m(), self.geometry.resolution_m()]
     }
     fn saturation(&self) -> f64 {
         clip_level(self.raster)

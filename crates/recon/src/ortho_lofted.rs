@@ -1,0 +1,710 @@
+//! The developed orthophoto of a lofted (measured) lining, and its
+//! stitching along the chainage.
+//!
+//! # Developed coordinates
+//! Columns are chainage at `resolution_m`, as for the ellipse
+//! ([`crate::ortho`]). Rows are the *developed arc* `u` (m): arc length along
+//! the section's own curve at the column's chainage ([`Lofted::section_at`],
+//! the counter-clockwise arc of [`LiningPolyline`]), measured from the
+//! section's *crown*: the point where the curve crosses the vertical through
+//! the block axis (the first hit of the ray from the section origin straight
+//! up). So `u > 0` runs over the left wall to the left foot, `u < 0` over the
+//! right wall to the right foot; row 0 is on the left wall, as in the
+//! ellipse's ortho: `u = arc_origin_m - (row + 0.5) resolution_m`.
+//!
+//! # Scale
+//! Along a column the rows are true lengths on that section's curve. Where
+//! the curve length changes along the chainage the feet move in `u`: rows
+//! beyond a shorter section's foot are no data (0). A row is a line of
+//! constant `u`, so along it the distance on the lining is the chainage
+//! step times `sqrt(1 + |d(x, y)/dc|^2)` at fixed `u` (a few 1e-5 above 1
+//! where the crown height changes by decimetres over tens of metres); the
+//! sidecar records the curve lengths and the feet's `u` range.
+//!
+//! # Inverse mapping
+//! Every output pixel `(u, c)`: the section point at `u` of the curve at
+//! chainage `c`, the ray from the owning image's sensor to it in the
+//! section plane gives its pixel angle and so sensor pixel `i` through the
+//! camera model; the chainage gives scan line `k`; the image is sampled
+//! bilinearly at `(i, k)`. A point another part of the curve hides from the
+//! sensor (inside a niche) is no data for that image: when the curve is not
+//! star-shaped about the sensor, the ray is cast and must first meet the
+//! curve at the point.
+//!
+//! # Stitching
+//! Footprints change along the track with the sections, so the ownership
+//! is an [`AlongAssignment`]: at knots every [`KNOT_STEP_M`] of chainage
+//! every image's sensor pixels are cast on the section there and
+//! [`crate::stitch::assign_arcs`] places the seams; between knots the seams
+//! move linearly. Across a seam the two images are blended over `feather_m`.
+//!
+//! # Memory
+//! The ortho is rendered a band of 256 columns at a time, every row of
+//! them: all the block's images that own some part are held in memory (the
+//! ellipse path holds two neighbours).
+
+use crate::ortho::{OrthoGeometry, OrthoParams, OrthoResult};
+use crate::stitch::{assign_arcs, AlongAssignment, PixelArcs};
+use crate::{ReconError, Sensor};
+use rayon::prelude::*;
+use std::path::Path;
+use std::sync::Arc;
+use tunnelrecon_camera::model::pixel_of_point;
+use tunnelrecon_geometry::lining::{LiningSurface, SurfacePoint};
+use tunnelrecon_geometry::{LiningPolyline, Lofted, Profile, P2, P3};
+use tunnelrecon_raster::{Raster, TiledTiffWriter};
+
+/// Chainage step between the knots of the stitching (m).
+pub const KNOT_STEP_M: f64 = 0.25;
+
+/// A point hidden from a sensor: the ray's first hit is farther than this
+/// (m) from it.
+const HIDDEN_M: f64 = 1e-4;
+
+/// One section's curve with its developed-arc origin.
+#[derive(Debug, Clone)]
+pub struct DevelopedSection {
+    /// the curve (block-frame section coordinates)
+    pub curve: LiningPolyline,
+    /// the curve's arc coordinate of the crown (m)
+    pub crown_arc_m: f64,
+}
+
+impl DevelopedSection {
+    /// The curve with its crown: `None` when the vertical from the section
+    /// origin (the axis) up does not meet the lining (an axis outside it).
+    pub fn new(curve: LiningPolyline) -> Option<Self> {
+        if !curve.contains([0.0, 0.0]) {
+            return None;
+        }
+        let crown_arc_m = curve.cast([0.0, 0.0], [0.0, 1.0])?.arc_m;
+        Some(DevelopedSection { curve, crown_arc_m })
+    }
+    /// The section of `lining` at chainage `c_m`.
+    pub fn of(lining: &Lofted, c_m: f64) -> Option<Self> {
+        Self::new(lining.section_at(c_m))
+    }
+    /// Developed arcs of the right and the left foot (m): the lining is
+    /// `right..left`.
+    pub fn feet_m(&self) -> (f64, f64) {
+        let (lo, hi) = self.curve.lining_arcs_m();
+        (lo - self.crown_arc_m, hi - self.crown_arc_m)
+    }
+    /// The section point at developed arc `u_m`, `None` beyond the feet.
+    pub fn point(&self, u_m: f64) -> Option<P2> {
+        let (lo, hi) = self.feet_m();
+        (u_m >= lo && u_m <= hi).then(|| self.curve.point_at_arc(u_m + self.crown_arc_m).0)
+    }
+    /// The developed arc of the curve's point closest to `p`.
+    pub fn arc_of(&self, p: P2) -> f64 {
+        let s = self.curve.arc_of(p);
+        // arcs on the invert chord past the origin wrap: keep the lining's range continuous
+        let (lo, _) = self.curve.lining_arcs_m();
+        let s = if s < 0.5 * lo { s + self.curve.perimeter_m() } else { s };
+        s - self.crown_arc_m
+    }
+    /// Length of the lining curve, foot to foot (m).
+    pub fn length_m(&self) -> f64 {
+        let (lo, hi) = self.curve.lining_arcs_m();
+        hi - lo
+    }
+}
+
+/// The geometry of a lofted lining's orthophoto: ortho pixel <->
+/// (developed arc, chainage) <-> world (see the module docs).
+#[derive(Debug, Clone)]
+pub struct LoftedOrthoGeometry {
+    /// pixel size (m)
+    pub resolution_m: f64,
+    /// chainage at the outer edge of column 0 (m)
+    pub chainage_origin_m: f64,
+    /// developed arc at the outer edge of row 0 (m); arcs decrease with the row
+    pub arc_origin_m: f64,
+    /// the lining, in its block frame
+    pub lining: Arc<Lofted>,
+}
+
+impl LoftedOrthoGeometry {
+    /// Developed arc and chainage of ortho pixel (row, col), fractional
+    /// allowed (integers are pixel centres).
+    pub fn arc_chainage(&self, row: f64, col: f64) -> (f64, f64) {
+        (self.arc_origin_m - (row + 0.5) * self.resolution_m, self.chainage_origin_m + (col + 0.5) * self.resolution_m)
+    }
+    /// Ortho pixel (row, col) of a developed arc and chainage.
+    pub fn pixel_of(&self, u_m: f64, c_m: f64) -> (f64, f64) {
+        ((self.arc_origin_m - u_m) / self.resolution_m - 0.5, (c_m - self.chainage_origin_m) / self.resolution_m - 0.5)
+    }
+    /// World point of ortho pixel (row, col); `None` beyond the feet.
+    pub fn pixel_to_world(&self, row: f64, col: f64) -> Option<P3> {
+        let (u, c) = self.arc_chainage(row, col);
+        let p = DevelopedSection::of(&self.lining, c)?.point(u)?;
+        Some(self.lining.alignment().world_from_block([p[0], c, p[1]]))
+    }
+    /// Ortho pixel (row, col) of a world point (projected onto the curve at
+    /// its chainage).
+    pub fn world_to_pixel(&self, w: P3) -> Option<(f64, f64)> {
+        let l = self.lining.alignment().block_from_world(w);
+        let u = DevelopedSection::of(&self.lining, l[1])?.arc_of([l[0], l[2]]);
+        Some(self.pixel_of(u, l[1]))
+    }
+    /// The lining's scale at a pixel, `[along the arc, along the chainage]`
+    /// ([`LiningSurface::metric_at`]).
+    pub fn metric_at(&self, row: f64, col: f64) -> Option<[f64; 2]> {
+        let (u, c) = self.arc_chainage(row, col);
+        let sec = DevelopedSection::of(&self.lining, c)?;
+        Some(self.lining.metric_at(SurfacePoint { arc_m: u + sec.crown_arc_m, chainage_m: c }))
+    }
+}
+
+/// The geometry of either orthophoto: what measurements on it read.
+#[derive(Debug, Clone)]
+pub enum OrthoSurface {
+    /// one profile swept along the block axis (the ellipse model)
+    Prismatic(OrthoGeometry),
+    /// a lofted lining (the measured and design models)
+    Lofted(LoftedOrthoGeometry),
+}
+
+impl From<OrthoGeometry> for OrthoSurface {
+    fn from(g: OrthoGeometry) -> Self {
+        OrthoSurface::Prismatic(g)
+    }
+}
+
+impl From<LoftedOrthoGeometry> for OrthoSurface {
+    fn from(g: LoftedOrthoGeometry) -> Self {
+        OrthoSurface::Lofted(g)
+    }
+}
+
+impl OrthoSurface {
+    /// Pixel size (m).
+    pub fn resolution_m(&self) -> f64 {
+        match self {
+            OrthoSurface::Prismatic(g) => g.resolution_m,
+            OrthoSurface::Lofted(g) => g.resolution_m,
+        }
+    }
+    /// Arc and chainage of a pixel.
+    pub fn arc_chainage(&self, row: f64, col: f64) -> (f64, f64) {
+        match self {
+            OrthoSurface::Prismatic(g) => g.arc_chainage(row, col),
+            OrthoSurface::Lofted(g) => g.arc_chainage(row, col),
+        }
+    }
+    /// Pixel of an arc and chainage.
+    pub fn pixel_of(&self, arc_m: f64, c_m: f64) -> (f64, f64) {
+        match self {
+            OrthoSurface::Prismatic(g) => {
+                ((g.arc_origin_m - arc_m) / g.resolution_m - 0.5, (c_m - g.chainage_origin_m) / g.resolution_m - 0.5)
+            }
+            OrthoSurface::Lofted(g) => g.pixel_of(arc_m, c_m),
+        }
+    }
+    /// World point of a pixel (`None` beyond a lofted section's feet).
+    pub fn pixel_to_world(&self, row: f64, col: f64) -> Option<P3> {
+        match self {
+            OrthoSurface::Prismatic(g) => Some(g.pixel_to_world(row, col)),
+            OrthoSurface::Lofted(g) => g.pixel_to_world(row, col),
+        }
+    }
+    /// Pixel of a world point.
+    pub fn world_to_pixel(&self, w: P3) -> Option<(f64, f64)> {
+        match self {
+            OrthoSurface::Prismatic(g) => Some(g.world_to_pixel(w)),
+            OrthoSurface::Lofted(g) => g.world_to_pixel(w),
+        }
+    }
+}
+
+/// A calibrated image looking at the sections of a lofted lining.
+#[derive(Debug, Clone)]
+pub struct SectionView<'a> {
+    /// the calibrated image (its record's profile is not used)
+    pub sensor: &'a Sensor,
+    /// its scan lines
+    pub lines: u32,
+}
+
+/// One image at one section: whether the curve is star-shaped about its
+/// sensor (then nothing hides a point of it).
+struct ViewAt<'a, 'b> {
+    view: &'b SectionView<'a>,
+    origin: P2,
+    star: bool,
+}
+
+impl<'a> SectionView<'a> {
+    /// The sensor's position in block section coordinates.
+    fn origin(&self) -> P2 {
+        let p = &self.sensor.pose;
+        self.sensor.sensor_frame().block_from_sensor([p.x_s_m, p.y_s_m])
+    }
+    /// Whether scan line `k` (fractional) is within the image.
+    fn has_line(&self, k: f64) -> bool {
+        k >= -0.5 && k <= self.lines as f64 - 0.5
+    }
+    fn at<'b>(&'b self, sec: &DevelopedSection) -> ViewAt<'a, 'b> {
+        let o = self.origin();
+        ViewAt { view: self, origin: o, star: star_shaped(sec.curve.points_m(), o) }
+    }
+    /// The sensor pixel (fractional) that sees section point `p` of
+    /// `sec`'s curve, if it is in the view and not hidden.
+    pub fn pixel_of_section(&self, sec: &DevelopedSection, p: P2) -> Option<f64> {
+        self.at(sec).pixel(&sec.curve, p)
+    }
+    /// Every sensor pixel cast on the section: developed arcs and
+    /// footprints of the pixels that meet the lining (`None` when fewer
+    /// than two do).
+    pub fn pixel_arcs(&self, sec: &DevelopedSection) -> Option<(Vec<f64>, Vec<f64>)> {
+        let cam = &self.sensor.camera;
+        let o = self.origin();
+        let hit = |i: f64| {
+            let b = cam.beta(&self.sensor.pose, i);
+            sec.curve.cast(o, [b.cos(), b.sin()])
+        };
+        let (mut arcs, mut fps) = (Vec::new(), Vec::new());
+        for i in 0..cam.pixels {
+            let (Some(h), Some(a), Some(b)) = (hit(i as f64), hit(i as f64 - 0.5), hit(i as f64 + 0.5)) else {
+                continue;
+            };
+            arcs.push(h.arc_m - sec.crown_arc_m);
+            fps.push((b.point[0] - a.point[0]).hypot(b.point[1] - a.point[1]));
+        }
+        (arcs.len() >= 2).then_some((arcs, fps))
+    }
+}
+
+impl ViewAt<'_, '_> {
+    fn pixel(&self, curve: &LiningPolyline, p: P2) -> Option<f64> {
+        let s = self.view.sensor;
+        let q = s.sensor_frame().sensor_from_block(p);
+        let i = pixel_of_point(&s.camera, &s.pose, q)?;
+        if !(i >= -0.5 && i <= s.camera.pixels as f64 - 0.5) {
+            return None;
+        }
+        if !self.star {
+            let d = [p[0] - self.origin[0], p[1] - self.origin[1]];
+            let hit = curve.cast(self.origin, d)?;
+            if (hit.range_m - d[0].hypot(d[1])).abs() > HIDDEN_M {
+                return None;
+            }
+        }
+        Some(i)
+    }
+}
+
+/// Whether the open curve `pts` (foot to foot) turns one way about `o`:
+/// its vertices' angles seen from `o` all decrease (left foot to right
+/// foot is clockwise seen from inside), so every ray from `o` meets it once.
+fn star_shaped(pts: &[P2], o: P2) -> bool {
+    let ang = |p: &P2| (p[1] - o[1]).atan2(p[0] - o[0]);
+    let pi = std::f64::consts::PI;
+    pts.windows(2).all(|w| {
+        let d = (ang(&w[1]) - ang(&w[0]) + pi).rem_euclid(2.0 * pi) - pi;
+        d < 0.0
+    })
+}
+
+/// The stitching of a block's images on a lofted lining: an assignment at
+/// knots every [`KNOT_STEP_M`] from `chainage_m[0]` to `chainage_m[1]` (both
+/// ends included), each over the images whose scan lines reach the knot,
+/// clipped to the lining above `floor_y_m` (the road) when given.
+pub fn assign_along(
+    views: &[SectionView],
+    lining: &Lofted,
+    chainage_m: [f64; 2],
+    floor_y_m: Option<f64>,
+) -> AlongAssignment {
+    let (c0, c1) = (chainage_m[0], chainage_m[1].max(chainage_m[0]));
+    let n = ((c1 - c0) / KNOT_STEP_M).ceil().max(1.0) as usize;
+    let knots: Vec<f64> = (0..=n).map(|q| (c0 + q as f64 * KNOT_STEP_M).min(c1)).collect();
+    let out: Vec<Option<(f64, crate::stitch::Assignment)>> = knots
+        .par_iter()
+        .map(|&c| {
+            let sec = DevelopedSection::of(lining, c)?;
+            let (idx, tables): (Vec<usize>, Vec<(Vec<f64>, Vec<f64>)>) = views
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.has_line(v.sensor.line_of_chainage(c)))
+                .filter_map(|(m, v)| v.pixel_arcs(&sec).map(|t| (m, t)))
+                .unzip();
+            if idx.is_empty() {
+                return None;
+            }
+            let arcs: Vec<PixelArcs> =
+                tables.iter().map(|(a, f)| PixelArcs { arc_m: a.as_slice(), footprint_m: f.as_slice() }).collect();
+            let mut asg = assign_arcs(&arcs, 0.001);
+            for x in asg.intervals.iter_mut() {
+                x.2 = idx[x.2];
+            }
+            for s in asg.seams.iter_mut() {
+                (s.below, s.above) = (idx[s.below], idx[s.above]);
+            }
+            if let Some((lo, hi)) = floor_y_m.and_then(|y| sec.curve.arcs_above(y)) {
+                asg.clip(lo - sec.crown_arc_m, hi - sec.crown_arc_m);
+            }
+            Some((c, asg))
+        })
+        .collect();
+    AlongAssignment { knots: out.into_iter().flatten().collect() }
+}
+
+impl OrthoParams {
+    /// The parameters of the orthophoto of a lofted lining that covers a
+    /// block's images: the chainage extent as [`OrthoParams::covering`]
+    /// (every scan line within `chainage_limits_m`), the developed-arc
+    /// extent every knot's assignment covers. Origins are multiples of
+    /// `resolution_m`; `feather_m` 0.02 and `preview_max_px` 4096.
+    ///
+    /// # Errors
+    /// No image, no knot, a resolution that is not a positive length.
+    pub fn covering_lofted(
+        views: &[SectionView],
+        along: &AlongAssignment,
+        chainage_limits_m: [f64; 2],
+        resolution_m: f64,
+        bit_depth: tunnelrecon_raster::BitDepth,
+    ) -> Result<OrthoParams, ReconError> {
+        if !(resolution_m > 0.0 && resolution_m.is_finite()) {
+            return Err(ReconError::Invalid(format!(
+                "ortho resolution {resolution_m} m: must be a positive length in metres"
+            )));
+        }
+        let [c_lo, c_hi] = chainage_extent(views, chainage_limits_m)?;
+        let (s_lo, s_hi) = along
+            .knots
+            .iter()
+            .flat_map(|(_, a)| a.intervals.iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x.0), h.max(x.1)));
+        let res = resolution_m;
+        let c0 = (c_lo / res).floor() * res;
+        let a0 = (s_hi / res).ceil() * res;
+        if ![c0, c_hi, a0, s_lo].iter().all(|v| v.is_finite()) {
+            return Err(ReconError::Invalid(format!(
+                "the images cover no part of the lofted lining (chainage {c_lo} .. {c_hi} m, developed arc {s_lo} .. {s_hi} m; {} knots)",
+                along.knots.len()
+            )));
+        }
+        Ok(OrthoParams {
+            resolution_m: res,
+            feather_m: 0.02,
+            chainage_origin_m: c0,
+            width: ((c_hi - c0) / res).ceil().max(1.0) as u32,
+            arc_origin_m: a0,
+            height: ((a0 - s_lo) / res).ceil().max(1.0) as u32,
+            bit_depth,
+            preview_max_px: 4096,
+        })
+    }
+}
+
+/// The chainage range of the images' scan lines (outer edges) within `limits_m`.
+///
+/// # Errors
+/// No image.
+pub fn chainage_extent(views: &[SectionView], limits_m: [f64; 2]) -> Result<[f64; 2], ReconError> {
+    if views.is_empty() {
+        return Err(ReconError::Invalid("an orthophoto needs at least one image".into()));
+    }
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in views {
+        let (a, b) = (v.sensor.chainage_of_line(-0.5), v.sensor.chainage_of_line(v.lines as f64 - 0.5));
+        lo = lo.min(a.min(b));
+        hi = hi.max(a.max(b));
+    }
+    Ok([lo.max(limits_m[0]), hi.min(limits_m[1])])
+}
+
+/// What the sections of a lofted ortho are like over its columns (for the
+/// sidecar): curve lengths and the feet's developed arcs.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct DevelopedExtent {
+    /// shortest curve, foot to foot (m)
+    pub curve_length_min_m: f64,
+    /// longest curve (m)
+    pub curve_length_max_m: f64,
+    /// the left foot's developed arc: lowest, highest (m)
+    pub left_foot_arc_m: [f64; 2],
+    /// the right foot's developed arc: lowest, highest (m)
+    pub right_foot_arc_m: [f64; 2],
+    /// largest along-chainage scale at fixed developed arc, sampled at the
+    /// knots on the crown and both feet
+    pub chainage_scale_max: f64,
+    /// columns whose section has no crown (no data)
+    pub columns_without_section: u32,
+}
+
+fn bilinear(r: &Raster, i: f64, k: f64) -> Option<f64> {
+    let (h, w) = (r.height as f64, r.width as f64);
+    if !(i >= 0.0 && k >= 0.0 && i <= h - 1.0 && k <= w - 1.0) {
+        return None;
+    }
+    let (i0, k0) = (i.floor() as u32, k.floor() as u32);
+    let (i1, k1) = ((i0 + 1).min(r.height - 1), (k0 + 1).min(r.width - 1));
+    let (fi, fk) = (i - i0 as f64, k - k0 as f64);
+    let g = |a: u32, b: u32| r.get(a, b) as f64;
+    let top = g(i0, k0) + fk * (g(i0, k1) - g(i0, k0));
+    let bot = g(i1, k0) + fk * (g(i1, k1) - g(i1, k0));
+    Some(top + fi * (bot - top))
+}
+
+/// Render the orthophoto of a lofted lining to `path` (see the module
+/// docs). `load(m)` loads image `m` of `views` (the block's, in order) once.
+/// Returns the result and the developed extent of the columns.
+///
+/// # Errors
+/// Loading an image, writing the TIFF.
+#[allow(clippy::too_many_arguments)]
+pub fn render_lofted(
+    path: &Path,
+    views: &[SectionView],
+    lining: &Lofted,
+    along: &AlongAssignment,
+    p: &OrthoParams,
+    load: &dyn Fn(usize) -> Result<Raster, ReconError>,
+    progress: &dyn Fn(u32, u32),
+) -> Result<(OrthoResult, DevelopedExtent), ReconError> {
+    let tile = 256u32;
+    let mut w =
+        TiledTiffWriter::create(path, p.width, p.height, tile, p.bit_depth, "tunnelrecon developed orthophoto")?;
+    let (nx, ny) = w.tiles();
+    let mut rasters: Vec<Option<Raster>> = (0..views.len()).map(|_| None).collect();
+    for m in along.images() {
+        if m < views.len() {
+            rasters[m] = Some(load(m)?);
+        }
+    }
+    let factor = p.width.max(p.height).div_ceil(p.preview_max_px.max(1)).max(1);
+    let (pw, ph) = (p.width.div_ceil(factor), p.height.div_ceil(factor));
+    let mut prev_sum = vec![0.0f64; (pw * ph) as usize];
+    let mut prev_n = vec![0u32; (pw * ph) as usize];
+    let scale = p.bit_depth.max_value();
+    let height = p.height as usize;
+    let mut covered = 0u64;
+    let mut ext = DevelopedExtent {
+        curve_length_min_m: f64::INFINITY,
+        curve_length_max_m: f64::NEG_INFINITY,
+        left_foot_arc_m: [f64::INFINITY, f64::NEG_INFINITY],
+        right_foot_arc_m: [f64::INFINITY, f64::NEG_INFINITY],
+        chainage_scale_max: 1.0,
+        columns_without_section: 0,
+    };
+    for tx in 0..nx {
+        let cols: Vec<u32> = (tx * tile..((tx + 1) * tile).min(p.width)).collect();
+        // one column: its samples, pixels with data, and its section's length and feet
+        type Column = (Vec<u16>, u64, Option<(f64, (f64, f64))>);
+        let columns: Vec<Column> = cols
+            .par_iter()
+            .map(|&col| {
+                let mut out = vec![0u16; height];
+                let c = p.chainage_origin_m + (col as f64 + 0.5) * p.resolution_m;
+                let (Some(sec), Some(asg)) = (DevelopedSection::of(lining, c), along.at(c)) else {
+                    return (out, 0, None);
+                };
+                let at: Vec<Option<ViewAt>> = views
+                    .iter()
+                    .enumerate()
+                    .map(|(m, v)| (rasters[m].is_some() && v.has_line(v.sensor.line_of_chainage(c))).then(|| v.at(&sec)))
+                    .collect();
+                let mut n = 0u64;
+                for (row, v) in out.iter_mut().enumerate() {
+                    let u = p.arc_origin_m - (row as f64 + 0.5) * p.resolution_m;
+                    let Some(pt) = sec.point(u) else { continue };
+                    let (mut acc, mut wsum) = (0.0, 0.0);
+                    for (m, wt) in asg.weights(u, p.feather_m) {
+                        let (Some(view), Some(r)) = (&at[m], &rasters[m]) else { continue };
+                        let Some(i) = view.pixel(&sec.curve, pt) else { continue };
+                        let k = views[m].sensor.line_of_chainage(c);
+                        if let Some(val) = bilinear(r, i, k) {
+                            let v16 = if r.bits == 8 { val * 257.0 } else { val };
+                            acc += wt * v16;
+                            wsum += wt;
+                        }
+                    }
+                    if wsum > 0.0 {
+                        let v16 = acc / wsum;
+                        *v = if scale < 300.0 {
+                            (v16 / 257.0).round().clamp(1.0, 255.0) as u16
+                        } else {
+                            v16.round().clamp(1.0, 65535.0) as u16
+                        };
+                        n += 1;
+                    }
+                }
+                (out, n, Some((sec.length_m(), sec.feet_m())))
+            })
+            .collect();
+        for (q, (data, n, info)) in columns.iter().enumerate() {
+            covered += n;
+            match info {
+                Some((len, (right, left))) => {
+                    ext.curve_length_min_m = ext.curve_length_min_m.min(*len);
+                    ext.curve_length_max_m = ext.curve_length_max_m.max(*len);
+                    ext.left_foot_arc_m = [ext.left_foot_arc_m[0].min(*left), ext.left_foot_arc_m[1].max(*left)];
+                    ext.right_foot_arc_m = [ext.right_foot_arc_m[0].min(*right), ext.right_foot_arc_m[1].max(*right)];
+                }
+                None => ext.columns_without_section += 1,
+            }
+            let pc = (cols[q] / factor) as usize;
+            for (row, &v) in data.iter().enumerate() {
+                if v > 0 {
+                    let idx = (row / factor as usize) * pw as usize + pc;
+                    prev_sum[idx] += v as f64 / scale;
+                    prev_n[idx] += 1;
+                }
+            }
+        }
+        for ty in 0..ny {
+            let mut buf = vec![0u16; (tile * tile) as usize];
+            for (q, (data, _, _)) in columns.iter().enumerate() {
+                for rr in 0..tile as usize {
+                    let row = ty as usize * tile as usize + rr;
+                    if row < height {
+                        buf[rr * tile as usize + q] = data[row];
+                    }
+                }
+            }
+            w.write_tile_u16(tx, ty, &buf)?;
+        }
+        progress(cols.last().map_or(0, |c| c + 1), p.width);
+    }
+    w.finish()?;
+    for (c, _) in &along.knots {
+        if let Some(sec) = DevelopedSection::of(lining, *c) {
+            let (right, left) = sec.feet_m();
+            for u in [right, 0.0, left] {
+                let m = lining.metric_at(SurfacePoint { arc_m: u + sec.crown_arc_m, chainage_m: *c });
+                ext.chainage_scale_max = ext.chainage_scale_max.max(m[1]);
+            }
+        }
+    }
+    let vals: Vec<f64> = prev_sum.iter().zip(&prev_n).filter(|(_, &n)| n > 0).map(|(s, &n)| s / n as f64).collect();
+    let mut sorted = vals;
+    sorted.sort_by(f64::total_cmp);
+    let (lo, hi) = if sorted.is_empty() {
+        (0.0, 1.0)
+    } else {
+        (sorted[sorted.len() / 100], sorted[sorted.len() * 99 / 100].max(sorted[sorted.len() / 100] + 1e-9))
+    };
+    let preview: Vec<u8> = prev_sum
+        .iter()
+        .zip(&prev_n)
+        .map(|(s, &n)| if n == 0 { 0 } else { ((s / n as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8 })
+        .collect();
+    Ok((
+        OrthoResult {
+            covered_fraction: covered as f64 / (p.width as f64 * p.height as f64),
+            preview_width: pw,
+            preview_height: ph,
+            preview,
+        },
+        ext,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tunnelrecon_geometry::{BlockFrame, Profile};
+
+    /// A finely sampled circular arch of radius `r_m` about the axis, from
+    /// 0.2 rad below the left springing to as far below the right one.
+    fn arch(r_m: f64) -> LiningPolyline {
+        let n = 4000;
+        LiningPolyline::new(
+            (0..=n)
+                .map(|k| {
+                    let a = std::f64::consts::FRAC_PI_2 + 1.77 * (1.0 - 2.0 * k as f64 / n as f64);
+                    [r_m * a.cos(), r_m * a.sin()]
+                })
+                .collect(),
+        )
+        .unwrap()
+    }
+
+    fn geometry() -> LoftedOrthoGeometry {
+        let frame = BlockFrame::new([351_020.0, 4_812_030.0, 480.0], [0.6, 0.8, 0.01], 100.0).unwrap();
+        // the radius grows 0.5 m over 10 m of chainage
+        let lining = Lofted::new(frame, vec![(100.0, arch(5.0)), (105.0, arch(5.2)), (110.0, arch(5.5))]).unwrap();
+        LoftedOrthoGeometry { resolution_m: 0.001, chainage_origin_m: 99.0, arc_origin_m: 9.0, lining: Arc::new(lining) }
+    }
+
+    #[test]
+    fn pixel_world_pixel_round_trips_on_the_lining() {
+        let g = geometry();
+        let mut n = 0;
+        for (q, col) in [0.0, 1234.5, 5999.25, 7777.0, 10999.0, 11999.5].iter().enumerate() {
+            for row in [10.0, 2000.3, 8999.0, 12345.6, 17000.0] {
+                let Some(w) = g.pixel_to_world(row + q as f64, *col) else { continue };
+                let (r2, c2) = g.world_to_pixel(w).unwrap();
+                // 1e-6 m is a milli-pixel at 1 mm/px
+                assert!((r2 - row - q as f64).abs() * g.resolution_m < 1e-6, "row {row}: {r2}");
+                assert!((c2 - col).abs() * g.resolution_m < 1e-6, "col {col}: {c2}");
+                // on the lining: the lofted surface's own closest point is the point itself
+                let l = g.lining.alignment().block_from_world(w);
+                let d = g.lining.section_at(l[1]).signed_distance_m([l[0], l[2]]);
+                assert!(d.abs() < 1e-6, "{d} m off the lining");
+                n += 1;
+            }
+        }
+        assert!(n >= 25, "{n} pixels on the lining");
+    }
+
+    #[test]
+    fn developed_arcs_are_true_lengths_from_the_crown_of_each_section() {
+        // the closed form: on a circle of radius r the developed arc u is the point at angle pi/2 + u / r
+        let g = geometry();
+        for c in [99.5, 100.0, 102.5, 105.0, 107.0, 110.0, 111.0] {
+            let r = if c <= 100.0 {
+                5.0
+            } else if c <= 105.0 {
+                5.0 + 0.2 * (c - 100.0) / 5.0
+            } else if c <= 110.0 {
+                5.2 + 0.3 * (c - 105.0) / 5.0
+            } else {
+                5.5
+            };
+            let sec = DevelopedSection::of(&g.lining, c).unwrap();
+            let (right, left) = sec.feet_m();
+            assert!((left - 1.77 * r).abs() < 1e-5 && (right + 1.77 * r).abs() < 1e-5, "c {c}: feet {right} {left}");
+            assert!((sec.length_m() - 3.54 * r).abs() < 1e-5);
+            for u in [-8.0, -3.1, 0.0, 0.7, 4.4, 8.0] {
+                let Some(p) = sec.point(u) else {
+                    assert!(u.abs() > 1.77 * r, "c {c}: no point at {u}");
+                    continue;
+                };
+                let a = std::f64::consts::FRAC_PI_2 + u / r;
+                // the polyline's sagitta between 4000 vertices is 1 um
+                assert!((p[0] - r * a.cos()).hypot(p[1] - r * a.sin()) < 1e-5, "c {c} u {u}: {p:?}");
+                assert!((sec.arc_of(p) - u).abs() < 1e-9);
+            }
+        }
+        // beyond the feet: no data
+        let (_, left) = DevelopedSection::of(&g.lining, 100.0).unwrap().feet_m();
+        let (row, col) = g.pixel_of(left + 0.01, 100.0);
+        assert!(g.pixel_to_world(row, col).is_none());
+    }
+
+    #[test]
+    fn a_hidden_point_is_no_data_and_star_shapes_need_no_cast() {
+        // a square lining with a deep niche in its left wall
+        let pts = vec![[-2.0, -1.0], [-2.0, 0.0], [-3.0, 0.0], [-3.0, 0.5], [-2.0, 0.5], [-2.0, 2.0], [2.0, 2.0], [2.0, -1.0]];
+        let curve = LiningPolyline::new(pts.clone()).unwrap();
+        let sec = DevelopedSection::new(curve).unwrap();
+        // the crown at (0, 2); 2 m to the right foot, 2 + 1.5 + 1 + 0.5 + 1 + 1 m to the left one
+        assert_eq!(sec.feet_m(), (-5.0, 7.0));
+        // from the right of the axis the niche's back wall near its floor hides behind its mouth
+        assert!(!star_shaped(&pts, [1.0, 0.8]));
+        assert!(star_shaped(&[[-2.0, -1.0], [-2.0, 2.0], [2.0, 2.0], [2.0, -1.0]], [1.0, 0.8]));
+        let o = [1.0, 0.8];
+        // the niche's ceiling hides behind the wall above its mouth; its back wall is in view
+        let hidden = [-2.5, 0.5];
+        let seen = [-3.0, 0.2];
+        let first = |p: P2| {
+            let d = [p[0] - o[0], p[1] - o[1]];
+            (sec.curve.cast(o, d).unwrap().range_m - d[0].hypot(d[1])).abs() < HIDDEN_M
+        };
+        assert!(!first(hidden) && first(seen));
+    }
+}
