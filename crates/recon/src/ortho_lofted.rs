@@ -275,6 +275,22 @@ impl<'a> SectionView<'a> {
     }
 }
 
+impl SectionView<'_> {
+    /// The developed arc every sensor pixel sees on the section (NaN where
+    /// its ray misses the lining): the rows a block cloud keeps at one
+    /// chainage.
+    pub fn developed_arcs(&self, sec: &DevelopedSection) -> Vec<f64> {
+        let cam = &self.sensor.camera;
+        let o = self.origin();
+        (0..cam.pixels)
+            .map(|i| {
+                let b = cam.beta(&self.sensor.pose, i as f64);
+                sec.curve.cast(o, [b.cos(), b.sin()]).map_or(f64::NAN, |h| h.arc_m - sec.crown_arc_m)
+            })
+            .collect()
+    }
+}
+
 impl ViewAt<'_, '_> {
     fn pixel(&self, curve: &LiningPolyline, p: P2) -> Option<f64> {
         let s = self.view.sensor;

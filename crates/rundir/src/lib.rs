@@ -60,9 +60,10 @@ pub use compare::{
 };
 pub use error::{RunDirError, Stage};
 pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties, SquareProperties, WidthProperties};
-pub use ortho::{OrthoRecord, OrthoSeam};
+use tunnelrecon_recon::ortho_lofted::{LoftedOrthoGeometry, OrthoSurface};
+pub use ortho::{OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt};
 pub use profile::ProfileRecord;
-pub use seams::{SeamInterval, SeamRecord, SeamsRecord};
+pub use seams::{SeamInterval, SeamRecord, SeamsAt, SeamsRecord};
 pub use sensor::{GaRecord, SensorRecord, SensorResidual};
 
 use serde::de::DeserializeOwned;
@@ -266,6 +267,33 @@ impl RunDir {
     /// The file cannot be written.
     pub fn save_ortho(&self, record: &OrthoRecord) -> Result<PathBuf, RunDirError> {
         save(&self.ortho_json(record.block), record)
+    }
+
+    /// The geometry of block `block`'s orthophoto, pixel <-> world: the
+    /// sidecar's profile swept along the axis, or (when the sidecar names a
+    /// lofted lining) the lining lofted through profile.json's curves of
+    /// the block.
+    ///
+    /// # Errors
+    /// A missing or malformed sidecar; a lofted ortho whose profile.json is
+    /// missing or has no usable curves for the block.
+    pub fn ortho_surface(&self, block: usize) -> Result<OrthoSurface, RunDirError> {
+        let rec = self.load_ortho(block)?;
+        if rec.lining.is_none() {
+            return Ok(OrthoSurface::Prismatic(rec.geometry));
+        }
+        let g = rec.geometry;
+        let lining = self.load_profile()?.lofted(block, g.frame).map_err(|problem| RunDirError::Inconsistent {
+            path: self.profile_json(),
+            key: "lining".into(),
+            problem: format!("block {block}'s orthophoto is developed on its lofted lining, which cannot be built: {problem}"),
+        })?;
+        Ok(OrthoSurface::Lofted(LoftedOrthoGeometry {
+            resolution_m: g.resolution_m,
+            chainage_origin_m: g.chainage_origin_m,
+            arc_origin_m: g.arc_origin_m,
+            lining: std::sync::Arc::new(lining),
+        }))
     }
 
     /// Read DIR/compare/block-KK.json.

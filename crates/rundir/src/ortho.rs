@@ -3,6 +3,7 @@
 use crate::schema_v1;
 use serde::{Deserialize, Serialize};
 use tunnelrecon_recon::ortho::OrthoGeometry;
+use tunnelrecon_recon::ortho_lofted::DevelopedExtent;
 
 /// DIR/ortho/block-KK.json: the orthophoto's size and its geometry, pixel
 /// <-> (arc, chainage) <-> world. The geometry's fields (`resolution_m`,
@@ -44,6 +45,46 @@ pub struct OrthoRecord {
     pub feather_m: f64,
     /// fraction of the pixels that an image covers
     pub covered_fraction: f64,
+    /// the developed surface when it is not the `profile` swept along the
+    /// axis: the measured lining lofted through profile.json's `lining[]`
+    /// curves of the block (absent for the ellipse model)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lining: Option<OrthoLining>,
+    /// with a lofted lining: the seams at each stitching knot along the
+    /// chainage (`seams` then holds the knot nearest the middle column)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub seams_along: Vec<OrthoSeamsAt>,
+}
+
+/// The developed surface of a lofted lining's orthophoto.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OrthoLining {
+    /// "lofted"
+    pub surface: String,
+    /// where the surface comes from, in words
+    pub source: String,
+    /// the origin of the developed arc, in words
+    pub arc_origin: String,
+    /// the along-arc and along-chainage scale, in words
+    pub scale: String,
+    /// the chainages of the block's first and last curve (m)
+    pub curve_chainages_m: [f64; 2],
+    /// curves in the block
+    pub curves: usize,
+    /// the columns' sections: curve lengths, the feet's developed arcs
+    #[serde(flatten)]
+    pub extent: DevelopedExtent,
+}
+
+/// The seams at one chainage knot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OrthoSeamsAt {
+    /// chainage (m)
+    pub chainage_m: f64,
+    /// its column, fractional
+    pub col: f64,
+    /// the seams there (arc = developed arc)
+    pub seams: Vec<OrthoSeam>,
 }
 
 /// A seam in the orthophoto.

@@ -22,6 +22,22 @@ pub struct SeamsRecord {
     pub seams: Vec<SeamRecord>,
     /// points in the block cloud
     pub points: u64,
+    /// with a lofted (measured) lining: the stitching at each knot along
+    /// the chainage, arcs developed from each section's crown (`intervals`
+    /// and `seams` then hold the knot nearest the block's middle)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub along_chainage: Vec<SeamsAt>,
+}
+
+/// The stitching at one chainage knot of a lofted lining.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeamsAt {
+    /// chainage (m)
+    pub chainage_m: f64,
+    /// arc intervals and their images, in increasing developed arc
+    pub intervals: Vec<SeamInterval>,
+    /// seams between consecutive intervals of different images
+    pub seams: Vec<SeamRecord>,
 }
 
 /// One image's arc interval.

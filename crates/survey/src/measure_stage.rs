@@ -386,7 +386,8 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
         }
         Target::Ortho(k) => {
             let run = RunDir::new(&req.run_dir);
-            let g = run.load_ortho(*k)?.geometry;
+            // the measured and design models' ortho is developed on the lofted lining
+            let g = run.ortho_surface(*k)?;
             let tif = run.ortho_tif(*k);
             let raster = tunnelrecon_raster::read_tiff(&tif).map_err(|source| SurveyError::Image {
                 path: tif.clone(),

@@ -9,10 +9,18 @@ use std::path::{Path, PathBuf};
 use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
 use tunnelrecon_raster::{read_tiff, write_png_gray8, BitDepth};
 use tunnelrecon_recon::intensity::Normaliser;
+use std::sync::Arc;
+use tunnelrecon_geometry::Lofted;
 use tunnelrecon_recon::ortho::{render, OrthoGeometry, OrthoParams};
-use tunnelrecon_recon::stitch::{assign, Assignment};
+use tunnelrecon_recon::ortho_lofted::{
+    assign_along, chainage_extent, render_lofted, DevelopedSection, SectionView, KNOT_STEP_M,
+};
+use tunnelrecon_recon::stitch::{assign, AlongAssignment, Assignment};
 use tunnelrecon_recon::{ImageMapping, Sensor};
-use tunnelrecon_rundir::{OrthoRecord, OrthoSeam, RunDir, SeamInterval, SeamRecord, SeamsRecord, SCHEMA_VERSION};
+use tunnelrecon_rundir::{
+    OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt, RunDir, SeamInterval, SeamRecord, SeamsAt, SeamsRecord,
+    SCHEMA_VERSION,
+};
 
 /// What `reconstruct` wrote.
 #[derive(Debug, Clone)]
@@ -72,6 +80,80 @@ fn stitched(
     Ok((asg, range))
 }
 
+/// The stitching of a block on its lofted (measured) lining: assignments
+/// at knots along the chainage of the images' scan lines within the block.
+struct AlongStitching {
+    along: AlongAssignment,
+    lining: Arc<Lofted>,
+}
+
+/// The lofted lining of `block` and its stitching, `None` for the ellipse
+/// model.
+fn stitched_along(
+    survey: &Survey,
+    out_dir: &Path,
+    block: usize,
+    images: &[&Image],
+    sensors: &[Sensor],
+    geoms: &[crate::rundir::BlockGeometry],
+) -> Result<Option<AlongStitching>, SurveyError> {
+    let Some(g) = geoms.iter().find(|g| g.block == block) else { return Ok(None) };
+    let Some(lining) = g.measured(&RunDir::new(out_dir).profile_json())? else { return Ok(None) };
+    let views = section_views(survey, images, sensors)?;
+    let bl = survey.profile.block_length_m;
+    let range = chainage_extent(&views, [block as f64 * bl, (block + 1) as f64 * bl])?;
+    let along = assign_along(&views, lining, range, g.lining_floor_y_m);
+    Ok(Some(AlongStitching { along, lining: lining.clone() }))
+}
+
+fn section_views<'a>(
+    survey: &Survey,
+    images: &[&Image],
+    sensors: &'a [Sensor],
+) -> Result<Vec<SectionView<'a>>, SurveyError> {
+    images
+        .iter()
+        .zip(sensors)
+        .map(|(im, s)| Ok(SectionView { sensor: s, lines: image_size(survey, im)?.width }))
+        .collect()
+}
+
+impl AlongStitching {
+    /// The rows image `m` keeps in the block cloud for scan lines `k0..k1`:
+    /// its own at the lines' middle chainage.
+    fn owned(&self, m: usize, sensor: &Sensor, lines: u32, k0: u32, k1: u32) -> Vec<bool> {
+        let c = sensor.chainage_of_line(0.5 * (k0 as f64 + k1 as f64 - 1.0));
+        let n = sensor.camera.pixels as usize;
+        let (Some(asg), Some(sec)) = (self.along.at(c), DevelopedSection::of(&self.lining, c)) else {
+            return vec![false; n];
+        };
+        SectionView { sensor, lines }.developed_arcs(&sec).iter().map(|&u| u.is_finite() && asg.owns(m, u)).collect()
+    }
+    /// The knot nearest chainage `c_m`.
+    fn nearest(&self, c_m: f64) -> Option<&(f64, Assignment)> {
+        self.along.knots.iter().min_by(|a, b| (a.0 - c_m).abs().total_cmp(&(b.0 - c_m).abs()))
+    }
+}
+
+fn seams_record(images: &[&Image], asg: &Assignment) -> (Vec<SeamInterval>, Vec<SeamRecord>) {
+    (
+        asg.intervals
+            .iter()
+            .map(|(lo, hi, m)| SeamInterval { arc_from_m: *lo, arc_to_m: *hi, image: images[*m].id.clone() })
+            .collect(),
+        asg.seams
+            .iter()
+            .map(|s| SeamRecord {
+                arc_m: s.arc_m,
+                below: images[s.below].id.clone(),
+                above: images[s.above].id.clone(),
+                footprint_below_m: s.footprint_below_m,
+                footprint_above_m: s.footprint_above_m,
+            })
+            .collect(),
+    )
+}
+
 /// Run `reconstruct`: every pixel of every image (or `--image`, `--block`)
 /// that sees the lining above its floor to a cloud, and the stitched block
 /// clouds (when all images of a block are done).
@@ -110,6 +192,7 @@ pub fn reconstruct(
         let whole_block =
             only_image.is_none() && images.len() == survey.images.iter().filter(|i| i.block == block).count();
         let (asg, lining) = stitched(out_dir, block, &maps)?;
+        let along = stitched_along(survey, out_dir, block, &images, &sensors, &geoms)?;
         let on_lining = |s: f64| lining.is_none_or(|(lo, hi)| s >= lo && s <= hi);
         let block_path = clouds.join(format!("block-{block:02}.{ext}"));
         let max_pixels = images.iter().map(|im| survey.cameras[&im.camera].pixels).max().unwrap_or(0);
@@ -130,7 +213,7 @@ pub fn reconstruct(
             let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
             let (mut bchunk, mut brows, mut bcols) = (PointChunk::default(), Vec::new(), Vec::new());
             let intensity = |i: u32, k: u32| norm.value(&raster, i, k);
-            let owned: Vec<bool> = (0..pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
+            let mut owned: Vec<bool> = (0..pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
             let lining_rows: Vec<bool> = (0..pixels).map(|i| on_lining(map.arc_m[i as usize])).collect();
             let total = lines as u64;
             let mut n = 0u64;
@@ -155,6 +238,9 @@ pub fn reconstruct(
                 // other's compression fills
                 match block_writer.as_mut() {
                     Some(bw) => {
+                        if let Some(a) = &along {
+                            owned = a.owned(m, &sensors[m], lines, k0, k1);
+                        }
                         map.fill(
                             k0,
                             k1,
@@ -183,29 +269,37 @@ pub fn reconstruct(
         }
         if let Some(bw) = block_writer {
             bw.finish()?;
+            let (mid_asg, convention, along_chainage) = match &along {
+                None => (
+                    asg.clone(),
+                    "arc length (m) along the block's representative ellipse, counter-clockwise from its bottom".to_string(),
+                    Vec::new(),
+                ),
+                Some(a) => {
+                    let bl = survey.profile.block_length_m;
+                    let mid = a.nearest((block as f64 + 0.5) * bl).map_or_else(|| asg.clone(), |k| k.1.clone());
+                    let knots = a
+                        .along
+                        .knots
+                        .iter()
+                        .map(|(c, k)| {
+                            let (intervals, seams) = seams_record(&images, k);
+                            SeamsAt { chainage_m: *c, intervals, seams }
+                        })
+                        .collect();
+                    (mid, format!("developed arc (m) along each section's own curve of the lofted lining, counter-clockwise from its crown (where the curve crosses the vertical through the axis); the stitching at knots every {KNOT_STEP_M} m in along_chainage, intervals and seams here are the knot nearest the block's middle"), knots)
+                }
+            };
+            let (intervals, seam_list) = seams_record(&images, &mid_asg);
             let seams = SeamsRecord {
                 schema_version: SCHEMA_VERSION,
                 block,
                 images: images.iter().map(|i| i.id.clone()).collect(),
-                arc_convention:
-                    "arc length (m) along the block's representative ellipse, counter-clockwise from its bottom".into(),
-                intervals: asg
-                    .intervals
-                    .iter()
-                    .map(|(lo, hi, m)| SeamInterval { arc_from_m: *lo, arc_to_m: *hi, image: images[*m].id.clone() })
-                    .collect(),
-                seams: asg
-                    .seams
-                    .iter()
-                    .map(|s| SeamRecord {
-                        arc_m: s.arc_m,
-                        below: images[s.below].id.clone(),
-                        above: images[s.above].id.clone(),
-                        footprint_below_m: s.footprint_below_m,
-                        footprint_above_m: s.footprint_above_m,
-                    })
-                    .collect(),
+                arc_convention: convention,
+                intervals,
+                seams: seam_list,
                 points: block_points,
+                along_chainage,
             };
             RunDir::new(out_dir).save_seams(&seams)?;
             summary.blocks.push((block, block_path, block_points, asg));
@@ -236,15 +330,32 @@ pub fn block_sample(
         .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
         .collect::<Result<_, _>>()?;
     let (asg, _) = stitched(out_dir, block, &maps)?;
+    let along = stitched_along(survey, out_dir, block, &images, &sensors, &geoms)?;
     let mut pts = Vec::new();
     let (mut chunk, mut rows, mut cols) = (PointChunk::default(), Vec::new(), Vec::new());
     for (m, (im, s)) in images.iter().zip(&sensors).enumerate() {
         let every = ((spacing_m / s.line_step_m.abs()).round() as u32).max(1);
         let map = &maps[m];
         let lines = image_size(survey, im)?.width;
-        let owned: Vec<bool> = (0..map.pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
-        map.fill(0, lines, every, &|i| owned[i as usize], false, &|_, _| 0, &mut chunk, &mut rows, &mut cols);
-        pts.extend((0..chunk.len()).map(|i| chunk.point(i)));
+        match &along {
+            None => {
+                let owned: Vec<bool> = (0..map.pixels).map(|i| asg.owns(m, map.arc_m[i as usize])).collect();
+                map.fill(0, lines, every, &|i| owned[i as usize], false, &|_, _| 0, &mut chunk, &mut rows, &mut cols);
+                pts.extend((0..chunk.len()).map(|i| chunk.point(i)));
+            }
+            Some(a) => {
+                // the bands of reconstruct, each with its own rows
+                let band = 256u32;
+                let mut k0 = 0;
+                while k0 < lines {
+                    let k1 = (k0 + band).min(lines);
+                    let owned = a.owned(m, s, lines, k0, k1);
+                    map.fill(k0, k1, every, &|i| owned[i as usize], false, &|_, _| 0, &mut chunk, &mut rows, &mut cols);
+                    pts.extend((0..chunk.len()).map(|i| chunk.point(i)));
+                    k0 = k1;
+                }
+            }
+        }
     }
     Ok(pts)
 }
@@ -279,13 +390,6 @@ pub fn ortho(
     let res = survey.output.ortho_resolution_m;
     let mut out = Vec::new();
     let geoms = crate::rundir::load_blocks(out_dir)?;
-    if geoms.iter().any(|g| g.lining.is_some()) {
-        return Err(SurveyError::Value {
-            path: survey.path.clone(),
-            key: "profile.model".into(),
-            message: "\"measured\": the developed orthophoto of a measured lining is not built yet (its arc coordinates change along the chainage); the clouds and the comparison are; run the ortho with model = \"ellipse\"".into(),
-        });
-    }
     for (block, images) in block_images(survey, None, only_block)? {
         let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
         let maps: Vec<ImageMapping> = sensors
@@ -293,7 +397,6 @@ pub fn ortho(
             .zip(&images)
             .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
             .collect::<Result<_, _>>()?;
-        let (asg, _) = stitched(out_dir, block, &maps)?;
         let mut bits = 8;
         let mut lines = Vec::with_capacity(images.len());
         for im in &images {
@@ -304,6 +407,12 @@ pub fn ortho(
         let bl = survey.profile.block_length_m;
         let sref: Vec<&Sensor> = sensors.iter().collect();
         let bit_depth = if bits == 16 { BitDepth::U16 } else { BitDepth::U8 };
+        if let Some(a) = stitched_along(survey, out_dir, block, &images, &sensors, &geoms)? {
+            let o = ortho_lofted(survey, out_dir, block, &images, &sensors, &a, bits, bit_depth, progress)?;
+            out.push(o);
+            continue;
+        }
+        let (asg, _) = stitched(out_dir, block, &maps)?;
         let params =
             OrthoParams::covering(&sref, &maps, &lines, [block as f64 * bl, (block + 1) as f64 * bl], res, bit_depth)?;
         let (c0, a0, width, height) = (params.chainage_origin_m, params.arc_origin_m, params.width, params.height);
@@ -346,9 +455,95 @@ pub fn ortho(
                 .collect(),
             feather_m: params.feather_m,
             covered_fraction: r.covered_fraction,
+            lining: None,
+            seams_along: Vec::new(),
         };
         RunDir::new(out_dir).save_ortho(&side)?;
         out.push(OrthoOutput { block, path: tif, geometry: geom, width, height });
     }
     Ok(out)
+}
+
+/// The `ortho` of a block on its lofted (measured) lining.
+#[allow(clippy::too_many_arguments)]
+fn ortho_lofted(
+    survey: &Survey,
+    out_dir: &Path,
+    block: usize,
+    images: &[&Image],
+    sensors: &[Sensor],
+    a: &AlongStitching,
+    bits: u8,
+    bit_depth: BitDepth,
+    progress: &(dyn Fn(usize, u32, u32) + Sync),
+) -> Result<OrthoOutput, SurveyError> {
+    let dir = out_dir.join("ortho");
+    let res = survey.output.ortho_resolution_m;
+    let bl = survey.profile.block_length_m;
+    let views = section_views(survey, images, sensors)?;
+    let limits = [block as f64 * bl, (block + 1) as f64 * bl];
+    let params = OrthoParams::covering_lofted(&views, &a.along, limits, res, bit_depth)?;
+    let (c0, a0, width, height) = (params.chainage_origin_m, params.arc_origin_m, params.width, params.height);
+    let tif = dir.join(format!("block-{block:02}.tif"));
+    let files: Vec<PathBuf> = images.iter().map(|i| i.file.clone()).collect();
+    let load = |m: usize| read_tiff(&files[m]).map_err(tunnelrecon_recon::ReconError::from);
+    let (r, extent) =
+        render_lofted(&tif, &views, &a.lining, &a.along, &params, &load, &|done, total| progress(block, done, total))?;
+    let png = dir.join(format!("block-{block:02}-preview.png"));
+    write_png_gray8(&png, r.preview_width, r.preview_height, &r.preview)?;
+    let geom = OrthoGeometry {
+        resolution_m: res,
+        chainage_origin_m: c0,
+        arc_origin_m: a0,
+        profile: sensors[0].profile.clone(),
+        frame: sensors[0].frame,
+    };
+    let ortho_seams = |asg: &Assignment| -> Vec<OrthoSeam> {
+        asg.seams
+            .iter()
+            .map(|s| OrthoSeam {
+                arc_m: s.arc_m,
+                row: (a0 - s.arc_m) / res - 0.5,
+                below: images[s.below].id.clone(),
+                above: images[s.above].id.clone(),
+            })
+            .collect()
+    };
+    let mid = c0 + 0.5 * width as f64 * res;
+    let chainages = a.lining.chainages_m();
+    let side = OrthoRecord {
+        schema_version: SCHEMA_VERSION,
+        block,
+        file: format!("block-{block:02}.tif"),
+        preview: format!("block-{block:02}-preview.png"),
+        width_px: width,
+        height_px: height,
+        bit_depth: u32::from(bits),
+        geometry: geom.clone(),
+        arc_direction: -1,
+        pixel_to_arc_chainage: "at pixel centres: u = arc_origin_m - (row + 0.5) * resolution_m, c = chainage_origin_m + (col + 0.5) * resolution_m".into(),
+        arc_convention: "developed arc u (m): arc length along the section's own curve at chainage c (the lofted lining of profile.json's lining[] curves of the block, interpolated between them), counter-clockwise from its crown, where the curve crosses the vertical through the block axis (x = 0, the first hit straight up from the axis); u > 0 is the left wall, row 0 is on the left wall, rows run over the crown to the right wall; rows beyond a section's foot are no data (0)".into(),
+        arc_chainage_to_world: "(x, y) = the point at arc crown_arc(c) + u of the section curve at chainage c (block-frame section coordinates; `profile` is only the block's middle section, not the developed surface); world = frame.origin_world + frame.right * x + frame.up * y + frame.axis * (c - frame.chainage_at_origin_m)".into(),
+        images: images.iter().map(|i| i.id.clone()).collect(),
+        seams: a.nearest(mid).map(|k| ortho_seams(&k.1)).unwrap_or_default(),
+        feather_m: params.feather_m,
+        covered_fraction: r.covered_fraction,
+        lining: Some(OrthoLining {
+            surface: "lofted".into(),
+            source: "profile.json lining[] of the block: its curves at their chainages, block-frame section coordinates, the surface between them interpolated at equal arc fractions".into(),
+            arc_origin: "the crown of each column's section: where its curve crosses the vertical through the block axis".into(),
+            scale: "along a column the rows are true arc lengths on that section; along a row (fixed u) the distance on the lining is the chainage step times chainage_scale_max at most; the feet move in u where the curve length changes (left_foot_arc_m, right_foot_arc_m)".into(),
+            curve_chainages_m: [chainages.first().copied().unwrap_or(f64::NAN), chainages.last().copied().unwrap_or(f64::NAN)],
+            curves: chainages.len(),
+            extent,
+        }),
+        seams_along: a
+            .along
+            .knots
+            .iter()
+            .map(|(c, k)| OrthoSeamsAt { chainage_m: *c, col: (c - c0) / res - 0.5, seams: ortho_seams(k) })
+            .collect(),
+    };
+    RunDir::new(out_dir).save_ortho(&side)?;
+    Ok(OrthoOutput { block, path: tif, geometry: geom, width, height })
 }

@@ -325,21 +325,14 @@ pub fn run(
             Ok(o)
         })?;
     }
-    // the measured lining has no developed orthophoto yet (recon_stage::ortho says why)
-    let ortho_off = survey.lining != crate::LiningModel::Ellipse;
-    if !ortho_off {
-        step("ortho", img_in, &mut || {
-            let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
-                progress(RunProgress {
-                    stage: "ortho",
-                    item: &format!("block {b}"),
-                    done: done as u64,
-                    total: total as u64,
-                })
-            })?;
-            Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
+    // every lining model has its developed orthophoto (the measured and design
+    // models' on the lofted lining, recon::ortho_lofted)
+    step("ortho", img_in, &mut || {
+        let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
+            progress(RunProgress { stage: "ortho", item: &format!("block {b}"), done: done as u64, total: total as u64 })
         })?;
-    }
+        Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
+    })?;
     // the comparison samples the reconstruction from the sensors and the
     // profile (see compare_stage), against the MLS cloud
     let mut cmp_in: Vec<PathBuf> =
@@ -363,9 +356,6 @@ pub fn run(
     if clouds_off {
         // [output] format = "none": nothing to reconstruct
         reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });
-    }
-    if ortho_off {
-        reports.insert(3, StageReport { stage: "ortho", skipped: true, seconds: 0.0 });
     }
     Ok(reports)
 }

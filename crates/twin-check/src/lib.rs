@@ -298,15 +298,39 @@ pub fn calibration_accuracy(run_dir: &Path, truth: &Path) -> Result<Vec<ImageAcc
 /// Missing or malformed files, no square in the truth, a square outside
 /// the orthophoto.
 pub fn ortho_square(run_dir: &Path, truth: &Path, block: usize) -> Result<(f64, f64), TwinCheckError> {
+    let s = ortho_square_sides(run_dir, truth, block)?;
+    Ok((s.developed_m[0], s.developed_m[1]))
+}
+
+/// The 20 cm square found in an orthophoto's pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OrthoSquare {
+    /// sides along the chainage and along the arc in ortho pixels times the
+    /// resolution (m)
+    pub developed_m: [f64; 2],
+    /// the same sides in 3D: the distance between the world points of
+    /// their two edges through the ortho's geometry (m)
+    pub world_m: [f64; 2],
+}
+
+/// [`ortho_square`] with the sides also in 3D (the edges' pixels through
+/// the ortho's geometry: the prismatic profile, or the lofted lining of the
+/// measured and design models).
+///
+/// # Errors
+/// As [`ortho_square`]; edges that have no world point (beyond a section's feet).
+pub fn ortho_square_sides(run_dir: &Path, truth: &Path, block: usize) -> Result<OrthoSquare, TwinCheckError> {
     let t = load_truth(truth)?;
     let run = RunDir::new(run_dir);
-    let g = run.load_ortho(block)?.geometry;
+    let g = run.ortho_surface(block)?;
     let img = tunnelrecon_raster::read_tiff(&run.ortho_tif(block))?;
     let corners =
         t.squares.first().ok_or_else(|| TwinCheckError::NoSquare { path: truth.to_path_buf() })?.corners_world;
-    let px: Vec<(f64, f64)> = corners.iter().map(|w| g.world_to_pixel(*w)).collect();
+    let outside = || TwinCheckError::SquareOutside { path: run.ortho_json(block) };
+    let px: Vec<(f64, f64)> = corners.iter().map(|w| g.world_to_pixel(*w).ok_or_else(outside)).collect::<Result<_, _>>()?;
     let (rc, cc) = (px.iter().map(|p| p.0).sum::<f64>() / 4.0, px.iter().map(|p| p.1).sum::<f64>() / 4.0);
-    let run_length = |vals: Vec<f64>| -> f64 {
+    // the dark run through the middle: its two sub-pixel edges, as offsets from the middle (px)
+    let edges = |vals: Vec<f64>| -> (f64, f64) {
         let mid = vals.len() / 2;
         let dark = vals[mid];
         let white = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -320,18 +344,93 @@ pub fn ortho_square(run_dir: &Path, truth: &Path, block: usize) -> Result<(f64, 
         }
         let fa = (thr - vals[a]) / (vals[a - 1] - vals[a]);
         let fb = (thr - vals[b]) / (vals[b + 1] - vals[b]);
-        (b - a) as f64 + fa + fb
+        (a as f64 - fa - mid as f64, b as f64 + fb - mid as f64)
     };
-    let res = g.resolution_m;
+    let res = g.resolution_m();
     let half = (0.14 / res) as i64;
     let (r0, c0) = (rc.round() as i64, cc.round() as i64);
     let inside = |r: i64, c: i64| r >= 0 && c >= 0 && (r as u32) < img.height && (c as u32) < img.width;
     if half < 1 || !inside(r0 - half, c0 - half) || !inside(r0 + half, c0 + half) {
-        return Err(TwinCheckError::SquareOutside { path: run.ortho_json(block) });
+        return Err(outside());
     }
     let along_c: Vec<f64> = (-half..=half).map(|d| img.get(r0 as u32, (c0 + d) as u32) as f64).collect();
     let along_s: Vec<f64> = (-half..=half).map(|d| img.get((r0 + d) as u32, c0 as u32) as f64).collect();
-    Ok((run_length(along_c) * res, run_length(along_s) * res))
+    let (ca, cb) = edges(along_c);
+    let (sa, sb) = edges(along_s);
+    let (r, c) = (r0 as f64, c0 as f64);
+    let dist = |p: (f64, f64), q: (f64, f64)| -> Result<f64, TwinCheckError> {
+        let (a, b) = (g.pixel_to_world(p.0, p.1).ok_or_else(outside)?, g.pixel_to_world(q.0, q.1).ok_or_else(outside)?);
+        Ok(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt())
+    };
+    Ok(OrthoSquare {
+        developed_m: [(cb - ca) * res, (sb - sa) * res],
+        world_m: [dist((r, c + ca), (r, c + cb))?, dist((r + sa, c), (r + sb, c))?],
+    })
+}
+
+/// How far apart the two images of a seam put the same ortho pixel.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeamOffset {
+    /// the image below the seam
+    pub below: String,
+    /// the image above it
+    pub above: String,
+    /// chainage of the sample (m)
+    pub chainage_m: f64,
+    /// the distance between the true world points of the two images' pixels
+    /// that the ortho samples at the seam (m)
+    pub offset_m: f64,
+}
+
+/// The misregistration across the seams of a block's lofted orthophoto:
+/// at every stitching knot, the seam's ortho pixel is inverse-mapped to a
+/// pixel of each of its two images, as the ortho does; each pixel's true
+/// world point (the twin's camera cast onto the true lining) is compared.
+/// Empty for an ellipse ortho (its seams have no knots).
+///
+/// # Errors
+/// Missing or malformed files.
+pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<SeamOffset>, TwinCheckError> {
+    use tunnelrecon_recon::ortho_lofted::{DevelopedSection, OrthoSurface, SectionView};
+    let t = load_truth(truth)?;
+    let run = RunDir::new(run_dir);
+    let rec = run.load_ortho(block)?;
+    let OrthoSurface::Lofted(g) = run.ortho_surface(block)? else { return Ok(Vec::new()) };
+    let table = t.tunnel.arc_table();
+    let true_world = |id: &str, i: f64, k: f64| -> Option<[f64; 3]> {
+        let ts = t.sensors.get(id)?;
+        let pose = tunnelrecon_sim::TruePose { x_s_m: ts.x_s_m, y_s_m: ts.y_s_m, theta_rad: ts.theta_deg.to_radians() };
+        let c = ts.chainage_start_m + ts.line_step_m * k;
+        let b = ts.intrinsics.beta(&pose, i);
+        let h = t.tunnel.cast(&table, c, [ts.x_s_m, ts.y_s_m], [b.cos(), b.sin()])?;
+        Some(t.tunnel.to_world(h.point[0], c, h.point[1]))
+    };
+    let mut out = Vec::new();
+    for knot in &rec.seams_along {
+        let c = knot.chainage_m;
+        let Some(sec) = DevelopedSection::of(&g.lining, c) else { continue };
+        for seam in &knot.seams {
+            let Some(p) = sec.point(seam.arc_m) else { continue };
+            let mut worlds = Vec::new();
+            for id in [&seam.below, &seam.above] {
+                let Ok(r) = run.load_sensor(id) else { break };
+                let s = sensor_of(&r);
+                let view = SectionView { sensor: &s, lines: t.sensors.get(id).map_or(0, |x| x.lines) };
+                let Some(i) = view.pixel_of_section(&sec, p) else { break };
+                let Some(w) = true_world(id, i, s.line_of_chainage(c)) else { break };
+                worlds.push(w);
+            }
+            if let [a, b] = worlds[..] {
+                out.push(SeamOffset {
+                    below: seam.below.clone(),
+                    above: seam.above.clone(),
+                    chainage_m: c,
+                    offset_m: ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt(),
+                });
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// The true pixels of one image's features, for `measure`.

@@ -8,7 +8,8 @@ use tunnelrecon_survey::measure_stage::{self, Request, Target};
 use tunnelrecon_survey::records::{read_json, MeasureRecord, RunDir};
 use tunnelrecon_survey::{report_stage, run_stage, LiningModel, Survey, DEFAULT_SECTION_SPACING_M};
 use tunnelrecon_twin_check::{
-    calibration_accuracy, lining_accuracy, load_truth, measure_accuracy, ortho_square, profile_accuracy, truth_pixels,
+    calibration_accuracy, lining_accuracy, load_truth, measure_accuracy, ortho_square_sides, profile_accuracy, seam_offsets,
+    truth_pixels,
 };
 
 /// Simulate the small preset, run every stage, measure its cracks, print the accuracy against the truth
@@ -125,7 +126,8 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let report = report_stage::write(&survey, &run_dir)?;
     let acc = profile_accuracy(&run_dir, &truth)?;
     let cal = calibration_accuracy(&run_dir, &truth)?;
-    let square = if measured_model { None } else { Some(ortho_square(&run_dir, &truth, 0)?) };
+    let square = ortho_square_sides(&run_dir, &truth, 0)?;
+    let seams_mm: Vec<f64> = seam_offsets(&run_dir, &truth, 0)?.iter().map(|s| s.offset_m * 1e3).collect();
     let mm = |m: f64| format!("{:.2} mm", m * 1e3);
     println!(
         "tunnelrecon demo: the small preset, seed {}, {} lining, {} model ({:.1} s simulating, {:.1} s running every stage)",
@@ -193,18 +195,37 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         seams.intervals.len().saturating_sub(1),
         format!("{:.1} M points", seams.points as f64 / 1e6),
     );
-    if let Some(square) = square {
-        let o = run.load_ortho(0)?;
+    let o = run.load_ortho(0)?;
+    row(
+        "ortho",
+        &format!(
+            "block 0 at {} mm/px ({:.1} s){}",
+            o.geometry.resolution_m * 1e3,
+            secs("ortho"),
+            if o.lining.is_some() { ", lofted lining" } else { "" }
+        ),
+        format!("{} x {} px", o.width_px, o.height_px),
+        "",
+    );
+    row("ortho", "20 cm square: side along the tunnel", mm(square.developed_m[0]), "200 +/- 2 mm");
+    row("ortho", "20 cm square: side along the lining", mm(square.developed_m[1]), "200 +/- 2 mm");
+    if measured_model {
         row(
             "ortho",
-            &format!("block 0 at {} mm/px ({:.1} s)", o.geometry.resolution_m * 1e3, secs("ortho")),
-            format!("{} x {} px", o.width_px, o.height_px),
-            "",
+            "20 cm square: the same sides in 3D",
+            format!("{:.2}/{:.2} mm", square.world_m[0] * 1e3, square.world_m[1] * 1e3),
+            "200 +/- 2 mm",
         );
-        row("ortho", "20 cm square: side along the tunnel", mm(square.0), "200 +/- 2 mm");
-        row("ortho", "20 cm square: side along the lining", mm(square.1), "200 +/- 2 mm");
-    } else {
-        row("ortho", "not built for the measured model yet", "-", "");
+        let mut sorted = seams_mm.clone();
+        sorted.sort_by(f64::total_cmp);
+        let at = |q: f64| sorted.get(((sorted.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
+        let (med, p95) = (at(0.5), at(0.95));
+        row(
+            "ortho",
+            &format!("{} seam samples: offset of the two images, median/p95", seams_mm.len()),
+            format!("{med:.1}/{p95:.1} mm"),
+            "true points",
+        );
     }
     let c = run.load_compare(0)?;
     for (s, name) in [(&c.c2c.summary, "C2C"), (&c.m3c2.summary, "M3C2")] {
