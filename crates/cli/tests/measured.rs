@@ -12,7 +12,7 @@ use common::run;
 use std::path::Path;
 use tunnelrecon_geometry::stats::percentile;
 use tunnelrecon_survey::records::RunDir;
-use tunnelrecon_twin_check::{calibration_accuracy, lining_accuracy};
+use tunnelrecon_twin_check::{calibration_accuracy, lining_accuracy, load_truth, ortho_square_sides, seam_offsets};
 
 fn pooled(run_dir: &Path, truth: &Path) -> (f64, f64) {
     let errs: Vec<f64> =
@@ -53,9 +53,8 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
     let (m_med, m_p95) = pooled(&out, &truth);
     println!("measured model, check pixels vs truth: median {:.2} mm, p95 {:.2} mm", m_med * 1e3, m_p95 * 1e3);
     assert!(m_med < 0.005 && m_p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", m_med * 1e3, m_p95 * 1e3);
-    // clouds and the comparison are built; the developed ortho is not (yet) for this model
     assert!(out.join("clouds/block-00.laz").is_file() && out.join("compare/block-00.json").is_file());
-    assert!(!out.join("ortho").join("block-00.tif").exists());
+    developed_ortho_on_the_lofted_lining(&out, &truth, &d);
 
     // the paper's ellipse model on the same survey
     let out_e = d.join("run-ellipse");
@@ -91,4 +90,105 @@ fn a_profile_scanner_cloud_carries_them_as_well() {
     println!("scanner: check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
     assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The developed orthophoto of the measured lining against the truth: the
+/// 20 cm square found in its pixels, measured in 3D; `measure` on it at the
+/// square's true corners; the seams' misregistration at the true points;
+/// the TIFF through the crate's reader and tifffile.
+fn developed_ortho_on_the_lofted_lining(out: &Path, truth: &Path, tmp: &Path) {
+    let run = RunDir::new(out);
+    let rec = run.load_ortho(0).unwrap();
+    let lining = rec.lining.as_ref().expect("a lofted ortho names its lining");
+    assert_eq!(lining.surface, "lofted");
+    println!(
+        "ortho block 0: {} x {} px, covered {:.2}, curves {:.3}..{:.3} m long, left foot u {:.3}..{:.3} m, chainage scale <= {:.6}",
+        rec.width_px,
+        rec.height_px,
+        rec.covered_fraction,
+        lining.extent.curve_length_min_m,
+        lining.extent.curve_length_max_m,
+        lining.extent.left_foot_arc_m[0],
+        lining.extent.left_foot_arc_m[1],
+        lining.extent.chainage_scale_max
+    );
+    // the square from the ortho's pixels (its dark run's sub-pixel edges), in 3D through the lofted lining
+    let sq = ortho_square_sides(out, truth, 0).unwrap();
+    println!(
+        "ortho square: developed {:.2} / {:.2} mm, 3D {:.2} / {:.2} mm (along the tunnel / the lining)",
+        sq.developed_m[0] * 1e3,
+        sq.developed_m[1] * 1e3,
+        sq.world_m[0] * 1e3,
+        sq.world_m[1] * 1e3
+    );
+    for v in sq.world_m.iter().chain(&sq.developed_m) {
+        assert!((v - 0.2).abs() < 0.002, "{sq:?}");
+    }
+    // measure on the ortho at the square's true corners (their ortho pixels through the lofted geometry)
+    let g = run.ortho_surface(0).unwrap();
+    let t = load_truth(truth).unwrap();
+    let mut csv = String::from("id,image_row,image_col,polyline\n");
+    for (j, w) in t.squares[0].corners_world.iter().enumerate() {
+        let (r, c) = g.world_to_pixel(*w).unwrap();
+        csv.push_str(&format!("c{j},{r},{c},sq\n"));
+    }
+    let px = tmp.join("square.csv");
+    std::fs::write(&px, csv).unwrap();
+    let meas = tmp.join("meas-ortho");
+    let args = ["-q", "measure", "--run", out.to_str().unwrap(), "--ortho", "0", "--pixels", px.to_str().unwrap()];
+    let (code, _, err) = run_cli(&args, &["--square", "sq", "--out", meas.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let sqs = std::fs::read_to_string(meas.join("squares.csv")).unwrap();
+    let f: Vec<f64> = sqs.lines().nth(1).unwrap().split(',').skip(1).map(|v| v.parse().unwrap()).collect();
+    println!("measure on the ortho at the true corners: sides {:?} mm", &f[..4]);
+    for v in &f[..4] {
+        assert!((v - 200.0).abs() < 2.0, "{sqs}");
+    }
+    // the seams follow the footprints along the track, and the two images agree at the true points
+    let seams = run.load_seams(0).unwrap();
+    assert!(seams.along_chainage.len() >= 20, "{} knots", seams.along_chainage.len());
+    let arcs: Vec<f64> = seams.along_chainage.iter().filter_map(|k| k.seams.first().map(|s| s.arc_m)).collect();
+    let spread = arcs.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - arcs.iter().cloned().fold(f64::INFINITY, f64::min);
+    println!("first seam: developed arc moves {:.1} mm over {} knots", spread * 1e3, arcs.len());
+    let offs = seam_offsets(out, truth, 0).unwrap();
+    assert!(offs.len() >= 20, "{} seam samples", offs.len());
+    let o: Vec<f64> = offs.iter().map(|s| s.offset_m).collect();
+    let e: Vec<f64> = offs.iter().flat_map(|s| s.errors_m).collect();
+    let (o_med, o_p95) = (percentile(&o, 50.0).unwrap(), percentile(&o, 95.0).unwrap());
+    let (e_med, e_p95) = (percentile(&e, 50.0).unwrap(), percentile(&e, 95.0).unwrap());
+    println!(
+        "seams: {} samples, offset of the two images median {:.1} mm, p95 {:.1} mm; each image's error there median {:.1} mm, p95 {:.1} mm",
+        offs.len(),
+        o_med * 1e3,
+        o_p95 * 1e3,
+        e_med * 1e3,
+        e_p95 * 1e3
+    );
+    // each image at the seams within the check-pixel p95 bound (12 mm) ...
+    assert!(e_p95 < 0.012, "seam errors median {:.1} mm, p95 {:.1} mm", e_med * 1e3, e_p95 * 1e3);
+    // ... so two of them at most twice that apart
+    assert!(o_p95 < 0.024, "seam offset p95 {:.1} mm", o_p95 * 1e3);
+    // the TIFF: the crate's reader, and tifffile where python has it
+    let img = tunnelrecon_raster::read_tiff(&run.ortho_tif(0)).unwrap();
+    assert_eq!((img.width, img.height, u32::from(img.bits)), (rec.width_px, rec.height_px, rec.bit_depth));
+    let covered = img.data.iter().filter(|&&v| v > 0).count() as f64 / img.data.len() as f64;
+    assert!((covered - rec.covered_fraction).abs() < 1e-9, "{covered} vs {}", rec.covered_fraction);
+    let py = std::process::Command::new("python3")
+        .args(["-c", "import sys, tifffile; a = tifffile.imread(sys.argv[1]); print(a.shape[0], a.shape[1], a.dtype.itemsize * 8, int((a > 0).sum()))"])
+        .arg(run.ortho_tif(0))
+        .output();
+    match py {
+        Ok(o) if o.status.success() => {
+            let v: Vec<u64> = String::from_utf8_lossy(&o.stdout).split_whitespace().map(|x| x.parse().unwrap()).collect();
+            let nonzero = img.data.iter().filter(|&&x| x > 0).count() as u64;
+            assert_eq!(v, [rec.height_px as u64, rec.width_px as u64, rec.bit_depth as u64, nonzero]);
+            println!("tifffile reads the ortho: {v:?}");
+        }
+        _ => println!("tifffile not available: the crate's reader only"),
+    }
+}
+
+fn run_cli(a: &[&str], b: &[&str]) -> (i32, String, String) {
+    let all: Vec<&str> = a.iter().chain(b).copied().collect();
+    run(&all)
 }

@@ -703,6 +703,38 @@ mod tests {
     }
 
     #[test]
+    fn the_inverse_mapping_finds_the_pixel_that_the_3d_cast_sent_there() {
+        // the oracle: the general per-pixel 3-D cast of the pixel mapping
+        use crate::mapping::cast_pixel;
+        use tunnelrecon_camera::Direction;
+        let g = geometry();
+        for d in [Direction::Ccw, Direction::Cw] {
+            let mut s = crate::mapping::tests::sensor(-1.5, 1.0, 159.0, d);
+            s.profile = tunnelrecon_geometry::ProfileModel::Measured(arch(5.0));
+            s.frame = *g.lining.alignment();
+            s.chainage_start_m = 101.0;
+            let view = SectionView { sensor: &s, lines: 4000 };
+            let mut n = 0;
+            for i in [0.0, 17.5, 300.0, 511.25, 767.0] {
+                for k in [0.0, 1234.0, 2500.5, 3999.0] {
+                    let hit = cast_pixel(&s.camera, &s.poses(), g.lining.as_ref(), i, k).unwrap();
+                    let (row, col) = g.world_to_pixel(hit.point_world).unwrap();
+                    let (u, c) = g.arc_chainage(row, col);
+                    assert!((c - s.chainage_of_line(k)).abs() < 1e-9, "sections are normal to the axis");
+                    let sec = DevelopedSection::of(&g.lining, c).unwrap();
+                    let i2 = view.pixel_of_section(&sec, sec.point(u).unwrap()).unwrap();
+                    assert!((i2 - i).abs() < 1e-6, "{d:?} ({i}, {k}): pixel {i2}");
+                    let w = g.pixel_to_world(row, col).unwrap();
+                    let e = (0..3).map(|q| (w[q] - hit.point_world[q]).powi(2)).sum::<f64>().sqrt();
+                    assert!(e < 1e-6, "{e} m");
+                    n += 1;
+                }
+            }
+            assert_eq!(n, 20);
+        }
+    }
+
+    #[test]
     fn a_hidden_point_is_no_data_and_star_shapes_need_no_cast() {
         // a square lining with a deep niche in its left wall
         let pts = vec![[-2.0, -1.0], [-2.0, 0.0], [-3.0, 0.0], [-3.0, 0.5], [-2.0, 0.5], [-2.0, 2.0], [2.0, 2.0], [2.0, -1.0]];

@@ -380,6 +380,9 @@ pub struct SeamOffset {
     /// the distance between the true world points of the two images' pixels
     /// that the ortho samples at the seam (m)
     pub offset_m: f64,
+    /// each image's own error there: the ortho pixel's world point from the
+    /// true world point of that image's pixel (below, above; m)
+    pub errors_m: [f64; 2],
 }
 
 /// The misregistration across the seams of a block's lofted orthophoto:
@@ -420,12 +423,15 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
                 let Some(w) = true_world(id, i, s.line_of_chainage(c)) else { break };
                 worlds.push(w);
             }
+            let d = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
             if let [a, b] = worlds[..] {
+                let here = g.lining.alignment().world_from_block([p[0], c, p[1]]);
                 out.push(SeamOffset {
                     below: seam.below.clone(),
                     above: seam.above.clone(),
                     chainage_m: c,
-                    offset_m: ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt(),
+                    offset_m: d(a, b),
+                    errors_m: [d(here, a), d(here, b)],
                 });
             }
         }
