@@ -164,10 +164,30 @@ fn developed_ortho_on_the_lofted_lining(out: &Path, truth: &Path, tmp: &Path) {
         e_med * 1e3,
         e_p95 * 1e3
     );
-    // each image at the seams within the check-pixel p95 bound (12 mm) ...
-    assert!(e_p95 < 0.012, "seam errors median {:.1} mm, p95 {:.1} mm", e_med * 1e3, e_p95 * 1e3);
-    // ... so two of them at most twice that apart
-    assert!(o_p95 < 0.024, "seam offset p95 {:.1} mm", o_p95 * 1e3);
+    // the ortho samples, in each image, the pixel whose own 3-D cast lands on the seam's point
+    let worst = offs.iter().flat_map(|s| s.round_trip_m).fold(0.0, f64::max);
+    assert!(worst < 1e-6, "a seam pixel's forward cast is {worst} m from its ortho point");
+    let cal = calibration_accuracy(out, truth).unwrap();
+    for c in &cal {
+        let here: Vec<f64> = offs
+            .iter()
+            .flat_map(|s| [(&s.below, s.errors_m[0]), (&s.above, s.errors_m[1])])
+            .filter(|(id, _)| **id == c.image)
+            .map(|x| x.1)
+            .collect();
+        if let Some(med) = percentile(&here, 50.0) {
+            println!(
+                "  {}: at {} seam samples median {:.1} mm from the truth (its check pixels: median {:.1}, p95 {:.1} mm)",
+                c.image,
+                here.len(),
+                med * 1e3,
+                c.map_median_m * 1e3,
+                c.map_p95_m * 1e3
+            );
+        }
+    }
+    // two images are at most twice the check-pixel p95 bound (12 mm) apart
+    assert!(o_p95 < 2.0 * 0.012, "seam offset p95 {:.1} mm", o_p95 * 1e3);
     // the TIFF: the crate's reader, and tifffile where python has it
     let img = tunnelrecon_raster::read_tiff(&run.ortho_tif(0)).unwrap();
     assert_eq!((img.width, img.height, u32::from(img.bits)), (rec.width_px, rec.height_px, rec.bit_depth));

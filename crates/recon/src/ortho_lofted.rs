@@ -50,7 +50,6 @@ use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
 use tunnelrecon_camera::model::pixel_of_point;
-use tunnelrecon_geometry::lining::{LiningSurface, SurfacePoint};
 use tunnelrecon_geometry::{LiningPolyline, Lofted, Profile, P2, P3};
 use tunnelrecon_raster::{Raster, TiledTiffWriter};
 
@@ -147,12 +146,16 @@ impl LoftedOrthoGeometry {
         let u = DevelopedSection::of(&self.lining, l[1])?.arc_of([l[0], l[2]]);
         Some(self.pixel_of(u, l[1]))
     }
-    /// The lining's scale at a pixel, `[along the arc, along the chainage]`
-    /// ([`LiningSurface::metric_at`]).
+    /// The lining's scale at a pixel, `[along the arc, along the chainage]`:
+    /// 1 (rows are true arc lengths of the section), and `sqrt(1 + |d(x,
+    /// y)/dc|^2)` at fixed developed arc by central differences over +-5 mm.
     pub fn metric_at(&self, row: f64, col: f64) -> Option<[f64; 2]> {
         let (u, c) = self.arc_chainage(row, col);
-        let sec = DevelopedSection::of(&self.lining, c)?;
-        Some(self.lining.metric_at(SurfacePoint { arc_m: u + sec.crown_arc_m, chainage_m: c }))
+        let h = 0.005;
+        let p = DevelopedSection::of(&self.lining, c - h)?.point(u)?;
+        let q = DevelopedSection::of(&self.lining, c + h)?.point(u)?;
+        let rate = (q[0] - p[0]).hypot(q[1] - p[1]) / (2.0 * h);
+        Some([1.0, (1.0 + rate * rate).sqrt()])
     }
 }
 
@@ -444,11 +447,31 @@ pub struct DevelopedExtent {
     pub left_foot_arc_m: [f64; 2],
     /// the right foot's developed arc: lowest, highest (m)
     pub right_foot_arc_m: [f64; 2],
-    /// largest along-chainage scale at fixed developed arc, sampled at the
-    /// knots on the crown and both feet
+    /// largest along-chainage scale at fixed developed arc,
+    /// `sqrt(1 + |d(x, y)/dc|^2)`, sampled at every knot at 21 arcs foot to foot
     pub chainage_scale_max: f64,
     /// columns whose section has no crown (no data)
     pub columns_without_section: u32,
+}
+
+/// The largest along-chainage scale at fixed developed arc at chainage
+/// `c_m`, `sqrt(1 + |d(x, y)/dc|^2)`, by central differences over +-5 mm
+/// at 21 arcs from foot to foot (those all three sections hold).
+fn chainage_scale(lining: &Lofted, c_m: f64) -> f64 {
+    let h = 0.005;
+    let (Some(a), Some(b)) = (DevelopedSection::of(lining, c_m - h), DevelopedSection::of(lining, c_m + h)) else {
+        return 1.0;
+    };
+    let ((ra, la), (rb, lb)) = (a.feet_m(), b.feet_m());
+    let (lo, hi) = (ra.max(rb), la.min(lb));
+    (0..=20)
+        .filter_map(|q| {
+            let u = lo + (hi - lo) * q as f64 / 20.0;
+            let (p, r) = (a.point(u)?, b.point(u)?);
+            let rate = (r[0] - p[0]).hypot(r[1] - p[1]) / (2.0 * h);
+            Some((1.0 + rate * rate).sqrt())
+        })
+        .fold(1.0, f64::max)
 }
 
 fn bilinear(r: &Raster, i: f64, k: f64) -> Option<f64> {
@@ -587,13 +610,7 @@ pub fn render_lofted(
     }
     w.finish()?;
     for (c, _) in &along.knots {
-        if let Some(sec) = DevelopedSection::of(lining, *c) {
-            let (right, left) = sec.feet_m();
-            for u in [right, 0.0, left] {
-                let m = lining.metric_at(SurfacePoint { arc_m: u + sec.crown_arc_m, chainage_m: *c });
-                ext.chainage_scale_max = ext.chainage_scale_max.max(m[1]);
-            }
-        }
+        ext.chainage_scale_max = ext.chainage_scale_max.max(chainage_scale(lining, *c));
     }
     let vals: Vec<f64> = prev_sum.iter().zip(&prev_n).filter(|(_, &n)| n > 0).map(|(s, &n)| s / n as f64).collect();
     let mut sorted = vals;
@@ -700,6 +717,25 @@ mod tests {
         let (_, left) = DevelopedSection::of(&g.lining, 100.0).unwrap().feet_m();
         let (row, col) = g.pixel_of(left + 0.01, 100.0);
         assert!(g.pixel_to_world(row, col).is_none());
+    }
+
+    #[test]
+    fn the_chainage_scale_is_the_closed_form_of_a_widening_circle() {
+        // between 100 and 105 m the radius grows 0.04 m/m; at fixed developed
+        // arc u the point r (-sin(u/r), cos(u/r)) moves at 0.04 sqrt(1 + (u/r)^2)
+        let g = geometry();
+        let r = 5.1;
+        for u in [0.0, 2.0, -5.0, 8.0] {
+            let (row, col) = g.pixel_of(u, 102.5);
+            let m = g.metric_at(row, col).unwrap();
+            let rate = 0.04 * (1.0 + (u / r) * (u / r)).sqrt();
+            assert_eq!(m[0], 1.0);
+            assert!((m[1] - (1.0 + rate * rate).sqrt()).abs() < 1e-6, "u {u}: {m:?}");
+        }
+        // the largest scale is at the feet (|u| = 1.77 r): between the closed form there and at |u| = 8 m
+        let at = |u: f64| (1.0 + 0.0016 * (1.0 + (u / r) * (u / r))).sqrt();
+        let k = chainage_scale(&g.lining, 102.5);
+        assert!(k <= at(1.77 * r) + 1e-9 && k >= at(8.0), "{k}: {} .. {}", at(8.0), at(1.77 * r));
     }
 
     #[test]

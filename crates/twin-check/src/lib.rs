@@ -383,13 +383,17 @@ pub struct SeamOffset {
     /// each image's own error there: the ortho pixel's world point from the
     /// true world point of that image's pixel (below, above; m)
     pub errors_m: [f64; 2],
+    /// the pipeline's own forward mapping of each sampled pixel (the 3-D
+    /// cast onto the lining) from the ortho pixel's world point (m): zero
+    /// but for rounding when the ortho samples the pixel that sees it
+    pub round_trip_m: [f64; 2],
 }
 
-/// The misregistration across the seams of a block's lofted orthophoto:
-/// at every stitching knot, the seam's ortho pixel is inverse-mapped to a
-/// pixel of each of its two images, as the ortho does; each pixel's true
-/// world point (the twin's camera cast onto the true lining) is compared.
-/// Empty for an ellipse ortho (its seams have no knots).
+/// The misregistration across the seams of a block's orthophoto: at every
+/// stitching knot of a lofted ortho (for the ellipse's, every 0.25 m of its
+/// columns), the seam's ortho pixel is inverse-mapped to a pixel of each of
+/// its two images, as the ortho does; each pixel's true world point (the
+/// twin's camera cast onto the true lining) is compared.
 ///
 /// # Errors
 /// Missing or malformed files.
@@ -398,7 +402,7 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
     let t = load_truth(truth)?;
     let run = RunDir::new(run_dir);
     let rec = run.load_ortho(block)?;
-    let OrthoSurface::Lofted(g) = run.ortho_surface(block)? else { return Ok(Vec::new()) };
+    let surface = run.ortho_surface(block)?;
     let table = t.tunnel.arc_table();
     let true_world = |id: &str, i: f64, k: f64| -> Option<[f64; 3]> {
         let ts = t.sensors.get(id)?;
@@ -408,30 +412,56 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
         let h = t.tunnel.cast(&table, c, [ts.x_s_m, ts.y_s_m], [b.cos(), b.sin()])?;
         Some(t.tunnel.to_world(h.point[0], c, h.point[1]))
     };
+    let d = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
     let mut out = Vec::new();
-    for knot in &rec.seams_along {
-        let c = knot.chainage_m;
-        let Some(sec) = DevelopedSection::of(&g.lining, c) else { continue };
-        for seam in &knot.seams {
-            let Some(p) = sec.point(seam.arc_m) else { continue };
+    // (chainage, seams) samples: the knots, or the ellipse's seams every 0.25 m
+    let samples: Vec<(f64, Vec<tunnelrecon_rundir::OrthoSeam>)> = match &surface {
+        OrthoSurface::Lofted(_) => rec.seams_along.iter().map(|k| (k.chainage_m, k.seams.clone())).collect(),
+        OrthoSurface::Prismatic(g) => {
+            let len = rec.width_px as f64 * g.resolution_m;
+            let n = (len / 0.25).floor() as usize;
+            (0..=n).map(|q| (g.chainage_origin_m + (q as f64 * 0.25).min(len), rec.seams.clone())).collect()
+        }
+    };
+    for (c, seams) in &samples {
+        let c = *c;
+        for seam in seams {
+            // the seam's section point, its world point, and each image's pixel of it
+            let (here, pixel_of): ([f64; 3], Box<dyn Fn(&Sensor, u32) -> Option<f64>>) = match &surface {
+                OrthoSurface::Lofted(g) => {
+                    let Some(sec) = DevelopedSection::of(&g.lining, c) else { continue };
+                    let Some(p) = sec.point(seam.arc_m) else { continue };
+                    let w = g.lining.alignment().world_from_block([p[0], c, p[1]]);
+                    (w, Box::new(move |s: &Sensor, lines: u32| SectionView { sensor: s, lines }.pixel_of_section(&sec, p)))
+                }
+                OrthoSurface::Prismatic(g) => {
+                    use tunnelrecon_geometry::Profile;
+                    let p = g.profile.point_at_arc(seam.arc_m).0;
+                    let w = g.frame.world_from_block([p[0], c, p[1]]);
+                    (w, Box::new(move |s: &Sensor, _| s.pixel_of_section(p)))
+                }
+            };
             let mut worlds = Vec::new();
             for id in [&seam.below, &seam.above] {
                 let Ok(r) = run.load_sensor(id) else { break };
                 let s = sensor_of(&r);
-                let view = SectionView { sensor: &s, lines: t.sensors.get(id).map_or(0, |x| x.lines) };
-                let Some(i) = view.pixel_of_section(&sec, p) else { break };
-                let Some(w) = true_world(id, i, s.line_of_chainage(c)) else { break };
-                worlds.push(w);
+                let Some(i) = pixel_of(&s, t.sensors.get(id).map_or(0, |x| x.lines)) else { break };
+                let k = s.line_of_chainage(c);
+                let forward = match &surface {
+                    OrthoSurface::Lofted(g) => cast_pixel(&s.camera, &s.poses(), g.lining.as_ref(), i, k).map(|h| h.point_world),
+                    OrthoSurface::Prismatic(_) => s.pixel_to_world(i, k).ok(),
+                };
+                let (Some(w), Some(f)) = (true_world(id, i, k), forward) else { break };
+                worlds.push((w, f));
             }
-            let d = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-            if let [a, b] = worlds[..] {
-                let here = g.lining.alignment().world_from_block([p[0], c, p[1]]);
+            if let [(a, fa), (b, fb)] = worlds[..] {
                 out.push(SeamOffset {
                     below: seam.below.clone(),
                     above: seam.above.clone(),
                     chainage_m: c,
                     offset_m: d(a, b),
                     errors_m: [d(here, a), d(here, b)],
+                    round_trip_m: [d(here, fa), d(here, fb)],
                 });
             }
         }

@@ -209,13 +209,13 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     );
     row("ortho", "20 cm square: side along the tunnel", mm(square.developed_m[0]), "200 +/- 2 mm");
     row("ortho", "20 cm square: side along the lining", mm(square.developed_m[1]), "200 +/- 2 mm");
-    if measured_model {
-        row(
-            "ortho",
-            "20 cm square: the same sides in 3D",
-            format!("{:.2}/{:.2} mm", square.world_m[0] * 1e3, square.world_m[1] * 1e3),
-            "200 +/- 2 mm",
-        );
+    row(
+        "ortho",
+        "20 cm square: the same sides in 3D",
+        format!("{:.2}/{:.2} mm", square.world_m[0] * 1e3, square.world_m[1] * 1e3),
+        "200 +/- 2 mm",
+    );
+    {
         let mut sorted = seams_mm.clone();
         sorted.sort_by(f64::total_cmp);
         let at = |q: f64| sorted.get(((sorted.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
