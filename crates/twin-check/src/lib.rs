@@ -329,8 +329,9 @@ pub fn ortho_square_sides(run_dir: &Path, truth: &Path, block: usize) -> Result<
     let outside = || TwinCheckError::SquareOutside { path: run.ortho_json(block) };
     let px: Vec<(f64, f64)> = corners.iter().map(|w| g.world_to_pixel(*w).ok_or_else(outside)).collect::<Result<_, _>>()?;
     let (rc, cc) = (px.iter().map(|p| p.0).sum::<f64>() / 4.0, px.iter().map(|p| p.1).sum::<f64>() / 4.0);
-    // the dark run through the middle: its two sub-pixel edges, as offsets from the middle (px)
-    let edges = |vals: Vec<f64>| -> (f64, f64) {
+    // the dark run through the middle: its last dark samples `a, b` and the
+    // sub-pixel fractions `fa, fb` beyond them to the edges
+    let edges = |vals: Vec<f64>| -> (usize, usize, f64, f64, usize) {
         let mid = vals.len() / 2;
         let dark = vals[mid];
         let white = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -344,7 +345,7 @@ pub fn ortho_square_sides(run_dir: &Path, truth: &Path, block: usize) -> Result<
         }
         let fa = (thr - vals[a]) / (vals[a - 1] - vals[a]);
         let fb = (thr - vals[b]) / (vals[b + 1] - vals[b]);
-        (a as f64 - fa - mid as f64, b as f64 + fb - mid as f64)
+        (a, b, fa, fb, mid)
     };
     let res = g.resolution_m();
     let half = (0.14 / res) as i64;
@@ -355,15 +356,17 @@ pub fn ortho_square_sides(run_dir: &Path, truth: &Path, block: usize) -> Result<
     }
     let along_c: Vec<f64> = (-half..=half).map(|d| img.get(r0 as u32, (c0 + d) as u32) as f64).collect();
     let along_s: Vec<f64> = (-half..=half).map(|d| img.get((r0 + d) as u32, c0 as u32) as f64).collect();
-    let (ca, cb) = edges(along_c);
-    let (sa, sb) = edges(along_s);
+    let (ec, es) = (edges(along_c), edges(along_s));
+    let run_length = |e: (usize, usize, f64, f64, usize)| (e.1 - e.0) as f64 + e.2 + e.3;
+    let span = |e: (usize, usize, f64, f64, usize)| (e.0 as f64 - e.2 - e.4 as f64, e.1 as f64 + e.3 - e.4 as f64);
+    let ((ca, cb), (sa, sb)) = (span(ec), span(es));
     let (r, c) = (r0 as f64, c0 as f64);
     let dist = |p: (f64, f64), q: (f64, f64)| -> Result<f64, TwinCheckError> {
         let (a, b) = (g.pixel_to_world(p.0, p.1).ok_or_else(outside)?, g.pixel_to_world(q.0, q.1).ok_or_else(outside)?);
         Ok(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt())
     };
     Ok(OrthoSquare {
-        developed_m: [(cb - ca) * res, (sb - sa) * res],
+        developed_m: [run_length(ec) * res, run_length(es) * res],
         world_m: [dist((r, c + ca), (r, c + cb))?, dist((r + sa, c), (r + sb, c))?],
     })
 }

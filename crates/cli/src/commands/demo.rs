@@ -127,7 +127,11 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let acc = profile_accuracy(&run_dir, &truth)?;
     let cal = calibration_accuracy(&run_dir, &truth)?;
     let square = ortho_square_sides(&run_dir, &truth, 0)?;
-    let seams_mm: Vec<f64> = seam_offsets(&run_dir, &truth, 0)?.iter().map(|s| s.offset_m * 1e3).collect();
+    let seams_mm: Vec<f64> = if measured_model {
+        seam_offsets(&run_dir, &truth, 0)?.iter().map(|s| s.offset_m * 1e3).collect()
+    } else {
+        Vec::new()
+    };
     let mm = |m: f64| format!("{:.2} mm", m * 1e3);
     println!(
         "tunnelrecon demo: the small preset, seed {}, {} lining, {} model ({:.1} s simulating, {:.1} s running every stage)",
@@ -209,13 +213,14 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     );
     row("ortho", "20 cm square: side along the tunnel", mm(square.developed_m[0]), "200 +/- 2 mm");
     row("ortho", "20 cm square: side along the lining", mm(square.developed_m[1]), "200 +/- 2 mm");
-    row(
-        "ortho",
-        "20 cm square: the same sides in 3D",
-        format!("{:.2}/{:.2} mm", square.world_m[0] * 1e3, square.world_m[1] * 1e3),
-        "200 +/- 2 mm",
-    );
-    {
+    // (the ellipse model's table stays the paper mode's, line for line)
+    if measured_model {
+        row(
+            "ortho",
+            "20 cm square: the same sides in 3D",
+            format!("{:.2}/{:.2} mm", square.world_m[0] * 1e3, square.world_m[1] * 1e3),
+            "200 +/- 2 mm",
+        );
         let mut sorted = seams_mm.clone();
         sorted.sort_by(f64::total_cmp);
         let at = |q: f64| sorted.get(((sorted.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);

@@ -9,7 +9,10 @@ use tunnelrecon_survey::{recon_stage, Survey};
 /// Needs DIR/sensors (run `calibrate` first). Writes DIR/ortho/block-<k>.tif
 /// (tiled, the images' bit depth, [output] ortho_resolution_m per pixel),
 /// block-<k>.json (ortho pixel <-> arc, chainage <-> world) and
-/// block-<k>-preview.png (at most 4096 px).
+/// block-<k>-preview.png (at most 4096 px). With [profile] model = "measured"
+/// or "design" the rows are the arc along each section's own curve of the
+/// lofted lining, from its crown, and the seams follow the footprints along
+/// the chainage (docs/reconstruction.md).
 #[derive(clap::Args)]
 #[command(
     after_help = "Examples:\n  tunnelrecon ortho survey.toml --out run/\n  tunnelrecon ortho survey.toml --out run/ --block 0"
