@@ -148,7 +148,8 @@ fn developed_ortho_on_the_lofted_lining(out: &Path, truth: &Path, tmp: &Path) {
     let seams = run.load_seams(0).unwrap();
     assert!(seams.along_chainage.len() >= 20, "{} knots", seams.along_chainage.len());
     let arcs: Vec<f64> = seams.along_chainage.iter().filter_map(|k| k.seams.first().map(|s| s.arc_m)).collect();
-    let spread = arcs.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - arcs.iter().cloned().fold(f64::INFINITY, f64::min);
+    let spread =
+        arcs.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - arcs.iter().cloned().fold(f64::INFINITY, f64::min);
     println!("first seam: developed arc moves {:.1} mm over {} knots", spread * 1e3, arcs.len());
     let offs = seam_offsets(out, truth, 0).unwrap();
     assert!(offs.len() >= 20, "{} seam samples", offs.len());
@@ -199,7 +200,8 @@ fn developed_ortho_on_the_lofted_lining(out: &Path, truth: &Path, tmp: &Path) {
         .output();
     match py {
         Ok(o) if o.status.success() => {
-            let v: Vec<u64> = String::from_utf8_lossy(&o.stdout).split_whitespace().map(|x| x.parse().unwrap()).collect();
+            let v: Vec<u64> =
+                String::from_utf8_lossy(&o.stdout).split_whitespace().map(|x| x.parse().unwrap()).collect();
             let nonzero = img.data.iter().filter(|&&x| x > 0).count() as u64;
             assert_eq!(v, [rec.height_px as u64, rec.width_px as u64, rec.bit_depth as u64, nonzero]);
             println!("tifffile reads the ortho: {v:?}");

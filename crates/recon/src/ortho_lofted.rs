@@ -27,9 +27,10 @@
 //! section plane gives its pixel angle and so sensor pixel `i` through the
 //! camera model; the chainage gives scan line `k`; the image is sampled
 //! bilinearly at `(i, k)`. A point another part of the curve hides from the
-//! sensor (inside a niche) is no data for that image: when the curve is not
-//! star-shaped about the sensor, the ray is cast and must first meet the
-//! curve at the point.
+//! sensor (inside a niche) is no data for that image: where the curve folds
+//! back as seen from the sensor (the only view angles at which a ray meets it
+//! more than once), the ray is cast and must first meet the curve at the
+//! point.
 //!
 //! # Stitching
 //! Footprints change along the track with the sections, so the ownership
@@ -229,12 +230,13 @@ pub struct SectionView<'a> {
     pub lines: u32,
 }
 
-/// One image at one section: whether the curve is star-shaped about its
-/// sensor (then nothing hides a point of it).
+/// One image at one section: the view angles at which the curve folds back
+/// as seen from the sensor (only a ray at such an angle meets it more than
+/// once, so only a point seen at one can be hidden).
 struct ViewAt<'a, 'b> {
     view: &'b SectionView<'a>,
     origin: P2,
-    star: bool,
+    folds: Folds,
 }
 
 impl<'a> SectionView<'a> {
@@ -249,7 +251,7 @@ impl<'a> SectionView<'a> {
     }
     fn at<'b>(&'b self, sec: &DevelopedSection) -> ViewAt<'a, 'b> {
         let o = self.origin();
-        ViewAt { view: self, origin: o, star: star_shaped(sec.curve.points_m(), o) }
+        ViewAt { view: self, origin: o, folds: Folds::new(sec.curve.points_m(), o) }
     }
     /// The sensor pixel (fractional) that sees section point `p` of
     /// `sec`'s curve, if it is in the view and not hidden.
@@ -302,7 +304,7 @@ impl ViewAt<'_, '_> {
         if !(i >= -0.5 && i <= s.camera.pixels as f64 - 0.5) {
             return None;
         }
-        if !self.star {
+        if self.folds.contains(p) {
             let d = [p[0] - self.origin[0], p[1] - self.origin[1]];
             let hit = curve.cast(self.origin, d)?;
             if (hit.range_m - d[0].hypot(d[1])).abs() > HIDDEN_M {
@@ -313,16 +315,56 @@ impl ViewAt<'_, '_> {
     }
 }
 
-/// Whether the open curve `pts` (foot to foot) turns one way about `o`:
-/// its vertices' angles seen from `o` all decrease (left foot to right
-/// foot is clockwise seen from inside), so every ray from `o` meets it once.
-fn star_shaped(pts: &[P2], o: P2) -> bool {
-    let ang = |p: &P2| (p[1] - o[1]).atan2(p[0] - o[0]);
-    let pi = std::f64::consts::PI;
-    pts.windows(2).all(|w| {
-        let d = (ang(&w[1]) - ang(&w[0]) + pi).rem_euclid(2.0 * pi) - pi;
-        d < 0.0
-    })
+/// The view angles of an open curve (foot to foot) seen from `o` at which
+/// it folds back. Seen from inside, the curve runs clockwise (its vertices'
+/// angles decrease from the left foot to the right one); a ray at angle `a`
+/// meets it once plus twice for every segment running the other way whose
+/// angular span holds `a` (Jordan: the curve and its chord close around
+/// `o`). So a point whose angle no such span holds is in view.
+#[derive(Debug, Clone)]
+struct Folds {
+    o: P2,
+    /// the left foot's angle; others are unwrapped below it, within 2 pi
+    a0: f64,
+    /// merged spans `[lo, hi]` (unwrapped angles) of the backward segments
+    spans: Vec<[f64; 2]>,
+}
+
+impl Folds {
+    fn new(pts: &[P2], o: P2) -> Self {
+        let pi = std::f64::consts::PI;
+        let ang = |p: &P2| (p[1] - o[1]).atan2(p[0] - o[0]);
+        let a0 = pts.first().map_or(0.0, ang);
+        let mut spans: Vec<[f64; 2]> = Vec::new();
+        let mut a = a0;
+        for w in pts.windows(2) {
+            let d = (ang(&w[1]) - ang(&w[0]) + pi).rem_euclid(2.0 * pi) - pi;
+            if d >= 0.0 {
+                spans.push([a, a + d]);
+            }
+            a += d;
+        }
+        spans.sort_by(|x, y| x[0].total_cmp(&y[0]));
+        let mut merged: Vec<[f64; 2]> = Vec::with_capacity(spans.len());
+        for sp in spans {
+            match merged.last_mut() {
+                Some(m) if sp[0] <= m[1] => m[1] = m[1].max(sp[1]),
+                _ => merged.push(sp),
+            }
+        }
+        Folds { o, a0, spans: merged }
+    }
+    /// Whether a ray from the sensor to `p` is at a folded angle.
+    fn contains(&self, p: P2) -> bool {
+        if self.spans.is_empty() {
+            return false;
+        }
+        let a = (p[1] - self.o[1]).atan2(p[0] - self.o[0]);
+        let a = self.a0 - (self.a0 - a).rem_euclid(2.0 * std::f64::consts::PI);
+        // slack for the rounding of the angles of points on a span's ends
+        let k = self.spans.partition_point(|s| s[1] < a - 1e-12);
+        k < self.spans.len() && self.spans[k][0] <= a + 1e-12
+    }
 }
 
 /// The stitching of a block's images on a lofted lining: an assignment at
@@ -544,7 +586,9 @@ pub fn render_lofted(
                 let at: Vec<Option<ViewAt>> = views
                     .iter()
                     .enumerate()
-                    .map(|(m, v)| (rasters[m].is_some() && v.has_line(v.sensor.line_of_chainage(c))).then(|| v.at(&sec)))
+                    .map(|(m, v)| {
+                        (rasters[m].is_some() && v.has_line(v.sensor.line_of_chainage(c))).then(|| v.at(&sec))
+                    })
                     .collect();
                 let mut n = 0u64;
                 for (row, v) in out.iter_mut().enumerate() {
@@ -660,7 +704,12 @@ mod tests {
         let frame = BlockFrame::new([351_020.0, 4_812_030.0, 480.0], [0.6, 0.8, 0.01], 100.0).unwrap();
         // the radius grows 0.5 m over 10 m of chainage
         let lining = Lofted::new(frame, vec![(100.0, arch(5.0)), (105.0, arch(5.2)), (110.0, arch(5.5))]).unwrap();
-        LoftedOrthoGeometry { resolution_m: 0.001, chainage_origin_m: 99.0, arc_origin_m: 9.0, lining: Arc::new(lining) }
+        LoftedOrthoGeometry {
+            resolution_m: 0.001,
+            chainage_origin_m: 99.0,
+            arc_origin_m: 9.0,
+            lining: Arc::new(lining),
+        }
     }
 
     #[test]
@@ -771,24 +820,50 @@ mod tests {
     }
 
     #[test]
-    fn a_hidden_point_is_no_data_and_star_shapes_need_no_cast() {
+    fn a_point_is_hidden_only_where_the_curve_folds_back() {
         // a square lining with a deep niche in its left wall
-        let pts = vec![[-2.0, -1.0], [-2.0, 0.0], [-3.0, 0.0], [-3.0, 0.5], [-2.0, 0.5], [-2.0, 2.0], [2.0, 2.0], [2.0, -1.0]];
+        let pts = vec![
+            [-2.0, -1.0],
+            [-2.0, 0.0],
+            [-3.0, 0.0],
+            [-3.0, 0.5],
+            [-2.0, 0.5],
+            [-2.0, 2.0],
+            [2.0, 2.0],
+            [2.0, -1.0],
+        ];
         let curve = LiningPolyline::new(pts.clone()).unwrap();
         let sec = DevelopedSection::new(curve).unwrap();
         // the crown at (0, 2); 2 m to the right foot, 2 + 1.5 + 1 + 0.5 + 1 + 1 m to the left one
         assert_eq!(sec.feet_m(), (-5.0, 7.0));
-        // from the right of the axis the niche's back wall near its floor hides behind its mouth
-        assert!(!star_shaped(&pts, [1.0, 0.8]));
-        assert!(star_shaped(&[[-2.0, -1.0], [-2.0, 2.0], [2.0, 2.0], [2.0, -1.0]], [1.0, 0.8]));
+        // from the right of the axis the niche folds back (its far wall runs towards the sensor)
         let o = [1.0, 0.8];
+        let folds = Folds::new(&pts, o);
+        assert_eq!(folds.spans.len(), 1);
+        assert!(Folds::new(&[[-2.0, -1.0], [-2.0, 2.0], [2.0, 2.0], [2.0, -1.0]], o).spans.is_empty());
         // the niche's ceiling hides behind the wall above its mouth; its back wall is in view
         let hidden = [-2.5, 0.5];
         let seen = [-3.0, 0.2];
         let first = |p: P2| {
             let d = [p[0] - o[0], p[1] - o[1]];
-            (sec.curve.cast(o, d).unwrap().range_m - d[0].hypot(d[1])).abs() < HIDDEN_M
+            sec.curve.cast(o, d).is_some_and(|h| (h.range_m - d[0].hypot(d[1])).abs() < HIDDEN_M)
         };
         assert!(!first(hidden) && first(seen));
+        // the brute-force oracle: on a fine walk along the curve, a point is
+        // hidden only at a folded angle
+        let (lo, hi) = sec.feet_m();
+        let mut hidden_seen = 0;
+        for q in 1..20000 {
+            let u = lo + (hi - lo) * q as f64 / 20000.0;
+            let p = sec.point(u).unwrap();
+            if !first(p) {
+                assert!(folds.contains(p), "u {u}: hidden outside the folds");
+                hidden_seen += 1;
+            }
+            if !folds.contains(p) {
+                assert!(first(p), "u {u}");
+            }
+        }
+        assert!(hidden_seen > 100, "{hidden_seen}");
     }
 }

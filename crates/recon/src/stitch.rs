@@ -237,15 +237,15 @@ impl Assignment {
     /// The images that contribute at arc `s` and their weights: the owner,
     /// or across a seam the two images blended linearly over `feather_m`
     /// (weights summing to 1).
-    pub fn weights(&self, s: f64, feather_m: f64) -> Vec<(usize, f64)> {
-        for seam in &self.seams {
-            let d = s - seam.arc_m;
-            if d.abs() < 0.5 * feather_m {
-                let wa = (d / feather_m + 0.5).clamp(0.0, 1.0);
-                return [(seam.below, 1.0 - wa), (seam.above, wa)].into_iter().filter(|x| x.1 > 0.0).collect();
-            }
+    pub fn weights(&self, s: f64, feather_m: f64) -> impl Iterator<Item = (usize, f64)> {
+        let mut w: [(usize, f64); 2] = [(0, 0.0); 2];
+        if let Some(seam) = self.seams.iter().find(|seam| (s - seam.arc_m).abs() < 0.5 * feather_m) {
+            let wa = ((s - seam.arc_m) / feather_m + 0.5).clamp(0.0, 1.0);
+            w = [(seam.below, 1.0 - wa), (seam.above, wa)];
+        } else if let Some(o) = self.owner(s) {
+            w[0] = (o, 1.0);
         }
-        self.owner(s).map(|o| vec![(o, 1.0)]).unwrap_or_default()
+        w.into_iter().filter(|x: &(usize, f64)| x.1 > 0.0)
     }
 }
 

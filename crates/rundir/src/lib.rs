@@ -60,11 +60,11 @@ pub use compare::{
 };
 pub use error::{RunDirError, Stage};
 pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties, SquareProperties, WidthProperties};
-use tunnelrecon_recon::ortho_lofted::{LoftedOrthoGeometry, OrthoSurface};
 pub use ortho::{OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt};
 pub use profile::ProfileRecord;
 pub use seams::{SeamInterval, SeamRecord, SeamsAt, SeamsRecord};
 pub use sensor::{GaRecord, SensorRecord, SensorResidual};
+use tunnelrecon_recon::ortho_lofted::{LoftedOrthoGeometry, OrthoSurface};
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -286,7 +286,9 @@ impl RunDir {
         let lining = self.load_profile()?.lofted(block, g.frame).map_err(|problem| RunDirError::Inconsistent {
             path: self.profile_json(),
             key: "lining".into(),
-            problem: format!("block {block}'s orthophoto is developed on its lofted lining, which cannot be built: {problem}"),
+            problem: format!(
+                "block {block}'s orthophoto is developed on its lofted lining, which cannot be built: {problem}"
+            ),
         })?;
         Ok(OrthoSurface::Lofted(LoftedOrthoGeometry {
             resolution_m: g.resolution_m,

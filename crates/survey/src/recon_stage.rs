@@ -6,11 +6,11 @@ use crate::mapping::{image_mapping, load_sensor};
 use crate::output::ensure_dir;
 use crate::{Image, Survey, SurveyError};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use tunnelrecon_cloud::{create, ExtraDim, ExtraType, PointChunk, WriteOptions};
+use tunnelrecon_geometry::Lofted;
 use tunnelrecon_raster::{read_tiff, write_png_gray8, BitDepth};
 use tunnelrecon_recon::intensity::Normaliser;
-use std::sync::Arc;
-use tunnelrecon_geometry::Lofted;
 use tunnelrecon_recon::ortho::{render, OrthoGeometry, OrthoParams};
 use tunnelrecon_recon::ortho_lofted::{
     assign_along, chainage_extent, render_lofted, DevelopedSection, SectionView, KNOT_STEP_M,
@@ -272,7 +272,8 @@ pub fn reconstruct(
             let (mid_asg, convention, along_chainage) = match &along {
                 None => (
                     asg.clone(),
-                    "arc length (m) along the block's representative ellipse, counter-clockwise from its bottom".to_string(),
+                    "arc length (m) along the block's representative ellipse, counter-clockwise from its bottom"
+                        .to_string(),
                     Vec::new(),
                 ),
                 Some(a) => {

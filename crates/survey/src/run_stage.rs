@@ -329,7 +329,12 @@ pub fn run(
     // models' on the lofted lining, recon::ortho_lofted)
     step("ortho", img_in, &mut || {
         let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
-            progress(RunProgress { stage: "ortho", item: &format!("block {b}"), done: done as u64, total: total as u64 })
+            progress(RunProgress {
+                stage: "ortho",
+                item: &format!("block {b}"),
+                done: done as u64,
+                total: total as u64,
+            })
         })?;
         Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
     })?;

@@ -327,7 +327,8 @@ pub fn ortho_square_sides(run_dir: &Path, truth: &Path, block: usize) -> Result<
     let corners =
         t.squares.first().ok_or_else(|| TwinCheckError::NoSquare { path: truth.to_path_buf() })?.corners_world;
     let outside = || TwinCheckError::SquareOutside { path: run.ortho_json(block) };
-    let px: Vec<(f64, f64)> = corners.iter().map(|w| g.world_to_pixel(*w).ok_or_else(outside)).collect::<Result<_, _>>()?;
+    let px: Vec<(f64, f64)> =
+        corners.iter().map(|w| g.world_to_pixel(*w).ok_or_else(outside)).collect::<Result<_, _>>()?;
     let (rc, cc) = (px.iter().map(|p| p.0).sum::<f64>() / 4.0, px.iter().map(|p| p.1).sum::<f64>() / 4.0);
     // the dark run through the middle: its last dark samples `a, b` and the
     // sub-pixel fractions `fa, fb` beyond them to the edges
@@ -435,7 +436,12 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
                     let Some(sec) = DevelopedSection::of(&g.lining, c) else { continue };
                     let Some(p) = sec.point(seam.arc_m) else { continue };
                     let w = g.lining.alignment().world_from_block([p[0], c, p[1]]);
-                    (w, Box::new(move |s: &Sensor, lines: u32| SectionView { sensor: s, lines }.pixel_of_section(&sec, p)))
+                    (
+                        w,
+                        Box::new(move |s: &Sensor, lines: u32| {
+                            SectionView { sensor: s, lines }.pixel_of_section(&sec, p)
+                        }),
+                    )
                 }
                 OrthoSurface::Prismatic(g) => {
                     use tunnelrecon_geometry::Profile;
@@ -451,7 +457,9 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
                 let Some(i) = pixel_of(&s, t.sensors.get(id).map_or(0, |x| x.lines)) else { break };
                 let k = s.line_of_chainage(c);
                 let forward = match &surface {
-                    OrthoSurface::Lofted(g) => cast_pixel(&s.camera, &s.poses(), g.lining.as_ref(), i, k).map(|h| h.point_world),
+                    OrthoSurface::Lofted(g) => {
+                        cast_pixel(&s.camera, &s.poses(), g.lining.as_ref(), i, k).map(|h| h.point_world)
+                    }
                     OrthoSurface::Prismatic(_) => s.pixel_to_world(i, k).ok(),
                 };
                 let (Some(w), Some(f)) = (true_world(id, i, k), forward) else { break };

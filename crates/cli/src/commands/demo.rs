@@ -8,8 +8,8 @@ use tunnelrecon_survey::measure_stage::{self, Request, Target};
 use tunnelrecon_survey::records::{read_json, MeasureRecord, RunDir};
 use tunnelrecon_survey::{report_stage, run_stage, LiningModel, Survey, DEFAULT_SECTION_SPACING_M};
 use tunnelrecon_twin_check::{
-    calibration_accuracy, lining_accuracy, load_truth, measure_accuracy, ortho_square_sides, profile_accuracy, seam_offsets,
-    truth_pixels,
+    calibration_accuracy, lining_accuracy, load_truth, measure_accuracy, ortho_square_sides, profile_accuracy,
+    seam_offsets, truth_pixels,
 };
 
 /// Simulate the small preset, run every stage, measure its cracks, print the accuracy against the truth
