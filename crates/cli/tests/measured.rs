@@ -99,7 +99,8 @@ fn a_profile_scanner_cloud_carries_them_as_well() {
 fn developed_ortho_on_the_lofted_lining(out: &Path, truth: &Path, tmp: &Path) {
     let run = RunDir::new(out);
     let rec = run.load_ortho(0).unwrap();
-    let lining = rec.lining.as_ref().expect("a lofted ortho names its lining");
+    // a lofted ortho names its lining
+    let lining = rec.lining.as_ref().unwrap();
     assert_eq!(lining.surface, "lofted");
     println!(
         "ortho block 0: {} x {} px, covered {:.2}, curves {:.3}..{:.3} m long, left foot u {:.3}..{:.3} m, chainage scale <= {:.6}",

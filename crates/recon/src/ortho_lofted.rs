@@ -164,14 +164,14 @@ impl LoftedOrthoGeometry {
 #[derive(Debug, Clone)]
 pub enum OrthoSurface {
     /// one profile swept along the block axis (the ellipse model)
-    Prismatic(OrthoGeometry),
+    Prismatic(Box<OrthoGeometry>),
     /// a lofted lining (the measured and design models)
     Lofted(LoftedOrthoGeometry),
 }
 
 impl From<OrthoGeometry> for OrthoSurface {
     fn from(g: OrthoGeometry) -> Self {
-        OrthoSurface::Prismatic(g)
+        OrthoSurface::Prismatic(Box::new(g))
     }
 }
 
@@ -384,7 +384,8 @@ pub fn assign_along(
         .par_iter()
         .map(|&c| {
             let sec = DevelopedSection::of(lining, c)?;
-            let (idx, tables): (Vec<usize>, Vec<(Vec<f64>, Vec<f64>)>) = views
+            type Tables = Vec<(Vec<f64>, Vec<f64>)>;
+            let (idx, tables): (Vec<usize>, Tables) = views
                 .iter()
                 .enumerate()
                 .filter(|(_, v)| v.has_line(v.sensor.line_of_chainage(c)))

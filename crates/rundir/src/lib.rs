@@ -280,7 +280,7 @@ impl RunDir {
     pub fn ortho_surface(&self, block: usize) -> Result<OrthoSurface, RunDirError> {
         let rec = self.load_ortho(block)?;
         if rec.lining.is_none() {
-            return Ok(OrthoSurface::Prismatic(rec.geometry));
+            return Ok(OrthoSurface::Prismatic(Box::new(rec.geometry)));
         }
         let g = rec.geometry;
         let lining = self.load_profile()?.lofted(block, g.frame).map_err(|problem| RunDirError::Inconsistent {

@@ -431,7 +431,8 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
         let c = *c;
         for seam in seams {
             // the seam's section point, its world point, and each image's pixel of it
-            let (here, pixel_of): ([f64; 3], Box<dyn Fn(&Sensor, u32) -> Option<f64>>) = match &surface {
+            type PixelOf = Box<dyn Fn(&Sensor, u32) -> Option<f64>>;
+            let (here, pixel_of): ([f64; 3], PixelOf) = match &surface {
                 OrthoSurface::Lofted(g) => {
                     let Some(sec) = DevelopedSection::of(&g.lining, c) else { continue };
                     let Some(p) = sec.point(seam.arc_m) else { continue };
