@@ -89,6 +89,8 @@ fn a_profile_scanner_cloud_carries_them_as_well() {
     let (med, p95) = pooled(&out, &truth);
     println!("scanner: check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
     assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    // and its developed orthophoto as on the dense cloud
+    developed_ortho_on_the_lofted_lining(&out, &truth, &d);
     let _ = std::fs::remove_dir_all(&d);
 }
 
