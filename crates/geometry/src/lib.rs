@@ -32,10 +32,12 @@
 //! - [`rng`]: a small seeded generator so results are reproducible byte for byte.
 
 pub mod alignment;
+pub mod curved;
 pub mod design;
 pub mod distance;
 pub mod ellipse;
 mod error;
+pub mod fan;
 pub mod frame;
 pub mod halir_flusser;
 pub mod linalg;
@@ -55,6 +57,7 @@ pub mod stats;
 pub use alignment::{Alignment, StraightAlignment};
 pub use ellipse::Ellipse;
 pub use error::GeometryError;
+pub use fan::{FanAt, FanStretch, RayFan};
 pub use frame::{BlockFrame, SensorFrame};
 pub use lining::{LiningSurface, Prismatic};
 pub use lofted::Lofted;
