@@ -160,17 +160,21 @@ fn one_line(
         lining_points += 1;
     }
     if p.clutter {
-        let hw = t.half_width_at(c, road + KERB_HEIGHT_M);
+        // each wall's own half-width: a lay-by, a niche or a placed design
+        // is not symmetric (the left kerb and the tray at the right wall's
+        // half-width stood in the rock along the lay-by)
+        let (hw_left, hw_right) =
+            (t.half_width_at_left(c, road + KERB_HEIGHT_M), t.half_width_at(c, road + KERB_HEIGHT_M));
         let jitter = |rng: &mut Rng| rng.gauss(0.0, p.noise_m);
         // road between the kerbs
-        let mut x = -hw + KERB_WIDTH_M + rng.uniform(0.0, p.point_spacing_m);
-        while x < hw - KERB_WIDTH_M {
+        let mut x = -hw_left + KERB_WIDTH_M + rng.uniform(0.0, p.point_spacing_m);
+        while x < hw_right - KERB_WIDTH_M {
             let y = road + jitter(&mut rng);
             out.push((t.to_world(x, c, y), 9000, PointKind::Road));
             x += p.point_spacing_m;
         }
         // kerbs: top and inner face on both sides
-        for side in [-1.0, 1.0] {
+        for (side, hw) in [(-1.0, hw_left), (1.0, hw_right)] {
             let mut u = 0.0;
             while u < KERB_WIDTH_M {
                 let x = side * (hw - u);
@@ -185,7 +189,7 @@ fn one_line(
             }
         }
         // cable tray on the left wall: bottom and inner face
-        let wall_x = -t.half_width_at(c, TRAY_Y_M);
+        let wall_x = -t.half_width_at_left(c, TRAY_Y_M);
         let mut u = 0.0;
         while u < TRAY_DEPTH_M {
             out.push((t.to_world(wall_x + u, c, TRAY_Y_M + jitter(&mut rng)), 12000, PointKind::CableTray));
@@ -349,5 +353,36 @@ mod tests {
             all
         };
         assert_eq!(collect(3), collect(1000));
+    }
+
+    #[test]
+    fn kerbs_and_the_tray_stand_against_their_own_wall_on_asymmetric_linings() {
+        // the masonry lining's lay-by widens the right wall by 1 m (22-32 m);
+        // the design twin is placed 12 mm right of the axis: the left kerb and
+        // the tray must touch the left wall, not stand in the rock at the
+        // right wall's half-width (the truth's signed distance is the oracle)
+        use crate::survey::{Lining, Preset, Scenario};
+        for (lining, c0) in [(Lining::Masonry, 27.0), (Lining::Masonry, 5.0), (Lining::Design, 5.0)] {
+            let t = Scenario::preset(Preset::Small, lining, 1).tunnel;
+            let p = MlsParams { from_m: c0, to_m: c0 + 0.2, outlier_fraction: 0.0, ..Default::default() };
+            // per side: the deepest kerb or tray point (m, + in the rock)
+            let mut deepest = [f64::NEG_INFINITY; 2];
+            simulate_mls(&t, &p, |c, k| -> Result<(), ()> {
+                for i in 0..c.len() {
+                    if !matches!(k[i], PointKind::Kerb | PointKind::CableTray) {
+                        continue;
+                    }
+                    let [x, ch, y] = t.to_section([c.x[i], c.y[i], c.z[i]]);
+                    let side = usize::from(x > 0.0);
+                    deepest[side] = deepest[side].max(t.lining_distance_m(ch, [x, y]));
+                }
+                Ok(())
+            })
+            .unwrap();
+            // against the wall within the noise (4 sigma), on both sides
+            for d in deepest {
+                assert!(d.abs() < 4.0 * p.noise_m, "{lining:?} at {c0} m: kerb/tray {:.1} mm from its wall", d * 1e3);
+            }
+        }
     }
 }
