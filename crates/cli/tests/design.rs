@@ -1,8 +1,10 @@
 //! The design model end to end on the twin's design lining (a 5-centre
 //! arch placed at (+12, -8) mm, turned 1.5 mrad, +80 mm of over-break over
 //! 2 m of the right wall, -30 mm of under-break over 3 m of the left),
-//! against the truth: the placement, the deviation at the breaks (from the
-//! developed map), the areas; and a template that does not close.
+//! against the truth: the placement of every section, the areas, every cell
+//! of the developed deviation map against the true deviation at its design
+//! arc (0.1 m around a break's edges left out: the smoothing scale), each
+//! section's break depths; and a template that does not close.
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used)]
@@ -15,7 +17,7 @@ use tunnelrecon_geometry::design::{DesignProfile, DesignTemplate, Element};
 use tunnelrecon_geometry::profile::Profile;
 use tunnelrecon_geometry::stats::percentile;
 use tunnelrecon_geometry::BlockFrame;
-use tunnelrecon_sim::linings::Polycentric;
+use tunnelrecon_sim::linings::{arch_chain, Polycentric};
 use tunnelrecon_survey::records::RunDir;
 use tunnelrecon_twin_check::load_truth;
 
@@ -146,20 +148,56 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
             percentile(&rel, 50.0).unwrap(),
             max(&rel)
         );
-        // the median section within 5 %; single sections reach 8 %: the
-        // measured curve rings by +5..+25 mm at the ends of the under-break's
-        // 0.2 m ramps and at the left foot, which the truth's lining does not
-        // (an extractor matter: profile/src/lining.rs), and a curve whose
-        // left foot ends 0.1 m higher misses the under-break's lowest part
-        let med = percentile(&rel, 50.0).unwrap();
-        assert!(med < 5.0, "{name}-break area off by {med:.2} % (median)");
+        let (k, worst) = rel.iter().enumerate().fold((0, 0.0), |m, (k, &e)| if e > m.1 { (k, e) } else { m });
+        println!("{name}-break area: worst section {worst:.2} % at chainage {:.2} m", p.design[k].chainage_m);
+        // the median section within 5 %. Not every section (the worst
+        // 7 % over, 4 % under on seed 1): on this sparse slab (1-2 scan
+        // lines, bins widened to 0.14 m) the radial band of the extractor's
+        // step 5 drops the points of a 0.4-steep ramp, which is then
+        // bridged by a cubic over 0.4 m (44 mm off at the over-break's upper
+        // ramp, chainage 2.0); and the under-break's lower ramp starts 7 cm
+        // above the left kerb's top, inside the 0.3 m over which the foot's
+        // tangent is fitted, so the foot extrapolates the ramp (+20..48 mm)
+        assert!(
+            percentile(&rel, 50.0).unwrap() < 5.0,
+            "{name}-break area off by {:.2} % (median)",
+            percentile(&rel, 50.0).unwrap()
+        );
     }
 
-    // the deviation map at the breaks' plateaus (0.1 m in from the ramps), per block
+    // the deviation map, every cell, against the true deviation at the
+    // cell's design arc: the built lining (the unplaced design with both
+    // breaks, the frame the map's rows are in) cast along the design's
+    // normal there. Cells within EDGE_M of a break's edge (the four
+    // corners of each: the extractor's smoothing scale, 0.1 m, rounds a
+    // corner) are left out and counted.
+    const EDGE_M: f64 = 0.1;
     let design = DesignProfile::new(DesignTemplate { closed: true, element: els.clone() }).unwrap();
     let arcs = dt.template.arcs().unwrap();
-    // the wall arc (arc 1 of each half) and the polar angle of its lower end
+    let built = arch_chain(&arcs, &[dt.over_break, dt.under_break]);
+    let true_deviation = |s: f64| {
+        let (q, n) = design.point_at_arc(s);
+        let from = [q[0] - 0.2 * n[0], q[1] - 0.2 * n[1]];
+        built.cast(from, n).map(|h| h.range_m - 0.2)
+    };
+    // the breaks' corners in the design's arc: on the wall arc (arc 1 of
+    // each half) from its lower end, the left half mirrored
     let (c, r, lower_rad) = (arcs.centres[1], arcs.radii_m[1], arcs.junctions_rad[1]);
+    let mut corners = Vec::new();
+    for brk in [dt.over_break, dt.under_break] {
+        for along in [0.0, brk.ramp_m, brk.ramp_m + brk.plateau_m, 2.0 * brk.ramp_m + brk.plateau_m] {
+            let phi = lower_rad + (brk.start_m + along) / r;
+            let q = if brk.side > 0 {
+                [c[0] + r * phi.cos(), c[1] + r * phi.sin()]
+            } else {
+                [-c[0] - r * phi.cos(), c[1] + r * phi.sin()]
+            };
+            corners.push(design.arc_of(q));
+        }
+    }
+    let near_edge = |s: f64| corners.iter().any(|&k| (s - k).abs() <= EDGE_M);
+    let (mut err_mm, mut excluded, mut worst) = (Vec::new(), 0usize, (0.0f64, 0.0, 0usize));
+    let (mut worst_column, mut worst_depth, mut n_plateau) = (0.0f64, [0.0f64; 2], [0usize; 2]);
     for b in &p.blocks {
         let tif = rd.deviation_tif(b.block);
         let (w, h, v) = tunnelrecon_raster::read_tiff_i16(&tif).unwrap();
@@ -168,48 +206,80 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
         let desc = dec.get_tag_ascii_string(tiff::tags::Tag::ImageDescription).unwrap();
         let grid: serde_json::Value = serde_json::from_str(&desc).unwrap();
         let (arc0, step) = (grid["arc0_m"].as_f64().unwrap(), grid["arc_step_m"].as_f64().unwrap());
-        for brk in [dt.over_break, dt.under_break] {
-            let mut err_mm = Vec::new();
-            let from = brk.start_m + brk.ramp_m + 0.1;
-            let to = brk.start_m + brk.ramp_m + brk.plateau_m - 0.1;
-            let mut s = from;
-            while s <= to {
-                // the point of the unplaced design: its arc is the map's row
-                let phi = lower_rad + s / r;
-                // the left half is the right one mirrored
-                let q = if brk.side > 0 {
-                    [c[0] + r * phi.cos(), c[1] + r * phi.sin()]
-                } else {
-                    [-c[0] - r * phi.cos(), c[1] + r * phi.sin()]
-                };
-                let row = ((design.arc_of(q) - arc0) / step).round() as i64;
-                assert!(row >= 0 && (row as u32) < h, "row {row} of {h}");
-                for col in 0..w as usize {
-                    let mm = v[row as usize * w as usize + col];
-                    if mm != i16::MIN {
-                        err_mm.push((mm as f64 - brk.depth_m * 1e3).abs());
+        let mut column: Vec<Vec<f64>> = vec![Vec::new(); w as usize];
+        let mut plateau: [Vec<Vec<f64>>; 2] = [vec![Vec::new(); w as usize], vec![Vec::new(); w as usize]];
+        for row in 0..h as usize {
+            let s = arc0 + row as f64 * step;
+            let want_mm = true_deviation(s).unwrap() * 1e3;
+            for col in 0..w as usize {
+                let mm = v[row * w as usize + col];
+                if mm == i16::MIN {
+                    continue;
+                }
+                if near_edge(s) {
+                    excluded += 1;
+                    continue;
+                }
+                let e = (mm as f64 - want_mm).abs();
+                if e > worst.0 {
+                    worst = (e, s, b.block);
+                }
+                err_mm.push(e);
+                column[col].push(e);
+                for (k, brk) in [dt.over_break, dt.under_break].iter().enumerate() {
+                    if (want_mm - brk.depth_m * 1e3).abs() < 0.01 {
+                        plateau[k][col].push(mm as f64 - want_mm);
                     }
                 }
-                s += 0.05;
             }
-            assert!(err_mm.len() > 30 * (w as usize / 2), "block {}: {} cells on the plateau", b.block, err_mm.len());
-            let (med, p95) = (percentile(&err_mm, 50.0).unwrap(), percentile(&err_mm, 95.0).unwrap());
-            println!(
-                "block {}, {:+.0} mm break: map |error| median {med:.2} mm, p95 {p95:.2} mm, max {:.1} mm",
-                b.block,
-                brk.depth_m * 1e3,
-                max(&err_mm)
-            );
-            // the median cell within 3 mm (whole mm in the TIFF); the p95 and
-            // the worst cells are printed: the measured curve's ringing at the
-            // ramps (see the areas) reaches into the plateau's ends
-            assert!(
-                med <= 3.0,
-                "block {}: deviation at the {:+.0} mm break off by {med:.2} mm (median)",
-                b.block,
-                brk.depth_m * 1e3
-            );
+        }
+        // every section (a map column): its cells' median within 3 mm, and
+        // each break's depth (the mean over its plateau) within 3 mm
+        for col in 0..w as usize {
+            if column[col].is_empty() {
+                continue;
+            }
+            let med = percentile(&column[col], 50.0).unwrap();
+            worst_column = worst_column.max(med);
+            for (k, cells) in plateau.iter().enumerate() {
+                n_plateau[k] += cells[col].len();
+                if cells[col].len() >= 20 {
+                    let bias = cells[col].iter().sum::<f64>() / cells[col].len() as f64;
+                    worst_depth[k] = worst_depth[k].max(bias.abs());
+                }
+            }
         }
     }
+    let n_cells = err_mm.len() + excluded;
+    let over_3 = err_mm.iter().filter(|&&e| e > 3.5).count();
+    println!(
+        "deviation map: {} cells, {excluded} within {EDGE_M} m of a break's edge left out; |error| median {:.2} mm, p95 {:.2} mm, max {:.1} mm (block {}, design arc {:.3} m)",
+        n_cells,
+        percentile(&err_mm, 50.0).unwrap(),
+        percentile(&err_mm, 95.0).unwrap(),
+        worst.0,
+        worst.2,
+        worst.1
+    );
+    println!(
+        "deviation map: {:.1} % of the cells more than 3 mm off; worst section median {worst_column:.2} mm; break depth per section (plateau mean) worst {:.2} mm (over), {:.2} mm (under)",
+        100.0 * over_3 as f64 / err_mm.len() as f64,
+        worst_depth[0],
+        worst_depth[1]
+    );
+    assert!(err_mm.len() > 1000 && excluded < n_cells / 10, "{} cells checked, {excluded} left out", err_mm.len());
+    // whole mm in the TIFF: 3 mm of deviation error plus 0.5 mm of rounding
+    // at the 95th percentile of all cells and at every section's median;
+    // not at every cell: the curve's own noise (4 mm range noise, 5-7
+    // points in a 0.1 m smoothing window of a slab of 1-2 scan lines:
+    // sigma 1.5-2 mm) puts a few % of the cells beyond 3.5 mm anywhere on
+    // the lining, breaks or not (the worst is printed)
+    let p95 = percentile(&err_mm, 95.0).unwrap();
+    assert!(p95 <= 3.5, "deviation map p95 {p95:.1} mm");
+    assert!(worst_column <= 3.5, "a section's deviations off by {worst_column:.1} mm (median)");
+    // the break's depth per section: the mean over its plateau (2 m and 3 m
+    // of arc less the edges: 180 and 280 cells a column)
+    assert!(n_plateau.iter().all(|&n| n > 100 * p.design.len()), "plateau cells {n_plateau:?}");
+    assert!(worst_depth.iter().all(|&d| d <= 3.0), "break depth off by {worst_depth:?} mm");
     let _ = std::fs::remove_dir_all(&d);
 }
