@@ -1,0 +1,91 @@
+//! The measured lining model on the twin's masonry lining seen by a profile
+//! scanner, with a portal (terrain beyond the lining for the last 6 m) and
+//! clutter inside it (catenary wires on the centre line, a cable bundle on
+//! the right wall, lamps under the vault), against the truth: no curve
+//! beyond the portal (those sections reported), the lining curves and the
+//! check pixels of the calibrated images (issue 14's numbers: curves within
+//! 3 mm median / 8 mm p95, check pixels within 5 / 12 mm). The dense MLS
+//! cloud with a portal is not covered: its terrain turns the profile
+//! stage's axis (26 mrad with the portal alone, the axis nearly vertical
+//! with the clutter too), see the round's report.
+
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::run;
+use tunnelrecon_geometry::stats::percentile;
+use tunnelrecon_survey::records::RunDir;
+use tunnelrecon_twin_check::{calibration_accuracy, lining_accuracy, load_truth};
+
+#[test]
+fn the_measured_lining_through_a_portal_and_catenary() {
+    let d = std::env::temp_dir().join(format!("tr-measured-portal-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let sim = d.join("sim");
+    let args = [
+        "-q",
+        "simulate",
+        "--lining",
+        "masonry",
+        "--scanner",
+        "profile",
+        "--portal",
+        "--clutter",
+        "catenary,cables,lamps",
+        "--out",
+        sim.to_str().unwrap(),
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let truth_path = sim.join("truth/truth.json");
+    let truth = load_truth(&truth_path).unwrap();
+    let toml = std::fs::read_to_string(sim.join("survey.toml")).unwrap();
+    let measured = sim.join("survey-measured.toml");
+    std::fs::write(&measured, toml.replace("model = \"ellipse\"", "model = \"measured\"")).unwrap();
+    let out = d.join("run");
+    for stage in ["profile", "calibrate"] {
+        let (code, _, err) = run(&["-q", stage, measured.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(code, 0, "{stage}: {err}");
+    }
+    let p = RunDir::new(&out).load_profile().unwrap();
+    // the portal: the lining ends there, the terrain beyond is not lining
+    let portal_m = truth.lining.as_ref().and_then(|l| l.clutter.portal_m).unwrap();
+    let beyond: Vec<f64> = p.lining.iter().map(|c| c.chainage_m).filter(|&c| c > portal_m + 0.5).collect();
+    println!(
+        "{} curves, {} left out ({:?}); portal at {portal_m:.1} m; curves beyond it: {beyond:?}",
+        p.lining.len(),
+        p.failed_lining.len(),
+        p.failed_lining
+            .iter()
+            .map(|f| (f.chainage_m, f.reason.chars().take(60).collect::<String>()))
+            .collect::<Vec<_>>()
+    );
+    assert!(beyond.is_empty(), "curves beyond the portal at {portal_m} m: {beyond:?}");
+    assert!(
+        p.failed_lining.iter().filter(|f| f.chainage_m > portal_m + 0.5).count() >= 8,
+        "the sections beyond the portal are reported"
+    );
+    assert!(p.lining.len() >= 64, "{} curves before the portal", p.lining.len());
+    let l = lining_accuracy(&out, &truth_path).unwrap().unwrap();
+    println!(
+        "lining curves vs truth: median {:.2} mm, p95 {:.2} mm, max {:.1} mm",
+        l.median_m * 1e3,
+        l.p95_m * 1e3,
+        l.max_m * 1e3
+    );
+    let errs: Vec<f64> =
+        calibration_accuracy(&out, &truth_path).unwrap().into_iter().flat_map(|a| a.map_errors_m).collect();
+    assert!(errs.len() >= 20, "{} check pixels", errs.len());
+    let (med, p95) = (percentile(&errs, 50.0).unwrap(), percentile(&errs, 95.0).unwrap());
+    println!("check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    assert!(
+        l.median_m < 0.003 && l.p95_m < 0.008,
+        "lining median {:.2} mm, p95 {:.2} mm",
+        l.median_m * 1e3,
+        l.p95_m * 1e3
+    );
+    assert!(med < 0.005 && p95 < 0.012, "check pixels median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    let _ = std::fs::remove_dir_all(&d);
+}
