@@ -150,18 +150,16 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
         );
         let (k, worst) = rel.iter().enumerate().fold((0, 0.0), |m, (k, &e)| if e > m.1 { (k, e) } else { m });
         println!("{name}-break area: worst section {worst:.2} % at chainage {:.2} m", p.design[k].chainage_m);
-        // the median section within 5 %. Not every section (the worst
-        // 7 % over, 4 % under on seed 1): on this sparse slab (1-2 scan
-        // lines, bins widened to 0.14 m) the radial band of the extractor's
-        // step 5 drops the points of a 0.4-steep ramp, which is then
-        // bridged by a cubic over 0.4 m (44 mm off at the over-break's upper
-        // ramp, chainage 2.0); and the under-break's lower ramp starts 7 cm
-        // above the left kerb's top, inside the 0.3 m over which the foot's
-        // tangent is fitted, so the foot extrapolates the ramp (+20..48 mm)
+        // the over-break: every section within 5 % (1.8 % on seed 1). The
+        // under-break: the median section (the worst 5.4 %): its lower ramp
+        // starts 7 cm above the left kerb's top, inside the 0.3 m of wall
+        // over which the extractor fits the foot's tangent, so the foot
+        // (extended down to the kerb) follows the ramp's slope outward
+        let bound = if name == "over" { worst } else { percentile(&rel, 50.0).unwrap() };
         assert!(
-            percentile(&rel, 50.0).unwrap() < 5.0,
-            "{name}-break area off by {:.2} % (median)",
-            percentile(&rel, 50.0).unwrap()
+            bound < 5.0,
+            "{name}-break area off by {bound:.2} % (worst {worst:.2} % at {:.2} m)",
+            p.design[k].chainage_m
         );
     }
 
@@ -272,8 +270,8 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
     // at the 95th percentile of all cells and at every section's median;
     // not at every cell: the curve's own noise (4 mm range noise, 5-7
     // points in a 0.1 m smoothing window of a slab of 1-2 scan lines:
-    // sigma 1.5-2 mm) puts a few % of the cells beyond 3.5 mm anywhere on
-    // the lining, breaks or not (the worst is printed)
+    // sigma 1.5-2 mm) puts 4 % of the cells beyond 3.5 mm anywhere on the
+    // lining, breaks or not (the worst, 15 mm on seed 1, is printed)
     let p95 = percentile(&err_mm, 95.0).unwrap();
     assert!(p95 <= 3.5, "deviation map p95 {p95:.1} mm");
     assert!(worst_column <= 3.5, "a section's deviations off by {worst_column:.1} mm (median)");
