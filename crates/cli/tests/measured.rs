@@ -63,14 +63,21 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
     assert!(out.join("clouds/block-00.laz").is_file() && out.join("compare/block-00.json").is_file());
     assert!(!out.join("ortho").join("block-00.tif").exists());
 
-    // the paper's ellipse model on the same survey
+    // the paper's ellipse model on the same survey: its calibration is
+    // refused (a target's residual over 50 mm: since the left kerb stands
+    // against the left wall, into the niche, seed 1's is 116 mm; 30.6 mm
+    // median check pixels before) or its check pixels are far worse
     let out_e = d.join("run-ellipse");
     let (code, _, err) =
         run(&["-q", "run", sim.join("survey.toml").to_str().unwrap(), "--out", out_e.to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
-    let (e_med, e_p95) = pooled(&out_e, &truth);
-    println!("ellipse model, check pixels vs truth: median {:.2} mm, p95 {:.2} mm", e_med * 1e3, e_p95 * 1e3);
-    assert!(e_med > 3.0 * m_med, "the ellipse model is only {:.1} mm off", e_med * 1e3);
+    if code == 0 {
+        let (e_med, e_p95) = pooled(&out_e, &truth);
+        println!("ellipse model, check pixels vs truth: median {:.2} mm, p95 {:.2} mm", e_med * 1e3, e_p95 * 1e3);
+        assert!(e_med > 3.0 * m_med, "the ellipse model is only {:.1} mm off", e_med * 1e3);
+    } else {
+        println!("ellipse model: {}", err.trim());
+        assert!(code == 2 && err.contains("above the threshold"), "{err}");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 
