@@ -36,12 +36,15 @@ use tunnelrecon_geometry::{FanStretch, Lofted, Profile, ProfileModel, RayFan, P3
 /// The per-row and per-column terms of an image's mapping.
 pub struct ImageMapping {
     /// section point of every sensor pixel (block frame, m; on scan line 0
-    /// for general poses)
+    /// for general poses and the sectional form); NaN where the pixel's ray
+    /// passes the feet of an open (measured) lining on that line
     pub section: Vec<[f64; 2]>,
     /// arc coordinate of every sensor pixel along the profile (m), the
-    /// [`Profile`] convention: counter-clockwise from the invert
+    /// [`Profile`] convention: counter-clockwise from the invert; NaN as
+    /// `section`
     pub arc_m: Vec<f64>,
-    /// footprint of every sensor pixel along the profile (m)
+    /// footprint of every sensor pixel along the profile (m); NaN as
+    /// `section` (and beside such a pixel)
     pub footprint_m: Vec<f64>,
     lines: Lines,
     /// pixels
@@ -290,17 +293,25 @@ impl Sectional {
         SectionalLine { form: self, chainage_m, in_sensor }
     }
     /// The per-pixel tables of the mapping at the image's first scan line.
+    /// A measured lining is open below its feet: a pixel whose ray passes
+    /// them (a camera that also sees the road) has NaN entries; an image
+    /// none of whose pixels meets the lining is an error.
     fn mapping(self, image: &str) -> Result<ImageMapping, ReconError> {
         let n = self.camera.pixels;
         let k0 = self.poses.lines.start.max(0.0) as u32;
         let (section, arc_m, footprint_m) = {
             let first = self.line(k0);
-            let cast = |i: f64| section_of_pixel(image, &self.camera, &self.poses, &first.in_sensor, i);
-            let edges: Vec<[f64; 2]> =
-                (0..=n).into_par_iter().map(|e| cast(e as f64 - 0.5)).collect::<Result<_, _>>()?;
-            let section: Vec<[f64; 2]> = (0..n).into_par_iter().map(|i| cast(i as f64)).collect::<Result<_, _>>()?;
+            let cast = |i: f64| {
+                section_of_pixel(image, &self.camera, &self.poses, &first.in_sensor, i).unwrap_or([f64::NAN; 2])
+            };
+            let edges: Vec<[f64; 2]> = (0..=n).into_par_iter().map(|e| cast(e as f64 - 0.5)).collect();
+            let section: Vec<[f64; 2]> = (0..n).into_par_iter().map(|i| cast(i as f64)).collect();
+            if section.iter().all(|p| p[0].is_nan()) {
+                return Err(ReconError::RayMisses { image: image.to_string(), pixel: 0 });
+            }
             let profile = self.surface.profile_at(first.chainage_m);
-            let arc_m: Vec<f64> = section.par_iter().map(|p| profile.arc_of(*p)).collect();
+            let arc_m: Vec<f64> =
+                section.par_iter().map(|p| if p[0].is_nan() { f64::NAN } else { profile.arc_of(*p) }).collect();
             let footprint_m: Vec<f64> =
                 (0..n as usize).map(|i| (edges[i + 1][0] - edges[i][0]).hypot(edges[i + 1][1] - edges[i][1])).collect();
             (section, arc_m, footprint_m)
