@@ -304,12 +304,22 @@ impl MasonryLining {
 
     /// The lining at chainage `c`, counter-clockwise from the floor's middle.
     pub fn chain_at(&self, c: f64) -> Chain {
+        self.chain_with(c, true)
+    }
+
+    /// The lining at chainage `c` as if it had no niche: the line the
+    /// walkway's kerb and the road follow past a niche's mouth.
+    pub fn chain_without_niche_at(&self, c: f64) -> Chain {
+        self.chain_with(c, false)
+    }
+
+    fn chain_with(&self, c: f64, with_niche: bool) -> Chain {
         let r = self.crown_radius_m;
         let ys = self.springline_at(c);
         let yf = self.foot_y_m;
         let out = |side: i32| if self.layby.side == side { self.layby.width_at(c) } else { 0.0 };
         let (xr, xl) = (r + out(1), -(r + out(-1)));
-        let niche_on = (self.niche.from_m..=self.niche.to_m).contains(&c);
+        let niche_on = with_niche && (self.niche.from_m..=self.niche.to_m).contains(&c);
         let mut ch = Chain::default();
         ch.push(Seg::Line { p0: [0.0, yf], p1: [xr, yf] });
         // right wall, upwards: a patch starts at its distance above the foot

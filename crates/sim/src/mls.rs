@@ -160,11 +160,11 @@ fn one_line(
         lining_points += 1;
     }
     if p.clutter {
-        // each wall's own half-width: a lay-by, a niche or a placed design
-        // is not symmetric (the left kerb and the tray at the right wall's
-        // half-width stood in the rock along the lay-by)
-        let (hw_left, hw_right) =
-            (t.half_width_at_left(c, road + KERB_HEIGHT_M), t.half_width_at(c, road + KERB_HEIGHT_M));
+        // each wall's own half-width: a lay-by or a placed design is not
+        // symmetric (the left kerb and the tray at the right wall's
+        // half-width stood in the rock along the lay-by); past a niche the
+        // walkway runs straight on
+        let (hw_left, hw_right) = t.walkway_half_widths(c, road + KERB_HEIGHT_M);
         let jitter = |rng: &mut Rng| rng.gauss(0.0, p.noise_m);
         // road between the kerbs
         let mut x = -hw_left + KERB_WIDTH_M + rng.uniform(0.0, p.point_spacing_m);
@@ -189,7 +189,7 @@ fn one_line(
             }
         }
         // cable tray on the left wall: bottom and inner face
-        let wall_x = -t.half_width_at_left(c, TRAY_Y_M);
+        let wall_x = -t.walkway_half_widths(c, TRAY_Y_M).0;
         let mut u = 0.0;
         while u < TRAY_DEPTH_M {
             out.push((t.to_world(wall_x + u, c, TRAY_Y_M + jitter(&mut rng)), 12000, PointKind::CableTray));
@@ -353,6 +353,32 @@ mod tests {
             all
         };
         assert_eq!(collect(3), collect(1000));
+    }
+
+    #[test]
+    fn the_left_kerb_runs_straight_past_the_niche() {
+        // the masonry niche (left wall, 15-16.5 m, 0.5 m deep, its floor at
+        // the road): the kerb stays on the wall's line, 0.5 m in front of the
+        // niche's back wall, as a walkway past a refuge niche does
+        use crate::survey::{Lining, Preset, Scenario};
+        let t = Scenario::preset(Preset::Small, Lining::Masonry, 1).tunnel;
+        let p = MlsParams { from_m: 15.6, to_m: 15.8, outlier_fraction: 0.0, ..Default::default() };
+        let mut outermost = (f64::INFINITY, 0.0, 0.0); // (x, chainage, y) of the leftmost kerb point
+        simulate_mls(&t, &p, |c, k| -> Result<(), ()> {
+            for i in 0..c.len() {
+                let [x, ch, y] = t.to_section([c.x[i], c.y[i], c.z[i]]);
+                if matches!(k[i], PointKind::Kerb) && x < outermost.0 {
+                    outermost = (x, ch, y);
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+        let (x, ch, y) = outermost;
+        assert!(x.is_finite());
+        // the niche's back wall at that height, and the wall's line without it
+        let back = t.half_width_at_left(ch, y);
+        assert!((-x - (back - 0.5)).abs() < 4.0 * p.noise_m, "the kerb at x {x:.3} m, the niche's back wall at -{back:.3} m");
     }
 
     #[test]

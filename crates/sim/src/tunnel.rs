@@ -445,6 +445,21 @@ impl TrueTunnel {
         }
     }
 
+    /// The half-widths `(left, right)` at height `y` of the line that the
+    /// kerbs, the road and the cable tray follow: each wall's own (a lay-by
+    /// or a placed design is not symmetric), but straight past a niche's
+    /// mouth (a walkway does not step into a refuge niche).
+    pub fn walkway_half_widths(&self, c: f64, y: f64) -> (f64, f64) {
+        match self.shape {
+            Shape::Masonry { masonry } => {
+                let ch = masonry.chain_without_niche_at(c);
+                let hw = |dx: f64| ch.cast([0.0, y], [dx, 0.0]).map_or(0.0, |h| h.range_m);
+                (hw(-1.0), hw(1.0))
+            }
+            _ => (self.half_width_at_left(c, y), self.half_width_at(c, y)),
+        }
+    }
+
     /// First hit of the ray `origin + s dir` (s > 0, `dir` unit) on the
     /// lining at chainage `c`.
     pub fn cast(&self, table: &ArcTable, c: f64, origin: [f64; 2], dir: [f64; 2]) -> Option<Hit> {
