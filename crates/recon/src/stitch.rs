@@ -57,11 +57,14 @@ fn footprint_at(m: &PixelArcs, s: f64) -> Option<f64> {
     if s < lo || s > hi {
         return None;
     }
-    // nearest row by arc (rows are monotone in arc)
-    let inc = m.arc_m.last() >= m.arc_m.first();
-    let k = if inc { m.arc_m.partition_point(|&a| a < s) } else { m.arc_m.partition_point(|&a| a > s) };
-    let k = k.min(m.arc_m.len() - 1);
-    Some(m.footprint_m[k])
+    // nearest row by arc (rows are monotone in arc) among the rows that see
+    // the lining: those past an open lining's feet (NaN) are at the ends
+    let first = m.arc_m.iter().position(|a| a.is_finite())?;
+    let last = m.arc_m.iter().rposition(|a| a.is_finite())?;
+    let arcs = &m.arc_m[first..=last];
+    let inc = arcs[arcs.len() - 1] >= arcs[0];
+    let k = if inc { arcs.partition_point(|&a| !(a >= s)) } else { arcs.partition_point(|&a| !(a <= s)) };
+    Some(m.footprint_m[first + k.min(arcs.len() - 1)])
 }
 
 /// Assign arc intervals to images: images in the order of their coverage

@@ -378,7 +378,10 @@ mod tests {
         assert!(x.is_finite());
         // the niche's back wall at that height, and the wall's line without it
         let back = t.half_width_at_left(ch, y);
-        assert!((-x - (back - 0.5)).abs() < 4.0 * p.noise_m, "the kerb at x {x:.3} m, the niche's back wall at -{back:.3} m");
+        assert!(
+            (-x - (back - 0.5)).abs() < 4.0 * p.noise_m,
+            "the kerb at x {x:.3} m, the niche's back wall at -{back:.3} m"
+        );
     }
 
     #[test]

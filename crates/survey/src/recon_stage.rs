@@ -154,6 +154,21 @@ fn seams_record(images: &[&Image], asg: &Assignment) -> (Vec<SeamInterval>, Vec<
     )
 }
 
+/// Drop the points of pixels whose ray passes an open lining's feet on
+/// their scan line (NaN: the feet move along a measured lining); the
+/// ellipse's linear mapping has none.
+fn drop_misses(map: &ImageMapping, chunk: &mut PointChunk, rows: &mut Vec<f64>, cols: &mut Vec<f64>) {
+    if map.is_linear() || chunk.x.iter().all(|x| x.is_finite()) {
+        return;
+    }
+    let keep: Vec<bool> = chunk.x.iter().map(|x| x.is_finite()).collect();
+    chunk.retain_mask(&keep);
+    for v in [rows, cols] {
+        let mut k = keep.iter();
+        v.retain(|_| k.next().copied().unwrap_or(false));
+    }
+}
+
 /// Run `reconstruct`: every pixel of every image (or `--image`, `--block`)
 /// that sees the lining above its floor to a cloud, and the stitched block
 /// clouds (when all images of a block are done).
@@ -195,7 +210,16 @@ pub fn reconstruct(
             only_image.is_none() && images.len() == survey.images.iter().filter(|i| i.block == block).count();
         let (asg, lining) = stitched(out_dir, block, &maps)?;
         let along = stitched_along(survey, out_dir, block, &images, &sensors, &geoms)?;
-        let on_lining = |s: f64| lining.is_none_or(|(lo, hi)| s >= lo && s <= hi);
+        // a measured lining's arcs are its own (every hit on the open curve
+        // is lining, foot to foot; a pixel past the feet is NaN), the
+        // ellipse's are cut at the lining's floor
+        let on_lining = |s: f64| {
+            if along.is_some() {
+                s.is_finite()
+            } else {
+                lining.is_none_or(|(lo, hi)| s >= lo && s <= hi)
+            }
+        };
         let block_path = clouds.join(format!("block-{block:02}.{ext}"));
         let max_pixels = images.iter().map(|im| survey.cameras[&im.camera].pixels).max().unwrap_or(0);
         let mut block_writer = if whole_block {
@@ -234,6 +258,7 @@ pub fn reconstruct(
                     &mut rows,
                     &mut cols,
                 );
+                drop_misses(map, &mut chunk, &mut rows, &mut cols);
                 n += chunk.len() as u64;
                 // the image cloud and the block cloud compress side by side:
                 // each writer has serial parts (its header statistics) the
@@ -254,6 +279,7 @@ pub fn reconstruct(
                             &mut brows,
                             &mut bcols,
                         );
+                        drop_misses(map, &mut bchunk, &mut brows, &mut bcols);
                         block_points += bchunk.len() as u64;
                         let (a, b) =
                             rayon::join(|| w.write(&chunk, &[&rows, &cols]), || bw.write(&bchunk, &[&brows, &bcols]));
