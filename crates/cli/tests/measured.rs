@@ -9,7 +9,7 @@
 mod common;
 
 use common::run;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use tunnelrecon_geometry::stats::percentile;
 use tunnelrecon_survey::records::RunDir;
 use tunnelrecon_twin_check::{calibration_accuracy, lining_accuracy, load_truth, ortho_square_sides, seam_offsets};
@@ -19,6 +19,32 @@ fn pooled(run_dir: &Path, truth: &Path) -> (f64, f64) {
         calibration_accuracy(run_dir, truth).unwrap().into_iter().flat_map(|a| a.map_errors_m).collect();
     assert!(errs.len() >= 20, "{} check pixels", errs.len());
     (percentile(&errs, 50.0).unwrap(), percentile(&errs, 95.0).unwrap())
+}
+
+/// Simulate with `sim_args` into a fresh temporary folder named by `tag`,
+/// run the survey with `model = "measured"`, and check its curves and check
+/// pixels against issue 14's bounds (curves 3/8 mm, check pixels 5/12 mm,
+/// median/p95): the folder, the simulated survey, its truth, the run.
+fn measured_run(tag: &str, sim_args: &[&str]) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+    let d = std::env::temp_dir().join(format!("tr-measured-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let sim = d.join("sim");
+    let (code, _, err) = run_cli(&["-q", "simulate"], &[sim_args, &["--out", sim.to_str().unwrap()]].concat());
+    assert_eq!(code, 0, "{err}");
+    let truth = sim.join("truth/truth.json");
+    let toml = std::fs::read_to_string(sim.join("survey.toml")).unwrap();
+    let measured = sim.join("survey-measured.toml");
+    std::fs::write(&measured, toml.replace("model = \"ellipse\"", "model = \"measured\"")).unwrap();
+    let out = d.join("run");
+    let (code, _, err) = run(&["-q", "run", measured.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let l = lining_accuracy(&out, &truth).unwrap().unwrap();
+    println!("{tag}: {} curves vs truth: median {:.2} mm, p95 {:.2} mm", l.curves, l.median_m * 1e3, l.p95_m * 1e3);
+    assert!(l.curves >= 76 && l.median_m < 0.003 && l.p95_m < 0.008);
+    let (med, p95) = pooled(&out, &truth);
+    println!("{tag}: check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    (d, sim, truth, out)
 }
 
 #[test]
@@ -83,25 +109,7 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
 #[test]
 fn a_profile_scanner_cloud_carries_them_as_well() {
     // planar profiles every 0.5 m in whole millimetres, as real profile scanners give
-    let d = std::env::temp_dir().join(format!("tr-measured-scanner-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    let sim = d.join("sim");
-    let args = ["-q", "simulate", "--lining", "masonry", "--scanner", "profile", "--out", sim.to_str().unwrap()];
-    let (code, _, err) = run(&args);
-    assert_eq!(code, 0, "{err}");
-    let truth = sim.join("truth/truth.json");
-    let toml = std::fs::read_to_string(sim.join("survey.toml")).unwrap();
-    let measured = sim.join("survey-measured.toml");
-    std::fs::write(&measured, toml.replace("model = \"ellipse\"", "model = \"measured\"")).unwrap();
-    let out = d.join("run");
-    let (code, _, err) = run(&["-q", "run", measured.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
-    let l = lining_accuracy(&out, &truth).unwrap().unwrap();
-    println!("scanner: {} curves vs truth: median {:.2} mm, p95 {:.2} mm", l.curves, l.median_m * 1e3, l.p95_m * 1e3);
-    assert!(l.curves >= 76 && l.median_m < 0.003 && l.p95_m < 0.008);
-    let (med, p95) = pooled(&out, &truth);
-    println!("scanner: check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
-    assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    let (d, _, truth, out) = measured_run("scanner", &["--lining", "masonry", "--scanner", "profile"]);
     // and its developed orthophoto as on the dense cloud
     developed_ortho_on_the_lofted_lining(&out, &truth, &d);
     let _ = std::fs::remove_dir_all(&d);
@@ -234,24 +242,8 @@ fn run_cli(a: &[&str], b: &[&str]) -> (i32, String, String) {
 #[test]
 fn the_measured_lining_carries_the_pixels_of_a_railway_horseshoe() {
     // the 3-centre railway horseshoe (65 mm rms off its best ellipse)
-    let d = std::env::temp_dir().join(format!("tr-measured-p3-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    let sim = d.join("sim");
-    let (code, _, err) = run(&["-q", "simulate", "--lining", "polycentric3", "--out", sim.to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
-    let truth = sim.join("truth/truth.json");
-    let toml = std::fs::read_to_string(sim.join("survey.toml")).unwrap();
-    let measured = sim.join("survey-measured.toml");
-    std::fs::write(&measured, toml.replace("model = \"ellipse\"", "model = \"measured\"")).unwrap();
-    let out = d.join("run");
-    let (code, _, err) = run(&["-q", "run", measured.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
-    let l = lining_accuracy(&out, &truth).unwrap().unwrap();
-    println!("horseshoe: {} curves vs truth: median {:.2} mm, p95 {:.2} mm", l.curves, l.median_m * 1e3, l.p95_m * 1e3);
-    assert!(l.curves >= 76 && l.median_m < 0.003 && l.p95_m < 0.008);
-    let (med, p95) = pooled(&out, &truth);
-    println!("horseshoe: check pixels vs truth: median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
-    assert!(med < 0.005 && p95 < 0.012, "median {:.2} mm, p95 {:.2} mm", med * 1e3, p95 * 1e3);
+    let (d, sim, truth, _) = measured_run("horseshoe", &["--lining", "polycentric3"]);
+    let (med, _) = pooled(&d.join("run"), &truth);
     // the paper's ellipse model on the same survey: its calibration is refused
     // (a fitness over 50 mm) or its check pixels are far worse
     let out_e = d.join("run-ellipse");
