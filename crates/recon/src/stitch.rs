@@ -52,19 +52,43 @@ impl<'a> From<&'a ImageMapping> for PixelArcs<'a> {
     }
 }
 
-fn footprint_at(m: &PixelArcs, s: f64) -> Option<f64> {
-    let (lo, hi) = m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
-    if s < lo || s > hi {
-        return None;
+/// An image's rows that see the lining, ready for lookups by arc: those
+/// past an open lining's feet (NaN) are at the ends and left out.
+struct Rows<'a> {
+    /// the arcs of the rows that see the lining (monotone)
+    arcs: &'a [f64],
+    /// their footprints
+    footprints: &'a [f64],
+    /// the arc range
+    range: (f64, f64),
+    increasing: bool,
+}
+
+impl<'a> Rows<'a> {
+    fn of(m: &PixelArcs<'a>) -> Self {
+        let range = m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+        let (first, last) =
+            match (m.arc_m.iter().position(|a| a.is_finite()), m.arc_m.iter().rposition(|a| a.is_finite())) {
+                (Some(f), Some(l)) => (f, l + 1),
+                _ => (0, 0),
+            };
+        let arcs = &m.arc_m[first..last];
+        let increasing = arcs.last() >= arcs.first();
+        Rows { arcs, footprints: &m.footprint_m[first..last], range, increasing }
     }
-    // nearest row by arc (rows are monotone in arc) among the rows that see
-    // the lining: those past an open lining's feet (NaN) are at the ends
-    let first = m.arc_m.iter().position(|a| a.is_finite())?;
-    let last = m.arc_m.iter().rposition(|a| a.is_finite())?;
-    let arcs = &m.arc_m[first..=last];
-    let inc = arcs[arcs.len() - 1] >= arcs[0];
-    let k = if inc { arcs.partition_point(|&a| !(a >= s)) } else { arcs.partition_point(|&a| !(a <= s)) };
-    Some(m.footprint_m[first + k.min(arcs.len() - 1)])
+
+    /// The footprint of the row nearest arc `s` (rows are monotone in arc).
+    fn footprint_at(&self, s: f64) -> Option<f64> {
+        if self.arcs.is_empty() || s < self.range.0 || s > self.range.1 {
+            return None;
+        }
+        let k = if self.increasing {
+            self.arcs.partition_point(|&a| !(a >= s))
+        } else {
+            self.arcs.partition_point(|&a| !(a <= s))
+        };
+        Some(self.footprints[k.min(self.arcs.len() - 1)])
+    }
 }
 
 /// Assign arc intervals to images: images in the order of their coverage
@@ -81,24 +105,26 @@ pub fn assign(maps: &[&ImageMapping], step_m: f64) -> Assignment {
 /// [`assign`] on the pixel arcs of each image (the images' indices are the
 /// slice's): what the stitching along the chainage runs at every knot.
 pub fn assign_arcs(maps: &[PixelArcs], step_m: f64) -> Assignment {
-    let range =
-        |m: &PixelArcs| m.arc_m.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+    // each image's arc range and lookup once (not per comparison and sample)
+    let rows: Vec<Rows> = maps.iter().map(Rows::of).collect();
+    let range = |m: usize| rows[m].range;
+    let footprint_at = |m: usize, s: f64| rows[m].footprint_at(s);
     let mut order: Vec<usize> = (0..maps.len()).collect();
     order.sort_by(|&a, &b| {
-        let (ra, rb) = (range(&maps[a]), range(&maps[b]));
+        let (ra, rb) = (range(a), range(b));
         (ra.0 + ra.1).total_cmp(&(rb.0 + rb.1))
     });
     let mut cuts = Vec::new();
     for w in order.windows(2) {
         let (a, b) = (w[0], w[1]);
-        let (ra, rb) = (range(&maps[a]), range(&maps[b]));
+        let (ra, rb) = (range(a), range(b));
         let (lo, hi) = (rb.0, ra.1);
         let cut = if lo >= hi {
             0.5 * (lo + hi)
         } else {
             let mid = 0.5 * (lo + hi);
             let n = ((hi - lo) / step_m).ceil().max(1.0) as usize;
-            let diff = |s: f64| match (footprint_at(&maps[a], s), footprint_at(&maps[b], s)) {
+            let diff = |s: f64| match (footprint_at(a, s), footprint_at(b, s)) {
                 (Some(fa), Some(fb)) => Some(fa - fb),
                 _ => None,
             };
@@ -128,7 +154,7 @@ pub fn assign_arcs(maps: &[PixelArcs], step_m: f64) -> Assignment {
     }
     let mut intervals = Vec::new();
     for (q, &m) in order.iter().enumerate() {
-        let r = range(&maps[m]);
+        let r = range(m);
         let lo = if q == 0 { r.0 } else { cuts[q - 1].max(r.0) };
         let hi = if q + 1 == order.len() { r.1 } else { cuts[q].min(r.1) };
         if hi > lo {
@@ -142,8 +168,8 @@ pub fn assign_arcs(maps: &[PixelArcs], step_m: f64) -> Assignment {
             arc_m: w[0].1,
             below: w[0].2,
             above: w[1].2,
-            footprint_below_m: footprint_at(&maps[w[0].2], w[0].1).unwrap_or(f64::NAN),
-            footprint_above_m: footprint_at(&maps[w[1].2], w[0].1).unwrap_or(f64::NAN),
+            footprint_below_m: footprint_at(w[0].2, w[0].1).unwrap_or(f64::NAN),
+            footprint_above_m: footprint_at(w[1].2, w[0].1).unwrap_or(f64::NAN),
         })
         .collect();
     Assignment { intervals, seams }
@@ -287,8 +313,8 @@ mod tests {
             for (s, owner, other) in
                 [(seam.arc_m - 0.005, seam.below, seam.above), (seam.arc_m + 0.005, seam.above, seam.below)]
             {
-                let fo = footprint_at(&(&maps[owner]).into(), s).unwrap();
-                if let Some(fx) = footprint_at(&(&maps[other]).into(), s) {
+                let fo = Rows::of(&(&maps[owner]).into()).footprint_at(s).unwrap();
+                if let Some(fx) = Rows::of(&(&maps[other]).into()).footprint_at(s) {
                     assert!(fo <= fx * 1.01, "{seam:?}: at {s} the owner's footprint {fo} > {fx}");
                 }
             }
