@@ -43,7 +43,11 @@ fn profile_writes_every_output_with_the_spec_keys() {
         assert!(!s[0][key].is_null(), "sections[].{key}");
     }
     let chainages: Vec<f64> = s.iter().map(|x| x["chainage_m"].as_f64().unwrap()).collect();
-    assert_eq!(chainages, vec![0.0, 3.8, 7.6, 11.4, 15.2, 19.0]);
+    // every 3.8 m from 0 (as computed: 3 x 3.8 is 11.399999999999999, which
+    // profile.json keeps and now reads back exactly)
+    let expected = [0.0, 3.8, 7.6, 11.4, 15.2, 19.0];
+    assert_eq!(chainages.len(), expected.len());
+    assert!(chainages.iter().zip(expected).all(|(c, e)| (c - e).abs() < 1e-12), "{chainages:?}");
     for x in s.iter() {
         assert!((x["a_m"].as_f64().unwrap() - 5.113).abs() < 0.002);
         assert!((x["b_m"].as_f64().unwrap() - 5.168).abs() < 0.002);
