@@ -25,4 +25,4 @@ pub mod resection;
 pub use calibrate::{calibrate, calibrate_on_sections, CalibrationParams, CalibrationResult, Target, TargetRole};
 pub use error::CameraError;
 pub use line_poses::{BlockLinear, LinePoses};
-pub use model::{AngleModel, Direction, Intrinsics, SensorPose};
+pub use model::{AngleModel, Direction, Intrinsics, PixelOfDirection, SensorPose};

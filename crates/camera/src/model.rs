@@ -204,6 +204,53 @@ pub fn pixel_on_profile(
     Ok([o[0] + s * d[0], o[1] + s * d[1]])
 }
 
+/// The pixel of a ray direction for one pose, with the pose's trigonometry
+/// done once: a tight loop's [`Intrinsics::pixel_of`] of `atan2(d)`. For the
+/// pinhole, `tan(beta - theta) = (a x d) / (a . d)` with `a` the optical
+/// axis, so a pixel costs a division instead of an `atan2` and a `tan`
+/// (the same pixel to rounding: the test holds it within 1e-9 px over the
+/// whole view); the linear model keeps the angle.
+#[derive(Debug, Clone, Copy)]
+pub struct PixelOfDirection {
+    cam: Intrinsics,
+    pose: SensorPose,
+    /// the optical axis (cos theta, sin theta)
+    axis: P2,
+    /// the direction's sign times the focal length in pixels
+    signed_focal_px: f64,
+}
+
+impl PixelOfDirection {
+    /// The map of `cam` at `pose`.
+    pub fn new(cam: &Intrinsics, pose: &SensorPose) -> Self {
+        let (s, c) = pose.theta_rad.sin_cos();
+        PixelOfDirection {
+            cam: *cam,
+            pose: *pose,
+            axis: [c, s],
+            signed_focal_px: cam.sign() * cam.focal_length_mm / (cam.pixel_pitch_um * 1e-3),
+        }
+    }
+    /// The (fractional) pixel whose ray runs along `d` (sensor frame, any
+    /// length); `None` behind the camera.
+    #[inline]
+    pub fn pixel(&self, d: P2) -> Option<f64> {
+        match self.cam.model {
+            AngleModel::Pinhole => {
+                let along = self.axis[0] * d[0] + self.axis[1] * d[1];
+                if !(along > 0.0) {
+                    return None;
+                }
+                let u = (self.axis[0] * d[1] - self.axis[1] * d[0]) / along;
+                let u2 = u * u;
+                let ud = u * (1.0 + self.cam.k1 * u2 + self.cam.k2 * u2 * u2);
+                Some(self.cam.principal_point_px + ud * self.signed_focal_px)
+            }
+            AngleModel::Linear { .. } => self.cam.pixel_of(&self.pose, d[1].atan2(d[0])),
+        }
+    }
+}
+
 /// The pixel that sees a section point (the inverse of [`pixel_on_profile`]
 /// for a point on the profile).
 pub fn pixel_of_point(cam: &Intrinsics, pose: &SensorPose, p: P2) -> Option<f64> {
@@ -239,6 +286,37 @@ mod tests {
         let pose = SensorPose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: 1.0 };
         assert!((lin.beta(&pose, 0.0) - cam.beta(&pose, 0.0)).abs() < 1e-3);
         assert!((lin.pixel_of(&pose, lin.beta(&pose, 1234.5)).unwrap() - 1234.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_pixel_of_a_direction_is_the_pixel_of_its_angle() {
+        // oracle: pixel_of(atan2(d)), both directions, with distortion, both models, over the half
+        // plane in front (within 1e-9 px on the line; relative beyond, where tan grows without bound)
+        for direction in [Direction::Ccw, Direction::Cw] {
+            for (k1, k2) in [(0.0, 0.0), (0.03, -0.004)] {
+                let pin = Intrinsics { k1, k2, ..Intrinsics::pinhole(6144, 7.0, 35.0, direction) };
+                for cam in [pin, pin.linearized()] {
+                    for theta_deg in [-170.0f64, -90.0, 0.0, 61.0, 159.07, 180.0] {
+                        let pose = SensorPose { x_s_m: 0.3, y_s_m: -0.2, theta_rad: theta_deg.to_radians() };
+                        let map = PixelOfDirection::new(&cam, &pose);
+                        let mut worst: f64 = 0.0;
+                        for k in 0..3600 {
+                            let a = (k as f64 * 0.1 + 0.05).to_radians();
+                            let r = 0.5 + (k % 13) as f64;
+                            let d = [r * a.cos(), r * a.sin()];
+                            match (cam.pixel_of(&pose, d[1].atan2(d[0])), map.pixel(d)) {
+                                (Some(x), Some(y)) => {
+                                    worst = worst.max((x - y).abs() / (1.0 + (x.abs() / 1e4).powi(2)))
+                                }
+                                (None, None) => {}
+                                (x, y) => panic!("{direction:?} {theta_deg} deg, ray {a} rad: {x:?} vs {y:?}"),
+                            }
+                        }
+                        assert!(worst < 1e-9, "{direction:?} k1 {k1} theta {theta_deg}: {worst} px");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -133,6 +133,30 @@ pub(crate) fn lerp(a: P2, b: P2, t: f64) -> P2 {
 }
 
 impl LiningPolyline {
+    /// [`Profile::point_at_arc`] for arcs visited in order (a column of an
+    /// ortho): `hint` is the segment of the previous call and is walked
+    /// from instead of searched for. The same point and normal, bit for bit.
+    pub fn point_at_arc_near(&self, arc_m: f64, hint: &mut usize) -> (P2, P2) {
+        let s = arc_m.rem_euclid(self.perimeter_m());
+        let m = self.ring.len();
+        // the segment `point_at_arc` picks: the last k in 1..m with arc_m[k] <= s, or 0
+        let mut k = (*hint).min(m - 1);
+        while k < m - 1 && self.arc_m[k + 1] <= s {
+            k += 1;
+        }
+        while k > 0 && !(self.arc_m[k] <= s) {
+            k -= 1;
+        }
+        *hint = k;
+        self.at_arc_on(k, s)
+    }
+
+    fn at_arc_on(&self, k: usize, s: f64) -> (P2, P2) {
+        let (a, b) = self.segment(k);
+        let u = (s - self.arc_m[k]) / (self.arc_m[k + 1] - self.arc_m[k]);
+        (lerp(a, b, u), self.normal[k])
+    }
+
     /// The lining curve through `points_m`, ordered left foot -> crown ->
     /// right foot (section coordinates, m).
     ///
@@ -407,9 +431,7 @@ impl Profile for LiningPolyline {
         let s = arc_m.rem_euclid(self.perimeter_m());
         let m = self.ring.len();
         let k = (self.arc_m[1..m].partition_point(|&a| a <= s)).min(m - 1);
-        let (a, b) = self.segment(k);
-        let u = (s - self.arc_m[k]) / (self.arc_m[k + 1] - self.arc_m[k]);
-        (lerp(a, b, u), self.normal[k])
+        self.at_arc_on(k, s)
     }
     fn perimeter_m(&self) -> f64 {
         self.arc_m[self.ring.len()]
@@ -754,6 +776,29 @@ mod tests {
     use crate::profile::check_profile_contract;
     use proptest::prelude::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn the_walked_point_at_arc_is_the_searched_one_bit_for_bit() {
+        // a wiggly arch: arcs visited down, up, and jumping, with ties on vertices
+        let pts: Vec<P2> = (0..=400)
+            .map(|j| {
+                // from the left foot over the crown to the right one
+                let t = PI + 0.3 - (PI + 0.6) * j as f64 / 400.0;
+                let r = 5.0 + 0.004 * (37.0 * t).sin();
+                [r * t.cos(), r * t.sin()]
+            })
+            .collect();
+        let c = LiningPolyline::new(pts).unwrap();
+        let p = c.perimeter_m();
+        let mut arcs: Vec<f64> = (0..5000).map(|j| p * (1.0 - j as f64 / 5000.0)).collect();
+        arcs.extend((0..3000).map(|j| p * j as f64 / 3000.0));
+        arcs.extend(c.arc_m.iter().copied());
+        arcs.extend((0..500).map(|j| (j as f64 * 7.31) % (1.3 * p) - 0.1 * p));
+        let mut hint = 0;
+        for a in arcs {
+            assert_eq!(c.point_at_arc_near(a, &mut hint), c.point_at_arc(a), "arc {a}");
+        }
+    }
 
     /// A smooth star-shaped lining about `c`: radius `r(theta)` with a few
     /// harmonics, from the left foot (angle pi + foot) over the crown to the

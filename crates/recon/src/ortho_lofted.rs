@@ -32,6 +32,15 @@
 //! more than once), the ray is cast and must first meet the curve at the
 //! point.
 //!
+//! Per pixel this costs no trigonometry: the camera's pixel of the ray
+//! direction ([`PixelOfDirection`]: `tan` of the angle from the optical axis
+//! as a ratio of a cross and a dot product), the folded angles turned into
+//! ranges of sensor pixels once per column and image (only a pixel in one
+//! takes the angle test and the cast), the section point walked along the
+//! curve from the previous row's. A band's columns are rendered
+//! [`COLUMNS_TOGETHER`] at a time, row by row, so that neighbouring scan
+//! lines share the source images' cache lines.
+//!
 //! # Stitching
 //! Footprints change along the track with the sections, so the ownership
 //! is an [`AlongAssignment`]: at knots every [`KNOT_STEP_M`] of chainage
@@ -50,9 +59,13 @@ use crate::{ReconError, Sensor};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
-use tunnelrecon_camera::model::pixel_of_point;
+use tunnelrecon_camera::PixelOfDirection;
 use tunnelrecon_geometry::{LiningPolyline, Lofted, Profile, P2, P3};
 use tunnelrecon_raster::{Raster, TiledTiffWriter};
+
+/// Ortho columns rendered together, row by row (their scan lines share the
+/// source images' cache lines).
+const COLUMNS_TOGETHER: usize = 16;
 
 /// Chainage step between the knots of the stitching (m).
 pub const KNOT_STEP_M: f64 = 0.25;
@@ -94,6 +107,12 @@ impl DevelopedSection {
     pub fn point(&self, u_m: f64) -> Option<P2> {
         let (lo, hi) = self.feet_m();
         (u_m >= lo && u_m <= hi).then(|| self.curve.point_at_arc(u_m + self.crown_arc_m).0)
+    }
+    /// [`DevelopedSection::point`] for arcs visited in order, walking from
+    /// the segment `hint` of the previous call (the same point).
+    pub fn point_near(&self, u_m: f64, hint: &mut usize) -> Option<P2> {
+        let (lo, hi) = self.feet_m();
+        (u_m >= lo && u_m <= hi).then(|| self.curve.point_at_arc_near(u_m + self.crown_arc_m, hint).0)
     }
     /// The developed arc of the curve's point closest to `p`.
     pub fn arc_of(&self, p: P2) -> f64 {
@@ -237,6 +256,11 @@ struct ViewAt<'a, 'b> {
     view: &'b SectionView<'a>,
     origin: P2,
     folds: Folds,
+    /// the camera's pixel of a ray direction at this pose
+    to_pixel: PixelOfDirection,
+    /// sensor pixels whose rays may be at a folded angle (merged, sorted);
+    /// `None`: any may (a span too wide to map)
+    fold_pixels: Option<Vec<[f64; 2]>>,
 }
 
 impl<'a> SectionView<'a> {
@@ -251,7 +275,10 @@ impl<'a> SectionView<'a> {
     }
     fn at<'b>(&'b self, sec: &DevelopedSection) -> ViewAt<'a, 'b> {
         let o = self.origin();
-        ViewAt { view: self, origin: o, folds: Folds::new(sec.curve.points_m(), o) }
+        let folds = Folds::new(sec.curve.points_m(), o);
+        let (cam, pose) = (&self.sensor.camera, &self.sensor.pose);
+        let fold_pixels = folds.pixel_ranges(|e| cam.pixel_of(pose, pose.theta_rad + e), pose.theta_rad);
+        ViewAt { view: self, origin: o, folds, to_pixel: PixelOfDirection::new(cam, pose), fold_pixels }
     }
     /// The sensor pixel (fractional) that sees section point `p` of
     /// `sec`'s curve, if it is in the view and not hidden.
@@ -298,14 +325,16 @@ impl SectionView<'_> {
 
 impl ViewAt<'_, '_> {
     fn pixel(&self, curve: &LiningPolyline, p: P2) -> Option<f64> {
-        let s = self.view.sensor;
-        let q = s.sensor_frame().sensor_from_block(p);
-        let i = pixel_of_point(&s.camera, &s.pose, q)?;
-        if !(i >= -0.5 && i <= s.camera.pixels as f64 - 0.5) {
+        let d = [p[0] - self.origin[0], p[1] - self.origin[1]];
+        let i = self.to_pixel.pixel(d)?;
+        if !(i >= -0.5 && i <= self.view.sensor.camera.pixels as f64 - 0.5) {
             return None;
         }
-        if self.folds.contains(p) {
-            let d = [p[0] - self.origin[0], p[1] - self.origin[1]];
+        let may_fold = self.fold_pixels.as_ref().is_none_or(|r| {
+            let k = r.partition_point(|x| x[1] < i);
+            k < r.len() && r[k][0] <= i
+        });
+        if may_fold && self.folds.contains(p) {
             let hit = curve.cast(self.origin, d)?;
             if (hit.range_m - d[0].hypot(d[1])).abs() > HIDDEN_M {
                 return None;
@@ -344,15 +373,34 @@ impl Folds {
             }
             a += d;
         }
-        spans.sort_by(|x, y| x[0].total_cmp(&y[0]));
-        let mut merged: Vec<[f64; 2]> = Vec::with_capacity(spans.len());
-        for sp in spans {
-            match merged.last_mut() {
-                Some(m) if sp[0] <= m[1] => m[1] = m[1].max(sp[1]),
-                _ => merged.push(sp),
+        Folds { o, a0, spans: merged(spans) }
+    }
+    /// The sensor pixels of the rays at folded angles, a superset, as merged
+    /// sorted ranges: `pixel_of(e)` is the pixel of the ray at `e` from the
+    /// optical axis `theta`, monotone over the half plane in front. `None`
+    /// when a span is too wide to map (then every pixel is checked).
+    fn pixel_ranges(&self, pixel_of: impl Fn(f64) -> Option<f64>, theta: f64) -> Option<Vec<[f64; 2]>> {
+        let (pi, half) = (std::f64::consts::PI, std::f64::consts::FRAC_PI_2);
+        // well past the 1e-12 rad slack of `contains` and the rounding of a pixel's angle
+        let slack = 1e-9;
+        let mut out: Vec<[f64; 2]> = Vec::with_capacity(self.spans.len());
+        for sp in &self.spans {
+            let width = sp[1] - sp[0];
+            if width > half {
+                return None;
             }
+            // the span from the optical axis: [e0, e0 + width] with e0 in [-pi, pi); its copies
+            // 2 pi away lie behind the camera (width <= pi / 2)
+            let e0 = (sp[0] - theta + pi).rem_euclid(2.0 * pi) - pi;
+            let (a, b) = ((e0 - slack).max(-half + 1e-9), (e0 + width + slack).min(half - 1e-9));
+            if a > b {
+                continue;
+            }
+            let (pa, pb) = (pixel_of(a)?, pixel_of(b)?);
+            let pad = 1e-6 * (1.0 + pa.abs().max(pb.abs()));
+            out.push([pa.min(pb) - pad, pa.max(pb) + pad]);
         }
-        Folds { o, a0, spans: merged }
+        Some(merged(out))
     }
     /// Whether a ray from the sensor to `p` is at a folded angle.
     fn contains(&self, p: P2) -> bool {
@@ -365,6 +413,19 @@ impl Folds {
         let k = self.spans.partition_point(|s| s[1] < a - 1e-12);
         k < self.spans.len() && self.spans[k][0] <= a + 1e-12
     }
+}
+
+/// Closed ranges sorted and merged where they overlap or touch.
+fn merged(mut ranges: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    ranges.sort_by(|x, y| x[0].total_cmp(&y[0]));
+    let mut out: Vec<[f64; 2]> = Vec::with_capacity(ranges.len());
+    for r in ranges {
+        match out.last_mut() {
+            Some(m) if r[0] <= m[1] => m[1] = m[1].max(r[1]),
+            _ => out.push(r),
+        }
+    }
+    out
 }
 
 /// The stitching of a block's images on a lofted lining: an assignment at
@@ -576,47 +637,72 @@ pub fn render_lofted(
         let cols: Vec<u32> = (tx * tile..((tx + 1) * tile).min(p.width)).collect();
         // one column: its samples, pixels with data, and its section's length and feet
         type Column = (Vec<u16>, u64, Option<(f64, (f64, f64))>);
+        // a few neighbouring columns at a time, row by row: their scan lines are neighbours in
+        // the images, so one cache line of a source row serves them all (a column alone walks
+        // its image across the rows, a cache miss per sample)
         let columns: Vec<Column> = cols
-            .par_iter()
-            .map(|&col| {
-                let mut out = vec![0u16; height];
-                let c = p.chainage_origin_m + (col as f64 + 0.5) * p.resolution_m;
-                let (Some(sec), Some(asg)) = (DevelopedSection::of(lining, c), along.at(c)) else {
-                    return (out, 0, None);
-                };
-                let at: Vec<Option<ViewAt>> = views
+            .par_chunks(COLUMNS_TOGETHER)
+            .flat_map_iter(|chunk| {
+                // per column: its section and stitching, each image's view of it and scan line there
+                struct Col<'v, 's> {
+                    sec: DevelopedSection,
+                    asg: crate::stitch::Assignment,
+                    at: Vec<Option<(ViewAt<'v, 's>, f64)>>,
+                    segment: usize,
+                    out: Vec<u16>,
+                    n: u64,
+                }
+                let mut state: Vec<Option<Col>> = chunk
                     .iter()
-                    .enumerate()
-                    .map(|(m, v)| {
-                        (rasters[m].is_some() && v.has_line(v.sensor.line_of_chainage(c))).then(|| v.at(&sec))
+                    .map(|&col| {
+                        let c = p.chainage_origin_m + (col as f64 + 0.5) * p.resolution_m;
+                        let (sec, asg) = (DevelopedSection::of(lining, c)?, along.at(c)?);
+                        let at = views
+                            .iter()
+                            .enumerate()
+                            .map(|(m, v)| {
+                                let k = v.sensor.line_of_chainage(c);
+                                (rasters[m].is_some() && v.has_line(k)).then(|| (v.at(&sec), k))
+                            })
+                            .collect();
+                        Some(Col { sec, asg, at, segment: 0, out: vec![0u16; height], n: 0 })
                     })
                     .collect();
-                let mut n = 0u64;
-                for (row, v) in out.iter_mut().enumerate() {
+                for row in 0..height {
                     let u = p.arc_origin_m - (row as f64 + 0.5) * p.resolution_m;
-                    let Some(pt) = sec.point(u) else { continue };
-                    let (mut acc, mut wsum) = (0.0, 0.0);
-                    for (m, wt) in asg.weights(u, p.feather_m) {
-                        let (Some(view), Some(r)) = (&at[m], &rasters[m]) else { continue };
-                        let Some(i) = view.pixel(&sec.curve, pt) else { continue };
-                        let k = views[m].sensor.line_of_chainage(c);
-                        if let Some(val) = bilinear(r, i, k) {
-                            let v16 = if r.bits == 8 { val * 257.0 } else { val };
-                            acc += wt * v16;
-                            wsum += wt;
+                    for col in state.iter_mut().flatten() {
+                        let Some(pt) = col.sec.point_near(u, &mut col.segment) else { continue };
+                        let (mut acc, mut wsum) = (0.0, 0.0);
+                        for (m, wt) in col.asg.weights(u, p.feather_m) {
+                            let (Some((view, k)), Some(r)) = (&col.at[m], &rasters[m]) else { continue };
+                            let Some(i) = view.pixel(&col.sec.curve, pt) else { continue };
+                            if let Some(val) = bilinear(r, i, *k) {
+                                let v16 = if r.bits == 8 { val * 257.0 } else { val };
+                                acc += wt * v16;
+                                wsum += wt;
+                            }
+                        }
+                        if wsum > 0.0 {
+                            let v16 = acc / wsum;
+                            col.out[row] = if scale < 300.0 {
+                                (v16 / 257.0).round().clamp(1.0, 255.0) as u16
+                            } else {
+                                v16.round().clamp(1.0, 65535.0) as u16
+                            };
+                            col.n += 1;
                         }
                     }
-                    if wsum > 0.0 {
-                        let v16 = acc / wsum;
-                        *v = if scale < 300.0 {
-                            (v16 / 257.0).round().clamp(1.0, 255.0) as u16
-                        } else {
-                            v16.round().clamp(1.0, 65535.0) as u16
-                        };
-                        n += 1;
-                    }
                 }
-                (out, n, Some((sec.length_m(), sec.feet_m())))
+                state
+                    .into_iter()
+                    .map(|c| match c {
+                        Some(c) => {
+                            let info = Some((c.sec.length_m(), c.sec.feet_m()));
+                            (c.out, c.n, info)
+                        }
+                        None => (vec![0u16; height], 0, None),
+                    })
+                    .collect::<Vec<Column>>()
             })
             .collect();
         for (q, (data, n, info)) in columns.iter().enumerate() {
@@ -818,6 +904,59 @@ mod tests {
             }
             assert_eq!(n, 20);
         }
+    }
+
+    #[test]
+    fn the_fold_prefilter_and_the_direction_pixel_change_no_pixel() {
+        // the oracle: the pixel of the ray's angle and a brute-force cast of every point
+        // (hidden when the ray's first hit is elsewhere), on a lining with a deep niche and a
+        // wiggly measured-like wall, seen from sensors all round, both directions, both models
+        use tunnelrecon_camera::Direction;
+        let mut pts = vec![[-2.0, -1.0], [-2.0, 0.0], [-3.0, 0.0], [-3.0, 0.5], [-2.0, 0.5], [-2.0, 2.0]];
+        pts.extend((1..200).map(|j| [-2.0 + 4.0 * j as f64 / 200.0, 2.0 + 0.003 * (j as f64 * 1.7).sin()]));
+        pts.extend([[2.0, 2.0], [2.0, -1.0]]);
+        let sec = DevelopedSection::new(LiningPolyline::new(pts).unwrap()).unwrap();
+        let (lo, hi) = sec.feet_m();
+        let (mut checked, mut hidden) = (0, 0);
+        for (x, y, theta) in
+            [(1.0, 0.8, 160.0), (1.5, -0.5, 120.0), (-1.0, 1.0, 200.0), (0.0, 0.0, 90.0), (1.2, 1.5, 185.0)]
+        {
+            for d in [Direction::Ccw, Direction::Cw] {
+                let mut s = crate::mapping::tests::sensor(x, y, theta, d);
+                s.profile = tunnelrecon_geometry::ProfileModel::Measured(sec.curve.clone());
+                for linear in [false, true] {
+                    if linear {
+                        s.camera = s.camera.linearized();
+                    }
+                    let view = SectionView { sensor: &s, lines: 10 };
+                    let at = view.at(&sec);
+                    let o = view.origin();
+                    for q in 1..20000 {
+                        let p = sec.point(lo + (hi - lo) * q as f64 / 20000.0).unwrap();
+                        let d2 = [p[0] - o[0], p[1] - o[1]];
+                        let reference = s.camera.pixel_of(&s.pose, d2[1].atan2(d2[0])).filter(|&i| {
+                            i >= -0.5 && i <= s.camera.pixels as f64 - 0.5 && {
+                                let h = sec.curve.cast(o, d2);
+                                h.is_some_and(|h| (h.range_m - d2[0].hypot(d2[1])).abs() <= HIDDEN_M)
+                            }
+                        });
+                        let got = at.pixel(&sec.curve, p);
+                        match (reference, got) {
+                            (Some(a), Some(b)) => assert!((a - b).abs() < 1e-9, "{a} vs {b}"),
+                            (None, None) => {}
+                            _ => panic!(
+                                "sensor ({x}, {y}, {theta}) {d:?} linear {linear}: {p:?}: {reference:?} vs {got:?}"
+                            ),
+                        }
+                        checked += got.is_some() as usize;
+                        hidden +=
+                            (s.camera.pixel_of(&s.pose, d2[1].atan2(d2[0])).is_some_and(|i| (0.0..767.0).contains(&i))
+                                && reference.is_none()) as usize;
+                    }
+                }
+            }
+        }
+        assert!(checked > 50_000 && hidden > 500, "{checked} seen, {hidden} hidden");
     }
 
     #[test]
