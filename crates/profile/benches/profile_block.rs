@@ -29,6 +29,7 @@ fn data() -> PathBuf {
             drift_wavelength_m: 37.0,
             length_m: 20.0,
             road_y_m: -1.6,
+            curve: None,
         };
         let p = MlsParams { to_m: 20.0, line_spacing_m: 0.0175, point_spacing_m: 0.0175, ..Default::default() };
         let mut w = create(&path, WriteOptions::default()).expect("writer");

@@ -436,6 +436,7 @@ fn on_the_twins_mls_horseshoe() {
         drift_wavelength_m: 37.0,
         length_m: 30.0,
         road_y_m: -1.6,
+        curve: None,
     };
     let chainage_m = 3.2; // beside the sign panel (2.5 to 4 m)
     let mut pts: Vec<P2> = Vec::new();

@@ -25,6 +25,7 @@ fn tunnel() -> TrueTunnel {
         drift_wavelength_m: 37.0,
         length_m: 20.0,
         road_y_m: -1.6,
+        curve: None,
     }
 }
 

@@ -21,6 +21,7 @@ fn tunnel(azimuth_rad: f64, slope_rad: f64, length_m: f64) -> TrueTunnel {
         drift_wavelength_m: 37.0,
         length_m,
         road_y_m: -1.6,
+        curve: None,
     }
 }
 

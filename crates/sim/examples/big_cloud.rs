@@ -28,6 +28,7 @@ fn main() {
         drift_wavelength_m: 100.0,
         length_m: length,
         road_y_m: -1.6,
+        curve: None,
     };
     std::fs::create_dir_all(out.join("mls")).expect("output folder");
     let path = out.join("mls/cloud.laz");

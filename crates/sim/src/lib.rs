@@ -7,7 +7,8 @@
 //!
 //! # Modules
 //! - [`tunnel`]: the true tunnel: a straight axis at any azimuth and slope
-//!   at UTM-sized coordinates, an elliptical or horseshoe lining whose size drifts a
+//!   at UTM-sized coordinates, or the curved centre line of [`centre_line`]
+//!   (a horizontal and a vertical curve, sections normal to it), an elliptical or horseshoe lining whose size drifts a
 //!   few millimetres along the tunnel, or one of the design-like linings of
 //!   [`linings`] (polycentric arches, a design with known over- and
 //!   under-break, a masonry lining that changes along the chainage), built of
@@ -24,6 +25,7 @@
 //! - [`survey`]: the presets and the survey folder with its truth.
 
 pub mod camera;
+pub mod centre_line;
 pub mod chain;
 pub mod clutter;
 pub mod features;

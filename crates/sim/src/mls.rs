@@ -296,6 +296,7 @@ mod tests {
             drift_wavelength_m: 60.0,
             length_m: 20.0,
             road_y_m: -1.6,
+            curve: None,
         }
     }
 

@@ -62,6 +62,11 @@ pub struct Truth {
     /// ([`TrueTunnel::distance_to_lining_m`])
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lining: Option<LiningTruth>,
+    /// a curved tunnel's true centre line, `[chainage_m, x, y, z]` every
+    /// metre (chainage: 3-D arc length from `tunnel.origin_world`; also
+    /// truth/centre_line.csv, an `[axis] file`); absent for a straight tunnel
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub centre_line: Option<Vec<[f64; 4]>>,
 }
 
 /// truth.json `lining`: what a run-folder test needs beyond `tunnel`.

@@ -1,6 +1,8 @@
 //! The true tunnel geometry, written apart from `tunnelrecon-geometry`.
 //!
-//! A straight axis at any azimuth and slope (UTM-sized coordinates), and a
+//! A straight axis at any azimuth and slope (UTM-sized coordinates), or a
+//! curved centre line ([`crate::centre_line`]: section coordinates are then
+//! in the section normal to it at each chainage, the 3-D arc length), and a
 //! lining that is either an ellipse or a three-centre horseshoe (a crown
 //! arc and two wider side arcs, tangent where they meet — the paper's
 //! tunnels are horseshoes, so the ellipse model's own error shows). The
@@ -13,6 +15,7 @@
 //! `(sigma, c)`; the drift (<= a few mm on a 5 m radius) changes their
 //! metric size by less than 0.1 %.
 
+use crate::centre_line::Curve;
 use crate::chain::{Chain, Seg};
 use crate::linings::{DesignLining, MasonryLining, Polycentric};
 use serde::{Deserialize, Serialize};
@@ -167,6 +170,9 @@ pub struct TrueTunnel {
     pub length_m: f64,
     /// road level, section y (m)
     pub road_y_m: f64,
+    /// a curved centre line (`azimuth_rad`, `slope_rad` then give its heading
+    /// and grade at chainage 0); `None`: the straight axis
+    pub curve: Option<Curve>,
 }
 
 /// [`TrueTunnel`] as `truth.json` (schema 1) stores it: the ellipse's
@@ -201,6 +207,9 @@ pub struct TunnelRecord {
     /// polycentric arch, a design with breaks, a masonry lining); absent otherwise
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lining: Option<Shape>,
+    /// the curved centre line; absent for a straight tunnel
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curve: Option<Curve>,
 }
 
 impl From<TunnelRecord> for TrueTunnel {
@@ -215,6 +224,7 @@ impl From<TunnelRecord> for TrueTunnel {
             drift_wavelength_m: r.drift_wavelength_m,
             length_m: r.length_m,
             road_y_m: r.road_y_m,
+            curve: r.curve,
         }
     }
 }
@@ -241,6 +251,7 @@ impl From<TrueTunnel> for TunnelRecord {
             road_y_m: t.road_y_m,
             horseshoe,
             lining,
+            curve: t.curve,
         }
     }
 }
@@ -296,8 +307,13 @@ impl ArcTable {
 }
 
 impl TrueTunnel {
-    /// Unit vectors (axis, right, up) of the true frame.
+    /// Unit vectors (axis, right, up) of the true frame; of a curved tunnel,
+    /// its frame at chainage 0 (see [`TrueTunnel::frame_at`]).
     pub fn basis(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        if let Some(curve) = self.curve {
+            let f = curve.at(self.origin_world, self.azimuth_rad, self.slope_rad, 0.0);
+            return (f.axis, f.right, f.up);
+        }
         let (sa, ca) = self.azimuth_rad.sin_cos();
         let (ss, cs) = self.slope_rad.sin_cos();
         let axis = [ca * cs, sa * cs, ss];
@@ -309,18 +325,59 @@ impl TrueTunnel {
         (axis, right, up)
     }
 
-    /// Section coordinates `(x, c, y)` to world.
+    /// The centre line's point and the section frame (axis, right, up) at
+    /// chainage `c` (3-D arc length along a curved centre line).
+    pub fn frame_at(&self, c: f64) -> ([f64; 3], [f64; 3], [f64; 3], [f64; 3]) {
+        match self.curve {
+            Some(curve) => {
+                let f = curve.at(self.origin_world, self.azimuth_rad, self.slope_rad, c);
+                (f.point, f.axis, f.right, f.up)
+            }
+            None => {
+                let (a, r, u) = self.basis();
+                ([0, 1, 2].map(|k| self.origin_world[k] + a[k] * c), a, r, u)
+            }
+        }
+    }
+
+    /// Section coordinates `(x, c, y)` to world: the point `x` right and
+    /// `y` up of the centre line in the section normal to it at chainage `c`.
     pub fn to_world(&self, x: f64, c: f64, y: f64) -> [f64; 3] {
+        if self.curve.is_some() {
+            let (o, _, r, u) = self.frame_at(c);
+            return [0, 1, 2].map(|k| o[k] + r[k] * x + u[k] * y);
+        }
         let (a, r, u) = self.basis();
         [0, 1, 2].map(|k| self.origin_world[k] + a[k] * c + r[k] * x + u[k] * y)
     }
 
-    /// World to section coordinates `(x, c, y)`.
+    /// World to section coordinates `(x, c, y)`; on a curved centre line the
+    /// section through the point is found by iteration (points within a
+    /// few tens of metres of the centre line; the radius is hundreds).
     pub fn to_section(&self, p: [f64; 3]) -> [f64; 3] {
+        let dot = |d: [f64; 3], v: [f64; 3]| d[0] * v[0] + d[1] * v[1] + d[2] * v[2];
+        if let Some(curve) = self.curve {
+            let rel = |o: [f64; 3]| [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+            let k = 1.0 / curve.horizontal_radius_m;
+            let mut c = dot(rel(self.origin_world), self.basis().0);
+            for _ in 0..100 {
+                let (o, a, r, _) = self.frame_at(c);
+                let d = rel(o);
+                // Newton on (p - o(c)) . a(c) = 0: the foot moves along the
+                // tangent, faster on the outside of the curve
+                let step = dot(d, a) / (1.0 + k * dot(d, r)).max(0.1);
+                c += step;
+                if step.abs() < 1e-12 {
+                    break;
+                }
+            }
+            let (o, _, r, u) = self.frame_at(c);
+            let d = rel(o);
+            return [dot(d, r), c, dot(d, u)];
+        }
         let (a, r, u) = self.basis();
         let d = [p[0] - self.origin_world[0], p[1] - self.origin_world[1], p[2] - self.origin_world[2]];
-        let dot = |v: [f64; 3]| d[0] * v[0] + d[1] * v[1] + d[2] * v[2];
-        [dot(r), dot(a), dot(u)]
+        [dot(d, r), dot(d, a), dot(d, u)]
     }
 
     /// Relative size change of the lining at chainage `c` (a and b drift by
@@ -715,6 +772,7 @@ mod tests {
             drift_wavelength_m: 37.0,
             length_m: 40.0,
             road_y_m: -2.0,
+            curve: None,
         }
     }
 

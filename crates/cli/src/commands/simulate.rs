@@ -22,12 +22,18 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// writes planar profiles every 0.5 m (4400 points, whole millimetres)
 /// instead of the dense MLS; --clutter and --portal add what real clouds
 /// hold. truth.json then gains a `lining` key and `tunnel.lining`.
+///
+/// Curved tunnels: --preset curve (200 m, ten blocks) or curve-small (60 m):
+/// a horizontal curve of R = 300 m and a crest vertical curve, sections
+/// normal to the centre line; truth.json gains `tunnel.curve` and
+/// `centre_line`, and truth/centre_line.csv is the true centre line as an
+/// `[axis] file` (chainage_m,x,y,z, chainage the 3-D arc length).
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/"
 )]
 pub struct Args {
-    /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000)
+    /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000); curve: 200 m on a horizontal curve of R = 300 m with a crest vertical curve (grade +2 % to -2 %), the small preset's density and images; curve-small: its first 60 m
     #[arg(long, value_enum, default_value = "small")]
     preset: PresetArg,
     /// random seed (the same seed writes the same bytes)
@@ -76,6 +82,8 @@ const PORTAL_TERRAIN_M: f64 = 6.0;
 enum PresetArg {
     Small,
     Paper,
+    Curve,
+    CurveSmall,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -92,6 +100,8 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     let preset = match a.preset {
         PresetArg::Small => Preset::Small,
         PresetArg::Paper => Preset::Paper,
+        PresetArg::Curve => Preset::Curve,
+        PresetArg::CurveSmall => Preset::CurveSmall,
     };
     let lining = match a.lining {
         LiningArg::Ellipse => Lining::Ellipse,

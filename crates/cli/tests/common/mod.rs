@@ -32,6 +32,7 @@ pub fn tunnel() -> TrueTunnel {
         drift_wavelength_m: 100.0,
         length_m: 20.0,
         road_y_m: -1.6,
+        curve: None,
     }
 }
 

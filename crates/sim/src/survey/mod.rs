@@ -19,7 +19,10 @@ pub mod scenario;
 pub mod write_survey;
 
 pub use place_features::GAUGE_BARS_MM;
-pub use scenario::{Lining, Preset, Scanner, Scenario, DESIGN, MASONRY, PAPER_TABLE_2, POLYCENTRIC_3, POLYCENTRIC_5};
+pub use scenario::{
+    Lining, Preset, Scanner, Scenario, CURVE, CURVE_GRADE_AT_START, DESIGN, MASONRY, PAPER_TABLE_2, POLYCENTRIC_3,
+    POLYCENTRIC_5,
+};
 pub use write_survey::{
     feature_pixels, simulate, true_pixel_of, true_world_of_pixel, write_clouds, SimProgress, SimSummary,
 };

@@ -6,6 +6,7 @@
 //! without the clutter of [`crate::clutter`].
 
 use crate::camera::{TrueCamera, TruePose};
+use crate::centre_line::Curve;
 use crate::clutter::Clutter;
 use crate::features::Features;
 use crate::linings::{Break, Bulge, DesignLining, Layby, MasonryLining, Niche, Polycentric, Rise, Site};
@@ -22,7 +23,21 @@ pub enum Preset {
     Small,
     /// the paper's rig: one 20 m block, eight 20000 x 6144 images (Table 2 poses)
     Paper,
+    /// a curved tunnel ([`CURVE`]): 200 m (ten blocks) on a horizontal curve of
+    /// R = 300 m and a crest vertical curve, the small preset's cloud density
+    /// and its four images (in block 0, the sensors fixed in the section)
+    Curve,
+    /// the same curve over 60 m (three blocks), for tests
+    CurveSmall,
 }
+
+/// The centre line of [`Preset::Curve`] and [`Preset::CurveSmall`]: a left-hand
+/// horizontal curve of R = 300 m; a crest vertical curve of R = 5000 m, the
+/// grade +2 % at chainage 0 (so -2 % after 200 m).
+pub const CURVE: Curve = Curve { horizontal_radius_m: 300.0, vertical_radius_m: -5000.0 };
+
+/// The grade of the curve presets at chainage 0.
+pub const CURVE_GRADE_AT_START: f64 = 0.02;
 
 /// The lining of the simulated tunnel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -192,20 +207,32 @@ impl Scenario {
         let (length, step, lines, c0, pixels, pitch) = match preset {
             Preset::Small => (40.0, 0.002, 3000u32, 7.0, 2048u32, 21.0),
             Preset::Paper => (20.0, 0.001, 20000u32, 0.0, 6144u32, 7.0),
+            Preset::Curve => (200.0, 0.002, 3000u32, 7.0, 2048u32, 21.0),
+            Preset::CurveSmall => (60.0, 0.002, 3000u32, 7.0, 2048u32, 21.0),
         };
+        let curved = matches!(preset, Preset::Curve | Preset::CurveSmall);
         let tunnel = TrueTunnel {
             origin_world: [350_123.4 + rng.uniform(0.0, 100.0), 4_800_456.7 + rng.uniform(0.0, 100.0), 512.3],
             azimuth_rad: rng.uniform(0.2, 1.2),
-            slope_rad: rng.uniform(-0.02, 0.02),
+            slope_rad: {
+                // drawn on the curve too, so that the rest of the stream is the small preset's
+                let slope = rng.uniform(-0.02, 0.02);
+                if curved {
+                    CURVE_GRADE_AT_START.atan()
+                } else {
+                    slope
+                }
+            },
             shape,
             phi_rad: -0.001,
             drift_m,
             drift_wavelength_m: 37.0,
             length_m: length,
             road_y_m: -2.0,
+            curve: curved.then_some(CURVE),
         };
         let (cam01, cam02, depth02) = match preset {
-            Preset::Small => (
+            Preset::Small | Preset::Curve | Preset::CurveSmall => (
                 TrueCamera {
                     pixels,
                     pixel_pitch_um: pitch,
@@ -254,7 +281,7 @@ impl Scenario {
             // one image per sector, turned a few degrees from Table 2 so that
             // neighbours overlap: the lining from the left wall over the crown
             // to the right wall
-            Preset::Small => {
+            Preset::Small | Preset::Curve | Preset::CurveSmall => {
                 let turn = |r: (&'static str, &'static str, f64, f64, f64), d: f64| (r.0, r.1, r.2, r.3, r.4 + d);
                 vec![
                     turn(PAPER_TABLE_2[0], 0.0),
@@ -289,12 +316,9 @@ impl Scenario {
                 }
             })
             .collect();
-        let render = match preset {
-            Preset::Small => RenderParams { supersample: 1, seed, ..Default::default() },
-            Preset::Paper => RenderParams { supersample: 1, seed, ..Default::default() },
-        };
+        let render = RenderParams { supersample: 1, seed, ..Default::default() };
         let mls = match preset {
-            Preset::Small => MlsParams {
+            Preset::Small | Preset::Curve | Preset::CurveSmall => MlsParams {
                 from_m: 0.0,
                 to_m: length,
                 line_spacing_m: 0.045,
@@ -321,6 +345,8 @@ impl Scenario {
             name: match preset {
                 Preset::Small => "small",
                 Preset::Paper => "paper",
+                Preset::Curve => "curve",
+                Preset::CurveSmall => "curve-small",
             },
             scanner: Scanner::Mls,
             clutter: Clutter::default(),

@@ -15,8 +15,8 @@ use crate::truth::{
     TruthFrame, TRUTH_SCHEMA_VERSION,
 };
 use crate::truth::{DesignTruth, LiningTruth, ScannerTruth};
-use crate::tunnel::ArcTable;
 use crate::tunnel::Shape;
+use crate::tunnel::{ArcTable, TrueTunnel};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -285,6 +285,14 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
     }
     write_file(&out.join("survey.toml"), survey_toml(s, &cloud_files).as_bytes())?;
     let truth = truth_of(s, &table, targets_truth);
+    if let Some(line) = &truth.centre_line {
+        // the true centre line as an `[axis] file` (docs/profile.md)
+        let mut csv = String::from("chainage_m,x,y,z\n");
+        for p in line {
+            let _ = writeln!(csv, "{:.4},{:.4},{:.4},{:.4}", p[0], p[1], p[2], p[3]);
+        }
+        write_file(&out.join("truth/centre_line.csv"), csv.as_bytes())?;
+    }
     let truth_path = out.join("truth/truth.json");
     let text = serde_json::to_string_pretty(&truth)
         .map_err(|e| SimError::Io { path: truth_path.clone(), source: std::io::Error::other(e) })?;
@@ -370,6 +378,18 @@ fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
     }
     let _ = writeln!(t, "[output]\nformat = \"laz\"\nevery = 1\nframe = \"world\"\northo_resolution_m = 0.001");
     t
+}
+
+/// The true centre line every metre (and at the tunnel's end): `[chainage_m, x, y, z]`.
+pub fn centre_line(t: &TrueTunnel) -> Vec<[f64; 4]> {
+    let n = t.length_m.ceil() as usize;
+    (0..=n)
+        .map(|k| {
+            let c = (k as f64).min(t.length_m);
+            let p = t.to_world(0.0, c, 0.0);
+            [c, p[0], p[1], p[2]]
+        })
+        .collect()
 }
 
 /// The truth of a simulated survey (DIR/truth/truth.json).
@@ -485,6 +505,7 @@ fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
         ring_joints: s.features.ring_joints.clone(),
         longitudinal_joints: s.features.longitudinal_joints.clone(),
         lining: lining_truth(s),
+        centre_line: t.curve.map(|_| centre_line(t)),
         survey_errors: SurveyErrors {
             chainage_start_m: s.chainage_start_error_m,
             line_step_relative: s.line_step_error,
