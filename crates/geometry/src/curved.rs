@@ -264,6 +264,20 @@ impl CurvedAlignment {
         self.grid = grid;
     }
 
+    /// Distance of local point `p` to the chord of segment `j`.
+    fn chord_distance(&self, j: usize, p: P3) -> f64 {
+        let (a, b) = (self.q[j], self.q[j + 1]);
+        let ab = sub(b, a);
+        let f = (dot(sub(p, a), ab) / dot(ab, ab)).clamp(0.0, 1.0);
+        norm(sub(p, add(a, scale(ab, f))))
+    }
+
+    /// The same centre line with chainage `chainage_start_m` at its first point.
+    pub fn with_chainage_start(mut self, chainage_start_m: f64) -> Self {
+        self.chainage_start_m = chainage_start_m;
+        self
+    }
+
     /// The closest point of segment `j` to local point `p`: (parameter, squared distance).
     fn closest_in_segment(&self, j: usize, p: P3) -> (f64, f64) {
         let (a, b) = (self.q[j], self.q[j + 1]);
@@ -343,9 +357,16 @@ impl Alignment for CurvedAlignment {
     fn station_from_world(&self, p: P3) -> Option<Station> {
         let l = sub(p, self.origin_world);
         let cands = self.grid.get(&self.cell(l[0], l[1]))?;
-        let (j, t, d2) = cands
+        // the spline stays within 0.1 h of each chord (see `build_grid`):
+        // only segments whose chord is that near the nearest chord can hold
+        // the closest point, so Newton runs on one or two of them
+        let chord: Vec<(usize, f64)> = cands.iter().map(|&j| (j, self.chord_distance(j, l))).collect();
+        let h = |j: usize| self.u[j + 1] - self.u[j];
+        let &(k, nearest) = chord.iter().min_by(|a, b| a.1.total_cmp(&b.1))?;
+        let (j, t, d2) = chord
             .iter()
-            .map(|&j| {
+            .filter(|&&(j, d)| d <= nearest + 0.1 * (h(j) + h(k)) + 1e-9)
+            .map(|&(j, _)| {
                 let (t, d2) = self.closest_in_segment(j, l);
                 (j, t, d2)
             })
@@ -496,6 +517,28 @@ mod tests {
     }
 
     proptest! {
+        /// The grid and the chord pruning against brute force: Newton in every segment.
+        #[test]
+        fn the_pruned_closest_point_is_the_brute_force_one(c in 100.5..290.0f64, x in -8.0..8.0f64, y in -6.0..6.0f64) {
+            // R = 150 m, uneven spacing (3 and 7 m): the pruning bound mixes segment lengths
+            let mut h = 0.0;
+            let mut pts = Vec::new();
+            for i in 0..40 {
+                pts.push(helix(150.0, 0.03, h));
+                h += if i % 3 == 0 { 7.0 } else { 3.0 };
+            }
+            let a = CurvedAlignment::new(&pts, 100.0, 15.0).unwrap();
+            let w = a.world_from_station(Station { chainage_m: c, x_m: x, y_m: y });
+            let s = a.station_from_world(w).unwrap();
+            let l = sub(w, a.origin_world);
+            let (j, t, _) = (0..a.q.len() - 1)
+                .map(|j| { let (t, d2) = a.closest_in_segment(j, l); (j, t, d2) })
+                .min_by(|p, q| p.2.total_cmp(&q.2))
+                .unwrap();
+            let brute = a.chainage_start_m + a.s[j] + a.arc_in_segment(j, t);
+            prop_assert!((s.chainage_m - brute).abs() < 1e-9, "{} vs {brute}", s.chainage_m);
+        }
+
         #[test]
         fn station_world_round_trip(c in 100.0..190.0f64, x in -6.0..6.0f64, y in -3.0..6.0f64) {
             let a = helix_alignment(200.0, 0.02, 4.0, 92.0);
