@@ -32,6 +32,7 @@
 //! clear error, before any fit.
 
 mod axis;
+pub mod curve;
 pub mod design;
 mod error;
 pub mod fit;
@@ -52,10 +53,10 @@ pub use error::ProfileError;
 pub use fit::SectionFitter;
 pub use lining::{extract_lining, LiningCurve, LiningError, LiningParams};
 pub use measured::{measured_lining, measured_linings, FailedLining, LiningSection, MeasuredLining, MeasuredParams};
-pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress};
+pub use pipeline::{fit_profiles, AxisHint, AxisModel, ProfileParams, Progress};
 pub use section::{FailedBlock, FailedSection, SectionFit, SectionPoints, SectionStd};
 pub use source::{FileSource, MemorySource, PointSource, DEFAULT_CACHE_POINTS};
 pub use summary::{
-    lining_floor_y_m, BlockSummary, Continuity, DistributionFit, FrameJson, MeanEllipse, ParamsJson, ProfileResult,
-    Timings,
+    lining_floor_y_m, BlockSummary, CentreLine, Continuity, DistributionFit, FrameJson, MeanEllipse, ParamsJson,
+    ProfileResult, Timings,
 };

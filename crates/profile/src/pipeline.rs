@@ -2,8 +2,8 @@
 
 use crate::axis::{axis_shift_m, first_axis, orient, project_on_line, rebase, spread_along, sub3};
 use crate::section::{fit_slice, FailedBlock, FailedSection, SectionFit};
-use crate::slices::{band_margins, cut_bands, plan_slices, search_radius_m, Band};
-use crate::summary::{summarize, ProfileResult};
+use crate::slices::{band_margins, cut_bands, plan_slices, search_radius_m, Band, Slice};
+use crate::summary::{summarize, CentreLine, ProfileResult, Timings};
 use crate::{PointSource, ProfileError};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -51,6 +51,32 @@ pub struct ProfileParams {
     /// slices gain and lose points as the axis moves, so the fixed point is
     /// only defined to about a micrometre)
     pub axis_tolerance_m: f64,
+    /// the centre line: straight per block (the default), a fitted curve,
+    /// or a given alignment (see [`AxisModel`]); left out of the settings'
+    /// hash when straight, so that today's runs keep it
+    #[serde(skip_serializing_if = "AxisModel::is_line")]
+    pub axis_model: AxisModel,
+}
+
+/// `[axis] model` / `file` of survey.toml: what the sections are normal to.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub enum AxisModel {
+    /// a straight axis per block through its section centres, one through
+    /// all of them for the whole tunnel (the paper's; the default)
+    #[default]
+    Line,
+    /// a smooth 3-D centre line through the section centres (see [`crate::curve`])
+    Curve,
+    /// a given design alignment: `(chainage_m, world point)` rows, chainage
+    /// increasing (checked by [`tunnelrecon_geometry::curved::CurvedAlignment::new`])
+    Alignment(Vec<(f64, P3)>),
+}
+
+impl AxisModel {
+    /// Whether this is the straight model.
+    pub fn is_line(&self) -> bool {
+        *self == AxisModel::Line
+    }
 }
 
 impl Default for ProfileParams {
@@ -67,6 +93,7 @@ impl Default for ProfileParams {
             band_margin_m: 0.25,
             only_block: None,
             axis_tolerance_m: 1e-5,
+            axis_model: AxisModel::Line,
         }
     }
 }
@@ -108,33 +135,11 @@ pub fn fit_profiles(
     let mut fit_s = 0.0;
 
     // pass 1: deterministic subsample
-    let hint = src.len_hint();
-    let target = params.subsample_points.max(1000);
-    let mut stride = hint.map_or(1, |n| (n as usize).div_ceil(target)).max(1);
-    let mut sub: Vec<P3> = Vec::with_capacity(2 * target);
-    let mut seen = 0u64;
     let t = Instant::now();
-    src.pass(&mut |c| {
-        for i in 0..c.len() {
-            if (seen as usize).is_multiple_of(stride) {
-                sub.push(c.point(i));
-            }
-            seen += 1;
-        }
-        if sub.len() > 2 * target {
-            let mut k = 0;
-            sub.retain(|_| {
-                k += 1;
-                k % 2 == 1
-            });
-            stride *= 2;
-        }
-        progress(Progress::Reading { pass: 1, points: seen, total: hint });
-        Ok(())
-    })?;
+    let Subsample { points: sub, seen, hint } = subsample(src, params, progress)?;
     decode_s += t.elapsed().as_secs_f64();
-    if sub.len() < 10 {
-        return Err(ProfileError::Axis { reason: format!("the cloud holds {seen} points; a tunnel needs thousands") });
+    if params.axis_model != AxisModel::Line {
+        return crate::curve::fit_curved(src, params, sub, seen, hint, (t_start, decode_s), progress);
     }
 
     // first axis
@@ -183,15 +188,7 @@ pub fn fit_profiles(
             });
         }
         let (nb, sl) = plan_slices(length_m, params);
-        if let Some(b) = params.only_block {
-            if b >= nb {
-                return Err(ProfileError::Parameter {
-                    name: "block",
-                    value: b as f64,
-                    expected: "a block the cloud covers (see the block count in profile.json)",
-                });
-            }
-        }
+        check_only_block(params, nb)?;
         if nb != n_blocks {
             block_frames = (0..nb).map(|k| global.with_origin_at(k as f64 * params.block_length_m)).collect();
         }
@@ -224,43 +221,9 @@ pub fn fit_profiles(
             .map(|(s, band)| fit_slice(s, band, &block_frames[s.block], params))
             .collect();
         fit_s += t.elapsed().as_secs_f64();
-        // A section that cannot be fitted is recorded and left out (the
-        // first axis is a guess: a slice at a block end may then cut the
-        // lining obliquely and fail in the first round only).
-        let mut errors = Vec::new();
-        fits = Vec::with_capacity(results.len());
-        for (s, r) in slices.iter().zip(results) {
-            match r {
-                Ok(f) => fits.push(f),
-                Err(e) => errors.push((s, e)),
-            }
-        }
-        if fits.is_empty() {
-            let n_sections = errors.len();
-            let blocks = match params.only_block {
-                Some(b) => format!("block {b}"),
-                None if n_blocks == 1 => "block 0".to_string(),
-                None => format!("blocks 0..={}", n_blocks - 1),
-            };
-            let first = errors
-                .into_iter()
-                .next()
-                .map(|(_, e)| Box::new(e))
-                .ok_or_else(|| ProfileError::Axis { reason: "the cloud holds no section to fit".into() })?;
-            return Err(ProfileError::NoUsableSection { blocks, n_sections, first });
-        }
-        let previous = std::mem::take(&mut failed);
-        failed = errors
-            .iter()
-            .map(|(s, e)| FailedSection {
-                block: s.block,
-                section: s.section,
-                chainage_m: s.chainage_m,
-                reason: e.to_string(),
-            })
-            .collect();
-        let key = |f: &FailedSection| (f.block, f.section);
-        let stable = failed.is_empty() || failed.iter().map(key).eq(previous.iter().map(key));
+        let (new_fits, new_failed, stable) = collect_fits(&slices, results, &failed, n_blocks, params)?;
+        fits = new_fits;
+        failed = new_failed;
 
         // new axes through the section centres
         let centres: Vec<P3> = fits.iter().map(|f| f.center_world).collect();
@@ -293,50 +256,184 @@ pub fn fit_profiles(
             moved = moved.max(axis_shift_m(bf, &nf, rmax, params.block_length_m));
             *bf = nf;
         }
-        tracing::info!(iteration, sections = fits.len(), axis_moved_mm = moved * 1e3, "profile: axis iteration");
-        for f in &fits {
-            tracing::debug!(
-                block = f.block,
-                section = f.section,
-                chainage_m = f.chainage_m,
-                a_m = f.a_m,
-                b_m = f.b_m,
-                rms_mm = f.rms_m * 1e3,
-                inliers = f.n_inliers,
-                points = f.n_points,
-                "profile: section"
-            );
-        }
-        progress(Progress::Fitted { iteration, axis_moved_m: moved });
+        log_iteration(iteration, &fits, moved, progress);
         if moved < params.axis_tolerance_m && iteration >= 2 && stable {
             break;
         }
     }
-    for f in &failed {
+    let total_s = t_start.elapsed().as_secs_f64();
+    Ok(finish(
+        src,
+        params,
+        Outcome {
+            fits,
+            failed,
+            block_frames,
+            global,
+            n_blocks,
+            length_m,
+            chainage0_m: 0.0,
+            centre_line: None,
+            n_points: seen,
+            iterations,
+            passes,
+            timings: Timings { decode_s, fit_s, total_s },
+        },
+    ))
+}
+
+/// Log an axis iteration's sections and report its progress.
+pub(crate) fn log_iteration(iteration: usize, fits: &[SectionFit], moved: f64, progress: &dyn Fn(Progress)) {
+    tracing::info!(iteration, sections = fits.len(), axis_moved_mm = moved * 1e3, "profile: axis iteration");
+    for f in fits {
+        tracing::debug!(
+            block = f.block,
+            section = f.section,
+            chainage_m = f.chainage_m,
+            a_m = f.a_m,
+            b_m = f.b_m,
+            rms_mm = f.rms_m * 1e3,
+            inliers = f.n_inliers,
+            points = f.n_points,
+            "profile: section"
+        );
+    }
+    progress(Progress::Fitted { iteration, axis_moved_m: moved });
+}
+
+/// What the axis/section iteration ends with.
+pub(crate) struct Outcome {
+    pub fits: Vec<SectionFit>,
+    pub failed: Vec<FailedSection>,
+    pub block_frames: Vec<BlockFrame>,
+    pub global: BlockFrame,
+    pub n_blocks: usize,
+    pub length_m: f64,
+    /// chainage of block 0's start (0 but for a given alignment)
+    pub chainage0_m: f64,
+    pub centre_line: Option<CentreLine>,
+    pub n_points: u64,
+    pub iterations: usize,
+    pub passes: usize,
+    pub timings: Timings,
+}
+
+/// Warn of the failed sections and blocks, and summarise.
+pub(crate) fn finish(src: &dyn PointSource, params: &ProfileParams, o: Outcome) -> ProfileResult {
+    for f in &o.failed {
         tracing::warn!("profile: section left out: {}", f.reason);
     }
-    let failed_blocks = failed_blocks(&failed, &fits, n_blocks, length_m, params);
+    let failed_blocks = failed_blocks(&o.failed, &o.fits, &o, params);
     for b in &failed_blocks {
         tracing::warn!("profile: block {} has no usable section", b.block);
     }
-    let total_s = t_start.elapsed().as_secs_f64();
-    Ok(summarize(
-        fits,
-        failed,
-        failed_blocks,
-        src.warnings().to_vec(),
-        block_frames,
-        global,
-        n_blocks,
-        length_m,
-        params,
-        seen,
-        iterations,
-        passes,
-        decode_s,
-        fit_s,
-        total_s,
-    ))
+    summarize(failed_blocks, src.warnings().to_vec(), o, params)
+}
+
+/// Split the slices' results into the fits and the failed sections (see
+/// [`fit_profiles`]); `stable` when the failed sections are those of
+/// `previous` (or none).
+///
+/// # Errors
+/// [`ProfileError::NoUsableSection`] when no slice could be fitted.
+pub(crate) fn collect_fits(
+    slices: &[Slice],
+    results: Vec<Result<SectionFit, ProfileError>>,
+    previous: &[FailedSection],
+    n_blocks: usize,
+    params: &ProfileParams,
+) -> Result<(Vec<SectionFit>, Vec<FailedSection>, bool), ProfileError> {
+    // A section that cannot be fitted is recorded and left out (the
+    // first axis is a guess: a slice at a block end may then cut the
+    // lining obliquely and fail in the first round only).
+    let mut errors = Vec::new();
+    let mut fits = Vec::with_capacity(results.len());
+    for (s, r) in slices.iter().zip(results) {
+        match r {
+            Ok(f) => fits.push(f),
+            Err(e) => errors.push((s, e)),
+        }
+    }
+    if fits.is_empty() {
+        let n_sections = errors.len();
+        let blocks = match params.only_block {
+            Some(b) => format!("block {b}"),
+            None if n_blocks == 1 => "block 0".to_string(),
+            None => format!("blocks 0..={}", n_blocks - 1),
+        };
+        let first = errors
+            .into_iter()
+            .next()
+            .map(|(_, e)| Box::new(e))
+            .ok_or_else(|| ProfileError::Axis { reason: "the cloud holds no section to fit".into() })?;
+        return Err(ProfileError::NoUsableSection { blocks, n_sections, first });
+    }
+    let failed: Vec<FailedSection> = errors
+        .iter()
+        .map(|(s, e)| FailedSection {
+            block: s.block,
+            section: s.section,
+            chainage_m: s.chainage_m,
+            reason: e.to_string(),
+        })
+        .collect();
+    let key = |f: &FailedSection| (f.block, f.section);
+    let stable = failed.is_empty() || failed.iter().map(key).eq(previous.iter().map(key));
+    Ok((fits, failed, stable))
+}
+
+/// The first pass's deterministic subsample (every k-th point, at most
+/// about `2 * subsample_points`) and the point count.
+pub(crate) struct Subsample {
+    pub points: Vec<P3>,
+    pub seen: u64,
+    pub hint: Option<u64>,
+}
+
+pub(crate) fn subsample(
+    src: &mut dyn PointSource,
+    params: &ProfileParams,
+    progress: &dyn Fn(Progress),
+) -> Result<Subsample, ProfileError> {
+    let hint = src.len_hint();
+    let target = params.subsample_points.max(1000);
+    let mut stride = hint.map_or(1, |n| (n as usize).div_ceil(target)).max(1);
+    let mut sub: Vec<P3> = Vec::with_capacity(2 * target);
+    let mut seen = 0u64;
+    src.pass(&mut |c| {
+        for i in 0..c.len() {
+            if (seen as usize).is_multiple_of(stride) {
+                sub.push(c.point(i));
+            }
+            seen += 1;
+        }
+        if sub.len() > 2 * target {
+            let mut k = 0;
+            sub.retain(|_| {
+                k += 1;
+                k % 2 == 1
+            });
+            stride *= 2;
+        }
+        progress(Progress::Reading { pass: 1, points: seen, total: hint });
+        Ok(())
+    })?;
+    if sub.len() < 10 {
+        return Err(ProfileError::Axis { reason: format!("the cloud holds {seen} points; a tunnel needs thousands") });
+    }
+    Ok(Subsample { points: sub, seen, hint })
+}
+
+/// `--block` names a block the cloud covers.
+pub(crate) fn check_only_block(params: &ProfileParams, n_blocks: usize) -> Result<(), ProfileError> {
+    match params.only_block {
+        Some(b) if b >= n_blocks => Err(ProfileError::Parameter {
+            name: "block",
+            value: b as f64,
+            expected: "a block the cloud covers (see the block count in profile.json)",
+        }),
+        _ => Ok(()),
+    }
 }
 
 fn check_params(p: &ProfileParams) -> Result<(), ProfileError> {
@@ -358,18 +455,17 @@ fn check_params(p: &ProfileParams) -> Result<(), ProfileError> {
 fn failed_blocks(
     failed: &[FailedSection],
     fits: &[SectionFit],
-    n_blocks: usize,
-    length_m: f64,
+    o: &Outcome,
     params: &ProfileParams,
 ) -> Vec<FailedBlock> {
-    (0..n_blocks)
+    (0..o.n_blocks)
         .filter(|k| params.only_block.is_none_or(|b| b == *k) && !fits.iter().any(|f| f.block == *k))
         .filter_map(|k| {
             let first = failed.iter().find(|f| f.block == k)?;
             Some(FailedBlock {
                 block: k,
-                chainage_start_m: k as f64 * params.block_length_m,
-                chainage_end_m: ((k + 1) as f64 * params.block_length_m).min(length_m),
+                chainage_start_m: o.chainage0_m + k as f64 * params.block_length_m,
+                chainage_end_m: o.chainage0_m + ((k + 1) as f64 * params.block_length_m).min(o.length_m),
                 reason: first.reason.clone(),
             })
         })

@@ -22,6 +22,7 @@
 
 use crate::pipeline::{ProfileParams, Progress};
 use crate::{PointSource, ProfileError};
+use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_geometry::{BlockFrame, P2, P3};
 
 /// A slice holding less than this fraction of its band's mean density is sparse.
@@ -130,10 +131,29 @@ pub(crate) fn band_margins(slices: &[Slice], sub_chainages: &[f64], margin: f64,
         .collect()
 }
 
+/// The chainage of points along an axis, for cutting the bands: a
+/// straight block frame, or a curved centre line (NaN where a point has no
+/// station on it).
+pub(crate) trait BandAxis: Sync {
+    /// The chainages of the chunk's points.
+    fn chainages(&self, c: &PointChunk) -> Vec<f64>;
+    /// The axis point at chainage `c`.
+    fn point_at(&self, c: f64) -> P3;
+}
+
+impl BandAxis for BlockFrame {
+    fn chainages(&self, c: &PointChunk) -> Vec<f64> {
+        (0..c.len()).map(|i| self.chainage(c.point(i))).collect()
+    }
+    fn point_at(&self, c: f64) -> P3 {
+        self.world_from_block([0.0, c, 0.0])
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn cut_bands(
     src: &mut dyn PointSource,
-    global: &BlockFrame,
+    global: &dyn BandAxis,
     slices: &[Slice],
     margins: &[f64],
     pass: usize,
@@ -144,7 +164,7 @@ pub(crate) fn cut_bands(
         .iter()
         .zip(margins)
         .map(|(s, &margin_m)| Band {
-            reference: global.world_from_block([0.0, 0.5 * (s.from_m + s.to_m), 0.0]),
+            reference: global.point_at(0.5 * (s.from_m + s.to_m)),
             offsets: Vec::new(),
             margin_m,
         })
@@ -155,9 +175,12 @@ pub(crate) fn cut_bands(
     let max_w = slices.iter().map(|s| s.to_m - s.from_m).fold(0.0, f64::max) + 2.0 * max_margin;
     let mut seen = 0u64;
     src.pass(&mut |c| {
-        for i in 0..c.len() {
+        let chainages = global.chainages(c);
+        for (i, &ch) in chainages.iter().enumerate() {
+            if ch.is_nan() {
+                continue;
+            }
             let p = c.point(i);
-            let ch = global.chainage(p);
             let first = lo.partition_point(|&l| l < ch - max_w);
             for (k, s) in slices.iter().enumerate().skip(first) {
                 if s.from_m - max_margin > ch {

@@ -1,4 +1,4 @@
-use crate::pipeline::ProfileParams;
+use crate::pipeline::{Outcome, ProfileParams};
 use crate::section::{FailedBlock, FailedSection, SectionFit};
 use serde::{Deserialize, Serialize};
 use tunnelrecon_geometry::stats::{percentile_sorted, Gaussian, Quartiles};
@@ -153,8 +153,20 @@ pub struct ProfileResult {
     pub passes: usize,
     /// timings
     pub timings: Timings,
+    /// the curved centre line (`[axis] model = "curve"` or `file`); absent for the straight model
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub centre_line: Option<CentreLine>,
     /// parameters used
     pub params: ParamsJson,
+}
+
+/// The curved centre line of the sections, for profile.json `axis`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CentreLine {
+    /// `"curve"` (fitted through the section centres) or `"file"` (the given alignment)
+    pub model: String,
+    /// `[chainage_m, x, y, z]` along it, at most 1 m apart, over the cloud's chainage
+    pub polyline_world: Vec<[f64; 4]>,
 }
 
 /// The parameters, as written to profile.json.
@@ -196,24 +208,26 @@ pub fn lining_floor_y_m(sections: &[&SectionFit]) -> Option<f64> {
     (ys.len() >= 20).then(|| percentile_sorted(&ys, 1.0))
 }
 
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn summarize(
-    sections: Vec<SectionFit>,
-    failed_sections: Vec<FailedSection>,
     failed_blocks: Vec<FailedBlock>,
     warnings: Vec<String>,
-    frames: Vec<BlockFrame>,
-    global: BlockFrame,
-    n_blocks: usize,
-    length_m: f64,
+    o: Outcome,
     params: &ProfileParams,
-    n_points: u64,
-    iterations: usize,
-    passes: usize,
-    decode_s: f64,
-    fit_s: f64,
-    total_s: f64,
 ) -> ProfileResult {
+    let Outcome {
+        fits: sections,
+        failed: failed_sections,
+        block_frames: frames,
+        global,
+        n_blocks,
+        length_m,
+        chainage0_m,
+        centre_line,
+        n_points,
+        iterations,
+        passes,
+        timings,
+    } = o;
     let mut blocks = Vec::new();
     for k in 0..n_blocks {
         let own: Vec<&SectionFit> = sections.iter().filter(|s| s.block == k).collect();
@@ -228,7 +242,7 @@ pub(crate) fn summarize(
             x0_m: own.iter().map(|s| s.x0_m).sum::<f64>() / n,
             y0_m: own.iter().map(|s| s.y0_m).sum::<f64>() / n,
         };
-        let mid = k as f64 * params.block_length_m + 0.5 * params.block_length_m;
+        let mid = chainage0_m + k as f64 * params.block_length_m + 0.5 * params.block_length_m;
         let rep = own
             .iter()
             .min_by(|x, y| {
@@ -240,8 +254,8 @@ pub(crate) fn summarize(
             .unwrap_or(0);
         blocks.push(BlockSummary {
             block: k,
-            chainage_start_m: k as f64 * params.block_length_m,
-            chainage_end_m: ((k + 1) as f64 * params.block_length_m).min(length_m),
+            chainage_start_m: chainage0_m + k as f64 * params.block_length_m,
+            chainage_end_m: chainage0_m + ((k + 1) as f64 * params.block_length_m).min(length_m),
             frame: FrameJson::from(&frames[k]),
             mean,
             representative_section: rep,
@@ -272,7 +286,8 @@ pub(crate) fn summarize(
         n_points,
         iterations,
         passes,
-        timings: Timings { decode_s, fit_s, total_s },
+        timings,
+        centre_line,
         params: ParamsJson {
             block_length_m: params.block_length_m,
             slice_width_m: params.slice_width_m,
