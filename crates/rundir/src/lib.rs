@@ -36,7 +36,8 @@
 //! ```
 //!
 //! # Versions
-//! Every record carries `schema_version` (now 1). Files written before the
+//! Every record carries `schema_version` (now 1; 2 for the profile.json of
+//! a curved axis, [`PROFILE_CURVE_SCHEMA_VERSION`]). Files written before the
 //! field existed read as version 1 (`#[serde(default)]`); a file with a
 //! newer version than this build reads is [`RunDirError::NewerSchema`].
 //! Adding a key keeps the version; renaming, removing or changing the
@@ -63,7 +64,7 @@ pub use compare::{
 pub use error::{RunDirError, Stage};
 pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties, SquareProperties, WidthProperties};
 pub use ortho::{OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt};
-pub use profile::ProfileRecord;
+pub use profile::{AxisRecord, ProfileRecord};
 pub use seams::{SeamInterval, SeamRecord, SeamsAt, SeamsRecord};
 pub use sensor::{GaRecord, SensorRecord, SensorResidual};
 pub use stage::StageRecord;
@@ -73,8 +74,15 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The record layout version this build writes, and the newest it reads.
+/// The record layout version this build writes (but for a curved axis'
+/// profile.json, [`PROFILE_CURVE_SCHEMA_VERSION`]).
 pub const SCHEMA_VERSION: u32 = 1;
+
+/// profile.json's version on a curved axis (`axis.model` `"curve"` or
+/// `"file"`): its blocks' frames are chords and its sections' centres are
+/// relative to the centre line, which a version-1 reader would take for one
+/// straight axis; so such a reader refuses it.
+pub const PROFILE_CURVE_SCHEMA_VERSION: u32 = 2;
 
 /// `schema_version` of a file written before the field existed.
 pub(crate) fn schema_v1() -> u32 {
@@ -217,7 +225,7 @@ impl RunDir {
     /// # Errors
     /// Missing ([`Stage::Profile`] not run), unreadable, malformed, newer.
     pub fn load_profile(&self) -> Result<ProfileRecord, RunDirError> {
-        load(&self.profile_json(), Some(Stage::Profile), "profile.json")
+        load_up_to(&self.profile_json(), Some(Stage::Profile), "profile.json", PROFILE_CURVE_SCHEMA_VERSION)
     }
     /// Write DIR/profile.json (pretty JSON, atomically).
     ///
@@ -343,6 +351,16 @@ struct Version {
 }
 
 fn load<T: DeserializeOwned>(path: &Path, stage: Option<Stage>, what: &'static str) -> Result<T, RunDirError> {
+    load_up_to(path, stage, what, SCHEMA_VERSION)
+}
+
+/// [`load`] of a record whose newest version is `newest`.
+fn load_up_to<T: DeserializeOwned>(
+    path: &Path,
+    stage: Option<Stage>,
+    what: &'static str,
+    newest: u32,
+) -> Result<T, RunDirError> {
     let text = std::fs::read_to_string(path).map_err(|source| match stage {
         Some(stage) if source.kind() == std::io::ErrorKind::NotFound => {
             RunDirError::StageNotRun { stage, path: path.to_path_buf() }
@@ -350,11 +368,11 @@ fn load<T: DeserializeOwned>(path: &Path, stage: Option<Stage>, what: &'static s
         _ => RunDirError::Read { path: path.to_path_buf(), source },
     })?;
     if let Ok(v) = serde_json::from_str::<Version>(&text) {
-        if v.schema_version > SCHEMA_VERSION {
+        if v.schema_version > newest {
             return Err(RunDirError::NewerSchema {
                 path: path.to_path_buf(),
                 found: v.schema_version,
-                supported: SCHEMA_VERSION,
+                supported: newest,
             });
         }
     }

@@ -1,6 +1,6 @@
 //! profile.json: the profile stage's axis, sections, blocks and continuity.
 
-use crate::{schema_v1, RunDirError, SCHEMA_VERSION};
+use crate::{schema_v1, RunDirError, PROFILE_CURVE_SCHEMA_VERSION, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use tunnelrecon_geometry::design::DesignTemplate;
@@ -25,8 +25,10 @@ pub struct ProfileRecord {
     /// one per block: `blocks[].mean`), `"measured"` (the curves of
     /// `lining`) or `"design"` (the same curves, and `design[]`)
     pub model: String,
-    /// the whole tunnel's axis (line through all section centres), chainage 0 at its origin
-    pub axis: FrameJson,
+    /// the whole tunnel's axis: the line through all section centres,
+    /// chainage 0 at its origin; on a curved axis the centre line's frame at
+    /// block 0's start, its `model` and `polyline_world`
+    pub axis: AxisRecord,
     /// cloud length along the axis (m)
     pub length_m: f64,
     /// points in the cloud
@@ -85,15 +87,49 @@ pub struct ProfileRecord {
     pub continuity: Continuity,
 }
 
+/// profile.json `axis`: the straight axis' frame (its keys at the top, as
+/// version 1 wrote them) and, on a curved axis, the centre line.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AxisRecord {
+    /// the whole tunnel's straight axis; on a curved one the section frame
+    /// at block 0's start (its tangent as `axis`)
+    #[serde(flatten)]
+    pub frame: FrameJson,
+    /// `"curve"` (fitted through the section centres) or `"file"` (the
+    /// given alignment); absent for the straight axis (`[axis] model = "line"`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// the centre line, `[chainage_m, x, y, z]` at most 1 m apart over the
+    /// cloud (chainage: 3-D arc length); absent for the straight axis
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub polyline_world: Vec<[f64; 4]>,
+}
+
+impl AxisRecord {
+    /// The axis of a profile result.
+    pub fn of(result: &ProfileResult) -> Self {
+        AxisRecord {
+            frame: result.axis,
+            model: result.centre_line.as_ref().map(|c| c.model.clone()),
+            polyline_world: result.centre_line.as_ref().map(|c| c.polyline_world.clone()).unwrap_or_default(),
+        }
+    }
+
+    /// Whether the centre line is curved (`model` `"curve"` or `"file"`).
+    pub fn is_curved(&self) -> bool {
+        self.model.is_some()
+    }
+}
+
 impl ProfileRecord {
     /// The record of a profile result (`model` = "ellipse").
     pub fn new(result: &ProfileResult, survey: &str, tool_version: &str) -> Self {
         ProfileRecord {
-            schema_version: SCHEMA_VERSION,
+            schema_version: if result.centre_line.is_some() { PROFILE_CURVE_SCHEMA_VERSION } else { SCHEMA_VERSION },
             survey: survey.to_string(),
             tool_version: tool_version.to_string(),
             model: "ellipse".into(),
-            axis: result.axis,
+            axis: AxisRecord::of(result),
             length_m: result.length_m,
             n_points: result.n_points,
             iterations: result.iterations,

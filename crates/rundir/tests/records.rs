@@ -94,6 +94,36 @@ fn old_profile_json_reads_and_writes_back_unchanged() {
 }
 
 #[test]
+fn a_curved_axis_is_version_2_with_its_polyline_and_a_straight_one_keeps_version_1() {
+    let mut rec: ProfileRecord = read_json(&old_run().profile_json(), "profile.json").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let run = RunDir::new(dir.path());
+    run.save_profile(&rec).unwrap();
+    let v = value_of(&run.profile_json());
+    assert!(v["axis"].get("model").is_none() && v["axis"].get("polyline_world").is_none());
+    // the straight axis keeps its keys where version 1 wrote them
+    assert_eq!(v["axis"]["origin_world"], value_of(&old_run().profile_json())["axis"]["origin_world"]);
+    assert!(!run.load_profile().unwrap().axis.is_curved());
+    rec.schema_version = tunnelrecon_rundir::PROFILE_CURVE_SCHEMA_VERSION;
+    rec.axis.model = Some("curve".into());
+    rec.axis.polyline_world = vec![[0.0, 350_100.0, 4_800_200.0, 512.0], [0.987654321, 350_100.6, 4_800_200.8, 512.02]];
+    run.save_profile(&rec).unwrap();
+    let v = value_of(&run.profile_json());
+    assert_eq!(v["schema_version"], 2);
+    assert_eq!(v["axis"]["model"], "curve");
+    assert_eq!(v["axis"]["polyline_world"][1][0], 0.987654321);
+    let back = run.load_profile().unwrap();
+    assert_eq!(back.axis.polyline_world, rec.axis.polyline_world);
+    assert_eq!(back.axis.frame.origin_world, rec.axis.frame.origin_world);
+    // a version 3 is refused by name
+    let mut v = v;
+    v["schema_version"] = 3.into();
+    std::fs::write(run.profile_json(), v.to_string()).unwrap();
+    let e = run.load_profile().unwrap_err();
+    assert!(matches!(e, RunDirError::NewerSchema { found: 3, supported: 2, .. }), "{e:?}");
+}
+
+#[test]
 fn failed_sections_and_blocks_are_written_only_when_there_are_some() {
     let mut rec: ProfileRecord = read_json(&old_run().profile_json(), "profile.json").unwrap();
     let dir = tempfile::tempdir().unwrap();

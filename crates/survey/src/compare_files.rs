@@ -104,7 +104,7 @@ fn local_model_name(m: LocalModel) -> String {
 /// The tunnel axis of a run's profile.json.
 fn profile_axis(p: &Path) -> Result<Orientation, SurveyError> {
     let r: ProfileRecord = tunnelrecon_rundir::read_json(p, "profile.json")?;
-    Ok(Orientation::TowardAxis { point: r.axis.origin_world, direction: r.axis.axis })
+    Ok(Orientation::TowardAxis { point: r.axis.frame.origin_world, direction: r.axis.frame.axis })
 }
 
 /// Compare two cloud files (see the module doc); write the output cloud

@@ -3,6 +3,7 @@
 //!
 //! This is the only crate that knows every stage.
 
+pub mod alignment_file;
 pub mod calibrate_stage;
 pub mod compare_files;
 pub mod compare_stage;

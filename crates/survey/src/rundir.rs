@@ -81,6 +81,12 @@ impl BlockGeometry {
 pub fn load_blocks(run_dir: &Path) -> Result<Vec<BlockGeometry>, SurveyError> {
     let run = RunDir::new(run_dir);
     let record = run.load_profile()?;
+    if record.axis.is_curved() {
+        tracing::warn!(
+            "{}: a curved axis; this stage sweeps each block's profile along its chord frame, off the centre line by up to L^2/8R at the block's middle (docs/profile.md)",
+            run.profile_json().display()
+        );
+    }
     let measured = record.has_lining_curves();
     Ok(record
         .block_geometries(&run.profile_json())?

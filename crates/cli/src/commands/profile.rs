@@ -8,9 +8,15 @@ use tunnelrecon_survey::Survey;
 ///
 /// Writes DIR/profile.json, DIR/sections.csv, DIR/blocks.csv and
 /// DIR/figures/ (one SVG per section and continuity.svg).
+///
+/// The axis is straight per block unless survey.toml says `[axis] model =
+/// "curve"` (a smooth 3-D centre line through the section centres, sections
+/// normal to it, chainage its 3-D arc length) or `[axis] file =
+/// "alignment.csv"` (the design alignment, chainage_m,x,y,z); profile.json's
+/// `axis.polyline_world` then holds the centre line (docs/profile.md).
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon profile survey.toml --out run/\n  tunnelrecon profile survey.toml --out run/ --block 3"
+    after_help = "Examples:\n  tunnelrecon profile survey.toml --out run/\n  tunnelrecon profile survey.toml --out run/ --block 3\n  tunnelrecon simulate --preset curve-small --out curve/ && tunnelrecon profile curve/survey.toml --out curve-run/"
 )]
 pub struct Args {
     /// the survey.toml

@@ -346,6 +346,10 @@ fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
     );
     let _ = writeln!(t, "name = \"simulated tunnel ({} preset, seed {})\"", s.name, s.seed);
     let _ = writeln!(t, "block_length_m = {:?}\n", s.block_length_m);
+    if s.tunnel.curve.is_some() {
+        // sections normal to the fitted centre line (docs/profile.md)
+        let _ = writeln!(t, "[axis]\nmodel = \"curve\"\n");
+    }
     let files: Vec<String> = cloud_files.iter().map(|f| format!("\"{f}\"")).collect();
     let _ = writeln!(t, "[cloud]\nfiles = [{}]\n", files.join(", "));
     let _ = writeln!(t, "[profile]\nmodel = \"ellipse\"\nslice_width_m = 0.1\nsections_per_block = 6\n");

@@ -7,6 +7,10 @@
 //! [axis]                      # optional
 //! start = [350100.0, 4800200.0, 512.0]
 //! end   = [350400.0, 4800300.0, 515.0]
+//! # model = "curve"          # line (straight blocks, the default) | curve (a smooth
+//! #                          # 3-D centre line through the section centres)
+//! # file = "alignment.csv"   # or the design alignment: chainage_m,x,y,z (instead
+//! #                          # of start/end), see alignment_file
 //! [cloud]
 //! files = ["mls/block-00.laz"]
 //! [profile]
@@ -263,6 +267,34 @@ mod tests {
         std::fs::write(dir.join("mls/a.laz"), b"").unwrap();
         let text = format!("name = \"t\"\n[cloud]\nfiles = [\"mls/a.laz\"]\n{extra}");
         Survey::parse(&dir.join("survey.toml"), &text)
+    }
+
+    #[test]
+    fn the_axis_model_and_its_file_are_checked() {
+        use tunnelrecon_profile::AxisModel;
+        assert_eq!(survey("").unwrap().profile.axis_model, AxisModel::Line);
+        assert_eq!(survey("[axis]\nmodel = \"line\"\n").unwrap().profile.axis_model, AxisModel::Line);
+        assert_eq!(survey("[axis]\nmodel = \"curve\"\n").unwrap().profile.axis_model, AxisModel::Curve);
+        let key = |e: SurveyError| match e {
+            SurveyError::Setting { key, .. } => key,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(key(survey("[axis]\nmodel = \"spline\"\n").unwrap_err()), "axis.model");
+        assert_eq!(key(survey("[axis]\nstart = [0.0, 0.0, 0.0]\n").unwrap_err()), "axis.end");
+        let e = survey("[axis]\nmodel = \"curve\"\n[profile]\nmodel = \"measured\"\n").unwrap_err();
+        assert!(e.to_string().contains("straight per block"), "{e}");
+        // the file, relative to survey.toml; a bad row is named by its line
+        let dir = std::env::temp_dir().join(format!("tr-survey-test-{}", std::process::id()));
+        std::fs::write(dir.join("alignment.csv"), "chainage_m,x,y,z\n0,0,0,0\n10,10,0,0.1\n20,20,0,0.2\n").unwrap();
+        match survey("[axis]\nfile = \"alignment.csv\"\n").unwrap().profile.axis_model {
+            AxisModel::Alignment(rows) => assert_eq!(rows[2], (20.0, [20.0, 0.0, 0.2])),
+            other => panic!("{other:?}"),
+        }
+        let e = survey("[axis]\nfile = \"alignment.csv\"\nmodel = \"line\"\n").unwrap_err();
+        assert_eq!(key(e), "axis.file");
+        std::fs::write(dir.join("alignment.csv"), "chainage_m,x,y,z\n0,0,0,0\n10,10,0,0.1\n5,20,0,0.2\n").unwrap();
+        let e = survey("[axis]\nfile = \"alignment.csv\"\n").unwrap_err();
+        assert!(matches!(e, SurveyError::Line { line: 4, .. }) && e.to_string().contains("alignment.csv"), "{e}");
     }
 
     #[test]

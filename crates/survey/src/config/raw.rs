@@ -19,8 +19,10 @@ pub(super) struct RawSurvey {
 
 #[derive(Deserialize)]
 pub(super) struct RawAxis {
-    pub(super) start: [f64; 3],
-    pub(super) end: [f64; 3],
+    pub(super) start: Option<[f64; 3]>,
+    pub(super) end: Option<[f64; 3]>,
+    pub(super) model: Option<String>,
+    pub(super) file: Option<String>,
 }
 
 #[derive(Deserialize)]

@@ -7,7 +7,7 @@ use std::path::Path;
 
 pub(super) const ROOT_KEYS: &[&str] =
     &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output", "compare"];
-pub(super) const AXIS_KEYS: &[&str] = &["start", "end"];
+pub(super) const AXIS_KEYS: &[&str] = &["start", "end", "model", "file"];
 pub(super) const CLOUD_KEYS: &[&str] = &["files"];
 pub(super) const PROFILE_KEYS: &[&str] = &[
     "model",

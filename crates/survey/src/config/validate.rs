@@ -8,12 +8,13 @@ use super::{
     AngleModel, Camera, CloudFormat, Compare, Image, LiningModel, Output, PixelDirection, Survey,
     DEFAULT_SECTION_SPACING_M,
 };
+use crate::alignment_file::read_alignment;
 use crate::SurveyError;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 use tunnelrecon_geometry::design::{DesignProfile, DesignTemplate, Element};
-use tunnelrecon_profile::{AxisHint, ProfileParams};
+use tunnelrecon_profile::{AxisHint, AxisModel, ProfileParams};
 
 impl Survey {
     /// Read, check and validate a survey.toml.
@@ -59,24 +60,61 @@ impl Survey {
             profile.block_length_m = positive("block_length_m", l)?;
         }
         if let Some(a) = &raw.axis {
-            if a.start.iter().chain(&a.end).any(|v| !v.is_finite()) {
-                return Err(val(
-                    "axis",
-                    format!("start {:?}, end {:?}", a.start, a.end),
-                    "finite coordinates for start and end",
-                ));
+            profile.axis_model = match (a.model.as_deref(), &a.file) {
+                (None | Some("line"), None) => AxisModel::Line,
+                (None | Some("curve"), Some(f)) => AxisModel::Alignment(read_alignment(&dir.join(f))?),
+                (Some("curve"), None) => AxisModel::Curve,
+                (Some("line"), Some(_)) => {
+                    return Err(val(
+                        "axis.file",
+                        "a design alignment with model = \"line\"".into(),
+                        "model = \"curve\" (or no model) with a file, or no file",
+                    ))
+                }
+                (Some(m), _) => {
+                    return Err(val(
+                        "axis.model",
+                        format!("{m:?}"),
+                        "\"line\" (straight blocks, the default) or \"curve\"",
+                    ))
+                }
+            };
+            match (a.start, a.end, &a.file) {
+                (None, None, _) => {}
+                (Some(_), Some(_), Some(_)) => {
+                    return Err(val(
+                        "axis.file",
+                        "a design alignment and start/end".into(),
+                        "either the file (its first row is chainage's origin) or start and end",
+                    ))
+                }
+                (Some(start), Some(end), None) => {
+                    if start.iter().chain(&end).any(|v| !v.is_finite()) {
+                        return Err(val(
+                            "axis",
+                            format!("start {start:?}, end {end:?}"),
+                            "finite coordinates for start and end",
+                        ));
+                    }
+                    let d = ((end[0] - start[0]).powi(2) + (end[1] - start[1]).powi(2) + (end[2] - start[2]).powi(2))
+                        .sqrt();
+                    if d < 1.0 {
+                        return Err(val(
+                            "axis.end",
+                            format!("{d:.3} m from axis.start"),
+                            "two points at least a metre apart along the tunnel",
+                        ));
+                    }
+                    profile.axis = Some(AxisHint { start, end });
+                }
+                (start, _, _) => {
+                    return Err(val(
+                        if start.is_some() { "axis.end" } else { "axis.start" },
+                        "missing".into(),
+                        "both start and end (world points along the tunnel), or neither",
+                    ))
+                }
             }
-            let d =
-                ((a.end[0] - a.start[0]).powi(2) + (a.end[1] - a.start[1]).powi(2) + (a.end[2] - a.start[2]).powi(2))
-                    .sqrt();
-            if d < 1.0 {
-                return Err(val(
-                    "axis.end",
-                    format!("{d:.3} m from axis.start"),
-                    "two points at least a metre apart along the tunnel",
-                ));
-            }
-            profile.axis = Some(AxisHint { start: a.start, end: a.end });
         }
         let rp = raw.profile.unwrap_or_default();
         let spacing = match rp.section_spacing_m {
@@ -119,6 +157,16 @@ impl Survey {
                 "profile.design",
                 format!("the design model's template, with model = {:?}", rp.model.as_deref().unwrap_or("ellipse")),
                 "model = \"design\" with the table, or no table",
+            ));
+        }
+        if lining != LiningModel::Ellipse && !profile.axis_model.is_line() {
+            return Err(val(
+                "axis.model",
+                format!(
+                    "a curved axis with [profile] model = {:?} (its lining curves are straight per block)",
+                    rp.model.as_deref().unwrap_or("ellipse")
+                ),
+                "[axis] model = \"line\" with the measured or design model; the curved axis with the ellipse model",
             ));
         }
         if rp.section_spacing_m.is_some() && lining == LiningModel::Ellipse {
