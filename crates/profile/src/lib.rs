@@ -27,6 +27,11 @@
 //!    section centres (the whole tunnel's through all of them); steps 3-5
 //!    repeat until the axes stop moving, so axis and sections agree.
 //!
+//! With `ProfileParams::axis_model` [`AxisModel::Curve`] (or a given
+//! [`AxisModel::Alignment`]) steps 2-5 follow a smooth 3-D centre line
+//! instead: chainage its arc length, slices normal to it, the centre line
+//! refitted through the section centres; see [`curve`].
+//!
 //! The first pass of a [`FileSource`] also checks each file's coordinate
 //! resolution ([`precision`]): single precision at map magnitudes is one
 //! clear error, before any fit.
