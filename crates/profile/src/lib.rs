@@ -27,11 +27,17 @@
 //!    section centres (the whole tunnel's through all of them); steps 3-5
 //!    repeat until the axes stop moving, so axis and sections agree.
 //!
+//! With `ProfileParams::axis_model` [`AxisModel::Curve`] (or a given
+//! [`AxisModel::Alignment`]) steps 2-5 follow a smooth 3-D centre line
+//! instead: chainage its arc length, slices normal to it, the centre line
+//! refitted through the section centres; see [`curve`].
+//!
 //! The first pass of a [`FileSource`] also checks each file's coordinate
 //! resolution ([`precision`]): single precision at map magnitudes is one
 //! clear error, before any fit.
 
 mod axis;
+pub mod curve;
 pub mod design;
 mod error;
 pub mod fit;
@@ -52,10 +58,10 @@ pub use error::ProfileError;
 pub use fit::SectionFitter;
 pub use lining::{extract_lining, LiningCurve, LiningError, LiningParams};
 pub use measured::{measured_lining, measured_linings, FailedLining, LiningSection, MeasuredLining, MeasuredParams};
-pub use pipeline::{fit_profiles, AxisHint, ProfileParams, Progress};
+pub use pipeline::{fit_profiles, AxisHint, AxisModel, ProfileParams, Progress};
 pub use section::{FailedBlock, FailedSection, SectionFit, SectionPoints, SectionStd};
 pub use source::{FileSource, MemorySource, PointSource, DEFAULT_CACHE_POINTS};
 pub use summary::{
-    lining_floor_y_m, BlockSummary, Continuity, DistributionFit, FrameJson, MeanEllipse, ParamsJson, ProfileResult,
-    Timings,
+    lining_floor_y_m, BlockSummary, CentreLine, Continuity, DistributionFit, FrameJson, MeanEllipse, ParamsJson,
+    ProfileResult, Timings,
 };
