@@ -22,10 +22,13 @@
 //!   square and the thickness gauge, in surface coordinates.
 //! - [`render`]: line-scan images ray-cast into the true lining.
 //! - [`survey`]: the presets and the survey folder with its truth.
+//! - [`epoch`]: a second epoch of a survey, with known changes and a known
+//!   misregistration (`simulate --epoch-of`).
 
 pub mod camera;
 pub mod chain;
 pub mod clutter;
+pub mod epoch;
 pub mod features;
 pub mod linings;
 pub mod mls;

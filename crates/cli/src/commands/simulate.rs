@@ -22,9 +22,17 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// writes planar profiles every 0.5 m (4400 points, whole millimetres)
 /// instead of the dense MLS; --clutter and --portal add what real clouds
 /// hold. truth.json then gains a `lining` key and `tunnel.lining`.
+///
+/// --epoch-of SIM_DIR writes the second epoch of the survey in SIM_DIR (its
+/// truth/truth.json): the same tunnel scanned again (another seed, scan lines
+/// 7 % closer) with known changes — ovalisation +4/-4 mm over the second
+/// block, a 10 mm bulge over 1 m x 1 m, a spall 20 mm deep and 0.3 m across
+/// — and the whole cloud moved by a few cm and 0.05 deg: DIR/cloud/*.laz,
+/// DIR/survey.toml (the cloud only: no images yet) and DIR/truth/changes.json
+/// (docs/change.md). --preset and --lining are SIM_DIR's then.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes"
 )]
 pub struct Args {
     /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000)
@@ -54,6 +62,9 @@ pub struct Args {
     /// a portal 6 m before the tunnel's end: beyond it no lining, terrain (ground and slopes)
     #[arg(long)]
     portal: bool,
+    /// the second epoch of the simulated survey in this folder (its truth/truth.json), with known changes
+    #[arg(long, value_name = "SIM_DIR")]
+    epoch_of: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
@@ -89,6 +100,9 @@ enum LiningArg {
 }
 
 pub fn run(a: Args, quiet: bool) -> Result<()> {
+    if let Some(dir) = &a.epoch_of {
+        return epoch(dir, a.seed, &a.out, quiet);
+    }
     let preset = match a.preset {
         PresetArg::Small => Preset::Small,
         PresetArg::Paper => Preset::Paper,
@@ -138,6 +152,44 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             summary.cloud_points,
             summary.images.len(),
             summary.targets,
+            summary.survey.display()
+        );
+    }
+    Ok(())
+}
+
+/// `--epoch-of`: the second epoch of the survey in `dir`.
+fn epoch(dir: &std::path::Path, seed: u64, out: &std::path::Path, quiet: bool) -> Result<()> {
+    use tunnelrecon_sim::epoch::{reference_scenario, simulate_epoch, EpochChanges};
+    let path = dir.join("truth/truth.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        BadInput(format!(
+            "--epoch-of {}: cannot read {} ({e}); give a folder written by `tunnelrecon simulate`",
+            dir.display(),
+            path.display()
+        ))
+    })?;
+    let truth: tunnelrecon_sim::Truth = serde_json::from_str(&text)
+        .map_err(|e| BadInput(format!("--epoch-of: {} is not a simulator's truth: {e}", path.display())))?;
+    if truth.seed == seed {
+        return Err(BadInput(format!(
+            "--seed {seed} is the reference epoch's seed: a second epoch needs another (say --seed {})",
+            seed + 1
+        ))
+        .into());
+    }
+    let s = reference_scenario(&truth).map_err(|m| BadInput(format!("--epoch-of {}: {m}", dir.display())))?;
+    let table = s.tunnel.arc_table();
+    let changes = EpochChanges::default_for(&s.tunnel, &table, s.block_length_m);
+    let t = std::time::Instant::now();
+    let summary = simulate_epoch(&truth, &changes, seed, out)?;
+    if !quiet {
+        println!(
+            "simulated the second epoch of {} (seed {seed}) in {:.1} s: {} cloud points, {} changes; survey: {}",
+            dir.display(),
+            t.elapsed().as_secs_f64(),
+            summary.cloud_points,
+            summary.changes.len(),
             summary.survey.display()
         );
     }

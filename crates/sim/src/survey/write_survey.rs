@@ -56,7 +56,7 @@ pub struct SimSummary {
     pub targets: usize,
 }
 
-fn write_file(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
     let err = |source| SimError::Io { path: path.to_path_buf(), source };
     if let Some(d) = path.parent() {
         std::fs::create_dir_all(d).map_err(err)?;
@@ -150,6 +150,32 @@ pub fn true_pixel_of(s: &Scenario, table: &ArcTable, im: &ImageSpec, sigma: f64,
     (i >= 0.0 && i <= im.camera.pixels as f64 - 1.0 && k >= 0.0 && k <= im.lines as f64 - 1.0).then_some((i, k))
 }
 
+/// One block's cloud file: `cloud/block-KK.laz` and its chainage range.
+pub(crate) struct CloudBlock {
+    pub block: usize,
+    pub name: String,
+    pub path: PathBuf,
+    pub from_m: f64,
+    pub to_m: f64,
+}
+
+/// The scenario's cloud files, one per block, their folder created.
+pub(crate) fn cloud_blocks(s: &Scenario, out: &Path) -> Result<Vec<CloudBlock>, SimError> {
+    let t = &s.tunnel;
+    let n_blocks = (t.length_m / s.block_length_m).ceil() as usize;
+    (0..n_blocks)
+        .map(|b| {
+            let name = format!("cloud/block-{b:02}.laz");
+            let path = out.join(&name);
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
+            }
+            let from_m = b as f64 * s.block_length_m;
+            Ok(CloudBlock { block: b, name, path, from_m, to_m: (from_m + s.block_length_m).min(t.length_m) })
+        })
+        .collect()
+}
+
 /// Write the cloud, one LAZ per block (`cloud/block-KK.laz`, relative to
 /// `out`): the scenario's MLS or profile-scanner cloud. Returns the files'
 /// names and the points written.
@@ -162,17 +188,9 @@ pub fn write_clouds(
     progress: &(dyn Fn(SimProgress) + Sync),
 ) -> Result<(Vec<String>, u64), SimError> {
     let t = &s.tunnel;
-    let n_blocks = (t.length_m / s.block_length_m).ceil() as usize;
     let mut cloud_files = Vec::new();
     let mut cloud_points = 0u64;
-    for b in 0..n_blocks {
-        let name = format!("cloud/block-{b:02}.laz");
-        let path = out.join(&name);
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
-        }
-        let from = b as f64 * s.block_length_m;
-        let to = (from + s.block_length_m).min(t.length_m);
+    for CloudBlock { block: b, name, path, from_m: from, to_m: to } in cloud_blocks(s, out)? {
         let mut w = match s.scanner {
             Scanner::Mls => create(&path, WriteOptions::default())?,
             // whole millimetres, as profile scanners export
@@ -329,18 +347,32 @@ pub fn feature_pixels(s: &Scenario, table: &ArcTable, im: &ImageSpec) -> String 
     csv
 }
 
-fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
+/// survey.toml's first part: a comment, the name, the blocks, the cloud and the profile.
+pub(crate) fn survey_toml_head(comment: &str, name: &str, block_length_m: f64, cloud_files: &[String]) -> String {
     let mut t = String::new();
-    let _ = writeln!(
-        t,
-        "# simulated by tunnelrecon simulate --preset {} --seed {}; the truth is in truth/truth.json",
-        s.name, s.seed
-    );
-    let _ = writeln!(t, "name = \"simulated tunnel ({} preset, seed {})\"", s.name, s.seed);
-    let _ = writeln!(t, "block_length_m = {:?}\n", s.block_length_m);
+    let _ = writeln!(t, "{comment}");
+    let _ = writeln!(t, "name = \"{name}\"");
+    let _ = writeln!(t, "block_length_m = {block_length_m:?}\n");
     let files: Vec<String> = cloud_files.iter().map(|f| format!("\"{f}\"")).collect();
     let _ = writeln!(t, "[cloud]\nfiles = [{}]\n", files.join(", "));
     let _ = writeln!(t, "[profile]\nmodel = \"ellipse\"\nslice_width_m = 0.1\nsections_per_block = 6\n");
+    t
+}
+
+/// survey.toml's `[output]` table.
+pub(crate) const SURVEY_TOML_OUTPUT: &str =
+    "[output]\nformat = \"laz\"\nevery = 1\nframe = \"world\"\northo_resolution_m = 0.001\n";
+
+fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
+    let mut t = survey_toml_head(
+        &format!(
+            "# simulated by tunnelrecon simulate --preset {} --seed {}; the truth is in truth/truth.json",
+            s.name, s.seed
+        ),
+        &format!("simulated tunnel ({} preset, seed {})", s.name, s.seed),
+        s.block_length_m,
+        cloud_files,
+    );
     for (name, c, depth) in &s.cameras {
         let _ = writeln!(
             t,
@@ -368,7 +400,7 @@ fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
             im.id
         );
     }
-    let _ = writeln!(t, "[output]\nformat = \"laz\"\nevery = 1\nframe = \"world\"\northo_resolution_m = 0.001");
+    t.push_str(SURVEY_TOML_OUTPUT);
     t
 }
 
