@@ -83,6 +83,38 @@ impl KdTree {
     }
 }
 
+impl KdTree {
+    /// The moments of the indexed points within `radius_m` of `c`: their
+    /// count, their mean offset from `c` and their (population) covariance,
+    /// accumulated in the visitor relative to `c` (nothing is allocated).
+    /// The normals of M3C2 and the planes of ICP are its smallest axis.
+    pub fn moments_within(&self, c: [f64; 3], radius_m: f64) -> (usize, [f64; 3], [[f64; 3]; 3]) {
+        let (mut n, mut m, mut s) = (0usize, [0.0; 3], [[0.0; 3]; 3]);
+        self.for_each_within(c, radius_m, c, |_, d| {
+            n += 1;
+            for i in 0..3 {
+                m[i] += d[i];
+                for j in i..3 {
+                    s[i][j] += d[i] * d[j];
+                }
+            }
+        });
+        if n == 0 {
+            return (0, m, s);
+        }
+        let nf = n as f64;
+        let m = m.map(|v| v / nf);
+        let mut cov = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in i..3 {
+                cov[i][j] = s[i][j] / nf - m[i] * m[j];
+                cov[j][i] = cov[i][j];
+            }
+        }
+        (n, m, cov)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,6 +163,26 @@ mod tests {
             assert_eq!(a, b);
             assert!(!a.is_empty());
         }
+        // the moments of a ball equal the brute force's
+        let q = [350_000.3, 4_800_000.4, 501.2];
+        let ball: Vec<[f64; 3]> = pts
+            .iter()
+            .filter(|p| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>() <= 0.36)
+            .map(|p| [p[0] - q[0], p[1] - q[1], p[2] - q[2]])
+            .collect();
+        let (n, m, cov) = tree.moments_within(q, 0.6);
+        assert_eq!(n, ball.len());
+        let nf = n as f64;
+        for i in 0..3 {
+            let mi = ball.iter().map(|p| p[i]).sum::<f64>() / nf;
+            assert!((m[i] - mi).abs() < 1e-9);
+            for j in 0..3 {
+                let mj = ball.iter().map(|p| p[j]).sum::<f64>() / nf;
+                let c = ball.iter().map(|p| (p[i] - mi) * (p[j] - mj)).sum::<f64>() / nf;
+                assert!((cov[i][j] - c).abs() < 1e-9, "{i} {j}");
+            }
+        }
+        assert_eq!(tree.moments_within([0.0; 3], 1.0).0, 0);
         let k = tree.nearest_n(pts[17], 5);
         assert_eq!(k[0].distance_m, 0.0);
         assert!(k.windows(2).all(|w| w[0].distance_m <= w[1].distance_m));

@@ -209,31 +209,12 @@ impl std::hash::Hasher for VoxelHasher {
 }
 
 /// The normal of the reference points within `r` of `c`: the smallest
-/// principal axis of their covariance (moments accumulated in the visitor,
-/// relative to `c`, so nothing is allocated).
+/// principal axis of their covariance ([`KdTree::moments_within`]).
 /// Returns the normal and the planarity `(l2 - l3) / l1`.
 fn normal_at(tree: &KdTree, c: P3, r: f64) -> Option<(P3, f64)> {
-    let (mut n, mut m, mut s) = (0usize, [0.0; 3], [[0.0; 3]; 3]);
-    tree.for_each_within(c, r, c, |_, d| {
-        n += 1;
-        for i in 0..3 {
-            m[i] += d[i];
-            for j in i..3 {
-                s[i][j] += d[i] * d[j];
-            }
-        }
-    });
+    let (n, _, cov) = tree.moments_within(c, r);
     if n < 3 {
         return None;
-    }
-    let nf = n as f64;
-    let m = m.map(|v| v / nf);
-    let mut cov = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in i..3 {
-            cov[i][j] = s[i][j] / nf - m[i] * m[j];
-            cov[j][i] = cov[i][j];
-        }
     }
     let axes = sym_eigen3(&cov);
     (axes[1].0 > 0.0).then(|| (axes[2].1, (axes[1].0 - axes[2].0.max(0.0)) / axes[0].0))
