@@ -13,6 +13,9 @@ pub enum BitDepth {
     /// 16 bit signed (SampleFormat 2), e.g. deviations in mm; samples are
     /// given to [`TiledTiffWriter::write_tile_i16`]
     I16,
+    /// 32-bit float (SampleFormat 3), e.g. changes in mm; samples are given
+    /// to [`TiledTiffWriter::write_tile_f32`]
+    F32,
 }
 
 impl BitDepth {
@@ -21,6 +24,7 @@ impl BitDepth {
         match self {
             BitDepth::U8 => 1,
             BitDepth::U16 | BitDepth::I16 => 2,
+            BitDepth::F32 => 4,
         }
     }
     /// Largest sample value.
@@ -29,6 +33,7 @@ impl BitDepth {
             BitDepth::U8 => 255.0,
             BitDepth::U16 => 65535.0,
             BitDepth::I16 => 32767.0,
+            BitDepth::F32 => f32::MAX as f64,
         }
     }
 }
@@ -165,6 +170,7 @@ impl TiledTiffWriter {
         match self.depth {
             BitDepth::U16 | BitDepth::I16 => samples.iter().for_each(|v| bytes.extend_from_slice(&v.to_le_bytes())),
             BitDepth::U8 => bytes.extend(samples.iter().map(|v| (*v).min(255) as u8)),
+            BitDepth::F32 => samples.iter().for_each(|v| bytes.extend_from_slice(&f32::from(*v).to_le_bytes())),
         }
         self.write_tile_bytes(tx, ty, &bytes, samples.len())
     }
@@ -178,6 +184,21 @@ impl TiledTiffWriter {
             return Err(RasterError::Usage {
                 path: self.target.clone(),
                 message: format!("signed samples for a {:?} image", self.depth),
+            });
+        }
+        let bytes: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
+        self.write_tile_bytes(tx, ty, &bytes, samples.len())
+    }
+
+    /// [`TiledTiffWriter::write_tile_u16`] for a float image ([`BitDepth::F32`]).
+    ///
+    /// # Errors
+    /// As `write_tile_u16`, and an image that is not float.
+    pub fn write_tile_f32(&mut self, tx: u32, ty: u32, samples: &[f32]) -> Result<(), RasterError> {
+        if self.depth != BitDepth::F32 {
+            return Err(RasterError::Usage {
+                path: self.target.clone(),
+                message: format!("float samples for a {:?} image", self.depth),
             });
         }
         let bytes: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
@@ -283,7 +304,16 @@ impl TiledTiffWriter {
             (TAG_TILE_LENGTH, 4, 1, self.tile as u64),
             (TAG_TILE_OFFSETS, long, n as u64, offsets_at),
             (TAG_TILE_BYTES, long, n as u64, counts_at),
-            (TAG_SAMPLE_FORMAT, 3, 1, if self.depth == BitDepth::I16 { 2 } else { 1 }),
+            (
+                TAG_SAMPLE_FORMAT,
+                3,
+                1,
+                match self.depth {
+                    BitDepth::I16 => 2,
+                    BitDepth::F32 => 3,
+                    BitDepth::U8 | BitDepth::U16 => 1,
+                },
+            ),
         ];
         if let Some(b) = &nodata {
             entries.push((TAG_GDAL_NODATA, 2, b.len() as u64, nodata_at));

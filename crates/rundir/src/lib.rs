@@ -21,6 +21,7 @@
 //! DIR/figures/, DIR/report.html                    (report)
 //! DIR/.stages/<stage>.json         StageRecord     (run, every stage)
 //! OUT/polylines.geojson            MeasureRecord   (measure, its own folder)
+//! OUT/change.json                  ChangeRecord    (change, its own folder)
 //! ```
 //!
 //! # Example
@@ -47,6 +48,7 @@
 //! records read such `null`s back as NaN where a number can be undefined
 //! (see [`tunnelrecon_geometry::serde_f64`]).
 
+mod change;
 mod compare;
 mod error;
 mod measure;
@@ -56,6 +58,7 @@ mod seams;
 mod sensor;
 mod stage;
 
+pub use change::{BlockChange, ChangeRecord, SectionChangeRow};
 pub use compare::{
     C2cRecord, C2cSettings, CompareRecord, CompareReportParams, CompareReportRecord, CompareReportTiming, M3c2Record,
     M3c2Settings,

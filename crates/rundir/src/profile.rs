@@ -83,6 +83,11 @@ pub struct ProfileRecord {
     pub section_spacing_m: Option<f64>,
     /// continuity statistics along the tunnel (the paper's Fig. 13)
     pub continuity: Continuity,
+    /// the cloud files the profile read (absolute paths, as survey.toml
+    /// named them when the stage ran), for the commands that read the
+    /// cloud again (`change`); absent in files written before it was
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cloud_files: Vec<std::path::PathBuf>,
 }
 
 impl ProfileRecord {
@@ -111,6 +116,7 @@ impl ProfileRecord {
             design_template: None,
             design: Vec::new(),
             failed_design: Vec::new(),
+            cloud_files: Vec::new(),
         }
     }
 

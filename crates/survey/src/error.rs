@@ -221,6 +221,23 @@ pub enum SurveyError {
     /// A record of the run folder is missing, malformed or inconsistent.
     #[error(transparent)]
     RunDir(#[from] tunnelrecon_rundir::RunDirError),
+    /// two run folders that cannot be compared as epochs (different
+    /// models or frames, a record without what `change` needs)
+    #[error("{}: {problem}", path.display())]
+    Epochs {
+        /// the run folder (or its profile.json) at fault
+        path: PathBuf,
+        /// what is wrong and how to fix it
+        problem: String,
+    },
+    /// the change analysis failed on the data
+    #[error("{}: {source}", path.display())]
+    Change {
+        /// the compared run folder
+        path: PathBuf,
+        /// the cause
+        source: tunnelrecon_change::ChangeError,
+    },
     /// Writing an output failed.
     #[error("cannot write {}: {source}", path.display())]
     Write {

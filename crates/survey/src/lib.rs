@@ -4,6 +4,7 @@
 //! This is the only crate that knows every stage.
 
 pub mod calibrate_stage;
+pub mod change_stage;
 pub mod compare_files;
 pub mod compare_stage;
 pub mod config;

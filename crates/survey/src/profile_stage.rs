@@ -33,7 +33,7 @@ pub fn run(
     let result = fit_profiles(&mut src, &params, progress).map_err(wrap)?;
     let version = env!("CARGO_PKG_VERSION");
     let mut maps = Vec::new();
-    let record = match &survey.lining {
+    let mut record = match &survey.lining {
         LiningModel::Ellipse => ProfileRecord::new(&result, &survey.name, version),
         LiningModel::Design { section_spacing_m, design, fit_rotation } => {
             let section_spacing_m = *section_spacing_m;
@@ -73,6 +73,9 @@ pub fn run(
             r
         }
     };
+    // where the cloud is, for the commands that read it again (`change`)
+    record.cloud_files =
+        survey.cloud_files.iter().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone())).collect();
     write_record(&record, &result, out_dir)?;
     write_deviation_maps(&maps, out_dir)?;
     Ok(result)
@@ -130,28 +133,7 @@ fn write_deviation_maps(maps: &[DeviationMap], out_dir: &Path) -> Result<(), Sur
             }
         }
         tw.finish()?;
-        // the preview: rows flipped so that the arc grows upward, each column
-        // 4 px wide, rows every 2 cm, and the colour scale at the right
-        let scale = tunnelrecon_report::deviation_scale_mm(&mm);
-        let (cw, step) = (4usize, 2usize.min(h).max(1));
-        let ph = h.div_ceil(step);
-        let pw = w * cw + 6 + 12;
-        let mut rgb = vec![255u8; pw * ph * 3];
-        for pr in 0..ph {
-            let row = h - 1 - (pr * step).min(h - 1);
-            for col in 0..w {
-                let c = tunnelrecon_report::deviation_rgb(mm[row * w + col], scale);
-                for k in 0..cw {
-                    rgb[(pr * pw + col * cw + k) * 3..][..3].copy_from_slice(&c);
-                }
-            }
-            let v = scale * (1.0 - 2.0 * pr as f64 / (ph.max(2) - 1) as f64);
-            let c = tunnelrecon_report::deviation_rgb(v, scale);
-            for k in w * cw + 6..pw {
-                rgb[(pr * pw + k) * 3..][..3].copy_from_slice(&c);
-            }
-        }
-        write_png_rgb8(&run.deviation_png(m.block), pw as u32, ph as u32, &rgb)?;
+        write_developed_png(&run.deviation_png(m.block), w, h, &mm, 4, 2)?;
         let fig = tunnelrecon_report::deviation_figure(&tunnelrecon_report::DeviationFigure {
             block: m.block,
             width: m.width,
@@ -295,4 +277,43 @@ fn continuity_figure_of(r: &ProfileResult) -> tunnelrecon_report::ContinuityFigu
         sections_a: normal(&c.sections_a),
         sections_b: normal(&c.sections_b),
     }
+}
+
+/// The colour preview of a developed map in mm (`w` columns along the
+/// chainage, `h` rows along the arc; NaN: no data): rows flipped so that the
+/// arc grows upward, each column `col_px` wide, every `row_step`-th row, and
+/// the diverging colour scale at the right (top +scale, bottom -scale).
+/// Returns the scale (mm).
+///
+/// # Errors
+/// The file cannot be written.
+pub(crate) fn write_developed_png(
+    path: &Path,
+    w: usize,
+    h: usize,
+    mm: &[f64],
+    col_px: usize,
+    row_step: usize,
+) -> Result<f64, SurveyError> {
+    let scale = tunnelrecon_report::deviation_scale_mm(mm);
+    let (cw, step) = (col_px.max(1), row_step.min(h).max(1));
+    let ph = h.div_ceil(step);
+    let pw = w * cw + 6 + 12;
+    let mut rgb = vec![255u8; pw * ph * 3];
+    for pr in 0..ph {
+        let row = h - 1 - (pr * step).min(h - 1);
+        for col in 0..w {
+            let c = tunnelrecon_report::deviation_rgb(mm[row * w + col], scale);
+            for k in 0..cw {
+                rgb[(pr * pw + col * cw + k) * 3..][..3].copy_from_slice(&c);
+            }
+        }
+        let v = scale * (1.0 - 2.0 * pr as f64 / (ph.max(2) - 1) as f64);
+        let c = tunnelrecon_report::deviation_rgb(v, scale);
+        for k in w * cw + 6..pw {
+            rgb[(pr * pw + k) * 3..][..3].copy_from_slice(&c);
+        }
+    }
+    write_png_rgb8(path, pw as u32, ph as u32, &rgb)?;
+    Ok(scale)
 }

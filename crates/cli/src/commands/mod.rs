@@ -1,4 +1,5 @@
 pub mod calibrate;
+pub mod change;
 pub mod compare;
 pub mod demo;
 pub mod fit_ellipse;

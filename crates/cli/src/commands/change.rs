@@ -1,0 +1,54 @@
+use anyhow::Result;
+use std::path::PathBuf;
+use tunnelrecon_survey::change_stage::{change, ChangeParams};
+
+/// Compare two epochs of a tunnel: registration, convergence, M3C2 change maps
+///
+/// RUN_A is the reference, RUN_B the later survey; both are run folders of
+/// `tunnelrecon run` (or `profile`) of the same tunnel with the same profile
+/// model. B's cloud is registered to A's by robust point-to-plane ICP on what
+/// did not change (changed patches left out); per section of A the change of
+/// the ellipse's a and b and of the lining along its arc; per block the M3C2
+/// distances on a developed grid of 5 cm (normals toward the axis, LoD95 with
+/// the registration error) and the significant-change regions. Writes
+/// DIR/change.json, DIR/convergence.csv, DIR/m3c2-block-KK.laz,
+/// DIR/change-block-KK.tif (float32 mm, rows arc, columns chainage) and
+/// DIR/change-block-KK.png, all at once (nothing is left at DIR on error).
+/// docs/change.md.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --seed 1 --out sim-a/\n  tunnelrecon simulate --epoch-of sim-a/ --seed 2 --out sim-b/\n  tunnelrecon run sim-a/survey.toml --out run-a/\n  tunnelrecon run sim-b/survey.toml --out run-b/\n  tunnelrecon change run-a/ run-b/ --out change/"
+)]
+pub struct Args {
+    /// the reference epoch's run folder
+    run_a: PathBuf,
+    /// the compared epoch's run folder
+    run_b: PathBuf,
+    /// output folder (replaced when the comparison succeeds)
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(a: Args, quiet: bool) -> Result<()> {
+    let t = std::time::Instant::now();
+    let r = change(&a.run_a, &a.run_b, &a.out, &ChangeParams::default())?;
+    for w in &r.warnings {
+        tracing::warn!("{w}");
+    }
+    if !quiet {
+        let g = &r.registration;
+        let regions: usize = r.blocks.iter().map(|b| b.regions.len()).sum();
+        println!(
+            "registered B to A: moved up to {:.1} mm on A's axis, turned {:.4} deg (registration error {:.2} mm); {} sections, {} maps, {} significant regions in {:.1} s: {}",
+            r.registration_move_m * 1e3,
+            g.angle_rad.to_degrees(),
+            g.registration_error_m * 1e3,
+            r.sections.len(),
+            r.blocks.len(),
+            regions,
+            t.elapsed().as_secs_f64(),
+            a.out.join("change.json").display()
+        );
+    }
+    Ok(())
+}

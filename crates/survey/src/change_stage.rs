@@ -1,0 +1,416 @@
+//! `tunnelrecon change RUN_A RUN_B --out DIR`: two epochs of a tunnel
+//! compared (glue: the algorithms are `tunnelrecon_change`'s and
+//! `tunnelrecon_compare`'s).
+//!
+//! Reads both run folders' profile.json (the model, the blocks, the cloud
+//! files the profile read), registers B's cloud to A's, and writes into a
+//! temporary folder renamed to DIR at the end: `change.json`,
+//! `convergence.csv`, and per block of A `m3c2-block-<k>.laz`,
+//! `change-block-<k>.tif` (float32 mm, rows arc, columns chainage) and
+//! `change-block-<k>.png`.
+
+use crate::rundir::{load_blocks, BlockGeometry};
+use crate::SurveyError;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use tunnelrecon_change::convergence::{section_change, ConvergenceParams};
+use tunnelrecon_change::icp::{register, IcpParams};
+use tunnelrecon_change::regions::{regions, ChangeMap, RegionParams};
+use tunnelrecon_cloud::{create, read_all, PointChunk, WriteOptions};
+use tunnelrecon_compare::m3c2::{m3c2, output_columns, output_dims, M3c2Params, Orientation};
+use tunnelrecon_geometry::profile::Profile;
+use tunnelrecon_geometry::P3;
+use tunnelrecon_raster::{BitDepth, TiledTiffWriter};
+use tunnelrecon_rundir::{BlockChange, ChangeRecord, ProfileRecord, RunDir, SectionChangeRow};
+
+/// Sizes of the change analysis.
+#[derive(Debug, Clone)]
+pub struct ChangeParams {
+    /// the registration
+    pub icp: IcpParams,
+    /// the convergence
+    pub convergence: ConvergenceParams,
+    /// the map scales: each its own M3C2 sizes, cells and files
+    pub scales: Vec<MapScale>,
+    /// regions
+    pub regions: RegionParams,
+    /// a registration whose patch rms exceeds this warns (m), default 0.002
+    pub warn_patch_rms_m: f64,
+}
+
+impl Default for ChangeParams {
+    fn default() -> Self {
+        ChangeParams {
+            icp: IcpParams::default(),
+            convergence: ConvergenceParams::default(),
+            scales: vec![
+                MapScale {
+                    name: "local".into(),
+                    suffix: String::new(),
+                    cell_m: 0.05,
+                    m3c2: M3c2Params {
+                        normal_radii_m: vec![0.2],
+                        cylinder_radius_m: 0.1,
+                        max_depth_m: 0.1,
+                        ..M3c2Params::default()
+                    },
+                },
+                MapScale {
+                    name: "broad".into(),
+                    suffix: "-broad".into(),
+                    cell_m: 0.1,
+                    m3c2: M3c2Params {
+                        normal_radii_m: vec![0.5],
+                        cylinder_radius_m: 0.5,
+                        max_depth_m: 0.1,
+                        ..M3c2Params::default()
+                    },
+                },
+            ],
+            regions: RegionParams::default(),
+            warn_patch_rms_m: 0.002,
+        }
+    }
+}
+
+/// One scale of the change maps. Local changes (a spall 0.3 m across)
+/// need a small projection cylinder; broad ones of a few millimetres (an
+/// ovalisation) need many points per cylinder to rise above the level of
+/// detection: one scale cannot serve both on a cloud of ~550 points/m^2.
+#[derive(Debug, Clone)]
+pub struct MapScale {
+    /// its name in change.json (`local`, `broad`)
+    pub name: String,
+    /// the files' suffix (`m3c2-block-KK<suffix>.laz`)
+    pub suffix: String,
+    /// developed cells and core-point spacing (m)
+    pub cell_m: f64,
+    /// M3C2 (the orientation is each block's axis; the registration error is the registration's)
+    pub m3c2: M3c2Params,
+}
+
+fn epochs(path: &Path, problem: String) -> SurveyError {
+    SurveyError::Epochs { path: path.to_path_buf(), problem }
+}
+
+fn read_cloud(run: &RunDir, record: &ProfileRecord) -> Result<Vec<P3>, SurveyError> {
+    if record.cloud_files.is_empty() {
+        return Err(epochs(
+            &run.profile_json(),
+            "names no cloud files (written before `change` existed): rerun `tunnelrecon profile` or `run` into it"
+                .into(),
+        ));
+    }
+    let mut all = Vec::new();
+    for f in &record.cloud_files {
+        if !f.is_file() {
+            return Err(epochs(
+                &run.profile_json(),
+                format!("its cloud file {} is gone; restore it or rerun the profile", f.display()),
+            ));
+        }
+        all.extend(read_all(f)?.to_rows());
+    }
+    Ok(all)
+}
+
+/// Compare epoch B with epoch A (see the module doc); returns the record written.
+///
+/// # Errors
+/// A run folder without its profile stage, runs of different models or
+/// frames, clouds that do not overlap, unwritable output. Nothing is left
+/// at `out` on error.
+pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Result<ChangeRecord, SurveyError> {
+    let (ra, rb) = (RunDir::new(run_a), RunDir::new(run_b));
+    let (pa, pb) = (ra.load_profile()?, rb.load_profile()?);
+    if pa.model != pb.model {
+        return Err(epochs(
+            &rb.profile_json(),
+            format!(
+                "profile model {:?}, but the reference {} has {:?}: run both epochs with the same [profile] model",
+                pb.model,
+                ra.profile_json().display(),
+                pa.model
+            ),
+        ));
+    }
+    // the frames: both in the same coordinate system, along the same axis
+    let dot: f64 = (0..3).map(|k| pa.axis.axis[k] * pb.axis.axis[k]).sum();
+    if dot.abs() < (1.0f64).to_radians().cos() {
+        return Err(epochs(
+            &rb.profile_json(),
+            format!(
+                "its axis is {:.1} deg from the reference's ({}): not the same tunnel, or another coordinate frame",
+                dot.abs().min(1.0).acos().to_degrees(),
+                ra.profile_json().display()
+            ),
+        ));
+    }
+    let blocks = load_blocks(run_a)?;
+    let cloud_a = read_cloud(&ra, &pa)?;
+    let cloud_b = read_cloud(&rb, &pb)?;
+    let reg = register(&cloud_a, &cloud_b, &p.icp)
+        .map_err(|source| SurveyError::Change { path: run_b.to_path_buf(), source })?;
+    let mut warnings = Vec::new();
+    if reg.patch_rms_m > p.warn_patch_rms_m {
+        warnings.push(format!(
+            "poor registration: the stable patches' mean residuals are {:.2} mm rms (> {:.1} mm)",
+            reg.patch_rms_m * 1e3,
+            p.warn_patch_rms_m * 1e3
+        ));
+    }
+    if !reg.converged {
+        warnings.push(format!("the stable patches did not settle in {} rounds", reg.rounds));
+    }
+    for u in &reg.unconstrained {
+        let along: f64 = (0..3).map(|k| u.direction[3 + k] * pa.axis.axis[k]).sum();
+        warnings.push(format!(
+            "a direction of the motion is not fixed by the data ({:.0} % translation along the axis, eigenvalue {:.1e} of the largest): left as surveyed",
+            100.0 * along * along,
+            u.ratio
+        ));
+    }
+    let cloud_b: Vec<P3> = cloud_b.iter().map(|q| reg.apply(*q)).collect();
+    // how far the registration moves B on A's axis (the blocks' ends)
+    let move_m = blocks
+        .iter()
+        .filter_map(|g| pa.block(g.block).map(|b| (g, b)))
+        .flat_map(|(g, b)| [b.chainage_start_m, b.chainage_end_m].map(|c| g.frame.world_from_block([0.0, c, 0.0])))
+        .map(|w| {
+            let q = reg.apply(w);
+            (0..3).map(|k| (q[k] - w[k]).powi(2)).sum::<f64>().sqrt()
+        })
+        .fold(0.0, f64::max);
+    // the output: a temporary folder beside `out`, renamed at the end
+    let tmp = tunnelrecon_core::temp_path_for(out);
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(|source| SurveyError::Write { path: tmp.clone(), source })?;
+    let result = write_all(&tmp, &pa, &blocks, &cloud_a, &cloud_b, &reg, p).map(|(sections, bl)| {
+        ChangeRecord::new(
+            run_a.to_path_buf(),
+            run_b.to_path_buf(),
+            pa.model.clone(),
+            reg.clone(),
+            move_m,
+            warnings,
+            sections,
+            bl,
+        )
+    });
+    let finish = |record: &ChangeRecord| -> Result<(), SurveyError> {
+        let text = serde_json::to_string_pretty(record)
+            .map_err(|e| SurveyError::Write { path: out.join("change.json"), source: std::io::Error::other(e) })?;
+        std::fs::write(tmp.join("change.json"), text)
+            .map_err(|source| SurveyError::Write { path: out.join("change.json"), source })?;
+        std::fs::write(tmp.join("convergence.csv"), convergence_csv(&record.sections))
+            .map_err(|source| SurveyError::Write { path: out.join("convergence.csv"), source })?;
+        if out.exists() {
+            std::fs::remove_dir_all(out).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })?;
+        }
+        std::fs::rename(&tmp, out).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })
+    };
+    match result.and_then(|r| finish(&r).map(|()| r)) {
+        Ok(r) => Ok(r),
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            Err(e)
+        }
+    }
+}
+
+fn convergence_csv(rows: &[SectionChangeRow]) -> String {
+    let mut s = String::from(
+        "block,section,chainage_m,a_ref_m,b_ref_m,a_m,b_m,delta_a_mm,delta_b_mm,worst_arc_m,worst_change_mm\n",
+    );
+    for r in rows {
+        let c = &r.change;
+        let _ = writeln!(
+            s,
+            "{},{},{:.3},{:.5},{:.5},{:.5},{:.5},{:.2},{:.2},{:.3},{:.2}",
+            r.block,
+            r.section,
+            r.chainage_m,
+            c.a_ref_m,
+            c.b_ref_m,
+            c.a_m,
+            c.b_m,
+            c.delta_a_m * 1e3,
+            c.delta_b_m * 1e3,
+            c.worst_arc_m,
+            c.worst_change_m * 1e3
+        );
+    }
+    s
+}
+
+/// Section coordinates `(x, y)` and chainage of a world point in a block.
+fn in_block(g: &BlockGeometry, w: P3) -> ([f64; 2], f64) {
+    let l = g.frame.block_from_world(w);
+    ([l[0], l[2]], l[1])
+}
+
+type Written = (Vec<SectionChangeRow>, Vec<BlockChange>);
+
+fn write_all(
+    dir: &Path,
+    pa: &ProfileRecord,
+    blocks: &[BlockGeometry],
+    cloud_a: &[P3],
+    cloud_b: &[P3],
+    reg: &tunnelrecon_change::icp::Registration,
+    p: &ChangeParams,
+) -> Result<Written, SurveyError> {
+    let mut sections = Vec::new();
+    let mut out_blocks = Vec::new();
+    for g in blocks {
+        let Some(summary) = pa.block(g.block) else { continue };
+        let (c0, c1) = (summary.chainage_start_m, summary.chainage_end_m);
+        let floor = g.lining_floor_y_m.unwrap_or(f64::NEG_INFINITY);
+        let near = |cloud: &[P3], margin: f64| -> Vec<(P3, [f64; 2], f64)> {
+            cloud
+                .iter()
+                .filter_map(|w| {
+                    let (q, c) = in_block(g, *w);
+                    (c >= c0 - margin && c <= c1 + margin && q[1] >= floor).then_some((*w, q, c))
+                })
+                .collect()
+        };
+        let (na, nb) = (near(cloud_a, 0.5), near(cloud_b, 0.5));
+        // convergence at A's sections of the block
+        for s in pa.sections.iter().filter(|s| s.block == g.block) {
+            let pick = |v: &[(P3, [f64; 2], f64)]| -> Vec<[f64; 2]> {
+                v.iter().filter(|x| (x.2 - s.chainage_m).abs() <= p.convergence.half_width_m).map(|x| x.1).collect()
+            };
+            let change = section_change(&s.ellipse(), &pick(&na), &pick(&nb), &p.convergence)
+                .map_err(|source| SurveyError::Change { path: dir.to_path_buf(), source })?;
+            sections.push(SectionChangeRow { block: s.block, section: s.section, chainage_m: s.chainage_m, change });
+        }
+        // M3C2 on a developed grid of core points on A's block profile
+        let Some((arc_lo, arc_hi)) = g.profile.arcs_above(floor.max(-1e9)) else { continue };
+        let lining = |v: &[(P3, [f64; 2], f64)]| -> Vec<P3> {
+            v.iter().filter(|x| g.profile.signed_distance_m(x.1).abs() < 0.2).map(|x| x.0).collect()
+        };
+        let (la, lb) = (lining(&na), lining(&nb));
+        for scale in &p.scales {
+            let cell = scale.cell_m;
+            let (width, height) = (((c1 - c0) / cell).floor() as usize, ((arc_hi - arc_lo) / cell).floor() as usize);
+            if width == 0 || height == 0 {
+                continue;
+            }
+            let mut core = Vec::with_capacity(width * height);
+            for r in 0..height {
+                let arc = arc_lo + (r as f64 + 0.5) * cell;
+                let (q, _) = g.profile.point_at_arc(arc);
+                for c in 0..width {
+                    core.push(g.frame.world_from_block([q[0], c0 + (c as f64 + 0.5) * cell, q[1]]));
+                }
+            }
+            let params = M3c2Params {
+                registration_error_m: reg.registration_error_m,
+                orientation: Orientation::TowardAxis { point: g.frame.origin_world, direction: g.frame.axis },
+                ..scale.m3c2.clone()
+            };
+            let res = m3c2(&la, &lb, &core, &params).map_err(|source| SurveyError::Compare {
+                reference: PathBuf::from(format!("epoch A, block {}", g.block)),
+                compared: PathBuf::from(format!("epoch B, block {}", g.block)),
+                source,
+            })?;
+            // the map: rows arc, columns chainage (as the deviation maps)
+            let mm: Vec<f64> = res.iter().map(|x| x.distance_m * 1e3).collect();
+            let laz = format!("m3c2-block-{:02}{}.laz", g.block, scale.suffix);
+            write_core_cloud(&dir.join(&laz), &core, &res)?;
+            let tif = format!("change-block-{:02}{}.tif", g.block, scale.suffix);
+            write_map_tif(&dir.join(&tif), width, height, &mm, c0 + 0.5 * cell, arc_lo + 0.5 * cell, cell, g.block)?;
+            let png = format!("change-block-{:02}{}.png", g.block, scale.suffix);
+            let png_scale_mm = crate::profile_stage::write_developed_png(&dir.join(&png), width, height, &mm, 1, 1)?;
+            // regions: the region code's map is rows chainage, columns arc
+            let mut change_m = vec![f64::NAN; width * height];
+            let mut lod = vec![f64::NAN; width * height];
+            for r in 0..height {
+                for c in 0..width {
+                    change_m[c * height + r] = res[r * width + c].distance_m;
+                    lod[c * height + r] = res[r * width + c].lod95_m;
+                }
+            }
+            let map = ChangeMap {
+                cols: height,
+                rows: width,
+                arc0_m: arc_lo + 0.5 * cell,
+                chainage0_m: c0 + 0.5 * cell,
+                cell_m: cell,
+                change_m,
+                lod95_m: lod,
+            };
+            let found = regions(&map, &p.regions);
+            let with_data = res.iter().filter(|x| x.distance_m.is_finite()).count();
+            let mut lods: Vec<f64> = res.iter().map(|x| x.lod95_m).filter(|v| v.is_finite()).collect();
+            lods.sort_by(f64::total_cmp);
+            out_blocks.push(BlockChange {
+                block: g.block,
+                scale: scale.name.clone(),
+                m3c2: laz,
+                map_tif: tif,
+                map_png: png,
+                png_scale_mm,
+                chainage0_m: c0 + 0.5 * cell,
+                arc0_m: arc_lo + 0.5 * cell,
+                cell_m: cell,
+                width,
+                height,
+                cells_with_data: with_data,
+                area_with_data_m2: with_data as f64 * cell * cell,
+                median_lod95_m: lods.get(lods.len() / 2).copied().unwrap_or(f64::NAN),
+                regions: found,
+            });
+        }
+    }
+    Ok((sections, out_blocks))
+}
+
+fn write_core_cloud(path: &Path, core: &[P3], res: &[tunnelrecon_compare::m3c2::M3c2Point]) -> Result<(), SurveyError> {
+    let mut chunk = PointChunk::default();
+    for q in core {
+        chunk.push(*q, 0);
+    }
+    let mut w = create(path, WriteOptions { extras: output_dims(), ..Default::default() })?;
+    let cols = output_columns(res);
+    let refs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
+    w.write(&chunk, &refs)?;
+    w.finish()?;
+    Ok(())
+}
+
+fn write_map_tif(
+    path: &Path,
+    width: usize,
+    height: usize,
+    mm: &[f64],
+    chainage0_m: f64,
+    arc0_m: f64,
+    cell_m: f64,
+    block: usize,
+) -> Result<(), SurveyError> {
+    let desc = format!(
+        "{{\"block\":{block},\"unit\":\"mm\",\"meaning\":\"M3C2 change of epoch B from epoch A, + toward the axis; NaN: no data\",\"columns\":\"chainage_m = chainage0_m + column * cell_m\",\"rows\":\"arc_m = arc0_m + row * cell_m (A's block profile, ccw from the invert)\",\"chainage0_m\":{chainage0_m},\"arc0_m\":{arc0_m},\"cell_m\":{cell_m}}}"
+    );
+    let tile = 64u32;
+    let mut tw = TiledTiffWriter::create(path, width as u32, height as u32, tile, BitDepth::F32, &desc)?;
+    let (nx, ny) = tw.tiles();
+    let t = tile as usize;
+    for ty in 0..ny as usize {
+        for tx in 0..nx as usize {
+            let mut s = vec![f32::NAN; t * t];
+            for r in 0..t {
+                for c in 0..t {
+                    let (rr, cc) = (ty * t + r, tx * t + c);
+                    if rr < height && cc < width {
+                        s[r * t + c] = mm[rr * width + cc] as f32;
+                    }
+                }
+            }
+            tw.write_tile_f32(tx as u32, ty as u32, &s)?;
+        }
+    }
+    tw.finish()?;
+    Ok(())
+}
