@@ -328,4 +328,9 @@ fn change_of_a_run_folder_without_its_profile_is_refused() {
     let out = e.root.join("change-empty");
     assert_bad(&["change", s(&e.run_a), s(&empty), "--out", s(&out)], &["run-empty", "profile"]);
     nothing_written(&out);
+    // DIR is replaced at the end: a run folder, or a folder that is not a change's, is refused
+    assert_bad(&["change", s(&e.run_a), s(&e.run_b), "--out", s(&e.run_a)], &["run-a", "another folder"]);
+    assert!(e.run_a.join("profile.json").is_file());
+    assert_bad(&["change", s(&e.run_a), s(&e.run_b), "--out", s(&e.sim_b)], &["sim-b", "no change.json"]);
+    assert!(e.sim_b.join("survey.toml").is_file());
 }

@@ -118,9 +118,25 @@ fn read_cloud(run: &RunDir, record: &ProfileRecord) -> Result<Vec<P3>, SurveyErr
 ///
 /// # Errors
 /// A run folder without its profile stage, runs of different models or
-/// frames, clouds that do not overlap, unwritable output. Nothing is left
-/// at `out` on error.
+/// frames, clouds that do not overlap, an `out` that is (or holds, or sits
+/// in) a run folder or is a folder other than a change's, unwritable
+/// output. Nothing is left at `out` on error; a previous change's folder
+/// there is replaced only when the comparison succeeds.
 pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Result<ChangeRecord, SurveyError> {
+    // DIR is replaced at the end: never a run folder, nor a folder that is not a change's
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    for run in [run_a, run_b] {
+        if abs(run).starts_with(abs(out)) || abs(out).starts_with(abs(run)) {
+            return Err(epochs(
+                out,
+                format!("--out would replace or sit in the run folder {}: give another folder", run.display()),
+            ));
+        }
+    }
+    let not_empty = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some());
+    if not_empty && !out.join("change.json").is_file() {
+        return Err(epochs(out, "exists and is not the output of `change` (no change.json): give a new folder".into()));
+    }
     let (ra, rb) = (RunDir::new(run_a), RunDir::new(run_b));
     let (pa, pb) = (ra.load_profile()?, rb.load_profile()?);
     if pa.model != pb.model {
