@@ -9,11 +9,15 @@ use tunnelrecon_survey::change_stage::{change, ChangeParams};
 /// model. B's cloud is registered to A's by robust point-to-plane ICP on what
 /// did not change (changed patches left out); per section of A the change of
 /// the ellipse's a and b and of the lining along its arc; per block the M3C2
-/// distances on a developed grid of 5 cm (normals toward the axis, LoD95 with
-/// the registration error) and the significant-change regions. Writes
+/// distances on a developed grid of 5 cm with 0.1 m cylinders (local changes)
+/// and of 10 cm with 0.5 m cylinders (broad ones, files *-broad.*), normals
+/// toward the axis, LoD95 with the registration error, and the
+/// significant-change regions. Warns when the registration is poor or leaves
+/// a direction unfixed (the shift along a straight tunnel's axis). Writes
 /// DIR/change.json, DIR/convergence.csv, DIR/m3c2-block-KK.laz,
 /// DIR/change-block-KK.tif (float32 mm, rows arc, columns chainage) and
-/// DIR/change-block-KK.png, all at once (nothing is left at DIR on error).
+/// DIR/change-block-KK.png, all at once (nothing is left at DIR on error;
+/// DIR may not be a run folder).
 /// docs/change.md.
 #[derive(clap::Args)]
 #[command(
