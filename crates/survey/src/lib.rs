@@ -5,6 +5,7 @@
 
 pub mod alignment_file;
 pub mod calibrate_stage;
+pub mod change_stage;
 pub mod compare_files;
 pub mod compare_stage;
 pub mod config;
