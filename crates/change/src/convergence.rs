@@ -31,6 +31,7 @@ use crate::ChangeError;
 use serde::{Deserialize, Serialize};
 use tunnelrecon_geometry::odf::{fit, OdfParams};
 use tunnelrecon_geometry::profile::Profile;
+use tunnelrecon_geometry::serde_f64::nan_if_null;
 use tunnelrecon_geometry::{Ellipse, P2};
 
 /// Parameters of [`section_change`].
@@ -57,24 +58,34 @@ impl Default for ConvergenceParams {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SectionChange {
     /// the reference epoch's fit (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub a_ref_m: f64,
     /// see `a_ref_m`
+    #[serde(deserialize_with = "nan_if_null")]
     pub b_ref_m: f64,
     /// the compared epoch's fit (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub a_m: f64,
     /// see `a_m`
+    #[serde(deserialize_with = "nan_if_null")]
     pub b_m: f64,
     /// `a - a_ref` (m, + outward)
+    #[serde(deserialize_with = "nan_if_null")]
     pub delta_a_m: f64,
     /// `b - b_ref` (m, + outward)
+    #[serde(deserialize_with = "nan_if_null")]
     pub delta_b_m: f64,
     /// the change of the semi-axes with the reference's centre and rotation held (m, + outward)
+    #[serde(deserialize_with = "nan_if_null")]
     pub delta_a_held_m: f64,
     /// see `delta_a_held_m`
+    #[serde(deserialize_with = "nan_if_null")]
     pub delta_b_held_m: f64,
     /// standard deviations of `delta_a_m`, `delta_b_m` (m, from both fits)
+    #[serde(deserialize_with = "nan_if_null")]
     pub std_delta_a_m: f64,
     /// see `std_delta_a_m`
+    #[serde(deserialize_with = "nan_if_null")]
     pub std_delta_b_m: f64,
     /// the centre's move `(x, y)` (m, block section coordinates)
     pub delta_centre_m: [f64; 2],
@@ -83,8 +94,10 @@ pub struct SectionChange {
     /// see `n_ref`
     pub n: usize,
     /// arc coordinate of the worst bin of the lining's change (m, the reference ellipse's)
+    #[serde(deserialize_with = "nan_if_null")]
     pub worst_arc_m: f64,
     /// the lining's change there (m, + toward the axis)
+    #[serde(deserialize_with = "nan_if_null")]
     pub worst_change_m: f64,
     /// the change per arc bin: (bin centre arc m, change m), the bins with data
     pub along_arc: Vec<(f64, f64)>,
@@ -205,6 +218,35 @@ fn held_axes(e: &Ellipse, pts: &[P2]) -> [f64; 2] {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_section_change_with_nan_reads_back() {
+        // serde_json writes NaN as null: what `held_axes` and an empty arc bin give
+        let nan = f64::NAN;
+        let c = SectionChange {
+            a_ref_m: 5.1,
+            b_ref_m: 5.2,
+            a_m: 5.1,
+            b_m: 5.2,
+            delta_a_m: 0.001,
+            delta_b_m: -0.001,
+            delta_a_held_m: nan,
+            delta_b_held_m: nan,
+            std_delta_a_m: 1e-4,
+            std_delta_b_m: 1e-4,
+            delta_centre_m: [0.0, 0.0],
+            n_ref: 10,
+            n: 10,
+            worst_arc_m: nan,
+            worst_change_m: nan,
+            along_arc: vec![],
+        };
+        let text = serde_json::to_string(&c).unwrap();
+        assert!(text.contains("\"worst_arc_m\":null"), "{text}");
+        let back: SectionChange = serde_json::from_str(&text).unwrap();
+        assert!(back.delta_a_held_m.is_nan() && back.worst_change_m.is_nan() && back.a_m == 5.1);
+    }
+
     use super::*;
     use tunnelrecon_geometry::rng::Rng;
 

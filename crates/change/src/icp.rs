@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use tunnelrecon_cloud::kdtree::KdTree;
 use tunnelrecon_geometry::linalg::sym_eigen3;
+use tunnelrecon_geometry::serde_f64::nan_if_null;
 use tunnelrecon_geometry::P3;
 
 /// Parameters of [`register`].
@@ -88,19 +89,24 @@ pub struct Registration {
     /// translation (world, m)
     pub translation_m: [f64; 3],
     /// the rotation's angle (rad)
+    #[serde(deserialize_with = "nan_if_null")]
     pub angle_rad: f64,
     /// rms of the point-to-plane residuals on the stable patches, weighted (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub rms_m: f64,
     /// robust scale of the residuals (1.4826 MAD, m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub robust_scale_m: f64,
     /// rms of the stable patches' mean residuals (m): the alignment error
     /// at the scale of a patch (it holds the patch means' own noise and any
     /// change below the patch threshold too):
     /// an upper bound of the registration error
+    #[serde(deserialize_with = "nan_if_null")]
     pub patch_rms_m: f64,
     /// the spread of the stable patches' means beyond their own noise
     /// (1.4826 MAD, the median standard error removed in quadrature, m):
     /// the registration error that the level of detection adds
+    #[serde(deserialize_with = "nan_if_null")]
     pub registration_error_m: f64,
     /// sampled moving points
     pub n_samples: usize,
@@ -133,6 +139,7 @@ pub struct Unconstrained {
     /// rotation part (scaled by the rms radius, m) and translation part (m), unit length
     pub direction: [f64; 6],
     /// its eigenvalue over the largest
+    #[serde(deserialize_with = "nan_if_null")]
     pub ratio: f64,
 }
 
@@ -370,14 +377,19 @@ pub fn register(reference: &[P3], moving: &[P3], p: &IcpParams) -> Result<Regist
         }
         // settled: at most 1 % of the patches changed their verdict
         let flips = now.symmetric_difference(&changed).count();
-        let converged = flips * 100 <= sums.len().max(1);
+        // (a round that first leaves patches out is never the last: its motion still held them)
+        let converged = flips * 100 <= sums.len().max(1) && !(rounds == 1 && !now.is_empty());
         let done = converged || rounds == p.max_rounds;
         changed = now;
         if done {
             // the stable patches' means, their spread beyond their own noise
             let mut means = Vec::new();
             let mut se2 = Vec::new();
-            for (k, v) in &sums {
+            // in key order: the float sums below are the same bytes run to run
+            let mut keys: Vec<&[i64; 3]> = sums.keys().collect();
+            keys.sort();
+            for k in keys {
+                let v = &sums[k];
                 if v.2 >= 20 && !changed.contains(k) {
                     let (m, n) = (v.0 / v.2 as f64, v.2 as f64);
                     means.push(m);

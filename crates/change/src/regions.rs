@@ -13,6 +13,7 @@
 //! sharp edge, which the LoD contour overstates by the cylinder's radius.
 
 use serde::{Deserialize, Serialize};
+use tunnelrecon_geometry::serde_f64::nan_if_null;
 
 /// A developed map: `rows` along the chainage, `cols` along the arc.
 #[derive(Debug, Clone)]
@@ -56,20 +57,26 @@ pub struct Region {
     /// cells
     pub cells: usize,
     /// area (m^2)
+    #[serde(deserialize_with = "nan_if_null")]
     pub area_m2: f64,
     /// area of the cells at or above half the peak |change| (m^2)
+    #[serde(deserialize_with = "nan_if_null")]
     pub footprint_m2: f64,
     /// chainage of the centroid (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub chainage_m: f64,
     /// arc of the centroid (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub arc_m: f64,
     /// chainage range (m)
     pub chainage_range_m: [f64; 2],
     /// arc range (m)
     pub arc_range_m: [f64; 2],
     /// mean change (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub mean_change_m: f64,
     /// the change of largest magnitude (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub max_change_m: f64,
 }
 

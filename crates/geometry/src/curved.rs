@@ -155,6 +155,11 @@ impl CurvedAlignment {
         Ok(a)
     }
 
+    /// The chainage of each given point (the first's plus the 3-D arc length to it).
+    pub fn point_chainages_m(&self) -> Vec<f64> {
+        self.s.iter().map(|s| self.chainage_start_m + s).collect()
+    }
+
     /// Chainage of the first point.
     pub fn chainage_start_m(&self) -> f64 {
         self.chainage_start_m

@@ -163,7 +163,20 @@ fn first_guess(sub_points: &[P3], params: &ProfileParams) -> Result<CurvedAlignm
     let mut guess = None;
     for _ in 0..3 {
         let centroids = stretch_centroids(sub_points, &cs, origin, 0.5 * params.block_length_m);
-        let (lo, hi) = (centroids[0].0, centroids[centroids.len() - 1].0);
+        let (Some(first), Some(last)) = (centroids.first(), centroids.last()) else {
+            return Err(axis_err(format!(
+                "first guess of the centre line: no stretch of {} m holds enough points ({} points in the subsample)",
+                0.5 * params.block_length_m,
+                sub_points.len()
+            )));
+        };
+        if centroids.len() < 2 {
+            return Err(axis_err(format!(
+                "first guess of the centre line: the cloud covers one stretch of {} m; a curved axis needs at least two",
+                0.5 * params.block_length_m
+            )));
+        }
+        let (lo, hi) = (first.0, last.0);
         let run_out = END_RUN_OUT_M + 0.25 * params.block_length_m;
         let a = through_centres(&centroids, lo - run_out, hi + run_out, params)
             .map_err(|e| axis_err(format!("first guess of the centre line: {e}")))?;

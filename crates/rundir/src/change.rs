@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use tunnelrecon_change::convergence::SectionChange;
 use tunnelrecon_change::icp::Registration;
 use tunnelrecon_change::regions::Region;
+use tunnelrecon_geometry::serde_f64::nan_if_null;
 
 /// OUT/change.json.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -24,6 +25,7 @@ pub struct ChangeRecord {
     /// the registration of B to A (`p_A = rotation p_B + translation_m`)
     pub registration: Registration,
     /// the largest move of the registration on A's axis (the blocks' ends, m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub registration_move_m: f64,
     /// warnings about the registration (poor residual, unconstrained directions)
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -42,6 +44,7 @@ pub struct SectionChangeRow {
     /// section of A
     pub section: usize,
     /// chainage (m, A's)
+    #[serde(deserialize_with = "nan_if_null")]
     pub chainage_m: f64,
     /// the change
     #[serde(flatten)]
@@ -63,12 +66,16 @@ pub struct BlockChange {
     /// at the right from +`png_scale_mm` at the top to -`png_scale_mm`)
     pub map_png: String,
     /// the colour bar's end (mm)
+    #[serde(deserialize_with = "nan_if_null")]
     pub png_scale_mm: f64,
     /// chainage of the map's first column (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub chainage0_m: f64,
     /// arc of the map's first row (m, A's block profile)
+    #[serde(deserialize_with = "nan_if_null")]
     pub arc0_m: f64,
     /// cell size (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub cell_m: f64,
     /// columns (chainage) and rows (arc)
     pub width: usize,
@@ -77,8 +84,10 @@ pub struct BlockChange {
     /// cells with a distance
     pub cells_with_data: usize,
     /// the lining's area with data (m^2)
+    #[serde(deserialize_with = "nan_if_null")]
     pub area_with_data_m2: f64,
     /// median LoD95 (m)
+    #[serde(deserialize_with = "nan_if_null")]
     pub median_lod95_m: f64,
     /// the significant-change regions
     pub regions: Vec<Region>,

@@ -7,7 +7,9 @@
 //! distance between the points, or the points farther apart than that:
 //! rows missing or a wrong chainage; or a step over 50 m and ten times the
 //! file's median step), a kink (the centre line turning by more than 5 deg
-//! at a row, [`tunnelrecon_geometry::curved::MAX_TURN_DEG`]).
+//! at a row, [`tunnelrecon_geometry::curved::MAX_TURN_DEG`]), a chainage
+//! that drifts from the 3-D arc length along the rows (more than 5 mm +
+//! 0.1 mm per m from the first row: a file stationed in plan on a grade).
 
 use crate::csv::Table;
 use crate::SurveyError;
@@ -17,6 +19,12 @@ use tunnelrecon_geometry::{GeometryError, P3};
 
 /// What the header must say.
 const EXPECTED: &str = "chainage_m,x,y,z";
+
+/// How far a row's chainage may be from the first row's plus the 3-D arc
+/// length to it: this (m) plus [`CHAINAGE_DRIFT_RATE`] times the distance.
+const CHAINAGE_DRIFT_M: f64 = 0.005;
+/// See [`CHAINAGE_DRIFT_M`] (m per m: 0.1 mm per m, 10 cm per km).
+const CHAINAGE_DRIFT_RATE: f64 = 1e-4;
 
 /// A step between rows longer than this and ten times the median is a gap (m).
 const MAX_STEP_M: f64 = 50.0;
@@ -78,12 +86,32 @@ pub fn read_alignment(path: &Path) -> Result<Vec<(f64, P3)>, SurveyError> {
         }
     }
     let points: Vec<P3> = rows.iter().map(|r| r.2).collect();
-    CurvedAlignment::new(&points, rows[0].1, 1.0).map_err(|e| match e {
+    let curve = CurvedAlignment::new(&points, rows[0].1, 1.0).map_err(|e| match e {
         GeometryError::BadVertex { index, reason } => {
             t.bad(rows[index].0, reason, &format!("a smooth centre line (turning at most {MAX_TURN_DEG} deg at a row)"))
         }
         other => t.bad(t.header_line, other.to_string(), "a centre line along the tunnel"),
     })?;
+    // the chainage downstream is the first row's plus the 3-D arc length: every row's own
+    // must agree with it (a file stationed in plan on a grade, or steps each within the 1 %
+    // above but drifting, would otherwise be read with chainages off by metres per km)
+    for ((line, c, _), arc) in rows.iter().zip(curve.point_chainages_m()) {
+        let tol = CHAINAGE_DRIFT_M + CHAINAGE_DRIFT_RATE * (c - rows[0].1);
+        if (c - arc).abs() > tol {
+            return Err(t.bad(
+                *line,
+                format!(
+                    "chainage_m {c} but the 3-D arc length along the rows from line {} puts this point at {arc:.3} m",
+                    rows[0].0
+                ),
+                &format!(
+                    "chainages that are the 3-D arc length along the centre line (within {:.0} mm + {:.0} mm per km); a file stationed in plan needs its 3-D chainage",
+                    CHAINAGE_DRIFT_M * 1e3,
+                    CHAINAGE_DRIFT_RATE * 1e6
+                ),
+            ));
+        }
+    }
     Ok(rows.into_iter().map(|(_, c, p)| (c, p)).collect())
 }
 
@@ -171,5 +199,21 @@ mod tests {
         assert!(found.contains("1 row"), "{found}");
         let (line, found) = line_of(read("header", "chainage,x,y,z\n0,1,2,3\n").unwrap_err());
         assert!(line == 1 && found.contains("chainage_m"), "{line}: {found}");
+    }
+
+    #[test]
+    fn a_chainage_that_drifts_from_the_3d_arc_length_is_named() {
+        // a straight 4 % grade stationed in plan: every step is 0.08 % short of its 3-D
+        // length (within the per-step 1 % + 1 cm), 0.48 m short after 600 m
+        let plan: Vec<(f64, [f64; 3])> = (0..300)
+            .map(|i| (2.0 * i as f64, [350_000.0 + 2.0 * i as f64, 4_800_000.0, 500.0 + 0.08 * i as f64]))
+            .collect();
+        let (line, found) = line_of(read("plan", &text(&plan)).unwrap_err());
+        // off by 0.0008 d > 5 mm + 0.1 mm/m d from d = 7.1 m: the fifth row (d = 8 m), line 7
+        assert!(line == 7 && found.contains("3-D arc length"), "{line}: {found}");
+        // the same rows at their 3-D chainage read
+        let k = (1.0f64 + 0.04 * 0.04).sqrt();
+        let three_d: Vec<(f64, [f64; 3])> = plan.iter().map(|(c, p)| (c * k, *p)).collect();
+        assert_eq!(read("3d", &text(&three_d)).unwrap().len(), 300);
     }
 }

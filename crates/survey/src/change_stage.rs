@@ -133,6 +133,9 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
             ));
         }
     }
+    if out.exists() && !out.is_dir() {
+        return Err(epochs(out, "exists and is not a folder: give a new folder".into()));
+    }
     let not_empty = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some());
     if not_empty && !out.join("change.json").is_file() {
         return Err(epochs(out, "exists and is not the output of `change` (no change.json): give a new folder".into()));
@@ -245,13 +248,13 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
 
 fn convergence_csv(rows: &[SectionChangeRow]) -> String {
     let mut s = String::from(
-        "block,section,chainage_m,a_ref_m,b_ref_m,a_m,b_m,delta_a_mm,delta_b_mm,worst_arc_m,worst_change_mm\n",
+        "block,section,chainage_m,a_ref_m,b_ref_m,a_m,b_m,delta_a_mm,delta_b_mm,delta_a_held_mm,delta_b_held_mm,worst_arc_m,worst_change_mm\n",
     );
     for r in rows {
         let c = &r.change;
         let _ = writeln!(
             s,
-            "{},{},{:.3},{:.5},{:.5},{:.5},{:.5},{:.2},{:.2},{:.3},{:.2}",
+            "{},{},{:.3},{:.5},{:.5},{:.5},{:.5},{:.2},{:.2},{:.2},{:.2},{:.3},{:.2}",
             r.block,
             r.section,
             r.chainage_m,
@@ -261,6 +264,8 @@ fn convergence_csv(rows: &[SectionChangeRow]) -> String {
             c.b_m,
             c.delta_a_m * 1e3,
             c.delta_b_m * 1e3,
+            c.delta_a_held_m * 1e3,
+            c.delta_b_held_m * 1e3,
             c.worst_arc_m,
             c.worst_change_m * 1e3
         );

@@ -184,7 +184,7 @@ fn epoch(dir: &std::path::Path, seed: u64, out: &std::path::Path, quiet: bool) -
     if truth.seed == seed {
         return Err(BadInput(format!(
             "--seed {seed} is the reference epoch's seed: a second epoch needs another (say --seed {})",
-            seed + 1
+            seed.wrapping_add(1)
         ))
         .into());
     }
