@@ -1,0 +1,230 @@
+//! The multi-scale ridge filter for dark lines, tile by tile.
+//!
+//! On `L = -ln(I)` (so a crack, darker than its surroundings by a factor,
+//! is a bright ridge whatever the shading), at each scale `sigma` the
+//! Hessian's most negative eigenvalue `l1` (across the ridge) and the
+//! gradient `g` give the scale-normalised response
+//! `R = sigma^2 * (-l1) - 2 sigma |g|`. The first term is, for a bar of
+//! any width `w >= 2 sigma_min`, the same at its best scale (`sigma = w/2`,
+//! `0.48` times the bar's log-contrast); the second removes the response of
+//! a step edge (a stain's border, a panel edge), which has the curvature
+//! of a ridge on its dark side but also a gradient as large, while a
+//! ridge's centre has none (with the factor 2 a step edge keeps under 2 %
+//! of a bar's response; the price: a narrow ridge centred between two
+//! pixels loses some response too). `R` is the maximum over the scales; the normal
+//! (the eigenvector of `l1`) and the scale are kept with it.
+//!
+//! # Memory
+//! The image is cut into tiles of [`TILE`] pixels; each tile is filtered
+//! with a margin of `4 sigma_max + 2` pixels (the kernels' reach, so the
+//! result is the same as on the whole image), and only its interior is
+//! kept. The working memory is that of one tile per thread; the outputs
+//! (response, normal) are whole-image arrays.
+
+use rayon::prelude::*;
+
+/// Tile side (pixels) of the filter.
+pub const TILE: usize = 512;
+
+/// The filter's output for the whole image.
+pub struct Ridge {
+    /// width (pixels)
+    pub width: usize,
+    /// height
+    pub height: usize,
+    /// response `R` (>= 0), row-major
+    pub response: Vec<f32>,
+    /// unit normal across the ridge `[d_row, d_col]`
+    pub normal: Vec<[f32; 2]>,
+    /// index of the scale of the maximum
+    pub scale: Vec<u8>,
+}
+
+fn kernels(sigma: f64) -> (usize, Vec<f64>, Vec<f64>, Vec<f64>) {
+    let r = (4.0 * sigma).ceil() as usize;
+    let s2 = sigma * sigma;
+    let mut g = Vec::with_capacity(2 * r + 1);
+    for i in 0..=2 * r {
+        let x = i as f64 - r as f64;
+        g.push((-x * x / (2.0 * s2)).exp());
+    }
+    let sum: f64 = g.iter().sum();
+    let g: Vec<f64> = g.iter().map(|v| v / sum).collect();
+    let g1: Vec<f64> = g.iter().enumerate().map(|(i, v)| -(i as f64 - r as f64) / s2 * v).collect();
+    let g2: Vec<f64> = g.iter().enumerate().map(|(i, v)| ((i as f64 - r as f64).powi(2) / s2 - 1.0) / s2 * v).collect();
+    (r, g, g1, g2)
+}
+
+/// Separable correlation with clamped borders: along columns (x) with
+/// `kx`, then along rows (y) with `ky`.
+fn conv(src: &[f32], w: usize, h: usize, r: usize, kx: &[f64], ky: &[f64]) -> Vec<f32> {
+    let mut tmp = vec![0f32; w * h];
+    for y in 0..h {
+        let row = &src[y * w..(y + 1) * w];
+        for x in 0..w {
+            let mut s = 0.0;
+            for (k, c) in kx.iter().enumerate() {
+                let xx = (x + k).saturating_sub(r).min(w - 1);
+                s += c * row[xx] as f64;
+            }
+            tmp[y * w + x] = s as f32;
+        }
+    }
+    let mut out = vec![0f32; w * h];
+    for y in 0..h {
+        for (k, c) in ky.iter().enumerate() {
+            let yy = (y + k).saturating_sub(r).min(h - 1);
+            let src_row = &tmp[yy * w..(yy + 1) * w];
+            let dst = &mut out[y * w..(y + 1) * w];
+            for x in 0..w {
+                dst[x] += (*c as f32) * src_row[x];
+            }
+        }
+    }
+    out
+}
+
+struct TileOut {
+    x0: usize,
+    y0: usize,
+    w: usize,
+    h: usize,
+    response: Vec<f32>,
+    normal: Vec<[f32; 2]>,
+    scale: Vec<u8>,
+}
+
+fn filter_tile(log: &[f32], width: usize, height: usize, sigmas: &[f64], x0: usize, y0: usize, tile: usize) -> TileOut {
+    let margin = (4.0 * sigmas.iter().cloned().fold(1.0, f64::max)).ceil() as usize + 2;
+    let (tw, th) = ((x0 + tile).min(width) - x0, (y0 + tile).min(height) - y0);
+    let (ax, ay) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
+    let (bx, by) = ((x0 + tw + margin).min(width), (y0 + th + margin).min(height));
+    let (w, h) = (bx - ax, by - ay);
+    let mut sub = vec![0f32; w * h];
+    for y in 0..h {
+        sub[y * w..(y + 1) * w].copy_from_slice(&log[(ay + y) * width + ax..(ay + y) * width + bx]);
+    }
+    let mut response = vec![0f32; tw * th];
+    let mut normal = vec![[0f32; 2]; tw * th];
+    let mut scale = vec![0u8; tw * th];
+    for (si, &sigma) in sigmas.iter().enumerate() {
+        let (r, g, g1, g2) = kernels(sigma);
+        let dxx = conv(&sub, w, h, r, &g2, &g);
+        let dyy = conv(&sub, w, h, r, &g, &g2);
+        let dxy = conv(&sub, w, h, r, &g1, &g1);
+        let dx = conv(&sub, w, h, r, &g1, &g);
+        let dy = conv(&sub, w, h, r, &g, &g1);
+        for y in 0..th {
+            for x in 0..tw {
+                let q = (y0 + y - ay) * w + (x0 + x - ax);
+                let (a, b, c) = (dyy[q] as f64, dxy[q] as f64, dxx[q] as f64);
+                // eigenvalues of [[a, b], [b, c]] (rows, cols)
+                let m = 0.5 * (a + c);
+                let d = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+                let l1 = m - d;
+                if l1 >= 0.0 {
+                    continue;
+                }
+                let grad = (dx[q] as f64).hypot(dy[q] as f64);
+                let resp = sigma * sigma * (-l1) - 2.0 * sigma * grad;
+                let o = y * tw + x;
+                if resp > response[o] as f64 {
+                    // eigenvector of l1: (b, l1 - a) or (l1 - c, b)
+                    let (mut nr, mut nc) = if (l1 - a).abs() > (l1 - c).abs() { (b, l1 - a) } else { (l1 - c, b) };
+                    let n = nr.hypot(nc);
+                    if n > 0.0 {
+                        nr /= n;
+                        nc /= n;
+                    } else {
+                        (nr, nc) = (1.0, 0.0);
+                    }
+                    response[o] = resp as f32;
+                    normal[o] = [nr as f32, nc as f32];
+                    scale[o] = si as u8;
+                }
+            }
+        }
+    }
+    TileOut { x0, y0, w: tw, h: th, response, normal, scale }
+}
+
+/// Filter the whole image (intensities > 0), tile by tile in parallel.
+pub fn ridge(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
+    ridge_tiled(data, width, height, sigmas, TILE)
+}
+
+fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: usize) -> Ridge {
+    let log: Vec<f32> = data.iter().map(|v| -(v.max(1e-3)).ln()).collect();
+    let mut origins = Vec::new();
+    for y0 in (0..height).step_by(tile) {
+        for x0 in (0..width).step_by(tile) {
+            origins.push((x0, y0));
+        }
+    }
+    let tiles: Vec<TileOut> =
+        origins.par_iter().map(|&(x0, y0)| filter_tile(&log, width, height, sigmas, x0, y0, tile)).collect();
+    let mut out = Ridge {
+        width,
+        height,
+        response: vec![0.0; width * height],
+        normal: vec![[1.0, 0.0]; width * height],
+        scale: vec![0; width * height],
+    };
+    for t in tiles {
+        for y in 0..t.h {
+            let dst = (t.y0 + y) * width + t.x0;
+            out.response[dst..dst + t.w].copy_from_slice(&t.response[y * t.w..(y + 1) * t.w]);
+            out.normal[dst..dst + t.w].copy_from_slice(&t.normal[y * t.w..(y + 1) * t.w]);
+            out.scale[dst..dst + t.w].copy_from_slice(&t.scale[y * t.w..(y + 1) * t.w]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Tiling changes nothing: a 1100 x 700 image in tiles of 512 (three
+    /// across, two down) gives exactly the response of one tile holding
+    /// the whole image.
+    #[test]
+    fn tiles_with_margin_match_the_whole_image() {
+        let (w, h) = (1100usize, 700usize);
+        let mut rng = tunnelrecon_geometry::rng::Rng::new(5);
+        let data: Vec<f32> = (0..w * h).map(|_| 1000.0 + rng.uniform(0.0, 300.0) as f32).collect();
+        let sig = [1.0, 3.0];
+        let tiled = ridge_tiled(&data, w, h, &sig, 512);
+        let whole = ridge_tiled(&data, w, h, &sig, 2048);
+        assert!(tiled.response.iter().filter(|v| **v > 0.0).count() > 1000);
+        assert_eq!(tiled.response, whole.response);
+        assert_eq!(tiled.scale, whole.scale);
+    }
+
+    /// A straight dark bar of width w: the response peaks on its centre,
+    /// at about 0.48 times its log-contrast (the closed form), for widths
+    /// from 3 to 12 px.
+    #[test]
+    fn bar_response_matches_the_closed_form() {
+        for wpx in [3.0f64, 6.0, 12.0] {
+            let (w, h) = (160usize, 40usize);
+            let k: f64 = 0.5;
+            let data: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    let x = (i % w) as f64 - 80.0;
+                    let cov = ((x.abs() - 0.5 * wpx + 0.5).clamp(0.0, 1.0) - 1.0).abs();
+                    (1000.0 * (1.0 - k * cov)) as f32
+                })
+                .collect();
+            let sig = [1.0, 1.5, 2.25, 3.4, 5.0, 7.5];
+            let rd = ridge(&data, w, h, &sig);
+            let row = 20 * w;
+            let (best, _) =
+                (0..w).map(|x| (x, rd.response[row + x])).fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+            assert!((best as f64 - 80.0).abs() <= 0.5, "peak at {best} for w {wpx}");
+            let want = 0.484 * (-(1.0 - k).ln());
+            let got = rd.response[row + best] as f64;
+            assert!((got - want).abs() < 0.2 * want, "w {wpx}: {got} vs {want}");
+        }
+    }
+}
