@@ -20,6 +20,8 @@ Examples:
   tunnelrecon compare mls.laz run/clouds/block-00.laz --method c2c --out c2c.laz --report c2c.json
   tunnelrecon measure --run run/ --image lw-cam01-b00 --pixels cracks.csv --out meas/
                                                        pixels to 3D, crack widths in mm
+  tunnelrecon detect-cracks crop.tif --pixel-mm 0.2 --out cracks/
+                                                       find cracks on an image: mask, lengths, widths
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
   tunnelrecon simulate --preset small --out sim/        a survey with its ground truth
@@ -49,6 +51,7 @@ enum Command {
     Compare(commands::compare::Args),
     Change(commands::change::Args),
     Measure(commands::measure::Args),
+    DetectCracks(commands::detect_cracks::Args),
     Report(commands::report::Args),
     Run(commands::run::Args),
     FitEllipse(commands::fit_ellipse::Args),
@@ -88,6 +91,7 @@ fn main() -> ExitCode {
         Command::Compare(a) => commands::compare::run(a, quiet),
         Command::Change(a) => commands::change::run(a, quiet),
         Command::Measure(a) => commands::measure::run(a, quiet),
+        Command::DetectCracks(a) => commands::detect_cracks::run(a, quiet),
         Command::Report(a) => commands::report::run(a, quiet),
         Command::Run(a) => commands::run::run(a, quiet),
         Command::FitEllipse(a) => commands::fit_ellipse::run(a),

@@ -353,6 +353,43 @@ fn smooth(p: &[[f64; 2]], closed: bool) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// Split a polyline where it turns by more than `max_turn` between the
+/// directions over `k` points before and after (a crack running into a
+/// joint at a crossing, traced as one chain).
+fn split_corners(p: &[[f64; 2]], k: usize, max_turn: f64) -> Vec<Vec<[f64; 2]>> {
+    if p.len() < 2 * k + 1 {
+        return vec![p.to_vec()];
+    }
+    let turn = |i: usize| {
+        let (a, b, c) = (p[i - k], p[i], p[i + k]);
+        let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+        (u[0] * v[1] - u[1] * v[0]).atan2(u[0] * v[0] + u[1] * v[1]).abs()
+    };
+    let mut cuts = Vec::new();
+    let mut i = k;
+    while i + k < p.len() {
+        if turn(i) > max_turn {
+            // the sharpest point of this corner
+            let mut j = i;
+            while j + 1 + k < p.len() && turn(j + 1) >= turn(j) {
+                j += 1;
+            }
+            cuts.push(j);
+            i = j + k;
+        } else {
+            i += 1;
+        }
+    }
+    let mut out = Vec::new();
+    let mut start = 0;
+    for c in cuts {
+        out.push(p[start..=c].to_vec());
+        start = c;
+    }
+    out.push(p[start..].to_vec());
+    out
+}
+
 /// Unit tangent leaving a polyline at its start (`start`) or its end.
 fn out_tangent(p: &[[f64; 2]], start: bool) -> [f64; 2] {
     let k = p.len().min(6) - 1;
@@ -468,6 +505,11 @@ pub fn detect(img: &Image, pixel_mm: f64, p: &Params) -> Result<Detection, Crack
                 .collect();
             let strong = ch.iter().filter(|&&i| rd.response[i] as f64 > p.high).count() as f64 / ch.len() as f64;
             (smooth(&pts, closed), strong, closed)
+        })
+        .flat_map(|(pts, strong, closed)| {
+            let parts = split_corners(&pts, 5, 45f64.to_radians());
+            let whole = parts.len() == 1;
+            parts.into_iter().map(move |q| (q, strong, closed && whole))
         })
         .collect();
     lines.sort_by(|a, b| polyline_length(&b.0).total_cmp(&polyline_length(&a.0)));

@@ -2,6 +2,7 @@ pub mod calibrate;
 pub mod change;
 pub mod compare;
 pub mod demo;
+pub mod detect_cracks;
 pub mod fit_ellipse;
 pub mod measure;
 pub mod ortho;
