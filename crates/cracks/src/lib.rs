@@ -555,28 +555,21 @@ pub fn detect(img: &Image, pixel_mm: f64, p: &Params) -> Result<Detection, Crack
         }
         let cw = crack_widths(&flat, &verts, None);
         let widths_mm: Vec<f64> = cw.vertices.iter().map(|v| v.width_m * 1e3).collect();
-        let fin: Vec<f64> = widths_mm.iter().cloned().filter(|v| v.is_finite()).collect();
-        let mean = if fin.is_empty() { f64::NAN } else { fin.iter().sum::<f64>() / fin.len() as f64 };
-        let mut wmax = f64::NAN;
-        for k in 0..fin.len() {
-            let mut win: Vec<f64> = fin[k.saturating_sub(1)..(k + 2).min(fin.len())].to_vec();
-            win.sort_by(f64::total_cmp);
-            let med = win[win.len() / 2];
-            if !(wmax >= med) {
-                wmax = med;
-            }
-        }
         Line {
             length_px: polyline_length(pts),
             points: verts,
             widths_mm,
-            width_mean_mm: mean,
-            width_max_mm: wmax,
+            width_mean_mm: f64::NAN,
+            width_max_mm: f64::NAN,
             confidence: strong,
         }
     };
-    let cracks: Vec<Line> =
+    let mut cracks: Vec<Line> =
         lines.iter().zip(&is_ring).filter(|(_, r)| !**r).map(|((pts, strong, _), _)| measure(pts, *strong)).collect();
+    drop_crowded_widths(&mut cracks, pixel_mm);
+    for c in &mut cracks {
+        summarise_widths(c);
+    }
     let joints: Vec<Line> = joint_set
         .iter()
         .map(|(pts, strong, _)| Line {
@@ -591,6 +584,66 @@ pub fn detect(img: &Image, pixel_mm: f64, p: &Params) -> Result<Detection, Crack
     let rings_dropped = is_ring.iter().filter(|r| **r).count();
     let mask = render_mask(w, h, &cracks, pixel_mm);
     Ok(Detection { width: w, height: h, pixel_mm, cracks, joints, rings_dropped, mask })
+}
+
+/// A width profile that holds another crack is not that crack's width: at
+/// each vertex, a point of another crack (or of the same crack, more than
+/// `2 r` away along it) within `r` = the measured width + 4 px makes the
+/// width NaN (junctions, crossings, a branch running beside its trunk).
+fn drop_crowded_widths(cracks: &mut [Line], pixel_mm: f64) {
+    let cell = 16.0;
+    // cell -> (crack, vertex, point)
+    type Cell = Vec<(usize, usize, [f64; 2])>;
+    let mut grid: std::collections::HashMap<(i64, i64), Cell> = Default::default();
+    for (ci, c) in cracks.iter().enumerate() {
+        for (k, p) in c.points.iter().enumerate() {
+            grid.entry(((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64)).or_default().push((ci, k, *p));
+        }
+    }
+    for ci in 0..cracks.len() {
+        for k in 0..cracks[ci].points.len() {
+            let w = cracks[ci].widths_mm[k];
+            if !w.is_finite() {
+                continue;
+            }
+            let v = cracks[ci].points[k];
+            let r = w / pixel_mm + 4.0;
+            let reach = (r / cell).ceil() as i64;
+            let (gi, gj) = ((v[0] / cell).floor() as i64, (v[1] / cell).floor() as i64);
+            let mut crowded = false;
+            'look: for a in gi - reach..=gi + reach {
+                for b in gj - reach..=gj + reach {
+                    for (cj, kj, q) in grid.get(&(a, b)).map(|x| x.as_slice()).unwrap_or(&[]) {
+                        // vertices are ~2 px apart along a crack
+                        let same_near = *cj == ci && (2.0 * (*kj as f64 - k as f64).abs()) <= 2.0 * r;
+                        if !same_near && (q[0] - v[0]).hypot(q[1] - v[1]) <= r {
+                            crowded = true;
+                            break 'look;
+                        }
+                    }
+                }
+            }
+            if crowded {
+                cracks[ci].widths_mm[k] = f64::NAN;
+            }
+        }
+    }
+}
+
+/// Mean of the finite widths; the largest after a 3-vertex running median.
+fn summarise_widths(c: &mut Line) {
+    let fin: Vec<f64> = c.widths_mm.iter().cloned().filter(|v| v.is_finite()).collect();
+    c.width_mean_mm = if fin.is_empty() { f64::NAN } else { fin.iter().sum::<f64>() / fin.len() as f64 };
+    let mut wmax = f64::NAN;
+    for k in 0..fin.len() {
+        let mut win: Vec<f64> = fin[k.saturating_sub(1)..(k + 2).min(fin.len())].to_vec();
+        win.sort_by(f64::total_cmp);
+        let med = win[win.len() / 2];
+        if !(wmax >= med) {
+            wmax = med;
+        }
+    }
+    c.width_max_mm = wmax;
 }
 
 /// The crack mask: every pixel whose centre lies within half the local

@@ -75,10 +75,11 @@ fn held_out_widths_within_goal() {
         let s = run(&sc);
         assert!(s.width_n > 100, "seed {}: {} widths compared", sc.seed, s.width_n);
         assert!(s.width_err_median_mm <= 0.15, "seed {}: median width error {:.3} mm", sc.seed, s.width_err_median_mm);
+        assert!(s.width_err_p90_mm <= 0.6, "seed {}: p90 width error {:.3} mm", sc.seed, s.width_err_p90_mm);
         med.push(s.width_err_median_mm);
     }
     let mean = med.iter().sum::<f64>() / med.len() as f64;
-    assert!(mean <= 0.1, "mean of the medians {mean:.3} mm");
+    assert!(mean <= 0.08, "mean of the medians {mean:.3} mm");
 }
 
 /// Joints are reported as joints: each drawn joint found, none as a crack.
