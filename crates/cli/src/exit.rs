@@ -15,7 +15,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
             || tunnelrecon_survey::is_bad_input(c)
             || c.is::<tunnelrecon_sim::SimError>()
             || c.is::<tunnelrecon_twin_check::TwinCheckError>()
-            || c.is::<tunnelrecon_cracks::CrackError>()
+            || c.is::<tunnelrecon_survey::cracks::CrackError>()
     })
 }
 

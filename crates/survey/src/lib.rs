@@ -27,6 +27,9 @@ pub use compare_files::compare_files;
 pub use config::{Camera, Image, LiningModel, Output, Survey, DEFAULT_SECTION_SPACING_M};
 pub use error::SurveyError;
 pub use fit_section::fit_section_file;
+/// Crack detection on an image (`detect-cracks`): the cracks crate, through the glue so
+/// that `cli` depends on the glue and the twin only.
+pub use tunnelrecon_cracks as cracks;
 /// The run folder's layout and typed records, for the callers of the stages.
 pub use tunnelrecon_rundir as records;
 

@@ -1,6 +1,6 @@
 use anyhow::Result;
 use std::path::PathBuf;
-use tunnelrecon_cracks::{check_pixel_mm, detect, read_image, write_outputs, Params};
+use tunnelrecon_survey::cracks::{check_pixel_mm, detect, read_image, write_outputs, Params};
 
 /// Find cracks on one image (8/16-bit TIFF or PNG): centrelines, lengths,
 /// widths in mm; long straight joints apart
