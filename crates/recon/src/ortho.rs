@@ -52,7 +52,9 @@ pub struct OrthoResult {
     pub preview: Vec<u8>,
 }
 
-fn bilinear(r: &Raster, i: f64, k: f64) -> Option<f64> {
+/// The image sampled bilinearly at fractional (row `i`, column `k`); `None`
+/// outside it. The ellipse's and the lofted lining's orthos share it.
+pub(crate) fn bilinear(r: &Raster, i: f64, k: f64) -> Option<f64> {
     let (h, w) = (r.height as f64, r.width as f64);
     if !(i >= 0.0 && k >= 0.0 && i <= h - 1.0 && k <= w - 1.0) {
         return None;

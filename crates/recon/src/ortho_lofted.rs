@@ -53,7 +53,7 @@
 //! them: all the block's images that own some part are held in memory (the
 //! ellipse path holds two neighbours).
 
-use crate::ortho::{OrthoGeometry, OrthoParams, OrthoResult};
+use crate::ortho::{bilinear, OrthoGeometry, OrthoParams, OrthoResult};
 use crate::stitch::{assign_arcs, AlongAssignment, PixelArcs};
 use crate::{ReconError, Sensor};
 use rayon::prelude::*;
@@ -576,20 +576,6 @@ fn chainage_scale(lining: &Lofted, c_m: f64) -> f64 {
             Some((1.0 + rate * rate).sqrt())
         })
         .fold(1.0, f64::max)
-}
-
-fn bilinear(r: &Raster, i: f64, k: f64) -> Option<f64> {
-    let (h, w) = (r.height as f64, r.width as f64);
-    if !(i >= 0.0 && k >= 0.0 && i <= h - 1.0 && k <= w - 1.0) {
-        return None;
-    }
-    let (i0, k0) = (i.floor() as u32, k.floor() as u32);
-    let (i1, k1) = ((i0 + 1).min(r.height - 1), (k0 + 1).min(r.width - 1));
-    let (fi, fk) = (i - i0 as f64, k - k0 as f64);
-    let g = |a: u32, b: u32| r.get(a, b) as f64;
-    let top = g(i0, k0) + fk * (g(i0, k1) - g(i0, k0));
-    let bot = g(i1, k0) + fk * (g(i1, k1) - g(i1, k0));
-    Some(top + fi * (bot - top))
 }
 
 /// Render the orthophoto of a lofted lining to `path` (see the module
