@@ -113,7 +113,8 @@ pub fn in_band(e: &Ellipse, pts: &[P2], band_m: f64) -> Vec<P2> {
 /// keeps those within `half_width_m` of the chainage and above the floor).
 ///
 /// # Errors
-/// Too few points in the band for a fit (named by the epoch).
+/// [`ChangeError::SectionFit`]: an epoch's points in the band give no fit
+/// (too few, or degenerate), named by the epoch.
 pub fn section_change(
     reference: &Ellipse,
     points_ref: &[P2],
@@ -129,7 +130,7 @@ pub fn section_change(
                 let (sa, sb) = if swapped { (f.std[3], f.std[2]) } else { (f.std[2], f.std[3]) };
                 (e, sa, sb)
             })
-            .map_err(|_| ChangeError::Empty { which })
+            .map_err(|e| ChangeError::SectionFit { which, points: pts.len(), reason: e.to_string() })
     };
     let (fa, sa_a, sb_a) = fit_of(&a, "reference section")?;
     let (fb, sa_b, sb_b) = fit_of(&b, "compared section")?;

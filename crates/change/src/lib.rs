@@ -35,6 +35,16 @@ pub enum ChangeError {
         /// which
         which: &'static str,
     },
+    /// a section's points give no fit
+    #[error("the {which} gives no ellipse fit ({points} points within the band): {reason}")]
+    SectionFit {
+        /// which epoch's section
+        which: &'static str,
+        /// points within the band about the reference
+        points: usize,
+        /// why the fit failed
+        reason: String,
+    },
     /// the clouds do not overlap
     #[error("the epochs do not overlap: {used} of {sampled} sampled points of B lie within reach of A's surfaces; are they surveys of the same tunnel, in the same coordinate system?")]
     NoOverlap {

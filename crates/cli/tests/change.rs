@@ -260,6 +260,11 @@ fn change_recovers_the_twins_misregistration_convergence_and_changes() {
 /// A run folder (profile stage) of another tunnel's MLS cloud: epoch B's
 /// tunnel changed by `edit`.
 fn other_run(e: &Epochs, name: &str, edit: &dyn Fn(&mut tunnelrecon_sim::TrueTunnel)) -> PathBuf {
+    other_run_to(e, name, 20.0, edit)
+}
+
+/// [`other_run`] with epoch B's MLS cloud ending at chainage `to_m`.
+fn other_run_to(e: &Epochs, name: &str, to_m: f64, edit: &dyn Fn(&mut tunnelrecon_sim::TrueTunnel)) -> PathBuf {
     let t: EpochTruth =
         serde_json::from_str(&std::fs::read_to_string(e.sim_b.join("truth/changes.json")).unwrap()).unwrap();
     let mut other = t.tunnel.clone();
@@ -267,8 +272,7 @@ fn other_run(e: &Epochs, name: &str, edit: &dyn Fn(&mut tunnelrecon_sim::TrueTun
     let dir = e.root.join(format!("sim-{name}"));
     std::fs::create_dir_all(dir.join("cloud")).unwrap();
     let mut w = tunnelrecon_cloud::create(&dir.join("cloud/block-00.laz"), Default::default()).unwrap();
-    let p =
-        tunnelrecon_sim::MlsParams { to_m: 20.0, line_spacing_m: 0.045, point_spacing_m: 0.04, ..Default::default() };
+    let p = tunnelrecon_sim::MlsParams { to_m, line_spacing_m: 0.045, point_spacing_m: 0.04, ..Default::default() };
     tunnelrecon_sim::simulate_mls(&other, &p, |c: &tunnelrecon_cloud::PointChunk, _| w.write(c, &[])).unwrap();
     w.finish().unwrap();
     std::fs::write(dir.join("survey.toml"), "name = \"another tunnel\"\nblock_length_m = 20.0\n[cloud]\nfiles = [\"cloud/block-00.laz\"]\n[profile]\nslice_width_m = 0.1\nsections_per_block = 6\n").unwrap();
@@ -333,4 +337,49 @@ fn change_of_a_run_folder_without_its_profile_is_refused() {
     assert!(e.run_a.join("profile.json").is_file());
     assert_bad(&["change", s(&e.run_a), s(&e.run_b), "--out", s(&e.sim_b)], &["sim-b", "no change.json"]);
     assert!(e.sim_b.join("survey.toml").is_file());
+}
+
+#[test]
+fn a_section_without_points_in_one_epoch_is_left_out_with_a_warning() {
+    let e = epochs();
+    // epoch B's cloud ends at 16 m: A's last section (18.3 m) has no B points
+    let run_x = other_run_to(e, "short", 16.0, &|_| {});
+    let out = e.root.join("change-short");
+    let (code, _, err) = run(&["-q", "change", s(&e.run_a), s(&run_x), "--out", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    let rec: ChangeRecord = serde_json::from_str(&std::fs::read_to_string(out.join("change.json")).unwrap()).unwrap();
+    let pa: tunnelrecon_rundir::ProfileRecord =
+        serde_json::from_str(&std::fs::read_to_string(e.run_a.join("profile.json")).unwrap()).unwrap();
+    let gone: Vec<_> = pa.sections.iter().filter(|x| x.chainage_m > 16.5).collect();
+    assert!(!gone.is_empty());
+    for x in &gone {
+        assert!(rec.sections.iter().all(|r| (r.block, r.section) != (x.block, x.section)));
+        let named = format!("block {} section {} (chainage {:.2} m): no convergence", x.block, x.section, x.chainage_m);
+        assert!(
+            rec.warnings.iter().any(|w| w.contains(&named) && w.contains("compared section")),
+            "{:?}",
+            rec.warnings
+        );
+    }
+    // the block B did not survey has no map, named
+    for b in pa.blocks.iter().filter(|b| b.chainage_start_m > 16.0) {
+        assert!(rec.blocks.iter().all(|x| x.block != b.block));
+        let named = format!("block {} (chainage {:.2}", b.block, b.chainage_start_m);
+        assert!(
+            rec.warnings.iter().any(|w| w.contains(&named) && w.contains("epoch B has no lining points")),
+            "{:?}",
+            rec.warnings
+        );
+    }
+    // the sections B covers are all there
+    let kept = pa.sections.iter().filter(|x| x.chainage_m < 15.0).count();
+    assert!(rec.sections.len() >= kept, "{} of {kept}", rec.sections.len());
+    // a second change into the same folder replaces it, and leaves no temporary or old copy
+    let (code, _, err) = run(&["-q", "change", s(&e.run_a), s(&run_x), "--out", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("change.json").is_file());
+    for d in std::fs::read_dir(&e.root).unwrap() {
+        let n = d.unwrap().file_name().into_string().unwrap();
+        assert!(!n.starts_with(".change-short."), "left beside the output: {n}");
+    }
 }

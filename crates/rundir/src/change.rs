@@ -28,6 +28,7 @@ pub struct ChangeRecord {
     #[serde(deserialize_with = "nan_if_null")]
     pub registration_move_m: f64,
     /// warnings about the registration (poor residual, unconstrained directions)
+    /// and sections left out (no fit in an epoch: a gap in a cloud)
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
     /// per section of A: the convergence

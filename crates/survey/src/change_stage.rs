@@ -213,7 +213,7 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
     let tmp = tunnelrecon_core::temp_path_for(out);
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(|source| SurveyError::Write { path: tmp.clone(), source })?;
-    let result = write_all(&tmp, &pa, &blocks, &cloud_a, &cloud_b, &reg, p).map(|(sections, bl)| {
+    let result = write_all(&tmp, &pa, &blocks, &cloud_a, &cloud_b, &reg, p, &mut warnings).map(|(sections, bl)| {
         ChangeRecord::new(
             run_a.to_path_buf(),
             run_b.to_path_buf(),
@@ -232,10 +232,27 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
             .map_err(|source| SurveyError::Write { path: out.join("change.json"), source })?;
         std::fs::write(tmp.join("convergence.csv"), convergence_csv(&record.sections))
             .map_err(|source| SurveyError::Write { path: out.join("convergence.csv"), source })?;
-        if out.exists() {
-            std::fs::remove_dir_all(out).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })?;
+        // an old output is moved aside, not deleted, until the new one is in
+        // place: an interruption leaves the old or the new folder, never none
+        let old = out.with_file_name(format!(
+            ".{}.{}.old",
+            out.file_name().unwrap_or_default().to_string_lossy(),
+            std::process::id()
+        ));
+        let had_old = out.exists();
+        if had_old {
+            std::fs::rename(out, &old).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })?;
         }
-        std::fs::rename(&tmp, out).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })
+        if let Err(source) = std::fs::rename(&tmp, out) {
+            if had_old {
+                let _ = std::fs::rename(&old, out);
+            }
+            return Err(SurveyError::Write { path: out.to_path_buf(), source });
+        }
+        if had_old {
+            let _ = std::fs::remove_dir_all(&old);
+        }
+        Ok(())
     };
     match result.and_then(|r| finish(&r).map(|()| r)) {
         Ok(r) => Ok(r),
@@ -281,6 +298,7 @@ fn in_block(g: &BlockGeometry, w: P3) -> ([f64; 2], f64) {
 
 type Written = (Vec<SectionChangeRow>, Vec<BlockChange>);
 
+#[allow(clippy::too_many_arguments)]
 fn write_all(
     dir: &Path,
     pa: &ProfileRecord,
@@ -289,6 +307,7 @@ fn write_all(
     cloud_b: &[P3],
     reg: &tunnelrecon_change::icp::Registration,
     p: &ChangeParams,
+    warnings: &mut Vec<String>,
 ) -> Result<Written, SurveyError> {
     let mut sections = Vec::new();
     let mut out_blocks = Vec::new();
@@ -311,9 +330,20 @@ fn write_all(
             let pick = |v: &[(P3, [f64; 2], f64)]| -> Vec<[f64; 2]> {
                 v.iter().filter(|x| (x.2 - s.chainage_m).abs() <= p.convergence.half_width_m).map(|x| x.1).collect()
             };
-            let change = section_change(&s.ellipse(), &pick(&na), &pick(&nb), &p.convergence)
-                .map_err(|source| SurveyError::Change { path: dir.to_path_buf(), source })?;
-            sections.push(SectionChangeRow { block: s.block, section: s.section, chainage_m: s.chainage_m, change });
+            // a section without a fit in either epoch (a gap in a cloud, a
+            // portal) is left out with a warning; the others still count
+            match section_change(&s.ellipse(), &pick(&na), &pick(&nb), &p.convergence) {
+                Ok(change) => sections.push(SectionChangeRow {
+                    block: s.block,
+                    section: s.section,
+                    chainage_m: s.chainage_m,
+                    change,
+                }),
+                Err(e) => warnings.push(format!(
+                    "block {} section {} (chainage {:.2} m): no convergence: {e}",
+                    s.block, s.section, s.chainage_m
+                )),
+            }
         }
         // M3C2 on a developed grid of core points on A's block profile
         let Some((arc_lo, arc_hi)) = g.profile.arcs_above(floor.max(-1e9)) else { continue };
@@ -321,6 +351,14 @@ fn write_all(
             v.iter().filter(|x| g.profile.signed_distance_m(x.1).abs() < 0.2).map(|x| x.0).collect()
         };
         let (la, lb) = (lining(&na), lining(&nb));
+        // a block that one epoch did not survey (a shorter run) has no map
+        if let Some(which) = [(la.is_empty(), "A"), (lb.is_empty(), "B")].iter().find(|x| x.0).map(|x| x.1) {
+            warnings.push(format!(
+                "block {} (chainage {c0:.2}-{c1:.2} m): epoch {which} has no lining points in it: no change map",
+                g.block
+            ));
+            continue;
+        }
         for scale in &p.scales {
             let cell = scale.cell_m;
             let (width, height) = (((c1 - c0) / cell).floor() as usize, ((arc_hi - arc_lo) / cell).floor() as usize);
