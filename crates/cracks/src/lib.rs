@@ -20,6 +20,7 @@
 pub mod filter;
 pub mod synth;
 pub mod trace;
+pub mod windows;
 
 use std::path::{Path, PathBuf};
 use tunnelrecon_geometry::P3;
@@ -209,7 +210,7 @@ pub struct Detection {
     pub joints: Vec<Line>,
     /// how many regular curves (rings, targets) were dropped
     pub rings_dropped: usize,
-    /// 255 crack, 0 not
+    /// 255 crack, 0 not (empty from [`windows::detect_windowed`])
     pub mask: Vec<u8>,
 }
 
@@ -566,6 +567,8 @@ pub fn detect(img: &Image, pixel_mm: f64, p: &Params) -> Result<Detection, Crack
     };
     let mut cracks: Vec<Line> =
         lines.iter().zip(&is_ring).filter(|(_, r)| !**r).map(|((pts, strong, _), _)| measure(pts, *strong)).collect();
+    // what linking and splitting left shorter than an isolated chain may be
+    cracks.retain(|c| c.length_px >= p.min_len_px as f64);
     drop_crowded_widths(&mut cracks, pixel_mm);
     for c in &mut cracks {
         summarise_widths(c);
@@ -630,8 +633,9 @@ fn drop_crowded_widths(cracks: &mut [Line], pixel_mm: f64) {
     }
 }
 
-/// Mean of the finite widths; the largest after a 3-vertex running median.
-fn summarise_widths(c: &mut Line) {
+/// Mean of the finite widths; the largest after a 3-vertex running median
+/// (sets `width_mean_mm` and `width_max_mm` from `widths_mm`).
+pub fn summarise_widths(c: &mut Line) {
     let fin: Vec<f64> = c.widths_mm.iter().cloned().filter(|v| v.is_finite()).collect();
     c.width_mean_mm = if fin.is_empty() { f64::NAN } else { fin.iter().sum::<f64>() / fin.len() as f64 };
     let mut wmax = f64::NAN;

@@ -34,5 +34,5 @@ mod write;
 pub use write::{write_png_gray8, write_png_rgb8};
 
 pub use error::RasterError;
-pub use read::{read_tiff, read_tiff_i16, tiff_info, Raster, TiffInfo};
+pub use read::{read_tiff, read_tiff_i16, tiff_info, Raster, TiffInfo, TiffWindows};
 pub use write::{BitDepth, TiledTiffWriter};

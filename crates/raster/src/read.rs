@@ -184,6 +184,105 @@ pub fn read_tiff_i16(path: &Path) -> Result<(u32, u32, Vec<i16>), RasterError> {
     }
 }
 
+/// A grayscale TIFF read a window at a time: only the tiles (or strips) a
+/// window overlaps are decoded, so an orthophoto of any size is read in
+/// bounded memory.
+pub struct TiffWindows {
+    path: std::path::PathBuf,
+    decoder: Decoder<BufReader<File>>,
+    info: TiffInfo,
+    /// chunk size (columns, rows) and chunks per row of chunks
+    chunk: (u32, u32),
+    across: u32,
+}
+
+impl std::fmt::Debug for TiffWindows {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TiffWindows").field("path", &self.path).field("info", &self.info).finish_non_exhaustive()
+    }
+}
+
+impl TiffWindows {
+    /// Open a TIFF for windowed reading.
+    ///
+    /// # Errors
+    /// As [`tiff_info`].
+    pub fn open(path: &Path) -> Result<Self, RasterError> {
+        let mut decoder = guarded(path, || open(path))?;
+        let info = guarded(path, || info(path, &mut decoder))?;
+        let chunk = decoder.chunk_dimensions();
+        if chunk.0 == 0 || chunk.1 == 0 {
+            return Err(RasterError::Unsupported { path: path.into(), message: "a chunk of zero size".into() });
+        }
+        let across = match decoder.get_chunk_type() {
+            tiff::decoder::ChunkType::Strip => 1,
+            tiff::decoder::ChunkType::Tile => info.width.div_ceil(chunk.0),
+        };
+        Ok(Self { path: path.into(), decoder, info, chunk, across })
+    }
+
+    /// Width, height and depth.
+    pub fn info(&self) -> TiffInfo {
+        self.info
+    }
+
+    /// The window of `height` rows and `width` columns at (`row0`, `col0`),
+    /// clipped to the image (the returned raster's size is the clipped one).
+    ///
+    /// # Errors
+    /// Truncated or corrupt data.
+    pub fn read(&mut self, row0: u32, col0: u32, width: u32, height: u32) -> Result<Raster, RasterError> {
+        let (iw, ih) = (self.info.width, self.info.height);
+        let (r1, c1) = (row0.saturating_add(height).min(ih), col0.saturating_add(width).min(iw));
+        let (w, h) = (c1.saturating_sub(col0), r1.saturating_sub(row0));
+        let mut data = vec![0u16; w as usize * h as usize];
+        if w == 0 || h == 0 {
+            return Ok(Raster { width: w, height: h, bits: self.info.bits, data });
+        }
+        let (cw, ch) = self.chunk;
+        let strips = self.across == 1 && cw >= iw;
+        let (tx0, tx1) = if strips { (0, 0) } else { (col0 / cw, (c1 - 1) / cw) };
+        for ty in row0 / ch..=(r1 - 1) / ch {
+            for tx in tx0..=tx1 {
+                let index = ty * self.across + tx;
+                let path = self.path.clone();
+                let d = &mut self.decoder;
+                let chunk = guarded(&path, || {
+                    d.read_chunk(index).map_err(|e| RasterError::Unsupported {
+                        path: path.clone(),
+                        message: format!("cannot decode chunk {index} (truncated or corrupt?): {e}"),
+                    })
+                })?;
+                let chunk: Vec<u16> = match chunk {
+                    DecodingResult::U8(v) => v.into_iter().map(u16::from).collect(),
+                    DecodingResult::U16(v) => v,
+                    _ => return Err(RasterError::Unsupported { path, message: "unexpected sample type".into() }),
+                };
+                // the chunk's data is (data width) x (data height), row-major
+                let (dw, _) = self.decoder.chunk_data_dimensions(index);
+                let (x0, y0) = (if strips { 0 } else { tx * cw }, ty * ch);
+                for r in row0.max(y0)..r1.min(y0 + ch) {
+                    let (a, b) = (col0.max(x0), c1.min(x0 + dw));
+                    if a >= b {
+                        continue;
+                    }
+                    let src = ((r - y0) * dw + (a - x0)) as usize;
+                    let dst = ((r - row0) * w + (a - col0)) as usize;
+                    let n = (b - a) as usize;
+                    let Some(from) = chunk.get(src..src + n) else {
+                        return Err(RasterError::Unsupported {
+                            path: self.path.clone(),
+                            message: format!("chunk {index} holds fewer samples than its size"),
+                        });
+                    };
+                    data[dst..dst + n].copy_from_slice(from);
+                }
+            }
+        }
+        Ok(Raster { width: w, height: h, bits: self.info.bits, data })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,6 +319,38 @@ mod tests {
             for row in 0..h {
                 for col in 0..w {
                     assert_eq!(r.get(row, col), value(row, col));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn windows_read_back_what_the_whole_image_holds() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h, t) = (300u32, 170u32, 32u32);
+        let value = |r: u32, c: u32| ((r * 7 + c * 3) % 251) as u16;
+        for depth in [BitDepth::U8, BitDepth::U16] {
+            let p = dir.path().join(format!("w{}.tif", depth.bytes()));
+            let mut tw = TiledTiffWriter::create(&p, w, h, t, depth, "{}").unwrap();
+            let (nx, ny) = tw.tiles();
+            for ty in 0..ny {
+                for tx in 0..nx {
+                    let s: Vec<u16> = (0..t * t).map(|q| value(ty * t + q / t, tx * t + q % t)).collect();
+                    tw.write_tile_u16(tx, ty, &s).unwrap();
+                }
+            }
+            tw.finish().unwrap();
+            let mut win = TiffWindows::open(&p).unwrap();
+            // inside, across tile edges, clipped at the image's end, empty
+            for (r0, c0, ww, hh) in
+                [(0, 0, 10, 10), (31, 31, 2, 2), (40, 100, 150, 77), (150, 280, 64, 64), (170, 0, 5, 5)]
+            {
+                let r = win.read(r0, c0, ww, hh).unwrap();
+                assert_eq!((r.width, r.height), (ww.min(w.saturating_sub(c0)), hh.min(h.saturating_sub(r0))));
+                for row in 0..r.height {
+                    for col in 0..r.width {
+                        assert_eq!(r.get(row, col), value(r0 + row, c0 + col), "{r0},{c0} + {row},{col}");
+                    }
                 }
             }
         }

@@ -51,6 +51,7 @@
 
 mod change;
 mod compare;
+mod cracks;
 mod error;
 mod measure;
 mod ortho;
@@ -64,6 +65,7 @@ pub use compare::{
     C2cRecord, C2cSettings, CompareRecord, CompareReportParams, CompareReportRecord, CompareReportTiming, M3c2Record,
     M3c2Settings,
 };
+pub use cracks::{CrackFeature, CrackProperties, CracksRecord};
 pub use error::{RunDirError, Stage};
 pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties, SquareProperties, WidthProperties};
 pub use ortho::{OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt};

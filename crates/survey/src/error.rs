@@ -218,6 +218,20 @@ pub enum SurveyError {
         /// the cause
         source: tunnelrecon_raster::RasterError,
     },
+    /// A run folder without an orthophoto to look for cracks on.
+    #[error("{}: no orthophoto in the run folder: run the ortho stage first (tunnelrecon ortho, or run)", path.display())]
+    NoOrtho {
+        /// the run's ortho folder
+        path: PathBuf,
+    },
+    /// Crack detection refused its input.
+    #[error("{}: {source}", path.display())]
+    Cracks {
+        /// the orthophoto
+        path: PathBuf,
+        /// the cause
+        source: tunnelrecon_cracks::CrackError,
+    },
     /// A record of the run folder is missing, malformed or inconsistent.
     #[error(transparent)]
     RunDir(#[from] tunnelrecon_rundir::RunDirError),

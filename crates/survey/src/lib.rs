@@ -9,6 +9,7 @@ pub mod change_stage;
 pub mod compare_files;
 pub mod compare_stage;
 pub mod config;
+pub mod cracks_stage;
 mod csv;
 mod error;
 pub mod fit_section;

@@ -37,13 +37,7 @@ pub struct Args {
 
 pub fn run(a: Args, quiet: bool) -> Result<()> {
     check_pixel_mm(a.pixel_mm)?;
-    if !(a.low > 0.0 && a.high >= a.low && a.high.is_finite()) {
-        return Err(crate::exit::BadInput(format!(
-            "--low {} / --high {}: need 0 < low <= high, finite",
-            a.low, a.high
-        ))
-        .into());
-    }
+    check_thresholds(a.low, a.high)?;
     let img = read_image(&a.image)?;
     let params = Params { high: a.high, low: a.low, ..Params::default() };
     let d = detect(&img, a.pixel_mm, &params)?;
@@ -63,6 +57,14 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         for f in files {
             println!("wrote {}", f.display());
         }
+    }
+    Ok(())
+}
+
+/// The hysteresis thresholds: `0 < low <= high`, finite.
+pub fn check_thresholds(low: f64, high: f64) -> Result<()> {
+    if !(low > 0.0 && high >= low && high.is_finite()) {
+        return Err(crate::exit::BadInput(format!("--low {low} / --high {high}: need 0 < low <= high, finite")).into());
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 pub mod calibrate;
 pub mod change;
 pub mod compare;
+pub mod cracks;
 pub mod demo;
 pub mod detect_cracks;
 pub mod fit_ellipse;

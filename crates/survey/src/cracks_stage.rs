@@ -1,0 +1,312 @@
+//! `cracks RUN`: cracks found on the developed orthophotos of a run, a
+//! window at a time (`cracks::windows`), put on the lining in 3D through
+//! each ortho's geometry (its sidecar; the lofted lining for the measured
+//! and design models).
+//!
+//! Written into DIR (created; each file atomically): `cracks.csv`
+//! (`crack,block,length_m,width_mean_mm,width_max_mm,confidence`, longest
+//! first within a block, blocks in order), `cracks.geojson` (3D LineStrings,
+//! world, [`CracksRecord`]), `joints.csv` (the long straight joints, by
+//! block) and `overlay-block-KK.png` (the ortho's preview, cracks red,
+//! joints blue).
+
+use crate::SurveyError;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use tunnelrecon_cracks::windows::{detect_windowed, WindowParams};
+use tunnelrecon_cracks::{CrackError, Image, Line, Params};
+use tunnelrecon_geometry::P3;
+use tunnelrecon_recon::ortho_lofted::OrthoSurface;
+use tunnelrecon_rundir::{CrackFeature, CrackProperties, CracksRecord, LineString, RunDir};
+
+/// The settings of `cracks`.
+#[derive(Debug, Clone, Default)]
+pub struct CracksParams {
+    /// the detector's
+    pub detector: Params,
+    /// the windows the orthos are read in
+    pub windows: WindowParams,
+}
+
+/// A crack found on a block's orthophoto, on the lining.
+#[derive(Debug, Clone)]
+pub struct FoundCrack {
+    /// the block
+    pub block: usize,
+    /// the centreline on the ortho (pixels) and its widths (mm, at the
+    /// lining's metric scale)
+    pub line: Line,
+    /// the centreline in the world (vertices off the lofted lining's feet left out)
+    pub world: Vec<P3>,
+    /// 3D length (m)
+    pub length_m: f64,
+    /// chainage and arc ranges (m)
+    pub chainage_m: [f64; 2],
+    /// arc range (m)
+    pub arc_m: [f64; 2],
+}
+
+/// What `cracks` found.
+#[derive(Debug, Clone, Default)]
+pub struct CracksSummary {
+    /// the cracks, blocks in order, longest first within a block
+    pub cracks: Vec<FoundCrack>,
+    /// joints per block: (block, pieces, total length m)
+    pub joints: Vec<(usize, usize, f64)>,
+    /// the files written
+    pub files: Vec<PathBuf>,
+}
+
+fn bad(path: &Path, source: CrackError) -> SurveyError {
+    SurveyError::Cracks { path: path.to_path_buf(), source }
+}
+
+/// 3D length of a world polyline.
+fn length_3d(w: &[P3]) -> f64 {
+    w.windows(2).map(|s| (0..3).map(|k| (s[1][k] - s[0][k]).powi(2)).sum::<f64>().sqrt()).sum()
+}
+
+/// The lining's length per ortho pixel across a crack at vertex `k` of
+/// `pts` (1 on a prismatic ortho: its rows and columns are arc and
+/// chainage at the resolution; a lofted ortho's columns stretch where the
+/// lining changes along the chainage).
+fn across_scale(surface: &OrthoSurface, pts: &[[f64; 2]], k: usize) -> f64 {
+    let OrthoSurface::Lofted(g) = surface else { return 1.0 };
+    let (a, b) = (pts[k.saturating_sub(1)], pts[(k + 1).min(pts.len() - 1)]);
+    let (dr, dc) = (b[0] - a[0], b[1] - a[1]);
+    let n = dr.hypot(dc);
+    let Some([sr, sc]) = g.metric_at(pts[k][0], pts[k][1]) else { return 1.0 };
+    if n == 0.0 {
+        return 1.0;
+    }
+    // across = the tangent turned by 90 degrees
+    let (ar, ac) = (-dc / n, dr / n);
+    (ar * sr).hypot(ac * sc)
+}
+
+/// Find the cracks on block `block`'s orthophoto (every block's with an
+/// ortho when `None`) of `run`, and write them into `out`.
+///
+/// # Errors
+/// A run folder without its orthos (the stage named), an unreadable ortho,
+/// a bad setting, or I/O.
+pub fn run(
+    run: &Path,
+    block: Option<usize>,
+    out: &Path,
+    p: &CracksParams,
+    progress: &(dyn Fn(usize, usize, usize) + Sync),
+) -> Result<CracksSummary, SurveyError> {
+    let rd = RunDir::new(run);
+    let profile = rd.load_profile()?;
+    let blocks: Vec<usize> = match block {
+        Some(k) => {
+            if profile.block(k).is_none() {
+                return Err(SurveyError::BlockNotInProfile {
+                    path: rd.profile_json(),
+                    key: "--block".into(),
+                    block: k,
+                    n_blocks: profile.blocks.len(),
+                });
+            }
+            vec![k]
+        }
+        None => profile.blocks.iter().map(|b| b.block).filter(|&k| rd.ortho_json(k).is_file()).collect(),
+    };
+    if blocks.is_empty() {
+        return Err(SurveyError::NoOrtho { path: rd.ortho_dir() });
+    }
+    // read everything before anything is written
+    let mut surfaces = Vec::new();
+    for &k in &blocks {
+        let rec = rd.load_ortho(k)?;
+        surfaces.push((k, rec.clone(), rd.ortho_surface(k)?));
+    }
+    let mut summary = CracksSummary::default();
+    let mut overlays = Vec::new();
+    for (k, rec, surface) in &surfaces {
+        let tif = rd.ortho_dir().join(&rec.file);
+        let mut win = tunnelrecon_raster::TiffWindows::open(&tif).map_err(|source| SurveyError::Image {
+            path: tif.clone(),
+            key: "ortho",
+            source,
+        })?;
+        let info = win.info();
+        let saturation = if info.bits == 8 { 255.0 } else { 65535.0 };
+        let pixel_mm = surface.resolution_m() * 1e3;
+        let mut read_err = None;
+        let d = detect_windowed(
+            info.width as usize,
+            info.height as usize,
+            pixel_mm,
+            &p.detector,
+            p.windows,
+            |r0, c0, w, h| match win.read(r0 as u32, c0 as u32, w as u32, h as u32) {
+                Ok(r) => Ok(Image {
+                    width: r.width as usize,
+                    height: r.height as usize,
+                    saturation,
+                    data: r.data.into_iter().map(f32::from).collect(),
+                }),
+                Err(e) => {
+                    let message = e.to_string();
+                    read_err = Some(e);
+                    Err(CrackError::Image { path: tif.clone(), message })
+                }
+            },
+            &|done, total| progress(*k, done, total),
+        );
+        if let Some(source) = read_err {
+            return Err(SurveyError::Image { path: tif.clone(), key: "ortho", source });
+        }
+        let d = d.map_err(|e| bad(&tif, e))?;
+        for mut line in d.cracks {
+            let scale: Vec<f64> = (0..line.points.len()).map(|i| across_scale(surface, &line.points, i)).collect();
+            for (w, s) in line.widths_mm.iter_mut().zip(&scale) {
+                *w *= s;
+            }
+            if scale.iter().any(|s| *s != 1.0) {
+                tunnelrecon_cracks::summarise_widths(&mut line);
+            }
+            let world: Vec<P3> = line.points.iter().filter_map(|q| surface.pixel_to_world(q[0], q[1])).collect();
+            let ac: Vec<(f64, f64)> = line.points.iter().map(|q| surface.arc_chainage(q[0], q[1])).collect();
+            let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
+                ac.iter().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
+            };
+            summary.cracks.push(FoundCrack {
+                block: *k,
+                length_m: length_3d(&world),
+                world,
+                chainage_m: range(&|x| x.1),
+                arc_m: range(&|x| x.0),
+                line,
+            });
+        }
+        let jl: f64 = d.joints.iter().map(|j| j.length_px).sum::<f64>() * pixel_mm * 1e-3;
+        summary.joints.push((*k, d.joints.len(), jl));
+        overlays.push((*k, rec.clone(), d.joints));
+    }
+    // the outputs
+    std::fs::create_dir_all(out).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })?;
+    tunnelrecon_core::atomic::remove_stale_temps(out);
+    let write = |name: &str, bytes: &[u8]| -> Result<PathBuf, SurveyError> {
+        let path = out.join(name);
+        tunnelrecon_core::atomic::write_atomic(&path, bytes)
+            .map_err(|source| SurveyError::Write { path: path.clone(), source })?;
+        Ok(path)
+    };
+    let fmt = |v: f64, d: usize| if v.is_finite() { format!("{v:.d$}") } else { String::new() };
+    let mut csv = String::from("crack,block,length_m,width_mean_mm,width_max_mm,confidence\n");
+    let mut features = Vec::new();
+    for (i, c) in summary.cracks.iter().enumerate() {
+        let _ = writeln!(
+            csv,
+            "{i},{},{},{},{},{}",
+            c.block,
+            fmt(c.length_m, 5),
+            fmt(c.line.width_mean_mm, 3),
+            fmt(c.line.width_max_mm, 3),
+            fmt(c.line.confidence, 3)
+        );
+        let opt = |v: f64| v.is_finite().then_some(v);
+        features.push(CrackFeature {
+            kind: "Feature".into(),
+            geometry: LineString { kind: "LineString".into(), coordinates: c.world.clone() },
+            properties: CrackProperties {
+                crack: i,
+                block: c.block,
+                length_m: c.length_m,
+                width_mean_mm: opt(c.line.width_mean_mm),
+                width_max_mm: opt(c.line.width_max_mm),
+                confidence: c.line.confidence,
+                chainage_m: c.chainage_m,
+                arc_m: c.arc_m,
+                width_per_vertex_mm: c
+                    .line
+                    .points
+                    .iter()
+                    .zip(&c.line.widths_mm)
+                    .filter(|(q, _)| {
+                        surfaces
+                            .iter()
+                            .find(|s| s.0 == c.block)
+                            .is_some_and(|s| s.2.pixel_to_world(q[0], q[1]).is_some())
+                    })
+                    .map(|(_, w)| opt(*w))
+                    .collect(),
+                ortho_pixels: c.line.points.clone(),
+            },
+        });
+    }
+    let geojson = serde_json::to_string_pretty(&CracksRecord::new(features))
+        .map_err(|e| SurveyError::Write { path: out.join("cracks.geojson"), source: std::io::Error::other(e) })?;
+    let mut joints_csv = String::from("joint,block,length_m,chainage0_m,arc0_m,chainage1_m,arc1_m\n");
+    let mut n = 0;
+    for (k, _, joints) in &overlays {
+        let s = &surfaces.iter().find(|s| s.0 == *k).map(|s| &s.2);
+        let Some(s) = s else { continue };
+        for j in joints {
+            let (a, b) = (j.points[0], j.points[j.points.len() - 1]);
+            let ((a0, c0), (a1, c1)) = (s.arc_chainage(a[0], a[1]), s.arc_chainage(b[0], b[1]));
+            let _ =
+                writeln!(joints_csv, "{n},{k},{:.5},{c0:.4},{a0:.4},{c1:.4},{a1:.4}", j.length_px * s.resolution_m());
+            n += 1;
+        }
+    }
+    let mut files = vec![
+        write("cracks.csv", csv.as_bytes())?,
+        write("cracks.geojson", geojson.as_bytes())?,
+        write("joints.csv", joints_csv.as_bytes())?,
+    ];
+    for (k, rec, joints) in &overlays {
+        let cracks: Vec<&Line> = summary.cracks.iter().filter(|c| c.block == *k).map(|c| &c.line).collect();
+        let preview = rd.ortho_dir().join(&rec.preview);
+        let path = out.join(format!("overlay-block-{k:02}.png"));
+        overlay(&preview, rec.width_px, rec.height_px, &cracks, joints, &path)?;
+        files.push(path);
+    }
+    summary.files = files;
+    Ok(summary)
+}
+
+/// The ortho's preview with the cracks drawn red and the joints blue.
+fn overlay(
+    preview: &Path,
+    width_px: u32,
+    height_px: u32,
+    cracks: &[&Line],
+    joints: &[Line],
+    path: &Path,
+) -> Result<(), SurveyError> {
+    let img = tunnelrecon_cracks::read_image(preview).map_err(|e| bad(preview, e))?;
+    let (w, h) = (img.width, img.height);
+    let (sr, sc) = (h as f64 / height_px.max(1) as f64, w as f64 / width_px.max(1) as f64);
+    let k = 255.0 / img.saturation as f32;
+    let mut rgb: Vec<u8> = img.data.iter().flat_map(|v| [(v * k) as u8; 3]).collect();
+    let mut draw = |pts: &[[f64; 2]], colour: [u8; 3]| {
+        for seg in pts.windows(2) {
+            let (a, b) = ([seg[0][0] * sr, seg[0][1] * sc], [seg[1][0] * sr, seg[1][1] * sc]);
+            let n = ((b[0] - a[0]).hypot(b[1] - a[1]) / 0.5).ceil().max(1.0) as usize;
+            for q in 0..=n {
+                let t = q as f64 / n as f64;
+                let (r, c) = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]));
+                // 2 px wide
+                for (dr, dc) in [(0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5)] {
+                    let (y, x) = ((r + dr).floor(), (c + dc).floor());
+                    if y >= 0.0 && x >= 0.0 && (y as usize) < h && (x as usize) < w {
+                        let o = 3 * (y as usize * w + x as usize);
+                        rgb[o..o + 3].copy_from_slice(&colour);
+                    }
+                }
+            }
+        }
+    };
+    for j in joints {
+        draw(&j.points, [40, 90, 255]);
+    }
+    for c in cracks {
+        draw(&c.points, [255, 30, 30]);
+    }
+    tunnelrecon_raster::write_png_rgb8(path, w as u32, h as u32, &rgb)
+        .map_err(|e| SurveyError::Write { path: path.to_path_buf(), source: std::io::Error::other(e.to_string()) })
+}
