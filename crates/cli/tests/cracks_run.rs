@@ -87,6 +87,15 @@ fn cracks_finds_the_painted_cracks_on_the_lining_in_3d() {
         checked += 1;
     }
     assert!(checked >= 10, "{checked} cracks checked");
+    // the gauge card's bars are no cracks
+    for b in &truth.gauge.bars {
+        let mut rect = b.corners_world.to_vec();
+        rect.push(b.corners_world[0]);
+        for f in &rec.features {
+            let d = median(f.geometry.coordinates.iter().map(|p| to_polyline(*p, &rect)).collect());
+            assert!(d > 0.005, "crack {} lies on the gauge's {} mm bar", f.properties.crack, b.width_mm);
+        }
+    }
     // and what is found long is a painted crack (the joints are apart)
     for f in rec.features.iter().filter(|f| f.properties.length_m >= 0.1) {
         let d = |poly: &[[f64; 3]]| median(f.geometry.coordinates.iter().map(|p| to_polyline(*p, poly)).collect());

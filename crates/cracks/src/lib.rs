@@ -210,6 +210,9 @@ pub struct Detection {
     pub joints: Vec<Line>,
     /// how many regular curves (rings, targets) were dropped
     pub rings_dropped: usize,
+    /// how many bars of crack-width gauge cards (ladders of short, parallel,
+    /// equally long straight lines side by side) were dropped
+    pub gauge_bars_dropped: usize,
     /// 255 crack, 0 not (empty from [`windows::detect_windowed`])
     pub mask: Vec<u8>,
 }
@@ -544,6 +547,9 @@ pub fn detect(img: &Image, pixel_mm: f64, p: &Params) -> Result<Detection, Crack
             polyline_length(pts) >= 40.0 && circle_fit(pts).is_some_and(|(rms, arc)| rms <= 0.5 && arc >= 1.0)
         })
         .collect();
+    let is_gauge =
+        gauge_bars(&lines.iter().map(|l| l.0.as_slice()).collect::<Vec<_>>(), p.joint_min_px, p.joint_rms_px);
+    let is_ring: Vec<bool> = is_ring.iter().zip(&is_gauge).map(|(r, g)| *r || *g).collect();
     let flat = Flat { img, pixel_m: pixel_mm * 1e-3 };
     let measure = |pts: &[[f64; 2]], strong: f64| -> Line {
         // vertices every ~2 px for the widths
@@ -584,9 +590,71 @@ pub fn detect(img: &Image, pixel_mm: f64, p: &Params) -> Result<Detection, Crack
             confidence: *strong,
         })
         .collect();
-    let rings_dropped = is_ring.iter().filter(|r| **r).count();
+    let gauge_bars_dropped = is_gauge.iter().filter(|g| **g).count();
+    let rings_dropped = is_ring.iter().filter(|r| **r).count() - gauge_bars_dropped;
     let mask = render_mask(w, h, &cracks, pixel_mm);
-    Ok(Detection { width: w, height: h, pixel_mm, cracks, joints, rings_dropped, mask })
+    Ok(Detection { width: w, height: h, pixel_mm, cracks, joints, rings_dropped, gauge_bars_dropped, mask })
+}
+
+/// The bars of crack-width gauge cards: at least four short straight lines
+/// (at least 8 px, shorter than a joint, RMS to their line within
+/// `rms_px`), parallel within 5 degrees, their lengths within 25 % of each
+/// other, side by side (midpoints offset along them by at most a quarter of
+/// the length, across by at most three lengths), linked into one ladder.
+/// A crack is none of this: it is not straight, or not one of four equal
+/// parallel neighbours.
+fn gauge_bars(lines: &[&[[f64; 2]]], joint_min_px: f64, rms_px: f64) -> Vec<bool> {
+    let bars: Vec<(usize, [f64; 2], [f64; 2], f64)> = lines
+        .iter()
+        .enumerate()
+        .filter_map(|(k, pts)| {
+            let len = polyline_length(pts);
+            if !(8.0..joint_min_px).contains(&len) || pts.len() < 3 {
+                return None;
+            }
+            let (rms, m, d) = line_fit(pts);
+            (rms <= rms_px).then_some((k, m, d, len))
+        })
+        .collect();
+    // union-find over the side-by-side relation
+    let mut parent: Vec<usize> = (0..bars.len()).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for i in 0..bars.len() {
+        for j in i + 1..bars.len() {
+            let ((_, mi, di, li), (_, mj, dj, lj)) = (bars[i], bars[j]);
+            let v = [mj[0] - mi[0], mj[1] - mi[1]];
+            let along = (v[0] * di[0] + v[1] * di[1]).abs();
+            let across = (v[0] * di[1] - v[1] * di[0]).abs();
+            if (di[0] * dj[0] + di[1] * dj[1]).abs() > 5f64.to_radians().cos()
+                && lj >= 0.8 * li
+                && lj <= 1.25 * li
+                && along <= 0.25 * li
+                && across <= 3.0 * li
+            {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                parent[a] = b;
+            }
+        }
+    }
+    let mut size = vec![0usize; bars.len()];
+    for i in 0..bars.len() {
+        let r = root(&mut parent, i);
+        size[r] += 1;
+    }
+    let mut out = vec![false; lines.len()];
+    for i in 0..bars.len() {
+        let r = root(&mut parent, i);
+        if size[r] >= 4 {
+            out[bars[i].0] = true;
+        }
+    }
+    out
 }
 
 /// A width profile that holds another crack is not that crack's width: at
@@ -746,4 +814,31 @@ pub fn write_outputs(dir: &Path, d: &Detection) -> Result<Vec<PathBuf>, CrackErr
         out.push(p);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::gauge_bars;
+
+    fn bar(row: f64, col: f64, len: f64, turn: f64) -> Vec<[f64; 2]> {
+        (0..=(len as usize)).map(|k| [row + k as f64 * turn.sin(), col + k as f64 * turn.cos()]).collect()
+    }
+
+    #[test]
+    fn a_ladder_of_equal_parallel_bars_is_a_gauge_and_cracks_are_not() {
+        // a gauge card: six 44 px bars 17 px apart, a little turned
+        let mut lines: Vec<Vec<[f64; 2]>> = (0..6).map(|k| bar(100.0 + 17.0 * k as f64, 50.0, 44.0, 0.02)).collect();
+        // three parallel bars only; a wavy crack; a straight crack beside nothing
+        lines.extend((0..3).map(|k| bar(400.0 + 17.0 * k as f64, 50.0, 44.0, 0.0)));
+        lines.push((0..80).map(|k| [600.0 + 3.0 * (k as f64 * 0.3).sin(), 50.0 + k as f64]).collect());
+        lines.push(bar(700.0, 50.0, 60.0, 0.3));
+        // bars of other lengths beside a bar: not one ladder
+        lines.extend(
+            [40.0, 20.0, 70.0, 110.0].iter().enumerate().map(|(k, l)| bar(800.0 + 17.0 * k as f64, 50.0, *l, 0.0)),
+        );
+        let refs: Vec<&[[f64; 2]]> = lines.iter().map(|l| l.as_slice()).collect();
+        let g = gauge_bars(&refs, 150.0, 0.8);
+        assert_eq!(g[..6], [true; 6]);
+        assert!(g[6..].iter().all(|x| !x), "{g:?}");
+    }
 }

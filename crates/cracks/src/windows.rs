@@ -171,7 +171,7 @@ fn join(pieces: Vec<Piece>, reach_px: f64) -> (Vec<Line>, Vec<Line>) {
 /// Detect on a `width` x `height` image read by `read(row0, col0, width,
 /// height)` (a window, clipped to the image), `wp` setting the windows.
 /// The result's `mask` is empty (the whole image's mask is what windows
-/// avoid); `rings_dropped` counts the rings of every window (a ring in an
+/// avoid); `rings_dropped` and `gauge_bars_dropped` count those of every window (one in an
 /// overlap is counted in each window that holds it). `progress(done,
 /// total)` after each window.
 ///
@@ -194,7 +194,7 @@ pub fn detect_windowed(
         });
     }
     let (nr, nc) = (height.div_ceil(wp.core_px), width.div_ceil(wp.core_px));
-    let (mut pieces, mut rings) = (Vec::new(), 0);
+    let (mut pieces, mut rings, mut gauge) = (Vec::new(), 0, 0);
     for wr in 0..nr {
         for wc in 0..nc {
             let (r0, c0) = (wr * wp.core_px, wc * wp.core_px);
@@ -213,6 +213,7 @@ pub fn detect_windowed(
                     pieces_in_core(l, off, core, true, &mut pieces);
                 }
                 rings += d.rings_dropped;
+                gauge += d.gauge_bars_dropped;
             }
             progress(wr * nc + wc + 1, nr * nc);
         }
@@ -221,7 +222,16 @@ pub fn detect_windowed(
     let (mut cracks, joints) = join(pieces, 4.0);
     // as on a whole image: nothing shorter than an isolated chain may be
     cracks.retain(|c| c.length_px >= p.min_len_px as f64);
-    Ok(Detection { width, height, pixel_mm, cracks, joints, rings_dropped: rings, mask: Vec::new() })
+    Ok(Detection {
+        width,
+        height,
+        pixel_mm,
+        cracks,
+        joints,
+        rings_dropped: rings,
+        gauge_bars_dropped: gauge,
+        mask: Vec::new(),
+    })
 }
 
 #[cfg(test)]

@@ -124,6 +124,7 @@ fn score_of_the_truth_is_perfect() {
         cracks,
         joints: vec![],
         rings_dropped: 0,
+        gauge_bars_dropped: 0,
         mask: vec![0; n * n],
     };
     let s = score(&t, &d, 2.0, 1.0);

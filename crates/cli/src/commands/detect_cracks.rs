@@ -46,13 +46,14 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         let len: f64 = d.cracks.iter().map(|c| c.length_px).sum::<f64>() * a.pixel_mm * 1e-3;
         let jl: f64 = d.joints.iter().map(|c| c.length_px).sum::<f64>() * a.pixel_mm * 1e-3;
         println!(
-            "{} x {} px at {} mm/px: {} cracks ({len:.3} m), {} joint pieces ({jl:.3} m), {} rings dropped",
+            "{} x {} px at {} mm/px: {} cracks ({len:.3} m), {} joint pieces ({jl:.3} m), {} rings and {} gauge bars dropped",
             d.width,
             d.height,
             a.pixel_mm,
             d.cracks.len(),
             d.joints.len(),
-            d.rings_dropped
+            d.rings_dropped,
+            d.gauge_bars_dropped
         );
         for f in files {
             println!("wrote {}", f.display());
