@@ -4,10 +4,11 @@
 //! the right wall, lamps under the vault), against the truth: no curve
 //! beyond the portal (those sections reported), the lining curves and the
 //! check pixels of the calibrated images (issue 14's numbers: curves within
-//! 3 mm median / 8 mm p95, check pixels within 5 / 12 mm). The dense MLS
-//! cloud with a portal is not covered: its terrain turns the profile
-//! stage's axis (26 mrad with the portal alone, the axis nearly vertical
-//! with the clutter too), see the round's report.
+//! 3 mm median / 8 mm p95, check pixels within 5 / 12 mm). The same with
+//! the dense MLS cloud: there the terrain beyond the portal is fitted as
+//! sections 40-55 m off the axis (a ~ 30 m), which turned the blocks' axes
+//! until the profile stage left such sections out (their centres off the
+//! robust line through the block's others).
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used)]
@@ -21,7 +22,18 @@ use tunnelrecon_twin_check::{calibration_accuracy, lining_accuracy, load_truth};
 
 #[test]
 fn the_measured_lining_through_a_portal_and_catenary() {
-    let d = std::env::temp_dir().join(format!("tr-measured-portal-{}", std::process::id()));
+    portal_and_catenary("profile", 64);
+}
+
+#[test]
+fn the_measured_lining_through_a_portal_and_catenary_dense_mls() {
+    portal_and_catenary("mls", 60);
+}
+
+/// The masonry twin with a portal and clutter seen by `scanner`: at least
+/// `min_curves` curves before the portal.
+fn portal_and_catenary(scanner: &str, min_curves: usize) {
+    let d = std::env::temp_dir().join(format!("tr-measured-portal-{scanner}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     let sim = d.join("sim");
     let args = [
@@ -30,7 +42,7 @@ fn the_measured_lining_through_a_portal_and_catenary() {
         "--lining",
         "masonry",
         "--scanner",
-        "profile",
+        scanner,
         "--portal",
         "--clutter",
         "catenary,cables,lamps",
@@ -67,7 +79,17 @@ fn the_measured_lining_through_a_portal_and_catenary() {
         p.failed_lining.iter().filter(|f| f.chainage_m > portal_m + 0.5).count() >= 8,
         "the sections beyond the portal are reported"
     );
-    assert!(p.lining.len() >= 64, "{} curves before the portal", p.lining.len());
+    assert!(p.lining.len() >= min_curves, "{} curves before the portal", p.lining.len());
+    // no section fit beyond the portal carries the lining's axis
+    for f in p.sections.iter().filter(|f| f.chainage_m > portal_m + 0.5) {
+        assert!(
+            f.a_m < 6.0 && f.b_m < 6.0,
+            "a section beyond the portal: {} at {:.2} m, a {:.2} m",
+            f.section,
+            f.chainage_m,
+            f.a_m
+        );
+    }
     let l = lining_accuracy(&out, &truth_path).unwrap().unwrap();
     println!(
         "lining curves vs truth: median {:.2} mm, p95 {:.2} mm, max {:.1} mm",

@@ -221,15 +221,46 @@ pub fn fit_profiles(
             .map(|(s, band)| fit_slice(s, band, &block_frames[s.block], params))
             .collect();
         fit_s += t.elapsed().as_secs_f64();
-        let (new_fits, new_failed, stable) = collect_fits(&slices, results, &failed, n_blocks, params)?;
+        let (new_fits, new_failed, _) = collect_fits(&slices, results, &failed, n_blocks, params)?;
+        let previous = std::mem::replace(&mut failed, new_failed);
         fits = new_fits;
-        failed = new_failed;
+        // a section whose centre is off the line through its block's other
+        // centres is not the lining's (a portal's terrain, a structure): left
+        // out, so that it turns no axis
+        let off = off_axis_sections(&fits, n_blocks);
+        if !off.is_empty() {
+            let mut kept = Vec::with_capacity(fits.len());
+            for (i, f) in fits.drain(..).enumerate() {
+                match off.iter().find(|o| o.0 == i) {
+                    Some((_, d)) => failed.push(FailedSection {
+                        block: f.block,
+                        section: f.section,
+                        chainage_m: f.chainage_m,
+                        reason: format!(
+                            "block {}, section {} (chainage {:.3} m), {} points: its centre is {d:.2} m off the axis through the block's other sections (a = {:.2} m, b = {:.2} m, rms {:.0} mm): not the lining (a portal, terrain, a structure?)",
+                            f.block,
+                            f.section,
+                            f.chainage_m,
+                            f.n_points,
+                            f.a_m,
+                            f.b_m,
+                            f.rms_m * 1e3
+                        ),
+                    }),
+                    None => kept.push(f),
+                }
+            }
+            fits = kept;
+            failed.sort_by_key(|f| (f.block, f.section));
+        }
+        let key = |f: &FailedSection| (f.block, f.section);
+        let stable = failed.is_empty() || failed.iter().map(key).eq(previous.iter().map(key));
 
         // new axes through the section centres
         let centres: Vec<P3> = fits.iter().map(|f| f.center_world).collect();
         let mut moved = 0.0f64;
         if centres.len() >= 2 && spread_along(&centres, global.axis) > 0.5 {
-            let line = fit_line(&centres).map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
+            let line = robust_centre_line(&centres).map_err(|e| ProfileError::Axis { reason: e.to_string() })?.0;
             let d = orient(line.direction, global.axis);
             let new_origin = match params.axis {
                 Some(h) => project_on_line(h.start, line.point, d),
@@ -245,7 +276,7 @@ pub fn fit_profiles(
             let own: Vec<P3> = fits.iter().filter(|f| f.block == k).map(|f| f.center_world).collect();
             let start_point = global.world_from_block([0.0, k as f64 * params.block_length_m, 0.0]);
             let (p0, d) = if own.len() >= 2 && spread_along(&own, global.axis) > 0.5 {
-                let line = fit_line(&own).map_err(|e| ProfileError::Axis { reason: e.to_string() })?;
+                let line = robust_centre_line(&own).map_err(|e| ProfileError::Axis { reason: e.to_string() })?.0;
                 let d = orient(line.direction, global.axis);
                 (project_on_line(start_point, line.point, d), d)
             } else {
@@ -328,6 +359,98 @@ pub(crate) fn finish(src: &dyn PointSource, params: &ProfileParams, o: Outcome) 
         tracing::warn!("profile: block {} has no usable section", b.block);
     }
     summarize(failed_blocks, src.warnings().to_vec(), o, params)
+}
+
+/// The line through section centres, robust to centres that are not the
+/// lining's: started from the least-median line through a pair of centres,
+/// then least squares without the centres more than `max(0.25 m, 5 x
+/// 1.4826 MAD)` off it, until the kept set no longer changes (at most 5
+/// rounds; at least 2 centres kept). Returns the line and each centre's
+/// distance to it. On centres that all lie near one line this is the
+/// least-squares line through all of them (today's line, bit for bit).
+pub(crate) fn robust_centre_line(
+    centres: &[P3],
+) -> Result<(tunnelrecon_geometry::line_fit::Line3, Vec<f64>), tunnelrecon_geometry::GeometryError> {
+    let dist = |l: &tunnelrecon_geometry::line_fit::Line3, p: P3| {
+        let v = sub3(p, l.point);
+        let t = (0..3).map(|k| v[k] * l.direction[k]).sum::<f64>();
+        (0..3).map(|k| (v[k] - t * l.direction[k]).powi(2)).sum::<f64>().sqrt()
+    };
+    // the start: the line through the pair of centres with the least median
+    // distance of all centres (least median of squares; a pair at least
+    // 0.5 m apart), the least-squares line when no pair is better than it
+    let mut line = fit_line(centres)?;
+    let median_of = |l: &tunnelrecon_geometry::line_fit::Line3| {
+        let mut d: Vec<f64> = centres.iter().map(|&p| dist(l, p)).collect();
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    };
+    let mut best = median_of(&line);
+    // pairs among at most 60 centres spread over the set
+    let step = centres.len().div_ceil(60).max(1);
+    for i in (0..centres.len()).step_by(step) {
+        for j in (i + step..centres.len()).step_by(step) {
+            let v = sub3(centres[j], centres[i]);
+            let n = (0..3).map(|k| v[k] * v[k]).sum::<f64>().sqrt();
+            if n < 0.5 {
+                continue;
+            }
+            let cand = tunnelrecon_geometry::line_fit::Line3 {
+                point: centres[i],
+                direction: [v[0] / n, v[1] / n, v[2] / n],
+                eigenvalues: [0.0; 3],
+            };
+            let m = median_of(&cand);
+            if m < best {
+                best = m;
+                line = cand;
+            }
+        }
+    }
+    let mut keep = vec![true; centres.len()];
+    for _ in 0..5 {
+        let d: Vec<f64> = centres.iter().map(|&p| dist(&line, p)).collect();
+        let mut sorted = d.clone();
+        sorted.sort_by(f64::total_cmp);
+        let med = sorted[sorted.len() / 2];
+        let mut dev: Vec<f64> = d.iter().map(|x| (x - med).abs()).collect();
+        dev.sort_by(f64::total_cmp);
+        let limit = (5.0 * 1.4826 * dev[dev.len() / 2]).max(0.25f64);
+        let next: Vec<bool> = d.iter().map(|&x| x <= limit).collect();
+        if next == keep || next.iter().filter(|k| **k).count() < 2 {
+            break;
+        }
+        keep = next;
+        let kept: Vec<P3> = centres.iter().zip(&keep).filter(|(_, k)| **k).map(|(p, _)| *p).collect();
+        line = fit_line(&kept)?;
+    }
+    if keep.iter().all(|k| *k) {
+        // every centre near one line: the least-squares line through all
+        line = fit_line(centres)?;
+    }
+    let d = centres.iter().map(|&p| dist(&line, p)).collect();
+    Ok((line, d))
+}
+
+/// The fits (index, distance m) whose centre is off its block's robust
+/// centre line (blocks of at least 4 fits).
+fn off_axis_sections(fits: &[SectionFit], n_blocks: usize) -> Vec<(usize, f64)> {
+    let mut out = Vec::new();
+    for k in 0..n_blocks {
+        let idx: Vec<usize> = (0..fits.len()).filter(|&i| fits[i].block == k).collect();
+        if idx.len() < 4 {
+            continue;
+        }
+        let centres: Vec<P3> = idx.iter().map(|&i| fits[i].center_world).collect();
+        let Ok((line, d)) = robust_centre_line(&centres) else { continue };
+        let kept: Vec<P3> = centres.iter().zip(&d).filter(|(_, x)| **x <= 0.25).map(|(p, _)| *p).collect();
+        // only when the others hold a line (a block's centres spread along it)
+        if kept.len() >= 3 && spread_along(&kept, line.direction) > 0.5 {
+            out.extend(idx.iter().zip(&d).filter(|(_, x)| **x > 0.25).map(|(&i, &x)| (i, x)));
+        }
+    }
+    out.sort_unstable_by_key(|o| o.0);
+    out
 }
 
 /// Split the slices' results into the fits and the failed sections (see
