@@ -16,6 +16,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
             || c.is::<tunnelrecon_sim::SimError>()
             || c.is::<tunnelrecon_twin_check::TwinCheckError>()
             || c.is::<tunnelrecon_survey::cracks::CrackError>()
+            || c.is::<tunnelrecon_view::ViewError>()
     })
 }
 

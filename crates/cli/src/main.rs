@@ -25,6 +25,7 @@ Examples:
   tunnelrecon fit-ellipse section.csv                  fit one section (x,y CSV), print JSON
   tunnelrecon sor mls.laz mls-clean.laz --k 6 --sigma 1.0
   tunnelrecon simulate --preset small --out sim/        a survey with its ground truth
+  tunnelrecon view run/                                the inspection workstation: http://127.0.0.1:8686/
 
 Exit codes: 0 success, 2 bad input (the message names the file and key or line),
 1 internal error (please report it).";
@@ -58,6 +59,7 @@ enum Command {
     Sor(commands::sor::Args),
     Simulate(commands::simulate::Args),
     Demo(commands::demo::Args),
+    View(commands::view::Args),
 }
 
 fn main() -> ExitCode {
@@ -98,6 +100,7 @@ fn main() -> ExitCode {
         Command::Sor(a) => commands::sor::run(a, quiet),
         Command::Simulate(a) => commands::simulate::run(a, quiet),
         Command::Demo(a) => commands::demo::run(a, quiet),
+        Command::View(a) => commands::view::run(a, quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,6 +7,8 @@
 //!   memory bounded by the band.
 //! - [`read_tiff`]: reading through the `tiff` crate, with the checks a
 //!   survey needs (one band, 8 or 16 bit, the expected height).
+//! - [`TiffWindows`]: windows of a tiled TIFF, decoding only the tiles
+//!   they touch (the viewer's tiles, measurements on a large orthophoto).
 //!
 //! # Example
 //! ```
@@ -29,10 +31,12 @@
 
 mod error;
 mod read;
+mod window;
 mod write;
 
 pub use write::{write_png_gray8, write_png_rgb8};
 
 pub use error::RasterError;
 pub use read::{read_tiff, read_tiff_i16, tiff_info, Raster, TiffInfo};
+pub use window::TiffWindows;
 pub use write::{BitDepth, TiledTiffWriter};

@@ -105,7 +105,7 @@ fn precheck(path: &Path, f: &mut File) -> Result<(), RasterError> {
 
 /// Run a call into the `tiff` crate; its panic (fuzzing found assertions in
 /// its LZW reader on corrupt data) is an error naming the file.
-fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, RasterError>) -> Result<T, RasterError> {
+pub(crate) fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, RasterError>) -> Result<T, RasterError> {
     tunnelrecon_core::guard::guarded(f).unwrap_or_else(|| {
         Err(RasterError::Unsupported {
             path: path.into(),
@@ -114,7 +114,7 @@ fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, RasterError>) -> Result
     })
 }
 
-fn open(path: &Path) -> Result<Decoder<BufReader<File>>, RasterError> {
+pub(crate) fn open(path: &Path) -> Result<Decoder<BufReader<File>>, RasterError> {
     let mut f = File::open(path).map_err(|source| RasterError::Io { path: path.into(), source })?;
     precheck(path, &mut f)?;
     Decoder::new(BufReader::new(f))
@@ -132,7 +132,7 @@ pub fn tiff_info(path: &Path) -> Result<TiffInfo, RasterError> {
     })
 }
 
-fn info(path: &Path, d: &mut Decoder<BufReader<File>>) -> Result<TiffInfo, RasterError> {
+pub(crate) fn info(path: &Path, d: &mut Decoder<BufReader<File>>) -> Result<TiffInfo, RasterError> {
     let bad = |m: String| RasterError::Unsupported { path: path.into(), message: m };
     let (width, height) = d.dimensions().map_err(|e| bad(format!("unreadable TIFF header: {e}")))?;
     let bits = match d.colortype().map_err(|e| bad(format!("unreadable TIFF header: {e}")))? {

@@ -138,6 +138,33 @@ impl TiledTiffWriter {
         Ok(w)
     }
 
+    /// Write every tile from `value(row, col)` (padding beyond the edges
+    /// 0), row of tiles by row of tiles: an image given by a function (test
+    /// images, synthetic targets).
+    ///
+    /// # Errors
+    /// As [`TiledTiffWriter::write_tile_u16`].
+    pub fn write_all_u16(&mut self, value: impl Fn(u32, u32) -> u16) -> Result<(), RasterError> {
+        let (nx, ny) = self.tiles();
+        let t = self.tile;
+        for ty in 0..ny {
+            for tx in 0..nx {
+                let s: Vec<u16> = (0..t * t)
+                    .map(|q| {
+                        let (r, c) = (ty * t + q / t, tx * t + q % t);
+                        if r < self.height && c < self.width {
+                            value(r, c)
+                        } else {
+                            0
+                        }
+                    })
+                    .collect();
+                self.write_tile_u16(tx, ty, &s)?;
+            }
+        }
+        Ok(())
+    }
+
     /// Tiles across and down.
     pub fn tiles(&self) -> (u32, u32) {
         (self.width.div_ceil(self.tile), self.height.div_ceil(self.tile))

@@ -20,6 +20,8 @@
 //! DIR/compare/block-KK.json        CompareRecord   (run)
 //! DIR/figures/, DIR/report.html                    (report)
 //! DIR/.stages/<stage>.json         StageRecord     (run, every stage)
+//! DIR/annotations.geojson         AnnotationsRecord (view: the inspector's marks)
+//! DIR/view-cache/                                  (view: the tile pyramid)
 //! OUT/polylines.geojson            MeasureRecord   (measure, its own folder)
 //! OUT/change.json                  ChangeRecord    (change, its own folder)
 //! ```
@@ -49,6 +51,7 @@
 //! records read such `null`s back as NaN where a number can be undefined
 //! (see [`tunnelrecon_geometry::serde_f64`]).
 
+mod annotations;
 mod change;
 mod compare;
 mod error;
@@ -59,6 +62,7 @@ mod seams;
 mod sensor;
 mod stage;
 
+pub use annotations::{AnnotationFeature, AnnotationGeometry, AnnotationProperties, AnnotationsRecord};
 pub use change::{BlockChange, ChangeRecord, SectionChangeRow};
 pub use compare::{
     C2cRecord, C2cSettings, CompareRecord, CompareReportParams, CompareReportRecord, CompareReportTiming, M3c2Record,
@@ -188,6 +192,32 @@ impl RunDir {
     /// DIR/report.html
     pub fn report_html(&self) -> PathBuf {
         self.root.join("report.html")
+    }
+    /// DIR/annotations.geojson, the viewer's annotations
+    pub fn annotations_geojson(&self) -> PathBuf {
+        self.root.join("annotations.geojson")
+    }
+    /// DIR/view-cache, the viewer's tile pyramid (safe to delete)
+    pub fn view_cache_dir(&self) -> PathBuf {
+        self.root.join("view-cache")
+    }
+    /// Read DIR/annotations.geojson; an empty collection when there is none.
+    ///
+    /// # Errors
+    /// Unreadable, malformed, newer.
+    pub fn load_annotations(&self) -> Result<AnnotationsRecord, RunDirError> {
+        let path = self.annotations_geojson();
+        if !path.exists() {
+            return Ok(AnnotationsRecord::default());
+        }
+        load(&path, None, "annotations file")
+    }
+    /// Write DIR/annotations.geojson (pretty JSON, atomically).
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn save_annotations(&self, record: &AnnotationsRecord) -> Result<PathBuf, RunDirError> {
+        save(&self.annotations_geojson(), record)
     }
     /// DIR/.stages, the stage records of `run`
     pub fn stages_dir(&self) -> PathBuf {

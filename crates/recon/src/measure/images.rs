@@ -152,29 +152,42 @@ impl SurfaceImage for LineScanImage<'_> {
     }
 }
 
-/// A developed orthophoto (0 is no data).
+/// A developed orthophoto (0 is no data), whole or a window of it.
 pub struct OrthoImage<'a> {
     geometry: OrthoSurface,
     raster: &'a Raster,
+    /// the raster's first row and column in the orthophoto
+    origin: [u32; 2],
+    /// the whole orthophoto's rows and columns
+    size: [u32; 2],
 }
 
 impl<'a> OrthoImage<'a> {
     /// Wrap an orthophoto and its geometry (an [`crate::ortho::OrthoGeometry`]
     /// or a lofted lining's [`crate::ortho_lofted::LoftedOrthoGeometry`]).
     pub fn new(geometry: impl Into<OrthoSurface>, raster: &'a Raster) -> Self {
-        OrthoImage { geometry: geometry.into(), raster }
+        OrthoImage { geometry: geometry.into(), raster, origin: [0, 0], size: [raster.height, raster.width] }
+    }
+
+    /// A window of an orthophoto of `size` = `[rows, cols]`: `raster` holds
+    /// its pixels from `origin` = `[row, col]` on (a window cut inside the
+    /// image; the pixels outside it read as no data). Pixel coordinates
+    /// stay the whole orthophoto's, so a large orthophoto is measured from
+    /// the tiles around the pixels only.
+    pub fn window(geometry: impl Into<OrthoSurface>, raster: &'a Raster, origin: [u32; 2], size: [u32; 2]) -> Self {
+        OrthoImage { geometry: geometry.into(), raster, origin, size }
     }
 }
 
 impl SurfaceImage for OrthoImage<'_> {
     fn rows(&self) -> u32 {
-        self.raster.height
+        self.size[0]
     }
     fn cols(&self) -> u32 {
-        self.raster.width
+        self.size[1]
     }
     fn value(&self, row: f64, col: f64) -> Option<f64> {
-        bilinear(self.raster, row, col, Some(0))
+        bilinear(self.raster, row - self.origin[0] as f64, col - self.origin[1] as f64, Some(0))
     }
     fn surface_of(&self, row: f64, col: f64) -> Option<[f64; 2]> {
         let (s, c) = self.geometry.arc_chainage(row, col);

@@ -1,0 +1,283 @@
+//! The orthophoto as a pyramid of 256 px PNG tiles.
+//!
+//! Level 0 is the orthophoto's own pixels: tile `(x, y)` holds columns
+//! `256 x ..` and rows `256 y ..`, read from the tiled TIFF chunk by chunk
+//! ([`TiffWindows`]; never the whole image). Level `z` halves level
+//! `z - 1`: each pixel is the mean of the 2 x 2 pixels under it that hold
+//! data (0 is no data, and stays 0 where none does). The top level is the
+//! first whose one tile holds the whole image. Tiles are built on demand,
+//! from the level below, and cached as PNG under RUN/view-cache/ in a
+//! folder named after the TIFF's size and modification time (a new `ortho`
+//! run gets a new pyramid), each written atomically.
+//!
+//! 16-bit orthophotos are shown in 8 bit: stretched between the 1st and
+//! 99th percentile of a sample of the TIFF's tiles (as the ortho stage's
+//! preview is stretched over the whole image) to 1..255; 8-bit ones as
+//! they are. Pixels outside the image and no-data are 0.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use tunnelrecon_raster::{RasterError, TiffWindows};
+
+/// Tile side (px).
+pub const TILE_PX: u32 = 256;
+
+/// Why a tile cannot be served.
+#[derive(Debug)]
+pub enum TileError {
+    /// no such level or tile
+    OutOfRange,
+    /// the TIFF cannot be read
+    Raster(RasterError),
+    /// the cache cannot be read or written
+    Io(PathBuf, std::io::Error),
+}
+
+/// One block's orthophoto as tiles.
+#[derive(Debug)]
+pub struct TileSource {
+    reader: Mutex<TiffWindows>,
+    width: u32,
+    height: u32,
+    /// the 16-bit display stretch `(lo, hi)`; `None` for 8 bit
+    stretch: Option<(f64, f64)>,
+    cache: PathBuf,
+    top: u32,
+}
+
+impl TileSource {
+    /// Open `tif` and size its pyramid; tiles are cached under `cache_root`.
+    ///
+    /// # Errors
+    /// The TIFF cannot be read.
+    pub fn open(tif: &Path, cache_root: &Path) -> Result<Self, RasterError> {
+        let mut reader = TiffWindows::open(tif)?;
+        let info = reader.info();
+        let stretch = if info.bits == 16 { Some(sample_stretch(&mut reader)?) } else { None };
+        let stamp = std::fs::metadata(tif)
+            .map(|m| {
+                let t = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+                format!("{}-{}", m.len(), t.map_or(0, |d| d.as_secs()))
+            })
+            .unwrap_or_default();
+        let stem = tif.file_stem().and_then(|s| s.to_str()).unwrap_or("ortho");
+        let mut top = 0;
+        while (TILE_PX << top) < info.width.max(info.height) {
+            top += 1;
+        }
+        Ok(TileSource {
+            reader: Mutex::new(reader),
+            width: info.width,
+            height: info.height,
+            stretch,
+            cache: cache_root.join(format!("{stem}-{stamp}")),
+            top,
+        })
+    }
+
+    /// The top level (one tile holds the whole image there).
+    pub fn top_level(&self) -> u32 {
+        self.top
+    }
+
+    /// The display stretch of a 16-bit orthophoto.
+    pub fn stretch(&self) -> Option<(f64, f64)> {
+        self.stretch
+    }
+
+    /// Tiles across and down at level `z`.
+    pub fn tiles_at(&self, z: u32) -> (u32, u32) {
+        let side = TILE_PX << z;
+        (self.width.div_ceil(side), self.height.div_ceil(side))
+    }
+
+    /// The PNG of tile (`x`, `y`) at level `z`.
+    ///
+    /// # Errors
+    /// A tile outside the pyramid; an unreadable TIFF or cache.
+    pub fn png(&self, z: u32, x: u32, y: u32) -> Result<Vec<u8>, TileError> {
+        let (nx, ny) = if z <= self.top { self.tiles_at(z) } else { (0, 0) };
+        if x >= nx || y >= ny {
+            return Err(TileError::OutOfRange);
+        }
+        let path = self.cache_path(z, x, y);
+        if let Ok(bytes) = std::fs::read(&path) {
+            return Ok(bytes);
+        }
+        let (_, png) = self.build(z, x, y)?;
+        Ok(png)
+    }
+
+    fn cache_path(&self, z: u32, x: u32, y: u32) -> PathBuf {
+        self.cache.join(format!("{z}")).join(format!("{x}-{y}.png"))
+    }
+
+    /// The tile's 8-bit samples: level 0 straight from the TIFF (cheaper
+    /// than its PNG; cached only when asked for), the levels above from the
+    /// cache or built and cached.
+    fn gray(&self, z: u32, x: u32, y: u32) -> Result<Vec<u8>, TileError> {
+        let (nx, ny) = self.tiles_at(z);
+        if x >= nx || y >= ny {
+            return Ok(vec![0; (TILE_PX * TILE_PX) as usize]);
+        }
+        if z == 0 {
+            return self.level0(x, y);
+        }
+        if let Ok(bytes) = std::fs::read(self.cache_path(z, x, y)) {
+            if let Some(g) = decode_gray(&bytes) {
+                return Ok(g);
+            }
+        }
+        Ok(self.build(z, x, y)?.0)
+    }
+
+    fn level0(&self, x: u32, y: u32) -> Result<Vec<u8>, TileError> {
+        let samples = {
+            let mut r = self.reader.lock().unwrap_or_else(|p| p.into_inner());
+            r.read_window((y * TILE_PX) as i64, (x * TILE_PX) as i64, TILE_PX, TILE_PX).map_err(TileError::Raster)?
+        };
+        Ok(samples.into_iter().map(|v| self.display(v)).collect())
+    }
+
+    fn build(&self, z: u32, x: u32, y: u32) -> Result<(Vec<u8>, Vec<u8>), TileError> {
+        let n = TILE_PX as usize;
+        let gray = if z == 0 {
+            self.level0(x, y)?
+        } else {
+            let mut out = vec![0u8; n * n];
+            for (dy, dx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                let child = self.gray(z - 1, 2 * x + dx, 2 * y + dy)?;
+                let (oy, ox) = (dy as usize * n / 2, dx as usize * n / 2);
+                for r in 0..n / 2 {
+                    for c in 0..n / 2 {
+                        let q = [
+                            child[2 * r * n + 2 * c],
+                            child[2 * r * n + 2 * c + 1],
+                            child[(2 * r + 1) * n + 2 * c],
+                            child[(2 * r + 1) * n + 2 * c + 1],
+                        ];
+                        out[(oy + r) * n + ox + c] = mean_of_data(q);
+                    }
+                }
+            }
+            out
+        };
+        let png = encode_gray(&gray, TILE_PX);
+        let path = self.cache_path(z, x, y);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| TileError::Io(dir.to_path_buf(), e))?;
+        }
+        tunnelrecon_core::write_atomic(&path, &png).map_err(|e| TileError::Io(path.clone(), e))?;
+        Ok((gray, png))
+    }
+
+    /// A TIFF sample on the display's 8 bits.
+    pub fn display(&self, v: u16) -> u8 {
+        match self.stretch {
+            _ if v == 0 => 0,
+            None => v.min(255) as u8,
+            Some((lo, hi)) => ((v as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8,
+        }
+    }
+}
+
+/// The 1st and 99th percentile of the data in up to 8 x 8 chunks spread
+/// over the image.
+fn sample_stretch(r: &mut TiffWindows) -> Result<(f64, f64), RasterError> {
+    let info = r.info();
+    let (cw, ch) = r.chunk_size();
+    let (nx, ny) = (info.width.div_ceil(cw), info.height.div_ceil(ch));
+    let mut v: Vec<u16> = Vec::new();
+    for j in 0..ny.min(8) {
+        for i in 0..nx.min(8) {
+            let (tx, ty) = (i * nx / nx.min(8), j * ny / ny.min(8));
+            let s = r.read_window((ty * ch) as i64, (tx * cw) as i64, ch.min(256), cw.min(256))?;
+            v.extend(s.into_iter().filter(|&x| x > 0));
+        }
+    }
+    v.sort_unstable();
+    if v.is_empty() {
+        return Ok((0.0, 65535.0));
+    }
+    let (lo, hi) = (v[v.len() / 100] as f64, v[v.len() * 99 / 100] as f64);
+    Ok((lo, hi.max(lo + 1.0)))
+}
+
+/// The mean of the samples that hold data (rounded), 0 where none does.
+pub fn mean_of_data(q: [u8; 4]) -> u8 {
+    let (sum, k) = q.iter().filter(|&&v| v > 0).fold((0u32, 0u32), |(s, k), &v| (s + v as u32, k + 1));
+    (sum + k / 2).checked_div(k).map_or(0, |m| m as u8)
+}
+
+fn encode_gray(gray: &[u8], side: u32) -> Vec<u8> {
+    let mut out = Vec::new();
+    {
+        let mut e = png::Encoder::new(&mut out, side, side);
+        e.set_color(png::ColorType::Grayscale);
+        e.set_depth(png::BitDepth::Eight);
+        e.set_compression(png::Compression::Fast);
+        // writing into memory cannot fail but for a bug
+        if let Ok(mut w) = e.write_header() {
+            let _ = w.write_image_data(gray);
+        }
+    }
+    out
+}
+
+fn decode_gray(bytes: &[u8]) -> Option<Vec<u8>> {
+    let d = png::Decoder::new(std::io::Cursor::new(bytes));
+    let mut r = d.read_info().ok()?;
+    let mut buf = vec![0; r.output_buffer_size()?];
+    let info = r.next_frame(&mut buf).ok()?;
+    (info.color_type == png::ColorType::Grayscale && info.width == TILE_PX && info.height == TILE_PX)
+        .then(|| buf[..info.buffer_size()].to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use tunnelrecon_raster::{read_tiff, BitDepth, TiledTiffWriter};
+
+    /// The oracle: the whole image read at once, mapped and averaged by hand.
+    #[test]
+    fn tiles_are_the_image_mapped_and_halved() {
+        let dir = tempfile::tempdir().unwrap();
+        let tif = dir.path().join("o.tif");
+        let (w, h, t) = (700u32, 300u32, 64u32);
+        // a ramp with a no-data band (0) and an odd edge
+        let value = |r: u32, c: u32| if (100..110).contains(&r) { 0 } else { (1000 + r * 37 + c * 11) as u16 };
+        let mut tw = TiledTiffWriter::create(&tif, w, h, t, BitDepth::U16, "o").unwrap();
+        tw.write_all_u16(value).unwrap();
+        tw.finish().unwrap();
+        let src = TileSource::open(&tif, &dir.path().join("cache")).unwrap();
+        assert_eq!(src.top_level(), 2, "700 px fit one tile at 1/4");
+        let whole = read_tiff(&tif).unwrap();
+        let level0 = |r: u32, c: u32| if r < h && c < w { src.display(whole.get(r, c)) } else { 0 };
+        let decode = |b: Vec<u8>| decode_gray(&b).unwrap();
+        let t01 = decode(src.png(0, 2, 1).unwrap());
+        for (r, c) in [(0u32, 0u32), (5, 7), (40, 255), (43, 187), (255, 255)] {
+            assert_eq!(t01[(r * 256 + c) as usize], level0(256 + r, 512 + c), "level 0 at ({r}, {c})");
+        }
+        let t1 = decode(src.png(1, 1, 0).unwrap());
+        for (r, c) in [(0u32, 0u32), (50, 5), (52, 100), (149, 80), (160, 30)] {
+            let q = [
+                level0(2 * r, 512 + 2 * c),
+                level0(2 * r, 513 + 2 * c),
+                level0(2 * r + 1, 512 + 2 * c),
+                level0(2 * r + 1, 513 + 2 * c),
+            ];
+            assert_eq!(t1[(r * 256 + c) as usize], mean_of_data(q), "level 1 at ({r}, {c})");
+        }
+        let top = decode(src.png(2, 0, 0).unwrap());
+        assert!(top.iter().any(|&v| v > 0) && top[(100 * 256 + 100) as usize] == 0, "outside the image: 0");
+        assert!(matches!(src.png(3, 0, 0), Err(TileError::OutOfRange)));
+        assert!(matches!(src.png(0, 3, 0), Err(TileError::OutOfRange)));
+        // the second time from the cache, the same bytes
+        assert_eq!(decode(src.png(1, 1, 0).unwrap()), t1);
+        let (lo, hi) = src.stretch().unwrap();
+        assert!(lo >= 1000.0 && hi > lo && hi <= (1000 + 299 * 37 + 699 * 11) as f64);
+        assert_eq!(mean_of_data([0, 0, 0, 0]), 0);
+        assert_eq!(mean_of_data([0, 10, 11, 0]), 11);
+    }
+}
