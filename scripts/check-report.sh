@@ -10,15 +10,8 @@ out=target/report-check
 py=target/pyenv/bin/python
 [ -x "$py" ] || python3 -m venv target/pyenv
 "$py" -m pip install --quiet --disable-pip-version-check pillow
-if ! command -v chromium >/dev/null; then
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium >/dev/null
-fi
-cargo build --release --quiet -p tunnelrecon
+scripts/small-run.sh "$out"
 bin=target/release/tunnelrecon
-rm -rf "$out"
-"$bin" -q simulate --preset small --out "$out/sim"
-"$bin" -q run "$out/sim/survey.toml" --out "$out/run"
 for id in lw-cam01-b00 rw-cam02-b00; do
   "$bin" -q measure --run "$out/run" --image "$id" --pixels "$out/sim/truth/pixels/$id.csv" --out "$out/run/measure/$id"
 done

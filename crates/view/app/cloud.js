@@ -54,7 +54,9 @@ export class CloudView {
     // centre on the points' mean
     const c = [0, 0, 0];
     for (let k = 0; k < this.n; k++) for (let d = 0; d < 3; d++) c[d] += data[4 * k + d] / this.n;
-    for (let k = 0; k < this.n; k++) for (let d = 0; d < 3; d++) data[4 * k + d] -= c[d];
+    let radius = 0;
+    for (let k = 0; k < this.n; k++) for (let d = 0; d < 3; d++) { data[4 * k + d] -= c[d]; radius = Math.max(radius, Math.abs(data[4 * k + d])); }
+    this.dist = 2.2 * radius;
     const gl = this.gl;
     gl.bindBuffer(gl.ARRAY_BUFFER, this.buf);
     gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW);
