@@ -141,13 +141,9 @@ pub fn run(
             pixel_mm,
             &p.detector,
             p.windows,
-            |r0, c0, w, h| match win.read(r0 as u32, c0 as u32, w as u32, h as u32) {
-                Ok(r) => Ok(Image {
-                    width: r.width as usize,
-                    height: r.height as usize,
-                    saturation,
-                    data: r.data.into_iter().map(f32::from).collect(),
-                }),
+            // the windows lie inside the image (detect_windowed clips them)
+            |r0, c0, w, h| match win.read_window(r0 as i64, c0 as i64, h as u32, w as u32) {
+                Ok(v) => Ok(Image { width: w, height: h, saturation, data: v.into_iter().map(f32::from).collect() }),
                 Err(e) => {
                     let message = e.to_string();
                     read_err = Some(e);

@@ -13,3 +13,4 @@ pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod sor;
+pub mod view;
