@@ -21,16 +21,7 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
 
 /// Print the error chain on one line and pick the exit code.
 pub fn report(e: &anyhow::Error) -> ExitCode {
-    let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
-    let mut line = String::new();
-    for m in msg {
-        if !line.contains(&m) {
-            if !line.is_empty() {
-                line.push_str(": ");
-            }
-            line.push_str(&m);
-        }
-    }
+    let line = tunnelrecon_survey::error_line(e.as_ref());
     eprintln!("error: {line}");
     if is_bad_input(e) {
         ExitCode::from(2)

@@ -95,6 +95,24 @@ pub fn run(
     compare_ga: bool,
     progress: &dyn Fn(&str),
 ) -> Result<Vec<(String, CalibrationResult)>, SurveyError> {
+    let results = calibrate_images(survey, out_dir, only_image, compare_ga, progress)?;
+    write_calibration_csv(survey, out_dir)?;
+    Ok(results)
+}
+
+/// [`run`] without DIR/calibration.csv: the sensor records and figures of
+/// every image (or one), for a distributed run whose tasks calibrate one
+/// image each and whose last writes the CSV ([`write_calibration_csv`]).
+///
+/// # Errors
+/// As [`run`].
+pub fn calibrate_images(
+    survey: &Survey,
+    out_dir: &Path,
+    only_image: Option<&str>,
+    compare_ga: bool,
+    progress: &dyn Fn(&str),
+) -> Result<Vec<(String, CalibrationResult)>, SurveyError> {
     let blocks = load_blocks(out_dir)?;
     let failed_blocks = load_failed_blocks(out_dir)?;
     let images: Vec<&Image> = match only_image {
@@ -154,7 +172,18 @@ pub fn run(
         write_sensor(&run, im, geom, &r, ga)?;
         results.push((im.id.clone(), r));
     }
-    // calibration.csv covers every image calibrated so far into this folder
+    Ok(results)
+}
+
+/// Write DIR/calibration.csv from the sensor records of every image of the
+/// survey calibrated so far into `out_dir` (in survey.toml's order), as the
+/// calibrate stage does after its images: a distributed run calibrates its
+/// images one by one and writes it once at the end (the same bytes).
+///
+/// # Errors
+/// A sensor record that cannot be read (other than missing), writing.
+pub fn write_calibration_csv(survey: &Survey, out_dir: &Path) -> Result<std::path::PathBuf, SurveyError> {
+    let run = RunDir::new(out_dir);
     let mut csv =
         String::from("image,camera,block,n_targets,x_s_m,y_s_m,beta0_deg,rmse_m,check_rmse_m,evaluations,time_ms\n");
     for im in &survey.images {
@@ -181,7 +210,7 @@ pub fn run(
         );
     }
     write_atomic(&run.calibration_csv(), csv.as_bytes())?;
-    Ok(results)
+    Ok(run.calibration_csv())
 }
 
 fn calibrate_image(

@@ -27,16 +27,36 @@ const SAMPLE_SPACING_M: f64 = 0.01;
 /// Unreadable clouds, a missing profile or sensor file, a comparison that
 /// fails (an empty cloud), writing.
 pub fn run(survey: &Survey, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<PathBuf>, SurveyError> {
+    run_blocks(survey, out, None, progress)
+}
+
+/// [`run`] for one block (`Some(k)`: a block without images or without a
+/// fit writes nothing) or for every block (`None`): what a distributed run
+/// gives each of its tasks; the file of a block is the same bytes either way.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_blocks(
+    survey: &Survey,
+    out: &Path,
+    only_block: Option<usize>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<PathBuf>, SurveyError> {
     let blocks = crate::rundir::load_blocks(out)?;
-    let mut mls = Vec::new();
-    for f in &survey.cloud_files {
-        mls.extend(read_all(f)?.to_rows());
-    }
     let settings = &survey.compare;
     let mut outputs = Vec::new();
     let mut with_images: Vec<usize> = survey.images.iter().map(|i| i.block).collect();
     with_images.sort_unstable();
     with_images.dedup();
+    with_images.retain(|k| only_block.is_none_or(|b| b == *k));
+    // a block with nothing to compare reads no cloud (every block: as before)
+    if only_block.is_some() && with_images.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut mls = Vec::new();
+    for f in &survey.cloud_files {
+        mls.extend(read_all(f)?.to_rows());
+    }
     for k in with_images {
         let Some(g) = blocks.iter().find(|b| b.block == k) else { continue };
         progress(k);

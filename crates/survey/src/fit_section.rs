@@ -10,8 +10,8 @@ use crate::SurveyError;
 use serde::Serialize;
 use std::path::Path;
 use tunnelrecon_cloud::read_all;
-use tunnelrecon_geometry::P3;
-use tunnelrecon_profile::fit::{project_section, EllipsePoints, PlaneError, SectionFitter};
+use tunnelrecon_geometry::{BlockFrame, GeometryError, P2, P3};
+use tunnelrecon_profile::fit::{project_section, EllipseFit, EllipsePoints, PlaneError, SectionFitter};
 
 /// The fewest points for which [`fit_section_file`] uses the robust fit.
 pub use tunnelrecon_profile::fit::ROBUST_MIN_POINTS;
@@ -83,8 +83,22 @@ pub fn fit_section_file(path: &Path, params: &FitSectionParams) -> Result<Sectio
         PlaneError::Degenerate(source) => fit_err(source),
     })?;
     let f = params.fit(&section.xy_m).map_err(fit_err)?;
+    Ok(report(f, section.world_from_section))
+}
+
+/// Fit one cross-section from its points in the section plane (x, y in m):
+/// what [`fit_section_file`] fits after reading a 2-D file, for callers that
+/// hold the points (the Python package's `fit_ellipse`).
+///
+/// # Errors
+/// A fit that fails (collinear points, too few points, no convergence).
+pub fn fit_section_points(xy_m: &[P2], params: &FitSectionParams) -> Result<SectionFitReport, GeometryError> {
+    Ok(report(params.fit(xy_m)?, None))
+}
+
+fn report(f: EllipseFit, world_from_section: Option<BlockFrame>) -> SectionFitReport {
     let e = f.ellipse;
-    Ok(SectionFitReport {
+    SectionFitReport {
         a_m: e.a_m,
         b_m: e.b_m,
         phi_rad: e.phi_rad,
@@ -97,8 +111,8 @@ pub fn fit_section_file(path: &Path, params: &FitSectionParams) -> Result<Sectio
         n_inliers: f.n_inliers,
         method: f.method,
         std: std_of(f.std),
-        center_world: section.world_from_section.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
-    })
+        center_world: world_from_section.map(|fr| fr.world_from_block([e.x0_m, 0.0, e.y0_m])),
+    }
 }
 
 #[cfg(test)]

@@ -44,6 +44,37 @@ pub fn is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
         || e.is::<tunnelrecon_rundir::RunDirError>()
 }
 
+/// The one line an error prints as (without `error: `): its chain of
+/// messages joined by `: `, a message already in the line left out. The
+/// binary prints it; the Python package raises it.
+pub fn error_line(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = String::new();
+    let mut next = Some(e);
+    while let Some(c) = next {
+        let m = c.to_string();
+        if !line.contains(&m) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&m);
+        }
+        next = c.source();
+    }
+    line
+}
+
+/// Whether any error of `e`'s chain is bad input ([`is_bad_input`]).
+pub fn chain_is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
+    let mut next = Some(e);
+    while let Some(c) = next {
+        if is_bad_input(c) {
+            return true;
+        }
+        next = c.source();
+    }
+    false
+}
+
 /// Whether this thread is inside a guarded call of a decoder whose panic
 /// is reported as bad input (for a panic hook that stays quiet then).
 pub use tunnelrecon_core::guard::in_guarded_call;

@@ -343,6 +343,81 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// Call `f` with calibrated image `id` of the run folder `run_dir` as a
+/// surface image: its sensor record, its TIFF, and, for the measured and
+/// design models, the lining lofted through the block's curves.
+///
+/// # Errors
+/// The image is not in the run, its TIFF is unreadable or not the camera's
+/// height, the profile's lining cannot be lofted; what `f` returns.
+fn on_image<R>(
+    run_dir: &Path,
+    id: &str,
+    f: impl FnOnce(&dyn SurfaceImage) -> Result<R, SurveyError>,
+) -> Result<R, SurveyError> {
+    let run = RunDir::new(run_dir);
+    run.check_image(id)?;
+    let record = run.load_sensor(id)?;
+    let sensor = crate::mapping::sensor_of(id, &record);
+    let file = record.image_file;
+    let raster = tunnelrecon_raster::read_tiff(&file).map_err(|source| SurveyError::Image {
+        path: file.clone(),
+        key: "image",
+        source,
+    })?;
+    if raster.height != sensor.camera.pixels {
+        return Err(SurveyError::ImageMismatch {
+            image: file,
+            key: "camera.pixels".into(),
+            found: format!("{} rows", raster.height),
+            expected: format!(
+                "{} rows, the pixels of the camera in {}",
+                sensor.camera.pixels,
+                run.sensor_json(id).display()
+            ),
+        });
+    }
+    // the measured model's pixels land on the lining lofted through its curves
+    let profile = run.load_profile()?;
+    if profile.has_lining_curves() {
+        let lining = profile.lofted(record.block, record.frame).map_err(|message| SurveyError::Lining {
+            path: run.profile_json(),
+            block: record.block,
+            message,
+        })?;
+        f(&LineScanImage::on_lining(&sensor, &raster, std::sync::Arc::new(lining)))
+    } else {
+        f(&LineScanImage::new(&sensor, &raster))
+    }
+}
+
+/// The world points of fractional pixels `[row, col]` (row = sensor pixel,
+/// col = scan line) of calibrated image `id` of a run folder: what `measure`
+/// maps each pixel of its file to. A pixel outside the image (measure's
+/// bounds: centres at integers, half a pixel beyond them) or whose ray misses
+/// the lining is `None`.
+///
+/// # Errors
+/// As `measure` on an image: the image is not in the run, its TIFF is
+/// unreadable or not the camera's height, a lining that cannot be lofted.
+pub fn map_pixels(run_dir: &Path, id: &str, pixels: &[[f64; 2]]) -> Result<Vec<Option<P3>>, SurveyError> {
+    on_image(run_dir, id, |img| {
+        let (rows, cols) = (img.rows() as f64, img.cols() as f64);
+        Ok(pixels
+            .iter()
+            .map(|&[r, c]| {
+                // measure's bounds (pixel centres at integers); NaN is outside
+                let inside = r >= -0.5 && r <= rows - 0.5 && c >= -0.5 && c <= cols - 0.5;
+                if inside {
+                    img.world_of(r, c)
+                } else {
+                    None
+                }
+            })
+            .collect())
+    })
+}
+
 /// Run a measurement.
 ///
 /// # Errors
@@ -359,44 +434,10 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
         }
     }
     let (m, source) = match &req.target {
-        Target::Image(id) => {
-            let run = RunDir::new(&req.run_dir);
-            run.check_image(id)?;
-            let record = run.load_sensor(id)?;
-            let sensor = crate::mapping::sensor_of(id, &record);
-            let file = record.image_file;
-            let raster = tunnelrecon_raster::read_tiff(&file).map_err(|source| SurveyError::Image {
-                path: file.clone(),
-                key: "image",
-                source,
-            })?;
-            if raster.height != sensor.camera.pixels {
-                return Err(SurveyError::ImageMismatch {
-                    image: file,
-                    key: "camera.pixels".into(),
-                    found: format!("{} rows", raster.height),
-                    expected: format!(
-                        "{} rows, the pixels of the camera in {}",
-                        sensor.camera.pixels,
-                        run.sensor_json(id).display()
-                    ),
-                });
-            }
-            let px = read_pixels(&req.pixels, raster.height, raster.width)?;
-            // the measured model's pixels land on the lining lofted through its curves
-            let profile = run.load_profile()?;
-            let img = if profile.has_lining_curves() {
-                let lining = profile.lofted(record.block, record.frame).map_err(|message| SurveyError::Lining {
-                    path: run.profile_json(),
-                    block: record.block,
-                    message,
-                })?;
-                LineScanImage::on_lining(&sensor, &raster, std::sync::Arc::new(lining))
-            } else {
-                LineScanImage::new(&sensor, &raster)
-            };
-            (measure_on(&img, &px, req)?, format!("image {id}"))
-        }
+        Target::Image(id) => on_image(&req.run_dir, id, |img| {
+            let px = read_pixels(&req.pixels, img.rows(), img.cols())?;
+            Ok((measure_on(img, &px, req)?, format!("image {id}")))
+        })?,
         Target::Ortho(k) => {
             let run = RunDir::new(&req.run_dir);
             // the measured and design models' ortho is developed on the lofted lining

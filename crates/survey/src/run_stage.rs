@@ -202,6 +202,81 @@ fn record(run: &RunDir, stage: Stage, settings: &str, outputs: &[PathBuf]) -> Re
     Ok(())
 }
 
+/// The files `stage` of `run` reads, by time: a stage is up to date when its
+/// oldest recorded output is newer than the newest of these (survey.toml is
+/// none of them: each stage hashes the settings it reads).
+///
+/// # Errors
+/// A stage of the run folder that `run` does not have.
+pub fn stage_inputs(survey: &Survey, out: &Path, stage: Stage) -> Result<Vec<PathBuf>, SurveyError> {
+    let run_dir = RunDir::new(out);
+    let sensors = || survey.images.iter().map(|i| run_dir.sensor_json(&i.id));
+    Ok(match stage {
+        Stage::Profile => survey.cloud_files.clone(),
+        Stage::Calibrate => {
+            let mut v = vec![run_dir.profile_json()];
+            v.extend(survey.images.iter().filter_map(|i| i.targets.clone()));
+            v
+        }
+        Stage::Reconstruct | Stage::Ortho => {
+            let mut v: Vec<PathBuf> = sensors().collect();
+            v.extend(survey.images.iter().map(|i| i.file.clone()));
+            v
+        }
+        // the comparison samples the reconstruction from the sensors and the
+        // profile (see compare_stage), against the MLS cloud
+        Stage::Compare => {
+            let mut v: Vec<PathBuf> = sensors().collect();
+            v.push(run_dir.profile_json());
+            v.extend(survey.cloud_files.iter().cloned());
+            v
+        }
+        // the report: after any stage's record or a measurement changed
+        Stage::Report => {
+            let mut v: Vec<PathBuf> =
+                [Stage::Profile, Stage::Calibrate, Stage::Reconstruct, Stage::Ortho, Stage::Compare]
+                    .iter()
+                    .map(|s| run_dir.stage_json(*s))
+                    .collect();
+            if let Ok(d) = std::fs::read_dir(out.join("measure")) {
+                let mut m: Vec<PathBuf> =
+                    d.filter_map(|e| e.ok()).map(|e| e.path().join("polylines.csv")).filter(|p| p.is_file()).collect();
+                // read_dir's order is the file system's; the check takes the newest, so any order will do
+                m.sort();
+                v.extend(m);
+            }
+            v
+        }
+        other => return Err(unknown_stage(other.name())),
+    })
+}
+
+/// Whether `run` would skip `stage` of `survey` in `out` (not `force`d):
+/// its record holds today's settings hash, every recorded output exists and
+/// the oldest is newer than the newest of [`stage_inputs`]. A distributed
+/// run asks this before each stage, as `run` does.
+///
+/// # Errors
+/// As [`stage_settings`] and [`stage_inputs`].
+pub fn stage_up_to_date(survey: &Survey, out: &Path, stage: Stage) -> Result<bool, SurveyError> {
+    let settings = stage_settings(survey, stage.name())?;
+    let inputs = stage_inputs(survey, out, stage)?;
+    Ok(up_to_date(&RunDir::new(out), stage, &settings, &inputs))
+}
+
+/// Write `stage`'s record into `out` (DIR/.stages/<stage>.json) with its
+/// outputs in the order `run` lists them: what `run` does after a stage, for
+/// a distributed run that wrote the stage's outputs piece by piece.
+///
+/// # Errors
+/// As [`stage_settings`]; the record cannot be written.
+pub fn record_stage(survey: &Survey, out: &Path, stage: Stage, outputs: &[PathBuf]) -> Result<PathBuf, SurveyError> {
+    let settings = stage_settings(survey, stage.name())?;
+    let run_dir = RunDir::new(out);
+    record(&run_dir, stage, &settings, outputs)?;
+    Ok(run_dir.stage_json(stage))
+}
+
 /// What `run` is doing, for one progress display across the stages.
 #[derive(Debug, Clone)]
 pub struct RunProgress<'a> {
@@ -231,25 +306,23 @@ pub fn run(
     crate::output::remove_stale_temps(out);
     let run_dir = RunDir::new(out);
     let mut reports = Vec::new();
-    let mut step = |stage: &'static str,
-                    inputs: Vec<PathBuf>,
-                    f: &mut dyn FnMut() -> Result<Vec<PathBuf>, SurveyError>|
-     -> Result<(), SurveyError> {
-        let settings = stage_settings(survey, stage)?;
-        let Some(typed) = Stage::from_name(stage) else { return Err(unknown_stage(stage)) };
-        if !force && up_to_date(&run_dir, typed, &settings, &inputs) {
-            reports.push(StageReport { stage, skipped: true, seconds: 0.0 });
-            return Ok(());
-        }
-        progress(RunProgress { stage, item: "", done: 0, total: 0 });
-        let t = Instant::now();
-        let outputs = f()?;
-        record(&run_dir, typed, &settings, &outputs)?;
-        reports.push(StageReport { stage, skipped: false, seconds: t.elapsed().as_secs_f64() });
-        Ok(())
-    };
-    // survey.toml is no input by time: each stage hashes the settings it reads
-    step("profile", survey.cloud_files.clone(), &mut || {
+    let mut step =
+        |stage: &'static str, f: &mut dyn FnMut() -> Result<Vec<PathBuf>, SurveyError>| -> Result<(), SurveyError> {
+            let settings = stage_settings(survey, stage)?;
+            let Some(typed) = Stage::from_name(stage) else { return Err(unknown_stage(stage)) };
+            let inputs = stage_inputs(survey, out, typed)?;
+            if !force && up_to_date(&run_dir, typed, &settings, &inputs) {
+                reports.push(StageReport { stage, skipped: true, seconds: 0.0 });
+                return Ok(());
+            }
+            progress(RunProgress { stage, item: "", done: 0, total: 0 });
+            let t = Instant::now();
+            let outputs = f()?;
+            record(&run_dir, typed, &settings, &outputs)?;
+            reports.push(StageReport { stage, skipped: false, seconds: t.elapsed().as_secs_f64() });
+            Ok(())
+        };
+    step("profile", &mut || {
         profile_stage::run(survey, out, None, &|p| {
             if let tunnelrecon_profile::Progress::Reading { points, total, .. } = p {
                 progress(RunProgress {
@@ -262,21 +335,16 @@ pub fn run(
         })?;
         Ok(vec![out.join("profile.json"), out.join("sections.csv"), out.join("blocks.csv")])
     })?;
-    let mut cal_in = vec![out.join("profile.json")];
-    cal_in.extend(survey.images.iter().filter_map(|i| i.targets.clone()));
-    step("calibrate", cal_in, &mut || {
+    step("calibrate", &mut || {
         calibrate_stage::run(survey, out, None, false, &|_| {})?;
         let mut o: Vec<PathBuf> =
             survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
         o.push(out.join("calibration.csv"));
         Ok(o)
     })?;
-    let mut img_in: Vec<PathBuf> =
-        survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
-    img_in.extend(survey.images.iter().map(|i| i.file.clone()));
     let clouds_off = survey.output.format == crate::config::CloudFormat::None;
     if !clouds_off {
-        step("reconstruct", img_in.clone(), &mut || {
+        step("reconstruct", &mut || {
             let s = recon_stage::reconstruct(survey, out, None, None, &|id, done, total| {
                 progress(RunProgress { stage: "reconstruct", item: id, done, total })
             })?;
@@ -287,7 +355,7 @@ pub fn run(
     }
     // every lining model has its developed orthophoto (the measured and design
     // models' on the lofted lining, recon::ortho_lofted)
-    step("ortho", img_in, &mut || {
+    step("ortho", &mut || {
         let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
             progress(RunProgress {
                 stage: "ortho",
@@ -298,26 +366,12 @@ pub fn run(
         })?;
         Ok(r.iter().flat_map(|o| [o.path.clone(), o.path.with_extension("json")]).collect())
     })?;
-    // the comparison samples the reconstruction from the sensors and the
-    // profile (see compare_stage), against the MLS cloud
-    let mut cmp_in: Vec<PathBuf> =
-        survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
-    cmp_in.push(out.join("profile.json"));
-    cmp_in.extend(survey.cloud_files.iter().cloned());
-    step("compare", cmp_in, &mut || {
+    step("compare", &mut || {
         crate::compare_stage::run(survey, out, &|k| {
             progress(RunProgress { stage: "compare", item: &format!("block {k}"), done: 0, total: 0 })
         })
     })?;
-    // the report: after any stage's record or a measurement changed
-    let mut rep_in: Vec<PathBuf> = [Stage::Profile, Stage::Calibrate, Stage::Reconstruct, Stage::Ortho, Stage::Compare]
-        .iter()
-        .map(|s| run_dir.stage_json(*s))
-        .collect();
-    if let Ok(d) = std::fs::read_dir(out.join("measure")) {
-        rep_in.extend(d.filter_map(|e| e.ok()).map(|e| e.path().join("polylines.csv")).filter(|p| p.is_file()));
-    }
-    step("report", rep_in, &mut || Ok(vec![crate::report_stage::write(survey, out)?]))?;
+    step("report", &mut || Ok(vec![crate::report_stage::write(survey, out)?]))?;
     if clouds_off {
         // [output] format = "none": nothing to reconstruct
         reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });

@@ -38,7 +38,7 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// (docs/change.md). --preset and --lining are SIM_DIR's then.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --blocks 4 --lines 1000 --out four/   # images in 4 blocks, shorter: a distributed run's test\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes"
 )]
 pub struct Args {
     /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000); curve: 200 m on a horizontal curve of R = 300 m with a crest vertical curve (grade +2 % to -2 %), the small preset's density and images; curve-small: its first 60 m
@@ -71,6 +71,12 @@ pub struct Args {
     /// the second epoch of the simulated survey in this folder (its truth/truth.json), with known changes
     #[arg(long, value_name = "SIM_DIR")]
     epoch_of: Option<PathBuf>,
+    /// the preset's images in each of this many blocks (the tunnel lengthened to cover them; straight presets): work for every block, e.g. for `tunnelrecon.dask.run`
+    #[arg(long, value_name = "N")]
+    blocks: Option<usize>,
+    /// scan lines of every image (the preset's by default: small 3000, paper 20000); features and targets placed anew
+    #[arg(long, value_name = "N")]
+    lines: Option<u32>,
 }
 
 #[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
@@ -136,6 +142,24 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         return Err(BadInput(format!("--profile-tilt-deg must be within +/-45 deg, not {}", a.profile_tilt_deg)).into());
     }
     let mut scenario = Scenario::preset(preset, lining, a.seed);
+    if let Some(n) = a.blocks {
+        if !(1..=50).contains(&n) {
+            return Err(BadInput(format!("--blocks must be 1 to 50, not {n}")).into());
+        }
+        if matches!(preset, Preset::Curve | Preset::CurveSmall) {
+            return Err(BadInput(
+                "--blocks needs a straight preset (small or paper): the curve presets' sensors are fixed in block 0's section".into(),
+            )
+            .into());
+        }
+        scenario = scenario.with_blocks(n);
+    }
+    if let Some(n) = a.lines {
+        if !(100..=100_000).contains(&n) {
+            return Err(BadInput(format!("--lines must be 100 to 100000 scan lines, not {n}")).into());
+        }
+        scenario = scenario.with_lines(n);
+    }
     if a.scanner == ScannerArg::Profile {
         scenario = scenario.with_scanner(Scanner::Profile {
             spacing_m: a.profile_spacing_m,

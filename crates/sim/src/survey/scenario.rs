@@ -380,6 +380,33 @@ impl Scenario {
         self
     }
 
+    /// The same survey over `blocks` blocks, each with the preset's images
+    /// (the same poses, `chainage_start_m` moved by the block's start, ids
+    /// ending `-bKK`), the tunnel and its cloud lengthened to cover them and
+    /// the features placed anew: a survey with work in every block, for the
+    /// distributed run's tests. Straight tunnels only (the curve presets'
+    /// sensors are fixed in block 0's section).
+    pub fn with_blocks(mut self, blocks: usize) -> Self {
+        let bl = self.block_length_m;
+        self.tunnel.length_m = self.tunnel.length_m.max(bl * blocks as f64);
+        self.mls.to_m = self.tunnel.length_m;
+        let base: Vec<ImageSpec> = self.images.iter().filter(|im| im.block == 0).cloned().collect();
+        self.images = (0..blocks)
+            .flat_map(|k| {
+                base.iter().map(move |im| ImageSpec {
+                    id: format!("{}-b{k:02}", im.id.strip_suffix("-b00").unwrap_or(&im.id)),
+                    chainage_start_m: im.chainage_start_m + k as f64 * bl,
+                    block: k,
+                    ..im.clone()
+                })
+            })
+            .collect();
+        self.target_roles.clear();
+        let mut rng = Rng::derive(self.seed, 0xb10c);
+        self.place_features(&mut rng);
+        self
+    }
+
     /// Arc range (sigma) of the lining an image sees at its middle line,
     /// low to high; only lining at least 0.3 m above the road counts.
     pub fn sigma_range(&self, table: &ArcTable, im: &ImageSpec) -> (f64, f64) {
