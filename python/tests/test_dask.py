@@ -3,6 +3,7 @@ folder file by file, on a LocalCluster of two worker processes; resumed
 after a worker is killed mid-run."""
 
 import os
+import shutil
 import signal
 import threading
 import time
@@ -57,11 +58,16 @@ def test_the_dask_run_of_the_small_preset_equals_the_cli_run_and_resumes(small, 
     # the CLI takes the Dask run's folder as up to date, and the other way round
     cli("run", sim / "survey.toml", "--out", out)
     assert before == {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
-    # a lost output reruns its stage and the stages after it
-    (out / "ortho" / "block-00.tif").unlink()
+    # a lost output reruns its stage and the stages after it, as in the CLI's
+    # run folder treated the same way (its copy, times kept)
+    cli_copy = tmp_path / "cli"
+    shutil.copytree(run, cli_copy)
+    for d in (out, cli_copy):
+        (d / "ortho" / "block-00.tif").unlink()
     r = tunnelrecon.dask.run(sim / "survey.toml", out, client)
     assert [x["stage"] for x in r if not x["skipped"]] == ["ortho", "report"], r
-    assert_same_run(run, out)
+    _, printed, _ = cli("run", sim / "survey.toml", "--out", cli_copy)
+    assert_same_run(cli_copy, out)
 
 
 def test_a_bad_survey_raises_the_binarys_message(small, client, tmp_path):

@@ -122,8 +122,11 @@ def run(
         return "-".join(["tunnelrecon", *(str(p) for p in parts), tok])
 
     plan = client.submit(_plan, survey, key=key("plan")).result()
-    prev = client.submit(_prepare, out, key=key("prepare"))
-    futures = [prev]
+    # the temporaries killed processes left, removed before any task writes
+    # (and never again: a result lost with a worker is recomputed, and this
+    # is no task to repeat while others write)
+    prev = client.submit(_prepare, out, key=key("prepare")).result()
+    futures = []
     gathers = []
     for stage in plan["stages"]:
         d = client.submit(_decide, survey, out, stage, force, prev, key=key(stage, "check"))

@@ -176,3 +176,29 @@ fn horseshoe_is_closed_and_tangent_continuous() {
     let sec = t.section(5.0);
     assert!(sec.a_m > sec.b_m + 0.02 && (sec.b_m - 5.15).abs() < 0.01, "{sec:?}");
 }
+
+#[test]
+fn with_blocks_puts_the_presets_images_in_every_block_with_their_targets_in_view() {
+    let base = Scenario::preset(Preset::Small, Lining::Ellipse, 3);
+    let s = base.clone().with_blocks(4).with_lines(1000);
+    assert_eq!(s.tunnel.length_m, 80.0);
+    assert_eq!(s.mls.to_m, 80.0);
+    assert_eq!(s.images.len(), 4 * base.images.len());
+    let table = s.tunnel.arc_table();
+    for (n, im) in s.images.iter().enumerate() {
+        let (k, b) = (n / base.images.len(), &base.images[n % base.images.len()]);
+        assert_eq!(im.block, k);
+        assert_eq!(im.id, b.id.replace("-b00", &format!("-b{k:02}")));
+        assert_eq!(im.chainage_start_m, b.chainage_start_m + 20.0 * k as f64);
+        assert_eq!((im.lines, im.pose.x_s_m), (1000, b.pose.x_s_m));
+        // its eight targets are placed anew within its own view
+        let own: Vec<_> = s.target_roles.iter().filter(|r| r.1 == im.id).collect();
+        assert_eq!(own.len(), 8, "{}", im.id);
+        for (id, _, _) in own {
+            let tg = s.features.targets.iter().find(|t| &t.id == id).unwrap();
+            assert!(true_pixel_of(&s, &table, im, tg.centre[0], tg.centre[1]).is_some(), "{id} in {}", im.id);
+        }
+    }
+    let ids: std::collections::BTreeSet<_> = s.images.iter().map(|i| &i.id).collect();
+    assert_eq!(ids.len(), s.images.len(), "unique ids");
+}

@@ -78,3 +78,33 @@ pub fn chain_is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
 /// Whether this thread is inside a guarded call of a decoder whose panic
 /// is reported as bad input (for a panic hook that stays quiet then).
 pub use tunnelrecon_core::guard::in_guarded_call;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug)]
+    struct Outer(std::io::Error);
+    impl std::fmt::Display for Outer {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "reading a.laz")
+        }
+    }
+    impl std::error::Error for Outer {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.0)
+        }
+    }
+
+    #[test]
+    fn an_errors_line_is_its_chain_without_repeats_and_bad_input_is_found_in_it() {
+        let e = Outer(std::io::Error::other("truncated"));
+        assert_eq!(error_line(&e), "reading a.laz: truncated");
+        // a source already in the line is not repeated
+        let e = Outer(std::io::Error::other("reading a.laz"));
+        assert_eq!(error_line(&e), "reading a.laz");
+        assert!(!chain_is_bad_input(&e));
+        let bad = SurveyError::UnknownStage { name: "x".into() };
+        assert!(chain_is_bad_input(&bad) && error_line(&bad).contains("unknown stage \"x\""));
+    }
+}

@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""Benchmark of tunnelrecon.dask.run (not a test): on a 4-block twin, Dask with
+2 workers against 1 worker (the speedup), and Dask with 1 worker against the
+CLI's `run` (the overhead). Every worker and the CLI run single-threaded
+(RAYON_NUM_THREADS=1), so that a worker is a core; cluster start-up is not
+timed. Each timing is a fresh output folder.
+
+    target/pyenv/bin/python scripts/bench-dask.py [--blocks 4] [--lines 1000] [--repeat 1] [--work DIR]
+
+Needs the package installed (scripts/check-python.sh) and the binary
+(target/release/tunnelrecon, or TUNNELRECON_BIN).
+"""
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ["RAYON_NUM_THREADS"] = "1"  # before any worker process starts
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--blocks", type=int, default=4)
+    ap.add_argument("--lines", type=int, default=1000)
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--work", type=Path, default=REPO / "target" / "bench-dask")
+    a = ap.parse_args()
+    import tunnelrecon.dask
+    from distributed import Client, LocalCluster
+
+    binary = os.environ.get("TUNNELRECON_BIN", str(REPO / "target" / "release" / "tunnelrecon"))
+    sim = a.work / "sim"
+    shutil.rmtree(a.work, ignore_errors=True)
+    subprocess.run([binary, "-q", "simulate", "--preset", "small", "--blocks", str(a.blocks),
+                    "--lines", str(a.lines), "--out", str(sim)], check=True)
+    survey = sim / "survey.toml"
+
+    def fresh(name):
+        d = a.work / name
+        shutil.rmtree(d, ignore_errors=True)
+        return d
+
+    times = {"cli": [], "dask-1": [], "dask-2": []}
+    for _ in range(a.repeat):
+        out = fresh("cli")
+        t = time.perf_counter()
+        subprocess.run([binary, "-q", "run", str(survey), "--out", str(out)], check=True)
+        times["cli"].append(time.perf_counter() - t)
+        for n in (1, 2):
+            with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as c, \
+                    Client(c) as client:
+                out = fresh(f"dask-{n}")
+                t = time.perf_counter()
+                tunnelrecon.dask.run(survey, out, client)
+                times[f"dask-{n}"].append(time.perf_counter() - t)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"twin: small preset, {a.blocks} blocks x 4 images of 2048 x {a.lines}; {os.cpu_count()} cores; "
+          f"{a.repeat} run(s) each, median wall time (s), single-threaded workers")
+    for k, v in times.items():
+        print(f"  {k:7s} {med[k]:7.1f} s   ({', '.join(f'{x:.1f}' for x in v)})")
+    print(f"  speedup 2 workers vs 1: {med['dask-1'] / med['dask-2']:.2f}x")
+    print(f"  Dask (1 worker) overhead vs the CLI run: {100 * (med['dask-1'] / med['cli'] - 1):+.1f} %")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
