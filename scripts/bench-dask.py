@@ -32,7 +32,7 @@ def main():
     ap.add_argument("--work", type=Path, default=REPO / "target" / "bench-dask")
     a = ap.parse_args()
     import tunnelrecon.dask
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster, get_task_stream
 
     binary = os.environ.get("TUNNELRECON_BIN", str(REPO / "target" / "release" / "tunnelrecon"))
     sim = a.work / "sim"
@@ -47,6 +47,8 @@ def main():
         return d
 
     times = {"cli": [], "dask-1": [], "dask-2": []}
+    stages = {}
+    tasks_1 = []
     for _ in range(a.repeat):
         out = fresh("cli")
         t = time.perf_counter()
@@ -56,9 +58,14 @@ def main():
             with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as c, \
                     Client(c) as client:
                 out = fresh(f"dask-{n}")
-                t = time.perf_counter()
-                tunnelrecon.dask.run(survey, out, client)
-                times[f"dask-{n}"].append(time.perf_counter() - t)
+                with get_task_stream(client) as ts:
+                    t = time.perf_counter()
+                    r = tunnelrecon.dask.run(survey, out, client)
+                    times[f"dask-{n}"].append(time.perf_counter() - t)
+                stages[f"dask-{n}"] = {x["stage"]: x["seconds"] for x in r}
+                if n == 1:
+                    tasks_1 = [(x["key"], sum(ss["stop"] - ss["start"] for ss in x["startstops"]
+                                              if ss["action"] == "compute")) for x in ts.data]
     med = {k: statistics.median(v) for k, v in times.items()}
     print(f"twin: small preset, {a.blocks} blocks x 4 images of 2048 x {a.lines}; {os.cpu_count()} cores; "
           f"{a.repeat} run(s) each, median wall time (s), single-threaded workers")
@@ -66,6 +73,25 @@ def main():
         print(f"  {k:7s} {med[k]:7.1f} s   ({', '.join(f'{x:.1f}' for x in v)})")
     print(f"  speedup 2 workers vs 1: {med['dask-1'] / med['dask-2']:.2f}x")
     print(f"  Dask (1 worker) overhead vs the CLI run: {100 * (med['dask-1'] / med['cli'] - 1):+.1f} %")
+    print("  per stage (s, last run): " + "; ".join(
+        f"{k}: " + ", ".join(f"{st} {v:.1f}" for st, v in d.items()) for k, d in stages.items()))
+    # what 2 workers could give, from the 1-worker run's task times: each
+    # stage's tasks spread over 2 workers (longest first), the stages in turn
+    # (a model of the schedule, not a measurement: on a machine whose cores
+    # are shared the measured 2-worker time is what counts)
+    by_stage = {}
+    for k, sec in tasks_1:
+        st = k.split("-")[1]
+        by_stage.setdefault(st, []).append(sec)
+    bound = 0.0
+    for st, secs in by_stage.items():
+        loads = [0.0, 0.0]
+        for x in sorted(secs, reverse=True):
+            loads[loads.index(min(loads))] += x
+        bound += max(loads)
+    serial = sum(sec for _, sec in tasks_1)
+    print(f"  1-worker task time {serial:.1f} s; the same tasks on 2 free cores: {bound:.1f} s "
+          f"(a {serial / bound:.2f}x schedule; 2 workers measured {med['dask-2']:.1f} s)")
 
 
 if __name__ == "__main__":

@@ -64,23 +64,22 @@ fn load_survey(py: Python<'_>, survey: &str) -> PyResult<Survey> {
     py.allow_threads(|| Survey::load(Path::new(survey))).map_err(err)
 }
 
-/// An (N, 2) float64 array as points, NaN and infinities refused by row.
-fn points2(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 2]>> {
+/// An (N, 2) float64 array as pairs.
+fn pairs(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 2]>> {
     let shape = a.shape();
     if shape[1] != 2 {
         return Err(bad(format!("{what}: an (N, 2) array is needed, not {shape:?}")));
     }
-    let v = a.as_array();
-    v.outer_iter().map(|r| [r[0], r[1]]).collect::<Vec<_>>().into_iter().enumerate().try_fold(
-        Vec::with_capacity(shape[0]),
-        |mut acc, (k, p)| {
-            if !(p[0].is_finite() && p[1].is_finite()) {
-                return Err(bad(format!("{what}: row {k} is not finite: {p:?}")));
-            }
-            acc.push(p);
-            Ok(acc)
-        },
-    )
+    Ok(a.as_array().outer_iter().map(|r| [r[0], r[1]]).collect())
+}
+
+/// An (N, 2) float64 array as points, NaN and infinities refused by row.
+fn points2(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 2]>> {
+    let pts = pairs(a, what)?;
+    if let Some((k, p)) = pts.iter().enumerate().find(|(_, p)| !(p[0].is_finite() && p[1].is_finite())) {
+        return Err(bad(format!("{what}: row {k} is not finite: {p:?}")));
+    }
+    Ok(pts)
 }
 
 /// Read a point cloud (LAS/LAZ/E57/PLY/XYZ) into numpy arrays.
@@ -143,11 +142,8 @@ fn map_pixels<'py>(
     image: String,
     pixels: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let shape = pixels.shape();
-    if shape[1] != 2 {
-        return Err(bad(format!("pixels: an (N, 2) array of [row, col] is needed, not {shape:?}")));
-    }
-    let px: Vec<[f64; 2]> = pixels.as_array().outer_iter().map(|r| [r[0], r[1]]).collect();
+    // NaN pixels are allowed: they map to NaN rows
+    let px = pairs(&pixels, "pixels")?;
     let w = py.allow_threads(|| measure_stage::map_pixels(&run_dir, &image, &px)).map_err(err)?;
     let rows: Vec<Vec<f64>> = w.iter().map(|p| p.map_or(vec![f64::NAN; 3], |q| q.to_vec())).collect();
     if rows.is_empty() {
