@@ -45,6 +45,67 @@ pub fn is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
         || e.is::<tunnelrecon_rundir::RunDirError>()
 }
 
+/// The one line an error prints as (without `error: `): its chain of
+/// messages joined by `: `, a message already in the line left out. The
+/// binary prints it; the Python package raises it.
+pub fn error_line(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = String::new();
+    let mut next = Some(e);
+    while let Some(c) = next {
+        let m = c.to_string();
+        if !line.contains(&m) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&m);
+        }
+        next = c.source();
+    }
+    line
+}
+
+/// Whether any error of `e`'s chain is bad input ([`is_bad_input`]).
+pub fn chain_is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
+    let mut next = Some(e);
+    while let Some(c) = next {
+        if is_bad_input(c) {
+            return true;
+        }
+        next = c.source();
+    }
+    false
+}
+
 /// Whether this thread is inside a guarded call of a decoder whose panic
 /// is reported as bad input (for a panic hook that stays quiet then).
 pub use tunnelrecon_core::guard::in_guarded_call;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug)]
+    struct Outer(std::io::Error);
+    impl std::fmt::Display for Outer {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "reading a.laz")
+        }
+    }
+    impl std::error::Error for Outer {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.0)
+        }
+    }
+
+    #[test]
+    fn an_errors_line_is_its_chain_without_repeats_and_bad_input_is_found_in_it() {
+        let e = Outer(std::io::Error::other("truncated"));
+        assert_eq!(error_line(&e), "reading a.laz: truncated");
+        // a source already in the line is not repeated
+        let e = Outer(std::io::Error::other("reading a.laz"));
+        assert_eq!(error_line(&e), "reading a.laz");
+        assert!(!chain_is_bad_input(&e));
+        let bad = SurveyError::UnknownStage { name: "x".into() };
+        assert!(chain_is_bad_input(&bad) && error_line(&bad).contains("unknown stage \"x\""));
+    }
+}
