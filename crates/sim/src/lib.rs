@@ -40,6 +40,7 @@ pub mod survey;
 pub mod texture;
 pub mod truth;
 pub mod tunnel;
+pub mod vehicle;
 
 pub use camera::{TrueCamera, TruePose};
 pub use mls::{simulate_mls, MlsParams, PointKind};

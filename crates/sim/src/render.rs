@@ -175,7 +175,7 @@ fn line_values(
 }
 
 /// Quantise a line, with sensor noise from the line's own random stream.
-fn quantise(values: &[f64], p: &RenderParams, image_seed: u64, k: u32) -> Vec<u16> {
+pub(crate) fn quantise(values: &[f64], p: &RenderParams, image_seed: u64, k: u32) -> Vec<u16> {
     let mut rng = Rng::derive(p.seed ^ image_seed, k as u64);
     let max = p.bit_depth.max_value();
     values
@@ -191,7 +191,7 @@ fn quantise(values: &[f64], p: &RenderParams, image_seed: u64, k: u32) -> Vec<u1
         .collect()
 }
 
-fn image_seed(id: &str) -> u64 {
+pub(crate) fn image_seed(id: &str) -> u64 {
     id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3))
 }
 
@@ -224,18 +224,34 @@ pub fn render_tiff(
     description: &str,
     progress: &(dyn Fn(u32) + Sync),
 ) -> Result<(), RasterError> {
-    let tile = 256u32;
-    let n = spec.camera.pixels;
-    let mut w = TiledTiffWriter::create(path, spec.lines, n, tile, p.bit_depth, description)?;
     let r = rays(spec, p.supersample.max(1));
     let seed = image_seed(&spec.id);
+    let line = |k: u32| quantise(&line_values(t, table, f, spec, &r, p, k), p, seed, k);
+    write_lines_tiff(path, spec.lines, spec.camera.pixels, p.bit_depth, description, &line, progress)
+}
+
+/// Write a line-scan TIFF (`lines` wide, `pixels` high) from its scan
+/// lines, a band of one tile width at a time (memory: one band), the lines
+/// of a band in parallel; `progress(lines_done)` after each band.
+///
+/// # Errors
+/// I/O errors of the TIFF.
+pub(crate) fn write_lines_tiff(
+    path: &Path,
+    lines: u32,
+    pixels: u32,
+    depth: BitDepth,
+    description: &str,
+    line: &(dyn Fn(u32) -> Vec<u16> + Sync),
+    progress: &(dyn Fn(u32) + Sync),
+) -> Result<(), RasterError> {
+    let tile = 256u32;
+    let n = pixels;
+    let mut w = TiledTiffWriter::create(path, lines, n, tile, depth, description)?;
     let (nx, ny) = w.tiles();
     for tx in 0..nx {
         let k0 = tx * tile;
-        let cols: Vec<Vec<u16>> = (k0..(k0 + tile).min(spec.lines))
-            .into_par_iter()
-            .map(|k| quantise(&line_values(t, table, f, spec, &r, p, k), p, seed, k))
-            .collect();
+        let cols: Vec<Vec<u16>> = (k0..(k0 + tile).min(lines)).into_par_iter().map(line).collect();
         for ty in 0..ny {
             let mut buf = vec![0u16; (tile * tile) as usize];
             for (ci, col) in cols.iter().enumerate() {
@@ -248,7 +264,7 @@ pub fn render_tiff(
             }
             w.write_tile_u16(tx, ty, &buf)?;
         }
-        progress((k0 + tile).min(spec.lines));
+        progress((k0 + tile).min(lines));
     }
     w.finish()
 }

@@ -67,6 +67,38 @@ pub struct Truth {
     /// truth/centre_line.csv, an `[axis] file`); absent for a straight tunnel
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub centre_line: Option<Vec<[f64; 4]>>,
+    /// the survey vehicle of `simulate --vehicle`: its mountings and motion
+    /// (absent for the block surveys)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleTruth>,
+}
+
+/// truth.json `vehicle`: what the vehicle twin knows of its motion and cameras.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleTruth {
+    /// speed, sway, attitude, INS noise, line step
+    pub params: crate::vehicle::VehicleParams,
+    /// each whole-run image's camera and true mounting
+    pub images: BTreeMap<String, VehicleImageTruth>,
+    /// the true body trajectory (same columns as trajectory.csv, no noise)
+    pub trajectory_file: String,
+    /// chainages of the target groups (m)
+    pub groups_m: Vec<f64>,
+}
+
+/// One whole-run image of the vehicle twin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleImageTruth {
+    /// camera name
+    pub camera: String,
+    /// the true camera
+    pub intrinsics: TrueCamera,
+    /// the true mounting (lever arm in the body frame, boresight)
+    pub mount: crate::vehicle::TrueMount,
+    /// scan lines
+    pub lines: u32,
+    /// every line's true pose (relative to the survey folder)
+    pub poses_file: String,
 }
 
 /// truth.json `lining`: what a run-folder test needs beyond `tunnel`.

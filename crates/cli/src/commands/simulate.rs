@@ -29,6 +29,15 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// `centre_line`, and truth/centre_line.csv is the true centre line as an
 /// `[axis] file` (chainage_m,x,y,z, chainage the 3-D arc length).
 ///
+/// --vehicle (with --preset curve or curve-small): the survey vehicle's run
+/// instead of the block images: speed 40 km/h +/-20 %, sway +/-50 mm, roll and
+/// pitch +/-0.3 deg; DIR/trajectory.csv (its INS at 200 Hz: 5 mm, 0.005 deg of
+/// noise), two cameras each imaging the whole run (DIR/images/<id>.tif with
+/// DIR/lines/<id>.csv, `line,time_s`), targets in four groups (every 50 m on
+/// curve, 15 m on curve-small), and truth of every pose (truth.json `vehicle`,
+/// truth/poses/<id>.csv, truth/trajectory.csv; docs/trajectory.md). Its
+/// survey.toml uses `[trajectory]` and `lines`, which `run` does not read yet.
+///
 /// --epoch-of SIM_DIR writes the second epoch of the survey in SIM_DIR (its
 /// truth/truth.json): the same tunnel scanned again (another seed, scan lines
 /// 7 % closer) with known changes — ovalisation +4/-4 mm over the second
@@ -38,7 +47,7 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// (docs/change.md). --preset and --lining are SIM_DIR's then.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --preset curve-small --vehicle --out vehicle/     # whole-run images, trajectory.csv\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes"
 )]
 pub struct Args {
     /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000); curve: 200 m on a horizontal curve of R = 300 m with a crest vertical curve (grade +2 % to -2 %), the small preset's density and images; curve-small: its first 60 m
@@ -71,6 +80,9 @@ pub struct Args {
     /// the second epoch of the simulated survey in this folder (its truth/truth.json), with known changes
     #[arg(long, value_name = "SIM_DIR")]
     epoch_of: Option<PathBuf>,
+    /// the survey vehicle's run on --preset curve or curve-small: trajectory, whole-run images, lines tables
+    #[arg(long)]
+    vehicle: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
@@ -152,6 +164,26 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         scenario = scenario.with_clutter(clutter);
     }
     let t = std::time::Instant::now();
+    if a.vehicle {
+        if !matches!(preset, Preset::Curve | Preset::CurveSmall) {
+            return Err(BadInput("--vehicle runs on the curved twin: give --preset curve or curve-small".into()).into());
+        }
+        let run = tunnelrecon_sim::vehicle::VehicleRun::new(scenario, a.seed);
+        let summary = tunnelrecon_sim::survey::write_vehicle::simulate_vehicle(&run, &a.out, true, &|_| {})?;
+        if !quiet {
+            println!(
+                "simulated the vehicle on the {} preset (seed {}) in {:.1} s: {} cloud points, {} whole-run images, {} targets; survey: {}",
+                run.scenario.name,
+                a.seed,
+                t.elapsed().as_secs_f64(),
+                summary.cloud_points,
+                summary.images.len(),
+                summary.targets,
+                summary.survey.display()
+            );
+        }
+        return Ok(());
+    }
     let summary = simulate_with_bar(quiet, &scenario, &a.out)?;
     if !quiet {
         println!(

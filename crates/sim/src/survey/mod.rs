@@ -17,6 +17,7 @@
 pub mod place_features;
 pub mod scenario;
 pub mod write_survey;
+pub mod write_vehicle;
 
 pub use place_features::GAUGE_BARS_MM;
 pub use scenario::{

@@ -271,27 +271,7 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
             let Some((i, k)) = true_pixel_of(s, &table, im, tg.centre[0], tg.centre[1]) else { continue };
             let (p, _) = t.lining_at_sigma(&table, tg.centre[1], tg.centre[0]);
             let w = t.to_world(p[0], tg.centre[1], p[1]);
-            let (pi, pk) = (i + rng.gauss(0.0, s.pick_noise_px), k + rng.gauss(0.0, s.pick_noise_px));
-            let pw = [
-                w[0] + rng.gauss(0.0, s.target_noise_m),
-                w[1] + rng.gauss(0.0, s.target_noise_m),
-                w[2] + rng.gauss(0.0, s.target_noise_m),
-            ];
-            let role = if *control { "control" } else { "check" };
-            let _ = writeln!(csv, "{},{:.3},{:.3},{:.4},{:.4},{:.4},{}", tg.id, pi, pk, pw[0], pw[1], pw[2], role);
-            targets_truth.push(TrueTarget {
-                id: tg.id.clone(),
-                image: im.id.clone(),
-                role: role.into(),
-                image_row: i,
-                image_col: k,
-                world: w,
-                sigma_m: tg.centre[0],
-                chainage_m: tg.centre[1],
-                picked_image_row: pi,
-                picked_image_col: pk,
-                picked_world: pw,
-            });
+            targets_truth.push(picked_target(s, &mut rng, &mut csv, tg, &im.id, *control, (i, k), w));
             n_targets += 1;
         }
         write_file(&out.join(format!("targets/{}.csv", im.id)), csv.as_bytes())?;
@@ -303,6 +283,17 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
     }
     write_file(&out.join("survey.toml"), survey_toml(s, &cloud_files).as_bytes())?;
     let truth = truth_of(s, &table, targets_truth);
+    write_truth(out, &truth)?;
+    Ok(SimSummary {
+        survey: out.join("survey.toml"),
+        cloud_points,
+        images: s.images.iter().map(|i| i.id.clone()).collect(),
+        targets: n_targets,
+    })
+}
+
+/// truth/truth.json and, on a curved tunnel, truth/centre_line.csv.
+pub(crate) fn write_truth(out: &Path, truth: &Truth) -> Result<(), SimError> {
     if let Some(line) = &truth.centre_line {
         // the true centre line as an `[axis] file` (docs/profile.md)
         let mut csv = String::from("chainage_m,x,y,z\n");
@@ -312,15 +303,61 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
         write_file(&out.join("truth/centre_line.csv"), csv.as_bytes())?;
     }
     let truth_path = out.join("truth/truth.json");
-    let text = serde_json::to_string_pretty(&truth)
+    let text = serde_json::to_string_pretty(truth)
         .map_err(|e| SimError::Io { path: truth_path.clone(), source: std::io::Error::other(e) })?;
     write_file(&truth_path, text.as_bytes())?;
-    Ok(SimSummary {
-        survey: out.join("survey.toml"),
-        cloud_points,
-        images: s.images.iter().map(|i| i.id.clone()).collect(),
-        targets: n_targets,
-    })
+    Ok(())
+}
+
+/// A target as the crew picked it: its pixel with pick noise and its world
+/// point with survey noise (`csv` gains its row), and its truth.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn picked_target(
+    s: &Scenario,
+    rng: &mut Rng,
+    csv: &mut String,
+    tg: &crate::features::CircleTarget,
+    image: &str,
+    control: bool,
+    (i, k): (f64, f64),
+    w: [f64; 3],
+) -> TrueTarget {
+    let (pi, pk) = (i + rng.gauss(0.0, s.pick_noise_px), k + rng.gauss(0.0, s.pick_noise_px));
+    let pw = [
+        w[0] + rng.gauss(0.0, s.target_noise_m),
+        w[1] + rng.gauss(0.0, s.target_noise_m),
+        w[2] + rng.gauss(0.0, s.target_noise_m),
+    ];
+    let role = if control { "control" } else { "check" };
+    let _ = writeln!(csv, "{},{:.3},{:.3},{:.4},{:.4},{:.4},{}", tg.id, pi, pk, pw[0], pw[1], pw[2], role);
+    TrueTarget {
+        id: tg.id.clone(),
+        image: image.to_string(),
+        role: role.into(),
+        image_row: i,
+        image_col: k,
+        world: w,
+        sigma_m: tg.centre[0],
+        chainage_m: tg.centre[1],
+        picked_image_row: pi,
+        picked_image_col: pk,
+        picked_world: pw,
+    }
+}
+
+/// survey.toml's `[cameras.NAME]` table.
+pub(crate) fn camera_toml(name: &str, c: &crate::camera::TrueCamera, depth: BitDepth) -> String {
+    format!(
+        "[cameras.{name}]\npixels = {}\npixel_pitch_um = {:?}\nfocal_length_mm = {:?}\nprincipal_point_px = {:?}\nk1 = {:?}\nk2 = {:?}\npixel_direction = \"{}\"\nbit_depth = {}\n",
+        c.pixels,
+        c.pixel_pitch_um,
+        c.focal_length_mm,
+        c.principal_point_px,
+        c.k1,
+        c.k2,
+        if c.ccw { "ccw" } else { "cw" },
+        8 * depth.bytes()
+    )
 }
 
 /// The true (noise-free) pixels of the features an image sees whole, as a
@@ -394,18 +431,7 @@ fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
         cloud_files,
     );
     for (name, c, depth) in &s.cameras {
-        let _ = writeln!(
-            t,
-            "[cameras.{name}]\npixels = {}\npixel_pitch_um = {:?}\nfocal_length_mm = {:?}\nprincipal_point_px = {:?}\nk1 = {:?}\nk2 = {:?}\npixel_direction = \"{}\"\nbit_depth = {}\n",
-            c.pixels,
-            c.pixel_pitch_um,
-            c.focal_length_mm,
-            c.principal_point_px,
-            c.k1,
-            c.k2,
-            if c.ccw { "ccw" } else { "cw" },
-            8 * depth.bytes()
-        );
+        let _ = writeln!(t, "{}", camera_toml(name, c, *depth));
     }
     for im in &s.images {
         let _ = writeln!(
@@ -550,6 +576,7 @@ fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
         longitudinal_joints: s.features.longitudinal_joints.clone(),
         lining: lining_truth(s),
         centre_line: t.curve.map(|_| centre_line(t)),
+        vehicle: None,
         survey_errors: SurveyErrors {
             chainage_start_m: s.chainage_start_error_m,
             line_step_relative: s.line_step_error,
