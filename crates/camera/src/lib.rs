@@ -12,6 +12,9 @@
 //! - [`ga`]: the paper's genetic algorithm, as a baseline.
 //! - [`line_poses`]: the [`LinePoses`] trait (world <- camera per scan
 //!   line) and today's [`BlockLinear`] poses.
+//! - [`trajectory`]: the vehicle's INS trajectory, lines tables, a camera's
+//!   mounting and the per-line poses of whole-run images ([`trajectory::MountedPoses`]);
+//!   [`calibrate::mount`] calibrates the mounting from targets along the run.
 //!
 //! [`Profile`]: tunnelrecon_geometry::Profile
 
@@ -21,6 +24,7 @@ pub mod ga;
 pub mod line_poses;
 pub mod model;
 pub mod resection;
+pub mod trajectory;
 
 pub use calibrate::{calibrate, calibrate_on_sections, CalibrationParams, CalibrationResult, Target, TargetRole};
 pub use error::CameraError;

@@ -260,8 +260,8 @@ pub fn cast_world(t: &TrueTunnel, table: &ArcTable, c_start: f64, o: [f64; 3], d
 
 impl VehicleRun {
     /// The vehicle on the curve presets: `scenario` is `Preset::Curve` or
-    /// `Preset::CurveSmall`; the small one gets 512-pixel images with a 10 mm
-    /// step, the full one 1024 pixels with 5 mm.
+    /// `Preset::CurveSmall`; the small one gets 512-pixel images, the full one
+    /// 1024 pixels, both a 5 mm step (11 800 and 39 800 lines).
     pub fn new(scenario: Scenario, seed: u64) -> VehicleRun {
         let small = scenario.tunnel.length_m < 100.0;
         let mut rng = Rng::derive(seed, 0x7e41);
@@ -276,7 +276,7 @@ impl VehicleRun {
             ins_position_m: 0.005,
             ins_attitude_deg: 0.005,
             ins_correlation_s: 1.0,
-            line_step_m: if small { 0.01 } else { 0.005 },
+            line_step_m: 0.005,
             lines_table_every: 100,
             pixels: if small { 512 } else { 1024 },
             t0_s: 36_000.0,
@@ -474,7 +474,7 @@ impl VehicleRun {
     }
 
     /// Targets in groups: four groups a quarter of the tunnel apart (every
-    /// 50 m on the 200 m curve, every 15 m on the 60 m one), per image three
+    /// 50 m on the 200 m curve, every 15 m on the 60 m one), per image five
     /// controls across its view and two checks, spread over 1 m of chainage.
     fn place_targets(&mut self) {
         let table = self.scenario.tunnel.arc_table();
@@ -494,7 +494,9 @@ impl VehicleRun {
                     .collect();
                 let (s0, s1) = hits.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| (a.min(s), b.max(s)));
                 for (j, (frac, dc)) in
-                    [(0.12, -0.4), (0.5, 0.4), (0.88, -0.1), (0.3, 0.15), (0.7, -0.25)].iter().enumerate()
+                    [(0.04, -0.4), (0.27, 0.3), (0.5, -0.1), (0.73, 0.45), (0.96, 0.0), (0.38, -0.25), (0.62, 0.2)]
+                        .iter()
+                        .enumerate()
                 {
                     let id = format!("V{n}{g}{j}");
                     f.targets.push(CircleTarget {
@@ -502,7 +504,7 @@ impl VehicleRun {
                         centre: [s0 + (s1 - s0) * frac, cg + dc],
                         radius_m: 0.03,
                     });
-                    roles.push((id, im.id.clone(), j < 3));
+                    roles.push((id, im.id.clone(), j < 5));
                 }
             }
         }

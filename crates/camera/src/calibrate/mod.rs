@@ -44,6 +44,7 @@ mod along_track;
 mod covariance;
 mod diagnostics;
 mod global_start;
+pub mod mount;
 mod problem;
 
 use crate::model::{pixel_on_profile, Intrinsics, SensorPose};

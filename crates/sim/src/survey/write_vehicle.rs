@@ -117,22 +117,9 @@ pub fn simulate_vehicle(
         }
         write_file(&out.join(format!("truth/poses/{}.csv", im.id)), csv.as_bytes())?;
     }
-    // targets, picked with noise
-    let mut rng = Rng::derive(s.seed, 0x7a5a);
-    let mut targets = Vec::new();
-    for im in &run.images {
-        let mut csv = String::from("id,image_row,image_col,x,y,z,role\n");
-        for tg in &s.features.targets {
-            let Some((_, img, control)) = run.roles.iter().find(|r| r.0 == tg.id) else { continue };
-            if img != &im.id {
-                continue;
-            }
-            let (p, _) = s.tunnel.lining_at_sigma(&table, tg.centre[1], tg.centre[0]);
-            let w = s.tunnel.to_world(p[0], tg.centre[1], p[1]);
-            let Some((i, k)) = run.pixel_of_world(im, w) else { continue };
-            targets.push(picked_target(s, &mut rng, &mut csv, tg, &im.id, *control, (i, k), w));
-        }
-        write_file(&out.join(format!("targets/{}.csv", im.id)), csv.as_bytes())?;
+    let (targets, csvs) = vehicle_targets(run, &table);
+    for (id, csv) in &csvs {
+        write_file(&out.join(format!("targets/{id}.csv")), csv.as_bytes())?;
     }
     // survey.toml
     let mut t = survey_toml_head(
@@ -168,6 +155,30 @@ pub fn simulate_vehicle(
         images: run.images.iter().map(|i| i.id.clone()).collect(),
         targets: truth.targets.len(),
     })
+}
+
+/// The targets as the crew picked them (pixel and world noise, seeded), and
+/// each image's targets CSV (`id,image_row,image_col,x,y,z,role`), by image id.
+pub fn vehicle_targets(run: &VehicleRun, table: &crate::tunnel::ArcTable) -> (Vec<TrueTarget>, Vec<(String, String)>) {
+    let s = &run.scenario;
+    let mut rng = Rng::derive(s.seed, 0x7a5a);
+    let mut targets = Vec::new();
+    let mut csvs = Vec::new();
+    for im in &run.images {
+        let mut csv = String::from("id,image_row,image_col,x,y,z,role\n");
+        for tg in &s.features.targets {
+            let Some((_, img, control)) = run.roles.iter().find(|r| r.0 == tg.id) else { continue };
+            if img != &im.id {
+                continue;
+            }
+            let (p, _) = s.tunnel.lining_at_sigma(table, tg.centre[1], tg.centre[0]);
+            let w = s.tunnel.to_world(p[0], tg.centre[1], p[1]);
+            let Some((i, k)) = run.pixel_of_world(im, w) else { continue };
+            targets.push(picked_target(s, &mut rng, &mut csv, tg, &im.id, *control, (i, k), w));
+        }
+        csvs.push((im.id.clone(), csv));
+    }
+    (targets, csvs)
 }
 
 /// The truth: the tunnel, the mountings and motion, the targets and a grid
