@@ -55,6 +55,12 @@ pub trait LinePoses: Send + Sync {
     fn as_block_linear(&self) -> Option<&BlockLinear> {
         None
     }
+    /// Whether the poses are smooth along the lines (a vehicle's
+    /// trajectory): the pixel mapping may then cast every few lines and
+    /// interpolate between, checking the interpolation against the cast.
+    fn smooth(&self) -> bool {
+        false
+    }
 }
 
 /// Today's poses: a camera fixed in the section of one straight block,

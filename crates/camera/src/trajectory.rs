@@ -360,6 +360,9 @@ impl LinePoses for MountedPoses {
     fn world_from_camera(&self, line: f64) -> Isometry3<f64> {
         self.body_at_line(line) * self.body_from_camera
     }
+    fn smooth(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

@@ -3,6 +3,9 @@
 //!    the same image on a measured lining (issue 14: curves of 1 000
 //!    vertices every 0.5 m, lofted) against that ellipse mapping in the same
 //!    run (goal >= 50 % of its pixels/s);
+//!    the same image with per-line poses from a swaying vehicle's trajectory
+//!    (issue 15: the keyed form) against the fixed pose in the same run
+//!    (goal >= 70 % of its pixels/s), with and without the key lines' casting;
 //! 2. writing that image as LAS at every pixel against `dd` writing the
 //!    same number of bytes (goal >= 60 % of dd's speed), and as LAZ.
 //!
@@ -104,6 +107,47 @@ fn main() {
     let intensity = |i: u32, k: u32| ((i + k) % 65536) as u16;
     let (t_map, checksum) = map_all(&map, lines);
     println!("rows cast once: {:.1} ms; mapping {} pixels into memory: {:.2} s = {:.0} M pixels/s (goal >= 100) [checksum {:.1}]", t_rows * 1e3, pixels, t_map, pixels as f64 / t_map / 1e6, checksum);
+    // per-line poses: a vehicle swaying and rolling (the keyed form)
+    let mount = tunnelrecon_camera::trajectory::Mount {
+        lever_arm_m: [0.5, 1.5356, 0.9847 + 1.0 - 0.02],
+        boresight_deg: [127.52 + 31.55, 0.2, -0.3],
+    };
+    let poses = Arc::new(tunnelrecon_recon::mapping::demo_trajectory_poses(
+        &sensor.frame,
+        1.0,
+        lines,
+        sensor.line_step_m,
+        mount,
+    ));
+    let t = Instant::now();
+    let keyed =
+        ImageMapping::from_parts(&sensor.image, &sensor.camera, poses, Arc::new(sensor.surface())).expect("keyed");
+    let t_keys = t.elapsed().as_secs_f64();
+    println!(
+        "per-line poses (trajectory): key lines every {} lines cast in {:.2} s",
+        keyed.key_step().expect("keyed form"),
+        t_keys
+    );
+    let mut ratios = Vec::new();
+    for round in 0..3 {
+        let (t_fix, _) = map_all(&map, lines);
+        let (t_traj, checksum_t) = map_all(&keyed, lines);
+        ratios.push((t_fix / t_traj, t_fix / (t_traj + t_keys)));
+        println!(
+            "  round {round}: fixed pose {:.0} M pixels/s, per-line poses {:.0} M pixels/s = {:.0} % ({:.0} % with the key lines' casting) [checksum {:.1}]",
+            pixels as f64 / t_fix / 1e6,
+            pixels as f64 / t_traj / 1e6,
+            100.0 * t_fix / t_traj,
+            100.0 * t_fix / (t_traj + t_keys),
+            checksum_t
+        );
+    }
+    ratios.sort_by(|a, b| a.0.total_cmp(&b.0));
+    println!(
+        "per-line pose mapping at {:.0} % of the fixed pose's pixels/s (median of 3 alternating rounds; goal >= 70 %), {:.0} % counting the key lines' casting",
+        100.0 * ratios[1].0,
+        100.0 * ratios[1].1
+    );
     // the measured model: a curve every 0.5 m over the image's chainages and 1 m beyond, lofted
     let length_m = sensor.line_step_m * lines as f64;
     let sections: Vec<(f64, LiningPolyline)> = (0..=(2.0 * length_m) as usize + 2)

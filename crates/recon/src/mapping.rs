@@ -19,7 +19,12 @@
 //! so [`tunnelrecon_geometry::fan`] casts it in closed form against the few
 //! segments it can meet (some 10 ns a pixel instead of some 300 ns plus
 //! 250 us a line). Anything else (trajectories, curved axes) casts each pixel's
-//! ray in 3-D ([`cast_pixel`]), the oracle of both fast forms.
+//! ray in 3-D ([`cast_pixel`]), the oracle of both fast forms; smooth
+//! per-line poses (a vehicle's trajectory, [`LinePoses::smooth`]) cast every
+//! pixel on key lines only, up to 64 lines apart, and interpolate each
+//! pixel's point linearly between them (the *keyed* form: the step halves
+//! until the interpolation is within 0.05 mm of the cast at the middle lines
+//! of a sample of stretches and pixels).
 
 use crate::sensor::section_of_pixel;
 use crate::{ReconError, Sensor};
@@ -60,6 +65,118 @@ enum Lines {
     Sectional(Box<Sectional>),
     /// every pixel cast on its own through the poses onto the surface
     General(General),
+    /// smooth per-line poses: every pixel cast on key lines, linear between
+    Keyed(Box<Keyed>),
+}
+
+/// The keyed form: the general cast on every `step`-th line (and the
+/// last), each pixel's point linear in the line between; `step` is the
+/// largest power of two up to [`KEY_STEP_MAX`] at which the interpolation
+/// stays within [`KEY_TOLERANCE_M`] of the cast at the middle lines of a
+/// sample of stretches and pixels.
+struct Keyed {
+    general: General,
+    /// the key lines, increasing (the image's first and last among them)
+    keys: Vec<u32>,
+    step: u32,
+    /// the key lines' points, `keys.len()` x pixels (NaN where a ray misses)
+    points: Vec<P3>,
+    pixels: u32,
+}
+
+/// The keyed form's largest step (lines).
+const KEY_STEP_MAX: u32 = 64;
+/// The keyed form's interpolation tolerance (m).
+const KEY_TOLERANCE_M: f64 = 5e-5;
+
+impl Keyed {
+    fn build(general: General, pixels: u32) -> Keyed {
+        let r = general.poses.lines();
+        let (first, last) = (r.start.max(0.0).ceil() as u32, (r.end - 1.0).max(0.0).floor() as u32);
+        // on a prismatic lining a key line's pixels are cast in 2-D in the block's section
+        // (the general cast stays the oracle of the interpolation's check)
+        let prism = general.surface.as_prismatic().cloned();
+        let cast_line = |k: u32| -> Vec<P3> {
+            let Some(p) = &prism else {
+                return (0..pixels).map(|i| general.world(i, k)).collect();
+            };
+            let f = &p.alignment;
+            let iso = general.poses.world_from_camera(k as f64);
+            let o = iso.translation.vector;
+            let ob = f.block_from_world([o.x, o.y, o.z]);
+            let dot = |d: &nalgebra::Vector3<f64>, e: P3| d.x * e[0] + d.y * e[1] + d.z * e[2];
+            (0..pixels)
+                .map(|i| {
+                    let d = iso.rotation * ray_in_camera(&general.camera, i as f64);
+                    let (dx, dc, dy) = (dot(&d, f.right), dot(&d, f.axis), dot(&d, f.up));
+                    let n2 = dx.hypot(dy);
+                    match p.profile.ray_param([ob[0], ob[2]], [dx / n2, dy / n2]) {
+                        Some(s) => {
+                            let t = s / n2;
+                            f.world_from_block([ob[0] + t * dx, ob[1] + t * dc, ob[2] + t * dy])
+                        }
+                        None => [f64::NAN; 3],
+                    }
+                })
+                .collect()
+        };
+        let cast_keys = |keys: &[u32]| -> Vec<P3> { keys.par_iter().flat_map_iter(|&k| cast_line(k)).collect() };
+        let keys_of = |step: u32| {
+            let mut keys: Vec<u32> = (first..=last).step_by(step as usize).collect();
+            if keys.last() != Some(&last) {
+                keys.push(last);
+            }
+            keys
+        };
+        let mut step = KEY_STEP_MAX;
+        loop {
+            let keys = keys_of(step);
+            let points = cast_keys(&keys);
+            let k = Keyed { general: general.clone(), keys, step, points, pixels };
+            if step == 1 || k.worst_sampled_m() <= KEY_TOLERANCE_M {
+                return k;
+            }
+            step /= 2;
+        }
+    }
+    /// The largest distance between the interpolation and the cast at the
+    /// middle line of every 8th stretch, every 32nd pixel.
+    fn worst_sampled_m(&self) -> f64 {
+        let n = self.keys.len().saturating_sub(1);
+        (0..n)
+            .step_by(8)
+            .flat_map(|j| (0..self.pixels).step_by(32).map(move |i| (j, i)))
+            .filter_map(|(j, i)| {
+                let (a, b) = (self.keys[j], self.keys[j + 1]);
+                (b > a + 1).then(|| {
+                    let k = (a + b) / 2;
+                    let (p, q) = (self.world(i, k), self.general.world(i, k));
+                    if p[0].is_nan() || q[0].is_nan() {
+                        0.0
+                    } else {
+                        norm(sub(p, q))
+                    }
+                })
+            })
+            .fold(0.0, f64::max)
+    }
+    /// The stretch of line `k` (its first key line's index) and the fraction along it.
+    #[inline]
+    fn stretch(&self, k: u32) -> (usize, f64) {
+        let j = ((k.saturating_sub(self.keys[0])) / self.step) as usize;
+        let j = j.min(self.keys.len().saturating_sub(2));
+        let (a, b) = (self.keys[j], self.keys[j + 1]);
+        (j, (k as f64 - a as f64) / (b - a) as f64)
+    }
+    #[inline]
+    fn at(&self, (j, f): (usize, f64), i: u32) -> P3 {
+        let n = self.pixels as usize;
+        let (p, q) = (self.points[j * n + i as usize], self.points[(j + 1) * n + i as usize]);
+        [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1]), p[2] + f * (q[2] - p[2])]
+    }
+    fn world(&self, i: u32, k: u32) -> P3 {
+        self.at(self.stretch(k), i)
+    }
 }
 
 struct Linear {
@@ -79,10 +196,55 @@ struct Sectional {
     fan: Option<RayFan>,
 }
 
+#[derive(Clone)]
 struct General {
     camera: Intrinsics,
     poses: Arc<dyn LinePoses>,
     surface: Arc<dyn LiningSurface>,
+}
+
+/// Per-line poses of a vehicle driving along `frame`'s axis at 11 m/s from
+/// chainage `c0_m`, `lines` scan lines `step_m` apart, swaying 50 mm and
+/// rolling and pitching 0.3 deg (periods 23 m, 1.7 s, 2.3 s), its INS at
+/// 200 Hz, the camera mounted at `mount`: the poses of the benchmark and
+/// the keyed form's tests.
+///
+/// # Panics
+/// Never for a valid frame (the rows are increasing by construction).
+pub fn demo_trajectory_poses(
+    frame: &tunnelrecon_geometry::BlockFrame,
+    c0_m: f64,
+    lines: u32,
+    step_m: f64,
+    mount: tunnelrecon_camera::trajectory::Mount,
+) -> tunnelrecon_camera::trajectory::MountedPoses {
+    use tunnelrecon_camera::trajectory::{LineTable, MountedPoses, Trajectory, TrajectoryRow};
+    let v = 11.0;
+    let (t0, t1) = (c0_m / v - 0.5, (c0_m + step_m * lines as f64) / v + 0.5);
+    let a = frame.axis;
+    let heading = a[0].atan2(a[1]).to_degrees();
+    let pitch0 = a[2].asin().to_degrees();
+    let rows: Vec<TrajectoryRow> = (0..((t1 - t0) * 200.0).ceil() as usize)
+        .map(|j| {
+            let t = t0 + j as f64 / 200.0;
+            let c = v * t;
+            let sway = 0.05 * (2.0 * std::f64::consts::PI * c / 23.0).sin();
+            TrajectoryRow {
+                time_s: t,
+                position: frame.world_from_block([sway, c, -1.0]),
+                roll_deg: 0.3 * (2.0 * std::f64::consts::PI * t / 1.7).sin(),
+                pitch_deg: pitch0 + 0.3 * (2.0 * std::f64::consts::PI * t / 2.3).cos(),
+                heading_deg: heading,
+            }
+        })
+        .collect();
+    #[allow(clippy::expect_used)]
+    let trajectory = std::sync::Arc::new(Trajectory::new(rows).expect("increasing rows"));
+    let table = vec![(0.0, c0_m / v), (lines as f64, (c0_m + step_m * lines as f64) / v)];
+    #[allow(clippy::expect_used)]
+    let times = LineTable::new(table, "time_s").expect("increasing rows");
+    #[allow(clippy::expect_used)]
+    MountedPoses::new(trajectory, times, mount, lines).expect("covered")
 }
 
 /// The general (slow) path: sensor pixel `i` at scan line `k` cast from the
@@ -151,11 +313,18 @@ impl ImageMapping {
                 .collect::<Result<_, _>>()?;
             let section = hits.iter().map(|h| surface.profile_at(h.chainage_m).point_at_arc(h.arc_m).0).collect();
             let footprint_m = edges.windows(2).map(|w| norm(sub(w[1], w[0]))).collect();
+            let general = General { camera: *camera, poses, surface };
+            let r = general.poses.lines();
+            let lines = if general.poses.smooth() && r.end.is_finite() && r.end - r.start >= 2.0 {
+                Lines::Keyed(Box::new(Keyed::build(general, n)))
+            } else {
+                Lines::General(general)
+            };
             return Ok(ImageMapping {
                 section,
                 arc_m: hits.iter().map(|h| h.arc_m).collect(),
                 footprint_m,
-                lines: Lines::General(General { camera: *camera, poses, surface }),
+                lines,
                 pixels: n,
             });
         };
@@ -196,6 +365,15 @@ impl ImageMapping {
         matches!(self.lines, Lines::General(_))
     }
 
+    /// The keyed form's step (lines between cast key lines), when the poses
+    /// are smooth per-line poses (a trajectory).
+    pub fn key_step(&self) -> Option<u32> {
+        match &self.lines {
+            Lines::Keyed(k) => Some(k.step),
+            _ => None,
+        }
+    }
+
     /// World point of pixel (row `i`, column `k`); NaN where a general
     /// pixel's ray misses the lining.
     pub fn world(&self, i: u32, k: u32) -> P3 {
@@ -203,6 +381,7 @@ impl ImageMapping {
             Lines::Linear(l) => l.world(i, k),
             Lines::Sectional(sec) => sec.line(k).point(i, false),
             Lines::General(g) => g.world(i, k),
+            Lines::Keyed(g) => g.world(i, k),
         }
     }
 
@@ -216,6 +395,7 @@ impl ImageMapping {
             }
             Lines::Sectional(sec) => sec.line(k).point(i, true),
             Lines::General(g) => g.local(i, k),
+            Lines::Keyed(g) => g.general.local(i, k),
         }
     }
 
@@ -262,6 +442,10 @@ impl ImageMapping {
             },
             (_, true) => out.fill(m, &kept, &lines, intensity, |i, k| self.local(i, k)),
             (Lines::General(g), false) => out.fill(m, &kept, &lines, intensity, |i, k| g.world(i, k)),
+            (Lines::Keyed(g), false) => out.fill_per_line(m, &kept, &lines, intensity, |k| {
+                let at = g.stretch(k);
+                move |i| g.at(at, i)
+            }),
         }
     }
 }
@@ -624,6 +808,32 @@ mod general_tests {
             assert_eq!((c1.len(), &r1, &k1), (c2.len(), &r2, &k2));
             assert!(c1.x.iter().zip(&c2.x).all(|(a, b)| (a - b).abs() < 1e-9));
         }
+    }
+
+    #[test]
+    fn the_keyed_form_follows_the_cast_of_a_swaying_trajectory() {
+        // oracle: the general per-pixel cast at every sampled line
+        let s = sensor(-1.5, 1.0, 159.0, Direction::Ccw);
+        let mount =
+            tunnelrecon_camera::trajectory::Mount { lever_arm_m: [0.5, 1.5, 2.0], boresight_deg: [159.0, 0.2, -0.3] };
+        let poses = Arc::new(demo_trajectory_poses(&s.frame, 3.0, 5000, 0.002, mount));
+        let keyed = ImageMapping::from_parts(&s.image, &s.camera, poses.clone(), Arc::new(s.surface())).unwrap();
+        let step = keyed.key_step().unwrap();
+        assert!(step > 1, "the interpolation is used: step {step}");
+        let mut worst = 0.0f64;
+        for k in (0..5000).step_by(37) {
+            for i in (0..768).step_by(29) {
+                let a = keyed.world(i, k);
+                let b = cast_pixel(&s.camera, poses.as_ref(), &s.surface(), i as f64, k as f64).unwrap().point_world;
+                worst = worst.max(norm(sub(a, b)));
+            }
+        }
+        assert!(worst < 1e-4, "keyed form {worst} m off the cast (step {step})");
+        // fill gives the same points
+        let (mut c, mut r, mut kk) = (PointChunk::default(), Vec::new(), Vec::new());
+        keyed.fill(100, 103, 1, &|_| true, false, &|_, _| 0, &mut c, &mut r, &mut kk);
+        assert_eq!(c.len(), 3 * 768);
+        assert_eq!([c.x[5], c.y[5], c.z[5]], keyed.world(5, 100));
     }
 
     proptest! {
