@@ -22,6 +22,7 @@ pub mod run_stage;
 pub mod rundir;
 pub mod sor_file;
 pub mod targets;
+pub mod trajectory_file;
 
 pub use compare_files::compare_files;
 pub use config::{Camera, Image, LiningModel, Output, Survey, DEFAULT_SECTION_SPACING_M};
