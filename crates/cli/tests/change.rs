@@ -196,6 +196,18 @@ fn change_recovers_the_twins_misregistration_convergence_and_changes() {
             c.amplitude_m * 1e3
         );
         assert!(rel.abs() < 0.2, "{}: {:+.1} %", c.kind, rel * 100.0);
+        // the significant region (the LoD95 contour) covers the change and
+        // reaches past its edge by at most two cells all round (perimeter of
+        // a disc of the true area x 2 cells)
+        let cell = block.unwrap().cell_m;
+        let rim = 2.0 * (std::f64::consts::PI * c.area_m2).sqrt() * 2.0 * cell;
+        assert!(
+            reg.area_m2 >= 0.8 * c.area_m2 && reg.area_m2 <= c.area_m2 + rim && reg.area_m2 >= reg.footprint_m2,
+            "{}: region {:.4} m^2 vs true {:.4} m^2 (+ rim {rim:.4})",
+            c.kind,
+            reg.area_m2,
+            c.area_m2
+        );
     }
     // the ovalisation at the broad scale: its regions' footprints together
     let ovr: Vec<_> = maps("broad")
@@ -214,35 +226,37 @@ fn change_recovers_the_twins_misregistration_convergence_and_changes() {
     assert!(ovr.len() >= 3, "the crown and the two walls: {}", ovr.len());
     assert!(rel.abs() < 0.2, "{:+.1} %", rel * 100.0);
 
-    // false significant area: local-scale regions on the unchanged lining
-    // (block 0 away from the bulge and the spall)
-    let mut false_area = 0.0;
-    let mut unchanged = 0.0;
-    for b in maps("local") {
-        // chainage0_m is the first cell's centre
-        let end = b.chainage0_m + (b.width as f64 - 0.5) * b.cell_m;
-        if end > ov.from_m + 1e-6 {
-            continue;
-        }
-        unchanged += b.area_with_data_m2;
-        for x in &b.regions {
-            let near = local.iter().any(|c| {
-                x.chainage_range_m[0] < c.chainage_range_m[1] + 0.2
-                    && x.chainage_range_m[1] > c.chainage_range_m[0] - 0.2
-                    && x.arc_range_m[0] < c.arc_range_m[1] + 0.2
-                    && x.arc_range_m[1] > c.arc_range_m[0] - 0.2
-            });
-            if !near {
-                false_area += x.area_m2;
+    // false significant area: regions on the unchanged lining (block 0 away
+    // from the bulge and the spall), at both scales
+    for scale in ["local", "broad"] {
+        let mut false_area = 0.0;
+        let mut unchanged = 0.0;
+        for b in maps(scale) {
+            // chainage0_m is the first cell's centre
+            let end = b.chainage0_m + (b.width as f64 - 0.5) * b.cell_m;
+            if end > ov.from_m + 1e-6 {
+                continue;
+            }
+            unchanged += b.area_with_data_m2;
+            for x in &b.regions {
+                let near = local.iter().any(|c| {
+                    x.chainage_range_m[0] < c.chainage_range_m[1] + 0.2
+                        && x.chainage_range_m[1] > c.chainage_range_m[0] - 0.2
+                        && x.arc_range_m[0] < c.arc_range_m[1] + 0.2
+                        && x.arc_range_m[1] > c.arc_range_m[0] - 0.2
+                });
+                if !near {
+                    false_area += x.area_m2;
+                }
             }
         }
+        println!(
+            "false significant area ({scale} scale): {false_area:.3} m^2 of {unchanged:.0} m^2 ({:.3} %)",
+            100.0 * false_area / unchanged
+        );
+        assert!(unchanged > 300.0, "{scale}: {unchanged} m^2");
+        assert!(false_area < 0.01 * unchanged, "{scale}");
     }
-    println!(
-        "false significant area: {false_area:.3} m^2 of {unchanged:.0} m^2 ({:.3} %)",
-        100.0 * false_area / unchanged
-    );
-    assert!(unchanged > 300.0);
-    assert!(false_area < 0.01 * unchanged);
 
     // the files: the map as float32 mm with the record's size, the cloud of core points
     let b = maps("local").next().unwrap();
