@@ -38,6 +38,8 @@ pub struct FoundCrack {
     pub line: Line,
     /// the centreline in the world (vertices off the lofted lining's feet left out)
     pub world: Vec<P3>,
+    /// the widths at the vertices of `world` (mm, NaN where none)
+    pub widths_on_lining_mm: Vec<f64>,
     /// 3D length (m)
     pub length_m: f64,
     /// chainage and arc ranges (m)
@@ -120,10 +122,11 @@ pub fn run(
     let mut surfaces = Vec::new();
     for &k in &blocks {
         let rec = rd.load_ortho(k)?;
-        surfaces.push((k, rec.clone(), rd.ortho_surface(k)?));
+        surfaces.push((k, rec, rd.ortho_surface(k)?));
     }
     let mut summary = CracksSummary::default();
-    let mut overlays = Vec::new();
+    // each block's joints, in the order of `surfaces`
+    let mut joints_of = Vec::new();
     for (k, rec, surface) in &surfaces {
         let tif = rd.ortho_dir().join(&rec.file);
         let mut win = tunnelrecon_raster::TiffWindows::open(&tif).map_err(|source| SurveyError::Image {
@@ -164,7 +167,13 @@ pub fn run(
             if scale.iter().any(|s| *s != 1.0) {
                 tunnelrecon_cracks::summarise_widths(&mut line);
             }
-            let world: Vec<P3> = line.points.iter().filter_map(|q| surface.pixel_to_world(q[0], q[1])).collect();
+            // the vertices on the lining (a lofted lining ends at its feet)
+            let (world, widths_on): (Vec<P3>, Vec<f64>) = line
+                .points
+                .iter()
+                .zip(&line.widths_mm)
+                .filter_map(|(q, w)| surface.pixel_to_world(q[0], q[1]).map(|p| (p, *w)))
+                .unzip();
             let ac: Vec<(f64, f64)> = line.points.iter().map(|q| surface.arc_chainage(q[0], q[1])).collect();
             let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
                 ac.iter().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
@@ -173,6 +182,7 @@ pub fn run(
                 block: *k,
                 length_m: length_3d(&world),
                 world,
+                widths_on_lining_mm: widths_on,
                 chainage_m: range(&|x| x.1),
                 arc_m: range(&|x| x.0),
                 line,
@@ -180,7 +190,7 @@ pub fn run(
         }
         let jl: f64 = d.joints.iter().map(|j| j.length_px).sum::<f64>() * pixel_mm * 1e-3;
         summary.joints.push((*k, d.joints.len(), jl));
-        overlays.push((*k, rec.clone(), d.joints));
+        joints_of.push(d.joints);
     }
     // the outputs
     std::fs::create_dir_all(out).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })?;
@@ -217,19 +227,7 @@ pub fn run(
                 confidence: c.line.confidence,
                 chainage_m: c.chainage_m,
                 arc_m: c.arc_m,
-                width_per_vertex_mm: c
-                    .line
-                    .points
-                    .iter()
-                    .zip(&c.line.widths_mm)
-                    .filter(|(q, _)| {
-                        surfaces
-                            .iter()
-                            .find(|s| s.0 == c.block)
-                            .is_some_and(|s| s.2.pixel_to_world(q[0], q[1]).is_some())
-                    })
-                    .map(|(_, w)| opt(*w))
-                    .collect(),
+                width_per_vertex_mm: c.widths_on_lining_mm.iter().map(|w| opt(*w)).collect(),
                 ortho_pixels: c.line.points.clone(),
             },
         });
@@ -238,9 +236,7 @@ pub fn run(
         .map_err(|e| SurveyError::Write { path: out.join("cracks.geojson"), source: std::io::Error::other(e) })?;
     let mut joints_csv = String::from("joint,block,length_m,chainage0_m,arc0_m,chainage1_m,arc1_m\n");
     let mut n = 0;
-    for (k, _, joints) in &overlays {
-        let s = &surfaces.iter().find(|s| s.0 == *k).map(|s| &s.2);
-        let Some(s) = s else { continue };
+    for ((k, _, s), joints) in surfaces.iter().zip(&joints_of) {
         for j in joints {
             let (a, b) = (j.points[0], j.points[j.points.len() - 1]);
             let ((a0, c0), (a1, c1)) = (s.arc_chainage(a[0], a[1]), s.arc_chainage(b[0], b[1]));
@@ -254,7 +250,7 @@ pub fn run(
         write("cracks.geojson", geojson.as_bytes())?,
         write("joints.csv", joints_csv.as_bytes())?,
     ];
-    for (k, rec, joints) in &overlays {
+    for ((k, rec, _), joints) in surfaces.iter().zip(&joints_of) {
         let cracks: Vec<&Line> = summary.cracks.iter().filter(|c| c.block == *k).map(|c| &c.line).collect();
         let preview = rd.ortho_dir().join(&rec.preview);
         let path = out.join(format!("overlay-block-{k:02}.png"));
