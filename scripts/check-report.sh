@@ -32,7 +32,7 @@ def check(name, ok, detail=""):
     failures += 0 if ok else 1
 external = re.findall(r'(?:src|href)\s*=\s*"(?!data:|#)([^"]+)"', html)
 check("report.html loads nothing from outside (inline SVG and data: images only)", not external, str(external[:3]))
-for needle in ["1. Cross-sections", "2. Camera calibration", "3. Comparison", "4. Developed orthophotos", "5. Measurements", "6. Where this came from",
+for needle in ["1. Cross-sections", "2. Camera calibration", "3. Comparison", "4. Developed orthophotos", "5. Cracks found", "6. Measurements", "7. Where this came from",
                "<svg", "data:image/png;base64,", "L0-5", "C3-5", "gauge-1.6mm", "check_rmse_m"]:
     check(f"report.html has {needle!r}", needle in html)
 im = Image.open(sys.argv[2]).convert("L")

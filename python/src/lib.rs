@@ -194,7 +194,11 @@ fn run_plan(py: Python<'_>, survey: &str) -> PyResult<String> {
     blocks.sort_unstable();
     blocks.dedup();
     let clouds = s.output.format != tunnelrecon_survey::config::CloudFormat::None;
-    let stages: Vec<&str> = run_stage::STAGES.iter().copied().filter(|st| clouds || *st != "reconstruct").collect();
+    let stages: Vec<&str> = run_stage::STAGES
+        .iter()
+        .copied()
+        .filter(|st| (clouds || *st != "reconstruct") && (s.cracks.enabled || *st != "cracks"))
+        .collect();
     json(&serde_json::json!({ "images": images, "blocks": blocks, "stages": stages }))
 }
 
@@ -280,6 +284,18 @@ fn compare_block(py: Python<'_>, survey: &str, out_dir: PathBuf, block: usize) -
     Ok(strings(&r))
 }
 
+/// The cracks stage (`[cracks] enabled`): every block's ortho into DIR/cracks; the files written.
+#[pyfunction]
+fn cracks(py: Python<'_>, survey: &str, out_dir: PathBuf) -> PyResult<Vec<String>> {
+    let s = load_survey(py, survey)?;
+    let params = tunnelrecon_survey::cracks_stage::CracksParams::of_survey(&s);
+    let dir = RunDir::new(&out_dir).cracks_dir();
+    let r = py
+        .allow_threads(|| tunnelrecon_survey::cracks_stage::run(&out_dir, None, &dir, &params, &|_, _, _| {}))
+        .map_err(err)?;
+    Ok(strings(&r.files))
+}
+
 /// DIR/report.html.
 #[pyfunction]
 fn report(py: Python<'_>, survey: &str, out_dir: PathBuf) -> PyResult<String> {
@@ -310,6 +326,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reconstruct_block, m)?)?;
     m.add_function(wrap_pyfunction!(ortho_block, m)?)?;
     m.add_function(wrap_pyfunction!(compare_block, m)?)?;
+    m.add_function(wrap_pyfunction!(cracks, m)?)?;
     m.add_function(wrap_pyfunction!(report, m)?)?;
     Ok(())
 }

@@ -164,3 +164,18 @@ def test_profile_and_calibrate_equal_the_binarys(tmp_path, small):
     for d in (want, got):
         d.pop("time_ms")
     assert got == want
+
+
+def test_the_plan_has_the_cracks_stage_only_when_the_survey_enables_it(small):
+    from tunnelrecon import _native
+
+    sim, _ = small
+    plain = json.loads(_native.run_plan(str(sim / "survey.toml")))
+    assert "cracks" not in plain["stages"]
+    on = sim / "survey-cracks.toml"
+    on.write_text((sim / "survey.toml").read_text() + "\n[cracks]\nenabled = true\n")
+    try:
+        stages = json.loads(_native.run_plan(str(on)))["stages"]
+    finally:
+        on.unlink()
+    assert stages[-2:] == ["cracks", "report"], stages

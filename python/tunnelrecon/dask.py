@@ -3,7 +3,8 @@
 The survey's stages become tasks on a ``dask.distributed.Client``: the
 profile once; then per image the calibration; per block the reconstruction
 (its images' clouds and its stitched cloud), the developed orthophoto and
-the comparison against the MLS cloud; then the report. Each stage ends with
+the comparison against the MLS cloud; the cracks on the orthos when the
+survey enables them (one task); then the report. Each stage ends with
 a *gather* task that writes what ``run`` writes once for the stage
 (calibration.csv, the stage record DIR/.stages/<stage>.json with the
 outputs in ``run``'s order), so the run folder holds the bytes
@@ -66,6 +67,10 @@ def _compare(survey: str, out_dir: str, block: int, d: Dict[str, Any]) -> Option
     return _native.compare_block(survey, out_dir, block) if d["todo"] else None
 
 
+def _cracks(survey: str, out_dir: str, d: Dict[str, Any]) -> Optional[List[str]]:
+    return _native.cracks(survey, out_dir) if d["todo"] else None
+
+
 def _report(survey: str, out_dir: str, d: Dict[str, Any]) -> Optional[List[str]]:
     return [_native.report(survey, out_dir)] if d["todo"] else None
 
@@ -84,6 +89,9 @@ def _gather(survey: str, out_dir: str, stage: str, d: Dict[str, Any], *items: An
     _native.record_stage(survey, out_dir, stage, outputs)
     return {"stage": stage, "skipped": False, "seconds": time.time() - d["start"]}
 
+
+# the stages that run as one task
+_WHOLE = {"profile": _profile, "cracks": _cracks, "report": _report}
 
 _ITEMS = {
     "calibrate": (_calibrate, "images"),
@@ -139,7 +147,7 @@ def run(
                     client.submit(fn, survey, out, b, d, key=key(stage, f"block{b:02d}")) for b in plan["blocks"]
                 ]
         else:
-            fn = _profile if stage == "profile" else _report
+            fn = _WHOLE[stage]
             items = [client.submit(fn, survey, out, d, key=key(stage, "all"))]
         prev = client.submit(_gather, survey, out, stage, d, *items, key=key(stage, "gather"))
         futures += [d, *items, prev]

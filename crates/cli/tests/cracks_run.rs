@@ -1,7 +1,9 @@
-//! `cracks RUN` end to end on the twin (small preset): the painted cracks
-//! of truth.json found on block 0's orthophoto, placed and measured in 3D
-//! against their true world polylines; bad inputs named (exit 2, nothing
-//! written).
+//! `run`'s cracks stage end to end on the twin (small preset, `[cracks]
+//! enabled`): the painted cracks of truth.json found on block 0's
+//! orthophoto, placed and measured in 3D against their true world
+//! polylines, shown in the report, not found again on a rerun; `cracks
+//! RUN`'s bad inputs named (exit 2, nothing written). The stage and the
+//! command are one function (`survey::cracks_stage::run`).
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -41,6 +43,14 @@ fn cracks_finds_the_painted_cracks_on_the_lining_in_3d() {
     let (sim, out) = simulated_run(tmp.path());
     let survey = sim.join("survey.toml");
     let cr = tmp.path().join("cracks");
+    let text = std::fs::read_to_string(&survey).unwrap();
+    assert!(!text.contains("[cracks]"));
+    // no clouds: the ortho and the comparison only
+    let text = text.replace("format = \"laz\"", "format = \"none\"");
+    let bad = text.clone() + "\n[cracks]\nenabled = true\nhigh = 0.02\n";
+    std::fs::write(&survey, &bad).unwrap();
+    assert_bad(&["run", s(&survey), "--out", s(&out)], &["cracks.low", "cracks.high"]);
+    std::fs::write(&survey, text + "\n[cracks]\nenabled = true\n").unwrap();
     // before the ortho stage: named, nothing written
     assert_bad(&["cracks", s(&out), "--out", s(&cr)], &["no orthophoto", "ortho stage"]);
     assert!(!cr.exists());
@@ -51,14 +61,25 @@ fn cracks_finds_the_painted_cracks_on_the_lining_in_3d() {
     assert_bad(&["cracks", s(&out), "--block", "7", "--out", s(&cr)], &["--block", "block 7", "profile.json"]);
     assert_bad(&["cracks", s(&out), "--high", "0.01", "--out", s(&cr)], &["--low", "--high"]);
     assert!(!cr.exists());
-    let (code, stdout, err) = run(&["cracks", s(&out), "--out", s(&cr)]);
+    let (code, stdout, err) = run(&["run", s(&survey), "--out", s(&out)]);
     assert_eq!(code, 0, "{err}");
-    assert!(stdout.contains("block 0:"), "{stdout}");
+    assert!(stdout.lines().any(|l| l.starts_with("cracks") && l.ends_with(" s")), "{stdout}");
+    let cr = out.join("cracks");
     let rec: CracksRecord = serde_json::from_str(&std::fs::read_to_string(cr.join("cracks.geojson")).unwrap()).unwrap();
     let csv = std::fs::read_to_string(cr.join("cracks.csv")).unwrap();
     assert!(csv.starts_with("crack,block,length_m,width_mean_mm,width_max_mm,confidence\n"));
     assert_eq!(csv.lines().count(), rec.features.len() + 1);
     assert!(cr.join("joints.csv").is_file() && cr.join("overlay-block-00.png").is_file());
+    // the report: the table, the map, a figure of each of the longest three
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("5. Cracks found") && html.contains("overlay-block-00.png"), "no crack section");
+    let figures = (0..3).filter(|i| cr.join(format!("crack-{i:04}.png")).is_file()).count();
+    assert_eq!(figures, 3.min(rec.features.len()));
+    assert_eq!(html.matches(": width along it</text>").count(), figures, "one width figure per close-up");
+    // resumable: nothing to find again
+    let (code, stdout, err) = run(&["run", s(&survey), "--out", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.lines().any(|l| l.starts_with("cracks") && l.contains("up to date")), "{stdout}");
     let truth: Truth = serde_json::from_str(&std::fs::read_to_string(sim.join("truth/truth.json")).unwrap()).unwrap();
     let ortho: tunnelrecon_rundir::OrthoRecord =
         serde_json::from_str(&std::fs::read_to_string(out.join("ortho/block-00.json")).unwrap()).unwrap();

@@ -310,3 +310,31 @@ pub fn distance_figure(title: &str, edges_m: &[f64], counts: &[u64], components:
     }
     svg.finish()
 }
+
+/// A crack's width along it: `widths` (distance along the 3D centreline m,
+/// width mm) as points and a line, the mean dashed.
+pub fn crack_width_figure(crack: usize, widths: &[[f64; 2]]) -> String {
+    let mut svg = Svg::new(760.0, 300.0);
+    if widths.is_empty() {
+        svg.text(380.0, 150.0, 14.0, "middle", "no width measured");
+        return svg.finish();
+    }
+    let xs = widths.iter().map(|p| p[0]);
+    let (x0, x1) = (xs.clone().fold(f64::INFINITY, f64::min), xs.fold(f64::NEG_INFINITY, f64::max));
+    let top = widths.iter().map(|p| p[1]).fold(0.0, f64::max) * 1.15;
+    let p = Panel {
+        left: 70.0,
+        top: 30.0,
+        width: 640.0,
+        height: 220.0,
+        x: (x0, if x1 > x0 { x1 } else { x0 + 1e-3 }),
+        y: (0.0, if top > 0.0 { top } else { 1.0 }),
+    };
+    svg.axes(&p, "along the crack (m)", "width (mm)", &format!("crack {crack}: width along it"));
+    svg.polyline(&p, widths, 1.0, "#c0392b");
+    svg.points(&p, widths, 1.8, "#c0392b");
+    let mean = widths.iter().map(|q| q[1]).sum::<f64>() / widths.len() as f64;
+    svg.polyline(&p, &[[p.x.0, mean], [p.x.1, mean]], 0.8, "#555555");
+    svg.legend(90.0, 290.0, "#555555", &format!("mean {mean:.2} mm"));
+    svg.finish()
+}

@@ -45,6 +45,39 @@ pub struct InputFile {
     pub bytes: Option<u64>,
 }
 
+/// A crack's figure (the paper's Fig. 17, on the developed ortho): its
+/// close-up and its width along it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CrackFigure {
+    /// cracks.csv's `crack`
+    pub crack: usize,
+    /// its block
+    pub block: usize,
+    /// 3D length (m)
+    pub length_m: f64,
+    /// chainage range (m)
+    pub chainage_m: [f64; 2],
+    /// the widths along it: (distance along the 3D centreline m, width mm),
+    /// the vertices with a width only
+    pub widths: Vec<[f64; 2]>,
+    /// the close-up (PNG), if the cracks stage wrote one
+    pub close_up_png: Option<Vec<u8>>,
+}
+
+/// What the cracks stage (or `tunnelrecon cracks RUN --out RUN/cracks`)
+/// found: the table, a map per block, the longest cracks' figures.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CrackMaps {
+    /// DIR/cracks/cracks.csv
+    pub cracks_csv: String,
+    /// DIR/cracks/joints.csv, if readable
+    pub joints_csv: Option<String>,
+    /// the overlays (PNG), by block
+    pub overlays: Vec<Named<Vec<u8>>>,
+    /// the figures, blocks in order, longest first within a block
+    pub figures: Vec<CrackFigure>,
+}
+
 /// One finished stage of the run, as its record says.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StageStamp {
@@ -88,6 +121,8 @@ pub struct Report {
     pub compare: Vec<CompareRecord>,
     /// the orthophoto previews (PNG bytes)
     pub ortho_previews: Vec<Named<Vec<u8>>>,
+    /// the cracks found, if the cracks stage ran
+    pub cracks: Option<CrackMaps>,
     /// the `measure` output folders
     pub measurements: Vec<Measurements>,
     /// the run's inputs
@@ -328,8 +363,10 @@ pub fn render(r: &Report) -> String {
         );
     }
 
+    cracks_section(&mut h, r.cracks.as_ref());
+
     // measurements
-    h.push_str("<h2>5. Measurements</h2>");
+    h.push_str("<h2>6. Measurements</h2>");
     if r.measurements.is_empty() {
         h.push_str("<p>None: <code>tunnelrecon measure --run DIR --image ID --pixels FILE --out DIR/measure/NAME</code> adds them here.</p>");
     }
@@ -345,7 +382,7 @@ pub fn render(r: &Report) -> String {
     }
 
     // provenance
-    h.push_str("<h2>6. Where this came from</h2><table><thead><tr><th>input</th><th>bytes</th></tr></thead><tbody>");
+    h.push_str("<h2>7. Where this came from</h2><table><thead><tr><th>input</th><th>bytes</th></tr></thead><tbody>");
     for p in &r.inputs {
         let size = p.bytes.map_or_else(|| "missing".to_string(), |b| b.to_string());
         let _ = write!(h, "<tr><td style=\"text-align:left\">{}</td><td>{size}</td></tr>", escape(&p.path));
@@ -369,6 +406,61 @@ pub fn render(r: &Report) -> String {
     }
     h.push_str("</body></html>\n");
     h
+}
+
+fn png(bytes: &[u8], alt: &str) -> String {
+    format!(
+        "<img alt=\"{}\" src=\"data:image/png;base64,{}\">",
+        escape(alt),
+        base64::engine::general_purpose::STANDARD.encode(bytes)
+    )
+}
+
+/// Section 5: the crack maps (the overlays), the table, and a figure of
+/// each block's longest cracks (Fig. 17: the crack on the lining, its
+/// length and its width).
+fn cracks_section(h: &mut String, c: Option<&CrackMaps>) {
+    h.push_str("<h2>5. Cracks found (Fig. 17)</h2>");
+    let Some(c) = c else {
+        h.push_str("<p>Not searched: <code>[cracks] enabled = true</code> in survey.toml (or <code>tunnelrecon cracks DIR --out DIR/cracks</code>) adds them here.</p>");
+        return;
+    };
+    h.push_str("<p>Found on the developed orthophotos (docs/cracks.md); lengths in 3D along the lining, widths from the image intensity across each crack at the lining's scale. The world polylines: cracks/cracks.geojson.</p>");
+    h.push_str(&csv_table(&c.cracks_csv, &[]));
+    for o in &c.overlays {
+        let _ = write!(
+            h,
+            "<p>{} (cracks red, long straight joints blue; columns: chainage, rows: arc)</p>",
+            escape(&o.name)
+        );
+        h.push_str(&png(&o.content, "crack map"));
+    }
+    if let Some(j) = &c.joints_csv {
+        let n = j.lines().skip(1).filter(|l| !l.trim().is_empty()).count();
+        let _ = write!(h, "<p>{n} joint pieces (cracks/joints.csv), not counted as cracks.</p>");
+    }
+    for f in &c.figures {
+        let w: Vec<f64> = f.widths.iter().map(|p| p[1]).collect();
+        let n = w.len().max(1) as f64;
+        let mean = w.iter().sum::<f64>() / n;
+        let sd = (w.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let width = if w.is_empty() {
+            "no width measured".to_string()
+        } else {
+            format!("width {mean:.2} mm +- {sd:.2} mm (mean +- sd along it, {} vertices)", w.len())
+        };
+        let _ = write!(
+            h,
+            "<h3>Crack {} (block {}, chainage {:.3}-{:.3} m)</h3><p>length {:.3} m, {width}</p>",
+            f.crack, f.block, f.chainage_m[0], f.chainage_m[1], f.length_m
+        );
+        if let Some(p) = &f.close_up_png {
+            h.push_str(&png(p, &format!("crack {}", f.crack)));
+        }
+        if !f.widths.is_empty() {
+            h.push_str(&crate::figures::crack_width_figure(f.crack, &f.widths));
+        }
+    }
 }
 
 #[cfg(test)]
@@ -416,5 +508,34 @@ mod tests {
         assert!(h.contains("src=\"data:image/png;base64,Zm9v\""));
         assert!(h.contains("<td style=\"text-align:left\">a.laz</td><td>missing</td>"));
         assert!(h.ends_with("</body></html>\n"));
+        assert!(h.contains("Not searched"), "no cracks section without the stage");
+    }
+
+    #[test]
+    fn the_crack_section_shows_the_table_the_maps_and_each_figure_with_its_width_spread() {
+        let r = Report {
+            cracks: Some(CrackMaps {
+                cracks_csv: "crack,block,length_m\n0,0,0.5\n".into(),
+                joints_csv: Some("joint,block\n0,0\n1,0\n".into()),
+                overlays: vec![Named { name: "overlay-block-00.png".into(), content: b"bar".to_vec() }],
+                figures: vec![CrackFigure {
+                    crack: 0,
+                    block: 0,
+                    length_m: 0.5,
+                    chainage_m: [1.0, 1.5],
+                    // widths 1 and 3 mm: mean 2, sd 1
+                    widths: vec![[0.0, 1.0], [0.5, 3.0]],
+                    close_up_png: Some(b"foo".to_vec()),
+                }],
+            }),
+            ..Default::default()
+        };
+        let h = render(&r);
+        assert!(h.contains("5. Cracks found") && !h.contains("Not searched"), "{h}");
+        assert!(h.contains("<td>0.5</td>"));
+        assert!(h.contains("2 joint pieces"));
+        assert!(h.contains("src=\"data:image/png;base64,YmFy\"") && h.contains("src=\"data:image/png;base64,Zm9v\""));
+        assert!(h.contains("length 0.500 m, width 2.00 mm +- 1.00 mm (mean +- sd along it, 2 vertices)"), "{h}");
+        assert!(h.contains("crack 0: width along it"));
     }
 }

@@ -19,14 +19,24 @@ pub enum Stage {
     Ortho,
     /// the compare step of `tunnelrecon run`: compare/block-KK.json
     Compare,
+    /// `tunnelrecon cracks RUN`, and `run`'s optional stage (`[cracks]
+    /// enabled`): cracks/cracks.csv, cracks.geojson, joints.csv, overlays
+    Cracks,
     /// `tunnelrecon report`: report.html
     Report,
 }
 
 impl Stage {
     /// Every stage, in the order `tunnelrecon run` runs them.
-    pub const ALL: [Stage; 6] =
-        [Stage::Profile, Stage::Calibrate, Stage::Reconstruct, Stage::Ortho, Stage::Compare, Stage::Report];
+    pub const ALL: [Stage; 7] = [
+        Stage::Profile,
+        Stage::Calibrate,
+        Stage::Reconstruct,
+        Stage::Ortho,
+        Stage::Compare,
+        Stage::Cracks,
+        Stage::Report,
+    ];
 
     /// The stage of that name (`"profile"`, ..., `"report"`).
     pub fn from_name(name: &str) -> Option<Stage> {
@@ -41,6 +51,7 @@ impl Stage {
             Stage::Reconstruct => "reconstruct",
             Stage::Ortho => "ortho",
             Stage::Compare => "compare",
+            Stage::Cracks => "cracks",
             Stage::Report => "report",
         }
     }
@@ -62,6 +73,7 @@ impl Stage {
             Stage::Reconstruct => "tunnelrecon reconstruct SURVEY.toml --out DIR",
             Stage::Ortho => "tunnelrecon ortho SURVEY.toml --out DIR",
             Stage::Compare => "tunnelrecon run SURVEY.toml --out DIR",
+            Stage::Cracks => "tunnelrecon cracks DIR --out DIR/cracks",
             Stage::Report => "tunnelrecon report SURVEY.toml --out DIR",
         }
     }

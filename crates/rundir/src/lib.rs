@@ -187,6 +187,11 @@ impl RunDir {
     pub fn compare_json(&self, block: usize) -> PathBuf {
         self.compare_dir().join(format!("block-{block:02}.json"))
     }
+    /// DIR/cracks, where `run`'s cracks stage writes (`[cracks] enabled`)
+    /// and the report looks for crack maps
+    pub fn cracks_dir(&self) -> PathBuf {
+        self.root.join("cracks")
+    }
     /// DIR/figures
     pub fn figures_dir(&self) -> PathBuf {
         self.root.join("figures")

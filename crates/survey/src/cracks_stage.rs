@@ -7,8 +7,9 @@
 //! (`crack,block,length_m,width_mean_mm,width_max_mm,confidence`, longest
 //! first within a block, blocks in order), `cracks.geojson` (3D LineStrings,
 //! world, [`CracksRecord`]), `joints.csv` (the long straight joints, by
-//! block) and `overlay-block-KK.png` (the ortho's preview, cracks red,
-//! joints blue).
+//! block), `overlay-block-KK.png` (the ortho's preview, cracks red,
+//! joints blue) and `crack-NNNN.png`, a close-up of each block's
+//! [`FIGURE_CRACKS`] longest cracks (NNNN cracks.csv's `crack`).
 
 use crate::SurveyError;
 use std::fmt::Write as _;
@@ -26,6 +27,16 @@ pub struct CracksParams {
     pub detector: Params,
     /// the windows the orthos are read in
     pub windows: WindowParams,
+}
+
+impl CracksParams {
+    /// The settings of `run`'s cracks stage (`[cracks]`).
+    pub fn of_survey(survey: &crate::Survey) -> Self {
+        CracksParams {
+            detector: Params { high: survey.cracks.high, low: survey.cracks.low, ..Params::default() },
+            windows: WindowParams::default(),
+        }
+    }
 }
 
 /// A crack found on a block's orthophoto, on the lining.
@@ -257,9 +268,113 @@ pub fn run(
         overlay(&preview, rec.width_px, rec.height_px, &cracks, joints, &path)?;
         files.push(path);
     }
+    // a close-up of each block's longest cracks (the report's figure of a crack)
+    for (k, rec, _) in &surfaces {
+        let tif = rd.ortho_dir().join(&rec.file);
+        let mut win = None;
+        for (i, c) in summary.cracks.iter().enumerate().filter(|(_, c)| c.block == *k).take(FIGURE_CRACKS) {
+            if win.is_none() {
+                win = Some(tunnelrecon_raster::TiffWindows::open(&tif).map_err(|source| SurveyError::Image {
+                    path: tif.clone(),
+                    key: "ortho",
+                    source,
+                })?);
+            }
+            let Some(w) = win.as_mut() else { continue };
+            let path = out.join(crack_figure_name(i));
+            close_up(w, &c.line.points, &path).map_err(|source| SurveyError::Image {
+                path: tif.clone(),
+                key: "ortho",
+                source,
+            })?;
+            files.push(path);
+        }
+    }
     summary.files = files;
     Ok(summary)
 }
+
+/// How many of each block's cracks (the longest) get a close-up.
+pub const FIGURE_CRACKS: usize = 3;
+
+/// The close-up's file name in DIR of crack `i` (cracks.csv's `crack`).
+pub fn crack_figure_name(i: usize) -> String {
+    format!("crack-{i:04}.png")
+}
+
+/// The ortho around a crack's centreline (`pts`, `[row, col]`), 8-bit
+/// stretched between its 1st and 99th percentiles (no-data 0 left out),
+/// the centreline blended red at half strength over it so that the crack
+/// stays visible; at most [`CLOSE_UP_PX`] on a side (box means of a whole
+/// factor) from at most [`CLOSE_UP_READ_PX`] of the ortho on a side.
+fn close_up(
+    win: &mut tunnelrecon_raster::TiffWindows,
+    pts: &[[f64; 2]],
+    path: &Path,
+) -> Result<(), tunnelrecon_raster::RasterError> {
+    const MARGIN: f64 = 24.0;
+    let lo = |k: usize| pts.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
+    let hi = |k: usize| pts.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max);
+    // the short side at least a third of the long one: a straight crack
+    // keeps some of the lining around it
+    let (h0, w0) = (hi(0) - lo(0) + 2.0 * MARGIN, hi(1) - lo(1) + 2.0 * MARGIN);
+    let (mr, mc) = (MARGIN + (w0 / 3.0 - h0).max(0.0) / 2.0, MARGIN + (h0 / 3.0 - w0).max(0.0) / 2.0);
+    let (r0, c0) = ((lo(0) - mr).floor() as i64, (lo(1) - mc).floor() as i64);
+    let rows = ((hi(0) + mr).ceil() as i64 - r0).clamp(1, CLOSE_UP_READ_PX) as u32;
+    let cols = ((hi(1) + mc).ceil() as i64 - c0).clamp(1, CLOSE_UP_READ_PX) as u32;
+    let v = win.read_window(r0, c0, rows, cols)?;
+    let f = (rows.max(cols) as usize).div_ceil(CLOSE_UP_PX).max(1);
+    let (h, w) = ((rows as usize).div_ceil(f), (cols as usize).div_ceil(f));
+    let mut mean = vec![0f64; h * w];
+    for y in 0..h {
+        for x in 0..w {
+            let (mut s, mut n) = (0.0, 0usize);
+            for yy in y * f..((y + 1) * f).min(rows as usize) {
+                for xx in x * f..((x + 1) * f).min(cols as usize) {
+                    let q = v[yy * cols as usize + xx];
+                    if q > 0 {
+                        s += f64::from(q);
+                        n += 1;
+                    }
+                }
+            }
+            mean[y * w + x] = if n > 0 { s / n as f64 } else { f64::NAN };
+        }
+    }
+    let mut sorted: Vec<f64> = mean.iter().copied().filter(|m| m.is_finite()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let pct = |p: f64| sorted.get(((sorted.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(0.0);
+    let (a, b) = (pct(0.01), pct(0.99).max(pct(0.01) + 1.0));
+    let mut rgb: Vec<u8> = mean
+        .iter()
+        .flat_map(|m| {
+            let g = if m.is_finite() { (255.0 * (m - a) / (b - a)).clamp(0.0, 255.0) as u8 } else { 0 };
+            [g; 3]
+        })
+        .collect();
+    for seg in pts.windows(2) {
+        let at = |p: [f64; 2]| [(p[0] - r0 as f64) / f as f64, (p[1] - c0 as f64) / f as f64];
+        let (p, q) = (at(seg[0]), at(seg[1]));
+        let n = ((q[0] - p[0]).hypot(q[1] - p[1]) / 0.5).ceil().max(1.0) as usize;
+        for s in 0..=n {
+            let t = s as f64 / n as f64;
+            let (y, x) = ((p[0] + t * (q[0] - p[0])).floor(), (p[1] + t * (q[1] - p[1])).floor());
+            if y >= 0.0 && x >= 0.0 && (y as usize) < h && (x as usize) < w {
+                let o = 3 * (y as usize * w + x as usize);
+                rgb[o] = rgb[o] / 2 + 127;
+                rgb[o + 1] /= 2;
+                rgb[o + 2] /= 2;
+            }
+        }
+    }
+    // atomic
+    tunnelrecon_raster::write_png_rgb8(path, w as u32, h as u32, &rgb)
+}
+
+/// The close-up's largest side (px).
+pub const CLOSE_UP_PX: usize = 1024;
+/// The most of the ortho a close-up reads on a side (px).
+const CLOSE_UP_READ_PX: i64 = 6000;
 
 /// The ortho's preview with the cracks drawn red and the joints blue.
 fn overlay(

@@ -9,8 +9,8 @@
 use crate::output::write_atomic;
 use crate::{Survey, SurveyError};
 use std::path::{Path, PathBuf};
-use tunnelrecon_report::html::{render, InputFile, Measurements, Named, Report, StageStamp};
-use tunnelrecon_rundir::{CompareRecord, RunDir, RunDirError, Stage};
+use tunnelrecon_report::html::{render, CrackFigure, CrackMaps, InputFile, Measurements, Named, Report, StageStamp};
+use tunnelrecon_rundir::{CompareRecord, CracksRecord, RunDir, RunDirError, Stage};
 
 fn read(p: &Path) -> Option<String> {
     std::fs::read_to_string(p).ok()
@@ -33,6 +33,48 @@ fn sorted_files(dir: &Path, prefix: &str, suffix: &str) -> Vec<PathBuf> {
         .unwrap_or_default();
     v.sort();
     v
+}
+
+/// DIR/cracks as the report shows it: `None` without a readable
+/// cracks.csv and cracks.geojson (the stage has not run). The figures: the
+/// cracks that have a close-up (`crack-NNNN.png`, each block's longest).
+fn crack_maps(run: &RunDir) -> Option<CrackMaps> {
+    let dir = run.cracks_dir();
+    let cracks_csv = read(&dir.join("cracks.csv"))?;
+    let record: CracksRecord = tunnelrecon_rundir::read_json(&dir.join("cracks.geojson"), "cracks record").ok()?;
+    let overlays = sorted_files(&dir, "overlay-block-", ".png")
+        .iter()
+        .filter_map(|p| std::fs::read(p).ok().map(|content| Named { name: file_name(p), content }))
+        .collect();
+    let figures = record
+        .features
+        .iter()
+        .filter_map(|f| {
+            let c = &f.properties;
+            let close_up_png = std::fs::read(dir.join(crate::cracks_stage::crack_figure_name(c.crack))).ok()?;
+            // the distance along the 3D centreline at each vertex
+            let mut s = 0.0;
+            let mut widths = Vec::new();
+            for (i, w) in c.width_per_vertex_mm.iter().enumerate() {
+                if i > 0 {
+                    let (a, b) = (f.geometry.coordinates[i - 1], f.geometry.coordinates[i]);
+                    s += (0..3).map(|k| (b[k] - a[k]).powi(2)).sum::<f64>().sqrt();
+                }
+                if let Some(w) = w {
+                    widths.push([s, *w]);
+                }
+            }
+            Some(CrackFigure {
+                crack: c.crack,
+                block: c.block,
+                length_m: c.length_m,
+                chainage_m: c.chainage_m,
+                widths,
+                close_up_png: Some(close_up_png),
+            })
+        })
+        .collect();
+    Some(CrackMaps { cracks_csv, joints_csv: read(&dir.join("joints.csv")), overlays, figures })
 }
 
 /// Write DIR/report.html from what the run folder holds.
@@ -90,6 +132,7 @@ pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
         calibration_figures: sorted_files(&figs, "calibration-", ".svg").iter().filter_map(|f| read(f)).collect(),
         compare,
         ortho_previews,
+        cracks: crack_maps(&run),
         measurements,
         inputs: inputs
             .iter()

@@ -98,6 +98,14 @@ mod settings {
         pub core_spacing_m: f64,
     }
 
+    /// the detector's thresholds on the orthos (an input by time: the
+    /// ortho stage's record)
+    #[derive(Serialize)]
+    pub(super) struct Cracks {
+        pub high: f64,
+        pub low: f64,
+    }
+
     /// the report also shows survey.toml as it was when the report was made
     #[derive(Serialize)]
     pub(super) struct Report<'a> {
@@ -162,6 +170,7 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
                 core_spacing_m: s.compare.core_spacing_m,
             })
         }
+        Stage::Cracks => serde_json::to_string(&settings::Cracks { high: s.cracks.high, low: s.cracks.low }),
         Stage::Report => {
             serde_json::to_string(&settings::Report { name: &s.name, survey: &s.path, cloud_files, images })
         }
@@ -231,10 +240,12 @@ pub fn stage_inputs(survey: &Survey, out: &Path, stage: Stage) -> Result<Vec<Pat
             v.extend(survey.cloud_files.iter().cloned());
             v
         }
+        // the orthos, by their stage's record (written after them)
+        Stage::Cracks => vec![run_dir.stage_json(Stage::Ortho)],
         // the report: after any stage's record or a measurement changed
         Stage::Report => {
             let mut v: Vec<PathBuf> =
-                [Stage::Profile, Stage::Calibrate, Stage::Reconstruct, Stage::Ortho, Stage::Compare]
+                [Stage::Profile, Stage::Calibrate, Stage::Reconstruct, Stage::Ortho, Stage::Compare, Stage::Cracks]
                     .iter()
                     .map(|s| run_dir.stage_json(*s))
                     .collect();
@@ -291,7 +302,7 @@ pub struct RunProgress<'a> {
 }
 
 /// The stages of `run`, in order.
-pub const STAGES: [&str; 6] = ["profile", "calibrate", "reconstruct", "ortho", "compare", "report"];
+pub const STAGES: [&str; 7] = ["profile", "calibrate", "reconstruct", "ortho", "compare", "cracks", "report"];
 
 /// Run every stage that is not up to date.
 ///
@@ -371,10 +382,29 @@ pub fn run(
             progress(RunProgress { stage: "compare", item: &format!("block {k}"), done: 0, total: 0 })
         })
     })?;
+    if survey.cracks.enabled {
+        step("cracks", &mut || {
+            let params = crate::cracks_stage::CracksParams::of_survey(survey);
+            let s = crate::cracks_stage::run(out, None, &RunDir::new(out).cracks_dir(), &params, &|b, done, total| {
+                progress(RunProgress {
+                    stage: "cracks",
+                    item: &format!("block {b}"),
+                    done: done as u64,
+                    total: total as u64,
+                })
+            })?;
+            Ok(s.files)
+        })?;
+    }
     step("report", &mut || Ok(vec![crate::report_stage::write(survey, out)?]))?;
     if clouds_off {
         // [output] format = "none": nothing to reconstruct
         reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });
+    }
+    if !survey.cracks.enabled {
+        // `[cracks] enabled` not set: an optional stage
+        let at = reports.len() - 1;
+        reports.insert(at, StageReport { stage: "cracks", skipped: true, seconds: 0.0 });
     }
     Ok(reports)
 }
@@ -440,8 +470,8 @@ ortho_resolution_m = 0.001
         // the same survey in another folder: paths are hashed as written
         // (only the report, which shows the survey's path, is made again)
         let (here, there) = (hashes("here", SURVEY), hashes("there", SURVEY));
-        assert_eq!(here[..5], there[..5]);
-        assert_ne!(here[5], there[5]);
+        assert_eq!(here[..6], there[..6]);
+        assert_ne!(here[6], there[6]);
     }
 
     #[test]
@@ -464,6 +494,11 @@ ortho_resolution_m = 0.001
         assert_eq!(changed("compare", &compare), ["compare"]);
         let spacing = format!("{SURVEY}\n[compare]\ncore_spacing_m = 0.2\n");
         assert_eq!(changed("spacing", &spacing), ["compare"]);
+        let cracks = format!("{SURVEY}\n[cracks]\nhigh = 0.1\n");
+        assert_eq!(changed("cracks", &cracks), ["cracks"]);
+        // switching the stage on changes no hash: it only runs
+        let on = format!("{SURVEY}\n[cracks]\nenabled = true\n");
+        assert_eq!(changed("cracks-on", &on), Vec::<&str>::new());
     }
 
     #[test]

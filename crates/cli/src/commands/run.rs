@@ -45,6 +45,8 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                 && survey.output.format == tunnelrecon_survey::config::CloudFormat::None
             {
                 println!("{:<12} clouds off ([output] format = \"none\")", r.stage);
+            } else if r.skipped && r.stage == "cracks" && !survey.cracks.enabled {
+                println!("{:<12} not asked for ([cracks] enabled = true finds them)", r.stage);
             } else if r.skipped {
                 println!("{:<12} up to date, skipped", r.stage);
             } else {

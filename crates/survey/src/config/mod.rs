@@ -50,6 +50,10 @@
 //! cylinder_radius_m = 0.05
 //! max_depth_m = 0.3
 //! core_spacing_m = 0.1
+//! [cracks]                # optional: `run` also finds cracks on the orthos (DIR/cracks)
+//! enabled = true
+//! high = 0.08
+//! low = 0.035
 //! ```
 //!
 //! Split as las-rs keeps `raw/` apart from its validated types:
@@ -193,6 +197,25 @@ impl Default for Compare {
     }
 }
 
+/// The `[cracks]` table, validated: `run`'s optional cracks stage (the
+/// detector of `tunnelrecon cracks` on every block's ortho, into DIR/cracks).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Cracks {
+    /// whether `run` finds cracks (default false: the stage is skipped)
+    pub enabled: bool,
+    /// hysteresis seed threshold on the ridge response (`cracks --high`)
+    pub high: f64,
+    /// hysteresis growth threshold (`cracks --low`)
+    pub low: f64,
+}
+
+impl Default for Cracks {
+    fn default() -> Self {
+        let d = tunnelrecon_cracks::Params::default();
+        Cracks { enabled: false, high: d.high, low: d.low }
+    }
+}
+
 /// `[profile] section_spacing_m` when not given: a lining curve every 0.5 m
 /// (SPEC.md, "Lining models"; a profile scanner's usual spacing).
 pub const DEFAULT_SECTION_SPACING_M: f64 = 0.5;
@@ -254,6 +277,8 @@ pub struct Survey {
     pub output: Output,
     /// the compare stage's settings
     pub compare: Compare,
+    /// the optional cracks stage's settings
+    pub cracks: Cracks,
 }
 
 #[cfg(test)]
@@ -399,6 +424,20 @@ mod tests {
         let e =
             survey(&horseshoe(0.0).replace("radius_m = 5.0", "radius_m = 5.0\nradius = 1")).unwrap_err().to_string();
         assert!(e.contains("radius") && e.contains("did you mean `radius_m`"), "{e}");
+    }
+
+    #[test]
+    fn the_cracks_table_is_optional_off_by_default_and_checked() {
+        assert_eq!(survey("").unwrap().cracks, Cracks::default());
+        assert!(!Cracks::default().enabled);
+        let on = survey("[cracks]\nenabled = true\nhigh = 0.1\n").unwrap().cracks;
+        assert_eq!((on.enabled, on.high, on.low), (true, 0.1, Cracks::default().low));
+        let e = survey("[cracks]\nhigh = 0.02\n").unwrap_err().to_string();
+        assert!(e.contains("`cracks.low`") && e.contains("above `cracks.high` 0.02"), "{e}");
+        let e = survey("[cracks]\nlow = -1\n").unwrap_err().to_string();
+        assert!(e.contains("`cracks.low`") && e.contains("a positive number"), "{e}");
+        let e = survey("[cracks]\nenable = true\n").unwrap_err().to_string();
+        assert!(e.contains("[cracks]") && e.contains("did you mean `enabled`"), "{e}");
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub(super) struct RawSurvey {
     pub(super) images: Option<Vec<RawImage>>,
     pub(super) output: Option<RawOutput>,
     pub(super) compare: Option<RawCompare>,
+    pub(super) cracks: Option<RawCracks>,
 }
 
 #[derive(Deserialize)]
@@ -84,6 +85,13 @@ pub(super) struct RawOutput {
     pub(super) frame: Option<String>,
     pub(super) ortho_resolution_m: Option<f64>,
     pub(super) flatten_illumination: Option<bool>,
+}
+
+#[derive(Deserialize, Default)]
+pub(super) struct RawCracks {
+    pub(super) enabled: Option<bool>,
+    pub(super) high: Option<f64>,
+    pub(super) low: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]

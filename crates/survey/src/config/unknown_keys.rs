@@ -6,7 +6,7 @@ use crate::SurveyError;
 use std::path::Path;
 
 pub(super) const ROOT_KEYS: &[&str] =
-    &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output", "compare"];
+    &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output", "compare", "cracks"];
 pub(super) const AXIS_KEYS: &[&str] = &["start", "end", "model", "file"];
 pub(super) const CLOUD_KEYS: &[&str] = &["files"];
 pub(super) const PROFILE_KEYS: &[&str] = &[
@@ -36,6 +36,7 @@ pub(super) const CAMERA_KEYS: &[&str] = &[
 ];
 pub(super) const IMAGE_KEYS: &[&str] = &["id", "file", "camera", "block", "line_step_m", "chainage_start_m", "targets"];
 pub(super) const OUTPUT_KEYS: &[&str] = &["format", "every", "frame", "ortho_resolution_m", "flatten_illumination"];
+pub(super) const CRACKS_KEYS: &[&str] = &["enabled", "high", "low"];
 pub(super) const COMPARE_KEYS: &[&str] = &["normal_radius_m", "cylinder_radius_m", "max_depth_m", "core_spacing_m"];
 
 /// The known key nearest to `key` by Levenshtein distance (`strsim`), if
@@ -93,6 +94,7 @@ pub(super) fn check_keys(path: &Path, text: &str, value: &toml::Table) -> Result
         ("profile", PROFILE_KEYS),
         ("output", OUTPUT_KEYS),
         ("compare", COMPARE_KEYS),
+        ("cracks", CRACKS_KEYS),
     ] {
         if let Some(toml::Value::Table(t)) = value.get(name) {
             check(t, keys, &format!("[{name}]"), Some(name))?;

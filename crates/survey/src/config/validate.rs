@@ -5,7 +5,7 @@
 use super::raw::{RawDesign, RawSurvey};
 use super::unknown_keys::check_keys;
 use super::{
-    AngleModel, Camera, CloudFormat, Compare, Image, LiningModel, Output, PixelDirection, Survey,
+    AngleModel, Camera, CloudFormat, Compare, Cracks, Image, LiningModel, Output, PixelDirection, Survey,
     DEFAULT_SECTION_SPACING_M,
 };
 use crate::alignment_file::read_alignment;
@@ -342,6 +342,20 @@ impl Survey {
         if let Some(s) = rc.core_spacing_m {
             compare.core_spacing_m = positive("compare.core_spacing_m", s)?;
         }
+        let rk = raw.cracks.unwrap_or_default();
+        let d = tunnelrecon_cracks::Params::default();
+        let cracks = Cracks {
+            enabled: rk.enabled.unwrap_or(false),
+            high: positive("cracks.high", rk.high.unwrap_or(d.high))?,
+            low: positive("cracks.low", rk.low.unwrap_or(d.low))?,
+        };
+        if cracks.low > cracks.high {
+            return Err(val(
+                "cracks.low",
+                format!("{} above `cracks.high` {}", cracks.low, cracks.high),
+                "a growth threshold at most the seed threshold",
+            ));
+        }
         Ok(Survey {
             path: path.to_path_buf(),
             dir,
@@ -353,6 +367,7 @@ impl Survey {
             images,
             output,
             compare,
+            cracks,
         })
     }
 }
