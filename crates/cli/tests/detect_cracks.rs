@@ -1,6 +1,7 @@
 //! `tunnelrecon detect-cracks` end to end on a seeded synthetic lining
 //! (cracks, two joints, a stain): the outputs' shape and what they say
-//! against the truth, from a 16-bit TIFF and an 8-bit PNG; and bad input.
+//! against the truth, from a 16-bit TIFF, an 8-bit PNG and JPEGs (grey and
+//! colour); and bad input.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -102,7 +103,7 @@ fn check_outputs(out: &Path, sc: &Scene, t: &tunnelrecon_cracks::synth::Syntheti
 }
 
 #[test]
-fn tiff_and_png_give_the_cracks_and_joints() {
+fn tiff_png_and_jpeg_give_the_cracks_and_joints() {
     let dir = tempfile::tempdir().unwrap();
     let (sc, t) = scene();
     let tif = dir.path().join("lining.tif");
@@ -122,6 +123,20 @@ fn tiff_and_png_give_the_cracks_and_joints() {
         run(&["detect-cracks", png.to_str().unwrap(), "--pixel-mm", "0.2", "--out", out2.to_str().unwrap()]);
     assert_eq!(code, 0, "{stderr}");
     check_outputs(&out2, &sc, &t);
+    // and as JPEG (quality 92: a camera's), grey and colour: the same checks
+    let (n, q) = (sc.size as u16, 92);
+    let grey = dir.path().join("lining.jpg");
+    jpeg_encoder::Encoder::new_file(&grey, q).unwrap().encode(&bytes, n, n, jpeg_encoder::ColorType::Luma).unwrap();
+    let rgb: Vec<u8> = bytes.iter().flat_map(|v| [*v; 3]).collect();
+    let colour = dir.path().join("lining-rgb.jpeg");
+    jpeg_encoder::Encoder::new_file(&colour, q).unwrap().encode(&rgb, n, n, jpeg_encoder::ColorType::Rgb).unwrap();
+    for (jpg, name) in [(grey, "out-jpg"), (colour, "out-jpg-rgb")] {
+        let o = dir.path().join(name);
+        let (code, _, stderr) =
+            run(&["detect-cracks", jpg.to_str().unwrap(), "--pixel-mm", "0.2", "--out", o.to_str().unwrap()]);
+        assert_eq!(code, 0, "{stderr}");
+        check_outputs(&o, &sc, &t);
+    }
 }
 
 #[test]

@@ -95,8 +95,10 @@ pub fn read_image(path: &Path) -> Result<Image, CrackError> {
             saturation: if r.bits == 8 { 255.0 } else { 65535.0 },
             data: r.data.into_iter().map(f32::from).collect(),
         }
+    } else if head.starts_with(&[0xFF, 0xD8, 0xFF]) {
+        read_jpeg(path).map_err(bad)?
     } else {
-        return Err(bad("neither a PNG nor a TIFF (by its first bytes)".into()));
+        return Err(bad("neither a PNG, a TIFF nor a JPEG (by its first bytes)".into()));
     };
     if img.width < 8 || img.height < 8 {
         return Err(bad(format!(
@@ -105,6 +107,25 @@ pub fn read_image(path: &Path) -> Result<Image, CrackError> {
         )));
     }
     Ok(img)
+}
+
+/// An 8-bit JPEG (baseline or progressive, grey or colour) as its luma.
+fn read_jpeg(path: &Path) -> Result<Image, String> {
+    use zune_core::colorspace::ColorSpace;
+    use zune_core::options::DecoderOptions;
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+    let opts = DecoderOptions::default()
+        .jpeg_set_out_colorspace(ColorSpace::Luma)
+        .set_max_width(usize::from(u16::MAX))
+        .set_max_height(usize::from(u16::MAX));
+    let mut dec = zune_jpeg::JpegDecoder::new_with_options(&bytes[..], opts);
+    let data = dec.decode().map_err(|e| format!("not a readable JPEG: {e:?}"))?;
+    let info = dec.info().ok_or("a JPEG without its frame header")?;
+    let (w, h) = (usize::from(info.width), usize::from(info.height));
+    if data.len() != w * h {
+        return Err(format!("{} samples decoded for {w} x {h} pixels; expected one grey sample each", data.len()));
+    }
+    Ok(Image { width: w, height: h, saturation: 255.0, data: data.into_iter().map(f32::from).collect() })
 }
 
 fn read_png(path: &Path) -> Result<Image, String> {

@@ -2,7 +2,7 @@ use anyhow::Result;
 use std::path::PathBuf;
 use tunnelrecon_survey::cracks::{check_pixel_mm, detect, read_image, write_outputs, Params};
 
-/// Find cracks on one image (8/16-bit TIFF or PNG): centrelines, lengths,
+/// Find cracks on one image (8/16-bit TIFF or PNG, 8-bit JPEG): centrelines, lengths,
 /// widths in mm; long straight joints apart
 ///
 /// The classical detector (docs/cracks.md): a multi-scale ridge filter for
@@ -16,7 +16,7 @@ use tunnelrecon_survey::cracks::{check_pixel_mm, detect, read_image, write_outpu
 /// atomically, and nothing is written when the input is bad.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon detect-cracks ortho-crop.tif --pixel-mm 0.2 --out cracks/\n  tunnelrecon detect-cracks photo.png --pixel-mm 0.1 --high 0.12 --out cracks/\n\nThe thresholds are on the ridge response in log-contrast units: a crack\nwhose floor is 45 % darker than the lining (-ln 0.55 = 0.6) and at least\n2 px wide responds about 0.48 x 0.6 = 0.29."
+    after_help = "Examples:\n  tunnelrecon detect-cracks ortho-crop.tif --pixel-mm 0.2 --out cracks/\n  tunnelrecon detect-cracks photo.png --pixel-mm 0.1 --high 0.12 --out cracks/\n  tunnelrecon detect-cracks wall.jpg --pixel-mm 0.15 --out cracks/\n\nThe thresholds are on the ridge response in log-contrast units: a crack\nwhose floor is 45 % darker than the lining (-ln 0.55 = 0.6) and at least\n2 px wide responds about 0.48 x 0.6 = 0.29."
 )]
 pub struct Args {
     /// the image (8- or 16-bit grayscale TIFF, or PNG; colour PNG as the mean of its channels)
