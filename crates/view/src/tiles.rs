@@ -8,13 +8,17 @@
 //! first whose one tile holds the whole image. Tiles are built on demand,
 //! from the level below, and cached as PNG under RUN/view-cache/ in a
 //! folder named after the TIFF's size and modification time (a new `ortho`
-//! run gets a new pyramid), each written atomically.
+//! run gets a new pyramid), each written atomically. A tile's four
+//! children are built in parallel (rayon), each thread reading the TIFF
+//! through a reader of its own from a small pool: a cold top tile, which
+//! needs the whole level 0, uses every core.
 //!
 //! 16-bit orthophotos are shown in 8 bit: stretched between the 1st and
 //! 99th percentile of a sample of the TIFF's tiles (as the ortho stage's
 //! preview is stretched over the whole image) to 1..255; 8-bit ones as
 //! they are. Pixels outside the image and no-data are 0.
 
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use tunnelrecon_raster::{RasterError, TiffWindows};
@@ -36,7 +40,10 @@ pub enum TileError {
 /// One block's orthophoto as tiles.
 #[derive(Debug)]
 pub struct TileSource {
-    reader: Mutex<TiffWindows>,
+    /// the TIFF, for more readers
+    tif: PathBuf,
+    /// readers not in use (one per thread reading at a time)
+    readers: Mutex<Vec<TiffWindows>>,
     width: u32,
     height: u32,
     /// the 16-bit display stretch `(lo, hi)`; `None` for 8 bit
@@ -66,7 +73,8 @@ impl TileSource {
             top += 1;
         }
         Ok(TileSource {
-            reader: Mutex::new(reader),
+            tif: tif.to_path_buf(),
+            readers: Mutex::new(vec![reader]),
             width: info.width,
             height: info.height,
             stretch,
@@ -102,7 +110,9 @@ impl TileSource {
         }
         let path = self.cache_path(z, x, y);
         if let Ok(bytes) = std::fs::read(&path) {
-            return Ok(bytes);
+            if complete_png(&bytes) {
+                return Ok(bytes);
+            }
         }
         let (_, png) = self.build(z, x, y)?;
         Ok(png)
@@ -132,10 +142,14 @@ impl TileSource {
     }
 
     fn level0(&self, x: u32, y: u32) -> Result<Vec<u8>, TileError> {
-        let samples = {
-            let mut r = self.reader.lock().unwrap_or_else(|p| p.into_inner());
-            r.read_window((y * TILE_PX) as i64, (x * TILE_PX) as i64, TILE_PX, TILE_PX).map_err(TileError::Raster)?
+        let pooled = self.readers.lock().unwrap_or_else(|p| p.into_inner()).pop();
+        let mut r = match pooled {
+            Some(r) => r,
+            None => TiffWindows::open(&self.tif).map_err(TileError::Raster)?,
         };
+        let samples = r.read_window((y * TILE_PX) as i64, (x * TILE_PX) as i64, TILE_PX, TILE_PX);
+        self.readers.lock().unwrap_or_else(|p| p.into_inner()).push(r);
+        let samples = samples.map_err(TileError::Raster)?;
         Ok(samples.into_iter().map(|v| self.display(v)).collect())
     }
 
@@ -145,8 +159,10 @@ impl TileSource {
             self.level0(x, y)?
         } else {
             let mut out = vec![0u8; n * n];
-            for (dy, dx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-                let child = self.gray(z - 1, 2 * x + dx, 2 * y + dy)?;
+            let quads = [(0, 0), (0, 1), (1, 0), (1, 1)];
+            let children: Vec<Vec<u8>> =
+                quads.par_iter().map(|&(dy, dx)| self.gray(z - 1, 2 * x + dx, 2 * y + dy)).collect::<Result<_, _>>()?;
+            for (&(dy, dx), child) in quads.iter().zip(&children) {
                 let (oy, ox) = (dy as usize * n / 2, dx as usize * n / 2);
                 for r in 0..n / 2 {
                     for c in 0..n / 2 {
@@ -167,7 +183,7 @@ impl TileSource {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| TileError::Io(dir.to_path_buf(), e))?;
         }
-        tunnelrecon_core::write_atomic(&path, &png).map_err(|e| TileError::Io(path.clone(), e))?;
+        write_cache(&path, &png).map_err(|e| TileError::Io(path.clone(), e))?;
         Ok((gray, png))
     }
 
@@ -201,6 +217,27 @@ fn sample_stretch(r: &mut TiffWindows) -> Result<(f64, f64), RasterError> {
     }
     let (lo, hi) = (v[v.len() / 100] as f64, v[v.len() * 99 / 100] as f64);
     Ok((lo, hi.max(lo + 1.0)))
+}
+
+/// A cached tile written under a temporary name of its own (`.NAME~N.PID.tmp`:
+/// two requests building the same tile at once do not share one) and
+/// renamed. Not synced to the disk: it is a cache, and a tile that a power
+/// loss leaves torn is no [`complete_png`] and is built again.
+fn write_cache(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or("tile");
+    let temp = path.with_file_name(format!(".{name}~{n}.{}.tmp", std::process::id()));
+    std::fs::write(&temp, bytes)?;
+    std::fs::rename(&temp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(&temp);
+    })
+}
+
+/// Whether `b` is a whole PNG: its signature and its closing IEND chunk.
+fn complete_png(b: &[u8]) -> bool {
+    const IEND: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60, 0x82];
+    b.len() > 8 + 12 && b.starts_with(b"\x89PNG\r\n\x1a\n") && b.ends_with(&IEND)
 }
 
 /// The mean of the samples that hold data (rounded), 0 where none does.
@@ -279,5 +316,56 @@ mod tests {
         assert!(lo >= 1000.0 && hi > lo && hi <= (1000 + 299 * 37 + 699 * 11) as f64);
         assert_eq!(mean_of_data([0, 0, 0, 0]), 0);
         assert_eq!(mean_of_data([0, 10, 11, 0]), 11);
+    }
+
+    /// Built by several requests at once (each building in parallel), from
+    /// a cold cache: the same tiles as one request alone; a torn cache file
+    /// is built again, and no temporary is left.
+    #[test]
+    fn concurrent_cold_builds_agree_and_a_torn_tile_is_built_again() {
+        let dir = tempfile::tempdir().unwrap();
+        let tif = dir.path().join("o.tif");
+        let (w, h) = (1500u32, 900u32);
+        let value =
+            |r: u32, c: u32| if (r / 7 + c / 5).is_multiple_of(9) { 0 } else { (3000 + (r * 131 + c * 71) % 5000) as u16 };
+        let mut tw = TiledTiffWriter::create(&tif, w, h, 128, BitDepth::U16, "o").unwrap();
+        tw.write_all_u16(value).unwrap();
+        tw.finish().unwrap();
+        let alone = TileSource::open(&tif, &dir.path().join("alone")).unwrap();
+        let top = alone.top_level();
+        assert_eq!(top, 3);
+        let want: Vec<Vec<u8>> = (0..4).map(|z| alone.png(z.min(top), 0, 0).unwrap()).collect();
+        let shared = TileSource::open(&tif, &dir.path().join("shared")).unwrap();
+        let got: Vec<Vec<Vec<u8>>> = std::thread::scope(|s| {
+            let hs: Vec<_> = (0..4)
+                .map(|_| s.spawn(|| (0..4).rev().map(|z| shared.png(z, 0, 0).unwrap()).rev().collect::<Vec<_>>()))
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        for g in &got {
+            assert_eq!(g, &want);
+        }
+        // a tile cut short on the disk: served again whole
+        let p = shared.cache_path(2, 0, 0);
+        let full = std::fs::read(&p).unwrap();
+        assert!(complete_png(&full));
+        std::fs::write(&p, &full[..full.len() / 2]).unwrap();
+        assert_eq!(shared.png(2, 0, 0).unwrap(), full);
+        let temps =
+            walk(&dir.path().join("shared")).into_iter().filter(|p| p.to_string_lossy().ends_with(".tmp")).count();
+        assert_eq!(temps, 0);
+    }
+
+    fn walk(d: &Path) -> Vec<PathBuf> {
+        let mut v = Vec::new();
+        for e in std::fs::read_dir(d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                v.extend(walk(&p));
+            } else {
+                v.push(p);
+            }
+        }
+        v
     }
 }
