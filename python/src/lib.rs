@@ -189,8 +189,9 @@ fn sensor_ids(run_dir: PathBuf) -> Vec<String> {
 #[pyfunction]
 fn run_plan(py: Python<'_>, survey: &str) -> PyResult<String> {
     let s = load_survey(py, survey)?;
-    let images: Vec<(String, usize)> = s.images.iter().map(|i| (i.id.clone(), i.block)).collect();
-    let mut blocks: Vec<usize> = s.images.iter().map(|i| i.block).collect();
+    // whole-run images have no block (null)
+    let images: Vec<(String, Option<usize>)> = s.images.iter().map(|i| (i.id.clone(), i.block)).collect();
+    let mut blocks: Vec<usize> = s.images.iter().filter_map(|i| i.block).collect();
     blocks.sort_unstable();
     blocks.dedup();
     let clouds = s.output.format != tunnelrecon_survey::config::CloudFormat::None;

@@ -1,9 +1,13 @@
-//! The vehicle twin from the command line (issue 15, part 5):
-//! `simulate --preset curve-small --vehicle` writes SPEC's whole-run survey
-//! (trajectory, lines tables, images over the whole run, truth of every
-//! pose); `run` on it is refused by name (the stages do not read
-//! trajectories yet, docs/trajectory.md), exit 2, nothing written; and
-//! `--vehicle` on a straight preset is refused.
+//! The vehicle twin from the command line (issue 15): `simulate --preset
+//! curve-small --vehicle` writes SPEC's whole-run survey (trajectory, lines
+//! tables, images over the whole run, truth of every pose); `profile` and
+//! `calibrate` read it (the mounting of each image against the truth, within
+//! 3 of its standard deviations; the check pixels along the run mapped from
+//! the run's own outputs, in mm against the truth); its bad files are refused by file and line,
+//! by image, line and time, or by image and chainage (a mounting outside the
+//! lining): exit 2, nothing written; `run` and `reconstruct`, not built for
+//! whole-run images, refuse it before writing anything; `--vehicle` on a
+//! straight preset is refused.
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -11,12 +15,32 @@
 mod common;
 
 use common::{assert_bad, run};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use tunnelrecon_sim::Truth;
+use tunnelrecon_survey::records::RunDir;
+
+/// A copy of the twin's survey.toml in `dir` with `edit` applied, its files
+/// still the twin's (absolute paths), and `files` (name, text) written
+/// beside it.
+fn variant(sim: &Path, dir: &Path, edit: &dyn Fn(String) -> String, files: &[(&str, String)]) -> PathBuf {
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).unwrap();
+    let mut text = std::fs::read_to_string(sim.join("survey.toml")).unwrap();
+    for d in ["cloud/", "images/", "lines/", "targets/", "trajectory.csv"] {
+        text = text.replace(&format!("\"{d}"), &format!("\"{}/{d}", sim.display()));
+    }
+    for (name, body) in files {
+        std::fs::write(dir.join(name), body).unwrap();
+    }
+    let p = dir.join("survey.toml");
+    std::fs::write(&p, edit(text)).unwrap();
+    p
+}
 
 #[test]
-fn the_vehicle_twin_and_run_on_it() {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vehicle-sim");
+fn the_vehicle_twin_profile_calibrate_and_its_bad_inputs() {
+    let tmp = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let dir = tmp.join("vehicle-sim");
     let _ = std::fs::remove_dir_all(&dir);
     let (code, _, err) =
         run(&["-q", "simulate", "--preset", "curve-small", "--vehicle", "--out", dir.to_str().unwrap()]);
@@ -29,13 +53,147 @@ fn the_vehicle_twin_and_run_on_it() {
         assert_eq!((tif.width, tif.height), (im.lines, im.intrinsics.pixels), "{id}");
         assert!(dir.join(format!("lines/{id}.csv")).exists() && dir.join(&im.poses_file).exists());
     }
-    assert!(dir.join("trajectory.csv").exists());
+    let survey = dir.join("survey.toml");
+    let s = survey.to_str().unwrap();
+
+    // run: its later stages are not built for whole-run images; nothing written
     let out = dir.join("run");
     assert_bad(
-        &["run", dir.join("survey.toml").to_str().unwrap(), "--out", out.to_str().unwrap()],
-        &["`trajectory`", "whole-run images", "docs/trajectory.md"],
+        &["run", s, "--out", out.to_str().unwrap()],
+        &["image lw-cam01 is a whole-run image", "`run`", "not built", "docs/trajectory.md"],
     );
     assert!(!out.exists(), "nothing written");
+
+    // profile and calibrate read it
+    let (code, _, err) = run(&["-q", "profile", s, "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let (code, stdout, err) = run(&["calibrate", s, "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("lw-cam01") && stdout.contains("warning: weak geometry"), "{stdout}");
+    let rd = RunDir::new(&out);
+    for (id, im) in &v.images {
+        let rec = rd.load_sensor(id).unwrap();
+        assert_eq!(rec.schema_version, 2, "{id}: a whole-run sensor file is version 2");
+        let m = rec.mount.as_ref().expect("the mounting");
+        let t = &im.mount;
+        for q in 0..3 {
+            let (e, sd) = (m.lever_arm_m[q] - t.lever_arm_m[q], m.lever_arm_sd_m[q]);
+            println!("{id} lever arm [{q}]: error {:.1} mm, sd {:.1} mm", e * 1e3, sd * 1e3);
+            assert!(e.abs() <= 3.0 * sd && sd < 0.05, "{id} lever arm {q}: {e} vs sd {sd}");
+            let (e, sd) = (m.boresight_deg[q] - t.boresight_deg[q], m.boresight_sd_deg[q]);
+            println!("{id} boresight [{q}]: error {e:.3} deg, sd {sd:.3} deg");
+            assert!(e.abs() <= 3.0 * sd && sd < 0.6, "{id} boresight {q}: {e} vs sd {sd}");
+        }
+        // the check targets (held out) and the leave-one-out of the controls, in mm
+        let check = rec.check_rmse_m.unwrap();
+        println!(
+            "{id}: control {:.1} mm, check {:.1} mm, loo {:.1} mm",
+            rec.rmse_m * 1e3,
+            check * 1e3,
+            rec.loo_rmse_m.unwrap() * 1e3
+        );
+        assert!(check < 0.012 && rec.loo_rmse_m.unwrap() < 0.015, "{id}: check {check}");
+        assert!(rec.warnings.iter().any(|w| w.contains("weak geometry")), "{id}: {:?}", rec.warnings);
+        assert_eq!(m.lines, im.lines);
+    }
+    // check pixels along the whole run, mapped from the run's own outputs: the
+    // calibrated mounting, the trajectory and the run's lining swept along its centre line
+    for id in v.images.keys() {
+        let cps: Vec<_> = truth.check_pixels.iter().filter(|c| c.image == *id).collect();
+        let px: Vec<[f64; 2]> = cps.iter().map(|c| [c.image_row, c.image_col]).collect();
+        let got = tunnelrecon_survey::measure_stage::map_pixels(&out, id, &px).unwrap();
+        let mut e: Vec<f64> = got
+            .iter()
+            .zip(&cps)
+            .map(|(g, c)| {
+                let g = g.expect("every check pixel lands on the lining");
+                (0..3).map(|q| (g[q] - c.world[q]).powi(2)).sum::<f64>().sqrt()
+            })
+            .collect();
+        e.sort_by(f64::total_cmp);
+        let (median, p95) = (e[e.len() / 2], e[(e.len() * 95) / 100]);
+        println!(
+            "{id}: {} check pixels along the run: median {:.1} mm, p95 {:.1} mm, max {:.1} mm",
+            e.len(),
+            median * 1e3,
+            p95 * 1e3,
+            e[e.len() - 1] * 1e3
+        );
+        assert!(e.len() > 100 && median < 0.005 && p95 < 0.012, "{id}: median {median}, p95 {p95}");
+    }
+    // reconstruct is not built for whole-run images: refused, no clouds
+    assert_bad(
+        &["reconstruct", s, "--out", out.to_str().unwrap()],
+        &["image lw-cam01 is a whole-run image", "reconstruct"],
+    );
+    assert!(!out.join("clouds").exists());
+    let csv = std::fs::read_to_string(rd.calibration_csv()).unwrap();
+    let mut rows = csv.lines();
+    assert!(rows.next().unwrap().ends_with(",theta_sd_deg,phi_sd_deg,omega_sd_deg"), "{csv}");
+    assert!(rows.all(|r| r.contains(",whole run,") && r.split(',').count() == 23), "{csv}");
+
+    // bad inputs: exit 2, the file and line / the image, line and time / the image and chainage; nothing written
+    let traj = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let bad = |name: &str, edit: &dyn Fn(String) -> String, files: &[(&str, String)], needles: &[&str]| {
+        let d = tmp.join(format!("vehicle-bad-{name}"));
+        let p = variant(&dir, &d, edit, files);
+        let o = d.join("run");
+        assert_bad(&["run", p.to_str().unwrap(), "--out", o.to_str().unwrap()], needles);
+        assert!(!o.exists(), "{name}: nothing written");
+    };
+    let mut rows: Vec<&str> = traj.lines().collect();
+    rows.swap(4, 5);
+    bad(
+        "time",
+        &|t| t.replace(&format!("{}/trajectory.csv", dir.display()), "trajectory.csv"),
+        &[("trajectory.csv", rows.join("\n") + "\n")],
+        &["trajectory.csv", "line 6", "does not increase"],
+    );
+    let half: Vec<&str> = traj.lines().take(traj.lines().count() / 2).collect();
+    bad(
+        "short",
+        &|t| t.replace(&format!("{}/trajectory.csv", dir.display()), "trajectory.csv"),
+        &[("trajectory.csv", half.join("\n") + "\n")],
+        &["image lw-cam01", "outside the trajectory", "images[0].lines"],
+    );
+    let lines = std::fs::read_to_string(dir.join("lines/lw-cam01.csv")).unwrap();
+    let mut lrows: Vec<&str> = lines.lines().collect();
+    lrows.swap(3, 4);
+    bad(
+        "lines",
+        &|t| t.replace(&format!("{}/lines/lw-cam01.csv", dir.display()), "lw.csv"),
+        &[("lw.csv", lrows.join("\n") + "\n")],
+        &["lw.csv", "line 5", "does not increase"],
+    );
+    bad(
+        "block-and-lines",
+        &|t| t.replacen("camera = \"cam01\"\n", "camera = \"cam01\"\nblock = 0\n", 1),
+        &[],
+        &["images[0].lines", "either block"],
+    );
+    // a starting mounting 20 m up: the sensor is outside the lining (calibrate after profile)
+    let d = tmp.join("vehicle-bad-mount");
+    let p = variant(
+        &dir,
+        &d,
+        &|t| {
+            t.replacen(
+                "camera = \"cam01\"\n",
+                "camera = \"cam01\"\nmount_lever_arm_m = [0.8, 1.5, 20.0]\nmount_boresight_deg = [159.0, 0.0, 0.0]\n",
+                1,
+            )
+        },
+        &[],
+    );
+    let o = d.join("run");
+    let (code, _, err) = run(&["-q", "profile", p.to_str().unwrap(), "--out", o.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert_bad(
+        &["calibrate", p.to_str().unwrap(), "--out", o.to_str().unwrap()],
+        &["image lw-cam01", "the starting mounting", "outside the lining at chainage"],
+    );
+    assert!(!o.join("sensors").exists() && !o.join("calibration.csv").exists(), "nothing written");
+
     assert_bad(
         &["simulate", "--preset", "small", "--vehicle", "--out", dir.join("x").to_str().unwrap()],
         &["--vehicle", "curve"],

@@ -75,7 +75,7 @@ pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties
 pub use ortho::{OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt};
 pub use profile::{AxisRecord, ProfileRecord};
 pub use seams::{SeamInterval, SeamRecord, SeamsAt, SeamsRecord};
-pub use sensor::{GaRecord, SensorRecord, SensorResidual};
+pub use sensor::{GaRecord, MountRecord, SensorRecord, SensorResidual};
 pub use stage::StageRecord;
 use tunnelrecon_recon::ortho_lofted::{LoftedOrthoGeometry, OrthoSurface};
 
@@ -92,6 +92,11 @@ pub const SCHEMA_VERSION: u32 = 1;
 /// relative to the centre line, which a version-1 reader would take for one
 /// straight axis; so such a reader refuses it.
 pub const PROFILE_CURVE_SCHEMA_VERSION: u32 = 2;
+
+/// sensors/<image>.json's version for a whole-run image (with `mount`): its
+/// block-frame pose is only its pose at scan line 0, which a version-1
+/// reader would take for the pose of every line; so such a reader refuses it.
+pub const SENSOR_MOUNT_SCHEMA_VERSION: u32 = 2;
 
 /// `schema_version` of a file written before the field existed.
 pub(crate) fn schema_v1() -> u32 {
@@ -275,7 +280,7 @@ impl RunDir {
     /// # Errors
     /// Missing ([`Stage::Calibrate`] not run for the image), unreadable, malformed, newer.
     pub fn load_sensor(&self, image: &str) -> Result<SensorRecord, RunDirError> {
-        load(&self.sensor_json(image), Some(Stage::Calibrate), "sensor file")
+        load_up_to(&self.sensor_json(image), Some(Stage::Calibrate), "sensor file", SENSOR_MOUNT_SCHEMA_VERSION)
     }
     /// Write DIR/sensors/<record.image>.json.
     ///

@@ -75,6 +75,46 @@ pub struct SensorRecord {
     pub frame: BlockFrame,
     /// the paper's genetic algorithm on the same targets (`calibrate --compare-ga`), else null
     pub ga: Option<GaRecord>,
+    /// a whole-run image's mounting on the vehicle (schema_version 2): its
+    /// pixels map through the trajectory and this mounting, and the
+    /// block-frame pose above is only its pose at scan line 0 in the block
+    /// it starts in; absent for an image of one block
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mount: Option<MountRecord>,
+}
+
+/// A whole-run image's calibrated mounting (docs/trajectory.md):
+/// `body <- camera = (lever_arm_m, C0 Rz(theta) Ry(phi) Rx(omega))`,
+/// `boresight_deg = [theta, phi, omega]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MountRecord {
+    /// the projection centre in the body frame (m; x forward, y left, z up)
+    pub lever_arm_m: [f64; 3],
+    /// `[theta, phi, omega]` (deg)
+    pub boresight_deg: [f64; 3],
+    /// standard deviations of the lever arm (m; null when the targets do not determine it)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null_vec")]
+    pub lever_arm_sd_m: Vec<f64>,
+    /// standard deviations of the boresight angles (deg; null as above)
+    #[serde(deserialize_with = "tunnelrecon_geometry::serde_f64::nan_if_null_vec")]
+    pub boresight_sd_deg: Vec<f64>,
+    /// the image's lines table (`line,time_s`), canonicalised
+    pub lines_file: PathBuf,
+    /// the trajectory, canonicalised
+    pub trajectory_file: PathBuf,
+    /// scan lines of the image
+    pub lines: u32,
+    /// Levenberg-Marquardt iterations
+    pub iterations: usize,
+    /// the starting mounting: survey.toml's `mount_*`, else the calibration's own
+    pub start: String,
+}
+
+impl MountRecord {
+    /// The mounting.
+    pub fn mount(&self) -> tunnelrecon_camera::trajectory::Mount {
+        tunnelrecon_camera::trajectory::Mount { lever_arm_m: self.lever_arm_m, boresight_deg: self.boresight_deg }
+    }
 }
 
 /// One target's residual after the calibration.

@@ -127,24 +127,28 @@ pub fn calibrate_images(
     };
     // every image calibrated before anything is written: a bad image or
     // targets file leaves the folder as it was
+    crate::trajectory_file::check_whole_run(survey)?;
     let mut done = Vec::new();
     for im in images {
         progress(&im.id);
-        let geom = blocks.iter().find(|b| b.block == im.block).ok_or_else(|| {
+        let Some(block) = im.block else {
+            let Some(w) = &im.whole_run else { continue };
+            let (record, r) = crate::calibrate_mount_stage::calibrate_whole_run(survey, im, w, &blocks)?;
+            done.push(Done::WholeRun(Box::new(record), r));
+            continue;
+        };
+        let geom = blocks.iter().find(|b| b.block == block).ok_or_else(|| {
             let key = format!("images.{}.block", im.id);
-            match failed_blocks.iter().find(|(b, _)| *b == im.block) {
+            match failed_blocks.iter().find(|(b, _)| *b == block) {
                 Some((block, reason)) => SurveyError::BlockNotFitted {
                     path: survey.path.clone(),
                     key,
                     block: *block,
                     reason: reason.clone(),
                 },
-                None => SurveyError::BlockNotInProfile {
-                    path: survey.path.clone(),
-                    key,
-                    block: im.block,
-                    n_blocks: blocks.len(),
-                },
+                None => {
+                    SurveyError::BlockNotInProfile { path: survey.path.clone(), key, block, n_blocks: blocks.len() }
+                }
             }
         })?;
         let (r, targets) = calibrate_image(survey, im, geom, &RunDir::new(out_dir).profile_json())?;
@@ -163,16 +167,32 @@ pub fn calibrate_images(
                 time_ms: t.elapsed().as_secs_f64() * 1e3,
             }
         });
-        done.push((im, geom, r, ga));
+        done.push(Done::Block(im, block, geom, r, ga));
     }
     let run = RunDir::new(out_dir);
     ensure_dir(&run.sensors_dir())?;
     let mut results = Vec::new();
-    for (im, geom, r, ga) in done {
-        write_sensor(&run, im, geom, &r, ga)?;
-        results.push((im.id.clone(), r));
+    for d in done {
+        match d {
+            Done::Block(im, block, geom, r, ga) => {
+                write_sensor(&run, im, block, geom, &r, ga)?;
+                results.push((im.id.clone(), r));
+            }
+            Done::WholeRun(record, r) => {
+                run.save_sensor(&record)?;
+                results.push((record.image.clone(), r));
+            }
+        }
     }
     Ok(results)
+}
+
+/// An image calibrated, not yet written.
+enum Done<'a> {
+    /// an image of one block
+    Block(&'a Image, usize, &'a BlockGeometry, CalibrationResult, Option<GaRecord>),
+    /// a whole-run image: its record and its line-0 summary
+    WholeRun(Box<SensorRecord>, CalibrationResult),
 }
 
 /// Write DIR/calibration.csv from the sensor records of every image of the
@@ -184,8 +204,14 @@ pub fn calibrate_images(
 /// A sensor record that cannot be read (other than missing), writing.
 pub fn write_calibration_csv(survey: &Survey, out_dir: &Path) -> Result<std::path::PathBuf, SurveyError> {
     let run = RunDir::new(out_dir);
+    // whole-run images add their mountings' columns (a survey of blocks keeps today's table)
+    let mounts = survey.has_whole_run_images();
     let mut csv =
-        String::from("image,camera,block,n_targets,x_s_m,y_s_m,beta0_deg,rmse_m,check_rmse_m,evaluations,time_ms\n");
+        String::from("image,camera,block,n_targets,x_s_m,y_s_m,beta0_deg,rmse_m,check_rmse_m,evaluations,time_ms");
+    if mounts {
+        csv.push_str(MOUNT_COLUMNS);
+    }
+    csv.push('\n');
     for im in &survey.images {
         let j = match run.load_sensor(&im.id) {
             Ok(j) => j,
@@ -193,12 +219,12 @@ pub fn write_calibration_csv(survey: &Survey, out_dir: &Path) -> Result<std::pat
             Err(RunDirError::StageNotRun { .. }) => continue,
             Err(e) => return Err(e.into()),
         };
-        let _ = writeln!(
+        let _ = write!(
             csv,
             "{},{},{},{},{:.4},{:.4},{:.3},{:.5},{},{},{:.2}",
             crate::csv::field(&im.id),
             crate::csv::field(&im.camera),
-            im.block,
+            im.block.map_or_else(|| "whole run".to_string(), |b| b.to_string()),
             j.residuals.len(),
             j.x_s_m,
             j.y_s_m,
@@ -208,9 +234,35 @@ pub fn write_calibration_csv(survey: &Survey, out_dir: &Path) -> Result<std::pat
             j.evaluations,
             j.time_ms
         );
+        if mounts {
+            csv.push_str(&mount_columns(j.mount.as_ref()));
+        }
+        csv.push('\n');
     }
     write_atomic(&run.calibration_csv(), csv.as_bytes())?;
     Ok(run.calibration_csv())
+}
+
+/// calibration.csv's columns of a whole-run image's mounting (empty for
+/// an image of one block in the same survey).
+const MOUNT_COLUMNS: &str = ",lever_arm_x_m,lever_arm_y_m,lever_arm_z_m,theta_deg,phi_deg,omega_deg,lever_arm_sd_x_m,lever_arm_sd_y_m,lever_arm_sd_z_m,theta_sd_deg,phi_sd_deg,omega_sd_deg";
+
+fn mount_columns(m: Option<&tunnelrecon_rundir::MountRecord>) -> String {
+    let Some(m) = m else { return ",".repeat(MOUNT_COLUMNS.matches(',').count()) };
+    let mut s = String::new();
+    for v in m.lever_arm_m {
+        let _ = write!(s, ",{v:.4}");
+    }
+    for v in m.boresight_deg {
+        let _ = write!(s, ",{v:.4}");
+    }
+    for v in &m.lever_arm_sd_m {
+        let _ = write!(s, ",{v:.4}");
+    }
+    for v in &m.boresight_sd_deg {
+        let _ = write!(s, ",{v:.4}");
+    }
+    s
 }
 
 fn calibrate_image(
@@ -248,7 +300,8 @@ fn calibrate_image(
     let params = CalibrationParams {
         lines,
         chainage_start_m: im.chainage_start_m.unwrap_or(0.0),
-        line_step_m: im.line_step_m,
+        // validated: an image of one block has its step
+        line_step_m: im.line_step_m.unwrap_or(f64::NAN),
         ..Default::default()
     };
     let r = match geom.measured(profile_json)? {
@@ -268,6 +321,7 @@ fn calibrate_image(
 fn write_sensor(
     run: &RunDir,
     im: &Image,
+    block: usize,
     geom: &BlockGeometry,
     r: &CalibrationResult,
     ga: Option<GaRecord>,
@@ -280,7 +334,7 @@ fn write_sensor(
         schema_version: tunnelrecon_rundir::SCHEMA_VERSION,
         image: im.id.clone(),
         camera: im.camera.clone(),
-        block: im.block,
+        block,
         image_file: std::fs::canonicalize(&im.file).unwrap_or_else(|_| im.file.clone()),
         x_s_m: r.pose.x_s_m,
         y_s_m: r.pose.y_s_m,
@@ -293,16 +347,7 @@ fn write_sensor(
         rmse_m: r.rmse_m,
         check_rmse_m: r.check_rmse_m,
         loo_rmse_m: r.loo_rmse_m,
-        residuals: r
-            .residuals
-            .iter()
-            .map(|x| SensorResidual {
-                id: x.id.clone(),
-                role: x.role,
-                residual_m: x.residual_m,
-                along_track_m: x.along_track_m,
-            })
-            .collect(),
+        residuals: sensor_residuals(&r.residuals),
         std: r.std,
         warnings: r.warnings.clone(),
         sensor_world_first_line: first,
@@ -313,6 +358,7 @@ fn write_sensor(
         profile: geom.profile.clone(),
         frame: geom.frame,
         ga,
+        mount: None,
     };
     run.save_sensor(&record)?;
     // the figure
@@ -338,6 +384,19 @@ fn write_sensor(
         tunnelrecon_report::calibration_figure(&fig).as_bytes(),
     )?;
     Ok(())
+}
+
+/// The sensor file's residuals of a calibration's.
+pub(crate) fn sensor_residuals(residuals: &[tunnelrecon_camera::calibrate::Residual]) -> Vec<SensorResidual> {
+    residuals
+        .iter()
+        .map(|x| SensorResidual {
+            id: x.id.clone(),
+            role: x.role,
+            residual_m: x.residual_m,
+            along_track_m: x.along_track_m,
+        })
+        .collect()
 }
 
 /// The genetic algorithm's search box in sensor coordinates: the paper's

@@ -42,10 +42,11 @@ pub fn run_blocks(
     only_block: Option<usize>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<PathBuf>, SurveyError> {
+    survey.refuse_whole_run("the compare stage")?;
     let blocks = crate::rundir::load_blocks(out)?;
     let settings = &survey.compare;
     let mut outputs = Vec::new();
-    let mut with_images: Vec<usize> = survey.images.iter().map(|i| i.block).collect();
+    let mut with_images: Vec<usize> = survey.images.iter().filter_map(|i| i.block).collect();
     with_images.sort_unstable();
     with_images.dedup();
     with_images.retain(|k| only_block.is_none_or(|b| b == *k));

@@ -274,6 +274,36 @@ pub enum SurveyError {
         /// the cause
         source: tunnelrecon_camera::CameraError,
     },
+    /// A mounting (calibrated or survey.toml's starting values) that puts
+    /// a whole-run image's sensor outside the lining.
+    #[error("{}: image {image}: {what} puts the sensor outside the lining at chainage {chainage_m:.2} m (scan line {line}, {distance_m:.3} m outside block {block}'s profile): check the mounting, the lines table, the trajectory and the targets", path.display())]
+    MountOutside {
+        /// survey.toml
+        path: PathBuf,
+        /// the image
+        image: String,
+        /// which mounting ("the calibrated mounting", "the starting mounting (mount_*)")
+        what: String,
+        /// the chainage where the sensor is outside (m)
+        chainage_m: f64,
+        /// the scan line there
+        line: u32,
+        /// the block whose profile it is outside
+        block: usize,
+        /// how far outside (m)
+        distance_m: f64,
+    },
+    /// A whole-run image where a stage that is not built for them needs it
+    /// (docs/trajectory.md, "What is not built").
+    #[error("{}: image {image} is a whole-run image (its pixels map through the trajectory and its mounting): {what}: not built for whole-run images yet (docs/trajectory.md)", file.display())]
+    WholeRunNotBuilt {
+        /// survey.toml or the image's sensor file
+        file: PathBuf,
+        /// the image
+        image: String,
+        /// what is not built
+        what: String,
+    },
     /// The reconstruction failed.
     #[error(transparent)]
     Recon(#[from] tunnelrecon_recon::ReconError),

@@ -4,6 +4,7 @@
 //! This is the only crate that knows every stage.
 
 pub mod alignment_file;
+pub mod calibrate_mount_stage;
 pub mod calibrate_stage;
 pub mod change_stage;
 pub mod compare_files;
@@ -24,6 +25,7 @@ pub mod rundir;
 pub mod sor_file;
 pub mod targets;
 pub mod trajectory_file;
+pub mod whole_run;
 
 pub use compare_files::compare_files;
 pub use config::{Camera, Image, LiningModel, Output, Survey, DEFAULT_SECTION_SPACING_M};

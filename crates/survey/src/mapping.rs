@@ -50,7 +50,17 @@ pub fn image_mapping(
 /// Missing (the calibrate stage has not run), malformed (including a
 /// `direction` or angle `model` that tunnelrecon does not know).
 pub fn load_sensor(run_dir: &Path, id: &str) -> Result<Sensor, SurveyError> {
-    Ok(sensor_of(id, &RunDir::new(run_dir).load_sensor(id)?))
+    let run = RunDir::new(run_dir);
+    let r = run.load_sensor(id)?;
+    if r.mount.is_some() {
+        // its block-frame pose is only line 0's: mapping every line with it would be decimetres off
+        return Err(SurveyError::WholeRunNotBuilt {
+            file: run.sensor_json(id),
+            image: id.to_string(),
+            what: "mapping its pixels".into(),
+        });
+    }
+    Ok(sensor_of(id, &r))
 }
 
 /// The calibrated image of a sensor record.

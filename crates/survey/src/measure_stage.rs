@@ -358,6 +358,13 @@ fn on_image<R>(
     let run = RunDir::new(run_dir);
     run.check_image(id)?;
     let record = run.load_sensor(id)?;
+    if record.mount.is_some() {
+        return Err(SurveyError::WholeRunNotBuilt {
+            file: run.sensor_json(id),
+            image: id.to_string(),
+            what: "`measure` on its pixels (map_pixels maps them)".into(),
+        });
+    }
     let sensor = crate::mapping::sensor_of(id, &record);
     let file = record.image_file;
     let raster = tunnelrecon_raster::read_tiff(&file).map_err(|source| SurveyError::Image {
@@ -401,21 +408,33 @@ fn on_image<R>(
 /// As `measure` on an image: the image is not in the run, its TIFF is
 /// unreadable or not the camera's height, a lining that cannot be lofted.
 pub fn map_pixels(run_dir: &Path, id: &str, pixels: &[[f64; 2]]) -> Result<Vec<Option<P3>>, SurveyError> {
-    on_image(run_dir, id, |img| {
-        let (rows, cols) = (img.rows() as f64, img.cols() as f64);
-        Ok(pixels
-            .iter()
-            .map(|&[r, c]| {
-                // measure's bounds (pixel centres at integers); NaN is outside
-                let inside = r >= -0.5 && r <= rows - 0.5 && c >= -0.5 && c <= cols - 0.5;
-                if inside {
-                    img.world_of(r, c)
-                } else {
-                    None
-                }
-            })
-            .collect())
-    })
+    let run = RunDir::new(run_dir);
+    run.check_image(id)?;
+    if run.load_sensor(id)?.mount.is_some() {
+        // a whole-run image: trajectory x calibrated mounting, onto the lining along the centre line
+        let lining = std::sync::Arc::new(crate::whole_run::SweptLining::of_run(run_dir)?);
+        let img = crate::whole_run::WholeRunImage::load(run_dir, id, lining)?;
+        let (rows, cols) = (img.camera.pixels as f64, tunnelrecon_camera::LinePoses::lines(&img.poses).end);
+        return Ok(within(pixels, rows, cols, |r, c| img.world_of(r, c)));
+    }
+    on_image(run_dir, id, |img| Ok(within(pixels, img.rows() as f64, img.cols() as f64, |r, c| img.world_of(r, c))))
+}
+
+/// `world(row, col)` of the pixels inside an image of `rows` x `cols`
+/// (measure's bounds: pixel centres at integers, half a pixel beyond them;
+/// NaN is outside), `None` for the others.
+fn within(pixels: &[[f64; 2]], rows: f64, cols: f64, world: impl Fn(f64, f64) -> Option<P3>) -> Vec<Option<P3>> {
+    pixels
+        .iter()
+        .map(|&[r, c]| {
+            let inside = r >= -0.5 && r <= rows - 0.5 && c >= -0.5 && c <= cols - 0.5;
+            if inside {
+                world(r, c)
+            } else {
+                None
+            }
+        })
+        .collect()
 }
 
 /// Run a measurement.

@@ -54,13 +54,16 @@ fn block_images<'a>(
             });
         }
     }
-    let mut blocks: Vec<usize> = survey.images.iter().map(|i| i.block).collect();
+    // the images of one block (a survey with whole-run images is refused at the stage's start)
+    let mut blocks: Vec<usize> = survey.images.iter().filter_map(|i| i.block).collect();
     blocks.sort();
     blocks.dedup();
     Ok(blocks
         .into_iter()
         .filter(|b| only_block.is_none_or(|k| k == *b))
-        .map(|b| (b, survey.images.iter().filter(|i| i.block == b && only_image.is_none_or(|id| id == i.id)).collect()))
+        .map(|b| {
+            (b, survey.images.iter().filter(|i| i.block == Some(b) && only_image.is_none_or(|id| id == i.id)).collect())
+        })
         .filter(|(_, v): &(usize, Vec<&Image>)| !v.is_empty())
         .collect())
 }
@@ -182,6 +185,7 @@ pub fn reconstruct(
     only_block: Option<usize>,
     progress: &(dyn Fn(&str, u64, u64) + Sync),
 ) -> Result<ReconSummary, SurveyError> {
+    survey.refuse_whole_run("the reconstruct stage (the block clouds from the lines of each image in the block)")?;
     if survey.output.format == crate::config::CloudFormat::None {
         return Err(SurveyError::StageNeeds {
             path: survey.path.clone(),
@@ -203,11 +207,11 @@ pub fn reconstruct(
         let maps: Vec<ImageMapping> = sensors
             .iter()
             .zip(&images)
-            .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
+            .map(|(s, _)| image_mapping(out_dir, s, block, &geoms))
             .collect::<Result<_, _>>()?;
         // a block cloud only when every image of the block is here
         let whole_block =
-            only_image.is_none() && images.len() == survey.images.iter().filter(|i| i.block == block).count();
+            only_image.is_none() && images.len() == survey.images.iter().filter(|i| i.block == Some(block)).count();
         let (asg, lining) = stitched(out_dir, block, &maps)?;
         let along = stitched_along(survey, out_dir, block, &images, &sensors, &geoms)?;
         // a measured lining's arcs are its own (every hit on the open curve
@@ -350,14 +354,11 @@ pub fn block_sample(
     block: usize,
     spacing_m: f64,
 ) -> Result<Vec<[f64; 3]>, SurveyError> {
-    let images: Vec<&Image> = survey.images.iter().filter(|i| i.block == block).collect();
+    let images: Vec<&Image> = survey.images.iter().filter(|i| i.block == Some(block)).collect();
     let sensors: Vec<Sensor> = images.iter().map(|im| load_sensor(out_dir, &im.id)).collect::<Result<_, _>>()?;
     let geoms = crate::rundir::load_blocks(out_dir)?;
-    let maps: Vec<ImageMapping> = sensors
-        .iter()
-        .zip(&images)
-        .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
-        .collect::<Result<_, _>>()?;
+    let maps: Vec<ImageMapping> =
+        sensors.iter().zip(&images).map(|(s, _)| image_mapping(out_dir, s, block, &geoms)).collect::<Result<_, _>>()?;
     let (asg, _) = stitched(out_dir, block, &maps)?;
     let along = stitched_along(survey, out_dir, block, &images, &sensors, &geoms)?;
     let mut pts = Vec::new();
@@ -414,6 +415,7 @@ pub fn ortho(
     only_block: Option<usize>,
     progress: &(dyn Fn(usize, u32, u32) + Sync),
 ) -> Result<Vec<OrthoOutput>, SurveyError> {
+    survey.refuse_whole_run("the ortho stage")?;
     let dir = out_dir.join("ortho");
     ensure_dir(&dir)?;
     let res = survey.output.ortho_resolution_m;
@@ -424,7 +426,7 @@ pub fn ortho(
         let maps: Vec<ImageMapping> = sensors
             .iter()
             .zip(&images)
-            .map(|(s, im)| image_mapping(out_dir, s, im.block, &geoms))
+            .map(|(s, _)| image_mapping(out_dir, s, block, &geoms))
             .collect::<Result<_, _>>()?;
         let mut bits = 8;
         let mut lines = Vec::with_capacity(images.len());

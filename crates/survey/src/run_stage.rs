@@ -64,6 +64,9 @@ mod settings {
     pub(super) struct Calibrate<'a> {
         pub cameras: &'a BTreeMap<String, Camera>,
         pub images: &'a [Image],
+        /// `[trajectory] file`, absent without whole-run images (today's hashes)
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub trajectory: Option<PathBuf>,
     }
 
     #[derive(Serialize)]
@@ -123,8 +126,14 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
     let images: Vec<Image> = s
         .images
         .iter()
-        .map(|i| Image { file: rel(&i.file), targets: i.targets.as_deref().map(rel), ..i.clone() })
+        .map(|i| Image {
+            file: rel(&i.file),
+            targets: i.targets.as_deref().map(rel),
+            whole_run: i.whole_run.as_ref().map(|w| crate::config::WholeRun { lines: rel(&w.lines), ..w.clone() }),
+            ..i.clone()
+        })
         .collect();
+    let trajectory = s.trajectory.as_ref().map(|t| rel(&t.file));
     let (cloud_files, images) = (&cloud_files[..], &images[..]);
     let typed = Stage::from_name(stage).ok_or_else(|| unknown_stage(stage))?;
     let json = match typed {
@@ -134,7 +143,7 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
             profile: &s.profile,
             lining: &s.lining,
         }),
-        Stage::Calibrate => serde_json::to_string(&settings::Calibrate { cameras: &s.cameras, images }),
+        Stage::Calibrate => serde_json::to_string(&settings::Calibrate { cameras: &s.cameras, images, trajectory }),
         Stage::Reconstruct => serde_json::to_string(&settings::Reconstruct {
             cameras: &s.cameras,
             images,
@@ -216,6 +225,9 @@ pub fn stage_inputs(survey: &Survey, out: &Path, stage: Stage) -> Result<Vec<Pat
         Stage::Calibrate => {
             let mut v = vec![run_dir.profile_json()];
             v.extend(survey.images.iter().filter_map(|i| i.targets.clone()));
+            // whole-run images: their lines tables and the trajectory
+            v.extend(survey.images.iter().filter_map(|i| i.whole_run.as_ref().map(|w| w.lines.clone())));
+            v.extend(survey.trajectory.iter().map(|t| t.file.clone()));
             v
         }
         Stage::Reconstruct | Stage::Ortho => {
@@ -303,6 +315,11 @@ pub fn run(
     force: bool,
     progress: &(dyn Fn(RunProgress) + Sync),
 ) -> Result<Vec<StageReport>, SurveyError> {
+    // whole-run images: their files checked, then refused before anything is written
+    crate::trajectory_file::check_whole_run(survey)?;
+    survey.refuse_whole_run(
+        "`run` (its reconstruct, ortho and compare stages per block; `tunnelrecon profile` and `tunnelrecon calibrate` read the survey)",
+    )?;
     crate::output::remove_stale_temps(out);
     let run_dir = RunDir::new(out);
     let mut reports = Vec::new();

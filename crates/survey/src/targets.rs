@@ -22,6 +22,23 @@ pub struct TargetRow {
     pub line: usize,
 }
 
+impl TargetRow {
+    /// The target of a whole-run image's mounting calibration.
+    pub fn mount_target(self) -> tunnelrecon_camera::calibrate::mount::MountTarget {
+        tunnelrecon_camera::calibrate::mount::MountTarget {
+            id: self.id,
+            pixel: self.image_row,
+            line: self.image_col,
+            world: self.world,
+            role: if self.control {
+                tunnelrecon_camera::TargetRole::Control
+            } else {
+                tunnelrecon_camera::TargetRole::Check
+            },
+        }
+    }
+}
+
 /// Read and check a targets file against the image size (`pixels` rows,
 /// `lines` columns).
 ///

@@ -6,8 +6,9 @@
 //! that do not increase; a trajectory that does not cover an image's lines
 //! is named by the image, the line and its time.
 
+use crate::calibrate_stage::image_size;
 use crate::csv::Table;
-use crate::SurveyError;
+use crate::{Image, Survey, SurveyError};
 use std::path::Path;
 use std::sync::Arc;
 use tunnelrecon_camera::trajectory::{LineTable, Mount, MountedPoses, Trajectory, TrajectoryError, TrajectoryRow};
@@ -138,6 +139,55 @@ pub fn whole_run_poses(
         other => bad(format!("image {image}: {other}"), "a valid lines table"),
     })
 }
+
+/// The per-line poses of whole-run image `im` of `survey` at `mount`: its
+/// lines table and `[trajectory]`, over the image's scan lines (its TIFF's
+/// width).
+///
+/// # Errors
+/// Not a whole-run image, or no `[trajectory]` (named by key); the TIFF
+/// cannot be read or does not fit its camera; the lines table or the
+/// trajectory does not cover the image's lines (named by image, line and
+/// time, [`whole_run_poses`]).
+pub fn image_poses(survey: &Survey, im: &Image, mount: Mount) -> Result<MountedPoses, SurveyError> {
+    let k = survey.images.iter().position(|i| i.id == im.id).unwrap_or(0);
+    let (Some(w), Some(t)) = (&im.whole_run, &survey.trajectory) else {
+        return Err(SurveyError::Setting {
+            path: survey.path.clone(),
+            key: format!("images[{k}].lines"),
+            found: format!("image {}: no lines table or no [trajectory]", im.id),
+            expected: "a whole-run image: lines = \"lines/ID.csv\" and [trajectory] file".into(),
+        });
+    };
+    let lines = image_size(survey, im)?.width;
+    whole_run_poses(
+        &survey.path,
+        &format!("images[{k}].lines"),
+        &im.id,
+        t.trajectory.clone(),
+        w.table.clone(),
+        mount,
+        lines,
+    )
+}
+
+/// Check every whole-run image of `survey` before a stage writes anything:
+/// its TIFF fits its camera, its lines table and the trajectory cover its
+/// scan lines.
+///
+/// # Errors
+/// As [`image_poses`], for the first image that fails.
+pub fn check_whole_run(survey: &Survey) -> Result<(), SurveyError> {
+    for im in survey.images.iter().filter(|i| i.whole_run.is_some()) {
+        let start = im.whole_run.as_ref().and_then(|w| w.mount_start);
+        image_poses(survey, im, start.unwrap_or(ZERO_MOUNT))?;
+    }
+    Ok(())
+}
+
+/// The mounting at the body origin looking right (a placeholder the
+/// calibration replaces with its own start).
+pub const ZERO_MOUNT: Mount = Mount { lever_arm_m: [0.0; 3], boresight_deg: [0.0; 3] };
 
 #[cfg(test)]
 mod tests {

@@ -9,7 +9,7 @@
 use std::sync::Arc;
 use tunnelrecon_camera::calibrate::mount::{calibrate_mount, MountParams, MountTarget};
 use tunnelrecon_camera::trajectory::Mount;
-use tunnelrecon_camera::{Direction, Intrinsics, LinePoses, TargetRole};
+use tunnelrecon_camera::{Direction, Intrinsics, LinePoses};
 use tunnelrecon_sim::survey::write_vehicle::simulate_vehicle;
 use tunnelrecon_sim::vehicle::{cast_world, VehicleRun};
 use tunnelrecon_sim::{Lining, Preset, Scenario, Truth};
@@ -46,13 +46,7 @@ fn the_mounting_from_the_twins_files() {
             read_targets(&dir.path().join(format!("targets/{}.csv", im.id)), c.pixels, im.lines)
                 .unwrap()
                 .into_iter()
-                .map(|r| MountTarget {
-                    id: r.id,
-                    pixel: r.image_row,
-                    line: r.image_col,
-                    world: r.world,
-                    role: if r.control { TargetRole::Control } else { TargetRole::Check },
-                })
+                .map(tunnelrecon_survey::targets::TargetRow::mount_target)
                 .collect();
         let cal = calibrate_mount(&cam, &poses, &targets, None, &MountParams::default()).unwrap();
         let solved = poses.with_mount(cal.mount);

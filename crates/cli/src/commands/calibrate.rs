@@ -9,9 +9,14 @@ use tunnelrecon_survey::{calibrate_stage, Survey};
 /// DIR/figures/calibration-<image>.svg. Read check_rmse_m, not the control
 /// RMSE: with three controls for three unknowns the fit is exact by
 /// construction.
+///
+/// A whole-run image (`lines` and `[trajectory]` in survey.toml, no
+/// `block`) has its mounting on the vehicle calibrated instead (lever arm,
+/// boresight, their standard deviations: `mount` in its sensor file, the
+/// mounting's columns in calibration.csv; no figure; docs/trajectory.md).
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon calibrate survey.toml --out run/\n  tunnelrecon calibrate survey.toml --out run/ --image lw-cam01-b00"
+    after_help = "Examples:\n  tunnelrecon calibrate survey.toml --out run/\n  tunnelrecon calibrate survey.toml --out run/ --image lw-cam01-b00\n  tunnelrecon simulate --preset curve-small --vehicle --out sim/ && tunnelrecon profile sim/survey.toml --out run/ && tunnelrecon calibrate sim/survey.toml --out run/   # whole-run images"
 )]
 pub struct Args {
     /// the survey.toml

@@ -10,6 +10,10 @@ use tunnelrecon_survey::{run_stage, Survey};
 /// unchanged is skipped; --force redoes all. An
 /// interrupted run leaves no half-written file under a final name: rerun it.
 /// Ends with DIR/report.html (self-contained; open it in a browser).
+///
+/// A survey with whole-run images (`lines` and `[trajectory]`) is refused
+/// before anything is written: the stages after calibrate are not built for
+/// them yet; run `profile` and `calibrate` (docs/trajectory.md).
 #[derive(clap::Args)]
 #[command(
     after_help = "Examples:\n  tunnelrecon run survey.toml --out run/\n  tunnelrecon run survey.toml --out run/ --force"

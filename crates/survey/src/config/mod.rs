@@ -64,6 +64,8 @@ mod validate;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::Arc;
+use tunnelrecon_camera::trajectory::{LineTable, Mount, Trajectory};
 use tunnelrecon_compare::m3c2::{M3c2Params, DEFAULT_CORE_SPACING_M};
 use tunnelrecon_profile::ProfileParams;
 
@@ -113,7 +115,9 @@ pub struct Camera {
 }
 
 /// An image of the survey, validated (its files are checked by the stages
-/// that read them).
+/// that read them). Either an image of one block (`block` and
+/// `line_step_m`, the paper's) or a whole-run image (`whole_run`: its lines
+/// table, the poses from `[trajectory]`), never both.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Image {
     /// id
@@ -122,14 +126,41 @@ pub struct Image {
     pub file: PathBuf,
     /// camera name (exists in [`Survey::cameras`])
     pub camera: String,
-    /// block index
-    pub block: usize,
-    /// along-track step (m per scan line)
-    pub line_step_m: f64,
+    /// block index (an image of one block); `None` for a whole-run image
+    pub block: Option<usize>,
+    /// along-track step (m per scan line; an image of one block)
+    pub line_step_m: Option<f64>,
     /// chainage of scan line 0, a starting value
     pub chainage_start_m: Option<f64>,
     /// targets CSV
     pub targets: Option<PathBuf>,
+    /// a whole-run image: its lines table and mounting's starting values
+    /// (absent for an image of one block, so that its settings hash is
+    /// today's)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub whole_run: Option<WholeRun>,
+}
+
+/// What a whole-run image has instead of a block (docs/trajectory.md).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WholeRun {
+    /// the `lines = "lines/ID.csv"` table (`line,time_s`)
+    pub lines: PathBuf,
+    /// the table, read and checked (rows increasing)
+    #[serde(skip)]
+    pub table: LineTable,
+    /// `mount_lever_arm_m` / `mount_boresight_deg`: the calibration's
+    /// starting values (else its own plane-and-resection start)
+    pub mount_start: Option<Mount>,
+}
+
+/// `[trajectory]`: the vehicle's INS output, read and checked.
+#[derive(Debug, Clone)]
+pub struct TrajectoryInput {
+    /// the file (`[trajectory] file`, resolved)
+    pub file: PathBuf,
+    /// its rows
+    pub trajectory: Arc<Trajectory>,
 }
 
 /// Cloud output format.
@@ -254,6 +285,34 @@ pub struct Survey {
     pub output: Output,
     /// the compare stage's settings
     pub compare: Compare,
+    /// `[trajectory]`, with whole-run images
+    pub trajectory: Option<TrajectoryInput>,
+}
+
+impl Survey {
+    /// The images of one block (not the whole-run ones).
+    pub fn block_images(&self) -> impl Iterator<Item = &Image> {
+        self.images.iter().filter(|i| i.block.is_some())
+    }
+    /// Whether any image is a whole-run image.
+    pub fn has_whole_run_images(&self) -> bool {
+        self.images.iter().any(|i| i.whole_run.is_some())
+    }
+    /// Refuse a stage (`what`) that is not built for whole-run images, when
+    /// the survey has one (before anything is written).
+    ///
+    /// # Errors
+    /// [`crate::SurveyError::WholeRunNotBuilt`] naming survey.toml and the first whole-run image.
+    pub fn refuse_whole_run(&self, what: &str) -> Result<(), crate::SurveyError> {
+        match self.images.iter().find(|i| i.whole_run.is_some()) {
+            Some(im) => Err(crate::SurveyError::WholeRunNotBuilt {
+                file: self.path.clone(),
+                image: im.id.clone(),
+                what: what.to_string(),
+            }),
+            None => Ok(()),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -295,6 +354,55 @@ mod tests {
         std::fs::write(dir.join("alignment.csv"), "chainage_m,x,y,z\n0,0,0,0\n10,10,0,0.1\n5,20,0,0.2\n").unwrap();
         let e = survey("[axis]\nfile = \"alignment.csv\"\n").unwrap_err();
         assert!(matches!(e, SurveyError::Line { line: 4, .. }) && e.to_string().contains("alignment.csv"), "{e}");
+    }
+
+    #[test]
+    fn whole_run_images_are_read_and_their_keys_checked() {
+        let dir = std::env::temp_dir().join(format!("tr-survey-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let h = "time_s,x,y,z,roll_deg,pitch_deg,heading_deg\n";
+        std::fs::write(dir.join("traj.csv"), format!("{h}0.0,1,2,3,0,0,90\n1.0,2,2,3,0,0,90\n")).unwrap();
+        std::fs::write(dir.join("l.csv"), "line,time_s\n0,0.1\n100,0.2\n").unwrap();
+        let cam = "[cameras.c]\npixels = 512\npixel_pitch_um = 84.0\nfocal_length_mm = 35.0\n";
+        let img = |extra: &str| format!("{cam}[[images]]\nid = \"a\"\nfile = \"a.tif\"\ncamera = \"c\"\n{extra}");
+        let ok = survey(&format!("[trajectory]\nfile = \"traj.csv\"\n{}", img("lines = \"l.csv\"\n"))).unwrap();
+        let im = &ok.images[0];
+        let w = im.whole_run.as_ref().unwrap();
+        assert_eq!((im.block, im.line_step_m, w.mount_start), (None, None, None));
+        assert_eq!(w.table.lines(), 0.0..100.0);
+        assert_eq!(ok.trajectory.as_ref().unwrap().trajectory.span(), (0.0, 1.0));
+        let m = survey(&format!(
+            "[trajectory]\nfile = \"traj.csv\"\n{}",
+            img("lines = \"l.csv\"\nmount_lever_arm_m = [0.8, 1.5, 2.0]\nmount_boresight_deg = [159.0, 0.0, 0.0]\n")
+        ))
+        .unwrap();
+        assert_eq!(m.images[0].whole_run.as_ref().unwrap().mount_start.unwrap().lever_arm_m, [0.8, 1.5, 2.0]);
+        let key = |text: String| match survey(&text).unwrap_err() {
+            SurveyError::Setting { key, .. } => key,
+            other => panic!("{other:?}"),
+        };
+        let t = "[trajectory]\nfile = \"traj.csv\"\n";
+        assert_eq!(key(img("lines = \"l.csv\"\n")), "images[0].lines", "no [trajectory]");
+        assert_eq!(key(format!("{t}{}", img("lines = \"l.csv\"\nblock = 0\n"))), "images[0].lines");
+        assert_eq!(key(format!("{t}{}", img("lines = \"l.csv\"\nline_step_m = 0.005\n"))), "images[0].line_step_m");
+        assert_eq!(
+            key(format!("{t}{}", img("lines = \"l.csv\"\nmount_lever_arm_m = [0.0, 0.0, 0.0]\n"))),
+            "images[0].mount_boresight_deg"
+        );
+        assert_eq!(
+            key(img("block = 0\nline_step_m = 0.005\nmount_lever_arm_m = [0.0, 0.0, 0.0]\n")),
+            "images[0].mount_lever_arm_m"
+        );
+        assert_eq!(key(img("")), "images[0].block");
+        assert_eq!(key(format!("{t}{}", img("block = 0\nline_step_m = 0.005\n"))), "trajectory");
+        // a bad row is named by its file and line
+        std::fs::write(dir.join("l2.csv"), "line,time_s\n0,0.1\n100,0.05\n").unwrap();
+        let e = survey(&format!("{t}{}", img("lines = \"l2.csv\"\n"))).unwrap_err();
+        assert!(matches!(e, SurveyError::Line { line: 3, .. }) && e.to_string().contains("l2.csv"), "{e}");
+        let e = survey(&format!("[trajectory]\nfile = \"nope.csv\"\n{}", img("lines = \"l.csv\"\n"))).unwrap_err();
+        assert!(matches!(&e, SurveyError::NoSuchFile { key, .. } if key == "trajectory.file"), "{e:?}");
+        let e = survey("[trajectory]\nfiel = \"t.csv\"\n").unwrap_err().to_string();
+        assert!(e.contains("did you mean `file`"), "{e}");
     }
 
     #[test]

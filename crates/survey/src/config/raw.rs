@@ -15,6 +15,12 @@ pub(super) struct RawSurvey {
     pub(super) images: Option<Vec<RawImage>>,
     pub(super) output: Option<RawOutput>,
     pub(super) compare: Option<RawCompare>,
+    pub(super) trajectory: Option<RawTrajectory>,
+}
+
+#[derive(Deserialize)]
+pub(super) struct RawTrajectory {
+    pub(super) file: String,
 }
 
 #[derive(Deserialize)]
@@ -71,10 +77,13 @@ pub(super) struct RawImage {
     pub(super) id: String,
     pub(super) file: String,
     pub(super) camera: String,
-    pub(super) block: usize,
-    pub(super) line_step_m: f64,
+    pub(super) block: Option<usize>,
+    pub(super) line_step_m: Option<f64>,
     pub(super) chainage_start_m: Option<f64>,
     pub(super) targets: Option<String>,
+    pub(super) lines: Option<String>,
+    pub(super) mount_lever_arm_m: Option<[f64; 3]>,
+    pub(super) mount_boresight_deg: Option<[f64; 3]>,
 }
 
 #[derive(Deserialize, Default)]

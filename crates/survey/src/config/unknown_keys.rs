@@ -6,7 +6,8 @@ use crate::SurveyError;
 use std::path::Path;
 
 pub(super) const ROOT_KEYS: &[&str] =
-    &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output", "compare"];
+    &["name", "block_length_m", "axis", "cloud", "profile", "cameras", "images", "output", "compare", "trajectory"];
+pub(super) const TRAJECTORY_KEYS: &[&str] = &["file"];
 pub(super) const AXIS_KEYS: &[&str] = &["start", "end", "model", "file"];
 pub(super) const CLOUD_KEYS: &[&str] = &["files"];
 pub(super) const PROFILE_KEYS: &[&str] = &[
@@ -34,7 +35,18 @@ pub(super) const CAMERA_KEYS: &[&str] = &[
     "view_angle_deg",
     "bit_depth",
 ];
-pub(super) const IMAGE_KEYS: &[&str] = &["id", "file", "camera", "block", "line_step_m", "chainage_start_m", "targets"];
+pub(super) const IMAGE_KEYS: &[&str] = &[
+    "id",
+    "file",
+    "camera",
+    "block",
+    "line_step_m",
+    "chainage_start_m",
+    "targets",
+    "lines",
+    "mount_lever_arm_m",
+    "mount_boresight_deg",
+];
 pub(super) const OUTPUT_KEYS: &[&str] = &["format", "every", "frame", "ortho_resolution_m", "flatten_illumination"];
 pub(super) const COMPARE_KEYS: &[&str] = &["normal_radius_m", "cylinder_radius_m", "max_depth_m", "core_spacing_m"];
 
@@ -85,7 +97,6 @@ pub(super) fn check_keys(path: &Path, text: &str, value: &toml::Table) -> Result
         }
         Ok(())
     };
-    vehicle_keys(path, value)?;
     check(value, ROOT_KEYS, "the top level", None)?;
     for (name, keys) in [
         ("axis", AXIS_KEYS),
@@ -93,6 +104,7 @@ pub(super) fn check_keys(path: &Path, text: &str, value: &toml::Table) -> Result
         ("profile", PROFILE_KEYS),
         ("output", OUTPUT_KEYS),
         ("compare", COMPARE_KEYS),
+        ("trajectory", TRAJECTORY_KEYS),
     ] {
         if let Some(toml::Value::Table(t)) = value.get(name) {
             check(t, keys, &format!("[{name}]"), Some(name))?;
@@ -132,48 +144,9 @@ pub(super) fn check_keys(path: &Path, text: &str, value: &toml::Table) -> Result
     Ok(())
 }
 
-/// SPEC.md's keys of whole-run images (`[trajectory]`; `[[images]]` with
-/// `lines`, `mount_lever_arm_m`, `mount_boresight_deg`): known, and refused
-/// by name until the stages read them (docs/trajectory.md).
-const VEHICLE_IMAGE_KEYS: &[&str] = &["lines", "mount_lever_arm_m", "mount_boresight_deg"];
-
-fn vehicle_keys(path: &Path, value: &toml::Table) -> Result<(), SurveyError> {
-    let refuse = |key: String| {
-        SurveyError::Setting {
-        path: path.to_path_buf(),
-        key,
-        found: "a survey of whole-run images with the vehicle's trajectory".into(),
-        expected: "images of one block each: the stages do not read trajectories and lines tables yet (the library does: docs/trajectory.md)".into(),
-    }
-    };
-    if value.contains_key("trajectory") {
-        return Err(refuse("trajectory".into()));
-    }
-    if let Some(toml::Value::Array(imgs)) = value.get("images") {
-        for (i, v) in imgs.iter().enumerate() {
-            if let Some(k) = VEHICLE_IMAGE_KEYS.iter().find(|k| v.get(**k).is_some()) {
-                return Err(refuse(format!("images[{i}].{k}")));
-            }
-        }
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn whole_run_image_keys_are_named_not_unknown() {
-        let v: toml::Table = toml::from_str("name = \"t\"\n[[images]]\nid = \"a\"\nlines = \"lines/a.csv\"\n").unwrap();
-        let e = vehicle_keys(Path::new("s.toml"), &v).unwrap_err().to_string();
-        assert!(
-            e.contains("`images[0].lines`: a survey of whole-run images") && e.contains("docs/trajectory.md"),
-            "{e}"
-        );
-        let v: toml::Table = toml::from_str("[trajectory]\nfile = \"trajectory.csv\"\n").unwrap();
-        assert!(vehicle_keys(Path::new("s.toml"), &v).unwrap_err().to_string().contains("`trajectory`"));
-    }
 
     #[test]
     fn suggestions_are_the_nearest_key_within_the_typo_limit() {

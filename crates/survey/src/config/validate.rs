@@ -5,14 +5,17 @@
 use super::raw::{RawDesign, RawSurvey};
 use super::unknown_keys::check_keys;
 use super::{
-    AngleModel, Camera, CloudFormat, Compare, Image, LiningModel, Output, PixelDirection, Survey,
-    DEFAULT_SECTION_SPACING_M,
+    AngleModel, Camera, CloudFormat, Compare, Image, LiningModel, Output, PixelDirection, Survey, TrajectoryInput,
+    WholeRun, DEFAULT_SECTION_SPACING_M,
 };
 use crate::alignment_file::read_alignment;
+use crate::trajectory_file::{read_lines_table, read_trajectory};
 use crate::SurveyError;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Arc;
+use tunnelrecon_camera::trajectory::Mount;
 use tunnelrecon_geometry::design::{DesignProfile, DesignTemplate, Element};
 use tunnelrecon_profile::{AxisHint, AxisModel, ProfileParams};
 
@@ -287,16 +290,129 @@ impl Survey {
                     "a non-empty name without slashes (it names output files)",
                 ));
             }
+            let whole_run = match (&im.lines, im.block) {
+                (None, Some(_)) => {
+                    if let Some(key) = [
+                        ("mount_lever_arm_m", im.mount_lever_arm_m.is_some()),
+                        ("mount_boresight_deg", im.mount_boresight_deg.is_some()),
+                    ]
+                    .iter()
+                    .find_map(|(key, set)| set.then_some(*key))
+                    {
+                        return Err(val(
+                            &k(key),
+                            "a mounting's starting value on an image of one block".into(),
+                            "the key on a whole-run image (lines = \"lines/ID.csv\", no block), or no key",
+                        ));
+                    }
+                    None
+                }
+                (None, None) => {
+                    return Err(val(
+                        &k("block"),
+                        "missing (and no lines table)".into(),
+                        "block = N (an image of one block) or lines = \"lines/ID.csv\" with [trajectory] (a whole-run image)",
+                    ))
+                }
+                (Some(_), Some(_)) => {
+                    return Err(val(
+                        &k("lines"),
+                        "a lines table on an image of one block".into(),
+                        "either block (and line_step_m) or lines with [trajectory] (a whole-run image, no block)",
+                    ))
+                }
+                (Some(lines), None) => {
+                    if raw.trajectory.is_none() {
+                        return Err(val(
+                            &k("lines"),
+                            "a whole-run image without [trajectory]".into(),
+                            "[trajectory] file = \"trajectory.csv\" (long images without a trajectory are not built yet, docs/trajectory.md)",
+                        ));
+                    }
+                    for (key, set) in [
+                        ("line_step_m", im.line_step_m.is_some()),
+                        ("chainage_start_m", im.chainage_start_m.is_some()),
+                    ] {
+                        if set {
+                            return Err(val(
+                                &k(key),
+                                "a block image's key on a whole-run image".into(),
+                                "no such key: the lines table and the trajectory give every scan line's pose",
+                            ));
+                        }
+                    }
+                    let mount_start = match (im.mount_lever_arm_m, im.mount_boresight_deg) {
+                        (None, None) => None,
+                        (Some(l), Some(b)) => {
+                            for (key, v) in [("mount_lever_arm_m", l), ("mount_boresight_deg", b)] {
+                                if v.iter().any(|x| !x.is_finite()) {
+                                    return Err(val(&k(key), format!("{v:?}"), "three finite numbers"));
+                                }
+                            }
+                            Some(Mount { lever_arm_m: l, boresight_deg: b })
+                        }
+                        (l, _) => {
+                            return Err(val(
+                                &k(if l.is_some() { "mount_boresight_deg" } else { "mount_lever_arm_m" }),
+                                "missing".into(),
+                                "both mount_lever_arm_m and mount_boresight_deg (the starting mounting), or neither",
+                            ))
+                        }
+                    };
+                    let p = dir.join(lines);
+                    if !p.is_file() {
+                        return Err(SurveyError::NoSuchFile {
+                            path: path.to_path_buf(),
+                            key: k("lines"),
+                            what: format!("lines table of image {}", im.id),
+                            file: p,
+                        });
+                    }
+                    let table = read_lines_table(&p)?;
+                    Some(WholeRun { lines: p, table, mount_start })
+                }
+            };
+            let line_step_m = match (im.block, im.line_step_m) {
+                (Some(_), Some(s)) => Some(positive(&k("line_step_m"), s)?),
+                (Some(_), None) => {
+                    return Err(val(&k("line_step_m"), "missing".into(), "the along-track step (m per scan line)"))
+                }
+                (None, _) => None,
+            };
             images.push(Image {
                 id: im.id,
                 file: dir.join(&im.file),
                 camera: im.camera,
                 block: im.block,
-                line_step_m: positive(&k("line_step_m"), im.line_step_m)?,
+                line_step_m,
                 chainage_start_m: im.chainage_start_m,
                 targets: im.targets.map(|t| dir.join(t)),
+                whole_run,
             });
         }
+        let trajectory = match &raw.trajectory {
+            None => None,
+            Some(t) => {
+                if !images.iter().any(|i| i.whole_run.is_some()) {
+                    return Err(val(
+                        "trajectory",
+                        "a trajectory without whole-run images".into(),
+                        "[[images]] with lines = \"lines/ID.csv\" and no block, or no [trajectory]",
+                    ));
+                }
+                let p = dir.join(&t.file);
+                if !p.is_file() {
+                    return Err(SurveyError::NoSuchFile {
+                        path: path.to_path_buf(),
+                        key: "trajectory.file".into(),
+                        what: "trajectory".into(),
+                        file: p,
+                    });
+                }
+                let trajectory = Arc::new(read_trajectory(&p)?);
+                Some(TrajectoryInput { file: p, trajectory })
+            }
+        };
         let ro = raw.output.unwrap_or_default();
         let format = match ro.format.as_deref() {
             None | Some("laz") => CloudFormat::Laz,
@@ -353,6 +469,7 @@ impl Survey {
             images,
             output,
             compare,
+            trajectory,
         })
     }
 }
