@@ -326,8 +326,13 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let tif = dir.path().join("o.tif");
         let (w, h) = (1500u32, 900u32);
-        let value =
-            |r: u32, c: u32| if (r / 7 + c / 5).is_multiple_of(9) { 0 } else { (3000 + (r * 131 + c * 71) % 5000) as u16 };
+        let value = |r: u32, c: u32| {
+            if (r / 7 + c / 5).is_multiple_of(9) {
+                0
+            } else {
+                (3000 + (r * 131 + c * 71) % 5000) as u16
+            }
+        };
         let mut tw = TiledTiffWriter::create(&tif, w, h, 128, BitDepth::U16, "o").unwrap();
         tw.write_all_u16(value).unwrap();
         tw.finish().unwrap();
