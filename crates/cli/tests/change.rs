@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{assert_bad, run};
+use common::{assert_bad, run, two_epochs};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use tunnelrecon_change::icp::rotation_angle;
@@ -33,16 +33,7 @@ fn epochs() -> &'static Epochs {
     E.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let root = dir.path().to_path_buf();
-        let (sim_a, sim_b) = (root.join("sim-a"), root.join("sim-b"));
-        let (code, _, err) = run(&["-q", "simulate", "--preset", "small", "--seed", "1", "--out", s(&sim_a)]);
-        assert_eq!(code, 0, "{err}");
-        let (code, _, err) = run(&["-q", "simulate", "--epoch-of", s(&sim_a), "--seed", "2", "--out", s(&sim_b)]);
-        assert_eq!(code, 0, "{err}");
-        let (run_a, run_b) = (root.join("run-a"), root.join("run-b"));
-        for (sim, out) in [(&sim_a, &run_a), (&sim_b, &run_b)] {
-            let (code, _, err) = run(&["-q", "profile", s(&sim.join("survey.toml")), "--out", s(out)]);
-            assert_eq!(code, 0, "{err}");
-        }
+        let (_, sim_b, run_a, run_b) = two_epochs(&root, "profile");
         Epochs { _dir: dir, root, sim_b, run_a, run_b }
     })
 }

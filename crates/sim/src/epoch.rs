@@ -24,13 +24,16 @@
 //! (`world_b = R (p - pivot) + pivot + t`): the misregistration that
 //! `tunnelrecon change` must undo.
 //!
-//! The second epoch has no images yet (the cloud and survey.toml are enough
-//! for `tunnelrecon run` up to the profile, and for `change`): its images,
-//! cracks and lighting are for later.
+//! The second epoch's images, targets and image changes (a grown crack, a
+//! new crack, the spall seen, a new stain) are [`crate::epoch_images`]'s:
+//! the folder is a whole survey, which `tunnelrecon run` takes as any.
 
+use crate::epoch_images::{epoch_scenario, move_truth};
 use crate::mls::{simulate_mls, MlsParams, PointKind};
-use crate::survey::write_survey::{cloud_blocks, survey_toml_head, write_file, CloudBlock, SURVEY_TOML_OUTPUT};
-use crate::survey::{Lining, Preset, Scenario, SimError};
+use crate::survey::write_survey::{
+    cloud_blocks, survey_toml_with, truth_of, write_file, write_images_and_targets, write_truth, CloudBlock,
+};
+use crate::survey::{Lining, Preset, Scenario, SimError, SimProgress};
 use crate::truth::Truth;
 use crate::tunnel::{ArcTable, TrueTunnel};
 use serde::{Deserialize, Serialize};
@@ -184,7 +187,8 @@ impl EpochChanges {
     /// The default changes on a tunnel of the small preset (40 m, two
     /// 20 m blocks): ovalisation +4/-4 mm over the second block, a 10 mm
     /// bulge over 1 m x 1 m of the right wall at 12 m, a spall 20 mm deep
-    /// and 0.3 m across right of the crown at 6 m, and a misregistration
+    /// and 0.3 m across right of the crown at 12.4 m (in the images' view,
+    /// 7-13 m, clear of the painted features), and a misregistration
     /// of (3, -2, 2) cm and 0.05 deg turned about the tunnel's middle.
     pub fn default_for(t: &TrueTunnel, table: &ArcTable, block_length_m: f64) -> Self {
         // arc coordinates of polar angles at the sites (right wall 20 deg
@@ -204,7 +208,7 @@ impl EpochChanges {
         EpochChanges {
             ovalisation,
             bulges: vec![Patch { sigma_m: sigma_at(12.0, 20.0), chainage_m: 12.0, size_m: 1.0, amplitude_m: 0.010 }],
-            spalls: vec![Patch { sigma_m: sigma_at(6.0, 70.0), chainage_m: 6.0, size_m: 0.3, amplitude_m: -0.020 }],
+            spalls: vec![Patch { sigma_m: sigma_at(12.4, 70.0), chainage_m: 12.4, size_m: 0.3, amplitude_m: -0.020 }],
             misregistration: RigidMotion {
                 pivot_world: t.to_world(0.0, mid, 0.0),
                 axis: [1.0 / n, 1.0 / n, 2.0 / n],
@@ -326,6 +330,10 @@ pub struct EpochSummary {
     pub survey: std::path::PathBuf,
     /// points in the cloud
     pub cloud_points: u64,
+    /// images written
+    pub images: Vec<String>,
+    /// targets written
+    pub targets: usize,
     /// the changes, as truth/changes.json lists them
     pub changes: Vec<TrueChange>,
 }
@@ -354,12 +362,26 @@ pub fn reference_scenario(truth: &Truth) -> Result<Scenario, String> {
     if let Some(l) = &truth.lining {
         s.clutter = l.clutter;
     }
+    // the wall is rebuilt from the preset: a survey of other images
+    // (--lines, --blocks) had its features placed for those
+    let same = s.images.len() == truth.sensors.len()
+        && s.images.iter().all(|im| truth.sensors.get(&im.id).is_some_and(|t| t.lines == im.lines));
+    if !same {
+        return Err(format!(
+            "its images ({}) are not the {} preset's own ({}): a second epoch is made of a preset's survey (without --lines or --blocks)",
+            truth.sensors.keys().cloned().collect::<Vec<_>>().join(", "),
+            truth.preset,
+            s.images.iter().map(|im| im.id.clone()).collect::<Vec<_>>().join(", ")
+        ));
+    }
     Ok(s)
 }
 
 /// Write the second epoch of the survey whose truth is `reference`:
-/// `out/cloud/block-KK.laz`, `out/survey.toml` (the cloud only, no images),
-/// `out/truth/changes.json`.
+/// `out/cloud/block-KK.laz`, `out/images/<id>.tif`, `out/targets/<id>.csv`,
+/// `out/survey.toml`, `out/truth/truth.json` (the second epoch's survey in
+/// its own world frame, with `epoch`: its image changes),
+/// `out/truth/pixels/<id>.csv`, `out/truth/changes.json`.
 ///
 /// # Errors
 /// A reference this slice does not re-survey, a file that cannot be written.
@@ -368,11 +390,14 @@ pub fn simulate_epoch(
     changes: &EpochChanges,
     seed: u64,
     out: &Path,
+    progress: &(dyn Fn(SimProgress) + Sync),
 ) -> Result<EpochSummary, SimError> {
     let s = reference_scenario(reference).map_err(|reason| SimError::Lining { reason })?;
     let t = &s.tunnel;
     t.shape.validate().map_err(|reason| SimError::Lining { reason })?;
     let table = t.arc_table();
+    let (sb, image_changes) =
+        epoch_scenario(&s, &table, changes, seed).map_err(|reason| SimError::Lining { reason })?;
     let mut files = Vec::new();
     let mut cloud_points = 0u64;
     for CloudBlock { block: b, name, path, from_m: from, to_m: to } in cloud_blocks(&s, out)? {
@@ -403,8 +428,15 @@ pub fn simulate_epoch(
         w.finish()?;
         files.push(name);
     }
+    let m = changes.misregistration;
+    let (targets, n_targets) = write_images_and_targets(&sb, &table, out, &|w| m.apply(w), progress)?;
     let survey = out.join("survey.toml");
-    write_file(&survey, survey_toml(&s, seed, &files).as_bytes())?;
+    write_file(&survey, survey_toml(&sb, reference.seed, &files).as_bytes())?;
+    let mut truth_b = truth_of(&sb, &table, targets);
+    move_truth(&mut truth_b, &m);
+    truth_b.conventions.push_str("; a second epoch: every world coordinate is in its own frame, world_b = epoch.misregistration(world_a); tunnel, sections' and sensors' section coordinates are the reference's");
+    truth_b.epoch = Some(image_changes);
+    write_truth(out, &truth_b)?;
     let list = changes.truth(t, &table);
     let truth = EpochTruth {
         schema_version: EPOCH_SCHEMA_VERSION,
@@ -420,7 +452,13 @@ pub fn simulate_epoch(
     let text = serde_json::to_string_pretty(&truth)
         .map_err(|e| SimError::Io { path: path.clone(), source: std::io::Error::other(e) })?;
     write_file(&path, text.as_bytes())?;
-    Ok(EpochSummary { survey, cloud_points, changes: list })
+    Ok(EpochSummary {
+        survey,
+        cloud_points,
+        images: sb.images.iter().map(|i| i.id.clone()).collect(),
+        targets: n_targets,
+        changes: list,
+    })
 }
 
 /// A point of the lining (or fixed to it) moved by the changes along the
@@ -436,19 +474,18 @@ fn displaced(t: &TrueTunnel, table: &ArcTable, changes: &EpochChanges, p: [f64; 
     t.to_world(x + d * h.normal[0], c, y + d * h.normal[1])
 }
 
-fn survey_toml(s: &Scenario, seed: u64, cloud_files: &[String]) -> String {
-    let mut t = survey_toml_head(
+/// The second epoch's survey.toml (`s` its scenario, `reference_seed` the first's).
+fn survey_toml(s: &Scenario, reference_seed: u64, cloud_files: &[String]) -> String {
+    let seed = s.seed;
+    survey_toml_with(
+        s,
         &format!(
-            "# the second epoch of the {} preset (seed {}), simulated by tunnelrecon simulate --epoch-of --seed {seed};\n# the changes are in truth/changes.json; no images yet",
-            s.name, s.seed
+            "# the second epoch of the {} preset (seed {reference_seed}), simulated by tunnelrecon simulate --epoch-of --seed {seed};\n# the changes are in truth/changes.json, the images' in truth/truth.json (epoch)",
+            s.name
         ),
-        &format!("simulated tunnel ({} preset, seed {}), epoch seed {seed}", s.name, s.seed),
-        s.block_length_m,
-        s.tunnel.curve.is_some(),
+        &format!("simulated tunnel ({} preset, seed {reference_seed}), epoch seed {seed}", s.name),
         cloud_files,
-    );
-    t.push_str(SURVEY_TOML_OUTPUT);
-    t
+    )
 }
 
 #[cfg(test)]

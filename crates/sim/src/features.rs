@@ -53,6 +53,31 @@ pub struct CircleTarget {
     pub radius_m: f64,
 }
 
+/// A darker elliptical patch of the lining with a soft edge: a stain, or
+/// the rough, shadowed surface a spall leaves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Blotch {
+    /// centre (sigma_m, c_m)
+    pub centre: [f64; 2],
+    /// semi-axes along sigma and along the chainage (m)
+    pub radii_m: [f64; 2],
+    /// the reflectance inside is the concrete's times this
+    pub factor: f64,
+    /// width of the edge's linear ramp (m), centred on the ellipse
+    pub edge_m: f64,
+}
+
+impl Blotch {
+    /// The fraction of the darkening at `(sigma, c)`: 1 inside, 0 outside,
+    /// linear across the edge (the ellipse's normalised radius scaled by
+    /// its mean semi-axis).
+    pub fn weight(&self, sigma: f64, c: f64) -> f64 {
+        let u = ((sigma - self.centre[0]) / self.radii_m[0]).hypot((c - self.centre[1]) / self.radii_m[1]);
+        let d = (u - 1.0) * 0.5 * (self.radii_m[0] + self.radii_m[1]);
+        (0.5 - d / self.edge_m.max(1e-9)).clamp(0.0, 1.0)
+    }
+}
+
 /// Everything painted on the lining.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Features {
@@ -68,6 +93,9 @@ pub struct Features {
     pub marks: Vec<Rect>,
     /// circular targets
     pub targets: Vec<CircleTarget>,
+    /// stains and spalls (a second epoch's; none in the presets)
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub blotches: Vec<Blotch>,
 }
 
 fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
@@ -117,6 +145,12 @@ impl Features {
                 .filter(|t| keep(t.centre[1] - 2.0 * t.radius_m, t.centre[1] + 2.0 * t.radius_m))
                 .cloned()
                 .collect(),
+            blotches: self
+                .blotches
+                .iter()
+                .copied()
+                .filter(|b| keep(b.centre[1] - b.radii_m[1] - b.edge_m, b.centre[1] + b.radii_m[1] + b.edge_m))
+                .collect(),
         }
     }
 
@@ -127,6 +161,9 @@ impl Features {
         let area = ds * dc;
         let (sm, cm) = (0.5 * (s0 + s1), 0.5 * (c0 + c1));
         let mut r = base;
+        for b in &self.blotches {
+            r *= 1.0 - (1.0 - b.factor) * b.weight(sm, cm);
+        }
         for p in &self.plates {
             let cov = overlap(s0, s1, p.sigma0_m, p.sigma1_m) * overlap(c0, c1, p.c0_m, p.c1_m) / area;
             r += cov * (WHITE - r);

@@ -24,13 +24,15 @@
 //! - [`render`]: line-scan images ray-cast into the true lining.
 //! - [`survey`]: the presets and the survey folder with its truth.
 //! - [`epoch`]: a second epoch of a survey, with known changes and a known
-//!   misregistration (`simulate --epoch-of`).
+//!   misregistration (`simulate --epoch-of`); [`epoch_images`]: its
+//!   images, another pass over the wall with its image changes.
 
 pub mod camera;
 pub mod centre_line;
 pub mod chain;
 pub mod clutter;
 pub mod epoch;
+pub mod epoch_images;
 pub mod features;
 pub mod linings;
 pub mod mls;

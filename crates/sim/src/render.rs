@@ -58,6 +58,9 @@ pub struct RenderParams {
     pub illumination: bool,
     /// exposure gain (the 8-bit cameras of the presets expose 2.5x longer)
     pub gain: f64,
+    /// seed of the sensor noise when it is not `seed`'s (a second epoch:
+    /// the same wall, another exposure)
+    pub noise_seed: Option<u64>,
 }
 
 impl Default for RenderParams {
@@ -70,6 +73,7 @@ impl Default for RenderParams {
             flat_texture: None,
             illumination: true,
             gain: 1.0,
+            noise_seed: None,
         }
     }
 }
@@ -176,7 +180,7 @@ fn line_values(
 
 /// Quantise a line, with sensor noise from the line's own random stream.
 pub(crate) fn quantise(values: &[f64], p: &RenderParams, image_seed: u64, k: u32) -> Vec<u16> {
-    let mut rng = Rng::derive(p.seed ^ image_seed, k as u64);
+    let mut rng = Rng::derive(p.noise_seed.unwrap_or(p.seed) ^ image_seed, k as u64);
     let max = p.bit_depth.max_value();
     values
         .iter()

@@ -71,6 +71,11 @@ pub struct Truth {
     /// (absent for the block surveys)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicle: Option<VehicleTruth>,
+    /// a second epoch's pass and image changes (`simulate --epoch-of`;
+    /// absent for a reference survey): its world coordinates are in the
+    /// second epoch's frame
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epoch: Option<crate::epoch_images::ImageChanges>,
 }
 
 /// truth.json `vehicle`: what the vehicle twin knows of its motion and cameras.

@@ -42,9 +42,16 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// truth/truth.json): the same tunnel scanned again (another seed, scan lines
 /// 7 % closer) with known changes — ovalisation +4/-4 mm over the second
 /// block, a 10 mm bulge over 1 m x 1 m, a spall 20 mm deep and 0.3 m across
-/// — and the whole cloud moved by a few cm and 0.05 deg: DIR/cloud/*.laz,
-/// DIR/survey.toml (the cloud only: no images yet) and DIR/truth/changes.json
-/// (docs/change.md). --preset and --lining are SIM_DIR's then.
+/// — and the whole cloud moved by a few cm and 0.05 deg; and its images: the
+/// same wall seen by another pass (the rig 3 cm right and 1.5 cm lower,
+/// each camera jittered, the scan 5 cm earlier, 0.8x the exposure, other
+/// noise, the targets picked and surveyed again in the moved frame) with
+/// the crack L0-4 80 mm longer and 0.4 mm wider, a new crack N1, the spall
+/// seen and a new stain: DIR/cloud/*.laz, DIR/images/*.tif,
+/// DIR/targets/*.csv, DIR/survey.toml (a whole survey: `run` takes it),
+/// DIR/truth/truth.json (with `epoch`: the image changes) and
+/// DIR/truth/changes.json (docs/change.md, docs/simulator.md). --preset and
+/// --lining are SIM_DIR's then.
 #[derive(clap::Args)]
 #[command(
     after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --preset curve-small --vehicle --out vehicle/     # whole-run images, trajectory.csv\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes\n  tunnelrecon simulate --blocks 4 --lines 1000 --out four/   # images in 4 blocks, shorter: a distributed run's test"
@@ -255,13 +262,15 @@ fn epoch(dir: &std::path::Path, seed: u64, out: &std::path::Path, quiet: bool) -
     let table = s.tunnel.arc_table();
     let changes = EpochChanges::default_for(&s.tunnel, &table, s.block_length_m);
     let t = std::time::Instant::now();
-    let summary = simulate_epoch(&truth, &changes, seed, out)?;
+    let summary = simulate_epoch(&truth, &changes, seed, out, &|_| {})?;
     if !quiet {
         println!(
-            "simulated the second epoch of {} (seed {seed}) in {:.1} s: {} cloud points, {} changes; survey: {}",
+            "simulated the second epoch of {} (seed {seed}) in {:.1} s: {} cloud points, {} images, {} targets, {} geometric changes (truth/changes.json) and the image changes (truth/truth.json epoch); survey: {}",
             dir.display(),
             t.elapsed().as_secs_f64(),
             summary.cloud_points,
+            summary.images.len(),
+            summary.targets,
             summary.changes.len(),
             summary.survey.display()
         );

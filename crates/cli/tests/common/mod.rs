@@ -140,3 +140,22 @@ pub fn plane(dir: &Path, name: &str, dz: f64) -> PathBuf {
     std::fs::write(&p, s).unwrap();
     p
 }
+
+/// The small preset (seed 1) in `root/sim-a` and its second epoch (seed 2)
+/// in `root/sim-b`, each then taken by `stage` (`profile` or `run`) into
+/// `root/run-a`, `root/run-b`: (sim_a, sim_b, run_a, run_b).
+#[allow(dead_code)]
+pub fn two_epochs(root: &Path, stage: &str) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let (sim_a, sim_b) = (root.join("sim-a"), root.join("sim-b"));
+    let (code, _, err) = run(&["-q", "simulate", "--preset", "small", "--seed", "1", "--out", &s(&sim_a)]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = run(&["-q", "simulate", "--epoch-of", &s(&sim_a), "--seed", "2", "--out", &s(&sim_b)]);
+    assert_eq!(code, 0, "{err}");
+    let (run_a, run_b) = (root.join("run-a"), root.join("run-b"));
+    for (sim, out) in [(&sim_a, &run_a), (&sim_b, &run_b)] {
+        let (code, _, err) = run(&["-q", stage, &s(&sim.join("survey.toml")), "--out", &s(out)]);
+        assert_eq!(code, 0, "{err}");
+    }
+    (sim_a, sim_b, run_a, run_b)
+}

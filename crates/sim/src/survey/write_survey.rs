@@ -230,14 +230,41 @@ pub fn write_clouds(
 pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync)) -> Result<SimSummary, SimError> {
     s.tunnel.shape.validate().map_err(|reason| SimError::Lining { reason })?;
     let table = s.tunnel.arc_table();
-    let t = &s.tunnel;
     let (cloud_files, cloud_points) = write_clouds(s, out, progress)?;
+    let (targets_truth, n_targets) = write_images_and_targets(s, &table, out, &|w| w, progress)?;
+    write_file(&out.join("survey.toml"), survey_toml(s, &cloud_files).as_bytes())?;
+    let truth = truth_of(s, &table, targets_truth);
+    write_truth(out, &truth)?;
+    Ok(SimSummary {
+        survey: out.join("survey.toml"),
+        cloud_points,
+        images: s.images.iter().map(|i| i.id.clone()).collect(),
+        targets: n_targets,
+    })
+}
+
+/// The scenario's images, their picked targets (`targets/<id>.csv`, the
+/// world points through `world`: the identity but for a second epoch's
+/// misregistered frame) and the features' true pixels
+/// (`truth/pixels/<id>.csv`). Returns the targets' truth and their count.
+///
+/// # Errors
+/// Any file that cannot be written.
+pub(crate) fn write_images_and_targets(
+    s: &Scenario,
+    table: &ArcTable,
+    out: &Path,
+    world: &dyn Fn([f64; 3]) -> [f64; 3],
+    progress: &(dyn Fn(SimProgress) + Sync),
+) -> Result<(Vec<TrueTarget>, usize), SimError> {
+    let t = &s.tunnel;
     // images
     for im in &s.images {
         let depth = s.cameras.iter().find(|c| c.0 == im.camera_name).map_or(BitDepth::U16, |c| c.2);
-        // an 8-bit camera exposes longer, so the lining fills its range
+        // an 8-bit camera exposes longer, so the lining fills its range (times
+        // the scenario's exposure: 1 but for a second epoch's)
         let gain = if depth == BitDepth::U8 { 2.5 } else { 1.0 };
-        let params = RenderParams { bit_depth: depth, gain, ..s.render };
+        let params = RenderParams { bit_depth: depth, gain: gain * s.render.gain, ..s.render };
         let desc = serde_json::to_string(&ImageDescription {
             camera: im.camera_name.clone(),
             layout: "columns are scan lines, rows are sensor pixels".into(),
@@ -253,7 +280,7 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: path.clone(), source })?;
         }
-        render_tiff(&path, t, &table, &s.features, im, &params, &desc, &|lines| {
+        render_tiff(&path, t, table, &s.features, im, &params, &desc, &|lines| {
             progress(SimProgress::Image { id: im.id.clone(), lines, total: im.lines })
         })?;
     }
@@ -268,9 +295,9 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
             if img != &im.id {
                 continue;
             }
-            let Some((i, k)) = true_pixel_of(s, &table, im, tg.centre[0], tg.centre[1]) else { continue };
-            let (p, _) = t.lining_at_sigma(&table, tg.centre[1], tg.centre[0]);
-            let w = t.to_world(p[0], tg.centre[1], p[1]);
+            let Some((i, k)) = true_pixel_of(s, table, im, tg.centre[0], tg.centre[1]) else { continue };
+            let (p, _) = t.lining_at_sigma(table, tg.centre[1], tg.centre[0]);
+            let w = world(t.to_world(p[0], tg.centre[1], p[1]));
             targets_truth.push(picked_target(s, &mut rng, &mut csv, tg, &im.id, *control, (i, k), w));
             n_targets += 1;
         }
@@ -278,18 +305,10 @@ pub fn simulate(s: &Scenario, out: &Path, progress: &(dyn Fn(SimProgress) + Sync
     }
     // the features' true pixels, one measure pixel file per image
     for im in &s.images {
-        let csv = feature_pixels(s, &table, im);
+        let csv = feature_pixels(s, table, im);
         write_file(&out.join(format!("truth/pixels/{}.csv", im.id)), csv.as_bytes())?;
     }
-    write_file(&out.join("survey.toml"), survey_toml(s, &cloud_files).as_bytes())?;
-    let truth = truth_of(s, &table, targets_truth);
-    write_truth(out, &truth)?;
-    Ok(SimSummary {
-        survey: out.join("survey.toml"),
-        cloud_points,
-        images: s.images.iter().map(|i| i.id.clone()).collect(),
-        targets: n_targets,
-    })
+    Ok((targets_truth, n_targets))
 }
 
 /// truth/truth.json and, on a curved tunnel, truth/centre_line.csv.
@@ -420,16 +439,21 @@ pub(crate) const SURVEY_TOML_OUTPUT: &str =
     "[output]\nformat = \"laz\"\nevery = 1\nframe = \"world\"\northo_resolution_m = 0.001\n";
 
 fn survey_toml(s: &Scenario, cloud_files: &[String]) -> String {
-    let mut t = survey_toml_head(
+    survey_toml_with(
+        s,
         &format!(
             "# simulated by tunnelrecon simulate --preset {} --seed {}; the truth is in truth/truth.json",
             s.name, s.seed
         ),
         &format!("simulated tunnel ({} preset, seed {})", s.name, s.seed),
-        s.block_length_m,
-        s.tunnel.curve.is_some(),
         cloud_files,
-    );
+    )
+}
+
+/// survey.toml with its comment and name: the head, the cameras, the
+/// images (with the crew's chainage and line-step errors), the output.
+pub(crate) fn survey_toml_with(s: &Scenario, comment: &str, name: &str, cloud_files: &[String]) -> String {
+    let mut t = survey_toml_head(comment, name, s.block_length_m, s.tunnel.curve.is_some(), cloud_files);
     for (name, c, depth) in &s.cameras {
         let _ = writeln!(t, "{}", camera_toml(name, c, *depth));
     }
@@ -463,7 +487,7 @@ pub fn centre_line(t: &TrueTunnel) -> Vec<[f64; 4]> {
 }
 
 /// The truth of a simulated survey (DIR/truth/truth.json).
-fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
+pub(crate) fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
     let t = &s.tunnel;
     let (axis, right, up) = t.basis();
     let sections: Vec<_> = (0..=(t.length_m * 2.0) as usize).map(|k| t.section(k as f64 * 0.5)).collect();
@@ -577,6 +601,7 @@ fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
         lining: lining_truth(s),
         centre_line: t.curve.map(|_| centre_line(t)),
         vehicle: None,
+        epoch: None,
         survey_errors: SurveyErrors {
             chainage_start_m: s.chainage_start_error_m,
             line_step_relative: s.line_step_error,

@@ -246,5 +246,6 @@ pub fn vehicle_truth(run: &VehicleRun, table: &crate::tunnel::ArcTable, targets:
             trajectory_file: "truth/trajectory.csv".into(),
             groups_m: run.groups_m.clone(),
         }),
+        epoch: None,
     }
 }
