@@ -5,11 +5,14 @@
 //! - [`convergence`]: per section the change of the ellipse's semi-axes and
 //!   of the lining along its arc.
 //! - [`regions`]: significant-change regions of a developed change map.
+//! - [`ortho`]: the two orthophotos registered to each other (tiles
+//!   matched by NCC about the geometric prior, sub-pixel) and differenced.
 //!
 //! The M3C2 distances themselves are the compare crate's.
 
 pub mod convergence;
 pub mod icp;
+pub mod ortho;
 pub mod regions;
 
 use thiserror::Error;

@@ -140,3 +140,280 @@ fn the_second_epochs_ortho_shows_the_stain_and_the_spall_the_first_does_not() {
         assert!((cb / ca - b.factor).abs() < 0.08, "{what}: {ca} {cb}");
     }
 }
+
+/// The centre of a painted target (a black disk of `radius_px` on a white
+/// one) in a run's block-0 ortho near `guess`: the centroid of the
+/// darkness `(white - v) / (white - black)` within 1.4 radii, twice
+/// re-centred.
+fn disk_centre(run_dir: &Path, guess: (f64, f64), radius_px: f64) -> (f64, f64) {
+    let mut w = tunnelrecon_raster::TiffWindows::open(&RunDir::new(run_dir).ortho_tif(0)).unwrap();
+    let n = (3.0 * radius_px).ceil() as i64;
+    let (r0, c0) = (guess.0.round() as i64 - n, guess.1.round() as i64 - n);
+    let side = (2 * n + 1) as u32;
+    let v: Vec<f64> = w.read_window(r0, c0, side, side).unwrap().iter().map(|&x| f64::from(x)).collect();
+    let mut sorted = v.clone();
+    sorted.sort_by(f64::total_cmp);
+    let (black, white) = (sorted[sorted.len() / 50], sorted[sorted.len() * 98 / 100]);
+    let mut c = guess;
+    for _ in 0..4 {
+        let (mut sw, mut sr, mut sc) = (0.0, 0.0, 0.0);
+        for i in 0..side as i64 {
+            for j in 0..side as i64 {
+                let (r, cc) = ((r0 + i) as f64, (c0 + j) as f64);
+                if (r - c.0).hypot(cc - c.1) <= 1.4 * radius_px {
+                    let d = ((white - v[(i * side as i64 + j) as usize]) / (white - black)).clamp(0.0, 1.0);
+                    sw += d;
+                    sr += d * r;
+                    sc += d * cc;
+                }
+            }
+        }
+        c = (sr / sw, sc / sw);
+    }
+    c
+}
+
+/// The ortho difference (int16, 1e-4 of the local mean) read whole.
+struct Diff {
+    cols: usize,
+    rows: usize,
+    v: Vec<i16>,
+}
+
+impl Diff {
+    fn read(path: &Path) -> Self {
+        let (w, h, v) = tunnelrecon_raster::read_tiff_i16(path).unwrap();
+        Diff { cols: w as usize, rows: h as usize, v }
+    }
+
+    /// Rows `r0..r0 + rows`, columns `c0..c0 + cols` as fractions of the
+    /// local mean (NaN: no data or outside).
+    fn window(&self, r0: i64, c0: i64, rows: u32, cols: u32) -> Vec<f64> {
+        let mut out = Vec::with_capacity(rows as usize * cols as usize);
+        for r in r0..r0 + i64::from(rows) {
+            for c in c0..c0 + i64::from(cols) {
+                let inside = r >= 0 && c >= 0 && (r as usize) < self.rows && (c as usize) < self.cols;
+                let x = if inside { self.v[r as usize * self.cols + c as usize] } else { i16::MIN };
+                out.push(if x == i16::MIN { f64::NAN } else { f64::from(x) * 1e-4 });
+            }
+        }
+        out
+    }
+}
+
+#[test]
+fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_changes() {
+    use tunnelrecon_change::ortho::{OrthoRegParams, OrthoRegistration};
+    let e = epochs();
+    let out = e.run_a.parent().unwrap().join("change");
+    let (code, _, err) = common::run(&[
+        "-q",
+        "change",
+        e.run_a.to_str().unwrap(),
+        e.run_b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: tunnelrecon_rundir::ChangeRecord =
+        tunnelrecon_rundir::read_json(&out.join("change.json"), "change.json").unwrap();
+    let o = r.orthos.iter().find(|o| o.block == 0).expect("block 0's orthos compared");
+    println!(
+        "orthos: {} of {} tiles used ({} outliers), residual {:.3} px, {:.2} s; median shift from the clouds' registration {:.2} / {:.2} mm (arc / chainage); gain {:.3}",
+        o.tiles_used, o.tiles, o.tiles_outliers, o.residual_px, o.registration_s, o.median_from_prior_mm[0], o.median_from_prior_mm[1], o.median_gain
+    );
+    assert!(o.tiles_used * 2 > o.tiles && o.residual_px < 0.3, "{o:?}");
+    let tiles = OrthoRegistration::parse_tiles_csv(&std::fs::read_to_string(out.join(&o.tiles_csv)).unwrap()).unwrap();
+    let reg = OrthoRegistration::from_tiles(tiles, OrthoRegParams::default());
+
+    // the registration against the truth: each painted target, the same
+    // point of the wall in both epochs, found in both orthos (its disk's
+    // centroid): the shift there against the registration's
+    let (ta, tb) = (
+        load_truth(&e.sim_a.join("truth/truth.json")).unwrap(),
+        load_truth(&e.sim_b.join("truth/truth.json")).unwrap(),
+    );
+    let ep = tb.epoch.as_ref().unwrap();
+    let (ga, gb) = (RunDir::new(&e.run_a).ortho_surface(0).unwrap(), RunDir::new(&e.run_b).ortho_surface(0).unwrap());
+    let res = ga.resolution_m();
+    let (mut errs, mut prior_errs) = (Vec::new(), Vec::new());
+    let mut seen = std::collections::BTreeSet::new();
+    for t in &ta.targets {
+        if !seen.insert(t.id.clone()) {
+            continue;
+        }
+        let (Some(pa), Some(pb)) = (ga.world_to_pixel(t.world), gb.world_to_pixel(ep.misregistration.apply(t.world)))
+        else {
+            continue;
+        };
+        let inside = |p: (f64, f64)| {
+            p.0 > 100.0 && p.1 > 100.0 && p.0 < o.height_px as f64 - 100.0 && p.1 < o.width_px as f64 - 100.0
+        };
+        if !inside(pa) || !inside(pb) {
+            continue;
+        }
+        let (ca, cb) = (disk_centre(&e.run_a, pa, 0.03 / res), disk_centre(&e.run_b, pb, 0.03 / res));
+        let truth = [cb.0 - ca.0, cb.1 - ca.1];
+        let s = reg.shift_at(ca.0, ca.1);
+        let prior = reg
+            .tiles
+            .iter()
+            .min_by(|x, y| {
+                let d = |t: &tunnelrecon_change::ortho::TileMatch| (t.centre_px[0] - ca.0).hypot(t.centre_px[1] - ca.1);
+                d(x).total_cmp(&d(y))
+            })
+            .unwrap()
+            .prior_px;
+        errs.push((s[0] - truth[0]).hypot(s[1] - truth[1]));
+        prior_errs.push((prior[0] - truth[0]).hypot(prior[1] - truth[1]));
+        println!(
+            "  {} at A px ({:.0}, {:.0}): disks moved ({:+.2}, {:+.2}) px, registration ({:+.2}, {:+.2}), prior ({:+.2}, {:+.2}); A's disk {:.1} px from its prediction",
+            t.id, ca.0, ca.1, truth[0], truth[1], s[0], s[1], prior[0], prior[1], (ca.0 - pa.0).hypot(ca.1 - pa.1)
+        );
+    }
+    let (med, p90, worst) =
+        (percentile(&errs, 50.0).unwrap(), percentile(&errs, 90.0).unwrap(), errs.iter().cloned().fold(0.0, f64::max));
+    println!(
+        "registration at {} targets vs their disks' centroids in both orthos: median {med:.3} px, p90 {p90:.3} px, worst {worst:.3} px (the clouds' registration alone: median {:.2} px, worst {:.2} px)",
+        errs.len(),
+        percentile(&prior_errs, 50.0).unwrap(),
+        prior_errs.iter().cloned().fold(0.0, f64::max)
+    );
+    difference_oracles(e, &out, o);
+    assert!(errs.len() >= 20, "{} targets", errs.len());
+    // near an image seam the content's shift jumps (each epoch's cameras
+    // have their own mapping errors, and the seams differ): the tile grid
+    // does not follow the jump there (docs/change.md)
+    let within = errs.iter().filter(|&&x| x < 0.5).count() as f64 / errs.len() as f64;
+    println!("  {:.0} % of the targets within 0.5 px", 100.0 * within);
+    assert!(med < 0.25 && within >= 0.8, "median {med} px, {:.0} % within 0.5 px", 100.0 * within);
+}
+
+/// The difference where the image changes are and away from them.
+fn difference_oracles(e: &Epochs, out: &Path, o: &tunnelrecon_rundir::OrthoChange) {
+    let tb = load_truth(&e.sim_b.join("truth/truth.json")).unwrap();
+    let ep = tb.epoch.as_ref().unwrap();
+    let t = &tb.tunnel;
+    let table = t.arc_table();
+    let ga = RunDir::new(&e.run_a).ortho_surface(0).unwrap();
+    let px = |p: [f64; 2]| {
+        let (q, _) = t.lining_at_sigma(&table, p[1], p[0]);
+        ga.world_to_pixel(t.to_world(q[0], p[1], q[1])).unwrap()
+    };
+    let diff = Diff::read(&out.join(&o.diff_tif));
+    // a patch's mean difference within 0.7 of its radii
+    let mut boxes: Vec<[f64; 4]> = Vec::new();
+    for (what, b, bound) in [("stain", ep.stains[0], -0.2), ("spall", ep.spalls[0], -0.3)] {
+        let c = px(b.centre);
+        let rad = 0.7 * b.radii_m[0].min(b.radii_m[1]) / ga.resolution_m();
+        let n = rad.ceil() as i64;
+        let v = diff.window(c.0.round() as i64 - n, c.1.round() as i64 - n, (2 * n + 1) as u32, (2 * n + 1) as u32);
+        let inside: Vec<f64> = (0..v.len())
+            .filter(|k| {
+                ((k / (2 * n as usize + 1)) as f64 - n as f64).hypot((k % (2 * n as usize + 1)) as f64 - n as f64)
+                    <= rad
+            })
+            .map(|k| v[k])
+            .filter(|x| x.is_finite())
+            .collect();
+        let mean = inside.iter().sum::<f64>() / inside.len() as f64;
+        println!("{what}: mean difference {mean:+.3} of the local mean (painted {:+.2})", b.factor - 1.0);
+        assert!(mean < bound, "{what}: {mean}");
+        let r = b.radii_m[0].max(b.radii_m[1]) / ga.resolution_m() + 60.0;
+        boxes.push([c.0 - r, c.0 + r, c.1 - r, c.1 + r]);
+    }
+    // a crack's difference along its centreline: each point's darkest
+    // sample within 8 px (the true point's pixel through A's geometry is a
+    // few px from where A's cameras put it: 1.4-7.1 px at the targets), the
+    // median along
+    let along = |poly: &[[f64; 2]]| -> f64 {
+        let mut d = Vec::new();
+        for w in poly.windows(2) {
+            for q in 0..10 {
+                let f = q as f64 / 10.0;
+                let p = px([w[0][0] + f * (w[1][0] - w[0][0]), w[0][1] + f * (w[1][1] - w[0][1])]);
+                let v = diff.window(p.0.round() as i64 - 8, p.1.round() as i64 - 8, 17, 17);
+                d.push(v.iter().cloned().filter(|x| x.is_finite()).fold(f64::INFINITY, f64::min));
+            }
+        }
+        percentile(&d, 50.0).unwrap()
+    };
+    let g = &ep.grown[0];
+    let old = tb.cracks.iter().find(|k| k.id == g.id).unwrap();
+    let n_old = old.polyline_sigma_c.len() - g.added_sigma_c.len();
+    let added: Vec<[f64; 2]> = old.polyline_sigma_c[n_old - 1..].to_vec();
+    let new = tb.cracks.iter().find(|k| k.id == "N1").unwrap();
+    let (d_added, d_old, d_new) = (along(&added), along(&old.polyline_sigma_c[..n_old]), along(&new.polyline_sigma_c));
+    println!(
+        "cracks along their centrelines: the grown part of {} {d_added:+.3}, its old part {d_old:+.3}, the new crack {d_new:+.3}",
+        g.id
+    );
+    assert!(d_added < -0.3 && d_new < -0.3, "{d_added} {d_new}");
+    assert!(d_old > d_added + 0.2, "the old part reads as new: {d_old}");
+    for k in [old, new] {
+        let p: Vec<(f64, f64)> = k.polyline_sigma_c.iter().map(|q| px(*q)).collect();
+        let (r0, r1) = p.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| (a.0.min(q.0), a.1.max(q.0)));
+        let (c0, c1) = p.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, q| (a.0.min(q.1), a.1.max(q.1)));
+        boxes.push([r0 - 60.0, r1 + 60.0, c0 - 60.0, c1 + 60.0]);
+    }
+    // away from the changes: the 5 x 5 px mean of the difference above 0.15
+    // of the local mean, as a share of the compared area
+    let (rows, cols) = (o.height_px, o.width_px);
+    let (mut above, mut compared) = (0usize, 0usize);
+    let band = 256usize;
+    for r0 in (0..rows).step_by(band) {
+        let h = band.min(rows - r0);
+        let v = diff.window(r0 as i64 - 2, 0, (h + 4) as u32, cols as u32);
+        // column sums of 5 rows, then 5 columns
+        for r in 0..h {
+            let rr = r0 + r;
+            let mut col5 = vec![(0.0, 0u32); cols];
+            for (c, cs) in col5.iter_mut().enumerate() {
+                for k in 0..5 {
+                    let x = v[(r + k) * cols + c];
+                    if x.is_finite() {
+                        cs.0 += x;
+                        cs.1 += 1;
+                    }
+                }
+            }
+            for c in 2..cols.saturating_sub(2) {
+                if !v[(r + 2) * cols + c].is_finite() {
+                    continue;
+                }
+                let (s, n) = col5[c - 2..=c + 2].iter().fold((0.0, 0u32), |a, x| (a.0 + x.0, a.1 + x.1));
+                let near = boxes
+                    .iter()
+                    .any(|b| (rr as f64) >= b[0] && (rr as f64) <= b[1] && (c as f64) >= b[2] && (c as f64) <= b[3]);
+                if near || n < 13 {
+                    continue;
+                }
+                compared += 1;
+                if (s / f64::from(n)).abs() > 0.15 {
+                    above += 1;
+                }
+            }
+        }
+    }
+    let pct = 100.0 * above as f64 / compared as f64;
+    println!(
+        "false difference: {:.4} % of {:.2} m^2 compared away from the changes has |5 x 5 mean| > 0.15 of the local mean",
+        pct,
+        compared as f64 * ga.resolution_m().powi(2)
+    );
+    assert!(compared as f64 > 0.5 * (rows * cols) as f64, "{compared} of {} px compared", rows * cols);
+    assert!(pct < 1.0, "{pct} %");
+}
+
+#[test]
+fn an_epoch_of_a_survey_with_other_images_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let (code, _, err) = common::run(&["-q", "simulate", "--lines", "200", "--out", a.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    common::assert_bad(
+        &["simulate", "--epoch-of", a.to_str().unwrap(), "--seed", "2", "--out", b.to_str().unwrap()],
+        &["--lines or --blocks", "lw-cam01-b00"],
+    );
+    assert!(!b.exists(), "{} was written", b.display());
+}

@@ -35,6 +35,58 @@ pub struct ChangeRecord {
     pub sections: Vec<SectionChangeRow>,
     /// per block and scale: the M3C2 change map and its significant regions
     pub blocks: Vec<BlockChange>,
+    /// per block both epochs have an orthophoto of: B's registered to A's
+    /// and their difference (absent in files before it was written)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub orthos: Vec<OrthoChange>,
+}
+
+/// One block's orthophotos registered to each other and differenced.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct OrthoChange {
+    /// block of A
+    pub block: usize,
+    /// the difference: int16, 1e-4 of A's local mean brightness, A's ortho's
+    /// size, -32768 no data (relative to the output folder)
+    pub diff_tif: String,
+    /// its preview: `png_factor` x `png_factor` means, 128 no change, +-0.5 to
+    /// 1 and 255, 0 no data
+    pub diff_png: String,
+    /// the preview's reduction
+    pub png_factor: usize,
+    /// the matched tiles (`row_px,col_px,prior_row_px,prior_col_px,shift_row_px,shift_col_px,ncc,gain,mean_a,used,outlier`)
+    pub tiles_csv: String,
+    /// A's ortho's columns (chainage)
+    pub width_px: usize,
+    /// A's ortho's rows (arc)
+    pub height_px: usize,
+    /// A's ortho's pixel (m)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub resolution_m: f64,
+    /// tiles of the grid
+    pub tiles: usize,
+    /// tiles matched and kept
+    pub tiles_used: usize,
+    /// tiles matched, off their neighbours, replaced by their median
+    pub tiles_outliers: usize,
+    /// the used tiles' median shift (px, row then column; B = A + shift)
+    pub median_shift_px: [f64; 2],
+    /// their median shift from the geometric registration's prior (px)
+    pub median_from_prior_px: [f64; 2],
+    /// the same in mm (along the arc, along the chainage)
+    pub median_from_prior_mm: [f64; 2],
+    /// 1.4826 MAD of the used tiles' distance from their neighbours' median (px)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub residual_px: f64,
+    /// the used tiles' median mean(A) / mean(B) (exposure, lighting)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub median_gain: f64,
+    /// the area whose difference exceeds 0.25 of the local mean (%)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub area_above_025_pct: f64,
+    /// the registration's time (s)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub registration_s: f64,
 }
 
 /// One section's convergence.
@@ -117,6 +169,7 @@ impl ChangeRecord {
             warnings,
             sections,
             blocks,
+            orthos: Vec::new(),
         }
     }
 }

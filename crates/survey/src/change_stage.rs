@@ -7,7 +7,9 @@
 //! temporary folder renamed to DIR at the end: `change.json`,
 //! `convergence.csv`, and per block of A `m3c2-block-<k>.laz`,
 //! `change-block-<k>.tif` (float32 mm, rows arc, columns chainage) and
-//! `change-block-<k>.png`.
+//! `change-block-<k>.png`; where both epochs have a block's orthophoto,
+//! B's registered to A's and their difference (`ortho-diff-block-<k>.tif`
+//! and `.png`, `ortho-tiles-block-<k>.csv`).
 
 use crate::rundir::{load_blocks, BlockGeometry};
 use crate::SurveyError;
@@ -15,13 +17,14 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tunnelrecon_change::convergence::{section_change, ConvergenceParams};
 use tunnelrecon_change::icp::{register, IcpParams};
+use tunnelrecon_change::ortho::{difference_band, register_orthos, OrthoRegParams};
 use tunnelrecon_change::regions::{regions, ChangeMap, RegionParams};
 use tunnelrecon_cloud::{create, read_all, PointChunk, WriteOptions};
 use tunnelrecon_compare::m3c2::{m3c2, output_columns, output_dims, M3c2Params, Orientation};
 use tunnelrecon_geometry::profile::Profile;
 use tunnelrecon_geometry::P3;
-use tunnelrecon_raster::{BitDepth, TiledTiffWriter};
-use tunnelrecon_rundir::{BlockChange, ChangeRecord, ProfileRecord, RunDir, SectionChangeRow};
+use tunnelrecon_raster::{BitDepth, TiffWindows, TiledTiffWriter};
+use tunnelrecon_rundir::{BlockChange, ChangeRecord, OrthoChange, ProfileRecord, RunDir, SectionChangeRow};
 
 /// Sizes of the change analysis.
 #[derive(Debug, Clone)]
@@ -36,6 +39,8 @@ pub struct ChangeParams {
     pub regions: RegionParams,
     /// a registration whose patch rms exceeds this warns (m), default 0.002
     pub warn_patch_rms_m: f64,
+    /// the orthos' registration to each other
+    pub ortho: OrthoRegParams,
 }
 
 impl Default for ChangeParams {
@@ -69,6 +74,7 @@ impl Default for ChangeParams {
             ],
             regions: RegionParams::default(),
             warn_patch_rms_m: 0.002,
+            ortho: OrthoRegParams::default(),
         }
     }
 }
@@ -213,18 +219,22 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
     let tmp = tunnelrecon_core::temp_path_for(out);
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(|source| SurveyError::Write { path: tmp.clone(), source })?;
-    let result = write_all(&tmp, &pa, &blocks, &cloud_a, &cloud_b, &reg, p, &mut warnings).map(|(sections, bl)| {
-        ChangeRecord::new(
-            run_a.to_path_buf(),
-            run_b.to_path_buf(),
-            pa.model.clone(),
-            reg.clone(),
-            move_m,
-            warnings,
-            sections,
-            bl,
-        )
-    });
+    let result =
+        write_all(&tmp, &pa, &blocks, &cloud_a, &cloud_b, &reg, p, &mut warnings).and_then(|(sections, bl)| {
+            let orthos = ortho_changes(&tmp, &ra, &rb, &blocks, &reg, &p.ortho, &mut warnings)?;
+            let mut r = ChangeRecord::new(
+                run_a.to_path_buf(),
+                run_b.to_path_buf(),
+                pa.model.clone(),
+                reg.clone(),
+                move_m,
+                warnings,
+                sections,
+                bl,
+            );
+            r.orthos = orthos;
+            Ok(r)
+        });
     let finish = |record: &ChangeRecord| -> Result<(), SurveyError> {
         let text = serde_json::to_string_pretty(record)
             .map_err(|e| SurveyError::Write { path: out.join("change.json"), source: std::io::Error::other(e) })?;
@@ -481,4 +491,149 @@ fn write_map_tif(
     }
     tw.finish()?;
     Ok(())
+}
+
+/// The inverse of the registration: B's world point of A's (`p_B = R^T (p_A - t)`).
+fn unregister(reg: &tunnelrecon_change::icp::Registration, w: P3) -> P3 {
+    let r = &reg.rotation;
+    let d = [0, 1, 2].map(|k| w[k] - reg.translation_m[k]);
+    [0, 1, 2].map(|i| r[0][i] * d[0] + r[1][i] * d[1] + r[2][i] * d[2])
+}
+
+/// The difference's samples: 1e-4 of A's local mean brightness.
+pub const ORTHO_DIFF_SCALE: f64 = 1e4;
+
+/// Every block both epochs have an orthophoto of: B's registered to A's
+/// (the geometric registration as the prior) and their difference written
+/// (`ortho-diff-block-KK.tif`, int16 in 1e-4 of A's local mean, -32768 no
+/// data; its PNG preview; `ortho-tiles-block-KK.csv`, the matched tiles).
+/// A block without an ortho in either epoch is left out (`run` without its
+/// ortho stage: no warning, the clouds' change is complete without it).
+pub(crate) fn ortho_changes(
+    dir: &Path,
+    ra: &RunDir,
+    rb: &RunDir,
+    blocks: &[BlockGeometry],
+    reg: &tunnelrecon_change::icp::Registration,
+    p: &OrthoRegParams,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<OrthoChange>, SurveyError> {
+    let mut out = Vec::new();
+    for g in blocks {
+        let k = g.block;
+        let (Ok(oa), Ok(_)) = (ra.load_ortho(k), rb.load_ortho(k)) else { continue };
+        let (ga, gb) = (ra.ortho_surface(k)?, rb.ortho_surface(k)?);
+        let (rows, cols) = (oa.height_px as usize, oa.width_px as usize);
+        let mut wa = TiffWindows::open(&ra.ortho_tif(k))?;
+        let mut wb = TiffWindows::open(&rb.ortho_tif(k))?;
+        let prior = |r: f64, c: f64| -> [f64; 2] {
+            ga.pixel_to_world(r, c)
+                .and_then(|w| gb.world_to_pixel(unregister(reg, w)))
+                .map_or([f64::NAN; 2], |(br, bc)| [br - r, bc - c])
+        };
+        let t0 = std::time::Instant::now();
+        let m = register_orthos(
+            &mut |r, c, h, w| wa.read_window(r, c, h, w),
+            &mut |r, c, h, w| wb.read_window(r, c, h, w),
+            [rows, cols],
+            &prior,
+            p,
+        )?;
+        let registration_s = t0.elapsed().as_secs_f64();
+        if m.used == 0 {
+            warnings.push(format!(
+                "block {k}: no tile of the two orthophotos matched ({} tiles): no ortho difference",
+                m.tiles.len()
+            ));
+            continue;
+        }
+        // the difference, a row of tiles at a time
+        let tif = format!("ortho-diff-block-{k:02}.tif");
+        let desc = format!(
+            "{{\"block\":{k},\"unit\":\"1e-4 of epoch A's local mean brightness\",\"meaning\":\"(g B(p + s(p)) - A(p)) / m(p): epoch B's ortho registered to A's, minus A's; -32768 no data\",\"size\":\"epoch A's ortho (block-{k:02}.tif)\"}}"
+        );
+        let tile = 256u32;
+        let mut tw = TiledTiffWriter::create(&dir.join(&tif), cols as u32, rows as u32, tile, BitDepth::I16, &desc)?;
+        tw.set_nodata(-32768);
+        let (nx, ny) = tw.tiles();
+        let f = rows.max(cols).div_ceil(2000).max(1);
+        let (pw, ph) = (cols.div_ceil(f), rows.div_ceil(f));
+        let mut png_sum = vec![0.0f64; pw * ph];
+        let mut png_n = vec![0u32; pw * ph];
+        let (mut above, mut with_data) = (0usize, 0usize);
+        for ty in 0..ny as usize {
+            let r0 = ty * tile as usize;
+            let band_rows = (tile as usize).min(rows - r0);
+            let d = difference_band(
+                &m,
+                &mut |r, c, h, w| wa.read_window(r, c, h, w),
+                &mut |r, c, h, w| wb.read_window(r, c, h, w),
+                r0,
+                band_rows,
+                cols,
+            )?;
+            for (i, v) in d.iter().enumerate() {
+                if v.is_finite() {
+                    let (r, c) = (r0 + i / cols, i % cols);
+                    png_sum[(r / f) * pw + c / f] += f64::from(*v);
+                    png_n[(r / f) * pw + c / f] += 1;
+                    with_data += 1;
+                    if v.abs() > 0.25 {
+                        above += 1;
+                    }
+                }
+            }
+            for tx in 0..nx as usize {
+                let t = tile as usize;
+                let mut s = vec![-32768i16; t * t];
+                for r in 0..band_rows {
+                    for c in 0..t {
+                        let cc = tx * t + c;
+                        if cc < cols {
+                            let v = d[r * cols + cc];
+                            if v.is_finite() {
+                                s[r * t + c] =
+                                    (f64::from(v) * ORTHO_DIFF_SCALE).round().clamp(-32767.0, 32767.0) as i16;
+                            }
+                        }
+                    }
+                }
+                tw.write_tile_i16(tx as u32, ty as u32, &s)?;
+            }
+        }
+        tw.finish()?;
+        // the preview: f x f means, 128 = no change, +-0.5 of the local mean to the ends, 0 no data
+        let png = format!("ortho-diff-block-{k:02}.png");
+        let grey: Vec<u8> = png_sum
+            .iter()
+            .zip(&png_n)
+            .map(|(s, &n)| if n == 0 { 0 } else { (128.0 + 254.0 * s / f64::from(n)).round().clamp(1.0, 255.0) as u8 })
+            .collect();
+        tunnelrecon_raster::write_png_gray8(&dir.join(&png), pw as u32, ph as u32, &grey)?;
+        let csv_name = format!("ortho-tiles-block-{k:02}.csv");
+        let csv = m.tiles_csv();
+        std::fs::write(dir.join(&csv_name), csv)
+            .map_err(|source| SurveyError::Write { path: dir.join(&csv_name), source })?;
+        out.push(OrthoChange {
+            block: k,
+            diff_tif: tif,
+            diff_png: png,
+            png_factor: f,
+            tiles_csv: csv_name,
+            width_px: cols,
+            height_px: rows,
+            resolution_m: oa.geometry.resolution_m,
+            tiles: m.tiles.len(),
+            tiles_used: m.used,
+            tiles_outliers: m.outliers,
+            median_shift_px: m.median_shift_px,
+            median_from_prior_px: m.median_from_prior_px,
+            median_from_prior_mm: m.median_from_prior_px.map(|x| x * oa.geometry.resolution_m * 1e3),
+            residual_px: m.residual_px,
+            median_gain: m.median_gain,
+            area_above_025_pct: 100.0 * above as f64 / with_data.max(1) as f64,
+            registration_s,
+        });
+    }
+    Ok(out)
 }

@@ -16,8 +16,13 @@ use tunnelrecon_survey::change_stage::{change, ChangeParams};
 /// a direction unfixed (the shift along a straight tunnel's axis). Writes
 /// DIR/change.json, DIR/convergence.csv, DIR/m3c2-block-KK.laz,
 /// DIR/change-block-KK.tif (float32 mm, rows arc, columns chainage) and
-/// DIR/change-block-KK.png, all at once (nothing is left at DIR on error;
-/// DIR may not be a run folder).
+/// DIR/change-block-KK.png. Where both runs have a block's orthophoto, B's
+/// is registered to A's (128 px tiles every 256 px matched by NCC about the
+/// clouds' registration, to a fraction of a pixel: this also fixes the shift
+/// along the axis) and differenced: DIR/ortho-diff-block-KK.tif (int16,
+/// 1e-4 of A's local mean brightness, after B's exposure is matched),
+/// DIR/ortho-diff-block-KK.png, DIR/ortho-tiles-block-KK.csv. All is written
+/// at once (nothing is left at DIR on error; DIR may not be a run folder).
 /// docs/change.md.
 #[derive(clap::Args)]
 #[command(
@@ -42,6 +47,18 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
     if !quiet {
         let g = &r.registration;
         let regions: usize = r.blocks.iter().map(|b| b.regions.len()).sum();
+        for o in &r.orthos {
+            println!(
+                "block {}: orthos registered on {} of {} tiles (residual {:.2} px; {:+.1} / {:+.1} mm along the arc / chainage from the clouds' registration); difference: {}",
+                o.block,
+                o.tiles_used,
+                o.tiles,
+                o.residual_px,
+                o.median_from_prior_mm[0],
+                o.median_from_prior_mm[1],
+                a.out.join(&o.diff_tif).display()
+            );
+        }
         println!(
             "registered B to A: moved up to {:.1} mm on A's axis, turned {:.4} deg (registration error {:.2} mm); {} sections, {} maps, {} significant regions in {:.1} s: {}",
             r.registration_move_m * 1e3,

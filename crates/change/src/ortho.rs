@@ -1,0 +1,655 @@
+//! The two epochs' orthophotos registered to each other and differenced.
+//!
+//! Tiles of A's ortho on a regular grid are matched in B's by normalised
+//! cross-correlation (NCC), around the geometric registration's prediction
+//! (the prior: where B's ortho puts A's pixel after the ICP): first on 4 x 4
+//! box-averaged copies over the whole search window, then at full resolution
+//! within +-3 px of that, the peak refined to a fraction of a pixel by a
+//! parabola through it and its two neighbours in each direction. A tile
+//! counts when both windows are all data, A's is textured and the peak's NCC
+//! is high; a tile more than `outlier_px` from the median of its used
+//! neighbours is replaced by that median. The shifts between tile centres
+//! are bilinear: the mapping errors of each epoch's cameras differ across
+//! the block (a few millimetres), a single shift would not do.
+//!
+//! The difference, at each pixel of A: `(g B(p + s(p)) - A(p)) / m(p)`,
+//! with `s` the shift field, `g` the tiles' brightness ratio `mean(A) /
+//! mean(B)` (another exposure and lighting) and `m` A's tile mean, all
+//! bilinear between tile centres; B sampled bilinearly. Units: A's local
+//! mean brightness (a stain darkening the concrete by 30 % reads -0.3).
+//! A sample that is clipped in either ortho (a saturated sensor: at or
+//! above `saturation`) is not compared (NaN).
+//!
+//! Everything is read a window at a time through the caller's readers
+//! (`read(row0, col0, rows, cols)`, samples row-major, 0 = no data): a
+//! band of the difference at a time, never a whole ortho.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How the orthos are matched.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OrthoRegParams {
+    /// side of a matched tile (px)
+    pub tile_px: u32,
+    /// distance between tile centres (px)
+    pub step_px: u32,
+    /// search radius about the prior (px)
+    pub search_px: u32,
+    /// least NCC of a used tile
+    pub min_ncc: f64,
+    /// least standard deviation of A's tile over its mean
+    pub min_contrast: f64,
+    /// a tile this far (px) from its neighbours' median is replaced by it
+    pub outlier_px: f64,
+    /// samples at or above this are clipped (a saturated sensor): not compared
+    pub saturation: u16,
+}
+
+impl Default for OrthoRegParams {
+    fn default() -> Self {
+        OrthoRegParams {
+            tile_px: 128,
+            step_px: 256,
+            search_px: 40,
+            min_ncc: 0.5,
+            min_contrast: 0.03,
+            outlier_px: 1.0,
+            // 98 % of the 16-bit range (an 8-bit camera's 250 of 255)
+            saturation: 64_224,
+        }
+    }
+}
+
+/// One tile of A matched in B.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TileMatch {
+    /// A's pixel at the tile's centre (row, column)
+    pub centre_px: [f64; 2],
+    /// the prior's shift there (px, B = A + shift)
+    pub prior_px: [f64; 2],
+    /// the matched shift (px); the prior where the tile was not used
+    pub shift_px: [f64; 2],
+    /// the peak's NCC (NaN where the windows were not all data)
+    pub ncc: f64,
+    /// mean(A) / mean(B) over the tile
+    pub gain: f64,
+    /// A's mean over the tile
+    pub mean_a: f64,
+    /// matched and kept
+    pub used: bool,
+    /// matched, but replaced by its neighbours' median
+    pub outlier: bool,
+}
+
+/// The registration of B's ortho to A's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OrthoRegistration {
+    /// tile rows and columns of the grid
+    pub grid: [usize; 2],
+    /// the tiles, row-major
+    pub tiles: Vec<TileMatch>,
+    /// tiles matched and kept
+    pub used: usize,
+    /// tiles matched but replaced (outliers)
+    pub outliers: usize,
+    /// median shift of the used tiles (px, row then column)
+    pub median_shift_px: [f64; 2],
+    /// median of the used tiles' shift from the prior (px): what the
+    /// images fix that the clouds did not (the axial shift)
+    pub median_from_prior_px: [f64; 2],
+    /// the residual: 1.4826 MAD of the used tiles' distance from the
+    /// median of their used neighbours (px)
+    pub residual_px: f64,
+    /// median of the used tiles' mean(A) / mean(B)
+    pub median_gain: f64,
+    /// the parameters
+    pub params: OrthoRegParams,
+}
+
+/// `n x n` box average of a `rows x cols` window (sizes divisible by `n`).
+fn shrink(v: &[f64], rows: usize, cols: usize, n: usize) -> Vec<f64> {
+    let (r2, c2) = (rows / n, cols / n);
+    let mut out = vec![0.0; r2 * c2];
+    for r in 0..r2 * n {
+        for c in 0..c2 * n {
+            out[(r / n) * c2 + c / n] += v[r * cols + c];
+        }
+    }
+    let k = (n * n) as f64;
+    out.iter_mut().for_each(|x| *x /= k);
+    out
+}
+
+/// NCC of `a` (`t x t`) with the `t x t` part of `b` (`bw` wide) at (`dr`, `dc`).
+fn ncc_at(a: &[f64], t: usize, b: &[f64], bw: usize, dr: usize, dc: usize) -> f64 {
+    let n = (t * t) as f64;
+    let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for r in 0..t {
+        let (ar, br) = (&a[r * t..(r + 1) * t], &b[(r + dr) * bw + dc..(r + dr) * bw + dc + t]);
+        for (x, y) in ar.iter().zip(br) {
+            sa += x;
+            sb += y;
+            saa += x * x;
+            sbb += y * y;
+            sab += x * y;
+        }
+    }
+    let va = saa - sa * sa / n;
+    let vb = sbb - sb * sb / n;
+    if va <= 0.0 || vb <= 0.0 {
+        return f64::NAN;
+    }
+    (sab - sa * sb / n) / (va * vb).sqrt()
+}
+
+/// The best offset of `a` in `b` within the offsets `lo..=hi` (both
+/// axes), with its NCC.
+fn best(a: &[f64], t: usize, b: &[f64], bw: usize, lo: [usize; 2], hi: [usize; 2]) -> ([usize; 2], f64) {
+    let mut top = ([lo[0], lo[1]], f64::NEG_INFINITY);
+    for dr in lo[0]..=hi[0] {
+        for dc in lo[1]..=hi[1] {
+            let v = ncc_at(a, t, b, bw, dr, dc);
+            if v > top.1 {
+                top = ([dr, dc], v);
+            }
+        }
+    }
+    top
+}
+
+/// The vertex of the parabola through `(-1, m)`, `(0, z)`, `(1, p)`, within +-0.5.
+fn vertex(m: f64, z: f64, p: f64) -> f64 {
+    let d = m - 2.0 * z + p;
+    if d < 0.0 {
+        (0.5 * (m - p) / d).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// Match one tile: `a` A's `t x t` window, `b` B's `(t + 2 s)` square window
+/// about the prior's integer shift. Returns the offset of the best match
+/// from the window's centre (px, sub-pixel) and its NCC.
+fn match_tile(a: &[f64], t: usize, b: &[f64], s: usize) -> Option<([f64; 2], f64)> {
+    let bw = t + 2 * s;
+    let f = 4;
+    let (ac, bc) = (shrink(a, t, t, f), shrink(b, bw, bw, f));
+    let (tc, bcw) = (t / f, bw / f);
+    let coarse = best(&ac, tc, &bc, bcw, [0, 0], [bcw - tc, bcw - tc]).0;
+    let centre = [coarse[0] * f, coarse[1] * f];
+    let lo = [0, 1].map(|k| centre[k].saturating_sub(f - 1).max(1));
+    let hi = [0, 1].map(|k| (centre[k] + f - 1).min(2 * s - 1));
+    if lo[0] > hi[0] || lo[1] > hi[1] {
+        return None;
+    }
+    let (at, v) = best(a, t, b, bw, lo, hi);
+    if !v.is_finite() {
+        return None;
+    }
+    let n = |dr: isize, dc: isize| ncc_at(a, t, b, bw, (at[0] as isize + dr) as usize, (at[1] as isize + dc) as usize);
+    let fr = vertex(n(-1, 0), v, n(1, 0));
+    let fc = vertex(n(0, -1), v, n(0, 1));
+    Some(([at[0] as f64 + fr - s as f64, at[1] as f64 + fc - s as f64], v))
+}
+
+/// Register B's ortho to A's (`size_a`: A's rows and columns); `prior(row,
+/// col)` is the geometric registration's shift of A's pixel (px, B = A +
+/// shift).
+///
+/// # Errors
+/// The readers' errors.
+pub fn register_orthos<E: Send>(
+    read_a: &mut dyn FnMut(i64, i64, u32, u32) -> Result<Vec<u16>, E>,
+    read_b: &mut dyn FnMut(i64, i64, u32, u32) -> Result<Vec<u16>, E>,
+    size_a: [usize; 2],
+    prior: &dyn Fn(f64, f64) -> [f64; 2],
+    p: &OrthoRegParams,
+) -> Result<OrthoRegistration, E> {
+    let (t, step, s) = (p.tile_px as usize, p.step_px as usize, p.search_px as usize);
+    let rows = size_a[0].saturating_sub(t) / step + 1;
+    let cols = size_a[1].saturating_sub(t) / step + 1;
+    // the margins: the grid centred on the ortho
+    let off = [0, 1].map(|k| (size_a[k].saturating_sub((if k == 0 { rows } else { cols } - 1) * step + t)) / 2);
+    let mut tiles = Vec::with_capacity(rows * cols);
+    for i in 0..rows {
+        // a row of tiles read, then matched in parallel
+        let mut work = Vec::with_capacity(cols);
+        for j in 0..cols {
+            let (r0, c0) = (off[0] + i * step, off[1] + j * step);
+            let centre = [r0 as f64 + 0.5 * (t as f64 - 1.0), c0 as f64 + 0.5 * (t as f64 - 1.0)];
+            let pr = prior(centre[0], centre[1]);
+            let ib = [pr[0].round() as i64, pr[1].round() as i64];
+            let a = read_a(r0 as i64, c0 as i64, t as u32, t as u32)?;
+            let b = read_b(
+                r0 as i64 + ib[0] - s as i64,
+                c0 as i64 + ib[1] - s as i64,
+                (t + 2 * s) as u32,
+                (t + 2 * s) as u32,
+            )?;
+            work.push((centre, pr, ib, a, b));
+        }
+        let row: Vec<TileMatch> = work
+            .into_par_iter()
+            .map(|(centre, pr, ib, a, b)| {
+                let mut m = TileMatch {
+                    centre_px: centre,
+                    prior_px: pr,
+                    shift_px: pr,
+                    ncc: f64::NAN,
+                    gain: f64::NAN,
+                    mean_a: f64::NAN,
+                    used: false,
+                    outlier: false,
+                };
+                if a.contains(&0) || b.contains(&0) {
+                    return m;
+                }
+                let a: Vec<f64> = a.iter().map(|&x| f64::from(x)).collect();
+                let b: Vec<f64> = b.iter().map(|&x| f64::from(x)).collect();
+                let n = a.len() as f64;
+                let mean = a.iter().sum::<f64>() / n;
+                let sd = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+                m.mean_a = mean;
+                if sd < p.min_contrast * mean {
+                    return m;
+                }
+                if let Some((d, v)) = match_tile(&a, t, &b, s) {
+                    m.ncc = v;
+                    if v >= p.min_ncc {
+                        m.shift_px = [ib[0] as f64 + d[0], ib[1] as f64 + d[1]];
+                        m.used = true;
+                        // B's mean over the matched tile (nearest whole offset)
+                        let (dr, dc) =
+                            ((d[0].round() as i64 + s as i64) as usize, (d[1].round() as i64 + s as i64) as usize);
+                        let bw = t + 2 * s;
+                        let mb = (0..t)
+                            .flat_map(|r| (0..t).map(move |c| (r, c)))
+                            .map(|(r, c)| b[(r + dr) * bw + c + dc])
+                            .sum::<f64>()
+                            / n;
+                        m.gain = mean / mb;
+                    }
+                }
+                m
+            })
+            .collect();
+        tiles.extend(row);
+    }
+    Ok(finish(tiles, [rows, cols], p))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    tunnelrecon_geometry::stats::median(v).unwrap_or(f64::NAN)
+}
+
+/// Outliers replaced by their neighbours' median, the unused tiles filled
+/// from the nearest used ones, the summary.
+fn finish(mut tiles: Vec<TileMatch>, grid: [usize; 2], p: &OrthoRegParams) -> OrthoRegistration {
+    let [rows, cols] = grid;
+    let neighbours_median = |tiles: &[TileMatch], i: usize, j: usize, reach: usize| -> Option<[f64; 2]> {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for r in i.saturating_sub(reach)..(i + reach + 1).min(rows) {
+            for c in j.saturating_sub(reach)..(j + reach + 1).min(cols) {
+                let t = &tiles[r * cols + c];
+                if (r, c) != (i, j) && t.used {
+                    a.push(t.shift_px[0] - t.prior_px[0]);
+                    b.push(t.shift_px[1] - t.prior_px[1]);
+                }
+            }
+        }
+        (a.len() >= 2).then(|| [median(&mut a), median(&mut b)])
+    };
+    // residuals against the neighbours, outliers out
+    let mut resid = Vec::new();
+    let mut out = Vec::new();
+    for i in 0..rows {
+        for j in 0..cols {
+            let t = tiles[i * cols + j];
+            if !t.used {
+                continue;
+            }
+            if let Some(m) = neighbours_median(&tiles, i, j, 1) {
+                let d = (t.shift_px[0] - t.prior_px[0] - m[0]).hypot(t.shift_px[1] - t.prior_px[1] - m[1]);
+                if d > p.outlier_px {
+                    out.push((i * cols + j, m));
+                } else {
+                    resid.push(d);
+                }
+            }
+        }
+    }
+    for &(k, m) in &out {
+        let t = &mut tiles[k];
+        t.used = false;
+        t.outlier = true;
+        t.shift_px = [t.prior_px[0] + m[0], t.prior_px[1] + m[1]];
+    }
+    // the unused tiles: their used neighbours' median correction, widening
+    let filled: Vec<Option<[f64; 2]>> = (0..rows * cols)
+        .map(|k| {
+            let (i, j) = (k / cols, k % cols);
+            if tiles[k].used {
+                return None;
+            }
+            (1..rows.max(cols)).find_map(|reach| neighbours_median(&tiles, i, j, reach))
+        })
+        .collect();
+    for (k, f) in filled.into_iter().enumerate() {
+        if let Some(m) = f {
+            let t = &mut tiles[k];
+            if !t.outlier {
+                t.shift_px = [t.prior_px[0] + m[0], t.prior_px[1] + m[1]];
+            }
+        }
+    }
+    let used: Vec<&TileMatch> = tiles.iter().filter(|t| t.used).collect();
+    let med = |f: &dyn Fn(&TileMatch) -> f64| median(&mut used.iter().map(|t| f(t)).collect::<Vec<_>>());
+    let mr = med(&|t| t.shift_px[0]);
+    let mc = med(&|t| t.shift_px[1]);
+    let pr = med(&|t| t.shift_px[0] - t.prior_px[0]);
+    let pc = med(&|t| t.shift_px[1] - t.prior_px[1]);
+    let residual = 1.4826 * median(&mut resid);
+    let median_gain = med(&|t| t.gain);
+    OrthoRegistration {
+        median_gain,
+        grid,
+        used: used.len(),
+        outliers: out.len(),
+        median_shift_px: [mr, mc],
+        median_from_prior_px: [pr, pc],
+        residual_px: residual,
+        tiles,
+        params: *p,
+    }
+}
+
+impl OrthoRegistration {
+    /// Bilinear interpolation of a tile quantity between tile centres
+    /// (clamped at the grid's edges); NaN values are skipped.
+    fn field(&self, row: f64, col: f64, f: &dyn Fn(&TileMatch) -> f64) -> f64 {
+        let [rows, cols] = self.grid;
+        let first = self.tiles[0].centre_px;
+        let step = self.params.step_px as f64;
+        let u = ((row - first[0]) / step).clamp(0.0, (rows - 1) as f64);
+        let v = ((col - first[1]) / step).clamp(0.0, (cols - 1) as f64);
+        let (i, j) =
+            ((u.floor() as usize).min(rows.saturating_sub(2)), (v.floor() as usize).min(cols.saturating_sub(2)));
+        let (fu, fv) = (u - i as f64, v - j as f64);
+        let (mut s, mut w) = (0.0, 0.0);
+        for (di, wi) in [(0, 1.0 - fu), (1, fu)] {
+            for (dj, wj) in [(0, 1.0 - fv), (1, fv)] {
+                let (ii, jj) = ((i + di).min(rows - 1), (j + dj).min(cols - 1));
+                let x = f(&self.tiles[ii * cols + jj]);
+                if x.is_finite() && wi * wj > 0.0 {
+                    s += wi * wj * x;
+                    w += wi * wj;
+                }
+            }
+        }
+        if w > 0.0 {
+            s / w
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// The shift of A's pixel (px, B = A + shift).
+    pub fn shift_at(&self, row: f64, col: f64) -> [f64; 2] {
+        [self.field(row, col, &|t| t.shift_px[0]), self.field(row, col, &|t| t.shift_px[1])]
+    }
+
+    /// mean(A) / mean(B) and A's mean brightness about A's pixel (the
+    /// tiles' values, bilinear; the used tiles' median where none is near).
+    pub fn radiometry_at(&self, row: f64, col: f64) -> (f64, f64) {
+        let g0 = self.median_gain;
+        let gain = self.field(row, col, &|t| if t.used { t.gain } else { f64::NAN });
+        let mean = self.field(row, col, &|t| t.mean_a);
+        (if gain.is_finite() { gain } else { g0 }, mean)
+    }
+}
+
+/// Bilinear sample of a `rows x cols` window at (`r`, `c`) (window
+/// coordinates); NaN where a neighbour is outside or no data.
+fn bilinear(v: &[u16], rows: usize, cols: usize, r: f64, c: f64, saturation: u16) -> f64 {
+    let (r0, c0) = (r.floor(), c.floor());
+    if r0 < 0.0 || c0 < 0.0 || r0 as usize + 1 >= rows || c0 as usize + 1 >= cols {
+        return f64::NAN;
+    }
+    let (i, j) = (r0 as usize, c0 as usize);
+    let (fr, fc) = (r - r0, c - c0);
+    let q = [v[i * cols + j], v[i * cols + j + 1], v[(i + 1) * cols + j], v[(i + 1) * cols + j + 1]];
+    if q.iter().any(|&x| x == 0 || x >= saturation) {
+        return f64::NAN;
+    }
+    let q = q.map(f64::from);
+    (1.0 - fr) * ((1.0 - fc) * q[0] + fc * q[1]) + fr * ((1.0 - fc) * q[2] + fc * q[3])
+}
+
+/// The difference of rows `row0..row0 + rows` of A (all its columns,
+/// `cols`): `(g B(p + s(p)) - A(p)) / m(p)`, NaN where either has no data.
+///
+/// # Errors
+/// The readers' errors.
+pub fn difference_band<E>(
+    reg: &OrthoRegistration,
+    read_a: &mut dyn FnMut(i64, i64, u32, u32) -> Result<Vec<u16>, E>,
+    read_b: &mut dyn FnMut(i64, i64, u32, u32) -> Result<Vec<u16>, E>,
+    row0: usize,
+    rows: usize,
+    cols: usize,
+) -> Result<Vec<f32>, E> {
+    let a = read_a(row0 as i64, 0, rows as u32, cols as u32)?;
+    // B's window: the band's shifts' extent, a pixel of margin
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for r in [row0, row0 + rows.saturating_sub(1)] {
+        for c in (0..cols).step_by(64).chain([cols.saturating_sub(1)]) {
+            let s = reg.shift_at(r as f64, c as f64);
+            for k in 0..2 {
+                lo[k] = lo[k].min(s[k]);
+                hi[k] = hi[k].max(s[k]);
+            }
+        }
+    }
+    // the field between tile centres is bilinear: its extremes over the band
+    // are at the tile centres it spans too
+    for t in &reg.tiles {
+        if t.centre_px[0] >= row0 as f64 - reg.params.step_px as f64
+            && t.centre_px[0] <= (row0 + rows) as f64 + reg.params.step_px as f64
+        {
+            for k in 0..2 {
+                lo[k] = lo[k].min(t.shift_px[k]);
+                hi[k] = hi[k].max(t.shift_px[k]);
+            }
+        }
+    }
+    let (br0, bc0) = ((row0 as f64 + lo[0]).floor() as i64 - 2, lo[1].floor() as i64 - 2);
+    let (brows, bcols) =
+        (((row0 + rows) as f64 + hi[0]).ceil() as i64 + 3 - br0, (cols as f64 + hi[1]).ceil() as i64 + 3 - bc0);
+    let b = read_b(br0, bc0, brows as u32, bcols as u32)?;
+    let out: Vec<f32> = (0..rows)
+        .into_par_iter()
+        .flat_map_iter(|r| {
+            let (a, b) = (&a, &b);
+            (0..cols).map(move |c| {
+                let va = a[r * cols + c];
+                if va == 0 || va >= reg.params.saturation {
+                    return f32::NAN;
+                }
+                let (rr, cc) = ((row0 + r) as f64, c as f64);
+                let s = reg.shift_at(rr, cc);
+                let vb = bilinear(
+                    b,
+                    brows as usize,
+                    bcols as usize,
+                    rr + s[0] - br0 as f64,
+                    cc + s[1] - bc0 as f64,
+                    reg.params.saturation,
+                );
+                let (g, m) = reg.radiometry_at(rr, cc);
+                ((g * vb - f64::from(va)) / m) as f32
+            })
+        })
+        .collect();
+    Ok(out)
+}
+
+impl OrthoRegistration {
+    /// The registration again from its tiles (`ortho-tiles-block-KK.csv`'s
+    /// rows, in order) and parameters: the grid from the distinct centres.
+    pub fn from_tiles(tiles: Vec<TileMatch>, params: OrthoRegParams) -> Self {
+        let distinct = |k: usize| {
+            let mut v: Vec<f64> = tiles.iter().map(|t| t.centre_px[k]).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v.len()
+        };
+        let grid = [distinct(0), distinct(1)];
+        let used: Vec<&TileMatch> = tiles.iter().filter(|t| t.used).collect();
+        let med = |f: &dyn Fn(&TileMatch) -> f64| median(&mut used.iter().map(|t| f(t)).collect::<Vec<_>>());
+        let r = OrthoRegistration {
+            grid,
+            used: used.len(),
+            outliers: tiles.iter().filter(|t| t.outlier).count(),
+            median_shift_px: [med(&|t| t.shift_px[0]), med(&|t| t.shift_px[1])],
+            median_from_prior_px: [med(&|t| t.shift_px[0] - t.prior_px[0]), med(&|t| t.shift_px[1] - t.prior_px[1])],
+            residual_px: f64::NAN,
+            median_gain: med(&|t| t.gain),
+            params,
+            tiles: tiles.clone(),
+        };
+        r
+    }
+
+    /// The tiles as CSV (`row_px,col_px,prior_row_px,prior_col_px,shift_row_px,shift_col_px,ncc,gain,mean_a,used,outlier`).
+    pub fn tiles_csv(&self) -> String {
+        let mut csv = String::from(
+            "row_px,col_px,prior_row_px,prior_col_px,shift_row_px,shift_col_px,ncc,gain,mean_a,used,outlier\n",
+        );
+        for t in &self.tiles {
+            csv.push_str(&format!(
+                "{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.2},{},{}\n",
+                t.centre_px[0],
+                t.centre_px[1],
+                t.prior_px[0],
+                t.prior_px[1],
+                t.shift_px[0],
+                t.shift_px[1],
+                t.ncc,
+                t.gain,
+                t.mean_a,
+                u8::from(t.used),
+                u8::from(t.outlier)
+            ));
+        }
+        csv
+    }
+
+    /// Tiles read back from [`OrthoRegistration::tiles_csv`].
+    ///
+    /// # Errors
+    /// A line that is not 11 numbers (its number).
+    pub fn parse_tiles_csv(text: &str) -> Result<Vec<TileMatch>, String> {
+        text.lines()
+            .enumerate()
+            .skip(1)
+            .filter(|(_, l)| !l.trim().is_empty())
+            .map(|(n, l)| {
+                let v: Vec<f64> = l
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| format!("line {}: {e}", n + 1))?;
+                if v.len() != 11 {
+                    return Err(format!("line {}: {} values, expected 11", n + 1, v.len()));
+                }
+                Ok(TileMatch {
+                    centre_px: [v[0], v[1]],
+                    prior_px: [v[2], v[3]],
+                    shift_px: [v[4], v[5]],
+                    ncc: v[6],
+                    gain: v[7],
+                    mean_a: v[8],
+                    used: v[9] != 0.0,
+                    outlier: v[10] != 0.0,
+                })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Value noise: hashed values on a grid of `cell` px, bilinear between.
+    fn noise(r: f64, c: f64, cell: f64, seed: u64) -> f64 {
+        let h = |i: i64, j: i64| {
+            let mut x =
+                (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ (j as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f) ^ seed;
+            x ^= x >> 31;
+            x = x.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            x ^= x >> 29;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (u, v) = (r / cell, c / cell);
+        let (i, j) = (u.floor() as i64, v.floor() as i64);
+        let (fu, fv) = (u - u.floor(), v - v.floor());
+        let top = h(i, j) * (1.0 - fv) + h(i, j + 1) * fv;
+        let bottom = h(i + 1, j) * (1.0 - fv) + h(i + 1, j + 1) * fv;
+        top * (1.0 - fu) + bottom * fu
+    }
+
+    /// A concrete-like texture: three octaves of value noise (not periodic).
+    fn texture(r: f64, c: f64) -> f64 {
+        1000.0 + 400.0 * noise(r, c, 3.0, 1) + 300.0 * noise(r, c, 8.0, 2) + 300.0 * noise(r, c, 23.0, 3)
+    }
+
+    #[test]
+    fn a_known_sub_pixel_shift_is_found_and_the_difference_is_flat() {
+        // B = A shifted by (3.3, -17.6) px and 0.8x as bright; the prior off by (-1, 6) px
+        let truth = [3.3, -17.6];
+        let (rows, cols) = (900usize, 1100usize);
+        let img = |dr: f64, dc: f64, g: f64| {
+            move |r0: i64, c0: i64, h: u32, w: u32| -> Result<Vec<u16>, ()> {
+                Ok((0..h as i64)
+                    .flat_map(|i| (0..w as i64).map(move |j| (i, j)))
+                    .map(|(i, j)| {
+                        let (r, c) = ((r0 + i) as f64 - dr, (c0 + j) as f64 - dc);
+                        if r < 0.0 || c < 0.0 || r >= rows as f64 + 40.0 || c >= cols as f64 + 40.0 {
+                            0
+                        } else {
+                            (g * texture(r, c)).round() as u16
+                        }
+                    })
+                    .collect())
+            }
+        };
+        let (mut a, mut b) = (img(0.0, 0.0, 1.0), img(truth[0], truth[1], 0.8));
+        let p = OrthoRegParams::default();
+        let reg = register_orthos(&mut a, &mut b, [rows, cols], &|_, _| [truth[0] - 1.0, truth[1] + 6.0], &p).unwrap();
+        assert!(reg.used >= 9, "{} of {} tiles", reg.used, reg.tiles.len());
+        let mut worst_px = 0.0f64;
+        for t in reg.tiles.iter().filter(|t| t.used) {
+            let e = (t.shift_px[0] - truth[0]).hypot(t.shift_px[1] - truth[1]);
+            worst_px = worst_px.max(e);
+            assert!(e < 0.1, "tile at {:?}: {:?} vs {truth:?}", t.centre_px, t.shift_px);
+            assert!((t.gain - 1.25).abs() < 0.01, "{}", t.gain);
+        }
+        println!("{} of {} tiles, worst {worst_px:.3} px from the truth", reg.used, reg.tiles.len());
+        // the difference: flat but for the interpolation of B between samples
+        let d = difference_band(&reg, &mut a, &mut b, 300, 64, cols).unwrap();
+        let finite: Vec<f32> = d.iter().copied().filter(|v| v.is_finite()).collect();
+        assert!(finite.len() > 60 * (cols - 40));
+        // (B's bilinear samples of a texture with 3 px cells and the 0.06 px
+        // registration error on its ~13 %/px gradients: ~1 % rms, a few % at worst)
+        let worst = finite.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        let rms = (finite.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>() / finite.len() as f64).sqrt();
+        println!("difference of the shifted copy: rms {rms:.4}, worst {worst:.4} of the mean");
+        assert!(rms < 0.02 && worst < 0.1, "rms {rms}, worst {worst}");
+        // the tiles through their CSV give the same field
+        let back = OrthoRegistration::from_tiles(OrthoRegistration::parse_tiles_csv(&reg.tiles_csv()).unwrap(), p);
+        let (x, y) = (reg.shift_at(412.0, 505.0), back.shift_at(412.0, 505.0));
+        assert!((x[0] - y[0]).abs() < 1e-3 && (x[1] - y[1]).abs() < 1e-3 && back.grid == reg.grid);
+    }
+}
