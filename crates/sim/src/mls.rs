@@ -17,6 +17,8 @@
 
 use crate::chain::Chain;
 use crate::clutter::{terrain, Clutter};
+use crate::features::Features;
+use crate::texture::{concrete, wet_factor};
 use crate::tunnel::{ArcTable, TrueTunnel};
 use rayon::prelude::*;
 use tunnelrecon_cloud::PointChunk;
@@ -70,6 +72,51 @@ pub struct MlsParams {
     pub batch_lines: usize,
     /// catenary, cables, lamps of [`crate::clutter`], and the portal (default: none)
     pub extra: Clutter,
+    /// the lining points' intensity from the lining's own texture (default:
+    /// none, today's white noise `22000 + 3000 N`, the presets' bytes)
+    pub laser: Option<LaserTexture>,
+}
+
+/// The laser's response to the lining's own texture ([`MlsParams::laser`],
+/// opt-in): the concrete the cameras see ([`crate::texture::concrete`]),
+/// blurred over the laser's footprint, its painted features shaded over the
+/// footprint, darkened in wet patches the cameras do not see alike, through
+/// the laser's own gain and offset, plus its own noise (a random stream of
+/// its own, so the points' positions keep their draws):
+/// `offset + gain * shade(mean of concrete over the footprint) * wet + noise * N`.
+#[derive(Debug, Clone)]
+pub struct LaserTexture {
+    /// the concrete's seed (the renderer's `RenderParams::seed`)
+    pub texture_seed: u64,
+    /// a uniform lining of this reflectance instead of the concrete (the weak-texture twin)
+    pub flat: Option<f64>,
+    /// what the laser sees of the painted features (not the targets' paper)
+    pub features: Features,
+    /// the footprint's diameter (m)
+    pub footprint_m: f64,
+    /// counts per unit of reflectance
+    pub gain: f64,
+    /// counts at zero reflectance
+    pub offset: f64,
+    /// the laser's own noise (counts, sigma)
+    pub noise: f64,
+    /// darkening of the wet patches (0: none)
+    pub wet: f64,
+}
+
+impl LaserTexture {
+    /// The intensity of a lining point at `(sigma, c)` (m).
+    pub fn intensity(&self, features: &Features, sigma: f64, c: f64, rng: &mut Rng) -> u16 {
+        let f = self.footprint_m;
+        let base = self.flat.unwrap_or_else(|| {
+            let q = f / 3.0;
+            let pts = [(0.0, 0.0), (q, 0.0), (-q, 0.0), (0.0, q), (0.0, -q)];
+            pts.iter().map(|(a, b)| concrete(sigma + a, c + b, self.texture_seed)).sum::<f64>() / pts.len() as f64
+        });
+        let refl = features.shade(base, sigma - 0.5 * f, sigma + 0.5 * f, c - 0.5 * f, c + 0.5 * f);
+        let wet = if self.wet > 0.0 { wet_factor(sigma, c, self.texture_seed, self.wet) } else { 1.0 };
+        (self.offset + self.gain * refl * wet + self.noise * rng.normal()).clamp(0.0, 65535.0) as u16
+    }
 }
 
 impl Default for MlsParams {
@@ -85,6 +132,7 @@ impl Default for MlsParams {
             seed: 1,
             batch_lines: 256,
             extra: Clutter::default(),
+            laser: None,
         }
     }
 }
@@ -98,6 +146,9 @@ const LAMP_EVERY_M: f64 = 10.0;
 const LAMP_LENGTH_M: f64 = 1.2;
 const SIGN_FROM_M: f64 = 2.5;
 const SIGN_TO_M: f64 = 4.0;
+
+/// Stream label of the laser texture's noise.
+const LASER_STREAM: u64 = 0x1a5e_7e47;
 
 /// Stream label of the extra clutter's random draws.
 const EXTRA_STREAM: u64 = 0xc1a7_7e55;
@@ -145,6 +196,8 @@ fn one_line(
     let n = (2.0 * std::f64::consts::PI / dt) as usize;
     let phase = rng.uniform(0.0, dt);
     let mut lining_points = 0usize;
+    let mut laser =
+        p.laser.as_ref().map(|l| (l, l.features.slice(c - 0.1, c + 0.1), Rng::derive(p.seed ^ LASER_STREAM, k)));
     for i in 0..n {
         let ang = phase + i as f64 * dt;
         let (q, nrm) = t.lining_point(c, ang);
@@ -155,7 +208,10 @@ fn one_line(
         let x = q[0] + d * nrm[0];
         let y = q[1] + d * nrm[1];
         let cc = c + rng.gauss(0.0, 0.002);
-        let inten = (22_000.0 + 3000.0 * rng.normal()).clamp(0.0, 65535.0) as u16;
+        let mut inten = (22_000.0 + 3000.0 * rng.normal()).clamp(0.0, 65535.0) as u16;
+        if let Some((l, f, lr)) = laser.as_mut() {
+            inten = l.intensity(f, t.sigma_at_angle(table, c, ang), cc, lr);
+        }
         out.push((t.to_world(x, cc, y), inten, PointKind::Lining));
         lining_points += 1;
     }

@@ -63,6 +63,17 @@ pub fn concrete(sigma: f64, c: f64, seed: u64) -> f64 {
     r.clamp(0.02, 0.98)
 }
 
+/// The laser's own darkening of wet patches (what the cameras' flash does
+/// not see the same way): a factor in (0.6, 1], 1 outside the patches.
+pub fn wet_factor(sigma: f64, c: f64, seed: u64, depth: f64) -> f64 {
+    let w = value_noise(sigma / 2.3 - 11.0, c / 2.3 + 5.0, seed ^ 0x3e7);
+    if w > 0.75 {
+        1.0 - depth * ((w - 0.75) / 0.25).min(1.0)
+    } else {
+        1.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -465,6 +465,41 @@ impl TrueTunnel {
         (p, [(nu * cp - nv * sp) / l, (nu * sp + nv * cp) / l])
     }
 
+    /// Arc coordinate `sigma` (m) of the lining point at parametric angle `t`
+    /// and chainage `c` (the inverse of [`TrueTunnel::lining_at_sigma`] in `t`:
+    /// the `t` of [`TrueTunnel::lining_point`]).
+    pub fn sigma_at_angle(&self, table: &ArcTable, c: f64, t: f64) -> f64 {
+        match self.mean_lining() {
+            MeanLining::Ellipse(..) => table.sigma_of(t),
+            MeanLining::Horseshoe(mean) => mean.sigma_of_angle(t),
+            MeanLining::Chain => t.rem_euclid(2.0 * PI) / (2.0 * PI) * self.chain_at(c).length_m(),
+        }
+    }
+
+    /// The world point `w` developed on the true elliptical lining:
+    /// `(sigma, chainage, offset)`, the offset along the outward normal from
+    /// the nearest lining point of its section (m). `None` off the ellipse
+    /// shapes (the curve presets' lining).
+    pub fn develop(&self, table: &ArcTable, w: [f64; 3]) -> Option<[f64; 3]> {
+        let MeanLining::Ellipse(a_m, b_m) = self.mean_lining() else { return None };
+        let [x, c, y] = self.to_section(w);
+        let (a, b) = self.ellipse_at(a_m, b_m, c);
+        let (sp, cp) = self.phi_rad.sin_cos();
+        let (u, v) = (x * cp + y * sp, -x * sp + y * cp);
+        let mut t = (v / b).atan2(u / a);
+        // Newton on (P(t) - q) . P'(t) = 0
+        for _ in 0..6 {
+            let (st, ct) = t.sin_cos();
+            let (px, py) = (a * ct - u, b * st - v);
+            let (dx, dy) = (-a * st, b * ct);
+            let f = px * dx + py * dy;
+            let fp = dx * dx + dy * dy - px * a * ct - py * b * st;
+            t -= f / fp;
+        }
+        let (q, n) = self.lining_point(c, t);
+        Some([table.sigma_of(t), c, (x - q[0]) * n[0] + (y - q[1]) * n[1]])
+    }
+
     /// Point and normal of the lining at arc coordinate `sigma` (m).
     pub fn lining_at_sigma(&self, table: &ArcTable, c: f64, sigma: f64) -> ([f64; 2], [f64; 2]) {
         match self.mean_lining() {

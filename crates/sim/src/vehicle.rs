@@ -40,6 +40,7 @@
 
 use crate::camera::TrueCamera;
 use crate::features::{CircleTarget, Features};
+use crate::mls::LaserTexture;
 use crate::render::{image_seed, quantise, RenderParams};
 use crate::survey::scenario::Scenario;
 use crate::texture::concrete;
@@ -341,6 +342,35 @@ impl VehicleRun {
         }
         run.place_targets();
         run
+    }
+
+    /// The laser's texture on this run (opt-in; issue 16's twin): the cloud's
+    /// lining points carry the concrete the cameras see ([`LaserTexture`]:
+    /// 8 mm footprint, gain 40 000 and offset 3 000 counts, 2 500 counts of
+    /// its own noise, wet patches only it sees; the targets' paper it does
+    /// not see), at 20 mm point and line spacing (the preset's 40/45 mm
+    /// would not resolve the texture). `uniform`: the weak-texture twin,
+    /// the lining one uniform reflectance (0.55) for the cameras and the
+    /// laser alike (the ring joints remain). Today's presets are untouched
+    /// unless this is called.
+    pub fn with_laser_texture(mut self, uniform: bool) -> VehicleRun {
+        let flat = uniform.then_some(0.55);
+        let s = &mut self.scenario;
+        s.render.flat_texture = flat;
+        let features = Features { targets: Vec::new(), ..s.features.clone() };
+        s.mls.line_spacing_m = 0.02;
+        s.mls.point_spacing_m = 0.02;
+        s.mls.laser = Some(LaserTexture {
+            texture_seed: s.render.seed,
+            flat,
+            features,
+            footprint_m: 0.008,
+            gain: 40_000.0,
+            offset: 3_000.0,
+            noise: 2_500.0,
+            wet: 0.3,
+        });
+        self
     }
 
     fn speed_m_s(&self) -> f64 {

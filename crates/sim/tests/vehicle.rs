@@ -147,3 +147,66 @@ fn a_rendered_line_shows_a_target() {
     let v = r.line_values(&table, im, &p, k.round() as u32);
     assert!(v[i.round() as usize] < 0.1, "centre {}", v[i.round() as usize]);
 }
+
+/// Pearson correlation and the rms of `off`.
+fn corr(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma).powi(2);
+        sbb += (y - mb).powi(2);
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+/// The laser's texture (issue 16's twin): the lining points' intensity is
+/// the concrete the cameras see, only partly correlated with it (0.3-0.6,
+/// the issue's range: blur, wet patches and the laser's own noise), and
+/// nothing of it on the uniform twin; the points develop onto the true
+/// lining within the cloud's noise (the oracle of the developed raster).
+#[test]
+fn the_laser_sees_the_linings_texture_partly() {
+    use tunnelrecon_sim::texture::concrete;
+    use tunnelrecon_sim::{simulate_mls, PointKind};
+    for uniform in [false, true] {
+        let r = run().with_laser_texture(uniform);
+        let s = &r.scenario;
+        let t = &s.tunnel;
+        let table = t.arc_table();
+        let p = tunnelrecon_sim::MlsParams { from_m: 20.0, to_m: 21.0, ..s.mls.clone() };
+        let (mut inten, mut albedo, mut off) = (Vec::new(), Vec::new(), Vec::new());
+        simulate_mls(t, &p, |c, k| -> Result<(), ()> {
+            for i in 0..c.len() {
+                if k[i] != PointKind::Lining {
+                    continue;
+                }
+                let [sigma, ch, o] = t.develop(&table, [c.x[i], c.y[i], c.z[i]]).unwrap();
+                inten.push(c.intensity[i] as f64);
+                albedo.push(concrete(sigma, ch, s.render.seed));
+                off.push(o);
+            }
+            Ok(())
+        })
+        .unwrap();
+        let rho = corr(&inten, &albedo);
+        let rms = (off.iter().map(|o| o * o).sum::<f64>() / off.len() as f64).sqrt();
+        println!(
+            "uniform {uniform}: {} lining points, correlation with the cameras' concrete {rho:.3}, offset rms {:.2} mm",
+            inten.len(),
+            rms * 1e3
+        );
+        assert!(inten.len() > 10_000, "{} points", inten.len());
+        assert!((rms - p.noise_m).abs() < 0.1 * p.noise_m, "developed offsets rms {rms} m");
+        if uniform {
+            // (what is left: the metre-scale wet patches against the concrete's
+            // metre-scale octave, over 1 m of chainage: few independent cells)
+            assert!(rho.abs() < 0.1, "uniform twin: correlation {rho}");
+        } else {
+            assert!((0.3..=0.6).contains(&rho), "correlation {rho}");
+        }
+    }
+    // today's cloud is unchanged unless asked: no laser texture in the preset
+    assert!(run().scenario.mls.laser.is_none());
+}
