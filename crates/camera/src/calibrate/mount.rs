@@ -140,6 +140,65 @@ struct Fit<'a> {
     controls: Vec<&'a MountTarget>,
     /// per residual (2 per control): 1 / sigma
     weights: Vec<f64>,
+    /// each control's own a-priori error (across, along) when given
+    /// ([`adjust_mount`]); else the targets' ([`target_sigmas`])
+    own: Option<Vec<[f64; 2]>>,
+}
+
+/// An observation of [`adjust_mount`]: a pixel <-> world pair (a target
+/// or a tie point) with its own a-priori error (across, along; m at the
+/// point), the trajectory's share not included (the adjustment adds it,
+/// correlated in time).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MountObservation {
+    /// the pixel and its world point (its role: control)
+    pub target: MountTarget,
+    /// its own a-priori error, across and along (m)
+    pub sigma_m: [f64; 2],
+}
+
+/// The solution of [`adjust_mount`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MountAdjustment {
+    /// the mounting
+    pub mount: Mount,
+    /// its standard deviations (the sandwich of the module docs)
+    pub std: MountStd,
+    /// LM iterations
+    pub iterations: usize,
+}
+
+/// The weighted adjustment of the mounting from observations with their
+/// own errors (targets and tie points alike), from `start`; standard
+/// deviations by the sandwich of the module docs, the trajectory's error
+/// correlated in time. `None` when the normal equations are singular.
+pub fn adjust_mount(
+    cam: &Intrinsics,
+    poses: &MountedPoses,
+    obs: &[MountObservation],
+    start: Mount,
+    params: &MountParams,
+) -> Option<MountAdjustment> {
+    let own: Vec<[f64; 2]> = obs.iter().map(|o| o.sigma_m).collect();
+    let weights =
+        own.iter().flat_map(|s| s.map(|x| 1.0 / (x * x + params.trajectory_sigma_m.powi(2)).sqrt())).collect();
+    let mut fit = Fit { cam, poses, controls: obs.iter().map(|o| &o.target).collect(), weights, own: Some(own) };
+    let min = solve(&mut fit, &start);
+    let mount = mount_of(&min.point);
+    let std = mount_std(cam, &poses.with_mount(mount), &fit, params)?;
+    Some(MountAdjustment { mount, std, iterations: min.iterations })
+}
+
+/// The two residuals of a target under poses (across, along), m: the
+/// module docs' `across` and `along`.
+pub fn mount_residual(cam: &Intrinsics, poses: &MountedPoses, t: &MountTarget) -> (f64, f64) {
+    residual(cam, poses, t)
+}
+
+/// A target's a-priori error (across, along; m) without the trajectory's
+/// share: its coordinates' and its pick's (module docs).
+pub fn target_sigmas(cam: &Intrinsics, poses: &MountedPoses, t: &MountTarget, params: &MountParams) -> [f64; 2] {
+    sigmas(cam, poses, t, params).0
 }
 
 /// The two residuals of a target under poses (across, along), m.
@@ -407,7 +466,7 @@ fn make_fit<'a>(
             s.map(|x| 1.0 / (x * x + params.trajectory_sigma_m.powi(2)).sqrt())
         })
         .collect();
-    Fit { cam, poses, controls, weights }
+    Fit { cam, poses, controls, weights, own: None }
 }
 
 fn solve(fit: &mut Fit<'_>, from: &Mount) -> lsq::Minimum<[f64; 6]> {
@@ -424,8 +483,9 @@ fn mount_std(cam: &Intrinsics, poses: &MountedPoses, fit: &Fit<'_>, params: &Mou
     let jm = DMatrix::from_fn(n, 6, |r, c| j[r][c] * fit.weights[r]);
     // S in the weighted residuals' units
     let mut info = Vec::with_capacity(n);
-    for t in &fit.controls {
+    for (q, t) in fit.controls.iter().enumerate() {
         let (s, u) = sigmas(cam, poses, t, params);
+        let s = fit.own.as_ref().map_or(s, |o| o[q]);
         let time = poses.time_of_line(t.line);
         info.push((s[0], u[0], time));
         info.push((s[1], u[1], time));
