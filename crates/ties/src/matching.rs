@@ -1,0 +1,426 @@
+//! Image-to-cloud tie points: patches along a whole-run image, each
+//! developed on the lining with the a-priori mounting (the patch's cells
+//! on the MLS raster's grid, each cell's centre projected into the image
+//! and the image averaged over the cell's footprint there), matched by
+//! normalised cross-correlation (the image's logarithm and the raster,
+//! both band-passed: [`crate::raster::band_pass`]) against the MLS raster over a search
+//! window, the peak refined to a sub-cell shift (a parabola per axis), and
+//! rejected when weak (peak below `min_ncc`), ambiguous (a second peak,
+//! farther than 2 cells, above `max_second` of it), on the window's edge,
+//! on holes, or inconsistent with its neighbours along the run (the median
+//! shift of the same view position within `neighbour_m`). An accepted
+//! match is a pixel <-> world observation: the patch centre's pixel under
+//! the a-priori pose sees the lining point at the centre plus the shift.
+
+use crate::raster::{band_pass, RasterSet, Surface, HIGH_PASS_CELLS};
+use nalgebra::Point3;
+use rayon::prelude::*;
+use tunnelrecon_camera::trajectory::MountedPoses;
+use tunnelrecon_camera::{Intrinsics, LinePoses, SensorPose};
+
+/// A whole-run image in memory: `data[line * pixels + pixel]`.
+#[derive(Debug, Clone)]
+pub struct LineImage {
+    /// sensor pixels (image rows)
+    pub pixels: usize,
+    /// scan lines (image columns)
+    pub lines: usize,
+    /// the values
+    pub data: Vec<f32>,
+}
+
+impl LineImage {
+    /// The mean over the pixels within `hi` of `i` and the lines within `hk` of `k`.
+    fn box_mean(&self, i: f64, k: f64, hi: f64, hk: f64) -> Option<f64> {
+        let (i0, i1) = ((i - hi).round(), (i + hi).round());
+        let (k0, k1) = ((k - hk).round(), (k + hk).round());
+        if i0 < 0.0 || k0 < 0.0 || i1 >= self.pixels as f64 || k1 >= self.lines as f64 {
+            return None;
+        }
+        let (mut s, mut n) = (0.0, 0usize);
+        for kk in k0 as usize..=k1 as usize {
+            let row = &self.data[kk * self.pixels..(kk + 1) * self.pixels];
+            for v in &row[i0 as usize..=i1 as usize] {
+                s += f64::from(*v);
+                n += 1;
+            }
+        }
+        Some(s / n as f64)
+    }
+}
+
+/// Parameters of [`match_image`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TieParams {
+    /// patch half-size in raster cells (default 20: 41 x 41 cells, 0.82 m at 20 mm)
+    pub half_cells: usize,
+    /// search window half-size in cells (default 8: +/-160 mm at 20 mm)
+    pub search_cells: usize,
+    /// a patch every this many scan lines (default 100)
+    pub step_lines: usize,
+    /// the patches' view positions, fractions of the sensor (default 0.15 to 0.85, 8 positions:
+    /// a patch reaching past the sensor's end is matched on one side only)
+    pub across: Vec<f64>,
+    /// the weakest accepted peak (default 0.2)
+    pub min_ncc: f64,
+    /// the largest accepted second peak, as a fraction of the peak (default 0.65)
+    pub max_second: f64,
+    /// the least fraction of the patch's cells with data (default 0.7)
+    pub min_valid: f64,
+    /// neighbours along the run within this (m, default 3)
+    pub neighbour_m: f64,
+    /// the largest accepted departure from the neighbours' median shift (m, default 0.03)
+    pub neighbour_max_m: f64,
+    /// the a-priori error of a tie, per axis (m, default 0.007; the adjustment re-estimates it)
+    pub sigma_m: f64,
+}
+
+impl Default for TieParams {
+    fn default() -> Self {
+        TieParams {
+            half_cells: 20,
+            search_cells: 8,
+            step_lines: 100,
+            across: (0..8).map(|q| 0.15 + 0.1 * q as f64).collect(),
+            min_ncc: 0.2,
+            max_second: 0.65,
+            min_valid: 0.7,
+            neighbour_m: 3.0,
+            neighbour_max_m: 0.03,
+            sigma_m: 0.007,
+        }
+    }
+}
+
+/// Why a tie was kept or not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TieStatus {
+    /// used by the adjustment
+    Accepted,
+    /// the peak below `min_ncc` (no texture to match)
+    Weak,
+    /// a second peak near the first's height (a joint, a repeating texture)
+    Ambiguous,
+    /// the peak on the search window's edge
+    Edge,
+    /// too few cells with data (holes, the view's edge)
+    Holes,
+    /// its shift far from its neighbours'
+    Inconsistent,
+    /// rejected by the adjustment (residual beyond 3 sigma)
+    Outlier,
+}
+
+impl TieStatus {
+    /// Its name in ties.csv.
+    pub fn name(self) -> &'static str {
+        match self {
+            TieStatus::Accepted => "accepted",
+            TieStatus::Weak => "weak",
+            TieStatus::Ambiguous => "ambiguous",
+            TieStatus::Edge => "edge",
+            TieStatus::Holes => "holes",
+            TieStatus::Inconsistent => "inconsistent",
+            TieStatus::Outlier => "outlier",
+        }
+    }
+}
+
+/// One image-to-cloud tie.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tie {
+    /// the sensor pixel (image row, fractional)
+    pub pixel: f64,
+    /// the scan line (image column, fractional)
+    pub line: f64,
+    /// the lining point it sees (world)
+    pub world: [f64; 3],
+    /// its arc coordinate (m)
+    pub sigma_m: f64,
+    /// its chainage (m)
+    pub chainage_m: f64,
+    /// the match's shift from the a-priori prediction (arc, along; m)
+    pub shift_m: [f64; 2],
+    /// the peak's NCC
+    pub ncc: f64,
+    /// the second peak's NCC
+    pub second: f64,
+    /// its a-priori error per axis (m)
+    pub sigma_obs_m: f64,
+    /// why kept or not
+    pub status: TieStatus,
+    /// its residual (across, along; m) in the adjustment, if used
+    pub residual_m: Option<[f64; 2]>,
+    /// its view position (the index in [`TieParams::across`])
+    pub position: usize,
+}
+
+/// The pixel and line that see world point `w` under `poses`, from line `k`:
+/// the secant on the point's camera z (the scan plane), then the pixel of
+/// its ray angle.
+pub fn project(cam: &Intrinsics, poses: &MountedPoses, w: [f64; 3], k: f64) -> Option<(f64, f64)> {
+    let p = Point3::from(w);
+    let z = |k: f64| poses.world_from_camera(k).inverse_transform_point(&p);
+    let (mut k0, mut k1) = (k, k + 1.0);
+    let (mut z0, mut z1) = (z(k0).z, z(k1).z);
+    for _ in 0..30 {
+        if z1 == z0 {
+            break;
+        }
+        let k2 = k1 - z1 * (k1 - k0) / (z1 - z0);
+        (k0, z0) = (k1, z1);
+        k1 = k2;
+        z1 = z(k1).z;
+        if (k1 - k0).abs() < 1e-6 {
+            break;
+        }
+    }
+    if !k1.is_finite() {
+        return None;
+    }
+    let c = z(k1);
+    let i = cam.pixel_of(&SensorPose { x_s_m: 0.0, y_s_m: 0.0, theta_rad: 0.0 }, c.y.atan2(c.x))?;
+    Some((i, k1))
+}
+
+/// NCC of the patch against the raster shifted by `(a, b)` cells; `None`
+/// with too few pairs.
+fn ncc(
+    patch: &[f64],
+    n: usize,
+    raster: &crate::IntensityRaster,
+    r0: isize,
+    q0: isize,
+    min_pairs: usize,
+) -> Option<f64> {
+    let (mut sx, mut sy, mut sxx, mut syy, mut sxy, mut m) = (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
+    for a in 0..n {
+        for b in 0..n {
+            let x = patch[a * n + b];
+            let y = raster.detail(r0 + a as isize, q0 + b as isize);
+            if x.is_nan() || y.is_nan() {
+                continue;
+            }
+            let y = f64::from(y);
+            sx += x;
+            sy += y;
+            sxx += x * x;
+            syy += y * y;
+            sxy += x * y;
+            m += 1;
+        }
+    }
+    if m < min_pairs {
+        return None;
+    }
+    let mf = m as f64;
+    let cov = sxy - sx * sy / mf;
+    let vx = sxx - sx * sx / mf;
+    let vy = syy - sy * sy / mf;
+    (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
+}
+
+/// What every patch of one image is matched with.
+struct Inputs<'a> {
+    cam: &'a Intrinsics,
+    poses: &'a MountedPoses,
+    image: &'a LineImage,
+    surface: &'a dyn Surface,
+    rasters: &'a RasterSet,
+    p: &'a TieParams,
+}
+
+/// One patch at sensor pixel `i0`, line `k0`.
+fn one_patch(x: &Inputs<'_>, i0: f64, k0: f64) -> Option<Tie> {
+    let Inputs { cam, poses, image, surface, rasters, p } = *x;
+    let iso = poses.world_from_camera(k0);
+    let (s, c) = cam.offset_angle(i0).sin_cos();
+    let d = iso.rotation * nalgebra::Vector3::new(c, s, 0.0);
+    let o = iso.translation.vector;
+    let hit = surface.cast([o.x, o.y, o.z], [d.x, d.y, d.z])?;
+    let [sigma, ch, _] = surface.develop(hit)?;
+    // the patch with the high-pass's margin
+    let h = p.half_cells + HIGH_PASS_CELLS;
+    let n = 2 * h + 1;
+    let reach = (h + p.search_cells + 1) as f64 * rasters.rasters.first()?.cell_m;
+    let r = rasters.covering(ch - reach, ch + reach)?;
+    let (rc, qc) = r.cell_of(sigma, ch)?;
+    let cell = r.cell_m;
+    // project every cell centre (warm start along the patch's columns)
+    let mut px = vec![(f64::NAN, f64::NAN); n * n];
+    for a in 0..n {
+        let mut k = k0;
+        for b in 0..n {
+            let (sg, cc) = r.centre((rc + a).checked_sub(h)?, (qc + b).checked_sub(h)?);
+            if let Some(v) = project(cam, poses, surface.world(sg, cc), k) {
+                k = v.1;
+                px[a * n + b] = v;
+            }
+        }
+    }
+    let centre = px[h * n + h];
+    let (up, dn, fw, bw) = (px[(h + 1) * n + h], px[(h - 1) * n + h], px[h * n + h + 1], px[h * n + h - 1]);
+    let hi = (0.25 * ((up.0 - dn.0).abs() + (fw.0 - bw.0).abs())).max(0.5);
+    let hk = (0.25 * ((up.1 - dn.1).abs() + (fw.1 - bw.1).abs())).max(0.5);
+    if !(centre.0.is_finite() && hi.is_finite() && hk.is_finite()) {
+        return None;
+    }
+    let wide: Vec<f32> = px
+        .iter()
+        .map(|&(i, k)| {
+            // the logarithm: the flash's fall-off multiplies the reflectance
+            let v = if i.is_finite() { image.box_mean(i, k, hi, hk) } else { None };
+            v.map_or(f32::NAN, |v| v.max(1.0).ln() as f32)
+        })
+        .collect();
+    let wide = band_pass(&wide, n, n, HIGH_PASS_CELLS);
+    let (h, m0) = (p.half_cells, HIGH_PASS_CELLS);
+    let n = 2 * h + 1;
+    let patch: Vec<f64> = (0..n * n).map(|j| f64::from(wide[(j / n + m0) * (n + 2 * m0) + j % n + m0])).collect();
+    let (sg_c, c_c) = r.centre(rc, qc);
+    let mut tie = Tie {
+        pixel: centre.0,
+        line: centre.1,
+        world: surface.world(sg_c, c_c),
+        sigma_m: sg_c,
+        chainage_m: c_c,
+        shift_m: [0.0; 2],
+        ncc: f64::NAN,
+        second: f64::NAN,
+        sigma_obs_m: p.sigma_m,
+        status: TieStatus::Holes,
+        residual_m: None,
+        position: 0,
+    };
+    let min_pairs = (p.min_valid * (n * n) as f64) as usize;
+    if patch.iter().filter(|v| !v.is_nan()).count() < min_pairs {
+        return Some(tie);
+    }
+    let sw = p.search_cells as isize;
+    let m = (2 * sw + 1) as usize;
+    let mut score = vec![f64::NAN; m * m];
+    for a in -sw..=sw {
+        for b in -sw..=sw {
+            let v = ncc(&patch, n, r, rc as isize - h as isize + a, qc as isize - h as isize + b, min_pairs);
+            score[((a + sw) as usize) * m + (b + sw) as usize] = v.unwrap_or(f64::NAN);
+        }
+    }
+    let best = (0..m * m).filter(|&j| score[j].is_finite()).max_by(|&x, &y| score[x].total_cmp(&score[y]));
+    let Some(best) = best else { return Some(tie) };
+    let (ba, bb) = ((best / m) as isize, (best % m) as isize);
+    let peak = score[best];
+    // the second peak: the highest other local maximum farther than 2 cells
+    let local_max = |j: usize| {
+        let (a, b) = ((j / m) as isize, (j % m) as isize);
+        let v = score[j];
+        v.is_finite()
+            && (-1..=1).all(|da: isize| {
+                (-1..=1).all(|db: isize| {
+                    let (x, y) = (a + da, b + db);
+                    (da == 0 && db == 0)
+                        || x < 0
+                        || y < 0
+                        || x >= m as isize
+                        || y >= m as isize
+                        || !(score[x as usize * m + y as usize] > v)
+                })
+            })
+    };
+    let second = (0..m * m)
+        .filter(|&j| ((j / m) as isize - ba).abs().max(((j % m) as isize - bb).abs()) > 2 && local_max(j))
+        .map(|j| score[j])
+        .fold(f64::NEG_INFINITY, f64::max);
+    tie.ncc = peak;
+    tie.second = second;
+    tie.status = if ba == 0 || bb == 0 || ba == 2 * sw || bb == 2 * sw {
+        TieStatus::Edge
+    } else if peak < p.min_ncc {
+        TieStatus::Weak
+    } else if second > p.max_second * peak {
+        TieStatus::Ambiguous
+    } else {
+        TieStatus::Accepted
+    };
+    if tie.status != TieStatus::Edge {
+        let at = |a: isize, b: isize| score[a as usize * m + b as usize];
+        let vertex = |lo: f64, mid: f64, hi: f64| {
+            let den = lo - 2.0 * mid + hi;
+            if den < 0.0 {
+                (0.5 * (lo - hi) / den).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            }
+        };
+        let da = vertex(at(ba - 1, bb), peak, at(ba + 1, bb));
+        let db = vertex(at(ba, bb - 1), peak, at(ba, bb + 1));
+        if da.is_finite() && db.is_finite() {
+            tie.shift_m = [((ba - sw) as f64 + da) * cell, ((bb - sw) as f64 + db) * cell];
+        } else {
+            tie.status = TieStatus::Holes;
+        }
+        tie.world = surface.world(sg_c + tie.shift_m[0], c_c + tie.shift_m[1]);
+        tie.sigma_m = sg_c + tie.shift_m[0];
+        tie.chainage_m = c_c + tie.shift_m[1];
+    }
+    Some(tie)
+}
+
+/// The ties of one image: patches every `step_lines` lines at the view
+/// positions `across`, predicted with `poses` (the a-priori mounting),
+/// matched against `rasters`, checked against their neighbours; in
+/// line order, then view position (stable).
+pub fn match_image(
+    cam: &Intrinsics,
+    poses: &MountedPoses,
+    image: &LineImage,
+    surface: &dyn Surface,
+    rasters: &RasterSet,
+    p: &TieParams,
+) -> Vec<Tie> {
+    let inputs = Inputs { cam, poses, image, surface, rasters, p };
+    let px = cam.pixels as f64 - 1.0;
+    let centres: Vec<(usize, f64, f64)> = (0..)
+        .map(|j| p.step_lines / 2 + j * p.step_lines)
+        .take_while(|k| *k < image.lines)
+        .flat_map(|k| p.across.iter().enumerate().map(move |(q, f)| (q, f * px, k as f64)))
+        .collect();
+    let found: Vec<(usize, Option<Tie>)> = centres.par_iter().map(|&(q, i, k)| (q, one_patch(&inputs, i, k))).collect();
+    let mut ties: Vec<(usize, Tie)> =
+        found.into_iter().filter_map(|(q, t)| t.map(|t| (q, Tie { position: q, ..t }))).collect();
+    // consistency with the neighbours at the same view position along the run
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let flags: Vec<bool> = (0..ties.len())
+        .map(|j| {
+            let (q, t) = &ties[j];
+            if t.status != TieStatus::Accepted {
+                return false;
+            }
+            let near: Vec<&Tie> = ties
+                .iter()
+                .enumerate()
+                .filter(|(x, (qq, u))| {
+                    *x != j
+                        && qq == q
+                        && u.status == TieStatus::Accepted
+                        && (u.chainage_m - t.chainage_m).abs() <= p.neighbour_m
+                })
+                .map(|(_, (_, u))| u)
+                .collect();
+            if near.len() < 2 {
+                return false;
+            }
+            let m0 = median(near.iter().map(|u| u.shift_m[0]).collect());
+            let m1 = median(near.iter().map(|u| u.shift_m[1]).collect());
+            (t.shift_m[0] - m0).hypot(t.shift_m[1] - m1) > p.neighbour_max_m
+        })
+        .collect();
+    for ((_, t), bad) in ties.iter_mut().zip(flags) {
+        if bad {
+            t.status = TieStatus::Inconsistent;
+        }
+    }
+    ties.drain(..).map(|(_, t)| t).collect()
+}
