@@ -357,9 +357,9 @@ pub fn render(r: &Report) -> String {
     for p in &r.ortho_previews {
         let _ = write!(
             h,
-            "<p>{} (columns: chainage; rows: arc along the lining, left wall at the top)</p><img alt=\"orthophoto preview\" src=\"data:image/png;base64,{}\">",
+            "<p>{} (columns: chainage; rows: arc along the lining, left wall at the top)</p>{}",
             escape(&p.name),
-            base64::engine::general_purpose::STANDARD.encode(&p.content)
+            png(&p.content, "orthophoto preview")
         );
     }
 

@@ -75,7 +75,7 @@ fn bad(path: &Path, source: CrackError) -> SurveyError {
 }
 
 /// 3D length of a world polyline.
-fn length_3d(w: &[P3]) -> f64 {
+pub(crate) fn length_3d(w: &[P3]) -> f64 {
     w.windows(2).map(|s| (0..3).map(|k| (s[1][k] - s[0][k]).powi(2)).sum::<f64>().sqrt()).sum()
 }
 

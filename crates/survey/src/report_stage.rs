@@ -57,8 +57,7 @@ fn crack_maps(run: &RunDir) -> Option<CrackMaps> {
             let mut widths = Vec::new();
             for (i, w) in c.width_per_vertex_mm.iter().enumerate() {
                 if i > 0 {
-                    let (a, b) = (f.geometry.coordinates[i - 1], f.geometry.coordinates[i]);
-                    s += (0..3).map(|k| (b[k] - a[k]).powi(2)).sum::<f64>().sqrt();
+                    s += crate::cracks_stage::length_3d(&f.geometry.coordinates[i - 1..=i]);
                 }
                 if let Some(w) = w {
                     widths.push([s, *w]);
