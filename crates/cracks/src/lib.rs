@@ -18,6 +18,7 @@
 //! detection against it.
 
 pub mod filter;
+pub mod nodata;
 pub mod synth;
 pub mod trace;
 pub mod windows;
@@ -67,6 +68,19 @@ pub struct Image {
     pub saturation: f64,
     /// `height` rows of `width`
     pub data: Vec<f32>,
+}
+
+impl Image {
+    /// The `w` x `h` window at row `r0`, column `c0` (inside the image), as
+    /// an image: what `windows::detect_windowed` reads from a file, from
+    /// memory.
+    pub fn window(&self, r0: usize, c0: usize, w: usize, h: usize) -> Image {
+        let mut data = Vec::with_capacity(w * h);
+        for r in r0..r0 + h {
+            data.extend_from_slice(&self.data[r * self.width + c0..r * self.width + c0 + w]);
+        }
+        Image { width: w, height: h, saturation: self.saturation, data }
+    }
 }
 
 /// Read an 8- or 16-bit TIFF (one band) or PNG (grey, grey+alpha, RGB,
@@ -182,6 +196,10 @@ pub struct Params {
     /// chain ends this close (pixels) and heading to each other are joined;
     /// an end this close to another chain's side is extended to it
     pub gap_px: f64,
+    /// the value of pixels without data (an ortho's uncovered rows: 0),
+    /// filled and kept out of the response (`nodata`); `None`: every pixel
+    /// is data
+    pub nodata: Option<f32>,
 }
 
 impl Default for Params {
@@ -195,6 +213,7 @@ impl Default for Params {
             joint_min_px: 150.0,
             joint_rms_px: 0.8,
             gap_px: 6.0,
+            nodata: None,
         }
     }
 }
@@ -513,7 +532,17 @@ fn link(lines: &mut Vec<(Vec<[f64; 2]>, f64, bool)>, gap: f64) {
 pub fn detect(img: &Image, pixel_mm: f64, p: &Params) -> Result<Detection, CrackError> {
     check_pixel_mm(pixel_mm)?;
     let (w, h) = (img.width, img.height);
-    let rd = filter::ridge(&img.data, w, h, &p.sigmas);
+    // no-data filled before the filter, kept out of its response after it
+    let gaps = p.nodata.and_then(|v| nodata::mask(&img.data, v));
+    let filled = gaps.as_ref().map(|m| {
+        let data = nodata::fill(&img.data, m, w, h).unwrap_or_else(|| vec![1.0; w * h]);
+        Image { width: w, height: h, saturation: img.saturation, data }
+    });
+    let img = filled.as_ref().unwrap_or(img);
+    let mut rd = filter::ridge(&img.data, w, h, &p.sigmas);
+    if let Some(m) = &gaps {
+        nodata::suppress(&mut rd.response, m, w, h);
+    }
     let (skel, offset) = trace::centreline(&rd, p.low, p.high);
     let chains = trace::prune(trace::chains(&skel, w, h), &skel, w, h, p.spur_px, p.min_len_px);
     let mut lines: Vec<(Vec<[f64; 2]>, f64, bool)> = chains

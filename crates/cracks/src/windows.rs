@@ -257,13 +257,7 @@ mod tests {
                 sc.pixel_mm,
                 &p,
                 wp,
-                |r0, c0, w, h| {
-                    let mut data = Vec::with_capacity(w * h);
-                    for r in r0..r0 + h {
-                        data.extend_from_slice(&img.data[r * img.width + c0..r * img.width + c0 + w]);
-                    }
-                    Ok(Image { width: w, height: h, saturation: img.saturation, data })
-                },
+                |r0, c0, w, h| Ok(img.window(r0, c0, w, h)),
                 &|_, _| {},
             )
             .unwrap();

@@ -149,11 +149,13 @@ pub fn run(
         let saturation = if info.bits == 8 { 255.0 } else { 65535.0 };
         let pixel_mm = surface.resolution_m() * 1e3;
         let mut read_err = None;
+        // the orthos' uncovered pixels are 0 (docs/formats.md): no data
+        let detector = Params { nodata: Some(0.0), ..p.detector.clone() };
         let d = detect_windowed(
             info.width as usize,
             info.height as usize,
             pixel_mm,
-            &p.detector,
+            &detector,
             p.windows,
             // the windows lie inside the image (detect_windowed clips them)
             |r0, c0, w, h| match win.read_window(r0 as i64, c0 as i64, h as u32, w as u32) {

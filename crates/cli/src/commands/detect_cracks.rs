@@ -16,7 +16,7 @@ use tunnelrecon_survey::cracks::{check_pixel_mm, detect, read_image, write_outpu
 /// atomically, and nothing is written when the input is bad.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon detect-cracks ortho-crop.tif --pixel-mm 0.2 --out cracks/\n  tunnelrecon detect-cracks photo.png --pixel-mm 0.1 --high 0.12 --out cracks/\n  tunnelrecon detect-cracks wall.jpg --pixel-mm 0.15 --out cracks/\n\nThe thresholds are on the ridge response in log-contrast units: a crack\nwhose floor is 45 % darker than the lining (-ln 0.55 = 0.6) and at least\n2 px wide responds about 0.48 x 0.6 = 0.29."
+    after_help = "Examples:\n  tunnelrecon detect-cracks ortho-crop.tif --pixel-mm 0.2 --nodata 0 --out cracks/\n  tunnelrecon detect-cracks photo.png --pixel-mm 0.1 --high 0.12 --out cracks/\n  tunnelrecon detect-cracks wall.jpg --pixel-mm 0.15 --out cracks/\n\nThe thresholds are on the ridge response in log-contrast units: a crack\nwhose floor is 45 % darker than the lining (-ln 0.55 = 0.6) and at least\n2 px wide responds about 0.48 x 0.6 = 0.29."
 )]
 pub struct Args {
     /// the image (8- or 16-bit grayscale TIFF, or PNG; colour PNG as the mean of its channels)
@@ -33,13 +33,18 @@ pub struct Args {
     /// hysteresis growth threshold
     #[arg(long, default_value_t = Params::default().low)]
     low: f64,
+    /// the value of pixels without data (a crop of a tunnelrecon ortho: 0):
+    /// filled before the filter and kept out of its response, so that the
+    /// edge of the coverage is not found as a crack or a joint
+    #[arg(long)]
+    nodata: Option<f32>,
 }
 
 pub fn run(a: Args, quiet: bool) -> Result<()> {
     check_pixel_mm(a.pixel_mm)?;
     check_thresholds(a.low, a.high)?;
     let img = read_image(&a.image)?;
-    let params = Params { high: a.high, low: a.low, ..Params::default() };
+    let params = Params { high: a.high, low: a.low, nodata: a.nodata, ..Params::default() };
     let d = detect(&img, a.pixel_mm, &params)?;
     let files = write_outputs(&a.out, &d)?;
     if !quiet {
