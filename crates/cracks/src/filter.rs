@@ -55,9 +55,104 @@ fn kernels(sigma: f64) -> (usize, Vec<f64>, Vec<f64>, Vec<f64>) {
     (r, g, g1, g2)
 }
 
+/// `sum_j c_j (hi_j + lo_j)` into `sym` and `sum_j c'_j (hi_j - lo_j)`
+/// into `anti` over the taps `j = 1..=r`: one step of a symmetric and an
+/// antisymmetric kernel sharing their loads (loops over `x` the compiler
+/// vectorises).
+fn taps(
+    dst_sym: &mut [&mut [f32]],
+    c_sym: &[f32],
+    dst_anti: &mut [&mut [f32]],
+    c_anti: &[f32],
+    lo: &[f32],
+    hi: &[f32],
+) {
+    let n = lo.len();
+    for (d, c) in dst_sym.iter_mut().zip(c_sym) {
+        for ((o, l), h) in d[..n].iter_mut().zip(lo).zip(hi) {
+            *o += c * (h + l);
+        }
+    }
+    for (d, c) in dst_anti.iter_mut().zip(c_anti) {
+        for ((o, l), h) in d[..n].iter_mut().zip(lo).zip(hi) {
+            *o += c * (h - l);
+        }
+    }
+}
+
+/// The five derivative images `[dxx, dyy, dxy, dx, dy]` of `sub` at one
+/// scale, separable with clamped borders: the row passes `g`, `g'`, `g''`
+/// then five column passes, each kernel folded on its symmetry (`g`, `g''`
+/// even, `g'` odd: half the products) and the kernels of one pass sharing
+/// their loads. f32 throughout (the reference below is f64).
+fn derivatives(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+    let (r, g, g1, g2) = kernels(sigma);
+    let f = |k: &[f64]| k[r..].iter().map(|v| *v as f32).collect::<Vec<f32>>();
+    // the kernels' right halves: k[0] the centre (0 for g')
+    let (g, g1, g2) = (f(&g), f(&g1), f(&g2));
+    let (mut xg, mut xg1, mut xg2) = (vec![0f32; w * h], vec![0f32; w * h], vec![0f32; w * h]);
+    let mut pad = vec![0f32; w + 2 * r];
+    for y in 0..h {
+        let row = &sub[y * w..(y + 1) * w];
+        pad[..r].fill(row[0]);
+        pad[r..r + w].copy_from_slice(row);
+        pad[r + w..].fill(row[w - 1]);
+        let rows = y * w..(y + 1) * w;
+        let (a, b, e) = (&mut xg[rows.clone()], &mut xg1[rows.clone()], &mut xg2[rows]);
+        for ((a, e), v) in a.iter_mut().zip(e.iter_mut()).zip(row) {
+            *a = g[0] * v;
+            *e = g2[0] * v;
+        }
+        for j in 1..=r {
+            let (lo, hi) = (&pad[r - j..r - j + w], &pad[r + j..r + j + w]);
+            taps(&mut [&mut *a, &mut *e], &[g[j], g2[j]], &mut [&mut *b], &[g1[j]], lo, hi);
+        }
+    }
+    let mut out: [Vec<f32>; 5] = std::array::from_fn(|_| vec![0f32; w * h]);
+    let [dxx, dyy, dxy, dx, dy] = &mut out;
+    for y in 0..h {
+        let rows = y * w..(y + 1) * w;
+        let (oxx, oyy, oxy, ox, oy) = (
+            &mut dxx[rows.clone()],
+            &mut dyy[rows.clone()],
+            &mut dxy[rows.clone()],
+            &mut dx[rows.clone()],
+            &mut dy[rows.clone()],
+        );
+        for k in 0..w {
+            let q = y * w + k;
+            oxx[k] = g[0] * xg2[q];
+            oyy[k] = g2[0] * xg[q];
+            ox[k] = g[0] * xg1[q];
+        }
+        for j in 1..=r {
+            let (yl, yh) = (y.saturating_sub(j), (y + j).min(h - 1));
+            let (l, hh) = (yl * w..(yl + 1) * w, yh * w..(yh + 1) * w);
+            taps(&mut [&mut *oyy], &[g2[j]], &mut [&mut *oy], &[g1[j]], &xg[l.clone()], &xg[hh.clone()]);
+            taps(&mut [&mut *ox], &[g[j]], &mut [&mut *oxy], &[g1[j]], &xg1[l.clone()], &xg1[hh.clone()]);
+            taps(&mut [&mut *oxx], &[g[j]], &mut [], &[], &xg2[l], &xg2[hh]);
+        }
+    }
+    out
+}
+
+/// The slow reference of [`derivatives`] (the filter as first written:
+/// five separable passes, each in f64 with clamped indices), for the tests
+/// and the bench.
+fn derivatives_reference(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+    let (r, g, g1, g2) = kernels(sigma);
+    [
+        conv_reference(sub, w, h, r, &g2, &g),
+        conv_reference(sub, w, h, r, &g, &g2),
+        conv_reference(sub, w, h, r, &g1, &g1),
+        conv_reference(sub, w, h, r, &g1, &g),
+        conv_reference(sub, w, h, r, &g, &g1),
+    ]
+}
+
 /// Separable correlation with clamped borders: along columns (x) with
 /// `kx`, then along rows (y) with `ky`.
-fn conv(src: &[f32], w: usize, h: usize, r: usize, kx: &[f64], ky: &[f64]) -> Vec<f32> {
+fn conv_reference(src: &[f32], w: usize, h: usize, r: usize, kx: &[f64], ky: &[f64]) -> Vec<f32> {
     let mut tmp = vec![0f32; w * h];
     for y in 0..h {
         let row = &src[y * w..(y + 1) * w];
@@ -94,7 +189,19 @@ struct TileOut {
     scale: Vec<u8>,
 }
 
-fn filter_tile(log: &[f32], width: usize, height: usize, sigmas: &[f64], x0: usize, y0: usize, tile: usize) -> TileOut {
+type Derivatives = fn(&[f32], usize, usize, f64) -> [Vec<f32>; 5];
+
+#[allow(clippy::too_many_arguments)]
+fn filter_tile(
+    log: &[f32],
+    width: usize,
+    height: usize,
+    sigmas: &[f64],
+    x0: usize,
+    y0: usize,
+    tile: usize,
+    deriv: Derivatives,
+) -> TileOut {
     let margin = (4.0 * sigmas.iter().cloned().fold(1.0, f64::max)).ceil() as usize + 2;
     let (tw, th) = ((x0 + tile).min(width) - x0, (y0 + tile).min(height) - y0);
     let (ax, ay) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
@@ -108,12 +215,7 @@ fn filter_tile(log: &[f32], width: usize, height: usize, sigmas: &[f64], x0: usi
     let mut normal = vec![[0f32; 2]; tw * th];
     let mut scale = vec![0u8; tw * th];
     for (si, &sigma) in sigmas.iter().enumerate() {
-        let (r, g, g1, g2) = kernels(sigma);
-        let dxx = conv(&sub, w, h, r, &g2, &g);
-        let dyy = conv(&sub, w, h, r, &g, &g2);
-        let dxy = conv(&sub, w, h, r, &g1, &g1);
-        let dx = conv(&sub, w, h, r, &g1, &g);
-        let dy = conv(&sub, w, h, r, &g, &g1);
+        let [dxx, dyy, dxy, dx, dy] = deriv(&sub, w, h, sigma);
         for y in 0..th {
             for x in 0..tw {
                 let q = (y0 + y - ay) * w + (x0 + x - ax);
@@ -125,7 +227,8 @@ fn filter_tile(log: &[f32], width: usize, height: usize, sigmas: &[f64], x0: usi
                 if l1 >= 0.0 {
                     continue;
                 }
-                let grad = (dx[q] as f64).hypot(dy[q] as f64);
+                let (gx, gy) = (dx[q] as f64, dy[q] as f64);
+                let grad = (gx * gx + gy * gy).sqrt();
                 let resp = sigma * sigma * (-l1) - 2.0 * sigma * grad;
                 let o = y * tw + x;
                 if resp > response[o] as f64 {
@@ -150,10 +253,17 @@ fn filter_tile(log: &[f32], width: usize, height: usize, sigmas: &[f64], x0: usi
 
 /// Filter the whole image (intensities > 0), tile by tile in parallel.
 pub fn ridge(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    ridge_tiled(data, width, height, sigmas, TILE)
+    ridge_tiled(data, width, height, sigmas, TILE, derivatives)
 }
 
-fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: usize) -> Ridge {
+/// [`ridge`] through the slow reference convolution (f64, five passes a
+/// scale): the oracle of the fast one, and the bench's baseline.
+#[doc(hidden)]
+pub fn ridge_reference(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
+    ridge_tiled(data, width, height, sigmas, TILE, derivatives_reference)
+}
+
+fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: usize, deriv: Derivatives) -> Ridge {
     let log: Vec<f32> = data.iter().map(|v| -(v.max(1e-3)).ln()).collect();
     let mut origins = Vec::new();
     for y0 in (0..height).step_by(tile) {
@@ -162,7 +272,7 @@ fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: 
         }
     }
     let tiles: Vec<TileOut> =
-        origins.par_iter().map(|&(x0, y0)| filter_tile(&log, width, height, sigmas, x0, y0, tile)).collect();
+        origins.par_iter().map(|&(x0, y0)| filter_tile(&log, width, height, sigmas, x0, y0, tile, deriv)).collect();
     let mut out = Ridge {
         width,
         height,
@@ -194,11 +304,30 @@ mod tests {
         let mut rng = tunnelrecon_geometry::rng::Rng::new(5);
         let data: Vec<f32> = (0..w * h).map(|_| 1000.0 + rng.uniform(0.0, 300.0) as f32).collect();
         let sig = [1.0, 3.0];
-        let tiled = ridge_tiled(&data, w, h, &sig, 512);
-        let whole = ridge_tiled(&data, w, h, &sig, 2048);
+        let tiled = ridge_tiled(&data, w, h, &sig, 512, derivatives);
+        let whole = ridge_tiled(&data, w, h, &sig, 2048, derivatives);
         assert!(tiled.response.iter().filter(|v| **v > 0.0).count() > 1000);
         assert_eq!(tiled.response, whole.response);
         assert_eq!(tiled.scale, whole.scale);
+    }
+
+    /// The fast convolution (f32, three row passes shared by five column
+    /// passes) against the slow reference (f64, five separable passes) on
+    /// a synthetic lining with cracks: the response within 1e-4 of its
+    /// largest value everywhere, the same scale wherever it matters.
+    #[test]
+    fn fast_filter_matches_the_reference() {
+        let syn = crate::synth::render(&crate::synth::Scene { size: 700, ..crate::synth::Scene::new(4) });
+        let (w, h, d) = (syn.image.width, syn.image.height, &syn.image.data);
+        let sig = [1.0, 1.5, 2.25, 3.4, 5.0, 7.5];
+        let (fast, slow) = (ridge(d, w, h, &sig), ridge_reference(d, w, h, &sig));
+        let top = slow.response.iter().cloned().fold(0.0f32, f32::max);
+        let worst = fast.response.iter().zip(&slow.response).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(top > 0.3, "the scene's cracks respond: {top}");
+        assert!(worst <= 1e-4 * top, "response differs by {worst} (largest {top})");
+        let strong: Vec<usize> = (0..w * h).filter(|&i| slow.response[i] > 0.035).collect();
+        let same = strong.iter().filter(|&&i| fast.scale[i] == slow.scale[i]).count();
+        assert!(same as f64 >= 0.999 * strong.len() as f64, "scale the same at {same} of {}", strong.len());
     }
 
     /// A straight dark bar of width w: the response peaks on its centre,
