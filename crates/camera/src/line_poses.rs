@@ -61,6 +61,13 @@ pub trait LinePoses: Send + Sync {
     fn smooth(&self) -> bool {
         false
     }
+    /// The (fractional) lines, increasing, at which smooth poses change
+    /// their rate (a trajectory's rows, a lines table's rows): between two
+    /// of them the poses are one linear piece, and the keyed pixel mapping
+    /// puts its key lines there. Empty for poses without such pieces.
+    fn knots(&self) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 /// Today's poses: a camera fixed in the section of one straight block,

@@ -363,6 +363,25 @@ impl LinePoses for MountedPoses {
     fn smooth(&self) -> bool {
         true
     }
+    /// The lines table's rows and the trajectory's rows (their times as
+    /// lines, linear between the table's rows) within the image's lines:
+    /// between two, position and time are linear and the attitude one slerp.
+    fn knots(&self) -> Vec<f64> {
+        let rows = self.trajectory.rows();
+        let mut k: Vec<f64> = Vec::new();
+        for w in self.times.rows.windows(2) {
+            let ((la, ta), (lb, tb)) = (w[0], w[1]);
+            k.push(la);
+            let from = rows.partition_point(|r| r.time_s <= ta);
+            let to = rows.partition_point(|r| r.time_s < tb);
+            k.extend(rows[from..to.max(from)].iter().map(|r| la + (r.time_s - ta) * (lb - la) / (tb - ta)));
+        }
+        if let Some(last) = self.times.rows.last() {
+            k.push(last.0);
+        }
+        k.retain(|x| self.lines.contains(x));
+        k
+    }
 }
 
 #[cfg(test)]
@@ -396,6 +415,35 @@ mod tests {
         // theta 90: the optical axis up
         let up = Mount { lever_arm_m: [0.0; 3], boresight_deg: [90.0, 0.0, 0.0] }.body_from_camera();
         assert!((up.rotation * Vector3::x() - Vector3::z()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_knots_are_the_rows_of_the_table_and_of_the_trajectory() {
+        // oracle: between two knots the pose is linear in the line (its midpoint is the
+        // mean of its ends' positions), across one it is not
+        let row = |t: f64| TrajectoryRow {
+            time_s: t,
+            position: [t * t, 0.0, 0.0],
+            roll_deg: 0.0,
+            pitch_deg: 0.0,
+            heading_deg: 0.0,
+        };
+        let tr = Arc::new(Trajectory::new((0..=10).map(|j| row(j as f64 * 0.1)).collect()).unwrap());
+        let lt = LineTable::new(vec![(0.0, 0.05), (40.0, 0.45), (100.0, 0.95)], "time_s").unwrap();
+        let m = Mount { lever_arm_m: [0.0; 3], boresight_deg: [0.0; 3] };
+        let p = MountedPoses::new(tr, lt, m, 100).unwrap();
+        let k = p.knots();
+        // table rows 0 and 40 (100 is past the image's lines), the trajectory's rows at
+        // 0.1 .. 0.9 s: lines 5, 15, 25, 35 (0.1 s every 10 lines) and 40 + 6 k (every 6 lines)
+        let want = [0.0, 5.0, 15.0, 25.0, 35.0, 40.0, 46.0, 52.0, 58.0, 64.0, 70.0, 76.0, 82.0, 88.0, 94.0];
+        assert_eq!(k.len(), want.len(), "{k:?}");
+        assert!(k.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9), "{k:?}");
+        let x = |l: f64| p.body_at_line(l).translation.vector.x;
+        for w in k.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            assert!((x(0.5 * (a + b)) - 0.5 * (x(a) + x(b))).abs() < 1e-12, "{a} .. {b}");
+        }
+        assert!((x(10.0) - 0.5 * (x(0.0) + x(20.0))).abs() > 1e-4, "a knot in between");
     }
 
     #[test]

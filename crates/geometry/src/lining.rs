@@ -95,6 +95,15 @@ pub trait LiningSurface: Send + Sync {
     fn as_lofted(&self) -> Option<&crate::Lofted> {
         None
     }
+    /// The lining about chainage `chainage_m` as the prism of its profile
+    /// there along its centre line's tangent there, when the surface is
+    /// swept along a smooth centre line (off the lining by about `d^2 / 2R`
+    /// at `d` from the chainage on a curve of radius `R`, plus the
+    /// profile's change over `d`): lets the keyed pixel mapping cast a key
+    /// line of per-line poses in 2-D.
+    fn tangent_prism(&self, _chainage_m: f64) -> Option<Prismatic> {
+        None
+    }
 }
 
 /// One profile swept along one straight axis: today's lining of a block.

@@ -69,11 +69,18 @@ enum Lines {
     Keyed(Box<Keyed>),
 }
 
-/// The keyed form: the general cast on every `step`-th line (and the
-/// last), each pixel's point linear in the line between; `step` is the
+/// The keyed form: the general cast on key lines — every `step`-th line,
+/// the last, and the line nearest each of the poses' knots
+/// ([`LinePoses::knots`]: a trajectory's rows, where its linear pieces
+/// meet) — each pixel's point linear in the line between; `step` is the
 /// largest power of two up to [`KEY_STEP_MAX`] at which the interpolation
 /// stays within [`KEY_TOLERANCE_M`] of the cast at the middle lines of a
-/// sample of stretches and pixels.
+/// sample of stretches and pixels. Between two knots the pose is one
+/// linear piece, so a trajectory's noise (rough from row to row) does not
+/// break the interpolation; a key line is cast in 2-D against the prism
+/// along the lining there ([`LiningSurface::as_prismatic`], or
+/// [`LiningSurface::tangent_prism`] at the station of the line's middle
+/// pixel on a swept lining).
 struct Keyed {
     general: General,
     /// the key lines, increasing (the image's first and last among them)
@@ -89,43 +96,63 @@ const KEY_STEP_MAX: u32 = 64;
 /// The keyed form's interpolation tolerance (m).
 const KEY_TOLERANCE_M: f64 = 5e-5;
 
+/// Scan line `k` of `general`'s poses cast in 2-D against the prism `p`
+/// (its section plane's coordinates: the ray's direction split into the
+/// section and the axis).
+fn cast_line_in_prism(general: &General, p: &tunnelrecon_geometry::lining::Prismatic, k: u32, pixels: u32) -> Vec<P3> {
+    let f = &p.alignment;
+    let iso = general.poses.world_from_camera(k as f64);
+    let o = iso.translation.vector;
+    let ob = f.block_from_world([o.x, o.y, o.z]);
+    let dot = |d: &nalgebra::Vector3<f64>, e: P3| d.x * e[0] + d.y * e[1] + d.z * e[2];
+    (0..pixels)
+        .map(|i| {
+            let d = iso.rotation * ray_in_camera(&general.camera, i as f64);
+            let (dx, dc, dy) = (dot(&d, f.right), dot(&d, f.axis), dot(&d, f.up));
+            let n2 = dx.hypot(dy);
+            match p.profile.ray_param([ob[0], ob[2]], [dx / n2, dy / n2]) {
+                Some(s) => {
+                    let t = s / n2;
+                    f.world_from_block([ob[0] + t * dx, ob[1] + t * dc, ob[2] + t * dy])
+                }
+                None => [f64::NAN; 3],
+            }
+        })
+        .collect()
+}
+
 impl Keyed {
     fn build(general: General, pixels: u32) -> Keyed {
         let r = general.poses.lines();
         let (first, last) = (r.start.max(0.0).ceil() as u32, (r.end - 1.0).max(0.0).floor() as u32);
-        // on a prismatic lining a key line's pixels are cast in 2-D in the block's section
-        // (the general cast stays the oracle of the interpolation's check)
+        // on a prismatic lining a key line's pixels are cast in 2-D in the block's section, on
+        // a swept one in the section of the tangent prism at the line's middle pixel (the
+        // general cast stays the oracle of the interpolation's check)
         let prism = general.surface.as_prismatic().cloned();
         let cast_line = |k: u32| -> Vec<P3> {
-            let Some(p) = &prism else {
-                return (0..pixels).map(|i| general.world(i, k)).collect();
-            };
-            let f = &p.alignment;
-            let iso = general.poses.world_from_camera(k as f64);
-            let o = iso.translation.vector;
-            let ob = f.block_from_world([o.x, o.y, o.z]);
-            let dot = |d: &nalgebra::Vector3<f64>, e: P3| d.x * e[0] + d.y * e[1] + d.z * e[2];
-            (0..pixels)
-                .map(|i| {
-                    let d = iso.rotation * ray_in_camera(&general.camera, i as f64);
-                    let (dx, dc, dy) = (dot(&d, f.right), dot(&d, f.axis), dot(&d, f.up));
-                    let n2 = dx.hypot(dy);
-                    match p.profile.ray_param([ob[0], ob[2]], [dx / n2, dy / n2]) {
-                        Some(s) => {
-                            let t = s / n2;
-                            f.world_from_block([ob[0] + t * dx, ob[1] + t * dc, ob[2] + t * dy])
-                        }
-                        None => [f64::NAN; 3],
-                    }
-                })
-                .collect()
+            if let Some(p) = &prism {
+                return cast_line_in_prism(&general, p, k, pixels);
+            }
+            let local = general.hit(pixels / 2, k).and_then(|h| general.surface.tangent_prism(h.chainage_m));
+            match local {
+                Some(p) => cast_line_in_prism(&general, &p, k, pixels),
+                None => (0..pixels).map(|i| general.world(i, k)).collect(),
+            }
         };
         let cast_keys = |keys: &[u32]| -> Vec<P3> { keys.par_iter().flat_map_iter(|&k| cast_line(k)).collect() };
+        let knots: Vec<u32> = general
+            .poses
+            .knots()
+            .into_iter()
+            .filter(|x| x.is_finite())
+            .map(|x| x.round().clamp(first as f64, last as f64) as u32)
+            .collect();
         let keys_of = |step: u32| {
             let mut keys: Vec<u32> = (first..=last).step_by(step as usize).collect();
-            if keys.last() != Some(&last) {
-                keys.push(last);
-            }
+            keys.push(last);
+            keys.extend(&knots);
+            keys.sort_unstable();
+            keys.dedup();
             keys
         };
         let mut step = KEY_STEP_MAX;
@@ -143,9 +170,10 @@ impl Keyed {
     /// middle line of every 8th stretch, every 32nd pixel.
     fn worst_sampled_m(&self) -> f64 {
         let n = self.keys.len().saturating_sub(1);
-        (0..n)
-            .step_by(8)
-            .flat_map(|j| (0..self.pixels).step_by(32).map(move |i| (j, i)))
+        let sample: Vec<(usize, u32)> =
+            (0..n).step_by(8).flat_map(|j| (0..self.pixels).step_by(32).map(move |i| (j, i))).collect();
+        sample
+            .into_par_iter()
             .filter_map(|(j, i)| {
                 let (a, b) = (self.keys[j], self.keys[j + 1]);
                 (b > a + 1).then(|| {
@@ -158,15 +186,15 @@ impl Keyed {
                     }
                 })
             })
-            .fold(0.0, f64::max)
+            .reduce(|| 0.0, f64::max)
     }
     /// The stretch of line `k` (its first key line's index) and the fraction along it.
     #[inline]
     fn stretch(&self, k: u32) -> (usize, f64) {
-        let j = ((k.saturating_sub(self.keys[0])) / self.step) as usize;
+        let j = self.keys.partition_point(|&x| x <= k).saturating_sub(1);
         let j = j.min(self.keys.len().saturating_sub(2));
         let (a, b) = (self.keys[j], self.keys[j + 1]);
-        (j, (k as f64 - a as f64) / (b - a) as f64)
+        (j, (k as f64 - a as f64) / (b - a).max(1) as f64)
     }
     #[inline]
     fn at(&self, (j, f): (usize, f64), i: u32) -> P3 {
@@ -307,8 +335,9 @@ impl ImageMapping {
             let k0 = poses.lines().start;
             let at = |i: f64| cast_pixel(camera, poses.as_ref(), surface.as_ref(), i, k0);
             let hits: Vec<SurfaceHit> =
-                (0..n).map(|i| at(i as f64).ok_or_else(|| miss(i))).collect::<Result<_, _>>()?;
+                (0..n).into_par_iter().map(|i| at(i as f64).ok_or_else(|| miss(i))).collect::<Result<_, _>>()?;
             let edges: Vec<P3> = (0..=n)
+                .into_par_iter()
                 .map(|e| at(e as f64 - 0.5).map(|h| h.point_world).ok_or_else(|| miss(e.saturating_sub(1))))
                 .collect::<Result<_, _>>()?;
             let section = hits.iter().map(|h| surface.profile_at(h.chainage_m).point_at_arc(h.arc_m).0).collect();
@@ -370,6 +399,15 @@ impl ImageMapping {
     pub fn key_step(&self) -> Option<u32> {
         match &self.lines {
             Lines::Keyed(k) => Some(k.step),
+            _ => None,
+        }
+    }
+
+    /// The keyed form's number of cast key lines, when the poses are
+    /// smooth per-line poses.
+    pub fn key_lines(&self) -> Option<usize> {
+        match &self.lines {
+            Lines::Keyed(k) => Some(k.keys.len()),
             _ => None,
         }
     }
@@ -443,8 +481,14 @@ impl ImageMapping {
             (_, true) => out.fill(m, &kept, &lines, intensity, |i, k| self.local(i, k)),
             (Lines::General(g), false) => out.fill(m, &kept, &lines, intensity, |i, k| g.world(i, k)),
             (Lines::Keyed(g), false) => out.fill_per_line(m, &kept, &lines, intensity, |k| {
-                let at = g.stretch(k);
-                move |i| g.at(at, i)
+                // the line's two key rows, sliced once
+                let (j, f) = g.stretch(k);
+                let n = g.pixels as usize;
+                let (pa, pb) = (&g.points[j * n..(j + 1) * n], &g.points[(j + 1) * n..(j + 2) * n]);
+                move |i| {
+                    let (p, q) = (pa[i as usize], pb[i as usize]);
+                    [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1]), p[2] + f * (q[2] - p[2])]
+                }
             }),
         }
     }
@@ -834,6 +878,74 @@ mod general_tests {
         keyed.fill(100, 103, 1, &|_| true, false, &|_, _| 0, &mut c, &mut r, &mut kk);
         assert_eq!(c.len(), 3 * 768);
         assert_eq!([c.x[5], c.y[5], c.z[5]], keyed.world(5, 100));
+    }
+
+    /// The poses without their knots: the keyed form of before.
+    struct NoKnots(tunnelrecon_camera::trajectory::MountedPoses);
+    impl LinePoses for NoKnots {
+        fn lines(&self) -> Range<f64> {
+            self.0.lines()
+        }
+        fn world_from_camera(&self, line: f64) -> Isometry3<f64> {
+            self.0.world_from_camera(line)
+        }
+        fn smooth(&self) -> bool {
+            true
+        }
+    }
+
+    #[test]
+    fn the_keyed_form_keys_a_noisy_ins_trajectory_at_its_rows() {
+        use tunnelrecon_camera::trajectory::{MountedPoses, Trajectory, TrajectoryRow};
+        // an INS's noise on the swaying trajectory: a seeded random walk per 200 Hz row,
+        // 0.29 mm and 0.0005 deg a row (rough from row to row, as the twin's)
+        let s = sensor(-1.5, 1.0, 159.0, Direction::Ccw);
+        let mount =
+            tunnelrecon_camera::trajectory::Mount { lever_arm_m: [0.5, 1.5, 2.0], boresight_deg: [159.0, 0.2, -0.3] };
+        let smooth = demo_trajectory_poses(&s.frame, 3.0, 5000, 0.002, mount);
+        let mut state = 7u64;
+        let mut rnd = move || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut walk = [0.0f64; 5];
+        let rows: Vec<TrajectoryRow> = smooth
+            .trajectory
+            .rows()
+            .iter()
+            .map(|r| {
+                for (q, w) in walk.iter_mut().enumerate() {
+                    *w += rnd() * if q < 3 { 1.0e-3 } else { 1.7e-3 };
+                }
+                TrajectoryRow {
+                    position: [r.position[0] + walk[0], r.position[1] + walk[1], r.position[2] + walk[2]],
+                    roll_deg: r.roll_deg + walk[3],
+                    pitch_deg: r.pitch_deg + walk[4],
+                    ..*r
+                }
+            })
+            .collect();
+        let noisy =
+            MountedPoses::new(Arc::new(Trajectory::new(rows).unwrap()), smooth.times.clone(), mount, 5000).unwrap();
+        let poses = Arc::new(noisy.clone());
+        let keyed = ImageMapping::from_parts(&s.image, &s.camera, poses.clone(), Arc::new(s.surface())).unwrap();
+        let mut worst = 0.0f64;
+        for k in (0..5000).step_by(13) {
+            for i in (0..768).step_by(29) {
+                let a = keyed.world(i, k);
+                let b = cast_pixel(&s.camera, poses.as_ref(), &s.surface(), i as f64, k as f64).unwrap().point_world;
+                worst = worst.max(norm(sub(a, b)));
+            }
+        }
+        let keys = keyed.key_lines().unwrap();
+        assert!(worst < 1e-4, "keyed form {worst} m off the cast ({keys} key lines)");
+        // the rows are 27 lines apart: about one key line each, not every line
+        let rows_in = noisy.knots().len();
+        assert!(rows_in > 150 && keys < rows_in + 5000 / 64 + 2, "{keys} key lines, {rows_in} knots");
+        // without its knots the interpolation misses the tolerance until it casts most lines
+        let before =
+            ImageMapping::from_parts(&s.image, &s.camera, Arc::new(NoKnots(noisy)), Arc::new(s.surface())).unwrap();
+        assert!(before.key_lines().unwrap() > 2 * keys, "before: {:?} key lines", before.key_lines());
     }
 
     proptest! {
