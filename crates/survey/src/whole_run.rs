@@ -22,13 +22,14 @@ use std::borrow::Cow;
 use std::path::Path;
 use std::sync::Arc;
 use tunnelrecon_camera::trajectory::MountedPoses;
-use tunnelrecon_camera::Intrinsics;
+use tunnelrecon_camera::{Intrinsics, LinePoses};
 use tunnelrecon_geometry::alignment::{Alignment, Station};
 use tunnelrecon_geometry::curved::CurvedAlignment;
-use tunnelrecon_geometry::lining::{LiningSurface, Ray3, SurfaceHit, SurfacePoint};
+use tunnelrecon_geometry::lining::{LiningSurface, Prismatic, Ray3, SurfaceHit, SurfacePoint};
 use tunnelrecon_geometry::v3::{add, dot, norm, scale, sub};
-use tunnelrecon_geometry::{Ellipse, Profile, ProfileModel, P3};
+use tunnelrecon_geometry::{BlockFrame, Ellipse, Profile, ProfileModel, P3};
 use tunnelrecon_recon::mapping::cast_pixel;
+use tunnelrecon_recon::ImageMapping;
 use tunnelrecon_rundir::RunDir;
 
 /// Iterations of the chainage's fixed point at most.
@@ -195,6 +196,17 @@ impl LiningSurface for SweptLining {
         let st = self.station(p)?;
         Some(SurfacePoint { arc_m: self.profile(st.chainage_m).arc_of([st.x_m, st.y_m]), chainage_m: st.chainage_m })
     }
+    fn tangent_prism(&self, chainage_m: f64) -> Option<Prismatic> {
+        let f = self.frame(chainage_m);
+        let axis = BlockFrame {
+            origin_world: f.origin_world,
+            axis: f.tangent,
+            right: f.right,
+            up: f.up,
+            chainage_at_origin_m: chainage_m,
+        };
+        Some(Prismatic::new(self.profile(chainage_m).into_owned(), axis))
+    }
     fn metric_at(&self, s: SurfacePoint) -> [f64; 2] {
         let h = 1e-3;
         let d = |a: SurfacePoint, b: SurfacePoint| norm(sub(self.world_from_surface(a), self.world_from_surface(b)));
@@ -206,6 +218,8 @@ impl LiningSurface for SweptLining {
 /// A calibrated whole-run image of a run folder: its camera, its per-line
 /// poses (trajectory x calibrated mounting) and the run's swept lining.
 pub struct WholeRunImage {
+    /// the image's id
+    pub id: String,
     /// the camera
     pub camera: Intrinsics,
     /// every scan line's pose
@@ -245,7 +259,18 @@ impl WholeRunImage {
             m.mount(),
             m.lines,
         )?;
-        Ok(WholeRunImage { camera: r.intrinsics, poses, lining })
+        Ok(WholeRunImage { id: id.to_string(), camera: r.intrinsics, poses, lining })
+    }
+
+    /// Every pixel's mapping (the keyed form: key lines at the
+    /// trajectory's rows, each cast in 2-D in the lining's tangent prism,
+    /// every other line interpolated; `recon::mapping`).
+    ///
+    /// # Errors
+    /// A pixel of the first line whose ray misses the lining (named).
+    pub fn mapping(&self) -> Result<ImageMapping, SurveyError> {
+        let poses: Arc<dyn LinePoses> = Arc::new(self.poses.clone());
+        Ok(ImageMapping::from_parts(&self.id, &self.camera, poses, self.lining.clone())?)
     }
 
     /// The world point of fractional pixel `[row, col]` (row = sensor
