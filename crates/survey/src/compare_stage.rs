@@ -42,11 +42,19 @@ pub fn run_blocks(
     only_block: Option<usize>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<PathBuf>, SurveyError> {
-    survey.refuse_whole_run("the compare stage")?;
+    let whole_run = if survey.has_whole_run_images() {
+        crate::recon_stage::refuse_mixed_or_local(survey, "the compare stage")?;
+        Some(crate::whole_run_stage::WholeRunBlocks::load(survey, out, None)?)
+    } else {
+        None
+    };
     let blocks = crate::rundir::load_blocks(out)?;
     let settings = &survey.compare;
     let mut outputs = Vec::new();
-    let mut with_images: Vec<usize> = survey.images.iter().filter_map(|i| i.block).collect();
+    let mut with_images: Vec<usize> = match &whole_run {
+        Some(w) => w.blocks(),
+        None => survey.images.iter().filter_map(|i| i.block).collect(),
+    };
     with_images.sort_unstable();
     with_images.dedup();
     with_images.retain(|k| only_block.is_none_or(|b| b == *k));
@@ -61,7 +69,10 @@ pub fn run_blocks(
     for k in with_images {
         let Some(g) = blocks.iter().find(|b| b.block == k) else { continue };
         progress(k);
-        let compared = crate::recon_stage::block_sample(survey, out, k, SAMPLE_SPACING_M)?;
+        let compared = match &whole_run {
+            Some(w) => w.sample(k, SAMPLE_SPACING_M),
+            None => crate::recon_stage::block_sample(survey, out, k, SAMPLE_SPACING_M)?,
+        };
         // the reconstruction's chainage range, and the MLS cloud cropped to it
         let (c0, c1) = compared
             .iter()

@@ -26,6 +26,7 @@ pub mod sor_file;
 pub mod targets;
 pub mod trajectory_file;
 pub mod whole_run;
+pub mod whole_run_stage;
 
 pub use compare_files::compare_files;
 pub use config::{Camera, Image, LiningModel, Output, Survey, DEFAULT_SECTION_SPACING_M};

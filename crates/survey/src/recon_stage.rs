@@ -31,7 +31,7 @@ pub struct ReconSummary {
     pub blocks: Vec<(usize, PathBuf, u64, Assignment)>,
 }
 
-fn extras(pixels: u32) -> Vec<ExtraDim> {
+pub(crate) fn extras(pixels: u32) -> Vec<ExtraDim> {
     vec![
         ExtraDim::new("image_row", if pixels <= 65535 { ExtraType::U16 } else { ExtraType::U32 }, "sensor pixel i"),
         ExtraDim::new("image_col", ExtraType::U32, "scan line k"),
@@ -138,7 +138,7 @@ impl AlongStitching {
     }
 }
 
-fn seams_record(images: &[&Image], asg: &Assignment) -> (Vec<SeamInterval>, Vec<SeamRecord>) {
+pub(crate) fn seams_record(images: &[&Image], asg: &Assignment) -> (Vec<SeamInterval>, Vec<SeamRecord>) {
     (
         asg.intervals
             .iter()
@@ -160,7 +160,7 @@ fn seams_record(images: &[&Image], asg: &Assignment) -> (Vec<SeamInterval>, Vec<
 /// Drop the points of pixels whose ray passes an open lining's feet on
 /// their scan line (NaN: the feet move along a measured lining); the
 /// ellipse's linear mapping has none.
-fn drop_misses(map: &ImageMapping, chunk: &mut PointChunk, rows: &mut Vec<f64>, cols: &mut Vec<f64>) {
+pub(crate) fn drop_misses(map: &ImageMapping, chunk: &mut PointChunk, rows: &mut Vec<f64>, cols: &mut Vec<f64>) {
     if map.is_linear() || chunk.x.iter().all(|x| x.is_finite()) {
         return;
     }
@@ -170,6 +170,32 @@ fn drop_misses(map: &ImageMapping, chunk: &mut PointChunk, rows: &mut Vec<f64>, 
         let mut k = keep.iter();
         v.retain(|_| k.next().copied().unwrap_or(false));
     }
+}
+
+/// Whole-run images are reconstructed (and compared) on their own: a
+/// survey that also has images of one block, or asks for block-frame
+/// coordinates (`output.local_frame`), is refused by name for `what`.
+pub(crate) fn refuse_mixed_or_local(survey: &Survey, what: &str) -> Result<(), SurveyError> {
+    if let Some(im) = survey.images.iter().find(|i| i.whole_run.is_none()) {
+        return Err(SurveyError::WholeRunNotBuilt {
+            file: survey.path.clone(),
+            image: im.id.clone(),
+            what: format!(
+                "{what} of a survey mixing whole-run images and images of one block (here image {} of block {})",
+                im.id,
+                im.block.unwrap_or(0)
+            ),
+        });
+    }
+    if survey.output.local_frame {
+        let im = survey.images.iter().find(|i| i.whole_run.is_some()).map_or(String::new(), |i| i.id.clone());
+        return Err(SurveyError::WholeRunNotBuilt {
+            file: survey.path.clone(),
+            image: im,
+            what: format!("{what} with `output.local_frame = true` (block coordinates of a whole-run image's points)"),
+        });
+    }
+    Ok(())
 }
 
 /// Run `reconstruct`: every pixel of every image (or `--image`, `--block`)
@@ -185,7 +211,6 @@ pub fn reconstruct(
     only_block: Option<usize>,
     progress: &(dyn Fn(&str, u64, u64) + Sync),
 ) -> Result<ReconSummary, SurveyError> {
-    survey.refuse_whole_run("the reconstruct stage (the block clouds from the lines of each image in the block)")?;
     if survey.output.format == crate::config::CloudFormat::None {
         return Err(SurveyError::StageNeeds {
             path: survey.path.clone(),
@@ -194,6 +219,10 @@ pub fn reconstruct(
             found: "\"none\" (clouds are off for this survey)".into(),
             needs: "a cloud format: set laz, las, ply or xyz".into(),
         });
+    }
+    if survey.has_whole_run_images() {
+        refuse_mixed_or_local(survey, "the reconstruct stage")?;
+        return crate::whole_run_stage::reconstruct(survey, out_dir, only_image, only_block, progress);
     }
     let clouds = out_dir.join("clouds");
     ensure_dir(&clouds)?;

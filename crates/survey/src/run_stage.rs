@@ -326,11 +326,13 @@ pub fn run(
     force: bool,
     progress: &(dyn Fn(RunProgress) + Sync),
 ) -> Result<Vec<StageReport>, SurveyError> {
-    // whole-run images: their files checked, then refused before anything is written
+    // whole-run images: their files checked, and what is not built for them refused, before
+    // anything is written; their ortho (and cracks, on the orthos) is not built: skipped
     crate::trajectory_file::check_whole_run(survey)?;
-    survey.refuse_whole_run(
-        "`run` (its reconstruct, ortho and compare stages per block; `tunnelrecon profile` and `tunnelrecon calibrate` read the survey)",
-    )?;
+    let whole_run = survey.has_whole_run_images();
+    if whole_run {
+        crate::recon_stage::refuse_mixed_or_local(survey, "`run`")?;
+    }
     crate::output::remove_stale_temps(out);
     let run_dir = RunDir::new(out);
     let mut reports = Vec::new();
@@ -382,7 +384,13 @@ pub fn run(
         })?;
     }
     // every lining model has its developed orthophoto (the measured and design
-    // models' on the lofted lining, recon::ortho_lofted)
+    // models' on the lofted lining, recon::ortho_lofted); whole-run images have none yet
+    let mut step = |stage: &'static str, f: &mut dyn FnMut() -> Result<Vec<PathBuf>, SurveyError>| {
+        if whole_run && matches!(stage, "ortho" | "cracks") {
+            return Ok(());
+        }
+        step(stage, f)
+    };
     step("ortho", &mut || {
         let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
             progress(RunProgress {
@@ -417,6 +425,13 @@ pub fn run(
     if clouds_off {
         // [output] format = "none": nothing to reconstruct
         reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });
+    }
+    if whole_run {
+        // not built for whole-run images (docs/trajectory.md): reported as skipped
+        reports.insert(3, StageReport { stage: "ortho", skipped: true, seconds: 0.0 });
+        if survey.cracks.enabled {
+            reports.insert(5, StageReport { stage: "cracks", skipped: true, seconds: 0.0 });
+        }
     }
     if !survey.cracks.enabled {
         // `[cracks] enabled` not set: an optional stage

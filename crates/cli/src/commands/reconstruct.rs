@@ -12,9 +12,14 @@ use tunnelrecon_survey::{recon_stage, Survey};
 /// DIR/clouds/block-<k>.<format> (each part of the lining from the image that
 /// sees it finest, no duplicated surface) and block-<k>-seams.json.
 /// Format, subsampling and frame come from [output] in survey.toml.
+///
+/// Whole-run images (a vehicle's run: `lines` and `[trajectory]`): each
+/// image's cloud over the whole run, and each block's cloud from the lines
+/// of each image whose middle pixel falls in the block (docs/trajectory.md);
+/// not with images of one block in the same survey, nor `local_frame`.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon reconstruct survey.toml --out run/\n  tunnelrecon reconstruct survey.toml --out run/ --image lw-cam01-b00"
+    after_help = "Examples:\n  tunnelrecon reconstruct survey.toml --out run/\n  tunnelrecon reconstruct survey.toml --out run/ --image lw-cam01-b00\n  tunnelrecon reconstruct vehicle/survey.toml --out run/ --block 1     # whole-run images: block 1's cloud"
 )]
 pub struct Args {
     /// the survey.toml
