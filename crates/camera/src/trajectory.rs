@@ -434,8 +434,8 @@ mod tests {
         let p = MountedPoses::new(tr, lt, m, 100).unwrap();
         let k = p.knots();
         // table rows 0 and 40 (100 is past the image's lines), the trajectory's rows at
-        // 0.1 .. 0.9 s: lines 5, 15, 25, 35 (0.1 s every 10 lines) and 40 + 6 k (every 6 lines)
-        let want = [0.0, 5.0, 15.0, 25.0, 35.0, 40.0, 46.0, 52.0, 58.0, 64.0, 70.0, 76.0, 82.0, 88.0, 94.0];
+        // 0.1 .. 0.9 s: lines 5, 15, 25, 35 (0.1 s every 10 lines) and 46 .. 94 (every 12 lines)
+        let want = [0.0, 5.0, 15.0, 25.0, 35.0, 40.0, 46.0, 58.0, 70.0, 82.0, 94.0];
         assert_eq!(k.len(), want.len(), "{k:?}");
         assert!(k.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9), "{k:?}");
         let x = |l: f64| p.body_at_line(l).translation.vector.x;
