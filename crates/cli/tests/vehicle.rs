@@ -218,7 +218,7 @@ fn whole_run_clouds_against_the_truth(out: &Path, truth: &Truth, ids: Vec<String
             }
             for p in pd.points() {
                 let p = p.unwrap();
-                if n % 499 == 0 {
+                if n.is_multiple_of(499) {
                     let e = &p.extra_bytes;
                     let row = u16::from_le_bytes([e[0], e[1]]) as f64;
                     let col = u32::from_le_bytes([e[2], e[3], e[4], e[5]]) as f64;
