@@ -37,6 +37,8 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// curve, 15 m on curve-small), and truth of every pose (truth.json `vehicle`,
 /// truth/poses/<id>.csv, truth/trajectory.csv; docs/trajectory.md). Its
 /// survey.toml uses `[trajectory]` and `lines`, which `run` does not read yet.
+/// --laser-texture [uniform] (with --vehicle): the cloud's intensity carries
+/// the lining's texture (docs/ties.md), for `[calibration] mode = "ties"`.
 ///
 /// --epoch-of SIM_DIR writes the second epoch of the survey in SIM_DIR (its
 /// truth/truth.json): the same tunnel scanned again (another seed, scan lines
@@ -54,7 +56,7 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// --lining are SIM_DIR's then.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --preset curve-small --vehicle --out vehicle/     # whole-run images, trajectory.csv\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes\n  tunnelrecon simulate --blocks 4 --lines 1000 --out four/   # images in 4 blocks, shorter: a distributed run's test"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --preset curve-small --vehicle --out vehicle/     # whole-run images, trajectory.csv\n  tunnelrecon simulate --preset curve-small --vehicle --laser-texture --out ties/     # the laser sees the lining's texture: calibrate without targets\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes\n  tunnelrecon simulate --blocks 4 --lines 1000 --out four/   # images in 4 blocks, shorter: a distributed run's test"
 )]
 pub struct Args {
     /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000); curve: 200 m on a horizontal curve of R = 300 m with a crest vertical curve (grade +2 % to -2 %), the small preset's density and images; curve-small: its first 60 m
@@ -96,6 +98,16 @@ pub struct Args {
     /// the survey vehicle's run on --preset curve or curve-small: trajectory, whole-run images, lines tables
     #[arg(long)]
     vehicle: bool,
+    /// with --vehicle: the laser sees the lining's texture (its intensity a blurred, gain- and offset-changed, partly correlated version of the cameras' concrete, points and lines every 20 mm: what `[calibration] mode = "ties"` matches; docs/ties.md); `--laser-texture uniform`: the weak-texture twin (one uniform lining for cameras and laser)
+    #[arg(long, value_enum, value_name = "uniform", num_args = 0..=1)]
+    laser_texture: Option<Option<LaserTextureArg>>,
+}
+
+/// `--laser-texture`'s one value.
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum LaserTextureArg {
+    /// one uniform lining: no texture to match
+    Uniform,
 }
 
 #[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
@@ -194,6 +206,12 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         };
         scenario = scenario.with_clutter(clutter);
     }
+    if a.laser_texture.is_some() && !a.vehicle {
+        return Err(BadInput(
+            "--laser-texture is the vehicle twin's: give --vehicle (with --preset curve or curve-small)".into(),
+        )
+        .into());
+    }
     let t = std::time::Instant::now();
     if a.vehicle {
         if !matches!(preset, Preset::Curve | Preset::CurveSmall) {
@@ -206,7 +224,10 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
             )
             .into());
         }
-        let run = tunnelrecon_sim::vehicle::VehicleRun::new(scenario, a.seed);
+        let mut run = tunnelrecon_sim::vehicle::VehicleRun::new(scenario, a.seed);
+        if let Some(t) = a.laser_texture {
+            run = run.with_laser_texture(t == Some(LaserTextureArg::Uniform));
+        }
         let summary = tunnelrecon_sim::survey::write_vehicle::simulate_vehicle(&run, &a.out, true, &|_| {})?;
         if !quiet {
             println!(
