@@ -67,6 +67,9 @@ mod settings {
         /// `[trajectory] file`, absent without whole-run images (today's hashes)
         #[serde(skip_serializing_if = "Option::is_none")]
         pub trajectory: Option<PathBuf>,
+        /// `[calibration] mode`, absent without the key (today's hashes)
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub calibration_mode: Option<crate::config::CalibrationMode>,
     }
 
     #[derive(Serialize)]
@@ -151,7 +154,12 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
             profile: &s.profile,
             lining: &s.lining,
         }),
-        Stage::Calibrate => serde_json::to_string(&settings::Calibrate { cameras: &s.cameras, images, trajectory }),
+        Stage::Calibrate => serde_json::to_string(&settings::Calibrate {
+            cameras: &s.cameras,
+            images,
+            trajectory,
+            calibration_mode: s.calibration.mode,
+        }),
         Stage::Reconstruct => serde_json::to_string(&settings::Reconstruct {
             cameras: &s.cameras,
             images,
@@ -237,6 +245,13 @@ pub fn stage_inputs(survey: &Survey, out: &Path, stage: Stage) -> Result<Vec<Pat
             // whole-run images: their lines tables and the trajectory
             v.extend(survey.images.iter().filter_map(|i| i.whole_run.as_ref().map(|w| w.lines.clone())));
             v.extend(survey.trajectory.iter().map(|t| t.file.clone()));
+            // ties: the images matched against the cloud's intensity
+            if survey.uses_ties() {
+                v.extend(survey.cloud_files.iter().cloned());
+                v.extend(
+                    survey.images.iter().filter(|i| survey.calibration_mode(i).uses_ties()).map(|i| i.file.clone()),
+                );
+            }
             v
         }
         Stage::Reconstruct | Stage::Ortho => {
@@ -368,6 +383,9 @@ pub fn run(
         let mut o: Vec<PathBuf> =
             survey.images.iter().map(|i| out.join("sensors").join(format!("{}.json", i.id))).collect();
         o.push(out.join("calibration.csv"));
+        if survey.uses_ties() {
+            o.push(RunDir::new(out).ties_csv());
+        }
         Ok(o)
     })?;
     let clouds_off = survey.output.format == crate::config::CloudFormat::None;

@@ -64,6 +64,7 @@
 mod raw;
 mod unknown_keys;
 mod validate;
+pub(crate) use validate::MOUNT_NEEDED;
 
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -285,6 +286,58 @@ impl LiningModel {
     }
 }
 
+/// `[calibration] mode`: what a whole-run image's mounting is calibrated
+/// from (docs/ties.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum CalibrationMode {
+    /// its targets alone (`calibrate_mount`, docs/trajectory.md)
+    #[serde(rename = "targets")]
+    Targets,
+    /// image-to-cloud tie points on the MLS intensity alone, from the
+    /// a-priori mounting; too weak a texture is an error naming the image
+    #[serde(rename = "ties")]
+    Ties,
+    /// ties and targets in one adjustment; too weak a texture falls back
+    /// to the targets alone, with a warning naming the image
+    #[serde(rename = "targets+ties")]
+    TargetsAndTies,
+}
+
+impl CalibrationMode {
+    /// The name survey.toml spells.
+    pub fn name(self) -> &'static str {
+        match self {
+            CalibrationMode::Targets => "targets",
+            CalibrationMode::Ties => "ties",
+            CalibrationMode::TargetsAndTies => "targets+ties",
+        }
+    }
+    /// Whether the image is matched against the cloud.
+    pub fn uses_ties(self) -> bool {
+        self != CalibrationMode::Targets
+    }
+}
+
+/// The `[calibration]` table, validated.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Calibration {
+    /// `mode`; `None`: what each image has (targets where it lists a
+    /// targets CSV, else ties)
+    pub mode: Option<CalibrationMode>,
+}
+
+impl Calibration {
+    /// The mode of `im` ([`Survey::calibration_mode`]).
+    pub fn mode_of(&self, im: &Image) -> CalibrationMode {
+        match (self.mode, &im.whole_run, &im.targets) {
+            (_, None, _) => CalibrationMode::Targets,
+            (Some(m), Some(_), _) => m,
+            (None, Some(_), Some(_)) => CalibrationMode::Targets,
+            (None, Some(_), None) => CalibrationMode::Ties,
+        }
+    }
+}
+
 /// A validated survey.
 #[derive(Debug, Clone)]
 pub struct Survey {
@@ -312,12 +365,24 @@ pub struct Survey {
     pub cracks: Cracks,
     /// `[trajectory]`, with whole-run images
     pub trajectory: Option<TrajectoryInput>,
+    /// `[calibration]`: what the whole-run images' mountings are calibrated from
+    pub calibration: Calibration,
 }
 
 impl Survey {
     /// The images of one block (not the whole-run ones).
     pub fn block_images(&self) -> impl Iterator<Item = &Image> {
         self.images.iter().filter(|i| i.block.is_some())
+    }
+    /// The calibration mode of `im`: `[calibration] mode`, else what the
+    /// image has (a targets CSV: targets; none: ties); an image of one
+    /// block is calibrated from its targets.
+    pub fn calibration_mode(&self, im: &Image) -> CalibrationMode {
+        self.calibration.mode_of(im)
+    }
+    /// Whether any image is calibrated with ties.
+    pub fn uses_ties(&self) -> bool {
+        self.images.iter().any(|i| self.calibration_mode(i).uses_ties())
     }
     /// Whether any image is a whole-run image.
     pub fn has_whole_run_images(&self) -> bool {
@@ -428,6 +493,31 @@ mod tests {
         assert!(matches!(&e, SurveyError::NoSuchFile { key, .. } if key == "trajectory.file"), "{e:?}");
         let e = survey("[trajectory]\nfiel = \"t.csv\"\n").unwrap_err().to_string();
         assert!(e.contains("did you mean `file`"), "{e}");
+
+        // [calibration] mode: each image what it has without the key
+        let mount = "mount_lever_arm_m = [0.8, 1.5, 2.0]\nmount_boresight_deg = [159.0, 0.0, 0.0]\n";
+        assert_eq!((ok.calibration.mode, ok.calibration_mode(&ok.images[0])), (None, CalibrationMode::Ties));
+        let tg = survey(&format!("{t}{}", img("lines = \"l.csv\"\ntargets = \"t.csv\"\n"))).unwrap();
+        assert_eq!(tg.calibration_mode(&tg.images[0]), CalibrationMode::Targets);
+        let both = survey(&format!(
+            "[calibration]\nmode = \"targets+ties\"\n{t}{}",
+            img(&format!("lines = \"l.csv\"\ntargets = \"t.csv\"\n{mount}"))
+        ))
+        .unwrap();
+        assert_eq!(both.calibration_mode(&both.images[0]), CalibrationMode::TargetsAndTies);
+        // a bad mode named with its line; ties on an image of one block; ties without the mounting
+        let e = survey(&format!("[calibration]\nmode = \"tie\"\n{t}{}", img("lines = \"l.csv\"\n"))).unwrap_err();
+        let m = e.to_string();
+        assert!(m.contains("`calibration.mode`: \"tie\" (line 5)") && m.contains("\"targets+ties\""), "{m}");
+        let block = img("block = 0\nline_step_m = 0.005\n");
+        let e = survey(&format!("[calibration]\nmode = \"ties\"\n{block}")).unwrap_err().to_string();
+        assert!(e.contains("calibration.mode") && e.contains("image a of one block"), "{e}");
+        assert_eq!(
+            key(format!("[calibration]\nmode = \"ties\"\n{t}{}", img("lines = \"l.csv\"\n"))),
+            "images[0].mount_lever_arm_m"
+        );
+        // mode = "targets" on an image of one block is the default's
+        assert!(survey(&format!("[calibration]\nmode = \"targets\"\n{block}")).is_ok());
     }
 
     #[test]

@@ -17,6 +17,12 @@ pub(super) struct RawSurvey {
     pub(super) compare: Option<RawCompare>,
     pub(super) cracks: Option<RawCracks>,
     pub(super) trajectory: Option<RawTrajectory>,
+    pub(super) calibration: Option<RawCalibration>,
+}
+
+#[derive(Deserialize, Default)]
+pub(super) struct RawCalibration {
+    pub(super) mode: Option<String>,
 }
 
 #[derive(Deserialize)]

@@ -17,7 +17,9 @@ pub(super) const ROOT_KEYS: &[&str] = &[
     "compare",
     "cracks",
     "trajectory",
+    "calibration",
 ];
+pub(super) const CALIBRATION_KEYS: &[&str] = &["mode"];
 pub(super) const TRAJECTORY_KEYS: &[&str] = &["file"];
 pub(super) const AXIS_KEYS: &[&str] = &["start", "end", "model", "file"];
 pub(super) const CLOUD_KEYS: &[&str] = &["files"];
@@ -74,7 +76,7 @@ fn suggest(key: &str, known: &[&str]) -> Option<String> {
 }
 
 /// Line of `key = ` after the header of `table` (1-based), best effort.
-fn find_line(text: &str, header: Option<&str>, key: &str) -> Option<usize> {
+pub(super) fn find_line(text: &str, header: Option<&str>, key: &str) -> Option<usize> {
     let mut in_table = header.is_none();
     for (i, line) in text.lines().enumerate() {
         let t = line.trim();
@@ -118,6 +120,7 @@ pub(super) fn check_keys(path: &Path, text: &str, value: &toml::Table) -> Result
         ("compare", COMPARE_KEYS),
         ("cracks", CRACKS_KEYS),
         ("trajectory", TRAJECTORY_KEYS),
+        ("calibration", CALIBRATION_KEYS),
     ] {
         if let Some(toml::Value::Table(t)) = value.get(name) {
             check(t, keys, &format!("[{name}]"), Some(name))?;

@@ -3,10 +3,10 @@
 //! the file's folder.
 
 use super::raw::{RawDesign, RawSurvey};
-use super::unknown_keys::check_keys;
+use super::unknown_keys::{check_keys, find_line};
 use super::{
-    AngleModel, Camera, CloudFormat, Compare, Cracks, Image, LiningModel, Output, PixelDirection, Survey,
-    TrajectoryInput, WholeRun, DEFAULT_SECTION_SPACING_M,
+    AngleModel, Calibration, CalibrationMode, Camera, CloudFormat, Compare, Cracks, Image, LiningModel, Output,
+    PixelDirection, Survey, TrajectoryInput, WholeRun, DEFAULT_SECTION_SPACING_M,
 };
 use crate::alignment_file::read_alignment;
 use crate::trajectory_file::{read_lines_table, read_trajectory};
@@ -472,6 +472,7 @@ impl Survey {
                 "a growth threshold at most the seed threshold",
             ));
         }
+        let calibration = calibration(path, text, raw.calibration.and_then(|c| c.mode).as_deref(), &images)?;
         Ok(Survey {
             path: path.to_path_buf(),
             dir,
@@ -485,8 +486,62 @@ impl Survey {
             compare,
             cracks,
             trajectory,
+            calibration,
         })
     }
+}
+
+/// What an image calibrated by ties without its a-priori mounting is told.
+pub(crate) const MOUNT_NEEDED: &str = "the a-priori mounting, mount_lever_arm_m and mount_boresight_deg (a rig drawing's: the tie matching searches +/-160 mm about it); or a targets CSV and mode = \"targets\"";
+
+/// `[calibration] mode` checked (its line named), and what it needs of the
+/// images: ties calibrate whole-run images, from their a-priori mounting.
+fn calibration(path: &Path, text: &str, mode: Option<&str>, images: &[Image]) -> Result<Calibration, SurveyError> {
+    let val = |key: String, found: String, expected: &str| SurveyError::Setting {
+        path: path.to_path_buf(),
+        key,
+        found,
+        expected: expected.into(),
+    };
+    let line = find_line(text, Some("calibration"), "mode").map_or(String::new(), |l| format!(" (line {l})"));
+    let mode = match mode {
+        None => None,
+        Some("targets") => Some(CalibrationMode::Targets),
+        Some("ties") => Some(CalibrationMode::Ties),
+        Some("targets+ties") => Some(CalibrationMode::TargetsAndTies),
+        Some(m) => {
+            return Err(val(
+                "calibration.mode".into(),
+                format!("{m:?}{line}"),
+                "\"targets\", \"ties\" or \"targets+ties\" (docs/ties.md), or no key (each image what it has: targets where listed, else ties)",
+            ))
+        }
+    };
+    let c = Calibration { mode };
+    for (k, im) in images.iter().enumerate() {
+        if im.whole_run.is_none() {
+            if let Some(m) = c.mode.filter(|m| m.uses_ties()) {
+                return Err(val(
+                        "calibration.mode".into(),
+                        format!("{:?}{line} with image {} of one block (images[{k}].block)", m.name(), im.id),
+                        "whole-run images (lines = \"lines/ID.csv\" and [trajectory]) for ties: the matching poses every scan line; or mode = \"targets\"",
+                    ));
+            }
+            continue;
+        }
+        // an explicit tie mode needs the a-priori mounting now; an image
+        // without targets (no mode) is told so by the calibrate stage, so
+        // that the other stages still read the survey
+        let Some(m) = c.mode.filter(|m| m.uses_ties()) else { continue };
+        if im.whole_run.as_ref().is_some_and(|w| w.mount_start.is_none()) {
+            return Err(val(
+                format!("images[{k}].mount_lever_arm_m"),
+                format!("missing, for calibration mode {:?}{line}", m.name()),
+                MOUNT_NEEDED,
+            ));
+        }
+    }
+    Ok(c)
 }
 
 /// `[profile.design]` into the design model: each element parsed on its
