@@ -46,7 +46,7 @@ fn the_vehicle_twin_profile_calibrate_and_its_bad_inputs() {
         run(&["-q", "simulate", "--preset", "curve-small", "--vehicle", "--out", dir.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let truth: Truth = serde_json::from_str(&std::fs::read_to_string(dir.join("truth/truth.json")).unwrap()).unwrap();
-    let v = truth.vehicle.expect("the vehicle's truth");
+    let v = truth.vehicle.as_ref().expect("the vehicle's truth");
     for (id, im) in &v.images {
         let tif = tunnelrecon_raster::tiff_info(&dir.join(format!("images/{id}.tif"))).unwrap();
         // one image over the whole run: lines wide, pixels high
@@ -99,18 +99,8 @@ fn the_vehicle_twin_profile_calibrate_and_its_bad_inputs() {
     // check pixels along the whole run, mapped from the run's own outputs: the
     // calibrated mounting, the trajectory and the run's lining swept along its centre line
     for id in v.images.keys() {
-        let cps: Vec<_> = truth.check_pixels.iter().filter(|c| c.image == *id).collect();
-        let px: Vec<[f64; 2]> = cps.iter().map(|c| [c.image_row, c.image_col]).collect();
-        let got = tunnelrecon_survey::measure_stage::map_pixels(&out, id, &px).unwrap();
-        let mut e: Vec<f64> = got
-            .iter()
-            .zip(&cps)
-            .map(|(g, c)| {
-                let g = g.expect("every check pixel lands on the lining");
-                (0..3).map(|q| (g[q] - c.world[q]).powi(2)).sum::<f64>().sqrt()
-            })
-            .collect();
-        e.sort_by(f64::total_cmp);
+        let (e, n) = common::check_pixel_errors(&out, &truth, id);
+        assert_eq!(e.len(), n, "{id}: every check pixel lands on the lining");
         let (median, p95) = (e[e.len() / 2], e[(e.len() * 95) / 100]);
         println!(
             "{id}: {} check pixels along the run: median {:.1} mm, p95 {:.1} mm, max {:.1} mm",

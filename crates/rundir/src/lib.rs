@@ -75,7 +75,7 @@ pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties
 pub use ortho::{OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt};
 pub use profile::{AxisRecord, ProfileRecord};
 pub use seams::{SeamInterval, SeamRecord, SeamsAt, SeamsRecord};
-pub use sensor::{GaRecord, MountRecord, SensorRecord, SensorResidual};
+pub use sensor::{GaRecord, MountRecord, SensorRecord, SensorResidual, TieRecord, TieResidualRecord};
 pub use stage::StageRecord;
 use tunnelrecon_recon::ortho_lofted::{LoftedOrthoGeometry, OrthoSurface};
 
@@ -139,6 +139,10 @@ impl RunDir {
     /// DIR/calibration.csv
     pub fn calibration_csv(&self) -> PathBuf {
         self.root.join("calibration.csv")
+    }
+    /// DIR/ties.csv: the tie points of the images calibrated by ties (docs/ties.md)
+    pub fn ties_csv(&self) -> PathBuf {
+        self.root.join("ties.csv")
     }
     /// DIR/clouds
     pub fn clouds_dir(&self) -> PathBuf {

@@ -81,6 +81,62 @@ pub struct SensorRecord {
     /// it starts in; absent for an image of one block
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mount: Option<MountRecord>,
+    /// a whole-run image calibrated by tie points (`[calibration] mode`
+    /// `"ties"` or `"targets+ties"`, docs/ties.md): what the mounting came
+    /// from, the ties' counts and residuals; additive (schema_version stays
+    /// 2: the mounting maps the pixels as without it); absent otherwise
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ties: Option<TieRecord>,
+}
+
+/// A whole-run image's calibration by ties (docs/ties.md): the mounting
+/// and its standard deviations are `mount`'s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TieRecord {
+    /// `[calibration] mode` of the image: `"ties"` or `"targets+ties"`
+    pub mode: String,
+    /// what the mounting came from: `"ties"`, `"targets and ties"`, or
+    /// `"targets (the texture too weak for ties)"`
+    pub source: String,
+    /// the a-priori mounting the matching started from (survey.toml's `mount_*`)
+    pub a_priori_lever_arm_m: [f64; 3],
+    /// its boresight `[theta, phi, omega]` (deg)
+    pub a_priori_boresight_deg: [f64; 3],
+    /// ties accepted (used by the adjustment)
+    pub accepted: usize,
+    /// patches matched in all (every row of ties.csv for the image)
+    pub matched: usize,
+    /// the ties' own error per axis, re-estimated from their residuals (m; null in the fallback)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tie_sigma_m: f64,
+    /// lag-1 correlation of the tie residuals along the run (null in the fallback)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tie_correlation: f64,
+    /// the factor the standard deviations were inflated by for that correlation
+    pub sd_inflation: f64,
+    /// residuals per observation type (`tie`, `target`, `check target`)
+    pub residuals: Vec<TieResidualRecord>,
+    /// chainage ranges with too few ties (m)
+    pub weak_ranges_m: Vec<[f64; 2]>,
+    /// the MLS points on the lining that the intensity rasters hold, and the points left out
+    pub cloud_points: [u64; 2],
+    /// the matching's wall time (ms)
+    pub matching_ms: f64,
+    /// the adjustment's wall time (ms)
+    pub adjustment_ms: f64,
+}
+
+/// The residuals of one observation type of a tie calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TieResidualRecord {
+    /// `"tie"`, `"target"` or `"check target"`
+    pub kind: String,
+    /// observations
+    pub n: usize,
+    /// rms across the scan line (m)
+    pub rms_across_m: f64,
+    /// rms along the run (out of the scan plane, m)
+    pub rms_along_m: f64,
 }
 
 /// A whole-run image's calibrated mounting (docs/trajectory.md):

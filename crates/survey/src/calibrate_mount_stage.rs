@@ -136,15 +136,15 @@ pub(crate) fn calibrate_whole_run(
 }
 
 /// The whole-run image's pose at scan line 0 in the block it starts in.
-struct Line0 {
-    result: CalibrationResult,
+pub(crate) struct Line0 {
+    pub(crate) result: CalibrationResult,
     geom: BlockGeometry,
     world: [f64; 3],
 }
 
 /// The line-0 pose (block sensor coordinates, chainage, the mean step along
 /// that block's axis) as the calibrate command's summary.
-fn line0_summary(
+pub(crate) fn line0_summary(
     survey: &Survey,
     im: &Image,
     solved: &MountedPoses,
@@ -209,7 +209,7 @@ fn line0_summary(
     Ok(Line0 { result, geom: g.clone(), world: w0 })
 }
 
-fn sensor_record(
+pub(crate) fn sensor_record(
     survey: &Survey,
     im: &Image,
     w: &WholeRun,
@@ -247,6 +247,7 @@ fn sensor_record(
         profile: s.geom.profile.clone(),
         frame: s.geom.frame,
         ga: None,
+        ties: None,
         mount: Some(MountRecord {
             lever_arm_m: cal.mount.lever_arm_m,
             boresight_deg: cal.mount.boresight_deg,

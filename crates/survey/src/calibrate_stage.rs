@@ -129,10 +129,25 @@ pub fn calibrate_images(
     // targets file leaves the folder as it was
     crate::trajectory_file::check_whole_run(survey)?;
     let mut done = Vec::new();
-    for im in images {
+    // the cloud's intensity on the lining, built once for the images calibrated by ties
+    let mut tie_cloud = None;
+    let mut ties = Vec::new();
+    for im in &images {
+        let im = *im;
         progress(&im.id);
         let Some(block) = im.block else {
             let Some(w) = &im.whole_run else { continue };
+            if survey.calibration_mode(im).uses_ties() {
+                let cloud = match tie_cloud.take() {
+                    Some(c) => c,
+                    None => crate::ties_stage::TieCloud::build(survey, out_dir, progress)?,
+                };
+                let c = crate::ties_stage::calibrate_by_ties(survey, im, w, &blocks, &cloud)?;
+                tie_cloud = Some(cloud);
+                ties.push((im.id.clone(), c.ties));
+                done.push(Done::WholeRun(Box::new(c.record), c.result));
+                continue;
+            }
             let (record, r) = crate::calibrate_mount_stage::calibrate_whole_run(survey, im, w, &blocks)?;
             done.push(Done::WholeRun(Box::new(record), r));
             continue;
@@ -184,7 +199,39 @@ pub fn calibrate_images(
             }
         }
     }
+    if !ties.is_empty() {
+        write_ties(&run, survey, &ties, only_image.is_some())?;
+    }
     Ok(results)
+}
+
+/// DIR/ties.csv (`tunnelrecon_ties::write_ties_csv`): the ties of the
+/// images calibrated now; with `keep_others` (`--image`) the rows of the
+/// survey's other images already in the file kept, in survey.toml's order.
+fn write_ties(
+    run: &RunDir,
+    survey: &Survey,
+    ties: &[(String, Vec<tunnelrecon_ties::Tie>)],
+    keep_others: bool,
+) -> Result<(), SurveyError> {
+    let mut csv = tunnelrecon_ties::write_ties_csv(ties);
+    if keep_others {
+        if let Ok(old) = std::fs::read_to_string(run.ties_csv()) {
+            let new = csv.split_off(csv.find('\n').map_or(csv.len(), |n| n + 1));
+            for im in &survey.images {
+                match ties.iter().find(|(id, _)| *id == im.id) {
+                    Some(_) => csv.extend(
+                        new.lines().filter(|l| l.starts_with(&format!("{},", im.id))).map(|l| format!("{l}\n")),
+                    ),
+                    None => csv.extend(
+                        old.lines().skip(1).filter(|l| l.starts_with(&format!("{},", im.id))).map(|l| format!("{l}\n")),
+                    ),
+                }
+            }
+        }
+    }
+    write_atomic(&run.ties_csv(), csv.as_bytes())?;
+    Ok(())
 }
 
 /// An image calibrated, not yet written.
@@ -359,6 +406,7 @@ fn write_sensor(
         frame: geom.frame,
         ga,
         mount: None,
+        ties: None,
     };
     run.save_sensor(&record)?;
     // the figure

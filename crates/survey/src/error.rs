@@ -266,6 +266,18 @@ pub enum SurveyError {
     /// An image could not be read.
     #[error(transparent)]
     Raster(#[from] tunnelrecon_raster::RasterError),
+    /// A whole-run image that its tie points could not calibrate
+    /// (docs/ties.md): too weak a texture and no targets to fall back on,
+    /// or the fallback's own calibration failing.
+    #[error("{}: {message}", path.display())]
+    Ties {
+        /// the survey
+        path: PathBuf,
+        /// the image
+        image: String,
+        /// what was found, naming the image and its weak chainages
+        message: String,
+    },
     /// A calibration failed.
     #[error("image {image}: {source}")]
     Calibration {

@@ -24,6 +24,7 @@ pub mod run_stage;
 pub mod rundir;
 pub mod sor_file;
 pub mod targets;
+pub mod ties_stage;
 pub mod trajectory_file;
 pub mod whole_run;
 

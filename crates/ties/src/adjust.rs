@@ -117,6 +117,8 @@ pub struct TieCalibration {
     pub weak_ranges: Vec<(f64, f64)>,
     /// warnings for the user
     pub warnings: Vec<String>,
+    /// Levenberg-Marquardt iterations of the last adjustment
+    pub iterations: usize,
 }
 
 /// Why no mounting.
@@ -325,6 +327,7 @@ pub fn calibrate_with_ties(
             residuals,
             weak_ranges,
             warnings,
+            iterations: cal.iterations,
         });
     };
     // the ties' errors are not independent along the run (the lining's
@@ -378,5 +381,6 @@ pub fn calibrate_with_ties(
         residuals,
         weak_ranges,
         warnings,
+        iterations: adj.iterations,
     })
 }

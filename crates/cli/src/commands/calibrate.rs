@@ -14,9 +14,17 @@ use tunnelrecon_survey::{calibrate_stage, Survey};
 /// `block`) has its mounting on the vehicle calibrated instead (lever arm,
 /// boresight, their standard deviations: `mount` in its sensor file, the
 /// mounting's columns in calibration.csv; no figure; docs/trajectory.md).
+///
+/// Without targets (`[calibration] mode = "ties"`, or an image with no
+/// targets CSV) a whole-run image is calibrated by tie points: the MLS
+/// cloud's intensity developed on the lining, the image matched against
+/// it from its a-priori mounting (`mount_lever_arm_m`,
+/// `mount_boresight_deg`), one adjustment; `mode = "targets+ties"` adds the
+/// targets and falls back to them, with a warning, where the texture is too
+/// weak. Writes DIR/ties.csv and `ties` in the sensor file (docs/ties.md).
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon calibrate survey.toml --out run/\n  tunnelrecon calibrate survey.toml --out run/ --image lw-cam01-b00\n  tunnelrecon simulate --preset curve-small --vehicle --out sim/ && tunnelrecon profile sim/survey.toml --out run/ && tunnelrecon calibrate sim/survey.toml --out run/   # whole-run images"
+    after_help = "Examples:\n  tunnelrecon calibrate survey.toml --out run/\n  tunnelrecon calibrate survey.toml --out run/ --image lw-cam01-b00\n  tunnelrecon simulate --preset curve-small --vehicle --out sim/ && tunnelrecon profile sim/survey.toml --out run/ && tunnelrecon calibrate sim/survey.toml --out run/   # whole-run images\n  tunnelrecon simulate --preset curve-small --vehicle --laser-texture --out sim/   # then [calibration] mode = \"ties\", mount_* and no targets in sim/survey.toml: ties alone"
 )]
 pub struct Args {
     /// the survey.toml

@@ -159,3 +159,20 @@ pub fn two_epochs(root: &Path, stage: &str) -> (PathBuf, PathBuf, PathBuf, PathB
     }
     (sim_a, sim_b, run_a, run_b)
 }
+
+/// The twin's check pixels of whole-run image `id` mapped from run folder
+/// `out`'s own outputs (its sensor file, the trajectory, profile.json):
+/// the distances (m) of those that land on the lining from their truth,
+/// sorted, and how many check pixels the image has.
+pub fn check_pixel_errors(out: &Path, truth: &tunnelrecon_sim::Truth, id: &str) -> (Vec<f64>, usize) {
+    let cps: Vec<_> = truth.check_pixels.iter().filter(|c| c.image == id).collect();
+    let px: Vec<[f64; 2]> = cps.iter().map(|c| [c.image_row, c.image_col]).collect();
+    let got = tunnelrecon_survey::measure_stage::map_pixels(out, id, &px).unwrap();
+    let mut e: Vec<f64> = got
+        .iter()
+        .zip(&cps)
+        .filter_map(|(g, c)| g.map(|g| (0..3).map(|q| (g[q] - c.world[q]).powi(2)).sum::<f64>().sqrt()))
+        .collect();
+    e.sort_by(f64::total_cmp);
+    (e, cps.len())
+}

@@ -1,0 +1,187 @@
+//! Targetless calibration from the command line (issue 16, docs/ties.md):
+//! `simulate --preset curve-small --vehicle --laser-texture` (the laser
+//! sees the lining's texture), survey.toml without a single target and
+//! `[calibration] mode = "ties"` from an a-priori mounting (the truth off
+//! by 30 mm and 0.3 deg per angle); `profile` and `calibrate`. Oracles: the
+//! twin's check pixels along the whole run mapped from the run's own
+//! outputs (sensors/<image>.json, the trajectory, profile.json) within 8 mm
+//! median / 20 mm p95 of their truth; ties.csv and the sensor record's tie
+//! calibration. The uniform twin (`--laser-texture uniform`): mode `ties`
+//! is refused naming the image (exit 2, nothing written), `targets+ties`
+//! falls back to the targets with the named warning. Bad `[calibration]`
+//! keys are named with their line.
+
+// test helpers outside #[test] functions: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::{assert_bad, run};
+use std::path::{Path, PathBuf};
+use tunnelrecon_sim::Truth;
+use tunnelrecon_survey::records::RunDir;
+
+/// `simulate --preset curve-small --vehicle --laser-texture [uniform]` into `dir`, then `profile`.
+fn twin(dir: &Path, uniform: bool) -> Truth {
+    let _ = std::fs::remove_dir_all(dir);
+    let mut args = vec!["-q", "simulate", "--preset", "curve-small", "--vehicle", "--laser-texture"];
+    if uniform {
+        args.push("uniform");
+    }
+    args.extend(["--out", dir.to_str().unwrap()]);
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) =
+        run(&["-q", "profile", dir.join("survey.toml").to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    serde_json::from_str(&std::fs::read_to_string(dir.join("truth/truth.json")).unwrap()).unwrap()
+}
+
+/// The rig drawing's mounting of every image: the truth's lever arm off by
+/// 30 mm (a fixed direction per image) and each angle by 0.3 deg.
+fn a_priori(truth: &Truth, id: &str) -> String {
+    let m = &truth.vehicle.as_ref().unwrap().images[id].mount;
+    let (d, s): ([f64; 3], [f64; 3]) =
+        if id.starts_with("lw") { ([2.0, -1.5, 1.7], [1.0, -1.0, 1.0]) } else { ([-1.7, 2.0, 1.5], [-1.0, 1.0, 1.0]) };
+    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let l: Vec<String> = (0..3).map(|q| format!("{:.4}", m.lever_arm_m[q] + 0.03 * d[q] / n)).collect();
+    let b: Vec<String> = (0..3).map(|q| format!("{:.4}", m.boresight_deg[q] + 0.3 * s[q])).collect();
+    format!("mount_lever_arm_m = [{}]\nmount_boresight_deg = [{}]\n", l.join(", "), b.join(", "))
+}
+
+/// The twin's survey.toml as `name` beside it: `[calibration] mode` (none
+/// for `None`), every image with its a-priori mounting, its targets kept or not.
+fn variant(dir: &Path, truth: &Truth, name: &str, mode: Option<&str>, targets: bool) -> PathBuf {
+    let mut text = std::fs::read_to_string(dir.join("survey.toml")).unwrap();
+    for id in truth.vehicle.as_ref().unwrap().images.keys() {
+        let line = format!("targets = \"targets/{id}.csv\"\n");
+        let keep = if targets { line.clone() } else { String::new() };
+        text = text.replace(&line, &format!("{keep}{}", a_priori(truth, id)));
+    }
+    if let Some(m) = mode {
+        text = text.replace("[trajectory]", &format!("[calibration]\nmode = \"{m}\"\n\n[trajectory]"));
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn ties_alone_calibrate_the_vehicle_twin_without_a_target() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("ties-sim");
+    let truth = twin(&dir, false);
+    let out = dir.join("run");
+    let s = variant(&dir, &truth, "survey-ties.toml", Some("ties"), false);
+    let text = std::fs::read_to_string(&s).unwrap();
+    assert!(!text.contains("targets ="), "no target at all: {text}");
+
+    // bad [calibration] keys, named with their line; nothing written
+    let bad = |name: &str, edit: &dyn Fn(String) -> String, needles: &[&str]| {
+        let p = dir.join(format!("survey-bad-{name}.toml"));
+        std::fs::write(&p, edit(text.clone())).unwrap();
+        let o = dir.join(format!("run-bad-{name}"));
+        assert_bad(&["calibrate", p.to_str().unwrap(), "--out", o.to_str().unwrap()], needles);
+        assert!(!o.exists(), "{name}: nothing written");
+    };
+    let line = text.lines().position(|l| l.starts_with("mode = ")).unwrap() + 1;
+    bad(
+        "mode",
+        &|t| t.replace("mode = \"ties\"", "mode = \"tie\""),
+        &["survey-bad-mode.toml", "calibration.mode", "\"tie\"", &format!("line {line}"), "\"targets+ties\""],
+    );
+    bad("key", &|t| t.replace("mode = \"ties\"", "mdoe = \"ties\""), &["mdoe", "[calibration]", "mode"]);
+    // the first image's a-priori mounting removed
+    let drop_first = |t: String, key: &str| {
+        let at = t.find(key).unwrap();
+        let end = at + t[at..].find('\n').unwrap() + 1;
+        format!("{}{}", &t[..at], &t[end..])
+    };
+    bad(
+        "mount",
+        &|t| drop_first(drop_first(t, "mount_lever_arm_m"), "mount_boresight_deg"),
+        &["images[0].mount_lever_arm_m", "missing", "calibration mode \"ties\"", "a-priori mounting"],
+    );
+
+    let (code, stdout, err) = run(&["calibrate", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    println!("{stdout}");
+    let rd = RunDir::new(&out);
+    let v = truth.vehicle.as_ref().unwrap();
+    for (id, im) in &v.images {
+        let rec = rd.load_sensor(id).unwrap();
+        let t = rec.ties.as_ref().expect("the tie calibration");
+        let m = rec.mount.as_ref().unwrap();
+        println!(
+            "{id}: {} of {} ties accepted, sigma {:.1} mm, rho {:.2}; matching {:.1} s, adjustment {:.2} s; lever arm error {:?} mm",
+            t.accepted,
+            t.matched,
+            t.tie_sigma_m * 1e3,
+            t.tie_correlation,
+            t.matching_ms / 1e3,
+            t.adjustment_ms / 1e3,
+            (0..3).map(|q| ((m.lever_arm_m[q] - im.mount.lever_arm_m[q]) * 1e4).round() / 10.0).collect::<Vec<_>>()
+        );
+        assert_eq!((t.mode.as_str(), t.source.as_str()), ("ties", "ties"), "{id}");
+        assert!(t.accepted >= 100 && t.matched > t.accepted, "{id}: {t:?}");
+        assert!(rec.residuals.is_empty(), "{id}: no target residual");
+        let tie = t.residuals.iter().find(|r| r.kind == "tie").unwrap();
+        assert!(tie.n == t.accepted && tie.rms_across_m < 0.03 && tie.rms_along_m < 0.03, "{id}: {tie:?}");
+        // the mounting moved from the a-priori one toward the truth
+        let err = |l: [f64; 3]| (0..3).map(|q| (l[q] - im.mount.lever_arm_m[q]).powi(2)).sum::<f64>().sqrt();
+        assert!((err(t.a_priori_lever_arm_m) - 0.03).abs() < 1e-3, "{id}: the a-priori mounting is 30 mm off");
+        // the check pixels along the whole run, from the run's own outputs, in mm against the truth
+        let (e, n) = common::check_pixel_errors(&out, &truth, id);
+        assert!(e.len() * 10 >= n * 9 && e.len() > 100, "{id}: {} of {n} land", e.len());
+        let (median, p95) = (e[e.len() / 2], e[(e.len() * 95) / 100]);
+        println!("{id}: {} check pixels: median {:.1} mm, p95 {:.1} mm (no target)", e.len(), median * 1e3, p95 * 1e3);
+        assert!(median < 0.008 && p95 < 0.020, "{id}: median {median}, p95 {p95}");
+    }
+    // ties.csv: every patch of both images, its status and the residuals of the used ones
+    let csv = std::fs::read_to_string(rd.ties_csv()).unwrap();
+    let mut rows = csv.lines();
+    assert!(rows.next().unwrap().starts_with("image,pixel,line,x,y,z,sigma_m,chainage_m"), "{csv}");
+    let rows: Vec<Vec<&str>> = rows.map(|r| r.split(',').collect()).collect();
+    for id in v.images.keys() {
+        let rec = rd.load_sensor(id).unwrap();
+        let t = rec.ties.unwrap();
+        let mine: Vec<_> = rows.iter().filter(|r| r[0] == id.as_str()).collect();
+        assert_eq!(mine.len(), t.matched, "{id}");
+        assert_eq!(mine.iter().filter(|r| r[12] == "accepted" && !r[13].is_empty()).count(), t.accepted, "{id}");
+    }
+    let calibration = std::fs::read_to_string(rd.calibration_csv()).unwrap();
+    assert!(calibration.lines().count() == 3, "{calibration}");
+}
+
+#[test]
+fn a_uniform_lining_is_refused_by_ties_and_falls_back_to_targets() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("ties-uniform");
+    let truth = twin(&dir, true);
+    // ties alone: refused naming the image and the weak chainages; nothing written
+    let s = variant(&dir, &truth, "survey-ties.toml", Some("ties"), false);
+    let out = dir.join("run");
+    assert_bad(
+        &["calibrate", s.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &["image lw-cam01", "texture too weak to calibrate by ties", "too few ties at chainages", "no targets"],
+    );
+    assert!(!out.join("sensors").exists() && !RunDir::new(&out).ties_csv().exists(), "nothing written");
+    // targets and ties: the targets' solution, with the warning naming the image
+    let s = variant(&dir, &truth, "survey-both.toml", Some("targets+ties"), true);
+    let (code, stdout, err) = run(&["calibrate", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let rd = RunDir::new(&out);
+    for id in truth.vehicle.as_ref().unwrap().images.keys() {
+        let rec = rd.load_sensor(id).unwrap();
+        let t = rec.ties.as_ref().unwrap();
+        println!("{id}: {} of {} ties accepted; check {:?} m", t.accepted, t.matched, rec.check_rmse_m);
+        assert_eq!((t.mode.as_str(), t.source.as_str()), ("targets+ties", "targets (the texture too weak for ties)"));
+        let w = format!("image {id}: texture too weak to calibrate by ties");
+        assert!(
+            rec.warnings.iter().any(|x| x.starts_with(&w) && x.contains("the targets' alone")),
+            "{:?}",
+            rec.warnings
+        );
+        assert!(stdout.contains(&w), "{stdout}");
+        // the targets' solution: its check targets as with targets alone (tests/vehicle.rs)
+        assert!(rec.check_rmse_m.unwrap() < 0.012, "{id}: {:?}", rec.check_rmse_m);
+    }
+}
