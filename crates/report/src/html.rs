@@ -117,6 +117,12 @@ pub struct Report {
     pub calibration_csv: Option<String>,
     /// the calibration figures (SVG)
     pub calibration_figures: Vec<String>,
+    /// the tie calibrations' residuals per image and observation type (a
+    /// CSV text: `image,mode,source,ties_accepted,ties_matched,tie_sigma_mm,kind,n,rms_across_mm,rms_along_mm`);
+    /// `None` without images calibrated by ties
+    pub tie_table_csv: Option<String>,
+    /// the tie residual maps along the tunnel (SVG, one per image)
+    pub tie_figures: Vec<Named<String>>,
     /// the comparison records, by block
     pub compare: Vec<CompareRecord>,
     /// the orthophoto previews (PNG bytes)
@@ -329,6 +335,17 @@ pub fn render(r: &Report) -> String {
         }
         None => h.push_str("<p>Not calibrated yet.</p>"),
     }
+    // the tie points of the images calibrated without (or beside) targets
+    if let Some(t) = &r.tie_table_csv {
+        h.push_str("<h3>Tie points (DIR/ties.csv, docs/ties.md)</h3>");
+        h.push_str("<p>Image-to-cloud tie points on the MLS intensity: the residuals of each observation type after the adjustment (mm), and each image's ties along the tunnel, coloured by residual.</p>");
+        h.push_str(&csv_table(t, &[]));
+        for f in &r.tie_figures {
+            if let Some(svg) = inline_svg(&f.content) {
+                let _ = write!(h, "<p>{}</p>{svg}", escape(&f.name));
+            }
+        }
+    }
 
     // comparison
     h.push_str("<h2>3. Comparison with the LiDAR cloud (Fig. 11, Fig. 12b)</h2>");
@@ -509,6 +526,20 @@ mod tests {
         assert!(h.contains("<td style=\"text-align:left\">a.laz</td><td>missing</td>"));
         assert!(h.ends_with("</body></html>\n"));
         assert!(h.contains("Not searched"), "no cracks section without the stage");
+        assert!(!h.contains("Tie points"), "no tie section without ties");
+    }
+
+    #[test]
+    fn the_tie_section_shows_the_residual_table_and_the_maps() {
+        let r = Report {
+            calibration_csv: Some("image,camera\nlw,cam01\n".into()),
+            tie_table_csv: Some("image,kind,n,rms_across_mm\nlw,tie,658,10.7\n".into()),
+            tie_figures: vec![Named { name: "ties-lw.svg".into(), content: "<?xml?><svg>t</svg>".into() }],
+            ..Default::default()
+        };
+        let h = render(&r);
+        assert!(h.contains("Tie points") && h.contains("<td>658</td><td>10.7</td>"), "{h}");
+        assert!(h.contains("<p>ties-lw.svg</p><svg>t</svg>"), "{h}");
     }
 
     #[test]

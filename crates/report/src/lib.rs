@@ -7,9 +7,11 @@ mod deviation;
 mod figures;
 pub mod html;
 pub mod svg;
+mod ties;
 
 pub use deviation::{deviation_figure, deviation_rgb, deviation_scale_mm, DeviationFigure};
 pub use figures::{
     calibration_figure, continuity_figure, distance_figure, section_figure, BlockAxes, CalibrationFigure,
     ContinuityFigure, NormalFit, SectionAxes, SectionFigure,
 };
+pub use ties::{residual_rgb, tie_residual_figure, TiePoint};

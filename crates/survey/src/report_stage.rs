@@ -76,6 +76,74 @@ fn crack_maps(run: &RunDir) -> Option<CrackMaps> {
     Some(CrackMaps { cracks_csv, joints_csv: read(&dir.join("joints.csv")), overlays, figures })
 }
 
+/// The tie calibrations' residuals per image and observation type, from
+/// the sensor records (survey.toml's order); `None` without any.
+fn tie_table(survey: &Survey, run: &RunDir) -> Option<String> {
+    use std::fmt::Write as _;
+    let mut csv =
+        String::from("image,mode,source,ties_accepted,ties_matched,tie_sigma_mm,kind,n,rms_across_mm,rms_along_mm\n");
+    let mut any = false;
+    for im in &survey.images {
+        let Some(t) = run.load_sensor(&im.id).ok().and_then(|r| r.ties) else { continue };
+        any = true;
+        for r in &t.residuals {
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{},{:.1},{},{},{:.1},{:.1}",
+                crate::csv::field(&im.id),
+                t.mode,
+                t.source,
+                t.accepted,
+                t.matched,
+                t.tie_sigma_m * 1e3,
+                r.kind,
+                r.n,
+                r.rms_across_m * 1e3,
+                r.rms_along_m * 1e3
+            );
+        }
+    }
+    any.then_some(csv)
+}
+
+/// The residual map along the tunnel of every image in DIR/ties.csv
+/// (survey.toml's order): each tie at its chainage and arc, coloured by its
+/// residual's length when the adjustment used it.
+fn tie_figures(survey: &Survey, run: &RunDir) -> Vec<Named<String>> {
+    let Some(text) = read(&run.ties_csv()) else { return Vec::new() };
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let (Some(ci), Some(cc), Some(cs), Some(ca), Some(cl)) =
+        (col("image"), col("chainage_m"), col("sigma_m"), col("residual_across_mm"), col("residual_along_mm"))
+    else {
+        return Vec::new();
+    };
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let num = |r: &[&str], j: usize| r.get(j).and_then(|v| v.parse::<f64>().ok());
+    survey
+        .images
+        .iter()
+        .filter_map(|im| {
+            let ties: Vec<tunnelrecon_report::TiePoint> = rows
+                .iter()
+                .filter(|r| r.get(ci) == Some(&im.id.as_str()))
+                .filter_map(|r| {
+                    Some(tunnelrecon_report::TiePoint {
+                        chainage_m: num(r, cc)?,
+                        arc_m: num(r, cs)?,
+                        residual_mm: num(r, ca).zip(num(r, cl)).map(|(a, b)| a.hypot(b)),
+                    })
+                })
+                .collect();
+            (!ties.is_empty()).then(|| Named {
+                name: format!("ties-{}.svg", im.id),
+                content: tunnelrecon_report::tie_residual_figure(&im.id, &ties, None),
+            })
+        })
+        .collect()
+}
+
 /// Write DIR/report.html from what the run folder holds.
 ///
 /// # Errors
@@ -129,6 +197,8 @@ pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
         deviation_figures: sorted_files(&figs, "deviation-", ".svg").iter().filter_map(named_text).collect(),
         calibration_csv: read(&run.calibration_csv()),
         calibration_figures: sorted_files(&figs, "calibration-", ".svg").iter().filter_map(|f| read(f)).collect(),
+        tie_table_csv: tie_table(survey, &run),
+        tie_figures: tie_figures(survey, &run),
         compare,
         ortho_previews,
         cracks: crack_maps(&run),
