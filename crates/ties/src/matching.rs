@@ -220,6 +220,10 @@ fn ncc(
     (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
 }
 
+/// The patch's cells projected into the image on a grid of this step, the
+/// cells between interpolated (4: 15 x 15 projections for 57 x 57 cells).
+const PROJECT_STEP: usize = 4;
+
 /// What every patch of one image is matched with.
 struct Inputs<'a> {
     cam: &'a Intrinsics,
@@ -246,16 +250,50 @@ fn one_patch(x: &Inputs<'_>, i0: f64, k0: f64) -> Option<Tie> {
     let r = rasters.covering(ch - reach, ch + reach)?;
     let (rc, qc) = r.cell_of(sigma, ch)?;
     let cell = r.cell_m;
-    // project every cell centre (warm start along the patch's columns)
+    // project the cell centres of a coarse grid (every PROJECT_STEP cells,
+    // warm start along the patch's columns), the cells between
+    // interpolated bilinearly (the mapping is smooth over a patch; a cell
+    // whose corners do not all project is projected itself)
+    if rc < h || qc < h {
+        return None;
+    }
+    let project_cell = |a: usize, b: usize, k: f64| {
+        let (sg, cc) = r.centre(rc + a - h, qc + b - h);
+        project(cam, poses, surface.world(sg, cc), k)
+    };
+    let grid: Vec<usize> =
+        (0..n).step_by(PROJECT_STEP).chain((!(n - 1).is_multiple_of(PROJECT_STEP)).then_some(n - 1)).collect();
     let mut px = vec![(f64::NAN, f64::NAN); n * n];
-    for a in 0..n {
+    for &a in &grid {
         let mut k = k0;
-        for b in 0..n {
-            let (sg, cc) = r.centre((rc + a).checked_sub(h)?, (qc + b).checked_sub(h)?);
-            if let Some(v) = project(cam, poses, surface.world(sg, cc), k) {
+        for &b in &grid {
+            if let Some(v) = project_cell(a, b, k) {
                 k = v.1;
                 px[a * n + b] = v;
             }
+        }
+    }
+    let below = |x: usize| grid[grid.partition_point(|&g| g <= x).saturating_sub(1)];
+    let above = |x: usize| grid[grid.partition_point(|&g| g < x).min(grid.len() - 1)];
+    for a in 0..n {
+        for b in 0..n {
+            let (a0, a1, b0, b1) = (below(a), above(a), below(b), above(b));
+            if (a0 == a && b0 == b) || !px[a * n + b].0.is_nan() {
+                continue;
+            }
+            let corners = [px[a0 * n + b0], px[a0 * n + b1], px[a1 * n + b0], px[a1 * n + b1]];
+            px[a * n + b] = if corners.iter().all(|c| c.0.is_finite()) {
+                let u = if a1 > a0 { (a - a0) as f64 / (a1 - a0) as f64 } else { 0.0 };
+                let v = if b1 > b0 { (b - b0) as f64 / (b1 - b0) as f64 } else { 0.0 };
+                let mix = |f: fn(&(f64, f64)) -> f64| {
+                    let w = corners.map(|c| f(&c));
+                    (1.0 - u) * ((1.0 - v) * w[0] + v * w[1]) + u * ((1.0 - v) * w[2] + v * w[3])
+                };
+                (mix(|c| c.0), mix(|c| c.1))
+            } else {
+                project_cell(a, b, corners.iter().find(|c| c.1.is_finite()).map_or(k0, |c| c.1))
+                    .unwrap_or((f64::NAN, f64::NAN))
+            };
         }
     }
     let centre = px[h * n + h];
