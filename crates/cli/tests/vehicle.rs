@@ -92,17 +92,8 @@ fn the_vehicle_twin_profile_calibrate_and_its_bad_inputs() {
     // check pixels along the whole run, mapped from the run's own outputs: the
     // calibrated mounting, the trajectory and the run's lining swept along its centre line
     for id in v.images.keys() {
-        let cps: Vec<_> = truth.check_pixels.iter().filter(|c| c.image == *id).collect();
-        let px: Vec<[f64; 2]> = cps.iter().map(|c| [c.image_row, c.image_col]).collect();
-        let got = tunnelrecon_survey::measure_stage::map_pixels(&out, id, &px).unwrap();
-        let e: Vec<f64> = got
-            .iter()
-            .zip(&cps)
-            .map(|(g, c)| {
-                let g = g.expect("every check pixel lands on the lining");
-                (0..3).map(|q| (g[q] - c.world[q]).powi(2)).sum::<f64>().sqrt()
-            })
-            .collect();
+        let (e, n) = common::check_pixel_errors(&out, &truth, id);
+        assert_eq!(e.len(), n, "{id}: every check pixel lands on the lining");
         within_5_12_mm(&format!("{id}: check pixels along the run"), e, 100);
     }
     let csv = std::fs::read_to_string(rd.calibration_csv()).unwrap();
