@@ -7,10 +7,13 @@
 //! - [`regions`]: significant-change regions of a developed change map.
 //! - [`ortho`]: the two orthophotos registered to each other (tiles
 //!   matched by NCC about the geometric prior, sub-pixel) and differenced.
+//! - [`cracks`]: the cracks of both epochs matched on A's orthophoto:
+//!   grown, widened, new, gone, unchanged.
 //!
 //! The M3C2 distances themselves are the compare crate's.
 
 pub mod convergence;
+pub mod cracks;
 pub mod icp;
 pub mod ortho;
 pub mod regions;
