@@ -11,6 +11,7 @@ mod common;
 use common::{assert_run_outputs_valid, two_epochs};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+use tunnelrecon_change::cracks::CrackStatus;
 use tunnelrecon_geometry::stats::percentile;
 use tunnelrecon_survey::records::RunDir;
 use tunnelrecon_twin_check::{calibration_accuracy, load_truth, ortho_square_sides};
@@ -61,6 +62,21 @@ fn contrast(run_dir: &Path, row: f64, col: f64, r_in: f64, r_out: (f64, f64)) ->
     }
     assert!(ni > 100 && no > 100, "{ni} {no} samples");
     (si / ni as f64) / (so / no as f64)
+}
+
+/// `change A B` of the two epochs, once: A with its cracks stage (`cracks
+/// A --out A/cracks`), B without (its cracks found by `change`).
+fn change_out(e: &Epochs) -> &'static Path {
+    static C: OnceLock<PathBuf> = OnceLock::new();
+    C.get_or_init(|| {
+        let s = |p: &Path| p.to_str().unwrap().to_string();
+        let (code, _, err) = common::run(&["-q", "cracks", &s(&e.run_a), "--out", &s(&e.run_a.join("cracks"))]);
+        assert_eq!(code, 0, "{err}");
+        let out = e.run_a.parent().unwrap().join("change");
+        let (code, _, err) = common::run(&["-q", "change", &s(&e.run_a), &s(&e.run_b), "--out", &s(&out)]);
+        assert_eq!(code, 0, "{err}");
+        out
+    })
 }
 
 #[test]
@@ -205,16 +221,7 @@ impl Diff {
 fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_changes() {
     use tunnelrecon_change::ortho::{OrthoRegParams, OrthoRegistration};
     let e = epochs();
-    let out = e.run_a.parent().unwrap().join("change");
-    let (code, _, err) = common::run(&[
-        "-q",
-        "change",
-        e.run_a.to_str().unwrap(),
-        e.run_b.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let out = change_out(e);
     let r: tunnelrecon_rundir::ChangeRecord =
         tunnelrecon_rundir::read_json(&out.join("change.json"), "change.json").unwrap();
     let o = r.orthos.iter().find(|o| o.block == 0).expect("block 0's orthos compared");
@@ -279,7 +286,7 @@ fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_chang
         percentile(&prior_errs, 50.0).unwrap(),
         prior_errs.iter().cloned().fold(0.0, f64::max)
     );
-    difference_oracles(e, &out, o);
+    difference_oracles(e, out, o);
     assert!(errs.len() >= 20, "{} targets", errs.len());
     // near an image seam the content's shift jumps (each epoch's cameras
     // have their own mapping errors, and the seams differ): the tile grid
@@ -403,6 +410,141 @@ fn difference_oracles(e: &Epochs, out: &Path, o: &tunnelrecon_rundir::OrthoChang
     );
     assert!(compared as f64 > 0.5 * (rows * cols) as f64, "{compared} of {} px compared", rows * cols);
     assert!(pct < 1.0, "{pct} %");
+}
+
+#[test]
+fn the_cracks_of_the_two_epochs_are_matched_grown_widened_and_new() {
+    let e = epochs();
+    let out = change_out(e);
+    let r: tunnelrecon_rundir::ChangeRecord =
+        tunnelrecon_rundir::read_json(&out.join("change.json"), "change.json").unwrap();
+    let c = r.cracks.as_ref().expect("the cracks compared");
+    println!("cracks: A {} ({}), B {} ({})", c.cracks_a, c.source_a, c.cracks_b, c.source_b);
+    assert!(c.source_a.contains("cracks stage") && c.source_b.contains("found by change"), "{c:?}");
+    let csv = std::fs::read_to_string(out.join(&c.csv)).unwrap();
+    assert_eq!(csv.lines().count(), c.changes.len() + 1, "{csv}");
+    for x in &c.changes {
+        println!(
+            "  {:>2} {:<14} A {:?} B {:?}: length {:.4} -> {:.4} m ({:+.2} mm), new part {:?}, width {:.3} -> {:.3} mm ({:+.3} +- {:.3}, sd {:.3}, {} pairs)",
+            x.change, x.status.name(), x.cracks_a, x.cracks_b, x.length_a_m, x.length_b_m, x.length_change_m * 1e3,
+            x.new_part.as_ref().map(|p| (p.length_m, p.chainage_m, p.arc_m)), x.width_a_mm, x.width_b_mm,
+            x.width_change_mm, x.width_change_uncertainty_mm, x.width_change_sd_mm, x.width_pairs
+        );
+    }
+    // the truth on A's ortho: chainage and arc of the truth's (sigma, c)
+    let tb = load_truth(&e.sim_b.join("truth/truth.json")).unwrap();
+    let ep = tb.epoch.as_ref().unwrap();
+    let t = &tb.tunnel;
+    let table = t.arc_table();
+    let ga = RunDir::new(&e.run_a).ortho_surface(0).unwrap();
+    let on_a = |p: [f64; 2]| -> [f64; 2] {
+        let (q, _) = t.lining_at_sigma(&table, p[1], p[0]);
+        let (row, col) = ga.world_to_pixel(t.to_world(q[0], p[1], q[1])).unwrap();
+        let (arc, chainage) = ga.arc_chainage(row, col);
+        [chainage, arc]
+    };
+    let near = |x: &tunnelrecon_change::cracks::CrackChange, poly: &[[f64; 2]]| {
+        let m: Vec<[f64; 2]> = poly.iter().map(|p| on_a(*p)).collect();
+        let centre = [
+            m.iter().map(|q| q[0]).sum::<f64>() / m.len() as f64,
+            m.iter().map(|q| q[1]).sum::<f64>() / m.len() as f64,
+        ];
+        (x.centre_m[0] - centre[0]).hypot(x.centre_m[1] - centre[1]) < 0.1
+    };
+    // the grown crack: +80 mm (its 3D length) within 10 mm, +0.4 mm within 0.15 mm, its new part where the truth's is
+    let g = &ep.grown[0];
+    let k = tb.cracks.iter().find(|k| k.id == g.id).unwrap();
+    let grown: Vec<_> = c.changes.iter().filter(|x| !x.cracks_a.is_empty() && near(x, &k.polyline_sigma_c)).collect();
+    assert_eq!(grown.len(), 1, "{grown:?}");
+    let x = grown[0];
+    let (dl, dw) = (g.length_3d_m[1] - g.length_3d_m[0], g.width_mm[1] - g.width_mm[0]);
+    let part = x.new_part.as_ref().expect("a new part");
+    let added: Vec<[f64; 2]> = g.added_sigma_c.iter().map(|p| on_a(*p)).collect();
+    let range = |f: &dyn Fn(&[f64; 2]) -> f64| {
+        added.iter().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
+    };
+    let (tc, ta) = (range(&|q| q[0]), range(&|q| q[1]));
+    println!(
+        "grown {}: length {:+.2} mm (truth {:+.2}), new part {:.2} mm at chainage {:.4}-{:.4} m (truth {:.4}-{:.4}), arc {:.4}-{:.4} (truth {:.4}-{:.4}); width {:+.3} mm (truth {:+.3}) -> {}",
+        g.id, x.length_change_m * 1e3, dl * 1e3, part.length_m * 1e3, part.chainage_m[0], part.chainage_m[1], tc[0], tc[1],
+        part.arc_m[0], part.arc_m[1], ta[0], ta[1], x.width_change_mm, dw, x.status.name()
+    );
+    assert!(matches!(x.status, CrackStatus::Grown | CrackStatus::GrownWidened), "{x:?}");
+    assert!((x.length_change_m - dl).abs() < 0.010, "{} vs {dl}", x.length_change_m);
+    assert!((part.length_m - dl).abs() < 0.010, "{} vs {dl}", part.length_m);
+    assert!((part.chainage_m[0] - tc[0]).abs() < 0.01 && (part.chainage_m[1] - tc[1]).abs() < 0.01, "{part:?}");
+    assert!((x.width_change_mm - dw).abs() < 0.15, "{} vs {dw}", x.width_change_mm);
+    // the new crack, and no other new or gone crack
+    let n1 = tb.cracks.iter().find(|k| k.id == "N1").unwrap();
+    let new: Vec<_> = c.changes.iter().filter(|x| x.status == CrackStatus::New).collect();
+    assert!(new.len() == 1 && near(new[0], &n1.polyline_sigma_c), "{new:?}");
+    let n1_len = tunnelrecon_survey::cracks_stage::length_3d(
+        &n1.polyline_sigma_c
+            .iter()
+            .map(|p| {
+                let (q, _) = t.lining_at_sigma(&table, p[1], p[0]);
+                t.to_world(q[0], p[1], q[1])
+            })
+            .collect::<Vec<_>>(),
+    );
+    println!("new N1: {:.4} m (truth {:.4} m)", new[0].length_b_m, n1_len);
+    assert!((new[0].length_b_m - n1_len).abs() < 0.02, "{} vs {n1_len}", new[0].length_b_m);
+    assert!(c.changes.iter().all(|x| x.status != CrackStatus::Gone), "{:?}", c.changes);
+    // the other cracks of both epochs (painted, 0.5-0.6 m): matched, none grown
+    let others: Vec<_> =
+        c.changes.iter().filter(|x| x.change != grown[0].change && x.status != CrackStatus::New).collect();
+    assert!(others.len() >= 9, "{others:?}");
+    for x in &others {
+        assert!(x.new_part.as_ref().is_none_or(|p| p.length_m < 0.02) && x.length_change_m.abs() < 0.01, "{x:?}");
+    }
+    // every change has its close-up, twice as wide as a crack's: A | B
+    for f in c.close_ups.iter().flatten() {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    assert_eq!(c.close_ups.iter().flatten().count(), c.changes.len().min(32));
+    change_page_names_every_block_and_crack_change(out, &r);
+}
+
+/// change.html parses (XHTML), has every block in order, a row for every
+/// crack change, and its images are the files beside it.
+fn change_page_names_every_block_and_crack_change(out: &Path, r: &tunnelrecon_rundir::ChangeRecord) {
+    let text = std::fs::read_to_string(out.join("change.html")).unwrap();
+    let doc = roxmltree::Document::parse_with_options(
+        &text,
+        roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() },
+    )
+    .unwrap_or_else(|e| panic!("change.html does not parse: {e}"));
+    let ids = |tag: &str| -> Vec<String> {
+        doc.descendants()
+            .filter(|n| n.tag_name().name() == tag)
+            .filter_map(|n| n.attribute("id").map(String::from))
+            .collect()
+    };
+    assert_eq!(ids("h2"), tunnelrecon_report::CHANGE_PAGE_BLOCKS.map(String::from).to_vec());
+    let c = r.cracks.as_ref().unwrap();
+    let rows = ids("tr");
+    for x in &c.changes {
+        assert!(rows.contains(&format!("crack-change-{}", x.change)), "no row for crack change {}", x.change);
+    }
+    let srcs: Vec<&str> =
+        doc.descendants().filter(|n| n.tag_name().name() == "img").filter_map(|n| n.attribute("src")).collect();
+    for f in r
+        .blocks
+        .iter()
+        .map(|b| b.map_png.as_str())
+        .chain(r.orthos.iter().map(|o| o.diff_png.as_str()))
+        .chain(c.close_ups.iter().flatten().map(String::as_str))
+    {
+        assert!(srcs.contains(&f), "change.html does not show {f}");
+    }
+    for s in &srcs {
+        assert!(out.join(s).is_file(), "{s}");
+    }
+    // the convergence figure: a point per section and series
+    let svg = doc.descendants().find(|n| n.tag_name().name() == "svg").expect("the convergence figure");
+    let dots = svg.descendants().filter(|n| n.tag_name().name() == "circle" && n.attribute("r") == Some("3")).count();
+    assert!(dots >= r.sections.len() * 2 - 2, "{dots} points for {} sections", r.sections.len());
+    println!("change.html: {} bytes, {} images, {} crack rows", text.len(), srcs.len(), c.changes.len());
 }
 
 #[test]

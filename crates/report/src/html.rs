@@ -221,7 +221,7 @@ fn figure_from_summary(title: &str, s: &Summary) -> String {
     crate::distance_figure(title, &s.histogram_edges_m, &s.histogram_counts, &comps)
 }
 
-const STYLE: &str = "body{font-family:sans-serif;margin:2em auto;max-width:1100px;color:#222}\
+pub(crate) const STYLE: &str = "body{font-family:sans-serif;margin:2em auto;max-width:1100px;color:#222}\
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;margin-top:2em}\
 table{border-collapse:collapse;font-size:.85em;margin:.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}\
 th{background:#eef}svg{max-width:100%;height:auto;display:block;margin:.5em 0}img{max-width:100%;border:1px solid #ccc}\

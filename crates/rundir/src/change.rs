@@ -4,6 +4,7 @@ use crate::{schema_v1, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use tunnelrecon_change::convergence::SectionChange;
+use tunnelrecon_change::cracks::CrackChange;
 use tunnelrecon_change::icp::Registration;
 use tunnelrecon_change::regions::Region;
 use tunnelrecon_geometry::serde_f64::nan_if_null;
@@ -39,6 +40,44 @@ pub struct ChangeRecord {
     /// and their difference (absent in files before it was written)
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub orthos: Vec<OrthoChange>,
+    /// the cracks of both epochs matched on A's orthophotos (absent where
+    /// no block has an orthophoto in both, and in files before it was written)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cracks: Option<CracksChange>,
+}
+
+/// The cracks of the two epochs matched (`DIR/cracks-change.csv`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CracksChange {
+    /// the table (relative to the output folder)
+    pub csv: String,
+    /// where A's cracks come from: its cracks stage's cracks.geojson, or
+    /// found by `change` with the cracks stage's detector
+    pub source_a: String,
+    /// the same for B
+    pub source_b: String,
+    /// A's cracks on the blocks compared
+    pub cracks_a: usize,
+    /// B's cracks on the blocks compared
+    pub cracks_b: usize,
+    /// a vertex within this of the other epoch's centreline is on it (A's ortho px)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tolerance_px: f64,
+    /// a crack on none of the other epoch's is new or gone from this length (m)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub min_length_m: f64,
+    /// the changes, blocks in order, then by chainage (`change` numbers them)
+    pub changes: Vec<CrackChange>,
+    /// each change's close-up, A's ortho at the left, B's at the right
+    /// (`crack-change-NNN.png`, by `change`; absent beyond the first few)
+    pub close_ups: Vec<Option<String>>,
+    /// cracks on none of the other epoch's, shorter than `min_length_m` (fragments)
+    pub short_unmatched: usize,
+    /// cracks on none of the other epoch's, mostly outside its orthophoto
+    pub not_covered: usize,
+    /// the time of finding (where `change` did) and matching the cracks (s)
+    #[serde(deserialize_with = "nan_if_null")]
+    pub time_s: f64,
 }
 
 /// One block's orthophotos registered to each other and differenced.
@@ -170,6 +209,7 @@ impl ChangeRecord {
             sections,
             blocks,
             orthos: Vec::new(),
+            cracks: None,
         }
     }
 }

@@ -64,7 +64,7 @@ mod sensor;
 mod stage;
 
 pub use annotations::{AnnotationFeature, AnnotationGeometry, AnnotationProperties, AnnotationsRecord};
-pub use change::{BlockChange, ChangeRecord, OrthoChange, SectionChangeRow};
+pub use change::{BlockChange, ChangeRecord, CracksChange, OrthoChange, SectionChangeRow};
 pub use compare::{
     C2cRecord, C2cSettings, CompareRecord, CompareReportParams, CompareReportRecord, CompareReportTiming, M3c2Record,
     M3c2Settings,

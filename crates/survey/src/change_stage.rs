@@ -9,13 +9,17 @@
 //! `change-block-<k>.tif` (float32 mm, rows arc, columns chainage) and
 //! `change-block-<k>.png`; where both epochs have a block's orthophoto,
 //! B's registered to A's and their difference (`ortho-diff-block-<k>.tif`
-//! and `.png`, `ortho-tiles-block-<k>.csv`).
+//! and `.png`, `ortho-tiles-block-<k>.csv`), and the cracks of both
+//! matched on A's ortho (`cracks-change.csv`, `crack-change-NNN.png`);
+//! `change.html`, the page of it all.
 
+use crate::cracks_stage::{close_up_window, find_cracks, render_close_up, CracksParams};
 use crate::rundir::{load_blocks, BlockGeometry};
 use crate::SurveyError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tunnelrecon_change::convergence::{section_change, ConvergenceParams};
+use tunnelrecon_change::cracks::{match_cracks, CrackMatchParams, CrackMatching, EpochCrack};
 use tunnelrecon_change::icp::{register, IcpParams};
 use tunnelrecon_change::ortho::{difference_band, register_orthos, OrthoRegParams};
 use tunnelrecon_change::regions::{regions, ChangeMap, RegionParams};
@@ -24,7 +28,9 @@ use tunnelrecon_compare::m3c2::{m3c2, output_columns, output_dims, M3c2Params, O
 use tunnelrecon_geometry::profile::Profile;
 use tunnelrecon_geometry::P3;
 use tunnelrecon_raster::{BitDepth, TiffWindows, TiledTiffWriter};
-use tunnelrecon_rundir::{BlockChange, ChangeRecord, OrthoChange, ProfileRecord, RunDir, SectionChangeRow};
+use tunnelrecon_rundir::{
+    BlockChange, ChangeRecord, CracksChange, CracksRecord, OrthoChange, ProfileRecord, RunDir, SectionChangeRow,
+};
 
 /// Sizes of the change analysis.
 #[derive(Debug, Clone)]
@@ -41,6 +47,10 @@ pub struct ChangeParams {
     pub warn_patch_rms_m: f64,
     /// the orthos' registration to each other
     pub ortho: OrthoRegParams,
+    /// the crack detector, where a run has no cracks stage
+    pub cracks: CracksParams,
+    /// the cracks' matching
+    pub crack_match: CrackMatchParams,
 }
 
 impl Default for ChangeParams {
@@ -75,6 +85,8 @@ impl Default for ChangeParams {
             regions: RegionParams::default(),
             warn_patch_rms_m: 0.002,
             ortho: OrthoRegParams::default(),
+            cracks: CracksParams::default(),
+            crack_match: CrackMatchParams::default(),
         }
     }
 }
@@ -221,7 +233,7 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
     std::fs::create_dir_all(&tmp).map_err(|source| SurveyError::Write { path: tmp.clone(), source })?;
     let result =
         write_all(&tmp, &pa, &blocks, &cloud_a, &cloud_b, &reg, p, &mut warnings).and_then(|(sections, bl)| {
-            let orthos = ortho_changes(&tmp, &ra, &rb, &blocks, &reg, &p.ortho, &mut warnings)?;
+            let (orthos, cracks) = ortho_changes(&tmp, &ra, &rb, &blocks, &reg, p, &mut warnings)?;
             let mut r = ChangeRecord::new(
                 run_a.to_path_buf(),
                 run_b.to_path_buf(),
@@ -233,6 +245,7 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
                 bl,
             );
             r.orthos = orthos;
+            r.cracks = cracks;
             Ok(r)
         });
     let finish = |record: &ChangeRecord| -> Result<(), SurveyError> {
@@ -242,6 +255,9 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
             .map_err(|source| SurveyError::Write { path: out.join("change.json"), source })?;
         std::fs::write(tmp.join("convergence.csv"), convergence_csv(&record.sections))
             .map_err(|source| SurveyError::Write { path: out.join("convergence.csv"), source })?;
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs() as i64);
+        std::fs::write(tmp.join("change.html"), tunnelrecon_report::change_page(record, now))
+            .map_err(|source| SurveyError::Write { path: out.join("change.html"), source })?;
         // an old output is moved aside, not deleted, until the new one is in
         // place: an interruption leaves the old or the new folder, never none
         let old = out.with_file_name(format!(
@@ -515,13 +531,19 @@ pub(crate) fn ortho_changes(
     rb: &RunDir,
     blocks: &[BlockGeometry],
     reg: &tunnelrecon_change::icp::Registration,
-    p: &OrthoRegParams,
+    params: &ChangeParams,
     warnings: &mut Vec<String>,
-) -> Result<Vec<OrthoChange>, SurveyError> {
+) -> Result<(Vec<OrthoChange>, Option<CracksChange>), SurveyError> {
+    let p = &params.ortho;
     let mut out = Vec::new();
+    // the cracks of both epochs: found once, when a block has both orthos
+    let mut run_cracks: Option<(RunCracks, RunCracks)> = None;
+    let mut matched = CrackMatching::default();
+    let mut crack_time = 0.0;
+    let mut close_up_of: Vec<CloseUpOf> = Vec::new();
     for g in blocks {
         let k = g.block;
-        let (Ok(oa), Ok(_)) = (ra.load_ortho(k), rb.load_ortho(k)) else { continue };
+        let (Ok(oa), Ok(ob)) = (ra.load_ortho(k), rb.load_ortho(k)) else { continue };
         let (ga, gb) = (ra.ortho_surface(k)?, rb.ortho_surface(k)?);
         let (rows, cols) = (oa.height_px as usize, oa.width_px as usize);
         let mut wa = TiffWindows::open(&ra.ortho_tif(k))?;
@@ -614,6 +636,40 @@ pub(crate) fn ortho_changes(
         let csv = m.tiles_csv();
         std::fs::write(dir.join(&csv_name), csv)
             .map_err(|source| SurveyError::Write { path: dir.join(&csv_name), source })?;
+        // the cracks of both epochs on this block, B's in A's frame
+        let t1 = std::time::Instant::now();
+        if run_cracks.is_none() {
+            run_cracks = Some((RunCracks::of(ra, &params.cracks)?, RunCracks::of(rb, &params.cracks)?));
+        }
+        if let Some((ca, cb)) = &run_cracks {
+            let (dims_a, dims_b) = ([rows as f64, cols as f64], [f64::from(ob.height_px), f64::from(ob.width_px)]);
+            let inside = |q: [f64; 2], d: [f64; 2]| q[0] >= 0.0 && q[1] >= 0.0 && q[0] < d[0] && q[1] < d[1];
+            let to_a = |q: [f64; 2]| -> Option<[f64; 2]> { b_to_a(&m, q) };
+            let id = |q: [f64; 2]| Some(q);
+            let ea = ca.epoch(k, &ga, &ga, &id, &|q| {
+                let s = m.shift_at(q[0], q[1]);
+                inside([q[0] + s[0], q[1] + s[1]], dims_b)
+            });
+            let eb = cb.epoch(k, &gb, &ga, &to_a, &|q| inside(q, dims_a));
+            let mm = match_cracks(&ea, &eb, &params.crack_match);
+            for c in &mm.changes {
+                let pick = |e: &[EpochCrack], ids: &[usize]| -> Vec<Vec<[f64; 2]>> {
+                    e.iter().filter(|x| ids.contains(&x.id)).map(|x| x.pixels.clone()).collect()
+                };
+                let centre = [0.5 * (c.pixel_box[0] + c.pixel_box[2]), 0.5 * (c.pixel_box[1] + c.pixel_box[3])];
+                close_up_of.push((
+                    k,
+                    c.pixel_box,
+                    m.shift_at(centre[0], centre[1]),
+                    pick(&ea, &c.cracks_a),
+                    pick(&eb, &c.cracks_b),
+                ));
+            }
+            matched.changes.extend(mm.changes);
+            matched.short_unmatched += mm.short_unmatched;
+            matched.not_covered += mm.not_covered;
+        }
+        crack_time += t1.elapsed().as_secs_f64();
         out.push(OrthoChange {
             block: k,
             diff_tif: tif,
@@ -635,5 +691,237 @@ pub(crate) fn ortho_changes(
             registration_s,
         });
     }
-    Ok(out)
+    let Some((ca, cb)) = run_cracks else { return Ok((out, None)) };
+    for (i, c) in matched.changes.iter_mut().enumerate() {
+        c.change = i;
+    }
+    // the widths' scatter over all blocks' cracks
+    tunnelrecon_change::cracks::classify(&mut matched.changes, &params.crack_match);
+    // the close-ups: A's ortho at the left, B's (the same place) at the right
+    let mut close_ups = Vec::new();
+    for (i, (k, bx, shift, la, lb)) in close_up_of.iter().enumerate() {
+        if i >= CRACK_CLOSE_UPS {
+            close_ups.push(None);
+            continue;
+        }
+        let corners = [[bx[0], bx[1]], [bx[2], bx[3]]];
+        let wa = close_up_window(&corners);
+        let (dr, dc) = (shift[0].round() as i64, shift[1].round() as i64);
+        let wb = (wa.0 + dr, wa.1 + dc, wa.2, wa.3);
+        let lb_b: Vec<Vec<[f64; 2]>> =
+            lb.iter().map(|l| l.iter().map(|q| [q[0] + dr as f64, q[1] + dc as f64]).collect()).collect();
+        let image = |run: &RunDir, window, lines: &[Vec<[f64; 2]>]| -> Result<(usize, usize, Vec<u8>), SurveyError> {
+            let tif = run.ortho_tif(*k);
+            let refs: Vec<&[[f64; 2]]> = lines.iter().map(Vec::as_slice).collect();
+            TiffWindows::open(&tif)
+                .and_then(|mut w| render_close_up(&mut w, window, &refs))
+                .map_err(|source| SurveyError::Image { path: tif.clone(), key: "ortho", source })
+        };
+        let (w, h, left) = image(ra, wa, la)?;
+        let (_, _, right) = image(rb, wb, &lb_b)?;
+        let gap = 6usize;
+        let mut rgb = vec![255u8; 3 * (2 * w + gap) * h];
+        for y in 0..h {
+            let row = 3 * (2 * w + gap) * y;
+            rgb[row..row + 3 * w].copy_from_slice(&left[3 * w * y..3 * w * (y + 1)]);
+            rgb[row + 3 * (w + gap)..row + 3 * (2 * w + gap)].copy_from_slice(&right[3 * w * y..3 * w * (y + 1)]);
+        }
+        let name = format!("crack-change-{i:03}.png");
+        tunnelrecon_raster::write_png_rgb8(&dir.join(&name), (2 * w + gap) as u32, h as u32, &rgb)?;
+        close_ups.push(Some(name));
+    }
+    let csv = "cracks-change.csv";
+    std::fs::write(dir.join(csv), cracks_change_csv(&matched))
+        .map_err(|source| SurveyError::Write { path: dir.join(csv), source })?;
+    let compared = |rc: &RunCracks| rc.cracks.iter().filter(|c| out.iter().any(|o| o.block == c.block)).count();
+    let record = CracksChange {
+        csv: csv.into(),
+        source_a: ca.source.clone(),
+        source_b: cb.source.clone(),
+        cracks_a: compared(&ca),
+        cracks_b: compared(&cb),
+        tolerance_px: params.crack_match.tolerance_px,
+        min_length_m: params.crack_match.min_length_m,
+        changes: matched.changes,
+        close_ups,
+        short_unmatched: matched.short_unmatched,
+        not_covered: matched.not_covered,
+        time_s: crack_time,
+    };
+    Ok((out, Some(record)))
+}
+
+/// A crack change's close-up to draw: block, A's pixel box, the shift
+/// there, A's and B's centrelines (A's ortho pixels).
+type CloseUpOf = (usize, [f64; 4], [f64; 2], Vec<Vec<[f64; 2]>>, Vec<Vec<[f64; 2]>>);
+
+/// How many crack changes get a close-up (the first, in cracks-change.csv's order).
+pub const CRACK_CLOSE_UPS: usize = 32;
+
+/// A's ortho pixel that B's pixel `q` shows (the inverse of `p + s(p)`,
+/// by fixed-point iteration: the shift field is smooth); None where it does not settle.
+fn b_to_a(m: &tunnelrecon_change::ortho::OrthoRegistration, q: [f64; 2]) -> Option<[f64; 2]> {
+    let mut p = [q[0] - m.median_shift_px[0], q[1] - m.median_shift_px[1]];
+    for _ in 0..30 {
+        let s = m.shift_at(p[0], p[1]);
+        let next = [q[0] - s[0], q[1] - s[1]];
+        if !next[0].is_finite() || !next[1].is_finite() {
+            return None;
+        }
+        let d = (next[0] - p[0]).hypot(next[1] - p[1]);
+        p = next;
+        if d < 1e-3 {
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// One run's cracks on its own orthophotos: `(crack, block, [row, col] per
+/// vertex, width per vertex mm)`, from its cracks stage or found here.
+struct RunCracks {
+    source: String,
+    cracks: Vec<RunCrack>,
+}
+
+struct RunCrack {
+    id: usize,
+    block: usize,
+    pixels: Vec<[f64; 2]>,
+    widths_mm: Vec<f64>,
+}
+
+impl RunCracks {
+    /// The run's cracks stage's cracks.geojson if it has one, else the
+    /// cracks found on its orthos with the cracks stage's code (the same
+    /// blocks and order as `cracks RUN` would write).
+    fn of(rd: &RunDir, p: &CracksParams) -> Result<Self, SurveyError> {
+        let geojson = rd.cracks_dir().join("cracks.geojson");
+        if geojson.is_file() {
+            let rec: CracksRecord = tunnelrecon_rundir::read_json(&geojson, "cracks.geojson")?;
+            let mut cracks = Vec::new();
+            let mut surfaces = std::collections::BTreeMap::new();
+            for f in rec.features {
+                let q = f.properties;
+                let surface = match surfaces.entry(q.block) {
+                    std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                    std::collections::btree_map::Entry::Vacant(e) => e.insert(rd.ortho_surface(q.block)?),
+                };
+                // the widths are those of the vertices on the lining
+                let mut w = q.width_per_vertex_mm.iter();
+                let widths_mm = q
+                    .ortho_pixels
+                    .iter()
+                    .map(|v| {
+                        if surface.pixel_to_world(v[0], v[1]).is_some() {
+                            w.next().copied().flatten().unwrap_or(f64::NAN)
+                        } else {
+                            f64::NAN
+                        }
+                    })
+                    .collect();
+                cracks.push(RunCrack { id: q.crack, block: q.block, pixels: q.ortho_pixels, widths_mm });
+            }
+            return Ok(RunCracks { source: format!("{} (its cracks stage)", geojson.display()), cracks });
+        }
+        let profile = rd.load_profile()?;
+        let mut surfaces = Vec::new();
+        for b in profile.blocks.iter().filter(|b| rd.ortho_json(b.block).is_file()) {
+            surfaces.push((b.block, rd.load_ortho(b.block)?, rd.ortho_surface(b.block)?));
+        }
+        let (found, _) = find_cracks(rd, &surfaces, p, &|_, _, _| {})?;
+        let cracks = found
+            .into_iter()
+            .enumerate()
+            .map(|(id, c)| RunCrack { id, block: c.block, pixels: c.line.points, widths_mm: c.line.widths_mm })
+            .collect();
+        Ok(RunCracks {
+            source: format!("found by change on {} (the cracks stage's detector)", rd.ortho_dir().display()),
+            cracks,
+        })
+    }
+
+    /// Block `k`'s cracks for the matching: the vertices on the lining
+    /// (`own`, this epoch's ortho surface) that `to_a` maps into A's ortho,
+    /// their chainage and arc on A's (`ga`), `covered` by the other's ortho.
+    fn epoch(
+        &self,
+        k: usize,
+        own: &tunnelrecon_recon::ortho_lofted::OrthoSurface,
+        ga: &tunnelrecon_recon::ortho_lofted::OrthoSurface,
+        to_a: &dyn Fn([f64; 2]) -> Option<[f64; 2]>,
+        covered: &dyn Fn([f64; 2]) -> bool,
+    ) -> Vec<EpochCrack> {
+        let mut out = Vec::new();
+        for c in self.cracks.iter().filter(|c| c.block == k) {
+            let mut e = EpochCrack {
+                id: c.id,
+                block: k,
+                pixels: Vec::new(),
+                widths_mm: Vec::new(),
+                chainage_arc_m: Vec::new(),
+                covered: Vec::new(),
+                segment_m: Vec::new(),
+            };
+            let mut last: Option<P3> = None;
+            for (q, w) in c.pixels.iter().zip(&c.widths_mm) {
+                let (Some(world), Some(pa)) = (own.pixel_to_world(q[0], q[1]), to_a(*q)) else { continue };
+                if let Some(l) = last {
+                    e.segment_m.push((0..3).map(|j| (world[j] - l[j]).powi(2)).sum::<f64>().sqrt());
+                }
+                last = Some(world);
+                let (arc, chainage) = ga.arc_chainage(pa[0], pa[1]);
+                e.pixels.push(pa);
+                e.widths_mm.push(*w);
+                e.chainage_arc_m.push([chainage, arc]);
+                e.covered.push(covered(pa));
+            }
+            if e.pixels.len() >= 2 {
+                out.push(e);
+            }
+        }
+        out
+    }
+}
+
+fn cracks_change_csv(m: &CrackMatching) -> String {
+    let f = |v: f64, d: usize| if v.is_finite() { format!("{v:.d$}") } else { String::new() };
+    let ids = |v: &[usize]| v.iter().map(usize::to_string).collect::<Vec<_>>().join(";");
+    let mut s = String::from(
+        "change,block,status,cracks_a,cracks_b,length_a_m,length_b_m,length_change_mm,new_length_mm,new_chainage0_m,new_chainage1_m,new_arc0_m,new_arc1_m,gone_length_mm,width_a_mm,width_b_mm,width_change_mm,width_change_sd_mm,width_change_uncertainty_mm,width_pairs,chainage_m,arc_m\n",
+    );
+    for c in &m.changes {
+        let part = |p: &Option<tunnelrecon_change::cracks::CrackPart>| match p {
+            Some(p) => [p.length_m * 1e3, p.chainage_m[0], p.chainage_m[1], p.arc_m[0], p.arc_m[1]],
+            None => [f64::NAN; 5],
+        };
+        let (n, g) = (part(&c.new_part), part(&c.gone_part));
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            c.change,
+            c.block,
+            c.status.name(),
+            ids(&c.cracks_a),
+            ids(&c.cracks_b),
+            f(c.length_a_m, 5),
+            f(c.length_b_m, 5),
+            f(c.length_change_m * 1e3, 2),
+            f(n[0], 2),
+            f(n[1], 4),
+            f(n[2], 4),
+            f(n[3], 4),
+            f(n[4], 4),
+            f(g[0], 2),
+            f(c.width_a_mm, 3),
+            f(c.width_b_mm, 3),
+            f(c.width_change_mm, 3),
+            f(c.width_change_sd_mm, 3),
+            f(c.width_change_uncertainty_mm, 3),
+            c.width_pairs,
+            f(c.centre_m[0], 4),
+            f(c.centre_m[1], 4)
+        );
+    }
+    s
 }

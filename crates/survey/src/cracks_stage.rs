@@ -75,7 +75,7 @@ fn bad(path: &Path, source: CrackError) -> SurveyError {
 }
 
 /// 3D length of a world polyline.
-pub(crate) fn length_3d(w: &[P3]) -> f64 {
+pub fn length_3d(w: &[P3]) -> f64 {
     w.windows(2).map(|s| (0..3).map(|k| (s[1][k] - s[0][k]).powi(2)).sum::<f64>().sqrt()).sum()
 }
 
@@ -135,73 +135,12 @@ pub fn run(
         let rec = rd.load_ortho(k)?;
         surfaces.push((k, rec, rd.ortho_surface(k)?));
     }
-    let mut summary = CracksSummary::default();
-    // each block's joints, in the order of `surfaces`
-    let mut joints_of = Vec::new();
-    for (k, rec, surface) in &surfaces {
-        let tif = rd.ortho_dir().join(&rec.file);
-        let mut win = tunnelrecon_raster::TiffWindows::open(&tif).map_err(|source| SurveyError::Image {
-            path: tif.clone(),
-            key: "ortho",
-            source,
-        })?;
-        let info = win.info();
-        let saturation = if info.bits == 8 { 255.0 } else { 65535.0 };
+    let (cracks, joints_of) = find_cracks(&rd, &surfaces, p, progress)?;
+    let mut summary = CracksSummary { cracks, ..CracksSummary::default() };
+    for ((k, _, surface), joints) in surfaces.iter().zip(&joints_of) {
         let pixel_mm = surface.resolution_m() * 1e3;
-        let mut read_err = None;
-        let d = detect_windowed(
-            info.width as usize,
-            info.height as usize,
-            pixel_mm,
-            &p.detector,
-            p.windows,
-            // the windows lie inside the image (detect_windowed clips them)
-            |r0, c0, w, h| match win.read_window(r0 as i64, c0 as i64, h as u32, w as u32) {
-                Ok(v) => Ok(Image { width: w, height: h, saturation, data: v.into_iter().map(f32::from).collect() }),
-                Err(e) => {
-                    let message = e.to_string();
-                    read_err = Some(e);
-                    Err(CrackError::Image { path: tif.clone(), message })
-                }
-            },
-            &|done, total| progress(*k, done, total),
-        );
-        if let Some(source) = read_err {
-            return Err(SurveyError::Image { path: tif.clone(), key: "ortho", source });
-        }
-        let d = d.map_err(|e| bad(&tif, e))?;
-        for mut line in d.cracks {
-            let scale: Vec<f64> = (0..line.points.len()).map(|i| across_scale(surface, &line.points, i)).collect();
-            for (w, s) in line.widths_mm.iter_mut().zip(&scale) {
-                *w *= s;
-            }
-            if scale.iter().any(|s| *s != 1.0) {
-                tunnelrecon_cracks::summarise_widths(&mut line);
-            }
-            // the vertices on the lining (a lofted lining ends at its feet)
-            let (world, widths_on): (Vec<P3>, Vec<f64>) = line
-                .points
-                .iter()
-                .zip(&line.widths_mm)
-                .filter_map(|(q, w)| surface.pixel_to_world(q[0], q[1]).map(|p| (p, *w)))
-                .unzip();
-            let ac: Vec<(f64, f64)> = line.points.iter().map(|q| surface.arc_chainage(q[0], q[1])).collect();
-            let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
-                ac.iter().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
-            };
-            summary.cracks.push(FoundCrack {
-                block: *k,
-                length_m: length_3d(&world),
-                world,
-                widths_on_lining_mm: widths_on,
-                chainage_m: range(&|x| x.1),
-                arc_m: range(&|x| x.0),
-                line,
-            });
-        }
-        let jl: f64 = d.joints.iter().map(|j| j.length_px).sum::<f64>() * pixel_mm * 1e-3;
-        summary.joints.push((*k, d.joints.len(), jl));
-        joints_of.push(d.joints);
+        let jl: f64 = joints.iter().map(|j| j.length_px).sum::<f64>() * pixel_mm * 1e-3;
+        summary.joints.push((*k, joints.len(), jl));
     }
     // the outputs
     std::fs::create_dir_all(out).map_err(|source| SurveyError::Write { path: out.to_path_buf(), source })?;
@@ -294,6 +233,91 @@ pub fn run(
     Ok(summary)
 }
 
+/// A block's ortho record and its surface, as `find_cracks` takes them.
+pub type BlockOrtho = (usize, tunnelrecon_rundir::OrthoRecord, OrthoSurface);
+
+/// The cracks (blocks in `surfaces`' order, longest first within a block)
+/// and each block's joints found on the orthophotos of `surfaces` of the
+/// run `rd`, a window at a time; nothing is written. `change` finds a run's
+/// cracks with this where the run has no cracks stage.
+///
+/// # Errors
+/// An unreadable ortho, a bad setting.
+pub fn find_cracks(
+    rd: &RunDir,
+    surfaces: &[BlockOrtho],
+    p: &CracksParams,
+    progress: &(dyn Fn(usize, usize, usize) + Sync),
+) -> Result<(Vec<FoundCrack>, Vec<Vec<Line>>), SurveyError> {
+    let mut cracks = Vec::new();
+    // each block's joints, in the order of `surfaces`
+    let mut joints_of = Vec::new();
+    for (k, rec, surface) in surfaces {
+        let tif = rd.ortho_dir().join(&rec.file);
+        let mut win = tunnelrecon_raster::TiffWindows::open(&tif).map_err(|source| SurveyError::Image {
+            path: tif.clone(),
+            key: "ortho",
+            source,
+        })?;
+        let info = win.info();
+        let saturation = if info.bits == 8 { 255.0 } else { 65535.0 };
+        let pixel_mm = surface.resolution_m() * 1e3;
+        let mut read_err = None;
+        let d = detect_windowed(
+            info.width as usize,
+            info.height as usize,
+            pixel_mm,
+            &p.detector,
+            p.windows,
+            // the windows lie inside the image (detect_windowed clips them)
+            |r0, c0, w, h| match win.read_window(r0 as i64, c0 as i64, h as u32, w as u32) {
+                Ok(v) => Ok(Image { width: w, height: h, saturation, data: v.into_iter().map(f32::from).collect() }),
+                Err(e) => {
+                    let message = e.to_string();
+                    read_err = Some(e);
+                    Err(CrackError::Image { path: tif.clone(), message })
+                }
+            },
+            &|done, total| progress(*k, done, total),
+        );
+        if let Some(source) = read_err {
+            return Err(SurveyError::Image { path: tif.clone(), key: "ortho", source });
+        }
+        let d = d.map_err(|e| bad(&tif, e))?;
+        for mut line in d.cracks {
+            let scale: Vec<f64> = (0..line.points.len()).map(|i| across_scale(surface, &line.points, i)).collect();
+            for (w, s) in line.widths_mm.iter_mut().zip(&scale) {
+                *w *= s;
+            }
+            if scale.iter().any(|s| *s != 1.0) {
+                tunnelrecon_cracks::summarise_widths(&mut line);
+            }
+            // the vertices on the lining (a lofted lining ends at its feet)
+            let (world, widths_on): (Vec<P3>, Vec<f64>) = line
+                .points
+                .iter()
+                .zip(&line.widths_mm)
+                .filter_map(|(q, w)| surface.pixel_to_world(q[0], q[1]).map(|p| (p, *w)))
+                .unzip();
+            let ac: Vec<(f64, f64)> = line.points.iter().map(|q| surface.arc_chainage(q[0], q[1])).collect();
+            let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
+                ac.iter().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
+            };
+            cracks.push(FoundCrack {
+                block: *k,
+                length_m: length_3d(&world),
+                world,
+                widths_on_lining_mm: widths_on,
+                chainage_m: range(&|x| x.1),
+                arc_m: range(&|x| x.0),
+                line,
+            });
+        }
+        joints_of.push(d.joints);
+    }
+    Ok((cracks, joints_of))
+}
+
 /// How many of each block's cracks (the longest) get a close-up.
 pub const FIGURE_CRACKS: usize = 3;
 
@@ -312,6 +336,16 @@ fn close_up(
     pts: &[[f64; 2]],
     path: &Path,
 ) -> Result<(), tunnelrecon_raster::RasterError> {
+    let window = close_up_window(pts);
+    let (w, h, rgb) = render_close_up(win, window, &[pts])?;
+    // atomic
+    tunnelrecon_raster::write_png_rgb8(path, w as u32, h as u32, &rgb)
+}
+
+/// The ortho window `(row0, col0, rows, cols)` of a close-up of `pts`
+/// (`[row, col]`): their extent with a margin, the short side at least a
+/// third of the long one, at most [`CLOSE_UP_READ_PX`] a side.
+pub(crate) fn close_up_window(pts: &[[f64; 2]]) -> (i64, i64, u32, u32) {
     const MARGIN: f64 = 24.0;
     let lo = |k: usize| pts.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
     let hi = |k: usize| pts.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max);
@@ -322,6 +356,20 @@ fn close_up(
     let (r0, c0) = ((lo(0) - mr).floor() as i64, (lo(1) - mc).floor() as i64);
     let rows = ((hi(0) + mr).ceil() as i64 - r0).clamp(1, CLOSE_UP_READ_PX) as u32;
     let cols = ((hi(1) + mc).ceil() as i64 - c0).clamp(1, CLOSE_UP_READ_PX) as u32;
+    (r0, c0, rows, cols)
+}
+
+/// A close-up of the ortho `window` (see [`close_up_window`]): box means
+/// of a whole factor to at most [`CLOSE_UP_PX`] a side, stretched between
+/// the 1st and 99th percentiles (no-data 0 left out), each of `lines`
+/// (`[row, col]` in the ortho) blended red at half strength. Returns
+/// `(width, height, rgb)`.
+pub(crate) fn render_close_up(
+    win: &mut tunnelrecon_raster::TiffWindows,
+    window: (i64, i64, u32, u32),
+    lines: &[&[[f64; 2]]],
+) -> Result<(usize, usize, Vec<u8>), tunnelrecon_raster::RasterError> {
+    let (r0, c0, rows, cols) = window;
     let v = win.read_window(r0, c0, rows, cols)?;
     let f = (rows.max(cols) as usize).div_ceil(CLOSE_UP_PX).max(1);
     let (h, w) = ((rows as usize).div_ceil(f), (cols as usize).div_ceil(f));
@@ -352,7 +400,7 @@ fn close_up(
             [g; 3]
         })
         .collect();
-    for seg in pts.windows(2) {
+    for seg in lines.iter().flat_map(|pts| pts.windows(2)) {
         let at = |p: [f64; 2]| [(p[0] - r0 as f64) / f as f64, (p[1] - c0 as f64) / f as f64];
         let (p, q) = (at(seg[0]), at(seg[1]));
         let n = ((q[0] - p[0]).hypot(q[1] - p[1]) / 0.5).ceil().max(1.0) as usize;
@@ -367,8 +415,7 @@ fn close_up(
             }
         }
     }
-    // atomic
-    tunnelrecon_raster::write_png_rgb8(path, w as u32, h as u32, &rgb)
+    Ok((w, h, rgb))
 }
 
 /// The close-up's largest side (px).

@@ -21,12 +21,20 @@ use tunnelrecon_survey::change_stage::{change, ChangeParams};
 /// clouds' registration, to a fraction of a pixel: this also fixes the shift
 /// along the axis) and differenced: DIR/ortho-diff-block-KK.tif (int16,
 /// 1e-4 of A's local mean brightness, after B's exposure is matched),
-/// DIR/ortho-diff-block-KK.png, DIR/ortho-tiles-block-KK.csv. All is written
-/// at once (nothing is left at DIR on error; DIR may not be a run folder).
-/// docs/change.md.
+/// DIR/ortho-diff-block-KK.png, DIR/ortho-tiles-block-KK.csv. There the
+/// cracks of both epochs (each run's cracks stage, RUN/cracks, or found by
+/// `change` with the same detector when a run has none) are matched on A's
+/// ortho through that registration: grown (the new part's length, chainage
+/// and arc), widened (the mean width change beyond 3 of its uncertainty),
+/// new, gone, unchanged: DIR/cracks-change.csv and DIR/crack-change-NNN.png
+/// (A's ortho left, B's right). DIR/change.html shows it all: the
+/// registration, the convergence figure along the chainage, the maps, the
+/// regions, the ortho differences, the crack changes with their close-ups.
+/// All is written at once (nothing is left at DIR on error; DIR may not be
+/// a run folder). docs/change.md.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --seed 1 --out sim-a/\n  tunnelrecon simulate --epoch-of sim-a/ --seed 2 --out sim-b/\n  tunnelrecon run sim-a/survey.toml --out run-a/\n  tunnelrecon run sim-b/survey.toml --out run-b/\n  tunnelrecon change run-a/ run-b/ --out change/"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --seed 1 --out sim-a/\n  tunnelrecon simulate --epoch-of sim-a/ --seed 2 --out sim-b/\n  tunnelrecon run sim-a/survey.toml --out run-a/\n  tunnelrecon run sim-b/survey.toml --out run-b/\n  tunnelrecon cracks run-a/ --out run-a/cracks   # optional: else change finds them\n  tunnelrecon change run-a/ run-b/ --out change/   # then open change/change.html"
 )]
 pub struct Args {
     /// the reference epoch's run folder
@@ -57,6 +65,22 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                 o.median_from_prior_mm[0],
                 o.median_from_prior_mm[1],
                 a.out.join(&o.diff_tif).display()
+            );
+        }
+        if let Some(c) = &r.cracks {
+            let count = |s: &str| c.changes.iter().filter(|x| x.status.name() == s).count();
+            println!(
+                "cracks: {} of A, {} of B matched into {} changes ({} grown, {} widened, {} grown+widened, {} new, {} gone, {} unchanged): {}",
+                c.cracks_a,
+                c.cracks_b,
+                c.changes.len(),
+                count("grown"),
+                count("widened"),
+                count("grown+widened"),
+                count("new"),
+                count("gone"),
+                count("unchanged"),
+                a.out.join(&c.csv).display()
             );
         }
         println!(
