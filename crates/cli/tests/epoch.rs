@@ -459,7 +459,9 @@ fn the_cracks_of_the_two_epochs_are_matched_grown_widened_and_new() {
     let x = grown[0];
     let (dl, dw) = (g.length_3d_m[1] - g.length_3d_m[0], g.width_mm[1] - g.width_mm[0]);
     let part = x.new_part.as_ref().expect("a new part");
-    let added: Vec<[f64; 2]> = g.added_sigma_c.iter().map(|p| on_a(*p)).collect();
+    // the new part from the old end (added_sigma_c holds the vertices after it)
+    let n_old = k.polyline_sigma_c.len() - g.added_sigma_c.len();
+    let added: Vec<[f64; 2]> = k.polyline_sigma_c[n_old - 1..].iter().map(|p| on_a(*p)).collect();
     let range = |f: &dyn Fn(&[f64; 2]) -> f64| {
         added.iter().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
     };
