@@ -13,7 +13,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;
-use tunnelrecon_cracks::filter::{ridge, ridge_full, ridge_reference};
+use tunnelrecon_cracks::filter::{ridge, ridge_reduced, ridge_reference};
 use tunnelrecon_cracks::synth::{render, Scene};
 use tunnelrecon_cracks::{detect, read_image, Params};
 
@@ -41,16 +41,16 @@ fn main() {
         std::hint::black_box(ridge_reference(&data, w, h, &p.sigmas));
     });
     let t_full = best(rounds, &mut || {
-        std::hint::black_box(ridge_full(&data, w, h, &p.sigmas));
+        std::hint::black_box(ridge(&data, w, h, &p.sigmas));
     });
     let t_fast = best(rounds, &mut || {
-        std::hint::black_box(ridge(&data, w, h, &p.sigmas));
+        std::hint::black_box(ridge_reduced(&data, w, h, &p.sigmas));
     });
     let t_detect = best(rounds, &mut || {
         std::hint::black_box(detect(&img, 1.0, &p).unwrap());
     });
     println!(
-        "{w} x {h} px ({mpx:.1} Mpx), {} threads, best of {rounds}:\n  ridge filter, reference {t_ref:.2} s ({:.1} Mpx/s)\n  ridge filter, f32 full resolution {t_full:.2} s ({:.1} Mpx/s): {:.2}x the reference\n  ridge filter, coarse scales reduced {t_fast:.2} s ({:.1} Mpx/s): {:.2}x the reference, {:.2}x full resolution\n  whole detector          {t_detect:.2} s ({:.1} Mpx/s)",
+        "{w} x {h} px ({mpx:.1} Mpx), {} threads, best of {rounds}:\n  ridge filter, reference {t_ref:.2} s ({:.1} Mpx/s)\n  ridge filter, f32 full resolution (the detector's) {t_full:.2} s ({:.1} Mpx/s): {:.2}x the reference\n  ridge filter, coarse scales reduced (not used) {t_fast:.2} s ({:.1} Mpx/s): {:.2}x the reference, {:.2}x full resolution\n  whole detector          {t_detect:.2} s ({:.1} Mpx/s)",
         rayon::current_num_threads(),
         mpx / t_ref,
         mpx / t_full,

@@ -21,10 +21,11 @@
 //! lies on the whole image's grid), and only its interior is kept.
 //!
 //! # Coarse scales
-//! The scales from [`HALF_RES_FROM`] up are filtered on the image's 2 x 2
-//! mean and their derivatives interpolated back (cubic) to every pixel: a
-//! quarter of the pixels and half the kernel, an eighth of the work;
-//! [`ridge_full`] keeps every scale at full resolution (the oracle). The working memory is that of one tile per thread; the outputs
+//! [`ridge_reduced`] filters the scales from [`HALF_RES_FROM`] up on the
+//! image's 2 x 2 mean and interpolates their derivatives back (cubic) to
+//! every pixel: a quarter of the pixels and half the kernel, an eighth of the
+//! work. The detector uses [`ridge`] (every scale at full resolution): the
+//! reduced form cut a crack of the epoch twin (docs/cracks.md). The working memory is that of one tile per thread; the outputs
 //! (response, normal) are whole-image arrays.
 
 use rayon::prelude::*;
@@ -196,10 +197,18 @@ type Derivatives = fn(&[f32], usize, usize, f64) -> [Vec<f32>; 5];
 /// ([`ridge`]); below it at full resolution.
 pub const HALF_RES_FROM: f64 = 3.0;
 
-/// The scale on the 2 x 2 reduced image (its pixels) that, after the 2 x 2
-/// mean (variance 0.25 px^2 per axis), gives `sigma` at full resolution.
+/// The Gaussian blur (pixels) before the image is reduced 2 x 2: the 2 x 2
+/// mean alone lets the texture's fine detail (specks, 2-4 px) alias into the
+/// reduced image's low frequencies, which moved weak responses near the
+/// growth threshold by up to a third and cut cracks where a speck crossed
+/// them; after this blur the aliased part is some 7x smaller.
+const PRE_BLUR: f64 = 1.0;
+
+/// The scale on the 2 x 2 reduced image (its pixels) that, after the
+/// pre-blur and the 2 x 2 mean (variance 0.25 px^2 per axis), gives `sigma`
+/// at full resolution.
 fn half_sigma(sigma: f64) -> f64 {
-    (sigma * sigma - 0.25).max(0.25).sqrt() / 2.0
+    (sigma * sigma - PRE_BLUR * PRE_BLUR - 0.25).max(0.25).sqrt() / 2.0
 }
 
 /// The reach of the filter (full-resolution pixels) plus 2, rounded up to
@@ -210,8 +219,8 @@ fn margin(sigmas: &[f64], half_from: f64) -> usize {
         .iter()
         .map(|&s| {
             if s >= half_from {
-                // the reduced kernel, the 2 x 2 mean and the interpolation
-                2 * (4.0 * half_sigma(s)).ceil() as usize + 4
+                // the reduced kernel, the pre-blur, the 2 x 2 mean and the interpolation
+                2 * (4.0 * half_sigma(s)).ceil() as usize + (4.0 * PRE_BLUR).ceil() as usize + 4
             } else {
                 (4.0 * s.max(1.0)).ceil() as usize
             }
@@ -220,9 +229,31 @@ fn margin(sigmas: &[f64], half_from: f64) -> usize {
     (reach + 3) & !1
 }
 
-/// The 2 x 2 mean of `sub` (`w x h`), the last row/column of an odd size
-/// from the edge pixel repeated (the clamped border).
+/// `sub` (`w x h`) blurred ([`PRE_BLUR`], clamped borders) and reduced by
+/// its 2 x 2 means, the last row/column of an odd size from the edge pixel
+/// repeated.
 fn reduce(sub: &[f32], w: usize, h: usize) -> (Vec<f32>, usize, usize) {
+    let (r, g, _, _) = kernels(PRE_BLUR);
+    let g: Vec<f32> = g.iter().map(|v| *v as f32).collect();
+    // along the rows, then down the columns
+    let mut tmp = vec![0f32; w * h];
+    for y in 0..h {
+        let row = &sub[y * w..(y + 1) * w];
+        for (x, o) in tmp[y * w..(y + 1) * w].iter_mut().enumerate() {
+            *o = g.iter().enumerate().map(|(k, c)| c * row[(x + k).saturating_sub(r).min(w - 1)]).sum();
+        }
+    }
+    let mut blurred = vec![0f32; w * h];
+    for y in 0..h {
+        for (k, c) in g.iter().enumerate() {
+            let yy = (y + k).saturating_sub(r).min(h - 1);
+            let (src, dst) = (&tmp[yy * w..(yy + 1) * w], &mut blurred[y * w..(y + 1) * w]);
+            for (o, v) in dst.iter_mut().zip(src) {
+                *o += c * v;
+            }
+        }
+    }
+    let sub = &blurred;
     let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
     let mut out = vec![0f32; hw * hh];
     for y in 0..hh {
@@ -397,21 +428,23 @@ fn filter_tile(
     t
 }
 
-/// Filter the whole image (intensities > 0), tile by tile in parallel; the
-/// scales from [`HALF_RES_FROM`] up on the image reduced 2 x 2 (a quarter
-/// of the pixels and half the kernel: the coarse scales cost an eighth).
+/// Filter the whole image (intensities > 0), tile by tile in parallel,
+/// every scale at full resolution: the detector's filter.
 pub fn ridge(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    ridge_tiled(data, width, height, sigmas, HALF_RES_FROM, TILE, derivatives)
-}
-
-/// [`ridge`] with every scale at full resolution: the oracle of the
-/// reduced coarse scales.
-#[doc(hidden)]
-pub fn ridge_full(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
     ridge_tiled(data, width, height, sigmas, f64::INFINITY, TILE, derivatives)
 }
 
-/// [`ridge_full`] through the slow reference convolution (f64, five
+/// [`ridge`] with the scales from [`HALF_RES_FROM`] up on the image
+/// reduced 2 x 2 (a quarter of the pixels and half the kernel: the coarse
+/// scales cost an eighth; 1.6x faster in all). Not the detector's: on the
+/// epoch twin it cut a 0.6 m crack that [`ridge`] finds whole into two
+/// pieces (docs/cracks.md); kept, tested and benchmarked for that work.
+#[doc(hidden)]
+pub fn ridge_reduced(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
+    ridge_tiled(data, width, height, sigmas, HALF_RES_FROM, TILE, derivatives)
+}
+
+/// [`ridge`] through the slow reference convolution (f64, five
 /// passes a scale): the oracle of the fast one, and the bench's baseline.
 #[doc(hidden)]
 pub fn ridge_reference(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
@@ -491,7 +524,7 @@ mod tests {
         let syn = crate::synth::render(&crate::synth::Scene { size: 700, ..crate::synth::Scene::new(4) });
         let (w, h, d) = (syn.image.width, syn.image.height, &syn.image.data);
         let sig = [1.0, 1.5, 2.25, 3.4, 5.0, 7.5];
-        let (half, full) = (ridge(d, w, h, &sig), ridge_full(d, w, h, &sig));
+        let (half, full) = (ridge_reduced(d, w, h, &sig), ridge(d, w, h, &sig));
         let top = full.response.iter().cloned().fold(0.0f32, f32::max);
         let strong: Vec<usize> = (0..w * h).filter(|&i| full.response[i].max(half.response[i]) > 0.035).collect();
         let worst = strong.iter().map(|&i| (half.response[i] - full.response[i]).abs()).fold(0.0f32, f32::max);
@@ -521,7 +554,7 @@ mod tests {
         let syn = crate::synth::render(&crate::synth::Scene { size: 700, ..crate::synth::Scene::new(4) });
         let (w, h, d) = (syn.image.width, syn.image.height, &syn.image.data);
         let sig = [1.0, 1.5, 2.25, 3.4, 5.0, 7.5];
-        let (fast, slow) = (ridge_full(d, w, h, &sig), ridge_reference(d, w, h, &sig));
+        let (fast, slow) = (ridge(d, w, h, &sig), ridge_reference(d, w, h, &sig));
         let top = slow.response.iter().cloned().fold(0.0f32, f32::max);
         let worst = fast.response.iter().zip(&slow.response).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
         assert!(top > 0.3, "the scene's cracks respond: {top}");
