@@ -131,6 +131,13 @@ pub struct Registration {
     pub std_translation_m: [f64; 3],
     /// see `std_translation_m`
     pub std_rotation_rad: [f64; 3],
+    /// the translation along the axis that the clouds leave unconstrained,
+    /// fixed afterwards from the two epochs' orthophotos (m, added to
+    /// `translation_m` along the reference's axis; the median over the
+    /// blocks of the texture's shift along the chainage beyond the clouds'
+    /// registration); `None`: left as surveyed
+    #[serde(default)]
+    pub axial_from_orthos_m: Option<f64>,
 }
 
 /// A direction of the motion that the data do not fix.
@@ -433,6 +440,7 @@ pub fn register(reference: &[P3], moving: &[P3], p: &IcpParams) -> Result<Regist
                 unconstrained,
                 std_translation_m: [3, 4, 5].map(|i| (s2 * var[i]).sqrt()),
                 std_rotation_rad: [0, 1, 2].map(|i| (s2 * var[i]).sqrt() / scale_m),
+                axial_from_orthos_m: None,
             });
         }
     }

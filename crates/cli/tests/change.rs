@@ -92,18 +92,7 @@ fn change_recovers_the_twins_misregistration_convergence_and_changes() {
     let m = &t.misregistration;
     let residual = mat_mul(&g.rotation, &m.rotation());
     let angle_deg = rotation_angle(&residual).to_degrees();
-    let (mut across, mut along) = (0.0f64, 0.0f64);
-    for k in 0..=8 {
-        let c = tun.length_m * k as f64 / 8.0;
-        for (x, y) in [(0.0, 0.0), (5.1, 0.0), (-5.1, 0.0), (0.0, 5.17), (4.0, -2.0), (-4.0, -2.0)] {
-            let p = tun.to_world(x, c, y);
-            let q = g.apply(m.apply(p));
-            let d = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
-            let a: f64 = (0..3).map(|i| d[i] * axis[i]).sum();
-            across = across.max(((0..3).map(|i| d[i] * d[i]).sum::<f64>() - a * a).max(0.0).sqrt());
-            along = along.max(a.abs());
-        }
-    }
+    let (across, along) = common::registration_residual(g, m, tun);
     let true_along: f64 = (0..3).map(|i| m.translation_m[i] * axis[i]).sum();
     println!(
         "registration: residual rotation {angle_deg:.5} deg, worst displacement across the axis {:.3} mm, along it {:.2} mm (the truth moved {:.2} mm along it at the pivot); registration error {:.2} mm, {} of {} patches changed",

@@ -296,6 +296,36 @@ fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_chang
     assert!(med < 0.25 && within >= 0.8, "median {med} px, {:.0} % within 0.5 px", 100.0 * within);
 }
 
+/// The translation along the axis that the clouds of a straight tunnel
+/// leave free (change.rs: flagged, left as surveyed when there are no
+/// orthos) fixed from the two epochs' orthophotos: the registration composed
+/// with the twin's misregistration moves no point of the lining more than
+/// 1 mm along the axis (or across it).
+#[test]
+fn the_orthos_fix_the_translation_along_the_axis() {
+    let e = epochs();
+    let out = change_out(e);
+    let r: tunnelrecon_rundir::ChangeRecord =
+        tunnelrecon_rundir::read_json(&out.join("change.json"), "change.json").unwrap();
+    let t: tunnelrecon_sim::epoch::EpochTruth =
+        serde_json::from_str(&std::fs::read_to_string(e.sim_b.join("truth/changes.json")).unwrap()).unwrap();
+    let (tun, m, g) = (&t.tunnel, &t.misregistration, &r.registration);
+    let (across, along) = common::registration_residual(g, m, tun);
+    let fix = g.axial_from_orthos_m.expect("the axial translation fixed from the orthophotos");
+    let o = r.orthos.iter().find(|o| o.block == 0).expect("block 0's orthos compared");
+    println!(
+        "registration with the orthos' axial fix ({:+.2} mm): worst displacement along the axis {:.3} mm, across it {:.3} mm; block 0's ortho texture from the registration {:+.2} / {:+.2} mm (arc / chainage)",
+        fix * 1e3,
+        along * 1e3,
+        across * 1e3,
+        o.median_from_prior_mm[0],
+        o.median_from_prior_mm[1]
+    );
+    assert!(r.warnings.iter().any(|w| w.contains("fixed from the orthophotos")), "{:?}", r.warnings);
+    assert!(along < 0.001, "along the axis {:.2} mm", along * 1e3);
+    assert!(across < 0.001, "across the axis {:.2} mm", across * 1e3);
+}
+
 /// The difference where the image changes are and away from them.
 fn difference_oracles(e: &Epochs, out: &Path, o: &tunnelrecon_rundir::OrthoChange) {
     let tb = load_truth(&e.sim_b.join("truth/truth.json")).unwrap();

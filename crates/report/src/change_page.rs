@@ -155,7 +155,8 @@ pub fn change_page(r: &ChangeRecord, generated_unix_s: i64) -> String {
         "<h2 id=\"registration\">Registration of B to A</h2><table><tbody>\
 <tr><th>rotation angle</th><td>{:.5} deg</td></tr><tr><th>translation</th><td>{} / {} / {} mm</td></tr>\
 <tr><th>largest move on A's axis</th><td>{} mm</td></tr><tr><th>stable patches' rms</th><td>{} mm</td></tr>\
-<tr><th>registration error (LoD term)</th><td>{} mm</td></tr><tr><th>directions not fixed by the data</th><td>{}</td></tr></tbody></table>",
+<tr><th>registration error (LoD term)</th><td>{} mm</td></tr><tr><th>directions not fixed by the clouds</th><td>{}</td></tr>\
+<tr><th>translation along the axis from the orthophotos</th><td>{}</td></tr></tbody></table>",
         g.angle_rad.to_degrees(),
         mm(g.translation_m[0], 1),
         mm(g.translation_m[1], 1),
@@ -163,7 +164,8 @@ pub fn change_page(r: &ChangeRecord, generated_unix_s: i64) -> String {
         mm(r.registration_move_m, 1),
         mm(g.patch_rms_m, 2),
         mm(g.registration_error_m, 2),
-        g.unconstrained.len()
+        g.unconstrained.len(),
+        g.axial_from_orthos_m.map_or("not fixed (left as surveyed)".to_string(), |d| format!("{} mm", mm(d, 2)))
     );
     // convergence
     let _ = write!(

@@ -195,7 +195,7 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
     let blocks = load_blocks(run_a)?;
     let cloud_a = read_cloud(&ra, &pa)?;
     let cloud_b = read_cloud(&rb, &pb)?;
-    let reg = register(&cloud_a, &cloud_b, &p.icp)
+    let mut reg = register(&cloud_a, &cloud_b, &p.icp)
         .map_err(|source| SurveyError::Change { path: run_b.to_path_buf(), source })?;
     let mut warnings = Vec::new();
     if reg.patch_rms_m > p.warn_patch_rms_m {
@@ -208,13 +208,39 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
     if !reg.converged {
         warnings.push(format!("the stable patches did not settle in {} rounds", reg.rounds));
     }
-    for u in &reg.unconstrained {
+    // the axial translation a straight tunnel's clouds leave free, from the
+    // orthophotos' texture when both epochs have them
+    let axial = |u: &tunnelrecon_change::icp::Unconstrained| {
         let along: f64 = (0..3).map(|k| u.direction[3 + k] * pa.axis.frame.axis[k]).sum();
+        along * along
+    };
+    let fixed = if reg.unconstrained.iter().any(|u| axial(u) > 0.9) {
+        axial_from_orthos(&ra, &rb, &blocks, &reg, p)?
+    } else {
+        None
+    };
+    for u in &reg.unconstrained {
+        let how = match fixed {
+            Some((d, n)) if axial(u) > 0.9 => {
+                format!("fixed from the orthophotos' texture ({:+.2} mm, the median of {n} blocks)", d * 1e3)
+            }
+            _ => "left as surveyed".to_string(),
+        };
         warnings.push(format!(
-            "a direction of the motion is not fixed by the data ({:.0} % translation along the axis, eigenvalue {:.1e} of the largest): left as surveyed",
-            100.0 * along * along,
+            "a direction of the motion is not fixed by the clouds ({:.0} % translation along the axis, eigenvalue {:.1e} of the largest): {how}",
+            100.0 * axial(u),
             u.ratio
         ));
+    }
+    if let Some((d, _)) = fixed {
+        // B's texture lies `d` further along B's axis than the clouds put
+        // it: p_A = R (x - d a_B) + t
+        let ab = pb.axis.frame.axis;
+        let rab = [0, 1, 2].map(|i| (0..3).map(|j| reg.rotation[i][j] * ab[j]).sum::<f64>());
+        for k in 0..3 {
+            reg.translation_m[k] -= d * rab[k];
+        }
+        reg.axial_from_orthos_m = Some(-d);
     }
     let cloud_b: Vec<P3> = cloud_b.iter().map(|q| reg.apply(*q)).collect();
     // how far the registration moves B on A's axis (the blocks' ends)
@@ -516,6 +542,75 @@ fn unregister(reg: &tunnelrecon_change::icp::Registration, w: P3) -> P3 {
     [0, 1, 2].map(|i| r[0][i] * d[0] + r[1][i] * d[1] + r[2][i] * d[2])
 }
 
+/// One block's orthophotos of both epochs, B's registered to A's with the
+/// clouds' registration as the prior.
+struct BlockOrthos {
+    oa: tunnelrecon_rundir::OrthoRecord,
+    ob: tunnelrecon_rundir::OrthoRecord,
+    ga: tunnelrecon_recon::ortho_lofted::OrthoSurface,
+    gb: tunnelrecon_recon::ortho_lofted::OrthoSurface,
+    wa: TiffWindows,
+    wb: TiffWindows,
+    m: tunnelrecon_change::ortho::OrthoRegistration,
+    registration_s: f64,
+}
+
+/// [`BlockOrthos`] of block `k`; `None` when an epoch has no ortho of it.
+fn register_block_orthos(
+    ra: &RunDir,
+    rb: &RunDir,
+    k: usize,
+    reg: &tunnelrecon_change::icp::Registration,
+    p: &OrthoRegParams,
+) -> Result<Option<BlockOrthos>, SurveyError> {
+    let (Ok(oa), Ok(ob)) = (ra.load_ortho(k), rb.load_ortho(k)) else { return Ok(None) };
+    let (ga, gb) = (ra.ortho_surface(k)?, rb.ortho_surface(k)?);
+    let (rows, cols) = (oa.height_px as usize, oa.width_px as usize);
+    let mut wa = TiffWindows::open(&ra.ortho_tif(k))?;
+    let mut wb = TiffWindows::open(&rb.ortho_tif(k))?;
+    let prior = |r: f64, c: f64| -> [f64; 2] {
+        ga.pixel_to_world(r, c)
+            .and_then(|w| gb.world_to_pixel(unregister(reg, w)))
+            .map_or([f64::NAN; 2], |(br, bc)| [br - r, bc - c])
+    };
+    let t0 = std::time::Instant::now();
+    let m = register_orthos(
+        &mut |r, c, h, w| wa.read_window(r, c, h, w),
+        &mut |r, c, h, w| wb.read_window(r, c, h, w),
+        [rows, cols],
+        &prior,
+        p,
+    )?;
+    let registration_s = t0.elapsed().as_secs_f64();
+    Ok(Some(BlockOrthos { oa, ob, ga, gb, wa, wb, m, registration_s }))
+}
+
+/// The shift along the chainage (m, along B's axis) of B's ortho texture
+/// beyond where the clouds' registration puts it: the median over the
+/// blocks whose orthos matched of each block's median tile shift from the
+/// prior, and how many blocks; `None` without such a block.
+fn axial_from_orthos(
+    ra: &RunDir,
+    rb: &RunDir,
+    blocks: &[BlockGeometry],
+    reg: &tunnelrecon_change::icp::Registration,
+    params: &ChangeParams,
+) -> Result<Option<(f64, usize)>, SurveyError> {
+    let mut d = Vec::new();
+    for g in blocks {
+        let Some(b) = register_block_orthos(ra, rb, g.block, reg, &params.ortho)? else { continue };
+        if b.m.used > 0 && b.m.median_from_prior_px[1].is_finite() {
+            d.push(b.m.median_from_prior_px[1] * b.ob.geometry.resolution_m);
+        }
+    }
+    if d.is_empty() {
+        return Ok(None);
+    }
+    d.sort_by(f64::total_cmp);
+    let n = d.len();
+    Ok(Some((if n % 2 == 1 { d[n / 2] } else { 0.5 * (d[n / 2 - 1] + d[n / 2]) }, n)))
+}
+
 /// The difference's samples: 1e-4 of A's local mean brightness.
 pub const ORTHO_DIFF_SCALE: f64 = 1e4;
 
@@ -543,25 +638,12 @@ pub(crate) fn ortho_changes(
     let mut close_up_of: Vec<CloseUpOf> = Vec::new();
     for g in blocks {
         let k = g.block;
-        let (Ok(oa), Ok(ob)) = (ra.load_ortho(k), rb.load_ortho(k)) else { continue };
-        let (ga, gb) = (ra.ortho_surface(k)?, rb.ortho_surface(k)?);
-        let (rows, cols) = (oa.height_px as usize, oa.width_px as usize);
-        let mut wa = TiffWindows::open(&ra.ortho_tif(k))?;
-        let mut wb = TiffWindows::open(&rb.ortho_tif(k))?;
-        let prior = |r: f64, c: f64| -> [f64; 2] {
-            ga.pixel_to_world(r, c)
-                .and_then(|w| gb.world_to_pixel(unregister(reg, w)))
-                .map_or([f64::NAN; 2], |(br, bc)| [br - r, bc - c])
+        let Some(BlockOrthos { oa, ob, ga, gb, mut wa, mut wb, m, registration_s }) =
+            register_block_orthos(ra, rb, k, reg, p)?
+        else {
+            continue;
         };
-        let t0 = std::time::Instant::now();
-        let m = register_orthos(
-            &mut |r, c, h, w| wa.read_window(r, c, h, w),
-            &mut |r, c, h, w| wb.read_window(r, c, h, w),
-            [rows, cols],
-            &prior,
-            p,
-        )?;
-        let registration_s = t0.elapsed().as_secs_f64();
+        let (rows, cols) = (oa.height_px as usize, oa.width_px as usize);
         if m.used == 0 {
             warnings.push(format!(
                 "block {k}: no tile of the two orthophotos matched ({} tiles): no ortho difference",

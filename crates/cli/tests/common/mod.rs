@@ -176,3 +176,27 @@ pub fn check_pixel_errors(out: &Path, truth: &tunnelrecon_sim::Truth, id: &str) 
     e.sort_by(f64::total_cmp);
     (e, cps.len())
 }
+
+/// How far registration `g` composed with the twin's misregistration `m`
+/// moves the tunnel's lining (54 points: 9 stations, 6 points of the
+/// section each): the worst displacement across the axis and along it (m).
+pub fn registration_residual(
+    g: &tunnelrecon_change::icp::Registration,
+    m: &tunnelrecon_sim::epoch::RigidMotion,
+    tun: &TrueTunnel,
+) -> (f64, f64) {
+    let (axis, _, _) = tun.basis();
+    let (mut across, mut along) = (0.0f64, 0.0f64);
+    for k in 0..=8 {
+        let c = tun.length_m * k as f64 / 8.0;
+        for (x, y) in [(0.0, 0.0), (5.1, 0.0), (-5.1, 0.0), (0.0, 5.17), (4.0, -2.0), (-4.0, -2.0)] {
+            let p = tun.to_world(x, c, y);
+            let q = g.apply(m.apply(p));
+            let d = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
+            let a: f64 = (0..3).map(|i| d[i] * axis[i]).sum();
+            across = across.max(((0..3).map(|i| d[i] * d[i]).sum::<f64>() - a * a).max(0.0).sqrt());
+            along = along.max(a.abs());
+        }
+    }
+    (across, along)
+}
