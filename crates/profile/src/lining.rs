@@ -41,8 +41,11 @@
 //!    occluder is a jump in depth at both its edges, so a run of bins at most
 //!    `clutter_width_m` wide whose surface lies more than `clutter_depth_m`
 //!    inside the trend of the lining on either side of it (the line through
-//!    the two bins before it, and through the two after it) is dropped and
-//!    becomes part of a hole. This runs between the floors found in step 4
+//!    the two bins before it, and through the two after it), and inside its
+//!    neighbours at its very edges too (the median radius of the three
+//!    points nearest each edge at least `clutter_depth_m / 2` inside the
+//!    neighbour's: a jump point by point, not a lining that bends between
+//!    coarse bins), is dropped and becomes part of a hole. This runs between the floors found in step 4
 //!    (which needs a run longer than any clutter, so it goes first). So a *lining* feature narrower than `clutter_width_m` that stands
 //!    inward by more than `clutter_depth_m` with sharp edges (a rib) is taken
 //!    for clutter and bridged; outward features of any width (niches,
@@ -123,6 +126,9 @@ const MEAN_BIN_POINTS: f64 = 10.0;
 const MAX_TREND: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// Fewest points a local line fit uses.
 const MIN_FIT_POINTS: usize = 5;
+/// Points of a bin's outer surface at either edge whose median radius is the
+/// surface's depth there (a median of three: one noisy point does not make a jump).
+const EDGE_POINTS: usize = 3;
 /// Bins of the floor next to a wall whose median is the floor's level.
 const FLOOR_LEVEL_BINS: usize = 7;
 /// A hole whose chord turns by more than this from an edge tangent is a step,
@@ -380,7 +386,7 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     let mut nodes: Vec<P2> = Vec::new();
     let mut node_of: Vec<(usize, usize, f64)> = Vec::new(); // (bin, node, surface radius)
     for b in left.bin + 1..right.bin {
-        if let Some(Surface { r_m, at_m }) = surface[b] {
+        if let Some(Surface { r_m, at_m, .. }) = surface[b] {
             node_of.push((b, nodes.len(), r_m));
             nodes.push(at_m);
         }
@@ -538,11 +544,18 @@ impl Bins {
     }
 }
 
-/// The outer surface of a bin: its radius and the centroid of its points.
+/// The outer surface of a bin: its radius and the centroid of its points,
+/// and the median radius of its `EDGE_POINTS` points nearest either edge
+/// of the bin (in angle): what [`drop_clutter`] takes for the surface's
+/// depth at the bin's edges.
 #[derive(Debug, Clone, Copy)]
 struct Surface {
     r_m: f64,
     at_m: P2,
+    /// at the bin's low-angle edge (m)
+    r_lo_m: f64,
+    /// at the bin's high-angle edge (m)
+    r_hi_m: f64,
 }
 
 /// The outermost radius of a bin with `min_bin_points` within
@@ -569,8 +582,14 @@ fn outer_surface(
             let cluster = &buffer[i..end];
             let n = cluster.len() as f64;
             let at_m = [0, 1].map(|c| cluster.iter().map(|&k| points_m[k][c]).sum::<f64>() / n);
+            // the radii at either edge: the cluster's points by angle
+            let mut by_angle: Vec<(f64, f64)> = cluster.iter().map(|&k| polar[k]).collect();
+            by_angle.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let m = EDGE_POINTS.min(by_angle.len());
+            let edge = |part: &[(f64, f64)]| median(&mut part.iter().map(|q| q.1).collect::<Vec<f64>>());
+            let (r_lo_m, r_hi_m) = (edge(&by_angle[..m]), edge(&by_angle[by_angle.len() - m..]));
             // sorted by decreasing radius: the median is the middle one
-            return Some(Surface { r_m: polar[cluster[cluster.len() / 2]].1, at_m });
+            return Some(Surface { r_m: polar[cluster[cluster.len() / 2]].1, at_m, r_lo_m, r_hi_m });
         }
     }
     None
@@ -582,7 +601,15 @@ fn outer_surface(
 /// its end, below the line through the two bins after it, the bin after it
 /// back at least halfway up to the trend before it (an occluder in front of
 /// the lining is a jump in depth at both its edges, and the lining goes on
-/// behind it). Trends, not
+/// behind it). And the jump itself, point by point: the surface's depth at
+/// the run's edge (its edge points, [`Surface::r_lo_m`] and `r_hi_m`) at
+/// least `depth_m / 2` inside that of the bin next to it on both sides. A
+/// lining whose radius about the origin bends by more than `depth_m` within
+/// two bins (a concave corner, a break's edge, next to where an off-centre
+/// wall is nearest the origin; on a slab of 1-2 scan lines a bin is 0.17 m
+/// wide) is below both trends too, but continuous at its edges: kept (the
+/// design twin's over-break's upper edge was bridged over 0.46 m, 15 mm
+/// inside the wall). Trends, not
 /// levels, because a wall's radius about the origin changes by up to a few
 /// cm a bin where the wall is oblique to the radius (near the feet), and a
 /// wall next to a niche's edge is a jump at one edge only; two bins, so that
@@ -593,6 +620,10 @@ fn outer_surface(
 /// the ends) nothing is dropped.
 fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, bin_arc_m: f64, depth_m: f64) {
     let valid: Vec<(usize, f64)> = surface.iter().enumerate().filter_map(|(b, q)| q.map(|q| (b, q.r_m))).collect();
+    let edges: Vec<(f64, f64)> = surface.iter().flatten().map(|q| (q.r_lo_m, q.r_hi_m)).collect();
+    // a jump in depth between valid[i] and the next valid bin
+    let jump_after = |i: usize| edges[i].1 - edges[i + 1].0 >= 0.5 * depth_m;
+    let jump_before = |i: usize| edges[i + 1].0 - edges[i].1 >= 0.5 * depth_m;
     let near = |i: usize, j: usize| valid[j].0 - valid[i].0 <= max_bins / 2 + 1;
     // the radius at bin `at` on the line through valid[i] and valid[i + 1],
     // if they are near and the line is a trend
@@ -617,7 +648,7 @@ fn drop_clutter(surface: &mut [Option<Surface>], max_bins: usize, bin_arc_m: f64
                     (Some(at_last), Some(at_after)) => after.1 >= at_after - 0.5 * (at_last - last.1),
                     _ => false,
                 };
-                if back_up && below(j + 1, last) {
+                if back_up && below(j + 1, last) && jump_after(k - 1) && jump_before(j) {
                     end = Some(j);
                     break;
                 }
@@ -1007,7 +1038,7 @@ mod tests {
     use super::*;
 
     fn surfaces(r_m: &[f64]) -> Vec<Option<Surface>> {
-        r_m.iter().map(|&r| (r > 0.0).then_some(Surface { r_m: r, at_m: [0.0, r] })).collect()
+        r_m.iter().map(|&r| (r > 0.0).then_some(Surface { r_m: r, at_m: [0.0, r], r_lo_m: r, r_hi_m: r })).collect()
     }
 
     fn kept(s: &[Option<Surface>]) -> Vec<bool> {
@@ -1054,6 +1085,38 @@ mod tests {
         drop_clutter(&mut s, 10, 0.05, 0.01);
         let expected: Vec<bool> = (0..30).map(|b| !(15..18).contains(&b)).collect();
         assert_eq!(kept(&s), expected);
+    }
+
+    #[test]
+    fn a_lining_bending_inward_between_bins_is_not_clutter_unless_it_jumps() {
+        // regression, the design twin (seed 1, 9.5 m): 0.17 m bins (a slab of
+        // 1-2 scan lines) on the right wall above the over-break: bins 2-3
+        // lie 12-14 mm inside both trends (the wall nearest the origin, then
+        // the break's upper edge), but the surface is continuous at their
+        // edges
+        let r = [5.3522, 5.3434, 5.3230, 5.3112, 5.3417, 5.3587, 5.3490];
+        // (the median radius of each bin's three outer points nearest its
+        // edges, as that slab gave them: 4.5 mm between bins 1 and 2)
+        let edges = [
+            (5.3598, 5.3496),
+            (5.3453, 5.3319),
+            (5.3274, 5.3146),
+            (5.3125, 5.3073),
+            (5.3417, 5.3541),
+            (5.3626, 5.3550),
+            (5.3582, 5.3448),
+        ];
+        let mut s: Vec<Option<Surface>> = r
+            .iter()
+            .zip(edges)
+            .map(|(&r_m, (r_lo_m, r_hi_m))| Some(Surface { r_m, at_m: [0.0, r_m], r_lo_m, r_hi_m }))
+            .collect();
+        drop_clutter(&mut s, 3, 0.17, 0.01);
+        assert!(s.iter().all(Option::is_some));
+        // the same bins with jumps at the run's edges (an occluder): dropped
+        let mut s = surfaces(&r);
+        drop_clutter(&mut s, 3, 0.17, 0.01);
+        assert_eq!(kept(&s), [true, true, false, false, true, true, true]);
     }
 
     #[test]
