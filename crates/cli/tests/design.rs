@@ -4,7 +4,10 @@
 //! against the truth: the placement of every section, the areas, every cell
 //! of the developed deviation map against the true deviation at its design
 //! arc (0.1 m around a break's edges left out: the smoothing scale), each
-//! section's break depths; and a template that does not close.
+//! section's break depths; and a template that does not close. Seed 1
+//! runs with the tests; seeds 2 and 3, the same checks, with `--ignored`
+//! (`cargo test --release -p tunnelrecon --test design -- --ignored
+//! --nocapture`): the bounds are not tuned to one seed.
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used)]
@@ -13,7 +16,7 @@ mod common;
 
 use common::{assert_bad, run};
 use std::fmt::Write;
-use tunnelrecon_geometry::design::{DesignProfile, DesignTemplate, Element};
+use tunnelrecon_geometry::design::{deviation, DesignProfile, DesignTemplate, DeviationParams, Element, PlaceParams};
 use tunnelrecon_geometry::profile::Profile;
 use tunnelrecon_geometry::stats::percentile;
 use tunnelrecon_geometry::BlockFrame;
@@ -73,10 +76,23 @@ fn with_design(toml: &str, table: &str) -> String {
 
 #[test]
 fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
-    let d = std::env::temp_dir().join(format!("tr-design-{}", std::process::id()));
+    check(1);
+}
+
+#[test]
+#[ignore = "seeds 2 and 3 of the same checks (2.5 min): run with --ignored"]
+fn the_same_on_seeds_2_and_3() {
+    check(2);
+    check(3);
+}
+
+fn check(seed: u64) {
+    let d = std::env::temp_dir().join(format!("tr-design-{}-{seed}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     let sim = d.join("sim");
-    let (code, _, err) = run(&["-q", "simulate", "--lining", "design", "--out", sim.to_str().unwrap()]);
+    let seed_arg = seed.to_string();
+    let (code, _, err) =
+        run(&["-q", "simulate", "--lining", "design", "--seed", &seed_arg, "--out", sim.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let truth = load_truth(&sim.join("truth/truth.json")).unwrap();
     let dt = truth.lining.as_ref().unwrap().design.clone().unwrap();
@@ -105,7 +121,15 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
     let rd = RunDir::new(&out);
     let p = rd.load_profile().unwrap();
     assert_eq!(p.model, "design");
-    assert!(p.design.len() >= 70, "{} design sections, failed: {:?}", p.design.len(), p.failed_design);
+    // 80 curves due; on a slab of 1-2 scan lines the floor beside a wall is
+    // not found on 6-11 of them (seeds 1-3; failed_lining says so)
+    assert!(
+        p.design.len() >= 64,
+        "{} design sections, failed: {:?}, failed curves: {:?}",
+        p.design.len(),
+        p.failed_design,
+        p.failed_lining
+    );
 
     // the truth's placement in each curve's block section frame: the true
     // design axis (a line along the true tunnel) where it crosses the section
@@ -127,6 +151,7 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
         rot_mrad.push((s.rotation_rad - dt.rotation_rad - roll).abs() * 1e3);
     }
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    println!("seed {seed}:");
     println!(
         "placement vs truth: offset median {:.2} mm, max {:.2} mm; rotation median {:.2} mrad, max {:.2} mrad",
         percentile(&off_mm, 50.0).unwrap(),
@@ -150,17 +175,9 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
         );
         let (k, worst) = rel.iter().enumerate().fold((0, 0.0), |m, (k, &e)| if e > m.1 { (k, e) } else { m });
         println!("{name}-break area: worst section {worst:.2} % at chainage {:.2} m", p.design[k].chainage_m);
-        // the over-break: every section within 5 % (1.8 % on seed 1). The
-        // under-break: the median section (the worst 5.4 %): its lower ramp
-        // starts 7 cm above the left kerb's top, inside the 0.3 m of wall
-        // over which the extractor fits the foot's tangent, so the foot
-        // (extended down to the kerb) follows the ramp's slope outward
-        let bound = if name == "over" { worst } else { percentile(&rel, 50.0).unwrap() };
-        assert!(
-            bound < 5.0,
-            "{name}-break area off by {bound:.2} % (worst {worst:.2} % at {:.2} m)",
-            p.design[k].chainage_m
-        );
+        // every section within 5 % (docs/formats.md, the deviation map's
+        // accuracy: seeds 1-3 worst 1.7 % over, 3.9 % under)
+        assert!(worst < 5.0, "{name}-break area off by {worst:.2} % at {:.2} m", p.design[k].chainage_m);
     }
 
     // the deviation map, every cell, against the true deviation at the
@@ -194,8 +211,64 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
         }
     }
     let near_edge = |s: f64| corners.iter().any(|&k| (s - k).abs() <= EDGE_M);
+
+    // where each section's under-break area error comes from: the curve's
+    // deviations (as design_deviations counts them: the placement's inlier
+    // band is on the design) against the truth's, integrated over the same
+    // pairs of curve vertices, split into the break's own arc (its ramps and
+    // plateau), the wall below it down to the foot, and elsewhere
+    let (ub_lo, ub_hi) = (corners[4..].iter().copied().fold(f64::INFINITY, f64::min), corners[4]);
+    let mut parts_pct: Vec<(f64, [f64; 3])> = Vec::new();
+    for s in &p.design {
+        let c = p.lining.iter().find(|l| l.block == s.block && l.chainage_m == s.chainage_m).unwrap();
+        let placed = design.placed(s.offset_m, s.rotation_rad).unwrap();
+        let band =
+            3.0 * tunnelrecon_geometry::design::place(&placed, &c.points_m, &PlaceParams::default()).unwrap().scale_m;
+        let mut pts = deviation(&placed, &c.points_m, &DeviationParams::default()).unwrap().per_point;
+        pts.sort_by(|a, b| a.arc_m.total_cmp(&b.arc_m));
+        let mut part = [0.0f64; 3];
+        for w in pts.windows(2) {
+            let ds = w[1].arc_m - w[0].arc_m;
+            if !(ds > 0.0 && ds <= DeviationParams::default().max_gap_m) {
+                continue;
+            }
+            let neg = |d: f64| if d.abs() <= band { 0.0 } else { d.min(0.0) };
+            let got = -0.5 * (neg(w[0].deviation_m) + neg(w[1].deviation_m)) * ds;
+            let want = -0.5
+                * (true_deviation(w[0].arc_m).unwrap().min(0.0) + true_deviation(w[1].arc_m).unwrap().min(0.0))
+                * ds;
+            let m = 0.5 * (w[0].arc_m + w[1].arc_m);
+            let k = if m > ub_hi {
+                1
+            } else if m >= ub_lo {
+                0
+            } else {
+                2
+            };
+            part[k] += (got - want) / dt.under_break_area_m2 * 100.0;
+        }
+        parts_pct.push((s.chainage_m, part));
+    }
+    parts_pct.sort_by(|a, b| b.1.iter().sum::<f64>().abs().total_cmp(&a.1.iter().sum::<f64>().abs()));
+    for (c, part) in &parts_pct[..3] {
+        println!(
+            "under-break area error at {c:.2} m: {:+.2} % = {:+.2} % on the break's arc, {:+.2} % below it to the foot, {:+.2} % elsewhere",
+            part.iter().sum::<f64>(),
+            part[0],
+            part[1],
+            part[2]
+        );
+    }
+    let worst_part = |k: usize| parts_pct.iter().map(|q| q.1[k].abs()).fold(0.0, f64::max);
+    println!(
+        "under-break area error, worst section by part: the break's arc {:.2} %, below it {:.2} %, elsewhere {:.2} %",
+        worst_part(0),
+        worst_part(1),
+        worst_part(2)
+    );
     let (mut err_mm, mut excluded, mut worst) = (Vec::new(), 0usize, (0.0f64, 0.0, 0usize));
     let (mut worst_column, mut worst_depth, mut n_plateau) = (0.0f64, [0.0f64; 2], [0usize; 2]);
+    let mut off_3 = [0usize; 3];
     for b in &p.blocks {
         let tif = rd.deviation_tif(b.block);
         let (w, h, v) = tunnelrecon_raster::read_tiff_i16(&tif).unwrap();
@@ -205,6 +278,15 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
         let grid: serde_json::Value = serde_json::from_str(&desc).unwrap();
         let (arc0, step) = (grid["arc0_m"].as_f64().unwrap(), grid["arc_step_m"].as_f64().unwrap());
         let mut column: Vec<Vec<f64>> = vec![Vec::new(); w as usize];
+        // each column's first and last row with data: the feet
+        let vals = &v;
+        let valid_rows = |col: usize| (0..h as usize).filter(move |&row| vals[row * w as usize + col] != i16::MIN);
+        let feet: Vec<(f64, f64)> = (0..w as usize)
+            .map(|col| {
+                let at = |row: Option<usize>| row.map_or(f64::NAN, |r| arc0 + r as f64 * step);
+                (at(valid_rows(col).next()), at(valid_rows(col).next_back()))
+            })
+            .collect();
         let mut plateau: [Vec<Vec<f64>>; 2] = [vec![Vec::new(); w as usize], vec![Vec::new(); w as usize]];
         for row in 0..h as usize {
             let s = arc0 + row as f64 * step;
@@ -224,6 +306,17 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
                 }
                 err_mm.push(e);
                 column[col].push(e);
+                if e > 3.5 {
+                    let near_foot = (s - feet[col].0).min(feet[col].1 - s) <= 0.3;
+                    let near_corner = corners.iter().any(|&k| (s - k).abs() <= 0.3);
+                    off_3[if near_foot {
+                        0
+                    } else if near_corner {
+                        1
+                    } else {
+                        2
+                    }] += 1;
+                }
                 for (k, brk) in [dt.over_break, dt.under_break].iter().enumerate() {
                     if (want_mm - brk.depth_m * 1e3).abs() < 0.01 {
                         plateau[k][col].push(mm as f64 - want_mm);
@@ -264,6 +357,10 @@ fn the_design_model_finds_the_twins_placement_breaks_and_areas() {
         100.0 * over_3 as f64 / err_mm.len() as f64,
         worst_depth[0],
         worst_depth[1]
+    );
+    println!(
+        "deviation map: of the cells more than 3 mm off, {} within 0.3 m of a foot, {} within 0.1-0.3 m of a break's edge, {} elsewhere",
+        off_3[0], off_3[1], off_3[2]
     );
     assert!(err_mm.len() > 1000 && excluded < n_cells / 10, "{} cells checked, {excluded} left out", err_mm.len());
     // whole mm in the TIFF: 3 mm of deviation error plus 0.5 mm of rounding
