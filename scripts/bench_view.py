@@ -2,7 +2,9 @@
 
 cold: RUN/view-cache removed and the server restarted before the series;
 warm: the same requests again (the pyramid cached, the TIFF in the page
-cache). Level 0 tiles are read from the TIFF's own tiles each time they are
+cache). With the ortho stage's overview (ortho/overview/block-00.tif), the
+levels from 4 up are built from it, not from the TIFF; the last part times
+the cold first paint with and without it (argv[3] rounds, default 3). Level 0 tiles are read from the TIFF's own tiles each time they are
 not cached; a level above is built from the four below it, so the first
 request of the top level builds the pyramid under it.
 """
@@ -45,19 +47,23 @@ conn.request("GET", "/api/run")
 info = json.loads(conn.getresponse().read())
 o = info["blocks"][0]["ortho"]
 w, h, top = o["width_px"], o["height_px"], o["top_level"]
-print(f"block 0 ortho {w} x {h} px, {o['bit_depth']} bit, pyramid levels 0..{top}")
+print(f"block 0 ortho {w} x {h} px, {o['bit_depth']} bit, pyramid levels 0..{top}, from the overview: {o['overview_level']}..")
 rng = random.Random(1)
 side = lambda z: 256 << z
 lvl0 = [f"/api/blocks/0/tiles/0/{rng.randrange((w + 255) // 256)}/{rng.randrange((h + 255) // 256)}.png" for _ in range(200)]
 series("cold level 0 (200 random tiles)", conn, lvl0)
 series("warm level 0 (the same, cached)", conn, lvl0)
 t = timed(conn, f"/api/blocks/0/tiles/{top}/0/0.png")
-print(f"{'cold top tile (builds the pyramid below it)':<44} {t:8.1f} ms")
+what = "from the overview" if o["overview_level"] is not None else "builds the pyramid below it"
+print(f"{'cold top tile (' + what + ')':<44} {t:8.1f} ms")
 levels = []
 for z in range(1, top + 1):
     nx, ny = (w + side(z) - 1) // side(z), (h + side(z) - 1) // side(z)
     levels += [f"/api/blocks/0/tiles/{z}/{x}/{y}.png" for x in range(nx) for y in range(ny)]
 rng.shuffle(levels)
+# (with the overview the top tile built only the levels from 4 up: the
+# first pass builds the rest, the second is warm)
+series("levels 1..top, every tile, first request", conn, levels)
 series("warm levels 1..top (every tile)", conn, levels)
 srv.terminate(); srv.wait()
 
@@ -76,6 +82,9 @@ from playwright.sync_api import sync_playwright
 
 def first_paint(label):
     srv, port, url = serve()
+    conn = http.client.HTTPConnection("127.0.0.1", port)
+    conn.request("GET", "/api/run")
+    used = json.loads(conn.getresponse().read())["blocks"][0]["ortho"]["overview_level"]
     with sync_playwright() as pw:
         b = pw.chromium.launch(executable_path="/usr/bin/chromium", args=["--no-sandbox", "--disable-dev-shm-usage"])
         page = b.new_page(viewport={"width": 1400, "height": 900})
@@ -88,9 +97,33 @@ def first_paint(label):
         t_ortho = time.perf_counter() - t
         b.close()
     srv.terminate(); srv.wait()
-    print(f"first useful paint, {label:<24} overview {t_overview:6.2f} s, whole ortho {t_ortho:6.2f} s")
+    print(f"first useful paint, {label:<34} overview {t_overview:6.2f} s, whole ortho {t_ortho:6.2f} s (overview_level {used})", flush=True)
+    return t_ortho
 
 
 shutil.rmtree(run / "view-cache", ignore_errors=True)
 first_paint("cold pyramid")
 first_paint("warm pyramid")
+
+# the ortho stage's overview (ortho/overview/block-00.tif: levels 4.. made
+# ahead) against none (moved aside: every level from the TIFF, as older
+# runs), cold each time (cache removed, server restarted), alternating
+ov = run / "ortho" / "overview" / "block-00.tif"
+if ov.is_file():
+    aside = ov.with_name(ov.name + ".aside")
+    times = {"with": [], "without": []}
+    for _ in range(int(sys.argv[3]) if len(sys.argv) > 3 else 3):
+        for which in ("with", "without"):
+            shutil.rmtree(run / "view-cache", ignore_errors=True)
+            if which == "without":
+                ov.rename(aside)
+            try:
+                times[which].append(first_paint(f"cold, {which} the overview"))
+            finally:
+                if which == "without":
+                    aside.rename(ov)
+    med = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
+    print(f"cold first useful paint, median of {len(times['with'])}: with the overview {med['with']:.2f} s, "
+          f"without {med['without']:.2f} s, ratio without / with {med['without'] / med['with']:.2f}")
+else:
+    print(f"no {ov}: run `tunnelrecon view {run} --make-overviews` to compare with the overview")

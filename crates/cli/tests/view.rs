@@ -120,6 +120,20 @@ fn decode_png(b: &[u8]) -> (u32, u32, Vec<u8>) {
     (info.width, info.height, buf[..info.buffer_size()].to_vec())
 }
 
+/// Block 0's ortho as the viewer shows it, from the whole TIFF read at
+/// once and stretched by hand as documented (0 outside and for no data).
+fn shown(run_dir: &Path, o: &Value) -> impl Fn(u32, u32) -> u8 {
+    let (lo, hi) = (o["display_stretch"][0].as_f64().unwrap(), o["display_stretch"][1].as_f64().unwrap());
+    let tif = tunnelrecon_raster::read_tiff(&RunDir::new(run_dir).ortho_tif(0)).unwrap();
+    move |r: u32, c: u32| -> u8 {
+        if r >= tif.height || c >= tif.width || tif.get(r, c) == 0 {
+            0
+        } else {
+            ((tif.get(r, c) as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8
+        }
+    }
+}
+
 #[test]
 fn the_run_and_its_tiles_against_the_tiff() {
     let (_, run_dir) = small_run();
@@ -131,16 +145,8 @@ fn the_run_and_its_tiles_against_the_tiff() {
     let o = &b0["ortho"];
     let (w, h) = (o["width_px"].as_u64().unwrap() as u32, o["height_px"].as_u64().unwrap() as u32);
     assert_eq!(o["top_level"].as_u64().unwrap(), (w.max(h) as f64 / 256.0).log2().ceil() as u64);
-    let (lo, hi) = (o["display_stretch"][0].as_f64().unwrap(), o["display_stretch"][1].as_f64().unwrap());
     // the oracle: the whole TIFF read at once, stretched as documented
-    let tif = tunnelrecon_raster::read_tiff(&RunDir::new(run_dir).ortho_tif(0)).unwrap();
-    let show = |r: u32, c: u32| -> u8 {
-        if r >= h || c >= w || tif.get(r, c) == 0 {
-            0
-        } else {
-            ((tif.get(r, c) as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8
-        }
-    };
+    let show = shown(run_dir, o);
     let (x, y) = (w / 256 / 2, h / 256 / 2);
     let (status, head, png) = http(s.port, "GET", &format!("/api/blocks/0/tiles/0/{x}/{y}.png"), &[], b"");
     assert_eq!(status, 200);
@@ -422,4 +428,46 @@ fn only_files_under_run_small_bodies_tokens_and_local_hosts() {
     let empty = tempfile::tempdir().unwrap();
     assert_bad(&["view", empty.path().to_str().unwrap()], &["profile.json", "profile"]);
     assert_eq!(std::fs::read_to_string(&outside).unwrap(), "outside RUN", "nothing written outside RUN");
+}
+
+/// The ortho stage's overview (ortho/overview/block-00.tif): written by
+/// `run`, used by the viewer for the levels from 4 up, whose tiles are the
+/// whole TIFF's pixels mapped and halved (the oracle, by hand);
+/// `--make-overviews` writes the same bytes again; a bad RUN is exit 2.
+#[test]
+fn the_overview_written_by_run_gives_the_coarse_tiles() {
+    let (_, run_dir) = small_run();
+    let ov = run_dir.join("ortho/overview/block-00.tif");
+    let written = std::fs::read(&ov).expect("run writes ortho/overview/block-00.tif");
+    let s = serve(run_dir, &[]);
+    let info = get_json(s.port, "/api/run");
+    let o = &info["blocks"][0]["ortho"];
+    assert_eq!(o["overview_level"], 4);
+    let top = o["top_level"].as_u64().unwrap() as u32;
+    let show = shown(run_dir, o);
+    fn level(show: &dyn Fn(u32, u32) -> u8, z: u32, r: u32, c: u32) -> u8 {
+        if z == 0 {
+            return show(r, c);
+        }
+        let q = [(0, 0), (0, 1), (1, 0), (1, 1)].map(|(dr, dc)| level(show, z - 1, 2 * r + dr, 2 * c + dc));
+        let n = q.iter().filter(|&&v| v > 0).count() as u32;
+        (q.iter().map(|&v| v as u32).sum::<u32>() + n / 2).checked_div(n).unwrap_or(0) as u8
+    }
+    for (z, x, y) in [(4u32, 0u32, 1u32), (4, 1, 3), (5, 0, 1), (top, 0, 0)] {
+        let (_, _, g) = decode_png(&http(s.port, "GET", &format!("/api/blocks/0/tiles/{z}/{x}/{y}.png"), &[], b"").2);
+        let mut with_data = 0;
+        for (r, c) in [(0u32, 0u32), (17, 200), (128, 128), (255, 3), (40, 90), (200, 10)] {
+            let want = level(&show, z, y * 256 + r, x * 256 + c);
+            with_data += usize::from(want > 0);
+            assert_eq!(g[(r * 256 + c) as usize], want, "level {z} tile ({x}, {y}) at ({r}, {c})");
+        }
+        assert!(with_data > 0, "level {z} tile ({x}, {y}): some data checked");
+    }
+    drop(s);
+    let (code, out, err) = run(&["view", run_dir.to_str().unwrap(), "--make-overviews"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("block 0: ") && out.contains("block-00.tif"), "{out}");
+    assert_eq!(std::fs::read(&ov).unwrap(), written, "the same bytes as the ortho stage's");
+    let missing = run_dir.join("no-such-run");
+    assert_bad(&["view", missing.to_str().unwrap(), "--make-overviews"], &["no-such-run"]);
 }

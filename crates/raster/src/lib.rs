@@ -9,6 +9,9 @@
 //!   survey needs (one band, 8 or 16 bit, the expected height).
 //! - [`TiffWindows`]: windows of a tiled TIFF, decoding only the tiles
 //!   they touch (the viewer's tiles, measurements on a large orthophoto).
+//! - [`write_overview`]: an orthophoto's coarse display level (1/16 per
+//!   side, 8 bit) made ahead by the ortho stage for the viewer, with the
+//!   pyramid arithmetic both share ([`display_u8`], [`mean_of_data`]).
 //!
 //! # Example
 //! ```
@@ -30,6 +33,7 @@
 //! ```
 
 mod error;
+mod overview;
 mod read;
 mod window;
 mod write;
@@ -37,6 +41,10 @@ mod write;
 pub use write::{write_png_gray8, write_png_rgb8};
 
 pub use error::RasterError;
+pub use overview::{
+    display_stretch, display_u8, halve, matching_overview, mean_of_data, overview_path, tiff_description,
+    write_overview, OverviewMeta, OVERVIEW_LEVEL,
+};
 pub use read::{read_tiff, read_tiff_i16, tiff_info, Raster, TiffInfo};
 pub use window::TiffWindows;
 pub use write::{BitDepth, TiledTiffWriter};

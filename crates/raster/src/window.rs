@@ -74,8 +74,17 @@ impl TiffWindows {
                 let index = (cy * across + cx) as u32;
                 let (data_w, samples) = self.chunk_samples(index)?;
                 let (y0, x0) = (cy * ch, cx * cw);
+                let (ca, cb) = (c_from.max(x0), c_to.min(x0 + cw));
                 for r in r_from.max(y0)..r_to.min(y0 + ch) {
-                    for c in c_from.max(x0)..c_to.min(x0 + cw) {
+                    let (src, dst) =
+                        (((r - y0) * data_w + (ca - x0)) as usize, ((r - row0) * cols as i64 + (ca - col0)) as usize);
+                    let n = (cb - ca) as usize;
+                    if cb - x0 <= data_w && src + n <= samples.len() {
+                        // the row's run in one copy
+                        out[dst..dst + n].copy_from_slice(&samples[src..src + n]);
+                        continue;
+                    }
+                    for c in ca..cb {
                         let s = samples.get(((r - y0) * data_w + (c - x0)) as usize).copied().unwrap_or(0);
                         out[((r - row0) * cols as i64 + (c - col0)) as usize] = s;
                     }

@@ -469,6 +469,7 @@ pub fn ortho(
         let bit_depth = if bits == 16 { BitDepth::U16 } else { BitDepth::U8 };
         if let Some(a) = stitched_along(survey, out_dir, block, &images, &sensors, &geoms)? {
             let o = ortho_lofted(survey, out_dir, block, &images, &sensors, &a, bits, bit_depth, progress)?;
+            write_overview(&o.path)?;
             out.push(o);
             continue;
         }
@@ -519,9 +520,22 @@ pub fn ortho(
             seams_along: Vec::new(),
         };
         RunDir::new(out_dir).save_ortho(&side)?;
+        write_overview(&tif)?;
         out.push(OrthoOutput { block, path: tif, geometry: geom, width, height });
     }
     Ok(out)
+}
+
+/// The viewer's coarse levels made ahead: ortho/overview/block-KK.tif,
+/// level 4 (1/16 per side) of the display pyramid `tunnelrecon view`
+/// builds, read back from the TIFF just written (in the page cache): the
+/// 16-bit display stretch is a sample of the finished image, so the
+/// overview cannot be made while the image is rendered (docs/formats.md).
+fn write_overview(tif: &Path) -> Result<(), SurveyError> {
+    let t = std::time::Instant::now();
+    let (ov, _) = tunnelrecon_raster::write_overview(tif)?;
+    tracing::info!("{}: {:.2} s", ov.display(), t.elapsed().as_secs_f64());
+    Ok(())
 }
 
 /// The `ortho` of a block on its lofted (measured) lining.

@@ -13,6 +13,8 @@ pub type OrthoShown = (OrthoRecord, u32, Option<(f64, f64)>);
 pub struct BlockRecords {
     /// the orthophoto sidecar, its pyramid's top level and its 16-bit display stretch
     pub ortho: Option<OrthoShown>,
+    /// the pyramid level read from the ortho stage's overview, if any
+    pub overview_level: Option<u32>,
     /// whether clouds/block-KK.laz exists
     pub cloud: bool,
     /// the comparison with the LiDAR cloud
@@ -62,7 +64,7 @@ pub fn run_json(
                     "resolution_m": o.geometry.resolution_m, "chainage_origin_m": o.geometry.chainage_origin_m,
                     "arc_origin_m": o.geometry.arc_origin_m, "tile_px": tile_px, "top_level": top, "display_stretch": stretch,
                     "images": o.images, "seams": o.seams, "lofted": o.lining.is_some(),
-                    "covered_fraction": o.covered_fraction,
+                    "covered_fraction": o.covered_fraction, "overview_level": b.overview_level,
                 })
             });
             let stat = |s: &tunnelrecon_compare::summary::Summary| json!({"n": s.n, "median_m": s.median_m, "p95_abs_m": s.p95_abs_m});

@@ -130,6 +130,7 @@ impl ViewState {
                 let tif = rd.ortho_tif(k);
                 let tiles = TileSource::open(&tif, &rd.view_cache_dir())?;
                 rec.ortho = Some((o.clone(), tiles.top_level(), tiles.stretch()));
+                rec.overview_level = tiles.overview_level();
                 let ortho = OrthoMeasure::new(surface, o, &sensors, TiffWindows::open(&tif)?);
                 blocks.insert(k, BlockView { tiles, ortho });
             }

@@ -21,7 +21,8 @@
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use tunnelrecon_raster::{RasterError, TiffWindows};
+use tunnelrecon_raster::{display_stretch, display_u8, matching_overview, RasterError, TiffWindows};
+pub use tunnelrecon_raster::{mean_of_data, OVERVIEW_LEVEL};
 
 /// Tile side (px).
 pub const TILE_PX: u32 = 256;
@@ -50,6 +51,9 @@ pub struct TileSource {
     stretch: Option<(f64, f64)>,
     cache: PathBuf,
     top: u32,
+    /// the ortho stage's overview of this TIFF (level [`OVERVIEW_LEVEL`])
+    /// and its readers, when there is a matching one
+    overview: Option<(PathBuf, Mutex<Vec<TiffWindows>>)>,
 }
 
 impl TileSource {
@@ -60,7 +64,7 @@ impl TileSource {
     pub fn open(tif: &Path, cache_root: &Path) -> Result<Self, RasterError> {
         let mut reader = TiffWindows::open(tif)?;
         let info = reader.info();
-        let stretch = if info.bits == 16 { Some(sample_stretch(&mut reader)?) } else { None };
+        let stretch = if info.bits == 16 { Some(display_stretch(&mut reader)?) } else { None };
         let stamp = std::fs::metadata(tif)
             .map(|m| {
                 let t = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
@@ -72,6 +76,7 @@ impl TileSource {
         while (TILE_PX << top) < info.width.max(info.height) {
             top += 1;
         }
+        let overview = matching_overview(tif, stretch).map(|p| (p, Mutex::new(Vec::new())));
         Ok(TileSource {
             tif: tif.to_path_buf(),
             readers: Mutex::new(vec![reader]),
@@ -80,12 +85,19 @@ impl TileSource {
             stretch,
             cache: cache_root.join(format!("{stem}-{stamp}")),
             top,
+            overview,
         })
     }
 
     /// The top level (one tile holds the whole image there).
     pub fn top_level(&self) -> u32 {
         self.top
+    }
+
+    /// The level read from the ortho stage's overview (`None`: every level
+    /// from the TIFF itself).
+    pub fn overview_level(&self) -> Option<u32> {
+        self.overview.as_ref().map(|_| OVERVIEW_LEVEL)
     }
 
     /// The display stretch of a 16-bit orthophoto.
@@ -133,6 +145,9 @@ impl TileSource {
         if z == 0 {
             return self.level0(x, y);
         }
+        if let Some(g) = self.overview_tile(z, x, y) {
+            return g;
+        }
         if let Ok(bytes) = std::fs::read(self.cache_path(z, x, y)) {
             if let Some(g) = decode_gray(&bytes) {
                 return Ok(g);
@@ -153,10 +168,26 @@ impl TileSource {
         Ok(samples.into_iter().map(|v| self.display(v)).collect())
     }
 
+    /// Tile (`x`, `y`) of level `z` read from the overview, if `z` is its
+    /// level and there is one: its samples are that level's already.
+    fn overview_tile(&self, z: u32, x: u32, y: u32) -> Option<Result<Vec<u8>, TileError>> {
+        let (path, pool) = self.overview.as_ref().filter(|_| z == OVERVIEW_LEVEL)?;
+        let pooled = pool.lock().unwrap_or_else(|p| p.into_inner()).pop();
+        let mut r = match pooled.map_or_else(|| TiffWindows::open(path), Ok) {
+            Ok(r) => r,
+            Err(e) => return Some(Err(TileError::Raster(e))),
+        };
+        let samples = r.read_window((y * TILE_PX) as i64, (x * TILE_PX) as i64, TILE_PX, TILE_PX);
+        pool.lock().unwrap_or_else(|p| p.into_inner()).push(r);
+        Some(samples.map(|s| s.into_iter().map(|v| v.min(255) as u8).collect()).map_err(TileError::Raster))
+    }
+
     fn build(&self, z: u32, x: u32, y: u32) -> Result<(Vec<u8>, Vec<u8>), TileError> {
         let n = TILE_PX as usize;
         let gray = if z == 0 {
             self.level0(x, y)?
+        } else if let Some(g) = self.overview_tile(z, x, y) {
+            g?
         } else {
             let mut out = vec![0u8; n * n];
             let quads = [(0, 0), (0, 1), (1, 0), (1, 1)];
@@ -189,34 +220,31 @@ impl TileSource {
 
     /// A TIFF sample on the display's 8 bits.
     pub fn display(&self, v: u16) -> u8 {
-        match self.stretch {
-            _ if v == 0 => 0,
-            None => v.min(255) as u8,
-            Some((lo, hi)) => ((v as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8,
-        }
+        display_u8(v, self.stretch)
     }
 }
 
-/// The 1st and 99th percentile of the data in up to 8 x 8 chunks spread
-/// over the image.
-fn sample_stretch(r: &mut TiffWindows) -> Result<(f64, f64), RasterError> {
-    let info = r.info();
-    let (cw, ch) = r.chunk_size();
-    let (nx, ny) = (info.width.div_ceil(cw), info.height.div_ceil(ch));
-    let mut v: Vec<u16> = Vec::new();
-    for j in 0..ny.min(8) {
-        for i in 0..nx.min(8) {
-            let (tx, ty) = (i * nx / nx.min(8), j * ny / ny.min(8));
-            let s = r.read_window((ty * ch) as i64, (tx * cw) as i64, ch.min(256), cw.min(256))?;
-            v.extend(s.into_iter().filter(|&x| x > 0));
+/// (Re)make the overview of every block's orthophoto in `run`
+/// ([`tunnelrecon_raster::write_overview`], what the ortho stage writes)
+/// without rendering again: for run folders older than the overview. The
+/// blocks in order, each with its overview's path.
+///
+/// # Errors
+/// RUN is not a run folder, a record is malformed, a TIFF unreadable.
+pub fn make_overviews(run: &Path) -> Result<Vec<(usize, PathBuf)>, crate::ViewError> {
+    let rd = tunnelrecon_rundir::RunDir::new(run);
+    if !run.is_dir() {
+        return Err(crate::ViewError::NotARun { path: run.to_path_buf(), problem: "not a folder".into() });
+    }
+    let profile = rd.load_profile()?;
+    let mut out = Vec::new();
+    for b in &profile.blocks {
+        if rd.ortho_json(b.block).is_file() {
+            let (ov, _) = tunnelrecon_raster::write_overview(&rd.ortho_tif(b.block))?;
+            out.push((b.block, ov));
         }
     }
-    v.sort_unstable();
-    if v.is_empty() {
-        return Ok((0.0, 65535.0));
-    }
-    let (lo, hi) = (v[v.len() / 100] as f64, v[v.len() * 99 / 100] as f64);
-    Ok((lo, hi.max(lo + 1.0)))
+    Ok(out)
 }
 
 /// A cached tile written under a temporary name of its own (`.NAME~N.PID.tmp`:
@@ -238,12 +266,6 @@ fn write_cache(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 fn complete_png(b: &[u8]) -> bool {
     const IEND: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60, 0x82];
     b.len() > 8 + 12 && b.starts_with(b"\x89PNG\r\n\x1a\n") && b.ends_with(&IEND)
-}
-
-/// The mean of the samples that hold data (rounded), 0 where none does.
-pub fn mean_of_data(q: [u8; 4]) -> u8 {
-    let (sum, k) = q.iter().filter(|&&v| v > 0).fold((0u32, 0u32), |(s, k), &v| (s + v as u32, k + 1));
-    (sum + k / 2).checked_div(k).map_or(0, |m| m as u8)
 }
 
 fn encode_gray(gray: &[u8], side: u32) -> Vec<u8> {
@@ -276,6 +298,13 @@ mod tests {
     use super::*;
     use tunnelrecon_raster::{read_tiff, BitDepth, TiledTiffWriter};
 
+    /// A 16-bit tiled TIFF of `value(row, col)`.
+    fn write_tif(tif: &Path, w: u32, h: u32, tile: u32, value: impl Fn(u32, u32) -> u16) {
+        let mut tw = TiledTiffWriter::create(tif, w, h, tile, BitDepth::U16, "o").unwrap();
+        tw.write_all_u16(value).unwrap();
+        tw.finish().unwrap();
+    }
+
     /// The oracle: the whole image read at once, mapped and averaged by hand.
     #[test]
     fn tiles_are_the_image_mapped_and_halved() {
@@ -284,9 +313,7 @@ mod tests {
         let (w, h, t) = (700u32, 300u32, 64u32);
         // a ramp with a no-data band (0) and an odd edge
         let value = |r: u32, c: u32| if (100..110).contains(&r) { 0 } else { (1000 + r * 37 + c * 11) as u16 };
-        let mut tw = TiledTiffWriter::create(&tif, w, h, t, BitDepth::U16, "o").unwrap();
-        tw.write_all_u16(value).unwrap();
-        tw.finish().unwrap();
+        write_tif(&tif, w, h, t, value);
         let src = TileSource::open(&tif, &dir.path().join("cache")).unwrap();
         assert_eq!(src.top_level(), 2, "700 px fit one tile at 1/4");
         let whole = read_tiff(&tif).unwrap();
@@ -318,6 +345,71 @@ mod tests {
         assert_eq!(mean_of_data([0, 10, 11, 0]), 11);
     }
 
+    /// The oracle: the tiles built from the TIFF alone (as before the
+    /// overview). With the ortho stage's overview beside it, every tile of
+    /// levels 4.. (read from the overview) and below has the same bytes; the
+    /// overview is really read (a changed overview pixel shows), and one
+    /// older than the TIFF is not used (another stretch or size: the raster
+    /// crate's test).
+    #[test]
+    fn tiles_from_the_overview_equal_the_tiles_from_the_tiff() {
+        let dir = tempfile::tempdir().unwrap();
+        let tif = dir.path().join("block-00.tif");
+        let (w, h) = (9000u32, 1400u32);
+        let value = |r: u32, c: u32| {
+            if (r / 13 + c / 3).is_multiple_of(11) || (600..700).contains(&r) || c > 8700 {
+                0
+            } else {
+                (2000 + (r * 37 + c * 53) % 9000) as u16
+            }
+        };
+        write_tif(&tif, w, h, 256, value);
+        let plain = TileSource::open(&tif, &dir.path().join("plain")).unwrap();
+        assert_eq!((plain.top_level(), plain.overview_level()), (6, None));
+        let every = |src: &TileSource, levels: std::ops::RangeInclusive<u32>| -> Vec<Vec<u8>> {
+            let mut v = Vec::new();
+            for z in levels {
+                let (nx, ny) = src.tiles_at(z);
+                for y in 0..ny {
+                    for x in 0..nx {
+                        v.push(src.png(z, x, y).unwrap());
+                    }
+                }
+            }
+            v
+        };
+        let want = every(&plain, 2..=6);
+        let (ov, meta) = tunnelrecon_raster::write_overview(&tif).unwrap();
+        assert_eq!(meta.stretch, plain.stretch());
+        let fast = TileSource::open(&tif, &dir.path().join("fast")).unwrap();
+        assert_eq!(fast.overview_level(), Some(OVERVIEW_LEVEL));
+        // coarse first (from the overview), then the finer ones (from the TIFF)
+        let mut got = every(&fast, 4..=6);
+        got.splice(0..0, every(&fast, 2..=3));
+        assert_eq!(got.len(), want.len());
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert!(g == w, "tile {i} differs");
+        }
+        // the overview is what level 4 is read from: one pixel changed shows
+        let mut bytes = std::fs::read(&ov).unwrap();
+        let r = tunnelrecon_raster::read_tiff(&ov).unwrap();
+        let first = r.data.iter().position(|&v| v > 0).unwrap();
+        assert!(first < 256, "a pixel with data in the first tile row");
+        // (the first tile's samples start at byte 8: the writer's header is 8 bytes)
+        bytes[8 + first] = bytes[8 + first].wrapping_add(1);
+        std::fs::write(&ov, &bytes).unwrap();
+        let tampered = TileSource::open(&tif, &dir.path().join("tampered")).unwrap();
+        let t = decode_gray(&tampered.png(4, 0, 0).unwrap()).unwrap();
+        assert_eq!(t[first], r.data[first].wrapping_add(1) as u8);
+        // an overview older than the TIFF is not used
+        let f = std::fs::File::options().write(true).open(&ov).unwrap();
+        f.set_modified(std::time::SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1_000_000)).unwrap();
+        drop(f);
+        let stale = TileSource::open(&tif, &dir.path().join("stale")).unwrap();
+        assert_eq!(stale.overview_level(), None);
+        assert_eq!(every(&stale, 4..=4), every(&plain, 4..=4));
+    }
+
     /// Built by several requests at once (each building in parallel), from
     /// a cold cache: the same tiles as one request alone; a torn cache file
     /// is built again, and no temporary is left.
@@ -333,9 +425,7 @@ mod tests {
                 (3000 + (r * 131 + c * 71) % 5000) as u16
             }
         };
-        let mut tw = TiledTiffWriter::create(&tif, w, h, 128, BitDepth::U16, "o").unwrap();
-        tw.write_all_u16(value).unwrap();
-        tw.finish().unwrap();
+        write_tif(&tif, w, h, 128, value);
         let alone = TileSource::open(&tif, &dir.path().join("alone")).unwrap();
         let top = alone.top_level();
         assert_eq!(top, 3);
