@@ -18,10 +18,12 @@
 
 mod error;
 pub mod intensity;
+pub mod inverse;
 pub mod mapping;
 pub mod measure;
 pub mod ortho;
 pub mod ortho_lofted;
+pub mod ortho_swept;
 pub mod sensor;
 pub mod stitch;
 

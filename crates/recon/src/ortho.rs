@@ -54,7 +54,7 @@ pub struct OrthoResult {
 
 /// The image sampled bilinearly at fractional (row `i`, column `k`); `None`
 /// outside it. The ellipse's and the lofted lining's orthos share it.
-pub(crate) fn bilinear(r: &Raster, i: f64, k: f64) -> Option<f64> {
+pub fn bilinear(r: &Raster, i: f64, k: f64) -> Option<f64> {
     let (h, w) = (r.height as f64, r.width as f64);
     if !(i >= 0.0 && k >= 0.0 && i <= h - 1.0 && k <= w - 1.0) {
         return None;
@@ -193,26 +193,108 @@ pub fn render(
         progress(rows.last().map_or(0, |r| r + 1), p.height);
     }
     w.finish()?;
-    // preview: stretched between the 1st and 99th percentile of the data
-    let vals: Vec<f64> = prev_sum.iter().zip(&prev_n).filter(|(_, &n)| n > 0).map(|(s, &n)| s / n as f64).collect();
-    let mut sorted = vals.clone();
-    sorted.sort_by(f64::total_cmp);
-    let (lo, hi) = if sorted.is_empty() {
-        (0.0, 1.0)
-    } else {
-        (sorted[sorted.len() / 100], sorted[sorted.len() * 99 / 100].max(sorted[sorted.len() / 100] + 1e-9))
-    };
-    let preview: Vec<u8> = prev_sum
-        .iter()
-        .zip(&prev_n)
-        .map(|(s, &n)| if n == 0 { 0 } else { ((s / n as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8 })
-        .collect();
+    let preview = stretched_preview(&prev_sum, &prev_n);
     Ok(OrthoResult {
         covered_fraction: covered as f64 / (p.width as f64 * p.height as f64),
         preview_width: pw,
         preview_height: ph,
         preview,
     })
+}
+
+/// A sample on the 16-bit scale (8-bit images times 257).
+pub(crate) fn on_16_bit(r: &Raster, val: f64) -> f64 {
+    if r.bits == 8 {
+        val * 257.0
+    } else {
+        val
+    }
+}
+
+/// A blended sample (16-bit scale) as the output depth stores it (full
+/// scale `scale`), at least 1 (0 is no data).
+pub(crate) fn quantised(v16: f64, scale: f64) -> u16 {
+    if scale < 300.0 {
+        (v16 / 257.0).round().clamp(1.0, 255.0) as u16
+    } else {
+        v16.round().clamp(1.0, 65535.0) as u16
+    }
+}
+
+/// The preview's sums: every `factor`-th pixel cell of a `pw` x `ph` grid.
+pub(crate) struct PreviewSums {
+    pub(crate) factor: u32,
+    pub(crate) pw: u32,
+    pub(crate) ph: u32,
+    sum: Vec<f64>,
+    n: Vec<u32>,
+}
+
+impl PreviewSums {
+    /// The sums of a `p.width` x `p.height` ortho, at most `p.preview_max_px` a side.
+    pub(crate) fn new(p: &OrthoParams) -> Self {
+        let factor = p.width.max(p.height).div_ceil(p.preview_max_px.max(1)).max(1);
+        let (pw, ph) = (p.width.div_ceil(factor), p.height.div_ceil(factor));
+        PreviewSums { factor, pw, ph, sum: vec![0.0; (pw * ph) as usize], n: vec![0; (pw * ph) as usize] }
+    }
+    /// Add ortho column `col`'s samples (full scale `scale`).
+    pub(crate) fn add_column(&mut self, col: u32, data: &[u16], scale: f64) {
+        let pc = (col / self.factor) as usize;
+        for (row, &v) in data.iter().enumerate() {
+            if v > 0 {
+                let idx = (row / self.factor as usize) * self.pw as usize + pc;
+                self.sum[idx] += v as f64 / scale;
+                self.n[idx] += 1;
+            }
+        }
+    }
+    /// The 8-bit preview.
+    pub(crate) fn preview(&self) -> Vec<u8> {
+        stretched_preview(&self.sum, &self.n)
+    }
+}
+
+/// Write tile column `tx` of `ny` tiles from its columns' samples (each
+/// `height` rows; rows past it and columns past the slice are 0).
+pub(crate) fn write_column_tiles(
+    w: &mut TiledTiffWriter,
+    tx: u32,
+    ny: u32,
+    tile: u32,
+    columns: &[&[u16]],
+    height: usize,
+) -> Result<(), ReconError> {
+    for ty in 0..ny {
+        let mut buf = vec![0u16; (tile * tile) as usize];
+        for (q, data) in columns.iter().enumerate() {
+            for rr in 0..tile as usize {
+                let row = ty as usize * tile as usize + rr;
+                if row < height {
+                    buf[rr * tile as usize + q] = data[row];
+                }
+            }
+        }
+        w.write_tile_u16(tx, ty, &buf)?;
+    }
+    Ok(())
+}
+
+/// The 8-bit preview of summed samples: each cell's mean stretched between
+/// the 1st and 99th percentile of the cells with data (0: no data).
+pub(crate) fn stretched_preview(prev_sum: &[f64], prev_n: &[u32]) -> Vec<u8> {
+    let mut sorted: Vec<f64> =
+        prev_sum.iter().zip(prev_n).filter(|(_, &n)| n > 0).map(|(s, &n)| s / n as f64).collect();
+    sorted.sort_by(f64::total_cmp);
+    let (lo, hi) = if sorted.is_empty() {
+        (0.0, 1.0)
+    } else {
+        (sorted[sorted.len() / 100], sorted[sorted.len() * 99 / 100].max(sorted[sorted.len() / 100] + 1e-9))
+    };
+    prev_sum
+        .iter()
+        .zip(prev_n)
+        .map(|(s, &n)| if n == 0 { 0 } else { ((s / n as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8 })
+        .collect()
 }
 
 /// The geometry of an orthophoto: ortho pixel <-> (arc, chainage) <-> world.

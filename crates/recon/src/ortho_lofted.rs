@@ -53,7 +53,9 @@
 //! them: all the block's images that own some part are held in memory (the
 //! ellipse path holds two neighbours).
 
-use crate::ortho::{bilinear, OrthoGeometry, OrthoParams, OrthoResult};
+use crate::ortho::{
+    bilinear, on_16_bit, quantised, write_column_tiles, OrthoGeometry, OrthoParams, OrthoResult, PreviewSums,
+};
 use crate::stitch::{assign_arcs, AlongAssignment, PixelArcs};
 use crate::{ReconError, Sensor};
 use rayon::prelude::*;
@@ -61,7 +63,7 @@ use std::path::Path;
 use std::sync::Arc;
 use tunnelrecon_camera::PixelOfDirection;
 use tunnelrecon_geometry::{LiningPolyline, Lofted, Profile, P2, P3};
-use tunnelrecon_raster::{Raster, TiledTiffWriter};
+use tunnelrecon_raster::{BitDepth, Raster, TiledTiffWriter};
 
 /// Ortho columns rendered together, row by row (their scan lines share the
 /// source images' cache lines).
@@ -186,6 +188,8 @@ pub enum OrthoSurface {
     Prismatic(Box<OrthoGeometry>),
     /// a lofted lining (the measured and design models)
     Lofted(LoftedOrthoGeometry),
+    /// a lining swept along a curved centre line (whole-run images)
+    Swept(crate::ortho_swept::SweptOrthoGeometry),
 }
 
 impl From<OrthoGeometry> for OrthoSurface {
@@ -206,6 +210,7 @@ impl OrthoSurface {
         match self {
             OrthoSurface::Prismatic(g) => g.resolution_m,
             OrthoSurface::Lofted(g) => g.resolution_m,
+            OrthoSurface::Swept(g) => g.resolution_m,
         }
     }
     /// Arc and chainage of a pixel.
@@ -213,6 +218,7 @@ impl OrthoSurface {
         match self {
             OrthoSurface::Prismatic(g) => g.arc_chainage(row, col),
             OrthoSurface::Lofted(g) => g.arc_chainage(row, col),
+            OrthoSurface::Swept(g) => g.arc_chainage(row, col),
         }
     }
     /// Pixel of an arc and chainage.
@@ -222,6 +228,7 @@ impl OrthoSurface {
                 ((g.arc_origin_m - arc_m) / g.resolution_m - 0.5, (c_m - g.chainage_origin_m) / g.resolution_m - 0.5)
             }
             OrthoSurface::Lofted(g) => g.pixel_of(arc_m, c_m),
+            OrthoSurface::Swept(g) => g.pixel_of(arc_m, c_m),
         }
     }
     /// World point of a pixel (`None` beyond a lofted section's feet).
@@ -229,6 +236,7 @@ impl OrthoSurface {
         match self {
             OrthoSurface::Prismatic(g) => Some(g.pixel_to_world(row, col)),
             OrthoSurface::Lofted(g) => g.pixel_to_world(row, col),
+            OrthoSurface::Swept(g) => Some(g.pixel_to_world(row, col)),
         }
     }
     /// Pixel of a world point.
@@ -236,6 +244,7 @@ impl OrthoSurface {
         match self {
             OrthoSurface::Prismatic(g) => Some(g.world_to_pixel(w)),
             OrthoSurface::Lofted(g) => g.world_to_pixel(w),
+            OrthoSurface::Swept(g) => g.world_to_pixel(w),
         }
     }
 }
@@ -487,7 +496,7 @@ impl OrthoParams {
         along: &AlongAssignment,
         chainage_limits_m: [f64; 2],
         resolution_m: f64,
-        bit_depth: tunnelrecon_raster::BitDepth,
+        bit_depth: BitDepth,
     ) -> Result<OrthoParams, ReconError> {
         if !(resolution_m > 0.0 && resolution_m.is_finite()) {
             return Err(ReconError::Invalid(format!(
@@ -500,16 +509,25 @@ impl OrthoParams {
             .iter()
             .flat_map(|(_, a)| a.intervals.iter())
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x.0), h.max(x.1)));
-        let res = resolution_m;
-        let c0 = (c_lo / res).floor() * res;
-        let a0 = (s_hi / res).ceil() * res;
-        if ![c0, c_hi, a0, s_lo].iter().all(|v| v.is_finite()) {
-            return Err(ReconError::Invalid(format!(
+        OrthoParams::of_extent(resolution_m, [c_lo, c_hi], [s_lo, s_hi], bit_depth).ok_or_else(|| {
+            ReconError::Invalid(format!(
                 "the images cover no part of the lofted lining (chainage {c_lo} .. {c_hi} m, developed arc {s_lo} .. {s_hi} m; {} knots)",
                 along.knots.len()
-            )));
-        }
-        Ok(OrthoParams {
+            ))
+        })
+    }
+
+    /// The parameters of an ortho over chainages `chainage_m` and arcs
+    /// `arc_m` (low, high) at `resolution_m`: the chainage origin floored
+    /// and the arc origin ceiled to a multiple of it (neighbouring blocks'
+    /// grids line up); `feather_m` 0.02, `preview_max_px` 4096. `None` for
+    /// an extent that is not finite.
+    pub fn of_extent(resolution_m: f64, chainage_m: [f64; 2], arc_m: [f64; 2], bit_depth: BitDepth) -> Option<Self> {
+        let res = resolution_m;
+        let ([c_lo, c_hi], [s_lo, s_hi]) = (chainage_m, arc_m);
+        let c0 = (c_lo / res).floor() * res;
+        let a0 = (s_hi / res).ceil() * res;
+        [c0, c_hi, a0, s_lo].iter().all(|v| v.is_finite()).then(|| OrthoParams {
             resolution_m: res,
             feather_m: 0.02,
             chainage_origin_m: c0,
@@ -556,6 +574,10 @@ pub struct DevelopedExtent {
     pub chainage_scale_max: f64,
     /// columns whose section has no crown (no data)
     pub columns_without_section: u32,
+    /// smallest along-chainage scale at fixed arc (a swept lining's inner
+    /// wall of a curve, below 1); absent for a lofted lining
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chainage_scale_min: Option<f64>,
 }
 
 /// The largest along-chainage scale at fixed developed arc at chainage
@@ -604,10 +626,7 @@ pub fn render_lofted(
             rasters[m] = Some(load(m)?);
         }
     }
-    let factor = p.width.max(p.height).div_ceil(p.preview_max_px.max(1)).max(1);
-    let (pw, ph) = (p.width.div_ceil(factor), p.height.div_ceil(factor));
-    let mut prev_sum = vec![0.0f64; (pw * ph) as usize];
-    let mut prev_n = vec![0u32; (pw * ph) as usize];
+    let mut prev = PreviewSums::new(p);
     let scale = p.bit_depth.max_value();
     let height = p.height as usize;
     let mut covered = 0u64;
@@ -618,6 +637,7 @@ pub fn render_lofted(
         right_foot_arc_m: [f64::INFINITY, f64::NEG_INFINITY],
         chainage_scale_max: 1.0,
         columns_without_section: 0,
+        chainage_scale_min: None,
     };
     for tx in 0..nx {
         let cols: Vec<u32> = (tx * tile..((tx + 1) * tile).min(p.width)).collect();
@@ -663,18 +683,12 @@ pub fn render_lofted(
                             let (Some((view, k)), Some(r)) = (&col.at[m], &rasters[m]) else { continue };
                             let Some(i) = view.pixel(&col.sec.curve, pt) else { continue };
                             if let Some(val) = bilinear(r, i, *k) {
-                                let v16 = if r.bits == 8 { val * 257.0 } else { val };
-                                acc += wt * v16;
+                                acc += wt * on_16_bit(r, val);
                                 wsum += wt;
                             }
                         }
                         if wsum > 0.0 {
-                            let v16 = acc / wsum;
-                            col.out[row] = if scale < 300.0 {
-                                (v16 / 257.0).round().clamp(1.0, 255.0) as u16
-                            } else {
-                                v16.round().clamp(1.0, 65535.0) as u16
-                            };
+                            col.out[row] = quantised(acc / wsum, scale);
                             col.n += 1;
                         }
                     }
@@ -702,46 +716,18 @@ pub fn render_lofted(
                 }
                 None => ext.columns_without_section += 1,
             }
-            let pc = (cols[q] / factor) as usize;
-            for (row, &v) in data.iter().enumerate() {
-                if v > 0 {
-                    let idx = (row / factor as usize) * pw as usize + pc;
-                    prev_sum[idx] += v as f64 / scale;
-                    prev_n[idx] += 1;
-                }
-            }
+            prev.add_column(cols[q], data, scale);
         }
-        for ty in 0..ny {
-            let mut buf = vec![0u16; (tile * tile) as usize];
-            for (q, (data, _, _)) in columns.iter().enumerate() {
-                for rr in 0..tile as usize {
-                    let row = ty as usize * tile as usize + rr;
-                    if row < height {
-                        buf[rr * tile as usize + q] = data[row];
-                    }
-                }
-            }
-            w.write_tile_u16(tx, ty, &buf)?;
-        }
+        let data: Vec<&[u16]> = columns.iter().map(|c| c.0.as_slice()).collect();
+        write_column_tiles(&mut w, tx, ny, tile, &data, height)?;
         progress(cols.last().map_or(0, |c| c + 1), p.width);
     }
     w.finish()?;
     for (c, _) in &along.knots {
         ext.chainage_scale_max = ext.chainage_scale_max.max(chainage_scale(lining, *c));
     }
-    let vals: Vec<f64> = prev_sum.iter().zip(&prev_n).filter(|(_, &n)| n > 0).map(|(s, &n)| s / n as f64).collect();
-    let mut sorted = vals;
-    sorted.sort_by(f64::total_cmp);
-    let (lo, hi) = if sorted.is_empty() {
-        (0.0, 1.0)
-    } else {
-        (sorted[sorted.len() / 100], sorted[sorted.len() * 99 / 100].max(sorted[sorted.len() / 100] + 1e-9))
-    };
-    let preview: Vec<u8> = prev_sum
-        .iter()
-        .zip(&prev_n)
-        .map(|(s, &n)| if n == 0 { 0 } else { ((s / n as f64 - lo) / (hi - lo) * 254.0 + 1.0).clamp(1.0, 255.0) as u8 })
-        .collect();
+    let preview = prev.preview();
+    let (pw, ph) = (prev.pw, prev.ph);
     Ok((
         OrthoResult {
             covered_fraction: covered as f64 / (p.width as f64 * p.height as f64),

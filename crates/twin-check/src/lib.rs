@@ -461,6 +461,8 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
     // (chainage, seams) samples: the knots, or the ellipse's seams every 0.25 m
     let samples: Vec<(f64, Vec<tunnelrecon_rundir::OrthoSeam>)> = match &surface {
         OrthoSurface::Lofted(_) => rec.seams_along.iter().map(|k| (k.chainage_m, k.seams.clone())).collect(),
+        // whole-run images: their seams are not checked here
+        OrthoSurface::Swept(_) => Vec::new(),
         OrthoSurface::Prismatic(g) => {
             let len = rec.width_px as f64 * g.resolution_m;
             let n = (len / 0.25).floor() as usize;
@@ -490,6 +492,7 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
                     let w = g.frame.world_from_block([p[0], c, p[1]]);
                     (w, Box::new(move |s: &Sensor, _| s.pixel_of_section(p)))
                 }
+                OrthoSurface::Swept(_) => continue,
             };
             let mut worlds = Vec::new();
             for id in [&seam.below, &seam.above] {
@@ -502,6 +505,7 @@ pub fn seam_offsets(run_dir: &Path, truth: &Path, block: usize) -> Result<Vec<Se
                         cast_pixel(&s.camera, &s.poses(), g.lining.as_ref(), i, k).map(|h| h.point_world)
                     }
                     OrthoSurface::Prismatic(_) => s.pixel_to_world(i, k).ok(),
+                    OrthoSurface::Swept(_) => None,
                 };
                 let (Some(w), Some(f)) = (true_world(id, i, k), forward) else { break };
                 worlds.push((w, f));
