@@ -62,6 +62,7 @@ mod profile;
 mod seams;
 mod sensor;
 mod stage;
+pub mod swept;
 
 pub use annotations::{AnnotationFeature, AnnotationGeometry, AnnotationProperties, AnnotationsRecord};
 pub use change::{BlockChange, ChangeRecord, CracksChange, OrthoChange, SectionChangeRow};
@@ -343,6 +344,14 @@ impl RunDir {
             return Ok(OrthoSurface::Prismatic(Box::new(rec.geometry)));
         }
         let g = rec.geometry;
+        if rec.lining.as_ref().is_some_and(|l| l.surface == swept::SURFACE) {
+            return Ok(OrthoSurface::Swept(tunnelrecon_recon::ortho_swept::SweptOrthoGeometry {
+                resolution_m: g.resolution_m,
+                chainage_origin_m: g.chainage_origin_m,
+                arc_origin_m: g.arc_origin_m,
+                lining: std::sync::Arc::new(swept::SweptLining::of_run(&self.root)?),
+            }));
+        }
         let lining = self.load_profile()?.lofted(block, g.frame).map_err(|problem| RunDirError::Inconsistent {
             path: self.profile_json(),
             key: "lining".into(),

@@ -27,6 +27,8 @@ pub mod targets;
 pub mod ties_stage;
 pub mod trajectory_file;
 pub mod whole_run;
+pub mod whole_run_measure;
+pub mod whole_run_ortho;
 pub mod whole_run_stage;
 
 pub use compare_files::compare_files;

@@ -343,6 +343,15 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// An image's TIFF (named in its error).
+fn read_image(file: &Path) -> Result<tunnelrecon_raster::Raster, SurveyError> {
+    tunnelrecon_raster::read_tiff(file).map_err(|source| SurveyError::Image {
+        path: file.to_path_buf(),
+        key: "image",
+        source,
+    })
+}
+
 /// Call `f` with calibrated image `id` of the run folder `run_dir` as a
 /// surface image: its sensor record, its TIFF, and, for the measured and
 /// design models, the lining lofted through the block's curves.
@@ -359,19 +368,15 @@ fn on_image<R>(
     run.check_image(id)?;
     let record = run.load_sensor(id)?;
     if record.mount.is_some() {
-        return Err(SurveyError::WholeRunNotBuilt {
-            file: run.sensor_json(id),
-            image: id.to_string(),
-            what: "`measure` on its pixels (map_pixels maps them)".into(),
-        });
+        // a whole-run image: its pixels on the swept lining, back through its inverse
+        let lining = std::sync::Arc::new(crate::whole_run::SweptLining::of_run(run_dir)?);
+        let img = crate::whole_run::WholeRunImage::load(run_dir, id, lining)?;
+        let raster = read_image(&record.image_file)?;
+        return f(&crate::whole_run_measure::WholeRunSurface::new(&img, &raster));
     }
     let sensor = crate::mapping::sensor_of(id, &record);
     let file = record.image_file;
-    let raster = tunnelrecon_raster::read_tiff(&file).map_err(|source| SurveyError::Image {
-        path: file.clone(),
-        key: "image",
-        source,
-    })?;
+    let raster = read_image(&file)?;
     if raster.height != sensor.camera.pixels {
         return Err(SurveyError::ImageMismatch {
             image: file,

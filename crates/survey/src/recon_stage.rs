@@ -444,7 +444,10 @@ pub fn ortho(
     only_block: Option<usize>,
     progress: &(dyn Fn(usize, u32, u32) + Sync),
 ) -> Result<Vec<OrthoOutput>, SurveyError> {
-    survey.refuse_whole_run("the ortho stage")?;
+    if survey.has_whole_run_images() {
+        refuse_mixed_or_local(survey, "the ortho stage")?;
+        return crate::whole_run_ortho::ortho(survey, out_dir, only_block, progress);
+    }
     let dir = out_dir.join("ortho");
     ensure_dir(&dir)?;
     let res = survey.output.ortho_resolution_m;

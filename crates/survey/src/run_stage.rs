@@ -342,7 +342,7 @@ pub fn run(
     progress: &(dyn Fn(RunProgress) + Sync),
 ) -> Result<Vec<StageReport>, SurveyError> {
     // whole-run images: their files checked, and what is not built for them refused, before
-    // anything is written; their ortho (and cracks, on the orthos) is not built: skipped
+    // anything is written
     crate::trajectory_file::check_whole_run(survey)?;
     let whole_run = survey.has_whole_run_images();
     if whole_run {
@@ -402,13 +402,8 @@ pub fn run(
         })?;
     }
     // every lining model has its developed orthophoto (the measured and design
-    // models' on the lofted lining, recon::ortho_lofted); whole-run images have none yet
-    let mut step = |stage: &'static str, f: &mut dyn FnMut() -> Result<Vec<PathBuf>, SurveyError>| {
-        if whole_run && matches!(stage, "ortho" | "cracks") {
-            return Ok(());
-        }
-        step(stage, f)
-    };
+    // models' on the lofted lining, recon::ortho_lofted; whole-run images' on the
+    // lining swept along the centre line, recon::ortho_swept)
     step("ortho", &mut || {
         let r = recon_stage::ortho(survey, out, None, &|b, done, total| {
             progress(RunProgress {
@@ -443,13 +438,6 @@ pub fn run(
     if clouds_off {
         // [output] format = "none": nothing to reconstruct
         reports.insert(2, StageReport { stage: "reconstruct", skipped: true, seconds: 0.0 });
-    }
-    if whole_run {
-        // not built for whole-run images (docs/trajectory.md): reported as skipped
-        reports.insert(3, StageReport { stage: "ortho", skipped: true, seconds: 0.0 });
-        if survey.cracks.enabled {
-            reports.insert(5, StageReport { stage: "cracks", skipped: true, seconds: 0.0 });
-        }
     }
     if !survey.cracks.enabled {
         // `[cracks] enabled` not set: an optional stage

@@ -41,6 +41,8 @@ pub struct WholeRunBlocks<'a> {
     /// per image, the chainage of every scan line's middle pixel on the
     /// centre line (NaN where its ray misses)
     pub chainage: Vec<Vec<f64>>,
+    /// the calibrated images (camera, per-line poses), as `images`
+    pub calibrated: Vec<WholeRunImage>,
     lining: Arc<SweptLining>,
     geoms: Vec<BlockGeometry>,
     block_length_m: f64,
@@ -69,6 +71,7 @@ impl<'a> WholeRunBlocks<'a> {
             survey.images.iter().filter(|i| i.whole_run.is_some() && only_image.is_none_or(|id| id == i.id)).collect();
         let mut maps = Vec::with_capacity(images.len());
         let mut chainage = Vec::with_capacity(images.len());
+        let mut calibrated = Vec::with_capacity(images.len());
         for im in &images {
             let img = WholeRunImage::load(out_dir, &im.id, lining.clone())?;
             let map = img.mapping()?;
@@ -86,15 +89,27 @@ impl<'a> WholeRunBlocks<'a> {
                 .collect();
             maps.push(map);
             chainage.push(c);
+            calibrated.push(img);
         }
         Ok(WholeRunBlocks {
             images,
             maps,
             chainage,
+            calibrated,
             lining,
             geoms: crate::rundir::load_blocks(out_dir)?,
             block_length_m: survey.profile.block_length_m,
         })
+    }
+
+    /// The run's lining swept along its centre line.
+    pub fn lining(&self) -> &Arc<SweptLining> {
+        &self.lining
+    }
+
+    /// Block `b`'s geometry from profile.json, when profiled.
+    pub fn geometry(&self, b: usize) -> Option<&BlockGeometry> {
+        self.geoms.iter().find(|g| g.block == b)
     }
 
     /// The profiled blocks some image's lines fall in, increasing.

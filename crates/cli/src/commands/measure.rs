@@ -17,6 +17,11 @@ use tunnelrecon_survey::measure_stage::{run as measure, Request, Target};
 /// counts); width = the integrated darkness / the crack floor's darkness.
 /// The footprint column is the pixel's size across the crack: widths below
 /// about two footprints are bounded by the resolution.
+///
+/// A whole-run image (a vehicle survey's, docs/trajectory.md): its pixels
+/// are cast through the trajectory and calibrated mounting onto the lining
+/// swept along the centre line, and found back through the image's inverse
+/// (the scan line whose plane holds a lining point).
 #[derive(clap::Args)]
 #[command(
     after_help = "Examples:\n  tunnelrecon measure --run run/ --image lw-cam01-b00 --pixels cracks.csv --out meas/\n  tunnelrecon measure --run run/ --ortho 0 --pixels square.csv --square S1 --out meas-ortho/\n\nPixel file:\n  id,image_row,image_col,polyline\n  p1,1520.5,880,crack-1\n  p2,1523,910,crack-1"

@@ -12,7 +12,11 @@ use tunnelrecon_survey::{recon_stage, Survey};
 /// block-<k>-preview.png (at most 4096 px). With [profile] model = "measured"
 /// or "design" the rows are the arc along each section's own curve of the
 /// lofted lining, from its crown, and the seams follow the footprints along
-/// the chainage (docs/reconstruction.md).
+/// the chainage (docs/reconstruction.md). A survey of whole-run images (a
+/// vehicle's `lines` and `[trajectory]`): each block's ortho developed on
+/// the lining swept along the centre line (columns chainage along it, rows
+/// the profile's arc), each pixel inverted into the image that owns its arc
+/// (docs/trajectory.md).
 #[derive(clap::Args)]
 #[command(
     after_help = "Examples:\n  tunnelrecon ortho survey.toml --out run/\n  tunnelrecon ortho survey.toml --out run/ --block 0"

@@ -13,8 +13,9 @@ use tunnelrecon_survey::{run_stage, Survey};
 ///
 /// A survey with whole-run images (`lines` and `[trajectory]`, a vehicle's
 /// run): profile, calibrate (the mounting), reconstruct (each image's cloud
-/// and each block's from the lines in it), compare and report; its ortho
-/// (and cracks) is not built yet and skipped; a survey mixing whole-run
+/// and each block's from the lines in it), ortho (each block's developed on
+/// the lining swept along the centre line), compare, cracks and report; a
+/// survey mixing whole-run
 /// images with images of one block, or with `output.local_frame`, is
 /// refused before anything is written (docs/trajectory.md).
 #[derive(clap::Args)]
@@ -52,11 +53,6 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
                 && survey.output.format == tunnelrecon_survey::config::CloudFormat::None
             {
                 println!("{:<12} clouds off ([output] format = \"none\")", r.stage);
-            } else if r.skipped
-                && survey.has_whole_run_images()
-                && (r.stage == "ortho" || (r.stage == "cracks" && survey.cracks.enabled))
-            {
-                println!("{:<12} not built for whole-run images yet (docs/trajectory.md)", r.stage);
             } else if r.skipped && r.stage == "cracks" && !survey.cracks.enabled {
                 println!("{:<12} not asked for ([cracks] enabled = true finds them)", r.stage);
             } else if r.skipped {
