@@ -5,9 +5,10 @@
 //! 3 of its standard deviations; the check pixels along the run mapped from
 //! the run's own outputs, in mm against the truth); its bad files are refused by file and line,
 //! by image, line and time, or by image and chainage (a mounting outside the
-//! lining): exit 2, nothing written; `run` and `reconstruct`, not built for
-//! whole-run images, refuse it before writing anything; `--vehicle` on a
-//! straight preset is refused.
+//! lining): exit 2, nothing written; the inverse of a whole-run image
+//! against its forward cast; `run` (clouds, orthos, comparison) and the
+//! orthos' targets where the run's mapping and the truth put them;
+//! `--vehicle` on a straight preset is refused.
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -101,16 +102,23 @@ fn the_vehicle_twin_profile_calibrate_and_its_bad_inputs() {
     assert!(rows.next().unwrap().ends_with(",theta_sd_deg,phi_sd_deg,omega_sd_deg"), "{csv}");
     assert!(rows.all(|r| r.contains(",whole run,") && r.split(',').count() == 23), "{csv}");
 
-    // run completes: each image's cloud and each block's from the lines in it, the
-    // comparison against the LiDAR; the ortho (and so cracks) not built, said so
+    // the inverse of each image (a lining point's scan line and pixel) against its forward cast
+    let ids: Vec<(String, u32)> = v.images.iter().map(|(id, im)| (id.clone(), im.lines)).collect();
+    inverse_against_the_forward_cast(&out, &ids);
+    // run completes: each image's cloud and each block's from the lines in it, each block's
+    // ortho developed on the swept lining, the comparison against the LiDAR
+    let t = std::time::Instant::now();
     let (code, stdout, err) = run(&["run", s, "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
-    assert!(stdout.contains("ortho        not built for whole-run images"), "{stdout}");
-    assert!(!out.join("ortho").exists());
+    println!(
+        "run (reconstruct, ortho, compare, report after profile and calibrate): {:.1} s\n{stdout}",
+        t.elapsed().as_secs_f64()
+    );
+    assert!(stdout.lines().any(|l| l.starts_with("ortho") && l.trim_end().ends_with(" s")), "{stdout}");
     whole_run_clouds_against_the_truth(&out, &truth, v.images.keys().cloned().collect());
-    keyed_mapping_against_the_3d_cast(&out, v.images.iter().map(|(id, im)| (id.clone(), im.lines)).collect());
-    // the ortho command refuses them by name
-    assert_bad(&["ortho", s, "--out", out.to_str().unwrap()], &["image lw-cam01 is a whole-run image", "ortho"]);
+    keyed_mapping_against_the_3d_cast(&out, ids.clone());
+    ortho_targets(&out, &truth, &ids);
+    measure_on_a_whole_run_image(&out, &truth, &dir);
 
     // bad inputs: exit 2, the file and line / the image, line and time / the image and chainage; nothing written
     let traj = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
@@ -296,4 +304,177 @@ fn within_5_12_mm(what: &str, mut e: Vec<f64>, n: usize) {
         e[e.len() - 1] * 1e3
     );
     assert!(e.len() > n && median < 0.005 && p95 < 0.012, "{what}: median {median}, p95 {p95}");
+}
+
+/// The inverse of a whole-run image (`recon::inverse`: the scan line whose
+/// camera plane holds a lining point, then its pixel) against its oracle,
+/// the forward 3-D cast on the swept lining: every 31st pixel of every 97th
+/// line over the whole run cast, then inverted from a guess 40 lines off:
+/// within 0.05 px and 0.1 mm; its cost per pixel printed.
+fn inverse_against_the_forward_cast(out: &Path, ids: &[(String, u32)]) {
+    use tunnelrecon_survey::whole_run::{SweptLining, WholeRunImage};
+    let lining = std::sync::Arc::new(SweptLining::of_run(out).unwrap());
+    let dist = |a: [f64; 3], b: [f64; 3]| (0..3).map(|q| (a[q] - b[q]).powi(2)).sum::<f64>().sqrt();
+    for (id, total) in ids {
+        let img = WholeRunImage::load(out, id, lining.clone()).unwrap();
+        let mut pts = Vec::new();
+        for k in (0..*total).step_by(97) {
+            for i in (k % 31..img.camera.pixels).step_by(31) {
+                if let Some(w) = img.world_of(i as f64, k as f64) {
+                    pts.push((i as f64, k as f64, w));
+                }
+            }
+        }
+        let t = std::time::Instant::now();
+        let got: Vec<Option<(f64, f64)>> = pts.iter().map(|(_, k, w)| img.pixel_of(*w, *total, k + 40.0)).collect();
+        let us = t.elapsed().as_secs_f64() * 1e6 / pts.len() as f64;
+        let (mut worst_px, mut worst_m) = (0.0f64, 0.0f64);
+        for ((i, k, w), g) in pts.iter().zip(&got) {
+            let (i2, k2) = g.unwrap_or_else(|| panic!("{id}: pixel ({i}, {k}): its point {w:?} not inverted"));
+            worst_px = worst_px.max((i2 - i).abs()).max((k2 - k).abs());
+            worst_m = worst_m.max(dist(*w, img.world_of(i2, k2).unwrap()));
+        }
+        println!(
+            "{id}: inverse of {} cast pixels over the whole run: max {worst_px:.2e} px, {:.2e} mm; {us:.2} us a pixel",
+            pts.len(),
+            worst_m * 1e3
+        );
+        assert!(pts.len() > 1500 && worst_px <= 0.05 && worst_m <= 1e-4, "{id}: {worst_px} px, {worst_m} m");
+    }
+}
+
+/// Each target in the orthos of `run` on the vehicle twin: its black disk's
+/// centroid (darkness-weighted, within 45 mm of where it is looked for; the
+/// white ring reaches 50 mm) against (a) where the sidecar's developed
+/// coordinates put the run's own mapping of the target's true image pixel
+/// (the ortho's geometry alone: within 2 mm) and (b) where they put its true
+/// world point (the run's mapping error too: the 5 mm median / 12
+/// mm p95 of check pixels); its window all data (inside the coverage), and
+/// no data only where no image sees the lining (a grid over each ortho).
+fn ortho_targets(out: &Path, truth: &Truth, ids: &[(String, u32)]) {
+    use tunnelrecon_raster::TiffWindows;
+    use tunnelrecon_survey::whole_run::{SweptLining, WholeRunImage};
+    let rd = RunDir::new(out);
+    let lining = std::sync::Arc::new(SweptLining::of_run(out).unwrap());
+    let imgs: Vec<WholeRunImage> =
+        ids.iter().map(|(id, _)| WholeRunImage::load(out, id, lining.clone()).unwrap()).collect();
+    let (mut own, mut vs_truth) = (Vec::new(), Vec::new());
+    for b in 0..3usize {
+        let rec = rd.load_ortho(b).unwrap();
+        assert_eq!(rec.lining.as_ref().map(|l| l.surface.as_str()), Some("swept"), "block {b}");
+        let surface = rd.ortho_surface(b).unwrap();
+        let res = surface.resolution_m();
+        let mut tif = TiffWindows::open(&rd.ortho_dir().join(&rec.file)).unwrap();
+        // the centroid of the black disk looked for at (row, col)
+        let mut centroid = |row: f64, col: f64, what: &str| -> (f64, f64) {
+            let r = (0.045 / res).ceil() as i64;
+            let (r0, c0) = (row.round() as i64 - r, col.round() as i64 - r);
+            let n = (2 * r + 1) as u32;
+            let win = tif.read_window(r0, c0, n, n).unwrap();
+            assert!(win.iter().all(|&v| v > 0), "block {b}: {what}: no data in its window");
+            let inside = |q: usize| {
+                let (dr, dc) = ((q / n as usize) as f64 - r as f64, (q % n as usize) as f64 - r as f64);
+                dr.hypot(dc) <= r as f64
+            };
+            let mut v: Vec<f64> = (0..win.len()).filter(|&q| inside(q)).map(|q| win[q] as f64).collect();
+            v.sort_by(f64::total_cmp);
+            let white = v[v.len() * 9 / 10];
+            let (mut sw, mut sr, mut sc) = (0.0, 0.0, 0.0);
+            for (q, &x) in win.iter().enumerate() {
+                let d = (white - x as f64).max(0.0);
+                if inside(q) && d > 0.0 {
+                    sw += d;
+                    sr += d * (r0 + (q / n as usize) as i64) as f64;
+                    sc += d * (c0 + (q % n as usize) as i64) as f64;
+                }
+            }
+            (sr / sw, sc / sw)
+        };
+        for t in truth.targets.iter().filter(|t| (t.chainage_m / 20.0).floor() as usize == b) {
+            let m = ids.iter().position(|(id, _)| *id == t.image).unwrap();
+            let mapped = imgs[m].world_of(t.image_row, t.image_col).unwrap();
+            let (row, col) = surface.world_to_pixel(mapped).unwrap();
+            let (cr, cc) = centroid(row, col, &t.id);
+            own.push((cr - row).hypot(cc - col) * res);
+            let (tr, tc) = surface.world_to_pixel(t.world).unwrap();
+            vs_truth.push((cr - tr).hypot(cc - tc) * res);
+        }
+        // no data only outside the coverage: a grid of every 211th row and column
+        let (h, w) = (rec.height_px, rec.width_px);
+        let (mut seen_empty, mut n) = (0usize, 0usize);
+        for row in (0..h).step_by(211) {
+            for col in (0..w).step_by(211) {
+                let v = tif.read_window(row as i64, col as i64, 1, 1).unwrap()[0];
+                let p = surface.pixel_to_world(row as f64, col as f64).unwrap();
+                let seen = imgs.iter().zip(ids).any(|(img, (_, lines))| img.pixel_of(p, *lines, f64::NAN).is_some());
+                assert!(v == 0 || seen, "block {b}: ({row}, {col}) has data no image sees");
+                seen_empty += (v == 0 && seen) as usize;
+                n += 1;
+            }
+        }
+        println!("block {b}: ortho {w} x {h}, covered {:.3}; grid {n}: {seen_empty} empty though seen (the floor, the stitching's edges)", rec.covered_fraction);
+        assert!(seen_empty * 20 < n, "block {b}: {seen_empty} of {n} seen but empty");
+    }
+    own.sort_by(f64::total_cmp);
+    vs_truth.sort_by(f64::total_cmp);
+    let mm = |v: &[f64], q: usize| v[(v.len() * q / 100).min(v.len() - 1)] * 1e3;
+    println!(
+        "ortho targets ({}): against the run's mapping median {:.2} / max {:.2} mm; against the truth median {:.1} / p95 {:.1} / max {:.1} mm",
+        own.len(),
+        mm(&own, 50),
+        mm(&own, 100),
+        mm(&vs_truth, 50),
+        mm(&vs_truth, 95),
+        mm(&vs_truth, 100)
+    );
+    assert!(own.len() >= 40 && own[own.len() - 1] <= 0.002, "{own:?}");
+    assert!(vs_truth[vs_truth.len() / 2] < 0.005 && vs_truth[vs_truth.len() * 95 / 100] < 0.012, "{vs_truth:?}");
+}
+
+/// `measure` on a whole-run image: per image and target group, the
+/// polyline through its targets' true pixels (in id order), its 3-D length
+/// against the truth's (the chords between the targets' true world points).
+fn measure_on_a_whole_run_image(out: &Path, truth: &Truth, tmp: &Path) {
+    let meas = tmp.join("measure-whole-run");
+    let mut csv = String::from("id,image_row,image_col,polyline\n");
+    let mut truth_len = std::collections::BTreeMap::new();
+    let image = "lw-cam01";
+    let mut ts: Vec<_> = truth.targets.iter().filter(|t| t.image == image).collect();
+    ts.sort_by(|a, b| a.id.cmp(&b.id));
+    let mut last: std::collections::BTreeMap<String, [f64; 3]> = std::collections::BTreeMap::new();
+    for t in ts {
+        // V<image><group><j>: the polyline of group g
+        let g = format!("g{}", &t.id[2..3]);
+        csv.push_str(&format!("{},{},{},{g}\n", t.id, t.image_row, t.image_col));
+        if let Some(p) = last.get(&g) {
+            let d = (0..3).map(|q| (t.world[q] - p[q]).powi(2)).sum::<f64>().sqrt();
+            *truth_len.entry(g.clone()).or_insert(0.0) += d;
+        }
+        last.insert(g, t.world);
+    }
+    let px = tmp.join("measure-whole-run.csv");
+    std::fs::write(&px, csv).unwrap();
+    let args = [
+        "measure",
+        "--run",
+        out.to_str().unwrap(),
+        "--image",
+        image,
+        "--pixels",
+        px.to_str().unwrap(),
+        "--out",
+        meas.to_str().unwrap(),
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let pl = std::fs::read_to_string(meas.join("polylines.csv")).unwrap();
+    let mut n = 0;
+    for l in pl.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        let (len, tl): (f64, f64) = (f[2].parse().unwrap(), truth_len[f[0]]);
+        println!("measure on {image}: polyline {} {len:.4} m, true {tl:.4} m: {:.1} mm", f[0], (len - tl) * 1e3);
+        assert!((len - tl).abs() < 0.012, "{l}: true {tl}");
+        n += 1;
+    }
+    assert_eq!(n, 4, "{pl}");
 }
