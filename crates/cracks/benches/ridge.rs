@@ -1,8 +1,6 @@
 //! Benchmark of issue 18's detector: the ridge filter (86 % of the
-//! detector's time on a paper-block ortho, by `perf`, before it was made
-//! fast) against its slow reference in the same run, the fast filter at
-//! full resolution against the one with the coarse scales on the image
-//! reduced 2 x 2, then the whole detector.
+//! detector's time on a paper-block ortho, by `perf`) against its slow
+//! reference in the same run, then the whole detector.
 //!
 //! Run: `cargo bench -p tunnelrecon-cracks --bench ridge` (a synthetic
 //! 2048 x 2048 lining); `BENCH_IMAGE=crop.tif` times a TIFF instead (e.g. a
@@ -13,7 +11,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;
-use tunnelrecon_cracks::filter::{ridge, ridge_reduced, ridge_reference};
+use tunnelrecon_cracks::filter::{ridge, ridge_reference};
 use tunnelrecon_cracks::synth::{render, Scene};
 use tunnelrecon_cracks::{detect, read_image, Params};
 
@@ -40,24 +38,18 @@ fn main() {
     let t_ref = best(rounds, &mut || {
         std::hint::black_box(ridge_reference(&data, w, h, &p.sigmas));
     });
-    let t_full = best(rounds, &mut || {
-        std::hint::black_box(ridge(&data, w, h, &p.sigmas));
-    });
     let t_fast = best(rounds, &mut || {
-        std::hint::black_box(ridge_reduced(&data, w, h, &p.sigmas));
+        std::hint::black_box(ridge(&data, w, h, &p.sigmas));
     });
     let t_detect = best(rounds, &mut || {
         std::hint::black_box(detect(&img, 1.0, &p).unwrap());
     });
     println!(
-        "{w} x {h} px ({mpx:.1} Mpx), {} threads, best of {rounds}:\n  ridge filter, reference {t_ref:.2} s ({:.1} Mpx/s)\n  ridge filter, f32 full resolution (the detector's) {t_full:.2} s ({:.1} Mpx/s): {:.2}x the reference\n  ridge filter, coarse scales reduced (not used) {t_fast:.2} s ({:.1} Mpx/s): {:.2}x the reference, {:.2}x full resolution\n  whole detector          {t_detect:.2} s ({:.1} Mpx/s)",
+        "{w} x {h} px ({mpx:.1} Mpx), {} threads, best of {rounds}:\n  ridge filter, reference {t_ref:.2} s ({:.1} Mpx/s)\n  ridge filter, fast      {t_fast:.2} s ({:.1} Mpx/s): {:.2}x the reference\n  whole detector          {t_detect:.2} s ({:.1} Mpx/s)",
         rayon::current_num_threads(),
         mpx / t_ref,
-        mpx / t_full,
-        t_ref / t_full,
         mpx / t_fast,
         t_ref / t_fast,
-        t_full / t_fast,
         mpx / t_detect
     );
 }

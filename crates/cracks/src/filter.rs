@@ -16,17 +16,13 @@
 //!
 //! # Memory
 //! The image is cut into tiles of [`TILE`] pixels; each tile is filtered
-//! with a margin of the kernels' reach plus 2 pixels, even (so the result
-//! is the same as on the whole image, and each tile's 2 x 2 reduced image
-//! lies on the whole image's grid), and only its interior is kept.
-//!
-//! # Coarse scales
-//! [`ridge_reduced`] filters the scales from [`HALF_RES_FROM`] up on the
-//! image's 2 x 2 mean and interpolates their derivatives back (cubic) to
-//! every pixel: a quarter of the pixels and half the kernel, an eighth of the
-//! work. The detector uses [`ridge`] (every scale at full resolution): the
-//! reduced form cut a crack of the epoch twin (docs/cracks.md). The working memory is that of one tile per thread; the outputs
+//! with a margin of `4 sigma_max + 2` pixels (the kernels' reach, so the
+//! result is the same as on the whole image), and only its interior is
+//! kept. The working memory is that of one tile per thread; the outputs
 //! (response, normal) are whole-image arrays.
+//!
+//! (The coarse scales on a 2 x 2 reduced image were tried, 1.6x faster, and
+//! dropped: they cut a crack of the epoch twin; docs/cracks.md.)
 
 use rayon::prelude::*;
 
@@ -193,111 +189,6 @@ struct TileOut {
 
 type Derivatives = fn(&[f32], usize, usize, f64) -> [Vec<f32>; 5];
 
-/// Scales from this one up (pixels) are filtered on the image reduced 2 x 2
-/// ([`ridge`]); below it at full resolution.
-pub const HALF_RES_FROM: f64 = 3.0;
-
-/// The Gaussian blur (pixels) before the image is reduced 2 x 2: the 2 x 2
-/// mean alone lets the texture's fine detail (specks, 2-4 px) alias into the
-/// reduced image's low frequencies, which moved weak responses near the
-/// growth threshold by up to a third and cut cracks where a speck crossed
-/// them; after this blur the aliased part is some 7x smaller.
-const PRE_BLUR: f64 = 1.0;
-
-/// The scale on the 2 x 2 reduced image (its pixels) that, after the
-/// pre-blur and the 2 x 2 mean (variance 0.25 px^2 per axis), gives `sigma`
-/// at full resolution.
-fn half_sigma(sigma: f64) -> f64 {
-    (sigma * sigma - PRE_BLUR * PRE_BLUR - 0.25).max(0.25).sqrt() / 2.0
-}
-
-/// The reach of the filter (full-resolution pixels) plus 2, rounded up to
-/// even so that every tile's reduced image is cut on the whole image's 2 x 2
-/// grid.
-fn margin(sigmas: &[f64], half_from: f64) -> usize {
-    let reach = sigmas
-        .iter()
-        .map(|&s| {
-            if s >= half_from {
-                // the reduced kernel, the pre-blur, the 2 x 2 mean and the interpolation
-                2 * (4.0 * half_sigma(s)).ceil() as usize + (4.0 * PRE_BLUR).ceil() as usize + 4
-            } else {
-                (4.0 * s.max(1.0)).ceil() as usize
-            }
-        })
-        .fold(4, usize::max);
-    (reach + 3) & !1
-}
-
-/// `sub` (`w x h`) blurred ([`PRE_BLUR`], clamped borders) and reduced by
-/// its 2 x 2 means, the last row/column of an odd size from the edge pixel
-/// repeated.
-fn reduce(sub: &[f32], w: usize, h: usize) -> (Vec<f32>, usize, usize) {
-    let (r, g, _, _) = kernels(PRE_BLUR);
-    let g: Vec<f32> = g.iter().map(|v| *v as f32).collect();
-    // along the rows, then down the columns
-    let mut tmp = vec![0f32; w * h];
-    for y in 0..h {
-        let row = &sub[y * w..(y + 1) * w];
-        for (x, o) in tmp[y * w..(y + 1) * w].iter_mut().enumerate() {
-            *o = g.iter().enumerate().map(|(k, c)| c * row[(x + k).saturating_sub(r).min(w - 1)]).sum();
-        }
-    }
-    let mut blurred = vec![0f32; w * h];
-    for y in 0..h {
-        for (k, c) in g.iter().enumerate() {
-            let yy = (y + k).saturating_sub(r).min(h - 1);
-            let (src, dst) = (&tmp[yy * w..(yy + 1) * w], &mut blurred[y * w..(y + 1) * w]);
-            for (o, v) in dst.iter_mut().zip(src) {
-                *o += c * v;
-            }
-        }
-    }
-    let sub = &blurred;
-    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
-    let mut out = vec![0f32; hw * hh];
-    for y in 0..hh {
-        let (r0, r1) = (2 * y * w, (2 * y + 1).min(h - 1) * w);
-        for (x, o) in out[y * hw..(y + 1) * hw].iter_mut().enumerate() {
-            let (c0, c1) = (2 * x, (2 * x + 1).min(w - 1));
-            *o = 0.25 * (sub[r0 + c0] + sub[r0 + c1] + sub[r1 + c0] + sub[r1 + c1]);
-        }
-    }
-    (out, hw, hh)
-}
-
-/// Cubic (Catmull-Rom) interpolation taps from full-resolution index `s`
-/// (pixel centre `s + 0.5`) onto the reduced grid of `n` pixels (centres
-/// `2 i + 1`): four indices (clamped) and their weights. Cubic, not linear:
-/// linear interpolation between samples 2 px apart flattens a 7 px wide
-/// crack's curvature peak by up to 10 %, the cubic by < 2 % (the test below).
-fn taps_half(s: usize, n: usize) -> ([usize; 4], [f32; 4]) {
-    let f = ((s as f64 - 0.5) / 2.0).clamp(0.0, (n - 1) as f64);
-    let i0 = (f.floor() as usize).min(n - 1);
-    let t = (f - i0 as f64) as f32;
-    let (t2, t3) = (t * t, t * t * t);
-    let w = [
-        0.5 * (-t3 + 2.0 * t2 - t),
-        0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
-        0.5 * (-3.0 * t3 + 4.0 * t2 + t),
-        0.5 * (t3 - t2),
-    ];
-    let i = |k: isize| (i0 as isize + k).clamp(0, n as isize - 1) as usize;
-    ([i(-1), i(0), i(1), i(2)], w)
-}
-
-/// `f` (`hw` wide) interpolated along its rows at the tile's `cols`
-/// ([`taps_half`]): one row of `cols.len()` values per row of `f`.
-fn along_rows(f: &[f32], hw: usize, cols: &[([usize; 4], [f32; 4])]) -> Vec<f32> {
-    let hh = f.len() / hw;
-    let mut out = Vec::with_capacity(hh * cols.len());
-    for r in 0..hh {
-        let row = &f[r * hw..(r + 1) * hw];
-        out.extend(cols.iter().map(|(i, w)| w[0] * row[i[0]] + w[1] * row[i[1]] + w[2] * row[i[2]] + w[3] * row[i[3]]));
-    }
-    out
-}
-
 /// The derivatives of one scale along one row of the tile:
 /// `[dxx, dyy, dxy, dx, dy]`, each `tw` long.
 type Row<'a> = [&'a [f32]; 5];
@@ -362,13 +253,12 @@ fn filter_tile(
     width: usize,
     height: usize,
     sigmas: &[f64],
-    half_from: f64,
     x0: usize,
     y0: usize,
     tile: usize,
     deriv: Derivatives,
 ) -> TileOut {
-    let margin = margin(sigmas, half_from);
+    let margin = (4.0 * sigmas.iter().cloned().fold(1.0, f64::max)).ceil() as usize + 2;
     let (tw, th) = ((x0 + tile).min(width) - x0, (y0 + tile).min(height) - y0);
     let (ax, ay) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
     let (bx, by) = ((x0 + tw + margin).min(width), (y0 + th + margin).min(height));
@@ -387,40 +277,13 @@ fn filter_tile(
         normal: Vec::new(),
         scale: vec![0u8; tw * th],
     };
-    let reduced = sigmas.iter().any(|&s| s >= half_from).then(|| reduce(&sub, w, h));
     let mut resp = vec![0f32; tw];
     for (si, &sigma) in sigmas.iter().enumerate() {
-        match &reduced {
-            Some((half, hw, hh)) if sigma >= half_from => {
-                // derivatives on the reduced grid (per reduced pixel: a
-                // second derivative is 4x, a first 2x the full-resolution
-                // one), interpolated to the tile's pixels: along the rows
-                // once per reduced row, then down the columns
-                let (hw, hh) = (*hw, *hh);
-                let cols: Vec<_> = (0..tw).map(|x| taps_half(x0 + x - ax, hw)).collect();
-                let fields = deriv(half, hw, hh, half_sigma(sigma)).map(|f| along_rows(&f, hw, &cols));
-                let mut rows: [Vec<f32>; 5] = std::array::from_fn(|_| vec![0f32; tw]);
-                for y in 0..th {
-                    let (r, v) = taps_half(y0 + y - ay, hh);
-                    for ((row, f), unit) in rows.iter_mut().zip(&fields).zip([0.25f32, 0.25, 0.25, 0.5, 0.5]) {
-                        let [f0, f1, f2, f3] = r.map(|r| &f[r * tw..(r + 1) * tw]);
-                        let v = v.map(|v| v * unit);
-                        for (x, o) in row.iter_mut().enumerate() {
-                            *o = v[0] * f0[x] + v[1] * f1[x] + v[2] * f2[x] + v[3] * f3[x];
-                        }
-                    }
-                    let [a, b, c, d, e] = &rows;
-                    keep_best(&mut t, y, si, sigma as f32, [a, b, c, d, e], &mut resp);
-                }
-            }
-            _ => {
-                let fields = deriv(&sub, w, h, sigma);
-                for y in 0..th {
-                    let q = (y0 + y - ay) * w + (x0 - ax);
-                    let row = std::array::from_fn(|k| &fields[k][q..q + tw]);
-                    keep_best(&mut t, y, si, sigma as f32, row, &mut resp);
-                }
-            }
+        let fields = deriv(&sub, w, h, sigma);
+        for y in 0..th {
+            let q = (y0 + y - ay) * w + (x0 - ax);
+            let row = std::array::from_fn(|k| &fields[k][q..q + tw]);
+            keep_best(&mut t, y, si, sigma as f32, row, &mut resp);
         }
     }
     t.normal = normals(&t);
@@ -428,38 +291,19 @@ fn filter_tile(
     t
 }
 
-/// Filter the whole image (intensities > 0), tile by tile in parallel,
-/// every scale at full resolution: the detector's filter.
+/// Filter the whole image (intensities > 0), tile by tile in parallel.
 pub fn ridge(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    ridge_tiled(data, width, height, sigmas, f64::INFINITY, TILE, derivatives)
-}
-
-/// [`ridge`] with the scales from [`HALF_RES_FROM`] up on the image
-/// reduced 2 x 2 (a quarter of the pixels and half the kernel: the coarse
-/// scales cost an eighth; 1.6x faster in all). Not the detector's: on the
-/// epoch twin it cut a 0.6 m crack that [`ridge`] finds whole into two
-/// pieces (docs/cracks.md); kept, tested and benchmarked for that work.
-#[doc(hidden)]
-pub fn ridge_reduced(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    ridge_tiled(data, width, height, sigmas, HALF_RES_FROM, TILE, derivatives)
+    ridge_tiled(data, width, height, sigmas, TILE, derivatives)
 }
 
 /// [`ridge`] through the slow reference convolution (f64, five
 /// passes a scale): the oracle of the fast one, and the bench's baseline.
 #[doc(hidden)]
 pub fn ridge_reference(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    ridge_tiled(data, width, height, sigmas, f64::INFINITY, TILE, derivatives_reference)
+    ridge_tiled(data, width, height, sigmas, TILE, derivatives_reference)
 }
 
-fn ridge_tiled(
-    data: &[f32],
-    width: usize,
-    height: usize,
-    sigmas: &[f64],
-    half_from: f64,
-    tile: usize,
-    deriv: Derivatives,
-) -> Ridge {
+fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: usize, deriv: Derivatives) -> Ridge {
     let log: Vec<f32> = data.iter().map(|v| -(v.max(1e-3)).ln()).collect();
     let mut origins = Vec::new();
     for y0 in (0..height).step_by(tile) {
@@ -467,10 +311,8 @@ fn ridge_tiled(
             origins.push((x0, y0));
         }
     }
-    let tiles: Vec<TileOut> = origins
-        .par_iter()
-        .map(|&(x0, y0)| filter_tile(&log, width, height, sigmas, half_from, x0, y0, tile, deriv))
-        .collect();
+    let tiles: Vec<TileOut> =
+        origins.par_iter().map(|&(x0, y0)| filter_tile(&log, width, height, sigmas, x0, y0, tile, deriv)).collect();
     let mut out = Ridge {
         width,
         height,
@@ -493,56 +335,21 @@ fn ridge_tiled(
 mod tests {
     use super::*;
 
-    /// Tiling changes nothing: a 1101 x 699 image (odd sizes: the reduced
-    /// image's last row and column are half pixels) in tiles of 512 (three
-    /// across, two down) gives exactly the response of one tile holding
-    /// the whole image, with the coarse scale at full resolution and on the
-    /// reduced image.
+    /// Tiling changes nothing: a 1101 x 699 image (odd sizes) in tiles of
+    /// 512 (three across, two down) gives exactly the response of one tile
+    /// holding the whole image.
     #[test]
     fn tiles_with_margin_match_the_whole_image() {
         let (w, h) = (1101usize, 699usize);
         let mut rng = tunnelrecon_geometry::rng::Rng::new(5);
         let data: Vec<f32> = (0..w * h).map(|_| 1000.0 + rng.uniform(0.0, 300.0) as f32).collect();
         let sig = [1.0, 3.0, 7.5];
-        for half_from in [f64::INFINITY, HALF_RES_FROM] {
-            let tiled = ridge_tiled(&data, w, h, &sig, half_from, 512, derivatives);
-            let whole = ridge_tiled(&data, w, h, &sig, half_from, 2048, derivatives);
-            assert!(tiled.response.iter().filter(|v| **v > 0.0).count() > 1000);
-            assert!(tiled.scale.iter().filter(|s| **s == 2).count() > 100, "the coarsest scale wins somewhere");
-            assert_eq!(tiled.response, whole.response);
-            assert_eq!(tiled.scale, whole.scale);
-        }
-    }
-
-    /// The coarse scales on the reduced image against all scales at full
-    /// resolution, on a synthetic lining with cracks 0.1-5 px wide: where
-    /// either responds above the growth threshold (0.035) the responses
-    /// agree within 5 % of the largest, the normals within 5 degrees at
-    /// 99 % of those pixels.
-    #[test]
-    fn reduced_coarse_scales_match_full_resolution() {
-        let syn = crate::synth::render(&crate::synth::Scene { size: 700, ..crate::synth::Scene::new(4) });
-        let (w, h, d) = (syn.image.width, syn.image.height, &syn.image.data);
-        let sig = [1.0, 1.5, 2.25, 3.4, 5.0, 7.5];
-        let (half, full) = (ridge_reduced(d, w, h, &sig), ridge(d, w, h, &sig));
-        let top = full.response.iter().cloned().fold(0.0f32, f32::max);
-        let strong: Vec<usize> = (0..w * h).filter(|&i| full.response[i].max(half.response[i]) > 0.035).collect();
-        let worst = strong.iter().map(|&i| (half.response[i] - full.response[i]).abs()).fold(0.0f32, f32::max);
-        let coarse = strong.iter().filter(|&&i| full.scale[i] >= 3).count();
-        let turned = strong
-            .iter()
-            .filter(|&&i| {
-                let (a, b) = (half.normal[i], full.normal[i]);
-                (a[0] * b[0] + a[1] * b[1]).abs() < 5f32.to_radians().cos()
-            })
-            .count();
-        println!(
-            "{} strong pixels ({coarse} at a coarse scale): worst response difference {worst:.4} of {top:.4}, normals > 5 deg off at {turned}",
-            strong.len()
-        );
-        assert!(coarse > 500, "the coarse scales matter in this scene: {coarse}");
-        assert!(worst <= 0.05 * top, "response differs by {worst} (largest {top})");
-        assert!(turned as f64 <= 0.01 * strong.len() as f64, "normals turned at {turned} of {}", strong.len());
+        let tiled = ridge_tiled(&data, w, h, &sig, 512, derivatives);
+        let whole = ridge_tiled(&data, w, h, &sig, 2048, derivatives);
+        assert!(tiled.response.iter().filter(|v| **v > 0.0).count() > 1000);
+        assert!(tiled.scale.iter().filter(|s| **s == 2).count() > 100, "the coarsest scale wins somewhere");
+        assert_eq!(tiled.response, whole.response);
+        assert_eq!(tiled.scale, whole.scale);
     }
 
     /// The fast convolution (f32, three row passes shared by five column
