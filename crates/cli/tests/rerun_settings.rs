@@ -84,4 +84,12 @@ fn comments_rerun_nothing_and_a_setting_reruns_its_stage_and_the_later_ones() {
     // a profile setting: profile and everything after it
     edit(&toml, &|t| t.replace("slice_width_m = 0.1", "slice_width_m = 0.12"));
     assert_eq!(done(&run(&toml, &out)), ["calibrate", "compare", "ortho", "profile", "report"]);
+
+    // the survey's folder and its run moved elsewhere together: nothing to do
+    // (every stage's settings name paths as survey.toml does, the report's too)
+    let moved = tmp.path().join("moved");
+    std::fs::create_dir(&moved).unwrap();
+    std::fs::rename(&sim, moved.join("sim")).unwrap();
+    std::fs::rename(&out, moved.join("run")).unwrap();
+    assert_eq!(done(&run(&moved.join("sim").join("survey.toml"), &moved.join("run"))), Vec::<&str>::new());
 }

@@ -113,6 +113,7 @@ mod settings {
     }
 
     /// the report also shows survey.toml as it was when the report was made
+    /// (`survey`: its name in its folder, as the other stages name paths)
     #[derive(Serialize)]
     pub(super) struct Report<'a> {
         pub name: &'a str,
@@ -189,7 +190,7 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
         }
         Stage::Cracks => serde_json::to_string(&settings::Cracks { high: s.cracks.high, low: s.cracks.low }),
         Stage::Report => {
-            serde_json::to_string(&settings::Report { name: &s.name, survey: &s.path, cloud_files, images })
+            serde_json::to_string(&settings::Report { name: &s.name, survey: &rel(&s.path), cloud_files, images })
         }
         // a stage of the run folder that `run` does not have
         other => return Err(unknown_stage(other.name())),
