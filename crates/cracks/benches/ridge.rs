@@ -11,7 +11,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::time::Instant;
-use tunnelrecon_cracks::filter::{ridge, ridge_reference};
+use tunnelrecon_cracks::filter::{ridge, ridge_portable, ridge_reference};
 use tunnelrecon_cracks::synth::{render, Scene};
 use tunnelrecon_cracks::{detect, read_image, Params};
 
@@ -23,6 +23,20 @@ fn best(rounds: usize, f: &mut dyn FnMut()) -> f64 {
             t.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min)
+}
+
+/// which of the filter's compiled forms this CPU runs
+fn simd() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "AVX-512";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return "AVX2";
+        }
+    }
+    "no AVX: the portable form"
 }
 
 fn main() {
@@ -38,6 +52,9 @@ fn main() {
     let t_ref = best(rounds, &mut || {
         std::hint::black_box(ridge_reference(&data, w, h, &p.sigmas));
     });
+    let t_port = best(rounds, &mut || {
+        std::hint::black_box(ridge_portable(&data, w, h, &p.sigmas));
+    });
     let t_fast = best(rounds, &mut || {
         std::hint::black_box(ridge(&data, w, h, &p.sigmas));
     });
@@ -45,11 +62,15 @@ fn main() {
         std::hint::black_box(detect(&img, 1.0, &p).unwrap());
     });
     println!(
-        "{w} x {h} px ({mpx:.1} Mpx), {} threads, best of {rounds}:\n  ridge filter, reference {t_ref:.2} s ({:.1} Mpx/s)\n  ridge filter, fast      {t_fast:.2} s ({:.1} Mpx/s): {:.2}x the reference\n  whole detector          {t_detect:.2} s ({:.1} Mpx/s)",
+        "{w} x {h} px ({mpx:.1} Mpx), {} threads, best of {rounds}:\n  ridge filter, reference {t_ref:.2} s ({:.1} Mpx/s)\n  ridge filter, portable  {t_port:.2} s ({:.1} Mpx/s): {:.2}x the reference\n  ridge filter, fast      {t_fast:.2} s ({:.1} Mpx/s): {:.2}x the reference, {:.2}x the portable ({})\n  whole detector          {t_detect:.2} s ({:.1} Mpx/s)",
         rayon::current_num_threads(),
         mpx / t_ref,
+        mpx / t_port,
+        t_ref / t_port,
         mpx / t_fast,
         t_ref / t_fast,
+        t_port / t_fast,
+        simd(),
         mpx / t_detect
     );
 }

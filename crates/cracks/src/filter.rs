@@ -58,28 +58,90 @@ fn kernels(sigma: f64) -> (usize, Vec<f64>, Vec<f64>, Vec<f64>) {
     (r, g, g1, g2)
 }
 
-/// `sum_j c_j (hi_j + lo_j)` into `sym` and `sum_j c'_j (hi_j - lo_j)`
-/// into `anti` over the taps `j = 1..=r`: one step of a symmetric and an
-/// antisymmetric kernel sharing their loads (loops over `x` the compiler
-/// vectorises).
-fn taps(
-    dst_sym: &mut [&mut [f32]],
-    c_sym: &[f32],
-    dst_anti: &mut [&mut [f32]],
-    c_anti: &[f32],
-    lo: &[f32],
-    hi: &[f32],
+/// Pixels whose taps are summed together in registers by [`fold`] (16
+/// registers of 8 or 4 lanes: more spills them).
+const CHUNK: usize = 16;
+/// The same with AVX-512's 32 registers of 16 lanes.
+const CHUNK_AVX512: usize = 64;
+
+/// Over the taps `j = 1..=r`, `sym[k][x] += c_sym[k][j] * (hi(j)[x] +
+/// lo(j)[x])` and `anti[k][x] += c_anti[k][j] * (hi(j)[x] - lo(j)[x])` for
+/// `x < n`: symmetric and antisymmetric kernels sharing their loads. The
+/// taps run innermost over [`CHUNK`] pixels held in registers, so an output
+/// is read and written once a chunk instead of once a tap; each pixel still
+/// adds its taps in the order `j = 1, 2, ..`, so the sums are the same bits
+/// as with the taps outermost (the tail of a row, under a chunk, is done
+/// that way).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fold<'a, const CHUNK: usize, const S: usize, const A: usize>(
+    sym: [&mut [f32]; S],
+    c_sym: [&[f32]; S],
+    anti: [&mut [f32]; A],
+    c_anti: [&[f32]; A],
+    r: usize,
+    n: usize,
+    lo: impl Fn(usize) -> &'a [f32],
+    hi: impl Fn(usize) -> &'a [f32],
 ) {
-    let n = lo.len();
-    for (d, c) in dst_sym.iter_mut().zip(c_sym) {
-        for ((o, l), h) in d[..n].iter_mut().zip(lo).zip(hi) {
-            *o += c * (h + l);
+    let full = n - n % CHUNK;
+    for x0 in (0..full).step_by(CHUNK) {
+        let mut s = [[0f32; CHUNK]; S];
+        let mut t = [[0f32; CHUNK]; A];
+        for k in 0..S {
+            s[k].copy_from_slice(&sym[k][x0..x0 + CHUNK]);
+        }
+        for k in 0..A {
+            t[k].copy_from_slice(&anti[k][x0..x0 + CHUNK]);
+        }
+        for j in 1..=r {
+            let (Some(l), Some(h)) = (lo(j)[x0..].first_chunk::<CHUNK>(), hi(j)[x0..].first_chunk::<CHUNK>()) else {
+                continue;
+            };
+            for k in 0..S {
+                let c = c_sym[k][j];
+                for i in 0..CHUNK {
+                    s[k][i] += c * (h[i] + l[i]);
+                }
+            }
+            for k in 0..A {
+                let c = c_anti[k][j];
+                for i in 0..CHUNK {
+                    t[k][i] += c * (h[i] - l[i]);
+                }
+            }
+        }
+        for k in 0..S {
+            sym[k][x0..x0 + CHUNK].copy_from_slice(&s[k]);
+        }
+        for k in 0..A {
+            anti[k][x0..x0 + CHUNK].copy_from_slice(&t[k]);
         }
     }
-    for (d, c) in dst_anti.iter_mut().zip(c_anti) {
-        for ((o, l), h) in d[..n].iter_mut().zip(lo).zip(hi) {
-            *o += c * (h - l);
+    for j in 1..=r {
+        let (l, h) = (&lo(j)[full..n], &hi(j)[full..n]);
+        for k in 0..S {
+            let c = c_sym[k][j];
+            for ((o, l), h) in sym[k][full..n].iter_mut().zip(l).zip(h) {
+                *o += c * (h + l);
+            }
         }
+        for k in 0..A {
+            let c = c_anti[k][j];
+            for ((o, l), h) in anti[k][full..n].iter_mut().zip(l).zip(h) {
+                *o += c * (h - l);
+            }
+        }
+    }
+}
+
+/// Row `y - j` (`up`: `y + j`) of a `w x h` field as a function of `j`,
+/// clamped at its edges.
+#[inline(always)]
+fn row_at<'a>(src: &'a [f32], y: usize, w: usize, h: usize, up: bool) -> impl Fn(usize) -> &'a [f32] {
+    move |j| {
+        let r = if up { (y + j).min(h - 1) } else { y.saturating_sub(j) };
+        &src[r * w..(r + 1) * w]
     }
 }
 
@@ -89,6 +151,48 @@ fn taps(
 /// even, `g'` odd: half the products) and the kernels of one pass sharing
 /// their loads. f32 throughout (the reference below is f64).
 fn derivatives(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        return derivatives_avx512(sub, w, h, sigma);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return derivatives_avx2(sub, w, h, sigma);
+    }
+    derivatives_portable::<CHUNK>(sub, w, h, sigma)
+}
+
+/// [`derivatives_portable`] compiled for AVX2 (8 lanes where the default
+/// x86-64 target has SSE2's 4), chosen at run time (AVX-512 first, below):
+/// the same operations in the same order for every pixel (neither form
+/// enables fused multiply-add, and Rust never contracts `a * b + c`), so
+/// the same bits on every CPU (tested against the portable form).
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn derivatives_avx2(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+    #[target_feature(enable = "avx2")]
+    fn inner(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+        derivatives_portable::<CHUNK>(sub, w, h, sigma)
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")` (the
+    // function's only requirement is that the CPU has AVX2)
+    unsafe { inner(sub, w, h, sigma) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn derivatives_avx512(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+    #[target_feature(enable = "avx512f")]
+    fn inner(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+        derivatives_portable::<CHUNK_AVX512>(sub, w, h, sigma)
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx512f")` (the
+    // function's only requirement is that the CPU has AVX-512F)
+    unsafe { inner(sub, w, h, sigma) }
+}
+
+#[inline(always)]
+fn derivatives_portable<const CHUNK: usize>(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
     let (r, g, g1, g2) = kernels(sigma);
     let f = |k: &[f64]| k[r..].iter().map(|v| *v as f32).collect::<Vec<f32>>();
     // the kernels' right halves: k[0] the centre (0 for g')
@@ -104,10 +208,17 @@ fn derivatives(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
         pad[r + w..].fill(row[w - 1]);
         let rows = y * w..(y + 1) * w;
         let (a, b, e) = (&mut xg[rows.clone()], &mut xg1[rows.clone()], &mut xg2[rows]);
-        for j in 1..=r {
-            let (lo, hi) = (&pad[r - j..r - j + w], &pad[r + j..r + j + w]);
-            taps(&mut [&mut *a, &mut *e], &[g[j], g2[j]], &mut [&mut *b], &[g1[j]], lo, hi);
-        }
+        let pad = &pad;
+        fold::<CHUNK, 2, 1>(
+            [a, e],
+            [&g, &g2],
+            [b],
+            [&g1],
+            r,
+            w,
+            |j| &pad[r - j..r - j + w],
+            |j| &pad[r + j..r + j + w],
+        );
     }
     let mut out: [Vec<f32>; 5] =
         [scaled(&xg2, g[0]), scaled(&xg, g2[0]), vec![0f32; w * h], scaled(&xg1, g[0]), vec![0f32; w * h]];
@@ -121,13 +232,9 @@ fn derivatives(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
             &mut dx[rows.clone()],
             &mut dy[rows.clone()],
         );
-        for j in 1..=r {
-            let (yl, yh) = (y.saturating_sub(j), (y + j).min(h - 1));
-            let (l, hh) = (yl * w..(yl + 1) * w, yh * w..(yh + 1) * w);
-            taps(&mut [&mut *oyy], &[g2[j]], &mut [&mut *oy], &[g1[j]], &xg[l.clone()], &xg[hh.clone()]);
-            taps(&mut [&mut *ox], &[g[j]], &mut [&mut *oxy], &[g1[j]], &xg1[l.clone()], &xg1[hh.clone()]);
-            taps(&mut [&mut *oxx], &[g[j]], &mut [], &[], &xg2[l], &xg2[hh]);
-        }
+        fold::<CHUNK, 1, 1>([oyy], [&g2], [oy], [&g1], r, w, row_at(&xg, y, w, h, false), row_at(&xg, y, w, h, true));
+        fold::<CHUNK, 1, 1>([ox], [&g], [oxy], [&g1], r, w, row_at(&xg1, y, w, h, false), row_at(&xg1, y, w, h, true));
+        fold::<CHUNK, 1, 0>([oxx], [&g], [], [], r, w, row_at(&xg2, y, w, h, false), row_at(&xg2, y, w, h, true));
     }
     out
 }
@@ -296,6 +403,16 @@ pub fn ridge(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge
     ridge_tiled(data, width, height, sigmas, TILE, derivatives)
 }
 
+/// [`ridge`] without the run-time choice of AVX2: the code the default
+/// x86-64 target (SSE2) or another architecture runs, for the test that
+/// both give the same bits and for the bench.
+pub fn ridge_portable(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
+    fn portable(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+        derivatives_portable::<CHUNK>(sub, w, h, sigma)
+    }
+    ridge_tiled(data, width, height, sigmas, TILE, portable)
+}
+
 /// [`ridge`] through the slow reference convolution (f64, five
 /// passes a scale): the oracle of the fast one, and the bench's baseline.
 #[doc(hidden)]
@@ -356,6 +473,19 @@ mod tests {
     /// passes) against the slow reference (f64, five separable passes) on
     /// a synthetic lining with cracks: the response within 1e-4 of its
     /// largest value everywhere, the same scale wherever it matters.
+    #[test]
+    fn the_avx2_filter_gives_the_portable_filters_bits() {
+        let syn = crate::synth::render(&crate::synth::Scene { size: 600, ..crate::synth::Scene::new(5) });
+        let (w, h, d) = (syn.image.width, syn.image.height, &syn.image.data);
+        let sig = [1.0, 1.5, 2.25, 3.4, 5.0, 7.5];
+        let (fast, port) = (ridge(d, w, h, &sig), ridge_portable(d, w, h, &sig));
+        let bits = |r: &Ridge| r.response.iter().map(|v| v.to_bits()).collect::<Vec<u32>>();
+        assert_eq!(bits(&fast), bits(&port));
+        assert_eq!(fast.scale, port.scale);
+        let nbits = |r: &Ridge| r.normal.iter().map(|v| [v[0].to_bits(), v[1].to_bits()]).collect::<Vec<_>>();
+        assert_eq!(nbits(&fast), nbits(&port));
+    }
+
     #[test]
     fn fast_filter_matches_the_reference() {
         let syn = crate::synth::render(&crate::synth::Scene { size: 700, ..crate::synth::Scene::new(4) });
