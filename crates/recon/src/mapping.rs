@@ -1076,7 +1076,7 @@ mod sectional_tests {
 }
 
 #[cfg(test)]
-mod lofted_tests {
+pub(crate) mod lofted_tests {
     use super::tests::sensor;
     use super::*;
     use crate::Sensor;
@@ -1101,7 +1101,7 @@ mod lofted_tests {
     /// two niches `depth_m` deep (0.12 rad wide, nearly radial sides) at
     /// bearings `niche_rad` and `niche_rad + 1.8`, a 1 cm ripple; feet
     /// 0.3 rad below the springing.
-    fn masonry(rise_m: f64, bulge_m: f64, niche_rad: f64, depth_m: f64, n: usize) -> LiningPolyline {
+    pub(crate) fn masonry(rise_m: f64, bulge_m: f64, niche_rad: f64, depth_m: f64, n: usize) -> LiningPolyline {
         let step = |x: f64| (x / 0.002 + 0.5).clamp(0.0, 1.0);
         let niche = |a: f64, at: f64| step(a - (at - 0.06)) * step((at + 0.06) - a);
         LiningPolyline::new(

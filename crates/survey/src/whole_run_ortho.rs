@@ -15,7 +15,7 @@ use std::path::Path;
 use tunnelrecon_raster::{read_tiff, write_png_gray8, BitDepth, Raster};
 use tunnelrecon_recon::ortho::{OrthoGeometry, OrthoParams};
 use tunnelrecon_recon::ortho_lofted::DevelopedExtent;
-use tunnelrecon_recon::ortho_swept::{chainage_scale_range, render_swept, SweptView};
+use tunnelrecon_recon::ortho_swept::{chainage_scale_range, render_swept, SweptInverse, SweptView};
 use tunnelrecon_rundir::{OrthoLining, OrthoRecord, OrthoSeam, RunDir, SCHEMA_VERSION};
 
 /// A first guess of the scan line that sees chainage `c`: the line whose
@@ -105,13 +105,18 @@ pub fn ortho(
         let (c0, a0) = (params.chainage_origin_m, params.arc_origin_m);
         let tif = dir.join(format!("block-{b:02}.tif"));
         let t0 = std::time::Instant::now();
-        let (r, interp) =
-            render_swept(&tif, &views, lining.as_ref(), asg, &params, &|done, total| progress(b, done, total))?;
+        let (r, rep) =
+            render_swept(&tif, &views, lining.as_ref(), asg, &params, SweptInverse::DEFAULT, &|done, total| {
+                progress(b, done, total)
+            })?;
         tracing::info!(
             block = b,
             pixels = params.width as u64 * params.height as u64,
             seconds = t0.elapsed().as_secs_f64(),
-            interpolation_max_m = interp,
+            interpolation_max_m = rep.interpolation_max_m,
+            cells_interpolated = rep.cells.interpolated,
+            cells_exact = rep.cells.exact,
+            cells_empty = rep.cells.empty,
             "ortho: whole-run block ortho written"
         );
         let png = dir.join(format!("block-{b:02}-preview.png"));
