@@ -9,7 +9,9 @@
 //! ratios (goal: per-line poses at >= 70 % of the fixed pose's pixels/s).
 //!
 //! Run: `cargo bench -p tunnelrecon-recon --bench ortho_swept` (`LINES`,
-//! default 4000: a 7.2 m x 3.9 m ortho, 28 M pixels).
+//! default 4000: a 7.6 m x 3.8 m ortho, 28.7 M pixels; `EXACT=0` skips the
+//! exact inverse, for profiling the other two; `CELL=8`, `32` another cell
+//! size than the default 16 px, `TOLERANCE` another check).
 
 // benchmark code: a panic is the right way to stop a benchmark on a broken setup
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -59,13 +61,25 @@ fn main() {
         let (r, rep) = render_swept(&dir.join("swept.tif"), &views, &lining, &asg, &p, mode, &|_, _| {}).unwrap();
         (t.elapsed().as_secs_f64(), r.covered_fraction, rep.cells)
     };
+    let approx = match (std::env::var("CELL").ok(), std::env::var("TOLERANCE").ok()) {
+        (None, None) => SweptInverse::DEFAULT,
+        (c, t) => SweptInverse::Approximate {
+            cell_px: c.map_or(16, |c| c.parse().expect("CELL: a number of pixels")),
+            tolerance: t.map_or(0.025, |t| t.parse().expect("TOLERANCE: px / lines")),
+        },
+    };
+    println!("approximate inverse: {approx:?}");
     let mut ratios = Vec::new();
     for round in 0..3 {
         let t = Instant::now();
         let fixed = render(&dir.join("fixed.tif"), &[&sensor], &asg, &p, &|_| Ok(raster.clone()), &|_, _| {}).unwrap();
         let t_fixed = t.elapsed().as_secs_f64();
-        let (t_fast, cov_fast, cells) = swept(SweptInverse::DEFAULT);
-        let (t_exact, cov_exact, _) = swept(SweptInverse::Exact);
+        let (t_fast, cov_fast, cells) = swept(approx);
+        let (t_exact, cov_exact, _) = if std::env::var("EXACT").is_ok_and(|v| v == "0") {
+            (f64::NAN, f64::NAN, cells)
+        } else {
+            swept(SweptInverse::Exact)
+        };
         ratios.push((t_fixed / t_fast, t_fixed / t_exact));
         println!(
             "  round {round}: fixed pose {:.1} M px/s (covered {:.3}); per-line poses, approximate {:.1} M px/s = {:.0} % (covered {:.3}; cells {} interpolated, {} exact, {} empty), exact {:.1} M px/s = {:.0} % (covered {:.3})",
