@@ -49,6 +49,7 @@ def main():
     times = {"cli": [], "dask-1": [], "dask-2": []}
     stages = {}
     tasks_1 = []
+    spans = {}
     for _ in range(a.repeat):
         out = fresh("cli")
         t = time.perf_counter()
@@ -66,6 +67,9 @@ def main():
                 if n == 1:
                     tasks_1 = [(x["key"], sum(ss["stop"] - ss["start"] for ss in x["startstops"]
                                               if ss["action"] == "compute")) for x in ts.data]
+                else:
+                    spans = {x["key"]: [(ss["start"], ss["stop"]) for ss in x["startstops"]
+                                        if ss["action"] == "compute"] for x in ts.data}
     med = {k: statistics.median(v) for k, v in times.items()}
     print(f"twin: small preset, {a.blocks} blocks x 4 images of 2048 x {a.lines}; {os.cpu_count()} cores; "
           f"{a.repeat} run(s) each, median wall time (s), single-threaded workers")
@@ -90,8 +94,52 @@ def main():
             loads[loads.index(min(loads))] += x
         bound += max(loads)
     serial = sum(sec for _, sec in tasks_1)
-    print(f"  1-worker task time {serial:.1f} s; the same tasks on 2 free cores: {bound:.1f} s "
-          f"(a {serial / bound:.2f}x schedule; 2 workers measured {med['dask-2']:.1f} s)")
+    print(f"  1-worker task time {serial:.1f} s; the same tasks on 2 free cores, stage by stage "
+          f"(a barrier after each): {bound:.1f} s (a {serial / bound:.2f}x schedule)")
+    # the same tasks on 2 free cores as tunnelrecon.dask.graph orders them:
+    # by dependency, the earlier submitted first among the ready ones
+    dep = dep_schedule(survey, tasks_1, 2)
+    print(f"  the same tasks on 2 free cores by the graph's dependencies (no barrier): {dep:.1f} s "
+          f"(a {serial / dep:.2f}x schedule; 2 workers measured {med['dask-2']:.1f} s)")
+    # the measured 2-worker run: the stages' spans (first task start, last
+    # task end, from the run's start), overlapping where no barrier holds
+    t0 = min(a for v in spans.values() for a, _ in v)
+    span = {}
+    for k, v in spans.items():
+        st = k.split("-")[1]
+        for a_, b_ in v:
+            lo, hi = span.get(st, (a_, b_))
+            span[st] = (min(lo, a_), max(hi, b_))
+    print("  2 workers, stage spans (s from the first task): " + ", ".join(
+        f"{st} {lo - t0:.1f}-{hi - t0:.1f}" for st, (lo, hi) in sorted(span.items(), key=lambda x: x[1])))
+
+
+def dep_schedule(survey, tasks_1, n):
+    """The makespan of the 1-worker run's tasks on `n` free workers, each
+    task started when its dependencies have ended, the earliest submitted of
+    the ready ones first (Dask's order): a model, not a measurement."""
+    import json
+    import tunnelrecon
+    import tunnelrecon.dask
+
+    plan = json.loads(tunnelrecon._native.run_plan(str(survey)))
+    g = tunnelrecon.dask.graph(plan, str(survey), "", False, lambda *p: "-".join(["tunnelrecon", *map(str, p)]))
+    dur = {}
+    for k, sec in tasks_1:
+        dur[k.rsplit("-", 1)[0]] = dur.get(k.rsplit("-", 1)[0], 0.0) + sec
+    before = sum(v for k, v in dur.items() if k in ("tunnelrecon-plan", "tunnelrecon-prepare"))
+    pending = [(k, [a for a in args if isinstance(a, tunnelrecon.dask.Dep)]) for k, _, args in g]
+    fin, free = {}, [before] * n
+    while pending:
+        w = free.index(min(free))
+        cands = [(i, max([fin[d] for d in deps], default=0.0))
+                 for i, (_, deps) in enumerate(pending) if all(d in fin for d in deps)]
+        now = [c for c in cands if c[1] <= free[w]]
+        i, ready_at = now[0] if now else min(cands, key=lambda c: c[1])
+        k, _ = pending.pop(i)
+        fin[k] = max(free[w], ready_at) + dur.get(k, 0.0)
+        free[w] = fin[k]
+    return max(fin.values())
 
 
 if __name__ == "__main__":

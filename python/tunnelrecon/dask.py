@@ -11,9 +11,19 @@ outputs in ``run``'s order), so the run folder holds the bytes
 ``tunnelrecon run`` writes (but for the report's time stamp and the
 timings, which differ between any two runs).
 
-Resumable like ``run``: before each stage a task asks whether the stage is
-up to date (its record's settings hash, its outputs newer than its inputs:
-the same check, in Rust) and the stage's tasks do nothing when it is. A
+The graph has no barrier between stages: a task depends on the tasks whose
+outputs it reads and on nothing else (:func:`graph`): a block's
+reconstruction, ortho and comparison each on its own images' calibrations
+(and the profile), so that a block's ortho can run beside another block's
+reconstruction; the cracks on the ortho stage; the report on every stage.
+The gathers follow each other in ``run``'s order.
+
+Resumable like ``run``: for each stage a *check* task decides whether it
+runs: it does when a stage whose outputs it reads runs (``run``'s check,
+made after that stage, would find its inputs newer than its outputs), else
+when ``run``'s check says so now (its record's settings hash, its outputs
+newer than its inputs: the same check, in Rust); the stage's tasks do
+nothing when it is up to date. A
 task lost with a killed worker is run again by Dask on another worker
 (every output is written to a temporary name and renamed, so a killed task
 leaves no half-written file); a run that stopped is completed by running it
@@ -27,7 +37,7 @@ import json
 import os
 import time
 import uuid
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 from . import _native
 
@@ -41,64 +51,142 @@ def _plan(survey: str) -> Dict[str, Any]:
     return json.loads(_native.run_plan(survey))
 
 
-def _decide(survey: str, out_dir: str, stage: str, force: bool, _after: Any) -> Dict[str, Any]:
-    """Whether the stage is to run (not up to date, or forced), and when it started."""
-    todo = force or not _native.stage_up_to_date(survey, out_dir, stage)
-    return {"todo": todo, "start": time.time()}
+# the stages whose outputs a stage reads (survey::run_stage::stage_inputs):
+# the profile (profile.json, blocks.csv), the sensor records of the
+# calibration, the ortho stage's record for the cracks, every stage's record
+# for the report. Nothing else: the ortho and the comparison of a block read
+# its images' sensors, not its clouds (compare samples the reconstruction
+# from the sensors: recon_stage::block_sample).
+_UPSTREAM = {
+    "profile": (),
+    "calibrate": ("profile",),
+    "reconstruct": ("profile", "calibrate"),
+    "ortho": ("profile", "calibrate"),
+    "compare": ("profile", "calibrate"),
+    "cracks": ("ortho",),
+    "report": ("profile", "calibrate", "reconstruct", "ortho", "compare", "cracks"),
+}
 
 
-def _profile(survey: str, out_dir: str, d: Dict[str, Any]) -> Optional[List[str]]:
-    return _native.profile(survey, out_dir) if d["todo"] else None
+def _decide(survey: str, out_dir: str, stage: str, force: bool, *upstream: Dict[str, Any]) -> Dict[str, Any]:
+    """Whether the stage is to run: forced, or a stage whose outputs it reads
+    runs (rewriting them, so that ``run``'s check, made after that stage,
+    would find them newer than the stage's outputs), or else the check says
+    so (``run``'s check: when none of the stages it reads from runs, its
+    inputs do not change during the run, so the answer is the same now as
+    after them)."""
+    todo = force or any(u["todo"] for u in upstream) or not _native.stage_up_to_date(survey, out_dir, stage)
+    return {"todo": todo}
 
 
-def _calibrate(survey: str, out_dir: str, image: str, d: Dict[str, Any]) -> Optional[List[str]]:
-    return _native.calibrate_image(survey, out_dir, image) if d["todo"] else None
+def _timed(fn: Any, *args: Any) -> Dict[str, Any]:
+    t0 = time.time()
+    out = fn(*args)
+    return {"out": out, "start": t0, "end": time.time()}
 
 
-def _reconstruct(survey: str, out_dir: str, block: int, d: Dict[str, Any]) -> Optional[Any]:
-    return _native.reconstruct_block(survey, out_dir, block) if d["todo"] else None
+def _item(stage: str, survey: str, out_dir: str, item: Any, d: Dict[str, Any], *_after: Any) -> Optional[Dict[str, Any]]:
+    """One task of a stage (``item``: its image or block, None for a stage
+    of one task; ``_after``: the tasks whose outputs it reads, for Dask's
+    order only); nothing when the stage is up to date."""
+    if not d["todo"]:
+        return None
+    if item is None:
+        return _timed(getattr(_native, _WHOLE[stage]), survey, out_dir)
+    return _timed(getattr(_native, _ITEMS[stage][0]), survey, out_dir, item)
 
 
-def _ortho(survey: str, out_dir: str, block: int, d: Dict[str, Any]) -> Optional[List[str]]:
-    return _native.ortho_block(survey, out_dir, block) if d["todo"] else None
-
-
-def _compare(survey: str, out_dir: str, block: int, d: Dict[str, Any]) -> Optional[List[str]]:
-    return _native.compare_block(survey, out_dir, block) if d["todo"] else None
-
-
-def _cracks(survey: str, out_dir: str, d: Dict[str, Any]) -> Optional[List[str]]:
-    return _native.cracks(survey, out_dir) if d["todo"] else None
-
-
-def _report(survey: str, out_dir: str, d: Dict[str, Any]) -> Optional[List[str]]:
-    return [_native.report(survey, out_dir)] if d["todo"] else None
-
-
-def _gather(survey: str, out_dir: str, stage: str, d: Dict[str, Any], *items: Any) -> Dict[str, Any]:
-    """The stage's last task: what ``run`` writes once per stage."""
+def _gather(survey: str, out_dir: str, stage: str, d: Dict[str, Any], _prev: Any, *items: Any) -> Dict[str, Any]:
+    """The stage's last task: what ``run`` writes once per stage (after the
+    record of the stage before it: ``_prev``)."""
     if not d["todo"]:
         return {"stage": stage, "skipped": True, "seconds": 0.0}
+    outs = [x["out"] for x in items]
     if stage == "reconstruct":
         # run lists every image cloud (block by block), then the block clouds
-        outputs = [p for images, _ in items for p in images] + [p for _, blocks in items for p in blocks]
+        outputs = [p for images, _ in outs for p in images] + [p for _, blocks in outs for p in blocks]
+    elif stage == "report":
+        outputs = outs
     else:
-        outputs = [p for paths in items for p in paths]
+        outputs = [p for paths in outs for p in paths]
     if stage == "calibrate":
         outputs.append(_native.write_calibration_csv(survey, out_dir))
     _native.record_stage(survey, out_dir, stage, outputs)
-    return {"stage": stage, "skipped": False, "seconds": time.time() - d["start"]}
+    # the stage's span, its first task's start to its last task's end (stages
+    # overlap now: their seconds add up to more than the run's)
+    seconds = max(x["end"] for x in items) - min(x["start"] for x in items) if items else 0.0
+    return {"stage": stage, "skipped": False, "seconds": seconds}
 
 
-# the stages that run as one task
-_WHOLE = {"profile": _profile, "cracks": _cracks, "report": _report}
-
+# the stages that run as one task, and those of one task per image or block
+# (by the name of the entry point in _native)
+_WHOLE = {"profile": "profile", "cracks": "cracks", "report": "report"}
 _ITEMS = {
-    "calibrate": (_calibrate, "images"),
-    "reconstruct": (_reconstruct, "blocks"),
-    "ortho": (_ortho, "blocks"),
-    "compare": (_compare, "blocks"),
+    "calibrate": ("calibrate_image", "images"),
+    "reconstruct": ("reconstruct_block", "blocks"),
+    "ortho": ("ortho_block", "blocks"),
+    "compare": ("compare_block", "blocks"),
 }
+
+
+class Dep(str):
+    """In :func:`graph`'s arguments: the result of the task of this key."""
+
+
+def graph(plan: Dict[str, Any], survey: str, out_dir: str, force: bool, key: Any) -> List[Tuple[str, Any, tuple]]:
+    """The run's tasks, ``(key, function, arguments)`` in submission order
+    (:func:`run` gives the earlier the higher Dask priority), a :class:`Dep`
+    argument standing for the result of the task of that key. A task waits
+    for the tasks of its own image or block before it and for nothing else:
+    a block's reconstruct for its images' calibrations (and the profile,
+    and its stage's check); the block's ortho and compare for them and for
+    the block's reconstruct (run's order within a block: the longest task of
+    a block first, and a block whose reconstruction failed goes no further);
+    the cracks for the ortho stage, the report for every stage. The gathers
+    (the stage records) follow each other in ``run``'s order, and no task
+    but the cracks', the report's and the gathers' waits for one."""
+    stages = plan["stages"]
+    tasks: List[Tuple[str, Any, tuple]] = []
+    check: Dict[str, Dep] = {}
+    items: Dict[str, List[Dep]] = {}
+    gathers: Dict[str, Dep] = {}
+    calibrated: Dict[str, Dep] = {}
+    rebuilt: Dict[int, Dep] = {}
+    prev: Any = None
+    for stage in stages:
+        ups = [check[u] for u in _UPSTREAM[stage] if u in check]
+        check[stage] = Dep(key(stage, "check"))
+        tasks.append((check[stage], _decide, (survey, out_dir, stage, force, *ups)))
+        if stage in _ITEMS:
+            kind = _ITEMS[stage][1]
+            these = []
+            if kind == "images":
+                for im, _ in plan["images"]:
+                    k = Dep(key(stage, im))
+                    calibrated[im] = k
+                    tasks.append((k, _item, (stage, survey, out_dir, im, check[stage], *items["profile"])))
+                    these.append(k)
+            else:
+                for b in plan["blocks"]:
+                    k = Dep(key(stage, f"block{b:02d}"))
+                    mine = [calibrated[im] for im, bb in plan["images"] if bb == b]
+                    if stage == "reconstruct":
+                        rebuilt[b] = k
+                    elif b in rebuilt:
+                        mine.append(rebuilt[b])
+                    tasks.append((k, _item, (stage, survey, out_dir, b, check[stage], *items["profile"], *mine)))
+                    these.append(k)
+        else:
+            after = {"profile": [], "cracks": [gathers["ortho"]] if "ortho" in gathers else [],
+                     "report": list(gathers.values())}[stage]
+            k = Dep(key(stage, "all"))
+            tasks.append((k, _item, (stage, survey, out_dir, None, check[stage], *after)))
+            these = [k]
+        items[stage] = these
+        gathers[stage] = Dep(key(stage, "gather"))
+        tasks.append((gathers[stage], _gather, (survey, out_dir, stage, check[stage], prev, *these)))
+        prev = gathers[stage]
+    return tasks
 
 
 def run(
@@ -115,8 +203,9 @@ def run(
     Returns one ``{"stage", "skipped", "seconds"}`` per stage, in ``run``'s
     order. Raises :class:`tunnelrecon.BadInputError` or
     :class:`tunnelrecon.TunnelreconError` with the binary's message when a
-    task fails (the stages after it do not run; what finished stays, and a
-    rerun resumes).
+    task fails (the tasks that read its outputs do not run, nor is any stage
+    record after it written; tasks of other blocks that were running finish;
+    what finished stays, and a rerun resumes).
 
     >>> from dask.distributed import Client, LocalCluster     # doctest: +SKIP
     >>> client = Client(LocalCluster(n_workers=2, threads_per_worker=1))  # doctest: +SKIP
@@ -133,27 +222,18 @@ def run(
     # the temporaries killed processes left, removed before any task writes
     # (and never again: a result lost with a worker is recomputed, and this
     # is no task to repeat while others write)
-    prev = client.submit(_prepare, out, key=key("prepare")).result()
-    futures = []
-    gathers = []
-    for stage in plan["stages"]:
-        d = client.submit(_decide, survey, out, stage, force, prev, key=key(stage, "check"))
-        if stage in _ITEMS:
-            fn, kind = _ITEMS[stage]
-            if kind == "images":
-                items = [client.submit(fn, survey, out, im, d, key=key(stage, im)) for im, _ in plan["images"]]
-            else:
-                items = [
-                    client.submit(fn, survey, out, b, d, key=key(stage, f"block{b:02d}")) for b in plan["blocks"]
-                ]
-        else:
-            fn = _WHOLE[stage]
-            items = [client.submit(fn, survey, out, d, key=key(stage, "all"))]
-        prev = client.submit(_gather, survey, out, stage, d, *items, key=key(stage, "gather"))
-        futures += [d, *items, prev]
-        gathers.append(prev)
+    client.submit(_prepare, out, key=key("prepare")).result()
+    futures: Dict[str, Any] = {}
+    tasks = graph(plan, survey, out, force, key)
+    for i, (k, fn, args) in enumerate(tasks):
+        # (a key is a plain str for Dask); the earlier submitted, the higher
+        # the priority: Dask's default ties tasks submitted within its
+        # fifo-timeout, and a worker runs the ready tasks it holds by priority
+        deps = (futures[a] if isinstance(a, Dep) else a for a in args)
+        futures[k] = client.submit(fn, *deps, key=str(k), priority=len(tasks) - i)
+    gathers = [futures[key(stage, "gather")] for stage in plan["stages"]]
     if progress:
         from distributed import progress as dask_progress
 
-        dask_progress(futures)
+        dask_progress(list(futures.values()))
     return client.gather(gathers)
