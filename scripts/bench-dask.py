@@ -101,15 +101,21 @@ def main():
     dep = dep_schedule(survey, tasks_1, 2)
     print(f"  the same tasks on 2 free cores by the graph's dependencies (no barrier): {dep:.1f} s "
           f"(a {serial / dep:.2f}x schedule; 2 workers measured {med['dask-2']:.1f} s)")
-    # the measured 2-worker run: the stages' spans (first task start, last
-    # task end, from the run's start), overlapping where no barrier holds
+    # the measured 2-worker run: the stages' spans (their work tasks' first
+    # start and last end, from the first task's start; not the checks and
+    # the gathers), overlapping where no barrier holds
     t0 = min(a for v in spans.values() for a, _ in v)
     span = {}
     for k, v in spans.items():
         st = k.split("-")[1]
+        if k.rsplit("-", 2)[1] in ("check", "gather") or st in ("plan", "prepare"):
+            continue
         for a_, b_ in v:
             lo, hi = span.get(st, (a_, b_))
             span[st] = (min(lo, a_), max(hi, b_))
+    busy = sum(b_ - a_ for v in spans.values() for a_, b_ in v)
+    print(f"  2 workers: task time {busy:.1f} s against 1 worker's {serial:.1f} s (x{busy / serial:.2f}: "
+          f"what running two at once costs each task on this machine)")
     print("  2 workers, stage spans (s from the first task): " + ", ".join(
         f"{st} {lo - t0:.1f}-{hi - t0:.1f}" for st, (lo, hi) in sorted(span.items(), key=lambda x: x[1])))
 
