@@ -31,7 +31,8 @@ def deps_of(p):
         assert d <= seen, (k, d - seen)
         assert k not in seen
         seen.add(k)
-        deps[k.removeprefix("tunnelrecon-").removesuffix("-t")] = {a.removeprefix("tunnelrecon-").removesuffix("-t") for a in d}
+        name = lambda x: x.removeprefix("tunnelrecon-").removesuffix("-t")
+        deps[name(k)] = {name(a) for a in d}
     return deps
 
 
@@ -52,7 +53,8 @@ def test_a_task_depends_on_what_it_reads_and_on_no_stage_barrier(cracks):
         for st in ("ortho", "compare"):
             # and its own block's reconstruct, not the reconstruct stage's
             # gather nor another block's task
-            assert g[f"{st}-block{b:02d}"] == {f"{st}-check", "profile-all", *mine, f"reconstruct-block{b:02d}"}, (st, b)
+            own = {f"{st}-check", "profile-all", *mine, f"reconstruct-block{b:02d}"}
+            assert g[f"{st}-block{b:02d}"] == own, (st, b)
     # the checks: the checks of the stages whose outputs the stage reads
     assert g["calibrate-check"] == {"profile-check"}
     for st in ("reconstruct", "ortho", "compare"):

@@ -85,7 +85,9 @@ def _timed(fn: Any, *args: Any) -> Dict[str, Any]:
     return {"out": out, "start": t0, "end": time.time()}
 
 
-def _item(stage: str, survey: str, out_dir: str, item: Any, d: Dict[str, Any], *_after: Any) -> Optional[Dict[str, Any]]:
+def _item(
+    stage: str, survey: str, out_dir: str, item: Any, d: Dict[str, Any], *_after: Any
+) -> Optional[Dict[str, Any]]:
     """One task of a stage (``item``: its image or block, None for a stage
     of one task; ``_after``: the tasks whose outputs it reads, for Dask's
     order only); nothing when the stage is up to date."""
