@@ -11,12 +11,13 @@ outputs in ``run``'s order), so the run folder holds the bytes
 ``tunnelrecon run`` writes (but for the report's time stamp and the
 timings, which differ between any two runs).
 
-The graph has no barrier between stages: a task depends on the tasks whose
-outputs it reads and on nothing else (:func:`graph`): a block's
-reconstruction, ortho and comparison each on its own images' calibrations
-(and the profile), so that a block's ortho can run beside another block's
-reconstruction; the cracks on the ortho stage; the report on every stage.
-The gathers follow each other in ``run``'s order.
+The graph has no barrier between stages: a task waits for the tasks of its
+own image or block before it and for nothing else (:func:`graph`): a
+block's reconstruction for its own images' calibrations (and the profile),
+its ortho and comparison for those and for its reconstruction, so that a
+block's ortho runs beside another block's reconstruction; the cracks for
+the ortho stage; the report for every stage. The gathers follow each other
+in ``run``'s order.
 
 Resumable like ``run``: for each stage a *check* task decides whether it
 runs: it does when a stage whose outputs it reads runs (``run``'s check,
