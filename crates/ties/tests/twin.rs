@@ -72,15 +72,35 @@ struct Twin {
 }
 
 fn twin(uniform: bool, seed: u64) -> Twin {
-    let run =
+    twin_over(uniform, seed, None)
+}
+
+/// The twin, or with `stretch_m` only its first metres: the images cut
+/// at that chainage (less 1 m), the cloud simulated to 2 m past it, the
+/// check pixels on the lines kept (the seed study's cheaper twin: the
+/// same lining, texture, trajectory and mounting, fewer lines).
+fn twin_over(uniform: bool, seed: u64, stretch_m: Option<f64>) -> Twin {
+    let mut run =
         VehicleRun::new(Scenario::preset(Preset::CurveSmall, Lining::Ellipse, seed), seed).with_laser_texture(uniform);
+    if let Some(len) = stretch_m {
+        let step = run.params.line_step_m;
+        for im in run.images.iter_mut() {
+            let lines = (((len - 1.0 - 0.5) / step).floor() as u32).min(im.lines);
+            let last = im.time_of_line(f64::from(lines - 1));
+            im.table.retain(|r| r.0 < lines - 1);
+            im.table.push((lines - 1, last));
+            im.lines = lines;
+        }
+        run.scenario.mls.to_m = run.scenario.mls.to_m.min(len + 2.0);
+    }
     let s = &run.scenario;
     let t = &s.tunnel;
     let surface = Truth { t, table: t.arc_table() };
     let clock = Instant::now();
     // the MLS cloud, developed per 20 m block (1 m margins), 20 mm cells
-    let edges: Vec<f64> =
-        (0..=(t.length_m / s.block_length_m).ceil() as usize).map(|b| b as f64 * s.block_length_m).collect();
+    let edges: Vec<f64> = (0..=(s.mls.to_m.min(t.length_m) / s.block_length_m).ceil() as usize)
+        .map(|b| b as f64 * s.block_length_m)
+        .collect();
     let mut rasters = RasterSet::new(&edges, 1.0, (0.0, 33.0), 0.02, 0.03);
     simulate_mls(t, &s.mls, |c, _| -> Result<(), ()> {
         let pts: Vec<[f64; 3]> = (0..c.len()).map(|i| [c.x[i], c.y[i], c.z[i]]).collect();
@@ -124,7 +144,11 @@ fn twin(uniform: bool, seed: u64) -> Twin {
         .collect();
     let trajectory = Arc::new(Trajectory::new(rows).unwrap());
     let (targets, _) = vehicle_targets(&run, &surface.table);
-    let check_pixels = vehicle_truth(&run, &surface.table, targets.clone()).check_pixels;
+    let check_pixels = vehicle_truth(&run, &surface.table, targets.clone())
+        .check_pixels
+        .into_iter()
+        .filter(|c| run.images.iter().any(|im| im.id == c.image && c.image_col < f64::from(im.lines - 1)))
+        .collect();
     Twin { run, rasters, images, trajectory, targets, check_pixels, seconds: (t_cloud, t_images) }
 }
 
@@ -343,4 +367,102 @@ fn a_uniform_lining_gives_the_named_verdict_and_the_targets_solution() {
         assert!(cal.warnings.iter().any(|w| w.contains(&im.id) && w.contains("texture too weak")));
         assert!(med < 5.0 && p95 < 12.0, "{}: the targets' solution {med:.1} / {p95:.1} mm", im.id);
     }
+}
+
+fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
+    std::env::var(key).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+/// Issue 16's honesty bound over seeds: `TIES_SEEDS` seeds (default 3)
+/// from `TIES_SEED_FROM` (default 1) of the curve-small twin with its laser texture, its first
+/// `TIES_STRETCH_M` metres (default 30: half the run, to afford 20 seeds),
+/// each image's a-priori mounting seeded, ties alone, the adjustment; per
+/// image and mounting parameter the true error over its standard
+/// deviation; the rate of |err| <= 3 sd over every parameter, image and
+/// seed must be >= 95 %. Also printed: the rate before the correlation
+/// factor (the sd divided by it).
+#[test]
+#[ignore = "the seed study: about 1-3 min a seed; TIES_SEEDS=20 for the issue's 20"]
+fn the_true_mounting_is_within_3_sd_in_95_percent_of_seeds() {
+    let (from, seeds): (u64, u64) = (env_or("TIES_SEED_FROM", 1), env_or("TIES_SEEDS", 3));
+    let stretch: f64 = env_or("TIES_STRETCH_M", 30.0);
+    const NAMES: [&str; 6] = ["lever x", "lever y", "lever z", "bore 0", "bore 1", "bore 2"];
+    // per seed and image: the six err / sd, and the correlation factor
+    type Row = (u64, String, [f64; 6], f64);
+    let mut rows: Vec<Row> = Vec::new();
+    println!("seed study: seeds {from}..={}, the first {stretch} m of curve-small", from + seeds - 1);
+    for seed in from..from + seeds {
+        let clock = Instant::now();
+        let tw = twin_over(false, seed, Some(stretch));
+        let t = &tw.run.scenario.tunnel;
+        let surface = Truth { t, table: t.arc_table() };
+        for (n, im) in tw.run.images.iter().enumerate() {
+            let cam = intrinsics(im);
+            let truth = Mount { lever_arm_m: im.mount.lever_arm_m, boresight_deg: im.mount.boresight_deg };
+            // seed 1 keeps the a-priori mountings of the one-seed test
+            let start = a_priori(&truth, 2 * (seed - 1) + 1 + n as u64);
+            let poses = MountedPoses::new(tw.trajectory.clone(), times(im), start, im.lines).unwrap();
+            let mut ties = match_image(&cam, &poses, &tw.images[n], &surface, &tw.rasters, &TieParams::default());
+            let cal =
+                calibrate_with_ties(&im.id, &cam, &poses, &mut ties, &[], &TieCalibrationParams::default()).unwrap();
+            assert_eq!(cal.source, Source::Ties);
+            let err = [0, 1, 2]
+                .map(|q| cal.mount.lever_arm_m[q] - truth.lever_arm_m[q])
+                .into_iter()
+                .chain([0, 1, 2].map(|q| cal.mount.boresight_deg[q] - truth.boresight_deg[q]))
+                .collect::<Vec<f64>>();
+            let sd: Vec<f64> = cal.std.lever_arm_m.into_iter().chain(cal.std.boresight_deg).collect();
+            let z: [f64; 6] = std::array::from_fn(|q| err[q] / sd[q]);
+            let (med, p95, npx) = check_pixels(&tw, im, &poses, cal.mount);
+            println!(
+                "seed {seed} {}: {} of {} ties, tie sigma {:.1} mm, rho {:.2} (sd x {:.2}); err/sd {}; lever err {:?} mm, sd {:?} mm; bore err {:?} deg, sd {:?} deg; check pixels ({npx}) {med:.1} / {p95:.1} mm",
+                im.id,
+                cal.ties.0,
+                cal.ties.1,
+                cal.tie_sigma_m * 1e3,
+                cal.tie_correlation.0,
+                cal.tie_correlation.1,
+                z.map(|v| format!("{v:+.2}")).join(" "),
+                [0, 1, 2].map(|q| (err[q] * 1e4).round() / 10.0),
+                [0, 1, 2].map(|q| (sd[q] * 1e4).round() / 10.0),
+                [3, 4, 5].map(|q| (err[q] * 1e4).round() / 1e4),
+                [3, 4, 5].map(|q| (sd[q] * 1e4).round() / 1e4),
+            );
+            rows.push((seed, im.id.clone(), z, cal.tie_correlation.1));
+        }
+        println!(
+            "seed {seed}: {:.0} s (cloud {:.0} s, images {:.0} s)",
+            clock.elapsed().as_secs_f64(),
+            tw.seconds.0,
+            tw.seconds.1
+        );
+    }
+    // the rates: per parameter, per image, over all; with and without the factor
+    let within = |z: f64, f: f64| z.abs() * f <= 3.0;
+    let rate = |pick: &dyn Fn(&Row) -> Vec<(f64, f64)>, raw: bool| {
+        let v: Vec<(f64, f64)> = rows.iter().flat_map(pick).collect();
+        let ok = v.iter().filter(|(z, f)| within(*z, if raw { *f } else { 1.0 })).count();
+        (ok, v.len())
+    };
+    println!("| parameter | within 3 sd | rate | without the correlation factor | max |err|/sd |");
+    println!("|---|---|---|---|---|");
+    for (q, name) in NAMES.iter().enumerate() {
+        let (ok, n) = rate(&|r| vec![(r.2[q], r.3)], false);
+        let (ok_raw, _) = rate(&|r| vec![(r.2[q], r.3)], true);
+        let max = rows.iter().map(|r| r.2[q].abs()).fold(0.0, f64::max);
+        println!(
+            "| {name} | {ok} / {n} | {:.1} % | {:.1} % | {max:.2} |",
+            100.0 * ok as f64 / n as f64,
+            100.0 * ok_raw as f64 / n as f64
+        );
+    }
+    let all = |r: &Row| r.2.iter().map(|z| (*z, r.3)).collect::<Vec<_>>();
+    let (ok, n) = rate(&all, false);
+    let (ok_raw, _) = rate(&all, true);
+    let total = 100.0 * ok as f64 / n as f64;
+    println!(
+        "all parameters x images x seeds: {ok} / {n} within 3 sd = {total:.1} % (without the correlation factor {:.1} %)",
+        100.0 * ok_raw as f64 / n as f64
+    );
+    assert!(total >= 95.0, "the true mounting within 3 sd in {total:.1} % of {n} (bound 95 %)");
 }
