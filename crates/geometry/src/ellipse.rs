@@ -14,6 +14,20 @@ use crate::{GeometryError, P2};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
+/// The nodes of 5-point Gauss-Legendre quadrature on `[-1, 1]` (what
+/// [`Ellipse::arc_length`] integrates with; shared with the tie stage's
+/// tabulated arc lengths).
+pub const GAUSS_LEGENDRE_5_NODES: [f64; 5] =
+    [0.0, -0.538_469_310_105_683_1, 0.538_469_310_105_683_1, -0.906_179_845_938_664, 0.906_179_845_938_664];
+/// The weights of [`GAUSS_LEGENDRE_5_NODES`].
+pub const GAUSS_LEGENDRE_5_WEIGHTS: [f64; 5] = [
+    0.568_888_888_888_888_9,
+    0.478_628_670_499_366_5,
+    0.478_628_670_499_366_5,
+    0.236_926_885_056_189_1,
+    0.236_926_885_056_189_1,
+];
+
 /// An ellipse in section coordinates (metres, radians).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Ellipse {
@@ -194,15 +208,8 @@ impl Ellipse {
             return -self.arc_length(t1, t0);
         }
         // 5-point Gauss-Legendre on pieces of at most pi/32.
-        const X: [f64; 5] =
-            [0.0, -0.538_469_310_105_683_1, 0.538_469_310_105_683_1, -0.906_179_845_938_664, 0.906_179_845_938_664];
-        const W: [f64; 5] = [
-            0.568_888_888_888_888_9,
-            0.478_628_670_499_366_5,
-            0.478_628_670_499_366_5,
-            0.236_926_885_056_189_1,
-            0.236_926_885_056_189_1,
-        ];
+        const X: [f64; 5] = GAUSS_LEGENDRE_5_NODES;
+        const W: [f64; 5] = GAUSS_LEGENDRE_5_WEIGHTS;
         let pieces = (((t1 - t0) / (PI / 32.0)).ceil() as usize).max(1);
         let h = (t1 - t0) / pieces as f64;
         let mut total = 0.0;

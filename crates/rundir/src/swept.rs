@@ -89,7 +89,7 @@ impl SweptLining {
     /// The section frame at `c`; beyond the centre line's ends, its end
     /// frame moved along the end's tangent (the axis extended straight: an
     /// image's first and last lines see a little past the cloud).
-    fn frame(&self, c: f64) -> tunnelrecon_geometry::alignment::SectionFrame {
+    pub fn frame(&self, c: f64) -> tunnelrecon_geometry::alignment::SectionFrame {
         let (c0, c1) = (self.axis.chainage_start_m(), self.axis.chainage_end_m());
         let cc = c.clamp(c0, c1);
         let mut f = self.axis.section_frame(cc);

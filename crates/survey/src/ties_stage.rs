@@ -21,8 +21,9 @@ use tunnelrecon_camera::calibrate::mount::{mount_residual, MountCalibration, Mou
 use tunnelrecon_camera::{CalibrationResult, TargetRole};
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_geometry::alignment::Alignment;
+use tunnelrecon_geometry::distance::foot_point;
 use tunnelrecon_geometry::lining::{LiningSurface, Ray3, SurfacePoint};
-use tunnelrecon_geometry::Profile;
+use tunnelrecon_geometry::{Ellipse, Profile};
 use tunnelrecon_rundir::{RunDir, SensorRecord, TieRecord, TieResidualRecord};
 use tunnelrecon_ties::{
     calibrate_with_ties, match_image, LineImage, RasterSet, Source, Surface, Tie, TieCalibrationParams, TieError,
@@ -41,21 +42,145 @@ pub const TIE_MARGIN_M: f64 = 1.0;
 /// Points read from a cloud at a time.
 const CHUNK: usize = 1 << 18;
 
+/// The arc length's quadrature pieces over a turn (each pi / 32 with 5-point
+/// Gauss-Legendre, as `Ellipse::arc_length`: exact to ~1e-12 m).
+const ARC_PIECES: usize = 64;
+/// The parameter of the arc origin (the bottom of the `b` axis, as `Profile::arc_of`).
+const ARC_ORIGIN: f64 = -std::f64::consts::FRAC_PI_2;
+/// A column's table stands for the profile at a chainage when their
+/// semi-axes agree within this (m): the arc is the table's corrected to
+/// first order in the semi-axes' differences, within ~1e-8 m.
+const ARC_MATCH_M: f64 = 1e-4;
+
+/// The speed `|d point / d t|` of an ellipse of semi-axes `a`, `b` at parameter `t`.
+fn speed(a: f64, b: f64, t: f64) -> f64 {
+    (a * t.sin()).hypot(b * t.cos())
+}
+
+/// 5-point Gauss-Legendre of `f` over `[t0, t1]` (at most a piece long).
+fn quadrature(t0: f64, t1: f64, f: impl Fn(f64) -> f64) -> f64 {
+    use tunnelrecon_geometry::ellipse::{GAUSS_LEGENDRE_5_NODES as X, GAUSS_LEGENDRE_5_WEIGHTS as W};
+    let (mid, h) = (0.5 * (t0 + t1), t1 - t0);
+    0.5 * h * X.iter().zip(W).map(|(x, w)| w * f(mid + 0.5 * h * x)).sum::<f64>()
+}
+
+/// The arc length of one chainage column's ellipse, tabulated at its
+/// quadrature pieces' ends from the arc origin, with its derivatives in
+/// the semi-axes (to stand for the slightly different ellipses of the
+/// chainages around the column's centre).
+#[derive(Debug, Clone)]
+struct ArcColumn {
+    a_m: f64,
+    b_m: f64,
+    /// the arc, and its derivatives in `a` and `b`, at each piece's start
+    cum: Vec<[f64; 3]>,
+}
+
+impl ArcColumn {
+    const H: f64 = std::f64::consts::TAU / ARC_PIECES as f64;
+    fn new(e: &Ellipse) -> ArcColumn {
+        let (a, b) = (e.a_m, e.b_m);
+        let mut cum = vec![[0.0; 3]; ARC_PIECES + 1];
+        for k in 0..ARC_PIECES {
+            let t = ARC_ORIGIN + k as f64 * Self::H;
+            let piece = [
+                quadrature(t, t + Self::H, |t| speed(a, b, t)),
+                quadrature(t, t + Self::H, |t| a * t.sin().powi(2) / speed(a, b, t)),
+                quadrature(t, t + Self::H, |t| b * t.cos().powi(2) / speed(a, b, t)),
+            ];
+            cum[k + 1] = [0, 1, 2].map(|q| cum[k][q] + piece[q]);
+        }
+        ArcColumn { a_m: a, b_m: b, cum }
+    }
+    /// The arc of `e` (m) from the origin to the start of piece `k`.
+    fn start(&self, k: usize, e: &Ellipse) -> f64 {
+        let c = &self.cum[k];
+        c[0] + (e.a_m - self.a_m) * c[1] + (e.b_m - self.b_m) * c[2]
+    }
+    /// The arc (m) of `e`'s parameter `u` from the origin (`Profile::arc_of`'s
+    /// turn: `[origin, origin + 2 pi)`).
+    fn arc(&self, e: &Ellipse, u: f64) -> f64 {
+        let r = (u - ARC_ORIGIN).rem_euclid(std::f64::consts::TAU);
+        let k = ((r / Self::H) as usize).min(ARC_PIECES - 1);
+        let tk = ARC_ORIGIN + k as f64 * Self::H;
+        self.start(k, e) + quadrature(tk, ARC_ORIGIN + r, |t| speed(e.a_m, e.b_m, t))
+    }
+    /// `e`'s parameter of arc `s` (m; beyond a turn continued periodically),
+    /// by Newton within its piece.
+    fn param(&self, e: &Ellipse, s: f64) -> f64 {
+        let perimeter = self.start(ARC_PIECES, e);
+        let turns = (s / perimeter).floor();
+        let r = s - turns * perimeter;
+        let k = (1..ARC_PIECES).take_while(|&k| self.start(k, e) <= r).count();
+        let (tk, s0) = (ARC_ORIGIN + k as f64 * Self::H, self.start(k, e));
+        let mut t = tk + (r - s0) / speed(e.a_m, e.b_m, tk);
+        for _ in 0..30 {
+            let step = (s0 + quadrature(tk, t, |t| speed(e.a_m, e.b_m, t)) - r) / speed(e.a_m, e.b_m, t);
+            t -= step;
+            if step.abs() < 1e-15 {
+                break;
+            }
+        }
+        t + turns * std::f64::consts::TAU
+    }
+}
+
+/// The swept lining's arc lengths every [`TIE_CELL_M`] of chainage (the
+/// profile at the column's centre, where an ellipse): developing millions
+/// of cloud points and projecting every patch cell would otherwise
+/// integrate the ellipse's arc from its origin each time (a few hundred
+/// sines and cosines a point: most of the stage's time). A chainage whose
+/// profile departs from its column's by more than [`ARC_MATCH_M`] (or is
+/// not an ellipse) is integrated in full, as `Profile::arc_of`.
+pub struct ArcTables {
+    c0_m: f64,
+    columns: Vec<Option<ArcColumn>>,
+}
+
+impl ArcTables {
+    fn new(lining: &SweptLining, c0_m: f64, c1_m: f64) -> ArcTables {
+        let n = ((c1_m - c0_m) / TIE_CELL_M).ceil().max(0.0) as usize + 1;
+        let columns =
+            (0..n).map(|j| lining.profile_at(c0_m + j as f64 * TIE_CELL_M).as_ellipse().map(ArcColumn::new)).collect();
+        ArcTables { c0_m, columns }
+    }
+    /// The column standing for ellipse `e` at chainage `c`.
+    fn column(&self, c: f64, e: &Ellipse) -> Option<&ArcColumn> {
+        let j = ((c - self.c0_m) / TIE_CELL_M).round();
+        let col = self.columns.get(usize::try_from(j as i64).ok()?)?.as_ref()?;
+        ((col.a_m - e.a_m).abs() <= ARC_MATCH_M && (col.b_m - e.b_m).abs() <= ARC_MATCH_M).then_some(col)
+    }
+}
+
 /// The run's lining as the tie matching develops and casts on it.
-struct Lining<'a>(&'a SweptLining);
+struct Lining<'a> {
+    swept: &'a SweptLining,
+    arcs: &'a ArcTables,
+}
 
 impl Surface for Lining<'_> {
     fn develop(&self, w: [f64; 3]) -> Option<[f64; 3]> {
-        let st = self.0.axis().station_from_world(w)?;
-        let p = self.0.profile_at(st.chainage_m);
+        let st = self.swept.axis().station_from_world(w)?;
+        let p = self.swept.profile_at(st.chainage_m);
         let q = [st.x_m, st.y_m];
+        if let Some((e, col)) = p.as_ellipse().and_then(|e| Some((e, self.arcs.column(st.chainage_m, e)?))) {
+            let f = foot_point(e, q);
+            let u = (f.local[1] / e.b_m).atan2(f.local[0] / e.a_m);
+            return Some([col.arc(e, u), st.chainage_m, f.signed_distance_m]);
+        }
         Some([p.arc_of(q), st.chainage_m, p.signed_distance_m(q)])
     }
     fn world(&self, sigma_m: f64, c_m: f64) -> [f64; 3] {
-        self.0.world_from_surface(SurfacePoint { arc_m: sigma_m, chainage_m: c_m })
+        let p = self.swept.profile_at(c_m);
+        if let Some((e, col)) = p.as_ellipse().and_then(|e| Some((e, self.arcs.column(c_m, e)?))) {
+            let q = e.point_at(col.param(e, sigma_m));
+            let f = self.swept.frame(c_m);
+            return [0, 1, 2].map(|k| f.origin_world[k] + f.right[k] * q[0] + f.up[k] * q[1]);
+        }
+        self.swept.world_from_surface(SurfacePoint { arc_m: sigma_m, chainage_m: c_m })
     }
     fn cast(&self, o: [f64; 3], d: [f64; 3]) -> Option<[f64; 3]> {
-        LiningSurface::cast(self.0, &Ray3 { origin_world: o, dir_world: d }).map(|h| h.point_world)
+        LiningSurface::cast(self.swept, &Ray3 { origin_world: o, dir_world: d }).map(|h| h.point_world)
     }
 }
 
@@ -64,6 +189,8 @@ impl Surface for Lining<'_> {
 pub struct TieCloud {
     /// the lining (profile.json swept along the centre line)
     pub lining: SweptLining,
+    /// its arc lengths tabulated along the run
+    pub arcs: ArcTables,
     /// the intensity per block
     pub rasters: RasterSet,
     /// its build time (ms)
@@ -92,7 +219,12 @@ impl TieCloud {
         edges.extend(blocks.last().map(|b| b.1));
         let perimeter = blocks.iter().map(|b| b.2).fold(0.0, f64::max);
         let mut rasters = RasterSet::new(&edges, TIE_MARGIN_M, (0.0, perimeter), TIE_CELL_M, TIE_MAX_OFFSET_M);
-        let surface = Lining(&lining);
+        let arcs = ArcTables::new(
+            &lining,
+            edges.first().copied().unwrap_or(0.0) - 2.0 * TIE_MARGIN_M,
+            edges.last().copied().unwrap_or(0.0) + 2.0 * TIE_MARGIN_M,
+        );
+        let surface = Lining { swept: &lining, arcs: &arcs };
         let mut chunk = PointChunk::with_capacity(CHUNK);
         for file in &survey.cloud_files {
             progress(&format!("intensity of {}", file.display()));
@@ -102,7 +234,7 @@ impl TieCloud {
             }
         }
         rasters.finish();
-        Ok(TieCloud { lining, rasters, time_ms: t0.elapsed().as_secs_f64() * 1e3 })
+        Ok(TieCloud { lining, arcs, rasters, time_ms: t0.elapsed().as_secs_f64() * 1e3 })
     }
 }
 
@@ -170,7 +302,14 @@ pub(crate) fn calibrate_by_ties(
     };
     let image = line_image(im)?;
     let t_match = Instant::now();
-    let mut ties = match_image(&cam, &poses, &image, &Lining(&cloud.lining), &cloud.rasters, &TieParams::default());
+    let mut ties = match_image(
+        &cam,
+        &poses,
+        &image,
+        &Lining { swept: &cloud.lining, arcs: &cloud.arcs },
+        &cloud.rasters,
+        &TieParams::default(),
+    );
     let matching_ms = t_match.elapsed().as_secs_f64() * 1e3;
     drop(image);
     let t_adjust = Instant::now();
@@ -250,4 +389,36 @@ pub(crate) fn calibrate_by_ties(
         adjustment_ms,
     });
     Ok(TieCalibrated { record, result: summary.result, ties })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Oracle: `Ellipse::arc_length` / `param_at_arc` (the full integral)
+    /// for an ellipse off its column's by 50 and 30 um in the semi-axes.
+    #[test]
+    fn a_columns_table_gives_the_arc_and_its_inverse_of_a_nearby_ellipse() {
+        let col = ArcColumn::new(&Ellipse::new(0.1, -0.2, 5.113, 5.168, 0.02).unwrap());
+        let e = Ellipse::new(0.1, -0.2, 5.113 + 5e-5, 5.168 - 3e-5, 0.02).unwrap();
+        let mut worst = (0.0f64, 0.0f64);
+        for j in 0..=400 {
+            let u = ARC_ORIGIN + j as f64 * std::f64::consts::TAU / 400.0 * 0.999_99;
+            let truth = e.arc_length(ARC_ORIGIN, u);
+            worst.0 = worst.0.max((col.arc(&e, u) - truth).abs());
+            // the inverse, also past a turn and below the origin
+            for s in [truth, truth + e.arc_length(0.0, std::f64::consts::TAU), truth - 40.0] {
+                worst.1 = worst.1.max((col.param(&e, s) - e.param_at_arc(ARC_ORIGIN, s)).abs());
+            }
+        }
+        assert!(worst.0 < 1e-8, "arc off by {:.2e} m", worst.0);
+        assert!(worst.1 < 1e-9, "parameter off by {:.2e} rad", worst.1);
+        // the first-order correction is what makes it: the column's own arc is ~2e-5 m off
+        let u = ARC_ORIGIN + 3.0;
+        assert!((col.arc(&col_ellipse(&col), u) - e.arc_length(ARC_ORIGIN, u)).abs() > 1e-5);
+    }
+
+    fn col_ellipse(c: &ArcColumn) -> Ellipse {
+        Ellipse::new(0.0, 0.0, c.a_m, c.b_m, 0.0).unwrap()
+    }
 }
