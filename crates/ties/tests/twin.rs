@@ -382,7 +382,7 @@ fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
 /// seed must be >= 95 %. Also printed: the rate before the correlation
 /// factor (the sd divided by it).
 #[test]
-#[ignore = "the seed study: about 1-3 min a seed; TIES_SEEDS=20 for the issue's 20"]
+#[ignore = "the seed study: 2-6 min a seed here; TIES_SEEDS=20 for the issue's 20 (docs/ties.md)"]
 fn the_true_mounting_is_within_3_sd_in_95_percent_of_seeds() {
     let (from, seeds): (u64, u64) = (env_or("TIES_SEED_FROM", 1), env_or("TIES_SEEDS", 3));
     let stretch: f64 = env_or("TIES_STRETCH_M", 30.0);
