@@ -4,10 +4,16 @@
 //! on each window, and each window keeps the vertices that fall in its core.
 //! The pieces a core boundary cuts are joined again across it (their cut
 //! ends lie a vertex step apart: both windows traced the crack through the
-//! overlap). So no vertex is counted twice and the memory is one window's
-//! (about 13 bytes a pixel of it), whatever the image's size.
+//! overlap). So no vertex is counted twice and the memory is four windows'
+//! (two detected side by side, two read ahead meanwhile; about 13 bytes a
+//! pixel of each), whatever the image's size.
 
 use crate::{detect, summarise_widths, CrackError, Detection, Image, Line, Params};
+use rayon::prelude::*;
+
+/// Windows detected side by side (and read ahead while they are): each
+/// holds about 80 MB of working memory.
+const WINDOWS_TOGETHER: usize = 2;
 
 /// How the image is cut into windows.
 #[derive(Debug, Clone, Copy)]
@@ -183,7 +189,7 @@ pub fn detect_windowed(
     pixel_mm: f64,
     p: &Params,
     wp: WindowParams,
-    mut read: impl FnMut(usize, usize, usize, usize) -> Result<Image, CrackError>,
+    mut read: impl FnMut(usize, usize, usize, usize) -> Result<Image, CrackError> + Send,
     progress: &dyn Fn(usize, usize),
 ) -> Result<Detection, CrackError> {
     crate::check_pixel_mm(pixel_mm)?;
@@ -194,16 +200,47 @@ pub fn detect_windowed(
         });
     }
     let (nr, nc) = (height.div_ceil(wp.core_px), width.div_ceil(wp.core_px));
-    let (mut pieces, mut rings, mut gauge) = (Vec::new(), 0, 0);
-    for wr in 0..nr {
-        for wc in 0..nc {
-            let (r0, c0) = (wr * wp.core_px, wc * wp.core_px);
+    // each window: its core's corner and the part of the image read for it
+    let windows: Vec<[usize; 6]> = (0..nr)
+        .flat_map(|wr| (0..nc).map(move |wc| (wr * wp.core_px, wc * wp.core_px)))
+        .map(|(r0, c0)| {
             let (rr, cc) = (r0.saturating_sub(wp.margin_px), c0.saturating_sub(wp.margin_px));
             let (r1, c1) = ((r0 + wp.core_px + wp.margin_px).min(height), (c0 + wp.core_px + wp.margin_px).min(width));
-            let img = read(rr, cc, c1 - cc, r1 - rr)?;
-            // a sliver at the image's edge too small to filter is covered by its neighbour's margin
-            if img.width >= 8 && img.height >= 8 {
-                let d = detect(&img, pixel_mm, p)?;
+            [r0, c0, rr, cc, c1 - cc, r1 - rr]
+        })
+        .collect();
+    // windows two at a time (their detections side by side), the next two
+    // read meanwhile (the reading is serial: one decoder); the pieces are
+    // kept in the windows' order, so the result is the serial loop's
+    let mut read_batch = |batch: &[[usize; 6]]| -> Result<Vec<Image>, CrackError> {
+        batch.iter().map(|&[_, _, rr, cc, w, h]| read(rr, cc, w, h)).collect()
+    };
+    let batches: Vec<&[[usize; 6]]> = windows.chunks(WINDOWS_TOGETHER).collect();
+    let (mut pieces, mut rings, mut gauge, mut done) = (Vec::new(), 0, 0, 0);
+    let mut current = match batches.first() {
+        Some(b) => read_batch(b)?,
+        None => Vec::new(),
+    };
+    for (i, batch) in batches.iter().enumerate() {
+        let (found, next) =
+            rayon::join(
+                || {
+                    current
+                        .par_iter()
+                        // a sliver at the image's edge too small to filter is covered by its neighbour's margin
+                        .map(|img| {
+                            if img.width >= 8 && img.height >= 8 {
+                                detect(img, pixel_mm, p).map(Some)
+                            } else {
+                                Ok(None)
+                            }
+                        })
+                        .collect::<Result<Vec<_>, CrackError>>()
+                },
+                || batches.get(i + 1).map(|b| read_batch(b)).transpose(),
+            );
+        for (d, &[r0, c0, rr, cc, _, _]) in found?.iter().zip(batch.iter()) {
+            if let Some(d) = d {
                 let core = [r0 as f64, (r0 + wp.core_px) as f64, c0 as f64, (c0 + wp.core_px) as f64];
                 let off = [rr as f64, cc as f64];
                 for l in &d.cracks {
@@ -215,8 +252,10 @@ pub fn detect_windowed(
                 rings += d.rings_dropped;
                 gauge += d.gauge_bars_dropped;
             }
-            progress(wr * nc + wc + 1, nr * nc);
+            done += 1;
+            progress(done, nr * nc);
         }
+        current = next?.unwrap_or_default();
     }
     // vertices are ~2 px apart along a crack and ~1 px along a joint
     let (mut cracks, joints) = join(pieces, 4.0);
