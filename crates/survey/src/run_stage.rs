@@ -506,11 +506,10 @@ ortho_resolution_m = 0.001
             .replace("slice_width_m = 0.1\nsections_per_block = 6\n", "sections_per_block = 6\nslice_width_m = 0.10\n");
         assert_ne!(edited, SURVEY);
         assert_eq!(changed("comments", &edited), Vec::<&str>::new());
-        // the same survey in another folder: paths are hashed as written
-        // (only the report, which shows the survey's path, is made again)
+        // the same survey in another folder: paths are hashed as written,
+        // the report's survey.toml by its name in its folder too
         let (here, there) = (hashes("here", SURVEY), hashes("there", SURVEY));
-        assert_eq!(here[..6], there[..6]);
-        assert_ne!(here[6], there[6]);
+        assert_eq!(here, there);
     }
 
     #[test]
