@@ -21,4 +21,5 @@ target/pyenv/bin/maturin build --release --quiet -m python/Cargo.toml -i "$py" -
 "$py" -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps target/wheels/tunnelrecon-*.whl
 # from the repository's root, so that python/tunnelrecon (no extension
 # module in it) does not shadow the installed package
-TUNNELRECON_BIN="$PWD/target/release/tunnelrecon" "$py" -m pytest -q python/tests "$@"
+# a test past 15 min dumps every thread's stack (a hang shows where it waits)
+TUNNELRECON_BIN="$PWD/target/release/tunnelrecon" "$py" -m pytest -q -o faulthandler_timeout=900 python/tests "$@"

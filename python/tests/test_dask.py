@@ -102,25 +102,72 @@ def _kill_a_worker_during(client, out: Path, stage_started) -> dict:
     return killed, th
 
 
-def test_four_blocks_equal_the_cli_run_after_a_killed_worker(client, tmp_path):
+def _cluster():
+    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+
+
+def _close(client, cluster):
+    """Close without waiting for ever on a wedged scheduler."""
+    for close in (client.close, cluster.close):
+        try:
+            close(timeout=30)
+        except Exception:  # a wedged cluster: its processes go with the session
+            pass
+
+
+# the interrupted run's limit: the 4-block run takes 1-4 min on this machine
+# (idle to loaded); past it the scheduler is taken as wedged (Dask's open
+# issue dask/distributed#3196: a SIGKILLed worker can leave the scheduler
+# and client waiting for ever), and the run is completed on a new cluster
+KILLED_RUN_TIMEOUT_S = 600
+
+
+def test_four_blocks_equal_the_cli_run_after_a_killed_worker(tmp_path):
     # the smallest twin with work in every block: the small preset's images in
     # each of 4 blocks, 1000 scan lines each
     sim, run, out = tmp_path / "sim", tmp_path / "run", tmp_path / "dask"
     cli("simulate", "--preset", "small", "--blocks", "4", "--lines", "1000", "--out", sim)
     cli("run", sim / "survey.toml", "--out", run)
     assert sorted(p.name for p in (run / "ortho").glob("block-*.tif")) == [f"block-0{k}.tif" for k in range(4)]
-    # kill a worker once the first image cloud is being written
-    started = lambda o: any((o / "clouds").glob(".*.tmp")) if (o / "clouds").is_dir() else False
-    killed, th = _kill_a_worker_during(client, out, started)
+    # a cluster of its own: thrown away if the kill wedges it
+    cluster = _cluster()
+    client = distributed.Client(cluster)
     try:
-        tunnelrecon.dask.run(sim / "survey.toml", out, client)
-        first = "completed"
-    except Exception as e:  # a task may have failed with its worker: rerun
-        first = f"failed: {type(e).__name__}"
-    th.join(timeout=60)
-    assert killed and not killed["report_done"], killed
-    assert any("reconstruct" in str(t) for t in killed["tasks"]), killed
-    client.wait_for_workers(2, timeout=60)
-    r = tunnelrecon.dask.run(sim / "survey.toml", out, client)
-    print(f"first run after the kill: {first}; rerun ran {[x['stage'] for x in r if not x['skipped']]}")
+        # kill a worker once the first image cloud is being written
+        started = lambda o: any((o / "clouds").glob(".*.tmp")) if (o / "clouds").is_dir() else False
+        killed, th = _kill_a_worker_during(client, out, started)
+        try:
+            tunnelrecon.dask.run(sim / "survey.toml", out, client, timeout=KILLED_RUN_TIMEOUT_S)
+            first = "completed"
+        except TimeoutError as e:  # the scheduler wedged: a new cluster
+            first = f"timed out: {e}"
+        except Exception as e:  # a task may have failed with its worker: rerun
+            first = f"failed: {type(e).__name__}"
+        th.join(timeout=60)
+        assert killed and not killed["report_done"], killed
+        assert any("reconstruct" in str(t) for t in killed["tasks"]), killed
+        if first.startswith("timed out"):
+            _close(client, cluster)
+            cluster = _cluster()
+            client = distributed.Client(cluster)
+        client.wait_for_workers(2, timeout=60)
+        r = tunnelrecon.dask.run(sim / "survey.toml", out, client, timeout=KILLED_RUN_TIMEOUT_S)
+        print(f"first run after the kill: {first}; rerun ran {[x['stage'] for x in r if not x['skipped']]}")
+        assert_same_run(run, out)
+    finally:
+        _close(client, cluster)
+
+
+def test_a_run_past_its_timeout_raises_and_a_rerun_completes(small, client, tmp_path):
+    # the timeout's own oracle: a limit no run meets raises TimeoutError
+    # naming unfinished tasks, and the next run completes the folder
+    sim, run = small
+    out = tmp_path / "dask"
+    with pytest.raises(TimeoutError) as e:
+        tunnelrecon.dask.run(sim / "survey.toml", out, client, timeout=0.01)
+    assert "tasks had not finished" in str(e.value) and "tunnelrecon-" in str(e.value), e.value
+    # as the message says: a cancelled task that was running goes on on its
+    # worker until the restart ends it
+    client.restart()
+    tunnelrecon.dask.run(sim / "survey.toml", out, client, timeout=KILLED_RUN_TIMEOUT_S)
     assert_same_run(run, out)

@@ -198,6 +198,7 @@ def run(
     client: Any,
     force: bool = False,
     progress: bool = False,
+    timeout: Optional[float] = None,
 ) -> List[Dict[str, Any]]:
     """Run every stage of a survey that is not up to date on ``client`` (a
     ``dask.distributed.Client``), into ``out_dir``: ``tunnelrecon run
@@ -209,6 +210,17 @@ def run(
     task fails (the tasks that read its outputs do not run, nor is any stage
     record after it written; tasks of other blocks that were running finish;
     what finished stays, and a rerun resumes).
+
+    ``timeout``: seconds to wait for the whole run (None: no limit). When it
+    passes, the run's tasks are cancelled and :class:`TimeoutError` names the
+    tasks that had not finished; what finished stays, and a rerun resumes
+    after ``client.restart()`` (a cancelled task that was running goes on on
+    its worker until then). A
+    guard against a scheduler that stops scheduling: Dask's own open issue
+    dask/distributed#3196 ("KilledWorker deadlock": a worker killed by
+    SIGKILL at the wrong moment can leave the scheduler and client waiting
+    for ever); after it, restart the cluster (``client.restart()`` or a new
+    one) and run again.
 
     >>> from dask.distributed import Client, LocalCluster     # doctest: +SKIP
     >>> client = Client(LocalCluster(n_workers=2, threads_per_worker=1))  # doctest: +SKIP
@@ -239,4 +251,17 @@ def run(
         from distributed import progress as dask_progress
 
         dask_progress(list(futures.values()))
+    if timeout is not None:
+        from distributed import wait
+
+        try:
+            wait(gathers, timeout=timeout)
+        except TimeoutError:
+            pending = sorted(k for k, f in futures.items() if not f.done())
+            client.cancel(list(futures.values()))
+            raise TimeoutError(
+                f"the run did not finish within {timeout:g} s; {len(pending)} of {len(futures)} tasks "
+                f"had not finished (the first: {', '.join(pending[:5])}); its tasks are cancelled, "
+                "what finished stays: restart the cluster and run again to resume"
+            ) from None
     return client.gather(gathers)
