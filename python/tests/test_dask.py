@@ -36,12 +36,25 @@ def assert_same_run(cli_run: Path, dask_run: Path):
     assert len(files) > 20
 
 
+def _cluster():
+    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+
+
+def _close(client, cluster):
+    """Close without waiting for ever on a wedged scheduler."""
+    for close in (client.close, cluster.close):
+        try:
+            close(timeout=30)
+        except Exception:  # a wedged cluster: its processes go with the session
+            pass
+
+
 @pytest.fixture(scope="module")
 def client():
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as cluster, distributed.Client(cluster) as c:
-        yield c
+    cluster = _cluster()
+    c = distributed.Client(cluster)
+    yield c
+    _close(c, cluster)
 
 
 def test_the_dask_run_of_the_small_preset_equals_the_cli_run_and_resumes(small, client, tmp_path):
@@ -100,19 +113,6 @@ def _kill_a_worker_during(client, out: Path, stage_started) -> dict:
     th = threading.Thread(target=watch, daemon=True)
     th.start()
     return killed, th
-
-
-def _cluster():
-    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
-
-
-def _close(client, cluster):
-    """Close without waiting for ever on a wedged scheduler."""
-    for close in (client.close, cluster.close):
-        try:
-            close(timeout=30)
-        except Exception:  # a wedged cluster: its processes go with the session
-            pass
 
 
 # the interrupted run's limit: the 4-block run takes 1-4 min on this machine
