@@ -467,13 +467,17 @@ pub fn run(req: &Request) -> Result<(Measurement, Vec<PathBuf>), SurveyError> {
             // the measured and design models' ortho is developed on the lofted lining
             let g = run.ortho_surface(*k)?;
             let tif = run.ortho_tif(*k);
-            let raster = tunnelrecon_raster::read_tiff(&tif).map_err(|source| SurveyError::Image {
-                path: tif.clone(),
-                key: "ortho",
-                source,
-            })?;
-            let px = read_pixels(&req.pixels, raster.height, raster.width)?;
-            let img = OrthoImage::new(g, &raster);
+            let image = |source| SurveyError::Image { path: tif.clone(), key: "ortho", source };
+            // only the tiles around the pixels: a block's ortho is up to 0.5 Gpx
+            let mut reader = tunnelrecon_raster::TiffWindows::open(&tif).map_err(image)?;
+            let info = reader.info();
+            let px = read_pixels(&req.pixels, info.height, info.width)?;
+            let at: Vec<[f64; 2]> = px.iter().map(|p| [p.row, p.col]).collect();
+            let size = [info.height, info.width];
+            let (origin, [rows, cols]) = OrthoImage::window_around(&at, g.resolution_m(), size);
+            let data = reader.read_window(origin[0] as i64, origin[1] as i64, rows, cols).map_err(image)?;
+            let raster = tunnelrecon_raster::Raster { width: cols, height: rows, bits: info.bits, data };
+            let img = OrthoImage::window(g, &raster, origin, size);
             (measure_on(&img, &px, req)?, format!("orthophoto of block {k}"))
         }
     };

@@ -192,15 +192,9 @@ impl OrthoMeasure {
 
     /// The widths of a crack polyline, from a window of the TIFF around it.
     fn widths(&self, pixels: &[[f64; 2]], contrast: Option<f64>) -> Result<CrackWidth, Refused> {
-        // the widest profile `crack_widths` samples is 4 x max(6 footprints, 10 mm) each side
-        let res = self.surface.resolution_m();
-        let margin = (0.12 / res).ceil() + 8.0;
-        let (h, w) = (self.record.height_px as f64, self.record.width_px as f64);
-        let lo_r = (pixels.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min) - margin).floor().max(0.0);
-        let hi_r = (pixels.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max) + margin).ceil().min(h);
-        let lo_c = (pixels.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min) - margin).floor().max(0.0);
-        let hi_c = (pixels.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max) + margin).ceil().min(w);
-        let (wr, wc) = ((hi_r - lo_r) as u32, (hi_c - lo_c) as u32);
+        let size = [self.record.height_px, self.record.width_px];
+        let (origin, [wr, wc]) = OrthoImage::window_around(pixels, self.surface.resolution_m(), size);
+        let (lo_r, lo_c) = (origin[0], origin[1]);
         if wr as u64 * wc as u64 > 64_000_000 {
             return Err(Refused(format!("a crack over {wr} x {wc} px: draw it in parts of at most 64 Mpx")));
         }
@@ -209,12 +203,7 @@ impl OrthoMeasure {
             r.read_window(lo_r as i64, lo_c as i64, wr, wc).map_err(|e| Refused(e.to_string()))?
         };
         let raster = Raster { width: wc, height: wr, bits: self.record.bit_depth as u8, data };
-        let img = OrthoImage::window(
-            self.surface.clone(),
-            &raster,
-            [lo_r as u32, lo_c as u32],
-            [self.record.height_px, self.record.width_px],
-        );
+        let img = OrthoImage::window(self.surface.clone(), &raster, origin, size);
         Ok(crack_widths(&img, pixels, contrast))
     }
 }

@@ -177,6 +177,26 @@ impl<'a> OrthoImage<'a> {
     pub fn window(geometry: impl Into<OrthoSurface>, raster: &'a Raster, origin: [u32; 2], size: [u32; 2]) -> Self {
         OrthoImage { geometry: geometry.into(), raster, origin, size }
     }
+
+    /// The window of an orthophoto of `size` = `[rows, cols]` at
+    /// `resolution_m` that measuring at `pixels` (`[row, col]`) reads:
+    /// their bounding box with the margin of the widest profile
+    /// [`crack_widths`](super::crack_widths) samples (4 x max(6 footprints,
+    /// 10 mm) each side, taken as 0.12 m and 8 px), cut to the image;
+    /// `(origin, [rows, cols])` for [`OrthoImage::window`]. Measuring in it
+    /// gives what the whole image gives.
+    pub fn window_around(pixels: &[[f64; 2]], resolution_m: f64, size: [u32; 2]) -> ([u32; 2], [u32; 2]) {
+        let margin = (0.12 / resolution_m).ceil() + 8.0;
+        let (h, w) = (size[0] as f64, size[1] as f64);
+        let lo = |q: usize| (pixels.iter().map(|p| p[q]).fold(f64::INFINITY, f64::min) - margin).floor().max(0.0);
+        let hi =
+            |q: usize, n: f64| (pixels.iter().map(|p| p[q]).fold(f64::NEG_INFINITY, f64::max) + margin).ceil().min(n);
+        let (lo_r, hi_r, lo_c, hi_c) = (lo(0), hi(0, h), lo(1), hi(1, w));
+        if pixels.is_empty() || hi_r <= lo_r || hi_c <= lo_c {
+            return ([0, 0], [0, 0]);
+        }
+        ([lo_r as u32, lo_c as u32], [(hi_r - lo_r) as u32, (hi_c - lo_c) as u32])
+    }
 }
 
 impl SurfaceImage for OrthoImage<'_> {
