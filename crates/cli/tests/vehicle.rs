@@ -118,6 +118,7 @@ fn the_vehicle_twin_profile_calibrate_and_its_bad_inputs() {
     whole_run_clouds_against_the_truth(&out, &truth, v.images.keys().cloned().collect());
     keyed_mapping_against_the_3d_cast(&out, ids.clone());
     ortho_targets(&out, &truth, &ids);
+    ortho_squares(&out, &dir.join("truth/truth.json"), &truth, &dir);
     measure_on_a_whole_run_image(&out, &truth, &dir);
 
     // bad inputs: exit 2, the file and line / the image, line and time / the image and chainage; nothing written
@@ -429,6 +430,57 @@ fn ortho_targets(out: &Path, truth: &Truth, ids: &[(String, u32)]) {
     );
     assert!(own.len() >= 40 && own[own.len() - 1] <= 0.002, "{own:?}");
     assert!(vs_truth[vs_truth.len() / 2] < 0.005 && vs_truth[vs_truth.len() * 95 / 100] < 0.012, "{vs_truth:?}");
+}
+
+/// The 20 cm squares on the inner (left) and outer (right) walls of the
+/// curve (R = 300 m, turning left) in their block's ortho: found in its
+/// pixels (the dark run's sub-pixel edges through the square's middle),
+/// the sides in 3D through the swept geometry, and `measure --ortho` at the
+/// square's true corners: every side within 2 mm of 200 mm.
+fn ortho_squares(out: &Path, truth_path: &Path, truth: &Truth, tmp: &Path) {
+    use tunnelrecon_twin_check::ortho_square_sides_at;
+    let rd = RunDir::new(out);
+    assert_eq!(truth.squares.len(), 2, "a square on each wall");
+    for (n, sq) in truth.squares.iter().enumerate() {
+        let r = sq.rect_sigma_c;
+        let block = (0.5 * (r.c0_m + r.c1_m) / truth.block_length_m).floor() as usize;
+        // section x: right positive
+        let wall = if truth.tunnel.to_section(sq.corners_world[0])[0] < 0.0 { "inner (left)" } else { "outer (right)" };
+        let found = ortho_square_sides_at(out, truth_path, block, n).unwrap();
+        // measure on the ortho at the true corners (their ortho pixels through the swept geometry)
+        let g = rd.ortho_surface(block).unwrap();
+        let mut csv = String::from("id,image_row,image_col,polyline\n");
+        for (j, w) in sq.corners_world.iter().enumerate() {
+            let (row, col) = g.world_to_pixel(*w).unwrap();
+            csv.push_str(&format!("c{j},{row},{col},sq\n"));
+        }
+        let px = tmp.join(format!("square-{n}.csv"));
+        std::fs::write(&px, csv).unwrap();
+        let meas = tmp.join(format!("measure-square-{n}"));
+        let (o, p, m) = (out.to_str().unwrap(), px.to_str().unwrap(), meas.to_str().unwrap());
+        let b = block.to_string();
+        let (code, _, err) =
+            run(&["-q", "measure", "--run", o, "--ortho", &b, "--pixels", p, "--square", "sq", "--out", m]);
+        assert_eq!(code, 0, "{err}");
+        let sqs = std::fs::read_to_string(meas.join("squares.csv")).unwrap();
+        let sides: Vec<f64> =
+            sqs.lines().nth(1).unwrap().split(',').skip(1).take(4).map(|v| v.parse().unwrap()).collect();
+        println!(
+            "square on the {wall} wall, block {block}: found in the ortho {:.2} / {:.2} mm in 3D (along the tunnel / the lining), developed {:.2} / {:.2} mm; measure at the true corners {:?} mm",
+            found.world_m[0] * 1e3,
+            found.world_m[1] * 1e3,
+            found.developed_m[0] * 1e3,
+            found.developed_m[1] * 1e3,
+            sides
+        );
+        for v in found.world_m {
+            assert!((v - 0.2).abs() < 0.002, "{wall}: {found:?}");
+        }
+        assert_eq!(sides.len(), 4, "{sqs}");
+        for v in &sides {
+            assert!((v - 200.0).abs() < 2.0, "{wall}: {sqs}");
+        }
+    }
 }
 
 /// `measure` on a whole-run image: per image and target group, the

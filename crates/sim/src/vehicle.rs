@@ -39,7 +39,7 @@
 //! `line,time_s` table, read linearly, gives every line's time exactly.
 
 use crate::camera::TrueCamera;
-use crate::features::{CircleTarget, Features};
+use crate::features::{CircleTarget, Features, Rect};
 use crate::mls::LaserTexture;
 use crate::render::{image_seed, quantise, RenderParams};
 use crate::survey::scenario::Scenario;
@@ -341,6 +341,7 @@ impl VehicleRun {
             });
         }
         run.place_targets();
+        run.place_squares();
         run
     }
 
@@ -542,6 +543,32 @@ impl VehicleRun {
         f.ring_joints = self.groups_m.iter().map(|c| (c + 0.6, 0.005)).collect();
         self.scenario.features = f;
         self.roles = roles;
+    }
+
+    /// A 20 cm square on a 30 cm white plate in the middle of each image's
+    /// view, half a block in (block 0's middle: 10 m on the presets, clear of
+    /// the target groups and their ring joints): the ortho's square check on
+    /// both walls, the outer and the inner of the curve (truth `squares`).
+    fn place_squares(&mut self) {
+        let table = self.scenario.tunnel.arc_table();
+        let cs = 0.5 * self.scenario.block_length_m;
+        let mut plates = Vec::new();
+        for im in &self.images {
+            let k = (cs - self.chainage_at(im.table[0].1)) / self.params.line_step_m;
+            let px = im.camera.pixels as f64 - 1.0;
+            let hits: Vec<f64> = (0..=32)
+                .filter_map(|q| self.hit_of_pixel(&table, im, px * q as f64 / 32.0, k))
+                .filter(|h| h.y_m >= self.scenario.tunnel.road_y_m + 0.3)
+                .map(|h| h.sigma_m)
+                .collect();
+            let (s0, s1) = hits.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| (a.min(s), b.max(s)));
+            plates.push(0.5 * (s0 + s1));
+        }
+        let f = &mut self.scenario.features;
+        for sc in plates {
+            f.plates.push(Rect { sigma0_m: sc - 0.15, sigma1_m: sc + 0.15, c0_m: cs - 0.15, c1_m: cs + 0.15 });
+            f.marks.push(Rect { sigma0_m: sc - 0.1, sigma1_m: sc + 0.1, c0_m: cs - 0.1, c1_m: cs + 0.1 });
+        }
     }
 
     /// The INS output: rows `(time_s, x, y, z, roll, pitch, heading)` at the

@@ -360,12 +360,27 @@ pub struct OrthoSquare {
 /// # Errors
 /// As [`ortho_square`]; edges that have no world point (beyond a section's feet).
 pub fn ortho_square_sides(run_dir: &Path, truth: &Path, block: usize) -> Result<OrthoSquare, TwinCheckError> {
+    ortho_square_sides_at(run_dir, truth, block, 0)
+}
+
+/// [`ortho_square_sides`] of the truth's square number `square` (the
+/// vehicle twin has one on each wall); only the ortho's tiles around it are
+/// read.
+///
+/// # Errors
+/// As [`ortho_square_sides`]; no square of that number.
+pub fn ortho_square_sides_at(
+    run_dir: &Path,
+    truth: &Path,
+    block: usize,
+    square: usize,
+) -> Result<OrthoSquare, TwinCheckError> {
     let t = load_truth(truth)?;
     let run = RunDir::new(run_dir);
     let g = run.ortho_surface(block)?;
-    let img = tunnelrecon_raster::read_tiff(&run.ortho_tif(block))?;
+    let mut tif = tunnelrecon_raster::TiffWindows::open(&run.ortho_tif(block))?;
     let corners =
-        t.squares.first().ok_or_else(|| TwinCheckError::NoSquare { path: truth.to_path_buf() })?.corners_world;
+        t.squares.get(square).ok_or_else(|| TwinCheckError::NoSquare { path: truth.to_path_buf() })?.corners_world;
     let outside = || TwinCheckError::SquareOutside { path: run.ortho_json(block) };
     let px: Vec<(f64, f64)> =
         corners.iter().map(|w| g.world_to_pixel(*w).ok_or_else(outside)).collect::<Result<_, _>>()?;
@@ -391,12 +406,15 @@ pub fn ortho_square_sides(run_dir: &Path, truth: &Path, block: usize) -> Result<
     let res = g.resolution_m();
     let half = (0.14 / res) as i64;
     let (r0, c0) = (rc.round() as i64, cc.round() as i64);
-    let inside = |r: i64, c: i64| r >= 0 && c >= 0 && (r as u32) < img.height && (c as u32) < img.width;
+    let info = tif.info();
+    let inside = |r: i64, c: i64| r >= 0 && c >= 0 && (r as u32) < info.height && (c as u32) < info.width;
     if half < 1 || !inside(r0 - half, c0 - half) || !inside(r0 + half, c0 + half) {
         return Err(outside());
     }
-    let along_c: Vec<f64> = (-half..=half).map(|d| img.get(r0 as u32, (c0 + d) as u32) as f64).collect();
-    let along_s: Vec<f64> = (-half..=half).map(|d| img.get((r0 + d) as u32, c0 as u32) as f64).collect();
+    let n = (2 * half + 1) as usize;
+    let win = tif.read_window(r0 - half, c0 - half, n as u32, n as u32)?;
+    let along_c: Vec<f64> = (0..n).map(|d| win[half as usize * n + d] as f64).collect();
+    let along_s: Vec<f64> = (0..n).map(|d| win[d * n + half as usize] as f64).collect();
     let (ec, es) = (edges(along_c), edges(along_s));
     let run_length = |e: (usize, usize, f64, f64, usize)| (e.1 - e.0) as f64 + e.2 + e.3;
     let span = |e: (usize, usize, f64, f64, usize)| (e.0 as f64 - e.2 - e.4 as f64, e.1 as f64 + e.3 - e.4 as f64);

@@ -487,6 +487,26 @@ pub fn centre_line(t: &TrueTunnel) -> Vec<[f64; 4]> {
 }
 
 /// The truth of a simulated survey (DIR/truth/truth.json).
+/// The scenario's 20 cm squares (its 0.2 m wide marks), their corners in
+/// world coordinates in order around each square.
+pub(crate) fn true_squares(s: &Scenario, table: &ArcTable) -> Vec<TrueSquare> {
+    s.features
+        .marks
+        .iter()
+        .filter(|m| (m.sigma1_m - m.sigma0_m - 0.2).abs() < 1e-9)
+        .map(|m| TrueSquare { side_m: 0.2, rect_sigma_c: *m, corners_world: rect_corners_world(&s.tunnel, table, m) })
+        .collect()
+}
+
+/// A surface rectangle's corners in world coordinates, in order around it.
+fn rect_corners_world(t: &TrueTunnel, table: &ArcTable, r: &Rect) -> [[f64; 3]; 4] {
+    let c = [[r.sigma0_m, r.c0_m], [r.sigma1_m, r.c0_m], [r.sigma1_m, r.c1_m], [r.sigma0_m, r.c1_m]];
+    c.map(|p| {
+        let (q, _) = t.lining_at_sigma(table, p[1], p[0]);
+        t.to_world(q[0], p[1], q[1])
+    })
+}
+
 pub(crate) fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>) -> Truth {
     let t = &s.tunnel;
     let (axis, right, up) = t.basis();
@@ -555,20 +575,7 @@ pub(crate) fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>)
             }
         })
         .collect();
-    let corners = |r: &Rect| {
-        let c = [[r.sigma0_m, r.c0_m], [r.sigma1_m, r.c0_m], [r.sigma1_m, r.c1_m], [r.sigma0_m, r.c1_m]];
-        c.map(|p| {
-            let (q, _) = t.lining_at_sigma(table, p[1], p[0]);
-            t.to_world(q[0], p[1], q[1])
-        })
-    };
-    let squares = s
-        .features
-        .marks
-        .iter()
-        .filter(|m| (m.sigma1_m - m.sigma0_m - 0.2).abs() < 1e-9)
-        .map(|m| TrueSquare { side_m: 0.2, rect_sigma_c: *m, corners_world: corners(m) })
-        .collect();
+    let squares = true_squares(s, table);
     let bars = s
         .features
         .marks
@@ -578,7 +585,7 @@ pub(crate) fn truth_of(s: &Scenario, table: &ArcTable, targets: Vec<TrueTarget>)
             width_mm: (m.sigma1_m - m.sigma0_m) * 1e3,
             length_mm: 50.0,
             rect_sigma_c: *m,
-            corners_world: corners(m),
+            corners_world: rect_corners_world(t, table, m),
         })
         .collect();
     Truth {

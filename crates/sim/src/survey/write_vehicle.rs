@@ -228,7 +228,7 @@ pub fn vehicle_truth(run: &VehicleRun, table: &crate::tunnel::ArcTable, targets:
         targets,
         check_pixels: checks,
         cracks: Vec::new(),
-        squares: Vec::new(),
+        squares: super::write_survey::true_squares(s, table),
         gauge: Gauge { bars: Vec::new() },
         ring_joints: s.features.ring_joints.clone(),
         longitudinal_joints: Vec::new(),
