@@ -516,14 +516,7 @@ impl VehicleRun {
         for (n, im) in self.images.iter().enumerate() {
             for (g, &cg) in self.groups_m.iter().enumerate() {
                 // the arc the image sees near the group
-                let k = (cg - self.chainage_at(im.table[0].1)) / self.params.line_step_m;
-                let px = im.camera.pixels as f64 - 1.0;
-                let hits: Vec<f64> = (0..=32)
-                    .filter_map(|q| self.hit_of_pixel(&table, im, px * q as f64 / 32.0, k))
-                    .filter(|h| h.y_m >= self.scenario.tunnel.road_y_m + 0.3)
-                    .map(|h| h.sigma_m)
-                    .collect();
-                let (s0, s1) = hits.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| (a.min(s), b.max(s)));
+                let (s0, s1) = self.view_arc(&table, im, cg);
                 for (j, (frac, dc)) in
                     [(0.04, -0.4), (0.27, 0.3), (0.5, -0.1), (0.73, 0.45), (0.96, 0.0), (0.38, -0.25), (0.62, 0.2)]
                         .iter()
@@ -545,6 +538,18 @@ impl VehicleRun {
         self.roles = roles;
     }
 
+    /// The arc (sigma, m) image `im` sees at chainage `c`, above 0.3 m over
+    /// the road: its extremes over 33 pixels across the sensor.
+    fn view_arc(&self, table: &ArcTable, im: &VehicleImage, c: f64) -> (f64, f64) {
+        let k = (c - self.chainage_at(im.table[0].1)) / self.params.line_step_m;
+        let px = im.camera.pixels as f64 - 1.0;
+        (0..=32)
+            .filter_map(|q| self.hit_of_pixel(table, im, px * q as f64 / 32.0, k))
+            .filter(|h| h.y_m >= self.scenario.tunnel.road_y_m + 0.3)
+            .map(|h| h.sigma_m)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| (a.min(s), b.max(s)))
+    }
+
     /// A 20 cm square on a 30 cm white plate in the middle of each image's
     /// view, half a block in (block 0's middle: 10 m on the presets, clear of
     /// the target groups and their ring joints): the ortho's square check on
@@ -554,14 +559,7 @@ impl VehicleRun {
         let cs = 0.5 * self.scenario.block_length_m;
         let mut plates = Vec::new();
         for im in &self.images {
-            let k = (cs - self.chainage_at(im.table[0].1)) / self.params.line_step_m;
-            let px = im.camera.pixels as f64 - 1.0;
-            let hits: Vec<f64> = (0..=32)
-                .filter_map(|q| self.hit_of_pixel(&table, im, px * q as f64 / 32.0, k))
-                .filter(|h| h.y_m >= self.scenario.tunnel.road_y_m + 0.3)
-                .map(|h| h.sigma_m)
-                .collect();
-            let (s0, s1) = hits.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| (a.min(s), b.max(s)));
+            let (s0, s1) = self.view_arc(&table, im, cs);
             plates.push(0.5 * (s0 + s1));
         }
         let f = &mut self.scenario.features;
