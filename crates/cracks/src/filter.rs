@@ -18,15 +18,22 @@
 //! The image is cut into tiles of [`TILE`] pixels; each tile is filtered
 //! with a margin of `4 sigma_max + 2` pixels (the kernels' reach, so the
 //! result is the same as on the whole image), and only its interior is
-//! kept. The working memory is that of one tile per thread; the outputs
-//! (response, normal) are whole-image arrays.
+//! kept: the row passes are computed at the core's columns only (on its
+//! rows and the kernel's radius more above and below), the column passes
+//! on the core only, so the margin costs only the row passes' reads. The
+//! working memory is that of one tile per thread; the outputs (response,
+//! normal) are whole-image arrays.
 //!
 //! (The coarse scales on a 2 x 2 reduced image were tried, 1.6x faster, and
 //! dropped: they cut a crack of the epoch twin; docs/cracks.md.)
 
 use rayon::prelude::*;
 
-/// Tile side (pixels) of the filter.
+/// The most a tile of the filter spans on a side (pixels): an image is cut
+/// into the fewest tiles of at most this side, of equal sides. (Larger
+/// tiles filter fewer margin pixels but were slower: 1024 px tiles took
+/// 1.35 times the CPU of 512 px ones on the paper crop, their passes'
+/// images no longer in the core's cache.)
 pub const TILE: usize = 512;
 
 /// The filter's output for the whole image.
@@ -71,13 +78,14 @@ const CHUNK_AVX512: usize = 64;
 /// is read and written once a chunk instead of once a tap; each pixel still
 /// adds its taps in the order `j = 1, 2, ..`, so the sums are the same bits
 /// as with the taps outermost (the tail of a row, under a chunk, is done
-/// that way).
+/// that way). With `Z` the `anti` outputs start at 0 (what they held is
+/// not read: the buffers are reused from scale to scale).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fold<'a, const CHUNK: usize, const S: usize, const A: usize>(
+fn fold<'a, const CHUNK: usize, const S: usize, const A: usize, const Z: bool>(
     sym: [&mut [f32]; S],
     c_sym: [&[f32]; S],
-    anti: [&mut [f32]; A],
+    mut anti: [&mut [f32]; A],
     c_anti: [&[f32]; A],
     r: usize,
     n: usize,
@@ -91,8 +99,10 @@ fn fold<'a, const CHUNK: usize, const S: usize, const A: usize>(
         for k in 0..S {
             s[k].copy_from_slice(&sym[k][x0..x0 + CHUNK]);
         }
-        for k in 0..A {
-            t[k].copy_from_slice(&anti[k][x0..x0 + CHUNK]);
+        if !Z {
+            for k in 0..A {
+                t[k].copy_from_slice(&anti[k][x0..x0 + CHUNK]);
+            }
         }
         for j in 1..=r {
             let (Some(l), Some(h)) = (lo(j)[x0..].first_chunk::<CHUNK>(), hi(j)[x0..].first_chunk::<CHUNK>()) else {
@@ -118,6 +128,11 @@ fn fold<'a, const CHUNK: usize, const S: usize, const A: usize>(
             anti[k][x0..x0 + CHUNK].copy_from_slice(&t[k]);
         }
     }
+    if Z {
+        for a in &mut anti {
+            a[full..n].fill(0.0);
+        }
+    }
     for j in 1..=r {
         let (l, h) = (&lo(j)[full..n], &hi(j)[full..n]);
         for k in 0..S {
@@ -135,14 +150,84 @@ fn fold<'a, const CHUNK: usize, const S: usize, const A: usize>(
     }
 }
 
-/// Row `y - j` (`up`: `y + j`) of a `w x h` field as a function of `j`,
-/// clamped at its edges.
+/// Columns `xs..xs + n` of the row passes' row holding row `y - j`
+/// (`up`: `y + j`) of the `h` rows of the tile, clamped to them, as a
+/// function of `j`; the row passes hold the tile's rows from `ry0`, `cw`
+/// columns each.
 #[inline(always)]
-fn row_at<'a>(src: &'a [f32], y: usize, w: usize, h: usize, up: bool) -> impl Fn(usize) -> &'a [f32] {
+#[allow(clippy::too_many_arguments)]
+fn row_at<'a>(
+    src: &'a [f32],
+    y: usize,
+    ry0: usize,
+    h: usize,
+    cw: usize,
+    xs: usize,
+    n: usize,
+    up: bool,
+) -> impl Fn(usize) -> &'a [f32] {
     move |j| {
-        let r = if up { (y + j).min(h - 1) } else { y.saturating_sub(j) };
-        &src[r * w..(r + 1) * w]
+        let yy = if up { (y + j).min(h - 1) } else { y.saturating_sub(j) };
+        let o = (yy - ry0) * cw + xs;
+        &src[o..o + n]
     }
+}
+
+/// The column passes run over strips of this many columns, top to bottom
+/// in each: the `2 r + 1` rows a pass reads for an output row stay in the
+/// core's L1/L2 cache (61 rows of a 1280 px tile are 300 kB; of a strip,
+/// 62 kB), and each pixel's sums are the same.
+const STRIP: usize = 256;
+
+/// [`filter_tile`] with the derivatives of [`derivatives_portable`],
+/// compiled for the best SIMD this CPU has (chosen at run time: AVX-512,
+/// AVX2, else the portable form). The whole tile (the passes and each
+/// scale's response and its keeping) runs in the chosen form.
+fn tile_dispatched(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        return tile_avx512(log, width, height, sigmas, tile);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return tile_avx2(log, width, height, sigmas, tile);
+    }
+    tile_portable(log, width, height, sigmas, tile)
+}
+
+/// [`filter_tile`] as the default x86-64 target (SSE2) or another
+/// architecture compiles it.
+fn tile_portable(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
+    filter_tile::<Portable<CHUNK>>(log, width, height, sigmas, tile)
+}
+
+/// [`tile_portable`] compiled for AVX2 (8 lanes where the default
+/// x86-64 target has SSE2's 4), chosen at run time (AVX-512 first, below):
+/// the same operations in the same order for every pixel (neither form
+/// enables fused multiply-add, and Rust never contracts `a * b + c`), so
+/// the same bits on every CPU (tested against the portable form).
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn tile_avx2(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
+    #[target_feature(enable = "avx2")]
+    fn inner(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
+        filter_tile::<Portable<CHUNK>>(log, width, height, sigmas, tile)
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")` (the
+    // function's only requirement is that the CPU has AVX2)
+    unsafe { inner(log, width, height, sigmas, tile) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn tile_avx512(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
+    #[target_feature(enable = "avx512f")]
+    fn inner(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
+        filter_tile::<Portable<CHUNK_AVX512>>(log, width, height, sigmas, tile)
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx512f")` (the
+    // function's only requirement is that the CPU has AVX-512F)
+    unsafe { inner(log, width, height, sigmas, tile) }
 }
 
 /// The five derivative images `[dxx, dyy, dxy, dx, dy]` of `sub` at one
@@ -150,107 +235,134 @@ fn row_at<'a>(src: &'a [f32], y: usize, w: usize, h: usize, up: bool) -> impl Fn
 /// then five column passes, each kernel folded on its symmetry (`g`, `g''`
 /// even, `g'` odd: half the products) and the kernels of one pass sharing
 /// their loads. f32 throughout (the reference below is f64).
-fn derivatives(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        return derivatives_avx512(sub, w, h, sigma);
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        return derivatives_avx2(sub, w, h, sigma);
-    }
-    derivatives_portable::<CHUNK>(sub, w, h, sigma)
+/// A tile's working images, allocated once a tile and reused by each
+/// scale: the row passes `g`, `g'`, `g''` (the core's columns, its rows
+/// and `r` more on each side) and the five derivative images `[dxx, dyy,
+/// dxy, dx, dy]` (the core).
+struct Scratch {
+    rows: [Vec<f32>; 3],
+    out: [Vec<f32>; 5],
 }
 
-/// [`derivatives_portable`] compiled for AVX2 (8 lanes where the default
-/// x86-64 target has SSE2's 4), chosen at run time (AVX-512 first, below):
-/// the same operations in the same order for every pixel (neither form
-/// enables fused multiply-add, and Rust never contracts `a * b + c`), so
-/// the same bits on every CPU (tested against the portable form).
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-fn derivatives_avx2(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
-    #[target_feature(enable = "avx2")]
-    fn inner(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
-        derivatives_portable::<CHUNK>(sub, w, h, sigma)
+impl Scratch {
+    fn new(rows: usize, core: usize) -> Self {
+        Self { rows: std::array::from_fn(|_| vec![0f32; rows]), out: std::array::from_fn(|_| vec![0f32; core]) }
     }
-    // SAFETY: only called after `is_x86_feature_detected!("avx2")` (the
-    // function's only requirement is that the CPU has AVX2)
-    unsafe { inner(sub, w, h, sigma) }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-fn derivatives_avx512(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
-    #[target_feature(enable = "avx512f")]
-    fn inner(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
-        derivatives_portable::<CHUNK_AVX512>(sub, w, h, sigma)
-    }
-    // SAFETY: only called after `is_x86_feature_detected!("avx512f")` (the
-    // function's only requirement is that the CPU has AVX-512F)
-    unsafe { inner(sub, w, h, sigma) }
+/// The part `[x0, x0 + w) x [y0, y0 + h)` of the `sub` image (the tile
+/// with its margin) whose derivatives are wanted: the tile's core.
+#[derive(Debug, Clone, Copy)]
+struct Core {
+    x0: usize,
+    y0: usize,
+    w: usize,
+    h: usize,
 }
 
+/// `dst = k * src` (a pass's centre tap).
 #[inline(always)]
-fn derivatives_portable<const CHUNK: usize>(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+fn scaled(dst: &mut [f32], src: &[f32], k: f32) {
+    for (d, v) in dst.iter_mut().zip(src) {
+        *d = k * v;
+    }
+}
+
+/// The five derivative images `[dxx, dyy, dxy, dx, dy]` at one scale, on
+/// the `core` of the `w x h` image `sub`, into `sc.out` (`core.w x
+/// core.h`), separable with clamped borders (at `sub`'s edges): the row
+/// passes `g`, `g'`, `g''` on the rows the column passes read (the core's
+/// and `r` more above and below, clamped), at the core's columns only,
+/// then five column passes on the core, each kernel folded on its symmetry
+/// (`g`, `g''` even, `g'` odd: half the products) and the kernels of one
+/// pass sharing their loads. A pixel's sums are those of the passes over
+/// the whole of `sub` (the same taps in the same order): only what the
+/// core does not need is left out. f32 throughout (the reference below is
+/// f64).
+#[inline(always)]
+fn derivatives_portable<const CHUNK: usize>(sub: &[f32], w: usize, h: usize, sigma: f64, core: Core, sc: &mut Scratch) {
     let (r, g, g1, g2) = kernels(sigma);
     let f = |k: &[f64]| k[r..].iter().map(|v| *v as f32).collect::<Vec<f32>>();
     // the kernels' right halves: k[0] the centre (0 for g')
     let (g, g1, g2) = (f(&g), f(&g1), f(&g2));
-    // the centre taps initialise the passes (no zeroing pass over memory)
-    let scaled = |src: &[f32], k: f32| src.iter().map(|v| k * v).collect::<Vec<f32>>();
-    let (mut xg, mut xg1, mut xg2) = (scaled(sub, g[0]), vec![0f32; w * h], scaled(sub, g2[0]));
+    let Core { x0: cx, y0: cy, w: cw, h: ch } = core;
+    // the rows the column passes read: [ry0, ry1) of sub
+    let (ry0, ry1) = (cy.saturating_sub(r), (cy + ch + r).min(h));
+    let nr = ry1 - ry0;
+    let [xg, xg1, xg2] = &mut sc.rows;
+    let (xg, xg1, xg2) = (&mut xg[..nr * cw], &mut xg1[..nr * cw], &mut xg2[..nr * cw]);
     let mut pad = vec![0f32; w + 2 * r];
-    for y in 0..h {
+    for (k, y) in (ry0..ry1).enumerate() {
         let row = &sub[y * w..(y + 1) * w];
         pad[..r].fill(row[0]);
         pad[r..r + w].copy_from_slice(row);
         pad[r + w..].fill(row[w - 1]);
-        let rows = y * w..(y + 1) * w;
+        let rows = k * cw..(k + 1) * cw;
         let (a, b, e) = (&mut xg[rows.clone()], &mut xg1[rows.clone()], &mut xg2[rows]);
+        // the centre taps initialise the even passes, the odd ones start at 0
+        // (no zeroing pass over memory)
+        scaled(a, &row[cx..cx + cw], g[0]);
+        scaled(e, &row[cx..cx + cw], g2[0]);
         let pad = &pad;
-        fold::<CHUNK, 2, 1>(
+        fold::<CHUNK, 2, 1, true>(
             [a, e],
             [&g, &g2],
             [b],
             [&g1],
             r,
-            w,
-            |j| &pad[r - j..r - j + w],
-            |j| &pad[r + j..r + j + w],
+            cw,
+            |j| &pad[cx + r - j..cx + r - j + cw],
+            |j| &pad[cx + r + j..cx + r + j + cw],
         );
     }
-    let mut out: [Vec<f32>; 5] =
-        [scaled(&xg2, g[0]), scaled(&xg, g2[0]), vec![0f32; w * h], scaled(&xg1, g[0]), vec![0f32; w * h]];
-    let [dxx, dyy, dxy, dx, dy] = &mut out;
-    for y in 0..h {
-        let rows = y * w..(y + 1) * w;
-        let (oxx, oyy, oxy, ox, oy) = (
-            &mut dxx[rows.clone()],
-            &mut dyy[rows.clone()],
-            &mut dxy[rows.clone()],
-            &mut dx[rows.clone()],
-            &mut dy[rows.clone()],
-        );
-        fold::<CHUNK, 1, 1>([oyy], [&g2], [oy], [&g1], r, w, row_at(&xg, y, w, h, false), row_at(&xg, y, w, h, true));
-        fold::<CHUNK, 1, 1>([ox], [&g], [oxy], [&g1], r, w, row_at(&xg1, y, w, h, false), row_at(&xg1, y, w, h, true));
-        fold::<CHUNK, 1, 0>([oxx], [&g], [], [], r, w, row_at(&xg2, y, w, h, false), row_at(&xg2, y, w, h, true));
+    let (xg, xg1, xg2) = (&*xg, &*xg1, &*xg2);
+    let [dxx, dyy, dxy, dx, dy] = &mut sc.out;
+    let (dxx, dyy, dxy, dx, dy) =
+        (&mut dxx[..cw * ch], &mut dyy[..cw * ch], &mut dxy[..cw * ch], &mut dx[..cw * ch], &mut dy[..cw * ch]);
+    for y in 0..ch {
+        // row y of the core is row `cy + y` of sub, row `cy + y - ry0` of the row passes
+        let (src, dst) = ((cy + y - ry0) * cw..(cy + y - ry0 + 1) * cw, y * cw..(y + 1) * cw);
+        scaled(&mut dxx[dst.clone()], &xg2[src.clone()], g[0]);
+        scaled(&mut dyy[dst.clone()], &xg[src.clone()], g2[0]);
+        scaled(&mut dx[dst], &xg1[src], g[0]);
     }
-    out
+    for xs in (0..cw).step_by(STRIP) {
+        let n = STRIP.min(cw - xs);
+        let at = |src, y, up| row_at(src, cy + y, ry0, h, cw, xs, n, up);
+        for y in 0..ch {
+            let cols = y * cw + xs..y * cw + xs + n;
+            let (oxx, oyy, oxy, ox, oy) = (
+                &mut dxx[cols.clone()],
+                &mut dyy[cols.clone()],
+                &mut dxy[cols.clone()],
+                &mut dx[cols.clone()],
+                &mut dy[cols.clone()],
+            );
+            fold::<CHUNK, 1, 1, true>([oyy], [&g2], [oy], [&g1], r, n, at(xg, y, false), at(xg, y, true));
+            fold::<CHUNK, 1, 1, true>([ox], [&g], [oxy], [&g1], r, n, at(xg1, y, false), at(xg1, y, true));
+            fold::<CHUNK, 1, 0, true>([oxx], [&g], [], [], r, n, at(xg2, y, false), at(xg2, y, true));
+        }
+    }
 }
 
-/// The slow reference of [`derivatives`] (the filter as first written:
-/// five separable passes, each in f64 with clamped indices), for the tests
-/// and the bench.
-fn derivatives_reference(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
+/// The slow reference of [`derivatives_portable`] (the filter as first written:
+/// five separable passes over the whole of `sub`, each in f64 with clamped
+/// indices), for the tests and the bench; the core cut out.
+fn derivatives_reference(sub: &[f32], w: usize, h: usize, sigma: f64, core: Core, sc: &mut Scratch) {
     let (r, g, g1, g2) = kernels(sigma);
-    [
+    let whole = [
         conv_reference(sub, w, h, r, &g2, &g),
         conv_reference(sub, w, h, r, &g, &g2),
         conv_reference(sub, w, h, r, &g1, &g1),
         conv_reference(sub, w, h, r, &g1, &g),
         conv_reference(sub, w, h, r, &g, &g1),
-    ]
+    ];
+    for (o, f) in sc.out.iter_mut().zip(&whole) {
+        for y in 0..core.h {
+            let q = (core.y0 + y) * w + core.x0;
+            o[y * core.w..(y + 1) * core.w].copy_from_slice(&f[q..q + core.w]);
+        }
+    }
 }
 
 /// Separable correlation with clamped borders: along columns (x) with
@@ -282,19 +394,50 @@ fn conv_reference(src: &[f32], w: usize, h: usize, r: usize, kx: &[f64], ky: &[f
     out
 }
 
-struct TileOut {
+/// How a tile's derivatives are computed: a trait of types, not a function
+/// value, so that [`filter_tile`] inlines them (a function passed as a
+/// value is called, compiled without the caller's SIMD).
+trait Deriv {
+    fn run(sub: &[f32], w: usize, h: usize, sigma: f64, core: Core, sc: &mut Scratch);
+}
+
+/// [`derivatives_portable`] with chunks of `C` pixels.
+struct Portable<const C: usize>;
+
+impl<const C: usize> Deriv for Portable<C> {
+    #[inline(always)]
+    fn run(sub: &[f32], w: usize, h: usize, sigma: f64, core: Core, sc: &mut Scratch) {
+        derivatives_portable::<C>(sub, w, h, sigma, core, sc);
+    }
+}
+
+/// [`derivatives_reference`].
+struct Reference;
+
+impl Deriv for Reference {
+    fn run(sub: &[f32], w: usize, h: usize, sigma: f64, core: Core, sc: &mut Scratch) {
+        derivatives_reference(sub, w, h, sigma, core, sc);
+    }
+}
+
+/// A tile's part of the image (its core, without the margin).
+#[derive(Debug, Clone, Copy)]
+struct Tile {
     x0: usize,
     y0: usize,
     w: usize,
     h: usize,
+}
+
+struct TileOut {
+    tile: Tile,
     response: Vec<f32>,
-    /// the best scale's Hessian `[dyy, dxy, dxx]` (while the tile is filtered)
-    hessian: Vec<[f32; 3]>,
+    /// the best scale's Hessian `dyy`, `dxy`, `dxx` (while the tile is
+    /// filtered; three arrays, so that keeping them vectorises)
+    hessian: [Vec<f32>; 3],
     normal: Vec<[f32; 2]>,
     scale: Vec<u8>,
 }
-
-type Derivatives = fn(&[f32], usize, usize, f64) -> [Vec<f32>; 5];
 
 /// The derivatives of one scale along one row of the tile:
 /// `[dxx, dyy, dxy, dx, dy]`, each `tw` long.
@@ -304,8 +447,9 @@ type Row<'a> = [&'a [f32]; 5];
 /// far: `R` from the Hessian `[[dyy, dxy], [dxy, dxx]]` (rows, cols) and the
 /// gradient (where `l1 >= 0` it is `<= 0`: no ridge), computed branch-free
 /// over the row (it vectorises) into `resp`, then kept where it beats the
-/// best (which starts at 0); the best scale's Hessian is
-/// kept for its normal ([`normals`]).
+/// best (which starts at 0), branch-free too (a select per pixel); the best
+/// scale's Hessian is kept for its normal ([`normals`]).
+#[inline(always)]
 fn keep_best(t: &mut TileOut, y: usize, si: usize, sigma: f32, [dxx, dyy, dxy, dx, dy]: Row, resp: &mut [f32]) {
     let (s2, s1) = (sigma * sigma, 2.0 * sigma);
     // the same length as `resp`, so that the loops need no bounds checks
@@ -318,14 +462,19 @@ fn keep_best(t: &mut TileOut, y: usize, si: usize, sigma: f32, [dxx, dyy, dxy, d
         // no test of l1 < 0: where l1 >= 0 this is <= 0 and never kept
         *r = -s2 * l1 - s1 * grad;
     }
-    let o = y * t.w;
-    let (best, hessian, scale) = (&mut t.response[o..o + n], &mut t.hessian[o..o + n], &mut t.scale[o..o + n]);
-    for (x, &r) in resp.iter().enumerate() {
-        if r > best[x] {
-            best[x] = r;
-            hessian[x] = [dyy[x], dxy[x], dxx[x]];
-            scale[x] = si as u8;
-        }
+    let o = y * t.tile.w;
+    let [ha, hb, hc] = &mut t.hessian;
+    let (best, scale) = (&mut t.response[o..o + n], &mut t.scale[o..o + n]);
+    let (ha, hb, hc) = (&mut ha[o..o + n], &mut hb[o..o + n], &mut hc[o..o + n]);
+    let s = si as u8;
+    for x in 0..n {
+        let r = resp[x];
+        let better = r > best[x];
+        best[x] = if better { r } else { best[x] };
+        ha[x] = if better { dyy[x] } else { ha[x] };
+        hb[x] = if better { dxy[x] } else { hb[x] };
+        hc[x] = if better { dxx[x] } else { hc[x] };
+        scale[x] = if better { s } else { scale[x] };
     }
 }
 
@@ -333,14 +482,13 @@ fn keep_best(t: &mut TileOut, y: usize, si: usize, sigma: f32, [dxx, dyy, dxy, d
 /// (across the ridge) at every pixel that responded; `[0, 0]` where none
 /// did.
 fn normals(t: &TileOut) -> Vec<[f32; 2]> {
-    t.hessian
-        .iter()
-        .zip(&t.response)
-        .map(|(h, &r)| {
-            if r <= 0.0 {
+    let [ha, hb, hc] = &t.hessian;
+    (0..t.response.len())
+        .map(|i| {
+            if t.response[i] <= 0.0 {
                 return [0.0, 0.0];
             }
-            let [a, b, c] = h.map(f64::from);
+            let (a, b, c) = (f64::from(ha[i]), f64::from(hb[i]), f64::from(hc[i]));
             let l1 = 0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt();
             // eigenvector of l1: (b, l1 - a) or (l1 - c, b)
             let (nr, nc) = if (l1 - a).abs() > (l1 - c).abs() { (b, l1 - a) } else { (l1 - c, b) };
@@ -354,82 +502,88 @@ fn normals(t: &TileOut) -> Vec<[f32; 2]> {
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
-fn filter_tile(
-    log: &[f32],
-    width: usize,
-    height: usize,
-    sigmas: &[f64],
-    x0: usize,
-    y0: usize,
-    tile: usize,
-    deriv: Derivatives,
-) -> TileOut {
+/// Filter one tile (its core `tile` of the `width x height` log image,
+/// with the margin of the kernels' reach around it) at every scale, the
+/// derivatives by `deriv`. Inlined into each compiled form of
+/// [`tile_dispatched`], so that the response's arithmetic runs in that
+/// form's SIMD too.
+#[inline(always)]
+fn filter_tile<D: Deriv>(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
     let margin = (4.0 * sigmas.iter().cloned().fold(1.0, f64::max)).ceil() as usize + 2;
-    let (tw, th) = ((x0 + tile).min(width) - x0, (y0 + tile).min(height) - y0);
+    let Tile { x0, y0, w: tw, h: th } = tile;
     let (ax, ay) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
     let (bx, by) = ((x0 + tw + margin).min(width), (y0 + th + margin).min(height));
     let (w, h) = (bx - ax, by - ay);
-    let mut sub = vec![0f32; w * h];
+    let mut sub = Vec::with_capacity(w * h);
     for y in 0..h {
-        sub[y * w..(y + 1) * w].copy_from_slice(&log[(ay + y) * width + ax..(ay + y) * width + bx]);
+        sub.extend_from_slice(&log[(ay + y) * width + ax..(ay + y) * width + bx]);
     }
     let mut t = TileOut {
-        x0,
-        y0,
-        w: tw,
-        h: th,
+        tile,
         response: vec![0f32; tw * th],
-        hessian: vec![[0.0; 3]; tw * th],
+        hessian: std::array::from_fn(|_| vec![0f32; tw * th]),
         normal: Vec::new(),
         scale: vec![0u8; tw * th],
     };
     let mut resp = vec![0f32; tw];
+    // the core's rows and up to the margin more above and below
+    let mut sc = Scratch::new((th + 2 * margin).min(h) * tw, th * tw);
+    let core = Core { x0: x0 - ax, y0: y0 - ay, w: tw, h: th };
     for (si, &sigma) in sigmas.iter().enumerate() {
-        let fields = deriv(&sub, w, h, sigma);
+        D::run(&sub, w, h, sigma, core, &mut sc);
+        let fields = &sc.out;
         for y in 0..th {
-            let q = (y0 + y - ay) * w + (x0 - ax);
+            let q = y * tw;
             let row = std::array::from_fn(|k| &fields[k][q..q + tw]);
             keep_best(&mut t, y, si, sigma as f32, row, &mut resp);
         }
     }
     t.normal = normals(&t);
-    t.hessian = Vec::new();
+    t.hessian = Default::default();
     t
 }
 
 /// Filter the whole image (intensities > 0), tile by tile in parallel.
 pub fn ridge(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    ridge_tiled(data, width, height, sigmas, TILE, derivatives)
+    ridge_tiled(data, width, height, sigmas, TILE, tile_dispatched)
 }
 
 /// [`ridge`] without the run-time choice of AVX2: the code the default
 /// x86-64 target (SSE2) or another architecture runs, for the test that
 /// both give the same bits and for the bench.
 pub fn ridge_portable(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    fn portable(sub: &[f32], w: usize, h: usize, sigma: f64) -> [Vec<f32>; 5] {
-        derivatives_portable::<CHUNK>(sub, w, h, sigma)
-    }
-    ridge_tiled(data, width, height, sigmas, TILE, portable)
+    ridge_tiled(data, width, height, sigmas, TILE, tile_portable)
 }
 
 /// [`ridge`] through the slow reference convolution (f64, five
 /// passes a scale): the oracle of the fast one, and the bench's baseline.
 #[doc(hidden)]
 pub fn ridge_reference(data: &[f32], width: usize, height: usize, sigmas: &[f64]) -> Ridge {
-    ridge_tiled(data, width, height, sigmas, TILE, derivatives_reference)
+    fn reference(log: &[f32], width: usize, height: usize, sigmas: &[f64], tile: Tile) -> TileOut {
+        filter_tile::<Reference>(log, width, height, sigmas, tile)
+    }
+    ridge_tiled(data, width, height, sigmas, TILE, reference)
 }
 
-fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: usize, deriv: Derivatives) -> Ridge {
+type TileFilter = fn(&[f32], usize, usize, &[f64], Tile) -> TileOut;
+
+/// The tiles' origins and sides along a side of `n` pixels: the fewest of
+/// at most `tile` pixels, of equal sides (the last one shorter by the
+/// rest of the division).
+fn spans(n: usize, tile: usize) -> Vec<(usize, usize)> {
+    let side = n.div_ceil(n.div_ceil(tile).max(1)).max(1);
+    (0..n).step_by(side).map(|a| (a, side.min(n - a))).collect()
+}
+
+fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: usize, f: TileFilter) -> Ridge {
     let log: Vec<f32> = data.iter().map(|v| -(v.max(1e-3)).ln()).collect();
-    let mut origins = Vec::new();
-    for y0 in (0..height).step_by(tile) {
-        for x0 in (0..width).step_by(tile) {
-            origins.push((x0, y0));
+    let mut tiles = Vec::new();
+    for &(y0, h) in &spans(height, tile) {
+        for &(x0, w) in &spans(width, tile) {
+            tiles.push(Tile { x0, y0, w, h });
         }
     }
-    let tiles: Vec<TileOut> =
-        origins.par_iter().map(|&(x0, y0)| filter_tile(&log, width, height, sigmas, x0, y0, tile, deriv)).collect();
+    let tiles: Vec<TileOut> = tiles.par_iter().map(|&t| f(&log, width, height, sigmas, t)).collect();
     let mut out = Ridge {
         width,
         height,
@@ -438,11 +592,12 @@ fn ridge_tiled(data: &[f32], width: usize, height: usize, sigmas: &[f64], tile: 
         scale: vec![0; width * height],
     };
     for t in tiles {
-        for y in 0..t.h {
-            let dst = (t.y0 + y) * width + t.x0;
-            out.response[dst..dst + t.w].copy_from_slice(&t.response[y * t.w..(y + 1) * t.w]);
-            out.normal[dst..dst + t.w].copy_from_slice(&t.normal[y * t.w..(y + 1) * t.w]);
-            out.scale[dst..dst + t.w].copy_from_slice(&t.scale[y * t.w..(y + 1) * t.w]);
+        let Tile { x0, y0, w, h } = t.tile;
+        for y in 0..h {
+            let dst = (y0 + y) * width + x0;
+            out.response[dst..dst + w].copy_from_slice(&t.response[y * w..(y + 1) * w]);
+            out.normal[dst..dst + w].copy_from_slice(&t.normal[y * w..(y + 1) * w]);
+            out.scale[dst..dst + w].copy_from_slice(&t.scale[y * w..(y + 1) * w]);
         }
     }
     out
@@ -461,8 +616,8 @@ mod tests {
         let mut rng = tunnelrecon_geometry::rng::Rng::new(5);
         let data: Vec<f32> = (0..w * h).map(|_| 1000.0 + rng.uniform(0.0, 300.0) as f32).collect();
         let sig = [1.0, 3.0, 7.5];
-        let tiled = ridge_tiled(&data, w, h, &sig, 512, derivatives);
-        let whole = ridge_tiled(&data, w, h, &sig, 2048, derivatives);
+        let tiled = ridge_tiled(&data, w, h, &sig, 512, tile_dispatched);
+        let whole = ridge_tiled(&data, w, h, &sig, 2048, tile_dispatched);
         assert!(tiled.response.iter().filter(|v| **v > 0.0).count() > 1000);
         assert!(tiled.scale.iter().filter(|s| **s == 2).count() > 100, "the coarsest scale wins somewhere");
         assert_eq!(tiled.response, whole.response);
