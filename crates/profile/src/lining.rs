@@ -57,8 +57,16 @@
 //!    places below the axis from where the bins' surface runs towards the
 //!    centre line within `floor_slope_rad` of horizontal for at least
 //!    `floor_run_m`; each one's level is the median height of its first
-//!    seven bins. The floor next to a wall is its first candidate at most
-//!    `floor_rise_m` above the lowest candidate of both walls (the track bed
+//!    seven bins. Where that finds no floor next to a wall, below its
+//!    horizontal a bin without an outer surface by radius gets its surface
+//!    by height (the lowest `min_bin_points` points within `surface_band_m`
+//!    of height) and the search runs again: the floor next to a wall is
+//!    seen at grazing incidence from the axis, so its radius changes by
+//!    about 1 m per metre of floor, and on a sparse slab the radial band
+//!    holds one or two of a bin's 10-30 floor points (the design twin: "no
+//!    floor found" on 6-11 of 80 curves before). The floor next to a wall
+//!    is its first candidate at most `floor_rise_m` above the lowest
+//!    candidate of both walls (the track bed
 //!    or road): a kerb, a walkway or a bench next to the wall is the floor
 //!    there, and the lining's foot is on it (what the scanner sees); a
 //!    niche's floor higher up is lining. The wall's lining points end
@@ -370,9 +378,38 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     // 4. the floor next to each wall
     let no_floor =
         |side| LiningError::NoFloor { side, slope_deg: params.floor_slope_rad.to_degrees(), run_m: params.floor_run_m };
-    let left_runs = flat_runs(&surface, (0..=bins.of(FRAC_PI_2)).rev(), -1.0, params);
-    let right_runs = flat_runs(&surface, bins.of(1.5 * PI)..bins.n, 1.0, params);
+    let (left_end, right_start) = (bins.of(FRAC_PI_2), bins.of(1.5 * PI));
+    let mut left_runs = flat_runs(&surface, (0..=left_end).rev(), -1.0, params);
+    let mut right_runs = flat_runs(&surface, right_start..bins.n, 1.0, params);
     let (left, right) = find_floors(&left_runs, &right_runs, params);
+    // where no floor is found by radius: below that wall's horizontal, the
+    // bins without a surface by radius get their surface by height (the
+    // floor at grazing incidence: its surface by height, `surface_by`); where the radius finds
+    // the floor, nothing changes
+    let (left, right) = if left.is_none() || right.is_none() {
+        let below: Vec<Option<Surface>> = (0..bins.n)
+            .map(|b| {
+                let under = (left.is_none() && b <= left_end) || (right.is_none() && b >= right_start);
+                surface[b].or_else(|| {
+                    under
+                        .then(|| {
+                            let height = |i: usize| -points_m[i][1];
+                            surface_by(points_m, &polar, bins.members(b), &mut buffer, params, height)
+                        })
+                        .flatten()
+                })
+            })
+            .collect();
+        if left.is_none() {
+            left_runs = flat_runs(&below, (0..=left_end).rev(), -1.0, params);
+        }
+        if right.is_none() {
+            right_runs = flat_runs(&below, right_start..bins.n, 1.0, params);
+        }
+        find_floors(&left_runs, &right_runs, params)
+    } else {
+        (left, right)
+    };
     let (left, right) = (left.ok_or(no_floor("left"))?, right.ok_or(no_floor("right"))?);
     // step 3 between the floors, so that the floor is nobody's neighbour (its
     // radius about the origin falls fast past a foot); the floor's
@@ -568,10 +605,31 @@ fn outer_surface(
     buffer: &mut Vec<usize>,
     params: &LiningParams,
 ) -> Option<Surface> {
+    surface_by(points_m, polar, members, buffer, params, |i| polar[i].1)
+}
+
+/// The outermost cluster of a bin's points by `depth` (larger is further
+/// out): the first with `min_bin_points` points within `surface_band_m` of
+/// depth below its outermost point. By radius ([`outer_surface`]); by
+/// height (the lowest points) for the floor search where the radius finds
+/// no floor: the floor near a foot is seen at grazing incidence from the
+/// axis (12 degrees at a 5.3 m wall over a floor 1.1 m down), so its radius
+/// changes by about 1 m per metre of floor, and a radial band of 0.02 m
+/// holds one or two of a bin's 10-30 floor points at the design twin's
+/// 40 mm sampling (issue 14). A floor is within `floor_slope_rad` of
+/// horizontal by definition, so its thickness is measured in height.
+fn surface_by(
+    points_m: &[P2],
+    polar: &[(f64, f64)],
+    members: &[usize],
+    buffer: &mut Vec<usize>,
+    params: &LiningParams,
+    depth: impl Fn(usize) -> f64,
+) -> Option<Surface> {
     buffer.clear();
     buffer.extend_from_slice(members);
-    buffer.sort_by(|&a, &b| polar[b].1.total_cmp(&polar[a].1));
-    let r = |k: usize| polar[buffer[k]].1;
+    buffer.sort_by(|&a, &b| depth(b).total_cmp(&depth(a)));
+    let r = |k: usize| depth(buffer[k]);
     let mut end = 0;
     for i in 0..buffer.len() {
         end = end.max(i);
@@ -588,7 +646,7 @@ fn outer_surface(
             let m = EDGE_POINTS.min(by_angle.len());
             let edge = |part: &[(f64, f64)]| median(&mut part.iter().map(|q| q.1).collect::<Vec<f64>>());
             let (r_lo_m, r_hi_m) = (edge(&by_angle[..m]), edge(&by_angle[by_angle.len() - m..]));
-            // sorted by decreasing radius: the median is the middle one
+            // sorted by decreasing depth: the median is the middle one
             return Some(Surface { r_m: polar[cluster[cluster.len() / 2]].1, at_m, r_lo_m, r_hi_m });
         }
     }

@@ -578,3 +578,79 @@ fn the_whole_curve_feet_included_on_the_twins_mls_linings() {
         }
     }
 }
+
+#[test]
+fn a_floor_seen_at_grazing_incidence_on_a_sparse_slab_is_found() {
+    // regression (issue 14): the real points of a curve that failed with "no
+    // floor found below the left wall": the design twin (`simulate --lining
+    // design --seed 1`), block 0, 6.00 m, the slab of 2 scan lines the
+    // measured model cuts (1 879 points, 0.1 mm). The floor, 1.1 m below the
+    // axis, is seen at 12-25 degrees from the axis near the left wall, so a
+    // 0.18 m polar bin holds 10-31 floor points spread over 0.3-0.6 m of
+    // radius and at most two within the 0.02 m radial band: no bin's
+    // surface by radius, no floor. Oracle, brute force on the same points:
+    // the floor's level (the median height of the points below -1.0 m
+    // between 1 and 4 m from the centre line); the wall's line (x against y,
+    // least squares) through its points (x < -5.1 m) in the lowest 0.14 m
+    // above that level (the corner arc, radius 1.2 m: 2 mm from its chord
+    // there; above it a bracket at -0.95 m), at that level; and the wall's
+    // points from the floor up to -0.4 m, but the bracket's 5 cm, near the
+    // curve (the twin's 4 mm noise).
+    let text = include_str!("data/design-twin-seed1-block0-6.00m.xy");
+    let pts: Vec<P2> = text
+        .lines()
+        .map(|l| {
+            let mut v = l.split_whitespace().map(|t| t.parse::<f64>().unwrap());
+            [v.next().unwrap(), v.next().unwrap()]
+        })
+        .collect();
+    assert_eq!(pts.len(), 1879);
+    let c = extract_lining(&pts, &LiningParams::default()).unwrap();
+    let mut floor: Vec<f64> =
+        pts.iter().filter(|p| p[1] < -1.0 && p[0].abs() > 1.0 && p[0].abs() < 4.0).map(|p| p[1]).collect();
+    let floor_y = percentile(&mut floor, 0.5);
+    let low: Vec<P2> =
+        pts.iter().copied().filter(|p| p[0] < -5.1 && p[1] > floor_y + 0.005 && p[1] < floor_y + 0.14).collect();
+    let wall: Vec<P2> = pts
+        .iter()
+        .copied()
+        .filter(|p| p[0] < -5.1 && p[1] > floor_y + 0.005 && p[1] < -0.4 && !(p[1] > -0.96 && p[1] < -0.91))
+        .collect();
+    assert!(low.len() >= 5 && wall.len() >= 30, "{} / {} wall points", low.len(), wall.len());
+    // least squares x = a + b y
+    let n = low.len() as f64;
+    let (my, mx) = (low.iter().map(|p| p[1]).sum::<f64>() / n, low.iter().map(|p| p[0]).sum::<f64>() / n);
+    let b = low.iter().map(|p| (p[1] - my) * (p[0] - mx)).sum::<f64>()
+        / low.iter().map(|p| (p[1] - my).powi(2)).sum::<f64>();
+    let foot_x = mx + b * (floor_y - my);
+    let foot = c.points_m[0];
+    println!(
+        "left foot ({:.4}, {:.4}) m, oracle ({foot_x:.4}, {floor_y:.4}) m; rms {:.2} mm",
+        foot[0],
+        foot[1],
+        1e3 * c.rms_m
+    );
+    assert!((foot[1] - floor_y).abs() < 0.003, "foot level {foot:?} against the floor's {floor_y}");
+    assert!((foot[0] - foot_x).abs() < 0.005, "foot {foot:?} against the wall's line at the floor, x {foot_x}");
+    let mut off: Vec<f64> = wall
+        .iter()
+        .map(|&p| c.points_m.windows(2).map(|w| segment_distance(p, w[0], w[1])).fold(f64::INFINITY, f64::min))
+        .collect();
+    let (median, worst) = (percentile(&mut off, 0.5), percentile(&mut off, 1.0));
+    println!(
+        "{} lower-wall points from the curve: median {:.1} mm, worst {:.1} mm",
+        off.len(),
+        1e3 * median,
+        1e3 * worst
+    );
+    // the twin's range noise is 4 mm: the median within 4 mm, all within 3 sigma
+    assert!(median < 0.004 && worst < 0.012, "lower-wall points from the curve: median {median}, worst {worst} m");
+}
+
+/// Distance of `p` to the segment `a`-`b` (brute force oracle helper).
+fn segment_distance(p: P2, a: P2, b: P2) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    dist(p, [a[0] + t * dx, a[1] + t * dy])
+}
