@@ -60,7 +60,12 @@
 //!    seven bins. Where that finds no floor next to a wall, below its
 //!    horizontal a bin without an outer surface by radius gets its surface
 //!    by height (the lowest `min_bin_points` points within `surface_band_m`
-//!    of height) and the search runs again: the floor next to a wall is
+//!    of height) and the search runs again, each run then starting at its
+//!    first bin within `foot_clearance_m` of its level (a bin at the foot
+//!    that kept its surface by radius is the wall's corner: on a sparse
+//!    slab one bin spans 0.4 m of arc there, next to a floor bin by height
+//!    a metre further in; by radius a kerb's top leads the run and is the
+//!    floor, so the first pass keeps its first bin): the floor next to a wall is
 //!    seen at grazing incidence from the axis, so its radius changes by
 //!    about 1 m per metre of floor, and on a sparse slab the radial band
 //!    holds one or two of a bin's 10-30 floor points (the design twin: "no
@@ -379,8 +384,8 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     let no_floor =
         |side| LiningError::NoFloor { side, slope_deg: params.floor_slope_rad.to_degrees(), run_m: params.floor_run_m };
     let (left_end, right_start) = (bins.of(FRAC_PI_2), bins.of(1.5 * PI));
-    let mut left_runs = flat_runs(&surface, (0..=left_end).rev(), -1.0, params);
-    let mut right_runs = flat_runs(&surface, right_start..bins.n, 1.0, params);
+    let mut left_runs = flat_runs(&surface, (0..=left_end).rev(), -1.0, false, params);
+    let mut right_runs = flat_runs(&surface, right_start..bins.n, 1.0, false, params);
     let (left, right) = find_floors(&left_runs, &right_runs, params);
     // where no floor is found by radius: below that wall's horizontal, the
     // bins without a surface by radius get their surface by height (the
@@ -401,10 +406,10 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
             })
             .collect();
         if left.is_none() {
-            left_runs = flat_runs(&below, (0..=left_end).rev(), -1.0, params);
+            left_runs = flat_runs(&below, (0..=left_end).rev(), -1.0, true, params);
         }
         if right.is_none() {
-            right_runs = flat_runs(&below, right_start..bins.n, 1.0, params);
+            right_runs = flat_runs(&below, right_start..bins.n, 1.0, true, params);
         }
         find_floors(&left_runs, &right_runs, params)
     } else {
@@ -743,6 +748,7 @@ fn flat_runs(
     surface: &[Option<Surface>],
     walk: impl Iterator<Item = usize>,
     side_x: f64,
+    by_height: bool,
     params: &LiningParams,
 ) -> Vec<Floor> {
     let seen: Vec<(usize, P2)> = walk.filter_map(|b| surface[b].map(|q| (b, q.at_m))).collect();
@@ -756,9 +762,31 @@ fn flat_runs(
     let mut k = 0;
     while k + 1 < seen.len() {
         let run = (k..seen.len() - 1).take_while(|&j| flat(seen[j], seen[j + 1])).count();
-        if seen[k].1[1] < 0.0 && (seen[k + run].1[0] - seen[k].1[0]).abs() >= params.floor_run_m {
-            let mut ys: Vec<f64> = seen[k..=(k + run).min(k + FLOOR_LEVEL_BINS - 1)].iter().map(|q| q.1[1]).collect();
-            runs.push(Floor { bin: seen[k].0, y_m: median(&mut ys) });
+        let level = |from: usize| {
+            let mut ys: Vec<f64> =
+                seen[from..=(k + run).min(from + FLOOR_LEVEL_BINS - 1)].iter().map(|q| q.1[1]).collect();
+            median(&mut ys)
+        };
+        // where the floor is searched by height (step 4's second pass): a
+        // bin that kept its surface by radius at the foot is the wall's
+        // corner (its outermost points), its point above the floor's level,
+        // and the floor's bins by height beyond it have their centroids
+        // 0.5-1 m further in (the floor across the whole bin), so the link
+        // between them passes as flat (design twin seed 3, 0.00 m: a 0.39 m
+        // bin, 0.14 m above the road; as the floor's first bin it ended the
+        // wall 0.2 m up and the foot was extrapolated 8 cm inside the
+        // wall). There the floor starts at its first bin within
+        // `foot_clearance_m` of its level. Not by radius: a kerb's top
+        // leads the run there, 0.15 m above a level the road's bins set,
+        // and is the floor (trimmed, the curve ran over the kerb: seed 1,
+        // 29.50 m)
+        let first = if by_height {
+            (k..=k + run).find(|&j| seen[j].1[1] <= level(k) + params.foot_clearance_m).unwrap_or(k)
+        } else {
+            k
+        };
+        if seen[first].1[1] < 0.0 && (seen[k + run].1[0] - seen[first].1[0]).abs() >= params.floor_run_m {
+            runs.push(Floor { bin: seen[first].0, y_m: level(first) });
         }
         k += run.max(1);
     }

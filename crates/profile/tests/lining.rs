@@ -597,6 +597,88 @@ fn a_floor_seen_at_grazing_incidence_on_a_sparse_slab_is_found() {
     // points from the floor up to -0.4 m, but the bracket's 5 cm, near the
     // curve (the twin's 4 mm noise).
     let text = include_str!("data/design-twin-seed1-block0-6.00m.xy");
+    foot_against_the_slab(
+        text,
+        1879,
+        Wall {
+            right: false,
+            x_min_m: 5.1,
+            low_m: 0.14,
+            skip_m: Some((-0.96, -0.91)),
+            foot_tol_m: 0.005,
+            wall_near: true,
+        },
+    );
+}
+
+#[test]
+fn a_wide_bin_at_the_foot_is_wall_not_the_floors_first_bin() {
+    // regression (issue 14): design twin seed 3, block 0, 0.00 m, the slab
+    // at the block's start (845 points: one scan line, the other half of
+    // the slab is before the data; 85 bins of 0.39 m of arc). No floor by
+    // radius on either wall; by height, the right floor's first bins are
+    // the road 1.15 m and more in from the wall, and the bin before them,
+    // 0.39 m of arc at the foot, holds the wall's corner and the kerb's top
+    // (0.15 m up, 0.6 m wide): its outer surface is the wall at (5.139,
+    // -0.977) m, 0.14 m above the road, and it passed as the floor's first
+    // bin (7 degrees from the next one). The wall then ended 0.2 m up and
+    // the foot, extrapolated, was (5.036, -1.116) m: 8 cm inside the wall,
+    // an under-break of 12.3 % of the true one's area that is not there.
+    // Oracle as above, on the right wall (x > 5.11 m: the wall, not the
+    // kerb's top; the line through its lowest 0.25 m).
+    let text = include_str!("data/design-twin-seed3-block0-0.00m.xy");
+    foot_against_the_slab(
+        text,
+        845,
+        Wall { right: true, x_min_m: 5.11, low_m: 0.25, skip_m: None, foot_tol_m: 0.005, wall_near: true },
+    );
+}
+
+#[test]
+fn a_kerbs_top_leading_the_floor_is_floor_not_lining() {
+    // regression (issue 14): design twin seed 1, block 1, 29.50 m (1 834
+    // points): the right floor found by radius starts at the kerb's top
+    // (0.15 m above the road, 0.6 m wide, against the wall), the road's
+    // bins set the run's level; the kerb is the floor there. When every
+    // run was trimmed to its first bin at its level, the kerb became
+    // lining and the curve ran over its top and down its face: the right
+    // foot at (4.547, -1.103) m, 0.57 m in from the wall, twice the true
+    // under-break area. Oracle as above (x > 5.11 m: the wall, not the
+    // kerb's top). The foot only, within the surface band (0.02 m) of the
+    // wall's line: it is 8.3 mm in from it (so before the change too), and
+    // one lower-wall point is 12.2 mm from the curve, past the 3 sigma the
+    // other two slabs meet; neither is what this test is about.
+    let text = include_str!("data/design-twin-seed1-block1-29.50m.xy");
+    foot_against_the_slab(
+        text,
+        1834,
+        Wall { right: true, x_min_m: 5.11, low_m: 0.25, skip_m: None, foot_tol_m: 0.02, wall_near: false },
+    );
+}
+
+/// Which wall of a real slab the oracle of [`foot_against_the_slab`] reads.
+struct Wall {
+    /// the right wall (else the left)
+    right: bool,
+    /// the wall's points are those further than this from the centre line (m)
+    x_min_m: f64,
+    /// the wall's line at the floor: through its points this far above the floor (m)
+    low_m: f64,
+    /// heights left out of the wall's points (a bracket) (m)
+    skip_m: Option<(f64, f64)>,
+    /// the foot within this of the wall's line at the floor (m)
+    foot_tol_m: f64,
+    /// check the lower wall's points near the curve too
+    wall_near: bool,
+}
+
+/// The curve of a real slab against brute force on its own points: the
+/// floor's level (the median height of the points below -1.0 m between 1
+/// and 4 m from the centre line), the wall's line (x against y, least
+/// squares) through its points in the lowest `low_m` above that level, at
+/// that level; and the wall's points from the floor up to -0.4 m near the
+/// curve (the twin's 4 mm noise).
+fn foot_against_the_slab(text: &str, n_points: usize, wall: Wall) {
     let pts: Vec<P2> = text
         .lines()
         .map(|l| {
@@ -604,37 +686,43 @@ fn a_floor_seen_at_grazing_incidence_on_a_sparse_slab_is_found() {
             [v.next().unwrap(), v.next().unwrap()]
         })
         .collect();
-    assert_eq!(pts.len(), 1879);
+    assert_eq!(pts.len(), n_points);
     let c = extract_lining(&pts, &LiningParams::default()).unwrap();
+    // the wall's side as the left one: x mirrored for the right wall
+    let side = if wall.right { -1.0 } else { 1.0 };
+    let pts: Vec<P2> = pts.iter().map(|p| [side * p[0], p[1]]).collect();
+    let curve: Vec<P2> = c.points_m.iter().map(|p| [side * p[0], p[1]]).collect();
+    let foot = if wall.right { curve[curve.len() - 1] } else { curve[0] };
     let mut floor: Vec<f64> =
         pts.iter().filter(|p| p[1] < -1.0 && p[0].abs() > 1.0 && p[0].abs() < 4.0).map(|p| p[1]).collect();
     let floor_y = percentile(&mut floor, 0.5);
-    let low: Vec<P2> =
-        pts.iter().copied().filter(|p| p[0] < -5.1 && p[1] > floor_y + 0.005 && p[1] < floor_y + 0.14).collect();
-    let wall: Vec<P2> = pts
-        .iter()
-        .copied()
-        .filter(|p| p[0] < -5.1 && p[1] > floor_y + 0.005 && p[1] < -0.4 && !(p[1] > -0.96 && p[1] < -0.91))
-        .collect();
-    assert!(low.len() >= 5 && wall.len() >= 30, "{} / {} wall points", low.len(), wall.len());
+    let skipped = |y: f64| wall.skip_m.is_some_and(|(lo, hi)| y > lo && y < hi);
+    let on_wall = |p: &&P2| p[0] < -wall.x_min_m && p[1] > floor_y + 0.005 && !skipped(p[1]);
+    let low: Vec<P2> = pts.iter().filter(on_wall).copied().filter(|p| p[1] < floor_y + wall.low_m).collect();
+    let wall_pts: Vec<P2> = pts.iter().filter(on_wall).copied().filter(|p| p[1] < -0.4).collect();
+    assert!(low.len() >= 5 && wall_pts.len() >= 20, "{} / {} wall points", low.len(), wall_pts.len());
     // least squares x = a + b y
     let n = low.len() as f64;
     let (my, mx) = (low.iter().map(|p| p[1]).sum::<f64>() / n, low.iter().map(|p| p[0]).sum::<f64>() / n);
     let b = low.iter().map(|p| (p[1] - my) * (p[0] - mx)).sum::<f64>()
         / low.iter().map(|p| (p[1] - my).powi(2)).sum::<f64>();
     let foot_x = mx + b * (floor_y - my);
-    let foot = c.points_m[0];
     println!(
-        "left foot ({:.4}, {:.4}) m, oracle ({foot_x:.4}, {floor_y:.4}) m; rms {:.2} mm",
-        foot[0],
+        "{} foot ({:.4}, {:.4}) m, oracle ({:.4}, {floor_y:.4}) m; rms {:.2} mm",
+        if wall.right { "right" } else { "left" },
+        side * foot[0],
         foot[1],
+        side * foot_x,
         1e3 * c.rms_m
     );
     assert!((foot[1] - floor_y).abs() < 0.003, "foot level {foot:?} against the floor's {floor_y}");
-    assert!((foot[0] - foot_x).abs() < 0.005, "foot {foot:?} against the wall's line at the floor, x {foot_x}");
-    let mut off: Vec<f64> = wall
+    assert!(
+        (foot[0] - foot_x).abs() < wall.foot_tol_m,
+        "foot {foot:?} against the wall's line at the floor, x {foot_x}"
+    );
+    let mut off: Vec<f64> = wall_pts
         .iter()
-        .map(|&p| c.points_m.windows(2).map(|w| segment_distance(p, w[0], w[1])).fold(f64::INFINITY, f64::min))
+        .map(|&p| curve.windows(2).map(|w| segment_distance(p, w[0], w[1])).fold(f64::INFINITY, f64::min))
         .collect();
     let (median, worst) = (percentile(&mut off, 0.5), percentile(&mut off, 1.0));
     println!(
@@ -644,7 +732,10 @@ fn a_floor_seen_at_grazing_incidence_on_a_sparse_slab_is_found() {
         1e3 * worst
     );
     // the twin's range noise is 4 mm: the median within 4 mm, all within 3 sigma
-    assert!(median < 0.004 && worst < 0.012, "lower-wall points from the curve: median {median}, worst {worst} m");
+    assert!(
+        !wall.wall_near || (median < 0.004 && worst < 0.012),
+        "lower-wall points from the curve: median {median}, worst {worst} m"
+    );
 }
 
 /// Distance of `p` to the segment `a`-`b` (brute force oracle helper).
