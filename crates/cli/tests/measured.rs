@@ -75,6 +75,22 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
         l.p95_m * 1e3,
         l.max_m * 1e3
     );
+    // where the largest is (issue 14: masonry seed 1, 789.4 mm at block 0,
+    // 15.00 m, the left foot, the curve's first 40 vertices over 0.5 m
+    // off: the niche's edge at 15 m; not looked into further)
+    let v = tunnelrecon_twin_check::lining_vertex_errors(&out, &truth).unwrap();
+    if let Some(e) = v.iter().max_by(|a, b| a.distance_m.abs().total_cmp(&b.distance_m.abs())) {
+        println!(
+            "lining curves vs truth: the max at block {}, {:.2} m, vertex {} of {} ({:.3}, {:.3}) m, {:+.1} mm",
+            e.block,
+            e.chainage_m,
+            e.index,
+            e.of,
+            e.point_m[0],
+            e.point_m[1],
+            e.distance_m * 1e3
+        );
+    }
     // issue 14: within 3 mm median / 8 mm p95 of the true surface
     assert!(
         l.median_m < 0.003 && l.p95_m < 0.008,
