@@ -121,6 +121,27 @@ pub struct NormalEquations<const N: usize> {
     pub cost: Option<f64>,
 }
 
+impl<const N: usize> NormalEquations<N> {
+    /// Of the Jacobian's rows `j`, the residuals `r` and their weights `w`
+    /// (1 / sigma): `J^T W^2 J`, `J^T W^2 r`, the cost `sum (w r)^2`.
+    pub fn weighted<R: AsRef<[f64]>>(j: &[R], r: &[f64], w: &[f64]) -> NormalEquations<N> {
+        let mut jtj = [[0.0; N]; N];
+        let mut jtr = [0.0; N];
+        let mut cost = 0.0;
+        for ((row, rv), w) in j.iter().zip(r).zip(w) {
+            let (row, w2) = (row.as_ref(), w * w);
+            cost += w2 * rv * rv;
+            for a in 0..N {
+                jtr[a] += w2 * row[a] * rv;
+                for b in 0..N {
+                    jtj[a][b] += w2 * row[a] * row[b];
+                }
+            }
+        }
+        NormalEquations { jtj, jtr, cost: Some(cost) }
+    }
+}
+
 /// A trial point: the current point moved by a damped step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trial<P> {

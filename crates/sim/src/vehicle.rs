@@ -373,6 +373,36 @@ impl VehicleRun {
         self
     }
 
+    /// Issue 16 part 2's overlapping neighbour (opt-in; today's presets are
+    /// untouched unless this is called): a third image, `lu-cam01`, of
+    /// cam01's model beside `lw-cam01` on the vehicle (its own lever arm
+    /// and boresight, drawn from their own random stream), aimed up the
+    /// left wall so that its view shares `overlap_deg` of the view with
+    /// `lw-cam01`'s upper end (8 deg: a band of 0.38 m of lining on
+    /// curve-small, `tests/vehicle.rs`). Its targets are not placed (ties alone calibrate it); the
+    /// line clock is `lw-cam01`'s. Returns the run unchanged when there is
+    /// no `lw-cam01`.
+    pub fn with_overlapping_neighbour(mut self, overlap_deg: f64) -> VehicleRun {
+        let Some(lw) = self.images.iter().find(|im| im.id.starts_with("lw-")).cloned() else { return self };
+        let mut rng = Rng::derive(self.scenario.seed, 0x0e71);
+        let turn = lw.camera.view_angle().to_degrees() - overlap_deg;
+        // the view's upper end (towards the crown) is its lower beta: turn the boresight back
+        let mount = TrueMount {
+            lever_arm_m: [
+                lw.mount.lever_arm_m[0] + 0.25 + rng.gauss(0.0, 0.01),
+                lw.mount.lever_arm_m[1] + rng.gauss(0.0, 0.01),
+                lw.mount.lever_arm_m[2] + 0.15 + rng.gauss(0.0, 0.01),
+            ],
+            boresight_deg: [
+                lw.mount.boresight_deg[0] - turn + rng.gauss(0.0, 0.1),
+                rng.gauss(0.0, 0.3),
+                rng.gauss(0.0, 0.3),
+            ],
+        };
+        self.images.push(VehicleImage { id: format!("lu-{}", lw.camera_name), mount, ..lw });
+        self
+    }
+
     fn speed_m_s(&self) -> f64 {
         self.params.speed_kmh / 3.6
     }

@@ -210,3 +210,32 @@ fn the_laser_sees_the_linings_texture_partly() {
     // today's cloud is unchanged unless asked: no laser texture in the preset
     assert!(run().scenario.mls.laser.is_none());
 }
+
+/// The opt-in overlapping neighbour: `lu-cam01` shares a band of the
+/// lining with `lw-cam01` (measured with the true poses: the pixels of
+/// lw-cam01 whose true lining point lu-cam01 also sees), and the run
+/// without it keeps its images.
+#[test]
+fn the_overlapping_neighbour_shares_a_band_of_lining() {
+    let plain = run();
+    let r = run().with_overlapping_neighbour(8.0);
+    assert_eq!(r.images.len(), plain.images.len() + 1);
+    assert!(r.images[..plain.images.len()].iter().zip(&plain.images).all(|(a, b)| a.id == b.id && a.mount == b.mount));
+    let table = r.scenario.tunnel.arc_table();
+    let (lw, lu) = (&r.images[0], r.images.last().unwrap());
+    assert_eq!(lu.id, "lu-cam01");
+    let px = lw.camera.pixels as f64 - 1.0;
+    let mut widths = Vec::new();
+    for k in [200.0, 3000.0, 6000.0, 9000.0, (lw.lines - 300) as f64] {
+        let shared: Vec<f64> = (0..=512)
+            .filter_map(|q| r.hit_of_pixel(&table, lw, px * f64::from(q) / 512.0, k))
+            .filter(|h| r.pixel_of_world(lu, h.world).is_some())
+            .map(|h| h.sigma_m)
+            .collect();
+        let w = shared.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b))
+            - shared.iter().fold(f64::INFINITY, |a, b| a.min(*b));
+        println!("line {k}: {} of 513 lw-cam01 pixels seen by lu-cam01, a band of {:.3} m", shared.len(), w);
+        widths.push(w);
+    }
+    assert!(widths.iter().all(|w| (0.25..0.5).contains(w)), "overlap bands {widths:?} m");
+}

@@ -12,7 +12,7 @@
 //! match is a pixel <-> world observation: the patch centre's pixel under
 //! the a-priori pose sees the lining point at the centre plus the shift.
 
-use crate::raster::{band_pass, RasterSet, Surface, HIGH_PASS_CELLS};
+use crate::raster::{band_pass, IntensityRaster, RasterSet, Surface, HIGH_PASS_CELLS};
 use nalgebra::Point3;
 use rayon::prelude::*;
 use tunnelrecon_camera::trajectory::MountedPoses;
@@ -225,31 +225,52 @@ fn ncc(
 const PROJECT_STEP: usize = 4;
 
 /// What every patch of one image is matched with.
-struct Inputs<'a> {
-    cam: &'a Intrinsics,
-    poses: &'a MountedPoses,
-    image: &'a LineImage,
-    surface: &'a dyn Surface,
-    rasters: &'a RasterSet,
-    p: &'a TieParams,
+pub(crate) struct Inputs<'a> {
+    pub(crate) cam: &'a Intrinsics,
+    pub(crate) poses: &'a MountedPoses,
+    pub(crate) image: &'a LineImage,
+    pub(crate) surface: &'a dyn Surface,
+    pub(crate) rasters: &'a RasterSet,
+    pub(crate) p: &'a TieParams,
 }
 
-/// One patch at sensor pixel `i0`, line `k0`.
-fn one_patch(x: &Inputs<'_>, i0: f64, k0: f64) -> Option<Tie> {
-    let Inputs { cam, poses, image, surface, rasters, p } = *x;
-    let iso = poses.world_from_camera(k0);
-    let (s, c) = cam.offset_angle(i0).sin_cos();
+/// The world ray (origin, unit direction) of sensor pixel `i` at line `k`.
+pub fn ray(cam: &Intrinsics, poses: &MountedPoses, i: f64, k: f64) -> ([f64; 3], [f64; 3]) {
+    let iso = poses.world_from_camera(k);
+    let (s, c) = cam.offset_angle(i).sin_cos();
     let d = iso.rotation * nalgebra::Vector3::new(c, s, 0.0);
     let o = iso.translation.vector;
-    let hit = surface.cast([o.x, o.y, o.z], [d.x, d.y, d.z])?;
-    let [sigma, ch, _] = surface.develop(hit)?;
-    // the patch with the high-pass's margin
-    let h = p.half_cells + HIGH_PASS_CELLS;
+    ([o.x, o.y, o.z], [d.x, d.y, d.z])
+}
+
+/// An image seen through its poses.
+#[derive(Clone, Copy)]
+pub struct View<'a> {
+    /// the camera
+    pub cam: &'a Intrinsics,
+    /// its poses (the mounting the prediction uses)
+    pub poses: &'a MountedPoses,
+    /// its pixels
+    pub image: &'a LineImage,
+}
+
+/// The image developed on the `n x n` cells of raster `r` about cell `(rc,
+/// qc)` (`n = 2 h + 1`; the raster's grid only, not its values): each cell
+/// centre projected into the image (on a coarse grid every
+/// [`PROJECT_STEP`] cells, warm start `k0`, the cells between
+/// interpolated) and the image's logarithm averaged over the cell's
+/// footprint there (NaN off the image). Also the cells' (pixel, line).
+#[allow(clippy::type_complexity)]
+pub(crate) fn develop_cells(
+    v: View<'_>,
+    surface: &dyn Surface,
+    r: &IntensityRaster,
+    (rc, qc): (usize, usize),
+    h: usize,
+    k0: f64,
+) -> Option<(Vec<f32>, Vec<(f64, f64)>)> {
+    let View { cam, poses, image } = v;
     let n = 2 * h + 1;
-    let reach = (h + p.search_cells + 1) as f64 * rasters.rasters.first()?.cell_m;
-    let r = rasters.covering(ch - reach, ch + reach)?;
-    let (rc, qc) = r.cell_of(sigma, ch)?;
-    let cell = r.cell_m;
     // project the cell centres of a coarse grid (every PROJECT_STEP cells,
     // warm start along the patch's columns), the cells between
     // interpolated bilinearly (the mapping is smooth over a patch; a cell
@@ -311,6 +332,24 @@ fn one_patch(x: &Inputs<'_>, i0: f64, k0: f64) -> Option<Tie> {
             v.map_or(f32::NAN, |v| v.max(1.0).ln() as f32)
         })
         .collect();
+    Some((wide, px))
+}
+
+/// One patch at sensor pixel `i0`, line `k0`.
+pub(crate) fn one_patch(x: &Inputs<'_>, i0: f64, k0: f64) -> Option<Tie> {
+    let Inputs { cam, poses, image, surface, rasters, p } = *x;
+    let (o, d) = ray(cam, poses, i0, k0);
+    let hit = surface.cast(o, d)?;
+    let [sigma, ch, _] = surface.develop(hit)?;
+    // the patch with the high-pass's margin
+    let h = p.half_cells + HIGH_PASS_CELLS;
+    let n = 2 * h + 1;
+    let reach = (h + p.search_cells + 1) as f64 * rasters.rasters.first()?.cell_m;
+    let r = rasters.covering(ch - reach, ch + reach)?;
+    let (rc, qc) = r.cell_of(sigma, ch)?;
+    let cell = r.cell_m;
+    let (wide, px) = develop_cells(View { cam, poses, image }, surface, r, (rc, qc), h, k0)?;
+    let centre = px[h * n + h];
     let wide = band_pass(&wide, n, n, HIGH_PASS_CELLS);
     let (h, m0) = (p.half_cells, HIGH_PASS_CELLS);
     let n = 2 * h + 1;
@@ -425,7 +464,15 @@ pub fn match_image(
     let found: Vec<(usize, Option<Tie>)> = centres.par_iter().map(|&(q, i, k)| (q, one_patch(&inputs, i, k))).collect();
     let mut ties: Vec<(usize, Tie)> =
         found.into_iter().filter_map(|(q, t)| t.map(|t| (q, Tie { position: q, ..t }))).collect();
-    // consistency with the neighbours at the same view position along the run
+    flag_inconsistent(&mut ties, p);
+    ties.drain(..).map(|(_, t)| t).collect()
+}
+
+/// Consistency with the neighbours at the same view position along the
+/// run: an accepted tie farther than `neighbour_max_m` from the median
+/// shift of the accepted ties within `neighbour_m` (at least 2) becomes
+/// `inconsistent`.
+pub(crate) fn flag_inconsistent(ties: &mut [(usize, Tie)], p: &TieParams) {
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -460,5 +507,4 @@ pub fn match_image(
             t.status = TieStatus::Inconsistent;
         }
     }
-    ties.drain(..).map(|(_, t)| t).collect()
 }

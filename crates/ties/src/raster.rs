@@ -154,6 +154,15 @@ impl IntensityRaster {
         self.detail = band_pass(&filled, self.rows, self.cols, HIGH_PASS_CELLS);
         self.values = filled;
     }
+    /// The raster's cells given their values (row-major, NaN a hole; an
+    /// image developed on its grid: the image-to-image ties), gaps filled
+    /// and band-passed as the points' means are.
+    pub fn set_values(&mut self, values: &[f32]) {
+        for (j, v) in values.iter().enumerate().take(self.rows * self.cols) {
+            (self.sum[j], self.n[j]) = if v.is_nan() { (0.0, 0) } else { (f64::from(*v), 1) };
+        }
+        self.finish();
+    }
     /// The detail at `(r, q)` (NaN for a hole or outside).
     pub fn detail(&self, r: isize, q: isize) -> f32 {
         if r < 0 || q < 0 || r as usize >= self.rows || q as usize >= self.cols {

@@ -22,8 +22,9 @@ use tunnelrecon_sim::tunnel::ArcTable;
 use tunnelrecon_sim::vehicle::{cast_world, VehicleImage, VehicleRun};
 use tunnelrecon_sim::{simulate_mls, Lining, Preset, Scenario, TrueTunnel};
 use tunnelrecon_ties::{
-    calibrate_with_ties, match_image, write_ties_csv, LineImage, RasterSet, Source, Surface, TieCalibrationParams,
-    TieError, TieParams, TieStatus,
+    adjust_jointly, calibrate_with_ties, match_image, match_pair, write_pair_ties_csv, write_ties_csv, JointImage,
+    JointParams, LineImage, PairParams, PairSet, RasterSet, Source, Surface, TieCalibrationParams, TieError, TieParams,
+    TieStatus, View,
 };
 
 /// The twin's true lining (the survey's block profiles stand here in the pipeline).
@@ -80,8 +81,12 @@ fn twin(uniform: bool, seed: u64) -> Twin {
 /// check pixels on the lines kept (the seed study's cheaper twin: the
 /// same lining, texture, trajectory and mounting, fewer lines).
 fn twin_over(uniform: bool, seed: u64, stretch_m: Option<f64>) -> Twin {
-    let mut run =
-        VehicleRun::new(Scenario::preset(Preset::CurveSmall, Lining::Ellipse, seed), seed).with_laser_texture(uniform);
+    twin_with(VehicleRun::new(Scenario::preset(Preset::CurveSmall, Lining::Ellipse, seed), seed), uniform, stretch_m)
+}
+
+/// [`twin_over`] of the given run (its laser texture added).
+fn twin_with(run: VehicleRun, uniform: bool, stretch_m: Option<f64>) -> Twin {
+    let mut run = run.with_laser_texture(uniform);
     if let Some(len) = stretch_m {
         let step = run.params.line_step_m;
         for im in run.images.iter_mut() {
@@ -465,4 +470,139 @@ fn the_true_mounting_is_within_3_sd_in_95_percent_of_seeds() {
         100.0 * ok_raw as f64 / n as f64
     );
     assert!(total >= 95.0, "the true mounting within 3 sd in {total:.1} % of {n} (bound 95 %)");
+}
+
+/// The seam between images `a` and `b`: pixels of `a` along the run
+/// whose true lining point `b` also sees (the truth's pair of pixels),
+/// each cast with its image's mounting into the true lining; the
+/// distance of the two points, median and p95 (mm).
+fn seam(tw: &Twin, (a, b): (usize, usize), poses: (&MountedPoses, &MountedPoses)) -> (f64, f64, usize) {
+    let t = &tw.run.scenario.tunnel;
+    let surface = Truth { t, table: t.arc_table() };
+    let (ia, ib) = (&tw.run.images[a], &tw.run.images[b]);
+    let (ca, cb) = (intrinsics(ia), intrinsics(ib));
+    let cast = |cam: &Intrinsics, poses: &MountedPoses, i: f64, k: f64| {
+        let (o, d) = tunnelrecon_ties::matching::ray(cam, poses, i, k);
+        surface.cast(o, d)
+    };
+    let mut d = Vec::new();
+    for k in (25..ia.lines - 25).step_by(50) {
+        for i in (0..ia.camera.pixels).step_by(4) {
+            let Some(h) = tw.run.hit_of_pixel(&surface.table, ia, f64::from(i), f64::from(k)) else { continue };
+            let Some((i2, k2)) = tw.run.pixel_of_world(ib, h.world) else { continue };
+            let (Some(wa), Some(wb)) = (cast(&ca, poses.0, f64::from(i), f64::from(k)), cast(&cb, poses.1, i2, k2))
+            else {
+                continue;
+            };
+            d.push(((0..3).map(|q| (wa[q] - wb[q]).powi(2)).sum::<f64>()).sqrt() * 1e3);
+        }
+    }
+    let n = d.len();
+    (percentile(&mut d, 0.5), percentile(&mut d, 0.95), n)
+}
+
+/// Issue 16 part 2: the overlapping neighbour (`lu-cam01` above
+/// `lw-cam01`, 8 deg of view shared: 0.38 m of lining), the first 20 m
+/// of curve-small seed 1, no targets; each image calibrated by its
+/// image-to-cloud ties alone, then image-to-image ties matched in the
+/// overlap from the a-priori mountings and one adjustment of both
+/// mountings with both kinds of ties. Oracle: the truth's pairs of pixels
+/// that see one lining point (the seam), cast with the calibrated
+/// mountings into the true lining, within 2 mm median; the same joint
+/// adjustment without the image-to-image ties does not reach it; the
+/// check pixels stay within 8 / 20 mm.
+#[test]
+fn image_to_image_ties_close_the_seam_between_neighbours() {
+    let mut run =
+        VehicleRun::new(Scenario::preset(Preset::CurveSmall, Lining::Ellipse, 1), 1).with_overlapping_neighbour(8.0);
+    run.images.retain(|im| !im.id.starts_with("rw-"));
+    let tw = twin_with(run, false, Some(20.0));
+    let t = &tw.run.scenario.tunnel;
+    let surface = Truth { t, table: t.arc_table() };
+    let ims = &tw.run.images;
+    assert_eq!(ims.iter().map(|im| im.id.as_str()).collect::<Vec<_>>(), ["lw-cam01", "lu-cam01"]);
+    let cams: Vec<Intrinsics> = ims.iter().map(intrinsics).collect();
+    let truth: Vec<Mount> = ims
+        .iter()
+        .map(|im| Mount { lever_arm_m: im.mount.lever_arm_m, boresight_deg: im.mount.boresight_deg })
+        .collect();
+    let poses: Vec<MountedPoses> = ims
+        .iter()
+        .enumerate()
+        .map(|(n, im)| {
+            MountedPoses::new(tw.trajectory.clone(), times(im), a_priori(&truth[n], 1 + n as u64), im.lines).unwrap()
+        })
+        .collect();
+    // each image by its image-to-cloud ties alone
+    let mut cloud = Vec::new();
+    let mut own = Vec::new();
+    for n in 0..2 {
+        let mut ties = match_image(&cams[n], &poses[n], &tw.images[n], &surface, &tw.rasters, &TieParams::default());
+        let cal =
+            calibrate_with_ties(&ims[n].id, &cams[n], &poses[n], &mut ties, &[], &TieCalibrationParams::default())
+                .unwrap();
+        println!(
+            "{}: {} of {} image-to-cloud ties, tie sigma {:.1} mm",
+            ims[n].id,
+            cal.ties.0,
+            cal.ties.1,
+            cal.tie_sigma_m * 1e3
+        );
+        cloud.push(ties);
+        own.push(cal);
+    }
+    let with = |m: &[Mount]| (poses[0].with_mount(m[0]), poses[1].with_mount(m[1]));
+    let (p0, p1) = with(&[poses[0].mount, poses[1].mount]);
+    let (s0, s0p, npx) = seam(&tw, (0, 1), (&p0, &p1));
+    let (p0, p1) = with(&[own[0].mount, own[1].mount]);
+    let (sc, scp, _) = seam(&tw, (0, 1), (&p0, &p1));
+    println!(
+        "seam ({npx} pixel pairs): a priori {s0:.1} / {s0p:.1} mm; image-to-cloud ties alone {sc:.1} / {scp:.1} mm"
+    );
+    // image-to-image ties from the a-priori mountings
+    let clock = Instant::now();
+    let views: Vec<View> = (0..2).map(|n| View { cam: &cams[n], poses: &poses[n], image: &tw.images[n] }).collect();
+    let pair = match_pair(views[0], views[1], &surface, &PairParams::default());
+    let t_match = clock.elapsed().as_secs_f64();
+    let count = |s: TieStatus| pair.iter().filter(|t| t.tie.status == s).count();
+    println!(
+        "image-to-image: {} patches in {t_match:.2} s; accepted {}, weak {}, ambiguous {}, edge {}, holes {}, inconsistent {}",
+        pair.len(),
+        count(TieStatus::Accepted),
+        count(TieStatus::Weak),
+        count(TieStatus::Ambiguous),
+        count(TieStatus::Edge),
+        count(TieStatus::Holes),
+        count(TieStatus::Inconsistent)
+    );
+    let images: Vec<JointImage> =
+        (0..2).map(|n| JointImage { id: &ims[n].id, cam: &cams[n], poses: &poses[n], own: &own[n] }).collect();
+    let mut pairs = vec![PairSet { a: 0, b: 1, ties: pair }];
+    let clock = Instant::now();
+    let joint =
+        adjust_jointly::<12>(&images, &mut cloud.clone(), &mut pairs, &surface, &JointParams::default()).unwrap();
+    let t_adjust = clock.elapsed().as_secs_f64();
+    let without =
+        adjust_jointly::<12>(&images, &mut cloud.clone(), &mut [], &surface, &JointParams::default()).unwrap();
+    let (p0, p1) = with(&joint.mounts);
+    let (sj, sjp, _) = seam(&tw, (0, 1), (&p0, &p1));
+    let (q0, q1) = with(&without.mounts);
+    let (sw, swp, _) = seam(&tw, (0, 1), (&q0, &q1));
+    println!(
+        "joint adjustment ({t_adjust:.2} s, {} iterations): pairs {:?}, residuals {:?}; seam {sj:.2} / {sjp:.2} mm; without the image-to-image ties {sw:.2} / {swp:.2} mm",
+        joint.iterations, joint.pairs, joint.residuals
+    );
+    for n in 0..2 {
+        let (m, p, _) = check_pixels(&tw, &ims[n], &poses[n], own[n].mount);
+        let (mj, pj, _) = check_pixels(&tw, &ims[n], &poses[n], joint.mounts[n]);
+        println!("{}: check pixels image-to-cloud alone {m:.1} / {p:.1} mm, joint {mj:.1} / {pj:.1} mm", ims[n].id);
+        assert!(mj < 8.0 && pj < 20.0, "{}: joint check pixels {mj:.1} / {pj:.1} mm", ims[n].id);
+    }
+    assert!(npx > 1000, "{npx} seam pixel pairs");
+    assert!(joint.pairs[0].0 >= 40, "{:?} image-to-image ties", joint.pairs);
+    assert!(sj < 2.0, "seam {sj:.2} mm median with image-to-image ties (issue: 2 mm)");
+    assert!(sw >= 2.0 && sj < 0.5 * sw, "seam without the image-to-image ties {sw:.2} mm vs {sj:.2} mm with");
+    let csv = write_pair_ties_csv(&[(ims[0].id.clone(), ims[1].id.clone(), pairs[0].ties.clone())]);
+    assert_eq!(csv.lines().count(), 1 + pairs[0].ties.len());
+    assert!(csv.lines().nth(1).unwrap().starts_with("lw-cam01,") && csv.contains(",lu-cam01,"));
 }

@@ -247,20 +247,7 @@ impl LeastSquares<6> for Fit<'_> {
     type Point = [f64; 6];
     fn normal_equations(&mut self, p: &[f64; 6]) -> NormalEquations<6> {
         let (r, j) = self.jacobian(p);
-        let mut jtj = [[0.0; 6]; 6];
-        let mut jtr = [0.0; 6];
-        let mut cost = 0.0;
-        for ((row, rv), w) in j.iter().zip(&r).zip(&self.weights) {
-            let w2 = w * w;
-            cost += w2 * rv * rv;
-            for a in 0..6 {
-                jtr[a] += w2 * row[a] * rv;
-                for b in 0..6 {
-                    jtj[a][b] += w2 * row[a] * row[b];
-                }
-            }
-        }
-        NormalEquations { jtj, jtr, cost: Some(cost) }
+        NormalEquations::weighted(&j, &r, &self.weights)
     }
     fn trial(&mut self, p: &[f64; 6], s: &[f64; 6]) -> Option<Trial<[f64; 6]>> {
         let point: [f64; 6] = std::array::from_fn(|q| p[q] + s[q]);
