@@ -513,8 +513,10 @@ fn seam(tw: &Twin, (a, b): (usize, usize), poses: (&MountedPoses, &MountedPoses)
 /// check pixels stay within 8 / 20 mm.
 #[test]
 fn image_to_image_ties_close_the_seam_between_neighbours() {
-    let mut run =
-        VehicleRun::new(Scenario::preset(Preset::CurveSmall, Lining::Ellipse, 1), 1).with_overlapping_neighbour(8.0);
+    // TIES_PAIR_SEED: another twin (docs/ties.md: seeds 1-3 measured)
+    let seed: u64 = env_or("TIES_PAIR_SEED", 1);
+    let mut run = VehicleRun::new(Scenario::preset(Preset::CurveSmall, Lining::Ellipse, seed), seed)
+        .with_overlapping_neighbour(8.0);
     run.images.retain(|im| !im.id.starts_with("rw-"));
     let tw = twin_with(run, false, Some(20.0));
     let t = &tw.run.scenario.tunnel;
@@ -530,7 +532,8 @@ fn image_to_image_ties_close_the_seam_between_neighbours() {
         .iter()
         .enumerate()
         .map(|(n, im)| {
-            MountedPoses::new(tw.trajectory.clone(), times(im), a_priori(&truth[n], 1 + n as u64), im.lines).unwrap()
+            let start = a_priori(&truth[n], 2 * (seed - 1) + 1 + n as u64);
+            MountedPoses::new(tw.trajectory.clone(), times(im), start, im.lines).unwrap()
         })
         .collect();
     // each image by its image-to-cloud ties alone
