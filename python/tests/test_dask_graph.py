@@ -107,7 +107,9 @@ def test_a_check_runs_the_stage_when_a_stage_it_reads_from_runs_else_asks_run(sm
         assert td._decide(survey, str(out), st, False, skip, skip) == skip, st
     # an input newer than the stage's outputs: the check finds it
     sensor = next((out / "sensors").glob("*.json"))
-    t = (out / "ortho" / "block-00.tif").stat().st_mtime + 10
+    # (newer than every output: a stage that ran more than 10 s after the
+    # ortho, as compare does on a loaded machine, would still be up to date)
+    t = max(p.stat().st_mtime for p in out.rglob("*") if p.is_file()) + 10
     os.utime(sensor, (t, t))
     assert td._decide(survey, str(out), "ortho", False, skip) == todo
     assert td._decide(survey, str(out), "compare", False, skip, skip) == todo

@@ -89,6 +89,18 @@ fn run_does_every_stage_then_nothing_and_redoes_what_is_missing() {
     let (code, stdout, _) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0);
     assert_eq!(stdout.matches("up to date, skipped").count(), 6, "{stdout}");
+    // the report again over its own record: the same report but for its time stamp
+    // (it lists the stages it reports on, not itself: a Dask rerun after a killed
+    // worker rendered it over the record of the run before, with one row more)
+    let stamp_free = |p: &std::path::Path| {
+        let h = std::fs::read_to_string(p).unwrap();
+        h.lines().filter(|l| !l.starts_with("<p class=\"stamp\">")).collect::<Vec<_>>().join("\n")
+    };
+    let first = stamp_free(&out.join("report.html"));
+    assert!(out.join(".stages/report.json").is_file());
+    let (code, _, err) = run(&["-q", "report", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(first == stamp_free(&out.join("report.html")), "the report changed when rendered again");
     // a missing output: only its stage again (and the report, which shows it)
     std::fs::remove_file(out.join("ortho/block-00.json")).unwrap();
     let (code, stdout, _) = run(&["run", t.to_str().unwrap(), "--out", out.to_str().unwrap()]);

@@ -179,9 +179,12 @@ pub fn write(survey: &Survey, out: &Path) -> Result<PathBuf, SurveyError> {
     inputs.extend(survey.cloud_files.iter().cloned());
     inputs.extend(survey.images.iter().map(|i| i.file.clone()));
     inputs.extend(survey.images.iter().filter_map(|i| i.targets.clone()));
+    // the stages the report reports on: not its own record, which a rerun
+    // finds from the run before (the report must not depend on that)
     let stages = run
         .stage_records()
         .into_iter()
+        .filter(|s| s.stage != Stage::Report)
         .map(|s| StageStamp { stage: s.stage.name().to_string(), settings: s.settings, tool_version: s.tool_version })
         .collect();
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
