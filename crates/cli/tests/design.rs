@@ -121,10 +121,11 @@ fn check(seed: u64) {
     let rd = RunDir::new(&out);
     let p = rd.load_profile().unwrap();
     assert_eq!(p.model, "design");
-    // 80 curves due; on a slab of 1-2 scan lines the floor beside a wall is
-    // not found on 6-11 of them (seeds 1-3; failed_lining says so)
+    // 80 curves due, every one extracted (seeds 1-3 since v11: on a slab of
+    // 1-2 scan lines the floor beside a wall was not found on 6-11 of them,
+    // until the floor search by height; failed_lining would say so)
     assert!(
-        p.design.len() >= 64,
+        p.design.len() == 80 && p.failed_lining.is_empty(),
         "{} design sections, failed: {:?}, failed curves: {:?}",
         p.design.len(),
         p.failed_design,
