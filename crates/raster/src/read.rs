@@ -2,7 +2,7 @@ use crate::RasterError;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
-use tiff::decoder::{Decoder, DecodingResult};
+use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::ColorType;
 
 /// A grayscale raster in memory, row-major, samples as u16 (8-bit data
@@ -143,12 +143,24 @@ pub(crate) fn info(path: &Path, d: &mut Decoder<BufReader<File>>) -> Result<Tiff
     Ok(TiffInfo { width, height, bits })
 }
 
+/// The decoder's limits for reading a whole image: the `tiff` crate's
+/// default buffer (256 MiB) refuses a 16-bit image over 128 Mpx ("decoder
+/// limits exceeded": a paper-preset block ortho is 478 Mpx, a whole-run
+/// image can be more); 16 GiB lets any image this machine can hold be read,
+/// and still refuses a corrupt header claiming more.
+fn whole_image_limits() -> Limits {
+    let mut l = Limits::default();
+    l.decoding_buffer_size = 16 << 30;
+    l.intermediate_buffer_size = 1 << 30;
+    l
+}
+
 /// Read a whole grayscale TIFF.
 ///
 /// # Errors
 /// As [`tiff_info`], and truncated or corrupt data.
 pub fn read_tiff(path: &Path) -> Result<Raster, RasterError> {
-    let mut d = guarded(path, || open(path))?;
+    let mut d = guarded(path, || open(path))?.with_limits(whole_image_limits());
     let i = guarded(path, || info(path, &mut d))?;
     let image = guarded(path, || {
         d.read_image().map_err(|e| RasterError::Unsupported {
@@ -170,7 +182,7 @@ pub fn read_tiff(path: &Path) -> Result<Raster, RasterError> {
 /// # Errors
 /// As [`read_tiff`], and an image that is not signed 16-bit.
 pub fn read_tiff_i16(path: &Path) -> Result<(u32, u32, Vec<i16>), RasterError> {
-    let mut d = guarded(path, || open(path))?;
+    let mut d = guarded(path, || open(path))?.with_limits(whole_image_limits());
     let i = guarded(path, || info(path, &mut d))?;
     let image = guarded(path, || {
         d.read_image().map_err(|e| RasterError::Unsupported {
@@ -188,6 +200,23 @@ pub fn read_tiff_i16(path: &Path) -> Result<(u32, u32, Vec<i16>), RasterError> {
 mod tests {
     use super::*;
     use crate::{BitDepth, TiledTiffWriter};
+
+    #[test]
+    fn a_whole_image_over_the_decoders_default_limit_is_read() {
+        // 11 700 x 11 700 16-bit: 274 MB of samples, over the tiff crate's
+        // default 256 MiB (a constant image: a small deflated file)
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("big.tif");
+        let n = 11_700u32;
+        let mut tw = TiledTiffWriter::create(&p, n, n, 512, BitDepth::U16, "{}").unwrap();
+        tw.write_all_u16(|r, c| if r == n - 1 && c == n - 1 { 7 } else { 1234 }).unwrap();
+        tw.finish().unwrap();
+        // the default limits refuse it (what read_tiff did before)
+        assert!(open(&p).unwrap().read_image().is_err());
+        let r = read_tiff(&p).unwrap();
+        assert_eq!((r.width, r.height, r.bits), (n, n, 16));
+        assert_eq!((r.get(0, 0), r.get(n - 1, n - 2), r.get(n - 1, n - 1)), (1234, 1234, 7));
+    }
 
     #[test]
     fn tiles_written_out_of_order_read_back_exactly() {
