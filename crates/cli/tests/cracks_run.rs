@@ -128,4 +128,12 @@ fn cracks_finds_the_painted_cracks_on_the_lining_in_3d() {
             f.properties.chainage_m
         );
     }
+    // an ortho cut short: named once, with what is wrong, nothing written
+    let tif = out.join("ortho/block-00.tif");
+    let b = std::fs::read(&tif).unwrap();
+    std::fs::write(&tif, &b[..b.len() / 2]).unwrap();
+    let again = tmp.path().join("cracks-again");
+    let err = assert_bad(&["cracks", s(&out), "--out", s(&again)], &["block-00.tif", "`ortho`"]);
+    assert_eq!(err.matches("block-00.tif").count(), 1, "the file named once: {err}");
+    assert!(!again.exists());
 }

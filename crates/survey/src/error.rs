@@ -209,7 +209,7 @@ pub enum SurveyError {
         col: f64,
     },
     /// An image (or orthophoto) the run refers to cannot be read.
-    #[error("{}: `{key}`: {source}", path.display())]
+    #[error("{}: `{key}`: {}", path.display(), raster_cause(path, source))]
     Image {
         /// the TIFF
         path: PathBuf,
@@ -360,4 +360,14 @@ pub enum SurveyError {
         /// the cause
         source: tunnelrecon_profile::ProfileError,
     },
+}
+
+/// A raster error's text for a message that names `path` already: without
+/// the file's name when it is the same file.
+fn raster_cause(path: &std::path::Path, e: &tunnelrecon_raster::RasterError) -> String {
+    if e.path() == path {
+        e.detail()
+    } else {
+        e.to_string()
+    }
 }

@@ -53,14 +53,18 @@ pub fn is_bad_input(e: &(dyn std::error::Error + 'static)) -> bool {
 }
 
 /// The one line an error prints as (without `error: `): its chain of
-/// messages joined by `: `, a message already in the line left out. The
-/// binary prints it; the Python package raises it.
+/// messages joined by `: `, a message already in the line left out (a
+/// raster error's too when the line names its file and holds what it says).
+/// The binary prints it; the Python package raises it.
 pub fn error_line(e: &(dyn std::error::Error + 'static)) -> String {
     let mut line = String::new();
     let mut next = Some(e);
     while let Some(c) = next {
         let m = c.to_string();
-        if !line.contains(&m) {
+        let said = c
+            .downcast_ref::<tunnelrecon_raster::RasterError>()
+            .is_some_and(|r| line.contains(&r.path().display().to_string()) && line.contains(&r.detail()));
+        if !line.contains(&m) && !said {
             if !line.is_empty() {
                 line.push_str(": ");
             }
@@ -114,5 +118,18 @@ mod tests {
         assert!(!chain_is_bad_input(&e));
         let bad = SurveyError::UnknownStage { name: "x".into() };
         assert!(chain_is_bad_input(&bad) && error_line(&bad).contains("unknown stage \"x\""));
+    }
+
+    #[test]
+    fn an_unreadable_ortho_names_its_file_once() {
+        let path = std::path::PathBuf::from("/run/ortho/block-00.tif");
+        let source = tunnelrecon_raster::RasterError::Unsupported { path: path.clone(), message: "not a TIFF".into() };
+        let e = SurveyError::Image { path, key: "ortho", source };
+        assert_eq!(error_line(&e), "/run/ortho/block-00.tif: `ortho`: not a TIFF");
+        // another file's error is kept whole
+        let source =
+            tunnelrecon_raster::RasterError::Unsupported { path: "b.tif".into(), message: "not a TIFF".into() };
+        let e = SurveyError::Image { path: "a.tif".into(), key: "image", source };
+        assert_eq!(error_line(&e), "a.tif: `image`: b.tif: not a TIFF");
     }
 }
