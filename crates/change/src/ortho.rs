@@ -12,6 +12,15 @@
 //! are bilinear: the mapping errors of each epoch's cameras differ across
 //! the block (a few millimetres), a single shift would not do.
 //!
+//! At a seam an ortho changes image, and with it the mapping error: the
+//! shift jumps there (up to ~20 px on the twin). Given both orthos' seams
+//! ([`SeamBands`]), each pixel of A has a label (A's image band there, and
+//! B's at the pixel the shift takes it to): a tile that straddles a seam of
+//! either is not used, a tile's neighbours are those of its own label, and
+//! the field (shift, gain, mean) at a pixel is interpolated from the tiles of
+//! the pixel's label only (bilinear where its four surrounding tiles share
+//! it, else inverse-distance over the nearest ring of tiles that do).
+//!
 //! The difference, at each pixel of A: `(g B(p + s(p)) - A(p)) / m(p)`,
 //! with `s` the shift field, `g` the tiles' brightness ratio `mean(A) /
 //! mean(B)` (another exposure and lighting) and `m` A's tile mean, all
@@ -80,6 +89,17 @@ pub struct TileMatch {
     pub used: bool,
     /// matched, but replaced by its neighbours' median
     pub outlier: bool,
+    /// rows the matched window was moved from the grid's node to lie in
+    /// one image band of both orthos (following the seams; else 0)
+    #[serde(default)]
+    pub moved_px: f64,
+}
+
+impl TileMatch {
+    /// The matched window's centre (A's pixel).
+    pub fn at_px(&self) -> [f64; 2] {
+        [self.centre_px[0] + self.moved_px, self.centre_px[1]]
+    }
 }
 
 /// The registration of B's ortho to A's.
@@ -105,6 +125,81 @@ pub struct OrthoRegistration {
     pub median_gain: f64,
     /// the parameters
     pub params: OrthoRegParams,
+    /// both orthos' seams, when known: the field follows them
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seams: Option<SeamBands>,
+    /// with `seams`: each tile's label (`None`: it straddles a seam)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tile_labels: Vec<Option<u32>>,
+    /// the distinct labels of `tile_labels`, ascending
+    #[serde(skip)]
+    labels_present: Vec<u32>,
+}
+
+/// Where an ortho changes image: its seams' rows at knots along its columns.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SeamRows {
+    /// (column, the seams' rows there ascending), by column; the rows are
+    /// linear in the column between knots of as many seams, the nearest
+    /// knot's elsewhere
+    pub knots: Vec<(f64, Vec<f64>)>,
+}
+
+impl SeamRows {
+    /// The image band of the pixel (row, column): how many seams lie above
+    /// it (at its row or a smaller one).
+    pub fn band(&self, row: f64, col: f64) -> u32 {
+        let k = &self.knots;
+        if k.is_empty() {
+            return 0;
+        }
+        let i = k.partition_point(|x| x.0 <= col);
+        let count = |rows: &[f64]| rows.iter().filter(|&&r| r <= row).count() as u32;
+        if i == 0 {
+            return count(&k[0].1);
+        }
+        if i == k.len() {
+            return count(&k[i - 1].1);
+        }
+        let ((c0, r0), (c1, r1)) = ((k[i - 1].0, &k[i - 1].1), (k[i].0, &k[i].1));
+        if r0.len() != r1.len() || c1 <= c0 {
+            return count(if col - c0 <= c1 - col { r0 } else { r1 });
+        }
+        let f = (col - c0) / (c1 - c0);
+        r0.iter().zip(r1).filter(|(a, b)| *a + f * (*b - *a) <= row).count() as u32
+    }
+}
+
+/// Both orthos' seams: A's in A's pixels, B's in B's.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SeamBands {
+    /// A's (the reference's)
+    pub a: SeamRows,
+    /// B's
+    pub b: SeamRows,
+}
+
+impl SeamBands {
+    /// The label of A's pixel whose B pixel is `shift` away: A's band and B's.
+    pub fn label(&self, row: f64, col: f64, shift: [f64; 2]) -> u32 {
+        self.a.band(row, col) * 4096 + self.b.band(row + shift[0], col + shift[1])
+    }
+
+    /// The label of a tile of side `t` px (its corners and centre; B's at
+    /// the prior's shift, else the matched one): `None` when they differ.
+    fn of_tile(&self, m: &TileMatch, t: f64) -> Option<u32> {
+        let s = if m.prior_px[0].is_finite() && m.prior_px[1].is_finite() { m.prior_px } else { m.shift_px };
+        if !(s[0].is_finite() && s[1].is_finite()) {
+            return None;
+        }
+        let h = 0.5 * t;
+        let c = m.at_px();
+        let l = self.label(c[0], c[1], s);
+        [(-h, -h), (-h, h), (h, -h), (h, h)]
+            .iter()
+            .all(|(dr, dc)| self.label(c[0] + dr, c[1] + dc, s) == l)
+            .then_some(l)
+    }
 }
 
 /// `n x n` box average of a `rows x cols` window (sizes divisible by `n`).
@@ -193,6 +288,33 @@ fn match_tile(a: &[f64], t: usize, b: &[f64], s: usize) -> Option<([f64; 2], f64
     Some(([at[0] as f64 + fr - s as f64, at[1] as f64 + fc - s as f64], v))
 }
 
+/// The rows (a multiple of 8, at most half the tile `t`, the smallest
+/// first) to move a tile centred at `centre` so that it lies in one image
+/// band of both orthos; 0 when it does already, or when no move does.
+fn within_band(b: &SeamBands, centre: [f64; 2], t: usize, rows: usize, prior: &dyn Fn(f64, f64) -> [f64; 2]) -> i64 {
+    let probe = |dr: i64| {
+        let c = [centre[0] + dr as f64, centre[1]];
+        let m = TileMatch {
+            centre_px: c,
+            prior_px: prior(c[0], c[1]),
+            shift_px: [f64::NAN; 2],
+            ncc: f64::NAN,
+            gain: f64::NAN,
+            mean_a: f64::NAN,
+            used: false,
+            outlier: false,
+            moved_px: 0.0,
+        };
+        let inside = c[0] - 0.5 * t as f64 >= -0.5 && c[0] + 0.5 * t as f64 <= rows as f64 - 0.5;
+        inside && b.of_tile(&m, t as f64).is_some()
+    };
+    if probe(0) {
+        return 0;
+    }
+    let half = (t / 2) as i64;
+    (1..=half / 8).flat_map(|k| [8 * k, -8 * k]).find(|&dr| probe(dr)).unwrap_or(0)
+}
+
 /// Register B's ortho to A's (`size_a`: A's rows and columns); `prior(row,
 /// col)` is the geometric registration's shift of A's pixel (px, B = A +
 /// shift).
@@ -204,6 +326,7 @@ pub fn register_orthos<E: Send>(
     read_b: &mut dyn FnMut(i64, i64, u32, u32) -> Result<Vec<u16>, E>,
     size_a: [usize; 2],
     prior: &dyn Fn(f64, f64) -> [f64; 2],
+    seams: Option<&SeamBands>,
     p: &OrthoRegParams,
 ) -> Result<OrthoRegistration, E> {
     let (t, step, s) = (p.tile_px as usize, p.step_px as usize, p.search_px as usize);
@@ -218,20 +341,20 @@ pub fn register_orthos<E: Send>(
         for j in 0..cols {
             let (r0, c0) = (off[0] + i * step, off[1] + j * step);
             let centre = [r0 as f64 + 0.5 * (t as f64 - 1.0), c0 as f64 + 0.5 * (t as f64 - 1.0)];
-            let pr = prior(centre[0], centre[1]);
+            // across a seam: the window moved up to half a tile to lie in one band
+            let moved = seams.map_or(0, |b| within_band(b, centre, t, size_a[0], prior));
+            let at = [centre[0] + moved as f64, centre[1]];
+            let pr = prior(at[0], at[1]);
             let ib = [pr[0].round() as i64, pr[1].round() as i64];
-            let a = read_a(r0 as i64, c0 as i64, t as u32, t as u32)?;
-            let b = read_b(
-                r0 as i64 + ib[0] - s as i64,
-                c0 as i64 + ib[1] - s as i64,
-                (t + 2 * s) as u32,
-                (t + 2 * s) as u32,
-            )?;
-            work.push((centre, pr, ib, a, b));
+            let ra = r0 as i64 + moved;
+            let a = read_a(ra, c0 as i64, t as u32, t as u32)?;
+            let b =
+                read_b(ra + ib[0] - s as i64, c0 as i64 + ib[1] - s as i64, (t + 2 * s) as u32, (t + 2 * s) as u32)?;
+            work.push((centre, moved as f64, pr, ib, a, b));
         }
         let row: Vec<TileMatch> = work
             .into_par_iter()
-            .map(|(centre, pr, ib, a, b)| {
+            .map(|(centre, moved, pr, ib, a, b)| {
                 let mut m = TileMatch {
                     centre_px: centre,
                     prior_px: pr,
@@ -241,6 +364,7 @@ pub fn register_orthos<E: Send>(
                     mean_a: f64::NAN,
                     used: false,
                     outlier: false,
+                    moved_px: moved,
                 };
                 if a.contains(&0) || b.contains(&0) {
                     return m;
@@ -276,7 +400,13 @@ pub fn register_orthos<E: Send>(
             .collect();
         tiles.extend(row);
     }
-    Ok(finish(tiles, [rows, cols], p))
+    let labels: Vec<Option<u32>> =
+        seams.map(|b| tiles.iter().map(|m| b.of_tile(m, t as f64)).collect()).unwrap_or_default();
+    let mut reg = finish(tiles, [rows, cols], p, &labels);
+    if let Some(b) = seams {
+        reg.set_labels(b.clone(), labels);
+    }
+    Ok(reg)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -285,14 +415,25 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// Outliers replaced by their neighbours' median, the unused tiles filled
 /// from the nearest used ones, the summary.
-fn finish(mut tiles: Vec<TileMatch>, grid: [usize; 2], p: &OrthoRegParams) -> OrthoRegistration {
+/// `labels` (empty, or one a tile): a labelled tile's neighbours are those
+/// of its label; a tile straddling a seam is not used.
+fn finish(
+    mut tiles: Vec<TileMatch>,
+    grid: [usize; 2],
+    p: &OrthoRegParams,
+    labels: &[Option<u32>],
+) -> OrthoRegistration {
     let [rows, cols] = grid;
+    if !labels.is_empty() {
+        tiles.iter_mut().zip(labels).filter(|(_, l)| l.is_none()).for_each(|(t, _)| t.used = false);
+    }
+    let kin = |k: usize, n: usize| labels.is_empty() || labels[k].is_none() || labels[n] == labels[k];
     let neighbours_median = |tiles: &[TileMatch], i: usize, j: usize, reach: usize| -> Option<[f64; 2]> {
         let (mut a, mut b) = (Vec::new(), Vec::new());
         for r in i.saturating_sub(reach)..(i + reach + 1).min(rows) {
             for c in j.saturating_sub(reach)..(j + reach + 1).min(cols) {
                 let t = &tiles[r * cols + c];
-                if (r, c) != (i, j) && t.used {
+                if (r, c) != (i, j) && t.used && kin(i * cols + j, r * cols + c) {
                     a.push(t.shift_px[0] - t.prior_px[0]);
                     b.push(t.shift_px[1] - t.prior_px[1]);
                 }
@@ -361,13 +502,16 @@ fn finish(mut tiles: Vec<TileMatch>, grid: [usize; 2], p: &OrthoRegParams) -> Or
         residual_px: residual,
         tiles,
         params: *p,
+        seams: None,
+        tile_labels: Vec::new(),
+        labels_present: Vec::new(),
     }
 }
 
 impl OrthoRegistration {
-    /// Bilinear interpolation of a tile quantity between tile centres
-    /// (clamped at the grid's edges); NaN values are skipped.
-    fn field(&self, row: f64, col: f64, f: &dyn Fn(&TileMatch) -> f64) -> f64 {
+    /// The grid cell of A's pixel (its top-left tile, clamped at the grid's
+    /// edges) and the pixel's fractions across it.
+    fn cell(&self, row: f64, col: f64) -> ([usize; 2], [f64; 2]) {
         let [rows, cols] = self.grid;
         let first = self.tiles[0].centre_px;
         let step = self.params.step_px as f64;
@@ -375,7 +519,14 @@ impl OrthoRegistration {
         let v = ((col - first[1]) / step).clamp(0.0, (cols - 1) as f64);
         let (i, j) =
             ((u.floor() as usize).min(rows.saturating_sub(2)), (v.floor() as usize).min(cols.saturating_sub(2)));
-        let (fu, fv) = (u - i as f64, v - j as f64);
+        ([i, j], [u - i as f64, v - j as f64])
+    }
+
+    /// Bilinear interpolation of a tile quantity between tile centres
+    /// (clamped at the grid's edges); NaN values are skipped.
+    fn field(&self, row: f64, col: f64, f: &dyn Fn(&TileMatch) -> f64) -> f64 {
+        let [rows, cols] = self.grid;
+        let ([i, j], [fu, fv]) = self.cell(row, col);
         let (mut s, mut w) = (0.0, 0.0);
         for (di, wi) in [(0, 1.0 - fu), (1, fu)] {
             for (dj, wj) in [(0, 1.0 - fv), (1, fv)] {
@@ -394,18 +545,113 @@ impl OrthoRegistration {
         }
     }
 
+    /// The label of A's pixel, with seams (else `None`).
+    pub fn label_at(&self, row: f64, col: f64) -> Option<u32> {
+        let b = self.seams.as_ref()?;
+        let s = [self.field(row, col, &|t| t.shift_px[0]), self.field(row, col, &|t| t.shift_px[1])];
+        (s[0].is_finite() && s[1].is_finite()).then(|| b.label(row, col, s))
+    }
+
+    /// A tile quantity at A's pixel from the tiles of its label `l` only:
+    /// bilinear where the four surrounding tiles are of it, else
+    /// inverse-distance over the nearest ring that holds one. A label no
+    /// tile has (a sliver between two seams a few pixels apart) takes the
+    /// tiles of its band in A, else in B; without a label, or with no such
+    /// tile, [`Self::field`].
+    fn field_in(&self, row: f64, col: f64, l: Option<u32>, f: &dyn Fn(&TileMatch) -> f64) -> f64 {
+        let Some(l) = l.filter(|_| self.tile_labels.len() == self.tiles.len()) else {
+            return self.field(row, col, f);
+        };
+        let has = |kin: &dyn Fn(u32) -> bool| self.labels_present.iter().any(|&x| kin(x));
+        let same = |x: u32| x == l;
+        let same_a = |x: u32| x / 4096 == l / 4096;
+        let same_b = |x: u32| x % 4096 == l % 4096;
+        let kin: &dyn Fn(u32) -> bool = if has(&same) {
+            &same
+        } else if has(&same_a) {
+            &same_a
+        } else if has(&same_b) {
+            &same_b
+        } else {
+            return self.field(row, col, f);
+        };
+        let [rows, cols] = self.grid;
+        let ([i, j], [fu, fv]) = self.cell(row, col);
+        let value =
+            |k: usize| Some(f(&self.tiles[k])).filter(|x| x.is_finite() && self.tile_labels[k].is_some_and(kin));
+        let (mut s, mut w, mut all) = (0.0, 0.0, true);
+        for (di, wi) in [(0, 1.0 - fu), (1, fu)] {
+            for (dj, wj) in [(0, 1.0 - fv), (1, fv)] {
+                let k = (i + di).min(rows - 1) * cols + (j + dj).min(cols - 1);
+                match value(k).filter(|_| self.tiles[k].moved_px == 0.0) {
+                    Some(x) => {
+                        s += wi * wj * x;
+                        w += wi * wj;
+                    }
+                    None => all &= wi * wj == 0.0,
+                }
+            }
+        }
+        if all && w > 0.0 {
+            return s / w;
+        }
+        for reach in 1..rows.max(cols) {
+            let (mut s, mut w) = (0.0, 0.0);
+            for r in i.saturating_sub(reach)..(i + 2 + reach).min(rows) {
+                for c in j.saturating_sub(reach)..(j + 2 + reach).min(cols) {
+                    if let Some(x) = value(r * cols + c) {
+                        let p = self.tiles[r * cols + c].at_px();
+                        let d2 = ((p[0] - row).powi(2) + (p[1] - col).powi(2)).max(1.0);
+                        s += x / d2;
+                        w += 1.0 / d2;
+                    }
+                }
+            }
+            if w > 0.0 {
+                return s / w;
+            }
+        }
+        self.field(row, col, f)
+    }
+
     /// The shift of A's pixel (px, B = A + shift).
     pub fn shift_at(&self, row: f64, col: f64) -> [f64; 2] {
-        [self.field(row, col, &|t| t.shift_px[0]), self.field(row, col, &|t| t.shift_px[1])]
+        self.shift_in(row, col, self.label_at(row, col))
+    }
+
+    fn shift_in(&self, row: f64, col: f64, l: Option<u32>) -> [f64; 2] {
+        [self.field_in(row, col, l, &|t| t.shift_px[0]), self.field_in(row, col, l, &|t| t.shift_px[1])]
     }
 
     /// mean(A) / mean(B) and A's mean brightness about A's pixel (the
     /// tiles' values, bilinear; the used tiles' median where none is near).
     pub fn radiometry_at(&self, row: f64, col: f64) -> (f64, f64) {
+        self.radiometry_in(row, col, self.label_at(row, col))
+    }
+
+    fn radiometry_in(&self, row: f64, col: f64, l: Option<u32>) -> (f64, f64) {
         let g0 = self.median_gain;
-        let gain = self.field(row, col, &|t| if t.used { t.gain } else { f64::NAN });
-        let mean = self.field(row, col, &|t| t.mean_a);
+        let gain = self.field_in(row, col, l, &|t| if t.used { t.gain } else { f64::NAN });
+        let mean = self.field_in(row, col, l, &|t| t.mean_a);
         (if gain.is_finite() { gain } else { g0 }, mean)
+    }
+
+    /// The registration with both orthos' seams: each tile labelled (from
+    /// its centre, corners and prior), the field following the seams
+    /// (`from_tiles` of a run's tiles CSV with its records' seams gives the
+    /// field the change stage used).
+    pub fn with_seams(mut self, seams: SeamBands) -> Self {
+        let t = self.params.tile_px as f64;
+        let labels = self.tiles.iter().map(|m| seams.of_tile(m, t)).collect();
+        self.set_labels(seams, labels);
+        self
+    }
+
+    fn set_labels(&mut self, seams: SeamBands, labels: Vec<Option<u32>>) {
+        let mut present: Vec<u32> = labels.iter().flatten().copied().collect();
+        present.sort_unstable();
+        present.dedup();
+        (self.seams, self.tile_labels, self.labels_present) = (Some(seams), labels, present);
     }
 }
 
@@ -452,11 +698,11 @@ pub fn difference_band<E>(
         }
     }
     // the field between tile centres is bilinear: its extremes over the band
-    // are at the tile centres it spans too
+    // are at the tile centres it spans too (following the seams, a pixel may
+    // take farther tiles' values: then all of them)
+    let reach = if reg.seams.is_some() { f64::INFINITY } else { reg.params.step_px as f64 };
     for t in &reg.tiles {
-        if t.centre_px[0] >= row0 as f64 - reg.params.step_px as f64
-            && t.centre_px[0] <= (row0 + rows) as f64 + reg.params.step_px as f64
-        {
+        if t.centre_px[0] >= row0 as f64 - reach && t.centre_px[0] <= (row0 + rows) as f64 + reach {
             for k in 0..2 {
                 lo[k] = lo[k].min(t.shift_px[k]);
                 hi[k] = hi[k].max(t.shift_px[k]);
@@ -477,7 +723,8 @@ pub fn difference_band<E>(
                     return f32::NAN;
                 }
                 let (rr, cc) = ((row0 + r) as f64, c as f64);
-                let s = reg.shift_at(rr, cc);
+                let l = reg.label_at(rr, cc);
+                let s = reg.shift_in(rr, cc, l);
                 let vb = bilinear(
                     b,
                     brows as usize,
@@ -486,7 +733,7 @@ pub fn difference_band<E>(
                     cc + s[1] - bc0 as f64,
                     reg.params.saturation,
                 );
-                let (g, m) = reg.radiometry_at(rr, cc);
+                let (g, m) = reg.radiometry_in(rr, cc, l);
                 ((g * vb - f64::from(va)) / m) as f32
             })
         })
@@ -517,18 +764,21 @@ impl OrthoRegistration {
             median_gain: med(&|t| t.gain),
             params,
             tiles: tiles.clone(),
+            seams: None,
+            tile_labels: Vec::new(),
+            labels_present: Vec::new(),
         };
         r
     }
 
-    /// The tiles as CSV (`row_px,col_px,prior_row_px,prior_col_px,shift_row_px,shift_col_px,ncc,gain,mean_a,used,outlier`).
+    /// The tiles as CSV (`row_px,col_px,prior_row_px,prior_col_px,shift_row_px,shift_col_px,ncc,gain,mean_a,used,outlier,moved_row_px`).
     pub fn tiles_csv(&self) -> String {
         let mut csv = String::from(
-            "row_px,col_px,prior_row_px,prior_col_px,shift_row_px,shift_col_px,ncc,gain,mean_a,used,outlier\n",
+            "row_px,col_px,prior_row_px,prior_col_px,shift_row_px,shift_col_px,ncc,gain,mean_a,used,outlier,moved_row_px\n",
         );
         for t in &self.tiles {
             csv.push_str(&format!(
-                "{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.2},{},{}\n",
+                "{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.2},{},{},{}\n",
                 t.centre_px[0],
                 t.centre_px[1],
                 t.prior_px[0],
@@ -539,7 +789,8 @@ impl OrthoRegistration {
                 t.gain,
                 t.mean_a,
                 u8::from(t.used),
-                u8::from(t.outlier)
+                u8::from(t.outlier),
+                t.moved_px
             ));
         }
         csv
@@ -548,7 +799,8 @@ impl OrthoRegistration {
     /// Tiles read back from [`OrthoRegistration::tiles_csv`].
     ///
     /// # Errors
-    /// A line that is not 11 numbers (its number).
+    /// A line that is not 11 or 12 numbers (its number; 11: a run before
+    /// the tiles followed the seams).
     pub fn parse_tiles_csv(text: &str) -> Result<Vec<TileMatch>, String> {
         text.lines()
             .enumerate()
@@ -560,8 +812,8 @@ impl OrthoRegistration {
                     .map(|x| x.trim().parse::<f64>())
                     .collect::<Result<_, _>>()
                     .map_err(|e| format!("line {}: {e}", n + 1))?;
-                if v.len() != 11 {
-                    return Err(format!("line {}: {} values, expected 11", n + 1, v.len()));
+                if v.len() != 11 && v.len() != 12 {
+                    return Err(format!("line {}: {} values, expected 12", n + 1, v.len()));
                 }
                 Ok(TileMatch {
                     centre_px: [v[0], v[1]],
@@ -572,6 +824,7 @@ impl OrthoRegistration {
                     mean_a: v[8],
                     used: v[9] != 0.0,
                     outlier: v[10] != 0.0,
+                    moved_px: v.get(11).copied().unwrap_or(0.0),
                 })
             })
             .collect()
@@ -627,7 +880,8 @@ mod tests {
         };
         let (mut a, mut b) = (img(0.0, 0.0, 1.0), img(truth[0], truth[1], 0.8));
         let p = OrthoRegParams::default();
-        let reg = register_orthos(&mut a, &mut b, [rows, cols], &|_, _| [truth[0] - 1.0, truth[1] + 6.0], &p).unwrap();
+        let reg =
+            register_orthos(&mut a, &mut b, [rows, cols], &|_, _| [truth[0] - 1.0, truth[1] + 6.0], None, &p).unwrap();
         assert!(reg.used >= 9, "{} of {} tiles", reg.used, reg.tiles.len());
         let mut worst_px = 0.0f64;
         for t in reg.tiles.iter().filter(|t| t.used) {
@@ -651,5 +905,90 @@ mod tests {
         let back = OrthoRegistration::from_tiles(OrthoRegistration::parse_tiles_csv(&reg.tiles_csv()).unwrap(), p);
         let (x, y) = (reg.shift_at(412.0, 505.0), back.shift_at(412.0, 505.0));
         assert!((x[0] - y[0]).abs() < 1e-3 && (x[1] - y[1]).abs() < 1e-3 && back.grid == reg.grid);
+    }
+
+    #[test]
+    fn the_field_follows_a_seam_where_the_shift_jumps() {
+        // A's image changes at row 450 (a seam); B's content is A's shifted by
+        // s1 above it and by s2 below (another mapping error per image: a
+        // 12.4 px jump along the columns), so B's seam is at row 453.3
+        let (s1, s2) = ([3.3, -17.6], [3.3, -5.2]);
+        let (rows, cols) = (900usize, 1100usize);
+        let seam = 450.0;
+        let inside = |r: f64, c: f64| r >= 0.0 && c >= 0.0 && r < rows as f64 + 40.0 && c < cols as f64 + 40.0;
+        let mut a = |r0: i64, c0: i64, h: u32, w: u32| -> Result<Vec<u16>, ()> {
+            Ok((0..h as i64)
+                .flat_map(|i| (0..w as i64).map(move |j| ((r0 + i) as f64, (c0 + j) as f64)))
+                .map(|(r, c)| if inside(r, c) { texture(r, c).round() as u16 } else { 0 })
+                .collect())
+        };
+        let mut b = |r0: i64, c0: i64, h: u32, w: u32| -> Result<Vec<u16>, ()> {
+            Ok((0..h as i64)
+                .flat_map(|i| (0..w as i64).map(move |j| ((r0 + i) as f64, (c0 + j) as f64)))
+                .map(|(r, c)| {
+                    let s = if r < seam + s1[0] { s1 } else { s2 };
+                    let (ra, ca) = (r - s[0], c - s[1]);
+                    if inside(ra, ca) {
+                        texture(ra, ca).round() as u16
+                    } else {
+                        0
+                    }
+                })
+                .collect())
+        };
+        let truth = |r: f64| if r < seam { s1 } else { s2 };
+        let bands = SeamBands {
+            a: SeamRows { knots: vec![(0.0, vec![seam])] },
+            b: SeamRows { knots: vec![(0.0, vec![seam + s1[0]])] },
+        };
+        let p = OrthoRegParams { step_px: 128, ..OrthoRegParams::default() };
+        let prior = |_: f64, _: f64| [3.0, -11.0];
+        let worst = |reg: &OrthoRegistration| {
+            let mut w = 0.0f64;
+            for r in (380..520).step_by(5) {
+                for c in (200..900).step_by(50) {
+                    let (t, x) = (truth(r as f64), reg.shift_at(r as f64, c as f64));
+                    w = w.max((x[0] - t[0]).hypot(x[1] - t[1]));
+                }
+            }
+            w
+        };
+        let plain = register_orthos(&mut a, &mut b, [rows, cols], &prior, None, &p).unwrap();
+        let along = register_orthos(&mut a, &mut b, [rows, cols], &prior, Some(&bands), &p).unwrap();
+        let (wp, wa) = (worst(&plain), worst(&along));
+        println!("within 70 px of the seam: worst {wp:.2} px without the seams, {wa:.3} px with them");
+        assert!(wp > 3.0, "the plain field should blur the 12.4 px jump: {wp}");
+        assert!(wa < 0.15, "{wa}");
+        // the tiles across the seam: moved into a band and used (or, where
+        // no move does, not used)
+        let moved = along.tiles.iter().filter(|t| t.moved_px != 0.0 && t.used).count();
+        let straddling = along.tile_labels.iter().filter(|l| l.is_none()).count();
+        println!("{moved} tiles moved off the seam, {straddling} across it");
+        assert!(moved >= 4 && along.used + along.outliers + straddling <= along.tiles.len());
+        assert!(along.tiles.iter().all(|t| t.moved_px.abs() <= 64.0));
+        // the tiles CSV and the seams give the same field again
+        let back = OrthoRegistration::from_tiles(OrthoRegistration::parse_tiles_csv(&along.tiles_csv()).unwrap(), p)
+            .with_seams(bands);
+        for (r, c) in [(440.0, 300.0), (455.0, 700.0), (600.0, 50.0)] {
+            let (x, y) = (along.shift_at(r, c), back.shift_at(r, c));
+            assert!((x[0] - y[0]).abs() < 1e-3 && (x[1] - y[1]).abs() < 1e-3, "{x:?} vs {y:?}");
+        }
+        // and the difference is flat across the seam
+        let d = difference_band(&along, &mut a, &mut b, 420, 60, cols).unwrap();
+        let finite: Vec<f32> = d.iter().copied().filter(|v| v.is_finite()).collect();
+        let rms = (finite.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>() / finite.len() as f64).sqrt();
+        println!("difference across the seam: rms {rms:.4} of the mean");
+        assert!(finite.len() > 50 * (cols - 100) && rms < 0.03, "rms {rms}");
+    }
+
+    #[test]
+    fn seam_bands_count_the_seams_above_and_move_between_knots() {
+        let r = SeamRows { knots: vec![(0.0, vec![100.0, 300.0]), (1000.0, vec![200.0, 300.0]), (2000.0, vec![50.0])] };
+        assert_eq!([r.band(90.0, -5.0), r.band(150.0, 0.0), r.band(400.0, 0.0)], [0, 1, 2]);
+        // halfway between the first two knots the first seam is at row 150
+        assert_eq!([r.band(149.0, 500.0), r.band(151.0, 500.0)], [0, 1]);
+        // knots of different seam counts: the nearer one's
+        assert_eq!([r.band(100.0, 1400.0), r.band(100.0, 1600.0), r.band(100.0, 2500.0)], [0, 1, 1]);
+        assert_eq!(SeamRows::default().band(5.0, 5.0), 0);
     }
 }

@@ -231,7 +231,14 @@ fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_chang
     );
     assert!(o.tiles_used * 2 > o.tiles && o.residual_px < 0.3, "{o:?}");
     let tiles = OrthoRegistration::parse_tiles_csv(&std::fs::read_to_string(out.join(&o.tiles_csv)).unwrap()).unwrap();
-    let reg = OrthoRegistration::from_tiles(tiles, OrthoRegParams::default());
+    // the field the change stage used: its tiles, and both orthos' seams
+    let seams = |run: &Path| tunnelrecon_change::ortho::SeamRows {
+        knots: RunDir::new(run).load_ortho(0).unwrap().seam_rows_along(),
+    };
+    let bands = tunnelrecon_change::ortho::SeamBands { a: seams(&e.run_a), b: seams(&e.run_b) };
+    println!("seams' rows: A {:?}, B {:?}", bands.a.knots, bands.b.knots);
+    let plain = OrthoRegistration::from_tiles(tiles.clone(), OrthoRegParams::default());
+    let reg = OrthoRegistration::from_tiles(tiles, OrthoRegParams::default()).with_seams(bands.clone());
 
     // the registration against the truth: each painted target, the same
     // point of the wall in both epochs, found in both orthos (its disk's
@@ -243,8 +250,10 @@ fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_chang
     let ep = tb.epoch.as_ref().unwrap();
     let (ga, gb) = (RunDir::new(&e.run_a).ortho_surface(0).unwrap(), RunDir::new(&e.run_b).ortho_surface(0).unwrap());
     let res = ga.resolution_m();
-    let (mut errs, mut prior_errs) = (Vec::new(), Vec::new());
+    let (mut errs, mut prior_errs, mut plain_errs) = (Vec::new(), Vec::new(), Vec::new());
     let mut seen = std::collections::BTreeSet::new();
+    let r_feather = RunDir::new(&e.run_a).load_ortho(0).unwrap().feather_m;
+    let mut left_out = 0;
     for t in &ta.targets {
         if !seen.insert(t.id.clone()) {
             continue;
@@ -260,6 +269,18 @@ fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_chang
             continue;
         }
         let (ca, cb) = (disk_centre(&e.run_a, pa, 0.03 / res), disk_centre(&e.run_b, pb, 0.03 / res));
+        // a disk across a seam of either ortho is torn (two images, the
+        // shift's jump between them, blended over the feather): its
+        // centroid is no oracle of the shift there
+        let reach = (0.03 + 0.5 * r_feather) / res;
+        let torn = |s: &tunnelrecon_change::ortho::SeamRows, p: (f64, f64)| {
+            s.band(p.0 - reach, p.1) != s.band(p.0 + reach, p.1)
+        };
+        if torn(&bands.a, ca) || torn(&bands.b, cb) {
+            println!("  {} at A px ({:.0}, {:.0}): its disk lies across a seam, left out", t.id, ca.0, ca.1);
+            left_out += 1;
+            continue;
+        }
         let truth = [cb.0 - ca.0, cb.1 - ca.1];
         let s = reg.shift_at(ca.0, ca.1);
         let prior = reg
@@ -272,10 +293,12 @@ fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_chang
             .unwrap()
             .prior_px;
         errs.push((s[0] - truth[0]).hypot(s[1] - truth[1]));
+        let sp = plain.shift_at(ca.0, ca.1);
+        plain_errs.push((sp[0] - truth[0]).hypot(sp[1] - truth[1]));
         prior_errs.push((prior[0] - truth[0]).hypot(prior[1] - truth[1]));
         println!(
-            "  {} at A px ({:.0}, {:.0}): disks moved ({:+.2}, {:+.2}) px, registration ({:+.2}, {:+.2}), prior ({:+.2}, {:+.2}); A's disk {:.1} px from its prediction",
-            t.id, ca.0, ca.1, truth[0], truth[1], s[0], s[1], prior[0], prior[1], (ca.0 - pa.0).hypot(ca.1 - pa.1)
+            "  {} at A px ({:.0}, {:.0}): disks moved ({:+.2}, {:+.2}) px, registration ({:+.2}, {:+.2}) (label {:?}; not following the seams ({:+.2}, {:+.2})), prior ({:+.2}, {:+.2}); A's disk {:.1} px from its prediction",
+            t.id, ca.0, ca.1, truth[0], truth[1], s[0], s[1], reg.label_at(ca.0, ca.1), sp[0], sp[1], prior[0], prior[1], (ca.0 - pa.0).hypot(ca.1 - pa.1)
         );
     }
     let (med, p90, worst) =
@@ -287,13 +310,18 @@ fn the_orthos_registered_to_each_other_and_their_difference_show_the_image_chang
         prior_errs.iter().cloned().fold(0.0, f64::max)
     );
     difference_oracles(e, out, o);
-    assert!(errs.len() >= 20, "{} targets", errs.len());
+    assert!(errs.len() >= 20 && left_out <= 4, "{} targets, {left_out} across a seam", errs.len());
     // near an image seam the content's shift jumps (each epoch's cameras
-    // have their own mapping errors, and the seams differ): the tile grid
-    // does not follow the jump there (docs/change.md)
+    // have their own mapping errors, and the seams differ): the field
+    // follows the seams (docs/change.md); the same tiles without them
+    let plain_worst = plain_errs.iter().cloned().fold(0.0, f64::max);
     let within = errs.iter().filter(|&&x| x < 0.5).count() as f64 / errs.len() as f64;
-    println!("  {:.0} % of the targets within 0.5 px", 100.0 * within);
-    assert!(med < 0.25 && within >= 0.8, "median {med} px, {:.0} % within 0.5 px", 100.0 * within);
+    println!(
+        "  {:.0} % of the targets within 0.5 px; {left_out} left out (their disks across a seam); the field not following the seams: worst {plain_worst:.2} px",
+        100.0 * within
+    );
+    assert!(med < 0.25 && within >= 0.85, "median {med} px, {:.0} % within 0.5 px", 100.0 * within);
+    assert!(worst < 2.0 && worst < plain_worst, "worst {worst} px, {plain_worst} px without the seams");
 }
 
 /// The translation along the axis that the clouds of a straight tunnel

@@ -56,6 +56,25 @@ pub struct OrthoRecord {
     pub seams_along: Vec<OrthoSeamsAt>,
 }
 
+impl OrthoRecord {
+    /// Where the ortho changes image: the seams' rows (ascending) at each
+    /// stitching knot's column, by column; one knot at column 0 when the
+    /// seams do not move along the block (`seams`).
+    pub fn seam_rows_along(&self) -> Vec<(f64, Vec<f64>)> {
+        let sorted = |seams: &[OrthoSeam]| {
+            let mut v: Vec<f64> = seams.iter().map(|s| s.row).filter(|r| r.is_finite()).collect();
+            v.sort_by(f64::total_cmp);
+            v
+        };
+        if self.seams_along.is_empty() {
+            return vec![(0.0, sorted(&self.seams))];
+        }
+        let mut knots: Vec<(f64, Vec<f64>)> = self.seams_along.iter().map(|k| (k.col, sorted(&k.seams))).collect();
+        knots.sort_by(|a, b| a.0.total_cmp(&b.0));
+        knots
+    }
+}
+
 /// The developed surface of a lofted lining's orthophoto.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OrthoLining {

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use tunnelrecon_change::convergence::{section_change, ConvergenceParams};
 use tunnelrecon_change::cracks::{match_cracks, CrackMatchParams, CrackMatching, EpochCrack};
 use tunnelrecon_change::icp::{register, IcpParams};
-use tunnelrecon_change::ortho::{difference_band, register_orthos, OrthoRegParams};
+use tunnelrecon_change::ortho::{difference_band, register_orthos, OrthoRegParams, SeamBands, SeamRows};
 use tunnelrecon_change::regions::{regions, ChangeMap, RegionParams};
 use tunnelrecon_cloud::{create, read_all, PointChunk, WriteOptions};
 use tunnelrecon_compare::m3c2::{m3c2, output_columns, output_dims, M3c2Params, Orientation};
@@ -573,12 +573,15 @@ fn register_block_orthos(
             .and_then(|w| gb.world_to_pixel(unregister(reg, w)))
             .map_or([f64::NAN; 2], |(br, bc)| [br - r, bc - c])
     };
+    // the shift jumps at each epoch's seams (another image, another mapping error)
+    let seams = SeamBands { a: SeamRows { knots: oa.seam_rows_along() }, b: SeamRows { knots: ob.seam_rows_along() } };
     let t0 = std::time::Instant::now();
     let m = register_orthos(
         &mut |r, c, h, w| wa.read_window(r, c, h, w),
         &mut |r, c, h, w| wb.read_window(r, c, h, w),
         [rows, cols],
         &prior,
+        Some(&seams),
         p,
     )?;
     let registration_s = t0.elapsed().as_secs_f64();
