@@ -185,3 +185,150 @@ fn a_uniform_lining_is_refused_by_ties_and_falls_back_to_targets() {
         assert!(rec.check_rmse_m.unwrap() < 0.012, "{id}: {:?}", rec.check_rmse_m);
     }
 }
+
+/// The truth's seam between whole-run images `a` and `b` of `run` (the
+/// simulated run rebuilt from its preset and seed): every 50th line and
+/// 4th pixel of `a` whose true lining point `b` sees (the twin's true
+/// poses), both pixels mapped from the run folder's own outputs
+/// (`map_pixels`: the sensor files, the trajectory, profile.json); the
+/// distances of the two mapped points (mm, sorted).
+fn seam_mm(out: &Path, run: &tunnelrecon_sim::vehicle::VehicleRun, a: &str, b: &str) -> Vec<f64> {
+    let table = run.scenario.tunnel.arc_table();
+    let ia = run.images.iter().find(|im| im.id == a).unwrap();
+    let ib = run.images.iter().find(|im| im.id == b).unwrap();
+    let (mut pa, mut pb) = (Vec::new(), Vec::new());
+    for k in (25..ia.lines - 25).step_by(50) {
+        for i in (0..ia.camera.pixels).step_by(4) {
+            let Some(h) = run.hit_of_pixel(&table, ia, f64::from(i), f64::from(k)) else { continue };
+            let Some((i2, k2)) = run.pixel_of_world(ib, h.world) else { continue };
+            if i2 < 0.0 || i2 > f64::from(ib.camera.pixels - 1) || k2 < 0.0 || k2 > f64::from(ib.lines - 1) {
+                continue;
+            }
+            pa.push([f64::from(i), f64::from(k)]);
+            pb.push([i2, k2]);
+        }
+    }
+    let (wa, wb) = (
+        tunnelrecon_survey::measure_stage::map_pixels(out, a, &pa).unwrap(),
+        tunnelrecon_survey::measure_stage::map_pixels(out, b, &pb).unwrap(),
+    );
+    let mut d: Vec<f64> = wa
+        .iter()
+        .zip(&wb)
+        .filter_map(|(x, y)| Some((*x)?.iter().zip(&(*y)?).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt() * 1e3))
+        .collect();
+    d.sort_by(f64::total_cmp);
+    d
+}
+
+/// Issue 16 part 2 from the command line: `simulate --preset curve-small
+/// --vehicle --laser-texture --overlap-neighbour` (lu-cam01 up the left
+/// wall, sharing 0.38 m of lining with lw-cam01), survey.toml without a
+/// single target, `[calibration] mode = "ties"`, `run`: the calibrate stage
+/// finds the overlapping pair from the a-priori mountings, matches it,
+/// adjusts both mountings jointly (rw-cam02, on the other wall, by its own
+/// ties), writes ties-pairs.csv and the image-image residuals (sensor
+/// records, the report). Oracle: the truth's seam (pixels of the two images
+/// that see one true point, mapped from the run's outputs) within 2 mm
+/// median; the same calibration with `pair_ties = false` is at least 2 mm
+/// and twice as far apart (the test fails if the pairs are dropped); every
+/// image's check pixels within 8 / 20 mm.
+#[test]
+fn image_to_image_ties_close_the_seam_from_the_command_line() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("ties-pairs-sim");
+    let _ = std::fs::remove_dir_all(&dir);
+    let args = ["-q", "simulate", "--preset", "curve-small", "--vehicle", "--laser-texture", "--overlap-neighbour"];
+    let (code, _, err) = run(&[&args[..], &["--out", dir.to_str().unwrap()]].concat());
+    assert_eq!(code, 0, "{err}");
+    let truth: Truth = serde_json::from_str(&std::fs::read_to_string(dir.join("truth/truth.json")).unwrap()).unwrap();
+    // the simulated run rebuilt (simulate's defaults: seed 1, the ellipse), checked against its truth
+    use tunnelrecon_sim::{vehicle::VehicleRun, Lining, Preset, Scenario};
+    let sim = VehicleRun::new(Scenario::preset(Preset::CurveSmall, Lining::Ellipse, 1), 1)
+        .with_laser_texture(false)
+        .with_overlapping_neighbour(8.0);
+    let v = truth.vehicle.as_ref().unwrap();
+    assert_eq!(v.images.len(), 3);
+    for im in &sim.images {
+        assert_eq!(
+            v.images[&im.id].mount.lever_arm_m, im.mount.lever_arm_m,
+            "{}: the rebuilt run is the simulated one",
+            im.id
+        );
+    }
+    let s = variant(&dir, &truth, "survey-pairs.toml", Some("ties"), false);
+    let out = dir.join("run");
+    let (code, stdout, err) = run(&["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    println!("{stdout}{err}");
+    let rd = RunDir::new(&out);
+    for id in ["lw-cam01", "lu-cam01"] {
+        let t = rd.load_sensor(id).unwrap().ties.unwrap();
+        let j = t.joint.as_ref().expect("adjusted jointly with its neighbour");
+        println!("{id}: joint {j:?}\n  residuals {:?}", t.residuals);
+        assert_eq!(j.images, ["lw-cam01", "lu-cam01"], "{id}");
+        assert!(j.pairs.len() == 1 && j.pairs[0].used && j.pairs[0].accepted >= 40, "{id}: {:?}", j.pairs);
+        let ii = t.residuals.iter().find(|r| r.kind == "image-image").expect("the image-image residuals");
+        let other = if id == "lw-cam01" { "lu-cam01" } else { "lw-cam01" };
+        assert_eq!(ii.with.as_deref(), Some(other));
+        assert!(ii.n == j.pairs[0].accepted && ii.rms_across_m < 0.01 && ii.rms_along_m < 0.01, "{id}: {ii:?}");
+    }
+    assert!(rd.load_sensor("rw-cam02").unwrap().ties.unwrap().joint.is_none(), "rw-cam02 overlaps neither");
+    // ties-pairs.csv: every patch of the pair, the used ones with residuals
+    let csv = std::fs::read_to_string(rd.ties_pairs_csv()).unwrap();
+    let j = rd.load_sensor("lw-cam01").unwrap().ties.unwrap().joint.unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|r| r.split(',').collect()).collect();
+    assert!(csv.starts_with("image_a,pixel_a,line_a,image_b,pixel_b,line_b,x,y,z,"), "{csv}");
+    assert_eq!(rows.len(), j.pairs[0].matched);
+    assert!(rows.iter().all(|r| r[0] == "lw-cam01" && r[3] == "lu-cam01"));
+    assert_eq!(rows.iter().filter(|r| r[15] == "accepted" && !r[16].is_empty()).count(), j.pairs[0].accepted);
+    // the report's tie table has the pair's rows
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("ties-pairs.csv") && html.contains("<td>image-image</td>"), "the report's image-image rows");
+
+    // the same calibration without the image-to-image ties
+    let text =
+        std::fs::read_to_string(&s).unwrap().replace("mode = \"ties\"\n", "mode = \"ties\"\npair_ties = false\n");
+    let s2 = dir.join("survey-no-pairs.toml");
+    std::fs::write(&s2, text).unwrap();
+    let out2 = dir.join("run-no-pairs");
+    std::fs::create_dir_all(&out2).unwrap();
+    for f in ["profile.json", "sections.csv", "blocks.csv"] {
+        std::fs::copy(out.join(f), out2.join(f)).unwrap();
+    }
+    let (code, _, err) = run(&["-q", "calibrate", s2.to_str().unwrap(), "--out", out2.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!RunDir::new(&out2).ties_pairs_csv().exists(), "pair_ties = false: no ties-pairs.csv");
+    assert!(RunDir::new(&out2).load_sensor("lw-cam01").unwrap().ties.unwrap().joint.is_none());
+
+    let (with, without) = (seam_mm(&out, &sim, "lw-cam01", "lu-cam01"), seam_mm(&out2, &sim, "lw-cam01", "lu-cam01"));
+    let q = |d: &[f64], f: f64| d[((d.len() as f64 * f) as usize).min(d.len() - 1)];
+    println!(
+        "seam lw-cam01 / lu-cam01 ({} pixel pairs): with the image-to-image ties {:.2} / {:.2} mm (median / p95), without {:.2} / {:.2} mm",
+        with.len(),
+        q(&with, 0.5),
+        q(&with, 0.95),
+        q(&without, 0.5),
+        q(&without, 0.95)
+    );
+    for (name, o) in [("with pairs", &out), ("without", &out2)] {
+        for id in ["lw-cam01", "lu-cam01", "rw-cam02"] {
+            let (e, n) = common::check_pixel_errors(o, &truth, id);
+            let (median, p95) = (e[e.len() / 2], e[(e.len() * 95) / 100]);
+            println!(
+                "{name}: {id}: {} of {n} check pixels: median {:.1} mm, p95 {:.1} mm",
+                e.len(),
+                median * 1e3,
+                p95 * 1e3
+            );
+            assert!(e.len() * 10 >= n * 9 && median < 0.008 && p95 < 0.020, "{name} {id}: {median}, {p95}");
+        }
+    }
+    assert!(with.len() > 1000, "{} seam pixel pairs", with.len());
+    assert!(q(&with, 0.5) < 2.0, "seam {:.2} mm median with the image-to-image ties (issue: 2 mm)", q(&with, 0.5));
+    assert!(
+        q(&without, 0.5) >= 2.0 && q(&with, 0.5) < 0.5 * q(&without, 0.5),
+        "seam without the image-to-image ties {:.2} mm vs {:.2} mm with",
+        q(&without, 0.5),
+        q(&with, 0.5)
+    );
+}

@@ -339,6 +339,9 @@ pub fn render(r: &Report) -> String {
     if let Some(t) = &r.tie_table_csv {
         h.push_str("<h3>Tie points (DIR/ties.csv, docs/ties.md)</h3>");
         h.push_str("<p>Image-to-cloud tie points on the MLS intensity: the residuals of each observation type after the adjustment (mm), and each image's ties along the tunnel, coloured by residual.</p>");
+        if t.lines().next().is_some_and(|head| head.ends_with(",with")) {
+            h.push_str("<p>Image-to-image tie points (DIR/ties-pairs.csv) between images whose linings overlap, adjusted jointly with their image-to-cloud ties: the rows of kind image-image, <i>with</i> the other image of the pair (its residual at the point, mm).</p>");
+        }
         h.push_str(&csv_table(t, &[]));
         for f in &r.tie_figures {
             if let Some(svg) = inline_svg(&f.content) {
@@ -540,6 +543,19 @@ mod tests {
         let h = render(&r);
         assert!(h.contains("Tie points") && h.contains("<td>658</td><td>10.7</td>"), "{h}");
         assert!(h.contains("<p>ties-lw.svg</p><svg>t</svg>"), "{h}");
+    }
+
+    #[test]
+    fn the_tie_section_shows_the_image_to_image_rows_when_there_are_pairs() {
+        let csv = "image,kind,n,rms_across_mm,with\nlw,tie,658,10.7,\nlw,image-image,64,1.9,lu\n";
+        let r = Report { tie_table_csv: Some(csv.into()), ..Default::default() };
+        let h = render(&r);
+        assert!(
+            h.contains("ties-pairs.csv") && h.contains("<td>image-image</td><td>64</td><td>1.9</td><td>lu</td>"),
+            "{h}"
+        );
+        let r = Report { tie_table_csv: Some("image,kind,n\nlw,tie,658\n".into()), ..Default::default() };
+        assert!(!render(&r).contains("ties-pairs.csv"), "no pair paragraph without pairs");
     }
 
     #[test]

@@ -76,7 +76,9 @@ pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties
 pub use ortho::{OrthoLining, OrthoRecord, OrthoSeam, OrthoSeamsAt};
 pub use profile::{AxisRecord, ProfileRecord};
 pub use seams::{SeamInterval, SeamRecord, SeamsAt, SeamsRecord};
-pub use sensor::{GaRecord, MountRecord, SensorRecord, SensorResidual, TieRecord, TieResidualRecord};
+pub use sensor::{
+    GaRecord, JointTieRecord, MountRecord, PairTieRecord, SensorRecord, SensorResidual, TieRecord, TieResidualRecord,
+};
 pub use stage::StageRecord;
 use tunnelrecon_recon::ortho_lofted::{LoftedOrthoGeometry, OrthoSurface};
 
@@ -144,6 +146,10 @@ impl RunDir {
     /// DIR/ties.csv: the tie points of the images calibrated by ties (docs/ties.md)
     pub fn ties_csv(&self) -> PathBuf {
         self.root.join("ties.csv")
+    }
+    /// DIR/ties-pairs.csv: the image-to-image ties of the overlapping images (docs/ties.md)
+    pub fn ties_pairs_csv(&self) -> PathBuf {
+        self.root.join("ties-pairs.csv")
     }
     /// DIR/clouds
     pub fn clouds_dir(&self) -> PathBuf {

@@ -124,13 +124,60 @@ pub struct TieRecord {
     pub matching_ms: f64,
     /// the adjustment's wall time (ms)
     pub adjustment_ms: f64,
+    /// the joint adjustment with the images whose linings overlap this
+    /// image's (image-to-image ties, DIR/ties-pairs.csv); the mounting,
+    /// its standard deviations and `residuals` are then the joint
+    /// solution's; absent when the image was calibrated on its own
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint: Option<JointTieRecord>,
+}
+
+/// The joint adjustment of the overlapping images an image was calibrated
+/// with (docs/ties.md, "Part 2").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointTieRecord {
+    /// the images adjusted together (survey.toml's order)
+    pub images: Vec<String>,
+    /// this image's own mounting by its image-to-cloud ties (the joint
+    /// adjustment's start), lever arm (m)
+    pub own_lever_arm_m: [f64; 3],
+    /// its boresight `[theta, phi, omega]` (deg)
+    pub own_boresight_deg: [f64; 3],
+    /// the pairs of the group: their ties and whether they were used
+    pub pairs: Vec<PairTieRecord>,
+    /// Levenberg-Marquardt iterations of the last joint adjustment
+    pub iterations: usize,
+    /// the image-to-image matching's wall time of the whole group (ms)
+    pub matching_ms: f64,
+    /// the joint adjustment's wall time (ms)
+    pub adjustment_ms: f64,
+}
+
+/// One pair of overlapping images of a joint adjustment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairTieRecord {
+    /// image A (its patches matched in B)
+    pub image_a: String,
+    /// image B
+    pub image_b: String,
+    /// image-to-image ties accepted (used when `used`)
+    pub accepted: usize,
+    /// patches matched in all (rows of ties-pairs.csv for the pair)
+    pub matched: usize,
+    /// their own error per axis, re-estimated from their residuals (m)
+    pub sigma_m: f64,
+    /// whether the pair entered the adjustment (enough accepted ties)
+    pub used: bool,
 }
 
 /// The residuals of one observation type of a tie calibration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TieResidualRecord {
-    /// `"tie"`, `"target"` or `"check target"`
+    /// `"tie"`, `"target"`, `"check target"` or `"image-image"`
     pub kind: String,
+    /// `image-image`: the other image of the pair; absent otherwise
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub with: Option<String>,
     /// observations
     pub n: usize,
     /// rms across the scan line (m)

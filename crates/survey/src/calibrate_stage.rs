@@ -131,7 +131,7 @@ pub fn calibrate_images(
     let mut done = Vec::new();
     // the cloud's intensity on the lining, built once for the images calibrated by ties
     let mut tie_cloud = None;
-    let mut ties = Vec::new();
+    let mut tied = Vec::new();
     for im in &images {
         let im = *im;
         progress(&im.id);
@@ -142,10 +142,9 @@ pub fn calibrate_images(
                     Some(c) => c,
                     None => crate::ties_stage::TieCloud::build(survey, out_dir, progress)?,
                 };
-                let c = crate::ties_stage::calibrate_by_ties(survey, im, w, &blocks, &cloud)?;
+                tied.push(crate::ties_stage::calibrate_by_ties(survey, im, w, &blocks, &cloud)?);
                 tie_cloud = Some(cloud);
-                ties.push((im.id.clone(), c.ties));
-                done.push(Done::WholeRun(Box::new(c.record), c.result));
+                done.push(Done::Tied);
                 continue;
             }
             let (record, r) = crate::calibrate_mount_stage::calibrate_whole_run(survey, im, w, &blocks)?;
@@ -184,23 +183,58 @@ pub fn calibrate_images(
         });
         done.push(Done::Block(im, block, geom, r, ga));
     }
+    // the images calibrated by ties whose linings overlap: matched to each
+    // other and adjusted jointly (the whole stage only: `--image` calibrates
+    // the one image by its own ties)
+    let mut ties = Vec::new();
+    let mut finished = Vec::new();
+    let mut pair_csv = None;
+    if let Some(cloud) = &tie_cloud {
+        let paired = if only_image.is_none() {
+            let p = crate::pairs_stage::tie_pairs(survey, &mut tied, cloud, progress)?;
+            pair_csv = Some(p.csv);
+            p.joint
+        } else {
+            (0..tied.len()).map(|_| None).collect()
+        };
+        for (p, joint) in tied.into_iter().zip(paired) {
+            let c = crate::ties_stage::finish(survey, &blocks, cloud, p, joint)?;
+            ties.push((c.record.image.clone(), c.ties));
+            finished.push((c.record, c.result));
+        }
+    }
+    // in the order they were prepared, which is `done`'s
+    let mut finished = finished.into_iter();
     let run = RunDir::new(out_dir);
     ensure_dir(&run.sensors_dir())?;
     let mut results = Vec::new();
     for d in done {
-        match d {
+        let (record, r) = match d {
             Done::Block(im, block, geom, r, ga) => {
                 write_sensor(&run, im, block, geom, &r, ga)?;
                 results.push((im.id.clone(), r));
+                continue;
             }
-            Done::WholeRun(record, r) => {
-                run.save_sensor(&record)?;
-                results.push((record.image.clone(), r));
+            Done::WholeRun(record, r) => (*record, r),
+            Done::Tied => {
+                let Some(f) = finished.next() else { continue };
+                f
             }
-        }
+        };
+        run.save_sensor(&record)?;
+        results.push((record.image.clone(), r));
     }
     if !ties.is_empty() {
         write_ties(&run, survey, &ties, only_image.is_some())?;
+    }
+    // DIR/ties-pairs.csv: written when overlapping images were tied, removed
+    // when the whole stage found none (no stale pairs of an earlier run)
+    match pair_csv {
+        Some(p) if !p.is_empty() => {
+            write_atomic(&run.ties_pairs_csv(), tunnelrecon_ties::write_pair_ties_csv(&p).as_bytes())?
+        }
+        Some(_) => remove_stale(&run.ties_pairs_csv())?,
+        None => {}
     }
     Ok(results)
 }
@@ -240,6 +274,19 @@ enum Done<'a> {
     Block(&'a Image, usize, &'a BlockGeometry, CalibrationResult, Option<GaRecord>),
     /// a whole-run image: its record and its line-0 summary
     WholeRun(Box<SensorRecord>, CalibrationResult),
+    /// a whole-run image calibrated by ties, its record built once its
+    /// overlapping neighbours are tied (the next of the finished records)
+    Tied,
+}
+
+/// Remove `path` if it is there.
+fn remove_stale(path: &Path) -> Result<(), SurveyError> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(SurveyError::Write { path: path.to_path_buf(), source: e })
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Write DIR/calibration.csv from the sensor records of every image of the

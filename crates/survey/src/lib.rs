@@ -17,6 +17,7 @@ pub mod fit_section;
 pub mod mapping;
 pub mod measure_stage;
 pub mod output;
+mod pairs_stage;
 pub mod profile_stage;
 pub mod recon_stage;
 pub mod report_stage;

@@ -77,20 +77,26 @@ fn crack_maps(run: &RunDir) -> Option<CrackMaps> {
 }
 
 /// The tie calibrations' residuals per image and observation type, from
-/// the sensor records (survey.toml's order); `None` without any.
+/// the sensor records (survey.toml's order); `None` without any. With
+/// image-to-image ties (overlapping images adjusted jointly) the table
+/// gains a column `with`: the other image of an `image-image` row.
 fn tie_table(survey: &Survey, run: &RunDir) -> Option<String> {
     use std::fmt::Write as _;
+    let records: Vec<(&str, tunnelrecon_rundir::TieRecord)> = survey
+        .images
+        .iter()
+        .filter_map(|im| run.load_sensor(&im.id).ok().and_then(|r| r.ties).map(|t| (im.id.as_str(), t)))
+        .collect();
+    let pairs = records.iter().any(|(_, t)| t.residuals.iter().any(|r| r.with.is_some()));
     let mut csv =
-        String::from("image,mode,source,ties_accepted,ties_matched,tie_sigma_mm,kind,n,rms_across_mm,rms_along_mm\n");
-    let mut any = false;
-    for im in &survey.images {
-        let Some(t) = run.load_sensor(&im.id).ok().and_then(|r| r.ties) else { continue };
-        any = true;
+        String::from("image,mode,source,ties_accepted,ties_matched,tie_sigma_mm,kind,n,rms_across_mm,rms_along_mm");
+    csv.push_str(if pairs { ",with\n" } else { "\n" });
+    for (id, t) in &records {
         for r in &t.residuals {
-            let _ = writeln!(
+            let _ = write!(
                 csv,
                 "{},{},{},{},{},{:.1},{},{},{:.1},{:.1}",
-                crate::csv::field(&im.id),
+                crate::csv::field(id),
                 t.mode,
                 t.source,
                 t.accepted,
@@ -101,9 +107,13 @@ fn tie_table(survey: &Survey, run: &RunDir) -> Option<String> {
                 r.rms_across_m * 1e3,
                 r.rms_along_m * 1e3
             );
+            if pairs {
+                let _ = write!(csv, ",{}", r.with.as_deref().map(crate::csv::field).unwrap_or_default());
+            }
+            csv.push('\n');
         }
     }
-    any.then_some(csv)
+    (!records.is_empty()).then_some(csv)
 }
 
 /// The residual map along the tunnel of every image in DIR/ties.csv

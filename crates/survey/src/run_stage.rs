@@ -70,6 +70,9 @@ mod settings {
         /// `[calibration] mode`, absent without the key (today's hashes)
         #[serde(skip_serializing_if = "Option::is_none")]
         pub calibration_mode: Option<crate::config::CalibrationMode>,
+        /// `[calibration] pair_ties`, absent without the key (today's hashes)
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub pair_ties: Option<bool>,
     }
 
     #[derive(Serialize)]
@@ -160,6 +163,7 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
             images,
             trajectory,
             calibration_mode: s.calibration.mode,
+            pair_ties: s.calibration.pair_ties,
         }),
         Stage::Reconstruct => serde_json::to_string(&settings::Reconstruct {
             cameras: &s.cameras,
@@ -388,6 +392,11 @@ pub fn run(
         o.push(out.join("calibration.csv"));
         if survey.uses_ties() {
             o.push(RunDir::new(out).ties_csv());
+            // the overlapping images' ties, when there were any
+            let pairs = RunDir::new(out).ties_pairs_csv();
+            if pairs.is_file() {
+                o.push(pairs);
+            }
         }
         Ok(o)
     })?;

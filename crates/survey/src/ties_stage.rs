@@ -17,17 +17,18 @@ use crate::whole_run::SweptLining;
 use crate::{Image, Survey, SurveyError};
 use std::path::Path;
 use std::time::Instant;
-use tunnelrecon_camera::calibrate::mount::{mount_residual, MountCalibration, MountResidual, MountTarget};
-use tunnelrecon_camera::{CalibrationResult, TargetRole};
+use tunnelrecon_camera::calibrate::mount::{mount_residual, MountCalibration, MountResidual, MountStd, MountTarget};
+use tunnelrecon_camera::trajectory::{Mount, MountedPoses};
+use tunnelrecon_camera::{CalibrationResult, Intrinsics, TargetRole};
 use tunnelrecon_cloud::PointChunk;
 use tunnelrecon_geometry::alignment::Alignment;
 use tunnelrecon_geometry::distance::foot_point;
 use tunnelrecon_geometry::lining::{LiningSurface, Ray3, SurfacePoint};
 use tunnelrecon_geometry::{Ellipse, Profile};
-use tunnelrecon_rundir::{RunDir, SensorRecord, TieRecord, TieResidualRecord};
+use tunnelrecon_rundir::{JointTieRecord, RunDir, SensorRecord, TieRecord, TieResidualRecord};
 use tunnelrecon_ties::{
-    calibrate_with_ties, match_image, LineImage, RasterSet, Source, Surface, Tie, TieCalibrationParams, TieError,
-    TieParams,
+    calibrate_with_ties, match_image, LineImage, RasterSet, Source, Surface, Tie, TieCalibration, TieCalibrationParams,
+    TieError, TieParams,
 };
 
 /// The intensity rasters' cell (m): the laser's point and line spacing the
@@ -153,7 +154,7 @@ impl ArcTables {
 }
 
 /// The run's lining as the tie matching develops and casts on it.
-struct Lining<'a> {
+pub(crate) struct Lining<'a> {
     swept: &'a SweptLining,
     arcs: &'a ArcTables,
 }
@@ -236,6 +237,11 @@ impl TieCloud {
         rasters.finish();
         Ok(TieCloud { lining, arcs, rasters, time_ms: t0.elapsed().as_secs_f64() * 1e3 })
     }
+
+    /// The lining as the matching develops and casts on it.
+    pub(crate) fn surface(&self) -> Lining<'_> {
+        Lining { swept: &self.lining, arcs: &self.arcs }
+    }
 }
 
 /// Whole-run image `im` as the matching reads it (every pixel in memory:
@@ -243,7 +249,7 @@ impl TieCloud {
 ///
 /// # Errors
 /// The TIFF cannot be read.
-fn line_image(im: &Image) -> Result<LineImage, SurveyError> {
+pub(crate) fn line_image(im: &Image) -> Result<LineImage, SurveyError> {
     let r = tunnelrecon_raster::read_tiff(&im.file)?;
     let (pixels, lines) = (r.height as usize, r.width as usize);
     let mut data = vec![0.0f32; pixels * lines];
@@ -265,20 +271,55 @@ pub(crate) struct TieCalibrated {
     pub ties: Vec<Tie>,
 }
 
-/// Calibrate whole-run image `im` by ties against `cloud` (`w` its lines
-/// table and a-priori mounting).
+/// A whole-run image matched and calibrated by its own ties, before any
+/// joint adjustment with its neighbours ([`crate::pairs_stage`]) and before
+/// its record is built ([`finish`]).
+pub(crate) struct TiePrepared<'s> {
+    pub im: &'s Image,
+    pub w: &'s WholeRun,
+    pub mode: CalibrationMode,
+    pub cam: Intrinsics,
+    /// the a-priori poses (survey.toml's mounting)
+    pub poses: MountedPoses,
+    pub a_priori: Mount,
+    /// the targets the mode adjusts with (empty in mode `ties`)
+    pub targets: Vec<MountTarget>,
+    /// every patch matched (status and residuals as adjusted)
+    pub ties: Vec<Tie>,
+    /// the image's own calibration by its ties
+    pub cal: TieCalibration,
+    pub matching_ms: f64,
+    pub adjustment_ms: f64,
+    t0: Instant,
+}
+
+/// The joint solution of an image adjusted with its overlapping
+/// neighbours ([`crate::pairs_stage`]).
+pub(crate) struct JointSolution {
+    pub mount: Mount,
+    pub std: MountStd,
+    /// its residuals per observation type, then per pair it is in
+    pub residuals: Vec<TieResidualRecord>,
+    /// the warnings of its group (pairs left out)
+    pub warnings: Vec<String>,
+    pub record: JointTieRecord,
+}
+
+/// Match whole-run image `im` against `cloud` from its a-priori mounting
+/// (`w` its lines table and a-priori mounting) and calibrate it by its own
+/// ties (and targets, in mode `targets+ties`).
 ///
 /// # Errors
 /// No a-priori mounting; the image, its targets or the trajectory (named);
 /// a mounting outside the lining; too weak a texture without targets to
 /// fall back on ([`SurveyError::Ties`], naming the image and its chainages).
-pub(crate) fn calibrate_by_ties(
+pub(crate) fn calibrate_by_ties<'s>(
     survey: &Survey,
-    im: &Image,
-    w: &WholeRun,
+    im: &'s Image,
+    w: &'s WholeRun,
     blocks: &[BlockGeometry],
     cloud: &TieCloud,
-) -> Result<TieCalibrated, SurveyError> {
+) -> Result<TiePrepared<'s>, SurveyError> {
     let t0 = Instant::now();
     let k = survey.images.iter().position(|i| i.id == im.id).unwrap_or(0);
     let mode = survey.calibration_mode(im);
@@ -302,14 +343,7 @@ pub(crate) fn calibrate_by_ties(
     };
     let image = line_image(im)?;
     let t_match = Instant::now();
-    let mut ties = match_image(
-        &cam,
-        &poses,
-        &image,
-        &Lining { swept: &cloud.lining, arcs: &cloud.arcs },
-        &cloud.rasters,
-        &TieParams::default(),
-    );
+    let mut ties = match_image(&cam, &poses, &image, &cloud.surface(), &cloud.rasters, &TieParams::default());
     let matching_ms = t_match.elapsed().as_secs_f64() * 1e3;
     drop(image);
     let t_adjust = Instant::now();
@@ -323,7 +357,24 @@ pub(crate) fn calibrate_by_ties(
             },
         })?;
     let adjustment_ms = t_adjust.elapsed().as_secs_f64() * 1e3;
-    let solved = poses.with_mount(cal.mount);
+    Ok(TiePrepared { im, w, mode, cam, poses, a_priori, targets, ties, cal, matching_ms, adjustment_ms, t0 })
+}
+
+/// The record of an image calibrated by ties: its own solution, or the
+/// joint one of its group (`joint`).
+///
+/// # Errors
+/// The mounting outside the lining; no profiled block.
+pub(crate) fn finish(
+    survey: &Survey,
+    blocks: &[BlockGeometry],
+    cloud: &TieCloud,
+    p: TiePrepared<'_>,
+    joint: Option<JointSolution>,
+) -> Result<TieCalibrated, SurveyError> {
+    let TiePrepared { im, w, mode, cam, poses, a_priori, targets, ties, cal, matching_ms, adjustment_ms, t0 } = p;
+    let (mount, std) = joint.as_ref().map_or((cal.mount, cal.std), |j| (j.mount, j.std));
+    let solved = poses.with_mount(mount);
     check_inside(survey, im, &solved, blocks, "the mounting calibrated by ties")?;
     // the targets' residuals under the solution (controls and checks)
     let residuals: Vec<MountResidual> = targets
@@ -338,17 +389,33 @@ pub(crate) fn calibrate_by_ties(
             residuals.iter().filter(|r| r.role == role).map(|r| r.across_m.powi(2) + r.along_m.powi(2)).collect();
         (!v.is_empty()).then(|| (v.iter().sum::<f64>() / v.len() as f64).sqrt())
     };
-    let tie_rms = cal.residuals.iter().find(|r| r.kind == "tie").map(|r| r.rms_m[0].hypot(r.rms_m[1]));
+    let tie_residuals: Vec<TieResidualRecord> = match &joint {
+        Some(j) => j.residuals.clone(),
+        None => cal
+            .residuals
+            .iter()
+            .map(|r| TieResidualRecord {
+                kind: r.kind.into(),
+                with: None,
+                n: r.n,
+                rms_across_m: r.rms_m[0],
+                rms_along_m: r.rms_m[1],
+            })
+            .collect(),
+    };
+    let tie_rms = tie_residuals.iter().find(|r| r.kind == "tie").map(|r| r.rms_across_m.hypot(r.rms_along_m));
+    let mut warnings = cal.warnings.clone();
+    warnings.extend(joint.iter().flat_map(|j| j.warnings.iter().cloned()));
     let mc = MountCalibration {
-        mount: cal.mount,
-        std: cal.std,
+        mount,
+        std,
         // the controls' RMSE where there are controls, else the ties'
         rmse_m: rms(TargetRole::Control).or(tie_rms).unwrap_or(0.0),
         check_rmse_m: rms(TargetRole::Check),
         loo_rmse_m: None,
         residuals,
-        warnings: cal.warnings.clone(),
-        iterations: cal.iterations,
+        warnings,
+        iterations: joint.as_ref().map_or(cal.iterations, |j| j.record.iterations),
     };
     let time_ms = t0.elapsed().as_secs_f64() * 1e3;
     let summary = line0_summary(survey, im, &solved, blocks, &mc, &targets, time_ms)?;
@@ -373,20 +440,12 @@ pub(crate) fn calibrate_by_ties(
         tie_sigma_m: cal.tie_sigma_m,
         tie_correlation: cal.tie_correlation.0,
         sd_inflation: cal.tie_correlation.1,
-        residuals: cal
-            .residuals
-            .iter()
-            .map(|r| TieResidualRecord {
-                kind: r.kind.into(),
-                n: r.n,
-                rms_across_m: r.rms_m[0],
-                rms_along_m: r.rms_m[1],
-            })
-            .collect(),
+        residuals: tie_residuals,
         weak_ranges_m: cal.weak_ranges.iter().map(|&(a, b)| [a, b]).collect(),
         cloud_points: [cloud.rasters.counts.0, cloud.rasters.counts.1],
         matching_ms,
         adjustment_ms,
+        joint: joint.map(|j| j.record),
     });
     Ok(TieCalibrated { record, result: summary.result, ties })
 }

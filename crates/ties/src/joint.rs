@@ -23,7 +23,7 @@ use crate::matching::{ray, Tie, TieStatus};
 use crate::pairs::PairTie;
 use crate::raster::Surface;
 use nalgebra::DMatrix;
-use tunnelrecon_camera::calibrate::mount::{mount_residual, MountStd, MountTarget};
+use tunnelrecon_camera::calibrate::mount::{mount_residual, target_sigmas, MountParams, MountStd, MountTarget};
 use tunnelrecon_camera::trajectory::{Mount, MountedPoses};
 use tunnelrecon_camera::{Intrinsics, TargetRole};
 use tunnelrecon_geometry::lsq::{self, Accept, Damping, LeastSquares, LmParams, NormalEquations, StopRule, Trial};
@@ -39,6 +39,9 @@ pub struct JointImage<'a> {
     pub poses: &'a MountedPoses,
     /// its own calibration by image-to-cloud ties (the start, the ties' sigma and correlation)
     pub own: &'a TieCalibration,
+    /// its targets (controls adjusted, weighted by their a-priori error as
+    /// in its own calibration, [`JointParams::mount`]; checks only reported)
+    pub targets: &'a [MountTarget],
 }
 
 /// The image-to-image ties between images `a` and `b` (indices).
@@ -63,11 +66,19 @@ pub struct JointParams {
     pub rounds: usize,
     /// fewer accepted image-to-image ties in a pair: the pair is not used (default 10)
     pub min_pair_ties: usize,
+    /// the targets' a-priori errors (`target_sigmas`; default `MountParams::default()`)
+    pub mount: MountParams,
 }
 
 impl Default for JointParams {
     fn default() -> Self {
-        JointParams { trajectory_sigma_m: 0.003, reject_sigmas: 3.0, rounds: 3, min_pair_ties: 10 }
+        JointParams {
+            trajectory_sigma_m: 0.003,
+            reject_sigmas: 3.0,
+            rounds: 3,
+            min_pair_ties: 10,
+            mount: MountParams::default(),
+        }
     }
 }
 
@@ -78,8 +89,9 @@ pub struct JointCalibration {
     pub mounts: Vec<Mount>,
     /// per image: its standard deviations (indicative: module docs)
     pub std: Vec<MountStd>,
-    /// per image: the residuals of its image-to-cloud ties (`tie`), then per
-    /// pair (`image-image A/B`)
+    /// per image: the residuals of its image-to-cloud ties (`tie`) and of
+    /// its targets (`target`, `check target`, where it has them), then per
+    /// pair used (`image-image`, named `A/B`)
     pub residuals: Vec<(String, TypeResiduals)>,
     /// per pair: accepted and matched image-to-image ties, their re-estimated sigma (m)
     pub pairs: Vec<(usize, usize, f64)>,
@@ -134,6 +146,8 @@ struct Problem<'a> {
     surface: &'a dyn Surface,
     /// per image: its used cloud ties (pixel, line, world)
     cloud: Vec<Vec<MountTarget>>,
+    /// per image: its controls
+    controls: Vec<Vec<MountTarget>>,
     /// per pair: (a, b, its used ties)
     pairs: Vec<(usize, usize, Vec<PairTie>)>,
     /// per residual: 1 / sigma
@@ -146,6 +160,12 @@ impl Problem<'_> {
         let poses: Vec<MountedPoses> = self.images.iter().zip(&mounts).map(|(im, m)| im.poses.with_mount(*m)).collect();
         let mut r = Vec::with_capacity(self.weights.len());
         for (m, ts) in self.cloud.iter().enumerate() {
+            for t in ts {
+                let (a, b) = mount_residual(self.images[m].cam, &poses[m], t);
+                r.extend([a, b]);
+            }
+        }
+        for (m, ts) in self.controls.iter().enumerate() {
             for t in ts {
                 let (a, b) = mount_residual(self.images[m].cam, &poses[m], t);
                 r.extend([a, b]);
@@ -229,6 +249,21 @@ pub fn adjust_jointly<const N: usize>(
         .zip(&used_cloud)
         .map(|(ts, u)| u.iter().map(|&j| target(ts[j].pixel, ts[j].line, ts[j].world)).collect())
         .collect();
+    let controls: Vec<Vec<MountTarget>> = images
+        .iter()
+        .map(|im| im.targets.iter().filter(|t| t.role == TargetRole::Control).cloned().collect())
+        .collect();
+    // the targets' weights at each image's own solution (as its own calibration's)
+    let control_weights: Vec<f64> = images
+        .iter()
+        .zip(&controls)
+        .flat_map(|(im, ts)| {
+            let at = im.poses.with_mount(im.own.mount);
+            ts.iter()
+                .flat_map(move |t| target_sigmas(im.cam, &at, t, &params.mount).map(|s| 1.0 / s))
+                .collect::<Vec<_>>()
+        })
+        .collect();
     let mut warnings = Vec::new();
     let mut point: [f64; N] = point_of(&images.iter().map(|im| im.own.mount).collect::<Vec<_>>());
     let mut pair_sigma: Vec<f64> =
@@ -246,6 +281,7 @@ pub fn adjust_jointly<const N: usize>(
             let w = 1.0 / (s * s + traj * traj).sqrt();
             weights.extend(std::iter::repeat_n(w, 2 * ts.len()));
         }
+        weights.extend(&control_weights);
         let mut problem_pairs = Vec::new();
         for (q, ps) in pairs.iter().enumerate() {
             if used[q].len() < params.min_pair_ties {
@@ -254,7 +290,14 @@ pub fn adjust_jointly<const N: usize>(
             weights.extend(std::iter::repeat_n(1.0 / pair_sigma[q], 2 * used[q].len()));
             problem_pairs.push((ps.a, ps.b, used[q].iter().map(|&j| ps.ties[j].clone()).collect::<Vec<_>>()));
         }
-        let mut problem = Problem { images, surface, cloud: targets.clone(), pairs: problem_pairs, weights };
+        let mut problem = Problem {
+            images,
+            surface,
+            cloud: targets.clone(),
+            controls: controls.clone(),
+            pairs: problem_pairs,
+            weights,
+        };
         let c0 = problem.cost(&point);
         let min = lsq::minimise(&mut problem, point, c0, &mut Damping::default(), &JOINT_LM);
         point = min.point;
@@ -262,6 +305,10 @@ pub fn adjust_jointly<const N: usize>(
         let poses: Vec<MountedPoses> = images.iter().zip(&mounts).map(|(im, m)| im.poses.with_mount(*m)).collect();
         // the pair ties' residuals, sigma, rejection
         for (q, ps) in pairs.iter_mut().enumerate() {
+            if used[q].len() < params.min_pair_ties {
+                // not adjusted: no residuals, no rejection
+                continue;
+            }
             let (ia, ib) = (&images[ps.a], &images[ps.b]);
             let res: Vec<(usize, [f64; 2])> = used[q]
                 .iter()
@@ -301,6 +348,20 @@ pub fn adjust_jointly<const N: usize>(
             v.push([a, b]);
         }
         residuals.push((images[m].id.to_string(), TypeResiduals { kind: "tie", n: v.len(), rms_m: rms2(&v) }));
+        for (kind, role) in [("target", TargetRole::Control), ("check target", TargetRole::Check)] {
+            let v: Vec<[f64; 2]> = images[m]
+                .targets
+                .iter()
+                .filter(|t| t.role == role)
+                .map(|t| {
+                    let (a, b) = mount_residual(images[m].cam, &poses[m], t);
+                    [a, b]
+                })
+                .collect();
+            if !v.is_empty() {
+                residuals.push((images[m].id.to_string(), TypeResiduals { kind, n: v.len(), rms_m: rms2(&v) }));
+            }
+        }
     }
     let mut pair_counts = Vec::new();
     for (q, ps) in pairs.iter().enumerate() {
@@ -308,8 +369,13 @@ pub fn adjust_jointly<const N: usize>(
         pair_counts.push((accepted, ps.ties.len(), pair_sigma[q]));
         let name = format!("{}/{}", images[ps.a].id, images[ps.b].id);
         if accepted < params.min_pair_ties {
+            let (lo, hi) = ps.ties.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+                (a.min(t.tie.chainage_m), b.max(t.tie.chainage_m))
+            });
+            let range =
+                if lo.is_finite() { format!(" at chainages {lo:.1}-{hi:.1} m") } else { " (no patch matched)".into() };
             warnings.push(format!(
-                "images {name}: {accepted} of {} image-to-image ties accepted (at least {} needed): the pair is not used",
+                "images {name}: {accepted} of {} image-to-image ties accepted{range} (at least {} needed): the pair is not used",
                 ps.ties.len(),
                 params.min_pair_ties
             ));

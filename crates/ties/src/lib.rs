@@ -20,7 +20,7 @@ pub mod raster;
 pub use adjust::{calibrate_with_ties, Source, TieCalibration, TieCalibrationParams, TieError, TypeResiduals};
 pub use joint::{adjust_jointly, JointCalibration, JointImage, JointParams, PairSet};
 pub use matching::{match_image, LineImage, Tie, TieParams, TieStatus, View};
-pub use pairs::{match_pair, write_pair_ties_csv, PairParams, PairTie};
+pub use pairs::{match_pair, overlap_lines, write_pair_ties_csv, PairParams, PairTie, Side};
 pub use raster::{IntensityRaster, RasterSet, Surface};
 
 use std::fmt::Write as _;

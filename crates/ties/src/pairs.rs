@@ -16,6 +16,8 @@ use crate::raster::{IntensityRaster, RasterSet, Surface, HIGH_PASS_CELLS};
 use crate::tie_fields;
 use rayon::prelude::*;
 use std::fmt::Write as _;
+use tunnelrecon_camera::trajectory::MountedPoses;
+use tunnelrecon_camera::Intrinsics;
 
 /// Parameters of [`match_pair`].
 #[derive(Debug, Clone, PartialEq)]
@@ -61,9 +63,27 @@ pub struct PairTie {
     pub b: (f64, f64),
 }
 
+/// One image of a pair as the overlap is found: its camera, its poses
+/// (the mounting the prediction uses) and its lines.
+#[derive(Clone, Copy)]
+pub struct Side<'a> {
+    /// the camera
+    pub cam: &'a Intrinsics,
+    /// its poses
+    pub poses: &'a MountedPoses,
+    /// its scan lines
+    pub lines: usize,
+}
+
+impl<'a> From<View<'a>> for Side<'a> {
+    fn from(v: View<'a>) -> Self {
+        Side { cam: v.cam, poses: v.poses, lines: v.image.lines }
+    }
+}
+
 /// The pixels of A at line `k` (every 2nd) whose lining point B sees,
 /// `edge` pixels inside B's ends: their first and last, and B's line there.
-fn overlap(a: View<'_>, b: View<'_>, surface: &dyn Surface, k: f64, edge: f64) -> Option<(f64, f64, f64)> {
+fn overlap(a: Side<'_>, b: Side<'_>, surface: &dyn Surface, k: f64, edge: f64) -> Option<(f64, f64, f64)> {
     let (mut lo, mut hi, mut kb) = (f64::INFINITY, f64::NEG_INFINITY, k);
     let last = b.cam.pixels as f64 - 1.0 - edge;
     for i in (0..a.cam.pixels).step_by(2) {
@@ -71,11 +91,26 @@ fn overlap(a: View<'_>, b: View<'_>, surface: &dyn Surface, k: f64, edge: f64) -
         let (o, d) = ray(a.cam, a.poses, i, k);
         let Some(w) = surface.cast(o, d) else { continue };
         let Some((ib, k2)) = project(b.cam, b.poses, w, kb) else { continue };
-        if ib >= edge && ib <= last && k2 >= 0.0 && k2 <= b.image.lines as f64 - 1.0 {
+        if ib >= edge && ib <= last && k2 >= 0.0 && k2 <= b.lines as f64 - 1.0 {
             (lo, hi, kb) = (lo.min(i), hi.max(i), k2);
         }
     }
     (hi > lo).then_some((lo, hi, kb))
+}
+
+/// The lines of A, every `every_lines` (from the middle of the first
+/// step), where the lining A sees and B sees overlap by at least
+/// [`PairParams::min_overlap_px`] pixels of A (the band [`match_pair`]
+/// matches in), predicted with the mountings of their poses: empty when
+/// the two images share no lining.
+pub fn overlap_lines(a: Side<'_>, b: Side<'_>, surface: &dyn Surface, every_lines: usize, p: &PairParams) -> Vec<f64> {
+    let edge = 2.0 + HIGH_PASS_CELLS as f64;
+    let every = every_lines.max(1);
+    let lines: Vec<f64> = (0..).map(|j| (every / 2 + j * every) as f64).take_while(|k| *k < a.lines as f64).collect();
+    lines
+        .into_par_iter()
+        .filter(|&k| overlap(a, b, surface, k, edge).is_some_and(|(lo, hi, _)| hi - lo >= p.min_overlap_px as f64))
+        .collect()
 }
 
 /// The image-to-image ties of A in B, predicted with the mountings of
@@ -91,7 +126,7 @@ pub fn match_pair(a: View<'_>, b: View<'_>, surface: &dyn Surface, p: &PairParam
     let found: Vec<Option<PairTie>> = lines
         .par_iter()
         .map(|&k| {
-            let (lo, hi, kb) = overlap(a, b, surface, k, edge)?;
+            let (lo, hi, kb) = overlap(a.into(), b.into(), surface, k, edge)?;
             if hi - lo < p.min_overlap_px as f64 {
                 return None;
             }

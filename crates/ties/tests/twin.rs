@@ -578,8 +578,9 @@ fn image_to_image_ties_close_the_seam_between_neighbours() {
         count(TieStatus::Holes),
         count(TieStatus::Inconsistent)
     );
-    let images: Vec<JointImage> =
-        (0..2).map(|n| JointImage { id: &ims[n].id, cam: &cams[n], poses: &poses[n], own: &own[n] }).collect();
+    let images: Vec<JointImage> = (0..2)
+        .map(|n| JointImage { id: &ims[n].id, cam: &cams[n], poses: &poses[n], own: &own[n], targets: &[] })
+        .collect();
     let mut pairs = vec![PairSet { a: 0, b: 1, ties: pair }];
     let clock = Instant::now();
     let joint =

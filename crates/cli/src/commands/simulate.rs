@@ -56,7 +56,7 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// --lining are SIM_DIR's then.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --preset curve-small --vehicle --out vehicle/     # whole-run images, trajectory.csv\n  tunnelrecon simulate --preset curve-small --vehicle --laser-texture --out ties/     # the laser sees the lining's texture: calibrate without targets\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes\n  tunnelrecon simulate --blocks 4 --lines 1000 --out four/   # images in 4 blocks, shorter: a distributed run's test"
+    after_help = "Examples:\n  tunnelrecon simulate --preset small --out sim/\n  tunnelrecon simulate --preset paper --seed 7 --out paper/ --lining horseshoe\n  tunnelrecon simulate --lining masonry --scanner profile --clutter catenary,cables,lamps --portal --out masonry/\n  tunnelrecon simulate --lining design --out design/\n  tunnelrecon simulate --preset curve-small --out curve/\n  tunnelrecon simulate --preset curve-small --vehicle --out vehicle/     # whole-run images, trajectory.csv\n  tunnelrecon simulate --preset curve-small --vehicle --laser-texture --out ties/     # the laser sees the lining's texture: calibrate without targets\n  tunnelrecon simulate --preset curve-small --vehicle --laser-texture --overlap-neighbour --out pairs/     # and a third image overlapping lw-cam01: image-to-image ties\n  tunnelrecon simulate --lining polycentric3 --scanner profile --profile-spacing-m 1.0 --profile-tilt-deg 1.5 --out horseshoe/\n  tunnelrecon simulate --epoch-of sim/ --seed 2 --out sim-b/     # the second epoch of sim/, with known changes\n  tunnelrecon simulate --blocks 4 --lines 1000 --out four/   # images in 4 blocks, shorter: a distributed run's test"
 )]
 pub struct Args {
     /// small: seconds, for tests (2 blocks, 4 images of 2048 x 3000); paper: the paper's rig (8 images of 6144 x 20000); curve: 200 m on a horizontal curve of R = 300 m with a crest vertical curve (grade +2 % to -2 %), the small preset's density and images; curve-small: its first 60 m
@@ -101,7 +101,14 @@ pub struct Args {
     /// with --vehicle: the laser sees the lining's texture (its intensity a blurred, gain- and offset-changed, partly correlated version of the cameras' concrete, points and lines every 20 mm: what `[calibration] mode = "ties"` matches; docs/ties.md); `--laser-texture uniform`: the weak-texture twin (one uniform lining for cameras and laser)
     #[arg(long, value_enum, value_name = "uniform", num_args = 0..=1)]
     laser_texture: Option<Option<LaserTextureArg>>,
+    /// with --vehicle: a third whole-run image, lu-cam01, up the left wall above lw-cam01 sharing 0.38 m of lining with it (its own mounting, no targets): what the calibrate stage's image-to-image ties match (docs/ties.md, "Part 2")
+    #[arg(long)]
+    overlap_neighbour: bool,
 }
+
+/// `--overlap-neighbour`: the neighbour's view overlaps lw-cam01's by this
+/// much of their view angles (deg; docs/ties.md: 0.38 m of lining).
+const OVERLAP_NEIGHBOUR_DEG: f64 = 8.0;
 
 /// `--laser-texture`'s one value.
 #[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
@@ -206,6 +213,12 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         };
         scenario = scenario.with_clutter(clutter);
     }
+    if a.overlap_neighbour && !a.vehicle {
+        return Err(BadInput(
+            "--overlap-neighbour is the vehicle twin's: give --vehicle (with --preset curve or curve-small)".into(),
+        )
+        .into());
+    }
     if a.laser_texture.is_some() && !a.vehicle {
         return Err(BadInput(
             "--laser-texture is the vehicle twin's: give --vehicle (with --preset curve or curve-small)".into(),
@@ -227,6 +240,9 @@ pub fn run(a: Args, quiet: bool) -> Result<()> {
         let mut run = tunnelrecon_sim::vehicle::VehicleRun::new(scenario, a.seed);
         if let Some(t) = a.laser_texture {
             run = run.with_laser_texture(t == Some(LaserTextureArg::Uniform));
+        }
+        if a.overlap_neighbour {
+            run = run.with_overlapping_neighbour(OVERLAP_NEIGHBOUR_DEG);
         }
         let summary = tunnelrecon_sim::survey::write_vehicle::simulate_vehicle(&run, &a.out, true, &|_| {})?;
         if !quiet {

@@ -133,7 +133,11 @@ pub fn simulate_vehicle(
         &cloud_files,
     );
     let _ = writeln!(t, "[trajectory]\nfile = \"trajectory.csv\"\n");
-    for im in &run.images {
+    // each camera once (the overlapping neighbour shares lw-cam01's)
+    for (n, im) in run.images.iter().enumerate() {
+        if run.images[..n].iter().any(|o| o.camera_name == im.camera_name) {
+            continue;
+        }
         let depth = s.cameras.iter().find(|x| x.0 == im.camera_name).map_or(BitDepth::U16, |x| x.2);
         let _ = writeln!(t, "{}", camera_toml(&im.camera_name, &im.camera, depth));
     }

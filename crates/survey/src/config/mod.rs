@@ -324,6 +324,17 @@ pub struct Calibration {
     /// `mode`; `None`: what each image has (targets where it lists a
     /// targets CSV, else ties)
     pub mode: Option<CalibrationMode>,
+    /// `pair_ties`: whether the whole-run images calibrated by ties whose
+    /// linings overlap are matched to each other and adjusted jointly
+    /// (docs/ties.md, "Part 2"); `None`: yes
+    pub pair_ties: Option<bool>,
+}
+
+impl Calibration {
+    /// Whether overlapping images calibrated by ties are tied to each other.
+    pub fn uses_pair_ties(&self) -> bool {
+        self.pair_ties != Some(false)
+    }
 }
 
 impl Calibration {

@@ -23,6 +23,7 @@ pub(super) struct RawSurvey {
 #[derive(Deserialize, Default)]
 pub(super) struct RawCalibration {
     pub(super) mode: Option<String>,
+    pub(super) pair_ties: Option<bool>,
 }
 
 #[derive(Deserialize)]

@@ -472,7 +472,8 @@ impl Survey {
                 "a growth threshold at most the seed threshold",
             ));
         }
-        let calibration = calibration(path, text, raw.calibration.and_then(|c| c.mode).as_deref(), &images)?;
+        let (mode, pair_ties) = raw.calibration.map_or((None, None), |c| (c.mode, c.pair_ties));
+        let calibration = Calibration { pair_ties, ..calibration(path, text, mode.as_deref(), &images)? };
         Ok(Survey {
             path: path.to_path_buf(),
             dir,
@@ -517,7 +518,7 @@ fn calibration(path: &Path, text: &str, mode: Option<&str>, images: &[Image]) ->
             ))
         }
     };
-    let c = Calibration { mode };
+    let c = Calibration { mode, pair_ties: None };
     for (k, im) in images.iter().enumerate() {
         if im.whole_run.is_none() {
             if let Some(m) = c.mode.filter(|m| m.uses_ties()) {
