@@ -596,6 +596,16 @@ fn image_to_image_ties_close_the_seam_between_neighbours() {
         "joint adjustment ({t_adjust:.2} s, {} iterations): pairs {:?}, residuals {:?}; seam {sj:.2} / {sjp:.2} mm; without the image-to-image ties {sw:.2} / {swp:.2} mm",
         joint.iterations, joint.pairs, joint.residuals
     );
+    // the joint standard deviations against the truth (indicative: docs/ties.md; reported, not asserted)
+    for n in 0..2 {
+        let (m, sd) = (&joint.mounts[n], &joint.std[n]);
+        let z: Vec<String> = (0..3)
+            .map(|q| (m.lever_arm_m[q] - truth[n].lever_arm_m[q]) / sd.lever_arm_m[q])
+            .chain((0..3).map(|q| (m.boresight_deg[q] - truth[n].boresight_deg[q]) / sd.boresight_deg[q]))
+            .map(|z| format!("{z:.2}"))
+            .collect();
+        println!("{}: joint error / sd (lever x y z, theta phi omega): {}", ims[n].id, z.join(", "));
+    }
     for n in 0..2 {
         let (m, p, _) = check_pixels(&tw, &ims[n], &poses[n], own[n].mount);
         let (mj, pj, _) = check_pixels(&tw, &ims[n], &poses[n], joint.mounts[n]);
