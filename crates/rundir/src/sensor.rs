@@ -253,3 +253,19 @@ pub struct GaRecord {
     /// wall time (ms)
     pub time_ms: f64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tie record written before image-to-image ties (no `joint`, no
+    /// `with`) still loads, and one without them writes neither key.
+    #[test]
+    fn a_tie_record_without_the_joint_adjustment_loads_and_keeps_its_keys() {
+        let old = r#"{"mode":"ties","source":"ties","a_priori_lever_arm_m":[0.8,1.5,2.0],"a_priori_boresight_deg":[159.0,0.0,0.0],"accepted":656,"matched":936,"tie_sigma_m":0.0099,"tie_correlation":0.3,"sd_inflation":1.36,"residuals":[{"kind":"tie","n":656,"rms_across_m":0.01,"rms_along_m":0.01}],"weak_ranges_m":[],"cloud_points":[10,2],"matching_ms":3.0,"adjustment_ms":0.3}"#;
+        let r: TieRecord = serde_json::from_str(old).unwrap_or_else(|e| panic!("{e}"));
+        assert!(r.joint.is_none() && r.residuals[0].with.is_none());
+        let back = serde_json::to_string(&r).unwrap_or_default();
+        assert!(!back.contains("joint") && !back.contains("with"), "{back}");
+    }
+}
