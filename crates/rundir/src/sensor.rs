@@ -124,13 +124,60 @@ pub struct TieRecord {
     pub matching_ms: f64,
     /// the adjustment's wall time (ms)
     pub adjustment_ms: f64,
+    /// the joint adjustment with the images whose linings overlap this
+    /// image's (image-to-image ties, DIR/ties-pairs.csv); the mounting,
+    /// its standard deviations and `residuals` are then the joint
+    /// solution's; absent when the image was calibrated on its own
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint: Option<JointTieRecord>,
+}
+
+/// The joint adjustment of the overlapping images an image was calibrated
+/// with (docs/ties.md, "Part 2").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointTieRecord {
+    /// the images adjusted together (survey.toml's order)
+    pub images: Vec<String>,
+    /// this image's own mounting by its image-to-cloud ties (the joint
+    /// adjustment's start), lever arm (m)
+    pub own_lever_arm_m: [f64; 3],
+    /// its boresight `[theta, phi, omega]` (deg)
+    pub own_boresight_deg: [f64; 3],
+    /// the pairs of the group: their ties and whether they were used
+    pub pairs: Vec<PairTieRecord>,
+    /// Levenberg-Marquardt iterations of the last joint adjustment
+    pub iterations: usize,
+    /// the image-to-image matching's wall time of the whole group (ms)
+    pub matching_ms: f64,
+    /// the joint adjustment's wall time (ms)
+    pub adjustment_ms: f64,
+}
+
+/// One pair of overlapping images of a joint adjustment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairTieRecord {
+    /// image A (its patches matched in B)
+    pub image_a: String,
+    /// image B
+    pub image_b: String,
+    /// image-to-image ties accepted (used when `used`)
+    pub accepted: usize,
+    /// patches matched in all (rows of ties-pairs.csv for the pair)
+    pub matched: usize,
+    /// their own error per axis, re-estimated from their residuals (m)
+    pub sigma_m: f64,
+    /// whether the pair entered the adjustment (enough accepted ties)
+    pub used: bool,
 }
 
 /// The residuals of one observation type of a tie calibration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TieResidualRecord {
-    /// `"tie"`, `"target"` or `"check target"`
+    /// `"tie"`, `"target"`, `"check target"` or `"image-image"`
     pub kind: String,
+    /// `image-image`: the other image of the pair; absent otherwise
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub with: Option<String>,
     /// observations
     pub n: usize,
     /// rms across the scan line (m)
@@ -205,4 +252,20 @@ pub struct GaRecord {
     pub evaluations: usize,
     /// wall time (ms)
     pub time_ms: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tie record written before image-to-image ties (no `joint`, no
+    /// `with`) still loads, and one without them writes neither key.
+    #[test]
+    fn a_tie_record_without_the_joint_adjustment_loads_and_keeps_its_keys() {
+        let old = r#"{"mode":"ties","source":"ties","a_priori_lever_arm_m":[0.8,1.5,2.0],"a_priori_boresight_deg":[159.0,0.0,0.0],"accepted":656,"matched":936,"tie_sigma_m":0.0099,"tie_correlation":0.3,"sd_inflation":1.36,"residuals":[{"kind":"tie","n":656,"rms_across_m":0.01,"rms_along_m":0.01}],"weak_ranges_m":[],"cloud_points":[10,2],"matching_ms":3.0,"adjustment_ms":0.3}"#;
+        let r: TieRecord = serde_json::from_str(old).unwrap_or_else(|e| panic!("{e}"));
+        assert!(r.joint.is_none() && r.residuals[0].with.is_none());
+        let back = serde_json::to_string(&r).unwrap_or_default();
+        assert!(!back.contains("joint") && !back.contains("with"), "{back}");
+    }
 }
