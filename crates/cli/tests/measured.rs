@@ -75,9 +75,18 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
         l.p95_m * 1e3,
         l.max_m * 1e3
     );
-    // where the largest is (issue 14: masonry seed 1, 789.4 mm at block 0,
-    // 15.00 m, the left foot, the curve's first 40 vertices over 0.5 m
-    // off: the niche's edge at 15 m; not looked into further)
+    // where the largest is. Issue 14, masonry seed 1: 789.4 mm at block 0,
+    // 15.00 m, the left foot, the slab's two scan lines on either side of
+    // the niche's mouth (15.0 m). Two faults: the niche's lowest metre of
+    // back wall, oblique to the radius, had no lining points and was
+    // extrapolated 0.29 m behind it (fixed in the extractor: 6.6 mm,
+    // `a_niches_back_wall_oblique_to_the_radius_is_lining_down_to_its_floor`),
+    // and the truth measured it in the section plane, at 14.984 m of the
+    // truth's chainage, where the section has no niche and the wall is 0.5 m
+    // in front (now the distance to the surface in 3D next to a niche's
+    // ends: 16 mm, the curve's chainage from the mouth). The largest left
+    // are the chords bridging overhangs seen edge-on from the axis (the lay-by's
+    // ceiling, 1 m wide, at 23.5-30.5 m; the niche's ceiling): up to 173 mm
     let v = tunnelrecon_twin_check::lining_vertex_errors(&out, &truth).unwrap();
     if let Some(e) = v.iter().max_by(|a, b| a.distance_m.abs().total_cmp(&b.distance_m.abs())) {
         println!(
@@ -91,12 +100,15 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
             e.distance_m * 1e3
         );
     }
-    // issue 14: within 3 mm median / 8 mm p95 of the true surface
+    // issue 14: within 3 mm median / 8 mm p95 of the true surface; and no
+    // vertex further off than the overhangs' chords (0.2 m: 173 mm now, 789
+    // mm before)
     assert!(
-        l.median_m < 0.003 && l.p95_m < 0.008,
-        "lining median {:.2} mm, p95 {:.2} mm",
+        l.median_m < 0.003 && l.p95_m < 0.008 && l.max_m < 0.2,
+        "lining median {:.2} mm, p95 {:.2} mm, max {:.1} mm",
         l.median_m * 1e3,
-        l.p95_m * 1e3
+        l.p95_m * 1e3,
+        l.max_m * 1e3
     );
     let (m_med, m_p95) = pooled(&out, &truth);
     println!("measured model, check pixels vs truth: median {:.2} mm, p95 {:.2} mm", m_med * 1e3, m_p95 * 1e3);

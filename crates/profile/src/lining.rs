@@ -89,7 +89,15 @@
 //!    kept a few of them, too few for a fit, so the lowest 1-1.5 m of wall
 //!    was extrapolated. The wall's last points in the floor's first two
 //!    bins (the floor's surface, not the wall's) are lining too where they
-//!    are within the band of the polyline's end segment, extended. Each
+//!    are within the band of the polyline's end segment, extended. A bin
+//!    with no outer surface of its own (a surface oblique to the radius
+//!    spreads its points over more radius than the band: a niche's back
+//!    wall below the axis on a slab where one scan line is in the niche)
+//!    gives its points within the band of the coarse polyline between two
+//!    nodes; beyond the end nodes, down to the feet, within the band of the
+//!    line through the lining points of the last two bins that have them,
+//!    bin by bin (an end segment extended by a metre is off the wall by its
+//!    nodes' noise). Each
 //!    point has its arc length `s`, its projection on the polyline, and the
 //!    points are ordered by it.
 //! 6. **Smoothing**: every `step_m` of arc, a total-least-squares line through
@@ -421,6 +429,8 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     // detection needs a run longer than any clutter, so it goes first
     let max_bins = ((params.clutter_width_m / (r_ref * bins.d_alpha)).round() as usize).max(2);
     let bin_arc_m = r_ref * bins.d_alpha;
+    // the bins without an outer surface of their own (not those dropped as clutter)
+    let bare: Vec<bool> = surface.iter().map(Option::is_none).collect();
     drop_clutter(&mut surface[left.bin + 1..right.bin], max_bins, bin_arc_m, params.clutter_depth_m);
 
     // 5. lining points (with their bin's node) and the coarse polyline
@@ -447,13 +457,28 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
         .into_iter()
         .chain([right.bin, right.bin + 1].map(|b| (b, last_node, f64::NAN)))
         .filter(|q| q.0 < bins.n);
-    for (b, node, r_b) in node_of.iter().copied().chain(feet) {
+    // and the points of the bins between the floors that have no outer
+    // surface of their own: a surface oblique to the radius spreads a bin's
+    // points over more radius than the band (a niche's back wall below the
+    // axis, seen 25-35 degrees off its normal on a slab of two scan lines
+    // of which one is in the niche: 5-6 points a bin over 0.13 m of
+    // radius; its lowest metre had no lining points and was extrapolated
+    // along the edge's tangent, 0.29 m out at the foot). Between two
+    // nodes, the points on the coarse polyline there
+    let (first_bin, last_bin) = (node_of[0].0, node_of[last_node].0);
+    let interior =
+        (first_bin + 1..last_bin).filter(|&b| bare[b]).map(|b| (b, node_of.partition_point(|q| q.0 < b), f64::NAN));
+    let above_floor = |i: usize| {
+        let floor_y_m = if polar[i].0 < PI { left.y_m } else { right.y_m };
+        points_m[i][1] > floor_y_m + params.foot_clearance_m
+    };
+    let mut by_bin: Vec<(usize, P2)> = Vec::new();
+    for (b, node, r_b) in node_of.iter().copied().chain(feet).chain(interior) {
         for &i in bins.members(b) {
-            let (alpha, r) = polar[i];
-            let floor_y_m = if alpha < PI { left.y_m } else { right.y_m };
-            if points_m[i][1] <= floor_y_m + params.foot_clearance_m {
+            if !above_floor(i) {
                 continue;
             }
+            let r = polar[i].1;
             // within the band of the bin's surface radius, or of the
             // surface itself where it is oblique to the radius (near the
             // feet a bin's radii span more than the band)
@@ -461,7 +486,42 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
                 || coarse.surface_distance2(points_m[i], node) <= params.surface_band_m.powi(2)
             {
                 lining.push((node, points_m[i]));
+                by_bin.push((b, points_m[i]));
             }
+        }
+    }
+    // beyond the end nodes (down to a foot), grown bin by bin from the
+    // wall's lining points: the points within the band of the line through
+    // those of the last two bins that have them (an end segment of the
+    // coarse polyline, extended by a metre or more, is off the wall by its
+    // nodes' noise: 2 cm at a foot 1.5 m down, where a kerb's top meets the wall)
+    let ends = [
+        (node_of.get(1).map(|q| q.0), first_bin, 0),
+        (last_node.checked_sub(1).map(|k| node_of[k].0), last_bin, last_node),
+    ];
+    for (second, end_bin, node) in ends {
+        let of = |b: usize| by_bin.iter().filter(move |q| q.0 == b).map(|q| q.1);
+        let mut last_two: [Vec<P2>; 2] = [second.map_or(Vec::new(), |b| of(b).collect()), of(end_bin).collect()];
+        let walk: Vec<usize> =
+            if node == 0 { (left.bin + 1..first_bin).rev().collect() } else { (last_bin + 1..right.bin).collect() };
+        for b in walk.into_iter().filter(|&b| bare[b]) {
+            let reference: Vec<P2> = last_two.concat();
+            if reference.len() < 2 {
+                break;
+            }
+            let (c, d) = line_fit(&reference, [1.0, 0.0]);
+            let accepted: Vec<P2> = bins
+                .members(b)
+                .iter()
+                .filter(|&&i| above_floor(i))
+                .map(|&i| points_m[i])
+                .filter(|p| ((p[0] - c[0]) * d[1] - (p[1] - c[1]) * d[0]).abs() <= params.surface_band_m)
+                .collect();
+            if accepted.is_empty() {
+                continue;
+            }
+            lining.extend(accepted.iter().map(|&p| (node, p)));
+            last_two = [std::mem::take(&mut last_two[1]), accepted];
         }
     }
     if lining.len() < params.min_points {

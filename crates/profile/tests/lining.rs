@@ -656,6 +656,71 @@ fn a_kerbs_top_leading_the_floor_is_floor_not_lining() {
     );
 }
 
+#[test]
+fn a_niches_back_wall_oblique_to_the_radius_is_lining_down_to_its_floor() {
+    // regression (issue 14): the masonry twin (`simulate --lining masonry`,
+    // seed 1), block 0, 15.00 m, the slab the measured model cuts (1 501
+    // points, block frame, 0.1 mm): two scan lines, 14.96 and 15.01 m of
+    // the truth's chainage, the niche (left wall, 0.5 m deep, from 15.00 m,
+    // its floor at the road) in the second only. Below the axis its back
+    // wall (x = -4.9 m) is seen 25-35 degrees off its normal, so a 0.23 m
+    // polar bin spreads its 5-6 points over 0.13 m of radius: no bin's
+    // outer surface by radius from the floor up to 1.1 m above it, and
+    // those bins gave no lining points (the bin above them did). The
+    // curve's lowest metre was extrapolated along the tangent of the wall's
+    // first 0.3 m: its left foot at (-5.188, -2.825) m, 0.29 m behind the
+    // niche's back wall (the measured test's 789 mm: this and the section
+    // plane's 0.5 m to the wall without the niche at the curve's chainage).
+    // Oracle, brute force on the same points: the back wall's line (x
+    // against y, least squares) through its points (x < -4.8 m) in the
+    // lowest metre, above the road's level (the median height of the
+    // points 1-4 m from the centre line below -2 m) + 5 cm; the curve from
+    // the foot up that metre within the issue's p95 bound (8 mm) of that
+    // line (6.6 mm at the foot, extended 0.2 m down to the floor level the
+    // extractor finds 3 cm above the road, from the niche's corner and the
+    // kerb's top), and those wall points near the curve (the twin's 4 mm
+    // noise: median 3.7 mm; the worst 12.5 mm, at the foot where the curve
+    // is 6.6 mm off: within 4 sigma, not the 3 of the design slabs).
+    let text = include_str!("data/masonry-twin-seed1-block0-15.00m.xy");
+    let pts = read_slab(text, 1501);
+    let c = extract_lining(&pts, &LiningParams::default()).unwrap();
+    let mut road: Vec<f64> =
+        pts.iter().filter(|p| p[1] < -2.0 && p[0].abs() > 1.0 && p[0].abs() < 4.0).map(|p| p[1]).collect();
+    let road_y = percentile(&mut road, 0.5);
+    let top_y = road_y + 1.05;
+    let wall: Vec<P2> = pts.iter().filter(|p| p[0] < -4.8 && p[1] > road_y + 0.05 && p[1] < top_y).copied().collect();
+    assert!(wall.len() >= 20, "{} back-wall points", wall.len());
+    let line_x = wall_line(&wall);
+    let foot = c.points_m[0];
+    println!(
+        "left foot ({:.4}, {:.4}) m, the back wall's line there x {:.4} m, road {road_y:.4} m",
+        foot[0],
+        foot[1],
+        line_x(foot[1])
+    );
+    assert!(foot[1] < road_y + 0.05, "the curve ends at {foot:?}, above the niche's floor (road {road_y})");
+    let low: Vec<P2> = c.points_m.iter().copied().take_while(|p| p[1] < top_y).collect();
+    let worst = low.iter().map(|p| (p[0] - line_x(p[1])).abs()).fold(0.0, f64::max);
+    println!(
+        "{} curve points in the niche's lowest metre: at most {:.1} mm from its back wall's line",
+        low.len(),
+        1e3 * worst
+    );
+    assert!(low.len() >= 40 && worst < 0.008, "{} points, {worst} m from the back wall", low.len());
+    let mut off: Vec<f64> = wall
+        .iter()
+        .map(|&p| c.points_m.windows(2).map(|w| segment_distance(p, w[0], w[1])).fold(f64::INFINITY, f64::min))
+        .collect();
+    let (median, worst) = (percentile(&mut off, 0.5), percentile(&mut off, 1.0));
+    println!(
+        "{} back-wall points from the curve: median {:.1} mm, worst {:.1} mm",
+        off.len(),
+        1e3 * median,
+        1e3 * worst
+    );
+    assert!(median < 0.004 && worst < 0.016, "back-wall points from the curve: median {median}, worst {worst} m");
+}
+
 /// Which wall of a real slab the oracle of [`foot_against_the_slab`] reads.
 struct Wall {
     /// the right wall (else the left)
@@ -679,14 +744,7 @@ struct Wall {
 /// that level; and the wall's points from the floor up to -0.4 m near the
 /// curve (the twin's 4 mm noise).
 fn foot_against_the_slab(text: &str, n_points: usize, wall: Wall) {
-    let pts: Vec<P2> = text
-        .lines()
-        .map(|l| {
-            let mut v = l.split_whitespace().map(|t| t.parse::<f64>().unwrap());
-            [v.next().unwrap(), v.next().unwrap()]
-        })
-        .collect();
-    assert_eq!(pts.len(), n_points);
+    let pts = read_slab(text, n_points);
     let c = extract_lining(&pts, &LiningParams::default()).unwrap();
     // the wall's side as the left one: x mirrored for the right wall
     let side = if wall.right { -1.0 } else { 1.0 };
@@ -701,12 +759,7 @@ fn foot_against_the_slab(text: &str, n_points: usize, wall: Wall) {
     let low: Vec<P2> = pts.iter().filter(on_wall).copied().filter(|p| p[1] < floor_y + wall.low_m).collect();
     let wall_pts: Vec<P2> = pts.iter().filter(on_wall).copied().filter(|p| p[1] < -0.4).collect();
     assert!(low.len() >= 5 && wall_pts.len() >= 20, "{} / {} wall points", low.len(), wall_pts.len());
-    // least squares x = a + b y
-    let n = low.len() as f64;
-    let (my, mx) = (low.iter().map(|p| p[1]).sum::<f64>() / n, low.iter().map(|p| p[0]).sum::<f64>() / n);
-    let b = low.iter().map(|p| (p[1] - my) * (p[0] - mx)).sum::<f64>()
-        / low.iter().map(|p| (p[1] - my).powi(2)).sum::<f64>();
-    let foot_x = mx + b * (floor_y - my);
+    let foot_x = wall_line(&low)(floor_y);
     println!(
         "{} foot ({:.4}, {:.4}) m, oracle ({:.4}, {floor_y:.4}) m; rms {:.2} mm",
         if wall.right { "right" } else { "left" },
@@ -736,6 +789,28 @@ fn foot_against_the_slab(text: &str, n_points: usize, wall: Wall) {
         !wall.wall_near || (median < 0.004 && worst < 0.012),
         "lower-wall points from the curve: median {median}, worst {worst} m"
     );
+}
+
+/// The points of a slab's `.xy` fixture (x y per line), `n_points` of them.
+fn read_slab(text: &str, n_points: usize) -> Vec<P2> {
+    let pts: Vec<P2> = text
+        .lines()
+        .map(|l| {
+            let mut v = l.split_whitespace().map(|t| t.parse::<f64>().unwrap());
+            [v.next().unwrap(), v.next().unwrap()]
+        })
+        .collect();
+    assert_eq!(pts.len(), n_points);
+    pts
+}
+
+/// Least squares `x = a + b y` through `pts` (a wall's line): `x` at `y`.
+fn wall_line(pts: &[P2]) -> impl Fn(f64) -> f64 {
+    let n = pts.len() as f64;
+    let (my, mx) = (pts.iter().map(|p| p[1]).sum::<f64>() / n, pts.iter().map(|p| p[0]).sum::<f64>() / n);
+    let b = pts.iter().map(|p| (p[1] - my) * (p[0] - mx)).sum::<f64>()
+        / pts.iter().map(|p| (p[1] - my).powi(2)).sum::<f64>();
+    move |y| mx + b * (y - my)
 }
 
 /// Distance of `p` to the segment `a`-`b` (brute force oracle helper).

@@ -48,4 +48,4 @@ pub use camera::{TrueCamera, TruePose};
 pub use mls::{simulate_mls, MlsParams, PointKind};
 pub use survey::{simulate, Lining, Preset, Scenario, SimError, SimProgress, SimSummary};
 pub use truth::{ImageDescription, Truth};
-pub use tunnel::{Shape, TrueSection, TrueTunnel};
+pub use tunnel::{SectionStep, Shape, TrueSection, TrueTunnel};

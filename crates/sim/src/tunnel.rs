@@ -643,6 +643,74 @@ impl TrueTunnel {
         let [x, c, y] = self.to_section(p_world);
         self.lining_distance_m(c, [x, y])
     }
+
+    /// The chainages where the true section changes abruptly, each with the
+    /// section on either side: a masonry niche's two ends (its box is cut
+    /// square to the chainage); none for the other linings, whose sections
+    /// change smoothly along the chainage (or not at all).
+    pub fn section_steps(&self) -> Vec<SectionStep> {
+        match self.shape {
+            Shape::Masonry { masonry } => {
+                let n = masonry.niche;
+                vec![
+                    SectionStep {
+                        chainage_m: n.from_m,
+                        before: masonry.chain_without_niche_at(n.from_m),
+                        after: masonry.chain_at(n.from_m),
+                    },
+                    SectionStep {
+                        chainage_m: n.to_m,
+                        before: masonry.chain_at(n.to_m),
+                        after: masonry.chain_without_niche_at(n.to_m),
+                    },
+                ]
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// Signed distance of a world point to the true lining's surface in 3D
+    /// (m; positive outside, the sign of [`TrueTunnel::distance_to_lining_m`]):
+    /// the distance in the section plane through the point, or, where a
+    /// [`SectionStep`] is nearer along the chainage than that, the distance
+    /// to the surface in the step's plane: its two sections and the face
+    /// between them (a niche's side wall), which no section holds. The
+    /// in-plane distance alone is the distance to the surface only where
+    /// the section changes smoothly along the chainage: 16 mm before a
+    /// niche's mouth, a point on the niche's back wall is 0.5 m from the
+    /// section there. `steps` is [`TrueTunnel::section_steps`].
+    pub fn distance_to_surface_m(&self, p_world: [f64; 3], steps: &[SectionStep]) -> f64 {
+        let [x, c, y] = self.to_section(p_world);
+        let q = [x, y];
+        let d = self.lining_distance_m(c, q);
+        let mut best = d.abs();
+        for s in steps {
+            let along = (c - s.chainage_m).abs();
+            if along >= best {
+                continue;
+            }
+            // inside one section and not the other: on the face between them
+            let across = if s.before.contains(q) != s.after.contains(q) {
+                0.0
+            } else {
+                s.before.nearest(q).0.min(s.after.nearest(q).0)
+            };
+            best = best.min(along.hypot(across));
+        }
+        best.copysign(d)
+    }
+}
+
+/// An abrupt change of the true section along the chainage (see
+/// [`TrueTunnel::section_steps`]).
+#[derive(Debug, Clone)]
+pub struct SectionStep {
+    /// where (m)
+    pub chainage_m: f64,
+    /// the section just before it
+    pub before: Chain,
+    /// the section from it on
+    pub after: Chain,
 }
 
 /// Signed distance of `p` (ellipse frame) to the ellipse of semi-axes `a`, `b`.
@@ -837,5 +905,37 @@ mod tests {
         let s = h.section(0.0);
         assert!((s.b_m - (5.15 + 0.0)).abs() < 1e-12, "crown {}", s.b_m);
         assert!(s.a_m > 5.15 && s.a_m < 6.6, "half-width {}", s.a_m);
+    }
+
+    #[test]
+    fn next_to_a_niches_end_the_surface_is_the_niches_in_3d_not_the_section_planes() {
+        // the masonry twin's niche: left wall, 15.0-16.5 m, 0.5 m deep, y from -2 to 0
+        use crate::survey::{Lining, Preset, Scenario};
+        let t = Scenario::preset(Preset::Small, Lining::Masonry, 1).tunnel;
+        let steps = t.section_steps();
+        assert_eq!(steps.iter().map(|s| s.chainage_m).collect::<Vec<_>>(), [15.0, 16.5]);
+        let both = |x: f64, c: f64, y: f64| {
+            let w = t.to_world(x, c, y);
+            (t.distance_to_lining_m(w), t.distance_to_surface_m(w, &steps))
+        };
+        // on the niche's back wall 16 mm before its mouth: 0.5 m behind the
+        // section's wall there, 16 mm from the niche in 3D (outside)
+        let (plane, surface) = both(-4.9, 15.0 - 0.016, -1.0);
+        assert!((plane - 0.5).abs() < 1e-6 && (surface - 0.016).abs() < 1e-6, "{plane} {surface}");
+        // in the niche's mouth 1 cm past its end: on the face's plane (the
+        // niche's side wall), 1 cm off it; the section has no niche there
+        let (plane, surface) = both(-4.65, 16.5 + 0.01, -1.0);
+        assert!((plane - 0.25).abs() < 1e-6 && (surface - 0.01).abs() < 1e-6, "{plane} {surface}");
+        // above the niche's ceiling, 2 cm before it: the ceiling's corner
+        let (_, surface) = both(-4.65, 15.0 - 0.02, 0.03);
+        assert!((surface - 0.02f64.hypot(0.03)).abs() < 1e-6, "{surface}");
+        // inside the lining, 5 mm from the wall, 10 mm before the niche: the wall, in the plane
+        let (plane, surface) = both(-4.395, 15.0 - 0.01, -1.0);
+        assert!((plane + 0.005).abs() < 1e-6 && (plane - surface).abs() < 1e-12, "{plane} {surface}");
+        // away from the niche both are the same (world coordinates at UTM
+        // magnitudes: 1e-6 m), and the other linings have no steps
+        let (plane, surface) = both(-4.3, 10.0, -1.0);
+        assert!(plane == surface && (plane + 0.1).abs() < 1e-6, "{plane} {surface}");
+        assert!(Scenario::preset(Preset::Small, Lining::Design, 1).tunnel.section_steps().is_empty());
     }
 }

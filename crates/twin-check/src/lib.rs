@@ -167,7 +167,9 @@ pub struct LiningAccuracy {
 
 /// Every vertex of profile.json's measured curves (`lining[]`, block frame)
 /// in world coordinates against the truth's lining (its signed distance in
-/// the section plane); `None` when the run has no measured lining.
+/// the section plane, in 3D next to a niche's ends: see
+/// [`LiningVertexError::distance_m`]); `None` when the run has no measured
+/// lining.
 ///
 /// # Errors
 /// Missing or malformed files.
@@ -200,8 +202,10 @@ pub struct LiningVertexError {
     pub of: usize,
     /// the vertex, block section coordinates (m)
     pub point_m: [f64; 2],
-    /// its signed distance from the true lining in the section plane (m;
-    /// positive outside)
+    /// its signed distance from the true lining's surface (m; positive
+    /// outside): in the section plane through it, but in 3D next to an
+    /// abrupt change of the true section along the chainage (a niche's
+    /// ends: [`tunnelrecon_sim::TrueTunnel::distance_to_surface_m`])
     pub distance_m: f64,
 }
 
@@ -217,6 +221,7 @@ pub fn lining_vertex_errors(run_dir: &Path, truth: &Path) -> Result<Vec<LiningVe
         return Ok(Vec::new());
     }
     let t = load_truth(truth)?;
+    let steps = t.tunnel.section_steps();
     let mut out = Vec::new();
     for c in &p.lining {
         let Some(b) = p.blocks.iter().find(|b| b.block == c.block) else { continue };
@@ -228,7 +233,7 @@ pub fn lining_vertex_errors(run_dir: &Path, truth: &Path) -> Result<Vec<LiningVe
                 index,
                 of: c.points_m.len(),
                 point_m: *q,
-                distance_m: t.tunnel.distance_to_lining_m(f.world_from_block([q[0], c.chainage_m, q[1]])),
+                distance_m: t.tunnel.distance_to_surface_m(f.world_from_block([q[0], c.chainage_m, q[1]]), &steps),
             });
         }
     }
