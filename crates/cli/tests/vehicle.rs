@@ -434,9 +434,9 @@ fn ortho_targets(out: &Path, truth: &Truth, ids: &[(String, u32)]) {
 
 /// The 20 cm squares on the inner (left) and outer (right) walls of the
 /// curve (R = 300 m, turning left) in their block's ortho: found in its
-/// pixels (the dark run's sub-pixel edges through the square's middle),
-/// the sides in 3D through the swept geometry (within 3 mm: the issue's 2 mm
-/// is missed on the outer wall), and `measure --ortho` at the square's true
+/// pixels (the dark run's sub-pixel edges through the square's middle, its
+/// grey plate not clipped), the sides in 3D through the swept geometry
+/// (within the issue's 2 mm), and `measure --ortho` at the square's true
 /// corners (the ortho's geometry): every side within 2 mm of the true corners' 3D
 /// sides (a square of 0.2 m of arc by 0.2 m of chainage: shorter along the
 /// track on the inner wall, longer on the outer).
@@ -485,12 +485,14 @@ fn ortho_squares(out: &Path, truth_path: &Path, truth: &Truth, tmp: &Path) {
         println!("  true sides {true_mm:.3?} mm");
         // found through the middle: along the tunnel (sides 1, 3), along the lining (sides 0, 2)
         let (along_c, along_s) = (0.5 * (true_mm[1] + true_mm[3]), 0.5 * (true_mm[0] + true_mm[2]));
-        // the square as the image shows it: issue 15 asks 2 mm; seed 1 gives 0.3 / 0.7 mm on
-        // the inner wall and 2.6 / 2.2 mm on the outer (rw-cam02's image 1.1-1.3 % small
-        // there: its mounting from targets every 15 m, lever-arm sd up to 50 mm), so the
-        // goal is missed on the outer wall; this bound keeps it from getting worse
+        // the square as the image shows it, within issue 15's 2 mm; its plate below the
+        // full scale (the white plate of before saturated rw-cam02, 8-bit, at 1.76x: the
+        // edges' half-way threshold fell to a quarter of the true contrast and the outer
+        // wall's square came out 2.6 / 2.2 mm small, in the raw image through the true
+        // poses as in the ortho)
+        assert!(!found.white_clipped, "{wall}: the square's plate is clipped: {found:?}");
         for (v, t) in [(found.world_m[0] * 1e3, along_c), (found.world_m[1] * 1e3, along_s)] {
-            assert!((v - t).abs() < 3.0, "{wall}: {found:?} vs the true sides {true_mm:?} mm");
+            assert!((v - t).abs() < 2.0, "{wall}: {found:?} vs the true sides {true_mm:?} mm");
         }
         assert_eq!(sides.len(), 4, "{sqs}");
         for (v, t) in sides.iter().zip(&true_mm) {

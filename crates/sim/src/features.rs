@@ -89,6 +89,11 @@ pub struct Features {
     pub longitudinal_joints: Vec<(f64, f64)>,
     /// white plates (behind targets and the gauge)
     pub plates: Vec<Rect>,
+    /// grey plates `(rect, reflectance)`, painted over the white ones: the
+    /// vehicle twin's squares, whose white plate would saturate its 8-bit
+    /// camera (docs/trajectory.md); none in the block presets
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub grey_plates: Vec<(Rect, f64)>,
     /// black rectangles: the square target and the gauge bars
     pub marks: Vec<Rect>,
     /// circular targets
@@ -138,6 +143,7 @@ impl Features {
             ring_joints: self.ring_joints.iter().copied().filter(|(c, w)| keep(c - w, c + w)).collect(),
             longitudinal_joints: self.longitudinal_joints.clone(),
             plates: self.plates.iter().copied().filter(|p| keep(p.c0_m, p.c1_m)).collect(),
+            grey_plates: self.grey_plates.iter().copied().filter(|(p, _)| keep(p.c0_m, p.c1_m)).collect(),
             marks: self.marks.iter().copied().filter(|p| keep(p.c0_m, p.c1_m)).collect(),
             targets: self
                 .targets
@@ -164,9 +170,12 @@ impl Features {
         for b in &self.blotches {
             r *= 1.0 - (1.0 - b.factor) * b.weight(sm, cm);
         }
+        let cover = |p: &Rect| overlap(s0, s1, p.sigma0_m, p.sigma1_m) * overlap(c0, c1, p.c0_m, p.c1_m) / area;
         for p in &self.plates {
-            let cov = overlap(s0, s1, p.sigma0_m, p.sigma1_m) * overlap(c0, c1, p.c0_m, p.c1_m) / area;
-            r += cov * (WHITE - r);
+            r += cover(p) * (WHITE - r);
+        }
+        for (p, level) in &self.grey_plates {
+            r += cover(p) * (level - r);
         }
         for t in &self.targets {
             // white disk of 5/3 the black radius, then the black disk
@@ -178,8 +187,7 @@ impl Features {
             }
         }
         for m in &self.marks {
-            let cov = overlap(s0, s1, m.sigma0_m, m.sigma1_m) * overlap(c0, c1, m.c0_m, m.c1_m) / area;
-            r += cov * (BLACK - r);
+            r += cover(m) * (BLACK - r);
         }
         let mut dark = 0.0f64;
         for &(c, w) in &self.ring_joints {

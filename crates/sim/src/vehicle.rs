@@ -48,6 +48,7 @@ use crate::tunnel::{ArcTable, TrueTunnel};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use tunnelrecon_geometry::rng::Rng;
+use tunnelrecon_raster::BitDepth;
 
 type M3 = [[f64; 3]; 3];
 
@@ -162,6 +163,12 @@ pub struct VehicleParams {
     /// time of chainage 0 (s, the INS clock)
     pub t0_s: f64,
 }
+
+/// Reflectance of the squares' plates: a grey card, not the white paint
+/// (0.92), which the 8-bit camera's 2.5x exposure puts at 1.76x its full
+/// scale on the outer wall: the clipped plate eroded the square's edges by
+/// a quarter of a pixel's footprint each (1.1-1.3 % small, docs/trajectory.md).
+pub const SQUARE_PLATE: f64 = 0.4;
 
 /// One camera imaging the whole run.
 #[derive(Debug, Clone, Serialize)]
@@ -580,10 +587,11 @@ impl VehicleRun {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| (a.min(s), b.max(s)))
     }
 
-    /// A 20 cm square on a 30 cm white plate in the middle of each image's
-    /// view, half a block in (block 0's middle: 10 m on the presets, clear of
-    /// the target groups and their ring joints): the ortho's square check on
-    /// both walls, the outer and the inner of the curve (truth `squares`).
+    /// A 20 cm square on a 30 cm grey plate ([`SQUARE_PLATE`]) in the middle
+    /// of each image's view, half a block in (block 0's middle: 10 m on the
+    /// presets, clear of the target groups and their ring joints): the
+    /// ortho's square check on both walls, the outer and the inner of the
+    /// curve (truth `squares`).
     fn place_squares(&mut self) {
         let table = self.scenario.tunnel.arc_table();
         let cs = 0.5 * self.scenario.block_length_m;
@@ -594,9 +602,19 @@ impl VehicleRun {
         }
         let f = &mut self.scenario.features;
         for sc in plates {
-            f.plates.push(Rect { sigma0_m: sc - 0.15, sigma1_m: sc + 0.15, c0_m: cs - 0.15, c1_m: cs + 0.15 });
+            let plate = Rect { sigma0_m: sc - 0.15, sigma1_m: sc + 0.15, c0_m: cs - 0.15, c1_m: cs + 0.15 };
+            f.grey_plates.push((plate, SQUARE_PLATE));
             f.marks.push(Rect { sigma0_m: sc - 0.1, sigma1_m: sc + 0.1, c0_m: cs - 0.1, c1_m: cs + 0.1 });
         }
+    }
+
+    /// The render parameters of image `im` (its camera's bit depth; the
+    /// 8-bit cameras expose 2.5x longer).
+    pub fn render_params(&self, im: &VehicleImage) -> RenderParams {
+        let s = &self.scenario;
+        let depth = s.cameras.iter().find(|c| c.0 == im.camera_name).map_or(BitDepth::U16, |c| c.2);
+        let gain = if depth == BitDepth::U8 { 2.5 } else { 1.0 };
+        RenderParams { bit_depth: depth, gain, ..s.render }
     }
 
     /// The INS output: rows `(time_s, x, y, z, roll, pitch, heading)` at the

@@ -148,6 +148,51 @@ fn a_rendered_line_shows_a_target() {
     assert!(v[i.round() as usize] < 0.1, "centre {}", v[i.round() as usize]);
 }
 
+#[test]
+fn the_squares_plates_stay_within_each_cameras_range() {
+    // each image's 20 cm square on its plate, rendered as `simulate_vehicle` renders
+    // it (without the noise): the plate's brightest footprint below the camera's full
+    // scale (a clipped plate erodes the square's edges by a quarter of a footprint each:
+    // the white plate was at 1.76x full scale on rw-cam02, its square 1.2 % small), and
+    // the square still dark on it
+    let r = run();
+    let table = r.scenario.tunnel.arc_table();
+    let f = &r.scenario.features;
+    assert_eq!(f.grey_plates.len(), r.images.len(), "a plate per image");
+    for (im, (plate, _)) in r.images.iter().zip(&f.grey_plates) {
+        let p = tunnelrecon_sim::render::RenderParams { noise: false, ..r.render_params(im) };
+        let inside = |a: f64, lo: f64, hi: f64, m: f64| a > lo + m && a < hi - m;
+        let (sc, cc) = (0.5 * (plate.sigma0_m + plate.sigma1_m), 0.5 * (plate.c0_m + plate.c1_m));
+        let (q, _) = r.scenario.tunnel.lining_at_sigma(&table, cc, sc);
+        let (_, k0) = r.pixel_of_world(im, r.scenario.tunnel.to_world(q[0], cc, q[1])).unwrap();
+        let (mut plate_max, mut square_max, mut n) = (0.0f64, 0.0f64, 0);
+        for k in (k0 as u32 - 28..k0 as u32 + 28).step_by(4) {
+            let v = r.line_values(&table, im, &p, k);
+            for (i, v) in v.iter().enumerate() {
+                let Some(h) = r.hit_of_pixel(&table, im, i as f64, k as f64) else { continue };
+                let (s, c) = (h.sigma_m, h.chainage_m);
+                if !inside(s, plate.sigma0_m, plate.sigma1_m, 0.01) || !inside(c, plate.c0_m, plate.c1_m, 0.01) {
+                    continue;
+                }
+                if inside(s, sc - 0.1, sc + 0.1, -0.01) && inside(c, cc - 0.1, cc + 0.1, -0.01) {
+                    if inside(s, sc - 0.1, sc + 0.1, 0.01) && inside(c, cc - 0.1, cc + 0.1, 0.01) {
+                        square_max = square_max.max(*v);
+                    }
+                } else {
+                    plate_max = plate_max.max(*v);
+                    n += 1;
+                }
+            }
+        }
+        println!(
+            "{}: plate up to {plate_max:.3} of full scale ({n} footprints), the square up to {square_max:.3}",
+            im.id
+        );
+        assert!(n > 100 && plate_max < 0.95, "{}: the plate at {plate_max} of full scale", im.id);
+        assert!(plate_max > 4.0 * square_max, "{}: the square's contrast", im.id);
+    }
+}
+
 /// Pearson correlation and the rms of `off`.
 fn corr(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len() as f64;

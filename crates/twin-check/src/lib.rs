@@ -351,6 +351,11 @@ pub struct OrthoSquare {
     /// the same sides in 3D: the distance between the world points of
     /// their two edges through the ortho's geometry (m)
     pub world_m: [f64; 2],
+    /// the plate reaches the ortho's full scale (65 535) on either run: its
+    /// white is clipped, the half-way threshold too low, and the sides are
+    /// short by up to half a source pixel's footprint (the vehicle twin's
+    /// white plate on its 8-bit camera: 1.1-1.3 %)
+    pub white_clipped: bool,
 }
 
 /// [`ortho_square`] with the sides also in 3D (the edges' pixels through
@@ -387,7 +392,7 @@ pub fn ortho_square_sides_at(
     let (rc, cc) = (px.iter().map(|p| p.0).sum::<f64>() / 4.0, px.iter().map(|p| p.1).sum::<f64>() / 4.0);
     // the dark run through the middle: its last dark samples `a, b` and the
     // sub-pixel fractions `fa, fb` beyond them to the edges
-    let edges = |vals: Vec<f64>| -> (usize, usize, f64, f64, usize) {
+    let edges = |vals: &[f64]| -> (usize, usize, f64, f64, usize) {
         let mid = vals.len() / 2;
         let dark = vals[mid];
         let white = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -415,7 +420,7 @@ pub fn ortho_square_sides_at(
     let win = tif.read_window(r0 - half, c0 - half, n as u32, n as u32)?;
     let along_c: Vec<f64> = (0..n).map(|d| win[half as usize * n + d] as f64).collect();
     let along_s: Vec<f64> = (0..n).map(|d| win[d * n + half as usize] as f64).collect();
-    let (ec, es) = (edges(along_c), edges(along_s));
+    let (ec, es) = (edges(&along_c), edges(&along_s));
     let run_length = |e: (usize, usize, f64, f64, usize)| (e.1 - e.0) as f64 + e.2 + e.3;
     let span = |e: (usize, usize, f64, f64, usize)| (e.0 as f64 - e.2 - e.4 as f64, e.1 as f64 + e.3 - e.4 as f64);
     let ((ca, cb), (sa, sb)) = (span(ec), span(es));
@@ -424,9 +429,11 @@ pub fn ortho_square_sides_at(
         let (a, b) = (g.pixel_to_world(p.0, p.1).ok_or_else(outside)?, g.pixel_to_world(q.0, q.1).ok_or_else(outside)?);
         Ok(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt())
     };
+    let clipped = |v: &[f64]| v.iter().any(|&x| x >= f64::from(u16::MAX));
     Ok(OrthoSquare {
         developed_m: [run_length(ec) * res, run_length(es) * res],
         world_m: [dist((r, c + ca), (r, c + cb))?, dist((r + sa, c), (r + sb, c))?],
+        white_clipped: clipped(&along_c) || clipped(&along_s),
     })
 }
 

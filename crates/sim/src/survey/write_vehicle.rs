@@ -18,7 +18,7 @@ use super::write_survey::{
     camera_toml, picked_target, survey_toml_head, write_clouds, write_file, write_truth, SURVEY_TOML_OUTPUT,
 };
 use super::{SimError, SimProgress, SimSummary};
-use crate::render::{write_lines_tiff, RenderParams};
+use crate::render::write_lines_tiff;
 use crate::truth::{
     CheckPixel, Gauge, ImageDescription, SurveyErrors, TrueTarget, Truth, TruthFrame, VehicleImageTruth, VehicleTruth,
     TRUTH_SCHEMA_VERSION,
@@ -47,9 +47,8 @@ pub fn simulate_vehicle(
     let (cloud_files, cloud_points) = write_clouds(s, out, progress)?;
     if images {
         for im in &run.images {
-            let depth = s.cameras.iter().find(|c| c.0 == im.camera_name).map_or(BitDepth::U16, |c| c.2);
-            let gain = if depth == BitDepth::U8 { 2.5 } else { 1.0 };
-            let params = RenderParams { bit_depth: depth, gain, ..s.render };
+            let params = run.render_params(im);
+            let depth = params.bit_depth;
             let path = out.join(format!("images/{}.tif", im.id));
             let desc = serde_json::to_string(&ImageDescription {
                 camera: im.camera_name.clone(),
