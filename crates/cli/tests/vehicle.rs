@@ -219,7 +219,7 @@ fn curve_200m_end_to_end() {
     // printed, not asserted: on seed 1 group 1 (75 m, in the stretch where the check pixels'
     // median is 5.8 mm) comes out 14.9 mm short, beyond curve-small's 12 mm (a finding)
     measure_on_a_whole_run_image(&out, &truth, &root, None);
-    // each block's 12 mm p95 asserted, the 5 mm median along the run (block 2, 40-60 m: 5.5 mm on seed 1)
+    // each block's 12 mm p95 asserted, the 5 mm median along the run (blocks 2-7 over 5 mm on seed 1)
     whole_run_clouds_against_the_truth(
         &out,
         &truth,
