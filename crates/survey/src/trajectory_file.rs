@@ -193,14 +193,14 @@ pub const ZERO_MOUNT: Mount = Mount { lever_arm_m: [0.0; 3], boresight_deg: [0.0
 mod tests {
     use super::*;
 
-    fn file(name: &str, text: &str) -> std::path::PathBuf {
-        let p = std::env::temp_dir().join(format!("tr-traj-{}-{name}", std::process::id()));
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-
     #[test]
     fn rows_are_checked_and_named() {
+        let tmp = tempfile::tempdir().unwrap();
+        let file = |name: &str, text: &str| {
+            let p = tmp.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
         let h = "time_s,x,y,z,roll_deg,pitch_deg,heading_deg\n";
         let ok = read_trajectory(&file("ok.csv", &format!("{h}0.0,1,2,3,0,0,90\n0.005,1.1,2,3,0,0,90\n"))).unwrap();
         assert_eq!(ok.span(), (0.0, 0.005));

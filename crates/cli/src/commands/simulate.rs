@@ -36,7 +36,7 @@ use tunnelrecon_sim::{Lining, Preset, Scenario};
 /// DIR/lines/<id>.csv, `line,time_s`), targets in four groups (every 50 m on
 /// curve, 15 m on curve-small), and truth of every pose (truth.json `vehicle`,
 /// truth/poses/<id>.csv, truth/trajectory.csv; docs/trajectory.md). Its
-/// survey.toml uses `[trajectory]` and `lines`, which `run` does not read yet.
+/// survey.toml uses `[trajectory]` and `lines`: `run` takes it.
 /// --laser-texture [uniform] (with --vehicle): the cloud's intensity carries
 /// the lining's texture (docs/ties.md), for `[calibration] mode = "ties"`.
 ///

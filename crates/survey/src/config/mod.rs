@@ -421,12 +421,17 @@ mod tests {
     use super::*;
     use crate::SurveyError;
 
-    fn survey(extra: &str) -> Result<Survey, SurveyError> {
-        let dir = std::env::temp_dir().join(format!("tr-survey-test-{}", std::process::id()));
+    /// survey.toml in `dir` (with its cloud file) parsed, `extra` appended.
+    fn survey_in(dir: &std::path::Path, extra: &str) -> Result<Survey, SurveyError> {
         std::fs::create_dir_all(dir.join("mls")).unwrap();
         std::fs::write(dir.join("mls/a.laz"), b"").unwrap();
         let text = format!("name = \"t\"\n[cloud]\nfiles = [\"mls/a.laz\"]\n{extra}");
         Survey::parse(&dir.join("survey.toml"), &text)
+    }
+
+    /// The same in a folder of its own, removed after the parse.
+    fn survey(extra: &str) -> Result<Survey, SurveyError> {
+        survey_in(tempfile::tempdir().unwrap().path(), extra)
     }
 
     #[test]
@@ -444,7 +449,9 @@ mod tests {
         let e = survey("[axis]\nmodel = \"curve\"\n[profile]\nmodel = \"measured\"\n").unwrap_err();
         assert!(e.to_string().contains("straight per block"), "{e}");
         // the file, relative to survey.toml; a bad row is named by its line
-        let dir = std::env::temp_dir().join(format!("tr-survey-test-{}", std::process::id()));
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let survey = |extra: &str| survey_in(dir, extra);
         std::fs::write(dir.join("alignment.csv"), "chainage_m,x,y,z\n0,0,0,0\n10,10,0,0.1\n20,20,0,0.2\n").unwrap();
         match survey("[axis]\nfile = \"alignment.csv\"\n").unwrap().profile.axis_model {
             AxisModel::Alignment(rows) => assert_eq!(rows[2], (20.0, [20.0, 0.0, 0.2])),
@@ -459,8 +466,9 @@ mod tests {
 
     #[test]
     fn whole_run_images_are_read_and_their_keys_checked() {
-        let dir = std::env::temp_dir().join(format!("tr-survey-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let survey = |extra: &str| survey_in(dir, extra);
         let h = "time_s,x,y,z,roll_deg,pitch_deg,heading_deg\n";
         std::fs::write(dir.join("traj.csv"), format!("{h}0.0,1,2,3,0,0,90\n1.0,2,2,3,0,0,90\n")).unwrap();
         std::fs::write(dir.join("l.csv"), "line,time_s\n0,0.1\n100,0.2\n").unwrap();
