@@ -614,6 +614,28 @@ impl OrthoRegistration {
         self.field(row, col, f)
     }
 
+    /// A's pixel that B's pixel `q` shows: the inverse of `p + shift_at(p)`
+    /// by fixed-point iteration from the median shift (the field is smooth
+    /// within a band; 30 steps, to 1e-3 px); `None` where it does not
+    /// settle (across a seam's jump the two bands may both claim `q`, or
+    /// neither).
+    pub fn a_of_b(&self, q: [f64; 2]) -> Option<[f64; 2]> {
+        let mut p = [q[0] - self.median_shift_px[0], q[1] - self.median_shift_px[1]];
+        for _ in 0..30 {
+            let s = self.shift_at(p[0], p[1]);
+            let next = [q[0] - s[0], q[1] - s[1]];
+            if !next[0].is_finite() || !next[1].is_finite() {
+                return None;
+            }
+            let d = (next[0] - p[0]).hypot(next[1] - p[1]);
+            p = next;
+            if d < 1e-3 {
+                return Some(p);
+            }
+        }
+        None
+    }
+
     /// The shift of A's pixel (px, B = A + shift).
     pub fn shift_at(&self, row: f64, col: f64) -> [f64; 2] {
         self.shift_in(row, col, self.label_at(row, col))
@@ -905,6 +927,14 @@ mod tests {
         let back = OrthoRegistration::from_tiles(OrthoRegistration::parse_tiles_csv(&reg.tiles_csv()).unwrap(), p);
         let (x, y) = (reg.shift_at(412.0, 505.0), back.shift_at(412.0, 505.0));
         assert!((x[0] - y[0]).abs() < 1e-3 && (x[1] - y[1]).abs() < 1e-3 && back.grid == reg.grid);
+        // B's pixel back to A's: the forward map's inverse, and the truth's
+        for p in [[412.0, 505.0], [120.5, 80.25], [800.0, 1000.0]] {
+            let s = reg.shift_at(p[0], p[1]);
+            let a = reg.a_of_b([p[0] + s[0], p[1] + s[1]]).unwrap();
+            assert!((a[0] - p[0]).hypot(a[1] - p[1]) < 2e-3, "{a:?} vs {p:?}");
+            let t = reg.a_of_b([p[0] + truth[0], p[1] + truth[1]]).unwrap();
+            assert!((t[0] - p[0]).hypot(t[1] - p[1]) < 0.1, "{t:?} vs {p:?}");
+        }
     }
 
     #[test]

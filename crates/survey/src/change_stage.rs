@@ -729,7 +729,7 @@ pub(crate) fn ortho_changes(
         if let Some((ca, cb)) = &run_cracks {
             let (dims_a, dims_b) = ([rows as f64, cols as f64], [f64::from(ob.height_px), f64::from(ob.width_px)]);
             let inside = |q: [f64; 2], d: [f64; 2]| q[0] >= 0.0 && q[1] >= 0.0 && q[0] < d[0] && q[1] < d[1];
-            let to_a = |q: [f64; 2]| -> Option<[f64; 2]> { b_to_a(&m, q) };
+            let to_a = |q: [f64; 2]| -> Option<[f64; 2]> { m.a_of_b(q) };
             let id = |q: [f64; 2]| Some(q);
             let ea = ca.epoch(k, &ga, &ga, &id, &|q| {
                 let s = m.shift_at(q[0], q[1]);
@@ -842,25 +842,6 @@ type CloseUpOf = (usize, [f64; 4], [f64; 2], Vec<Vec<[f64; 2]>>, Vec<Vec<[f64; 2
 
 /// How many crack changes get a close-up (the first, in cracks-change.csv's order).
 pub const CRACK_CLOSE_UPS: usize = 32;
-
-/// A's ortho pixel that B's pixel `q` shows (the inverse of `p + s(p)`,
-/// by fixed-point iteration: the shift field is smooth); None where it does not settle.
-fn b_to_a(m: &tunnelrecon_change::ortho::OrthoRegistration, q: [f64; 2]) -> Option<[f64; 2]> {
-    let mut p = [q[0] - m.median_shift_px[0], q[1] - m.median_shift_px[1]];
-    for _ in 0..30 {
-        let s = m.shift_at(p[0], p[1]);
-        let next = [q[0] - s[0], q[1] - s[1]];
-        if !next[0].is_finite() || !next[1].is_finite() {
-            return None;
-        }
-        let d = (next[0] - p[0]).hypot(next[1] - p[1]);
-        p = next;
-        if d < 1e-3 {
-            return Some(p);
-        }
-    }
-    None
-}
 
 /// One run's cracks on its own orthophotos: `(crack, block, [row, col] per
 /// vertex, width per vertex mm)`, from its cracks stage or found here.
