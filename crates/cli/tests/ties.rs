@@ -331,4 +331,21 @@ fn image_to_image_ties_close_the_seam_from_the_command_line() {
         q(&without, 0.5),
         q(&with, 0.5)
     );
+
+    // `calibrate --image` calibrates the one image by its own ties, and says so
+    let out3 = dir.join("run-one-image");
+    std::fs::create_dir_all(&out3).unwrap();
+    for f in ["profile.json", "sections.csv", "blocks.csv"] {
+        std::fs::copy(out.join(f), out3.join(f)).unwrap();
+    }
+    let (code, stdout, err) =
+        run(&["calibrate", s.to_str().unwrap(), "--out", out3.to_str().unwrap(), "--image", "lu-cam01"]);
+    assert_eq!(code, 0, "{err}");
+    let t = RunDir::new(&out3).load_sensor("lu-cam01").unwrap().ties.unwrap();
+    assert!(t.joint.is_none(), "--image: no joint adjustment");
+    assert!(
+        stdout.contains("image lu-cam01: calibrated by its own image-to-cloud ties only (--image)")
+            && stdout.contains("the 2 other image(s) calibrated by ties"),
+        "{stdout}"
+    );
 }

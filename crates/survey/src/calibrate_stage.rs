@@ -195,6 +195,22 @@ pub fn calibrate_images(
             pair_csv = Some(p.csv);
             p.joint
         } else {
+            // the one image: its own ties; say so when the whole stage would
+            // have adjusted it with other images tied by ties
+            let others = survey
+                .images
+                .iter()
+                .filter(|i| i.whole_run.is_some() && survey.calibration_mode(i).uses_ties())
+                .filter(|i| Some(i.id.as_str()) != only_image)
+                .count();
+            if others > 0 && survey.calibration.uses_pair_ties() {
+                for p in &mut tied {
+                    p.cal.warnings.push(format!(
+                        "image {}: calibrated by its own image-to-cloud ties only (--image): the image-to-image ties with the {others} other image(s) calibrated by ties are adjusted by the whole calibrate stage (without --image)",
+                        p.im.id
+                    ));
+                }
+            }
             (0..tied.len()).map(|_| None).collect()
         };
         for (p, joint) in tied.into_iter().zip(paired) {
