@@ -11,7 +11,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::sync::Arc;
-use tunnelrecon_camera::calibrate::mount::{calibrate_mount, MountParams, MountTarget};
+use tunnelrecon_camera::calibrate::mount::{
+    calibrate_mount, mount_covariance, MountCalibration, MountParams, MountPrior, MountTarget,
+};
 use tunnelrecon_camera::trajectory::{LineTable, Mount, MountedPoses, Trajectory, TrajectoryRow};
 use tunnelrecon_camera::{Direction, Intrinsics, LinePoses, TargetRole};
 use tunnelrecon_sim::survey::write_vehicle::{vehicle_targets, vehicle_truth};
@@ -112,18 +114,27 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
-fn calibrate_run(preset: Preset, seed: u64) -> Vec<Outcome> {
-    let run = VehicleRun::new(Scenario::preset(preset, Lining::Ellipse, seed), seed);
-    let t = &run.scenario.tunnel;
-    let table = t.arc_table();
-    let (t0, t1) = span(&run);
-    let tr = trajectory(&run.ins_rows(t0, t1, run.scenario.seed));
-    let (targets, _) = vehicle_targets(&run, &table);
-    let truth = vehicle_truth(&run, &table, targets.clone());
-    let mut out = Vec::new();
-    for im in &run.images {
-        let cam = intrinsics(im);
-        let mine: Vec<MountTarget> = targets
+/// A run of the vehicle twin with its INS trajectory and targets.
+struct Twin {
+    run: VehicleRun,
+    trajectory: Arc<Trajectory>,
+    targets: Vec<tunnelrecon_sim::truth::TrueTarget>,
+}
+
+impl Twin {
+    fn new(preset: Preset, seed: u64) -> Twin {
+        let run = VehicleRun::new(Scenario::preset(preset, Lining::Ellipse, seed), seed);
+        let (t0, t1) = span(&run);
+        let trajectory = trajectory(&run.ins_rows(t0, t1, run.scenario.seed));
+        let (targets, _) = vehicle_targets(&run, &run.scenario.tunnel.arc_table());
+        Twin { run, trajectory, targets }
+    }
+
+    /// Image `n`'s camera, poses (placeholder mounting) and targets.
+    fn image(&self, n: usize) -> (Intrinsics, MountedPoses, Vec<MountTarget>) {
+        let im = &self.run.images[n];
+        let mine: Vec<MountTarget> = self
+            .targets
             .iter()
             .filter(|x| x.image == im.id)
             .map(|x| MountTarget {
@@ -135,8 +146,31 @@ fn calibrate_run(preset: Preset, seed: u64) -> Vec<Outcome> {
             })
             .collect();
         let placeholder = Mount { lever_arm_m: [0.0; 3], boresight_deg: [0.0; 3] };
-        let poses = MountedPoses::new(tr.clone(), times(im), placeholder, im.lines).unwrap();
-        let cal = calibrate_mount(&cam, &poses, &mine, None, &MountParams::default()).unwrap();
+        let poses = MountedPoses::new(self.trajectory.clone(), times(im), placeholder, im.lines).unwrap();
+        (intrinsics(im), poses, mine)
+    }
+
+    /// Image `n` calibrated with `params`.
+    fn calibrate(
+        &self,
+        n: usize,
+        params: &MountParams,
+    ) -> (Intrinsics, MountedPoses, Vec<MountTarget>, MountCalibration) {
+        let (cam, poses, mine) = self.image(n);
+        let cal = calibrate_mount(&cam, &poses, &mine, None, params).unwrap();
+        (cam, poses, mine, cal)
+    }
+}
+
+fn calibrate_run(preset: Preset, seed: u64, params: impl Fn(&VehicleRun, usize) -> MountParams) -> Vec<Outcome> {
+    let twin = Twin::new(preset, seed);
+    let run = &twin.run;
+    let t = &run.scenario.tunnel;
+    let table = t.arc_table();
+    let truth = vehicle_truth(run, &table, twin.targets.clone());
+    let mut out = Vec::new();
+    for (n, im) in run.images.iter().enumerate() {
+        let (cam, poses, _, cal) = twin.calibrate(n, &params(run, n));
         let m = cal.mount;
         let solved = poses.with_mount(m);
         // check pixels: the calibrated pose's ray cast into the true lining
@@ -216,14 +250,18 @@ fn assert_oracles(outcomes: &mut [Outcome]) {
             assert!(o.lever_err_mm[q].abs() < 3.0 * o.lever_sd_mm[q], "{}: lever arm {q}: error beyond 3 sd", o.id);
             assert!(o.bore_err_deg[q].abs() < 3.0 * o.bore_sd_deg[q], "{}: boresight {q}: error beyond 3 sd", o.id);
         }
-        // the issue's 10 mm / 0.05 deg where the geometry determines the mounting that well (its sd
-        // within a third of it); else the weak-geometry warning must say so
+        // the issue's 10 mm / 0.05 deg where the geometry determines the mounting that well (all
+        // sds below the warning's 5 mm / 0.03 deg, or this parameter's sd within a third of its
+        // bound); the weak-geometry warning when a sd is above the warning's
         let weak = o.lever_sd_mm.iter().any(|s| *s > 5.0) || o.bore_sd_deg.iter().any(|s| *s > 0.03);
         if weak {
             assert!(o.warnings.iter().any(|w| w.contains("weak geometry")), "{}: no warning", o.id);
-        } else {
-            for q in 0..3 {
+        }
+        for q in 0..3 {
+            if !weak || o.lever_sd_mm[q] < 10.0 / 3.0 {
                 assert!(o.lever_err_mm[q].abs() < 10.0, "{}: lever arm {q} off by {} mm", o.id, o.lever_err_mm[q]);
+            }
+            if !weak || o.bore_sd_deg[q] < 0.05 / 3.0 {
                 assert!(o.bore_err_deg[q].abs() < 0.05, "{}: boresight {q} off by {} deg", o.id, o.bore_err_deg[q]);
             }
         }
@@ -236,7 +274,7 @@ fn assert_oracles(outcomes: &mut [Outcome]) {
 
 #[test]
 fn the_mounting_from_targets_in_groups_on_curve_small() {
-    let mut o = calibrate_run(Preset::CurveSmall, 1);
+    let mut o = calibrate_run(Preset::CurveSmall, 1, |_, _| MountParams::default());
     assert_oracles(&mut o);
 }
 
@@ -244,6 +282,184 @@ fn the_mounting_from_targets_in_groups_on_curve_small() {
 #[test]
 #[ignore = "the full curve preset: cargo test --release -p tunnelrecon-camera --test mount -- --ignored --nocapture"]
 fn the_mounting_from_targets_every_50_m_on_the_curve() {
-    let mut o = calibrate_run(Preset::Curve, 1);
+    let mut o = calibrate_run(Preset::Curve, 1, |_, _| MountParams::default());
     assert_oracles(&mut o);
+}
+
+/// What limits the mounting (docs/trajectory.md, "What limits the
+/// mounting"): each noise source's share of the sandwich covariance at the
+/// calibrated mounting (the trajectory's attitude, 0.005 deg, added), the
+/// correlations of the six, the controls' spread in depth along the
+/// optical axis, and the standard deviations an a-priori mounting would give.
+fn analyse(preset: Preset, seed: u64) {
+    let twin = Twin::new(preset, seed);
+    let params = MountParams { attitude_sigma_deg: twin.run.params.ins_attitude_deg, ..MountParams::default() };
+    let names = ["lever fwd", "lever left", "lever up", "theta", "phi", "omega"];
+    let fmt = |c: &nalgebra::Matrix6<f64>| {
+        (0..6)
+            .map(|q| {
+                let sd = c[(q, q)].max(0.0).sqrt();
+                if q < 3 {
+                    format!("{:.1} mm", sd * 1e3)
+                } else {
+                    format!("{:.3} deg", sd.to_degrees())
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for n in 0..twin.run.images.len() {
+        let (cam, poses, mine, cal) = twin.calibrate(n, &MountParams::default());
+        let at = poses.with_mount(cal.mount);
+        let cov = mount_covariance(&cam, &at, &mine, &params).unwrap();
+        println!("{} ({:?}, seed {seed}): sd by source [{}]", twin.run.images[n].id, preset, names.join(", "));
+        println!("  total: {}", fmt(&cov.total));
+        for (name, c) in &cov.terms {
+            println!("  {name}: {}", fmt(c));
+        }
+        let r = cov.correlation();
+        println!("  correlation:");
+        for a in 0..6 {
+            println!(
+                "    {:>10}: {}",
+                names[a],
+                (0..6).map(|b| format!("{:+.3}", r[(a, b)])).collect::<Vec<_>>().join(" ")
+            );
+        }
+        // the controls in the camera frame: depth along the optical axis and range
+        let mut by_group: std::collections::BTreeMap<char, Vec<(f64, f64)>> = Default::default();
+        for t in mine.iter().filter(|t| t.role == TargetRole::Control) {
+            let c = at.world_from_camera(t.line).inverse_transform_point(&nalgebra::Point3::from(t.world));
+            by_group.entry(t.id.chars().nth(2).unwrap()).or_default().push((c.x, c.x.hypot(c.y)));
+        }
+        for (g, v) in &by_group {
+            let (d0, d1) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| (a.0.min(x.0), a.1.max(x.0)));
+            let (r0, r1) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| (a.0.min(x.1), a.1.max(x.1)));
+            println!("  group {g}: depth {d0:.2} .. {d1:.2} m, range {r0:.2} .. {r1:.2} m");
+        }
+        // what an a-priori mounting (its sd; the boresight's 0.5 deg from the drawings) would give
+        for (lever, bore) in [(0.005f64, 0.5), (0.003, 0.5), (0.002, 0.5), (0.001, 0.5), (0.0, 0.5)] {
+            let prior =
+                MountPrior { mount: cal.mount, lever_arm_sd_m: [lever.max(1e-7); 3], boresight_sd_deg: [bore; 3] };
+            let with = MountParams { prior: Some(prior), ..params };
+            let c = mount_covariance(&cam, &at, &mine, &with).unwrap();
+            println!("  with a prior of {:.0} mm / {bore} deg: {}", lever * 1e3, fmt(&c.total));
+            if lever == 0.003 || lever == 0.0 {
+                for (name, t) in &c.terms {
+                    println!("    {name}: {}", fmt(t));
+                }
+            }
+        }
+        // what-ifs of the layout and the survey: targets' coordinates to 1 mm; two of each group's
+        // five controls (the 2nd and 4th) on stands at half their range, on the same rays (same
+        // pixel and line); both; with the 3 mm / 0.5 deg prior
+        let stands: Vec<MountTarget> = mine
+            .iter()
+            .map(|t| {
+                if t.role == TargetRole::Control && (t.id.ends_with('1') || t.id.ends_with('3')) {
+                    let c = at.world_from_camera(t.line).translation.vector;
+                    let w: [f64; 3] = std::array::from_fn(|q| c[q] + 0.5 * (t.world[q] - c[q]));
+                    MountTarget { world: w, ..t.clone() }
+                } else {
+                    t.clone()
+                }
+            })
+            .collect();
+        let one_mm = MountParams { target_sigma_m: 0.001, ..params };
+        let prior = MountPrior { mount: cal.mount, lever_arm_sd_m: [0.003; 3], boresight_sd_deg: [0.5; 3] };
+        for (label, targets, p) in [
+            ("targets' coordinates to 1 mm", &mine, one_mm),
+            ("2 of 5 controls on stands at half range", &stands, params),
+            ("both", &stands, one_mm),
+            ("stands, with the 3 mm prior", &stands, MountParams { prior: Some(prior), ..params }),
+            ("both, with the 3 mm prior", &stands, MountParams { prior: Some(prior), ..one_mm }),
+        ] {
+            let c = mount_covariance(&cam, &at, targets, &p).unwrap();
+            println!("  what if {label}: {}", fmt(&c.total));
+        }
+    }
+}
+
+#[test]
+fn what_limits_the_mounting_on_curve_small() {
+    analyse(Preset::CurveSmall, 1);
+}
+
+#[test]
+#[ignore = "the full curve preset: cargo test --release -p tunnelrecon-camera --test mount -- --ignored --nocapture"]
+fn what_limits_the_mounting_on_the_curve() {
+    analyse(Preset::Curve, 1);
+}
+
+/// The mounting measured on the vehicle as a crew would (the lever arm to 3
+/// mm per axis, the boresight from the drawings to 0.5 deg: the truth plus
+/// seeded noise of those sds, `VehicleRun::measured_mount`) as an a-priori
+/// mounting of the adjustment.
+fn with_measured_mount(run: &VehicleRun, n: usize) -> MountParams {
+    let (lever, bore) = (0.003, 0.5);
+    let m = run.measured_mount(n, lever, bore);
+    let prior = MountPrior {
+        mount: Mount { lever_arm_m: m.lever_arm_m, boresight_deg: m.boresight_deg },
+        lever_arm_sd_m: [lever; 3],
+        boresight_sd_deg: [bore; 3],
+    };
+    MountParams { prior: Some(prior), ..MountParams::default() }
+}
+
+/// With the measured mounting: every error within 3 sd, the lever arm
+/// within 10 mm (its sds below a third of it), the check pixels as without.
+fn with_measured_prior(preset: Preset) {
+    let mut o = calibrate_run(preset, 1, with_measured_mount);
+    for x in &o {
+        assert!(x.lever_sd_mm.iter().all(|s| *s < 10.0 / 3.0), "{}: lever arm sd {:?} mm", x.id, x.lever_sd_mm);
+    }
+    assert_oracles(&mut o);
+}
+
+#[test]
+fn the_mounting_with_a_measured_prior_on_curve_small() {
+    with_measured_prior(Preset::CurveSmall);
+}
+
+/// The same on the 200 m curve (targets every 50 m).
+#[test]
+#[ignore = "the full curve preset: cargo test --release -p tunnelrecon-camera --test mount -- --ignored --nocapture"]
+fn the_mounting_with_a_measured_prior_on_the_curve() {
+    with_measured_prior(Preset::Curve);
+}
+
+/// The prior's pseudo-observations: a prior of tiny sds holds the mounting
+/// at it whatever the targets say, and the covariance's sources sum to its
+/// total (the total formed in one `S`, the sources apart).
+#[test]
+fn a_tight_prior_holds_the_mounting_and_the_sources_sum() {
+    let twin = Twin::new(Preset::CurveSmall, 1);
+    let m = twin.run.measured_mount(0, 0.02, 0.1);
+    let prior = MountPrior {
+        mount: Mount { lever_arm_m: m.lever_arm_m, boresight_deg: m.boresight_deg },
+        lever_arm_sd_m: [1e-7; 3],
+        boresight_sd_deg: [1e-6; 3],
+    };
+    let params = MountParams { prior: Some(prior), attitude_sigma_deg: 0.005, ..MountParams::default() };
+    let (cam, poses, mine, cal) = twin.calibrate(0, &params);
+    for q in 0..3 {
+        assert!((cal.mount.lever_arm_m[q] - m.lever_arm_m[q]).abs() < 1e-6, "lever arm {q}");
+        assert!((cal.mount.boresight_deg[q] - m.boresight_deg[q]).abs() < 1e-5, "boresight {q}");
+        assert!(cal.std.lever_arm_m[q] < 1.01e-7 && cal.std.boresight_deg[q] < 1.01e-6, "sd {q}: {:?}", cal.std);
+    }
+    // 20 mm / 0.1 deg off the truth: the targets' residuals say so
+    let free = twin.calibrate(0, &MountParams::default()).3;
+    assert!(cal.rmse_m > 1.5 * free.rmse_m, "control rmse {} m, without the prior {} m", cal.rmse_m, free.rmse_m);
+    let loose = MountParams {
+        prior: Some(MountPrior { lever_arm_sd_m: [0.003; 3], boresight_sd_deg: [0.5; 3], ..prior }),
+        ..params
+    };
+    let cov = mount_covariance(&cam, &poses.with_mount(cal.mount), &mine, &loose).unwrap();
+    let names: Vec<&str> = cov.terms.iter().map(|t| t.0).collect();
+    assert_eq!(
+        names,
+        ["target coordinates", "pick", "trajectory position", "trajectory attitude", "a-priori mounting"]
+    );
+    let sum = cov.terms.iter().fold(nalgebra::Matrix6::zeros(), |a, t| a + t.1);
+    assert!((sum - cov.total).norm() < 1e-9 * cov.total.norm(), "sources {sum} vs total {}", cov.total);
 }

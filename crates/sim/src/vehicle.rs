@@ -541,6 +541,19 @@ impl VehicleRun {
         (i >= 0.0 && i <= n - 1.0 && k1 >= 0.0 && k1 <= im.lines as f64 - 1.0).then_some((i, k1))
     }
 
+    /// The mounting of image `n` as a crew would measure it on the vehicle:
+    /// the truth plus seeded normal noise of the stated standard deviations
+    /// per axis (lever arm, m) and per angle (boresight, deg); never the truth
+    /// itself for a non-zero sd.
+    pub fn measured_mount(&self, n: usize, lever_arm_sd_m: f64, boresight_sd_deg: f64) -> TrueMount {
+        let mut rng = Rng::derive(self.scenario.seed, 0x3a7 + n as u64);
+        let m = self.images[n].mount;
+        TrueMount {
+            lever_arm_m: m.lever_arm_m.map(|v| v + lever_arm_sd_m * rng.normal()),
+            boresight_deg: m.boresight_deg.map(|v| v + boresight_sd_deg * rng.normal()),
+        }
+    }
+
     /// Targets in groups: four groups a quarter of the tunnel apart (every
     /// 50 m on the 200 m curve, every 15 m on the 60 m one), per image five
     /// controls across its view and two checks, spread over 1 m of chainage.

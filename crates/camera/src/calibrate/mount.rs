@@ -17,7 +17,16 @@
 //! so targets of one group share most of it: the covariance is the sandwich
 //! `(J^T W J)^-1 J^T W S W J (J^T W J)^-1` with `S` holding those
 //! correlations, not the plain inverse that would count a group's targets
-//! as independent.
+//! as independent. The trajectory's attitude error (`attitude_sigma_deg`,
+//! default 0: not modelled) enters `S` the same way when given.
+//! [`mount_covariance`] gives each source's share of the covariance.
+//!
+//! # An a-priori mounting
+//! A mounting measured on the vehicle (the lever arm by tape or total
+//! station, the boresight from the drawings) enters as six
+//! pseudo-observations `p - p_prior` with their own standard deviations
+//! ([`MountPrior`]), in the fit and in the sandwich alike (independent of
+//! the targets' errors).
 //!
 //! # Start
 //! The targets in the body frame (each at its line's body pose) lie in the
@@ -30,7 +39,7 @@ use crate::line_poses::LinePoses;
 use crate::model::Intrinsics;
 use crate::trajectory::{Mount, MountedPoses};
 use crate::CameraError;
-use nalgebra::{DMatrix, Matrix3, Point3, Rotation3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Matrix6, Point3, Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use tunnelrecon_geometry::lsq::{self, Accept, Damping, LeastSquares, LmParams, NormalEquations, StopRule, Trial};
 
@@ -66,6 +75,37 @@ pub struct MountParams {
     pub weak_sd: (f64, f64),
     /// leave-one-out diagnostics (default true)
     pub diagnostics: bool,
+    /// a-priori error of the trajectory's attitude, per angle, correlated in
+    /// time as its position (default 0: not modelled)
+    pub attitude_sigma_deg: f64,
+    /// an a-priori mounting with its standard deviations (default none)
+    pub prior: Option<MountPrior>,
+}
+
+/// An a-priori mounting (measured on the vehicle, or from its drawings)
+/// and its standard deviations: six pseudo-observations of the adjustment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MountPrior {
+    /// the measured mounting
+    pub mount: Mount,
+    /// the lever arm's standard deviations (m, > 0)
+    pub lever_arm_sd_m: [f64; 3],
+    /// the boresight's standard deviations (deg, > 0)
+    pub boresight_sd_deg: [f64; 3],
+}
+
+impl MountPrior {
+    /// The six standard deviations in the parameters' units (m, rad).
+    fn sds(&self) -> [f64; 6] {
+        let (l, b) = (self.lever_arm_sd_m, self.boresight_sd_deg.map(f64::to_radians));
+        [l[0], l[1], l[2], b[0], b[1], b[2]]
+    }
+    /// The pseudo-observations' residuals `p - p_prior` (angles wrapped).
+    fn residuals(&self, p: &[f64; 6]) -> [f64; 6] {
+        let q = point_of(&self.mount);
+        let pi = std::f64::consts::PI;
+        std::array::from_fn(|k| if k < 3 { p[k] - q[k] } else { (p[k] - q[k] + pi).rem_euclid(2.0 * pi) - pi })
+    }
 }
 
 impl Default for MountParams {
@@ -78,6 +118,8 @@ impl Default for MountParams {
             max_residual_m: 0.05,
             weak_sd: (0.005, 0.03),
             diagnostics: true,
+            attitude_sigma_deg: 0.0,
+            prior: None,
         }
     }
 }
@@ -138,8 +180,9 @@ struct Fit<'a> {
     cam: &'a Intrinsics,
     poses: &'a MountedPoses,
     controls: Vec<&'a MountTarget>,
-    /// per residual (2 per control): 1 / sigma
+    /// per residual (2 per control, then the prior's 6): 1 / sigma
     weights: Vec<f64>,
+    prior: Option<MountPrior>,
     /// each control's own a-priori error (across, along) when given
     /// ([`adjust_mount`]); else the targets' ([`target_sigmas`])
     own: Option<Vec<[f64; 2]>>,
@@ -180,9 +223,15 @@ pub fn adjust_mount(
     params: &MountParams,
 ) -> Option<MountAdjustment> {
     let own: Vec<[f64; 2]> = obs.iter().map(|o| o.sigma_m).collect();
-    let weights =
-        own.iter().flat_map(|s| s.map(|x| 1.0 / (x * x + params.trajectory_sigma_m.powi(2)).sqrt())).collect();
-    let mut fit = Fit { cam, poses, controls: obs.iter().map(|o| &o.target).collect(), weights, own: Some(own) };
+    let weights = with_prior_weights(own.iter().copied(), params);
+    let mut fit = Fit {
+        cam,
+        poses,
+        controls: obs.iter().map(|o| &o.target).collect(),
+        weights,
+        own: Some(own),
+        prior: params.prior,
+    };
     let min = solve(&mut fit, &start);
     let mount = mount_of(&min.point);
     let std = mount_std(cam, &poses.with_mount(mount), &fit, params)?;
@@ -219,6 +268,9 @@ impl Fit<'_> {
             let (a, b) = residual(self.cam, &poses, t);
             r.push(a);
             r.push(b);
+        }
+        if let Some(prior) = &self.prior {
+            r.extend(prior.residuals(p));
         }
         r
     }
@@ -362,7 +414,7 @@ pub fn calibrate_mount<'a>(
             unknowns: "mounting (lever arm and boresight, 6 parameters from 2 residuals per target)",
         });
     }
-    let start = match start {
+    let start = match start.or(params.prior.map(|p| p.mount)) {
         Some(m) => m,
         None => start_mount(cam, poses, &controls).ok_or(CameraError::SensorOutside {
             x_m: f64::NAN,
@@ -446,14 +498,19 @@ fn make_fit<'a>(
     params: &MountParams,
 ) -> Fit<'a> {
     let at_poses = poses.with_mount(*at);
-    let weights = controls
-        .iter()
-        .flat_map(|t| {
-            let (s, _) = sigmas(cam, &at_poses, t, params);
-            s.map(|x| 1.0 / (x * x + params.trajectory_sigma_m.powi(2)).sqrt())
-        })
-        .collect();
-    Fit { cam, poses, controls, weights, own: None }
+    let weights = with_prior_weights(controls.iter().map(|t| sigmas(cam, &at_poses, t, params).0), params);
+    Fit { cam, poses, controls, weights, own: None, prior: params.prior }
+}
+
+/// The weights (1 / sigma) of the controls' residuals of own errors `own`
+/// (the trajectory's share added), then the prior's pseudo-observations'.
+fn with_prior_weights(own: impl Iterator<Item = [f64; 2]>, params: &MountParams) -> Vec<f64> {
+    let traj2 = params.trajectory_sigma_m.powi(2);
+    let mut w: Vec<f64> = own.flat_map(|s| s.map(|x| 1.0 / (x * x + traj2).sqrt())).collect();
+    if let Some(prior) = &params.prior {
+        w.extend(prior.sds().map(|s| 1.0 / s));
+    }
+    w
 }
 
 fn solve(fit: &mut Fit<'_>, from: &Mount) -> lsq::Minimum<[f64; 6]> {
@@ -462,32 +519,177 @@ fn solve(fit: &mut Fit<'_>, from: &Mount) -> lsq::Minimum<[f64; 6]> {
     lsq::minimise(fit, p0, c0, &mut Damping::default(), &MOUNT_LM)
 }
 
-/// The sandwich covariance of the module docs.
-fn mount_std(cam: &Intrinsics, poses: &MountedPoses, fit: &Fit<'_>, params: &MountParams) -> Option<MountStd> {
+/// The sandwich covariance of a mounting (module docs), of the parameters
+/// `[lever x, y, z (m), theta, phi, omega (rad)]`, split by its sources.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MountCovariance {
+    /// the covariance
+    pub total: Matrix6<f64>,
+    /// each source's share (name, covariance); they sum to `total`:
+    /// "target coordinates" and "pick" (or "observations", each with its own
+    /// error, [`adjust_mount`]), "trajectory position", "trajectory attitude"
+    /// (when `attitude_sigma_deg` > 0), "a-priori mounting" (with a prior)
+    pub terms: Vec<(&'static str, Matrix6<f64>)>,
+}
+
+impl MountCovariance {
+    /// The standard deviations (m, deg).
+    pub fn std(&self) -> MountStd {
+        let sd: [f64; 6] = std::array::from_fn(|q| self.total[(q, q)].max(0.0).sqrt());
+        MountStd { lever_arm_m: [sd[0], sd[1], sd[2]], boresight_deg: [sd[3], sd[4], sd[5]].map(f64::to_degrees) }
+    }
+    /// The correlation matrix.
+    pub fn correlation(&self) -> Matrix6<f64> {
+        let c = &self.total;
+        Matrix6::from_fn(|a, b| c[(a, b)] / (c[(a, a)] * c[(b, b)]).sqrt())
+    }
+}
+
+/// The sandwich covariance of the mounting `poses.mount` from the controls
+/// of `targets` (weighted at that mounting), split by source: the analysis
+/// of what limits a calibration (docs/trajectory.md).
+pub fn mount_covariance(
+    cam: &Intrinsics,
+    poses: &MountedPoses,
+    targets: &[MountTarget],
+    params: &MountParams,
+) -> Option<MountCovariance> {
+    let controls = targets.iter().filter(|t| t.role == TargetRole::Control).collect();
+    let fit = make_fit(cam, poses, controls, &poses.mount, params);
+    covariance(cam, poses, &fit, params)
+}
+
+/// A residual row's sources: its independent errors (name, sigma; m), its
+/// world direction (for the trajectory's position), its change per radian
+/// of the body's attitude about each body axis, its time.
+struct Row {
+    own: [(&'static str, f64); 2],
+    /// the two combined
+    sigma: f64,
+    dir: Vector3<f64>,
+    per_attitude: [f64; 3],
+    time: f64,
+}
+
+/// The rows of the controls of `fit` under `poses`.
+fn rows(cam: &Intrinsics, poses: &MountedPoses, fit: &Fit<'_>, params: &MountParams) -> Vec<Row> {
+    let mut out = Vec::with_capacity(2 * fit.controls.len());
+    for (q, t) in fit.controls.iter().enumerate() {
+        let (s, u) = sigmas(cam, poses, t, params);
+        let sigma = fit.own.as_ref().map_or(s, |o| o[q]);
+        let own = match fit.own.as_ref() {
+            Some(o) => [[("observations", o[q][0]), ("pick", 0.0)], [("observations", o[q][1]), ("pick", 0.0)]],
+            None => {
+                let ts = params.target_sigma_m;
+                let pick = |x: f64| (x * x - ts * ts).max(0.0).sqrt();
+                [[("target coordinates", ts), ("pick", pick(s[0]))], [("target coordinates", ts), ("pick", pick(s[1]))]]
+            }
+        };
+        // the body turned by h about its axis a: the target seen turned by -h about the body's origin
+        let body = poses.body_at_line(t.line);
+        let mut per = [[0.0; 3]; 2];
+        for (a, axis) in [Vector3::x_axis(), Vector3::y_axis(), Vector3::z_axis()].iter().enumerate() {
+            let h = 1e-6;
+            let moved = |h: f64| {
+                let local = body.inverse_transform_point(&Point3::from(t.world));
+                let w = body * (UnitQuaternion::from_axis_angle(axis, -h) * local);
+                residual(cam, poses, &MountTarget { world: [w.x, w.y, w.z], ..(*t).clone() })
+            };
+            let (p, m) = (moved(h), moved(-h));
+            per[0][a] = (p.0 - m.0) / (2.0 * h);
+            per[1][a] = (p.1 - m.1) / (2.0 * h);
+        }
+        let time = poses.time_of_line(t.line);
+        for k in 0..2 {
+            out.push(Row { own: own[k], sigma: sigma[k], dir: u[k], per_attitude: per[k], time });
+        }
+    }
+    out
+}
+
+/// The sandwich covariance of the module docs, by source.
+fn covariance(cam: &Intrinsics, poses: &MountedPoses, fit: &Fit<'_>, params: &MountParams) -> Option<MountCovariance> {
     let p = point_of(&poses.mount);
     let (_, j) = fit.jacobian(&p);
     let n = j.len();
     let jm = DMatrix::from_fn(n, 6, |r, c| j[r][c] * fit.weights[r]);
-    // S in the weighted residuals' units
-    let mut info = Vec::with_capacity(n);
-    for (q, t) in fit.controls.iter().enumerate() {
-        let (s, u) = sigmas(cam, poses, t, params);
-        let s = fit.own.as_ref().map_or(s, |o| o[q]);
-        let time = poses.time_of_line(t.line);
-        info.push((s[0], u[0], time));
-        info.push((s[1], u[1], time));
-    }
-    let s = DMatrix::from_fn(n, n, |a, b| {
-        let (sa, ua, ta) = info[a];
-        let (sb, ub, tb) = info[b];
-        let ind = if a == b { sa * sb } else { 0.0 };
-        let traj = params.trajectory_sigma_m.powi(2)
-            * (-(ta - tb).abs() / params.trajectory_correlation_s).exp()
-            * ua.dot(&ub);
-        (ind + traj) * fit.weights[a] * fit.weights[b]
-    });
     let a = (jm.transpose() * &jm).try_inverse()?;
-    let cov = &a * (jm.transpose() * s * &jm) * &a;
-    let sd: Vec<f64> = (0..6).map(|q| cov[(q, q)].max(0.0).sqrt()).collect();
-    Some(MountStd { lever_arm_m: [sd[0], sd[1], sd[2]], boresight_deg: [sd[3], sd[4], sd[5]].map(f64::to_degrees) })
+    let rows = rows(cam, poses, fit, params);
+    let w = &fit.weights;
+    let corr = |a: &Row, b: &Row| (-(a.time - b.time).abs() / params.trajectory_correlation_s).exp();
+    // each source's S, in the weighted residuals' units
+    let mut sources: Vec<(&'static str, DMatrix<f64>)> = Vec::new();
+    let mut add = |name: &'static str, s: DMatrix<f64>| match sources.iter_mut().find(|x| x.0 == name) {
+        Some(x) => x.1 += s,
+        None => sources.push((name, s)),
+    };
+    for k in 0..2 {
+        let name = rows.first().map_or("pick", |r| r.own[k].0);
+        add(
+            name,
+            DMatrix::from_fn(
+                n,
+                n,
+                |a, b| if a == b && a < rows.len() { (rows[a].own[k].1 * w[a]).powi(2) } else { 0.0 },
+            ),
+        );
+    }
+    let st2 = params.trajectory_sigma_m.powi(2);
+    add(
+        "trajectory position",
+        DMatrix::from_fn(n, n, |a, b| {
+            if a < rows.len() && b < rows.len() {
+                st2 * corr(&rows[a], &rows[b]) * rows[a].dir.dot(&rows[b].dir) * w[a] * w[b]
+            } else {
+                0.0
+            }
+        }),
+    );
+    if params.attitude_sigma_deg > 0.0 {
+        let sa2 = params.attitude_sigma_deg.to_radians().powi(2);
+        add(
+            "trajectory attitude",
+            DMatrix::from_fn(n, n, |a, b| {
+                if a < rows.len() && b < rows.len() {
+                    let (pa, pb) = (rows[a].per_attitude, rows[b].per_attitude);
+                    sa2 * corr(&rows[a], &rows[b]) * (0..3).map(|q| pa[q] * pb[q]).sum::<f64>() * w[a] * w[b]
+                } else {
+                    0.0
+                }
+            }),
+        );
+    }
+    if fit.prior.is_some() {
+        // the pseudo-observations' own errors: 1 in the weighted units
+        add("a-priori mounting", DMatrix::from_fn(n, n, |a, b| if a == b && a >= rows.len() { 1.0 } else { 0.0 }));
+    }
+    let sandwich = |s: DMatrix<f64>| {
+        let c = &a * (jm.transpose() * s * &jm) * &a;
+        Matrix6::from_fn(|r, q| c[(r, q)])
+    };
+    // the total in one S, each row's own errors combined (as the sds were before the split)
+    let sum = sources.iter().filter(|x| x.0.starts_with("trajectory ") || x.0 == "a-priori mounting").fold(
+        DMatrix::from_fn(n, n, |a, b| {
+            let ind = if a == b && a < rows.len() { rows[a].sigma * rows[b].sigma } else { 0.0 };
+            let traj = if a < rows.len() && b < rows.len() {
+                st2 * corr(&rows[a], &rows[b]) * rows[a].dir.dot(&rows[b].dir)
+            } else {
+                0.0
+            };
+            (ind + traj) * w[a] * w[b]
+        }),
+        |acc, x| if x.0 == "trajectory position" { acc } else { acc + &x.1 },
+    );
+    let total = sandwich(sum);
+    let terms = sources
+        .into_iter()
+        .filter(|(name, _)| *name != "pick" || fit.own.is_none())
+        .map(|(name, s)| (name, sandwich(s)))
+        .collect();
+    Some(MountCovariance { total, terms })
+}
+
+/// The standard deviations of the sandwich covariance.
+fn mount_std(cam: &Intrinsics, poses: &MountedPoses, fit: &Fit<'_>, params: &MountParams) -> Option<MountStd> {
+    covariance(cam, poses, fit, params).map(|c| c.std())
 }
