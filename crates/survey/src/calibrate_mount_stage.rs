@@ -14,7 +14,7 @@ use crate::trajectory_file::{image_poses, ZERO_MOUNT};
 use crate::{Image, Survey, SurveyError};
 use nalgebra::Vector3;
 use std::time::Instant;
-use tunnelrecon_camera::calibrate::mount::{calibrate_mount, MountCalibration, MountParams, MountTarget};
+use tunnelrecon_camera::calibrate::mount::{calibrate_mount, MountCalibration, MountTarget};
 use tunnelrecon_camera::calibrate::{PoseStd, Residual};
 use tunnelrecon_camera::trajectory::MountedPoses;
 use tunnelrecon_camera::{CalibrationResult, LinePoses, SensorPose};
@@ -124,7 +124,7 @@ pub(crate) fn calibrate_whole_run(
     })?;
     let targets: Vec<MountTarget> =
         read_targets(tpath, pixels, lines)?.into_iter().map(crate::targets::TargetRow::mount_target).collect();
-    let cal = calibrate_mount(&cam, &poses, &targets, w.mount_start, &MountParams::default()).map_err(|source| {
+    let cal = calibrate_mount(&cam, &poses, &targets, w.mount_start, &w.mount_params()).map_err(|source| {
         SurveyError::Calibration { image: format!("{} (targets {})", im.id, tpath.display()), source }
     })?;
     let solved = poses.with_mount(cal.mount);
@@ -257,11 +257,14 @@ pub(crate) fn sensor_record(
             trajectory_file: survey.trajectory.as_ref().map(|t| canon(&t.file)).unwrap_or_default(),
             lines: solved.lines().end as u32,
             iterations: cal.iterations,
-            start: if w.mount_start.is_some() {
-                "survey.toml's mount_lever_arm_m, mount_boresight_deg".into()
-            } else {
-                "the calibration's own: a plane through the controls in the body frame and the closed-form resection in it"
-                    .into()
+            start: match (w.mount_start, w.mount_sd) {
+                (Some(_), Some(sd)) => format!(
+                    "survey.toml's mount_lever_arm_m, mount_boresight_deg, an a-priori mounting of sds {:?} m, {:?} deg (mount_lever_arm_sd_m, mount_boresight_sd_deg)",
+                    sd.lever_arm_m, sd.boresight_deg
+                ),
+                (Some(_), None) => "survey.toml's mount_lever_arm_m, mount_boresight_deg".into(),
+                (None, _) => "the calibration's own: a plane through the controls in the body frame and the closed-form resection in it"
+                    .into(),
             },
         }),
     }

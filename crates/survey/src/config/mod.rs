@@ -70,6 +70,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
+use tunnelrecon_camera::calibrate::mount::{MountParams, MountPrior};
 use tunnelrecon_camera::trajectory::{LineTable, Mount, Trajectory};
 use tunnelrecon_compare::m3c2::{M3c2Params, DEFAULT_CORE_SPACING_M};
 use tunnelrecon_profile::ProfileParams;
@@ -157,6 +158,33 @@ pub struct WholeRun {
     /// `mount_lever_arm_m` / `mount_boresight_deg`: the calibration's
     /// starting values (else its own plane-and-resection start)
     pub mount_start: Option<Mount>,
+    /// `mount_lever_arm_sd_m` / `mount_boresight_sd_deg`: the starting
+    /// values' standard deviations, making them an a-priori mounting of the
+    /// adjustment (absent: not serialized, the settings hash is today's)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mount_sd: Option<MountSd>,
+}
+
+/// The standard deviations of a measured mounting (docs/trajectory.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MountSd {
+    /// of the lever arm, per axis (m)
+    pub lever_arm_m: [f64; 3],
+    /// of the boresight, per angle (deg)
+    pub boresight_deg: [f64; 3],
+}
+
+impl WholeRun {
+    /// The calibration's parameters: the defaults, with the a-priori
+    /// mounting when survey.toml gives its standard deviations.
+    pub fn mount_params(&self) -> MountParams {
+        let prior = self.mount_start.zip(self.mount_sd).map(|(mount, sd)| MountPrior {
+            mount,
+            lever_arm_sd_m: sd.lever_arm_m,
+            boresight_sd_deg: sd.boresight_deg,
+        });
+        MountParams { prior, ..MountParams::default() }
+    }
 }
 
 /// `[trajectory]`: the vehicle's INS output, read and checked.
@@ -457,14 +485,20 @@ mod tests {
         assert!(matches!(e, SurveyError::Line { line: 4, .. }) && e.to_string().contains("alignment.csv"), "{e}");
     }
 
-    #[test]
-    fn whole_run_images_are_read_and_their_keys_checked() {
+    /// The test folder with a trajectory (`traj.csv`) and a lines table
+    /// (`l.csv`) for whole-run images; the camera `c` of such an image.
+    fn whole_run_files() -> (std::path::PathBuf, &'static str) {
         let dir = std::env::temp_dir().join(format!("tr-survey-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let h = "time_s,x,y,z,roll_deg,pitch_deg,heading_deg\n";
         std::fs::write(dir.join("traj.csv"), format!("{h}0.0,1,2,3,0,0,90\n1.0,2,2,3,0,0,90\n")).unwrap();
         std::fs::write(dir.join("l.csv"), "line,time_s\n0,0.1\n100,0.2\n").unwrap();
-        let cam = "[cameras.c]\npixels = 512\npixel_pitch_um = 84.0\nfocal_length_mm = 35.0\n";
+        (dir, "[cameras.c]\npixels = 512\npixel_pitch_um = 84.0\nfocal_length_mm = 35.0\n")
+    }
+
+    #[test]
+    fn whole_run_images_are_read_and_their_keys_checked() {
+        let (dir, cam) = whole_run_files();
         let img = |extra: &str| format!("{cam}[[images]]\nid = \"a\"\nfile = \"a.tif\"\ncamera = \"c\"\n{extra}");
         let ok = survey(&format!("[trajectory]\nfile = \"traj.csv\"\n{}", img("lines = \"l.csv\"\n"))).unwrap();
         let im = &ok.images[0];
@@ -529,6 +563,55 @@ mod tests {
         );
         // mode = "targets" on an image of one block is the default's
         assert!(survey(&format!("[calibration]\nmode = \"targets\"\n{block}")).is_ok());
+    }
+
+    #[test]
+    fn the_a_priori_mountings_sds_are_read_and_checked() {
+        let (_, cam) = whole_run_files();
+        let t = "[trajectory]\nfile = \"traj.csv\"\n";
+        let img = |extra: &str| format!("{t}{cam}[[images]]\nid = \"a\"\nfile = \"a.tif\"\ncamera = \"c\"\n{extra}");
+        let mount = "lines = \"l.csv\"\nmount_lever_arm_m = [0.8, 1.5, 2.0]\nmount_boresight_deg = [159.0, 0.0, 0.0]\n";
+        let sd = "mount_lever_arm_sd_m = [0.003, 0.003, 0.005]\nmount_boresight_sd_deg = [0.5, 0.5, 0.5]\n";
+        let ok = survey(&img(&format!("{mount}{sd}"))).unwrap();
+        let w = ok.images[0].whole_run.as_ref().unwrap();
+        assert_eq!(w.mount_sd, Some(MountSd { lever_arm_m: [0.003, 0.003, 0.005], boresight_deg: [0.5; 3] }));
+        let prior = w.mount_params().prior.unwrap();
+        assert_eq!((prior.mount, prior.lever_arm_sd_m), (w.mount_start.unwrap(), [0.003, 0.003, 0.005]));
+        // without the sd keys: no prior, and the settings as today's (no `mount_sd` serialized)
+        let plain = survey(&img(mount)).unwrap();
+        let pw = plain.images[0].whole_run.as_ref().unwrap();
+        assert_eq!((pw.mount_sd, pw.mount_params().prior), (None, None));
+        assert!(!serde_json::to_string(pw).unwrap().contains("mount_sd"));
+        let refused = |text: String| match survey(&text).unwrap_err() {
+            // a Setting error: the CLI's exit 2
+            e @ SurveyError::Setting { .. } => e.to_string(),
+            other => panic!("{other:?}"),
+        };
+        for (extra, key, says) in [
+            ("mount_lever_arm_sd_m = [0.003, 0.003, 0.003]\n", "images[0].mount_boresight_sd_deg", "missing"),
+            ("mount_boresight_sd_deg = [0.5, 0.5, 0.5]\n", "images[0].mount_lever_arm_sd_m", "missing"),
+            (
+                "mount_lever_arm_sd_m = [0.003, 0.0, 0.003]\nmount_boresight_sd_deg = [0.5, 0.5, 0.5]\n",
+                "images[0].mount_lever_arm_sd_m",
+                "above 0",
+            ),
+            (
+                "mount_lever_arm_sd_m = [0.003, 0.003, 0.003]\nmount_boresight_sd_deg = [0.5, -0.5, 0.5]\n",
+                "images[0].mount_boresight_sd_deg",
+                "above 0",
+            ),
+        ] {
+            let m = refused(img(&format!("{mount}{extra}")));
+            assert!(m.contains(key) && m.contains(says), "{m}");
+        }
+        // the sds without the mounting they belong to; on an image of one block
+        let m = refused(img(&format!("lines = \"l.csv\"\n{sd}")));
+        assert!(m.contains("images[0].mount_lever_arm_sd_m") && m.contains("the mounting they belong to"), "{m}");
+        let block = format!(
+            "{cam}[[images]]\nid = \"a\"\nfile = \"a.tif\"\ncamera = \"c\"\nblock = 0\nline_step_m = 0.005\n{sd}"
+        );
+        let m = refused(block);
+        assert!(m.contains("images[0].mount_lever_arm_sd_m") && m.contains("one block"), "{m}");
     }
 
     #[test]

@@ -92,6 +92,8 @@ pub(super) struct RawImage {
     pub(super) lines: Option<String>,
     pub(super) mount_lever_arm_m: Option<[f64; 3]>,
     pub(super) mount_boresight_deg: Option<[f64; 3]>,
+    pub(super) mount_lever_arm_sd_m: Option<[f64; 3]>,
+    pub(super) mount_boresight_sd_deg: Option<[f64; 3]>,
 }
 
 #[derive(Deserialize, Default)]

@@ -59,6 +59,8 @@ pub(super) const IMAGE_KEYS: &[&str] = &[
     "lines",
     "mount_lever_arm_m",
     "mount_boresight_deg",
+    "mount_lever_arm_sd_m",
+    "mount_boresight_sd_deg",
 ];
 pub(super) const OUTPUT_KEYS: &[&str] = &["format", "every", "frame", "ortho_resolution_m", "flatten_illumination"];
 pub(super) const CRACKS_KEYS: &[&str] = &["enabled", "high", "low"];

@@ -5,8 +5,8 @@
 use super::raw::{RawDesign, RawSurvey};
 use super::unknown_keys::{check_keys, find_line};
 use super::{
-    AngleModel, Calibration, CalibrationMode, Camera, CloudFormat, Compare, Cracks, Image, LiningModel, Output,
-    PixelDirection, Survey, TrajectoryInput, WholeRun, DEFAULT_SECTION_SPACING_M,
+    AngleModel, Calibration, CalibrationMode, Camera, CloudFormat, Compare, Cracks, Image, LiningModel, MountSd,
+    Output, PixelDirection, Survey, TrajectoryInput, WholeRun, DEFAULT_SECTION_SPACING_M,
 };
 use crate::alignment_file::read_alignment;
 use crate::trajectory_file::{read_lines_table, read_trajectory};
@@ -295,6 +295,8 @@ impl Survey {
                     if let Some(key) = [
                         ("mount_lever_arm_m", im.mount_lever_arm_m.is_some()),
                         ("mount_boresight_deg", im.mount_boresight_deg.is_some()),
+                        ("mount_lever_arm_sd_m", im.mount_lever_arm_sd_m.is_some()),
+                        ("mount_boresight_sd_deg", im.mount_boresight_sd_deg.is_some()),
                     ]
                     .iter()
                     .find_map(|(key, set)| set.then_some(*key))
@@ -341,24 +343,32 @@ impl Survey {
                             ));
                         }
                     }
-                    let mount_start = match (im.mount_lever_arm_m, im.mount_boresight_deg) {
-                        (None, None) => None,
-                        (Some(l), Some(b)) => {
-                            for (key, v) in [("mount_lever_arm_m", l), ("mount_boresight_deg", b)] {
-                                if v.iter().any(|x| !x.is_finite()) {
-                                    return Err(val(&k(key), format!("{v:?}"), "three finite numbers"));
-                                }
-                            }
-                            Some(Mount { lever_arm_m: l, boresight_deg: b })
-                        }
-                        (l, _) => {
-                            return Err(val(
-                                &k(if l.is_some() { "mount_boresight_deg" } else { "mount_lever_arm_m" }),
-                                "missing".into(),
-                                "both mount_lever_arm_m and mount_boresight_deg (the starting mounting), or neither",
-                            ))
-                        }
-                    };
+                    let mount_start = both_or_neither(
+                        &val,
+                        &k,
+                        [("mount_lever_arm_m", im.mount_lever_arm_m), ("mount_boresight_deg", im.mount_boresight_deg)],
+                        "the starting mounting",
+                        (f64::is_finite, "three finite numbers"),
+                    )?
+                    .map(|(l, b)| Mount { lever_arm_m: l, boresight_deg: b });
+                    let mount_sd = both_or_neither(
+                        &val,
+                        &k,
+                        [
+                            ("mount_lever_arm_sd_m", im.mount_lever_arm_sd_m),
+                            ("mount_boresight_sd_deg", im.mount_boresight_sd_deg),
+                        ],
+                        "the a-priori mounting's standard deviations",
+                        (|x| x.is_finite() && x > 0.0, "three finite numbers above 0"),
+                    )?
+                    .map(|(l, b)| MountSd { lever_arm_m: l, boresight_deg: b });
+                    if mount_sd.is_some() && mount_start.is_none() {
+                        return Err(val(
+                            &k("mount_lever_arm_sd_m"),
+                            "standard deviations without the mounting they belong to".into(),
+                            "mount_lever_arm_m and mount_boresight_deg (the measured mounting) with them, or neither sd key",
+                        ));
+                    }
                     let p = dir.join(lines);
                     if !p.is_file() {
                         return Err(SurveyError::NoSuchFile {
@@ -369,7 +379,7 @@ impl Survey {
                         });
                     }
                     let table = read_lines_table(&p)?;
-                    Some(WholeRun { lines: p, table, mount_start })
+                    Some(WholeRun { lines: p, table, mount_start, mount_sd })
                 }
             };
             let line_step_m = match (im.block, im.line_step_m) {
@@ -566,4 +576,36 @@ fn design_model(path: &Path, d: &RawDesign, section_spacing_m: f64) -> Result<Li
     let design =
         DesignProfile::new(template).map_err(|source| SurveyError::Design { path: path.to_path_buf(), source })?;
     Ok(LiningModel::Design { section_spacing_m, design, fit_rotation: d.fit_rotation.unwrap_or(false) })
+}
+
+/// The values of two keys of three numbers each.
+type TriplePair = ([f64; 3], [f64; 3]);
+
+/// Two keys of three numbers each given both or neither (`what` they are),
+/// every number passing `valid.0` (`valid.1` says what it must be); `val`
+/// makes the error of a key (`k` its full name).
+fn both_or_neither(
+    val: &dyn Fn(&str, String, &str) -> SurveyError,
+    k: &dyn Fn(&str) -> String,
+    keys: [(&str, Option<[f64; 3]>); 2],
+    what: &str,
+    valid: (fn(f64) -> bool, &str),
+) -> Result<Option<TriplePair>, SurveyError> {
+    let [(ka, a), (kb, b)] = keys;
+    match (a, b) {
+        (None, None) => Ok(None),
+        (Some(a), Some(b)) => {
+            for (key, v) in [(ka, a), (kb, b)] {
+                if !v.iter().all(|x| valid.0(*x)) {
+                    return Err(val(&k(key), format!("{v:?}"), valid.1));
+                }
+            }
+            Ok(Some((a, b)))
+        }
+        (a, _) => Err(val(
+            &k(if a.is_some() { kb } else { ka }),
+            "missing".into(),
+            &format!("both {ka} and {kb} ({what}), or neither"),
+        )),
+    }
 }
