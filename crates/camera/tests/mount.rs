@@ -105,6 +105,10 @@ struct Outcome {
     check_rmse_mm: f64,
     loo_rmse_mm: f64,
     pixels_mm: Vec<f64>,
+    /// the check pixels by quarter of the run (chainage of their true point)
+    quarters_mm: [Vec<f64>; 4],
+    /// the INS's position error (3-D, mm) at those pixels' lines, by quarter
+    ins_mm: [Vec<f64>; 4],
     straight_mm: Vec<f64>,
     warnings: Vec<String>,
 }
@@ -183,6 +187,8 @@ fn calibrate_run(preset: Preset, seed: u64, params: impl Fn(&VehicleRun, usize) 
         };
         let dist = |a: [f64; 3], b: [f64; 3]| ((0..3).map(|q| (a[q] - b[q]).powi(2)).sum::<f64>()).sqrt() * 1e3;
         let mut pixels_mm = Vec::new();
+        let mut quarters_mm: [Vec<f64>; 4] = Default::default();
+        let mut ins_mm: [Vec<f64>; 4] = Default::default();
         let mut straight_mm = Vec::new();
         // today's model: the camera fixed in the section of each 20 m block's chord, chainage linear in
         // the line from the lines table's odometer (the nominal step), no sway, no roll or pitch: the
@@ -194,6 +200,11 @@ fn calibrate_run(preset: Preset, seed: u64, params: impl Fn(&VehicleRun, usize) 
         for cp in truth.check_pixels.iter().filter(|c| c.image == im.id) {
             if let Some(w) = cast(&solved.world_from_camera(cp.image_col), cp.image_row) {
                 pixels_mm.push(dist(w, cp.world));
+                let q = (t.to_section(cp.world)[1] / t.length_m * 4.0).floor().clamp(0.0, 3.0) as usize;
+                quarters_mm[q].push(dist(w, cp.world));
+                let time = poses.time_of_line(cp.image_col);
+                let ins = twin.trajectory.body_at(time).unwrap().translation.vector;
+                ins_mm[q].push(dist([ins.x, ins.y, ins.z], run.body_at(time).pose.position));
             }
             let c = c_first + run.params.line_step_m * cp.image_col;
             let b = (c / run.scenario.block_length_m).floor() * run.scenario.block_length_m;
@@ -219,6 +230,8 @@ fn calibrate_run(preset: Preset, seed: u64, params: impl Fn(&VehicleRun, usize) 
             check_rmse_mm: cal.check_rmse_m.unwrap() * 1e3,
             loo_rmse_mm: cal.loo_rmse_m.unwrap() * 1e3,
             pixels_mm,
+            quarters_mm,
+            ins_mm,
             straight_mm,
             warnings: cal.warnings,
         });
@@ -230,6 +243,12 @@ fn assert_oracles(outcomes: &mut [Outcome]) {
     for o in outcomes.iter_mut() {
         let med = percentile(&mut o.pixels_mm, 0.5);
         let p95 = percentile(&mut o.pixels_mm, 0.95);
+        let quarters = o.quarters_mm.each_mut().map(|v| (percentile(v, 0.5) * 10.0).round() / 10.0);
+        let ins = o
+            .ins_mm
+            .each_ref()
+            .map(|v| ((v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt() * 10.0).round() / 10.0);
+        println!("{}: check pixels' median by quarter of the run {quarters:?} mm; the INS's position error there (rms) {ins:?} mm", o.id);
         let smed = percentile(&mut o.straight_mm, 0.5);
         let smax = percentile(&mut o.straight_mm, 1.0);
         println!(
