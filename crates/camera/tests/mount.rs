@@ -107,7 +107,7 @@ struct Outcome {
     pixels_mm: Vec<f64>,
     /// the check pixels by quarter of the run (chainage of their true point)
     quarters_mm: [Vec<f64>; 4],
-    /// the INS's position error (3-D, mm) at those pixels' lines, by quarter
+    /// the INS's position error across the pixel's ray (mm) at those pixels' lines, by quarter
     ins_mm: [Vec<f64>; 4],
     straight_mm: Vec<f64>,
     warnings: Vec<String>,
@@ -203,8 +203,13 @@ fn calibrate_run(preset: Preset, seed: u64, params: impl Fn(&VehicleRun, usize) 
                 let q = (t.to_section(cp.world)[1] / t.length_m * 4.0).floor().clamp(0.0, 3.0) as usize;
                 quarters_mm[q].push(dist(w, cp.world));
                 let time = poses.time_of_line(cp.image_col);
-                let ins = twin.trajectory.body_at(time).unwrap().translation.vector;
-                ins_mm[q].push(dist([ins.x, ins.y, ins.z], run.body_at(time).pose.position));
+                // its share across the ray (a shift along the ray moves the hit little)
+                let e = twin.trajectory.body_at(time).unwrap().translation.vector
+                    - nalgebra::Vector3::from(run.body_at(time).pose.position);
+                let ray = (nalgebra::Vector3::from(cp.world)
+                    - solved.world_from_camera(cp.image_col).translation.vector)
+                    .normalize();
+                ins_mm[q].push((e - ray * e.dot(&ray)).norm() * 1e3);
             }
             let c = c_first + run.params.line_step_m * cp.image_col;
             let b = (c / run.scenario.block_length_m).floor() * run.scenario.block_length_m;
@@ -248,7 +253,7 @@ fn assert_oracles(outcomes: &mut [Outcome]) {
             .ins_mm
             .each_ref()
             .map(|v| ((v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt() * 10.0).round() / 10.0);
-        println!("{}: check pixels' median by quarter of the run {quarters:?} mm; the INS's position error there (rms) {ins:?} mm", o.id);
+        println!("{}: check pixels' median by quarter of the run {quarters:?} mm; the INS's position error there across the rays (rms) {ins:?} mm", o.id);
         let smed = percentile(&mut o.straight_mm, 0.5);
         let smax = percentile(&mut o.straight_mm, 1.0);
         println!(
