@@ -6,7 +6,8 @@
 //! check pixels along the whole run land within 5 mm median / 12 mm p95 of
 //! their true points (the poses' share: the rays are cast into the true
 //! lining); the same survey as straight blocks without the trajectory is
-//! decimetres off.
+//! decimetres off. What limits the mounting (the sandwich covariance by
+//! source) and the mounting with a measured a-priori one: docs/trajectory.md.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -350,6 +351,13 @@ fn analyse(preset: Preset, seed: u64) {
                 (0..6).map(|b| format!("{:+.3}", r[(a, b)])).collect::<Vec<_>>().join(" ")
             );
         }
+        // the docs' reading of it: the forward lever arm and phi trade off, the targets' own errors
+        // (not the trajectory's) set their sds
+        assert!(r[(0, 4)] < -0.99, "corr(lever fwd, phi) {}", r[(0, 4)]);
+        let sd = |name: &str, q: usize| cov.terms.iter().find(|t| t.0 == name).map(|t| t.1[(q, q)].sqrt()).unwrap();
+        for q in [0, 4] {
+            assert!(sd("target coordinates", q) > 2.0 * sd("trajectory position", q), "parameter {q}");
+        }
         // the controls in the camera frame: depth along the optical axis and range
         let mut by_group: std::collections::BTreeMap<char, Vec<(f64, f64)>> = Default::default();
         for t in mine.iter().filter(|t| t.role == TargetRole::Control) {
@@ -368,6 +376,12 @@ fn analyse(preset: Preset, seed: u64) {
             let with = MountParams { prior: Some(prior), ..params };
             let c = mount_covariance(&cam, &at, &mine, &with).unwrap();
             println!("  with a prior of {:.0} mm / {bore} deg: {}", lever * 1e3, fmt(&c.total));
+            // the docs' bound: even an exact lever arm leaves phi and omega above a third of 0.05 deg
+            if lever == 0.0 {
+                for q in [4, 5] {
+                    assert!(c.total[(q, q)].sqrt().to_degrees() > 0.05 / 3.0, "parameter {q}");
+                }
+            }
             if lever == 0.003 || lever == 0.0 {
                 for (name, t) in &c.terms {
                     println!("    {name}: {}", fmt(t));
