@@ -306,7 +306,6 @@ fn the_mounting_from_targets_in_groups_on_curve_small() {
 
 /// The numbers of docs/trajectory.md on the 200 m curve (targets every 50 m).
 #[test]
-#[ignore = "the full curve preset: cargo test --release -p tunnelrecon-camera --test mount -- --ignored --nocapture"]
 fn the_mounting_from_targets_every_50_m_on_the_curve() {
     let mut o = calibrate_run(Preset::Curve, 1, |_, _| MountParams::default());
     assert_oracles(&mut o);
@@ -425,7 +424,6 @@ fn what_limits_the_mounting_on_curve_small() {
 }
 
 #[test]
-#[ignore = "the full curve preset: cargo test --release -p tunnelrecon-camera --test mount -- --ignored --nocapture"]
 fn what_limits_the_mounting_on_the_curve() {
     analyse(Preset::Curve, 1);
 }
@@ -462,7 +460,6 @@ fn the_mounting_with_a_measured_prior_on_curve_small() {
 
 /// The same on the 200 m curve (targets every 50 m).
 #[test]
-#[ignore = "the full curve preset: cargo test --release -p tunnelrecon-camera --test mount -- --ignored --nocapture"]
 fn the_mounting_with_a_measured_prior_on_the_curve() {
     with_measured_prior(Preset::Curve);
 }
