@@ -449,6 +449,13 @@ fn with_measured_prior(preset: Preset) {
     let mut o = calibrate_run(preset, 1, with_measured_mount);
     for x in &o {
         assert!(x.lever_sd_mm.iter().all(|s| *s < 10.0 / 3.0), "{}: lever arm sd {:?} mm", x.id, x.lever_sd_mm);
+        // the boresight's sd is still above the warning's 0.03 deg: the warning says what is left
+        assert!(
+            x.warnings.iter().any(|w| w.contains("weak geometry") && w.contains("with the a-priori mounting")),
+            "{}: {:?}",
+            x.id,
+            x.warnings
+        );
     }
     assert_oracles(&mut o);
 }

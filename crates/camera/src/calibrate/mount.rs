@@ -455,8 +455,18 @@ pub fn calibrate_mount<'a>(
     });
     if std.lever_arm_m.iter().any(|s| *s > params.weak_sd.0) || std.boresight_deg.iter().any(|s| *s > params.weak_sd.1)
     {
+        // why: without a prior, the trade-off of one wall seen at nearly one
+        // depth; with one, what the prior leaves to the targets and the trajectory
+        let why = match &params.prior {
+            None => "the lever arm and the boresight trade off when the targets lie at similar ranges; targets nearer and further in the view separate them".to_string(),
+            Some(p) => format!(
+                "with the a-priori mounting (sd up to {:.1} mm / {:.3} deg) the rest is the targets' and the trajectory's error over too few target groups; more groups along the run (or a better trajectory) lower it",
+                p.lever_arm_sd_m.iter().fold(0.0f64, |a, b| a.max(*b)) * 1e3,
+                p.boresight_sd_deg.iter().fold(0.0f64, |a, b| a.max(*b)),
+            ),
+        };
         warnings.push(format!(
-            "weak geometry: the mounting's standard deviations reach {:.1} mm and {:.3} deg (above {:.1} mm / {:.3} deg): the lever arm and the boresight trade off when the targets lie at similar ranges; targets nearer and further in the view separate them. The pixels' mapping is better determined than the mounting: read the check targets",
+            "weak geometry: the mounting's standard deviations reach {:.1} mm and {:.3} deg (above {:.1} mm / {:.3} deg): {why}. The pixels' mapping is better determined than the mounting: read the check targets",
             std.lever_arm_m.iter().fold(0.0f64, |a, b| a.max(*b)) * 1e3,
             std.boresight_deg.iter().fold(0.0f64, |a, b| a.max(*b)),
             params.weak_sd.0 * 1e3,
