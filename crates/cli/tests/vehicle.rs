@@ -202,13 +202,10 @@ fn curve_200m_end_to_end() {
         within_5_12_mm(&format!("{id}: check pixels along the 200 m"), e, 300);
     }
     within_5_12_mm("both images' check pixels along the 200 m", pooled, 600);
-    for q in 0..4 {
-        let mut t = truth.clone();
-        t.check_pixels.retain(|c| ((truth.tunnel.to_section(c.world)[1] / 50.0).floor() as usize).min(3) == q);
-        let e: Vec<f64> = v.images.keys().flat_map(|id| common::check_pixel_errors(&out, &t, id).0).collect();
-        // printed, the 12 mm p95 asserted: the 5 mm median is along the whole run
-        // (missed per 50 m on seed 1: 5.8 mm at 50-100 m, 6.8 mm at 100-150 m; docs/trajectory.md)
-        let p95 = median_p95_mm(&format!("both images' check pixels at {}-{} m", 50 * q, 50 * (q + 1)), e).1;
+    // printed, the 12 mm p95 asserted: the 5 mm median is along the whole run
+    // (missed per 50 m on seed 1: 5.8 mm at 50-100 m, 6.8 mm at 100-150 m; docs/trajectory.md)
+    let ids: Vec<&str> = v.images.keys().map(String::as_str).collect();
+    for (q, (_, p95)) in common::check_pixels_per_50m(&out, &truth, &ids).into_iter().enumerate() {
         assert!(p95 < 0.012, "check pixels at {}-{} m: p95 {p95}", 50 * q, 50 * (q + 1));
     }
     let ids: Vec<(String, u32)> = v.images.iter().map(|(id, im)| (id.clone(), im.lines)).collect();
@@ -239,14 +236,8 @@ fn mountings_against_the_truth(out: &Path, v: &tunnelrecon_sim::truth::VehicleTr
         let rec = rd.load_sensor(id).unwrap();
         assert_eq!(rec.schema_version, 2, "{id}: a whole-run sensor file is version 2");
         let m = rec.mount.as_ref().expect("the mounting");
-        let t = &im.mount;
-        for q in 0..3 {
-            let (e, sd) = (m.lever_arm_m[q] - t.lever_arm_m[q], m.lever_arm_sd_m[q]);
-            println!("{id} lever arm [{q}]: error {:.1} mm, sd {:.1} mm, error/sd {:.2}", e * 1e3, sd * 1e3, e / sd);
-            assert!(e.abs() <= 3.0 * sd && sd < 0.05, "{id} lever arm {q}: {e} vs sd {sd}");
-            let (e, sd) = (m.boresight_deg[q] - t.boresight_deg[q], m.boresight_sd_deg[q]);
-            println!("{id} boresight [{q}]: error {e:.3} deg, sd {sd:.3} deg, error/sd {:.2}", e / sd);
-            assert!(e.abs() <= 3.0 * sd && sd < 0.6, "{id} boresight {q}: {e} vs sd {sd}");
+        for (q, (e, sd)) in common::mount_errors(out, v, id).into_iter().enumerate() {
+            assert!(e.abs() <= 3.0 * sd && sd < [0.05, 0.6][q / 3], "{id} mounting parameter {q}: {e} vs sd {sd}");
         }
         // the check targets (held out) and the leave-one-out of the controls, in mm
         let check = rec.check_rmse_m.unwrap();
@@ -338,7 +329,7 @@ fn whole_run_clouds_against_the_truth(
         if each_block {
             within_5_12_mm(&format!("block {b} cloud"), e, 1000);
         } else {
-            let p95 = median_p95_mm(&format!("block {b} cloud"), e).1;
+            let p95 = common::median_p95_mm(&format!("block {b} cloud"), e).1;
             assert!(p95 < 0.012, "block {b} cloud: p95 {p95}");
         }
         let c: serde_json::Value =
@@ -391,22 +382,8 @@ fn keyed_mapping_against_the_3d_cast(out: &Path, ids: Vec<(String, u32)>) {
 /// median within 5 mm, p95 within 12 mm (printed in mm).
 fn within_5_12_mm(what: &str, e: Vec<f64>, n: usize) {
     let len = e.len();
-    let (median, p95) = median_p95_mm(what, e);
+    let (median, p95) = common::median_p95_mm(what, e);
     assert!(len > n && median < 0.005 && p95 < 0.012, "{what}: median {median}, p95 {p95}");
-}
-
-/// The median and p95 of errors `e` (m), printed in mm with their count and max.
-fn median_p95_mm(what: &str, mut e: Vec<f64>) -> (f64, f64) {
-    e.sort_by(f64::total_cmp);
-    let (median, p95) = (e[e.len() / 2], e[(e.len() * 95) / 100]);
-    println!(
-        "{what}: {}: median {:.1} mm, p95 {:.1} mm, max {:.1} mm against the truth",
-        e.len(),
-        median * 1e3,
-        p95 * 1e3,
-        e[e.len() - 1] * 1e3
-    );
-    (median, p95)
 }
 
 /// The inverse of a whole-run image (`recon::inverse`: the scan line whose

@@ -177,6 +177,55 @@ pub fn check_pixel_errors(out: &Path, truth: &tunnelrecon_sim::Truth, id: &str) 
     (e, cps.len())
 }
 
+/// The median and p95 of errors `e` (m), printed in mm with their count and max.
+pub fn median_p95_mm(what: &str, mut e: Vec<f64>) -> (f64, f64) {
+    e.sort_by(f64::total_cmp);
+    let (median, p95) = (e[e.len() / 2], e[(e.len() * 95) / 100]);
+    println!(
+        "{what}: {}: median {:.1} mm, p95 {:.1} mm, max {:.1} mm against the truth",
+        e.len(),
+        median * 1e3,
+        p95 * 1e3,
+        e[e.len() - 1] * 1e3
+    );
+    (median, p95)
+}
+
+/// The check pixels of whole-run images `ids` mapped from run folder `out`
+/// ([`check_pixel_errors`]), the images pooled, per 50 m of the true
+/// point's chainage (the last stretch takes the run's end): printed, and
+/// each stretch's (median, p95) in m.
+pub fn check_pixels_per_50m(out: &Path, truth: &tunnelrecon_sim::Truth, ids: &[&str]) -> Vec<(f64, f64)> {
+    let n = ((truth.tunnel.length_m / 50.0).floor() as usize).max(1);
+    (0..n)
+        .map(|q| {
+            let mut t = truth.clone();
+            t.check_pixels.retain(|c| ((truth.tunnel.to_section(c.world)[1] / 50.0).floor() as usize).min(n - 1) == q);
+            let e: Vec<f64> = ids.iter().flat_map(|id| check_pixel_errors(out, &t, id).0).collect();
+            median_p95_mm(&format!("{} check pixels at {}-{} m", ids.join(" + "), 50 * q, 50 * (q + 1)), e)
+        })
+        .collect()
+}
+
+/// Whole-run image `id`'s calibrated mounting (`sensors/<id>.json` in
+/// `out`) against the twin's true one, printed: the lever arm's three
+/// errors (m), then the boresight's (deg), each with its standard deviation.
+pub fn mount_errors(out: &Path, v: &tunnelrecon_sim::truth::VehicleTruth, id: &str) -> [(f64, f64); 6] {
+    let rec = tunnelrecon_survey::records::RunDir::new(out).load_sensor(id).unwrap();
+    let m = rec.mount.as_ref().expect("the mounting");
+    let t = &v.images[id].mount;
+    let mut r = [(0.0, 0.0); 6];
+    for q in 0..3 {
+        let (e, sd) = (m.lever_arm_m[q] - t.lever_arm_m[q], m.lever_arm_sd_m[q]);
+        println!("{id} lever arm [{q}]: error {:.1} mm, sd {:.1} mm, error/sd {:.2}", e * 1e3, sd * 1e3, e / sd);
+        r[q] = (e, sd);
+        let (e, sd) = (m.boresight_deg[q] - t.boresight_deg[q], m.boresight_sd_deg[q]);
+        println!("{id} boresight [{q}]: error {e:.3} deg, sd {sd:.3} deg, error/sd {:.2}", e / sd);
+        r[3 + q] = (e, sd);
+    }
+    r
+}
+
 /// How far registration `g` composed with the twin's misregistration `m`
 /// moves the tunnel's lining (54 points: 9 stations, 6 points of the
 /// section each): the worst displacement across the axis and along it (m).
