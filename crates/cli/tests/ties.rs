@@ -498,6 +498,13 @@ fn curve_200m_targetless() {
     // the four groups alone (lw-cam01, rw-cam02; lu-cam01 by its ties): what the ties add to them
     let o = calibrated("targets", None, &all);
     checks(&o, "four groups alone", &targeted);
+    // the mountings of ties alone and of the four groups alone, printed beside (d)'s
+    for (what, o, ids) in [("no target", &out, &ids[..]), ("four groups alone", &o, &targeted[..])] {
+        for id in ids {
+            println!("{what}:");
+            common::mount_errors(o, v, id);
+        }
+    }
 
     // the floor of any calibration here: each image's TRUE mounting mapped through the run's
     // own trajectory and profiled lining (run-ties's folder, the sensor files' mountings replaced)
