@@ -87,19 +87,7 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
     // ends: 16 mm, the curve's chainage from the mouth). The largest left
     // are the chords bridging overhangs seen edge-on from the axis (the lay-by's
     // ceiling, 1 m wide, at 23.5-30.5 m; the niche's ceiling): up to 173 mm
-    let v = tunnelrecon_twin_check::lining_vertex_errors(&out, &truth).unwrap();
-    if let Some(e) = v.iter().max_by(|a, b| a.distance_m.abs().total_cmp(&b.distance_m.abs())) {
-        println!(
-            "lining curves vs truth: the max at block {}, {:.2} m, vertex {} of {} ({:.3}, {:.3}) m, {:+.1} mm",
-            e.block,
-            e.chainage_m,
-            e.index,
-            e.of,
-            e.point_m[0],
-            e.point_m[1],
-            e.distance_m * 1e3
-        );
-    }
+    common::print_lining_max(&out, &truth);
     // issue 14: within 3 mm median / 8 mm p95 of the true surface; and no
     // vertex further off than the overhangs' chords (0.2 m: 173 mm now, 789
     // mm before)

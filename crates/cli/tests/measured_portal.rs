@@ -97,6 +97,16 @@ fn portal_and_catenary(scanner: &str, min_curves: usize) {
         l.p95_m * 1e3,
         l.max_m * 1e3
     );
+    // where the largest is. Dense MLS, seed 1: 560.1 mm at block 1, 32.50 m,
+    // the left foot: the kerb's top against the wall (0.6 m wide) was no
+    // floor (its two polar bins' surface points 0.28 m apart, short of
+    // `floor_run_m`), so the curve ran along it from its edge, 0.56 m
+    // inside the lining (fixed in the extractor's floor search:
+    // `a_kerbs_top_against_the_wall_is_the_floor_though_it_spans_two_bins`).
+    // The largest left are the chords bridging the lay-by's and the niche's
+    // ceilings, seen edge-on from the axis, as in `--test measured`
+    common::print_lining_max(&out, &truth_path);
+    assert!(l.max_m < 0.2, "lining max {:.1} mm: more than the overhangs' chords", l.max_m * 1e3);
     let errs: Vec<f64> =
         calibration_accuracy(&out, &truth_path).unwrap().into_iter().flat_map(|a| a.map_errors_m).collect();
     assert!(errs.len() >= 20, "{} check pixels", errs.len());

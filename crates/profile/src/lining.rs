@@ -56,8 +56,10 @@
 //!    the left, 3 pi/2 on the right) downwards, the floor candidates are the
 //!    places below the axis from where the bins' surface runs towards the
 //!    centre line within `floor_slope_rad` of horizontal for at least
-//!    `floor_run_m`; each one's level is the median height of its first
-//!    seven bins. Where that finds no floor next to a wall, below its
+//!    `floor_run_m` (two bins or more, from the wall-side edge of the first
+//!    to the far edge of the last at their surface points' heights: a bin
+//!    of floor seen at grazing incidence is 0.15-0.4 m long); each one's
+//!    level is the median height of its first seven bins. Where that finds no floor next to a wall, below its
 //!    horizontal a bin without an outer surface by radius gets its surface
 //!    by height (the lowest `min_bin_points` points within `surface_band_m`
 //!    of height) and the search runs again, each run then starting at its
@@ -392,8 +394,8 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
     let no_floor =
         |side| LiningError::NoFloor { side, slope_deg: params.floor_slope_rad.to_degrees(), run_m: params.floor_run_m };
     let (left_end, right_start) = (bins.of(FRAC_PI_2), bins.of(1.5 * PI));
-    let mut left_runs = flat_runs(&surface, (0..=left_end).rev(), -1.0, false, params);
-    let mut right_runs = flat_runs(&surface, right_start..bins.n, 1.0, false, params);
+    let mut left_runs = flat_runs(&surface, (0..=left_end).rev(), -1.0, false, bins.d_alpha, params);
+    let mut right_runs = flat_runs(&surface, right_start..bins.n, 1.0, false, bins.d_alpha, params);
     let (left, right) = find_floors(&left_runs, &right_runs, params);
     // where no floor is found by radius: below that wall's horizontal, the
     // bins without a surface by radius get their surface by height (the
@@ -414,10 +416,10 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
             })
             .collect();
         if left.is_none() {
-            left_runs = flat_runs(&below, (0..=left_end).rev(), -1.0, true, params);
+            left_runs = flat_runs(&below, (0..=left_end).rev(), -1.0, true, bins.d_alpha, params);
         }
         if right.is_none() {
-            right_runs = flat_runs(&below, right_start..bins.n, 1.0, true, params);
+            right_runs = flat_runs(&below, right_start..bins.n, 1.0, true, bins.d_alpha, params);
         }
         find_floors(&left_runs, &right_runs, params)
     } else {
@@ -809,6 +811,7 @@ fn flat_runs(
     walk: impl Iterator<Item = usize>,
     side_x: f64,
     by_height: bool,
+    d_alpha: f64,
     params: &LiningParams,
 ) -> Vec<Floor> {
     let seen: Vec<(usize, P2)> = walk.filter_map(|b| surface[b].map(|q| (b, q.at_m))).collect();
@@ -845,7 +848,23 @@ fn flat_runs(
         } else {
             k
         };
-        if seen[first].1[1] < 0.0 && (seen[k + run].1[0] - seen[first].1[0]).abs() >= params.floor_run_m {
+        // how far the run's surface runs: from the wall-side edge of its
+        // first bin to the far edge of its last, each at its surface
+        // point's height, not between the bins' surface points (short of
+        // it by a bin's footprint, 0.15-0.4 m of arc at a foot and longer
+        // on a floor seen at grazing incidence: as much as `floor_run_m`).
+        // A kerb's top 0.6 m wide against the wall of the masonry twin with
+        // a portal (block 1, 32.50 m) spans 2.3 bins of 0.29 m seen from the
+        // axis: their surface points lay 0.28 m apart, it was no floor, the
+        // road in front of it was, and the curve ran from the kerb's edge
+        // along its top to the wall, 0.56 m inside the lining
+        let (p, q) = (seen[first], seen[k + run]);
+        let edge = |b: usize, wall_side: bool| {
+            let upper = (side_x < 0.0) == wall_side;
+            (b + usize::from(upper)) as f64 * d_alpha
+        };
+        let reach = (p.1[1] * edge(p.0, true).tan() - q.1[1] * edge(q.0, false).tan()).abs();
+        if first < k + run && p.1[1] < 0.0 && reach >= params.floor_run_m {
             runs.push(Floor { bin: seen[first].0, y_m: level(first) });
         }
         k += run.max(1);

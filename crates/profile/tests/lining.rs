@@ -684,9 +684,7 @@ fn a_niches_back_wall_oblique_to_the_radius_is_lining_down_to_its_floor() {
     let text = include_str!("data/masonry-twin-seed1-block0-15.00m.xy");
     let pts = read_slab(text, 1501);
     let c = extract_lining(&pts, &LiningParams::default()).unwrap();
-    let mut road: Vec<f64> =
-        pts.iter().filter(|p| p[1] < -2.0 && p[0].abs() > 1.0 && p[0].abs() < 4.0).map(|p| p[1]).collect();
-    let road_y = percentile(&mut road, 0.5);
+    let road_y = road_level(&pts, 4.0);
     let top_y = road_y + 1.05;
     let wall: Vec<P2> = pts.iter().filter(|p| p[0] < -4.8 && p[1] > road_y + 0.05 && p[1] < top_y).copied().collect();
     assert!(wall.len() >= 20, "{} back-wall points", wall.len());
@@ -699,14 +697,7 @@ fn a_niches_back_wall_oblique_to_the_radius_is_lining_down_to_its_floor() {
         line_x(foot[1])
     );
     assert!(foot[1] < road_y + 0.05, "the curve ends at {foot:?}, above the niche's floor (road {road_y})");
-    let low: Vec<P2> = c.points_m.iter().copied().take_while(|p| p[1] < top_y).collect();
-    let worst = low.iter().map(|p| (p[0] - line_x(p[1])).abs()).fold(0.0, f64::max);
-    println!(
-        "{} curve points in the niche's lowest metre: at most {:.1} mm from its back wall's line",
-        low.len(),
-        1e3 * worst
-    );
-    assert!(low.len() >= 40 && worst < 0.008, "{} points, {worst} m from the back wall", low.len());
+    lowest_metre_on_the_line(&c, top_y, &line_x, "the niche's back wall");
     let mut off: Vec<f64> = wall
         .iter()
         .map(|&p| c.points_m.windows(2).map(|w| segment_distance(p, w[0], w[1])).fold(f64::INFINITY, f64::min))
@@ -791,6 +782,23 @@ fn foot_against_the_slab(text: &str, n_points: usize, wall: Wall) {
     );
 }
 
+/// The road's level on a slab of the masonry twin: the median height of
+/// its points below -2 m between 1 m and `max_x_m` from the centre line.
+fn road_level(pts: &[P2], max_x_m: f64) -> f64 {
+    let mut road: Vec<f64> =
+        pts.iter().filter(|p| p[1] < -2.0 && p[0].abs() > 1.0 && p[0].abs() < max_x_m).map(|p| p[1]).collect();
+    percentile(&mut road, 0.5)
+}
+
+/// The curve from its left foot up to `top_y` (40 points or more) within
+/// the issue's p95 bound (8 mm) of a wall's line `line_x` (x at y).
+fn lowest_metre_on_the_line(c: &LiningCurve, top_y: f64, line_x: &dyn Fn(f64) -> f64, wall: &str) {
+    let low: Vec<P2> = c.points_m.iter().copied().take_while(|p| p[1] < top_y).collect();
+    let worst = low.iter().map(|p| (p[0] - line_x(p[1])).abs()).fold(0.0, f64::max);
+    println!("{} curve points in the lowest metre: at most {:.1} mm from {wall}'s line", low.len(), 1e3 * worst);
+    assert!(low.len() >= 40 && worst < 0.008, "{} points, {worst} m from {wall}'s line", low.len());
+}
+
 /// The points of a slab's `.xy` fixture (x y per line), `n_points` of them.
 fn read_slab(text: &str, n_points: usize) -> Vec<P2> {
     let pts: Vec<P2> = text
@@ -819,4 +827,54 @@ fn segment_distance(p: P2, a: P2, b: P2) -> f64 {
     let len2 = dx * dx + dy * dy;
     let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
     dist(p, [a[0] + t * dx, a[1] + t * dy])
+}
+
+#[test]
+fn a_kerbs_top_against_the_wall_is_the_floor_though_it_spans_two_bins() {
+    // regression (issue 14): the masonry twin with a portal and clutter
+    // (`simulate --lining masonry --portal --clutter catenary,cables,lamps`,
+    // dense MLS, seed 1), block 1, 32.50 m, the slab the measured model cuts
+    // (2 033 points, block frame, 0.1 mm). The left kerb (0.6 m wide, 0.15 m
+    // high) stands against the wall; seen from the axis 3 m above it its top
+    // spans 2.3 polar bins of 0.29 m of floor each, and the bin at the
+    // corner holds the wall down to the road (the twin's lining points
+    // behind the kerb), 31.5 degrees below the next: the top's run was its
+    // two bins, their surface points 0.28 m apart, short of `floor_run_m`
+    // (0.3 m). It was no floor, the road in front of it was, and the curve
+    // started at the kerb's edge, ran along its top to the wall and dipped
+    // behind it: its first vertex (-3.839, -2.970) m, 0.56 m inside the
+    // lining (`--test measured_portal`'s max, 560.1 mm). Oracle, brute force
+    // on the same points: the wall's line (x against y, least squares)
+    // through its points (x < -4.3 m) from 5 cm above the kerb's top to
+    // -1 m; the kerb's top is the median height of the points 0.1-0.5 m in
+    // from that line, 0.1 m or more above the road (the median height of
+    // the points 1-3 m from the centre line below -2 m) and below -2.5 m.
+    // The foot on the kerb's top at the wall, and the curve's lowest metre
+    // within the issue's p95 bound (8 mm) of the wall's line.
+    let text = include_str!("data/masonry-portal-twin-seed1-block1-32.50m.xy");
+    let pts = read_slab(text, 2033);
+    let c = extract_lining(&pts, &LiningParams::default()).unwrap();
+    let road_y = road_level(&pts, 3.0);
+    // the wall's line, first from the points above the kerb's possible top
+    let upper: Vec<P2> = pts.iter().filter(|p| p[0] < -4.3 && p[1] > road_y + 0.3 && p[1] < -1.0).copied().collect();
+    let first = wall_line(&upper);
+    let mut top: Vec<f64> = pts
+        .iter()
+        .filter(|p| p[0] > first(p[1]) + 0.1 && p[0] < first(p[1]) + 0.5 && p[1] > road_y + 0.1 && p[1] < -2.5)
+        .map(|p| p[1])
+        .collect();
+    assert!(top.len() >= 20, "{} kerb-top points", top.len());
+    let top_y = percentile(&mut top, 0.5);
+    let wall: Vec<P2> = pts.iter().filter(|p| p[0] < -4.3 && p[1] > top_y + 0.05 && p[1] < -1.0).copied().collect();
+    let line_x = wall_line(&wall);
+    let foot = c.points_m[0];
+    println!(
+        "left foot ({:.4}, {:.4}) m; the kerb's top {top_y:.4} m (road {road_y:.4} m), the wall's line there x {:.4} m",
+        foot[0],
+        foot[1],
+        line_x(top_y)
+    );
+    assert!((foot[1] - top_y).abs() < 0.005, "the foot at {foot:?}, not on the kerb's top at {top_y}");
+    assert!((foot[0] - line_x(top_y)).abs() < 0.02, "the foot at {foot:?}, off the wall's line");
+    lowest_metre_on_the_line(&c, top_y + 1.0, &line_x, "the wall");
 }

@@ -200,3 +200,21 @@ pub fn registration_residual(
     }
     (across, along)
 }
+
+/// Print where the measured lining curves of `run_dir` are furthest from
+/// the truth: the block, the curve's chainage, the vertex and its distance.
+pub fn print_lining_max(run_dir: &Path, truth: &Path) {
+    let v = tunnelrecon_twin_check::lining_vertex_errors(run_dir, truth).unwrap();
+    if let Some(e) = v.iter().max_by(|a, b| a.distance_m.abs().total_cmp(&b.distance_m.abs())) {
+        println!(
+            "lining curves vs truth: the max at block {}, {:.2} m, vertex {} of {} ({:.3}, {:.3}) m, {:+.1} mm",
+            e.block,
+            e.chainage_m,
+            e.index,
+            e.of,
+            e.point_m[0],
+            e.point_m[1],
+            e.distance_m * 1e3
+        );
+    }
+}
