@@ -84,15 +84,16 @@ fn the_measured_lining_carries_the_pixels_of_a_masonry_tunnel() {
     // and the truth measured it in the section plane, at 14.984 m of the
     // truth's chainage, where the section has no niche and the wall is 0.5 m
     // in front (now the distance to the surface in 3D next to a niche's
-    // ends: 16 mm, the curve's chainage from the mouth). The largest left
-    // are the chords bridging overhangs seen edge-on from the axis (the lay-by's
-    // ceiling, 1 m wide, at 23.5-30.5 m; the niche's ceiling): up to 173 mm
+    // ends: 16 mm, the curve's chainage from the mouth). Then the chords
+    // bridging overhangs seen edge-on from the axis (the lay-by's ceiling,
+    // 1 m wide, at 23.5-30.5 m; the niche's ceiling), up to 172.5 mm: now
+    // followed along their faces (`an_overhangs_ceiling_is_followed_not_bridged_by_a_chord`)
     common::print_lining_max(&out, &truth);
     // issue 14: within 3 mm median / 8 mm p95 of the true surface; and no
-    // vertex further off than the overhangs' chords (0.2 m: 173 mm now, 789
-    // mm before)
+    // vertex more than 5 cm off (39.6 mm now, in the lay-by's taper; 172.5
+    // mm with the chords, 789 mm before)
     assert!(
-        l.median_m < 0.003 && l.p95_m < 0.008 && l.max_m < 0.2,
+        l.median_m < 0.003 && l.p95_m < 0.008 && l.max_m < 0.05,
         "lining median {:.2} mm, p95 {:.2} mm, max {:.1} mm",
         l.median_m * 1e3,
         l.p95_m * 1e3,

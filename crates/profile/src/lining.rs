@@ -118,7 +118,18 @@
 //!    lining points at either edge (over a 1.5 m occlusion of a 5-7 m radius
 //!    wall it stays within 8 mm of the wall on 3 mm noise, the tests' number);
 //!    where the chord turns by more than 30 degrees
-//!    from either tangent (a step: a niche's side wall), by a straight line.
+//!    from either tangent (a step: a niche's side wall, an overhang's
+//!    ceiling), along the step's faces where the section's points link
+//!    them: the shortest chain of points (links of at most `smooth_m`,
+//!    costed by their squared length, so that it hops from neighbour to
+//!    neighbour) among those within the hole's angle widened by two bins
+//!    and within `surface_band_m` of the radii between its edges', each
+//!    inner point then on the line through the chain's points within
+//!    `smooth_m / 2` of its arc; no chain, or one more than 4 times the
+//!    chord, a straight line. An overhang seen edge-on from the origin (a
+//!    lay-by's ceiling at the axis's height) lies all in the bins at the
+//!    hole's end, behind their outermost surface; a mobile scanner sees
+//!    it from along the track, so its points can be in the slab.
 //!    A longer hole is an error naming its position. Holes are recorded.
 //! 8. **Checks**: at least `min_points` lining points, and holes covering at
 //!    most `1 - min_coverage` of the curve's arc.
@@ -130,8 +141,12 @@
 //! - An occluder wider than `clutter_width_m` (a vehicle), or one standing on
 //!   the floor against the wall (a person, hiding the wall's foot: there is
 //!   no lining after it to judge it against), is taken for lining.
-//! - The curve is a function of the angle about the origin: a part of the
-//!   lining hidden from the origin behind another (an overhang) is bridged.
+//! - The curve is a function of the angle about the origin, but across a
+//!   step: a part of the lining hidden from the origin behind another (an
+//!   overhang) is followed along its faces where the section holds their
+//!   points, and bridged straight where it does not. A chain that runs
+//!   along clutter within `smooth_m` of a step's faces (a cable bundle at
+//!   the step's corner) would be followed too.
 //!
 //! Cost: one `atan2` per point, a counting sort into the bins, a sort of the
 //! lining points along the arc and one 2 x 2 line fit per output point:
@@ -575,7 +590,8 @@ pub fn extract_lining(points_m: &[P2], params: &LiningParams) -> Result<LiningCu
         if k == 0 {
             out.foot(q_first, [-t_first[0], -t_first[1]], s_first, left.y_m, true, params)?;
         } else if let Some(&(s_prev, q_prev, t_prev)) = out.open_edge.as_ref() {
-            out.bridge((s_prev, q_prev, t_prev), (s_first, q_first, t_first), params.step_m);
+            let faces = |p0: P2, p1: P2| face_path(points_m, &polar, p0, p1, bins.d_alpha, params);
+            out.bridge((s_prev, q_prev, t_prev), (s_first, q_first, t_first), params.step_m, faces);
         }
         out.extend(&samples);
         let t_last = edge_tangent(seg_pts, seg_s, false, q_last, params);
@@ -982,6 +998,91 @@ fn smooth_segment(pts: &[P2], s: &[f64], coarse: &Coarse, params: &LiningParams)
         .collect()
 }
 
+/// The path along a step's faces from `p0` to `p1` (the samples at a
+/// hole's edges): the shortest chain of the section's points with links of
+/// at most `smooth_m`, among the points within the hole's angle widened by
+/// two bins either side and within `surface_band_m` of the radii between
+/// its edges' (an overhang seen edge-on from the origin: its faces lie in
+/// the bins at the hole's ends, behind the outermost surface there). Its
+/// points smoothed over `smooth_m / 2` of the chain either side; None where
+/// no chain links the edges or it is more than 4 times the chord.
+fn face_path(
+    points_m: &[P2],
+    polar: &[(f64, f64)],
+    p0: P2,
+    p1: P2,
+    d_alpha: f64,
+    params: &LiningParams,
+) -> Option<Vec<P2>> {
+    let (a0, a1) = (alpha_of(p0), alpha_of(p1));
+    let (lo, hi) = (a0.min(a1) - 2.0 * d_alpha, a0.max(a1) + 2.0 * d_alpha);
+    let (r0, r1) = (norm(p0), norm(p1));
+    let (r_lo, r_hi) = (r0.min(r1) - params.surface_band_m, r0.max(r1) + params.surface_band_m);
+    let mut cand: Vec<P2> = vec![p0];
+    cand.extend(
+        polar
+            .iter()
+            .zip(points_m)
+            .filter(|(q, _)| q.0 >= lo && q.0 <= hi && q.1 >= r_lo && q.1 <= r_hi)
+            .map(|(_, &p)| p),
+    );
+    cand.push(p1);
+    let n = cand.len();
+    if n > 4000 {
+        return None;
+    }
+    let link = params.smooth_m;
+    // Dijkstra on the dense graph (a few hundred points)
+    let mut d = vec![f64::INFINITY; n];
+    let mut prev = vec![usize::MAX; n];
+    let mut done = vec![false; n];
+    d[0] = 0.0;
+    loop {
+        let u = (0..n).filter(|&i| !done[i] && d[i].is_finite()).min_by(|&i, &j| d[i].total_cmp(&d[j]))?;
+        if u == n - 1 {
+            break;
+        }
+        done[u] = true;
+        for v in 0..n {
+            // squared lengths: the chain hops from neighbour to neighbour
+            // along the faces rather than cutting their corners
+            let l = dist(cand[u], cand[v]);
+            if !done[v] && l <= link && d[u] + l * l < d[v] {
+                d[v] = d[u] + l * l;
+                prev[v] = u;
+            }
+        }
+    }
+    let mut chain = vec![n - 1];
+    while chain[chain.len() - 1] != 0 {
+        chain.push(prev[chain[chain.len() - 1]]);
+    }
+    chain.reverse();
+    let raw: Vec<P2> = chain.iter().map(|&i| cand[i]).collect();
+    let mut arc = vec![0.0];
+    for w in raw.windows(2) {
+        arc.push(arc[arc.len() - 1] + dist(w[0], w[1]));
+    }
+    if arc[arc.len() - 1] > 4.0 * dist(p0, p1) {
+        return None;
+    }
+    // each inner point on the line through the chain's points within
+    // smooth_m / 2 of its arc (the ends stay: the curve's samples)
+    let half = 0.5 * params.smooth_m;
+    let mut path = raw.clone();
+    for i in 1..raw.len() - 1 {
+        let (a, b) = (arc.partition_point(|&x| x < arc[i] - half), arc.partition_point(|&x| x <= arc[i] + half));
+        if b - a < 3 {
+            continue;
+        }
+        let along = [raw[b - 1][0] - raw[a][0], raw[b - 1][1] - raw[a][1]];
+        let (c, dir) = line_fit(&raw[a..b], along);
+        let t = (raw[i][0] - c[0]) * dir[0] + (raw[i][1] - c[1]) * dir[1];
+        path[i] = [c[0] + t * dir[0], c[1] + t * dir[1]];
+    }
+    Some(path)
+}
+
 /// Total-least-squares line: centroid and unit direction, oriented like `along`.
 fn line_fit(pts: &[P2], along: P2) -> (P2, P2) {
     let n = pts.len() as f64;
@@ -1097,14 +1198,39 @@ impl Curve {
 
     /// The interior points of the bridge from edge `e0` to `e1` (s, point,
     /// unit tangent), recorded as a hole.
-    fn bridge(&mut self, e0: (f64, P2, P2), e1: (f64, P2, P2), step_m: f64) {
+    fn bridge(
+        &mut self,
+        e0: (f64, P2, P2),
+        e1: (f64, P2, P2),
+        step_m: f64,
+        faces: impl FnOnce(P2, P2) -> Option<Vec<P2>>,
+    ) {
         let ((s0, p0, t0), (s1, p1, t1)) = (e0, e1);
         let chord = [p1[0] - p0[0], p1[1] - p0[1]];
         let len = chord[0].hypot(chord[1]);
         let turn = |t: P2| ((t[0] * chord[0] + t[1] * chord[1]) / len.max(f64::MIN_POSITIVE)).clamp(-1.0, 1.0).acos();
         let straight = turn(t0) > STEP_TURN_RAD || turn(t1) > STEP_TURN_RAD;
-        let n = (len / step_m).ceil().max(1.0) as usize;
         let start = self.points.len() - 1;
+        if let Some(path) = straight.then(|| faces(p0, p1)).flatten() {
+            // the step's faces: the path through the points, every step_m of its arc
+            let mut arc = vec![0.0];
+            for w in path.windows(2) {
+                arc.push(arc[arc.len() - 1] + dist(w[0], w[1]));
+            }
+            let total = arc[arc.len() - 1];
+            let n = (total / step_m).ceil().max(1.0) as usize;
+            for k in 1..n {
+                let a = total * k as f64 / n as f64;
+                let j = arc.partition_point(|&x| x < a).clamp(1, path.len() - 1);
+                let f = ((a - arc[j - 1]) / (arc[j] - arc[j - 1]).max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+                let (u, v) = (path[j - 1], path[j]);
+                self.points.push([u[0] + f * (v[0] - u[0]), u[1] + f * (v[1] - u[1])]);
+                self.s.push(s0 + (k as f64 / n as f64) * (s1 - s0));
+            }
+            self.holes.push((start, self.points.len()));
+            return;
+        }
+        let n = (len / step_m).ceil().max(1.0) as usize;
         for k in 1..n {
             let u = k as f64 / n as f64;
             let p = if straight {

@@ -878,3 +878,42 @@ fn a_kerbs_top_against_the_wall_is_the_floor_though_it_spans_two_bins() {
     assert!((foot[0] - line_x(top_y)).abs() < 0.02, "the foot at {foot:?}, off the wall's line");
     lowest_metre_on_the_line(&c, top_y + 1.0, &line_x, "the wall");
 }
+
+#[test]
+fn an_overhangs_ceiling_is_followed_not_bridged_by_a_chord() {
+    // regression (issue 14): the masonry twin with a portal and clutter
+    // (as above), the slabs the measured model cuts (block frame, 0.1 mm).
+    // The lay-by (block 1, 24.00 m, 2 093 points): the right wall at x =
+    // 4.40 m, the lay-by's wall at 5.40 m, its ceiling 0.07 m below the
+    // axis, seen edge-on from it (its 1 m spans 0.25 degrees, in the bins
+    // whose outermost surface is the lay-by's wall). The niche (block 0,
+    // 15.50 m, 1 537 points): its back wall at x = -4.90 m, its ceiling
+    // 0.85 m below the axis, hidden from it behind the wall's corner. Both
+    // holes were bridged by a straight chord (a step): (4.394, 0.133) ->
+    // (5.368, -0.083) m, 166 mm off the truth, and (-4.893, -0.873) ->
+    // (-4.402, -0.589) m, 159 mm. Oracle, brute force on the same points:
+    // the ceiling's level, the median height of its points 0.1 m or more
+    // from its ends (lay-by: 4.5 < x < 5.3 m, -0.4 < y < 0.3 m; niche:
+    // -4.85 < x < -4.45 m, -1.1 < y < -0.6 m); the curve's vertices there
+    // within the issue's p95 bound (8 mm) of it.
+    for (text, n, x, y) in [
+        (include_str!("data/masonry-portal-twin-seed1-block1-24.00m.xy"), 2093, (4.5, 5.3), (-0.4, 0.3)),
+        (include_str!("data/masonry-portal-twin-seed1-block0-15.50m.xy"), 1537, (-4.85, -4.45), (-1.1, -0.6)),
+    ] {
+        let pts = read_slab(text, n);
+        let c = extract_lining(&pts, &LiningParams::default()).unwrap();
+        let inside = |p: &&P2| p[0] > x.0 && p[0] < x.1 && p[1] > y.0 && p[1] < y.1;
+        let mut ceiling: Vec<f64> = pts.iter().filter(inside).map(|p| p[1]).collect();
+        assert!(ceiling.len() >= 15, "{} ceiling points", ceiling.len());
+        let level = percentile(&mut ceiling, 0.5);
+        let on: Vec<f64> = c.points_m.iter().filter(inside).map(|p| p[1] - level).collect();
+        let worst = on.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        println!(
+            "{} points: the ceiling at {level:.4} m, {} curve vertices over it, at most {:.1} mm off",
+            n,
+            on.len(),
+            1e3 * worst
+        );
+        assert!(on.len() >= 15 && worst < 0.008, "{} vertices, {worst} m off the ceiling", on.len());
+    }
+}
