@@ -112,13 +112,16 @@ fn point_of<const N: usize>(mounts: &[Mount]) -> [f64; N] {
     p
 }
 
+/// Image `m`'s mounting in the parameter vector `p`.
+fn mount_of(p: &[f64], m: usize) -> Mount {
+    Mount {
+        lever_arm_m: [0, 1, 2].map(|q| p[6 * m + q]),
+        boresight_deg: [0, 1, 2].map(|q| p[6 * m + 3 + q].to_degrees()),
+    }
+}
+
 fn mounts_of(p: &[f64], n: usize) -> Vec<Mount> {
-    (0..n)
-        .map(|m| Mount {
-            lever_arm_m: [0, 1, 2].map(|q| p[6 * m + q]),
-            boresight_deg: [0, 1, 2].map(|q| p[6 * m + 3 + q].to_degrees()),
-        })
-        .collect()
+    (0..n).map(|m| mount_of(p, m)).collect()
 }
 
 fn target(pixel: f64, line: f64, world: [f64; 3]) -> MountTarget {
@@ -133,8 +136,18 @@ pub fn pair_residual(
     surface: &dyn Surface,
     t: &PairTie,
 ) -> [f64; 2] {
+    residual_in_b(cam_b, poses_b, t, cast_from_a(cam_a, poses_a, surface, t))
+}
+
+/// Pixel `a` of a pair tie cast with A's poses on the lining.
+fn cast_from_a(cam_a: &Intrinsics, poses_a: &MountedPoses, surface: &dyn Surface, t: &PairTie) -> Option<[f64; 3]> {
     let (o, d) = ray(cam_a, poses_a, t.tie.pixel, t.tie.line);
-    surface.cast(o, d).map_or([0.0; 2], |w| {
+    surface.cast(o, d)
+}
+
+/// The residual in B of a pair tie's cast point `w` (zero without one).
+fn residual_in_b(cam_b: &Intrinsics, poses_b: &MountedPoses, t: &PairTie, w: Option<[f64; 3]>) -> [f64; 2] {
+    w.map_or([0.0; 2], |w| {
         let (x, y) = mount_residual(cam_b, poses_b, &target(t.b.0, t.b.1, w));
         [x, y]
     })
@@ -182,18 +195,71 @@ impl Problem<'_> {
     fn cost(&self, p: &[f64]) -> f64 {
         self.residuals(p).iter().zip(&self.weights).map(|(r, w)| (r * w).powi(2)).sum()
     }
-    /// The Jacobian by central differences (1e-6 m, 1e-7 rad), row-major `rows x n`.
+    /// The residuals that depend on image `m`'s mounting, with its poses
+    /// `pm` and the others' `poses` (`casts`: the pair ties' cast points
+    /// under `poses`), and their rows: its cloud ties, its controls, the
+    /// pair ties where it is A (cast again) or B (the cast point kept).
+    fn residuals_of(
+        &self,
+        m: usize,
+        pm: &MountedPoses,
+        poses: &[MountedPoses],
+        casts: &[Vec<Option<[f64; 3]>>],
+    ) -> (Vec<usize>, Vec<f64>) {
+        let (mut rows, mut r) = (Vec::new(), Vec::new());
+        let cam = self.images[m].cam;
+        let mut row = 0;
+        for (k, ts) in self.cloud.iter().chain(&self.controls).enumerate() {
+            for t in ts {
+                if k % self.images.len() == m {
+                    let (a, b) = mount_residual(cam, pm, t);
+                    rows.extend([row, row + 1]);
+                    r.extend([a, b]);
+                }
+                row += 2;
+            }
+        }
+        for ((a, b, ts), cs) in self.pairs.iter().zip(casts) {
+            if *a != m && *b != m {
+                row += 2 * ts.len();
+                continue;
+            }
+            let (ia, ib) = (&self.images[*a], &self.images[*b]);
+            let pb = if *b == m { pm } else { &poses[*b] };
+            for (t, c) in ts.iter().zip(cs) {
+                let w = if *a == m { cast_from_a(ia.cam, pm, self.surface, t) } else { *c };
+                rows.extend([row, row + 1]);
+                r.extend(residual_in_b(ib.cam, pb, t, w));
+                row += 2;
+            }
+        }
+        (rows, r)
+    }
+    /// The Jacobian by central differences (1e-6 m, 1e-7 rad), row-major
+    /// `rows x n`; image `m`'s columns from [`Self::residuals_of`] (the
+    /// other rows do not depend on them: their differences are exactly 0).
     fn jacobian(&self, p: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
         let r0 = self.residuals(p);
+        let poses: Vec<MountedPoses> =
+            self.images.iter().enumerate().map(|(m, im)| im.poses.with_mount(mount_of(p, m))).collect();
+        let casts: Vec<Vec<Option<[f64; 3]>>> = self
+            .pairs
+            .iter()
+            .map(|(a, _, ts)| {
+                ts.iter().map(|t| cast_from_a(self.images[*a].cam, &poses[*a], self.surface, t)).collect()
+            })
+            .collect();
         let mut j = vec![vec![0.0; p.len()]; r0.len()];
         for q in 0..p.len() {
+            let m = q / 6;
             let h = if q % 6 < 3 { 1e-6 } else { 1e-7 };
             let (mut a, mut b) = (p.to_vec(), p.to_vec());
             a[q] += h;
             b[q] -= h;
-            let (ra, rb) = (self.residuals(&a), self.residuals(&b));
-            for (row, (x, y)) in j.iter_mut().zip(ra.iter().zip(&rb)) {
-                row[q] = (x - y) / (2.0 * h);
+            let at = |x: &[f64]| self.residuals_of(m, &self.images[m].poses.with_mount(mount_of(x, m)), &poses, &casts);
+            let ((rows, ra), (_, rb)) = (at(&a), at(&b));
+            for (&row, (x, y)) in rows.iter().zip(ra.iter().zip(&rb)) {
+                j[row][q] = (x - y) / (2.0 * h);
             }
         }
         (r0, j)
