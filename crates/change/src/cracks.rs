@@ -24,6 +24,7 @@
 
 use serde::{Deserialize, Serialize};
 use tunnelrecon_geometry::stats::mad_sigma;
+use tunnelrecon_geometry::P3;
 
 /// One epoch's crack in A's ortho frame.
 #[derive(Debug, Clone)]
@@ -48,6 +49,50 @@ impl EpochCrack {
     /// Its length on the lining (m).
     pub fn length_m(&self) -> f64 {
         self.segment_m.iter().sum()
+    }
+
+    /// Crack `id` of block `block` of an epoch, from its centreline on its
+    /// own ortho (`pixels`, `[row, col]`, with `widths_mm` per vertex), put
+    /// in A's ortho frame: a vertex is kept where `own_world` puts it on
+    /// its own lining and `to_a` maps it into A's ortho; each kept vertex
+    /// gets its `(arc, chainage)` on A's lining (`arc_chainage_a` of the A
+    /// pixel) and whether the other epoch's ortho `covered` the A pixel;
+    /// the segments' lengths are between consecutive kept world points.
+    /// `None` with fewer than two vertices kept.
+    #[allow(clippy::too_many_arguments)]
+    pub fn in_a(
+        id: usize,
+        block: usize,
+        pixels: &[[f64; 2]],
+        widths_mm: &[f64],
+        own_world: &dyn Fn([f64; 2]) -> Option<P3>,
+        to_a: &dyn Fn([f64; 2]) -> Option<[f64; 2]>,
+        arc_chainage_a: &dyn Fn([f64; 2]) -> (f64, f64),
+        covered: &dyn Fn([f64; 2]) -> bool,
+    ) -> Option<EpochCrack> {
+        let mut e = EpochCrack {
+            id,
+            block,
+            pixels: Vec::new(),
+            widths_mm: Vec::new(),
+            chainage_arc_m: Vec::new(),
+            covered: Vec::new(),
+            segment_m: Vec::new(),
+        };
+        let mut last: Option<P3> = None;
+        for (q, w) in pixels.iter().zip(widths_mm) {
+            let (Some(world), Some(pa)) = (own_world(*q), to_a(*q)) else { continue };
+            if let Some(l) = last {
+                e.segment_m.push((0..3).map(|j| (world[j] - l[j]).powi(2)).sum::<f64>().sqrt());
+            }
+            last = Some(world);
+            let (arc, chainage) = arc_chainage_a(pa);
+            e.pixels.push(pa);
+            e.widths_mm.push(*w);
+            e.chainage_arc_m.push([chainage, arc]);
+            e.covered.push(covered(pa));
+        }
+        (e.pixels.len() >= 2).then_some(e)
     }
 }
 
@@ -662,5 +707,33 @@ mod tests {
         let mut s: Vec<CrackStatus> = m.changes.iter().map(|c| c.status).collect();
         s.sort_by_key(|x| x.name());
         assert_eq!(s, [CrackStatus::Gone, CrackStatus::New]);
+    }
+
+    #[test]
+    fn an_epochs_crack_is_put_in_a_with_the_vertices_on_both_linings() {
+        // own lining: 1 mm/px, row -> z, col -> x; rows < 0 are off it (a foot)
+        let own = |q: [f64; 2]| (q[0] >= 0.0).then_some([q[1] * 1e-3, 0.0, q[0] * 1e-3]);
+        // into A: one row down, two columns right; beyond column 100 outside A's ortho
+        let to_a = |q: [f64; 2]| (q[1] <= 100.0).then_some([q[0] + 1.0, q[1] + 2.0]);
+        let arc_chainage = |q: [f64; 2]| (q[0] * 1e-3, q[1] * 1e-3);
+        let covered = |q: [f64; 2]| q[1] < 5.0;
+        let pixels = [[0.0, 0.0], [0.0, 3.0], [-1.0, 3.0], [4.0, 3.0], [4.0, 200.0]];
+        let widths = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let e = EpochCrack::in_a(7, 2, &pixels, &widths, &own, &to_a, &arc_chainage, &covered).unwrap();
+        assert_eq!((e.id, e.block), (7, 2));
+        assert_eq!(e.pixels, vec![[1.0, 2.0], [1.0, 5.0], [5.0, 5.0]]);
+        assert_eq!(e.widths_mm, vec![1.0, 2.0, 4.0]);
+        let want = [[0.002, 0.001], [0.005, 0.001], [0.005, 0.005]];
+        assert_eq!(e.chainage_arc_m.len(), 3);
+        for (got, want) in e.chainage_arc_m.iter().zip(want) {
+            assert!((got[0] - want[0]).abs() < 1e-15 && (got[1] - want[1]).abs() < 1e-15, "{:?}", e.chainage_arc_m);
+        }
+        assert_eq!(e.covered, vec![true, false, false]);
+        // the segments join the kept world points: 3 mm along x, then 4 mm up (the vertex off the lining skipped)
+        assert_eq!(e.segment_m.len(), 2);
+        assert!((e.segment_m[0] - 0.003).abs() < 1e-15 && (e.segment_m[1] - 0.004).abs() < 1e-15, "{:?}", e.segment_m);
+        assert!((e.length_m() - 0.007).abs() < 1e-15);
+        // one vertex left: no crack
+        assert!(EpochCrack::in_a(0, 0, &pixels[2..], &widths[2..], &own, &to_a, &arc_chainage, &covered).is_none());
     }
 }

@@ -156,6 +156,48 @@ impl Registration {
         let r = &self.rotation;
         [0, 1, 2].map(|i| r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + self.translation_m[i])
     }
+
+    /// The inverse of [`apply`](Self::apply): B's world point of A's
+    /// (`p_B = R^T (p_A - t)`).
+    pub fn apply_inverse(&self, w: P3) -> P3 {
+        let r = &self.rotation;
+        let d = [0, 1, 2].map(|k| w[k] - self.translation_m[k]);
+        [0, 1, 2].map(|i| r[0][i] * d[0] + r[1][i] * d[1] + r[2][i] * d[2])
+    }
+
+    /// Fix the translation along B's axis that the clouds leave free:
+    /// B's texture lies `shift_m` further along B's axis `axis_b` (unit,
+    /// world) than the clouds put it, so the registration becomes
+    /// `p_A = R (x - shift_m a_B) + t`; recorded in
+    /// [`axial_from_orthos_m`](Self::axial_from_orthos_m) as `-shift_m`.
+    pub fn fix_axial(&mut self, shift_m: f64, axis_b: P3) {
+        let rab = [0, 1, 2].map(|i| (0..3).map(|j| self.rotation[i][j] * axis_b[j]).sum::<f64>());
+        for k in 0..3 {
+            self.translation_m[k] -= shift_m * rab[k];
+        }
+        self.axial_from_orthos_m = Some(-shift_m);
+    }
+
+    /// The largest distance (m) the registration moves any of `points`.
+    pub fn largest_move_m(&self, points: impl IntoIterator<Item = P3>) -> f64 {
+        points
+            .into_iter()
+            .map(|w| {
+                let q = self.apply(w);
+                (0..3).map(|k| (q[k] - w[k]).powi(2)).sum::<f64>().sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+impl Unconstrained {
+    /// The share of this direction that is a translation along `axis`
+    /// (unit, world): the squared cosine of its translation part with the
+    /// axis (1 for a pure slide along it, 0 across it or for a rotation).
+    pub fn axial_share(&self, axis: P3) -> f64 {
+        let along: f64 = (0..3).map(|k| self.direction[3 + k] * axis[k]).sum();
+        along * along
+    }
 }
 
 fn rodrigues(w: [f64; 3]) -> [[f64; 3]; 3] {
@@ -445,4 +487,100 @@ pub fn register(reference: &[P3], moving: &[P3], p: &IcpParams) -> Result<Regist
         }
     }
     Err(ChangeError::Parameter { name: "rounds", value: 0.0, expected: "at least one round" })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn registration(w: [f64; 3], t: [f64; 3]) -> Registration {
+        Registration {
+            rotation: rodrigues(w),
+            translation_m: t,
+            angle_rad: 0.0,
+            rms_m: 0.0,
+            robust_scale_m: 0.0,
+            patch_rms_m: 0.0,
+            registration_error_m: 0.0,
+            n_samples: 0,
+            n_used: 0,
+            n_patches: 0,
+            n_changed_patches: 0,
+            iterations: 0,
+            rounds: 0,
+            converged: true,
+            unconstrained: Vec::new(),
+            std_translation_m: [0.0; 3],
+            std_rotation_rad: [0.0; 3],
+            axial_from_orthos_m: None,
+        }
+    }
+
+    #[test]
+    fn the_inverse_undoes_the_registration() {
+        let r = registration([0.01, -0.02, 0.3], [1.5, -2.0, 0.25]);
+        for p in [[0.0, 0.0, 0.0], [10.0, -3.0, 2.0], [-250.0, 40.0, 7.5]] {
+            let back = r.apply_inverse(r.apply(p));
+            for k in 0..3 {
+                assert!((back[k] - p[k]).abs() < 1e-12, "{back:?} {p:?}");
+            }
+            // and the other way round
+            let fwd = r.apply(r.apply_inverse(p));
+            for k in 0..3 {
+                assert!((fwd[k] - p[k]).abs() < 1e-12, "{fwd:?} {p:?}");
+            }
+        }
+        // a quarter turn about z and a shift, by hand: p_B = R^T (p_A - t)
+        let q = registration([0.0, 0.0, std::f64::consts::FRAC_PI_2], [1.0, 2.0, 3.0]);
+        let b = q.apply_inverse([1.0, 3.0, 3.0]);
+        for (got, want) in b.iter().zip([1.0, 0.0, 0.0]) {
+            assert!((got - want).abs() < 1e-15, "{b:?}");
+        }
+    }
+
+    #[test]
+    fn fixing_the_axial_shift_moves_b_back_along_its_own_axis() {
+        let mut r = registration([0.0, 0.0, std::f64::consts::FRAC_PI_2], [1.0, 2.0, 3.0]);
+        let before = r.clone();
+        let axis_b = [1.0, 0.0, 0.0];
+        r.fix_axial(0.004, axis_b);
+        assert_eq!(r.axial_from_orthos_m, Some(-0.004));
+        // p_A = R (x - d a_B) + t for any x
+        for x in [[0.0, 0.0, 0.0], [5.0, -1.0, 2.0]] {
+            let want = before.apply([x[0] - 0.004, x[1], x[2]]);
+            let got = r.apply(x);
+            for k in 0..3 {
+                assert!((got[k] - want[k]).abs() < 1e-12, "{got:?} {want:?}");
+            }
+        }
+        // R a_B = +y here: the translation lost 4 mm in y
+        assert!((r.translation_m[1] - 1.996).abs() < 1e-15 && r.translation_m[0] == 1.0, "{:?}", r.translation_m);
+    }
+
+    #[test]
+    fn the_largest_move_is_the_farthest_points_distance() {
+        // a pure translation moves every point by its length
+        let r = registration([0.0; 3], [0.003, 0.004, 0.0]);
+        assert!((r.largest_move_m([[0.0; 3], [100.0, 0.0, 0.0]]) - 0.005).abs() < 1e-15);
+        assert_eq!(r.largest_move_m(std::iter::empty()), 0.0);
+        // a small turn about z through the origin moves a point at x = 100 m by the chord 2 * 100 * sin(a / 2)
+        let a = 1e-4;
+        let t = registration([0.0, 0.0, a], [0.0; 3]);
+        let want = 2.0 * 100.0 * (a / 2.0).sin();
+        let got = t.largest_move_m([[1.0, 0.0, 0.0], [100.0, 0.0, 0.0], [-50.0, 0.0, 0.0]]);
+        assert!((got - want).abs() < 1e-12, "{got} {want}");
+    }
+
+    #[test]
+    fn the_axial_share_of_a_direction_is_its_translation_along_the_axis_squared() {
+        let s = 0.5f64.sqrt();
+        let u = |direction| Unconstrained { direction, ratio: 0.0 };
+        let axis = [0.0, 1.0, 0.0];
+        assert_eq!(u([0.0, 0.0, 0.0, 0.0, 1.0, 0.0]).axial_share(axis), 1.0);
+        assert_eq!(u([0.0, 0.0, 0.0, 0.0, -1.0, 0.0]).axial_share(axis), 1.0);
+        assert_eq!(u([0.0, 1.0, 0.0, 0.0, 0.0, 0.0]).axial_share(axis), 0.0);
+        assert_eq!(u([0.0, 0.0, 0.0, 1.0, 0.0, 0.0]).axial_share(axis), 0.0);
+        // half a roll about the axis, half a slide along it
+        assert!((u([0.0, s, 0.0, 0.0, s, 0.0]).axial_share(axis) - 0.5).abs() < 1e-15);
+    }
 }

@@ -4,9 +4,13 @@
 //!   not change, with its residual and the directions the data do not fix.
 //! - [`convergence`]: per section the change of the ellipse's semi-axes and
 //!   of the lining along its arc.
+//! - [`grid`]: a block's developed grid (the M3C2 core points on its
+//!   profile, the change map of values at them) and the epochs' points
+//!   near the block.
 //! - [`regions`]: significant-change regions of a developed change map.
 //! - [`ortho`]: the two orthophotos registered to each other (tiles
-//!   matched by NCC about the geometric prior, sub-pixel) and differenced.
+//!   matched by NCC about the geometric prior, sub-pixel) and differenced
+//!   (the difference's int16 tiles and preview).
 //! - [`cracks`]: the cracks of both epochs matched on A's orthophoto:
 //!   grown, widened, new, gone, unchanged.
 //!
@@ -14,6 +18,7 @@
 
 pub mod convergence;
 pub mod cracks;
+pub mod grid;
 pub mod icp;
 pub mod ortho;
 pub mod regions;

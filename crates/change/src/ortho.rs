@@ -763,6 +763,107 @@ pub fn difference_band<E>(
     Ok(out)
 }
 
+/// The difference's int16 samples: 1e-4 of A's local mean brightness.
+pub const ORTHO_DIFF_SCALE: f64 = 1e4;
+/// The difference's int16 no-data sample.
+pub const ORTHO_DIFF_NODATA: i16 = -32768;
+
+/// Tile column `tx` (`tile` px a side) of a band of the difference
+/// ([`difference_band`]: `band_rows` rows of `cols`, NaN no data) as
+/// int16 samples of [`ORTHO_DIFF_SCALE`], rounded and clamped to
+/// +-32767; [`ORTHO_DIFF_NODATA`] for no data and beyond the band's rows
+/// or columns.
+pub fn difference_tile_i16(band: &[f32], band_rows: usize, cols: usize, tx: usize, tile: usize) -> Vec<i16> {
+    let mut s = vec![ORTHO_DIFF_NODATA; tile * tile];
+    for r in 0..band_rows {
+        for c in 0..tile {
+            let cc = tx * tile + c;
+            if cc < cols {
+                let v = band[r * cols + cc];
+                if v.is_finite() {
+                    s[r * tile + c] = (f64::from(v) * ORTHO_DIFF_SCALE).round().clamp(-32767.0, 32767.0) as i16;
+                }
+            }
+        }
+    }
+    s
+}
+
+/// The difference's preview and its share of large differences,
+/// accumulated a band at a time: means of `factor` x `factor` pixels
+/// (the smallest whole factor that brings the longer side to at most
+/// 2 000 px), and the count of samples with data and of those beyond
+/// +-0.25 of A's local mean.
+#[derive(Debug, Clone)]
+pub struct DifferencePreview {
+    /// the box factor
+    pub factor: usize,
+    /// the preview's size (px)
+    pub width: usize,
+    /// see `width`
+    pub height: usize,
+    sum: Vec<f64>,
+    n: Vec<u32>,
+    above: usize,
+    with_data: usize,
+}
+
+impl DifferencePreview {
+    /// An empty preview of a `rows` x `cols` difference.
+    pub fn new(rows: usize, cols: usize) -> Self {
+        let factor = rows.max(cols).div_ceil(2000).max(1);
+        let (width, height) = (cols.div_ceil(factor), rows.div_ceil(factor));
+        DifferencePreview {
+            factor,
+            width,
+            height,
+            sum: vec![0.0; width * height],
+            n: vec![0; width * height],
+            above: 0,
+            with_data: 0,
+        }
+    }
+
+    /// Add the band of rows `row0..` (`cols` a row, NaN no data).
+    pub fn add_band(&mut self, row0: usize, band: &[f32], cols: usize) {
+        let (f, pw) = (self.factor, self.width);
+        for (i, v) in band.iter().enumerate() {
+            if v.is_finite() {
+                let (r, c) = (row0 + i / cols, i % cols);
+                self.sum[(r / f) * pw + c / f] += f64::from(*v);
+                self.n[(r / f) * pw + c / f] += 1;
+                self.with_data += 1;
+                if v.abs() > 0.25 {
+                    self.above += 1;
+                }
+            }
+        }
+    }
+
+    /// The preview's 8-bit grey: 128 = no change, +-0.5 of the local mean
+    /// to the ends (1 and 255), 0 no data.
+    pub fn grey(&self) -> Vec<u8> {
+        self.sum
+            .iter()
+            .zip(&self.n)
+            .map(|(s, &n)| if n == 0 { 0 } else { (128.0 + 254.0 * s / f64::from(n)).round().clamp(1.0, 255.0) as u8 })
+            .collect()
+    }
+
+    /// The share of the samples with data beyond +-0.25 (%; 0 without data).
+    pub fn area_above_025_pct(&self) -> f64 {
+        100.0 * self.above as f64 / self.with_data.max(1) as f64
+    }
+}
+
+/// The shift along the chainage (m, B's ortho resolution `resolution_b_m`)
+/// of B's texture beyond the prior of an ortho registration: its median
+/// tile shift from the prior along the columns; `None` when no tile
+/// matched.
+pub fn axial_shift_m(reg: &OrthoRegistration, resolution_b_m: f64) -> Option<f64> {
+    (reg.used > 0 && reg.median_from_prior_px[1].is_finite()).then(|| reg.median_from_prior_px[1] * resolution_b_m)
+}
+
 impl OrthoRegistration {
     /// The registration again from its tiles (`ortho-tiles-block-KK.csv`'s
     /// rows, in order) and parameters: the grid from the distinct centres.
@@ -1020,5 +1121,85 @@ mod tests {
         // knots of different seam counts: the nearer one's
         assert_eq!([r.band(100.0, 1400.0), r.band(100.0, 1600.0), r.band(100.0, 2500.0)], [0, 1, 1]);
         assert_eq!(SeamRows::default().band(5.0, 5.0), 0);
+    }
+
+    #[test]
+    fn a_band_of_the_difference_becomes_int16_tiles_with_no_data_beyond_it() {
+        // 2 rows of 5 columns, tiles of 4: tile 0 holds columns 0-3, tile 1 column 4
+        let nan = f32::NAN;
+        let band = [0.25, -0.0625, nan, 3.5, -4.0, 0.0, 1e-5, -1e-5, 0.5, 0.125];
+        let t0 = difference_tile_i16(&band, 2, 5, 0, 4);
+        let n = ORTHO_DIFF_NODATA;
+        #[rustfmt::skip]
+        let want0 = [
+            2500, -625, n, 32767,
+            0, 0, 0, 5000,
+            n, n, n, n,
+            n, n, n, n,
+        ];
+        assert_eq!(t0, want0);
+        let t1 = difference_tile_i16(&band, 2, 5, 1, 4);
+        let mut want1 = [n; 16];
+        want1[0] = -32767;
+        want1[4] = 1250;
+        assert_eq!(t1, want1);
+        // 1e-4 of the mean is one sample
+        assert_eq!(difference_tile_i16(&[1e-4, -3e-4], 1, 2, 0, 2)[..2], [1, -3]);
+    }
+
+    #[test]
+    fn the_preview_is_the_box_means_of_the_difference_in_grey() {
+        // 4001 rows: a factor of 3 brings them to 1334 <= 2000
+        let (rows, cols) = (4001, 10);
+        let mut p = DifferencePreview::new(rows, cols);
+        assert_eq!((p.factor, p.width, p.height), (3, 4, 1334));
+        // rows 0-2: columns 0-2 all 0.25 (cell 0: 128 + 63.5 -> 192), columns 3-5
+        // +1, +0.25 and -0.5 (the same mean), column 9 -2 (clamped to 1)
+        let mut band = vec![f32::NAN; 3 * cols];
+        for r in 0..3 {
+            for c in 0..3 {
+                band[r * cols + c] = 0.25;
+            }
+            band[r * cols + 3] = 1.0;
+            band[r * cols + 4] = 0.25;
+            band[r * cols + 5] = -0.5;
+            band[r * cols + 9] = -2.0;
+        }
+        p.add_band(0, &band, cols);
+        // the last row alone in its cell: +0.1 at column 0
+        let mut last = vec![f32::NAN; cols];
+        last[0] = 0.1;
+        p.add_band(4000, &last, cols);
+        let g = p.grey();
+        assert_eq!(g.len(), 4 * 1334);
+        assert_eq!(&g[..4], &[192, 192, 0, 1]);
+        assert_eq!(g[1333 * 4], (128.0f64 + 25.4).round() as u8);
+        assert!(g[4..1333 * 4].iter().all(|&v| v == 0));
+        // beyond +-0.25: the +1s, -0.5s and -2s (the 0.25s are not beyond): 9 of 22
+        assert!((p.area_above_025_pct() - 100.0 * 9.0 / 22.0).abs() < 1e-12, "{}", p.area_above_025_pct());
+        assert_eq!(DifferencePreview::new(10, 10).area_above_025_pct(), 0.0);
+    }
+
+    #[test]
+    fn the_axial_shift_is_the_median_column_shift_from_the_prior_in_metres() {
+        let tile = |c: f64, from_prior: f64, used: bool| TileMatch {
+            centre_px: [10.0, c],
+            prior_px: [0.5, 3.0],
+            shift_px: [0.5, 3.0 + from_prior],
+            ncc: 0.9,
+            gain: 1.0,
+            mean_a: 1000.0,
+            used,
+            outlier: false,
+            moved_px: 0.0,
+        };
+        let r = OrthoRegistration::from_tiles(
+            vec![tile(0.0, 2.0, true), tile(64.0, 4.0, true), tile(128.0, 2.5, true), tile(192.0, 40.0, false)],
+            OrthoRegParams::default(),
+        );
+        // the median of 2, 4, 2.5 (the unused tile left out) px at 1 mm/px
+        assert!((axial_shift_m(&r, 0.001).unwrap() - 0.0025).abs() < 1e-15);
+        let none = OrthoRegistration::from_tiles(vec![tile(0.0, 2.0, false)], OrthoRegParams::default());
+        assert_eq!(axial_shift_m(&none, 0.001), None);
     }
 }

@@ -14,10 +14,16 @@
 //!    `tunnelrecon_recon::measure::crack_widths` (width = the integral of
 //!    the relative darkness across the crack / the crack floor's darkness).
 //!
+//! On a developed orthophoto, [`lining`] puts a crack on the lining (widths
+//! across it at the lining's scale, 3D centreline and length, chainage and
+//! arc) and [`figure`] draws the close-ups and overlays as pixels.
+//!
 //! [`synth`] renders seeded test images with their truth and scores a
 //! detection against it.
 
+pub mod figure;
 pub mod filter;
+pub mod lining;
 pub mod nodata;
 pub mod synth;
 pub mod trace;

@@ -13,18 +13,23 @@
 //! matched on A's ortho (`cracks-change.csv`, `crack-change-NNN.png`);
 //! `change.html`, the page of it all.
 
-use crate::cracks_stage::{close_up_window, find_cracks, render_close_up, CracksParams};
+use crate::cracks_stage::{find_cracks, render_close_up, CracksParams};
 use crate::rundir::{load_blocks, BlockGeometry};
 use crate::SurveyError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use tunnelrecon_change::convergence::{section_change, ConvergenceParams};
 use tunnelrecon_change::cracks::{match_cracks, CrackMatchParams, CrackMatching, EpochCrack};
+use tunnelrecon_change::grid::{points_near_block, BlockPoint, DevelopedGrid};
 use tunnelrecon_change::icp::{register, IcpParams};
-use tunnelrecon_change::ortho::{difference_band, register_orthos, OrthoRegParams, SeamBands, SeamRows};
-use tunnelrecon_change::regions::{regions, ChangeMap, RegionParams};
+use tunnelrecon_change::ortho::{
+    axial_shift_m, difference_band, difference_tile_i16, register_orthos, DifferencePreview, OrthoRegParams, SeamBands,
+    SeamRows, ORTHO_DIFF_NODATA,
+};
+use tunnelrecon_change::regions::{regions, RegionParams};
 use tunnelrecon_cloud::{create, read_all, PointChunk, WriteOptions};
 use tunnelrecon_compare::m3c2::{m3c2, output_columns, output_dims, M3c2Params, Orientation};
+use tunnelrecon_cracks::figure::{close_up_window, side_by_side};
 use tunnelrecon_geometry::profile::Profile;
 use tunnelrecon_geometry::P3;
 use tunnelrecon_raster::{BitDepth, TiffWindows, TiledTiffWriter};
@@ -210,10 +215,7 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
     }
     // the axial translation a straight tunnel's clouds leave free, from the
     // orthophotos' texture when both epochs have them
-    let axial = |u: &tunnelrecon_change::icp::Unconstrained| {
-        let along: f64 = (0..3).map(|k| u.direction[3 + k] * pa.axis.frame.axis[k]).sum();
-        along * along
-    };
+    let axial = |u: &tunnelrecon_change::icp::Unconstrained| u.axial_share(pa.axis.frame.axis);
     let fixed = if reg.unconstrained.iter().any(|u| axial(u) > 0.9) {
         axial_from_orthos(&ra, &rb, &blocks, &reg, p)?
     } else {
@@ -233,26 +235,15 @@ pub fn change(run_a: &Path, run_b: &Path, out: &Path, p: &ChangeParams) -> Resul
         ));
     }
     if let Some((d, _)) = fixed {
-        // B's texture lies `d` further along B's axis than the clouds put
-        // it: p_A = R (x - d a_B) + t
-        let ab = pb.axis.frame.axis;
-        let rab = [0, 1, 2].map(|i| (0..3).map(|j| reg.rotation[i][j] * ab[j]).sum::<f64>());
-        for k in 0..3 {
-            reg.translation_m[k] -= d * rab[k];
-        }
-        reg.axial_from_orthos_m = Some(-d);
+        // B's texture lies `d` further along B's axis than the clouds put it
+        reg.fix_axial(d, pb.axis.frame.axis);
     }
     let cloud_b: Vec<P3> = cloud_b.iter().map(|q| reg.apply(*q)).collect();
     // how far the registration moves B on A's axis (the blocks' ends)
-    let move_m = blocks
-        .iter()
-        .filter_map(|g| pa.block(g.block).map(|b| (g, b)))
-        .flat_map(|(g, b)| [b.chainage_start_m, b.chainage_end_m].map(|c| g.frame.world_from_block([0.0, c, 0.0])))
-        .map(|w| {
-            let q = reg.apply(w);
-            (0..3).map(|k| (q[k] - w[k]).powi(2)).sum::<f64>().sqrt()
-        })
-        .fold(0.0, f64::max);
+    let move_m =
+        reg.largest_move_m(blocks.iter().filter_map(|g| pa.block(g.block).map(|b| (g, b))).flat_map(|(g, b)| {
+            [b.chainage_start_m, b.chainage_end_m].map(|c| g.frame.world_from_block([0.0, c, 0.0]))
+        }));
     // the output: a temporary folder beside `out`, renamed at the end
     let tmp = tunnelrecon_core::temp_path_for(out);
     let _ = std::fs::remove_dir_all(&tmp);
@@ -342,12 +333,6 @@ fn convergence_csv(rows: &[SectionChangeRow]) -> String {
     s
 }
 
-/// Section coordinates `(x, y)` and chainage of a world point in a block.
-fn in_block(g: &BlockGeometry, w: P3) -> ([f64; 2], f64) {
-    let l = g.frame.block_from_world(w);
-    ([l[0], l[2]], l[1])
-}
-
 type Written = (Vec<SectionChangeRow>, Vec<BlockChange>);
 
 #[allow(clippy::too_many_arguments)]
@@ -367,19 +352,11 @@ fn write_all(
         let Some(summary) = pa.block(g.block) else { continue };
         let (c0, c1) = (summary.chainage_start_m, summary.chainage_end_m);
         let floor = g.lining_floor_y_m.unwrap_or(f64::NEG_INFINITY);
-        let near = |cloud: &[P3], margin: f64| -> Vec<(P3, [f64; 2], f64)> {
-            cloud
-                .iter()
-                .filter_map(|w| {
-                    let (q, c) = in_block(g, *w);
-                    (c >= c0 - margin && c <= c1 + margin && q[1] >= floor).then_some((*w, q, c))
-                })
-                .collect()
-        };
-        let (na, nb) = (near(cloud_a, 0.5), near(cloud_b, 0.5));
+        let near = |cloud: &[P3]| points_near_block(&g.frame, cloud, [c0, c1], 0.5, floor);
+        let (na, nb) = (near(cloud_a), near(cloud_b));
         // convergence at A's sections of the block
         for s in pa.sections.iter().filter(|s| s.block == g.block) {
-            let pick = |v: &[(P3, [f64; 2], f64)]| -> Vec<[f64; 2]> {
+            let pick = |v: &[BlockPoint]| -> Vec<[f64; 2]> {
                 v.iter().filter(|x| (x.2 - s.chainage_m).abs() <= p.convergence.half_width_m).map(|x| x.1).collect()
             };
             // a section without a fit in either epoch (a gap in a cloud, a
@@ -399,7 +376,7 @@ fn write_all(
         }
         // M3C2 on a developed grid of core points on A's block profile
         let Some((arc_lo, arc_hi)) = g.profile.arcs_above(floor.max(-1e9)) else { continue };
-        let lining = |v: &[(P3, [f64; 2], f64)]| -> Vec<P3> {
+        let lining = |v: &[BlockPoint]| -> Vec<P3> {
             v.iter().filter(|x| g.profile.signed_distance_m(x.1).abs() < 0.2).map(|x| x.0).collect()
         };
         let (la, lb) = (lining(&na), lining(&nb));
@@ -413,18 +390,12 @@ fn write_all(
         }
         for scale in &p.scales {
             let cell = scale.cell_m;
-            let (width, height) = (((c1 - c0) / cell).floor() as usize, ((arc_hi - arc_lo) / cell).floor() as usize);
-            if width == 0 || height == 0 {
+            let grid = DevelopedGrid::new([c0, c1], [arc_lo, arc_hi], cell);
+            if grid.is_empty() {
                 continue;
             }
-            let mut core = Vec::with_capacity(width * height);
-            for r in 0..height {
-                let arc = arc_lo + (r as f64 + 0.5) * cell;
-                let (q, _) = g.profile.point_at_arc(arc);
-                for c in 0..width {
-                    core.push(g.frame.world_from_block([q[0], c0 + (c as f64 + 0.5) * cell, q[1]]));
-                }
-            }
+            let (width, height) = (grid.width, grid.height);
+            let core = grid.core_points(&g.profile, &g.frame);
             let params = M3c2Params {
                 registration_error_m: reg.registration_error_m,
                 orientation: Orientation::TowardAxis { point: g.frame.origin_world, direction: g.frame.axis },
@@ -440,28 +411,13 @@ fn write_all(
             let laz = format!("m3c2-block-{:02}{}.laz", g.block, scale.suffix);
             write_core_cloud(&dir.join(&laz), &core, &res)?;
             let tif = format!("change-block-{:02}{}.tif", g.block, scale.suffix);
-            write_map_tif(&dir.join(&tif), width, height, &mm, c0 + 0.5 * cell, arc_lo + 0.5 * cell, cell, g.block)?;
+            write_map_tif(&dir.join(&tif), width, height, &mm, grid.chainage0_m(), grid.arc0_m(), cell, g.block)?;
             let png = format!("change-block-{:02}{}.png", g.block, scale.suffix);
             let png_scale_mm = crate::profile_stage::write_developed_png(&dir.join(&png), width, height, &mm, 1, 1)?;
             // regions: the region code's map is rows chainage, columns arc
-            let mut change_m = vec![f64::NAN; width * height];
-            let mut lod = vec![f64::NAN; width * height];
-            for r in 0..height {
-                for c in 0..width {
-                    change_m[c * height + r] = res[r * width + c].distance_m;
-                    lod[c * height + r] = res[r * width + c].lod95_m;
-                }
-            }
-            let map = ChangeMap {
-                cols: height,
-                rows: width,
-                arc0_m: arc_lo + 0.5 * cell,
-                chainage0_m: c0 + 0.5 * cell,
-                cell_m: cell,
-                change_m,
-                lod95_m: lod,
-            };
-            let found = regions(&map, &p.regions);
+            let distance: Vec<f64> = res.iter().map(|x| x.distance_m).collect();
+            let lod: Vec<f64> = res.iter().map(|x| x.lod95_m).collect();
+            let found = regions(&grid.change_map(&distance, &lod), &p.regions);
             let with_data = res.iter().filter(|x| x.distance_m.is_finite()).count();
             let mut lods: Vec<f64> = res.iter().map(|x| x.lod95_m).filter(|v| v.is_finite()).collect();
             lods.sort_by(f64::total_cmp);
@@ -472,8 +428,8 @@ fn write_all(
                 map_tif: tif,
                 map_png: png,
                 png_scale_mm,
-                chainage0_m: c0 + 0.5 * cell,
-                arc0_m: arc_lo + 0.5 * cell,
+                chainage0_m: grid.chainage0_m(),
+                arc0_m: grid.arc0_m(),
                 cell_m: cell,
                 width,
                 height,
@@ -535,13 +491,6 @@ fn write_map_tif(
     Ok(())
 }
 
-/// The inverse of the registration: B's world point of A's (`p_B = R^T (p_A - t)`).
-fn unregister(reg: &tunnelrecon_change::icp::Registration, w: P3) -> P3 {
-    let r = &reg.rotation;
-    let d = [0, 1, 2].map(|k| w[k] - reg.translation_m[k]);
-    [0, 1, 2].map(|i| r[0][i] * d[0] + r[1][i] * d[1] + r[2][i] * d[2])
-}
-
 /// One block's orthophotos of both epochs, B's registered to A's with the
 /// clouds' registration as the prior.
 struct BlockOrthos {
@@ -570,7 +519,7 @@ fn register_block_orthos(
     let mut wb = TiffWindows::open(&rb.ortho_tif(k))?;
     let prior = |r: f64, c: f64| -> [f64; 2] {
         ga.pixel_to_world(r, c)
-            .and_then(|w| gb.world_to_pixel(unregister(reg, w)))
+            .and_then(|w| gb.world_to_pixel(reg.apply_inverse(w)))
             .map_or([f64::NAN; 2], |(br, bc)| [br - r, bc - c])
     };
     // the shift jumps at each epoch's seams (another image, another mapping error)
@@ -602,20 +551,13 @@ fn axial_from_orthos(
     let mut d = Vec::new();
     for g in blocks {
         let Some(b) = register_block_orthos(ra, rb, g.block, reg, &params.ortho)? else { continue };
-        if b.m.used > 0 && b.m.median_from_prior_px[1].is_finite() {
-            d.push(b.m.median_from_prior_px[1] * b.ob.geometry.resolution_m);
-        }
+        d.extend(axial_shift_m(&b.m, b.ob.geometry.resolution_m));
     }
-    if d.is_empty() {
-        return Ok(None);
-    }
-    d.sort_by(f64::total_cmp);
-    let n = d.len();
-    Ok(Some((if n % 2 == 1 { d[n / 2] } else { 0.5 * (d[n / 2 - 1] + d[n / 2]) }, n)))
+    Ok(tunnelrecon_geometry::stats::select_median(&mut d).map(|m| (m, d.len())))
 }
 
 /// The difference's samples: 1e-4 of A's local mean brightness.
-pub const ORTHO_DIFF_SCALE: f64 = 1e4;
+pub use tunnelrecon_change::ortho::ORTHO_DIFF_SCALE;
 
 /// Every block both epochs have an orthophoto of: B's registered to A's
 /// (the geometric registration as the prior) and their difference written
@@ -661,13 +603,9 @@ pub(crate) fn ortho_changes(
         );
         let tile = 256u32;
         let mut tw = TiledTiffWriter::create(&dir.join(&tif), cols as u32, rows as u32, tile, BitDepth::I16, &desc)?;
-        tw.set_nodata(-32768);
+        tw.set_nodata(i64::from(ORTHO_DIFF_NODATA));
         let (nx, ny) = tw.tiles();
-        let f = rows.max(cols).div_ceil(2000).max(1);
-        let (pw, ph) = (cols.div_ceil(f), rows.div_ceil(f));
-        let mut png_sum = vec![0.0f64; pw * ph];
-        let mut png_n = vec![0u32; pw * ph];
-        let (mut above, mut with_data) = (0usize, 0usize);
+        let mut preview = DifferencePreview::new(rows, cols);
         for ty in 0..ny as usize {
             let r0 = ty * tile as usize;
             let band_rows = (tile as usize).min(rows - r0);
@@ -679,44 +617,20 @@ pub(crate) fn ortho_changes(
                 band_rows,
                 cols,
             )?;
-            for (i, v) in d.iter().enumerate() {
-                if v.is_finite() {
-                    let (r, c) = (r0 + i / cols, i % cols);
-                    png_sum[(r / f) * pw + c / f] += f64::from(*v);
-                    png_n[(r / f) * pw + c / f] += 1;
-                    with_data += 1;
-                    if v.abs() > 0.25 {
-                        above += 1;
-                    }
-                }
-            }
+            preview.add_band(r0, &d, cols);
             for tx in 0..nx as usize {
-                let t = tile as usize;
-                let mut s = vec![-32768i16; t * t];
-                for r in 0..band_rows {
-                    for c in 0..t {
-                        let cc = tx * t + c;
-                        if cc < cols {
-                            let v = d[r * cols + cc];
-                            if v.is_finite() {
-                                s[r * t + c] =
-                                    (f64::from(v) * ORTHO_DIFF_SCALE).round().clamp(-32767.0, 32767.0) as i16;
-                            }
-                        }
-                    }
-                }
-                tw.write_tile_i16(tx as u32, ty as u32, &s)?;
+                tw.write_tile_i16(tx as u32, ty as u32, &difference_tile_i16(&d, band_rows, cols, tx, tile as usize))?;
             }
         }
         tw.finish()?;
         // the preview: f x f means, 128 = no change, +-0.5 of the local mean to the ends, 0 no data
         let png = format!("ortho-diff-block-{k:02}.png");
-        let grey: Vec<u8> = png_sum
-            .iter()
-            .zip(&png_n)
-            .map(|(s, &n)| if n == 0 { 0 } else { (128.0 + 254.0 * s / f64::from(n)).round().clamp(1.0, 255.0) as u8 })
-            .collect();
-        tunnelrecon_raster::write_png_gray8(&dir.join(&png), pw as u32, ph as u32, &grey)?;
+        tunnelrecon_raster::write_png_gray8(
+            &dir.join(&png),
+            preview.width as u32,
+            preview.height as u32,
+            &preview.grey(),
+        )?;
         let csv_name = format!("ortho-tiles-block-{k:02}.csv");
         let csv = m.tiles_csv();
         std::fs::write(dir.join(&csv_name), csv)
@@ -759,7 +673,7 @@ pub(crate) fn ortho_changes(
             block: k,
             diff_tif: tif,
             diff_png: png,
-            png_factor: f,
+            png_factor: preview.factor,
             tiles_csv: csv_name,
             width_px: cols,
             height_px: rows,
@@ -772,7 +686,7 @@ pub(crate) fn ortho_changes(
             median_from_prior_mm: m.median_from_prior_px.map(|x| x * oa.geometry.resolution_m * 1e3),
             residual_px: m.residual_px,
             median_gain: m.median_gain,
-            area_above_025_pct: 100.0 * above as f64 / with_data.max(1) as f64,
+            area_above_025_pct: preview.area_above_025_pct(),
             registration_s,
         });
     }
@@ -805,12 +719,7 @@ pub(crate) fn ortho_changes(
         let (w, h, left) = image(ra, wa, la)?;
         let (_, _, right) = image(rb, wb, &lb_b)?;
         let gap = 6usize;
-        let mut rgb = vec![255u8; 3 * (2 * w + gap) * h];
-        for y in 0..h {
-            let row = 3 * (2 * w + gap) * y;
-            rgb[row..row + 3 * w].copy_from_slice(&left[3 * w * y..3 * w * (y + 1)]);
-            rgb[row + 3 * (w + gap)..row + 3 * (2 * w + gap)].copy_from_slice(&right[3 * w * y..3 * w * (y + 1)]);
-        }
+        let rgb = side_by_side(&left, &right, w, h, gap);
         let name = format!("crack-change-{i:03}.png");
         tunnelrecon_raster::write_png_rgb8(&dir.join(&name), (2 * w + gap) as u32, h as u32, &rgb)?;
         close_ups.push(Some(name));
@@ -918,35 +827,15 @@ impl RunCracks {
         to_a: &dyn Fn([f64; 2]) -> Option<[f64; 2]>,
         covered: &dyn Fn([f64; 2]) -> bool,
     ) -> Vec<EpochCrack> {
-        let mut out = Vec::new();
-        for c in self.cracks.iter().filter(|c| c.block == k) {
-            let mut e = EpochCrack {
-                id: c.id,
-                block: k,
-                pixels: Vec::new(),
-                widths_mm: Vec::new(),
-                chainage_arc_m: Vec::new(),
-                covered: Vec::new(),
-                segment_m: Vec::new(),
-            };
-            let mut last: Option<P3> = None;
-            for (q, w) in c.pixels.iter().zip(&c.widths_mm) {
-                let (Some(world), Some(pa)) = (own.pixel_to_world(q[0], q[1]), to_a(*q)) else { continue };
-                if let Some(l) = last {
-                    e.segment_m.push((0..3).map(|j| (world[j] - l[j]).powi(2)).sum::<f64>().sqrt());
-                }
-                last = Some(world);
-                let (arc, chainage) = ga.arc_chainage(pa[0], pa[1]);
-                e.pixels.push(pa);
-                e.widths_mm.push(*w);
-                e.chainage_arc_m.push([chainage, arc]);
-                e.covered.push(covered(pa));
-            }
-            if e.pixels.len() >= 2 {
-                out.push(e);
-            }
-        }
-        out
+        let own_world = |q: [f64; 2]| own.pixel_to_world(q[0], q[1]);
+        let arc_chainage_a = |q: [f64; 2]| ga.arc_chainage(q[0], q[1]);
+        self.cracks
+            .iter()
+            .filter(|c| c.block == k)
+            .filter_map(|c| {
+                EpochCrack::in_a(c.id, k, &c.pixels, &c.widths_mm, &own_world, to_a, &arc_chainage_a, covered)
+            })
+            .collect()
     }
 }
 

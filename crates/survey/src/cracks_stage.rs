@@ -14,9 +14,10 @@
 use crate::SurveyError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use tunnelrecon_cracks::figure::{self, close_up_window};
+use tunnelrecon_cracks::lining::on_lining;
 use tunnelrecon_cracks::windows::{detect_windowed, WindowParams};
 use tunnelrecon_cracks::{CrackError, Image, Line, Params};
-use tunnelrecon_geometry::P3;
 use tunnelrecon_recon::ortho_lofted::OrthoSurface;
 use tunnelrecon_rundir::{CrackFeature, CrackProperties, CracksRecord, LineString, RunDir};
 
@@ -39,25 +40,7 @@ impl CracksParams {
     }
 }
 
-/// A crack found on a block's orthophoto, on the lining.
-#[derive(Debug, Clone)]
-pub struct FoundCrack {
-    /// the block
-    pub block: usize,
-    /// the centreline on the ortho (pixels) and its widths (mm, at the
-    /// lining's metric scale)
-    pub line: Line,
-    /// the centreline in the world (vertices off the lofted lining's feet left out)
-    pub world: Vec<P3>,
-    /// the widths at the vertices of `world` (mm, NaN where none)
-    pub widths_on_lining_mm: Vec<f64>,
-    /// 3D length (m)
-    pub length_m: f64,
-    /// chainage and arc ranges (m)
-    pub chainage_m: [f64; 2],
-    /// arc range (m)
-    pub arc_m: [f64; 2],
-}
+pub use tunnelrecon_cracks::lining::{length_3d, FoundCrack};
 
 /// What `cracks` found.
 #[derive(Debug, Clone, Default)]
@@ -72,29 +55,6 @@ pub struct CracksSummary {
 
 fn bad(path: &Path, source: CrackError) -> SurveyError {
     SurveyError::Cracks { path: path.to_path_buf(), source }
-}
-
-/// 3D length of a world polyline.
-pub fn length_3d(w: &[P3]) -> f64 {
-    w.windows(2).map(|s| (0..3).map(|k| (s[1][k] - s[0][k]).powi(2)).sum::<f64>().sqrt()).sum()
-}
-
-/// The lining's length per ortho pixel across a crack at vertex `k` of
-/// `pts` (1 on a prismatic ortho: its rows and columns are arc and
-/// chainage at the resolution; a lofted ortho's columns stretch where the
-/// lining changes along the chainage).
-fn across_scale(surface: &OrthoSurface, pts: &[[f64; 2]], k: usize) -> f64 {
-    let OrthoSurface::Lofted(g) = surface else { return 1.0 };
-    let (a, b) = (pts[k.saturating_sub(1)], pts[(k + 1).min(pts.len() - 1)]);
-    let (dr, dc) = (b[0] - a[0], b[1] - a[1]);
-    let n = dr.hypot(dc);
-    let Some([sr, sc]) = g.metric_at(pts[k][0], pts[k][1]) else { return 1.0 };
-    if n == 0.0 {
-        return 1.0;
-    }
-    // across = the tangent turned by 90 degrees
-    let (ar, ac) = (-dc / n, dr / n);
-    (ar * sr).hypot(ac * sc)
 }
 
 /// Find the cracks on block `block`'s orthophoto (every block's with an
@@ -286,39 +246,14 @@ pub fn find_cracks(
             return Err(SurveyError::Image { path: tif.clone(), key: "ortho", source });
         }
         let d = d.map_err(|e| bad(&tif, e))?;
-        for mut line in d.cracks {
-            let scale: Vec<f64> = (0..line.points.len()).map(|i| across_scale(surface, &line.points, i)).collect();
-            for (w, s) in line.widths_mm.iter_mut().zip(&scale) {
-                *w *= s;
-            }
-            if scale.iter().any(|s| *s != 1.0) {
-                tunnelrecon_cracks::summarise_widths(&mut line);
-            }
-            // the vertices on the lining (a lofted lining ends at its feet)
-            let (world, widths_on): (Vec<P3>, Vec<f64>) = line
-                .points
-                .iter()
-                .zip(&line.widths_mm)
-                .filter_map(|(q, w)| surface.pixel_to_world(q[0], q[1]).map(|p| (p, *w)))
-                .unzip();
-            let ac: Vec<(f64, f64)> = line.points.iter().map(|q| surface.arc_chainage(q[0], q[1])).collect();
-            let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
-                ac.iter().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
-            };
-            cracks.push(FoundCrack {
-                block: *k,
-                length_m: length_3d(&world),
-                world,
-                widths_on_lining_mm: widths_on,
-                chainage_m: range(&|x| x.1),
-                arc_m: range(&|x| x.0),
-                line,
-            });
-        }
+        cracks.extend(d.cracks.into_iter().map(|line| on_lining(*k, line, surface)));
         joints_of.push(d.joints);
     }
     Ok((cracks, joints_of))
 }
+
+/// The close-up's largest side (px).
+pub use tunnelrecon_cracks::figure::CLOSE_UP_PX;
 
 /// How many of each block's cracks (the longest) get a close-up.
 pub const FIGURE_CRACKS: usize = 3;
@@ -328,11 +263,27 @@ pub fn crack_figure_name(i: usize) -> String {
     format!("crack-{i:04}.png")
 }
 
+/// A close-up of the ortho `window` (`tunnelrecon_cracks::figure::close_up_window`),
+/// read from `win`: `figure::render_close_up` of its samples, each of
+/// `lines` (`[row, col]` in the ortho) blended red. Returns `(width,
+/// height, rgb)`.
+///
+/// # Errors
+/// The ortho's read error.
+pub(crate) fn render_close_up(
+    win: &mut tunnelrecon_raster::TiffWindows,
+    window: (i64, i64, u32, u32),
+    lines: &[&[[f64; 2]]],
+) -> Result<(usize, usize, Vec<u8>), tunnelrecon_raster::RasterError> {
+    let v = win.read_window(window.0, window.1, window.2, window.3)?;
+    Ok(figure::render_close_up(&v, window, lines))
+}
+
 /// The ortho around a crack's centreline (`pts`, `[row, col]`), 8-bit
 /// stretched between its 1st and 99th percentiles (no-data 0 left out),
 /// the centreline blended red at half strength over it so that the crack
 /// stays visible; at most [`CLOSE_UP_PX`] on a side (box means of a whole
-/// factor) from at most [`CLOSE_UP_READ_PX`] of the ortho on a side.
+/// factor) from at most [`figure::CLOSE_UP_READ_PX`] of the ortho on a side.
 fn close_up(
     win: &mut tunnelrecon_raster::TiffWindows,
     pts: &[[f64; 2]],
@@ -343,87 +294,6 @@ fn close_up(
     // atomic
     tunnelrecon_raster::write_png_rgb8(path, w as u32, h as u32, &rgb)
 }
-
-/// The ortho window `(row0, col0, rows, cols)` of a close-up of `pts`
-/// (`[row, col]`): their extent with a margin, the short side at least a
-/// third of the long one, at most [`CLOSE_UP_READ_PX`] a side.
-pub(crate) fn close_up_window(pts: &[[f64; 2]]) -> (i64, i64, u32, u32) {
-    const MARGIN: f64 = 24.0;
-    let lo = |k: usize| pts.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
-    let hi = |k: usize| pts.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max);
-    // the short side at least a third of the long one: a straight crack
-    // keeps some of the lining around it
-    let (h0, w0) = (hi(0) - lo(0) + 2.0 * MARGIN, hi(1) - lo(1) + 2.0 * MARGIN);
-    let (mr, mc) = (MARGIN + (w0 / 3.0 - h0).max(0.0) / 2.0, MARGIN + (h0 / 3.0 - w0).max(0.0) / 2.0);
-    let (r0, c0) = ((lo(0) - mr).floor() as i64, (lo(1) - mc).floor() as i64);
-    let rows = ((hi(0) + mr).ceil() as i64 - r0).clamp(1, CLOSE_UP_READ_PX) as u32;
-    let cols = ((hi(1) + mc).ceil() as i64 - c0).clamp(1, CLOSE_UP_READ_PX) as u32;
-    (r0, c0, rows, cols)
-}
-
-/// A close-up of the ortho `window` (see [`close_up_window`]): box means
-/// of a whole factor to at most [`CLOSE_UP_PX`] a side, stretched between
-/// the 1st and 99th percentiles (no-data 0 left out), each of `lines`
-/// (`[row, col]` in the ortho) blended red at half strength. Returns
-/// `(width, height, rgb)`.
-pub(crate) fn render_close_up(
-    win: &mut tunnelrecon_raster::TiffWindows,
-    window: (i64, i64, u32, u32),
-    lines: &[&[[f64; 2]]],
-) -> Result<(usize, usize, Vec<u8>), tunnelrecon_raster::RasterError> {
-    let (r0, c0, rows, cols) = window;
-    let v = win.read_window(r0, c0, rows, cols)?;
-    let f = (rows.max(cols) as usize).div_ceil(CLOSE_UP_PX).max(1);
-    let (h, w) = ((rows as usize).div_ceil(f), (cols as usize).div_ceil(f));
-    let mut mean = vec![0f64; h * w];
-    for y in 0..h {
-        for x in 0..w {
-            let (mut s, mut n) = (0.0, 0usize);
-            for yy in y * f..((y + 1) * f).min(rows as usize) {
-                for xx in x * f..((x + 1) * f).min(cols as usize) {
-                    let q = v[yy * cols as usize + xx];
-                    if q > 0 {
-                        s += f64::from(q);
-                        n += 1;
-                    }
-                }
-            }
-            mean[y * w + x] = if n > 0 { s / n as f64 } else { f64::NAN };
-        }
-    }
-    let mut sorted: Vec<f64> = mean.iter().copied().filter(|m| m.is_finite()).collect();
-    sorted.sort_by(f64::total_cmp);
-    let pct = |p: f64| sorted.get(((sorted.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(0.0);
-    let (a, b) = (pct(0.01), pct(0.99).max(pct(0.01) + 1.0));
-    let mut rgb: Vec<u8> = mean
-        .iter()
-        .flat_map(|m| {
-            let g = if m.is_finite() { (255.0 * (m - a) / (b - a)).clamp(0.0, 255.0) as u8 } else { 0 };
-            [g; 3]
-        })
-        .collect();
-    for seg in lines.iter().flat_map(|pts| pts.windows(2)) {
-        let at = |p: [f64; 2]| [(p[0] - r0 as f64) / f as f64, (p[1] - c0 as f64) / f as f64];
-        let (p, q) = (at(seg[0]), at(seg[1]));
-        let n = ((q[0] - p[0]).hypot(q[1] - p[1]) / 0.5).ceil().max(1.0) as usize;
-        for s in 0..=n {
-            let t = s as f64 / n as f64;
-            let (y, x) = ((p[0] + t * (q[0] - p[0])).floor(), (p[1] + t * (q[1] - p[1])).floor());
-            if y >= 0.0 && x >= 0.0 && (y as usize) < h && (x as usize) < w {
-                let o = 3 * (y as usize * w + x as usize);
-                rgb[o] = rgb[o] / 2 + 127;
-                rgb[o + 1] /= 2;
-                rgb[o + 2] /= 2;
-            }
-        }
-    }
-    Ok((w, h, rgb))
-}
-
-/// The close-up's largest side (px).
-pub const CLOSE_UP_PX: usize = 1024;
-/// The most of the ortho a close-up reads on a side (px).
-const CLOSE_UP_READ_PX: i64 = 6000;
 
 /// The ortho's preview with the cracks drawn red and the joints blue.
 fn overlay(
@@ -436,33 +306,7 @@ fn overlay(
 ) -> Result<(), SurveyError> {
     let img = tunnelrecon_cracks::read_image(preview).map_err(|e| bad(preview, e))?;
     let (w, h) = (img.width, img.height);
-    let (sr, sc) = (h as f64 / height_px.max(1) as f64, w as f64 / width_px.max(1) as f64);
-    let k = 255.0 / img.saturation as f32;
-    let mut rgb: Vec<u8> = img.data.iter().flat_map(|v| [(v * k) as u8; 3]).collect();
-    let mut draw = |pts: &[[f64; 2]], colour: [u8; 3]| {
-        for seg in pts.windows(2) {
-            let (a, b) = ([seg[0][0] * sr, seg[0][1] * sc], [seg[1][0] * sr, seg[1][1] * sc]);
-            let n = ((b[0] - a[0]).hypot(b[1] - a[1]) / 0.5).ceil().max(1.0) as usize;
-            for q in 0..=n {
-                let t = q as f64 / n as f64;
-                let (r, c) = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]));
-                // 2 px wide
-                for (dr, dc) in [(0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5)] {
-                    let (y, x) = ((r + dr).floor(), (c + dc).floor());
-                    if y >= 0.0 && x >= 0.0 && (y as usize) < h && (x as usize) < w {
-                        let o = 3 * (y as usize * w + x as usize);
-                        rgb[o..o + 3].copy_from_slice(&colour);
-                    }
-                }
-            }
-        }
-    };
-    for j in joints {
-        draw(&j.points, [40, 90, 255]);
-    }
-    for c in cracks {
-        draw(&c.points, [255, 30, 30]);
-    }
+    let rgb = figure::overlay_rgb(&img, width_px, height_px, cracks, joints);
     tunnelrecon_raster::write_png_rgb8(path, w as u32, h as u32, &rgb)
         .map_err(|e| SurveyError::Write { path: path.to_path_buf(), source: std::io::Error::other(e.to_string()) })
 }
