@@ -25,7 +25,8 @@ import re
 import sys
 from pathlib import Path
 
-TIMING_KEYS = {"time_ms", "seconds", "elapsed_s", "generated"}
+# change.json: `orthos[].registration_s` and `cracks.time_s` are wall times too
+TIMING_KEYS = {"time_ms", "seconds", "elapsed_s", "generated", "registration_s", "time_s"}
 BYTE_SUFFIXES = {".laz", ".las", ".ply", ".xyz", ".tif", ".tiff", ".png", ".svg", ".toml"}
 
 
