@@ -95,6 +95,10 @@ impl DevelopedGrid {
     /// row-major, rows arc, as [`core_points`](Self::core_points)): the
     /// map's rows are the grid's columns (chainage), its columns the grid's
     /// rows (arc).
+    ///
+    /// # Panics
+    /// If `change_m` or `lod95_m` holds fewer than the grid's
+    /// `width x height` values.
     pub fn change_map(&self, change_m: &[f64], lod95_m: &[f64]) -> ChangeMap {
         let (width, height) = (self.width, self.height);
         let mut change = vec![f64::NAN; width * height];

@@ -773,6 +773,10 @@ pub const ORTHO_DIFF_NODATA: i16 = -32768;
 /// int16 samples of [`ORTHO_DIFF_SCALE`], rounded and clamped to
 /// +-32767; [`ORTHO_DIFF_NODATA`] for no data and beyond the band's rows
 /// or columns.
+///
+/// # Panics
+/// If `band_rows > tile`, or `band` holds fewer than `band_rows x cols`
+/// samples.
 pub fn difference_tile_i16(band: &[f32], band_rows: usize, cols: usize, tx: usize, tile: usize) -> Vec<i16> {
     let mut s = vec![ORTHO_DIFF_NODATA; tile * tile];
     for r in 0..band_rows {
@@ -825,6 +829,10 @@ impl DifferencePreview {
     }
 
     /// Add the band of rows `row0..` (`cols` a row, NaN no data).
+    ///
+    /// # Panics
+    /// If the band reaches past the rows, or `cols` is not the width,
+    /// given to `new`.
     pub fn add_band(&mut self, row0: usize, band: &[f32], cols: usize) {
         let (f, pw) = (self.factor, self.width);
         for (i, v) in band.iter().enumerate() {

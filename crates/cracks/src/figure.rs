@@ -13,6 +13,8 @@ pub const CLOSE_UP_READ_PX: i64 = 6000;
 /// The ortho window `(row0, col0, rows, cols)` of a close-up of `pts`
 /// (`[row, col]`): their extent with a margin of 24 px, the short side at
 /// least a third of the long one, at most [`CLOSE_UP_READ_PX`] a side.
+/// `pts` must not be empty (a crack has points); for none the window is
+/// meaningless.
 pub fn close_up_window(pts: &[[f64; 2]]) -> (i64, i64, u32, u32) {
     const MARGIN: f64 = 24.0;
     let lo = |k: usize| pts.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
@@ -33,6 +35,9 @@ pub fn close_up_window(pts: &[[f64; 2]]) -> (i64, i64, u32, u32) {
 /// between the 1st and 99th percentiles (no data left out, drawn black),
 /// each of `lines` (`[row, col]` in the ortho) blended red at half
 /// strength. Returns `(width, height, rgb)`.
+///
+/// # Panics
+/// If `v` holds fewer than the window's `rows x cols` samples.
 pub fn render_close_up(v: &[u16], window: (i64, i64, u32, u32), lines: &[&[[f64; 2]]]) -> (usize, usize, Vec<u8>) {
     let (r0, c0, rows, cols) = window;
     let f = (rows.max(cols) as usize).div_ceil(CLOSE_UP_PX).max(1);
@@ -119,6 +124,9 @@ pub fn overlay_rgb(img: &Image, width_px: u32, height_px: u32, cracks: &[&Line],
 
 /// Two RGB images of `w` x `h` side by side, `gap` white columns between:
 /// `(2 w + gap) x h`.
+///
+/// # Panics
+/// If `left` or `right` holds fewer than `3 w h` bytes.
 pub fn side_by_side(left: &[u8], right: &[u8], w: usize, h: usize, gap: usize) -> Vec<u8> {
     let mut rgb = vec![255u8; 3 * (2 * w + gap) * h];
     for y in 0..h {

@@ -37,6 +37,9 @@ pub fn length_3d(w: &[P3]) -> f64 {
 /// `metric` (`[along a row step, along a column step]`): the tangent (from
 /// the neighbouring vertices) turned by 90 degrees, scaled; 1 for a
 /// centreline of one point.
+///
+/// # Panics
+/// If `pts` is empty or `k` is not one of its vertices.
 pub fn across_scale_at(metric: [f64; 2], pts: &[[f64; 2]], k: usize) -> f64 {
     let (a, b) = (pts[k.saturating_sub(1)], pts[(k + 1).min(pts.len() - 1)]);
     let (dr, dc) = (b[0] - a[0], b[1] - a[1]);
@@ -54,6 +57,9 @@ pub fn across_scale_at(metric: [f64; 2], pts: &[[f64; 2]], k: usize) -> f64 {
 /// ortho (its rows and columns are arc and chainage at the resolution); a
 /// lofted ortho's columns stretch where the lining changes along the
 /// chainage (its `metric_at`; 1 where it has none).
+///
+/// # Panics
+/// On a lofted ortho, if `k` is not one of the vertices of `pts`.
 pub fn across_scale(surface: &OrthoSurface, pts: &[[f64; 2]], k: usize) -> f64 {
     let OrthoSurface::Lofted(g) = surface else { return 1.0 };
     match g.metric_at(pts[k][0], pts[k][1]) {
