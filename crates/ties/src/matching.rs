@@ -183,41 +183,95 @@ pub fn project(cam: &Intrinsics, poses: &MountedPoses, w: [f64; 3], k: f64) -> O
     Some((i, k1))
 }
 
-/// NCC of the patch against the raster shifted by `(a, b)` cells; `None`
-/// with too few pairs.
-fn ncc(
+/// The NCC of the `n x n` patch against raster `r`'s detail at every shift
+/// of the `m x m` search window whose shift `(0, 0)` puts the patch's first
+/// cell on raster cell `(r0, q0)` (row-major scores; NaN with fewer than
+/// `min_pairs` pairs of values, or no variance). Each shift's five sums
+/// are those of the plain NCC, in its order (the patch's rows, then its
+/// columns, a pair with a hole skipped: bit for bit, the tests' reference),
+/// but a row of shifts is summed at once over a copy of the window (one
+/// contiguous loop the compiler vectorises), and where the window's rows
+/// have no hole the patch's own sums are shared by every shift.
+fn ncc_scores(
     patch: &[f64],
     n: usize,
-    raster: &crate::IntensityRaster,
-    r0: isize,
-    q0: isize,
+    r: &IntensityRaster,
+    (r0, q0): (isize, isize),
+    m: usize,
     min_pairs: usize,
-) -> Option<f64> {
-    let (mut sx, mut sy, mut sxx, mut syy, mut sxy, mut m) = (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
-    for a in 0..n {
-        for b in 0..n {
-            let x = patch[a * n + b];
-            let y = raster.detail(r0 + a as isize, q0 + b as isize);
-            if x.is_nan() || y.is_nan() {
-                continue;
+) -> Vec<f64> {
+    // the window's detail with its holes (and the raster's outside) 0, and
+    // 1 where a value, 0 where a hole: a hole's pair adds an exact 0 to
+    // every sum (x 0 or 0 x 0; no sum is ever -0)
+    let w = n + m - 1;
+    let (mut wy, mut wv) = (vec![0.0f64; w * w], vec![0.0f64; w * w]);
+    for a in 0..w {
+        for b in 0..w {
+            let y = f64::from(r.detail(r0 + a as isize, q0 + b as isize));
+            if !y.is_nan() {
+                (wy[a * w + b], wv[a * w + b]) = (y, 1.0);
             }
-            let y = f64::from(y);
-            sx += x;
-            sy += y;
-            sxx += x * x;
-            syy += y * y;
-            sxy += x * y;
-            m += 1;
         }
     }
-    if m < min_pairs {
-        return None;
+    // the window's rows with a hole
+    let holed: Vec<bool> = wv.chunks_exact(w).map(|row| row.contains(&0.0)).collect();
+    // the patch's own sums, each shift's where its pairs are all whole (in the same order)
+    let (mut px, mut pxx, mut pn) = (0.0f64, 0.0f64, 0.0f64);
+    for &x in patch.iter().filter(|x| !x.is_nan()) {
+        px += x;
+        pxx += x * x;
+        pn += 1.0;
     }
-    let mf = m as f64;
-    let cov = sxy - sx * sy / mf;
-    let vx = sxx - sx * sx / mf;
-    let vy = syy - sy * sy / mf;
-    (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
+    let mut score = vec![f64::NAN; m * m];
+    let mut sum: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; m]);
+    for sa in 0..m {
+        let whole = !holed[sa..sa + n].contains(&true);
+        sum.iter_mut().for_each(|v| v.fill(0.0));
+        let [sx, sy, sxx, syy, sxy, cnt] = &mut sum;
+        for a in 0..n {
+            let xs = &patch[a * n..(a + 1) * n];
+            let row = (a + sa) * w;
+            for (b, &x) in xs.iter().enumerate() {
+                if x.is_nan() {
+                    continue;
+                }
+                let ys = &wy[row + b..row + b + m];
+                // every shift of the row at once, each its own sums
+                for (((y, s), ss), sp) in ys.iter().zip(sy.iter_mut()).zip(syy.iter_mut()).zip(sxy.iter_mut()) {
+                    *s += y;
+                    *ss += y * y;
+                    *sp += x * y;
+                }
+                if !whole {
+                    let (vs, xx) = (&wv[row + b..row + b + m], x * x);
+                    for (((v, s), ss), c) in vs.iter().zip(sx.iter_mut()).zip(sxx.iter_mut()).zip(cnt.iter_mut()) {
+                        *s += x * v;
+                        *ss += xx * v;
+                        *c += v;
+                    }
+                }
+            }
+        }
+        if whole {
+            sx.fill(px);
+            sxx.fill(pxx);
+            cnt.fill(pn);
+        }
+        for sb in 0..m {
+            // an exact count
+            if (cnt[sb] as usize) < min_pairs {
+                continue;
+            }
+            let mf = cnt[sb];
+            let cov = sxy[sb] - sx[sb] * sy[sb] / mf;
+            let vx = sxx[sb] - sx[sb] * sx[sb] / mf;
+            let vy = syy[sb] - sy[sb] * sy[sb] / mf;
+            if vx > 0.0 && vy > 0.0 {
+                score[sa * m + sb] = cov / (vx * vy).sqrt();
+            }
+        }
+    }
+    score
 }
 
 /// The patch's cells projected into the image on a grid of this step, the
@@ -375,13 +429,7 @@ pub(crate) fn one_patch(x: &Inputs<'_>, i0: f64, k0: f64) -> Option<Tie> {
     }
     let sw = p.search_cells as isize;
     let m = (2 * sw + 1) as usize;
-    let mut score = vec![f64::NAN; m * m];
-    for a in -sw..=sw {
-        for b in -sw..=sw {
-            let v = ncc(&patch, n, r, rc as isize - h as isize + a, qc as isize - h as isize + b, min_pairs);
-            score[((a + sw) as usize) * m + (b + sw) as usize] = v.unwrap_or(f64::NAN);
-        }
-    }
+    let score = ncc_scores(&patch, n, r, (rc as isize - h as isize - sw, qc as isize - h as isize - sw), m, min_pairs);
     let best = (0..m * m).filter(|&j| score[j].is_finite()).max_by(|&x, &y| score[x].total_cmp(&score[y]));
     let Some(best) = best else { return Some(tie) };
     let (ba, bb) = ((best / m) as isize, (best % m) as isize);
@@ -505,6 +553,96 @@ pub(crate) fn flag_inconsistent(ties: &mut [(usize, Tie)], p: &TieParams) {
     for ((_, t), bad) in ties.iter_mut().zip(flags) {
         if bad {
             t.status = TieStatus::Inconsistent;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference: the NCC of the patch against the raster shifted by `(a, b)` cells; `None`
+    /// with too few pairs.
+    fn ncc(patch: &[f64], n: usize, raster: &IntensityRaster, r0: isize, q0: isize, min_pairs: usize) -> Option<f64> {
+        let (mut sx, mut sy, mut sxx, mut syy, mut sxy, mut m) = (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
+        for a in 0..n {
+            for b in 0..n {
+                let x = patch[a * n + b];
+                let y = raster.detail(r0 + a as isize, q0 + b as isize);
+                if x.is_nan() || y.is_nan() {
+                    continue;
+                }
+                let y = f64::from(y);
+                sx += x;
+                sy += y;
+                sxx += x * x;
+                syy += y * y;
+                sxy += x * y;
+                m += 1;
+            }
+        }
+        if m < min_pairs {
+            return None;
+        }
+        let mf = m as f64;
+        let cov = sxy - sx * sy / mf;
+        let vx = sxx - sx * sx / mf;
+        let vy = syy - sy * sy / mf;
+        (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
+    }
+
+    /// A deterministic pseudo-random stream in [0, 1) (splitmix64).
+    fn stream(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
+            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = s;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            (z ^ (z >> 31)) as f64 / 2f64.powi(64)
+        }
+    }
+
+    /// [`ncc_scores`] against [`ncc`] shift by shift, bit for bit: a raster
+    /// with holes and one without, a patch with holes, windows inside (every
+    /// score then finite), across the raster's edges and off it, the
+    /// matchings' patch and search sizes (41 / 17, 29 / 25) and others.
+    #[test]
+    fn a_row_of_shifts_at_once_gives_the_shift_by_shift_scores_bit_for_bit() {
+        let mut u = stream(7);
+        let mut r = IntensityRaster::new(0, (0.0, 1.2), (0.0, 1.4), 0.02);
+        // holes (10 %, then none: the whole rows' path)
+        for holes in [0.1, 0.0] {
+            let values: Vec<f32> =
+                (0..r.rows * r.cols).map(|_| if u() < holes { f32::NAN } else { (100.0 * u()) as f32 }).collect();
+            r.set_values(&values);
+            for (n, m, r0, q0) in [
+                (41, 17, 2, 3),
+                (29, 25, 4, 10),
+                (41, 17, 5, 7),
+                (29, 25, 20, 15),
+                (41, 17, -10, 40),
+                (11, 3, 48, 58),
+                (9, 8, 0, 0),
+            ] {
+                let patch: Vec<f64> = (0..n * n).map(|_| if u() < 0.05 { f64::NAN } else { u() - 0.5 }).collect();
+                let min_pairs = (0.7 * (n * n) as f64) as usize;
+                let lanes = ncc_scores(&patch, n, &r, (r0, q0), m, min_pairs);
+                let mut finite = 0;
+                for a in 0..m {
+                    for b in 0..m {
+                        let one = ncc(&patch, n, &r, r0 + a as isize, q0 + b as isize, min_pairs).unwrap_or(f64::NAN);
+                        assert_eq!(
+                            lanes[a * m + b].to_bits(),
+                            one.to_bits(),
+                            "n {n} m {m} at ({r0}, {q0}) shift ({a}, {b})"
+                        );
+                        finite += usize::from(one.is_finite());
+                    }
+                }
+                if r0 >= 0 && r0 + (n + m) as isize <= r.rows as isize {
+                    assert!(finite == m * m, "n {n} m {m}: {finite} scores");
+                }
+            }
         }
     }
 }
