@@ -81,21 +81,50 @@ impl<'a> From<View<'a>> for Side<'a> {
     }
 }
 
+/// B's line of the lining point that pixel `i` of A sees at line `k`
+/// (projected from B's line `kb`), if B sees it `edge` pixels inside its ends.
+fn seen(a: Side<'_>, b: Side<'_>, surface: &dyn Surface, (i, k): (f64, f64), kb: f64, edge: f64) -> Option<f64> {
+    let (o, d) = ray(a.cam, a.poses, i, k);
+    let (ib, k2) = project(b.cam, b.poses, surface.cast(o, d)?, kb)?;
+    (ib >= edge && ib <= b.cam.pixels as f64 - 1.0 - edge && k2 >= 0.0 && k2 <= b.lines as f64 - 1.0).then_some(k2)
+}
+
 /// The pixels of A at line `k` (every 2nd) whose lining point B sees,
-/// `edge` pixels inside B's ends: their first and last, and B's line there.
-fn overlap(a: Side<'_>, b: Side<'_>, surface: &dyn Surface, k: f64, edge: f64) -> Option<(f64, f64, f64)> {
+/// `edge` pixels inside B's ends, when they span at least `min_px`
+/// pixels: their first and last, and B's line there (projected from the
+/// line of the previous pixel seen).
+///
+/// Coarse to fine: the pixels every `min_px / 2` (an even step) are
+/// tried first, each projected from line `k`; from one coarse step below
+/// the first found to two above the last, the pixels are then walked one
+/// by one (every 2nd) as before. The pixels of A whose lining point B sees are one
+/// interval (A's pixels see the lining's arc in order, B's in order: a
+/// convex profile seen from inside it), so a band of `min_px` or more holds
+/// a coarse pixel, and the walk gives what walking the whole sensor gives,
+/// bit for bit (the warm starts the same: none seen before the band).
+fn overlap(
+    a: Side<'_>,
+    b: Side<'_>,
+    surface: &dyn Surface,
+    k: f64,
+    edge: f64,
+    min_px: usize,
+) -> Option<(f64, f64, f64)> {
+    let coarse = u32::try_from(min_px / 2).unwrap_or(u32::MAX).max(2) & !1;
+    let mut hits = (0..a.cam.pixels)
+        .step_by(coarse as usize)
+        .filter(|&i| seen(a, b, surface, (f64::from(i), k), k, edge).is_some());
+    let first = hits.next()?;
+    let last = hits.last().unwrap_or(first);
+    let (from, to) = (first.saturating_sub(coarse), (last + 2 * coarse + 1).min(a.cam.pixels));
     let (mut lo, mut hi, mut kb) = (f64::INFINITY, f64::NEG_INFINITY, k);
-    let last = b.cam.pixels as f64 - 1.0 - edge;
-    for i in (0..a.cam.pixels).step_by(2) {
+    for i in (from..to).step_by(2) {
         let i = f64::from(i);
-        let (o, d) = ray(a.cam, a.poses, i, k);
-        let Some(w) = surface.cast(o, d) else { continue };
-        let Some((ib, k2)) = project(b.cam, b.poses, w, kb) else { continue };
-        if ib >= edge && ib <= last && k2 >= 0.0 && k2 <= b.lines as f64 - 1.0 {
+        if let Some(k2) = seen(a, b, surface, (i, k), kb, edge) {
             (lo, hi, kb) = (lo.min(i), hi.max(i), k2);
         }
     }
-    (hi > lo).then_some((lo, hi, kb))
+    (hi > lo && hi - lo >= min_px as f64).then_some((lo, hi, kb))
 }
 
 /// The lines of A, every `every_lines` (from the middle of the first
@@ -107,10 +136,7 @@ pub fn overlap_lines(a: Side<'_>, b: Side<'_>, surface: &dyn Surface, every_line
     let edge = 2.0 + HIGH_PASS_CELLS as f64;
     let every = every_lines.max(1);
     let lines: Vec<f64> = (0..).map(|j| (every / 2 + j * every) as f64).take_while(|k| *k < a.lines as f64).collect();
-    lines
-        .into_par_iter()
-        .filter(|&k| overlap(a, b, surface, k, edge).is_some_and(|(lo, hi, _)| hi - lo >= p.min_overlap_px as f64))
-        .collect()
+    lines.into_par_iter().filter(|&k| overlap(a, b, surface, k, edge, p.min_overlap_px).is_some()).collect()
 }
 
 /// The image-to-image ties of A in B, predicted with the mountings of
@@ -126,10 +152,7 @@ pub fn match_pair(a: View<'_>, b: View<'_>, surface: &dyn Surface, p: &PairParam
     let found: Vec<Option<PairTie>> = lines
         .par_iter()
         .map(|&k| {
-            let (lo, hi, kb) = overlap(a.into(), b.into(), surface, k, edge)?;
-            if hi - lo < p.min_overlap_px as f64 {
-                return None;
-            }
+            let (lo, hi, kb) = overlap(a.into(), b.into(), surface, k, edge, p.min_overlap_px)?;
             let i0 = 0.5 * (lo + hi);
             let (o, d) = ray(a.cam, a.poses, i0, k);
             let [sigma, ch, _] = surface.develop(surface.cast(o, d)?)?;
@@ -178,4 +201,92 @@ pub fn write_pair_ties_csv(pairs: &[(String, String, Vec<PairTie>)]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+    use tunnelrecon_camera::trajectory::{LineTable, Mount, Trajectory, TrajectoryRow};
+    use tunnelrecon_camera::Direction;
+
+    /// A round tunnel of radius 5.5 m about the world's x axis (the body's
+    /// path): cast exactly; developed as (arc, x, offset).
+    struct Round;
+    const R: f64 = 5.5;
+    impl Surface for Round {
+        fn develop(&self, w: [f64; 3]) -> Option<[f64; 3]> {
+            Some([R * w[2].atan2(w[1]), w[0], w[1].hypot(w[2]) - R])
+        }
+        fn world(&self, sigma_m: f64, c_m: f64) -> [f64; 3] {
+            let (s, c) = (sigma_m / R).sin_cos();
+            [c_m, R * c, R * s]
+        }
+        fn cast(&self, o: [f64; 3], d: [f64; 3]) -> Option<[f64; 3]> {
+            // |o + s d| = R across (y, z), the far root
+            let (a, b, c) = (d[1] * d[1] + d[2] * d[2], o[1] * d[1] + o[2] * d[2], o[1] * o[1] + o[2] * o[2] - R * R);
+            let s = (-b + (b * b - a * c).max(0.0).sqrt()) / a;
+            (a > 0.0 && s > 0.0).then(|| [0, 1, 2].map(|q| o[q] + s * d[q]))
+        }
+    }
+
+    /// What [`overlap`] walked before its coarse pass (every 2nd pixel of
+    /// the whole sensor) and its callers kept (a band of `min_px` or more):
+    /// the slow reference.
+    fn walk_all(a: Side<'_>, b: Side<'_>, k: f64, edge: f64, min_px: usize) -> Option<(f64, f64, f64)> {
+        let (mut lo, mut hi, mut kb) = (f64::INFINITY, f64::NEG_INFINITY, k);
+        for i in (0..a.cam.pixels).step_by(2) {
+            let i = f64::from(i);
+            if let Some(k2) = seen(a, b, &Round, (i, k), kb, edge) {
+                (lo, hi, kb) = (lo.min(i), hi.max(i), k2);
+            }
+        }
+        (hi > lo && hi - lo >= min_px as f64).then_some((lo, hi, kb))
+    }
+
+    /// The coarse-to-fine overlap against the walk over the whole sensor,
+    /// bit for bit: the curve twin's two upper-left cameras (8 deg of view
+    /// shared) and an opposite one (none), B starting 1.5 s later (its
+    /// first lines overlap nothing of A's), several least bands.
+    #[test]
+    fn the_coarse_overlap_is_the_whole_walk_bit_for_bit() {
+        let rows: Vec<TrajectoryRow> = (0..=30)
+            .map(|j| TrajectoryRow {
+                time_s: f64::from(j),
+                position: [1.2 * f64::from(j), 0.02 * f64::from(j).sin(), -2.0],
+                roll_deg: 0.1,
+                pitch_deg: 0.0,
+                heading_deg: 90.0 + 0.5 * f64::from(j).cos(),
+            })
+            .collect();
+        let trajectory = Arc::new(Trajectory::new(rows).unwrap());
+        let cam = Intrinsics::pinhole(1024, 42.0, 35.0, Direction::Ccw);
+        let poses = |lever_arm_m: [f64; 3], boresight_deg: [f64; 3], t0: f64| {
+            let times = LineTable::new(vec![(0.0, t0), (3999.0, t0 + 20.0)], "time_s").unwrap();
+            MountedPoses::new(trajectory.clone(), times, Mount { lever_arm_m, boresight_deg }, 4000).unwrap()
+        };
+        let lw = poses([0.8266, 1.5233, 2.0054], [159.5228, -0.6859, 0.2033], 1.0);
+        let lu = poses([1.0419, 1.5357, 2.1555], [103.8313, 0.4142, 0.9095], 2.5);
+        let rw = poses([-0.6262, -1.7229, 1.5774], [31.7293, 0.0966, 0.1437], 1.0);
+        let side = |poses| Side { cam: &cam, poses, lines: 4000 };
+        let edge = 2.0 + HIGH_PASS_CELLS as f64;
+        let (mut some, mut none) = (0, 0);
+        for (a, b) in [(&lw, &lu), (&lu, &lw), (&lw, &rw)] {
+            for min_px in [4, 40, 120] {
+                for k in (0..4000).step_by(97).map(f64::from) {
+                    let fast = overlap(side(a), side(b), &Round, k, edge, min_px);
+                    let all = walk_all(side(a), side(b), k, edge, min_px);
+                    let bits = |v: Option<(f64, f64, f64)>| v.map(|(lo, hi, kb)| [lo, hi, kb].map(f64::to_bits));
+                    assert_eq!(bits(fast), bits(all), "line {k}, least band {min_px}: {fast:?} against {all:?}");
+                    if all.is_some() {
+                        some += 1;
+                    } else {
+                        none += 1;
+                    }
+                }
+            }
+        }
+        println!("{some} lines with a band, {none} without");
+        assert!(some > 100 && none > 100, "{some} lines with a band, {none} without");
+    }
 }
