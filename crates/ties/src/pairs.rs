@@ -97,11 +97,18 @@ fn seen(a: Side<'_>, b: Side<'_>, surface: &dyn Surface, (i, k): (f64, f64), kb:
 /// Coarse to fine: the pixels every `min_px / 2` (an even step) are
 /// tried first, each projected from line `k`; from one coarse step below
 /// the first found to two above the last, the pixels are then walked one
-/// by one (every 2nd) as before. The pixels of A whose lining point B sees are one
-/// interval (A's pixels see the lining's arc in order, B's in order: a
-/// convex profile seen from inside it), so a band of `min_px` or more holds
-/// a coarse pixel, and the walk gives what walking the whole sensor gives,
-/// bit for bit (the warm starts the same: none seen before the band).
+/// by one (every 2nd) as before. Where the pixels of A whose lining point
+/// B sees are one interval (A's pixels see the lining's arc in order, B's
+/// in order: a convex profile seen from inside it, as every ellipse and
+/// the twins' arches), a band of `min_px` or more holds a coarse pixel,
+/// and the walk gives what walking the whole sensor gives, bit for bit
+/// (the warm starts the same: none seen before the band). Where it is not
+/// one interval (a measured or design profile whose step or niche folds
+/// B's projection back across B's edge, or a cast that fails at the band's
+/// end): the band is the span of the pieces the coarse pixels reach, and
+/// a piece at either end narrower than a coarse step, more than a step
+/// away, is left out (the whole-sensor walk spanned it, unseen pixels
+/// between included); the patch's centre moves with the band's middle.
 fn overlap(
     a: Side<'_>,
     b: Side<'_>,
@@ -116,7 +123,10 @@ fn overlap(
         .filter(|&i| seen(a, b, surface, (f64::from(i), k), k, edge).is_some());
     let first = hits.next()?;
     let last = hits.last().unwrap_or(first);
-    let (from, to) = (first.saturating_sub(coarse), (last + 2 * coarse + 1).min(a.cam.pixels));
+    let (from, to) = (
+        first.saturating_sub(coarse),
+        last.saturating_add(coarse.saturating_mul(2)).saturating_add(1).min(a.cam.pixels),
+    );
     let (mut lo, mut hi, mut kb) = (f64::INFINITY, f64::NEG_INFINITY, k);
     for i in (from..to).step_by(2) {
         let i = f64::from(i);
