@@ -13,6 +13,7 @@
 //! DIR/sections.csv, blocks.csv                     (profile)
 //! DIR/sensors/<image>.json         SensorRecord    (calibrate)
 //! DIR/calibration.csv                              (calibrate)
+//! DIR/trajectory-correction.json TrajectoryCorrectionRecord (calibrate, optional)
 //! DIR/clouds/<image>.EXT, block-KK.EXT             (reconstruct)
 //! DIR/clouds/block-KK-seams.json   SeamsRecord     (reconstruct)
 //! DIR/ortho/block-KK.tif, block-KK-preview.png     (ortho)
@@ -54,6 +55,7 @@
 mod annotations;
 mod change;
 mod compare;
+mod correction;
 mod cracks;
 mod error;
 mod measure;
@@ -70,6 +72,7 @@ pub use compare::{
     C2cRecord, C2cSettings, CompareRecord, CompareReportParams, CompareReportRecord, CompareReportTiming, M3c2Record,
     M3c2Settings,
 };
+pub use correction::TrajectoryCorrectionRecord;
 pub use cracks::{CrackFeature, CrackProperties, CracksRecord};
 pub use error::{RunDirError, Stage};
 pub use measure::{LineString, MeasureRecord, PolylineFeature, PolylineProperties, SquareProperties, WidthProperties};
@@ -100,6 +103,12 @@ pub const PROFILE_CURVE_SCHEMA_VERSION: u32 = 2;
 /// block-frame pose is only its pose at scan line 0, which a version-1
 /// reader would take for the pose of every line; so such a reader refuses it.
 pub const SENSOR_MOUNT_SCHEMA_VERSION: u32 = 2;
+
+/// sensors/<image>.json's version for a whole-run image calibrated on the
+/// trajectory corrected from the ties (`mount.trajectory_correction`): its
+/// mounting holds on the corrected trajectory only, which a version-2
+/// reader would pose on the uncorrected one; so such a reader refuses it.
+pub const SENSOR_CORRECTED_SCHEMA_VERSION: u32 = 3;
 
 /// `schema_version` of a file written before the field existed.
 pub(crate) fn schema_v1() -> u32 {
@@ -150,6 +159,27 @@ impl RunDir {
     /// DIR/ties-pairs.csv: the image-to-image ties of the overlapping images (docs/ties.md)
     pub fn ties_pairs_csv(&self) -> PathBuf {
         self.root.join("ties-pairs.csv")
+    }
+    /// DIR/trajectory-correction.json: the trajectory's correction from the ties (docs/ties.md)
+    pub fn trajectory_correction_json(&self) -> PathBuf {
+        self.root.join("trajectory-correction.json")
+    }
+    /// The trajectory's correction at `path` (a sensor file's
+    /// `mount.trajectory_correction`), checked.
+    ///
+    /// # Errors
+    /// Missing, unreadable, malformed, newer, or inconsistent (the key named).
+    pub fn load_trajectory_correction(path: &Path) -> Result<TrajectoryCorrectionRecord, RunDirError> {
+        let r: TrajectoryCorrectionRecord = load(path, Some(Stage::Calibrate), "trajectory correction")?;
+        r.validate(path)?;
+        Ok(r)
+    }
+    /// Write the trajectory's correction (atomically).
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn save_trajectory_correction(&self, record: &TrajectoryCorrectionRecord) -> Result<PathBuf, RunDirError> {
+        save(&self.trajectory_correction_json(), record)
     }
     /// DIR/clouds
     pub fn clouds_dir(&self) -> PathBuf {
@@ -296,7 +326,7 @@ impl RunDir {
     /// # Errors
     /// Missing ([`Stage::Calibrate`] not run for the image), unreadable, malformed, newer.
     pub fn load_sensor(&self, image: &str) -> Result<SensorRecord, RunDirError> {
-        load_up_to(&self.sensor_json(image), Some(Stage::Calibrate), "sensor file", SENSOR_MOUNT_SCHEMA_VERSION)
+        load_up_to(&self.sensor_json(image), Some(Stage::Calibrate), "sensor file", SENSOR_CORRECTED_SCHEMA_VERSION)
     }
     /// Write DIR/sensors/<record.image>.json.
     ///

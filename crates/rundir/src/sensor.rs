@@ -205,6 +205,12 @@ pub struct MountRecord {
     pub lines_file: PathBuf,
     /// the trajectory, canonicalised
     pub trajectory_file: PathBuf,
+    /// the trajectory's correction the mounting was calibrated on
+    /// (DIR/trajectory-correction.json, canonicalised): the poses are the
+    /// trajectory plus it; absent without `[calibration]
+    /// trajectory_correction`
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trajectory_correction: Option<PathBuf>,
     /// scan lines of the image
     pub lines: u32,
     /// Levenberg-Marquardt iterations

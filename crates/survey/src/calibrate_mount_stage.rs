@@ -255,6 +255,7 @@ pub(crate) fn sensor_record(
             boresight_sd_deg: cal.std.boresight_deg.to_vec(),
             lines_file: canon(&w.lines),
             trajectory_file: survey.trajectory.as_ref().map(|t| canon(&t.file)).unwrap_or_default(),
+            trajectory_correction: None,
             lines: solved.lines().end as u32,
             iterations: cal.iterations,
             start: match (w.mount_start, w.mount_sd) {

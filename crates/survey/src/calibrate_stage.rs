@@ -189,8 +189,10 @@ pub fn calibrate_images(
     let mut ties = Vec::new();
     let mut finished = Vec::new();
     let mut pair_csv = None;
+    let mut correction = None;
+    let run = RunDir::new(out_dir);
     if let Some(cloud) = &tie_cloud {
-        let paired = if only_image.is_none() {
+        let mut paired = if only_image.is_none() {
             let p = crate::pairs_stage::tie_pairs(survey, &mut tied, cloud, progress)?;
             pair_csv = Some(p.csv);
             p.joint
@@ -213,15 +215,48 @@ pub fn calibrate_images(
             }
             (0..tied.len()).map(|_| None).collect()
         };
+        if survey.calibration.corrects_trajectory() {
+            if only_image.is_none() {
+                let pairs = pair_csv.as_deref().unwrap_or(&[]);
+                correction =
+                    crate::correction_stage::correct_trajectory(survey, &mut tied, &mut paired, pairs, cloud, progress);
+            } else {
+                for p in &mut tied {
+                    p.cal.warnings.push(format!(
+                        "image {}: calibrated on the uncorrected trajectory (--image): the trajectory's correction ([calibration] trajectory_correction) is estimated by the whole calibrate stage (without --image)",
+                        p.im.id
+                    ));
+                }
+            }
+        }
+        // the sensor files of the images on the corrected trajectory name it
+        let correction_file = out_dir
+            .canonicalize()
+            .unwrap_or_else(|_| out_dir.to_path_buf())
+            .join(run.trajectory_correction_json().file_name().unwrap_or_default());
         for (p, joint) in tied.into_iter().zip(paired) {
-            let c = crate::ties_stage::finish(survey, &blocks, cloud, p, joint)?;
+            let mut c = crate::ties_stage::finish(survey, &blocks, cloud, p, joint)?;
+            if let (Some(rec), Some(m)) = (&correction, c.record.mount.as_mut()) {
+                if rec.images.contains(&c.record.image) {
+                    m.trajectory_correction = Some(correction_file.clone());
+                    c.record.schema_version = tunnelrecon_rundir::SENSOR_CORRECTED_SCHEMA_VERSION;
+                }
+            }
             ties.push((c.record.image.clone(), c.ties));
             finished.push((c.record, c.result));
         }
     }
     // in the order they were prepared, which is `done`'s
     let mut finished = finished.into_iter();
-    let run = RunDir::new(out_dir);
+    // the correction before the sensor files that name it; a stale one
+    // removed by the whole stage without it
+    match &correction {
+        Some(rec) => {
+            run.save_trajectory_correction(rec)?;
+        }
+        None if only_image.is_none() => remove_stale(&run.trajectory_correction_json())?,
+        None => {}
+    }
     ensure_dir(&run.sensors_dir())?;
     let mut results = Vec::new();
     for d in done {

@@ -10,6 +10,7 @@ pub mod change_stage;
 pub mod compare_files;
 pub mod compare_stage;
 pub mod config;
+mod correction_stage;
 pub mod cracks_stage;
 mod csv;
 mod error;

@@ -145,16 +145,7 @@ pub(crate) fn tie_pairs(
         let matching_ms = t_match.elapsed().as_secs_f64() * 1e3;
         let t_adjust = Instant::now();
         let mut cloud_ties: Vec<Vec<tunnelrecon_ties::Tie>> = group.iter().map(|&i| preps[i].ties.clone()).collect();
-        let joint_images: Vec<JointImage> = group
-            .iter()
-            .map(|&i| JointImage {
-                id: &preps[i].im.id,
-                cam: &preps[i].cam,
-                poses: &preps[i].poses,
-                own: &preps[i].cal,
-                targets: &preps[i].targets,
-            })
-            .collect();
+        let joint_images: Vec<JointImage> = group.iter().map(|&i| preps[i].joint_image()).collect();
         let joint = dispatch(&joint_images, &mut cloud_ties, &mut sets, &surface, &JointParams::default());
         let adjustment_ms = t_adjust.elapsed().as_secs_f64() * 1e3;
         let used = |j: &JointCalibration, q: usize| {

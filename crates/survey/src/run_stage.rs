@@ -73,6 +73,9 @@ mod settings {
         /// `[calibration] pair_ties`, absent without the key (today's hashes)
         #[serde(skip_serializing_if = "Option::is_none")]
         pub pair_ties: Option<bool>,
+        /// `[calibration] trajectory_correction`, absent without the key (today's hashes)
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub trajectory_correction: Option<bool>,
     }
 
     #[derive(Serialize)]
@@ -164,6 +167,7 @@ pub fn stage_settings(survey: &Survey, stage: &str) -> Result<String, SurveyErro
             trajectory,
             calibration_mode: s.calibration.mode,
             pair_ties: s.calibration.pair_ties,
+            trajectory_correction: s.calibration.trajectory_correction,
         }),
         Stage::Reconstruct => serde_json::to_string(&settings::Reconstruct {
             cameras: &s.cameras,

@@ -293,6 +293,20 @@ pub(crate) struct TiePrepared<'s> {
     t0: Instant,
 }
 
+impl TiePrepared<'_> {
+    /// The image as the joint adjustments take it (its a-priori poses, its
+    /// own calibration, its targets).
+    pub(crate) fn joint_image(&self) -> tunnelrecon_ties::JointImage<'_> {
+        tunnelrecon_ties::JointImage {
+            id: &self.im.id,
+            cam: &self.cam,
+            poses: &self.poses,
+            own: &self.cal,
+            targets: &self.targets,
+        }
+    }
+}
+
 /// The joint solution of an image adjusted with its overlapping
 /// neighbours ([`crate::pairs_stage`]).
 pub(crate) struct JointSolution {

@@ -54,6 +54,41 @@ pub fn read_trajectory(path: &Path) -> Result<Trajectory, SurveyError> {
     Trajectory::new(rows).map_err(|e| t.bad(t.header_line, e.to_string(), "at least two rows"))
 }
 
+/// Trajectory `t` with its body positions moved by correction `c` at each
+/// row's time (`c` is linear between knots 0.5 s apart, the rows 5 ms
+/// apart: the trajectory's own linear interpolation between rows then
+/// follows it); `path` names the correction in an error.
+///
+/// # Errors
+/// A correction that makes the rows unusable (not finite).
+pub fn corrected_trajectory(
+    t: &Trajectory,
+    c: &tunnelrecon_rundir::TrajectoryCorrectionRecord,
+    path: &Path,
+) -> Result<Trajectory, SurveyError> {
+    let c = tunnelrecon_ties::TrajectoryCorrection {
+        t0_s: c.t0_s,
+        knot_s: c.knot_s,
+        knots: c.knots_m.clone(),
+        sd_m: c.knots_sd_m.clone(),
+    };
+    let rows: Vec<TrajectoryRow> = t
+        .rows()
+        .iter()
+        .map(|r| {
+            let d = c.at(r.time_s);
+            TrajectoryRow { position: [0, 1, 2].map(|q| r.position[q] + d[q]), ..*r }
+        })
+        .collect();
+    Trajectory::new(rows).map_err(|e| {
+        SurveyError::RunDir(tunnelrecon_rundir::RunDirError::Inconsistent {
+            path: path.to_path_buf(),
+            key: "knots_m".into(),
+            problem: format!("the corrected trajectory: {e}"),
+        })
+    })
+}
+
 /// Read and check an image's lines table.
 ///
 /// # Errors

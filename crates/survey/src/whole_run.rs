@@ -62,7 +62,13 @@ impl WholeRunImage {
                 expected: "a whole-run image's sensor file (calibrated with its lines table and [trajectory])".into(),
             });
         };
-        let trajectory = Arc::new(read_trajectory(&m.trajectory_file)?);
+        let mut trajectory = read_trajectory(&m.trajectory_file)?;
+        // the mounting was calibrated on the trajectory corrected from the ties
+        if let Some(c) = &m.trajectory_correction {
+            let record = RunDir::load_trajectory_correction(c)?;
+            trajectory = crate::trajectory_file::corrected_trajectory(&trajectory, &record, c)?;
+        }
+        let trajectory = Arc::new(trajectory);
         let table = read_lines_table(&m.lines_file)?;
         let poses = crate::trajectory_file::whole_run_poses(
             &file,

@@ -113,7 +113,7 @@ fn point_of<const N: usize>(mounts: &[Mount]) -> [f64; N] {
 }
 
 /// Image `m`'s mounting in the parameter vector `p`.
-fn mount_of(p: &[f64], m: usize) -> Mount {
+pub(crate) fn mount_of(p: &[f64], m: usize) -> Mount {
     Mount {
         lever_arm_m: [0, 1, 2].map(|q| p[6 * m + q]),
         boresight_deg: [0, 1, 2].map(|q| p[6 * m + 3 + q].to_degrees()),
@@ -146,7 +146,7 @@ fn cast_from_a(cam_a: &Intrinsics, poses_a: &MountedPoses, surface: &dyn Surface
 }
 
 /// The residual in B of a pair tie's cast point `w` (zero without one).
-fn residual_in_b(cam_b: &Intrinsics, poses_b: &MountedPoses, t: &PairTie, w: Option<[f64; 3]>) -> [f64; 2] {
+pub(crate) fn residual_in_b(cam_b: &Intrinsics, poses_b: &MountedPoses, t: &PairTie, w: Option<[f64; 3]>) -> [f64; 2] {
     w.map_or([0.0; 2], |w| {
         let (x, y) = mount_residual(cam_b, poses_b, &target(t.b.0, t.b.1, w));
         [x, y]
@@ -286,7 +286,7 @@ const JOINT_LM: LmParams = LmParams {
     stop: StopRule::StepOrRelativeDecrease { step: 1e-9, relative: 1e-12 },
 };
 
-fn rms2(v: &[[f64; 2]]) -> [f64; 2] {
+pub(crate) fn rms2(v: &[[f64; 2]]) -> [f64; 2] {
     let n = v.len().max(1) as f64;
     [0, 1].map(|q| (v.iter().map(|r| r[q] * r[q]).sum::<f64>() / n).sqrt())
 }

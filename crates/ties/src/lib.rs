@@ -12,12 +12,14 @@
 //! on it, nothing more.
 
 pub mod adjust;
+pub mod correction;
 pub mod joint;
 pub mod matching;
 pub mod pairs;
 pub mod raster;
 
 pub use adjust::{calibrate_with_ties, Source, TieCalibration, TieCalibrationParams, TieError, TypeResiduals};
+pub use correction::{adjust_with_correction, CorrectedCalibration, CorrectionParams, TrajectoryCorrection};
 pub use joint::{adjust_jointly, JointCalibration, JointImage, JointParams, PairSet};
 pub use matching::{match_image, LineImage, Tie, TieParams, TieStatus, View};
 pub use pairs::{match_pair, overlap_lines, write_pair_ties_csv, PairParams, PairTie, Side};

@@ -267,3 +267,43 @@ pub fn print_lining_max(run_dir: &Path, truth: &Path) {
         );
     }
 }
+
+/// The trajectory correction of run folder `out` (DIR/trajectory-correction.json)
+/// against the twin's true INS error (`sim`'s truth/trajectory.csv less its
+/// trajectory.csv: what the correction should be) at every knot: printed,
+/// and the rms per axis (m) of the true error (the uncorrected
+/// trajectory's) and of the corrected trajectory's (true error less the
+/// correction).
+pub fn correction_against_truth(out: &Path, sim: &Path) -> ([f64; 3], [f64; 3]) {
+    use tunnelrecon_survey::trajectory_file::read_trajectory;
+    let c = tunnelrecon_survey::records::RunDir::load_trajectory_correction(
+        &tunnelrecon_survey::records::RunDir::new(out).trajectory_correction_json(),
+    )
+    .unwrap();
+    let truth = read_trajectory(&sim.join("truth/trajectory.csv")).unwrap();
+    let ins = read_trajectory(&sim.join("trajectory.csv")).unwrap();
+    let (mut before, mut after) = ([0.0; 3], [0.0; 3]);
+    for (k, d) in c.knots_m.iter().enumerate() {
+        let t = c.t0_s + k as f64 * c.knot_s;
+        let (a, b) = (truth.body_at(t).unwrap().translation.vector, ins.body_at(t).unwrap().translation.vector);
+        for q in 0..3 {
+            let e = a[q] - b[q];
+            before[q] += e * e;
+            after[q] += (e - d[q]).powi(2);
+        }
+    }
+    let n = c.knots_m.len() as f64;
+    let (before, after) = (before.map(|v| (v / n).sqrt()), after.map(|v| (v / n).sqrt()));
+    println!(
+        "trajectory against the truth at {} knots ({} s apart): rms x, y, z {:.2}, {:.2}, {:.2} mm uncorrected, {:.2}, {:.2}, {:.2} mm corrected",
+        c.knots_m.len(),
+        c.knot_s,
+        before[0] * 1e3,
+        before[1] * 1e3,
+        before[2] * 1e3,
+        after[0] * 1e3,
+        after[1] * 1e3,
+        after[2] * 1e3
+    );
+    (before, after)
+}

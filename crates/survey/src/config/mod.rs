@@ -356,12 +356,21 @@ pub struct Calibration {
     /// linings overlap are matched to each other and adjusted jointly
     /// (docs/ties.md, "Part 2"); `None`: yes
     pub pair_ties: Option<bool>,
+    /// `trajectory_correction`: whether the calibrate stage estimates a
+    /// smooth correction of the body's position from the ties of every
+    /// image calibrated by ties, with their mountings (docs/ties.md, "A
+    /// smooth correction of the trajectory"); `None`: no
+    pub trajectory_correction: Option<bool>,
 }
 
 impl Calibration {
     /// Whether overlapping images calibrated by ties are tied to each other.
     pub fn uses_pair_ties(&self) -> bool {
         self.pair_ties != Some(false)
+    }
+    /// Whether the trajectory is corrected from the ties.
+    pub fn corrects_trajectory(&self) -> bool {
+        self.trajectory_correction == Some(true)
     }
 }
 

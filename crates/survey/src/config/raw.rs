@@ -24,6 +24,7 @@ pub(super) struct RawSurvey {
 pub(super) struct RawCalibration {
     pub(super) mode: Option<String>,
     pub(super) pair_ties: Option<bool>,
+    pub(super) trajectory_correction: Option<bool>,
 }
 
 #[derive(Deserialize)]

@@ -19,7 +19,7 @@ pub(super) const ROOT_KEYS: &[&str] = &[
     "trajectory",
     "calibration",
 ];
-pub(super) const CALIBRATION_KEYS: &[&str] = &["mode", "pair_ties"];
+pub(super) const CALIBRATION_KEYS: &[&str] = &["mode", "pair_ties", "trajectory_correction"];
 pub(super) const TRAJECTORY_KEYS: &[&str] = &["file"];
 pub(super) const AXIS_KEYS: &[&str] = &["start", "end", "model", "file"];
 pub(super) const CLOUD_KEYS: &[&str] = &["files"];

@@ -482,8 +482,25 @@ impl Survey {
                 "a growth threshold at most the seed threshold",
             ));
         }
-        let (mode, pair_ties) = raw.calibration.map_or((None, None), |c| (c.mode, c.pair_ties));
-        let calibration = Calibration { pair_ties, ..calibration(path, text, mode.as_deref(), &images)? };
+        let (mode, pair_ties, trajectory_correction) =
+            raw.calibration.map_or((None, None, None), |c| (c.mode, c.pair_ties, c.trajectory_correction));
+        let calibration =
+            Calibration { pair_ties, trajectory_correction, ..calibration(path, text, mode.as_deref(), &images)? };
+        if trajectory_correction == Some(true) {
+            let line = find_line(text, Some("calibration"), "trajectory_correction")
+                .map_or(String::new(), |l| format!(" (line {l})"));
+            let tied = images.iter().filter(|i| calibration.mode_of(i).uses_ties()).count();
+            if trajectory.is_none() || tied == 0 {
+                return Err(val(
+                    "calibration.trajectory_correction",
+                    format!(
+                        "true{line} with {}",
+                        if trajectory.is_none() { "no [trajectory]" } else { "no whole-run image calibrated by ties" }
+                    ),
+                    "whole-run images calibrated by ties (mode \"ties\" or \"targets+ties\") and [trajectory]: the correction is estimated from their ties; or no key",
+                ));
+            }
+        }
         Ok(Survey {
             path: path.to_path_buf(),
             dir,
@@ -528,7 +545,7 @@ fn calibration(path: &Path, text: &str, mode: Option<&str>, images: &[Image]) ->
             ))
         }
     };
-    let c = Calibration { mode, pair_ties: None };
+    let c = Calibration { mode, pair_ties: None, trajectory_correction: None };
     for (k, im) in images.iter().enumerate() {
         if im.whole_run.is_none() {
             if let Some(m) = c.mode.filter(|m| m.uses_ties()) {
