@@ -67,3 +67,43 @@ impl TrajectoryCorrectionRecord {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::RunDir;
+
+    /// The record round-trips through its file; a record without knots
+    /// or with a spacing that is not positive is refused naming the key.
+    #[test]
+    fn the_correction_round_trips_and_a_bad_one_names_its_key() {
+        let dir = std::env::temp_dir().join(format!("tr-rundir-correction-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap_or_default();
+        let run = RunDir::new(&dir);
+        let rec = TrajectoryCorrectionRecord {
+            schema_version: crate::SCHEMA_VERSION,
+            method: "test".into(),
+            trajectory_file: "trajectory.csv".into(),
+            images: vec!["a".into()],
+            prior_sigma_m: 0.003,
+            prior_tau_s: 1.0,
+            t0_s: 10.0,
+            knot_s: 0.5,
+            knots_m: vec![[0.001, -0.002, 0.0], [0.0, 0.0, 0.003]],
+            knots_sd_m: vec![[0.002; 3]; 2],
+            iterations: 3,
+            adjustment_ms: 1.5,
+        };
+        let path = run.save_trajectory_correction(&rec).unwrap_or_default();
+        assert_eq!(RunDir::load_trajectory_correction(&path).ok(), Some(rec.clone()));
+        for (bad, key) in [
+            (TrajectoryCorrectionRecord { knots_m: Vec::new(), ..rec.clone() }, "knots_m"),
+            (TrajectoryCorrectionRecord { knot_s: 0.0, ..rec.clone() }, "knot_s"),
+        ] {
+            run.save_trajectory_correction(&bad).unwrap_or_default();
+            let e = RunDir::load_trajectory_correction(&path).err().map(|e| e.to_string()).unwrap_or_default();
+            assert!(e.contains(&format!("`{key}`")) && e.contains("trajectory-correction.json"), "{e}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
