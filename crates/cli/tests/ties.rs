@@ -258,21 +258,27 @@ fn curve_200m_trajectory_correction() {
         let (m0, p0) = common::median_p95_mm(&format!("{name} uncorrected: pooled"), pooled[0].clone());
         let (m1, p1) = common::median_p95_mm(&format!("{name} corrected: pooled"), pooled[1].clone());
         common::check_pixels_per_50m(&o, &truth, &ids);
-        // the floor on the corrected trajectory: each image's TRUE mounting, the correction kept
-        let floor = work.join(format!("run-{name}-corr-true-mount"));
-        std::fs::create_dir_all(floor.join("sensors")).unwrap();
-        for f in ["profile.json", "sections.csv", "blocks.csv"] {
-            std::fs::copy(o.join(f), floor.join(f)).unwrap();
+        // the floor: each image's TRUE mounting, on the corrected trajectory and on the INS's
+        for corrected in [true, false] {
+            let what = if corrected { "corrected" } else { "uncorrected" };
+            let floor = work.join(format!("run-{name}-corr-true-mount-{what}"));
+            std::fs::create_dir_all(floor.join("sensors")).unwrap();
+            for f in ["profile.json", "sections.csv", "blocks.csv"] {
+                std::fs::copy(o.join(f), floor.join(f)).unwrap();
+            }
+            let mut e = Vec::new();
+            for id in &ids {
+                let mut rec = RunDir::new(&o).load_sensor(id).unwrap();
+                let m = rec.mount.as_mut().unwrap();
+                (m.lever_arm_m, m.boresight_deg) = (v.images[*id].mount.lever_arm_m, v.images[*id].mount.boresight_deg);
+                if !corrected {
+                    m.trajectory_correction = None;
+                }
+                RunDir::new(&floor).save_sensor(&rec).unwrap();
+                e.extend(common::check_pixel_errors(&floor, &truth, id).0);
+            }
+            common::median_p95_mm(&format!("{name}: the true mountings on the {what} trajectory: pooled"), e);
         }
-        let mut e = Vec::new();
-        for id in &ids {
-            let mut rec = RunDir::new(&o).load_sensor(id).unwrap();
-            let m = rec.mount.as_mut().unwrap();
-            (m.lever_arm_m, m.boresight_deg) = (v.images[*id].mount.lever_arm_m, v.images[*id].mount.boresight_deg);
-            RunDir::new(&floor).save_sensor(&rec).unwrap();
-            e.extend(common::check_pixel_errors(&floor, &truth, id).0);
-        }
-        common::median_p95_mm(&format!("{name}: the true mountings on the corrected trajectory: pooled"), e);
         println!(
             "{name}: trajectory rms {before:?} -> {after:?} m; check pixels {:.1} / {:.1} -> {:.1} / {:.1} mm",
             m0 * 1e3,
