@@ -9,7 +9,10 @@
 //! calibration. The uniform twin (`--laser-texture uniform`): mode `ties`
 //! is refused naming the image (exit 2, nothing written), `targets+ties`
 //! falls back to the targets with the named warning. Bad `[calibration]`
-//! keys are named with their line.
+//! keys are named with their line. `[calibration] trajectory_correction`:
+//! the correction against the twin's true INS error, the check pixels
+//! with and without it (docs/ties.md, "A smooth correction of the
+//! trajectory").
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -610,8 +613,8 @@ fn curve_200m_targetless() {
 /// docs/ties.md). Per survey found: the correction against the true INS
 /// error, the check pixels with and without it, the mountings.
 #[test]
-#[ignore = "TR_TIES200=DIR TR_TRAJ200=DIR2 (made by hand, docs/ties.md) cargo test --release -p tunnelrecon --test ties curve_200m_trajectory -- --ignored --nocapture"]
-fn curve_200m_trajectory_correction() {
+#[ignore = "TR_TIES200=DIR TR_TRAJ200=DIR2 (made by hand, docs/ties.md) cargo test --release -p tunnelrecon --test ties trajectory_correction_on -- --ignored --nocapture"]
+fn trajectory_correction_on_the_200m_twin() {
     let root = PathBuf::from(std::env::var("TR_TIES200").expect("TR_TIES200: curve_200m_targetless's folder"));
     let work = PathBuf::from(std::env::var("TR_TRAJ200").expect("TR_TRAJ200: the corrected runs' folder"));
     let dir = root.join("sim");
