@@ -9,7 +9,10 @@
 //! calibration. The uniform twin (`--laser-texture uniform`): mode `ties`
 //! is refused naming the image (exit 2, nothing written), `targets+ties`
 //! falls back to the targets with the named warning. Bad `[calibration]`
-//! keys are named with their line.
+//! keys are named with their line. `[calibration] trajectory_correction`:
+//! the correction against the twin's true INS error, the check pixels
+//! with and without it (docs/ties.md, "A smooth correction of the
+//! trajectory").
 
 // test helpers outside #[test] functions: a panic is a failed test
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -161,6 +164,62 @@ fn ties_alone_calibrate_the_vehicle_twin_without_a_target() {
     }
     let calibration = std::fs::read_to_string(rd.calibration_csv()).unwrap();
     assert!(calibration.lines().count() == 3, "{calibration}");
+    assert!(!rd.trajectory_correction_json().exists(), "no correction without the key");
+
+    // [calibration] trajectory_correction: the body's position corrected from the
+    // ties of both images, with their mountings (docs/ties.md); bad keys named
+    let with = |v: &'static str| {
+        move |t: String| t.replace("mode = \"ties\"", &format!("mode = \"ties\"\ntrajectory_correction = {v}"))
+    };
+    bad(
+        "correction-type",
+        &with("\"yes\""),
+        &["survey-bad-correction-type.toml", "trajectory_correction", "line", "boolean"],
+    );
+    bad(
+        "correction-targets",
+        &|t| with("true")(t).replace("mode = \"ties\"", "mode = \"targets\""),
+        &["calibration.trajectory_correction", "no whole-run image calibrated by ties"],
+    );
+    let sc = dir.join("survey-ties-corrected.toml");
+    std::fs::write(&sc, with("true")(text.clone())).unwrap();
+    let oc = dir.join("run-corrected");
+    std::fs::create_dir_all(&oc).unwrap();
+    for f in ["profile.json", "sections.csv", "blocks.csv"] {
+        std::fs::copy(out.join(f), oc.join(f)).unwrap();
+    }
+    let (code, stdout, err) = run(&["calibrate", sc.to_str().unwrap(), "--out", oc.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    println!("{stdout}");
+    let rc = RunDir::new(&oc);
+    // (a) the correction against the twin's true INS error at its knots (measured, seed 1:
+    // 4.9 mm 3-D rms before and after: on this 60 m run with two cameras on opposite walls the
+    // correction does not reduce the trajectory's error, x 2.5 -> 3.5, y 3.6 -> 2.7, z 2.1 ->
+    // 2.1 mm; on the 200 m run with the third camera 6.2 -> 3.8 mm, docs/ties.md): guarded
+    // against getting worse, not claimed
+    let (before, after) = common::correction_against_truth(&oc, &dir);
+    let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!(norm(after) < 1.1 * norm(before), "trajectory rms {after:?} against {before:?} uncorrected");
+    // (b) the check pixels: the p95 drops (measured 11.5 -> 9.8 mm pooled; with the correction
+    // off the ratio is 1 and this fails), the median no worse (6.5 -> 6.6 mm); (c) the mountings
+    let mut pooled = [Vec::new(), Vec::new()];
+    for id in v.images.keys() {
+        let m = rc.load_sensor(id).unwrap().mount.unwrap();
+        let file = oc.canonicalize().unwrap().join("trajectory-correction.json");
+        assert_eq!(m.trajectory_correction.as_deref(), Some(file.as_path()), "{id}");
+        let (e0, _) = common::check_pixel_errors(&out, &truth, id);
+        let (e1, n) = common::check_pixel_errors(&oc, &truth, id);
+        assert_eq!(e1.len(), e0.len(), "{id}: {} of {n} land", e1.len());
+        pooled[0].extend(e0.iter().copied());
+        pooled[1].extend(e1.iter().copied());
+        let (m0, p0) = common::median_p95_mm(&format!("{id}: uncorrected"), e0);
+        let (m1, p1) = common::median_p95_mm(&format!("{id}: trajectory corrected"), e1);
+        assert!(m1 <= m0 + 5e-4 && p1 <= p0, "{id}: median {m1} p95 {p1} against {m0} {p0} uncorrected");
+        common::mount_errors(&oc, v, id);
+    }
+    let (m0, p0) = common::median_p95_mm("pooled: uncorrected", pooled[0].clone());
+    let (m1, p1) = common::median_p95_mm("pooled: trajectory corrected", pooled[1].clone());
+    assert!(p1 < 0.9 * p0 && m1 <= m0 + 3e-4, "pooled: median {m1} p95 {p1} against {m0} {p0} uncorrected");
 }
 
 #[test]
@@ -543,4 +602,75 @@ fn curve_200m_targetless() {
         println!("group 1 + ties: median {:.1} mm (issue: 5 mm), p95 {:.1} mm (12 mm)", median * 1e3, p95 * 1e3);
         assert!(p95 < 0.012, "group 1 + ties: p95 {p95} (issue: 12 mm)");
     }
+}
+
+/// The 200 m twin with `[calibration] trajectory_correction = true`
+/// (docs/ties.md, "A smooth correction of the trajectory"), beside
+/// `curve_200m_targetless`'s folders: `TR_TRAJ200=DIR` holds `sim/` (the
+/// twin's files linked from TR_TIES200's `sim/`, read-only) with
+/// `survey-NAME-corr.toml` (TR_TIES200's `survey-NAME.toml` with the key)
+/// and `run-NAME-corr/` calibrated from run-ties's profile (made by hand:
+/// docs/ties.md). Per survey found: the correction against the true INS
+/// error, the check pixels with and without it, the mountings.
+#[test]
+#[ignore = "TR_TIES200=DIR TR_TRAJ200=DIR2 (made by hand, docs/ties.md) cargo test --release -p tunnelrecon --test ties trajectory_correction_on -- --ignored --nocapture"]
+fn trajectory_correction_on_the_200m_twin() {
+    let root = PathBuf::from(std::env::var("TR_TIES200").expect("TR_TIES200: curve_200m_targetless's folder"));
+    let work = PathBuf::from(std::env::var("TR_TRAJ200").expect("TR_TRAJ200: the corrected runs' folder"));
+    let dir = root.join("sim");
+    let truth: Truth = serde_json::from_str(&std::fs::read_to_string(dir.join("truth/truth.json")).unwrap()).unwrap();
+    let v = truth.vehicle.as_ref().unwrap();
+    let ids: Vec<&str> = v.images.keys().map(String::as_str).collect();
+    let mut found = 0;
+    for name in ["group1-ties", "ties", "targets-ties"] {
+        let o = work.join(format!("run-{name}-corr"));
+        if !o.join("calibration.csv").exists() {
+            continue;
+        }
+        found += 1;
+        let (before, after) = common::correction_against_truth(&o, &dir);
+        let mut pooled = [Vec::new(), Vec::new()];
+        for id in &ids {
+            for (k, run) in [root.join(format!("run-{name}")), o.clone()].iter().enumerate() {
+                let (e, n) = common::check_pixel_errors(run, &truth, id);
+                assert_eq!(e.len(), n, "{name} {id}: every check pixel lands");
+                pooled[k].extend(e.iter().copied());
+                let what = if k == 0 { "uncorrected" } else { "corrected" };
+                common::median_p95_mm(&format!("{name} {what}: {id}"), e);
+            }
+            common::mount_errors(&o, v, id);
+        }
+        let (m0, p0) = common::median_p95_mm(&format!("{name} uncorrected: pooled"), pooled[0].clone());
+        let (m1, p1) = common::median_p95_mm(&format!("{name} corrected: pooled"), pooled[1].clone());
+        common::check_pixels_per_50m(&o, &truth, &ids);
+        // the floor: each image's TRUE mounting, on the corrected trajectory and on the INS's
+        for corrected in [true, false] {
+            let what = if corrected { "corrected" } else { "uncorrected" };
+            let floor = work.join(format!("run-{name}-corr-true-mount-{what}"));
+            std::fs::create_dir_all(floor.join("sensors")).unwrap();
+            for f in ["profile.json", "sections.csv", "blocks.csv"] {
+                std::fs::copy(o.join(f), floor.join(f)).unwrap();
+            }
+            let mut e = Vec::new();
+            for id in &ids {
+                let mut rec = RunDir::new(&o).load_sensor(id).unwrap();
+                let m = rec.mount.as_mut().unwrap();
+                (m.lever_arm_m, m.boresight_deg) = (v.images[*id].mount.lever_arm_m, v.images[*id].mount.boresight_deg);
+                if !corrected {
+                    m.trajectory_correction = None;
+                }
+                RunDir::new(&floor).save_sensor(&rec).unwrap();
+                e.extend(common::check_pixel_errors(&floor, &truth, id).0);
+            }
+            common::median_p95_mm(&format!("{name}: the true mountings on the {what} trajectory: pooled"), e);
+        }
+        println!(
+            "{name}: trajectory rms {before:?} -> {after:?} m; check pixels {:.1} / {:.1} -> {:.1} / {:.1} mm",
+            m0 * 1e3,
+            p0 * 1e3,
+            m1 * 1e3,
+            p1 * 1e3
+        );
+    }
+    assert!(found > 0, "no run-NAME-corr with calibration.csv in {}", work.display());
 }
