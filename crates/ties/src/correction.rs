@@ -47,6 +47,7 @@ use nalgebra::{DMatrix, DVector};
 use tunnelrecon_camera::calibrate::mount::{mount_residual, target_sigmas, MountParams, MountStd, MountTarget};
 use tunnelrecon_camera::trajectory::{Mount, MountedPoses};
 use tunnelrecon_camera::{LinePoses, TargetRole};
+use tunnelrecon_geometry::v3::{add, sub};
 
 /// Parameters of [`adjust_with_correction`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -137,14 +138,6 @@ const H_LEVER: f64 = 1e-6;
 const H_ANGLE: f64 = 1e-7;
 const H_BODY: f64 = 1e-6;
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
 fn shifted(t: &MountTarget, c: [f64; 3]) -> MountTarget {
     MountTarget { world: sub(t.world, c), ..t.clone() }
 }
@@ -158,9 +151,20 @@ fn pair_residual_moved(
     surface: &dyn Surface,
     t: &crate::pairs::PairTie,
 ) -> [f64; 2] {
+    residual_in_b(ib.cam, pb, t, pair_cast_moved(ia, pa, ca, surface, t).map(|h| sub(h, cb)))
+}
+
+/// A's ray of an image-to-image tie from its origin moved by `ca`, cast on
+/// the lining (what [`pair_residual_moved`] casts; kept when only B moves).
+fn pair_cast_moved(
+    ia: &JointImage<'_>,
+    pa: &MountedPoses,
+    ca: [f64; 3],
+    surface: &dyn Surface,
+    t: &crate::pairs::PairTie,
+) -> Option<[f64; 3]> {
     let (o, d) = crate::matching::ray(ia.cam, pa, t.tie.pixel, t.tie.line);
-    let hit = surface.cast(add(o, ca), d);
-    residual_in_b(ib.cam, pb, t, hit.map(|h| sub(h, cb)))
+    surface.cast(add(o, ca), d)
 }
 
 /// The observations, fixed over the iterations.
@@ -255,11 +259,16 @@ impl Problem<'_> {
                 let r = res(&poses[*a], &poses[*b], [0.0; 3], [0.0; 3]);
                 let (mut dma, mut dmb, mut dba, mut dbb) = ([[0.0; 6]; 2], [[0.0; 6]; 2], [[0.0; 3]; 2], [[0.0; 3]; 2]);
                 if let Some(moved) = moved {
+                    // B's columns: A's cast at A's pose is the same in every one
+                    let hit_a = pair_cast_moved(ia, &poses[*a], add(ca, [0.0; 3]), self.surface, t);
+                    let res_b = |pb: &MountedPoses, db: [f64; 3]| {
+                        residual_in_b(ib.cam, pb, t, hit_a.map(|h| sub(h, add(cb, db))))
+                    };
                     for q in 0..6 {
                         let h = if q < 3 { H_LEVER } else { H_ANGLE };
                         let z = [0.0; 3];
                         let (x, y) = (res(&moved[*a][q][0], &poses[*b], z, z), res(&moved[*a][q][1], &poses[*b], z, z));
-                        let (u, v) = (res(&poses[*a], &moved[*b][q][0], z, z), res(&poses[*a], &moved[*b][q][1], z, z));
+                        let (u, v) = (res_b(&moved[*b][q][0], z), res_b(&moved[*b][q][1], z));
                         for i in 0..2 {
                             dma[i][q] = (x[i] - y[i]) / (2.0 * h);
                             dmb[i][q] = (u[i] - v[i]) / (2.0 * h);
@@ -271,7 +280,7 @@ impl Problem<'_> {
                         let e = d.map(|x| -x);
                         let z = [0.0; 3];
                         let (x, y) = (res(&poses[*a], &poses[*b], d, z), res(&poses[*a], &poses[*b], e, z));
-                        let (u, v) = (res(&poses[*a], &poses[*b], z, d), res(&poses[*a], &poses[*b], z, e));
+                        let (u, v) = (res_b(&poses[*b], d), res_b(&poses[*b], e));
                         for i in 0..2 {
                             dba[i][q] = (x[i] - y[i]) / (2.0 * H_BODY);
                             dbb[i][q] = (u[i] - v[i]) / (2.0 * H_BODY);
